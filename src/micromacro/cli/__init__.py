@@ -1,0 +1,67 @@
+"""Command-line interface: ``micromacro SUBCOMMAND ...``.
+
+Each subcommand lives in its own module of this package and exposes
+``register(subparsers)``, which adds its parser and sets ``func=run``. Any
+:class:`~micromacro.errors.InputError` (and file-system errors) becomes a one-line
+message on stderr and exit status 2; Ctrl-C exits with 130. Never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import warnings
+
+from .._version import __version__
+from ..errors import InputError
+
+#: subcommand modules, in the order shown by --help
+SUBCOMMANDS = ("homogenize", "pack", "study", "plot", "calibrate")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="micromacro",
+        description="Calibrate discrete particle models: link stiffnesses (k_N, k_S, R_int) "
+                    "to macroscopic elastic constants (E, nu) by periodic-cell homogenization.",
+    )
+    parser.add_argument("--version", action="version", version=f"micromacro {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__name__}.{name}":
+                continue  # subcommand not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def _showwarning(message, category, filename, lineno, file=None, line=None):
+    print(f"micromacro: warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    warnings.showwarning = _showwarning
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"micromacro: error: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, MemoryError) as exc:
+        print(f"micromacro: error: {exc.__class__.__name__}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("micromacro: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""``micromacro homogenize PACKING --rint-ratio R (--ks-kn A | --kn KN --ks KS) [--json OUT]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..util import atomic_write
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "homogenize", help="macroscopic stiffness D_e and elastic constants of a periodic packing",
+        description="Compute D_e of the periodic cell by a direct static solve, and E, nu, G, "
+                    "anisotropies, isotropic fit, affine bound (eq. 11) and theory (eq. 16-17).")
+    p.add_argument("packing", help="packing file ('x y z r' lines with a '# cell C' line)")
+    p.add_argument("--rint-ratio", type=float, required=True, help="R_int/R (>= 1)")
+    p.add_argument("--ks-kn", type=str, default=None,
+                   help="k_S/k_N (a number >= 0, or 'inf' for k_N = 0); k_N is --kn (default 1)")
+    p.add_argument("--kn", type=float, default=None, help="k_N (default 1); with --ks instead of --ks-kn")
+    p.add_argument("--ks", type=float, default=None, help="k_S; with --kn instead of --ks-kn")
+    p.add_argument("--cell", type=float, default=None, help="cell edge C for files without a '# cell' line")
+    p.add_argument("--form", choices=("symmetric", "eq20"), default="symmetric",
+                   help="form of the periodic shear terms (both give the same D_e)")
+    p.add_argument("--solver", choices=("auto", "direct", "amg", "dense"), default="auto")
+    p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=run)
+
+
+def stiffnesses_from_args(ks_kn: str | None, kn: float | None, ks: float | None) -> tuple[float, float]:
+    """(kn, ks) from ``--ks-kn A [--kn KN]`` or ``--kn KN --ks KS``; A = inf means kn = 0, ks = 1."""
+    if ks_kn is not None:
+        if ks is not None:
+            raise InputError("give either --ks-kn or --ks, not both")
+        try:
+            alpha = float(ks_kn)
+        except ValueError:
+            raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}") from None
+        if math.isnan(alpha) or alpha < 0:
+            raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}")
+        if math.isinf(alpha):
+            if kn not in (None, 0.0):
+                raise InputError("--ks-kn inf means k_N = 0; give --ks for the shear stiffness, not --kn")
+            return 0.0, 1.0
+        kn = 1.0 if kn is None else kn
+        return kn, alpha * kn
+    if ks is None:
+        raise InputError("give --ks-kn RATIO, or --kn KN --ks KS")
+    return (1.0 if kn is None else kn), ks
+
+
+def _fmt_matrix(D: np.ndarray) -> str:
+    labels = ("xx", "yy", "zz", "yz", "zx", "xy")
+    scale = np.abs(D).max() or 1.0
+    lines = ["        " + "".join(f"{lab:>12s}" for lab in labels)]
+    for lab, row in zip(labels, D):
+        lines.append(f"    {lab:>4s}" + "".join(f"{v:12.5g}" if abs(v) > 1e-12 * scale else f"{0:12d}" for v in row))
+    return "\n".join(lines)
+
+
+def summary_text(res, path: str) -> str:
+    d = res.to_dict()
+    inp, lk, an, iso, th, tm = d["input"], d["links"], d["anisotropy"], d["isotropic"], d["theory"], d["timings"]
+    unit = "k_N" if inp["kn"] > 0 else "k_S"
+    def f(v, fmt=".5g"):
+        return "n/a" if v is None else format(v, fmt)
+    out = [
+        f"micromacro {d['version']}: {path}",
+        f"  N = {inp['N']}, C = {inp['C']:.6g}, R = {inp['R']:.6g}, packing fraction = {inp['packing_fraction']:.4f}",
+        f"  rint_ratio = {inp['rint_ratio']:g}, kn = {inp['kn']:g}, ks = {inp['ks']:g}, ks/kn = {f(inp['ks_kn'], 'g') if inp['kn'] > 0 else 'inf'}",
+        f"  links: {lk['count']} ({lk['per_particle']:.3f} per particle, coordination {lk['coordination']:.3f}, "
+        f"{lk['periodic']} periodic); particles with 0/1/2 links: "
+        f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
+        f"D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
+        _fmt_matrix(res.D),
+        f"orthotropic constants (C_e = D_e^-1, eq. 25), E and G in units of {unit if inp['kn'] == 1 or inp['kn'] == 0 else 'kn, ks'}:",
+        "  E_1, E_2, E_3    = " + ", ".join(f(v) for v in d["E"]) + f"   mean {f(d['E_mean'])}",
+        "  nu_12,13,21,23,31,32 = " + ", ".join(f(v, '.4f') for v in d["nu"]) + f"   mean {f(d['nu_mean'], '.4f')}",
+        "  G_23, G_31, G_12 = " + ", ".join(f(v) for v in d["G"]) + f"   mean {f(d['G_mean'])}",
+        f"anisotropy (eq. 26-29): dE/E = {f(an['dE_E'], '.3e')}, dnu/nu = {f(an['dnu_nu'], '.3e')}, "
+        f"dG/G = {f(an['dG_G'], '.3e')}, Delta/D = {f(an['Delta_D'], '.3e')}",
+        f"isotropic fit: E = {f(iso['E'])}, nu = {f(iso['nu'], '.4f')}, K = {f(iso['K'])}, G = {f(iso['G'])}",
+        f"affine bound (eq. 11): E = {f(d['affine']['E'])}, nu = {f(d['affine']['nu'], '.4f')}",
+        f"theory (eq. 16-17):    E = {f(th['E'])}, nu = {f(th['nu'], '.4f')}",
+        f"solver: {d['solver']['name']}, CG iterations {d['solver']['iterations']}, "
+        f"max residual {max(d['solver']['residuals']):.1e}",
+        "timings [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in tm.items()),
+    ]
+    return "\n".join(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..homogenization import homogenize
+    from ..network import links
+    from ..packing import read_packing
+
+    t0 = time.perf_counter()
+    kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
+    from ..homogenization import check_stiffnesses
+    from ..network import check_rint_ratio
+    check_stiffnesses(kn, ks)
+    check_rint_ratio(args.rint_ratio)
+    packing = read_packing(args.packing, cell=args.cell)
+    t1 = time.perf_counter()
+    net = links(packing, args.rint_ratio)
+    t2 = time.perf_counter()
+    res = homogenize(net, kn, ks, form=args.form, solver=args.solver, positions=packing.positions)
+    res.timings = {"read": t1 - t0, "links": t2 - t1, **res.timings, "total": time.perf_counter() - t0}
+    res.input["file"] = str(args.packing)
+    if args.json:
+        from pathlib import Path
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        payload = json.dumps(res.to_dict(), indent=2)
+        try:
+            with atomic_write(args.json, "w") as fh:
+                fh.write(payload + "\n")
+        except OSError as exc:
+            raise InputError(f"{args.json}: cannot write ({exc.strerror or exc})") from None
+    if not args.quiet:
+        print(summary_text(res, args.packing))
+        if args.json:
+            print(f"wrote {args.json}")
+    return 0

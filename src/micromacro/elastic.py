@@ -1,0 +1,99 @@
+"""Elastic constants from the macroscopic stiffness D_e (eq. 11–17, 25–29).
+
+Voigt order xx, yy, zz, yz, zx, xy with engineering shear strains, so that
+σ = D_e·E and the strain energy density is ½ Eᵀ D_e E.
+
+* Orthotropic constants from C_e = D_e⁻¹ (eq. 25): E_i = 1/C_ii,
+  ν_ij = −C_ji/C_ii (so that ε_j = −ν_ij σ_i/E_i; eq. 25's entry in row 3, column 1
+  is a typo for −ν13/E1), G_23 = 1/C_44, G_31 = 1/C_55, G_12 = 1/C_66. The six ν_ij
+  are ordered 12, 13, 21, 23, 31, 32.
+* Anisotropy measures (eq. 26–29). Eq. 27 divides by ν_mean; we divide by |ν_mean|
+  so that the measure stays a non-negative relative deviation when ν < 0. Δ/D is the
+  largest |D_ij| over the entries that vanish for an isotropic material (normal–shear
+  coupling and off-diagonal shear entries), divided by E_mean.
+* Isotropic best fit: projection onto the isotropic basis, K = C_iijj/9,
+  G = (C_ijij − C_iijj/3)/10, then E = 9KG/(3K+G), ν = (3K−2G)/(2(3K+G)).
+* Theory of eq. (16–17): ν = (k_N − k_S)/(4k_N + k_S),
+  E = (AΣL/3V)·k_N(2k_N + 3k_S)/(4k_N + k_S); it is the isotropic projection of the
+  affine stiffness of eq. (11) for any set of link directions.
+
+The limit k_S/k_N → ∞ is k_N = 0: then uniform expansion costs no energy, D_e is
+singular along (1,1,1,0,0,0), and the exact limits are E_i = 0, ν_ij = −1, with the
+shear moduli from the inverse of D_e on the complement of that direction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["orthotropic", "anisotropy", "isotropic_fit", "theory", "VOIGT", "NU_ORDER"]
+
+VOIGT = ("xx", "yy", "zz", "yz", "zx", "xy")
+NU_ORDER = ("12", "13", "21", "23", "31", "32")
+_NU_IJ = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+_VOLUMETRIC = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
+
+
+def orthotropic(D: np.ndarray, volumetric_null: bool = False) -> dict:
+    """E (3,), nu (6,) and G (3,) from C_e = D_e⁻¹ (eq. 25).
+
+    ``volumetric_null=True`` (k_N = 0) uses the exact limit described in the module
+    docstring instead of inverting the singular D_e.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    if volumetric_null:
+        v = _VOLUMETRIC[:, None]
+        Q = np.linalg.svd(np.eye(6) - v @ v.T)[0][:, :5]  # orthonormal complement of v
+        C = Q @ np.linalg.inv(Q.T @ D @ Q) @ Q.T
+        E = np.zeros(3)
+        nu = -np.ones(6)
+    else:
+        C = np.linalg.inv(D)
+        E = 1.0 / np.diag(C)[:3]
+        nu = np.array([-C[j, i] / C[i, i] for i, j in _NU_IJ])
+    G = 1.0 / np.diag(C)[3:]
+    return {"E": E, "nu": nu, "G": G}
+
+
+def anisotropy(D: np.ndarray, E: np.ndarray, nu: np.ndarray, G: np.ndarray) -> dict:
+    """ΔE/E, Δν/ν, ΔG/G and Δ/D of eq. (26–29) (NaN where a denominator is zero)."""
+    E_mean, nu_mean = float(np.mean(E)), float(np.mean(nu))
+
+    def rel(dev: float, ref: float) -> float:
+        return dev / abs(ref) if ref != 0 else math.nan
+
+    G_ref = E_mean / (2.0 * (1.0 + nu_mean)) if nu_mean != -1.0 else math.nan
+    mask = np.ones((6, 6), dtype=bool)
+    mask[:3, :3] = False
+    mask[np.arange(6), np.arange(6)] = False
+    return {
+        "dE_E": rel(float(np.max(np.abs(E - E_mean))), E_mean),
+        "dnu_nu": rel(float(np.max(np.abs(nu - nu_mean))), nu_mean),
+        "dG_G": rel(float(np.max(np.abs(G - G_ref))), G_ref) if math.isfinite(G_ref) else math.nan,
+        "Delta_D": rel(float(np.max(np.abs(D[mask]))), E_mean),
+    }
+
+
+def isotropic_fit(D: np.ndarray) -> dict:
+    """Bulk and shear moduli of the isotropic projection of D, and E, ν from them."""
+    D = np.asarray(D, dtype=np.float64)
+    iijj = float(D[:3, :3].sum())
+    ijij = float(np.trace(D[:3, :3]) + 2.0 * np.trace(D[3:, 3:]))
+    K = iijj / 9.0
+    G = (ijij - iijj / 3.0) / 10.0
+    denom = 3.0 * K + G
+    E = 9.0 * K * G / denom if denom else math.nan
+    nu = (3.0 * K - 2.0 * G) / (2.0 * denom) if denom else math.nan
+    return {"E": E, "nu": nu, "K": K, "G": G}
+
+
+def theory(kn: float, ks: float, sum_length: float, area: float, volume: float) -> dict:
+    """Isotropic theory of eq. (16–17): E and ν (E in the units of k_N, k_S)."""
+    denom = 4.0 * kn + ks
+    if denom == 0:
+        return {"E": math.nan, "nu": math.nan}
+    nu = (kn - ks) / denom
+    E = area * sum_length / (3.0 * volume) * kn * (2.0 * kn + 3.0 * ks) / denom
+    return {"E": E, "nu": nu}

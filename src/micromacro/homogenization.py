@@ -1,0 +1,207 @@
+"""From a link network to D_e and every quantity the paper derives from it.
+
+``homogenize(net, kn, ks)`` assembles the periodic-cell stiffness system
+(:mod:`micromacro.stiffness`, eq. 18–24), condenses it onto the six macroscopic
+strain DOFs (:mod:`micromacro.solver`; the paper's six unit-strain load cases with
+stress = load/V) and evaluates the orthotropic constants, anisotropy measures,
+isotropic fit, affine bound (eq. 11) and theory (eq. 16–17)
+(:mod:`micromacro.elastic`). Stiffness values are in the units of ``kn`` and ``ks``:
+with ``kn=1`` they are the paper's E/k_N.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import elastic
+from ._version import __version__
+from .errors import InputError, SingularNetworkError
+from .network import LinkNetwork
+from .solver import CondensationInfo, condense
+from .stiffness import FORMS, affine_stiffness, assemble
+
+__all__ = ["Homogenization", "homogenize", "check_stiffnesses"]
+
+#: D_e is called singular when its smallest eigenvalue is below this times the largest
+SINGULAR_RTOL = 1e-8
+
+
+def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
+    """Validate k_N, k_S: finite, ≥ 0, not both zero."""
+    try:
+        kn, ks = float(kn), float(ks)
+    except (TypeError, ValueError):
+        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from None
+    for name, v in (("kn", kn), ("ks", ks)):
+        if not math.isfinite(v) or v < 0:
+            raise InputError(f"{name} must be a finite number >= 0, got {v}")
+    if kn == 0 and ks == 0:
+        raise InputError("kn and ks are both zero: at least one link stiffness must be positive")
+    return kn, ks
+
+
+@dataclass(eq=False)
+class Homogenization:
+    """Result of :func:`homogenize` (all stiffnesses in the units of kn, ks).
+
+    D : (6, 6) macroscopic stiffness D_e, Voigt xx, yy, zz, yz, zx, xy
+    E : (3,) E_1, E_2, E_3;  nu : (6,) ν_12, ν_13, ν_21, ν_23, ν_31, ν_32;
+    G : (3,) G_23, G_31, G_12;  E_mean, nu_mean, G_mean : their means
+    anisotropy : dE_E, dnu_nu, dG_G, Delta_D (eq. 26–29)
+    isotropic : E, nu, K, G of the isotropic projection of D
+    affine : D, E, nu of the affine bound (eq. 11);  theory : E, nu (eq. 16–17)
+    links : coordination statistics of the network;  input, timings, solver : provenance
+    """
+
+    D: np.ndarray
+    E: np.ndarray
+    nu: np.ndarray
+    G: np.ndarray
+    anisotropy: dict
+    isotropic: dict
+    affine: dict
+    theory: dict
+    links: dict
+    input: dict
+    timings: dict
+    solver: dict = field(default_factory=dict)
+    version: str = __version__
+
+    @property
+    def E_mean(self) -> float:
+        return float(np.mean(self.E))
+
+    @property
+    def nu_mean(self) -> float:
+        return float(np.mean(self.nu))
+
+    @property
+    def G_mean(self) -> float:
+        return float(np.mean(self.G))
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict; the schema is documented in README.md ("JSON output")."""
+
+        def clean(v):
+            if isinstance(v, np.ndarray):
+                return clean(v.tolist())
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [clean(x) for x in v]
+            if isinstance(v, (float, np.floating)):
+                return None if not math.isfinite(v) else float(v)
+            if isinstance(v, np.integer):
+                return int(v)
+            return v
+
+        return clean({
+            "version": self.version,
+            "input": self.input,
+            "D": self.D,
+            "E": self.E,
+            "nu": self.nu,
+            "G": self.G,
+            "E_mean": self.E_mean,
+            "nu_mean": self.nu_mean,
+            "G_mean": self.G_mean,
+            "anisotropy": self.anisotropy,
+            "isotropic": self.isotropic,
+            "affine": self.affine,
+            "theory": self.theory,
+            "links": self.links,
+            "solver": self.solver,
+            "timings": self.timings,
+        })
+
+    def __repr__(self) -> str:
+        return (f"Homogenization(E_mean={self.E_mean:.6g}, nu_mean={self.nu_mean:.6g}, "
+                f"G_mean={self.G_mean:.6g}, dE_E={self.anisotropy['dE_E']:.3g})")
+
+
+def _describe_direction(v: np.ndarray) -> str:
+    v = v / np.linalg.norm(v)
+    if abs(abs(v @ elastic._VOLUMETRIC) - 1.0) < 1e-3:
+        return "uniform volumetric strain"
+    names = ["normal xx", "normal yy", "normal zz", "shear yz", "shear zx", "shear xy"]
+    main = [names[k] for k in np.argsort(-np.abs(v)) if abs(v[k]) > 0.3]
+    return " + ".join(main) + " (strain direction " + ", ".join(f"{x:+.2f}" for x in v) + ")"
+
+
+def _check_singular(D: np.ndarray, kn: float, net: LinkNetwork) -> None:
+    Dm = D
+    if kn == 0:  # uniform expansion is an exact zero mode; check the complement
+        v = elastic._VOLUMETRIC[:, None]
+        P = np.eye(6) - v @ v.T
+        Dm = P @ D @ P + v @ v.T * max(np.abs(D).max(), 1e-300)
+    lam, vec = np.linalg.eigh(Dm)
+    if lam[-1] <= 0 or lam[0] <= SINGULAR_RTOL * lam[-1]:
+        where = _describe_direction(vec[:, 0])
+        raise SingularNetworkError(
+            f"the link network cannot carry load in {where}: D_e is singular "
+            f"(smallest/largest eigenvalue {lam[0] / max(lam[-1], 1e-300):.1e}, "
+            f"{net.count / max(net.n_particles, 1):.2f} links per particle); "
+            "use a larger rint_ratio or a denser packing"
+        )
+
+
+def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str = "symmetric",
+               fixed: int | None = None, solver: str = "auto", rtol: float = 1e-10,
+               positions: np.ndarray | None = None, check: bool = True) -> Homogenization:
+    """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
+
+    Parameters
+    ----------
+    net : link network (:func:`micromacro.links`)
+    kn, ks : link stiffnesses k_N, k_S (eq. 3–4); ``kn=0, ks>0`` is the limit k_S/k_N → ∞
+    form : ``"symmetric"`` strain or the paper's ``"eq20"`` form of the periodic shear terms
+    fixed : supported particle (default: the one with the most links); D_e does not depend on it
+    solver : ``"auto"``, ``"direct"``, ``"amg"`` or ``"dense"`` (see :mod:`micromacro.solver`)
+    rtol : relative residual of the conjugate-gradient solves
+    positions : particle centres, to sharpen the AMG near-null space (optional)
+    check : raise :class:`SingularNetworkError` if D_e is singular
+
+    Raises InputError for bad stiffnesses, a network without links, or a singular D_e.
+    """
+    kn, ks = check_stiffnesses(kn, ks)
+    if form not in FORMS:
+        raise InputError(f"form must be one of {FORMS}, got {form!r}")
+    if net.count == 0:
+        raise SingularNetworkError(
+            f"the network has no links at rint_ratio {net.rint_ratio:g}: use a larger rint_ratio or a denser packing")
+    t0 = time.perf_counter()
+    deg = net.degree
+    if fixed is None:
+        fixed = int(np.argmax(deg))
+    elif not 0 <= int(fixed) < net.n_particles:
+        raise InputError(f"fixed particle {fixed} out of range 0..{net.n_particles - 1}")
+    system = assemble(net, kn, ks, form)
+    t1 = time.perf_counter()
+    D, info = condense(system, int(fixed), solver=solver, rtol=rtol, positions=positions)
+    t2 = time.perf_counter()
+    if check:
+        _check_singular(D, kn, net)
+    ortho = elastic.orthotropic(D, volumetric_null=(kn == 0))
+    aniso = elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"])
+    D_aff = affine_stiffness(net, kn, ks)
+    aff_iso = elastic.isotropic_fit(D_aff)
+    stats = net.stats()
+    th = elastic.theory(kn, ks, stats["sum_length"], net.area, net.volume)
+    t3 = time.perf_counter()
+    phi = 4.0 * math.pi * net.n_particles * net.radius**3 / (3.0 * net.volume)
+    return Homogenization(
+        D=D, E=ortho["E"], nu=ortho["nu"], G=ortho["G"], anisotropy=aniso,
+        isotropic=elastic.isotropic_fit(D),
+        affine={"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
+        theory=th, links=stats,
+        input={"N": net.n_particles, "C": net.cell, "R": net.radius, "packing_fraction": phi,
+               "rint_ratio": net.rint_ratio, "kn": kn, "ks": ks,
+               "ks_kn": (ks / kn if kn > 0 else math.inf), "form": form, "fixed": int(fixed)},
+        timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
+        solver={"name": info.solver, "iterations": info.iterations, "residuals": info.residuals,
+                "pinned_dofs": info.pinned_dofs, **{f"t_{k}": v for k, v in info.timings.items()}},
+    )

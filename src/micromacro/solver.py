@@ -1,0 +1,180 @@
+"""Static condensation of the periodic cell onto the macroscopic strain DOFs.
+
+    V·D_e = K_EE − K_Eu K_uu⁺ K_uE
+
+K_uu is only positive *semi*definite: rigid translation, rattlers (no links),
+particles with one or two links, finite clusters, global mechanisms (e.g. the
+checkerboard of counter-rotating particles in a simple cubic lattice) and, with
+k_S = 0, every rotation are zero-energy modes. Because K is PSD, K_uu·v = 0 implies
+K_Eu·v = 0, so K_uu X = K_uE is consistent and D_e is the same for every solution X.
+How this module computes it, the same for every backend:
+
+1. One particle is supported (its three translations fixed, as in the paper); DOFs
+   whose diagonal is zero (rattlers, rotations when k_S = 0) are pinned to zero.
+   Pinned DOFs get an identity row and a zero right-hand side.
+2. The system is scaled symmetrically by diag(K)^(-1/2).
+3. A preconditioner P ≈ (K + δI)⁻¹ is built for the *shifted* matrix (δ = 1e-8 by
+   default), which is positive definite whatever the remaining null space.
+4. Conjugate gradients on the unshifted, consistent system, one run per strain
+   component, preconditioned by P. CG on a consistent PSD system converges to a
+   solution; components in the null space do not change D_e.
+5. D_e is evaluated variationally, V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX, whose error is
+   second order in the solver residual.
+
+Backends (``solver=``): ``"dense"`` (eigen-decomposition pseudo-inverse, exact
+minimum-norm solution, small systems only), ``"direct"`` (sparse LU of the shifted
+matrix as P: SciPy SuperLU), ``"amg"`` (PyAMG smoothed aggregation with rigid-body
+near-null space as P), ``"auto"`` (direct up to ``AUTO_DIRECT_MAX`` particles, AMG
+above). New backends register a preconditioner factory in ``PRECONDITIONERS``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .stiffness import StiffnessSystem
+
+__all__ = ["condense", "CondensationInfo", "PRECONDITIONERS", "AUTO_DIRECT_MAX"]
+
+#: ``solver="auto"`` uses the direct backend up to this many particles, AMG above
+AUTO_DIRECT_MAX = 3000
+
+
+@dataclass
+class CondensationInfo:
+    """What the solve did: backend, iterations per strain component, residuals, times."""
+
+    solver: str
+    pinned_dofs: int
+    iterations: list = field(default_factory=list)
+    residuals: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+
+def _dense_solve(A: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
+    """Minimum-norm solution by eigen-decomposition (reference backend, small systems)."""
+    a = A.toarray()
+    lam, vec = np.linalg.eigh(a)
+    keep = lam > 1e-10 * max(lam.max(), 1e-300)
+    return vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep, None])
+
+
+def _direct_preconditioner(A: sp.csr_matrix, shift: float, **_) -> spla.LinearOperator:
+    As = (A + shift * sp.identity(A.shape[0], format="csr")).tocsc()
+    lu = spla.splu(As, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                   options={"SymmetricMode": True})
+    return spla.LinearOperator(A.shape, matvec=lu.solve, matmat=lu.solve, dtype=np.float64)
+
+
+def _amg_preconditioner(A: sp.csr_matrix, shift: float, near_null: np.ndarray | None = None,
+                        blocksize: int = 6, **_) -> spla.LinearOperator:
+    import pyamg
+
+    As = (A + shift * sp.identity(A.shape[0], format="csr")).tocsr()
+    if blocksize > 1 and As.shape[0] % blocksize == 0:
+        As = As.tobsr(blocksize=(blocksize, blocksize))
+    ml = pyamg.smoothed_aggregation_solver(As, B=near_null, symmetry="symmetric", max_coarse=500)
+    return ml.aspreconditioner(cycle="V")
+
+
+#: backend name -> factory(A_scaled, shift, near_null=..., blocksize=...) -> LinearOperator ≈ (A + δI)⁻¹
+PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
+    "direct": _direct_preconditioner,
+    "amg": _amg_preconditioner,
+}
+
+
+def _rigid_modes(positions: np.ndarray | None, n: int) -> np.ndarray:
+    """(6N, 6) rigid-body modes: 3 translations, 3 rotations (u = e×x, φ = e)."""
+    B = np.zeros((n, 6, 6))
+    B[:, [0, 1, 2], [0, 1, 2]] = 1.0
+    x = np.zeros((n, 3)) if positions is None else positions - positions.mean(axis=0)
+    # rotation about e_k: u = e_k × x
+    B[:, 1, 3], B[:, 2, 3] = -x[:, 2], x[:, 1]
+    B[:, 0, 4], B[:, 2, 4] = x[:, 2], -x[:, 0]
+    B[:, 0, 5], B[:, 1, 5] = -x[:, 1], x[:, 0]
+    B[:, [3, 4, 5], [3, 4, 5]] = 1.0
+    return B.reshape(6 * n, 6)
+
+
+def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-10,
+             shift: float = 1e-8, maxiter: int = 2000, positions: np.ndarray | None = None,
+             ) -> tuple[np.ndarray, CondensationInfo]:
+    """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (see the module docstring).
+
+    ``fixed`` is the supported particle (three translations set to zero; D_e does not
+    depend on the choice). ``positions`` (optional) improve the AMG near-null space.
+    Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`.
+    """
+    t0 = time.perf_counter()
+    N = system.n_particles
+    K = system.K_uu.tocsr()
+    diag = K.diagonal().copy()
+    scale_ref = diag.max() if diag.size else 1.0
+    pinned = diag <= 1e-14 * scale_ref
+    if 0 <= fixed < N:
+        pinned[6 * fixed: 6 * fixed + 3] = True
+    free = ~pinned
+    d = np.where(free, diag, 1.0)
+    s = 1.0 / np.sqrt(d)
+    S_free = sp.diags(np.where(free, s, 0.0))
+    A = (S_free @ K @ S_free + sp.diags(pinned.astype(np.float64))).tocsr()
+    A.sum_duplicates()
+    rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
+    info = CondensationInfo(solver=solver, pinned_dofs=int(pinned.sum()))
+    if solver == "auto":
+        solver = "direct" if N <= AUTO_DIRECT_MAX else "amg"
+    info.solver = solver
+    t1 = time.perf_counter()
+    if solver == "dense":
+        Y = _dense_solve(A, rhs)
+        info.iterations = [0] * 6
+    else:
+        if solver not in PRECONDITIONERS:
+            raise ValueError(f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}")
+        near_null = None
+        if solver == "amg":
+            near_null = _rigid_modes(positions, N) / s[:, None]
+            near_null[pinned] = 0.0
+        P = PRECONDITIONERS[solver](A, shift, near_null=near_null, blocksize=6)
+        t_setup = time.perf_counter()
+        info.timings["setup"] = t_setup - t1
+        Y = np.zeros_like(rhs)
+        for c in range(rhs.shape[1]):
+            b = rhs[:, c]
+            bnorm = np.linalg.norm(b)
+            if bnorm == 0.0:
+                info.iterations.append(0)
+                continue
+            count = [0]
+
+            def _cb(_xk, count=count):
+                count[0] += 1
+
+            y, status = spla.cg(A, b, x0=P @ b, rtol=rtol, atol=0.0, maxiter=maxiter, M=P, callback=_cb)
+            Y[:, c] = y
+            info.iterations.append(count[0])
+            if status != 0:
+                res = np.linalg.norm(b - A @ y) / bnorm
+                warnings.warn(f"CG for strain component {c} stopped after {count[0]} iterations at relative "
+                              f"residual {res:.2e} (asked {rtol:g}); D_e may be inaccurate", RuntimeWarning,
+                              stacklevel=2)
+    t2 = time.perf_counter()
+    for c in range(rhs.shape[1]):
+        b = rhs[:, c]
+        bn = np.linalg.norm(b)
+        info.residuals.append(float(np.linalg.norm(b - A @ Y[:, c]) / bn) if bn else 0.0)
+    X = s[:, None] * Y  # back to unscaled DOFs; pinned entries are zero
+    X[pinned] = 0.0
+    KuE = system.K_uE
+    VD = system.K_EE - 2.0 * (X.T @ KuE) + X.T @ (system.K_uu @ X)
+    D = 0.5 * (VD + VD.T) / system.volume
+    info.timings.update(prepare=t1 - t0, solve=t2 - t1)
+    return D, info

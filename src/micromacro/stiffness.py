@@ -1,0 +1,164 @@
+"""Stiffness system of the periodic cell (eq. 2–4, 18–24).
+
+Degrees of freedom: six per particle, (u, φ) in the order u_x, u_y, u_z, φ_x, φ_y, φ_z
+(eq. 18–19), plus the six components of macroscopic strain
+E = {E_xx, E_yy, E_zz, γ_yz, γ_zx, γ_xy} as global DOFs (eq. 20–24).
+
+For a link i→j with image shift k (d = x_j + kC − x_i, L = |d|, n = d/L) the
+relative displacement of the two rigid arms at the contact point (link midpoint) is
+
+    Δ = u_j − u_i + [d/2]× (φ_i + φ_j) + G(kC)·E        ([a]× b = a × b)
+
+where G(s)·E = H(E)·s is the displacement jump across the periodic faces. Two forms
+of H(E) are implemented and give the same D_e (a skew H is a rigid rotation, which
+the particle rotations absorb):
+
+* ``"symmetric"``: H = ε(E), the symmetric strain tensor (ε_yz = γ_yz/2, ...);
+* ``"eq20"``: the paper's eq. (20): u gets E_xy·k_y·C, v gets E_yz·k_z·C, w gets E_zx·k_x·C.
+
+The link energy is ½ Δᵀ W Δ with W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)), which are the
+forces of eq. (3–4) (eq. 18's K^e = L Bᵀ D B with ε = Δ/L, times the bar area A).
+Assembly is vectorised over links; the particle block matrix K_uu is returned in
+BSR form with 6×6 blocks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .network import LinkNetwork
+
+__all__ = ["StiffnessSystem", "assemble", "strain_map", "link_stiffness", "FORMS"]
+
+FORMS = ("symmetric", "eq20")
+
+
+@dataclass(frozen=True, eq=False)
+class StiffnessSystem:
+    """K = [[K_uu, K_uE], [K_Eu, K_EE]] of the periodic cell.
+
+    K_uu : (6N, 6N) sparse BSR (6×6 blocks), particle DOFs
+    K_uE : (6N, 6) dense, coupling to the macroscopic strain (periodic links only)
+    K_EE : (6, 6) dense
+    volume : V = C³ (D_e = Schur complement / V)
+    """
+
+    K_uu: sp.bsr_matrix
+    K_uE: np.ndarray
+    K_EE: np.ndarray
+    volume: float
+    n_particles: int
+
+
+def strain_map(s: np.ndarray, form: str = "symmetric") -> np.ndarray:
+    """(m, 3, 6) matrices G(s) with H(E)·s = G(s)·E, Voigt E with engineering shear."""
+    if form not in FORMS:
+        raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+    s = np.asarray(s, dtype=np.float64).reshape(-1, 3)
+    g = np.zeros((s.shape[0], 3, 6))
+    sx, sy, sz = s[:, 0], s[:, 1], s[:, 2]
+    g[:, 0, 0] = sx
+    g[:, 1, 1] = sy
+    g[:, 2, 2] = sz
+    if form == "symmetric":
+        g[:, 1, 3] = 0.5 * sz
+        g[:, 2, 3] = 0.5 * sy
+        g[:, 0, 4] = 0.5 * sz
+        g[:, 2, 4] = 0.5 * sx
+        g[:, 0, 5] = 0.5 * sy
+        g[:, 1, 5] = 0.5 * sx
+    else:  # eq. (20)
+        g[:, 1, 3] = sz  # v gets E_yz k_z C
+        g[:, 2, 4] = sx  # w gets E_zx k_x C
+        g[:, 0, 5] = sy  # u gets E_xy k_y C
+    return g
+
+
+def link_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
+    """(m, 3, 3) link matrices W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)) (eq. 3–4)."""
+    n = net.normal
+    nn = n[:, :, None] * n[:, None, :]
+    w = (kn - ks) * nn
+    w[:, [0, 1, 2], [0, 1, 2]] += ks
+    return w * (net.area / net.length)[:, None, None]
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    """(m, 3, 3) matrices [a]× with [a]× b = a × b."""
+    s = np.zeros((a.shape[0], 3, 3))
+    s[:, 0, 1], s[:, 0, 2] = -a[:, 2], a[:, 1]
+    s[:, 1, 0], s[:, 1, 2] = a[:, 2], -a[:, 0]
+    s[:, 2, 0], s[:, 2, 1] = -a[:, 1], a[:, 0]
+    return s
+
+
+def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") -> StiffnessSystem:
+    """Assemble K = Bᵀ W B for the periodic cell (eq. 18, 24), vectorised over links."""
+    N, m = net.n_particles, net.count
+    W = link_stiffness(net, kn, ks)
+    S = _skew(0.5 * net.d)
+    WS = W @ S
+    StWS = np.swapaxes(S, 1, 2) @ WS
+    # Per-link 6×6 blocks with B_i = [-I, S], B_j = [I, S]:
+    #   K_ii = [[W, -WS], [-SᵀW, SᵀWS]], K_jj = [[W, WS], [SᵀW, SᵀWS]],
+    #   K_ij = [[-W, -WS], [SᵀW, SᵀWS]]
+    WSt = np.swapaxes(WS, 1, 2)  # SᵀW (W symmetric)
+    kij = np.empty((m, 6, 6))
+    kij[:, :3, :3] = -W
+    kij[:, :3, 3:] = -WS
+    kij[:, 3:, :3] = WSt
+    kij[:, 3:, 3:] = StWS
+    # diagonal blocks: sum over links of K_ii (at i) and K_jj (at j)
+    diag = np.zeros((N, 6, 6))
+    blk_i = np.empty((m, 6, 6))
+    blk_i[:, :3, :3] = W
+    blk_i[:, :3, 3:] = -WS
+    blk_i[:, 3:, :3] = -WSt
+    blk_i[:, 3:, 3:] = StWS
+    blk_j = blk_i.copy()
+    blk_j[:, :3, 3:] = WS
+    blk_j[:, 3:, :3] = WSt
+    flat = diag.reshape(N, 36)
+    bi, bj = blk_i.reshape(m, 36), blk_j.reshape(m, 36)
+    for c in range(36):
+        flat[:, c] = np.bincount(net.i, bi[:, c], minlength=N) + np.bincount(net.j, bj[:, c], minlength=N)
+    del blk_i, blk_j, bi, bj
+    # BSR assembly: N diagonal blocks, K_ij at (i, j), K_ijᵀ at (j, i); pairs are unique
+    rows = np.concatenate([np.arange(N), net.i, net.j])
+    cols = np.concatenate([np.arange(N), net.j, net.i])
+    order = np.lexsort((cols, rows))
+    data = np.concatenate([diag, kij, np.swapaxes(kij, 1, 2)])[order]
+    indptr = np.zeros(N + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=N), out=indptr[1:])
+    K_uu = sp.bsr_matrix((data, cols[order], indptr), shape=(6 * N, 6 * N))
+    # strain coupling, periodic links only
+    per = net.periodic
+    K_uE = np.zeros((N, 6, 6))
+    K_EE = np.zeros((6, 6))
+    if np.any(per):
+        G = strain_map(net.shift[per] * net.cell, form)
+        WG = W[per] @ G                      # (p, 3, 6)
+        SWG = np.swapaxes(S[per], 1, 2) @ WG  # (p, 3, 6)
+        ip, jp = net.i[per], net.j[per]
+        fi = np.concatenate([-WG, SWG], axis=1).reshape(-1, 36)  # B_iᵀ W G
+        fj = np.concatenate([WG, SWG], axis=1).reshape(-1, 36)   # B_jᵀ W G
+        flat = K_uE.reshape(N, 36)
+        for c in range(36):
+            flat[:, c] = np.bincount(ip, fi[:, c], minlength=N) + np.bincount(jp, fj[:, c], minlength=N)
+        K_EE = np.einsum("pki,pkj->ij", G, WG)
+    return StiffnessSystem(K_uu=K_uu, K_uE=K_uE.reshape(6 * N, 6), K_EE=K_EE, volume=net.volume, n_particles=N)
+
+
+def affine_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
+    """Affine (Voigt) bound of eq. (11): D_aff = (1/V) Σ A L [k_N N⊗N + k_S TᵀT].
+
+    Computed as (1/V) Σ G(d)ᵀ W G(d), i.e. the energy of Δ = ε·d for every link.
+    """
+    if net.count == 0:
+        return np.zeros((6, 6))
+    W = link_stiffness(net, kn, ks)
+    G = strain_map(net.d, "symmetric")
+    return np.einsum("pki,pkl,plj->ij", G, W, G) / net.volume

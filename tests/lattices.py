@@ -1,0 +1,57 @@
+"""Packings for the tests: lattices and small random dense packings (no generator needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from micromacro import Packing
+
+
+def simple_cubic(cells: int, radius: float = 1.0, offset: float = 0.3) -> Packing:
+    a = 2.0 * radius
+    g = np.arange(cells) * a
+    x, y, z = np.meshgrid(g, g, g, indexing="ij")
+    pos = np.c_[x.ravel(), y.ravel(), z.ravel()] + offset
+    return Packing(pos, cells * a, radius)
+
+
+def fcc(cells: int, radius: float = 1.0, offset: float = 0.3) -> Packing:
+    a = 2.0 * np.sqrt(2.0) * radius  # touching along face diagonals
+    base = np.array([[0, 0, 0], [0, 0.5, 0.5], [0.5, 0, 0.5], [0.5, 0.5, 0]])
+    g = np.arange(cells)
+    cx, cy, cz = np.meshgrid(g, g, g, indexing="ij")
+    corners = np.c_[cx.ravel(), cy.ravel(), cz.ravel()]
+    pos = ((corners[:, None, :] + base[None]) * a).reshape(-1, 3) + offset
+    return Packing(pos, cells * a, radius)
+
+
+def bcc(cells: int, radius: float = 1.0, offset: float = 0.3) -> Packing:
+    a = 4.0 * radius / np.sqrt(3.0)
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0.5]])
+    g = np.arange(cells)
+    cx, cy, cz = np.meshgrid(g, g, g, indexing="ij")
+    corners = np.c_[cx.ravel(), cy.ravel(), cz.ravel()]
+    pos = ((corners[:, None, :] + base[None]) * a).reshape(-1, 3) + offset
+    return Packing(pos, cells * a, radius)
+
+
+def random_dense(n: int, seed: int = 0, fraction: float = 0.60, radius: float = 1.0, steps: int = 300) -> Packing:
+    """Random points relaxed by steepest descent on harmonic overlaps (a test helper, not a generator)."""
+    rng = np.random.default_rng(seed)
+    C = (4.0 * np.pi * n * radius**3 / (3.0 * fraction)) ** (1.0 / 3.0)
+    x = rng.uniform(0, C, (n, 3))
+    for _ in range(steps):
+        tree = cKDTree(x, boxsize=C)
+        pairs = tree.query_pairs(2 * radius, output_type="ndarray")
+        if len(pairs) == 0:
+            break
+        d = x[pairs[:, 1]] - x[pairs[:, 0]]
+        d -= C * np.rint(d / C)
+        L = np.linalg.norm(d, axis=1)
+        f = ((2 * radius - L) / np.maximum(L, 1e-12))[:, None] * d * 0.5
+        disp = np.zeros_like(x)
+        np.add.at(disp, pairs[:, 1], f)
+        np.add.at(disp, pairs[:, 0], -f)
+        x = np.mod(x + 0.5 * disp, C)
+    return Packing(x, C, radius, {"protocol": "test-relaxation", "seed": seed})
