@@ -1,0 +1,189 @@
+"""Quality report of a periodic packing: density, contacts, links, isotropy, crystallinity.
+
+Everything the user needs to see that a packing is dense, jammed, amorphous and
+isotropic (issue 3, point 3):
+
+* packing fraction 4πNR³/(3C³) (the paper's Fig. 2);
+* contacts: pairs with gap L − 2R < ``gap_tol``·R (overlapping pairs included); mean
+  contact coordination with and without rattlers (particles left with fewer than 4
+  contacts, removed iteratively) and the rattler fraction; an isostatic jammed packing
+  has z ≈ 6 among non-rattlers;
+* links per particle m/N within L ≤ 2·R_int for each R_int/R (eq. 1; null when the cell
+  is too small for a unique minimum image, 4·R_int ≥ C);
+* largest overlap (units of R);
+* eigenvalues of the contact fabric tensor ⟨n⊗n⟩ (all 1/3 for an isotropic packing);
+* crystallinity: global Steinhardt Q6 over all neighbour bonds (≈ 0.575 for FCC, → 0
+  for amorphous packings, ~1/√bonds noise) and the share of crystal-like particles
+  (ten Wolde, Ruiz-Montero & Frenkel 1996): neighbours within ``q6_cutoff``·2R are
+  "connected" when their normalised q6 vectors have dot product > 0.7; a particle with
+  ≥ 7 connections is crystal-like.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .packing import Packing
+
+__all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "AMORPHOUS_Q6"]
+
+#: default contact gap tolerance, in units of R
+GAP_TOL = 1e-4
+#: a packing with global Q6 below this is called amorphous (FCC: 0.575); see tests
+AMORPHOUS_Q6 = 0.05
+
+try:  # SciPy >= 1.15
+    from scipy.special import sph_harm_y as _sph_harm_y
+
+    def _ylm(l: int, m: int, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        return _sph_harm_y(l, m, theta, phi)
+except ImportError:  # pragma: no cover - older SciPy
+    from scipy.special import sph_harm as _sph_harm
+
+    def _ylm(l: int, m: int, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        return _sph_harm(m, l, phi, theta)
+
+
+def _pairs(packing: Packing, cutoff: float):
+    """Pairs (i, j, branch vector d = x_j + kC − x_i) with |d| < cutoff, all images."""
+    x = np.array(packing.positions, dtype=np.float64)
+    C = packing.cell
+    if cutoff < 0.5 * C:
+        tree = cKDTree(x, boxsize=C)
+        pr = tree.query_pairs(cutoff, output_type="ndarray")
+        i, j = pr[:, 0].astype(np.int64), pr[:, 1].astype(np.int64)
+        d = x[j] - x[i]
+        d -= C * np.rint(d / C)
+        return i, j, d
+    m = int(math.ceil(cutoff / C))
+    r = np.arange(-m, m + 1, dtype=np.float64)
+    shifts = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    ii, jj = np.triu_indices(packing.n, 1)
+    d = (x[jj] - x[ii])[:, None, :] + shifts[None] * C
+    ok = np.einsum("pkc,pkc->pk", d, d) < cutoff * cutoff
+    p, k = np.nonzero(ok)
+    return ii[p], jj[p], d[p, k]
+
+
+def contacts(packing: Packing, gap_tol: float = GAP_TOL):
+    """Contacts (i, j, d): pairs with L < 2R + gap_tol·R (every periodic image)."""
+    R = packing.radius
+    return _pairs(packing, 2.0 * R + gap_tol * R)
+
+
+def rattlers(n: int, i: np.ndarray, j: np.ndarray, min_contacts: int = 4) -> np.ndarray:
+    """(n,) bool: particles with fewer than ``min_contacts`` contacts once the other
+    rattlers are removed (iterative pruning; d + 1 = 4 contacts are needed for a
+    frictionless sphere to be stable in 3D)."""
+    alive = np.ones(n, dtype=bool)
+    keep = np.ones(i.shape[0], dtype=bool)
+    while True:
+        deg = np.bincount(i[keep], minlength=n) + np.bincount(j[keep], minlength=n)
+        new = alive & (deg < min_contacts)
+        if not new.any():
+            return ~alive
+        alive &= ~new
+        keep &= alive[i] & alive[j]
+
+
+def bond_order(packing: Packing, cutoff: float = 1.2, threshold: float = 0.7,
+               min_connections: int = 7) -> dict:
+    """Global Q6 and share of crystal-like particles (ten Wolde et al. 1996).
+
+    Bonds join centres closer than ``cutoff``·2R (first shell). Returns global Q6,
+    mean local q6, the crystal-like fraction and the bond count.
+    """
+    n = packing.n
+    i, j, d = _pairs(packing, cutoff * 2.0 * packing.radius)
+    if i.size == 0:
+        return {"Q6_global": None, "q6_local_mean": None, "crystal_fraction": None, "bonds": 0}
+    r = np.linalg.norm(d, axis=1)
+    theta = np.arccos(np.clip(d[:, 2] / r, -1.0, 1.0))
+    phi = np.arctan2(d[:, 1], d[:, 0])
+    # m = 0..6; Y_{6,-m} = (-1)^m conj(Y_{6m}) and the bond j→i has Y(−d) = (−1)^6 Y(d) = Y(d)
+    y = np.stack([_ylm(6, m, theta, phi) for m in range(7)], axis=1)  # (bonds, 7)
+    w = np.array([1.0] + [2.0] * 6)  # weights folding the negative m
+    total = y.sum(axis=0) / i.size
+    Q6 = math.sqrt(4.0 * math.pi / 13.0 * float(np.sum(w * np.abs(total) ** 2)))
+    nb = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    q = np.zeros((n, 7), dtype=np.complex128)
+    for m in range(7):
+        q[:, m] = (np.bincount(i, weights=y[:, m].real, minlength=n)
+                   + np.bincount(j, weights=y[:, m].real, minlength=n)
+                   + 1j * (np.bincount(i, weights=y[:, m].imag, minlength=n)
+                           + np.bincount(j, weights=y[:, m].imag, minlength=n)))
+    has = nb > 0
+    q[has] /= nb[has, None]
+    norm2 = np.sum(w * np.abs(q) ** 2, axis=1)
+    q6_local = np.sqrt(4.0 * math.pi / 13.0 * norm2)
+    qn = np.zeros_like(q)
+    qn[has] = q[has] / np.sqrt(norm2[has])[:, None]
+    dot = np.sum(w * (qn[i] * np.conj(qn[j])).real, axis=1)
+    conn = dot > threshold
+    nconn = np.bincount(i[conn], minlength=n) + np.bincount(j[conn], minlength=n)
+    return {
+        "Q6_global": Q6,
+        "q6_local_mean": float(q6_local[has].mean()),
+        "crystal_fraction": float(np.mean(nconn >= min_connections)),
+        "bonds": int(i.size),
+        "cutoff_2R": cutoff,
+        "dot_threshold": threshold,
+        "min_connections": min_connections,
+    }
+
+
+def _links_per_particle(packing: Packing, rint_ratio: float):
+    """m/N with L ≤ 2·R_int, counted without storing links; None if 4·R_int ≥ C."""
+    reach = 2.0 * rint_ratio * packing.radius
+    if not reach < 0.5 * packing.cell:
+        return None
+    tree = cKDTree(packing.positions, boxsize=packing.cell)
+    pairs = (int(tree.count_neighbors(tree, reach)) - packing.n) // 2
+    return pairs / packing.n
+
+
+def quality_report(packing: Packing, gap_tol: float = GAP_TOL,
+                   rint_ratios: tuple[float, ...] = (1.05, 1.3, 1.6, 5.0),
+                   q6_cutoff: float = 1.2) -> dict:
+    """JSON-ready quality report of ``packing`` (see the module docstring).
+
+    ``gap_tol``: contact gap tolerance in units of R; ``rint_ratios``: R_int/R values
+    for the link counts; ``q6_cutoff``: bond cutoff for Q6 in units of 2R.
+    """
+    n, R = packing.n, packing.radius
+    i, j, d = contacts(packing, gap_tol)
+    L = np.linalg.norm(d, axis=1)
+    nc = int(i.size)
+    ratt = rattlers(n, i, j)
+    keep = ~ratt[i] & ~ratt[j]
+    n_nr = int(n - ratt.sum())
+    z_all = 2.0 * nc / n
+    z_nr = 2.0 * int(keep.sum()) / n_nr if n_nr else 0.0
+    overlap = float(max(0.0, (2.0 * R - L.min()) / R)) if nc else 0.0
+    if nc:
+        nrm = d / L[:, None]
+        fabric = nrm.T @ nrm / nc
+        eig = np.linalg.eigvalsh(fabric).tolist()
+    else:
+        eig = [None, None, None]
+    report = {
+        "n": n,
+        "cell": packing.cell,
+        "radius": R,
+        "packing_fraction": packing.packing_fraction,
+        "gap_tol_R": gap_tol,
+        "contacts": nc,
+        "coordination_all": z_all,
+        "coordination_nonrattlers": z_nr,
+        "rattler_fraction": float(ratt.mean()),
+        "isostatic_nonrattlers": 6.0 * (1.0 - 1.0 / n_nr) if n_nr else None,
+        "links_per_particle": {f"{r:g}": _links_per_particle(packing, r) for r in rint_ratios},
+        "max_overlap_R": overlap,
+        "fabric_eigenvalues": eig,
+        "crystallinity": bond_order(packing, cutoff=q6_cutoff),
+        "meta": {k: v for k, v in packing.meta.items() if isinstance(v, (str, int, float, bool, type(None), dict))},
+    }
+    return report
