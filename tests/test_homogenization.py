@@ -1,0 +1,247 @@
+"""Physics of the homogenization core against exactly known results and invariances."""
+
+import math
+
+import numpy as np
+import pytest
+
+import micromacro as mm
+from micromacro import elastic
+from micromacro.network import links
+from micromacro.stiffness import affine_stiffness
+
+from .lattices import bcc, fcc, random_dense, simple_cubic
+
+
+def rel(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+@pytest.fixture(scope="module")
+def dense300():
+    return random_dense(300, seed=3)
+
+
+@pytest.mark.parametrize("cells", [3, 4, 5])
+@pytest.mark.parametrize("ks", [0.0, 0.2, 1.0, 3.0])
+def test_simple_cubic_equals_affine_and_hand_values(cells, ks):
+    p = simple_cubic(cells)
+    net = links(p, 1.05)
+    assert net.count == 3 * cells**3
+    kn = 1.0
+    if ks == 0.0:  # SC without shear springs cannot carry shear: singular, reported
+        with pytest.raises(mm.SingularNetworkError, match="shear"):
+            mm.homogenize(net, kn, ks)
+        return
+    res = mm.homogenize(net, kn, ks)
+    assert rel(res.D, res.affine["D"]) < 1e-10
+    A, L, Vp = math.pi, 2.0, 8.0
+    expected = np.zeros((6, 6))
+    expected[[0, 1, 2], [0, 1, 2]] = A * L * kn / Vp
+    expected[[3, 4, 5], [3, 4, 5]] = A * L * ks / (2 * Vp)
+    assert rel(res.D, expected) < 1e-10
+
+
+def test_simple_cubic_checkerboard_mechanism_even_cells():
+    """Even SC lattice: counter-rotating checkerboard is a global zero mode of K_uu."""
+    p = simple_cubic(4)
+    net = links(p, 1.05)
+    from micromacro.stiffness import assemble
+    K = assemble(net, 1.0, 0.3).K_uu.toarray()
+    phi = np.zeros((p.n, 6))
+    idx = np.rint(p.positions / 2.0 - 0.15).astype(int)
+    phi[:, 5] = (-1.0) ** idx.sum(axis=1)  # rotation about z, alternating
+    v = phi.ravel()
+    assert abs(v @ K @ v) < 1e-12 * np.abs(K).max() * v @ v
+    for solver in ("dense", "direct", "amg"):
+        res = mm.homogenize(net, 1.0, 0.3, solver=solver)
+        assert np.all(np.isfinite(res.D))
+        assert rel(res.D, res.affine["D"]) < 1e-10
+
+
+@pytest.mark.parametrize("lattice,rint", [(fcc, 1.05), (fcc, 1.5), (bcc, 1.05), (bcc, 1.2)])
+@pytest.mark.parametrize("ks", [0.0, 0.25, 2.0])
+def test_centrosymmetric_lattices_equal_affine(lattice, rint, ks):
+    p = lattice(3)
+    net = links(p, rint)
+    if lattice is bcc and rint == 1.05 and ks == 0.0:
+        # nearest neighbours along <111> only: central springs cannot resist e_xx - e_yy
+        with pytest.raises(mm.SingularNetworkError, match="normal"):
+            mm.homogenize(net, 1.0, ks)
+        return
+    res = mm.homogenize(net, 1.0, ks)
+    assert rel(res.D, res.affine["D"]) < 1e-10
+
+
+def test_eq20_and_symmetric_forms_agree(dense300):
+    net = links(dense300, 1.3)
+    for ks in (0.0, 0.2, 1.0, 5.0):
+        a = mm.homogenize(net, 1.0, ks, form="symmetric").D
+        b = mm.homogenize(net, 1.0, ks, form="eq20").D
+        assert rel(a, b) < 1e-10
+
+
+@pytest.mark.parametrize("rint", [1.05, 1.6])
+@pytest.mark.parametrize("ks", [0.0, 0.1, 1.0, 10.0])
+def test_affine_is_upper_bound(dense300, rint, ks):
+    net = links(dense300, rint)
+    res = mm.homogenize(net, 1.0, ks)
+    lam = np.linalg.eigvalsh(res.affine["D"] - res.D)
+    assert lam.min() > -1e-10 * np.abs(res.D).max()
+    assert lam.max() > 1e-3 * np.abs(res.D).max()  # random packing: strictly below affine
+
+
+def test_solvers_agree_with_dense_pseudoinverse(dense300):
+    net = links(dense300, 1.3)
+    ref = mm.homogenize(net, 1.0, 0.3, solver="dense").D
+    for solver in ("direct", "amg"):
+        D = mm.homogenize(net, 1.0, 0.3, solver=solver, positions=dense300.positions).D
+        assert rel(D, ref) < 1e-9
+
+
+def test_translation_relabelling_and_fixed_particle_invariance(dense300):
+    p = dense300
+    ref = mm.homogenize(links(p, 1.3), 1.0, 0.4).D
+    moved = p.translated([0.37 * p.cell, -1.3, 2.9])
+    assert rel(mm.homogenize(links(moved, 1.3), 1.0, 0.4).D, ref) < 1e-10
+    perm = np.random.default_rng(0).permutation(p.n)
+    relabelled = mm.Packing(p.positions[perm], p.cell, p.radius)
+    assert rel(mm.homogenize(links(relabelled, 1.3), 1.0, 0.4).D, ref) < 1e-10
+    for fixed in (0, 17, p.n - 1):
+        assert rel(mm.homogenize(links(p, 1.3), 1.0, 0.4, fixed=fixed).D, ref) < 1e-10
+
+
+def voigt_rotate(D, R):
+    """Rotate a Voigt stiffness (engineering shear) by the rotation matrix R."""
+    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    C = np.zeros((3, 3, 3, 3))
+    for I, (i, j) in enumerate(pairs):
+        for J, (k, l) in enumerate(pairs):
+            for a, b in {(i, j), (j, i)}:
+                for c, d in {(k, l), (l, k)}:
+                    C[a, b, c, d] = D[I, J]
+    Cr = np.einsum("ai,bj,ck,dl,ijkl->abcd", R, R, R, R, C)
+    return np.array([[Cr[i, j, k, l] for (k, l) in pairs] for (i, j) in pairs])
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_rotation_by_90_degrees_permutes_D(dense300, axis):
+    p = dense300
+    R = np.zeros((3, 3))
+    a, b = [k for k in range(3) if k != axis]
+    R[axis, axis] = 1.0
+    R[a, b], R[b, a] = -1.0, 1.0
+    rotated = mm.Packing(p.positions @ R.T, p.cell, p.radius)
+    D = mm.homogenize(links(p, 1.3), 1.0, 0.2).D
+    Dr = mm.homogenize(links(rotated, 1.3), 1.0, 0.2).D
+    assert rel(Dr, voigt_rotate(D, R)) < 1e-10
+    assert rel(Dr, D) > 1e-4  # the random packing is not exactly isotropic: the test can tell
+
+
+def _hole(p, rint, keep):
+    """Remove all particles linked to a chosen site except the ``keep`` nearest; return base, site."""
+    site = p.positions[0] + 0.3
+    d = p.positions - site
+    d -= p.cell * np.rint(d / p.cell)
+    dist = np.linalg.norm(d, axis=1)
+    near = np.argsort(dist)
+    within = near[dist[near] <= 2 * rint * p.radius + 1e-9]
+    drop = within[keep:]
+    # also the kept ones must not be too close to the site
+    base = mm.Packing(np.delete(p.positions, drop, axis=0), p.cell, p.radius)
+    return base, site
+
+
+@pytest.mark.parametrize("keep", [0, 1, 2])
+def test_rattler_and_one_or_two_link_particles_leave_D_unchanged(dense300, keep):
+    rint = 1.05
+    base, site = _hole(dense300, rint, keep)
+    with_site = mm.Packing(np.vstack([base.positions, site]), base.cell, base.radius)
+    net = links(with_site, rint)
+    assert net.degree[-1] == keep
+    for ks in (0.0, 0.3):
+        D0 = mm.homogenize(links(base, rint), 1.0, ks).D
+        D1 = mm.homogenize(net, 1.0, ks).D
+        if keep == 2 and ks > 0:
+            # two links with shear springs make a stiff strut between the neighbours:
+            # D_e changes, but the remaining zero mode (rotation about the axis through
+            # both contact points) must not spoil the solve
+            assert np.all(np.isfinite(D1)) and 1e-8 < rel(D1, D0) < 0.05
+        else:  # rattler, one link, or two central bars (a planar mechanism): no energy
+            assert rel(D1, D0) < 1e-10
+
+
+def test_affine_isotropic_fit_reproduces_theory_exactly(dense300):
+    for rint in (1.05, 1.6):
+        net = links(dense300, rint)
+        for kn, ks in ((1.0, 0.0), (1.0, 0.3), (2.0, 7.0), (0.0, 1.0)):
+            D = affine_stiffness(net, kn, ks)
+            iso = elastic.isotropic_fit(D)
+            th = elastic.theory(kn, ks, net.length.sum(), net.area, net.volume)
+            assert iso["nu"] == pytest.approx(th["nu"], rel=1e-12, abs=1e-12)
+            assert iso["E"] == pytest.approx(th["E"], rel=1e-12, abs=1e-12)
+
+
+def test_affine_voigt_matches_tensor_form_of_eq11(dense300):
+    """Eq. (11) with N = n⊗n and T = n·I_S − n⊗n⊗n, contracted literally."""
+    net = links(dense300, 1.3)
+    kn, ks = 1.0, 0.3
+    d = np.eye(3)
+    IS = 0.5 * (np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d))
+    C = np.zeros((3, 3, 3, 3))
+    for n, L in zip(net.normal, net.length):
+        N = np.outer(n, n)
+        T = np.einsum("i,ijkl->jkl", n, IS) - np.einsum("i,j,k->ijk", n, n, n)
+        C += net.area * L * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
+    C /= net.volume
+    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    Dt = np.array([[C[i, j, k, l] for (k, l) in pairs] for (i, j) in pairs])
+    assert rel(affine_stiffness(net, kn, ks), Dt) < 1e-12
+
+
+def test_large_interaction_radius_matches_theory():
+    p = random_dense(400, seed=5)
+    net = links(p, 3.0)
+    for ks in (0.05, 0.3, 1.0):
+        res = mm.homogenize(net, 1.0, ks)
+        assert abs(res.nu_mean - (1 - ks) / (4 + ks)) < 0.02
+        assert abs(res.isotropic["nu"] - (1 - ks) / (4 + ks)) < 0.02
+
+
+def test_kn_zero_limit():
+    p = random_dense(300, seed=3)
+    res = mm.homogenize(links(p, 1.3), 0.0, 1.0)
+    assert np.allclose(res.nu, -1.0) and np.allclose(res.E, 0.0)
+    assert np.all(res.G > 0)
+    assert res.isotropic["nu"] == pytest.approx(-1.0, abs=1e-8)
+    # continuity: a tiny kn gives nearly the same shear moduli
+    near = mm.homogenize(links(p, 1.3), 1e-7, 1.0)
+    assert np.allclose(near.G, res.G, rtol=1e-4)
+    assert np.allclose(near.nu, -1.0, atol=1e-3)
+
+
+def test_isotropic_material_constants_roundtrip():
+    E, nu = 3.0, 0.2
+    lam, mu = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+    D = np.zeros((6, 6))
+    D[:3, :3] = lam
+    D[[0, 1, 2], [0, 1, 2]] += 2 * mu
+    D[[3, 4, 5], [3, 4, 5]] = mu
+    o = elastic.orthotropic(D)
+    assert np.allclose(o["E"], E) and np.allclose(o["nu"], nu) and np.allclose(o["G"], mu)
+    a = elastic.anisotropy(D, o["E"], o["nu"], o["G"])
+    assert all(abs(v) < 1e-12 for v in a.values())
+    iso = elastic.isotropic_fit(D)
+    assert iso["E"] == pytest.approx(E) and iso["nu"] == pytest.approx(nu)
+    # an orthotropic compliance: nu_ij = -C_ji / C_ii
+    C = np.linalg.inv(D)
+    C[1, 0] = C[0, 1] = -0.05
+    o2 = elastic.orthotropic(np.linalg.inv(C))
+    assert o2["nu"][0] == pytest.approx(0.05 / C[0, 0])
+
+
+def test_floppy_network_is_reported():
+    p = random_dense(200, seed=2, fraction=0.3)
+    net = links(p, 1.0)
+    with pytest.raises(mm.SingularNetworkError, match="larger rint_ratio"):
+        mm.homogenize(net, 1.0, 0.2)
