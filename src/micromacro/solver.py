@@ -44,7 +44,7 @@ from .stiffness import StiffnessSystem
 __all__ = ["condense", "CondensationInfo", "PRECONDITIONERS", "AUTO_DIRECT_MAX"]
 
 #: ``solver="auto"`` uses the direct backend up to this many particles, AMG above
-AUTO_DIRECT_MAX = 3000
+AUTO_DIRECT_MAX = 300
 
 
 @dataclass
@@ -80,7 +80,7 @@ def _amg_preconditioner(A: sp.csr_matrix, shift: float, near_null: np.ndarray | 
     As = (A + shift * sp.identity(A.shape[0], format="csr")).tocsr()
     if blocksize > 1 and As.shape[0] % blocksize == 0:
         As = As.tobsr(blocksize=(blocksize, blocksize))
-    ml = pyamg.smoothed_aggregation_solver(As, B=near_null, symmetry="symmetric", max_coarse=500)
+    ml = pyamg.smoothed_aggregation_solver(As, B=near_null, symmetry="symmetric", max_coarse=120)
     return ml.aspreconditioner(cycle="V")
 
 
