@@ -12,6 +12,7 @@ choice); everything else that is not a valid equal-sphere packing raises
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -202,6 +203,8 @@ def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None
     for key, value in meta.items():
         if key in ("n", "source"):
             continue
+        if isinstance(value, (dict, list, tuple, bool)) or value is None:
+            value = json.dumps(value, sort_keys=True, default=str)
         lines.append(f"# {key}: {value}")
     body = np.empty((packing.n, 4))
     body[:, :3] = packing.positions

@@ -104,7 +104,7 @@ def _rigid_modes(positions: np.ndarray | None, n: int) -> np.ndarray:
     return B.reshape(6 * n, 6)
 
 
-def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-10,
+def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-8,
              shift: float = 1e-8, maxiter: int = 2000, positions: np.ndarray | None = None,
              ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (see the module docstring).
