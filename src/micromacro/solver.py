@@ -66,25 +66,32 @@ def _dense_solve(A: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
     return vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep, None])
 
 
-def _direct_preconditioner(A: sp.csr_matrix, shift: float, **_) -> spla.LinearOperator:
-    As = (A + shift * sp.identity(A.shape[0], format="csr")).tocsc()
+def _direct_preconditioner(A: sp.bsr_matrix, shift: float, **_) -> spla.LinearOperator:
+    As = (A.tocsr() + shift * sp.identity(A.shape[0], format="csr")).tocsc()
     lu = spla.splu(As, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                    options={"SymmetricMode": True})
     return spla.LinearOperator(A.shape, matvec=lu.solve, matmat=lu.solve, dtype=np.float64)
 
 
-def _amg_preconditioner(A: sp.csr_matrix, shift: float, near_null: np.ndarray | None = None,
-                        blocksize: int = 6, **_) -> spla.LinearOperator:
+def _amg_preconditioner(A: sp.bsr_matrix, shift: float, near_null: np.ndarray | None = None,
+                        **_) -> spla.LinearOperator:
+    """PyAMG smoothed aggregation on 6×6 blocks, rigid-body near-null space, block Gauss–Seidel.
+
+    Forward/backward block Gauss–Seidel keeps the V-cycle symmetric at half the cost of
+    symmetric sweeps; ``improve_candidates=None`` because the rigid-body modes are exact
+    near-null vectors (both measured in benchmarks/bench_homogenize.py's set-up).
+    """
     import pyamg
 
-    As = (A + shift * sp.identity(A.shape[0], format="csr")).tocsr()
-    if blocksize > 1 and As.shape[0] % blocksize == 0:
-        As = As.tobsr(blocksize=(blocksize, blocksize))
-    ml = pyamg.smoothed_aggregation_solver(As, B=near_null, symmetry="symmetric", max_coarse=120)
+    As = _scaled_bsr(A, np.ones(A.shape[0]), np.full(A.shape[0], shift))
+    ml = pyamg.smoothed_aggregation_solver(
+        As, B=near_null, symmetry="symmetric", max_coarse=120, improve_candidates=None,
+        presmoother=("block_gauss_seidel", {"sweep": "forward"}),
+        postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
     return ml.aspreconditioner(cycle="V")
 
 
-#: backend name -> factory(A_scaled, shift, near_null=..., blocksize=...) -> LinearOperator ≈ (A + δI)⁻¹
+#: backend name -> factory(A_scaled_bsr, shift, near_null=...) -> LinearOperator ≈ (A + δI)⁻¹
 PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
     "direct": _direct_preconditioner,
     "amg": _amg_preconditioner,
@@ -104,7 +111,22 @@ def _rigid_modes(positions: np.ndarray | None, n: int) -> np.ndarray:
     return B.reshape(6 * n, 6)
 
 
-def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-8,
+def _scaled_bsr(K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray) -> sp.bsr_matrix:
+    """diag(s)·K·diag(s) + diag(add_diag) for a BSR matrix with all diagonal blocks present."""
+    R, Cb = K.blocksize
+    nb = K.shape[0] // R
+    indptr, indices = K.indptr, K.indices
+    rows = np.repeat(np.arange(nb), np.diff(indptr))
+    sb = s.reshape(nb, R)
+    data = K.data * sb[rows][:, :, None] * sb[indices][:, None, :]
+    is_diag = np.flatnonzero(rows == indices)
+    if len(is_diag) != nb:
+        raise ValueError("every particle must have a diagonal block")
+    data[is_diag[:, None], np.arange(R), np.arange(R)] += add_diag.reshape(nb, R)
+    return sp.bsr_matrix((data, indices, indptr), shape=K.shape)
+
+
+def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-7,
              shift: float = 1e-8, maxiter: int = 2000, positions: np.ndarray | None = None,
              ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (see the module docstring).
@@ -115,18 +137,15 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
     """
     t0 = time.perf_counter()
     N = system.n_particles
-    K = system.K_uu.tocsr()
-    diag = K.diagonal().copy()
+    K = system.K_uu
+    diag = K.diagonal()
     scale_ref = diag.max() if diag.size else 1.0
     pinned = diag <= 1e-14 * scale_ref
     if 0 <= fixed < N:
         pinned[6 * fixed: 6 * fixed + 3] = True
     free = ~pinned
-    d = np.where(free, diag, 1.0)
-    s = 1.0 / np.sqrt(d)
-    S_free = sp.diags(np.where(free, s, 0.0))
-    A = (S_free @ K @ S_free + sp.diags(pinned.astype(np.float64))).tocsr()
-    A.sum_duplicates()
+    s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
+    A = _scaled_bsr(K, np.where(free, s, 0.0), pinned.astype(np.float64))
     rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
     info = CondensationInfo(solver=solver, pinned_dofs=int(pinned.sum()))
     if solver == "auto":
@@ -143,7 +162,7 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         if solver == "amg":
             near_null = _rigid_modes(positions, N) / s[:, None]
             near_null[pinned] = 0.0
-        P = PRECONDITIONERS[solver](A, shift, near_null=near_null, blocksize=6)
+        P = PRECONDITIONERS[solver](A, shift, near_null=near_null)
         t_setup = time.perf_counter()
         info.timings["setup"] = t_setup - t1
         Y = np.zeros_like(rhs)
