@@ -19,16 +19,30 @@ Three lines in a notebook::
 
 from ._version import __version__
 from .errors import InputError, SingularNetworkError
+from .homogenization import Homogenization, homogenize
 from .network import LinkNetwork, links
 from .packing import Packing, read_packing, write_packing
+
+# Stages with heavy imports (Numba, Dask, matplotlib) load on first use.
+_LAZY = {
+    "pack": ("compaction", "pack"),
+    "quality_report": ("quality", "quality_report"),
+    "load_study": ("studies", "load_study"),
+    "run_study": ("studies", "run_study"),
+    "calibrate": ("calibration", "calibrate"),
+}
 
 __all__ = [
     "__version__", "InputError", "SingularNetworkError",
     "Packing", "read_packing", "write_packing", "LinkNetwork", "links",
+    "Homogenization", "homogenize", *_LAZY,
 ]
 
-try:  # stages that are built later; keep the package importable meanwhile
-    from .homogenization import Homogenization, homogenize  # noqa: F401
-    __all__ += ["Homogenization", "homogenize"]
-except ImportError:  # pragma: no cover
-    pass
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(f".{module}", __name__), attr)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

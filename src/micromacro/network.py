@@ -142,6 +142,9 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
     keep = length <= reach  # guard cKDTree's floating-point edge
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
+    if len(length) and length.min() < 1e-9 * C:
+        k = int(np.argmin(length))
+        raise InputError(f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres")
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     return LinkNetwork(
         i=i, j=j, shift=shift.astype(np.int8), d=d, length=length, normal=normal,
