@@ -50,11 +50,12 @@ OVERLAP_TOLERANCE = 1e-4
 PROTOCOLS: dict[str, dict[str, Any]] = {
     "jam": {
         "phi_start": 0.70,       # initial random fraction (must exceed jamming)
-        "overlap_target": 2e-6,  # target mean contact overlap / R at the end
+        "overlap_target": 5e-6,  # target mean contact overlap / R at the end
         "max_overlap": OVERLAP_TOLERANCE,
         "fraction_margin": 1e-6,  # diameter inflation for the zero-overlap fraction mode
+        "decompress": 0.1,       # each round aims at this factor times the current overlap
         "skin": 0.3,             # Verlet skin / R
-        "ftol": 1e-9,            # FIRE stop: max |F| (force unit k·R)
+        "ftol_rel": 1e-2,        # FIRE stop in the search rounds, relative to the aimed overlap
         "max_steps": 2_000_000,  # FIRE steps per minimisation
         "max_rounds": 60,        # rescale/re-minimise rounds in the search of jamming
     },
@@ -177,10 +178,93 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st):
 # Verlet lists
 # ---------------------------------------------------------------------------
 
+@njit(cache=False)
+def _cell_pairs(x, L, cutoff, cap):
+    """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff).
+
+    Returns (count, pi, pj, sh); count = -needed if ``cap`` was too small."""
+    n = x.shape[0]
+    nc = int(L / cutoff)
+    cs = L / nc
+    ncell = nc * nc * nc
+    head = np.full(ncell, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    cidx = np.empty((n, 3), np.int64)
+    for a in range(n - 1, -1, -1):
+        cx = min(int(x[a, 0] / cs), nc - 1)
+        cy = min(int(x[a, 1] / cs), nc - 1)
+        cz = min(int(x[a, 2] / cs), nc - 1)
+        cidx[a, 0] = cx
+        cidx[a, 1] = cy
+        cidx[a, 2] = cz
+        c = (cx * nc + cy) * nc + cz
+        nxt[a] = head[c]
+        head[c] = a
+    pi = np.empty(cap, np.int64)
+    pj = np.empty(cap, np.int64)
+    sh = np.empty((cap, 3), np.float64)
+    c2 = cutoff * cutoff
+    cnt = 0
+    for a in range(n):
+        ax = cidx[a, 0]
+        ay = cidx[a, 1]
+        az = cidx[a, 2]
+        for ox in range(-1, 2):
+            bx = ax + ox
+            sx = 0.0
+            if bx < 0:
+                bx += nc
+                sx = -1.0
+            elif bx >= nc:
+                bx -= nc
+                sx = 1.0
+            for oy in range(-1, 2):
+                by = ay + oy
+                sy = 0.0
+                if by < 0:
+                    by += nc
+                    sy = -1.0
+                elif by >= nc:
+                    by -= nc
+                    sy = 1.0
+                for oz in range(-1, 2):
+                    bz = az + oz
+                    sz = 0.0
+                    if bz < 0:
+                        bz += nc
+                        sz = -1.0
+                    elif bz >= nc:
+                        bz -= nc
+                        sz = 1.0
+                    b = head[(bx * nc + by) * nc + bz]
+                    while b >= 0:
+                        if b > a:
+                            dx = x[b, 0] + sx * L - x[a, 0]
+                            dy = x[b, 1] + sy * L - x[a, 1]
+                            dz = x[b, 2] + sz * L - x[a, 2]
+                            if dx * dx + dy * dy + dz * dz < c2:
+                                if cnt < cap:
+                                    pi[cnt] = a
+                                    pj[cnt] = b
+                                    sh[cnt, 0] = sx
+                                    sh[cnt, 1] = sy
+                                    sh[cnt, 2] = sz
+                                cnt += 1
+                        b = nxt[b]
+    if cnt > cap:
+        return -cnt, pi, pj, sh
+    return cnt, pi, pj, sh
+
 def _pairs(x: np.ndarray, L: float, cutoff: float):
     """Pairs (i, j, image shift) with |x_j + kL − x_i| < cutoff; x is wrapped in place."""
     np.mod(x, L, out=x)
     x[x >= L] = 0.0
+    if cutoff * 3.0 <= L:
+        cap = int(1.3 * x.shape[0] * 0.75 * cutoff**3 / 2.0) + 64
+        cnt, pi, pj, sh = _cell_pairs(x, L, cutoff, cap)
+        if cnt < 0:
+            cnt, pi, pj, sh = _cell_pairs(x, L, cutoff, -cnt)
+        return pi[:cnt].copy(), pj[:cnt].copy(), sh[:cnt].copy()
     if cutoff < 0.5 * L:
         tree = cKDTree(x, boxsize=L, balanced_tree=False, compact_nodes=False)
         pr = tree.query_pairs(cutoff, output_type="ndarray")
@@ -221,6 +305,7 @@ class _System:
         self.F = np.zeros_like(self.x)
         self.pairs = None
         self.total_steps = 0
+        self.rebuilds = 0
 
     def rescale(self, phi_old: float, phi_new: float) -> None:
         s = (phi_old / phi_new) ** (1.0 / 3.0)
@@ -229,6 +314,7 @@ class _System:
         self.pairs = None
 
     def _rebuild(self, diam: float) -> None:
+        self.rebuilds += 1
         self.pairs = _pairs(self.x, self.L, diam + self.skin)
         self.ref = self.x.copy()
 
@@ -381,79 +467,97 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     """Jamming search (see module docstring); returns positions, cell, info (R = 1)."""
     diam = 2.0
     target = float(opts["overlap_target"])
-    ftol = float(opts["ftol"])
+    ftol_rel = float(opts["ftol_rel"])
+    ftol = ftol_rel * target
     max_steps = int(opts["max_steps"])
+    max_ov = float(opts["max_overlap"])
     phi = float(opts["phi_start"])
     sysm = _random_start(n, seed, phi, opts)
     bar = _bar(progress, n)
-    # jammed/unjammed decision: mean overlap far above the force tolerance
-    jam_thresh = max(20.0 * ftol, 1e-3 * target)
     lo = None   # highest unjammed phi seen
-    hi = None   # (phi, mean_overlap) of lowest jammed state
+    hi = None   # (phi, mean_overlap) of the lowest jammed state
     prev = None
     best = None
     rounds = 0
-    res = sysm.minimize(diam, ftol, max_steps)
+    aim = 3e-2  # typical mean overlap at phi_start = 0.70
+    cur_ftol = max(ftol, ftol_rel * aim)
+    res = sysm.minimize(diam, cur_ftol, max_steps)
     while True:
         rounds += 1
-        jammed = res["mean_overlap"] > jam_thresh
+        # jammed/unjammed decision: mean overlap far above what the force tolerance leaves
+        jammed = res["mean_overlap"] > max(5.0 * cur_ftol, 1e-2 * target)
         if bar is not None:
             bar.update(1)
-            bar.set_postfix_str(f"phi={phi:.5f} overlap={res['mean_overlap']:.2e} steps={sysm.total_steps}")
+            bar.set_postfix_str(f"phi={phi:.5f} overlap={res['mean_overlap']:.2e} "
+                                f"residual={cur_ftol:.0e} steps={sysm.total_steps}")
+        if rounds >= int(opts["max_rounds"]):
+            break
+        new = None
         if jammed:
-            ok = (0.5 * target <= res["mean_overlap"] <= 2.0 * target
-                  and res["max_overlap"] < float(opts["max_overlap"]))
-            state = (phi, res["mean_overlap"])
-            if ok:
+            if target / 3.0 <= res["mean_overlap"] <= 3.0 * target:
+                if cur_ftol > 3.0 * ftol_rel * target:  # loose round: polish once at this phi
+                    cur_ftol = ftol_rel * target
+                    res = sysm.minimize(diam, cur_ftol, max_steps)
+                    continue
                 best = (sysm.x.copy(), sysm.L, phi, res)
                 break
+            state = (phi, res["mean_overlap"])
             if hi is None or phi < hi[0]:
                 hi = state
             # secant on mean overlap vs phi; first step: affine estimate
-            if prev is not None and prev[1] > jam_thresh and prev[0] != phi:
-                slope = (res["mean_overlap"] - prev[1]) / (phi - prev[0])
-                if slope <= 0:
-                    slope = diam / (3.0 * phi)
-            else:
-                slope = diam / (3.0 * phi)
-            new = phi - (res["mean_overlap"] - target) / slope
+            slope = diam / (3.0 * phi)
+            if prev is not None and prev[0] != phi:
+                s = (res["mean_overlap"] - prev[1]) / (phi - prev[0])
+                if s > 0:
+                    slope = s
+            # decompress gradually: aim at `decompress` times the current overlap at most
+            aim = max(target, float(opts["decompress"]) * res["mean_overlap"])
+            new = phi - (res["mean_overlap"] - aim) / slope
             prev = state
         else:
             lo = phi if lo is None else max(lo, phi)
+            aim = target
             if hi is None:
                 new = phi * 1.01
-            else:
-                new = None
         if lo is not None and hi is not None:
             if new is None or not (lo < new < hi[0]):
                 new = 0.5 * (lo + hi[0])
+                aim = target
+            if hi[0] - lo < 1e-13:
+                break
         new = min(new, MAX_FRACTION - 1e-6)
-        if rounds >= int(opts["max_rounds"]) or (hi is not None and lo is not None and hi[0] - lo < 1e-12):
-            break
         sysm.rescale(phi, new)
         phi = new
-        res = sysm.minimize(diam, ftol, max_steps)
+        cur_ftol = max(ftol, ftol_rel * aim)
+        res = sysm.minimize(diam, cur_ftol, max_steps)
     if bar is not None:
         bar.close()
+    best_found = best is not None
     if best is None:
         # fall back to the last state (reported in meta); still a valid packing
         best = (sysm.x.copy(), sysm.L, phi, res)
     x, L, phi, res = best
+    # guarantee the overlap tolerance: if needed shrink the spheres uniformly (by at
+    # most a few 1e-5 R, Δφ/φ ~ 1e-4) so that the largest overlap is half the tolerance
+    shrink = res["max_overlap"] - 0.5 * max_ov if res["max_overlap"] > 0.9 * max_ov else 0.0
+    scale = 1.0 / (1.0 - 0.5 * shrink)
     info = {"rounds": rounds, "steps": sysm.total_steps, "converged": bool(res["converged"]),
-            "mean_overlap": res["mean_overlap"], "max_overlap": res["max_overlap"],
-            "overlap_tolerance": float(opts["max_overlap"])}
-    if res["max_overlap"] >= float(opts["max_overlap"]):
+            "mean_overlap_before_shrink": res["mean_overlap"],
+            "max_overlap": (res["max_overlap"] - shrink) * scale,
+            "radius_shrink": shrink / 2.0,
+            "overlap_tolerance": max_ov, "jammed": best_found}
+    if not best_found:
         import warnings
 
-        warnings.warn(f"pack: largest overlap {res['max_overlap']:.3g} R exceeds the tolerance "
-                      f"{opts['max_overlap']:g} R after {rounds} rounds", stacklevel=3)
-    return np.mod(x, L), L, info
+        warnings.warn(f"pack: jamming search stopped after {rounds} rounds at mean overlap "
+                      f"{res['mean_overlap']:.3g} R (target {target:g} R)", stacklevel=3)
+    return np.mod(x * scale, L * scale), L * scale, info
 
 
 def _quench(n: int, seed: int, fraction: float, opts: dict, progress: bool):
     """Compaction stopped at φ = fraction with zero overlaps (R = 1)."""
-    ftol = float(opts["ftol"])
     margin = float(opts["fraction_margin"])
+    ftol = 1e-2 * margin
     diam = 2.0 * (1.0 + margin)
     sysm = _random_start(n, seed, fraction, opts)
     bar = _bar(progress, n)
@@ -461,7 +565,7 @@ def _quench(n: int, seed: int, fraction: float, opts: dict, progress: bool):
     rounds = 1
     # finish until no true overlap is left
     while res["max_overlap"] >= 2.0 * margin and rounds < int(opts["max_rounds"]):
-        if res["mean_overlap"] > max(20 * ftol, 1e-3 * opts["overlap_target"]) and res["converged"]:
+        if res["mean_overlap"] > max(5.0 * ftol, 1e-2 * opts["overlap_target"]) and res["converged"]:
             break
         res = sysm.minimize(diam, ftol * 0.1, int(opts["max_steps"]))
         rounds += 1
