@@ -103,6 +103,9 @@ def _close(a, b) -> np.ndarray:
     return np.isclose(np.asarray(a, float), b, rtol=1e-9, atol=1e-12)
 
 
+_DPI = {"dpi": 300}
+
+
 def _save(fig, figdir: Path, name: str, formats, manifest: dict) -> None:
     from matplotlib.container import ErrorbarContainer
 
@@ -121,7 +124,7 @@ def _save(fig, figdir: Path, name: str, formats, manifest: dict) -> None:
     for fmt in formats:
         path = figdir / f"{name}.{fmt}"
         tmp = figdir / f".{name}.tmp.{fmt}"
-        fig.savefig(tmp, dpi=300 if fmt == "png" else None, format=fmt)
+        fig.savefig(tmp, dpi=_DPI["dpi"] if fmt == "png" else None, format=fmt)
         os.replace(tmp, path)
         files.append(str(path))
     manifest[name] = {"files": files, "panels": panels}
@@ -343,7 +346,7 @@ def _fig9(df, study, figdir, formats, manifest, error):
     _save(fig, figdir, "fig9", formats, manifest)
 
 
-def plot_study(out_dir: str | os.PathLike, formats=("png", "pdf"), error: str = "std") -> dict:
+def plot_study(out_dir: str | os.PathLike, formats=("png", "pdf"), error: str = "std", dpi: int = 300) -> dict:
     """Write the paper's figures into ``out_dir/figures``; return the manifest.
 
     The manifest maps each figure name to its files and, per panel (y label), the
@@ -353,6 +356,7 @@ def plot_study(out_dir: str | os.PathLike, formats=("png", "pdf"), error: str = 
 
     if error not in ("std", "ci95"):
         raise InputError(f"error must be 'std' or 'ci95', got {error!r}")
+    _DPI["dpi"] = int(dpi)
     out = Path(out_dir)
     if not out.is_dir():
         raise InputError(f"{out}: no such study output folder")

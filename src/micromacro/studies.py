@@ -533,14 +533,24 @@ def _source_hash(names: Iterable[str] | None) -> str:
     return h.hexdigest()[:12]
 
 
+_CODE_VERSIONS: dict[str, str] = {}
+
+
 def code_version(stage: str = "result") -> str:
     """``<version>+<hash of the sources of that stage>``, part of every store key.
 
     ``"packing"``: packing.py, compaction.py, util.py (changing the homogenization
     does not regenerate packings); ``"result"``: every core module (not the studies,
-    plots or CLI modules).
+    plots or CLI modules). Computed once per process. The environment variable
+    ``MICROMACRO_CODE_VERSION`` replaces the source hash (e.g. to keep a store after
+    an edit known not to change any number).
     """
-    return f"{__version__}+{_source_hash(_PACKING_SOURCES if stage == 'packing' else None)}"
+    cv = _CODE_VERSIONS.get(stage)
+    if cv is None:
+        override = os.environ.get("MICROMACRO_CODE_VERSION")
+        tag = override or _source_hash(_PACKING_SOURCES if stage == "packing" else None)
+        cv = _CODE_VERSIONS[stage] = f"{__version__}+{tag}"
+    return cv
 
 
 def _hash(obj: dict) -> str:
@@ -630,8 +640,39 @@ def _tasks(points: Iterable[Point]) -> list[dict]:
 
 
 def _cost(n: int, rint_ratio: float, n_points: int) -> float:
-    """Rough relative cost of a link task (links ∝ N·R_int³; solves ∝ links)."""
+    """Rough relative cost of a link task (links ∝ N·R_int³; solves ∝ links).
+
+    One unit is about 2e-4 s on one core of the 2-core test machine (N = 1300 at
+    R_int/R = 5 takes ≈ 35 s per k_S/k_N)."""
     return n * rint_ratio**3 * (1.0 + n_points)
+
+
+#: link tasks estimated above this cost (≈ 40 s) may be split for load balance
+SPLIT_MIN_COST = 2e5
+
+
+def _balance(tasks: list[dict], n_workers: int, min_cost: float = SPLIT_MIN_COST) -> list[dict]:
+    """Split the k_S/k_N list of very long link tasks so that no task exceeds about
+    1/8 of a worker's share: rebuilding the network for a chunk costs far less than
+    one solve at the sizes where this applies. Small tasks are never split."""
+    if n_workers <= 1 or not tasks:
+        return tasks
+    total = sum(t["cost"] for t in tasks)
+    limit = max(total / (8.0 * n_workers), min_cost)
+    out = []
+    for t in tasks:
+        npts = len(t["points"])
+        if t["cost"] <= limit or npts < 2:
+            out.append(t)
+            continue
+        chunks = min(npts, math.ceil(t["cost"] / limit))
+        size = math.ceil(npts / chunks)
+        for k in range(0, npts, size):
+            part = dict(t, points=t["points"][k:k + size], id=f"{t['id']}.{k // size}")
+            part["cost"] = _cost(t["packing"]["N"], t["rint_ratio"], len(part["points"]))
+            out.append(part)
+    out.sort(key=lambda t: -t["cost"])
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -809,7 +850,7 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
                     rec["traceback"] = "".join(traceback.format_exception(exc))[-4000:]
             rec["time_homogenize_s"] = time.perf_counter() - t1
             rec["worker_peak_rss_mb"] = _peak_rss_mb()
-            rec["code_version"] = code_version("result")
+            rec["code_version"] = task.get("code_version") or code_version("result")
             _write_json(results_dir / f"{pt['key']}.json", rec)
             done.append((pt["key"], rec["status"], rec["error"]))
     return {"task": task["id"], "points": done, "worker_peak_rss_mb": _peak_rss_mb()}
@@ -1015,6 +1056,7 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
     for t in tasks:
         t["store"] = str(store)
         t["store_tag"] = tag
+        t["code_version"] = code_version("result")
     tasks.sort(key=lambda t: -t["cost"])  # longest first (load balance)
     pack_jobs = {}
     for t in tasks:
@@ -1029,8 +1071,8 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
             fh.write(spec.text)
 
     _note(f"study {spec.name!r}: {len(points)} points in {len(spec.sweeps)} sweep(s); {cached} already stored, "
-          f"{len(todo)} to compute in {len(tasks)} link task(s) and {len(pack_jobs)} packing task(s)", quiet)
-    progress = _Progress(len(tasks) + len(pack_jobs), quiet, desc="study")
+          f"{len(todo)} to compute ({len(pack_jobs)} packing(s) to generate)", quiet)
+    progress = None
     stats = {"packings_run": 0, "tasks_run": 0, "points_run": 0, "points_failed": 0, "worker_peak_rss_mb": 0.0}
 
     def on_task(t, summary):
@@ -1070,13 +1112,24 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
     dashboard = None
     mode = "synchronous" if scheduler == "synchronous" else ("client" if client is not None else
                                                                (scheduler or "local"))
+    def start(n_workers: int) -> list[dict]:
+        nonlocal progress
+        balanced = _balance(tasks, n_workers)
+        stats["tasks"] = len(balanced)
+        progress = _Progress(len(balanced) + len(pack_jobs), quiet, desc="study")
+        return balanced
+
+    def on_dask(cl):
+        nw = max(1, len(cl.scheduler_info().get("workers", {})))
+        return _run_dask(cl, pack_jobs, start(nw), on_task, on_pack, on_pack_error, stop_after)
+
     try:
         if not tasks:
             pass
         elif scheduler == "synchronous" and client is None:
-            _run_synchronous(pack_jobs, tasks, on_task, on_pack, on_pack_error, stop_after)
+            _run_synchronous(pack_jobs, start(1), on_task, on_pack, on_pack_error, stop_after)
         elif client is not None:
-            _run_dask(client, pack_jobs, tasks, on_task, on_pack, on_pack_error, stop_after)
+            on_dask(client)
         else:
             with _dask_client(scheduler, workers, quiet, processes=processes) as cl:
                 dashboard = _dashboard(cl)
@@ -1084,17 +1137,18 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
                 _note(f"dask: {nw} worker(s) at {cl.scheduler.address}"
                       + (f"; dashboard {dashboard}" if dashboard else "; no dashboard (install bokeh for one)"),
                       quiet)
-                _run_dask(cl, pack_jobs, tasks, on_task, on_pack, on_pack_error, stop_after)
+                on_dask(cl)
     except _Stop:
         stopped = True
     finally:
-        progress.close()
+        if progress is not None:
+            progress.close()
 
     df = build_tables(out, spec)
     wall = time.time() - t_start
     failures = df[df["status"] != "ok"] if len(df) else df
     run = {"study": spec.name, "scheduler": mode, "points": len(points), "points_cached": cached,
-           "points_todo": len(todo), "tasks": len(tasks), "tasks_run": stats["tasks_run"],
+           "points_todo": len(todo), "tasks": stats.get("tasks", 0), "tasks_run": stats["tasks_run"],
            "packings": len(pack_jobs), "packings_run": stats["packings_run"],
            "points_run": stats["points_run"], "points_failed_this_run": stats["points_failed"],
            "points_failed": int(len(failures)), "complete": int((df["status"] == "ok").sum()) if len(df) else 0,
