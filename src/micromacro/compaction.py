@@ -46,6 +46,8 @@ __all__ = ["pack", "PROTOCOLS", "MAX_FRACTION", "OVERLAP_TOLERANCE"]
 MAX_FRACTION = math.pi / math.sqrt(18.0)
 #: largest overlap left in a jammed packing, in units of R (issue 3).
 OVERLAP_TOLERANCE = 1e-4
+#: highest target fraction each protocol can stop at (its quench jams above ≈ 0.64)
+REACHABLE = {"jam": 0.645}
 #: protocols and their options with defaults (all lengths in units of R)
 PROTOCOLS: dict[str, dict[str, Any]] = {
     "jam": {
@@ -419,6 +421,10 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
             raise InputError(f"fraction must be a number, got {fraction!r}") from None
         if not math.isfinite(fraction) or fraction <= 0 or fraction > MAX_FRACTION:
             raise InputError(f"target fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {fraction}")
+        if fraction > REACHABLE[protocol]:
+            raise InputError(f"target fraction {fraction} is above what protocol {protocol!r} reaches "
+                             f"(it jams at phi ~ 0.64; at most {REACHABLE[protocol]}); omit it for the "
+                             "jammed packing")
     if not (0.0 < float(opts["phi_start"]) < MAX_FRACTION):
         raise InputError(f"phi_start must be in (0, {MAX_FRACTION:.4f}), got {opts['phi_start']}")
     if progress is None:

@@ -1,0 +1,148 @@
+"""``micromacro pack --n N --seed S -o OUT [--radius R] [--fraction F] [--protocol NAME] [--quiet]``.
+
+Makes a random periodic packing by simulated compaction (:func:`micromacro.compaction.pack`),
+writes it (format by extension: .txt/.dat text, .data/.lmp LAMMPS, .vtp, .vtu) and its
+quality report as JSON beside it (``pack.txt`` → ``pack.quality.json``), and prints a
+readable summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from ..util import atomic_write
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ..compaction import PROTOCOLS
+
+    p = sub.add_parser(
+        "pack", help="random dense periodic packing by simulated compaction",
+        description="Random periodic packing of N equal spheres: jammed (phi ~ 0.64, isostatic) by "
+                    "default, or stopped at --fraction F with zero overlaps. Writes the packing and "
+                    "OUT.quality.json.")
+    p.add_argument("--n", required=True, help="number of spheres N (integer >= 2)")
+    p.add_argument("--seed", default="0", help="random seed (integer, default 0)")
+    p.add_argument("-o", "--output", required=True,
+                   help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .vtp, .vtu")
+    p.add_argument("--radius", default="1", help="sphere radius R (> 0, default 1)")
+    p.add_argument("--fraction", default=None,
+                   help="target packing fraction F (0 < F <= ~0.63); default: jammed packing")
+    p.add_argument("--protocol", default="jam", choices=sorted(PROTOCOLS), help="compaction protocol")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help="protocol option (see `pydoc micromacro.compaction.pack`), repeatable")
+    p.add_argument("--gap-tol", default=None, help="contact gap tolerance of the report, in units of R")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    p.set_defaults(func=run)
+
+
+def _number(name: str, text: str, kind=float):
+    try:
+        value = kind(text)
+    except (TypeError, ValueError):
+        what = "an integer" if kind is int else "a number"
+        raise InputError(f"{name} must be {what}, got {text!r}") from None
+    if kind is float and not math.isfinite(value):
+        raise InputError(f"{name} must be finite, got {text!r}")
+    return value
+
+
+def quality_path(out: Path) -> Path:
+    """``pack.txt`` → ``pack.quality.json``."""
+    return out.with_name(out.stem + ".quality.json")
+
+
+def _check_output(out: Path) -> None:
+    from ..formats import _kind
+
+    _kind(out)
+    directory = out.parent if str(out.parent) else Path(".")
+    if out.is_dir():
+        raise InputError(f"{out}: is a directory")
+    if not directory.is_dir():
+        raise InputError(f"{out}: cannot write (directory {directory} does not exist)")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise InputError(f"{out}: cannot write (directory {directory} is not writable)")
+
+
+def summary_text(rep: dict, out: Path) -> str:
+    def f(v, fmt=".4f"):
+        return "n/a" if v is None else format(v, fmt)
+
+    meta = rep.get("meta", {})
+    cr = rep["crystallinity"]
+    links = ", ".join(f"{k}: {f(v, '.3f')}" for k, v in rep["links_per_particle"].items())
+    eig = rep["fabric_eigenvalues"]
+    lines = [
+        f"micromacro pack: {out}  (N = {rep['n']}, seed {meta.get('seed')}, protocol {meta.get('protocol')}, "
+        f"{meta.get('time_s', float('nan')):.1f} s)",
+        f"  packing fraction   {rep['packing_fraction']:.5f}   cell C = {rep['cell']:.6g}, R = {rep['radius']:.6g}",
+        f"  contacts (gap < {rep['gap_tol_R']:g} R): {rep['contacts']}; coordination {rep['coordination_all']:.3f} "
+        f"all, {rep['coordination_nonrattlers']:.3f} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
+        f"rattlers {100 * rep['rattler_fraction']:.1f} %",
+        f"  largest overlap    {rep['max_overlap_R']:.2e} R",
+        f"  links per particle (R_int/R: m/N)  {links}",
+        "  fabric eigenvalues " + (" ".join(f(e) for e in eig)) + "   (isotropic: 1/3 each)",
+        f"  crystallinity      Q6 = {f(cr['Q6_global'])} (FCC 0.575), crystal-like particles "
+        f"{f(None if cr['crystal_fraction'] is None else 100 * cr['crystal_fraction'], '.1f')} %",
+    ]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..compaction import MAX_FRACTION, pack
+    from ..formats import write_any
+    from ..quality import GAP_TOL, quality_report
+
+    n_text = str(args.n)
+    try:
+        n = int(n_text)
+    except ValueError:
+        raise InputError(f"--n must be an integer >= 2, got {n_text!r}") from None
+    if n < 2:
+        raise InputError(f"--n must be an integer >= 2, got {n}")
+    seed = _number("--seed", args.seed, int)
+    if seed < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {seed}")
+    radius = _number("--radius", args.radius)
+    if radius <= 0:
+        raise InputError(f"--radius must be > 0, got {args.radius}")
+    fraction = None
+    if args.fraction is not None:
+        fraction = _number("--fraction", args.fraction)
+        if fraction <= 0 or fraction > MAX_FRACTION:
+            raise InputError(f"--fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {args.fraction}")
+    gap_tol = GAP_TOL if args.gap_tol is None else _number("--gap-tol", args.gap_tol)
+    if gap_tol < 0:
+        raise InputError(f"--gap-tol must be >= 0, got {args.gap_tol}")
+    options = {}
+    for item in args.option:
+        key, sep, val = item.partition("=")
+        if not sep:
+            raise InputError(f"--option must be KEY=VALUE, got {item!r}")
+        options[key.strip()] = _number(f"--option {key}", val)
+    out = Path(args.output)
+    _check_output(out)
+    qpath = quality_path(out)
+
+    packing = pack(n, seed=seed, radius=radius, fraction=fraction, protocol=args.protocol,
+                   progress=False if args.quiet else None, **options)
+    report = quality_report(packing, gap_tol=gap_tol)
+    try:
+        with atomic_write(qpath, "w") as fh:  # the report appears only if the packing does
+            json.dump(report, fh, indent=2, sort_keys=False, default=str)
+            fh.write("\n")
+            write_any(packing, out)
+    except OSError as exc:
+        raise InputError(f"{qpath}: cannot write ({exc.strerror or exc})") from None
+    if not args.quiet:
+        print(summary_text(report, out))
+        print(f"  quality report     {qpath}")
+    sys.stdout.flush()
+    return 0
