@@ -223,7 +223,7 @@ class _ComputedRelation(_Relation):
 
     def evaluate(self, alpha: float) -> tuple[float, float]:
         if math.isinf(alpha):
-            return -1.0, math.inf  # k_N = 0: ν = −1 exactly, E/k_N infinite
+            return -1.0, math.nan  # k_N = 0: ν = −1 exactly (K = 0); E/k_N is not defined there
         res = self.homogenize(1.0, alpha)
         return float(res.nu_mean), float(res.E_mean)
 
@@ -787,7 +787,7 @@ def _summarize_map(raw):
             v = g[col].to_numpy(float)
             fin = v[np.isfinite(v)]
             if len(fin) == 0:
-                mean = float(v[0]) if len(v) else math.nan  # all ±inf (a limit)
+                mean = float(v[0]) if len(v) else math.nan  # all inf or NaN (a limit)
                 std = ci = math.nan
             else:
                 mean, std, ci = float(fin.mean()), _std(fin), _ci95(fin)
@@ -795,7 +795,7 @@ def _summarize_map(raw):
         pref = float(np.nanmean(g["prefactor"].to_numpy(float))) if "prefactor" in g else math.nan
         row["prefactor"] = pref
         if math.isinf(a):
-            row["nu_theory"], row["E_kn_theory"] = -1.0, math.inf
+            row["nu_theory"], row["E_kn_theory"] = -1.0, 3.0 * pref  # eq. 17 as k_S/k_N -> inf
         else:
             row["nu_theory"] = (1.0 - a) / (4.0 + a)
             row["E_kn_theory"] = pref * (2.0 + 3.0 * a) / (4.0 + a)
@@ -812,7 +812,9 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
     Computes, on ``seeds`` packings of ``n`` particles (each packing serves every
     R_int/R; one link network per packing and R_int/R serves every α), ν and E/k_N at
     each α of ``alphas`` (default :data:`DEFAULT_MAP_ALPHAS`: 0, 17 values 10⁻²…10², ∞).
-    At α = ∞ (k_N = 0) E is in units of k_S (column ``E_ks``) and E/k_N is inf.
+    At α = ∞ (k_N = 0) ν = −1 and E = 0 (the bulk modulus vanishes) in units of k_S
+    (column ``E_ks``); E/k_N is not defined there (NaN; it tends to a finite limit,
+    3·A·ΣL/3V in eq. 17).
 
     Returns a DataFrame with a row per (rint_ratio, ks_kn): ``N``, ``n_packings``,
     ``nu_mean/_std/_ci95``, ``E_kn_*`` (E/k_N), ``E_ks_*`` (E/k_S), ``kn_E_*`` (k_N/E),
@@ -855,14 +857,15 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
                         bar.set_postfix_str(f"seed {s}, R_int/R {r:g}, k_S/k_N {a:g}")
                         if math.isinf(a):
                             res = rel.homogenize(0.0, 1.0)
-                            nu_, E_kn, E_ks = float(res.nu_mean), math.inf, float(res.E_mean)
+                            # k_N = 0: nu = -1, E = 0 (K = 0) in units of k_S; E/k_N undefined
+                            nu_, E_kn, E_ks = float(res.nu_mean), math.nan, float(res.E_mean)
                         else:
                             res = rel.homogenize(1.0, a)
                             nu_, E_kn = float(res.nu_mean), float(res.E_mean)
                             E_ks = E_kn / a if a > 0 else math.inf
                         recs.append({"rint_ratio": r, "N": p.n, "seed": s, "packing_fraction": p.packing_fraction,
                                      "ks_kn": a, "nu": nu_, "E_kn": E_kn, "E_ks": E_ks,
-                                     "kn_E": 1.0 / E_kn, "prefactor": rel.prefactor,
+                                     "kn_E": 1.0 / E_kn if E_kn else math.inf, "prefactor": rel.prefactor,
                                      "links_per_particle": rel.links_per_particle,
                                      "dE_E": float(res.anisotropy["dE_E"])})
                         bar.update()
@@ -906,13 +909,13 @@ def calibration_map_from_study(source, rint_ratios: Iterable[float] | None = Non
             a = float(row["ks_kn"])
             Ev = float(row["E_mean"])
             if math.isinf(a) or units[k] == "k_S":
-                E_kn, E_ks = math.inf, Ev
+                E_kn, E_ks = math.nan, Ev
             else:
                 E_kn, E_ks = Ev, (Ev / a if a > 0 else math.inf)
             recs.append({"rint_ratio": match[0], "N": N, "seed": int(row["seed"]),
                          "packing_fraction": float(row.get("packing_fraction", math.nan)),
                          "ks_kn": a, "nu": float(row["nu_mean"]), "E_kn": E_kn, "E_ks": E_ks,
-                         "kn_E": 1.0 / E_kn, "prefactor": float(pref[k]),
+                         "kn_E": 1.0 / E_kn if E_kn else math.inf, "prefactor": float(pref[k]),
                          "links_per_particle": float(row.get("links_per_particle", math.nan)),
                          "dE_E": float(row.get("dE_E", math.nan))})
     if not recs:
