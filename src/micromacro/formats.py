@@ -242,13 +242,11 @@ def write_vtp(packing: Packing, path: str | os.PathLike) -> None:
     pts.SetDataTypeToDouble()
     pts.SetData(v["numpy_to_vtk"](pos, deep=True))
     n = packing.n
-    conn = np.empty(2 * n, dtype=np.int64)
-    conn[0::2] = 1
-    conn[1::2] = np.arange(n)
     from vtkmodules.util.numpy_support import numpy_to_vtkIdTypeArray
 
-    verts = v["vtkCellArray"]()
-    verts.SetCells(n, numpy_to_vtkIdTypeArray(conn, deep=True))
+    verts = v["vtkCellArray"]()  # one vertex cell per sphere: offsets 0..n, connectivity 0..n-1
+    verts.SetData(numpy_to_vtkIdTypeArray(np.arange(n + 1, dtype=np.int64), deep=True),
+                  numpy_to_vtkIdTypeArray(np.arange(n, dtype=np.int64), deep=True))
     poly = v["vtkPolyData"]()
     poly.SetPoints(pts)
     poly.SetVerts(verts)

@@ -32,8 +32,10 @@ __all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "A
 
 #: default contact gap tolerance, in units of R
 GAP_TOL = 1e-4
-#: a packing with global Q6 below this is called amorphous (FCC: 0.575); see tests
-AMORPHOUS_Q6 = 0.05
+#: global Q6 below this counts as amorphous for N ≳ 1000 (FCC 0.575; jammed N = 2000 ≈ 0.03,
+#: finite-size noise ~ 1/√bonds); a random-orientation polycrystal also passes it, hence
+#: the local crystal-like fraction
+AMORPHOUS_Q6 = 0.1
 
 try:  # SciPy >= 1.15
     from scipy.special import sph_harm_y as _sph_harm_y

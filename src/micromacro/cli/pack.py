@@ -61,10 +61,10 @@ def quality_path(out: Path) -> Path:
 def _check_output(out: Path) -> None:
     from ..formats import _kind
 
-    _kind(out)
-    directory = out.parent if str(out.parent) else Path(".")
     if out.is_dir():
         raise InputError(f"{out}: is a directory")
+    _kind(out)
+    directory = out.parent if str(out.parent) else Path(".")
     if not directory.is_dir():
         raise InputError(f"{out}: cannot write (directory {directory} does not exist)")
     if not os.access(directory, os.W_OK | os.X_OK):

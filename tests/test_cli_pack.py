@@ -1,0 +1,99 @@
+"""Tests of ``micromacro pack`` (issue 3, points 1, 3, 4, 6, 7)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from micromacro.cli import main
+from micromacro.formats import read_any
+
+
+def test_pack_writes_packing_and_quality(tmp_path, capsys):
+    out = tmp_path / "pack.txt"
+    assert main(["pack", "--n", "300", "--seed", "1", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "packing fraction" in text and "Q6" in text and "rattlers" in text
+    p = read_any(out)
+    assert p.n == 300 and p.radius == 1.0
+    assert p.meta["seed"] == "1" and p.meta["protocol"] == "jam" and "version" in p.meta
+    rep = json.loads((tmp_path / "pack.quality.json").read_text())
+    assert rep["n"] == 300 and rep["meta"]["seed"] == 1 and rep["meta"]["version"]
+    assert 0.63 <= rep["packing_fraction"] <= 0.645
+    assert set(rep["links_per_particle"]) == {"1.05", "1.3", "1.6", "5"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pack.quality.json", "pack.txt"]
+
+
+def test_pack_fraction_radius_lammps_quiet(tmp_path, capsys):
+    out = tmp_path / "loose.data"
+    assert main(["pack", "--n", "200", "--seed", "2", "--radius", "0.5", "--fraction", "0.6",
+                 "-o", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
+    p = read_any(out)
+    assert p.radius == 0.5 and abs(p.packing_fraction - 0.60) < 1e-9
+    rep = json.loads((tmp_path / "loose.quality.json").read_text())
+    assert rep["max_overlap_R"] == 0.0
+
+
+def test_same_seed_same_file(tmp_path):
+    for name in ("a.txt", "b.txt"):
+        assert main(["pack", "--n", "50", "--seed", "9", "-o", str(tmp_path / name), "--quiet"]) == 0
+    strip = lambda t: [l for l in t.splitlines() if not l.startswith("# time_s")]
+    assert strip((tmp_path / "a.txt").read_text()) == strip((tmp_path / "b.txt").read_text())
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--n", "1"], "--n must be an integer >= 2"),
+    (["--n", "-5"], "--n must be an integer >= 2"),
+    (["--n", "2.5"], "--n must be an integer >= 2"),
+    (["--n", "many"], "--n must be an integer >= 2"),
+    (["--n", "20", "--radius", "0"], "--radius must be > 0"),
+    (["--n", "20", "--radius", "-1"], "--radius must be > 0"),
+    (["--n", "20", "--radius", "abc"], "--radius must be a number"),
+    (["--n", "20", "--fraction", "0"], "--fraction must be in (0"),
+    (["--n", "20", "--fraction", "0.75"], "Kepler"),
+    (["--n", "20", "--fraction", "0.70"], "above what protocol 'jam' reaches"),
+    (["--n", "20", "--option", "phi_start"], "KEY=VALUE"),
+    (["--n", "20", "--option", "nonsense=1"], "unknown option"),
+])
+def test_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
+    out = tmp_path / "x.txt"
+    assert main(["pack", *args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("micromacro: error:") and message in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+@pytest.mark.parametrize("target, message", [
+    ("missing/p.txt", "cannot write"),
+    ("p.unknown", "unknown packing format"),
+    (".", "is a directory"),
+])
+def test_unwritable_output_leaves_nothing(tmp_path, capsys, target, message):
+    assert main(["pack", "--n", "20", "-o", str(tmp_path / target)]) == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_read_only_directory(tmp_path, capsys):
+    import os
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running as root: permissions are not enforced")
+        assert main(["pack", "--n", "20", "-o", str(ro / "p.txt")]) == 2
+        assert "not writable" in capsys.readouterr().err
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o700)
+
+
+def test_cli_subprocess_no_traceback(tmp_path):
+    r = subprocess.run([sys.executable, "-c", "import sys; from micromacro.cli import main; sys.exit(main())", "pack", "--n", "0", "-o", str(tmp_path / "p.txt")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr

@@ -1,0 +1,112 @@
+"""Tests of micromacro.compaction.pack (issue 3): jammed band, overlaps, isostaticity,
+fraction mode, reproducibility, small N, bad input."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from micromacro import __version__
+from micromacro.compaction import OVERLAP_TOLERANCE, pack
+from micromacro.errors import InputError
+from micromacro.quality import quality_report
+
+PHI_BAND = (0.63, 0.645)
+
+
+def min_distance(p):
+    """Smallest centre distance over all periodic images (brute force for small cells)."""
+    x, C = p.positions, p.cell
+    if 2.2 * p.radius * 2 < C:
+        d, _ = cKDTree(x, boxsize=C).query(x, k=2)
+        return float(d[:, 1].min())
+    r = np.arange(-2, 3)
+    shifts = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3) * C
+    d = x[None, :, None, :] + shifts[None, None] - x[:, None, None, :]
+    dist = np.linalg.norm(d, axis=-1)
+    n = p.n
+    dist[np.arange(n), np.arange(n), len(shifts) // 2] = np.inf
+    return float(dist.min())
+
+
+@pytest.fixture(scope="module")
+def jammed500():
+    return {seed: pack(500, seed=seed) for seed in (0, 1, 2)}
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_jammed_band_overlap_isostatic(jammed500, seed):
+    p = jammed500[seed]
+    assert p.n == 500 and p.radius == 1.0
+    assert PHI_BAND[0] <= p.packing_fraction <= PHI_BAND[1]
+    overlap = 2.0 - min_distance(p)
+    assert overlap < OVERLAP_TOLERANCE
+    rep = quality_report(p)
+    assert rep["max_overlap_R"] < OVERLAP_TOLERANCE
+    assert abs(rep["coordination_nonrattlers"] - 6.0) <= 0.3
+    assert rep["rattler_fraction"] < 0.1
+    assert p.meta["jammed"] is True
+
+
+def test_meta_records_provenance(jammed500):
+    m = jammed500[1].meta
+    assert m["seed"] == 1 and m["protocol"] == "jam" and m["version"] == __version__
+    assert m["options"]["phi_start"] == 0.70 and m["overlap_tolerance"] == OVERLAP_TOLERANCE
+
+
+def test_same_seed_identical_other_seed_different(jammed500):
+    again = pack(500, seed=1)
+    assert np.array_equal(again.positions, jammed500[1].positions)
+    assert again.cell == jammed500[1].cell
+    assert not np.array_equal(jammed500[0].positions, jammed500[1].positions)
+
+
+def test_fraction_mode_exact_and_no_overlap():
+    p = pack(500, seed=4, fraction=0.60)
+    assert abs(p.packing_fraction - 0.60) <= 0.002
+    assert min_distance(p) >= 2.0  # zero overlaps, not just below tolerance
+    assert p.meta["fraction_target"] == 0.60
+    assert pack(500, seed=4, fraction=0.60).positions.tobytes() == p.positions.tobytes()
+
+
+def test_radius_scales_the_packing():
+    a = pack(60, seed=3)
+    b = pack(60, seed=3, radius=2.5)
+    assert b.radius == 2.5
+    assert math.isclose(a.packing_fraction, b.packing_fraction, rel_tol=1e-12)
+    np.testing.assert_allclose(b.positions, 2.5 * a.positions, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 12, 40])
+def test_small_n_gives_valid_packing(n):
+    p = pack(n, seed=7)
+    assert p.n == n
+    assert 2.0 - min_distance(p) < OVERLAP_TOLERANCE
+    assert 0.4 < p.packing_fraction <= math.pi / math.sqrt(18.0)
+
+
+def test_small_n_fraction_mode():
+    p = pack(8, seed=1, fraction=0.5)
+    assert abs(p.packing_fraction - 0.5) < 1e-12
+    assert min_distance(p) >= 2.0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(n=1), "N must be"),
+    (dict(n=0), "N must be"),
+    (dict(n=2.5), "N must be"),
+    (dict(n="100"), "N must be"),
+    (dict(n=10, radius=0.0), "radius"),
+    (dict(n=10, radius=-1.0), "radius"),
+    (dict(n=10, radius=float("nan")), "radius"),
+    (dict(n=10, fraction=0.0), "fraction"),
+    (dict(n=10, fraction=-0.1), "fraction"),
+    (dict(n=10, fraction=0.75), "Kepler"),
+    (dict(n=10, fraction=0.70), "reaches"),
+    (dict(n=10, protocol="nope"), "protocol"),
+    (dict(n=10, bogus=1), "unknown option"),
+])
+def test_bad_input(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        pack(**kwargs)

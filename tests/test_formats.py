@@ -1,0 +1,137 @@
+"""Tests of micromacro.formats (issue 3, point 5): round trips, LAMMPS diameters,
+YADE text with a given cell, atomic writes, bad files."""
+
+import os
+
+import numpy as np
+import pytest
+
+from micromacro import formats
+from micromacro.compaction import pack
+from micromacro.errors import InputError
+from micromacro.formats import read_any, write_any
+
+
+@pytest.fixture(scope="module")
+def packing():
+    return pack(80, seed=5, radius=0.75)
+
+
+EXTS = [".txt", ".dat", ".data", ".lmp", ".vtu",
+        pytest.param(".vtp", marks=pytest.mark.skipif(
+            __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"))]
+
+
+@pytest.mark.parametrize("ext", EXTS)
+def test_round_trip(packing, tmp_path, ext):
+    path = tmp_path / f"p{ext}"
+    write_any(packing, path)
+    back = read_any(path)
+    assert np.array_equal(back.positions, packing.positions)  # bit-exact
+    assert back.cell == packing.cell and back.radius == packing.radius
+    assert [f.name for f in tmp_path.iterdir()] == [path.name]  # no temporary left
+
+
+def test_text_header_keeps_provenance(packing, tmp_path):
+    path = tmp_path / "p.txt"
+    write_any(packing, path)
+    meta = read_any(path).meta
+    assert meta["seed"] == "5" and meta["protocol"] == "jam" and meta["version"] == packing.meta["version"]
+    assert '"phi_start": 0.7' in meta["options"]
+
+
+def test_lammps_stores_diameter(packing, tmp_path):
+    path = tmp_path / "p.data"
+    write_any(packing, path)
+    text = path.read_text()
+    assert "Atoms # sphere" in text and f"{packing.n} atoms" in text
+    rows = [l.split() for l in text.split("Atoms # sphere", 1)[1].strip().splitlines()]
+    assert len(rows) == packing.n and all(len(r) == 7 for r in rows)
+    assert {float(r[2]) for r in rows} == {2 * packing.radius}  # diameter column
+
+
+def test_lammps_shifted_box_and_shuffled_ids(tmp_path):
+    text = """LAMMPS data file
+
+2 atoms
+1 atom types
+
+-5 5 xlo xhi
+-5 5 ylo yhi
+-5 5 zlo zhi
+
+Atoms # sphere
+
+2 1 2.0 1.0 1.0 0.0 0.0 0 0 0
+1 1 2.0 1.0 -2.0 0.0 0.0 0 0 0
+
+Velocities
+
+1 0 0 0 0 0 0
+2 0 0 0 0 0 0
+"""
+    path = tmp_path / "in.lmp"
+    path.write_text(text)
+    p = read_any(path)
+    assert p.cell == 10.0 and p.radius == 1.0
+    np.testing.assert_allclose(p.positions, [[3.0, 5.0, 5.0], [6.0, 5.0, 5.0]])
+
+
+def test_lammps_rejects_non_cubic_and_unequal(tmp_path):
+    base = "t\n\n1 atoms\n\n0 4 xlo xhi\n0 4 ylo yhi\n0 {z} zlo zhi\n\nAtoms # sphere\n\n1 1 {d} 1 1 1 1\n"
+    bad = tmp_path / "a.data"
+    bad.write_text(base.format(z=5, d=2))
+    with pytest.raises(InputError, match="not a cube"):
+        read_any(bad)
+    bad.write_text(base.format(z=4, d=-2))
+    with pytest.raises(InputError, match="positive"):
+        read_any(bad)
+
+
+def test_yade_text_needs_cell(tmp_path):
+    path = tmp_path / "yade.txt"
+    path.write_text("#format x_y_z_r\n1.0 1.0 1.0 1.0\n4.0 4.0 4.0 1.0\n6.5 1.0 1.0 1.0\n")
+    with pytest.raises(InputError, match="--cell"):
+        read_any(path)
+    p = read_any(path, cell=8.0)
+    assert p.n == 3 and p.cell == 8.0 and p.radius == 1.0
+    with pytest.raises(InputError, match="but"):
+        write_any(p, tmp_path / "with_cell.txt")
+        read_any(tmp_path / "with_cell.txt", cell=9.0)
+
+
+def test_vtu_without_cell_needs_cell(packing, tmp_path):
+    import meshio
+
+    path = tmp_path / "plain.vtu"
+    meshio.write(path, meshio.Mesh(packing.positions, [("vertex", np.arange(packing.n)[:, None])],
+                                   point_data={"radius": np.full(packing.n, packing.radius)}))
+    with pytest.raises(InputError, match="cell"):
+        read_any(path)
+    assert read_any(path, cell=packing.cell).n == packing.n
+
+
+def test_unknown_extension_and_missing_file(packing, tmp_path):
+    with pytest.raises(InputError, match="unknown packing format"):
+        write_any(packing, tmp_path / "p.xyz")
+    with pytest.raises(InputError, match="no such file"):
+        read_any(tmp_path / "missing.data")
+    with pytest.raises(InputError, match="cannot write"):
+        write_any(packing, tmp_path / "no" / "dir" / "p.data")
+
+
+@pytest.mark.parametrize("ext", [".data", ".vtu", ".txt"])
+def test_failed_write_leaves_nothing(packing, tmp_path, monkeypatch, ext):
+    path = tmp_path / f"p{ext}"
+    path.write_text("old content")
+
+    def boom(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savetxt", boom)
+    import meshio
+    monkeypatch.setattr(meshio, "write", boom)
+    with pytest.raises((InputError, OSError)):
+        write_any(packing, path)
+    assert path.read_text() == "old content"  # previous file intact
+    assert sorted(os.listdir(tmp_path)) == [path.name]  # no temporary left

@@ -1,0 +1,107 @@
+"""Tests of micromacro.quality (issue 3): isotropy and amorphousness of a jammed N = 2000
+packing, with an FCC crystal as the counter-example; contacts, rattlers, overlaps, links."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from micromacro.compaction import pack
+from micromacro.network import links
+from micromacro.packing import Packing
+from micromacro.quality import AMORPHOUS_Q6, quality_report
+
+
+def fcc(k: int, radius: float = 1.0, jitter: float = 0.0, seed: int = 0) -> Packing:
+    """k×k×k FCC unit cells of touching spheres (φ = π/√18, 12 contacts each)."""
+    a = 2.0 * math.sqrt(2.0) * radius
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    g = np.stack(np.meshgrid(*[np.arange(k)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    x = (g[:, None, :] + basis[None]).reshape(-1, 3) * a
+    if jitter:
+        x = x + np.random.default_rng(seed).normal(scale=jitter, size=x.shape)
+    return Packing(x, k * a, radius)
+
+
+@pytest.fixture(scope="module")
+def jammed2000():
+    p = pack(2000, seed=11)
+    return p, quality_report(p)
+
+
+def test_isotropic_fabric(jammed2000):
+    _, rep = jammed2000
+    assert all(abs(e - 1.0 / 3.0) <= 0.03 for e in rep["fabric_eigenvalues"])
+    assert math.isclose(sum(rep["fabric_eigenvalues"]), 1.0, rel_tol=1e-12)
+
+
+def test_amorphous_and_fcc_counterexample(jammed2000):
+    _, rep = jammed2000
+    assert rep["crystallinity"]["Q6_global"] < AMORPHOUS_Q6
+    assert rep["crystallinity"]["crystal_fraction"] < 0.1
+    crystal = quality_report(fcc(8))  # 2048 spheres
+    assert crystal["crystallinity"]["Q6_global"] == pytest.approx(0.5745, abs=1e-3)
+    assert crystal["crystallinity"]["Q6_global"] >= AMORPHOUS_Q6  # fails the amorphous test
+    assert crystal["crystallinity"]["crystal_fraction"] == 1.0
+    # a thermally shaken crystal is still recognised
+    shaken = quality_report(fcc(6, jitter=0.05))
+    assert shaken["crystallinity"]["Q6_global"] > AMORPHOUS_Q6
+    assert shaken["crystallinity"]["crystal_fraction"] > 0.9
+
+
+def test_fcc_contacts_and_fabric():
+    rep = quality_report(fcc(4))
+    assert rep["coordination_all"] == 12.0 and rep["coordination_nonrattlers"] == 12.0
+    assert rep["rattler_fraction"] == 0.0
+    assert rep["packing_fraction"] == pytest.approx(math.pi / math.sqrt(18.0))
+    np.testing.assert_allclose(rep["fabric_eigenvalues"], 1.0 / 3.0, atol=1e-12)
+    assert rep["max_overlap_R"] < 1e-12
+
+
+def test_jammed_report_fields(jammed2000):
+    p, rep = jammed2000
+    json.dumps(rep)  # JSON-ready
+    assert rep["n"] == 2000 and rep["packing_fraction"] == p.packing_fraction
+    assert rep["max_overlap_R"] < 1e-4
+    assert abs(rep["coordination_nonrattlers"] - 6.0) < 0.3
+    assert rep["coordination_all"] < rep["coordination_nonrattlers"]
+    assert 0.0 < rep["rattler_fraction"] < 0.1
+    lpp = rep["links_per_particle"]
+    # notes: ~3.6 / 5.6 / 8.5 links per particle at 1.05 / 1.3 / 1.6; C = 23.5 R > 20 R for 5.0
+    assert 3.3 < lpp["1.05"] < 4.4 and 5.2 < lpp["1.3"] < 6.4 and 8.0 < lpp["1.6"] < 9.3
+    # far field: m/N -> φ (2 R_int / R)³ / 2 = 0.64 · 1000 / 2 = 320
+    assert abs(lpp["5"] - p.packing_fraction * 1000 / 2) < 10
+
+
+def test_links_per_particle_match_network(jammed2000):
+    p, rep = jammed2000
+    for r in ("1.05", "1.6"):
+        net = links(p, float(r))
+        assert rep["links_per_particle"][r] == net.count / p.n
+
+
+def test_links_skipped_in_small_cell():
+    rep = quality_report(pack(100, seed=1))
+    assert rep["links_per_particle"]["5"] is None  # needs 4 R_int < C
+    assert rep["links_per_particle"]["1.05"] is not None
+
+
+def test_contacts_gap_tolerance_and_overlap():
+    # two spheres in a big cell: gap 5e-5 R counts at gap_tol 1e-4, not at 1e-5
+    p = Packing(np.array([[1.0, 1.0, 1.0], [3.00005, 1.0, 1.0]]), 10.0, 1.0)
+    assert quality_report(p, gap_tol=1e-4, rint_ratios=())["contacts"] == 1
+    assert quality_report(p, gap_tol=1e-5, rint_ratios=())["contacts"] == 0
+    q = Packing(np.array([[1.0, 1.0, 1.0], [2.9, 1.0, 1.0]]), 10.0, 1.0)
+    assert quality_report(q, rint_ratios=())["max_overlap_R"] == pytest.approx(0.1)
+    # across the periodic boundary
+    r = Packing(np.array([[0.5, 1.0, 1.0], [8.6, 1.0, 1.0]]), 10.0, 1.0)
+    assert quality_report(r, rint_ratios=())["max_overlap_R"] == pytest.approx(0.1)
+
+
+def test_rattler_pruning_is_iterative():
+    # a chain of spheres: nobody has 4 contacts -> all rattlers, z without rattlers 0
+    x = np.array([[2.0 * k, 0.0, 0.0] for k in range(5)]) + 1.0
+    rep = quality_report(Packing(x, 30.0, 1.0), rint_ratios=())
+    assert rep["contacts"] == 4 and rep["rattler_fraction"] == 1.0
+    assert rep["coordination_nonrattlers"] == 0.0
