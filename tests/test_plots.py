@@ -55,7 +55,7 @@ def synthetic(tmp_path_factory):
         {"name": "size", "figures": ["fig2", "fig3"]},
         {"name": "ks", "figures": ["fig5", "fig6", "fig7", "fig8", "fig9"]}]}
     (out / "study.json").write_text(json.dumps(study))
-    manifest = plot_study(out)
+    manifest = plot_study(out, dpi=100)
     return out, manifest
 
 
@@ -64,7 +64,7 @@ def test_all_figures_exist_as_png_and_pdf(synthetic):
     for name in ("fig2", "fig3", "fig3b", "fig5", "fig6", "fig7", "fig8", "fig9"):
         png = out / "figures" / f"{name}.png"
         pdf = out / "figures" / f"{name}.pdf"
-        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000, name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000, name
         assert pdf.read_bytes()[:5] == b"%PDF-" and pdf.stat().st_size > 5_000, name
         assert manifest[name]["files"] == [str(png), str(pdf)]
     assert json.loads((out / "figures" / "figures.json").read_text()) == manifest
@@ -123,7 +123,7 @@ def test_plotted_values_are_the_means(synthetic, tmp_path):
 
     plots._save = spy
     try:
-        plots.plot_study(out, formats=("png",))
+        plots.plot_study(out, formats=("png",), dpi=50)
     finally:
         plots._save = orig
     (lab, c), = [(l, c) for l, c in captured["fig7"] if l == "$E/k_N$"]
@@ -135,7 +135,7 @@ def test_plotted_values_are_the_means(synthetic, tmp_path):
 
 def test_plot_cli_and_errors(synthetic, tmp_path, capsys):
     out, _ = synthetic
-    assert main(["plot", str(out), "--format", "png", "--quiet"]) == 0
+    assert main(["plot", str(out), "--format", "png", "--dpi", "50", "--quiet"]) == 0
     assert main(["plot", str(tmp_path / "nowhere")]) == 2
     assert "no such study output folder" in capsys.readouterr().err
     with pytest.raises(InputError):
@@ -155,9 +155,9 @@ def test_plots_from_a_real_study(tmp_path):
         ks_kn = { start = 0.1, stop = 10, num = 3, zero = true, infinity = true }
     """)
     run_study(spec, tmp_path, scheduler="synchronous", quiet=True)
-    manifest = plot_study(tmp_path)
+    manifest = plot_study(tmp_path, formats=("png",), dpi=100)
     for name in ("fig5", "fig7", "fig9"):
-        assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 20_000
+        assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 10_000
     assert manifest["fig7"]["panels"]["$E/k_N$"]["numerical ($N = 80$, 2 seeds)"] == 4
     assert manifest["fig7"]["panels"][r"Poisson ratio $\nu$"]["numerical ($N = 80$, 2 seeds)"] == 5
     assert manifest["fig6"]["files"] == [] and "skipped" in manifest["fig6"]

@@ -153,6 +153,11 @@ def test_resume_on_cluster_after_partial_run(full_sync, client, tmp_path):
     spec = parse_study(TINY)
     df1 = run_study(spec, tmp_path, client=client, quiet=True, stop_after=2)
     assert df1.attrs["run"]["stopped_early"]
+    import time
+
+    deadline = time.time() + 30  # cancelled tasks already running finish (and store) on their own
+    while any(client.processing().values()) and time.time() < deadline:
+        time.sleep(0.1)
     n_done = len(_mtimes(tmp_path))
     assert n_done >= 2 * 3
     df2 = run_study(spec, tmp_path, client=client, quiet=True)

@@ -16,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="error bars: standard deviation over seeds (default) or 95%% confidence half-width")
     p.add_argument("--format", action="append", choices=("png", "pdf", "svg"), default=None,
                    help="file format (repeatable; default png and pdf)")
+    p.add_argument("--dpi", type=int, default=300, help="resolution of the PNG files (default 300)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -23,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..plots import plot_study
 
-    manifest = plot_study(args.out, formats=tuple(args.format or ("png", "pdf")), error=args.error)
+    manifest = plot_study(args.out, formats=tuple(args.format or ("png", "pdf")), error=args.error,
+                          dpi=args.dpi)
     if not args.quiet:
         for name, info in manifest.items():
             if info.get("files"):
