@@ -1,0 +1,80 @@
+"""Benchmark of micromacro.compaction.pack: φ, coordination, rattlers, time, peak memory.
+
+    python benchmarks/bench_packing.py            # N = 1e3, 1e4, 1e5
+    python benchmarks/bench_packing.py --big      # ... and 1e6 (long: tens of minutes)
+    python benchmarks/bench_packing.py --n 1000 20000 --seed 3
+
+Each N runs in its own subprocess (one at a time, BLAS limited to one thread) so that
+its peak resident memory is its own; times are wall-clock seconds of ``pack()`` (Numba
+compilation excluded by a warm-up inside the subprocess) and ratios to the N = 1e3 run
+of the same invocation. Targets (issue 3, 2 cores): 1e4 at φ ≥ 0.635 in < 20 s,
+1e5 < 4 min, 1e6 < 60 min within 24 GB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+CHILD = r"""
+import json, resource, sys, time
+from micromacro.compaction import pack
+from micromacro.quality import quality_report
+n, seed = int(sys.argv[1]), int(sys.argv[2])
+pack(30, seed=0, progress=False)                      # JIT warm-up
+t = time.perf_counter()
+p = pack(n, seed=seed, progress=n >= 10_000)
+dt = time.perf_counter() - t
+t = time.perf_counter()
+rep = quality_report(p, rint_ratios=(1.05, 1.6))
+tq = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
+print(json.dumps({"n": n, "phi": rep["packing_fraction"], "z_all": rep["coordination_all"],
+                  "z_nr": rep["coordination_nonrattlers"], "rattlers": rep["rattler_fraction"],
+                  "overlap": rep["max_overlap_R"], "Q6": rep["crystallinity"]["Q6_global"],
+                  "crystal": rep["crystallinity"]["crystal_fraction"],
+                  "steps": p.meta["steps"], "rounds": p.meta["rounds"],
+                  "time": dt, "time_quality": tq, "peak_mib": peak}))
+"""
+
+
+def run_one(n: int, seed: int) -> dict:
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-c", CHILD, str(n), str(seed)], env=env,
+                       stdout=subprocess.PIPE, text=True, check=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--big", action="store_true", help="also N = 1e6")
+    ap.add_argument("--n", type=int, nargs="+", default=None, help="explicit list of N")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json", default=None, help="also write the rows as JSON")
+    args = ap.parse_args()
+    ns = args.n or ([1000, 10_000, 100_000] + ([1_000_000] if args.big else []))
+    if 1000 not in ns:
+        ns = [1000] + ns
+    rows = []
+    hdr = (f"{'N':>8} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} {'Q6':>6} "
+           f"{'steps':>8} {'time s':>8} {'x1e3':>7} {'peak MiB':>9}")
+    print(hdr, flush=True)
+    base = None
+    for n in ns:
+        row = run_one(n, args.seed)
+        base = row["time"] if n == 1000 else base
+        row["ratio"] = row["time"] / base if base else float("nan")
+        rows.append(row)
+        print(f"{n:>8} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} {100 * row['rattlers']:6.2f} "
+              f"{row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} {row['time']:8.1f} {row['ratio']:7.1f} "
+              f"{row['peak_mib']:9.0f}", flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
