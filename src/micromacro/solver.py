@@ -15,8 +15,8 @@ How this module computes it, the same for every backend:
 2. The system is scaled symmetrically by diag(K)^(-1/2).
 3. A preconditioner P ≈ (K + δI)⁻¹ is built for the *shifted* matrix (δ = 1e-8 by
    default), which is positive definite whatever the remaining null space.
-4. Conjugate gradients on the unshifted, consistent system, one run per strain
-   component, preconditioned by P. CG on a consistent PSD system converges to a
+4. Conjugate gradients on the unshifted, consistent system, for the six strain
+   components at once, preconditioned by P. CG on a consistent PSD system converges to a
    solution; components in the null space do not change D_e.
 5. D_e is evaluated variationally, V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX, whose error is
    second order in the solver residual.
@@ -24,8 +24,10 @@ How this module computes it, the same for every backend:
 Backends (``solver=``): ``"dense"`` (eigen-decomposition pseudo-inverse, exact
 minimum-norm solution, small systems only), ``"direct"`` (sparse LU of the shifted
 matrix as P: SciPy SuperLU), ``"amg"`` (PyAMG smoothed aggregation with rigid-body
-near-null space as P), ``"auto"`` (direct up to ``AUTO_DIRECT_MAX`` particles, AMG
-above). New backends register a preconditioner factory in ``PRECONDITIONERS``.
+near-null space as P), ``"jacobi"`` (6×6 block-Jacobi P, for large R_int/R) and
+``"auto"`` (:func:`choose_solver`). New backends register a preconditioner factory in
+``PRECONDITIONERS``. The six right-hand sides are solved together
+(:func:`_multi_pcg`), so each iteration streams the matrix once.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ __all__ = ["condense", "CondensationInfo", "PRECONDITIONERS", "AUTO_DIRECT_MAX"]
 
 #: ``solver="auto"`` uses the direct backend up to this many particles, AMG above
 AUTO_DIRECT_MAX = 300
+#: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row
+AUTO_JACOBI_BLOCKS = 50.0
 
 
 @dataclass
@@ -91,11 +95,44 @@ def _amg_preconditioner(A: sp.bsr_matrix, shift: float, near_null: np.ndarray | 
     return ml.aspreconditioner(cycle="V")
 
 
+def _jacobi_preconditioner(A: sp.bsr_matrix, shift: float, **_) -> spla.LinearOperator:
+    """Block-Jacobi: inverse of each particle's 6×6 diagonal block (of the shifted matrix).
+
+    Cheapest per iteration; the best choice for large R_int/R, where hundreds of links
+    per particle make the system well conditioned and the AMG hierarchy dense.
+    """
+    R = A.blocksize[0]
+    nb = A.shape[0] // R
+    rows = np.repeat(np.arange(nb), np.diff(A.indptr))
+    blocks = A.data[np.flatnonzero(rows == A.indices)] + shift * np.eye(R)
+    inv = np.linalg.inv(blocks)
+
+    def apply(x):
+        x = np.asarray(x)
+        shape = x.shape
+        y = np.einsum("nij,njk->nik", inv, x.reshape(nb, R, -1))
+        return y.reshape(shape)
+
+    return spla.LinearOperator(A.shape, matvec=apply, matmat=apply, dtype=np.float64)
+
+
 #: backend name -> factory(A_scaled_bsr, shift, near_null=...) -> LinearOperator ≈ (A + δI)⁻¹
 PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
     "direct": _direct_preconditioner,
     "amg": _amg_preconditioner,
+    "jacobi": _jacobi_preconditioner,
 }
+
+VOIGT_NAMES = ("xx", "yy", "zz", "yz", "zx", "xy")
+
+
+def choose_solver(n_particles: int, blocks_per_row: float) -> str:
+    """Backend for ``solver="auto"``, by measurement (benchmarks/bench_homogenize.py):
+    direct for tiny cells, block-Jacobi CG when a particle has more than
+    ``AUTO_JACOBI_BLOCKS`` neighbour blocks (R_int/R ≳ 2.5), AMG-CG otherwise."""
+    if n_particles <= AUTO_DIRECT_MAX:
+        return "direct"
+    return "jacobi" if blocks_per_row > AUTO_JACOBI_BLOCKS else "amg"
 
 
 def _rigid_modes(positions: np.ndarray | None, n: int) -> np.ndarray:
@@ -126,6 +163,41 @@ def _scaled_bsr(K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray) -> sp.bsr
     return sp.bsr_matrix((data, indices, indptr), shape=K.shape)
 
 
+def _multi_pcg(A, B: np.ndarray, M: spla.LinearOperator, rtol: float, maxiter: int):
+    """Preconditioned CG for the k columns of B at once (independent recurrences).
+
+    Each column has its own step lengths; the products A·P and M·R act on all columns
+    together, so a BSR product streams the matrix once per iteration, not k times.
+    Returns X, iterations per column, converged flags.
+    """
+    bn = np.linalg.norm(B, axis=0)
+    X = np.asarray(M.matmat(B))
+    R = B - A @ X
+    Z = np.asarray(M.matmat(R))
+    P = Z.copy()
+    rz = np.einsum("ij,ij->j", R, Z)
+    its = np.zeros(B.shape[1], dtype=int)
+    done = np.linalg.norm(R, axis=0) <= rtol * bn
+    for _ in range(maxiter):
+        if done.all():
+            break
+        AP = A @ P
+        pAp = np.einsum("ij,ij->j", P, AP)
+        ok = ~done & (pAp > 0)
+        alpha = np.where(ok, rz / np.where(ok, pAp, 1.0), 0.0)
+        X += alpha * P
+        R -= alpha * AP
+        its += ~done
+        done |= ~ok | (np.linalg.norm(R, axis=0) <= rtol * bn)
+        Z = np.asarray(M.matmat(R))
+        rz_new = np.einsum("ij,ij->j", R, Z)
+        beta = np.where(~done & (rz != 0), rz_new / np.where(rz != 0, rz, 1.0), 0.0)
+        P = Z + beta * P
+        rz = rz_new
+    converged = np.linalg.norm(B - A @ X, axis=0) <= 10 * rtol * np.maximum(bn, 1e-300)
+    return X, its, converged | (bn == 0)
+
+
 def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-7,
              shift: float = 1e-8, maxiter: int = 2000, positions: np.ndarray | None = None,
              ) -> tuple[np.ndarray, CondensationInfo]:
@@ -149,7 +221,7 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
     rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
     info = CondensationInfo(solver=solver, pinned_dofs=int(pinned.sum()))
     if solver == "auto":
-        solver = "direct" if N <= AUTO_DIRECT_MAX else "amg"
+        solver = choose_solver(N, K.nnz / max(N, 1) / 36.0)
     info.solver = solver
     t1 = time.perf_counter()
     if solver == "dense":
@@ -165,26 +237,12 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         P = PRECONDITIONERS[solver](A, shift, near_null=near_null)
         t_setup = time.perf_counter()
         info.timings["setup"] = t_setup - t1
-        Y = np.zeros_like(rhs)
-        for c in range(rhs.shape[1]):
-            b = rhs[:, c]
-            bnorm = np.linalg.norm(b)
-            if bnorm == 0.0:
-                info.iterations.append(0)
-                continue
-            count = [0]
-
-            def _cb(_xk, count=count):
-                count[0] += 1
-
-            y, status = spla.cg(A, b, x0=P @ b, rtol=rtol, atol=0.0, maxiter=maxiter, M=P, callback=_cb)
-            Y[:, c] = y
-            info.iterations.append(count[0])
-            if status != 0:
-                res = np.linalg.norm(b - A @ y) / bnorm
-                warnings.warn(f"CG for strain component {c} stopped after {count[0]} iterations at relative "
-                              f"residual {res:.2e} (asked {rtol:g}); D_e may be inaccurate", RuntimeWarning,
-                              stacklevel=2)
+        Y, its, converged = _multi_pcg(A, rhs, P, rtol, maxiter)
+        info.iterations = [int(k) for k in its]
+        if not converged.all():
+            bad = ", ".join(VOIGT_NAMES[c] for c in np.flatnonzero(~converged))
+            warnings.warn(f"CG did not reach rtol {rtol:g} in {maxiter} iterations for strain component(s) {bad}; "
+                          "D_e may be inaccurate", RuntimeWarning, stacklevel=2)
     t2 = time.perf_counter()
     for c in range(rhs.shape[1]):
         b = rhs[:, c]

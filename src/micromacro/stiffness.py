@@ -95,56 +95,76 @@ def _skew(a: np.ndarray) -> np.ndarray:
     return s
 
 
+def _sym6(v: np.ndarray) -> np.ndarray:
+    """(m, 6) entries xx, yy, zz, yz, zx, xy -> (m, 3, 3) symmetric matrices."""
+    out = np.empty((v.shape[0], 3, 3))
+    for k, (r, c) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1))):
+        out[:, r, c] = v[:, k]
+        out[:, c, r] = v[:, k]
+    return out
+
+
 def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") -> StiffnessSystem:
-    """Assemble K = Bᵀ W B for the periodic cell (eq. 18, 24), vectorised over links."""
+    """Assemble K = Bᵀ W B for the periodic cell (eq. 18, 24), vectorised over links.
+
+    With h = d/2, a = A/L and B_i = [−I, [h]×], B_j = [I, [h]×] the link blocks are
+    closed-form (h ∥ n makes nnᵀ[h]× vanish):
+
+        W = a(k_S I + (k_N − k_S) nnᵀ),  Q = a k_S [h]×,  R = a k_S (L²/4)(I − nnᵀ)
+        K_ii = [[W, −Q], [Q, R]],  K_jj = [[W, Q], [−Q, R]],  K_ij = [[−W, −Q], [−Q, R]]
+    """
     N, m = net.n_particles, net.count
-    W = link_stiffness(net, kn, ks)
-    S = _skew(0.5 * net.d)
-    WS = W @ S
-    StWS = np.swapaxes(S, 1, 2) @ WS
-    # Per-link 6×6 blocks with B_i = [-I, S], B_j = [I, S]:
-    #   K_ii = [[W, -WS], [-SᵀW, SᵀWS]], K_jj = [[W, WS], [SᵀW, SᵀWS]],
-    #   K_ij = [[-W, -WS], [SᵀW, SᵀWS]]
-    WSt = np.swapaxes(WS, 1, 2)  # SᵀW (W symmetric)
-    kij = np.empty((m, 6, 6))
-    kij[:, :3, :3] = -W
-    kij[:, :3, 3:] = -WS
-    kij[:, 3:, :3] = WSt
-    kij[:, 3:, 3:] = StWS
-    # diagonal blocks: sum over links of K_ii (at i) and K_jj (at j)
+    a = net.area / net.length
+    n = net.normal
+    h = 0.5 * net.d
+    iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
+    nn6 = n[:, iu[0]] * n[:, iu[1]]                 # (m, 6) unique entries of nnᵀ
+    eye6 = np.array([1.0, 1, 1, 0, 0, 0])
+    W6 = a[:, None] * (ks * eye6 + (kn - ks) * nn6)
+    R6 = (a * ks * 0.25 * net.length**2)[:, None] * (eye6 - nn6)
+    q = (a * ks)[:, None] * h                        # Q = [q]×
+    # diagonal blocks: W and R summed over all links of a particle, Q with sign −1 at i, +1 at j
     diag = np.zeros((N, 6, 6))
-    blk_i = np.empty((m, 6, 6))
-    blk_i[:, :3, :3] = W
-    blk_i[:, :3, 3:] = -WS
-    blk_i[:, 3:, :3] = -WSt
-    blk_i[:, 3:, 3:] = StWS
-    blk_j = blk_i.copy()
-    blk_j[:, :3, 3:] = WS
-    blk_j[:, 3:, :3] = WSt
-    flat = diag.reshape(N, 36)
-    bi, bj = blk_i.reshape(m, 36), blk_j.reshape(m, 36)
-    for c in range(36):
-        flat[:, c] = np.bincount(net.i, bi[:, c], minlength=N) + np.bincount(net.j, bj[:, c], minlength=N)
-    del blk_i, blk_j, bi, bj
+    Wd = np.stack([np.bincount(net.i, W6[:, k], N) + np.bincount(net.j, W6[:, k], N) for k in range(6)], 1)
+    Rd = np.stack([np.bincount(net.i, R6[:, k], N) + np.bincount(net.j, R6[:, k], N) for k in range(6)], 1)
+    qd = np.stack([np.bincount(net.j, q[:, k], N) - np.bincount(net.i, q[:, k], N) for k in range(3)], 1)
+    diag[:, :3, :3] = _sym6(Wd)
+    diag[:, 3:, 3:] = _sym6(Rd)
+    Qd = _skew(qd)                                   # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
+    diag[:, :3, 3:] = Qd
+    diag[:, 3:, :3] = -Qd
     # BSR assembly: N diagonal blocks, K_ij at (i, j), K_ijᵀ at (j, i); pairs are unique
     rows = np.concatenate([np.arange(N), net.i, net.j])
     cols = np.concatenate([np.arange(N), net.j, net.i])
     order = np.lexsort((cols, rows))
-    data = np.concatenate([diag, kij, np.swapaxes(kij, 1, 2)])[order]
+    where = np.empty_like(order)
+    where[order] = np.arange(order.size)
+    data = np.empty((N + 2 * m, 6, 6))
+    data[where[:N]] = diag
+    del diag
+    Q = _skew(q)
+    kij = np.empty((m, 6, 6))
+    kij[:, :3, :3] = -_sym6(W6)
+    kij[:, :3, 3:] = -Q
+    kij[:, 3:, :3] = -Q
+    kij[:, 3:, 3:] = _sym6(R6)
+    data[where[N:N + m]] = kij
+    data[where[N + m:]] = np.swapaxes(kij, 1, 2)
+    del kij
     indptr = np.zeros(N + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=N), out=indptr[1:])
     K_uu = sp.bsr_matrix((data, cols[order], indptr), shape=(6 * N, 6 * N))
-    # strain coupling, periodic links only
-    per = net.periodic
+    # strain coupling, periodic links only: B_iᵀWG = [−WG; −QᵀWG...] with SᵀW = −Q
+    per = np.flatnonzero(net.periodic)
     K_uE = np.zeros((N, 6, 6))
     K_EE = np.zeros((6, 6))
-    if np.any(per):
+    if per.size:
         G = strain_map(net.shift[per] * net.cell, form)
-        WG = W[per] @ G                      # (p, 3, 6)
-        SWG = np.swapaxes(S[per], 1, 2) @ WG  # (p, 3, 6)
+        WG = np.einsum("pij,pjk->pik", _sym6(W6[per]), G)   # (p, 3, 6)
+        QG = np.einsum("pij,pjk->pik", Q[per], G)           # SᵀW G = −Q G
         ip, jp = net.i[per], net.j[per]
-        fi = np.concatenate([-WG, SWG], axis=1).reshape(-1, 36)  # B_iᵀ W G
-        fj = np.concatenate([WG, SWG], axis=1).reshape(-1, 36)   # B_jᵀ W G
+        fi = np.concatenate([-WG, -QG], axis=1).reshape(-1, 36)  # B_iᵀ W G
+        fj = np.concatenate([WG, -QG], axis=1).reshape(-1, 36)   # B_jᵀ W G
         flat = K_uE.reshape(N, 36)
         for c in range(36):
             flat[:, c] = np.bincount(ip, fi[:, c], minlength=N) + np.bincount(jp, fj[:, c], minlength=N)
@@ -155,10 +175,14 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
 def affine_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
     """Affine (Voigt) bound of eq. (11): D_aff = (1/V) Σ A L [k_N N⊗N + k_S TᵀT].
 
-    Computed as (1/V) Σ G(d)ᵀ W G(d), i.e. the energy of Δ = ε·d for every link.
+    With Δ = ε·d for every link, Δ_N = L vᵀE (v = Voigt vector of nnᵀ) and
+    |Δ|² = L² Eᵀ G(n)ᵀG(n) E, so D_aff = (A/V) Σ L [k_N v vᵀ + k_S (G(n)ᵀG(n) − v vᵀ)].
     """
     if net.count == 0:
         return np.zeros((6, 6))
-    W = link_stiffness(net, kn, ks)
-    G = strain_map(net.d, "symmetric")
-    return np.einsum("pki,pkl,plj->ij", G, W, G) / net.volume
+    n, L = net.normal, net.length
+    G = strain_map(n, "symmetric")
+    v = np.einsum("pk,pki->pi", n, G)
+    vv = (v * L[:, None]).T @ v
+    GG = np.einsum("pki,pkj->ij", G * L[:, None, None], G)
+    return net.area / net.volume * (kn * vv + ks * (GG - vv))
