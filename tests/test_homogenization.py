@@ -53,7 +53,7 @@ def test_simple_cubic_checkerboard_mechanism_even_cells():
     phi[:, 5] = (-1.0) ** idx.sum(axis=1)  # rotation about z, alternating
     v = phi.ravel()
     assert abs(v @ K @ v) < 1e-12 * np.abs(K).max() * v @ v
-    for solver in ("dense", "direct", "amg"):
+    for solver in ("dense", "direct", "amg", "jacobi"):
         res = mm.homogenize(net, 1.0, 0.3, solver=solver)
         assert np.all(np.isfinite(res.D))
         assert rel(res.D, res.affine["D"]) < 1e-10
@@ -94,7 +94,7 @@ def test_affine_is_upper_bound(dense300, rint, ks):
 def test_solvers_agree_with_dense_pseudoinverse(dense300):
     net = links(dense300, 1.3)
     ref = mm.homogenize(net, 1.0, 0.3, solver="dense").D
-    for solver in ("direct", "amg"):
+    for solver in ("direct", "amg", "jacobi", "auto"):
         D = mm.homogenize(net, 1.0, 0.3, solver=solver, positions=dense300.positions).D
         assert rel(D, ref) < 1e-9
 
@@ -245,3 +245,18 @@ def test_floppy_network_is_reported():
     net = links(p, 1.0)
     with pytest.raises(mm.SingularNetworkError, match="larger rint_ratio"):
         mm.homogenize(net, 1.0, 0.2)
+
+
+def test_auto_solver_choice():
+    from micromacro.solver import choose_solver
+    assert choose_solver(100, 18.0) == "direct"
+    assert choose_solver(10_000, 18.0) == "amg"      # R_int/R = 1.6
+    assert choose_solver(10_000, 600.0) == "jacobi"  # R_int/R = 5
+
+
+def test_kn_zero_with_jacobi_and_amg_agree():
+    p = random_dense(300, seed=3)
+    net = links(p, 1.3)
+    ref = mm.homogenize(net, 0.0, 1.0, solver="dense").D
+    for solver in ("amg", "jacobi", "direct"):
+        assert rel(mm.homogenize(net, 0.0, 1.0, solver=solver).D, ref) < 1e-8
