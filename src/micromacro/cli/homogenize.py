@@ -68,7 +68,12 @@ def _fmt_matrix(D: np.ndarray) -> str:
 def summary_text(res, path: str) -> str:
     d = res.to_dict()
     inp, lk, an, iso, th, tm = d["input"], d["links"], d["anisotropy"], d["isotropic"], d["theory"], d["timings"]
-    unit = "k_N" if inp["kn"] > 0 else "k_S"
+    if inp["kn"] == 0:
+        unit_text = "units of k_S (k_N = 0)"
+    elif inp["kn"] == 1:
+        unit_text = "units of k_N (E/k_N)"
+    else:
+        unit_text = "the units of the given k_N, k_S"
     def f(v, fmt=".5g"):
         return "n/a" if v is None else format(v, fmt)
     out = [
@@ -80,7 +85,7 @@ def summary_text(res, path: str) -> str:
         f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
         f"D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
         _fmt_matrix(res.D),
-        f"orthotropic constants (C_e = D_e^-1, eq. 25), E and G in units of {unit if inp['kn'] == 1 or inp['kn'] == 0 else 'kn, ks'}:",
+        f"orthotropic constants (C_e = D_e^-1, eq. 25), E and G in {unit_text}:",
         "  E_1, E_2, E_3    = " + ", ".join(f(v) for v in d["E"]) + f"   mean {f(d['E_mean'])}",
         "  nu_12,13,21,23,31,32 = " + ", ".join(f(v, '.4f') for v in d["nu"]) + f"   mean {f(d['nu_mean'], '.4f')}",
         "  G_23, G_31, G_12 = " + ", ".join(f(v) for v in d["G"]) + f"   mean {f(d['G_mean'])}",
