@@ -1,0 +1,254 @@
+"""Calibration (issue 5): round trip, agreement with eq. 16 at large R_int, the paper's
+finding at R_int/R = 1.05, out-of-range targets, study source, map, CLI.
+
+Small packings (N = 300, cached once per session) keep the whole file well under a minute.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from micromacro.calibration import (CalibrationWarning, analytic_inverse, calibrate, calibration_map,
+                                    calibration_map_from_study, get_packing, plot_calibration_map)
+from micromacro.cli import main
+from micromacro.errors import InputError
+from micromacro.homogenization import homogenize
+from micromacro.network import links
+
+N = 300  # R_int/R = 3 needs 4·R_int < C, i.e. N >= 270 at phi = 0.645
+#: stated tolerance of the calibrated alpha against the analytical inverse of eq. 16 at R_int/R >= 3
+ALPHA_RTOL_LARGE_RINT = 0.02
+
+
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory):
+    d = tmp_path_factory.mktemp("packings")
+    for s in range(3):
+        get_packing(N, s, d)
+    return d
+
+
+def _theory_study(path, rints=(1.3, 2.0), seeds=(0, 1, 2), bump=False):
+    """A synthetic study folder whose relation is eq. 16-17 (plus a small seed offset)."""
+    alphas = [0.0, *np.logspace(-2, 2, 17), math.inf]
+    rows = []
+    for r in rints:
+        for s in seeds:
+            pref = 2.0 * r**3 * (1 + 0.01 * s)
+            for a in alphas:
+                if math.isinf(a):
+                    nu, E, Et, units = -1.0, 0.0, 0.0, "k_S"
+                else:
+                    nu = (1 - a) / (4 + a) + 0.002 * s
+                    if bump and 0.5 < a < 2:
+                        nu += 0.05
+                    E = Et = pref * (2 + 3 * a) / (4 + a)
+                    units = "k_N"
+                rows.append({"N": 1000, "seed": s, "packing_fraction": 0.64, "rint_ratio": r, "ks_kn": a,
+                             "E_mean": E, "nu_mean": nu, "G_mean": np.nan, "E_theory": Et,
+                             "nu_theory": (1 - a) / (4 + a) if math.isfinite(a) else -1.0,
+                             "links_per_particle": 5.0, "status": "ok", "units": units})
+    path.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(path / "results.csv", index=False)
+    return path
+
+
+# ---------------------------------------------------------------------------
+# numerics
+# ---------------------------------------------------------------------------
+
+def test_round_trip_recovers_kn_ks(cache):
+    kn0, ks0 = 2.0e9, 0.6e9
+    vals = []
+    for s in (0, 1):
+        p = get_packing(N, s, cache)
+        res = homogenize(links(p, 1.6), kn=kn0, ks=ks0, positions=p.positions)
+        vals.append((res.E_mean, res.nu_mean))
+    E, nu = np.mean(vals, axis=0)
+    cal = calibrate(E, nu, 1.6, n=N, seeds=2, verify_seeds=1, cache=cache, progress=False)
+    assert cal.seeds == [0, 1] and cal.verified["seeds"] == [2]
+    # within the stated uncertainty (std over packings), and to < 1 %
+    assert abs(cal.kn - kn0) <= cal.kn_std, (cal.kn, kn0, cal.kn_std)
+    assert abs(cal.ks - ks0) <= cal.ks_std, (cal.ks, ks0, cal.ks_std)
+    assert abs(cal.kn / kn0 - 1) < 0.01 and abs(cal.ks / ks0 - 1) < 0.01
+    for p in cal.per_packing:  # the root finder hit the target on each packing
+        assert abs(p["nu_at_root"] - nu) < 1e-5
+    # verification on a fresh packing reaches the targets within the spread of a cell
+    assert abs(cal.verified["E_mean"] / E - 1) < 0.03
+    assert abs(cal.verified["nu_mean"] - nu) < 0.01
+
+
+def test_large_rint_agrees_with_eq16(cache):
+    nu = 0.2
+    cal = calibrate(1.0, nu, 3.0, n=N, seeds=1, verify_seeds=0, grid=(0.0, 0.1, 1.0), cache=cache, progress=False)
+    a_th = (1 - 4 * nu) / (1 + nu)
+    assert cal.analytic["ks_kn"] == pytest.approx(a_th)
+    assert abs(cal.ks_kn / a_th - 1) < ALPHA_RTOL_LARGE_RINT, (cal.ks_kn, a_th)
+    assert abs(cal.kn / cal.analytic["kn"] - 1) < ALPHA_RTOL_LARGE_RINT
+
+
+def test_small_rint_alpha_above_eq16(cache):
+    # the paper: at R_int/R < 1.3 the theory underestimates nu, so a larger k_S/k_N is needed,
+    # and overestimates E, so a larger k_N is needed
+    nu = 0.2
+    cal = calibrate(1.0, nu, 1.05, n=N, seeds=2, verify_seeds=0, cache=cache, progress=False)
+    a_th = (1 - 4 * nu) / (1 + nu)
+    assert cal.ks_kn > 1.1 * a_th, (cal.ks_kn, a_th)
+    assert cal.kn > 1.1 * cal.analytic["kn"]
+    assert cal.reachable["nu_max"] > 0.29  # clearly above 1/4 (paper: up to 0.343)
+
+
+def test_nu_above_reach_gives_range(cache):
+    with pytest.raises(InputError, match=r"out of reach at R_int/R = 3.*reachable range -1 < nu <= 0\.2[45]"):
+        calibrate(1.0, 0.3, 3.0, n=N, seeds=1, verify_seeds=0, cache=cache, progress=False)
+    # above 1/4 but reachable at 1.05; eq. 16 has no solution there
+    cal = calibrate(1.0, 0.27, 1.05, n=N, seeds=1, verify_seeds=0, cache=cache, progress=False)
+    assert cal.analytic["kn"] is None and cal.ks_kn > 0
+
+
+@pytest.mark.parametrize("E, nu, match", [
+    (1.0, -1.0, "out of reach.*-1 < nu"),
+    (1.0, -1.5, "out of reach"),
+    (1.0, 0.5, "nu < 1/2"),
+    (0.0, 0.2, "E must be > 0"),
+    (-3e9, 0.2, "E must be > 0"),
+    (float("nan"), 0.2, "E must be a finite"),
+])
+def test_bad_targets(tmp_path, E, nu, match):
+    with pytest.raises(InputError, match=match):
+        calibrate(E, nu, 1.6, n=N, seeds=1, cache=tmp_path / "c", progress=False)
+    assert not (tmp_path / "c").exists()  # rejected before any work
+
+
+def test_bad_setup(cache):
+    with pytest.raises(InputError, match="too small for R_int/R = 5"):
+        calibrate(1.0, 0.2, 5.0, n=N, seeds=1, cache=cache, progress=False)
+    with pytest.raises(InputError, match="fresh packings"):
+        calibrate(1.0, 0.2, 1.6, n=N, seeds=2, verify_seeds=[1], cache=cache, progress=False)
+    with pytest.raises(InputError, match="rint_ratio"):
+        calibrate(1.0, 0.2, 0.9, n=N, seeds=1, cache=cache, progress=False)
+
+
+# ---------------------------------------------------------------------------
+# study source
+# ---------------------------------------------------------------------------
+
+def test_from_study_interpolates(tmp_path):
+    src = _theory_study(tmp_path / "study")
+    cal = calibrate(30e9, 0.1, 2.0, source=src, verify_seeds=0, progress=False)
+    assert cal.method == "study" and cal.N == 1000 and cal.seeds == [0, 1, 2]
+    # per seed: nu = eq. 16 + 0.002 s, so alpha solves (1-a)/(4+a) = 0.1 - 0.002 s
+    for p in cal.per_packing:
+        t = 0.1 - 0.002 * p["seed"]
+        assert p["ks_kn"] == pytest.approx((1 - 4 * t) / (1 + t), rel=2e-3)
+        assert p["kn"] == pytest.approx(30e9 / (2.0 * 8 * (1 + 0.01 * p["seed"]) * (2 + 3 * p["ks_kn"]) / (4 + p["ks_kn"])),
+                                        rel=2e-3)
+    assert cal.ks_kn_std > 0 and cal.kn_std > 0
+    # the analytic answer uses the study's mean prefactor
+    assert cal.analytic["prefactor"] == pytest.approx(16.0 * 1.01, rel=1e-9)
+
+
+def test_from_study_errors(tmp_path):
+    src = _theory_study(tmp_path / "study")
+    with pytest.raises(InputError, match=r"outside the range studied.*1\.3 … 2"):
+        calibrate(30e9, 0.2, 5.0, source=src, verify_seeds=0, progress=False)
+    with pytest.raises(InputError, match="was not studied"):
+        calibrate(30e9, 0.2, 1.6, source=src, verify_seeds=0, progress=False)
+    with pytest.raises(InputError, match=r"reachable range -1 < nu <= 0\.25"):
+        calibrate(30e9, 0.3, 2.0, source=src, verify_seeds=0, progress=False)
+    with pytest.raises(InputError, match=r"smallest value stored; reachable range -0\.95"):
+        calibrate(30e9, -0.99, 2.0, source=src, verify_seeds=0, progress=False)
+    with pytest.raises(InputError, match="no results.csv"):
+        calibrate(30e9, 0.2, 2.0, source=tmp_path / "nothing", verify_seeds=0, progress=False)
+
+
+def test_non_monotone_relation_warns(tmp_path):
+    src = _theory_study(tmp_path / "study", bump=True)
+    with pytest.warns(CalibrationWarning, match="not monotonically decreasing"):
+        calibrate(1.0, 0.2, 2.0, source=src, verify_seeds=0, progress=False)
+    with pytest.raises(InputError, match="several k_S/k_N"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        calibrate(1.0, 0.01, 2.0, source=src, verify_seeds=0, progress=False)
+
+
+def test_analytic_inverse_matches_eq16_17():
+    a = analytic_inverse(2.0, 0.1, prefactor=3.0)
+    alpha = a["ks_kn"]
+    assert (1 - alpha) / (4 + alpha) == pytest.approx(0.1)
+    assert a["kn"] * 3.0 * (2 + 3 * alpha) / (4 + alpha) == pytest.approx(2.0)
+    assert analytic_inverse(1.0, 0.3, 3.0)["kn"] is None
+
+
+# ---------------------------------------------------------------------------
+# map and CLI
+# ---------------------------------------------------------------------------
+
+def test_calibration_map_and_figure(cache, tmp_path):
+    df = calibration_map([1.05, 1.6], n=N, seeds=2, alphas=[0, 0.1, 1, 10, "inf"], cache=cache, progress=False)
+    assert len(df) == 10 and set(df["n_packings"]) == {2}
+    for r, g in df.groupby("rint_ratio"):
+        g = g.sort_values("ks_kn")
+        assert np.all(np.diff(g["nu_mean"]) < 0)  # monotone, as in the paper
+        assert g["nu_mean"].iloc[-1] == pytest.approx(-1.0)
+        fin = g[np.isfinite(g["ks_kn"])]
+        assert np.all(np.isfinite(fin["nu_ci95"])) and np.all(fin["E_kn_ci95"] > 0)
+        assert np.all(np.diff(fin["E_kn_mean"]) > 0)
+    nu0 = df[(df["ks_kn"] == 0)].set_index("rint_ratio")["nu_mean"]
+    assert nu0[1.05] > nu0[1.6] + 0.04  # larger nu at small R_int
+    files = plot_calibration_map(df, tmp_path / "fig" / "map")
+    assert [f.rsplit(".", 1)[1] for f in files] == ["png", "pdf"]
+    heads = [open(f, "rb").read(8) for f in files]
+    assert heads[0].startswith(b"\x89PNG") and heads[1].startswith(b"%PDF")
+
+
+def test_cli_json_keys(cache, tmp_path, capsys):
+    out = tmp_path / "cal.json"
+    rc = main(["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "1.6", "--n", str(N), "--seeds", "2",
+               "--verify-seeds", "1", "--cache", str(cache), "--json", str(out), "--quiet"])
+    assert rc == 0 and capsys.readouterr().out == ""
+    d = json.loads(out.read_text())
+    for k in ("kn", "ks", "ks_kn", "kn_std", "ks_std"):
+        assert isinstance(d[k], float) and d[k] > 0, k
+    for k in ("E_mean", "E_std", "nu_mean", "nu_std"):
+        assert k in d["verified"]
+    assert isinstance(d["verified"]["E_mean"], float) and d["verified"]["E_std"] is None  # one fresh packing
+    assert abs(d["verified"]["E_mean"] / 30e9 - 1) < 0.05
+    assert d["analytic"]["kn"] > 0 and d["analytic"]["ks"] > 0
+    assert d["ks"] == pytest.approx(d["ks_kn"] * d["kn"])
+
+
+def test_cli_text_errors_and_map(tmp_path, capsys):
+    src = _theory_study(tmp_path / "study")
+    rc = main(["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "2", "--from", str(src),
+               "--verify-seeds", "0"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "k_S/k_N = " in text and "analytic (eq. 16-17" in text and "numerical vs analytic" in text
+    rc = main(["calibrate", "--E", "30e9", "--nu", "0.3", "--rint-ratio", "5", "--from", str(src), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "outside the range studied" in err and "Traceback" not in err
+    rc = main(["calibrate", "--E", "30e9", "--nu", "0.3", "--rint-ratio", "2", "--from", str(src), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "reachable range -1 < nu <= 0.25" in err and len(err.strip().splitlines()) == 1
+    rc = main(["calibrate", "--E", "-1", "--nu", "0.2", "--rint-ratio", "2", "--quiet"])
+    assert rc == 2 and "E must be > 0" in capsys.readouterr().err
+    out = tmp_path / "map"
+    rc = main(["calibrate", "--map", "--rint-ratio", "1.3,2", "--from", str(src), "-o", str(out), "--quiet"])
+    assert rc == 0
+    table = pd.read_csv(out / "calibration_map.csv")
+    assert set(table["rint_ratio"]) == {1.3, 2.0} and len(table) == 2 * 19
+    assert (out / "calibration_map.png").stat().st_size > 1000 and (out / "calibration_map.pdf").stat().st_size > 1000
+
+
+def test_map_from_study_matches_rows(tmp_path):
+    src = _theory_study(tmp_path / "study")
+    df = calibration_map_from_study(src, [2.0])
+    g = df.set_index("ks_kn")
+    assert g.loc[1.0, "nu_mean"] == pytest.approx(0.002)  # mean over seeds 0, 1, 2
+    assert math.isnan(g.loc[math.inf, "E_kn_mean"]) and g.loc[math.inf, "nu_mean"] == -1.0
