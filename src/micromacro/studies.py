@@ -733,11 +733,15 @@ def packing_task(job: dict) -> str:
     from . import compaction
     from .packing import write_packing
 
+    import warnings
+
     t0 = time.perf_counter()
-    with _one_thread():
+    with _one_thread(), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         p = compaction.pack(job["N"], seed=job["seed"], radius=job["radius"], progress=False,
                             **job["options"])
     elapsed = time.perf_counter() - t0
+    notes = sorted({str(w.message).splitlines()[0] for w in caught})
     path.parent.mkdir(parents=True, exist_ok=True)
     header = {"key": job["key"], "seed": job["seed"], "options": json.dumps(job["options"], sort_keys=True),
               "packing_fraction": repr(p.packing_fraction)}
@@ -747,7 +751,7 @@ def packing_task(job: dict) -> str:
             "packing_fraction": p.packing_fraction, "options": job["options"],
             "time_packing_s": elapsed, "code_version": code_version("packing"), "version": __version__,
             "meta": {k: v for k, v in p.meta.items() if isinstance(v, (int, float, str, bool, type(None)))},
-            "worker_peak_rss_mb": _peak_rss_mb(), "host": socket.gethostname()}
+            "warnings": notes, "worker_peak_rss_mb": _peak_rss_mb(), "host": socket.gethostname()}
     _write_json(path.with_suffix(".json"), info)  # written last: marks the packing complete
     return str(path)
 
@@ -815,6 +819,7 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
             base["cell"] = packing.cell
             base["packing_fraction"] = packing.packing_fraction
             base["time_packing_s"] = pinfo.get("time_packing_s", math.nan)
+            base["packing_warnings"] = "; ".join(pinfo.get("warnings") or [])
             for k in ("steps", "rounds", "max_overlap", "mean_overlap", "contacts", "z", "rattlers"):
                 v = (pinfo.get("meta") or {}).get(k)
                 if isinstance(v, (int, float)) and not isinstance(v, bool):
@@ -1249,7 +1254,7 @@ def _write_df(df: pd.DataFrame, path: Path) -> None:
 def _group_columns(df: pd.DataFrame) -> list[str]:
     return ["N", "rint_ratio", "ks_kn"] + sorted(c for c in df.columns
                                                   if c.startswith(("packing_", "homogenize_"))
-                                                  and not c.startswith(("packing_key", "packing_fraction",
+                                                  and not c.startswith(("packing_key", "packing_fraction", "packing_warnings",
                                                                         "packing_meta_"))) + ["units"]
 
 
