@@ -47,7 +47,7 @@ def _theory_study(path, rints=(1.3, 2.0), seeds=(0, 1, 2), bump=False):
                 else:
                     nu = (1 - a) / (4 + a) + 0.002 * s
                     if bump and 0.5 < a < 2:
-                        nu += 0.05
+                        nu += 0.2
                     E = Et = pref * (2 + 3 * a) / (4 + a)
                     units = "k_N"
                 rows.append({"N": 1000, "seed": s, "packing_fraction": 0.64, "rint_ratio": r, "ks_kn": a,
@@ -171,10 +171,11 @@ def test_from_study_errors(tmp_path):
 def test_non_monotone_relation_warns(tmp_path):
     src = _theory_study(tmp_path / "study", bump=True)
     with pytest.warns(CalibrationWarning, match="not monotonically decreasing"):
-        calibrate(1.0, 0.2, 2.0, source=src, verify_seeds=0, progress=False)
+        cal = calibrate(1.0, -0.5, 2.0, source=src, verify_seeds=0, progress=False)  # crossed once
+    assert cal.ks_kn > 2
     with pytest.raises(InputError, match="several k_S/k_N"), warnings.catch_warnings():
         warnings.simplefilter("ignore", CalibrationWarning)
-        calibrate(1.0, 0.01, 2.0, source=src, verify_seeds=0, progress=False)
+        calibrate(1.0, 0.2, 2.0, source=src, verify_seeds=0, progress=False)
 
 
 def test_analytic_inverse_matches_eq16_17():

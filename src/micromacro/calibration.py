@@ -792,7 +792,9 @@ def _summarize_map(raw):
             else:
                 mean, std, ci = float(fin.mean()), _std(fin), _ci95(fin)
             row[f"{col}_mean"], row[f"{col}_std"], row[f"{col}_ci95"] = mean, std, ci
-        pref = float(np.nanmean(g["prefactor"].to_numpy(float))) if "prefactor" in g else math.nan
+        pv = raw.loc[raw["rint_ratio"] == r, "prefactor"].to_numpy(float) if "prefactor" in raw else np.array([])
+        pv = pv[np.isfinite(pv)]
+        pref = float(pv.mean()) if len(pv) else math.nan  # mean A·ΣL/3V of the packings at this R_int/R
         row["prefactor"] = pref
         if math.isinf(a):
             row["nu_theory"], row["E_kn_theory"] = -1.0, 3.0 * pref  # eq. 17 as k_S/k_N -> inf

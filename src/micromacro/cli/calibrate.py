@@ -141,7 +141,7 @@ def summary_text(cal) -> str:
             f"verification on {len(v['seeds'])} fresh packing{'s' if len(v['seeds']) != 1 else ''} "
             f"(seeds {', '.join(map(str, v['seeds']))}, N = {v['N']}), mean ± std:",
             f"  E  = {_pm(v['E_mean'], v['E_std'])}   (target {cal.E:g}, {_pct(v['E_rel_error'])})",
-            f"  nu = {_pm(v['nu_mean'], v['nu_std'])}   (target {cal.nu:g}, difference {v['nu_error']:+.4f})",
+            f"  nu = {_pm(v['nu_mean'], v['nu_std'], '.4f')}   (target {cal.nu:g}, difference {v['nu_error']:+.4f})",
         ]
     else:
         lines.append("verification: skipped (--verify-seeds 0)")
