@@ -141,16 +141,19 @@ def _fig2(df, study, figdir, formats, manifest, error):
     packs = d.drop_duplicates("packing_key") if "packing_key" in d else d.drop_duplicates(["N", "seed"])
     s = _stats(packs, ["N"], "packing_fraction", error)
     fig, ax = _subplots(figsize=(3.5, 2.6), constrained_layout=True)
-    nseed = int(s["n"].max())
     ax.errorbar(s["N"], s["mean"], yerr=s["err"], fmt="o-", ms=4, lw=0.8,
-                label=f"jammed packings (mean ± {_errname(error)}, {nseed} seeds)")
+                label=f"jammed packings (mean ± {_errname(error)}, {_seeds(int(s['n'].max()))})")
     ax.axhline(0.64, color="0.35", ls="--", lw=0.8, label="random close packing 0.64")
     ax.axhline(0.625, color="0.35", ls=":", lw=0.8, label="paper, large $N$: 0.625")
     ax.set_xscale("log")
     ax.set_xlabel("number of particles $N$")
     ax.set_ylabel(r"packing fraction $4\pi N R^3/3C^3$")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper right")
     _save(fig, figdir, "fig2", formats, manifest)
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
 def _errname(error: str) -> str:
@@ -188,6 +191,7 @@ def _fig3(df, study, figdir, formats, manifest, error):
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_ylabel(lab)
+    for ax in axes[-1]:
         ax.set_xlabel("number of particles $N$")
     axes.flat[0].legend(loc="best", ncol=1)
     fig.suptitle(f"Relative anisotropy (eq. 26–29) at $R_{{int}}/R = {r0:g}$ "
@@ -287,8 +291,8 @@ def _fig_ks(df, study, figdir, formats, manifest, error, name, r):
     dense = np.geomspace(ax_a.lo, ax_a.hi, 200)
     for k, n in enumerate(Ns):
         sub = d[d["N"] == n]
-        nseed = sub["seed"].nunique()
-        lab = f"numerical, $N = {n}$ ({nseed} seeds)" if len(Ns) > 1 else f"numerical ($N = {n}$, {nseed} seeds)"
+        nseed = _seeds(sub["seed"].nunique())
+        lab = f"numerical, $N = {n}$ ({nseed})" if len(Ns) > 1 else f"numerical ($N = {n}$, {nseed})"
         m = _MARKERS[k % len(_MARKERS)]
         color = f"C{k}"
         fin = sub[sub["ks_kn"] < math.inf]
@@ -332,8 +336,10 @@ def _fig9(df, study, figdir, formats, manifest, error):
         n = int(sub["N"].max())  # the largest cell at this R_int
         sub = sub[sub["N"] == n]
         s = _point_means(sub, "nu_mean", error)
-        ax.errorbar(ax_a.x(s["ks_kn"]), s["mean"], yerr=s["err"], fmt=_MARKERS[k % len(_MARKERS)] + "-",
-                    lw=0.6, mfc="none", label=f"$R_{{int}}/R = {r:g}$ ($N = {n}$)")
+        ax.errorbar(ax_a.x(s["ks_kn"]), s["mean"], yerr=s["err"], fmt=_MARKERS[k % len(_MARKERS)], color=f"C{k}",
+                    mfc="none", label=f"$R_{{int}}/R = {r:g}$ ($N = {n}$)")
+        fin = s[(s["ks_kn"] > 0) & (s["ks_kn"] < math.inf)]
+        ax.plot(fin["ks_kn"], fin["mean"], "-", color=f"C{k}", lw=0.6, label="_line")
     dense = np.geomspace(ax_a.lo, ax_a.hi, 200)
     ax.plot(dense, _theory_nu(dense), "-", color="k", lw=1.0, label="theory, eq. (16)")
     lim = [x for x, ok in ((0.0, ax_a.has0), (math.inf, ax_a.hasinf)) if ok]
