@@ -107,6 +107,14 @@ def test_local_cluster_gives_identical_numbers(full_sync, client, tmp_path):
         assert body == other and len(body) in (60, 120)
 
 
+def test_existing_cluster_by_address(full_sync, client, tmp_path):
+    df = run_study(parse_study(TINY), tmp_path, scheduler=client.scheduler.address, quiet=True)
+    assert df.attrs["run"]["scheduler"] == client.scheduler.address
+    pd.testing.assert_frame_equal(stable(df), stable(full_sync[1]), check_exact=True)
+    with pytest.raises(InputError, match="scheduler"):
+        run_study(parse_study(TINY), tmp_path, scheduler="nonsense", quiet=True)
+
+
 def test_workers_run_single_threaded_blas(client):
     def blas_threads():
         from threadpoolctl import threadpool_info

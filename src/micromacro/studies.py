@@ -34,7 +34,11 @@ is checked before any work starts: the cell of the smallest N must hold 4·R_int
 Work is split in two kinds of task: a *packing* task per (N, seed, radius, packing
 options), and a *link* task per (packing, rint_ratio) that builds the link network
 once and homogenizes it for every missing ``ks_kn`` of that pair. Tasks exchange only
-small dicts and file paths; workers read packings from the store.
+small dicts and file paths; workers read packings from the store. Tasks run longest
+first; a link task estimated to take far longer than the others (R_int/R = 5: ≈ 35 s
+per point) is split into chunks of its ``ks_kn`` list so that the workers stay busy
+(each chunk rebuilds the network, which costs < 1 % of one of its solves there).
+Workers are single-threaded (BLAS/OpenMP/Numba limited to one thread per worker).
 
 Result store (inside the output folder)::
 
@@ -1039,6 +1043,12 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
     """
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
+    if scheduler not in (None, "", "local", "synchronous") and not re.match(r"^(tcp|tls|ucx|inproc|ws|wss)://\S+$",
+                                                                             str(scheduler)):
+        raise InputError(f"--scheduler must be 'local', 'synchronous' or a scheduler address like "
+                         f"tcp://host:8786, got {scheduler!r}")
+    if stop_after is not None and stop_after < 1:
+        raise InputError(f"stop_after must be >= 1, got {stop_after}")
     out = Path(out_dir)
     store = out / "store"
     try:
