@@ -496,7 +496,7 @@ def _out_of_reach_message(exc: _OutOfReach, nu: float, r: float, rel: _Relation,
         zero = "k_S = 0" if exc.alpha_limit == 0 else f"k_S/k_N = {exc.alpha_limit:g}, the smallest stored"
         return (f"nu = {nu:g} is out of reach {where}: the largest Poisson ratio the model gives is "
                 f"nu({zero}) = {exc.nu_limit:.4f}; reachable range -1 < nu <= {exc.nu_limit:.4f}"
-                + ("; a smaller R_int/R gives larger nu (up to about 0.34 at 1.05)" if r > 1.05 else ""))
+                + ("; a smaller R_int/R gives a larger nu (about 0.32-0.34 at R_int/R = 1.05)" if r > 1.05 else ""))
     return (f"nu = {nu:g} is out of reach {where}: nu(k_S/k_N = {exc.alpha_limit:g}) = {exc.nu_limit:.4f} is "
             f"the smallest value {'computed' if rel.can_extend else 'stored'}; reachable range "
             f"{exc.nu_limit:.4f} <= nu <= {rel(rel.grid[0])[0]:.4f}"
