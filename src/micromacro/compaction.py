@@ -56,8 +56,11 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "max_overlap": OVERLAP_TOLERANCE,
         "fraction_margin": 1e-6,  # diameter inflation for the zero-overlap fraction mode
         "decompress": 0.1,       # each round aims at this factor times the current overlap
-        "skin": 0.3,             # Verlet skin / R
-        "ftol_rel": 1e-2,        # FIRE stop in the search rounds, relative to the aimed overlap
+        "skin": 0.3,             # Verlet skin / R (first minimisation)
+        "skin_jammed": 0.15,     # Verlet skin / R near jamming
+        "dt_max": 0.5,           # largest FIRE time step (units sqrt(m/k))
+        "ftol_rel": 1e-2,        # final FIRE stop: max |F| < ftol_rel * overlap_target
+        "ftol_search": 1e-2,     # FIRE stop in the search rounds, relative to the aimed overlap
         "max_steps": 2_000_000,  # FIRE steps per minimisation
         "max_rounds": 60,        # rescale/re-minimise rounds in the search of jamming
     },
@@ -107,7 +110,7 @@ def _forces(x, L, diam, pi, pj, sh, F):
 
 
 @njit(cache=False, fastmath=False)
-def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st):
+def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtmax):
     """FIRE steps until max|F| < ftol (return 0), the Verlet list expires (1) or
     max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place."""
     n = x.shape[0]
@@ -115,7 +118,6 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st):
     alpha = st[1]
     npos = int(st[2])
     steps = int(st[3])
-    dtmax = 0.5
     alpha0 = 0.1
     hs2 = half_skin * half_skin
     _forces(x, L, diam, pi, pj, sh, F)
@@ -299,7 +301,8 @@ def _spatial_sort(x: np.ndarray, L: float) -> np.ndarray:
 class _System:
     """State of the soft-sphere minimisation (R = 1 units)."""
 
-    def __init__(self, x: np.ndarray, L: float, skin: float):
+    def __init__(self, x: np.ndarray, L: float, skin: float, dt_max: float = 0.5):
+        self.dt_max = float(dt_max)
         self.x = np.ascontiguousarray(x, dtype=np.float64)
         self.L = float(L)
         self.skin = float(skin)
@@ -329,7 +332,7 @@ class _System:
         while True:
             pi, pj, sh = self.pairs
             status = _fire(self.x, self.v, self.F, self.ref, self.L, diam, pi, pj, sh,
-                           0.5 * self.skin, ftol, max_steps, st)
+                           0.5 * self.skin, ftol, max_steps, st, self.dt_max)
             if status != 1:
                 break
             self._rebuild(diam)
@@ -458,7 +461,7 @@ def _random_start(n: int, seed: int, phi: float, opts: dict) -> _System:
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x = rng.random((n, 3)) * L
     x = x[_spatial_sort(x, L)]
-    return _System(x, L, opts["skin"])
+    return _System(x, L, opts["skin"], opts["dt_max"])
 
 
 def _bar(progress: bool, n: int):
@@ -481,13 +484,15 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     sysm = _random_start(n, seed, phi, opts)
     bar = _bar(progress, n)
     lo = None   # highest unjammed phi seen
+    hi_state = None
     hi = None   # (phi, mean_overlap) of the lowest jammed state
     prev = None
     best = None
     rounds = 0
     aim = 3e-2  # typical mean overlap at phi_start = 0.70
-    cur_ftol = max(ftol, ftol_rel * aim)
+    cur_ftol = float(opts["ftol_search"]) * aim
     res = sysm.minimize(diam, cur_ftol, max_steps)
+    sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
     while True:
         rounds += 1
         # jammed/unjammed decision: mean overlap far above what the force tolerance leaves
@@ -501,7 +506,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
         new = None
         if jammed:
             if target / 3.0 <= res["mean_overlap"] <= 3.0 * target:
-                if cur_ftol > 3.0 * ftol_rel * target:  # loose round: polish once at this phi
+                if cur_ftol > ftol:  # loose round: polish once at this phi
                     cur_ftol = ftol_rel * target
                     res = sysm.minimize(diam, cur_ftol, max_steps)
                     continue
@@ -510,8 +515,9 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
             state = (phi, res["mean_overlap"])
             if hi is None or phi < hi[0]:
                 hi = state
+                hi_state = (sysm.x.copy(), sysm.L, phi, res)
             # secant on mean overlap vs phi; first step: affine estimate
-            slope = diam / (3.0 * phi)
+            slope = 0.65  # measured d(mean overlap)/dphi near jamming (R = 1); affine 2/(3phi) ~ 1
             if prev is not None and prev[0] != phi:
                 s = (res["mean_overlap"] - prev[1]) / (phi - prev[0])
                 if s > 0:
@@ -534,14 +540,15 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
         new = min(new, MAX_FRACTION - 1e-6)
         sysm.rescale(phi, new)
         phi = new
-        cur_ftol = max(ftol, ftol_rel * aim)
+        cur_ftol = ftol if aim <= target else float(opts["ftol_search"]) * aim
         res = sysm.minimize(diam, cur_ftol, max_steps)
     if bar is not None:
         bar.close()
     best_found = best is not None
     if best is None:
-        # fall back to the last state (reported in meta); still a valid packing
-        best = (sysm.x.copy(), sysm.L, phi, res)
+        # fall back to the lowest jammed state seen (small N: jamming is history-dependent
+        # and the bisection can collapse), else the last state; both reported in meta
+        best = hi_state if hi_state is not None else (sysm.x.copy(), sysm.L, phi, res)
     x, L, phi, res = best
     # guarantee the overlap tolerance: if needed shrink the spheres uniformly (by at
     # most a few 1e-5 R, Δφ/φ ~ 1e-4) so that the largest overlap is half the tolerance
@@ -551,8 +558,9 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
             "mean_overlap_before_shrink": res["mean_overlap"],
             "max_overlap": (res["max_overlap"] - shrink) * scale,
             "radius_shrink": shrink / 2.0,
-            "overlap_tolerance": max_ov, "jammed": best_found}
-    if not best_found:
+            "overlap_tolerance": max_ov, "jammed": best_found or hi_state is not None,
+            "target_reached": best_found}
+    if not best_found and n >= 100:
         import warnings
 
         warnings.warn(f"pack: jamming search stopped after {rounds} rounds at mean overlap "
