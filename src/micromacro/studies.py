@@ -1155,6 +1155,13 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
                 on_dask(cl)
     except _Stop:
         stopped = True
+    except KeyboardInterrupt:
+        if progress is not None:
+            progress.close()
+        with contextlib.suppress(Exception):  # tables of what is stored so far
+            build_tables(out, spec)
+        _note(f"interrupted: finished points are kept in {store}; run the same command again to resume", quiet)
+        raise
     finally:
         if progress is not None:
             progress.close()
