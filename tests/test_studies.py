@@ -174,6 +174,36 @@ def test_resume_on_cluster_after_partial_run(full_sync, client, tmp_path):
     pd.testing.assert_frame_equal(stable(df2), stable(full_sync[1]), check_exact=True)
 
 
+def test_sigkill_and_resume(full_sync, tmp_path):
+    """Kill a real study process (SIGKILL) part-way; the rerun computes only the rest."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = write(tmp_path, TINY)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "micromacro", "study", str(path), "-o", str(out),
+           "--scheduler", "synchronous", "--quiet", "--no-plots"]
+    proc = subprocess.Popen(cmd)
+    results = out / "store" / "results"
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None:
+        if results.exists() and len(list(results.glob("*.json"))) >= 6:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the study ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = _mtimes(out)
+    assert 6 <= len(done) < N_POINTS
+    df = run_study(parse_study(TINY), out, scheduler="synchronous", quiet=True)
+    assert df.attrs["run"]["points_cached"] == len(done)
+    assert df.attrs["run"]["points_run"] == N_POINTS - len(done)
+    assert all(_mtimes(out)[k] == v for k, v in done.items())
+    pd.testing.assert_frame_equal(stable(df), stable(full_sync[1]), check_exact=True)
+
+
 def test_a_point_stored_half_way_is_recomputed(tmp_path):
     """A corrupt (truncated) result file counts as missing."""
     spec = parse_study(TINY)

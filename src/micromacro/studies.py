@@ -522,16 +522,41 @@ def _suggest(loc: tuple, data: dict) -> str:
 # Keys, code version, points and tasks
 # ---------------------------------------------------------------------------
 
-_PACKING_SOURCES = ("packing.py", "compaction.py", "util.py", "_version.py")
-_EXCLUDED_SOURCES = ("studies.py", "plots.py")
+#: the modules whose code produces each stage's numbers (their relative imports are followed)
+_STAGE_ROOTS = {"packing": ("compaction", "packing", "_version"),
+                "result": ("compaction", "packing", "network", "homogenization", "_version")}
 
 
-def _source_hash(names: Iterable[str] | None) -> str:
+def _stage_modules(stage: str) -> list[Path]:
+    """Source files of a stage: its root modules and, recursively, every module of this
+    package they import (``from . import x``, ``from .x import y``), found statically."""
+    import ast
+
     pkg = Path(__file__).parent
-    files = sorted(p for p in pkg.glob("*.py") if p.name not in _EXCLUDED_SOURCES) if names is None \
-        else sorted(pkg / n for n in names if (pkg / n).exists())
+    todo, seen = list(_STAGE_ROOTS[stage]), set()
+    while todo:
+        name = todo.pop()
+        if name in seen or not (pkg / f"{name}.py").exists():
+            continue
+        seen.add(name)
+        try:
+            tree = ast.parse((pkg / f"{name}.py").read_text())
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                if node.module:
+                    todo.append(node.module.split(".")[0])
+                else:
+                    todo.extend(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("micromacro."):
+                todo.append(node.module.split(".")[1])
+    return sorted(pkg / f"{n}.py" for n in seen)
+
+
+def _source_hash(stage: str) -> str:
     h = hashlib.sha256()
-    for p in files:
+    for p in _stage_modules(stage):
         h.update(p.name.encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:12]
@@ -543,16 +568,18 @@ _CODE_VERSIONS: dict[str, str] = {}
 def code_version(stage: str = "result") -> str:
     """``<version>+<hash of the sources of that stage>``, part of every store key.
 
-    ``"packing"``: packing.py, compaction.py, util.py (changing the homogenization
-    does not regenerate packings); ``"result"``: every core module (not the studies,
-    plots or CLI modules). Computed once per process. The environment variable
+    ``"packing"``: compaction.py, packing.py and the modules they import (changing
+    the homogenization does not regenerate packings); ``"result"``: those plus
+    network.py, homogenization.py and everything they import (stiffness, solver,
+    elastic, ...), found by following the package's relative imports. Not the studies,
+    plots, CLI or calibration modules. Computed once per process. The environment variable
     ``MICROMACRO_CODE_VERSION`` replaces the source hash (e.g. to keep a store after
     an edit known not to change any number).
     """
     cv = _CODE_VERSIONS.get(stage)
     if cv is None:
         override = os.environ.get("MICROMACRO_CODE_VERSION")
-        tag = override or _source_hash(_PACKING_SOURCES if stage == "packing" else None)
+        tag = override or _source_hash("packing" if stage == "packing" else "result")
         cv = _CODE_VERSIONS[stage] = f"{__version__}+{tag}"
     return cv
 
