@@ -152,7 +152,7 @@ def plot_calibration_map(df, out_prefix: str | os.PathLike, formats: Sequence[st
         a4.set_ylabel("$k_N/E$")
         a4.set_title(r"(d) inverse: $k_N = E \times (k_N/E)$", loc="left")
         a1.legend(loc="lower left")
-        a3.legend(loc="upper right")
+        a3.legend(loc="lower left")
         N = sorted({int(v) for v in df["N"]}) if "N" in df else []
         npk = sorted({int(v) for v in df["n_packings"]}) if "n_packings" in df else []
         fig.suptitle(f"Calibration map: N = {', '.join(map(str, N))}, {', '.join(map(str, npk))} packings "
