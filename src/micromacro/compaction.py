@@ -8,15 +8,19 @@ Algorithm (chosen by measurement, see ``benchmarks/bench_packing.py``): soft-sph
 energy minimisation with FIRE (Bitzek et al. 2006, with the FIRE 2.0 step correction of
 Guénolé et al. 2020) of harmonic overlaps U = ½ Σ δ², δ = 2R − L > 0, O'Hern et al.
 (2003) style. The hot loop (forces + FIRE steps) is Numba-compiled; the Verlet list
-(cutoff 2R + skin) comes from ``cKDTree(boxsize=C)``, or from an explicit image
-enumeration for cells smaller than 2(2R + skin), so N = 2 works.
+(cutoff 2R + skin) comes from a Numba periodic cell list (about 2× faster than
+``cKDTree(boxsize=C)`` here), from cKDTree for cells between 2 and 3 cutoffs, and from an
+explicit image enumeration for cells smaller than 2(2R + skin), so N = 2 works. BLAS is
+limited to one thread (threadpoolctl) during the run.
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
-jamming), minimise, then change φ by affine rescaling of the cell and re-minimise,
-with secant/bisection steps on the mean contact overlap, until the minimised state is
-jammed at a tiny pressure: mean overlap of the contacts within a factor 2 of
-``overlap_target``·R and largest overlap below ``max_overlap``·R (tolerance 1e-4·R).
-This gives isostatic, amorphous packings at φ ≈ 0.64 (z ≈ 6 among non-rattlers).
+jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
+contact overlap should drop tenfold (secant on overlap vs φ; bisection if the state
+unjams) and re-minimise, until the minimised state is jammed at a tiny pressure (mean
+contact overlap ≈ ``overlap_target``·R, largest overlap < 1e-4·R). The result is an
+isostatic, amorphous, isotropic packing at φ ≈ 0.643 (z ≈ 6 among non-rattlers, ~2 %
+rattlers). FIRE tolerances are relative to the overlap aimed at, so the search rounds
+are cheap and only the final state is equilibrated tightly (1 % force residual).
 
 With ``fraction=F`` the compaction instead stops at φ = F: random centres at F are
 relaxed (FIRE) with the diameter inflated by a factor (1 + ``fraction_margin``) until no
@@ -141,26 +145,27 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtm
             break
         if power > 0.0:
             scale = alpha * math.sqrt(vv / ff) if ff > 0.0 else 0.0
-            for a in range(n):
-                for c in range(3):
-                    v[a, c] = (1.0 - alpha) * v[a, c] + scale * F[a, c]
+            keep = 1.0 - alpha
+            back = 0.0
             npos += 1
             if npos > 5:
                 dt = min(dt * 1.1, dtmax)
                 alpha *= 0.99
-        else:
+        else:  # uphill: step back half a step, stop, shorten the step (FIRE 2.0)
+            scale = 0.0
+            keep = 0.0
+            back = 0.5 * dt
             npos = 0
-            for a in range(n):
-                for c in range(3):
-                    x[a, c] -= 0.5 * dt * v[a, c]
-                    v[a, c] = 0.0
             dt = max(dt * 0.5, 1e-3)
             alpha = alpha0
         moved = False
-        for a in range(n):
+        for a in range(n):  # one fused pass: mix, kick, drift, Verlet-list check
             for c in range(3):
-                v[a, c] += dt * F[a, c]
-                x[a, c] += dt * v[a, c]
+                vc = v[a, c]
+                xc = x[a, c] - back * vc
+                vc = keep * vc + scale * F[a, c] + dt * F[a, c]
+                v[a, c] = vc
+                x[a, c] = xc + dt * vc
             ex = x[a, 0] - ref[a, 0]
             ey = x[a, 1] - ref[a, 1]
             ez = x[a, 2] - ref[a, 2]
@@ -380,22 +385,37 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
         reaches raises InputError.
     protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
     progress : tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
-    protocol_options (lengths in units of R):
-        phi_start (0.70) – random start fraction; must be above jamming. Higher values
-            give slightly lower final φ and longer first minimisation; below ~0.66 the
-            start may be unjammed (then φ is raised until it jams).
-        overlap_target (2e-6) – mean contact overlap at which the search stops; the final
-            φ exceeds the zero-pressure jamming point by ≈ 3·overlap_target/2·φ
-            (negligible) and smaller values need tighter, slower minimisation.
-        max_overlap (1e-4) – largest overlap tolerated in the jammed result.
-        fraction_margin (1e-6) – relative diameter inflation used in fraction mode, so
-            the true spheres are left with strictly positive gaps.
-        skin (0.3) – Verlet skin; affects speed only.
-        ftol (1e-9) – FIRE convergence, max |force| in units k·R; must stay well below
-            overlap_target (forces equal overlaps); looser values speed up but leave
-            the network less equilibrated.
-        max_steps (2e6) – FIRE step cap per minimisation; max_rounds (60) – cap on the
-            rescale/re-minimise rounds.
+    protocol_options (protocol "jam"; lengths in units of R, forces in k·R):
+        phi_start (0.70) – fraction of the random start, above jamming. It moves the
+            final φ a little: 0.67 / 0.68 / 0.70 gave 0.6412 / 0.6425 / 0.6436 (N = 3000,
+            one seed): a harder initial squeeze leaves a denser jammed state. Below ≈ 0.65
+            the start may be unjammed; φ is then raised by 1 % steps until it jams.
+        overlap_target (5e-6) – mean contact overlap at which the search stops (accepted
+            within a factor 3). The final φ lies above the zero-pressure jamming point
+            by ≈ 1.5·overlap_target (Δφ ≈ 1e-5, negligible); smaller values cost steps.
+        max_overlap (1e-4) – overlap tolerance: if the largest overlap exceeds 0.9 of it,
+            all radii are shrunk uniformly so that it becomes half the tolerance
+            (meta ``radius_shrink``, typically 0; lowers φ by 1.5·shrink/R relative).
+        decompress (0.1) – each search round aims at this fraction of the current mean
+            overlap (gradual unloading; 0.03 or 0.2 needed 1.6–2.6× more FIRE steps).
+            Does not move φ measurably.
+        ftol_rel (1e-2), ftol_search (1e-2) – FIRE stops when max |F| is below this
+            fraction of the aimed mean overlap (final / search rounds). Looser values
+            (0.03–0.1) are faster but leave fewer contacts equilibrated (z 5.85–5.93
+            among non-rattlers, more rattlers) and φ ≈ 0.001 lower.
+        skin (0.3), skin_jammed (0.15) – Verlet skins for the first minimisation and for
+            the search; speed only. dt_max (0.5) – largest FIRE step in √(m/k); 1.0 is
+            unstable; speed only.
+        fraction_margin (1e-6) – fraction mode: relative diameter inflation during the
+            relaxation, so the true spheres keep strictly positive gaps.
+        max_steps (2e6) – FIRE steps per minimisation; max_rounds (60) – search rounds.
+
+    Notes
+    -----
+    For N ≲ 50 jammed states are few and often crystalline (N = 2: BCC, φ = 0.680;
+    N = 4: FCC, 0.7405); the 0.63–0.645 band and z ≈ 6 hold from N ≈ 50–100 up. Overlap
+    tolerance of the jammed result: 1e-4·R (``OVERLAP_TOLERANCE``); fraction mode:
+    no overlap at all.
 
     Returns
     -------
