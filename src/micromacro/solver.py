@@ -70,14 +70,15 @@ def _dense_solve(A: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
     return vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep, None])
 
 
-def _direct_preconditioner(A: sp.bsr_matrix, shift: float, **_) -> spla.LinearOperator:
-    As = (A.tocsr() + shift * sp.identity(A.shape[0], format="csr")).tocsc()
+def _direct_preconditioner(As: sp.bsr_matrix, **_) -> spla.LinearOperator:
+    """Sparse LU (SuperLU, symmetric mode) of the shifted matrix."""
+    As = As.tocsc()
     lu = spla.splu(As, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                    options={"SymmetricMode": True})
-    return spla.LinearOperator(A.shape, matvec=lu.solve, matmat=lu.solve, dtype=np.float64)
+    return spla.LinearOperator(As.shape, matvec=lu.solve, matmat=lu.solve, dtype=np.float64)
 
 
-def _amg_preconditioner(A: sp.bsr_matrix, shift: float, near_null: np.ndarray | None = None,
+def _amg_preconditioner(As: sp.bsr_matrix, near_null: np.ndarray | None = None,
                         **_) -> spla.LinearOperator:
     """PyAMG smoothed aggregation on 6×6 blocks, rigid-body near-null space, block Gauss–Seidel.
 
@@ -87,7 +88,6 @@ def _amg_preconditioner(A: sp.bsr_matrix, shift: float, near_null: np.ndarray | 
     """
     import pyamg
 
-    As = _scaled_bsr(A, np.ones(A.shape[0]), np.full(A.shape[0], shift))
     ml = pyamg.smoothed_aggregation_solver(
         As, B=near_null, symmetry="symmetric", max_coarse=120, improve_candidates=None,
         presmoother=("block_gauss_seidel", {"sweep": "forward"}),
@@ -95,7 +95,7 @@ def _amg_preconditioner(A: sp.bsr_matrix, shift: float, near_null: np.ndarray | 
     return ml.aspreconditioner(cycle="V")
 
 
-def _jacobi_preconditioner(A: sp.bsr_matrix, shift: float, **_) -> spla.LinearOperator:
+def _jacobi_preconditioner(A: sp.bsr_matrix, **_) -> spla.LinearOperator:
     """Block-Jacobi: inverse of each particle's 6×6 diagonal block (of the shifted matrix).
 
     Cheapest per iteration; the best choice for large R_int/R, where hundreds of links
@@ -104,7 +104,7 @@ def _jacobi_preconditioner(A: sp.bsr_matrix, shift: float, **_) -> spla.LinearOp
     R = A.blocksize[0]
     nb = A.shape[0] // R
     rows = np.repeat(np.arange(nb), np.diff(A.indptr))
-    blocks = A.data[np.flatnonzero(rows == A.indices)] + shift * np.eye(R)
+    blocks = A.data[np.flatnonzero(rows == A.indices)]
     inv = np.linalg.inv(blocks)
 
     def apply(x):
@@ -116,7 +116,7 @@ def _jacobi_preconditioner(A: sp.bsr_matrix, shift: float, **_) -> spla.LinearOp
     return spla.LinearOperator(A.shape, matvec=apply, matmat=apply, dtype=np.float64)
 
 
-#: backend name -> factory(A_scaled_bsr, shift, near_null=...) -> LinearOperator ≈ (A + δI)⁻¹
+#: backend name -> factory(A_shifted_bsr, near_null=...) -> LinearOperator ≈ (A + δI)⁻¹
 PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
     "direct": _direct_preconditioner,
     "amg": _amg_preconditioner,
@@ -161,6 +161,16 @@ def _scaled_bsr(K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray) -> sp.bsr
         raise ValueError("every particle must have a diagonal block")
     data[is_diag[:, None], np.arange(R), np.arange(R)] += add_diag.reshape(nb, R)
     return sp.bsr_matrix((data, indices, indptr), shape=K.shape)
+
+
+class _Unshifted:
+    """The operator (A + δI) − δI, for a stored shifted matrix ``As`` = A + δI."""
+
+    def __init__(self, As: sp.bsr_matrix, shift: float):
+        self.As, self.shift, self.shape = As, shift, As.shape
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.As @ x - self.shift * x
 
 
 def _multi_pcg(A, B: np.ndarray, M: spla.LinearOperator, rtol: float, maxiter: int):
@@ -217,7 +227,9 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         pinned[6 * fixed: 6 * fixed + 3] = True
     free = ~pinned
     s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
-    A = _scaled_bsr(K, np.where(free, s, 0.0), pinned.astype(np.float64))
+    # one matrix in memory: the scaled, shifted A + δI; CG applies it as (A + δI) − δI
+    As = _scaled_bsr(K, np.where(free, s, 0.0), np.where(pinned, 1.0, shift))
+    A = _Unshifted(As, shift)
     rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
     info = CondensationInfo(solver=solver, pinned_dofs=int(pinned.sum()))
     if solver == "auto":
@@ -225,7 +237,7 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
     info.solver = solver
     t1 = time.perf_counter()
     if solver == "dense":
-        Y = _dense_solve(A, rhs)
+        Y = _dense_solve(As - shift * sp.identity(As.shape[0], format="csr"), rhs)
         info.iterations = [0] * 6
     else:
         if solver not in PRECONDITIONERS:
@@ -234,7 +246,7 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         if solver == "amg":
             near_null = _rigid_modes(positions, N) / s[:, None]
             near_null[pinned] = 0.0
-        P = PRECONDITIONERS[solver](A, shift, near_null=near_null)
+        P = PRECONDITIONERS[solver](As, near_null=near_null)
         t_setup = time.perf_counter()
         info.timings["setup"] = t_setup - t1
         Y, its, converged = _multi_pcg(A, rhs, P, rtol, maxiter)
