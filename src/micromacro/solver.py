@@ -155,7 +155,8 @@ def _scaled_bsr(K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray) -> sp.bsr
     indptr, indices = K.indptr, K.indices
     rows = np.repeat(np.arange(nb), np.diff(indptr))
     sb = s.reshape(nb, R)
-    data = K.data * sb[rows][:, :, None] * sb[indices][:, None, :]
+    data = K.data * sb[rows][:, :, None]
+    data *= sb[indices][:, None, :]
     is_diag = np.flatnonzero(rows == indices)
     if len(is_diag) != nb:
         raise ValueError("every particle must have a diagonal block")
@@ -260,10 +261,10 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         b = rhs[:, c]
         bn = np.linalg.norm(b)
         info.residuals.append(float(np.linalg.norm(b - A @ Y[:, c]) / bn) if bn else 0.0)
-    X = s[:, None] * Y  # back to unscaled DOFs; pinned entries are zero
-    X[pinned] = 0.0
-    KuE = system.K_uE
-    VD = system.K_EE - 2.0 * (X.T @ KuE) + X.T @ (system.K_uu @ X)
+    # variational D_e in scaled DOFs (X = diag(s)·Y; pinned entries of Y are zero):
+    # XᵀK_uE = Yᵀ·rhs and XᵀK_uuX = Yᵀ A Y
+    Y[pinned] = 0.0
+    VD = system.K_EE - 2.0 * (Y.T @ rhs) + Y.T @ (A @ Y)
     D = 0.5 * (VD + VD.T) / system.volume
     info.timings.update(prepare=t1 - t0, solve=t2 - t1)
     return D, info
