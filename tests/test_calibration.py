@@ -86,7 +86,8 @@ def test_round_trip_recovers_kn_ks(cache):
 
 def test_large_rint_agrees_with_eq16(cache):
     nu = 0.2
-    cal = calibrate(1.0, nu, 3.0, n=N, seeds=1, verify_seeds=0, grid=(0.0, 0.1, 1.0), cache=cache, progress=False)
+    cal = calibrate(1.0, nu, 3.0, n=N, seeds=1, verify_seeds=0, grid=(0.0, 0.1, 1.0), xtol=1e-4, cache=cache,
+                    progress=False)
     a_th = (1 - 4 * nu) / (1 + nu)
     assert cal.analytic["ks_kn"] == pytest.approx(a_th)
     assert abs(cal.ks_kn / a_th - 1) < ALPHA_RTOL_LARGE_RINT, (cal.ks_kn, a_th)
@@ -154,6 +155,31 @@ def test_from_study_interpolates(tmp_path):
     assert cal.analytic["prefactor"] == pytest.approx(16.0 * 1.01, rel=1e-9)
 
 
+def test_from_real_study_matches_on_demand(cache, tmp_path):
+    # a stored relation with 2 values per decade, computed on the same packings as the
+    # on-demand calibration: the interpolated answer must agree to well below the spread
+    alphas = [0.0, 0.01, 0.0316, 0.1, 0.316, 1.0, 10.0]
+    rows = []
+    for s in (0, 1):
+        p = get_packing(N, s, cache)
+        net = links(p, 1.05)
+        for a in alphas:
+            res = homogenize(net, kn=1.0, ks=a, positions=p.positions)
+            rows.append({"N": N, "seed": s, "packing_fraction": p.packing_fraction, "rint_ratio": 1.05,
+                         "ks_kn": a, "E_mean": res.E_mean, "nu_mean": res.nu_mean, "E_theory": res.theory["E"],
+                         "nu_theory": res.theory["nu"], "status": "ok"})
+    (tmp_path / "s").mkdir()
+    pd.DataFrame(rows).to_csv(tmp_path / "s" / "results.csv", index=False)
+    stored = calibrate(1.0, 0.2, 1.05, source=tmp_path / "s", verify_seeds=0, progress=False)
+    direct = calibrate(1.0, 0.2, 1.05, n=N, seeds=2, verify_seeds=0, grid=(0.0, 0.1, 1.0), xtol=1e-5,
+                       cache=cache, progress=False)
+    for a, b in zip(stored.per_packing, direct.per_packing):
+        assert a["seed"] == b["seed"]
+        assert a["ks_kn"] == pytest.approx(b["ks_kn"], rel=0.01)
+        assert a["kn"] == pytest.approx(b["kn"], rel=0.005)
+    assert abs(stored.ks_kn - direct.ks_kn) < direct.ks_kn_std
+
+
 def test_from_study_errors(tmp_path):
     src = _theory_study(tmp_path / "study")
     with pytest.raises(InputError, match=r"outside the range studied.*1\.3 … 2"):
@@ -210,7 +236,7 @@ def test_calibration_map_and_figure(cache, tmp_path):
 
 def test_cli_json_keys(cache, tmp_path, capsys):
     out = tmp_path / "cal.json"
-    rc = main(["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "1.6", "--n", str(N), "--seeds", "2",
+    rc = main(["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "1.05", "--n", str(N), "--seeds", "2",
                "--verify-seeds", "1", "--cache", str(cache), "--json", str(out), "--quiet"])
     assert rc == 0 and capsys.readouterr().out == ""
     d = json.loads(out.read_text())

@@ -11,8 +11,9 @@ model therefore means inverting that relation:
 2. find α with ν(α) = target by a bracketing root finder (:func:`scipy.optimize.brentq`)
    on the *numerical* relation: either computed on demand (``homogenize`` is called
    directly inside the root finder, one link network per packing, reused for every α),
-   or interpolated (monotone PCHIP in ln α) in a stored study (``source=`` a study
-   output folder, see :mod:`micromacro.studies`);
+   or interpolated in a stored study (``source=`` a study output folder, see
+   :mod:`micromacro.studies`): monotone PCHIP in ln α of the deviation from eq. 16–17,
+   which is small and smooth, so a few values per decade suffice;
 3. k_N = E / (E/k_N)(α), k_S = α·k_N per packing; the answer is the mean over packings
    and its uncertainty the standard deviation over packings (the scatter of a single
    cell of N particles; ``*_sem`` and ``*_ci95`` give the uncertainty of the mean);
@@ -71,7 +72,8 @@ XTOL_LN_ALPHA = 1e-6
 ALPHA_MAX = 1e8
 #: ν(α) may rise by this much between grid points before it counts as non-monotonic
 MONOTONE_TOL = 1e-6
-#: a packing's relation is interpolated only if it has at least this many α > 0 values
+#: a packing's stored relation is interpolated only if it has at least this many finite
+#: α values (0 included), of which at least two are > 0
 MIN_STUDY_POINTS = 3
 
 
@@ -228,9 +230,24 @@ class _ComputedRelation(_Relation):
         return float(res.nu_mean), float(res.E_mean)
 
 
+def _nu16(a):
+    """ν of eq. 16 as a function of α."""
+    return (1.0 - a) / (4.0 + a)
+
+
+def _shape17(a):
+    """(2+3α)/(4+α): the α dependence of E/k_N in eq. 17."""
+    return (2.0 + 3.0 * a) / (4.0 + a)
+
+
 class _StudyRelation(_Relation):
-    """Interpolate one packing's stored relation: PCHIP in ln α for α > 0, linear in α
-    between 0 and the smallest α > 0 (ν and ln E/k_N)."""
+    """Interpolate one packing's stored relation.
+
+    What is interpolated is the smooth, small deviation from eq. 16–17:
+    δ(α) = ν(α) − ν₁₆(α) and ln[(E/k_N)(α) / ((2+3α)/(4+α))], monotone PCHIP in ln α for
+    α > 0 and linear in α between 0 and the smallest stored α > 0. Interpolating ν itself
+    over a decade would be off by tens of per cent in α (ν is far from linear in ln α).
+    """
 
     def __init__(self, seed: int, N: int, packing_fraction: float, alpha, nu, E_kn, prefactor: float) -> None:
         from scipy.interpolate import PchipInterpolator
@@ -242,11 +259,13 @@ class _StudyRelation(_Relation):
         a, nu, E_kn = a[order], np.asarray(nu, float)[order], np.asarray(E_kn, float)[order]
         self.data = {float(x): (float(y), float(z)) for x, y, z in zip(a, nu, E_kn)}
         self.has_zero = bool(a[0] == 0.0)
+        self._dnu = {float(x): float(y - _nu16(x)) for x, y in zip(a, nu)}
+        self._lr = {float(x): float(math.log(z / _shape17(x))) for x, z in zip(a, E_kn)}
         pos = a > 0
         self.a_min, self.a_max = float(a[pos][0]), float(a[pos][-1])
         x = np.log(a[pos])
-        self._nu = PchipInterpolator(x, nu[pos], extrapolate=False)
-        self._lnE = PchipInterpolator(x, np.log(E_kn[pos]), extrapolate=False)
+        self._dnu_i = PchipInterpolator(x, nu[pos] - _nu16(a[pos]), extrapolate=False)
+        self._lr_i = PchipInterpolator(x, np.log(E_kn[pos] / _shape17(a[pos])), extrapolate=False)
         self.grid = tuple(float(v) for v in a)
         self.points = dict(self.data)
 
@@ -258,11 +277,12 @@ class _StudyRelation(_Relation):
                              f"({0 if self.has_zero else self.a_min:g} … {self.a_max:g})")
         if alpha < self.a_min:  # linear in α between 0 and a_min
             t = alpha / self.a_min
-            n0, e0 = self.data[0.0]
-            n1, e1 = self.data[self.a_min]
-            return n0 + t * (n1 - n0), float(math.exp((1 - t) * math.log(e0) + t * math.log(e1)))
-        x = math.log(alpha)
-        return float(self._nu(x)), float(math.exp(self._lnE(x)))
+            dnu = (1 - t) * self._dnu[0.0] + t * self._dnu[self.a_min]
+            lr = (1 - t) * self._lr[0.0] + t * self._lr[self.a_min]
+        else:
+            x = math.log(alpha)
+            dnu, lr = float(self._dnu_i(x)), float(self._lr_i(x))
+        return _nu16(alpha) + dnu, _shape17(alpha) * math.exp(lr)
 
     @property
     def evaluations(self) -> int:
@@ -319,6 +339,10 @@ def _solve_alpha(rel: _Relation, target: float, xtol: float = XTOL_LN_ALPHA) -> 
         x = brentq(lambda x: rel(math.exp(x))[0] - target, math.log(lo), math.log(hi), xtol=xtol,
                    rtol=4 * np.finfo(float).eps, maxiter=200)
         alpha = math.exp(x)
+    if not rel.can_extend and lo > 0 and hi / lo > 10 ** 0.51:
+        warnings.warn(f"the stored relation is coarse around nu = {target:g} (k_S/k_N = {lo:g} … {hi:g} on "
+                      f"packing seed {rel.seed}): the interpolated answer may be off by a few per cent; "
+                      "store more k_S/k_N values or compute on demand", CalibrationWarning, stacklevel=3)
     nu_at, E_kn = rel(alpha)
     return {"seed": rel.seed, "N": rel.N, "packing_fraction": rel.packing_fraction, "ks_kn": alpha,
             "E_kn": E_kn, "nu_at_root": nu_at, "nu_max": nu0, "bracket": [lo, hi],
@@ -546,16 +570,25 @@ def _prefactor_rows(sub) -> np.ndarray:
     return np.full(len(sub), math.nan)
 
 
+def _sweep_ok(g) -> bool:
+    a = g["ks_kn"].to_numpy(float)
+    fin = np.isfinite(a)
+    return bool(np.sum(fin) >= MIN_STUDY_POINTS and np.sum(fin & (a > 0)) >= 2)
+
+
 def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_StudyRelation], str, dict]:
     df, csv = _read_study(source)
     rs = np.sort(df["rint_ratio"].astype(float).unique())
     # a R_int/R is usable if it has a k_S/k_N sweep (>= MIN_STUDY_POINTS finite α > 0 per packing)
-    def sweep_ok(g):
-        a = g["ks_kn"].to_numpy(float)
-        return np.sum(np.isfinite(a) & (a > 0)) >= MIN_STUDY_POINTS
-    usable = sorted({float(r) for (r, _N, _s), g in df.groupby(["rint_ratio", "N", "seed"]) if sweep_ok(g)})
+    usable = sorted({float(r) for (r, _N, _s), g in df.groupby(["rint_ratio", "N", "seed"]) if _sweep_ok(g)})
     if not usable:
-        raise InputError(f"{csv}: no k_S/k_N sweep (>= {MIN_STUDY_POINTS} values per packing) to calibrate from")
+        raise InputError(f"{csv}: no k_S/k_N sweep (>= {MIN_STUDY_POINTS} finite values, 2 of them > 0, "
+                         "per packing) to calibrate from")
+    thin = [float(x) for x in rs if not any(math.isclose(x, u, rel_tol=1e-9) for u in usable)]
+    if any(math.isclose(x, rint_ratio, rel_tol=1e-9) for x in thin):
+        raise InputError(f"R_int/R = {rint_ratio:g} is in {csv} but without a k_S/k_N sweep (need >= "
+                         f"{MIN_STUDY_POINTS} finite values, 2 of them > 0, per packing; usable R_int/R: "
+                         f"{', '.join(f'{r:g}' for r in usable)}); drop --from to compute the relation on demand")
     lo, hi = usable[0], usable[-1]
     if not (lo * (1 - 1e-9) <= rint_ratio <= hi * (1 + 1e-9)):
         raise InputError(f"R_int/R = {rint_ratio:g} is outside the range studied in {csv} "
@@ -567,7 +600,7 @@ def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_St
                          f"{', '.join(f'{r:g}' for r in usable)}; the relation is not interpolated between "
                          "R_int/R values): choose one of them, or drop --from to compute it on demand")
     sub = df[np.isclose(df["rint_ratio"].astype(float), match[0], rtol=1e-9)]
-    Ns = sorted({int(N_) for (N_, _s), g in sub.groupby(["N", "seed"]) if sweep_ok(g)})
+    Ns = sorted({int(N_) for (N_, _s), g in sub.groupby(["N", "seed"]) if _sweep_ok(g)})
     if n is not None and n in Ns:
         N = n
     else:
@@ -581,7 +614,7 @@ def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_St
         g = g.drop_duplicates("ks_kn")
         a = g["ks_kn"].to_numpy(float)
         fin = np.isfinite(a)
-        if np.sum(fin & (a > 0)) < MIN_STUDY_POINTS:
+        if not _sweep_ok(g):
             continue
         pref = _prefactor_rows(g)
         pref = float(np.nanmean(pref[fin])) if np.any(np.isfinite(pref[fin])) else math.nan
@@ -739,7 +772,7 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
         N=N, seeds=[int(s) for s in cal_seeds], per_packing=per, verified=verified, analytic=ana,
         reachable=reach, relation=relation, method=method, source=src,
         tolerance={"xtol_ln_alpha": xtol, "homogenize_rtol": rtol, "grid": list(grid),
-                   "root_finder": "scipy.optimize.brentq" + (" on the interpolated study (PCHIP in ln alpha)"
+                   "root_finder": "scipy.optimize.brentq" + (" on the interpolated study (PCHIP in ln alpha of the deviation from eq. 16-17)"
                                                             if source is not None else " calling homogenize")},
         timings={"calibrate": t1 - t0, "verify": t2 - t1, "total": t2 - t_start},
     )

@@ -128,7 +128,7 @@ def summary_text(cal) -> str:
     for p in cal.per_packing:
         lines.append(f"    seed {p['seed']:>3d}: k_S/k_N = {p['ks_kn']:.5g}, E/k_N = {p['E_kn']:.5g}, "
                      f"k_N = {p['kn']:.4g}, k_S = {p['ks']:.4g}  (phi = {p['packing_fraction']:.4f}, "
-                     f"{p['evaluations']} solves)")
+                     + (f"{p['evaluations']} solves)" if cal.method != "study" else "interpolated)"))
     if a.get("kn") is not None:
         dd = a["diff"]
         lines += [
