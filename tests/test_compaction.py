@@ -110,3 +110,10 @@ def test_small_n_fraction_mode():
 def test_bad_input(kwargs, match):
     with pytest.raises(InputError, match=match):
         pack(**kwargs)
+
+
+def test_progress_bar_does_not_change_the_result(capsys):
+    a = pack(300, seed=8, progress=True)
+    b = pack(300, seed=8, progress=False)
+    assert "pack N=300" in capsys.readouterr().err  # the bar went to stderr
+    assert np.array_equal(a.positions, b.positions) and a.cell == b.cell

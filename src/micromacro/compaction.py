@@ -316,6 +316,7 @@ class _System:
         self.pairs = None
         self.total_steps = 0
         self.rebuilds = 0
+        self.tick = None
 
     def rescale(self, phi_old: float, phi_new: float) -> None:
         s = (phi_old / phi_new) ** (1.0 / 3.0)
@@ -328,7 +329,8 @@ class _System:
         self.pairs = _pairs(self.x, self.L, diam + self.skin)
         self.ref = self.x.copy()
 
-    def minimize(self, diam: float, ftol: float, max_steps: int) -> dict:
+    def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0) -> dict:
+        """FIRE until max |F| < ftol; ``chunk`` > 0 calls ``self.tick`` every chunk steps."""
         self.v[:] = 0.0
         st = np.array([0.05, 0.1, 0.0, 0.0])
         status = 1
@@ -336,8 +338,13 @@ class _System:
             self._rebuild(diam)
         while True:
             pi, pj, sh = self.pairs
+            stop = min(max_steps, int(st[3]) + chunk) if chunk > 0 else max_steps
             status = _fire(self.x, self.v, self.F, self.ref, self.L, diam, pi, pj, sh,
-                           0.5 * self.skin, ftol, max_steps, st, self.dt_max)
+                           0.5 * self.skin, ftol, stop, st, self.dt_max)
+            if status == 2 and stop < max_steps:
+                if self.tick is not None:
+                    self.tick(self.total_steps + int(st[3]), float(np.sqrt((self.F ** 2).sum(1).max())))
+                continue
             if status != 1:
                 break
             self._rebuild(diam)
@@ -350,7 +357,8 @@ class _System:
         pi, pj, sh = self.pairs
         energy, sdel, mdel, nc = _forces(self.x, self.L, diam, pi, pj, sh, self.F)
         return {"energy": energy, "mean_overlap": sdel / nc if nc else 0.0, "max_overlap": mdel,
-                "contacts": nc, "sum_overlap": sdel}
+                "contacts": nc, "sum_overlap": sdel,
+                "residual": float(np.sqrt((self.F ** 2).sum(1).max())) if self.x.shape[0] else 0.0}
 
 
 # ---------------------------------------------------------------------------
@@ -503,6 +511,15 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     phi = float(opts["phi_start"])
     sysm = _random_start(n, seed, phi, opts)
     bar = _bar(progress, n)
+    chunk = 0
+    if bar is not None:
+        chunk = 2000
+
+        def tick(steps: int, residual: float) -> None:
+            bar.set_postfix_str(f"phi={phi:.5f} residual={residual:.1e} steps={steps}")
+            bar.refresh()
+
+        sysm.tick = tick
     lo = None   # highest unjammed phi seen
     hi_state = None
     hi = None   # (phi, mean_overlap) of the lowest jammed state
@@ -511,7 +528,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     rounds = 0
     aim = 3e-2  # typical mean overlap at phi_start = 0.70
     cur_ftol = float(opts["ftol_search"]) * aim
-    res = sysm.minimize(diam, cur_ftol, max_steps)
+    res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
     sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
     while True:
         rounds += 1
@@ -520,7 +537,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(f"phi={phi:.5f} overlap={res['mean_overlap']:.2e} "
-                                f"residual={cur_ftol:.0e} steps={sysm.total_steps}")
+                                f"residual={res['residual']:.1e} steps={sysm.total_steps}")
         if rounds >= int(opts["max_rounds"]):
             break
         new = None
@@ -528,7 +545,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
             if target / 3.0 <= res["mean_overlap"] <= 3.0 * target:
                 if cur_ftol > ftol:  # loose round: polish once at this phi
                     cur_ftol = ftol_rel * target
-                    res = sysm.minimize(diam, cur_ftol, max_steps)
+                    res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
                     continue
                 best = (sysm.x.copy(), sysm.L, phi, res)
                 break
@@ -561,7 +578,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
         sysm.rescale(phi, new)
         phi = new
         cur_ftol = ftol if aim <= target else float(opts["ftol_search"]) * aim
-        res = sysm.minimize(diam, cur_ftol, max_steps)
+        res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
     if bar is not None:
         bar.close()
     best_found = best is not None
