@@ -547,8 +547,10 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
                     cur_ftol = ftol_rel * target
                     res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
                     continue
-                best = (sysm.x.copy(), sysm.L, phi, res)
-                break
+                if res["max_overlap"] <= 1.2 * max_ov:  # any shrink stays below GAP_TOL
+                    best = (sysm.x.copy(), sysm.L, phi, res)
+                    break
+                target *= 0.5 * max_ov / res["max_overlap"]
             state = (phi, res["mean_overlap"])
             if hi is None or phi < hi[0]:
                 hi = state
