@@ -730,7 +730,7 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
                     p = get_packing(N, s, cache, pack_options)
                     bar.set_postfix_str(f"seed {s}: relation")
                     rel = _ComputedRelation(p, r, s, grid, rtol, solver,
-                                            on_eval=lambda: bar.set_postfix_str(f"seed {s}: {len(rel.points)} solves"))
+                                            on_eval=lambda: bar.set_postfix_str(f"seed {s}: {len(rel.points) + 1} solves"))
                     try:
                         per.append(_solve_alpha(rel, nu, xtol))
                     except _OutOfReach as exc:
