@@ -105,6 +105,8 @@ def test_small_n_fraction_mode():
     (dict(n=10, fraction=0.75), "Kepler"),
     (dict(n=10, fraction=0.70), "reaches"),
     (dict(n=10, protocol="nope"), "protocol"),
+    (dict(n=10, seed=-1), "seed"),
+    (dict(n=10, seed=1.5), "seed"),
     (dict(n=10, bogus=1), "unknown option"),
 ])
 def test_bad_input(kwargs, match):

@@ -432,6 +432,8 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     """
     t0 = time.perf_counter()
     n = _check_int(n)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     try:
         radius = float(radius)
     except (TypeError, ValueError):
