@@ -108,8 +108,6 @@ RESULT_COLUMNS = [
 #: columns that vary from run to run (excluded when comparing tables)
 VOLATILE_COLUMNS_PREFIX = ("time_", "timing_", "worker_", "host")
 
-_SCALAR = Union[bool, int, float, str]
-
 
 # ---------------------------------------------------------------------------
 # Study specification (TOML, validated with pydantic)
@@ -1320,7 +1318,6 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
         row["n_seeds"] = int(len(ok))
         row["n_failed"] = int(len(grp) - len(ok))
         row["failed_seeds"] = " ".join(str(int(s)) for s in grp.loc[grp["status"] != "ok", "seed"])
-        n = len(ok)
         for m in SUMMARY_METRICS:
             if m not in ok:
                 continue
@@ -1333,6 +1330,5 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
             row[m] = mean
             row[f"{m}_std"] = std
             row[f"{m}_ci95"] = ci
-        del n
         rows.append(row)
     return pd.DataFrame(rows)
