@@ -20,6 +20,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_homogenize.py
+	$(BIN)/python benchmarks/bench_packing.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

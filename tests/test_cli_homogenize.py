@@ -148,3 +148,18 @@ def test_entry_point_has_version_and_no_traceback(tmp_path):
     out = subprocess.run([*exe, "homogenize", str(tmp_path / "missing.txt"), "--rint-ratio", "1.3",
                           "--ks-kn", "0.2"], capture_output=True, text=True)
     assert out.returncode == 2 and "Traceback" not in out.stderr and "no such file" in out.stderr
+
+
+def test_reads_lammps_data(tmp_path, capsys):
+    from micromacro.formats import write_any
+
+    p = random_dense(200, seed=6)
+    write_any(p, tmp_path / "p.data")
+    mm.write_packing(p, tmp_path / "p.txt")
+    outs = []
+    for name in ("p.data", "p.txt"):
+        js = tmp_path / f"{name}.json"
+        code, _, err = run(["homogenize", tmp_path / name, "--rint-ratio", 1.3, "--ks-kn", 0.3, "--json", js], capsys)
+        assert code == 0, err
+        outs.append(json.loads(js.read_text())["D"])
+    assert np.allclose(outs[0], outs[1], rtol=1e-10, atol=1e-14)

@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "homogenize", help="macroscopic stiffness D_e and elastic constants of a periodic packing",
         description="Compute D_e of the periodic cell by a direct static solve, and E, nu, G, "
                     "anisotropies, isotropic fit, affine bound (eq. 11) and theory (eq. 16-17).")
-    p.add_argument("packing", help="packing file ('x y z r' lines with a '# cell C' line)")
+    p.add_argument("packing", help="packing file: 'x y z r' text with a '# cell C' line, "
+                                   "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)")
     p.add_argument("--rint-ratio", type=float, required=True, help="R_int/R (>= 1)")
     p.add_argument("--ks-kn", type=str, default=None,
                    help="k_S/k_N (a number >= 0, or 'inf' for k_N = 0); k_N is --kn (default 1)")
@@ -101,18 +102,28 @@ def summary_text(res, path: str) -> str:
     return "\n".join(out)
 
 
+def _read(path: str, cell: float | None):
+    """LAMMPS data and VTK files by extension (micromacro.formats); anything else is x y z r text."""
+    from pathlib import Path
+
+    from ..formats import FORMATS, read_any
+    from ..packing import read_packing
+
+    if FORMATS.get(Path(path).suffix.lower(), "text") != "text":
+        return read_any(path, cell=cell)
+    return read_packing(path, cell=cell)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..homogenization import homogenize
     from ..network import links
-    from ..packing import read_packing
-
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     from ..homogenization import check_stiffnesses
     from ..network import check_rint_ratio
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
-    packing = read_packing(args.packing, cell=args.cell)
+    packing = _read(args.packing, args.cell)
     t1 = time.perf_counter()
     net = links(packing, args.rint_ratio)
     t2 = time.perf_counter()
