@@ -23,6 +23,7 @@ from .errors import InputError, SingularNetworkError
 from .network import LinkNetwork
 from .solver import CondensationInfo, condense
 from .stiffness import FORMS, affine_stiffness, assemble
+from .util import json_ready
 
 __all__ = ["Homogenization", "homogenize", "check_stiffnesses"]
 
@@ -86,20 +87,7 @@ class Homogenization:
     def to_dict(self) -> dict:
         """JSON-ready dict; the schema is documented in README.md ("JSON output")."""
 
-        def clean(v):
-            if isinstance(v, np.ndarray):
-                return clean(v.tolist())
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [clean(x) for x in v]
-            if isinstance(v, (float, np.floating)):
-                return None if not math.isfinite(v) else float(v)
-            if isinstance(v, np.integer):
-                return int(v)
-            return v
-
-        return clean({
+        return json_ready({
             "version": self.version,
             "input": self.input,
             "D": self.D,

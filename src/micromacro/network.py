@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 from .errors import InputError
 from .packing import Packing
 
-__all__ = ["LinkNetwork", "links", "check_rint_ratio"]
+__all__ = ["LinkNetwork", "links", "check_rint_ratio", "min_particles"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +106,11 @@ def check_rint_ratio(rint_ratio: float) -> float:
     return r
 
 
+def min_particles(rint_ratio: float, phi: float) -> int:
+    """Smallest N whose cubic cell at packing fraction ``phi`` holds 4·R_int < C (R = 1)."""
+    return math.floor(phi * 3.0 * (4.0 * rint_ratio) ** 3 / (4.0 * math.pi)) + 1
+
+
 def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
     """All links with L ≤ 2·R_int of a periodic packing (eq. 1, 21).
 
@@ -118,7 +123,7 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
     if not reach < 0.5 * C:
         phi = packing.packing_fraction
         # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
-        n_min = math.floor(phi * 3.0 * (4.0 * r) ** 3 / (4.0 * math.pi)) + 1
+        n_min = min_particles(r, phi)
         raise InputError(
             f"cell too small for rint_ratio {r:g}: needs 2*R_int < C/2, i.e. C > {4 * r * R:.6g} "
             f"(C = {C:.6g}); use a smaller rint_ratio (< {C / (4 * R):.4g}) or a larger cell "
