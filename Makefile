@@ -12,8 +12,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+# the main job: the reduced study of examples/quick.toml (about 2 minutes on 2 cores)
 run: $(STAMP)
-	$(BIN)/micromacro homogenize examples/random500.txt --rint-ratio 1.6 --ks-kn 0.2 --json results/random500.json
+	$(BIN)/micromacro study examples/quick.toml -o results/quick
 
 test: $(STAMP)
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q

@@ -138,7 +138,7 @@ def _check_singular(D: np.ndarray, kn: float, net: LinkNetwork) -> None:
 
 
 def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str = "symmetric",
-               fixed: int | None = None, solver: str = "auto", rtol: float = 1e-7,
+               fixed: int | None = None, solver: str = "auto", rtol: float = 1e-6,
                positions: np.ndarray | None = None, check: bool = True) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 

@@ -209,7 +209,7 @@ def _multi_pcg(A, B: np.ndarray, M: spla.LinearOperator, rtol: float, maxiter: i
     return X, its, converged | (bn == 0)
 
 
-def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-7,
+def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-6,
              shift: float = 1e-8, maxiter: int = 2000, positions: np.ndarray | None = None,
              ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (see the module docstring).
