@@ -119,7 +119,7 @@ def test_workers_run_single_threaded_blas(client):
     def blas_threads():
         from threadpoolctl import threadpool_info
 
-        from micromacro.studies import _one_thread
+        from micromacro.util import one_blas_thread as _one_thread
 
         with _one_thread():
             return max([i["num_threads"] for i in threadpool_info()] + [1])

@@ -41,7 +41,6 @@ range. Plotting lives in :mod:`micromacro.calibration_plots` (imported lazily).
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import math
@@ -57,6 +56,8 @@ import numpy as np
 
 from ._version import __version__
 from .errors import InputError
+from .network import min_particles
+from .util import json_ready, one_blas_thread
 
 __all__ = ["Calibration", "calibrate", "calibration_map", "calibration_map_from_study",
            "plot_calibration_map", "analytic_inverse", "CalibrationWarning", "DEFAULT_GRID",
@@ -136,22 +137,6 @@ def get_packing(n: int, seed: int, cache: str | os.PathLike | bool | None = None
         except (OSError, InputError) as exc:
             warnings.warn(f"cannot cache packing in {path.parent}: {exc}", CalibrationWarning, stacklevel=2)
     return p
-
-
-def _min_particles(rint_ratio: float, phi: float = 0.65) -> int:
-    """Smallest N whose cell (at packing fraction ``phi``) holds 4·R_int < C."""
-    return math.floor(phi * 3.0 * (4.0 * rint_ratio) ** 3 / (4.0 * math.pi)) + 1
-
-
-@contextlib.contextmanager
-def _one_thread():
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        yield
-        return
-    with threadpool_limits(limits=1):
-        yield
 
 
 def _bar(total: int | None, desc: str, progress: bool):
@@ -378,21 +363,6 @@ def _ci95(v) -> float:
     return float(stats.t.ppf(0.975, len(v) - 1) * np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
 
 
-def _clean(v):
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, (float, np.floating)):
-        return None if not math.isfinite(v) else float(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
-
 
 @dataclass(eq=False)
 class Calibration:
@@ -444,7 +414,7 @@ class Calibration:
 
     def to_dict(self) -> dict:
         """JSON-ready dict (non-finite numbers become None)."""
-        return _clean({
+        return json_ready({
             "version": self.version,
             "input": {"E": self.E, "nu": self.nu, "rint_ratio": self.rint_ratio, "N": self.N,
                       "seeds": self.seeds, "method": self.method, "source": self.source},
@@ -693,7 +663,7 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 2:
             raise InputError(f"n must be an integer >= 2, got {N!r}")
         N = int(N)
-        need = _min_particles(r)
+        need = min_particles(r, 0.65)
         if N < need:
             raise InputError(f"N = {N} is too small for R_int/R = {r:g}: the cell needs C > 4 R_int, "
                              f"about N >= {need}")
@@ -714,7 +684,7 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
     per: list[dict] = []
     used: list[_Relation] = []
     t0 = time.perf_counter()
-    with _one_thread():
+    with one_blas_thread():
         if source is not None:
             for rel in rels:
                 try:
@@ -785,7 +755,7 @@ def _verify(E, nu, kn, ks, r, N, seeds, cache, pack_options, rtol, solver, progr
 
     rows = []
     if seeds:
-        with _one_thread():
+        with one_blas_thread():
             bar = _bar(len(seeds), f"verify N={N}", progress)
             try:
                 for s in seeds:
@@ -867,7 +837,7 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
         check_rint_ratio(r)
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
         raise InputError(f"n must be an integer >= 2, got {n!r}")
-    need = _min_particles(max(rs))
+    need = min_particles(max(rs), 0.65)
     if n < need:
         raise InputError(f"N = {n} is too small for R_int/R = {max(rs):g}: the cell needs C > 4 R_int, "
                          f"about N >= {need}")
@@ -880,7 +850,7 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
     if progress is None:
         progress = sys.stderr.isatty()
     recs = []
-    with _one_thread():
+    with one_blas_thread():
         bar = _bar(len(cal_seeds) * len(rs) * len(al), f"calibration map N={n}", progress)
         try:
             for s in cal_seeds:

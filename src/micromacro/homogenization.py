@@ -21,7 +21,7 @@ from . import elastic
 from ._version import __version__
 from .errors import InputError, SingularNetworkError
 from .network import LinkNetwork
-from .solver import CondensationInfo, condense
+from .solver import condense
 from .stiffness import FORMS, affine_stiffness, assemble
 from .util import json_ready
 

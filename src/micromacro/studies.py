@@ -88,7 +88,8 @@ from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, Validati
 
 from ._version import __version__
 from .errors import InputError
-from .util import atomic_write
+from .network import min_particles as _min_particles
+from .util import atomic_write, json_ready, one_blas_thread
 
 __all__ = ["StudySpec", "Sweep", "load_study", "parse_study", "run_study", "code_version",
            "build_tables", "PHI_MAX", "RESULT_COLUMNS"]
@@ -401,7 +402,7 @@ def parse_study(text: str, source: str = "<study>") -> StudySpec:
 
 def min_particles(rint_ratio: float, phi: float = PHI_MAX) -> int:
     """Smallest N whose cubic cell (at packing fraction ``phi``) holds 4·R_int < C."""
-    return math.floor(phi * 3.0 * (4.0 * rint_ratio) ** 3 / (4.0 * math.pi)) + 1
+    return _min_particles(rint_ratio, phi)
 
 
 def _check_cell(sw: ResolvedSweep, k: int, source: str, lines: dict, packing: dict) -> None:
@@ -713,21 +714,10 @@ def _peak_rss_mb() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2**20
 
 
-@contextlib.contextmanager
-def _one_thread():
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover
-        yield
-        return
-    with threadpool_limits(limits=1):
-        yield
-
-
 def _write_json(path: Path, obj: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(path, "w") as fh:
-        json.dump(_clean(obj), fh, indent=1, allow_nan=True)
+        json.dump(json_ready(obj, nan_as_none=False), fh, indent=1, allow_nan=True)
 
 
 def _read_json(path: Path) -> dict | None:
@@ -736,22 +726,6 @@ def _read_json(path: Path) -> dict | None:
             return json.load(fh)
     except (FileNotFoundError, json.JSONDecodeError):
         return None
-
-
-def _clean(v):
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, np.floating):
-        return float(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def packing_task(job: dict) -> str:
@@ -765,7 +739,7 @@ def packing_task(job: dict) -> str:
     import warnings
 
     t0 = time.perf_counter()
-    with _one_thread(), warnings.catch_warnings(record=True) as caught:
+    with one_blas_thread(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         p = compaction.pack(job["N"], seed=job["seed"], radius=job["radius"], progress=False,
                             **job["options"])
@@ -840,7 +814,7 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
     for k, v in task["homogenize"].items():
         base[f"homogenize_{k}"] = v
     done = []
-    with _one_thread():
+    with one_blas_thread():
         t0 = time.perf_counter()
         try:
             packing = read_packing(path)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 
 import numpy as np
@@ -84,7 +83,7 @@ def summary_text(res, path: str) -> str:
         f"  links: {lk['count']} ({lk['per_particle']:.3f} per particle, coordination {lk['coordination']:.3f}, "
         f"{lk['periodic']} periodic); particles with 0/1/2 links: "
         f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
-        f"D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
+        "D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
         _fmt_matrix(res.D),
         f"orthotropic constants (C_e = D_e^-1, eq. 25), E and G in {unit_text}:",
         "  E_1, E_2, E_3    = " + ", ".join(f(v) for v in d["E"]) + f"   mean {f(d['E_mean'])}",
