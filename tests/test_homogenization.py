@@ -260,3 +260,15 @@ def test_kn_zero_with_jacobi_and_amg_agree():
     ref = mm.homogenize(net, 0.0, 1.0, solver="dense").D
     for solver in ("amg", "jacobi", "direct"):
         assert rel(mm.homogenize(net, 0.0, 1.0, solver=solver).D, ref) < 1e-8
+
+
+def test_homogenizer_reuses_assembly_and_matches_homogenize(dense300):
+    net = links(dense300, 1.3)
+    h = mm.Homogenizer(net, positions=dense300.positions)
+    for kn, ks in ((1.0, 0.0), (1.0, 0.25), (2.0, 7.0), (0.0, 1.0)):
+        a = h(kn, ks).D
+        b = mm.homogenize(net, kn, ks).D
+        assert rel(a, b) < 1e-9
+    assert h._systems is not None
+    with pytest.raises(mm.InputError):
+        h(-1.0, 0.2)

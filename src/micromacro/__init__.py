@@ -19,7 +19,7 @@ Three lines in a notebook::
 
 from ._version import __version__
 from .errors import InputError, SingularNetworkError
-from .homogenization import Homogenization, homogenize
+from .homogenization import Homogenization, Homogenizer, homogenize
 from .network import LinkNetwork, links
 from .packing import Packing, read_packing, write_packing
 
@@ -35,7 +35,7 @@ _LAZY = {
 __all__ = [
     "__version__", "InputError", "SingularNetworkError",
     "Packing", "read_packing", "write_packing", "LinkNetwork", "links",
-    "Homogenization", "homogenize", *_LAZY,
+    "Homogenization", "Homogenizer", "homogenize", *_LAZY,
 ]
 
 

@@ -199,11 +199,14 @@ class _ComputedRelation(_Relation):
         self.links_per_particle = self.net.count / max(self.net.n_particles, 1)
         self.grid = tuple(grid)
         self.rtol, self.solver, self.on_eval = rtol, solver, on_eval
+        self._homogenizer = None
 
     def homogenize(self, kn: float, ks: float):
-        from .homogenization import homogenize
+        if self._homogenizer is None:
+            from .homogenization import Homogenizer
 
-        res = homogenize(self.net, kn=kn, ks=ks, positions=self.positions, rtol=self.rtol, solver=self.solver)
+            self._homogenizer = Homogenizer(self.net, positions=self.positions)  # assembles once
+        res = self._homogenizer(kn, ks, rtol=self.rtol, solver=self.solver)
         if self.on_eval is not None:
             self.on_eval()
         return res

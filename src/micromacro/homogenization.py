@@ -16,16 +16,17 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import elastic
 from ._version import __version__
 from .errors import InputError, SingularNetworkError
 from .network import LinkNetwork
 from .solver import condense
-from .stiffness import FORMS, affine_stiffness, assemble
+from .stiffness import FORMS, StiffnessSystem, affine_stiffness, assemble
 from .util import json_ready
 
-__all__ = ["Homogenization", "homogenize", "check_stiffnesses"]
+__all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses"]
 
 #: D_e is called singular when its smallest eigenvalue is below this times the largest
 SINGULAR_RTOL = 1e-8
@@ -139,7 +140,8 @@ def _check_singular(D: np.ndarray, kn: float, net: LinkNetwork) -> None:
 
 def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str = "symmetric",
                fixed: int | None = None, solver: str = "auto", rtol: float = 1e-6,
-               positions: np.ndarray | None = None, check: bool = True) -> Homogenization:
+               positions: np.ndarray | None = None, check: bool = True,
+               _systems: tuple[StiffnessSystem, StiffnessSystem] | None = None) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
     Parameters
@@ -154,6 +156,7 @@ def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str 
     check : raise :class:`SingularNetworkError` if D_e is singular
 
     Raises InputError for bad stiffnesses, a network without links, or a singular D_e.
+    For many (kn, ks) on one network use :class:`Homogenizer`, which assembles once.
     """
     kn, ks = check_stiffnesses(kn, ks)
     if form not in FORMS:
@@ -167,7 +170,7 @@ def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str 
         fixed = int(np.argmax(deg))
     elif not 0 <= int(fixed) < net.n_particles:
         raise InputError(f"fixed particle {fixed} out of range 0..{net.n_particles - 1}")
-    system = assemble(net, kn, ks, form)
+    system = assemble(net, kn, ks, form) if _systems is None else _combine(_systems, kn, ks)
     t1 = time.perf_counter()
     D, info = condense(system, int(fixed), solver=solver, rtol=rtol, positions=positions)
     t2 = time.perf_counter()
@@ -193,3 +196,36 @@ def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str 
         solver={"name": info.solver, "iterations": info.iterations, "residuals": info.residuals,
                 "pinned_dofs": info.pinned_dofs, **{f"t_{k}": v for k, v in info.timings.items()}},
     )
+
+
+def _combine(systems: tuple[StiffnessSystem, StiffnessSystem], kn: float, ks: float) -> StiffnessSystem:
+    """K(k_N, k_S) = k_N·K(1, 0) + k_S·K(0, 1): the stiffness system is linear in k_N, k_S."""
+    a, b = systems
+    K = sp.bsr_matrix((kn * a.K_uu.data + ks * b.K_uu.data, a.K_uu.indices, a.K_uu.indptr), shape=a.K_uu.shape)
+    return StiffnessSystem(K_uu=K, K_uE=kn * a.K_uE + ks * b.K_uE, K_EE=kn * a.K_EE + ks * b.K_EE,
+                           volume=a.volume, n_particles=a.n_particles)
+
+
+class Homogenizer:
+    """Homogenize one link network for many (k_N, k_S), assembling it once.
+
+    The stiffness system is linear in k_N and k_S, so K(1, 0) and K(0, 1) are assembled
+    on the first call and combined for every later one (twice the matrix memory of a
+    single :func:`homogenize`). Calls take the keyword options of :func:`homogenize`::
+
+        h = Homogenizer(net, positions=packing.positions)
+        results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
+    """
+
+    def __init__(self, net: LinkNetwork, *, form: str = "symmetric", positions: np.ndarray | None = None):
+        if form not in FORMS:
+            raise InputError(f"form must be one of {FORMS}, got {form!r}")
+        self.net, self.form, self.positions = net, form, positions
+        self._systems: tuple[StiffnessSystem, StiffnessSystem] | None = None
+
+    def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
+        check_stiffnesses(kn, ks)
+        if self._systems is None and self.net.count:
+            self._systems = (assemble(self.net, 1.0, 0.0, self.form), assemble(self.net, 0.0, 1.0, self.form))
+        options.setdefault("positions", self.positions)
+        return homogenize(self.net, kn, ks, form=self.form, _systems=self._systems, **options)

@@ -802,7 +802,6 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
     from .network import links
     from .packing import read_packing
 
-    homogenize = _homogenize_function()
     pj = task["packing"]
     path = Path(packing_path or pj["path"])
     info_path = path.with_suffix(".json")
@@ -828,6 +827,7 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
                 if isinstance(v, (int, float)) and not isinstance(v, bool):
                     base[f"packing_meta_{k}"] = v
             net = links(packing, task["rint_ratio"])
+            homogenize = _homogenizer(net, task["homogenize"], packing.positions)
             stats = net.stats()
             net_error = None
         except Exception as exc:  # noqa: BLE001 - recorded per point
@@ -847,7 +847,7 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
             try:
                 if net_error is not None:
                     raise net_error
-                res = homogenize(net, kn=kn, ks=ks, **task["homogenize"])
+                res = homogenize(kn, ks)
                 rec.update(_flatten(res, kn, ks))
                 rec["status"] = "ok"
                 rec["error"] = ""
@@ -864,10 +864,13 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
     return {"task": task["id"], "points": done, "worker_peak_rss_mb": _peak_rss_mb()}
 
 
-def _homogenize_function() -> Callable:
-    from . import homogenization
+def _homogenizer(net, options: dict, positions) -> Callable:
+    """homogenize(kn, ks) for one network: assembled once when the task has several points."""
+    from .homogenization import Homogenizer
 
-    return homogenization.homogenize
+    opts = dict(options)
+    h = Homogenizer(net, form=opts.pop("form", "symmetric"), positions=positions)
+    return lambda kn, ks: h(kn, ks, **opts)
 
 
 # ---------------------------------------------------------------------------
