@@ -248,6 +248,11 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
             near_null = _rigid_modes(positions, N) / s[:, None]
             near_null[pinned] = 0.0
         P = PRECONDITIONERS[solver](As, near_null=near_null)
+        if solver == "jacobi":
+            # SciPy's CSR product with six vectors is ~1.8x faster than its BSR one (measured);
+            # the block-Jacobi preconditioner no longer needs the BSR form
+            As = As.tocsr()
+            A = _Unshifted(As, shift)
         t_setup = time.perf_counter()
         info.timings["setup"] = t_setup - t1
         Y, its, converged = _multi_pcg(A, rhs, P, rtol, maxiter)
