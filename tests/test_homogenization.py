@@ -272,3 +272,22 @@ def test_homogenizer_reuses_assembly_and_matches_homogenize(dense300):
     assert h._systems is not None
     with pytest.raises(mm.InputError):
         h(-1.0, 0.2)
+
+
+def test_amg_vcycle_matches_pyamg_preconditioner():
+    """Our one-V-cycle operator is PyAMG's preconditioner without its residual checks."""
+    import pyamg
+    import scipy.sparse as sp
+
+    from micromacro.solver import _amg_preconditioner
+
+    A = pyamg.gallery.poisson((30, 30, 6), format="csr")
+    A = (A + sp.identity(A.shape[0])).tobsr(blocksize=(6, 6))
+    M = _amg_preconditioner(A)
+    ml = pyamg.smoothed_aggregation_solver(
+        A, symmetry="symmetric", max_coarse=120, improve_candidates=None,
+        presmoother=("block_gauss_seidel", {"sweep": "forward"}),
+        postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
+    b = np.random.default_rng(1).random(A.shape[0])
+    assert len(ml.levels) > 1
+    assert np.allclose(M @ b, ml.aspreconditioner() @ b, rtol=1e-12, atol=1e-14)

@@ -92,7 +92,22 @@ def _amg_preconditioner(As: sp.bsr_matrix, near_null: np.ndarray | None = None,
         As, B=near_null, symmetry="symmetric", max_coarse=120, improve_candidates=None,
         presmoother=("block_gauss_seidel", {"sweep": "forward"}),
         postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
-    return ml.aspreconditioner(cycle="V")
+    cycle = getattr(ml, "_MultilevelSolver__solve", None)
+    if cycle is None or len(ml.levels) < 2:  # other PyAMG versions, or a single level
+        return ml.aspreconditioner(cycle="V")
+
+    # One V-cycle from x = 0. PyAMG's aspreconditioner() calls solve(maxiter=1), which
+    # adds two residual products with the fine matrix per application (measured: ~20 %
+    # of the preconditioner's cost).
+    def apply(b):
+        b = np.asarray(b, dtype=np.float64)
+        if b.ndim == 2:
+            return np.column_stack([apply(col) for col in b.T])
+        x = np.zeros_like(b)
+        cycle(0, x, np.ascontiguousarray(b), "V", 1)
+        return x
+
+    return spla.LinearOperator(As.shape, matvec=apply, matmat=apply, dtype=np.float64)
 
 
 def _jacobi_preconditioner(A: sp.bsr_matrix, **_) -> spla.LinearOperator:
