@@ -279,15 +279,24 @@ def test_amg_vcycle_matches_pyamg_preconditioner():
     import pyamg
     import scipy.sparse as sp
 
-    from micromacro.solver import _amg_preconditioner
+    from micromacro.solver import _vcycle_operator
 
     A = pyamg.gallery.poisson((30, 30, 6), format="csr")
     A = (A + sp.identity(A.shape[0])).tobsr(blocksize=(6, 6))
-    M = _amg_preconditioner(A)
     ml = pyamg.smoothed_aggregation_solver(
         A, symmetry="symmetric", max_coarse=120, improve_candidates=None,
         presmoother=("block_gauss_seidel", {"sweep": "forward"}),
         postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
-    b = np.random.default_rng(1).random(A.shape[0])
     assert len(ml.levels) > 1
-    assert np.allclose(M @ b, ml.aspreconditioner() @ b, rtol=1e-12, atol=1e-14)
+    b = np.random.default_rng(1).random((A.shape[0], 2))
+    ours = _vcycle_operator(ml) @ b
+    theirs = np.column_stack([ml.aspreconditioner() @ c for c in b.T])
+    assert np.array_equal(ours, theirs)
+
+
+def test_amg_result_is_reproducible_bit_for_bit(dense300):
+    net = links(dense300, 1.3)
+    a = mm.homogenize(net, 1.0, 0.2, solver="amg").D
+    np.random.seed(99)  # the global generator's state must not matter
+    b = mm.homogenize(net, 1.0, 0.2, solver="amg").D
+    assert np.array_equal(a, b)

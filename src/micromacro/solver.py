@@ -88,17 +88,30 @@ def _amg_preconditioner(As: sp.bsr_matrix, near_null: np.ndarray | None = None,
     """
     import pyamg
 
-    ml = pyamg.smoothed_aggregation_solver(
-        As, B=near_null, symmetry="symmetric", max_coarse=120, improve_candidates=None,
-        presmoother=("block_gauss_seidel", {"sweep": "forward"}),
-        postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
+    # PyAMG estimates spectral radii from random vectors drawn from NumPy's global
+    # generator: seed it for the set-up so that D_e is reproducible bit for bit
+    state = np.random.get_state()
+    try:
+        np.random.seed(20100415)
+        ml = pyamg.smoothed_aggregation_solver(
+            As, B=near_null, symmetry="symmetric", max_coarse=120, improve_candidates=None,
+            presmoother=("block_gauss_seidel", {"sweep": "forward"}),
+            postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
+    finally:
+        np.random.set_state(state)
+    return _vcycle_operator(ml)
+
+
+def _vcycle_operator(ml) -> spla.LinearOperator:
+    """One V-cycle of a PyAMG hierarchy from x = 0, as a linear operator.
+
+    PyAMG's ``aspreconditioner()`` calls ``solve(maxiter=1)``, which adds two residual
+    products with the fine matrix per application (measured: ~20 % of the cost).
+    """
     cycle = getattr(ml, "_MultilevelSolver__solve", None)
     if cycle is None or len(ml.levels) < 2:  # other PyAMG versions, or a single level
         return ml.aspreconditioner(cycle="V")
 
-    # One V-cycle from x = 0. PyAMG's aspreconditioner() calls solve(maxiter=1), which
-    # adds two residual products with the fine matrix per application (measured: ~20 %
-    # of the preconditioner's cost).
     def apply(b):
         b = np.asarray(b, dtype=np.float64)
         if b.ndim == 2:
@@ -107,7 +120,8 @@ def _amg_preconditioner(As: sp.bsr_matrix, near_null: np.ndarray | None = None,
         cycle(0, x, np.ascontiguousarray(b), "V", 1)
         return x
 
-    return spla.LinearOperator(As.shape, matvec=apply, matmat=apply, dtype=np.float64)
+    shape = ml.levels[0].A.shape
+    return spla.LinearOperator(shape, matvec=apply, matmat=apply, dtype=np.float64)
 
 
 def _jacobi_preconditioner(A: sp.bsr_matrix, **_) -> spla.LinearOperator:
