@@ -74,6 +74,10 @@ def main() -> None:
     rows = []
     for n in ns:
         for rint in (1.6, 1.05, 5.0):
+            est_links = 4.0 * rint**3 * 0.64 * n  # (2R_int)^3 * phi / 2 per particle
+            if est_links > 5e6:
+                rows.append({"n": n, "rint": rint, "skipped": f"about {est_links:.1e} links, > 5e6 (memory)"})
+                continue
             out = subprocess.run([sys.executable, __file__, "--case", f"{n},{rint}", "--solver", args.solver],
                                  capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
             if out.returncode != 0:
@@ -87,7 +91,8 @@ def main() -> None:
     print("-" * len(head))
     for r in rows:
         if "skipped" in r:
-            print(f"{r['n']:>7} {r['rint']:>7g}  skipped: cell too small")
+            why = r["skipped"] if "links" in r["skipped"] else "cell too small"
+            print(f"{r['n']:>7} {r['rint']:>7g}  skipped: {why}")
             continue
         print(f"{r['n']:>7} {r['rint']:>7g} {r['links']:>9} {r['t_links']:>8.3f} {r['t_assemble']:>8.3f} "
               f"{r['t_solve']:>8.3f} {r['total']:>8.3f} {r['total'] / base:>7.1f} {r['peak_gb']:>8.2f} "
