@@ -119,3 +119,20 @@ def test_progress_bar_does_not_change_the_result(capsys):
     b = pack(300, seed=8, progress=False)
     assert "pack N=300" in capsys.readouterr().err  # the bar went to stderr
     assert np.array_equal(a.positions, b.positions) and a.cell == b.cell
+
+
+@pytest.mark.parametrize("n, phi, cutoff", [(3000, 0.64, 2.15), (400, 0.70, 2.3), (60, 0.60, 2.3), (30, 0.60, 2.3)])
+def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
+    from micromacro.compaction import _pairs
+
+    rng = np.random.default_rng(5)
+    L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
+    x = rng.random((n, 3)) * L
+    pi, pj, sh = _pairs(x, L, cutoff)  # cell list (L >= 3 cutoff) or cKDTree
+    assert pi.dtype == np.int32 and pj.dtype == np.int32 and sh.dtype == np.int8
+    d = x[pj] - x[pi] + sh * L
+    assert np.all(np.einsum("pc,pc->p", d, d) < cutoff**2)
+    ref = cKDTree(x, boxsize=L).query_pairs(cutoff, output_type="ndarray")
+    got = np.stack([np.minimum(pi, pj), np.maximum(pi, pj)], 1)
+    assert len(pi) == len(ref)
+    assert set(map(tuple, got.tolist())) == set(map(tuple, ref.tolist()))

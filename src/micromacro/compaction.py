@@ -11,7 +11,13 @@ Guénolé et al. 2020) of harmonic overlaps U = ½ Σ δ², δ = 2R − L > 0, O
 (cutoff 2R + skin) comes from a Numba periodic cell list (about 2× faster than
 ``cKDTree(boxsize=C)`` here), from cKDTree for cells between 2 and 3 cutoffs, and from an
 explicit image enumeration for cells smaller than 2(2R + skin), so N = 2 works. BLAS is
-limited to one thread (threadpoolctl) during the run.
+limited to one thread (threadpoolctl) during the run. The force loop is branchless
+(≈ 80 % of the listed pairs touch) and pairs are stored compactly (int32 indices, int8
+image shifts; the cell list fills cells by a counting sort), which made force
+evaluations ≈ 12 % and list rebuilds ≈ 10 % faster at N = 1e5 with bit-identical results.
+One thread on purpose: a parallel (prange) force loop on a deterministic full neighbour
+list was 1.8× slower per thread, and on the shared, loaded 2-core machine two threads
+were 2–4× slower than one (each FIRE step waits for a descheduled thread).
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
 jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
@@ -95,21 +101,22 @@ def _forces(x, L, diam, pi, pj, sh, F):
         dy = x[j, 1] - x[i, 1] + sh[p, 1] * L
         dz = x[j, 2] - x[i, 2] + sh[p, 2] * L
         r2 = dx * dx + dy * dy + dz * dz
-        if r2 < d2:
-            r = math.sqrt(r2)
-            delta = diam - r
-            energy += 0.5 * delta * delta
-            sdel += delta
-            if delta > mdel:
-                mdel = delta
-            nc += 1
-            f = delta / r
-            F[i, 0] -= f * dx
-            F[i, 1] -= f * dy
-            F[i, 2] -= f * dz
-            F[j, 0] += f * dx
-            F[j, 1] += f * dy
-            F[j, 2] += f * dz
+        # branchless (most listed pairs touch, and a mispredicted branch costs more than
+        # the sqrt): a pair without overlap adds exact zeros, so the sums are the same
+        # as when it is skipped
+        r = math.sqrt(r2)
+        delta = max(diam - r, 0.0)
+        energy += 0.5 * delta * delta
+        sdel += delta
+        mdel = max(mdel, delta)
+        nc += r2 < d2
+        f = delta / r
+        F[i, 0] -= f * dx
+        F[i, 1] -= f * dy
+        F[i, 2] -= f * dz
+        F[j, 0] += f * dx
+        F[j, 1] += f * dy
+        F[j, 2] += f * dz
     return energy, sdel, mdel, nc
 
 
@@ -191,15 +198,17 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtm
 def _cell_pairs(x, L, cutoff, cap):
     """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff).
 
-    Returns (count, pi, pj, sh); count = -needed if ``cap`` was too small."""
+    Pairs (a, b), a < b, in order of a, then of the 27 neighbour cells, then of b, with
+    int32 indices and int8 image shifts. Returns (count, pi, pj, sh); count = -needed if
+    ``cap`` was too small."""
     n = x.shape[0]
     nc = int(L / cutoff)
     cs = L / nc
     ncell = nc * nc * nc
-    head = np.full(ncell, -1, np.int64)
-    nxt = np.full(n, -1, np.int64)
+    cstart = np.zeros(ncell + 1, np.int64)
+    cid = np.empty(n, np.int64)
     cidx = np.empty((n, 3), np.int64)
-    for a in range(n - 1, -1, -1):
+    for a in range(n):
         cx = min(int(x[a, 0] / cs), nc - 1)
         cy = min(int(x[a, 1] / cs), nc - 1)
         cz = min(int(x[a, 2] / cs), nc - 1)
@@ -207,50 +216,67 @@ def _cell_pairs(x, L, cutoff, cap):
         cidx[a, 1] = cy
         cidx[a, 2] = cz
         c = (cx * nc + cy) * nc + cz
-        nxt[a] = head[c]
-        head[c] = a
-    pi = np.empty(cap, np.int64)
-    pj = np.empty(cap, np.int64)
-    sh = np.empty((cap, 3), np.float64)
+        cid[a] = c
+        cstart[c + 1] += 1
+    for c in range(ncell):
+        cstart[c + 1] += cstart[c]
+    fill = cstart[:ncell].copy()
+    member = np.empty(n, np.int64)
+    xs = np.empty((n, 3), np.float64)  # positions in cell order (locality)
+    for a in range(n):  # ascending a: members of a cell stay in ascending order
+        c = cid[a]
+        k = fill[c]
+        member[k] = a
+        xs[k, 0] = x[a, 0]
+        xs[k, 1] = x[a, 1]
+        xs[k, 2] = x[a, 2]
+        fill[c] = k + 1
+    pi = np.empty(cap, np.int32)
+    pj = np.empty(cap, np.int32)
+    sh = np.empty((cap, 3), np.int8)
     c2 = cutoff * cutoff
     cnt = 0
     for a in range(n):
         ax = cidx[a, 0]
         ay = cidx[a, 1]
         az = cidx[a, 2]
+        xa = x[a, 0]
+        ya = x[a, 1]
+        za = x[a, 2]
         for ox in range(-1, 2):
             bx = ax + ox
-            sx = 0.0
+            sx = 0
             if bx < 0:
                 bx += nc
-                sx = -1.0
+                sx = -1
             elif bx >= nc:
                 bx -= nc
-                sx = 1.0
+                sx = 1
             for oy in range(-1, 2):
                 by = ay + oy
-                sy = 0.0
+                sy = 0
                 if by < 0:
                     by += nc
-                    sy = -1.0
+                    sy = -1
                 elif by >= nc:
                     by -= nc
-                    sy = 1.0
+                    sy = 1
                 for oz in range(-1, 2):
                     bz = az + oz
-                    sz = 0.0
+                    sz = 0
                     if bz < 0:
                         bz += nc
-                        sz = -1.0
+                        sz = -1
                     elif bz >= nc:
                         bz -= nc
-                        sz = 1.0
-                    b = head[(bx * nc + by) * nc + bz]
-                    while b >= 0:
+                        sz = 1
+                    c = (bx * nc + by) * nc + bz
+                    for k in range(cstart[c], cstart[c + 1]):
+                        b = member[k]
                         if b > a:
-                            dx = x[b, 0] + sx * L - x[a, 0]
-                            dy = x[b, 1] + sy * L - x[a, 1]
-                            dz = x[b, 2] + sz * L - x[a, 2]
+                            dx = xs[k, 0] + sx * L - xa
+                            dy = xs[k, 1] + sy * L - ya
+                            dz = xs[k, 2] + sz * L - za
                             if dx * dx + dy * dy + dz * dz < c2:
                                 if cnt < cap:
                                     pi[cnt] = a
@@ -259,7 +285,6 @@ def _cell_pairs(x, L, cutoff, cap):
                                     sh[cnt, 1] = sy
                                     sh[cnt, 2] = sz
                                 cnt += 1
-                        b = nxt[b]
     if cnt > cap:
         return -cnt, pi, pj, sh
     return cnt, pi, pj, sh
@@ -277,10 +302,10 @@ def _pairs(x: np.ndarray, L: float, cutoff: float):
     if cutoff < 0.5 * L:
         tree = cKDTree(x, boxsize=L, balanced_tree=False, compact_nodes=False)
         pr = tree.query_pairs(cutoff, output_type="ndarray")
-        pi = np.ascontiguousarray(pr[:, 0], dtype=np.int64)
-        pj = np.ascontiguousarray(pr[:, 1], dtype=np.int64)
+        pi = np.ascontiguousarray(pr[:, 0], dtype=np.int32)
+        pj = np.ascontiguousarray(pr[:, 1], dtype=np.int32)
         sh = -np.rint((x[pj] - x[pi]) / L)
-        return pi, pj, np.ascontiguousarray(sh)
+        return pi, pj, np.ascontiguousarray(sh, dtype=np.int8)
     # small cell: enumerate images explicitly (N is tiny here)
     m = int(math.ceil(cutoff / L))
     rng = np.arange(-m, m + 1, dtype=np.float64)
@@ -290,8 +315,8 @@ def _pairs(x: np.ndarray, L: float, cutoff: float):
     d = (x[jj] - x[ii])[:, None, :] + shifts[None, :, :] * L
     ok = np.einsum("pkc,pkc->pk", d, d) < cutoff * cutoff
     p_idx, k_idx = np.nonzero(ok)
-    return (np.ascontiguousarray(ii[p_idx], dtype=np.int64), np.ascontiguousarray(jj[p_idx], dtype=np.int64),
-            np.ascontiguousarray(shifts[k_idx]))
+    return (np.ascontiguousarray(ii[p_idx], dtype=np.int32), np.ascontiguousarray(jj[p_idx], dtype=np.int32),
+            np.ascontiguousarray(shifts[k_idx], dtype=np.int8))
 
 
 def _spatial_sort(x: np.ndarray, L: float) -> np.ndarray:
