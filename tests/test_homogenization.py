@@ -300,3 +300,26 @@ def test_amg_result_is_reproducible_bit_for_bit(dense300):
     np.random.seed(99)  # the global generator's state must not matter
     b = mm.homogenize(net, 1.0, 0.2, solver="amg").D
     assert np.array_equal(a, b)
+
+
+def test_finite_clusters_store_no_energy_with_every_backend():
+    """A dimer and a trimer in holes of the packing (finite clusters) leave D_e unchanged."""
+    p = random_dense(400, seed=8)
+    pos = p.positions
+    holes = [pos[0], pos[200]]
+    keep = np.ones(p.n, bool)
+    for c in holes:
+        d = pos - c
+        d -= p.cell * np.rint(d / p.cell)
+        keep &= np.linalg.norm(d, axis=1) > 4.5
+    base = mm.Packing(pos[keep], p.cell, p.radius)
+    dimer = holes[0] + np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    trimer = holes[1] + np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, np.sqrt(3.0), 0]])
+    full = mm.Packing(np.vstack([base.positions, dimer, trimer]), p.cell, p.radius)
+    rint = 1.05
+    net = links(full, rint)
+    assert net.degree[-5:].tolist() == [1, 1, 2, 2, 2]
+    ref = mm.homogenize(links(base, rint), 1.0, 0.3, solver="direct").D
+    for solver in ("direct", "amg", "jacobi"):
+        D = mm.homogenize(net, 1.0, 0.3, solver=solver, positions=full.positions).D
+        assert rel(D, ref) < 1e-8, solver
