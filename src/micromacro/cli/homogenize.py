@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 
 import numpy as np
@@ -124,8 +125,16 @@ def run(args: argparse.Namespace) -> int:
     check_rint_ratio(args.rint_ratio)
     packing = _read(args.packing, args.cell)
     t1 = time.perf_counter()
+    loud = not args.quiet and packing.n >= 20_000  # stage messages on long work
+
+    def stage(text: str) -> None:
+        if loud:
+            print(f"micromacro: {text} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+
+    stage(f"read {packing.n} particles; finding links")
     net = links(packing, args.rint_ratio)
     t2 = time.perf_counter()
+    stage(f"{net.count} links; assembling and solving the periodic cell")
     res = homogenize(net, kn, ks, form=args.form, solver=args.solver, positions=packing.positions)
     res.timings = {"read": t1 - t0, "links": t2 - t1, **res.timings, "total": time.perf_counter() - t0}
     res.input["file"] = str(args.packing)
