@@ -291,14 +291,14 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
             warnings.warn(f"CG did not reach rtol {rtol:g} in {maxiter} iterations for strain component(s) {bad}; "
                           "D_e may be inaccurate", RuntimeWarning, stacklevel=2)
     t2 = time.perf_counter()
-    for c in range(rhs.shape[1]):
-        b = rhs[:, c]
-        bn = np.linalg.norm(b)
-        info.residuals.append(float(np.linalg.norm(b - A @ Y[:, c]) / bn) if bn else 0.0)
     # variational D_e in scaled DOFs (X = diag(s)·Y; pinned entries of Y are zero):
-    # XᵀK_uE = Yᵀ·rhs and XᵀK_uuX = Yᵀ A Y
+    # XᵀK_uE = Yᵀ·rhs and XᵀK_uuX = Yᵀ A Y; one product A·Y serves the residuals too
     Y[pinned] = 0.0
-    VD = system.K_EE - 2.0 * (Y.T @ rhs) + Y.T @ (A @ Y)
+    AY = A @ Y
+    bn = np.linalg.norm(rhs, axis=0)
+    res = np.linalg.norm(rhs - AY, axis=0)
+    info.residuals = [float(r / b) if b else 0.0 for r, b in zip(res, bn)]
+    VD = system.K_EE - 2.0 * (Y.T @ rhs) + Y.T @ AY
     D = 0.5 * (VD + VD.T) / system.volume
     info.timings.update(prepare=t1 - t0, solve=t2 - t1)
     return D, info
