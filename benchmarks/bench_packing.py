@@ -24,7 +24,7 @@ import json, resource, sys, time
 from micromacro.compaction import pack
 from micromacro.quality import quality_report
 n, seed = int(sys.argv[1]), int(sys.argv[2])
-pack(30, seed=0, progress=False)                      # JIT warm-up
+pack(300, seed=0, progress=False)                     # JIT warm-up (cell-list path too)
 t = time.perf_counter()
 p = pack(n, seed=seed, progress=n >= 10_000)
 dt = time.perf_counter() - t

@@ -108,10 +108,21 @@ def test_small_n_fraction_mode():
     (dict(n=10, seed=-1), "seed"),
     (dict(n=10, seed=1.5), "seed"),
     (dict(n=10, bogus=1), "unknown option"),
+    (dict(n=10, threads=0), "threads"),
+    (dict(n=10, threads=1.5), "threads"),
 ])
 def test_bad_input(kwargs, match):
     with pytest.raises(InputError, match=match):
         pack(**kwargs)
+
+
+def test_thread_count_does_not_change_the_result():
+    """Forces, FIRE sums and neighbour search run in NCHUNK fixed chunks: 1 or 2 threads
+    give the same trajectory bit for bit (the cell-list path, L >= 3 cutoffs)."""
+    a = pack(700, seed=4, threads=1)
+    b = pack(700, seed=4, threads=2)
+    assert np.array_equal(a.positions, b.positions) and a.cell == b.cell
+    assert a.meta["steps"] == b.meta["steps"]
 
 
 def test_progress_bar_does_not_change_the_result(capsys):

@@ -15,9 +15,12 @@ limited to one thread (threadpoolctl) during the run. The force loop is branchle
 (≈ 80 % of the listed pairs touch) and pairs are stored compactly (int32 indices, int8
 image shifts; the cell list fills cells by a counting sort), which made force
 evaluations ≈ 12 % and list rebuilds ≈ 10 % faster at N = 1e5 with bit-identical results.
-One thread on purpose: a parallel (prange) force loop on a deterministic full neighbour
-list was 1.8× slower per thread, and on the shared, loaded 2-core machine two threads
-were 2–4× slower than one (each FIRE step waits for a descheduled thread).
+Two threads by default for N ≥ 5000: the half pair list, the particles and the cells of
+the neighbour search are split into NCHUNK = 2 fixed chunks (slabs of the spatially
+sorted cell), each with its own force buffer; buffers and partial sums are combined in
+chunk order, so the trajectory is bit-identical for 1 or 2 threads. (A parallel loop on
+a full neighbour list was 1.8× slower per thread; on a loaded machine, or with several
+packings side by side as in studies, use ``threads=1``.)
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
 jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
@@ -43,7 +46,7 @@ import time
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.spatial import cKDTree
 
 from ._version import __version__
@@ -71,6 +74,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "dt_max": 0.5,           # largest FIRE time step (units sqrt(m/k))
         "ftol_rel": 1e-2,        # final FIRE stop: max |F| < ftol_rel * overlap_target
         "ftol_search": 1e-2,     # FIRE stop in the search rounds, relative to the aimed overlap
+        "ftol_start": 1e-2,      # FIRE stop of the first minimisation, relative to 3e-2
         "max_steps": 2_000_000,  # FIRE steps per minimisation
         "max_rounds": 60,        # rescale/re-minimise rounds in the search of jamming
     },
@@ -120,33 +124,94 @@ def _forces(x, L, diam, pi, pj, sh, F):
     return energy, sdel, mdel, nc
 
 
-@njit(cache=False, fastmath=False)
-def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtmax):
-    """FIRE steps until max|F| < ftol (return 0), the Verlet list expires (1) or
-    max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place."""
+#: the pair list and the particles are split into this many fixed chunks, each with its
+#: own force buffer, summed in a fixed order: results do not depend on the thread count
+NCHUNK = 2
+
+
+@njit(parallel=True, cache=False, fastmath=False)
+def _forces_split(x, L, diam, pi, pj, sh, Fb):
+    """Harmonic overlap forces, pair chunk c into Fb[c] (no reductions: the FIRE loop)."""
     n = x.shape[0]
+    npair = pi.shape[0]
+    nch = Fb.shape[0]
+    for c in prange(nch):
+        lo = npair * c // nch
+        hi = npair * (c + 1) // nch
+        for a in range(n):
+            Fb[c, a, 0] = 0.0
+            Fb[c, a, 1] = 0.0
+            Fb[c, a, 2] = 0.0
+        for p in range(lo, hi):
+            i = pi[p]
+            j = pj[p]
+            dx = x[j, 0] - x[i, 0] + sh[p, 0] * L
+            dy = x[j, 1] - x[i, 1] + sh[p, 1] * L
+            dz = x[j, 2] - x[i, 2] + sh[p, 2] * L
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            f = max(diam - r, 0.0) / r  # branchless, see _forces
+            Fb[c, i, 0] -= f * dx
+            Fb[c, i, 1] -= f * dy
+            Fb[c, i, 2] -= f * dz
+            Fb[c, j, 0] += f * dx
+            Fb[c, j, 1] += f * dy
+            Fb[c, j, 2] += f * dz
+
+
+@njit(parallel=True, cache=False, fastmath=False)
+def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtmax):
+    """FIRE steps until max|F| < ftol (return 0), the Verlet list expires (1) or
+    max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
+
+    Forces, the FIRE sums and the update run over NCHUNK fixed chunks (prange);
+    partial results are combined in chunk order, so the trajectory is bit-identical
+    for any number of threads."""
+    n = x.shape[0]
+    nch = Fb.shape[0]
     dt = st[0]
     alpha = st[1]
     npos = int(st[2])
     steps = int(st[3])
     alpha0 = 0.1
     hs2 = half_skin * half_skin
-    _forces(x, L, diam, pi, pj, sh, F)
+    part = np.zeros((nch, 4))
+    moved_c = np.zeros(nch, np.bool_)
+    _forces_split(x, L, diam, pi, pj, sh, Fb)
     status = 2
     while steps < max_steps:
-        fmax2 = 0.0
-        power = 0.0
-        vv = 0.0
-        ff = 0.0
-        for a in range(n):
-            for c in range(3):
-                f = F[a, c]
-                power += f * v[a, c]
-                vv += v[a, c] * v[a, c]
-                ff += f * f
-            fa2 = F[a, 0] * F[a, 0] + F[a, 1] * F[a, 1] + F[a, 2] * F[a, 2]
-            if fa2 > fmax2:
-                fmax2 = fa2
+        for c in prange(nch):  # F = sum of the chunk buffers, and the FIRE sums
+            lo = n * c // nch
+            hi = n * (c + 1) // nch
+            fmax2 = 0.0
+            power = 0.0
+            vv = 0.0
+            ff = 0.0
+            for a in range(lo, hi):
+                fa2 = 0.0
+                for k in range(3):
+                    f = Fb[0, a, k]
+                    for b in range(1, nch):
+                        f += Fb[b, a, k]
+                    F[a, k] = f
+                    power += f * v[a, k]
+                    vv += v[a, k] * v[a, k]
+                    fa2 += f * f
+                ff += fa2
+                if fa2 > fmax2:
+                    fmax2 = fa2
+            part[c, 0] = fmax2
+            part[c, 1] = power
+            part[c, 2] = vv
+            part[c, 3] = ff
+        fmax2 = part[0, 0]
+        power = part[0, 1]
+        vv = part[0, 2]
+        ff = part[0, 3]
+        for c in range(1, nch):
+            fmax2 = max(fmax2, part[c, 0])
+            power += part[c, 1]
+            vv += part[c, 2]
+            ff += part[c, 3]
         if fmax2 < ftol * ftol:
             status = 0
             break
@@ -165,22 +230,26 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtm
             npos = 0
             dt = max(dt * 0.5, 1e-3)
             alpha = alpha0
-        moved = False
-        for a in range(n):  # one fused pass: mix, kick, drift, Verlet-list check
-            for c in range(3):
-                vc = v[a, c]
-                xc = x[a, c] - back * vc
-                vc = keep * vc + scale * F[a, c] + dt * F[a, c]
-                v[a, c] = vc
-                x[a, c] = xc + dt * vc
-            ex = x[a, 0] - ref[a, 0]
-            ey = x[a, 1] - ref[a, 1]
-            ez = x[a, 2] - ref[a, 2]
-            if ex * ex + ey * ey + ez * ez > hs2:
-                moved = True
+        for c in prange(nch):  # one fused pass: mix, kick, drift, Verlet-list check
+            lo = n * c // nch
+            hi = n * (c + 1) // nch
+            mv = False
+            for a in range(lo, hi):
+                for k in range(3):
+                    vc = v[a, k]
+                    xc = x[a, k] - back * vc
+                    vc = keep * vc + scale * F[a, k] + dt * F[a, k]
+                    v[a, k] = vc
+                    x[a, k] = xc + dt * vc
+                ex = x[a, 0] - ref[a, 0]
+                ey = x[a, 1] - ref[a, 1]
+                ez = x[a, 2] - ref[a, 2]
+                if ex * ex + ey * ey + ez * ez > hs2:
+                    mv = True
+            moved_c[c] = mv
         steps += 1
-        _forces(x, L, diam, pi, pj, sh, F)
-        if moved:
+        _forces_split(x, L, diam, pi, pj, sh, Fb)
+        if moved_c.any():
             status = 1
             break
     st[0] = dt
@@ -195,33 +264,24 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtm
 # ---------------------------------------------------------------------------
 
 @njit(cache=False)
-def _cell_pairs(x, L, cutoff, cap):
-    """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff).
-
-    Pairs (a, b), a < b, in order of a, then of the 27 neighbour cells, then of b, with
-    int32 indices and int8 image shifts. Returns (count, pi, pj, sh); count = -needed if
-    ``cap`` was too small."""
+def _cell_sort(x, L, nc):
+    """Counting sort of the particles into nc³ cells: (cstart, member, xs, cidx)."""
     n = x.shape[0]
-    nc = int(L / cutoff)
     cs = L / nc
     ncell = nc * nc * nc
     cstart = np.zeros(ncell + 1, np.int64)
     cid = np.empty(n, np.int64)
-    cidx = np.empty((n, 3), np.int64)
     for a in range(n):
         cx = min(int(x[a, 0] / cs), nc - 1)
         cy = min(int(x[a, 1] / cs), nc - 1)
         cz = min(int(x[a, 2] / cs), nc - 1)
-        cidx[a, 0] = cx
-        cidx[a, 1] = cy
-        cidx[a, 2] = cz
         c = (cx * nc + cy) * nc + cz
         cid[a] = c
         cstart[c + 1] += 1
     for c in range(ncell):
         cstart[c + 1] += cstart[c]
     fill = cstart[:ncell].copy()
-    member = np.empty(n, np.int64)
+    member = np.empty(n, np.int32)
     xs = np.empty((n, 3), np.float64)  # positions in cell order (locality)
     for a in range(n):  # ascending a: members of a cell stay in ascending order
         c = cid[a]
@@ -231,28 +291,51 @@ def _cell_pairs(x, L, cutoff, cap):
         xs[k, 1] = x[a, 1]
         xs[k, 2] = x[a, 2]
         fill[c] = k + 1
-    pi = np.empty(cap, np.int32)
-    pj = np.empty(cap, np.int32)
-    sh = np.empty((cap, 3), np.int8)
+    return cstart, member, xs
+
+
+@njit(parallel=True, cache=False)
+def _cell_pairs(x, L, cutoff, cap):
+    """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff), half stencil.
+
+    Each pair once: within a cell, members in order; to the 13 neighbour cells with a
+    lexicographically positive offset. Cells are split into NCHUNK contiguous slabs
+    searched in parallel into separate buffers (``cap`` pairs each); the result is the
+    same for any thread count. Returns (counts, pi, pj, sh) per chunk; a count larger
+    than ``cap`` means the buffer was too small (rerun with a larger one)."""
+    nc = int(L / cutoff)
+    ncell = nc * nc * nc
+    cstart, member, xs = _cell_sort(x, L, nc)
     c2 = cutoff * cutoff
-    cnt = 0
-    for a in range(n):
-        ax = cidx[a, 0]
-        ay = cidx[a, 1]
-        az = cidx[a, 2]
-        xa = x[a, 0]
-        ya = x[a, 1]
-        za = x[a, 2]
-        for ox in range(-1, 2):
-            bx = ax + ox
-            sx = 0
-            if bx < 0:
-                bx += nc
-                sx = -1
-            elif bx >= nc:
-                bx -= nc
-                sx = 1
-            for oy in range(-1, 2):
+    nch = NCHUNK
+    counts = np.zeros(nch, np.int64)
+    pi = np.empty((nch, cap), np.int32)
+    pj = np.empty((nch, cap), np.int32)
+    sh = np.empty((nch, cap, 3), np.int8)
+    for ch in prange(nch):
+        cnt = 0
+        for c in range(ncell * ch // nch, ncell * (ch + 1) // nch):
+            ax = c // (nc * nc)
+            ay = (c // nc) % nc
+            az = c % nc
+            for o in range(14):  # 0: own cell; 1..13: half of the 26 neighbours
+                if o == 0:
+                    ox = 0
+                    oy = 0
+                    oz = 0
+                else:
+                    q = o + 13  # offsets 14..26 of the 3x3x3 block: lexicographically > 0
+                    ox = q // 9 - 1
+                    oy = (q // 3) % 3 - 1
+                    oz = q % 3 - 1
+                bx = ax + ox
+                sx = 0
+                if bx < 0:
+                    bx += nc
+                    sx = -1
+                elif bx >= nc:
+                    bx -= nc
+                    sx = 1
                 by = ay + oy
                 sy = 0
                 if by < 0:
@@ -261,44 +344,48 @@ def _cell_pairs(x, L, cutoff, cap):
                 elif by >= nc:
                     by -= nc
                     sy = 1
-                for oz in range(-1, 2):
-                    bz = az + oz
-                    sz = 0
-                    if bz < 0:
-                        bz += nc
-                        sz = -1
-                    elif bz >= nc:
-                        bz -= nc
-                        sz = 1
-                    c = (bx * nc + by) * nc + bz
-                    for k in range(cstart[c], cstart[c + 1]):
-                        b = member[k]
-                        if b > a:
-                            dx = xs[k, 0] + sx * L - xa
-                            dy = xs[k, 1] + sy * L - ya
-                            dz = xs[k, 2] + sz * L - za
-                            if dx * dx + dy * dy + dz * dz < c2:
-                                if cnt < cap:
-                                    pi[cnt] = a
-                                    pj[cnt] = b
-                                    sh[cnt, 0] = sx
-                                    sh[cnt, 1] = sy
-                                    sh[cnt, 2] = sz
-                                cnt += 1
-    if cnt > cap:
-        return -cnt, pi, pj, sh
-    return cnt, pi, pj, sh
+                bz = az + oz
+                sz = 0
+                if bz < 0:
+                    bz += nc
+                    sz = -1
+                elif bz >= nc:
+                    bz -= nc
+                    sz = 1
+                cb = (bx * nc + by) * nc + bz
+                for k in range(cstart[c], cstart[c + 1]):
+                    xa = xs[k, 0] - sx * L
+                    ya = xs[k, 1] - sy * L
+                    za = xs[k, 2] - sz * L
+                    k0 = k + 1 if o == 0 else cstart[cb]
+                    for k2 in range(k0, cstart[cb + 1]):
+                        dx = xs[k2, 0] - xa
+                        dy = xs[k2, 1] - ya
+                        dz = xs[k2, 2] - za
+                        if dx * dx + dy * dy + dz * dz < c2:
+                            if cnt < cap:
+                                pi[ch, cnt] = member[k]
+                                pj[ch, cnt] = member[k2]
+                                sh[ch, cnt, 0] = sx
+                                sh[ch, cnt, 1] = sy
+                                sh[ch, cnt, 2] = sz
+                            cnt += 1
+        counts[ch] = cnt
+    return counts, pi, pj, sh
+
 
 def _pairs(x: np.ndarray, L: float, cutoff: float):
     """Pairs (i, j, image shift) with |x_j + kL − x_i| < cutoff; x is wrapped in place."""
     np.mod(x, L, out=x)
     x[x >= L] = 0.0
     if cutoff * 3.0 <= L:
-        cap = int(1.3 * x.shape[0] * 0.75 * cutoff**3 / 2.0) + 64
-        cnt, pi, pj, sh = _cell_pairs(x, L, cutoff, cap)
-        if cnt < 0:
-            cnt, pi, pj, sh = _cell_pairs(x, L, cutoff, -cnt)
-        return pi[:cnt].copy(), pj[:cnt].copy(), sh[:cnt].copy()
+        cap = int(1.3 * x.shape[0] * 0.75 * cutoff**3 / 2.0 / NCHUNK) + 64
+        counts, pi, pj, sh = _cell_pairs(x, L, cutoff, cap)
+        if counts.max() > cap:
+            counts, pi, pj, sh = _cell_pairs(x, L, cutoff, int(counts.max()))
+        return (np.concatenate([pi[c, :counts[c]] for c in range(NCHUNK)]),
+                np.concatenate([pj[c, :counts[c]] for c in range(NCHUNK)]),
+                np.concatenate([sh[c, :counts[c]] for c in range(NCHUNK)]))
     if cutoff < 0.5 * L:
         tree = cKDTree(x, boxsize=L, balanced_tree=False, compact_nodes=False)
         pr = tree.query_pairs(cutoff, output_type="ndarray")
@@ -338,6 +425,7 @@ class _System:
         self.skin = float(skin)
         self.v = np.zeros_like(self.x)
         self.F = np.zeros_like(self.x)
+        self.Fb = np.zeros((NCHUNK,) + self.x.shape)
         self.pairs = None
         self.total_steps = 0
         self.rebuilds = 0
@@ -364,7 +452,7 @@ class _System:
         while True:
             pi, pj, sh = self.pairs
             stop = min(max_steps, int(st[3]) + chunk) if chunk > 0 else max_steps
-            status = _fire(self.x, self.v, self.F, self.ref, self.L, diam, pi, pj, sh,
+            status = _fire(self.x, self.v, self.F, self.Fb, self.ref, self.L, diam, pi, pj, sh,
                            0.5 * self.skin, ftol, stop, st, self.dt_max)
             if status == 2 and stop < max_steps:
                 if self.tick is not None:
@@ -403,7 +491,8 @@ def _check_int(n) -> int:
 
 
 def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = None,
-         protocol: str = "jam", progress: bool | None = None, **protocol_options) -> Packing:
+         protocol: str = "jam", progress: bool | None = None, threads: int | None = None,
+         **protocol_options) -> Packing:
     """Random periodic packing of ``n`` equal spheres by simulated compaction.
 
     Parameters
@@ -418,6 +507,10 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
         reaches raises InputError.
     protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
     progress : tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
+    threads : Numba threads for the force loop, FIRE update and neighbour search
+        (1 or 2; the work is always split into ``NCHUNK`` = 2 fixed chunks, so the
+        result is bit-identical for any value). Default: 2 for N ≥ 5000 if two cores
+        are available, else 1. Use 1 when several packings run side by side.
     protocol_options (protocol "jam"; lengths in units of R, forces in k·R):
         phi_start (0.70) – fraction of the random start, above jamming. It moves the
             final φ a little: 0.67 / 0.68 / 0.70 gave 0.6412 / 0.6425 / 0.6436 (N = 3000,
@@ -490,11 +583,23 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
 
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1):
-        if fraction is None:
-            x, L, info = _jam(n, seed, opts, progress)
-        else:
-            x, L, info = _quench(n, seed, fraction, opts, progress)
+    import numba
+
+    if threads is None:
+        threads = NCHUNK if n >= 5000 else 1
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise InputError(f"threads must be a positive integer, got {threads!r}")
+    threads = int(min(threads, NCHUNK, numba.config.NUMBA_NUM_THREADS))
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        with threadpool_limits(limits=1):
+            if fraction is None:
+                x, L, info = _jam(n, seed, opts, progress)
+            else:
+                x, L, info = _quench(n, seed, fraction, opts, progress)
+    finally:
+        numba.set_num_threads(before)
     phi = n * 4.0 * math.pi / 3.0 / L**3
     meta = {
         "generator": "micromacro.compaction.pack",
@@ -554,7 +659,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     best = None
     rounds = 0
     aim = 3e-2  # typical mean overlap at phi_start = 0.70
-    cur_ftol = float(opts["ftol_search"]) * aim
+    cur_ftol = float(opts["ftol_start"]) * aim
     res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
     sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
     while True:

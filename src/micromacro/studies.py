@@ -742,7 +742,7 @@ def packing_task(job: dict) -> str:
     with one_blas_thread(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         p = compaction.pack(job["N"], seed=job["seed"], radius=job["radius"], progress=False,
-                            **job["options"])
+                            threads=1, **job["options"])  # one worker per core already
     elapsed = time.perf_counter() - t0
     notes = sorted({str(w.message).splitlines()[0] for w in caught})
     path.parent.mkdir(parents=True, exist_ok=True)

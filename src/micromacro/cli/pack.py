@@ -38,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="protocol option (see `pydoc micromacro.compaction.pack`), repeatable")
     p.add_argument("--gap-tol", default=None, help="contact gap tolerance of the report, in units of R")
+    p.add_argument("--threads", default=None,
+                   help="threads (1 or 2; same result either way; default 2 for N >= 5000)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.set_defaults(func=run)
 
@@ -132,7 +134,9 @@ def run(args: argparse.Namespace) -> int:
     qpath = quality_path(out)
 
     packing = pack(n, seed=seed, radius=radius, fraction=fraction, protocol=args.protocol,
-                   progress=False if args.quiet else None, **options)
+                   progress=False if args.quiet else None,
+                   threads=None if args.threads is None else _number("--threads", args.threads, int),
+                   **options)
     report = quality_report(packing, gap_tol=gap_tol)
     try:
         with atomic_write(qpath, "w") as fh:  # the report appears only if the packing does
