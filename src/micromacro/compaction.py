@@ -127,6 +127,8 @@ def _forces(x, L, diam, pi, pj, sh, F):
 #: the pair list and the particles are split into this many fixed chunks, each with its
 #: own force buffer, summed in a fixed order: results do not depend on the thread count
 NCHUNK = 2
+#: FIRE constants: alpha_start, N_delay, f_inc, f_dec, f_alpha
+FIRE = [0.1, 5, 1.1, 0.5, 0.99]
 
 
 @njit(parallel=True, cache=False, fastmath=False)
@@ -172,7 +174,11 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
     alpha = st[1]
     npos = int(st[2])
     steps = int(st[3])
-    alpha0 = 0.1
+    alpha0 = st[4]
+    ndelay = int(st[5])
+    finc = st[6]
+    fdec = st[7]
+    falpha = st[8]
     hs2 = half_skin * half_skin
     part = np.zeros((nch, 4))
     moved_c = np.zeros(nch, np.bool_)
@@ -220,15 +226,15 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
             keep = 1.0 - alpha
             back = 0.0
             npos += 1
-            if npos > 5:
-                dt = min(dt * 1.1, dtmax)
-                alpha *= 0.99
+            if npos > ndelay:
+                dt = min(dt * finc, dtmax)
+                alpha *= falpha
         else:  # uphill: step back half a step, stop, shorten the step (FIRE 2.0)
             scale = 0.0
             keep = 0.0
             back = 0.5 * dt
             npos = 0
-            dt = max(dt * 0.5, 1e-3)
+            dt = max(dt * fdec, 1e-3)
             alpha = alpha0
         for c in prange(nch):  # one fused pass: mix, kick, drift, Verlet-list check
             lo = n * c // nch
@@ -445,7 +451,7 @@ class _System:
     def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0) -> dict:
         """FIRE until max |F| < ftol; ``chunk`` > 0 calls ``self.tick`` every chunk steps."""
         self.v[:] = 0.0
-        st = np.array([0.05, 0.1, 0.0, 0.0])
+        st = np.array([0.05, FIRE[0], 0.0, 0.0] + list(FIRE))
         status = 1
         if self.pairs is None:
             self._rebuild(diam)
