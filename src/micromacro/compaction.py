@@ -16,11 +16,18 @@ limited to one thread (threadpoolctl) during the run. The force loop is branchle
 image shifts; the cell list fills cells by a counting sort), which made force
 evaluations ≈ 12 % and list rebuilds ≈ 10 % faster at N = 1e5 with bit-identical results.
 Two threads by default for N ≥ 5000: the half pair list, the particles and the cells of
-the neighbour search are split into NCHUNK = 2 fixed chunks (slabs of the spatially
-sorted cell), each with its own force buffer; buffers and partial sums are combined in
-chunk order, so the trajectory is bit-identical for 1 or 2 threads. (A parallel loop on
-a full neighbour list was 1.8× slower per thread; on a loaded machine, or with several
-packings side by side as in studies, use ``threads=1``.)
+the neighbour search (a 14-cell half stencil) are split into NCHUNK = 2 fixed chunks
+(slabs of the spatially sorted cell), each with its own force buffer; buffers and
+partial sums are combined in chunk order, so the trajectory is bit-identical for 1 or 2
+threads. At N = 1e5 this halved the time per FIRE step (212 s instead of 417 s for the
+whole packing; the neighbour search 42 → 20 ms). On a loaded machine, or with several
+packings side by side as in studies, use ``threads=1``. Kernels are cached on disk by
+Numba (the first call compiles for ≈ 6 s, later processes start in ≈ 1 s).
+Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
+FIRE to the target pressure (15× more steps than the unloading rounds), linear
+continuation of the positions between rounds (no fewer steps), looser search
+tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE constants
+(N_delay 20, α_start 0.25: within the ±20 % seed-to-seed scatter of the step count).
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
 jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
@@ -85,7 +92,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
 # Numba kernels (lengths in units of R, k = m = 1)
 # ---------------------------------------------------------------------------
 
-@njit(cache=False, fastmath=False)
+@njit(cache=True, fastmath=False)
 def _forces(x, L, diam, pi, pj, sh, F):
     """Harmonic overlap forces into F; returns (energy, sum δ, max δ, contacts)."""
     n = x.shape[0]
@@ -131,7 +138,7 @@ NCHUNK = 2
 FIRE = [0.1, 5, 1.1, 0.5, 0.99]
 
 
-@njit(parallel=True, cache=False, fastmath=False)
+@njit(parallel=True, cache=True, fastmath=False)
 def _forces_split(x, L, diam, pi, pj, sh, Fb):
     """Harmonic overlap forces, pair chunk c into Fb[c] (no reductions: the FIRE loop)."""
     n = x.shape[0]
@@ -160,7 +167,7 @@ def _forces_split(x, L, diam, pi, pj, sh, Fb):
             Fb[c, j, 2] += f * dz
 
 
-@njit(parallel=True, cache=False, fastmath=False)
+@njit(parallel=True, cache=True, fastmath=False)
 def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtmax):
     """FIRE steps until max|F| < ftol (return 0), the Verlet list expires (1) or
     max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
@@ -269,7 +276,7 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
 # Verlet lists
 # ---------------------------------------------------------------------------
 
-@njit(cache=False)
+@njit(cache=True)
 def _cell_sort(x, L, nc):
     """Counting sort of the particles into nc³ cells: (cstart, member, xs, cidx)."""
     n = x.shape[0]
@@ -300,7 +307,7 @@ def _cell_sort(x, L, nc):
     return cstart, member, xs
 
 
-@njit(parallel=True, cache=False)
+@njit(parallel=True, cache=True)
 def _cell_pairs(x, L, cutoff, cap):
     """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff), half stencil.
 
