@@ -1152,7 +1152,7 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
                 dashboard = _dashboard(cl)
                 nw = len(cl.scheduler_info().get("workers", {}))
                 _note(f"dask: {nw} worker(s) at {cl.scheduler.address}"
-                      + (f"; dashboard {dashboard}" if dashboard else "; no dashboard (install bokeh for one)"),
+                      + (f"; dashboard {dashboard}" if dashboard else "; no dashboard (pip install 'micromacro[dashboard]' for one)"),
                       quiet)
                 on_dask(cl)
     except _Stop:
