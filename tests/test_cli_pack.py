@@ -97,3 +97,19 @@ def test_cli_subprocess_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-c", "import sys; from micromacro.cli import main; sys.exit(main())", "pack", "--n", "0", "-o", str(tmp_path / "p.txt")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
+
+
+def test_pack_checkpoint_is_removed_after_success_and_bad_directory_is_an_error(tmp_path, capsys):
+    out = tmp_path / "pack.txt"
+    ck = tmp_path / "state.npz"
+    assert main(["pack", "--n", "400", "--seed", "3", "-o", str(out), "--checkpoint", str(ck),
+                 "--quiet"]) == 0
+    assert out.exists() and not ck.exists()
+    plain = tmp_path / "plain.txt"
+    assert main(["pack", "--n", "400", "--seed", "3", "-o", str(plain), "--quiet"]) == 0
+    strip = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith("#")]  # noqa: E731
+    assert strip(out) == strip(plain)  # checkpointing does not change the packing
+    capsys.readouterr()
+    assert main(["pack", "--n", "400", "-o", str(out), "--checkpoint", str(tmp_path / "no" / "s.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "does not exist" in err and len(err.strip().splitlines()) == 1

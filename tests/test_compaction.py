@@ -147,3 +147,44 @@ def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
     got = np.stack([np.minimum(pi, pj), np.maximum(pi, pj)], 1)
     assert len(pi) == len(ref)
     assert set(map(tuple, got.tolist())) == set(map(tuple, ref.tolist()))
+
+
+def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
+    """A jamming search killed mid-way and resumed from its checkpoint ends in the same
+    packing as an uninterrupted run (and as a run without checkpoint)."""
+    import micromacro.compaction as comp
+
+    ref = pack(800, seed=6)
+    ck = tmp_path / "state.npz"
+    calls = {"n": 0}
+    original = comp._System.minimize
+
+    def dying(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 4:  # after the first minimisation and two search rounds
+            raise KeyboardInterrupt
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(comp._System, "minimize", dying)
+    with pytest.raises(KeyboardInterrupt):
+        pack(800, seed=6, checkpoint=str(ck))
+    assert ck.exists()
+    counted = {"n": 0}
+
+    def counting(self, *a, **k):
+        counted["n"] += 1
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(comp._System, "minimize", counting)
+    resumed = pack(800, seed=6, checkpoint=str(ck))
+    assert "resumed from" in capsys.readouterr().err
+    resumed_calls = counted["n"]
+    counted["n"] = 0
+    pack(800, seed=6)
+    assert resumed_calls == counted["n"] - 3  # the three finished minimisations were not redone
+    assert np.array_equal(resumed.positions, ref.positions) and resumed.cell == ref.cell
+    assert resumed.meta["steps"] == ref.meta["steps"] and resumed.meta["rounds"] == ref.meta["rounds"]
+    # a checkpoint of other inputs is ignored (and says so), not resumed
+    other = pack(800, seed=7, checkpoint=str(ck))
+    assert not np.array_equal(other.positions, ref.positions)
+    assert np.array_equal(other.positions, pack(800, seed=7).positions)

@@ -460,8 +460,7 @@ class _System:
         self.v[:] = 0.0
         st = np.array([0.05, FIRE[0], 0.0, 0.0] + list(FIRE))
         status = 1
-        if self.pairs is None:
-            self._rebuild(diam)
+        self._rebuild(diam)  # always: a run resumed from a checkpoint takes the same path
         while True:
             pi, pj, sh = self.pairs
             stop = min(max_steps, int(st[3]) + chunk) if chunk > 0 else max_steps
@@ -505,7 +504,7 @@ def _check_int(n) -> int:
 
 def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = None,
          protocol: str = "jam", progress: bool | None = None, threads: int | None = None,
-         **protocol_options) -> Packing:
+         checkpoint: str | None = None, **protocol_options) -> Packing:
     """Random periodic packing of ``n`` equal spheres by simulated compaction.
 
     Parameters
@@ -524,6 +523,11 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
         (1 or 2; the work is always split into ``NCHUNK`` = 2 fixed chunks, so the
         result is bit-identical for any value). Default: 2 for N ≥ 5000 if two cores
         are available, else 1. Use 1 when several packings run side by side.
+    checkpoint : path of a ``.npz`` file: the jamming search saves its state there at
+        every round and, if the file already holds a state for the same n, seed,
+        protocol, options and version, resumes from it (same result bit for bit as an
+        uninterrupted run). The file is left in place; the CLI removes it on success.
+        Fraction mode ignores it (a single relaxation).
     protocol_options (protocol "jam"; lengths in units of R, forces in k·R):
         phi_start (0.70) – fraction of the random start, above jamming. It moves the
             final φ a little: 0.67 / 0.68 / 0.70 gave 0.6412 / 0.6425 / 0.6436 (N = 3000,
@@ -542,6 +546,8 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
             fraction of the aimed mean overlap (final / search rounds). Looser values
             (0.03–0.1) are faster but leave fewer contacts equilibrated (z 5.85–5.93
             among non-rattlers, more rattlers) and φ ≈ 0.001 lower.
+        ftol_start (1e-2) – FIRE stop of the first minimisation at phi_start, relative to
+            its typical overlap 3e-2 (0.03 or 0.1: no fewer steps overall). Speed only.
         skin (0.3), skin_jammed (0.15) – Verlet skins for the first minimisation and for
             the search; speed only. dt_max (0.5) – largest FIRE step in √(m/k); 1.0 is
             unstable; speed only.
@@ -608,7 +614,9 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     try:
         with threadpool_limits(limits=1):
             if fraction is None:
-                x, L, info = _jam(n, seed, opts, progress)
+                key = {"n": n, "seed": int(seed), "protocol": protocol, "version": __version__,
+                       "options": {k: opts[k] for k in sorted(opts)}}
+                x, L, info = _jam(n, seed, opts, progress, checkpoint, key)
             else:
                 x, L, info = _quench(n, seed, fraction, opts, progress)
     finally:
@@ -645,8 +653,50 @@ def _bar(progress: bool, n: int):
     return tqdm(total=None, file=sys.stderr, desc=f"pack N={n}", unit=" round", leave=False)
 
 
-def _jam(n: int, seed: int, opts: dict, progress: bool):
-    """Jamming search (see module docstring); returns positions, cell, info (R = 1)."""
+def _save_checkpoint(path, key: dict, sysm: _System, state: dict, hi_state) -> None:
+    """State of the jamming search at the top of a round, written atomically (.npz)."""
+    import json
+
+    from .util import atomic_write, json_ready
+
+    meta = {"key": key, "state": json_ready(state, nan_as_none=False),
+            "system": {"L": sysm.L, "skin": sysm.skin, "total_steps": sysm.total_steps,
+                       "rebuilds": sysm.rebuilds},
+            "hi_state": None if hi_state is None else json_ready(
+                {"L": hi_state[1], "phi": hi_state[2], "res": hi_state[3]}, nan_as_none=False)}
+    arrays = {"x": sysm.x}
+    if hi_state is not None:
+        arrays["hi_x"] = hi_state[0]
+    with atomic_write(path, "wb") as fh:
+        np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+
+
+def _load_checkpoint(path, key: dict):
+    """(meta, arrays) of a checkpoint written for the same ``key``, else None."""
+    import json
+    import os
+
+    if path is None or not os.path.exists(path):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k].copy() for k in z.files if k != "meta"}
+    except Exception as exc:  # unreadable: start afresh, say so
+        print(f"pack: ignoring unreadable checkpoint {path} ({exc})", file=sys.stderr)
+        return None
+    if meta.get("key") != json.loads(json.dumps(key)):
+        print(f"pack: ignoring checkpoint {path}: it was written for other inputs", file=sys.stderr)
+        return None
+    return meta, arrays
+
+
+def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: dict | None = None):
+    """Jamming search (see module docstring); returns positions, cell, info (R = 1).
+
+    With ``checkpoint`` (a path), the search state is saved at the start of every round
+    and a matching checkpoint is resumed from: the result is the same bit for bit as
+    an uninterrupted run."""
     diam = 2.0
     target = float(opts["overlap_target"])
     ftol_rel = float(opts["ftol_rel"])
@@ -654,6 +704,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     max_steps = int(opts["max_steps"])
     max_ov = float(opts["max_overlap"])
     phi = float(opts["phi_start"])
+    saved = _load_checkpoint(checkpoint, key)
     sysm = _random_start(n, seed, phi, opts)
     bar = _bar(progress, n)
     chunk = 0
@@ -672,10 +723,33 @@ def _jam(n: int, seed: int, opts: dict, progress: bool):
     best = None
     rounds = 0
     aim = 3e-2  # typical mean overlap at phi_start = 0.70
-    cur_ftol = float(opts["ftol_start"]) * aim
-    res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
-    sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
+    if saved is None:
+        cur_ftol = float(opts["ftol_start"]) * aim
+        res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
+        sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
+    else:
+        meta, arrays = saved
+        sysm.x = np.ascontiguousarray(arrays["x"])
+        for k, v in meta["system"].items():
+            setattr(sysm, k, v)
+        sysm.pairs = None
+        st = meta["state"]
+        phi, cur_ftol, target, rounds, res = st["phi"], st["cur_ftol"], st["target"], st["rounds"], st["res"]
+        lo = st["lo"]
+        hi = tuple(st["hi"]) if st["hi"] is not None else None
+        prev = tuple(st["prev"]) if st["prev"] is not None else None
+        if meta["hi_state"] is not None:
+            h = meta["hi_state"]
+            hi_state = (arrays["hi_x"], h["L"], h["phi"], h["res"])
+        if bar is not None:
+            bar.write(f"pack: resumed from {checkpoint} (round {rounds + 1}, {sysm.total_steps} steps done)")
+        else:
+            print(f"pack: resumed from {checkpoint} (round {rounds + 1})", file=sys.stderr)
     while True:
+        if checkpoint is not None:
+            _save_checkpoint(checkpoint, key, sysm, {"phi": phi, "cur_ftol": cur_ftol, "target": target,
+                                                     "lo": lo, "hi": hi, "prev": prev, "rounds": rounds,
+                                                     "res": res}, hi_state)
         rounds += 1
         # jammed/unjammed decision: mean overlap far above what the force tolerance leaves
         jammed = res["mean_overlap"] > max(5.0 * cur_ftol, 1e-2 * target)

@@ -38,10 +38,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="protocol option (see `pydoc micromacro.compaction.pack`), repeatable")
     p.add_argument("--gap-tol", default=None, help="contact gap tolerance of the report, in units of R")
+    p.add_argument("--checkpoint", default=None, metavar="FILE",
+                   help="save the jamming search state here every round and resume from it if "
+                        "it matches (default OUT.checkpoint.npz for N >= 20000, 'none' to disable); "
+                        "removed when the packing is written")
     p.add_argument("--threads", default=None,
                    help="threads (1 or 2; same result either way; default 2 for N >= 5000)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.set_defaults(func=run)
+
+
+#: from this N on, `micromacro pack` keeps a checkpoint beside the output by default
+CHECKPOINT_N = 20_000
 
 
 def _number(name: str, text: str, kind=float):
@@ -133,10 +141,23 @@ def run(args: argparse.Namespace) -> int:
     _check_output(out)
     qpath = quality_path(out)
 
-    packing = pack(n, seed=seed, radius=radius, fraction=fraction, protocol=args.protocol,
-                   progress=False if args.quiet else None,
-                   threads=None if args.threads is None else _number("--threads", args.threads, int),
-                   **options)
+    ckpt = None
+    if args.checkpoint is not None:
+        ckpt = Path(args.checkpoint) if args.checkpoint.lower() != "none" else None
+    elif n >= CHECKPOINT_N and fraction is None:
+        ckpt = out.with_name(out.name + ".checkpoint.npz")
+    if ckpt is not None and not (ckpt.parent if str(ckpt.parent) else Path(".")).is_dir():
+        raise InputError(f"--checkpoint {ckpt}: directory {ckpt.parent} does not exist")
+    threads = None if args.threads is None else _number("--threads", args.threads, int)
+    try:
+        packing = pack(n, seed=seed, radius=radius, fraction=fraction, protocol=args.protocol,
+                       progress=False if args.quiet else None, threads=threads,
+                       checkpoint=None if ckpt is None else str(ckpt), **options)
+    except BaseException:
+        if ckpt is not None and ckpt.exists():
+            print(f"micromacro pack: the search state is saved in {ckpt}; run the same command "
+                  "again to resume", file=sys.stderr)
+        raise
     report = quality_report(packing, gap_tol=gap_tol)
     try:
         with atomic_write(qpath, "w") as fh:  # the report appears only if the packing does
@@ -145,6 +166,8 @@ def run(args: argparse.Namespace) -> int:
             write_any(packing, out)
     except OSError as exc:
         raise InputError(f"{qpath}: cannot write ({exc.strerror or exc})") from None
+    if ckpt is not None:
+        ckpt.unlink(missing_ok=True)  # the packing is written: the search state is not needed
     if not args.quiet:
         print(summary_text(report, out))
         print(f"  quality report     {qpath}")
