@@ -188,3 +188,33 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
     other = pack(800, seed=7, checkpoint=str(ck))
     assert not np.array_equal(other.positions, ref.positions)
     assert np.array_equal(other.positions, pack(800, seed=7).positions)
+
+
+def test_verlet_list_stays_exact_during_fire():
+    """Between rebuilds (two largest displacements < skin) the list holds every touching
+    pair: forces from the list equal forces from a fresh list, at every checked step."""
+    import micromacro.compaction as comp
+
+    rng = np.random.default_rng(2)
+    n, phi = 600, 0.70
+    L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
+    sysm = comp._System(rng.random((n, 3)) * L, L, skin=0.3)
+    sysm._rebuild(2.0)
+    checked = 0
+    for _ in range(40):
+        st = np.array([0.05, comp.FIRE[0], 0.0, 0.0] + list(comp.FIRE))
+        pi, pj, sh = sysm.pairs
+        status = comp._fire(sysm.x, sysm.v, sysm.F, sysm.Fb, sysm.ref, sysm.L, 2.0, pi, pj, sh,
+                            0.5 * sysm.skin, 0.0, 25, st, 0.5)
+        F_list = np.empty_like(sysm.x)
+        e_list = comp._forces(sysm.x, sysm.L, 2.0, pi, pj, sh, F_list)
+        F_new = np.empty_like(sysm.x)
+        xw = sysm.x.copy()  # _pairs wraps its input into the cell
+        fresh = comp._pairs(xw, sysm.L, 2.0)
+        e_new = comp._forces(xw, sysm.L, 2.0, *fresh, F_new)
+        assert e_list[3] == e_new[3]  # same number of touching pairs
+        np.testing.assert_allclose(F_list, F_new, rtol=0, atol=1e-12)
+        checked += 1
+        if status == 1:
+            sysm._rebuild(2.0)
+    assert checked == 40 and sysm.rebuilds > 3  # the list did expire and get rebuilt

@@ -186,9 +186,9 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
     finc = st[6]
     fdec = st[7]
     falpha = st[8]
-    hs2 = half_skin * half_skin
+    skin2 = 2.0 * half_skin
     part = np.zeros((nch, 4))
-    moved_c = np.zeros(nch, np.bool_)
+    top = np.zeros((nch, 2))
     _forces_split(x, L, diam, pi, pj, sh, Fb)
     status = 2
     while steps < max_steps:
@@ -246,7 +246,8 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
         for c in prange(nch):  # one fused pass: mix, kick, drift, Verlet-list check
             lo = n * c // nch
             hi = n * (c + 1) // nch
-            mv = False
+            m1 = 0.0  # two largest squared displacements since the list was built
+            m2 = 0.0
             for a in range(lo, hi):
                 for k in range(3):
                     vc = v[a, k]
@@ -257,12 +258,31 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
                 ex = x[a, 0] - ref[a, 0]
                 ey = x[a, 1] - ref[a, 1]
                 ez = x[a, 2] - ref[a, 2]
-                if ex * ex + ey * ey + ez * ez > hs2:
-                    mv = True
-            moved_c[c] = mv
+                e2 = ex * ex + ey * ey + ez * ez
+                if e2 > m2:
+                    if e2 > m1:
+                        m2 = m1
+                        m1 = e2
+                    else:
+                        m2 = e2
+            top[c, 0] = m1
+            top[c, 1] = m2
         steps += 1
         _forces_split(x, L, diam, pi, pj, sh, Fb)
-        if moved_c.any():
+        # the list stays exact while no pair distance can have changed by more than the
+        # skin: |d_i| + |d_j| <= sum of the two largest displacements
+        m1 = 0.0
+        m2 = 0.0
+        for c in range(nch):
+            for q in range(2):
+                e2 = top[c, q]
+                if e2 > m2:
+                    if e2 > m1:
+                        m2 = m1
+                        m1 = e2
+                    else:
+                        m2 = e2
+        if math.sqrt(m1) + math.sqrt(m2) > skin2:
             status = 1
             break
     st[0] = dt
