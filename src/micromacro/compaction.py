@@ -327,6 +327,16 @@ def _cell_sort(x, L, nc):
     return cstart, member, xs
 
 
+@njit(cache=True, inline="always")
+def _wrap(b, nc):
+    """Periodic cell index and image shift of cell coordinate b in [-1, nc]."""
+    if b < 0:
+        return b + nc, -1
+    if b >= nc:
+        return b - nc, 1
+    return b, 0
+
+
 @njit(parallel=True, cache=True)
 def _cell_pairs(x, L, cutoff, cap):
     """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff), half stencil.
@@ -351,40 +361,11 @@ def _cell_pairs(x, L, cutoff, cap):
             ax = c // (nc * nc)
             ay = (c // nc) % nc
             az = c % nc
-            for o in range(14):  # 0: own cell; 1..13: half of the 26 neighbours
-                if o == 0:
-                    ox = 0
-                    oy = 0
-                    oz = 0
-                else:
-                    q = o + 13  # offsets 14..26 of the 3x3x3 block: lexicographically > 0
-                    ox = q // 9 - 1
-                    oy = (q // 3) % 3 - 1
-                    oz = q % 3 - 1
-                bx = ax + ox
-                sx = 0
-                if bx < 0:
-                    bx += nc
-                    sx = -1
-                elif bx >= nc:
-                    bx -= nc
-                    sx = 1
-                by = ay + oy
-                sy = 0
-                if by < 0:
-                    by += nc
-                    sy = -1
-                elif by >= nc:
-                    by -= nc
-                    sy = 1
-                bz = az + oz
-                sz = 0
-                if bz < 0:
-                    bz += nc
-                    sz = -1
-                elif bz >= nc:
-                    bz -= nc
-                    sz = 1
+            for o in range(14):  # the own cell, then half of the 26 neighbours
+                q = o + 13  # offsets 13..26 of the 3x3x3 block: (0,0,0), then lexicographically > 0
+                bx, sx = _wrap(ax + q // 9 - 1, nc)
+                by, sy = _wrap(ay + (q // 3) % 3 - 1, nc)
+                bz, sz = _wrap(az + q % 3 - 1, nc)
                 cb = (bx * nc + by) * nc + bz
                 for k in range(cstart[c], cstart[c + 1]):
                     xa = xs[k, 0] - sx * L
