@@ -19,8 +19,10 @@ Two threads by default for N ≥ 5000: the half pair list, the particles and the
 the neighbour search (a 14-cell half stencil) are split into NCHUNK = 2 fixed chunks
 (slabs of the spatially sorted cell), each with its own force buffer; buffers and
 partial sums are combined in chunk order, so the trajectory is bit-identical for 1 or 2
-threads. At N = 1e5 this halved the time per FIRE step (212 s instead of 417 s for the
-whole packing; the neighbour search 42 → 20 ms). On a loaded machine, or with several
+threads. At N = 1e5 this cut the time per FIRE step from 5.3 ms to 3.0–3.6 ms (whole
+packing 212 s and 311 s for seeds 1 and 2, against 417 s before; neighbour search
+42 → 20 ms). The Verlet list expires when the two largest displacements since the
+rebuild add up to the skin (exact; ≈ 20 % fewer rebuilds than "largest > skin/2"). On a loaded machine, or with several
 packings side by side as in studies, use ``threads=1``. Kernels are cached on disk by
 Numba (the first call compiles for ≈ 6 s, later processes start in ≈ 1 s).
 Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
