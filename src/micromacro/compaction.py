@@ -169,6 +169,16 @@ def _forces_split(x, L, diam, pi, pj, sh, Fb):
             Fb[c, j, 2] += f * dz
 
 
+@njit(cache=True, inline="always")
+def _top2(m1, m2, e):
+    """The two largest of (m1 >= m2, e)."""
+    if e > m1:
+        return e, m1
+    if e > m2:
+        return m1, e
+    return m1, m2
+
+
 @njit(parallel=True, cache=True, fastmath=False)
 def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtmax):
     """FIRE steps until max|F| < ftol (return 0), the Verlet list expires (1) or
@@ -260,13 +270,7 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
                 ex = x[a, 0] - ref[a, 0]
                 ey = x[a, 1] - ref[a, 1]
                 ez = x[a, 2] - ref[a, 2]
-                e2 = ex * ex + ey * ey + ez * ez
-                if e2 > m2:
-                    if e2 > m1:
-                        m2 = m1
-                        m1 = e2
-                    else:
-                        m2 = e2
+                m1, m2 = _top2(m1, m2, ex * ex + ey * ey + ez * ez)
             top[c, 0] = m1
             top[c, 1] = m2
         steps += 1
@@ -276,14 +280,8 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
         m1 = 0.0
         m2 = 0.0
         for c in range(nch):
-            for q in range(2):
-                e2 = top[c, q]
-                if e2 > m2:
-                    if e2 > m1:
-                        m2 = m1
-                        m1 = e2
-                    else:
-                        m2 = e2
+            m1, m2 = _top2(m1, m2, top[c, 0])
+            m1, m2 = _top2(m1, m2, top[c, 1])
         if math.sqrt(m1) + math.sqrt(m2) > skin2:
             status = 1
             break
