@@ -205,7 +205,7 @@ def test_verlet_list_stays_exact_during_fire():
         st = np.array([0.05, comp.FIRE[0], 0.0, 0.0] + list(comp.FIRE))
         pi, pj, sh = sysm.pairs
         status = comp._fire(sysm.x, sysm.v, sysm.F, sysm.Fb, sysm.ref, sysm.L, 2.0, pi, pj, sh,
-                            0.5 * sysm.skin, 0.0, 25, st, 0.5)
+                            0.5 * sysm.skin, 0.0, 0.0, 25, st, 0.5)
         F_list = np.empty_like(sysm.x)
         e_list = comp._forces(sysm.x, sysm.L, 2.0, pi, pj, sh, F_list)
         F_new = np.empty_like(sysm.x)
@@ -218,3 +218,23 @@ def test_verlet_list_stays_exact_during_fire():
         if status == 1:
             sysm._rebuild(2.0)
     assert checked == 40 and sysm.rebuilds > 3  # the list did expire and get rebuilt
+
+
+def test_rms_stop_of_the_first_minimisation():
+    """FIRE stops at rms |F| < rtol (first minimisation), not before, and earlier than
+    with the max-force criterion alone."""
+    import micromacro.compaction as comp
+
+    rng = np.random.default_rng(5)
+    n, phi = 800, 0.70
+    L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
+    x0 = rng.random((n, 3)) * L
+    ftol, rtol = 3e-4, 3e-4
+    strict = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
+    loose_sys = comp._System(x0.copy(), L, skin=0.3)
+    loose = loose_sys.minimize(2.0, ftol, 10**6, rtol=rtol)
+    rms = float(np.sqrt((loose_sys.F ** 2).sum(1).mean()))
+    assert strict["converged"] and loose["converged"]
+    assert rms < rtol < loose["residual"]  # stopped by the rms criterion
+    assert loose["steps"] < strict["steps"]
+    assert strict["residual"] < ftol

@@ -25,11 +25,23 @@ packing 212 s and 311 s for seeds 1 and 2, against 417 s before; neighbour searc
 rebuild add up to the skin (exact; ≈ 20 % fewer rebuilds than "largest > skin/2"). On a loaded machine, or with several
 packings side by side as in studies, use ``threads=1``. Kernels are cached on disk by
 Numba (the first call compiles for ≈ 6 s, later processes start in ≈ 1 s).
-Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
+The first minimisation (at phi_start, from random centres) stops on the rms force:
+its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 seeds:
+−17 % time). Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
 FIRE to the target pressure (15× more steps than the unloading rounds), linear
 continuation of the positions between rounds (no fewer steps), looser search
 tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE constants
-(N_delay 20, α_start 0.25: within the ±20 % seed-to-seed scatter of the step count).
+(N_delay 20, α_start 0.25: within the ±20 % seed-to-seed scatter of the step count),
+the rms stop also in the search rounds (their saved steps reappear in the tight final
+round, and the loose states overestimate the overlap by 10–600 %, so the final aim
+misses: 1–5x more steps at 1e4), L-BFGS (scipy) instead of FIRE (3x more gradient
+evaluations), Newton–CG with an AMG-preconditioned Hessian for the final round
+(contacts open and close: steps of 1e-2 of Newton's), smaller Verlet skins near
+jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
+neighbour list with the FIRE sums fused in (−15 % per step at 1.25e6, +20 % at 8e4)
+and blocked or i-grouped force loops (slower: Numba does not vectorise the gathers).
+The step count is chaotic: a different summation order (another skin) moves it by
+±15 %, so protocol changes were judged on several seeds.
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
 jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
@@ -84,6 +96,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "ftol_rel": 1e-2,        # final FIRE stop: max |F| < ftol_rel * overlap_target
         "ftol_search": 1e-2,     # FIRE stop in the search rounds, relative to the aimed overlap
         "ftol_start": 1e-2,      # FIRE stop of the first minimisation, relative to 3e-2
+        "rms_start": 1e-2,       # ... or when rms |F| < rms_start * 3e-2 (0: max criterion only)
         "max_steps": 2_000_000,  # FIRE steps per minimisation
         "max_rounds": 60,        # rescale/re-minimise rounds in the search of jamming
     },
@@ -136,6 +149,8 @@ def _forces(x, L, diam, pi, pj, sh, F):
 #: the pair list and the particles are split into this many fixed chunks, each with its
 #: own force buffer, summed in a fixed order: results do not depend on the thread count
 NCHUNK = 2
+#: measured d(mean overlap)/dφ near jamming (R = 1, N = 1e4-3e4: 0.64); affine 2/(3φ) ≈ 1
+SLOPE = 0.65
 #: FIRE constants: alpha_start, N_delay, f_inc, f_dec, f_alpha
 FIRE = [0.1, 5, 1.1, 0.5, 0.99]
 
@@ -180,8 +195,8 @@ def _top2(m1, m2, e):
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st, dtmax):
-    """FIRE steps until max|F| < ftol (return 0), the Verlet list expires (1) or
+def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, rtol, max_steps, st, dtmax):
+    """FIRE steps until max|F| < ftol or rms|F| < rtol (return 0), the Verlet list expires (1) or
     max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
 
     Forces, the FIRE sums and the update run over NCHUNK fixed chunks (prange);
@@ -237,7 +252,7 @@ def _fire(x, v, F, Fb, ref, L, diam, pi, pj, sh, half_skin, ftol, max_steps, st,
             power += part[c, 1]
             vv += part[c, 2]
             ff += part[c, 3]
-        if fmax2 < ftol * ftol:
+        if fmax2 < ftol * ftol or ff < n * rtol * rtol:
             status = 0
             break
         if power > 0.0:
@@ -456,8 +471,9 @@ class _System:
         self.pairs = _pairs(self.x, self.L, diam + self.skin)
         self.ref = self.x.copy()
 
-    def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0) -> dict:
-        """FIRE until max |F| < ftol; ``chunk`` > 0 calls ``self.tick`` every chunk steps."""
+    def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0, rtol: float = 0.0) -> dict:
+        """FIRE until max |F| < ftol or rms |F| < rtol; ``chunk`` > 0 calls ``self.tick``
+        every chunk steps."""
         self.v[:] = 0.0
         st = np.array([0.05, FIRE[0], 0.0, 0.0] + list(FIRE))
         status = 1
@@ -466,7 +482,7 @@ class _System:
             pi, pj, sh = self.pairs
             stop = min(max_steps, int(st[3]) + chunk) if chunk > 0 else max_steps
             status = _fire(self.x, self.v, self.F, self.Fb, self.ref, self.L, diam, pi, pj, sh,
-                           0.5 * self.skin, ftol, stop, st, self.dt_max)
+                           0.5 * self.skin, ftol, rtol, stop, st, self.dt_max)
             if status == 2 and stop < max_steps:
                 if self.tick is not None:
                     self.tick(self.total_steps + int(st[3]), float(np.sqrt((self.F ** 2).sum(1).max())))
@@ -547,8 +563,11 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
             fraction of the aimed mean overlap (final / search rounds). Looser values
             (0.03–0.1) are faster but leave fewer contacts equilibrated (z 5.85–5.93
             among non-rattlers, more rattlers) and φ ≈ 0.001 lower.
-        ftol_start (1e-2) – FIRE stop of the first minimisation at phi_start, relative to
-            its typical overlap 3e-2 (0.03 or 0.1: no fewer steps overall). Speed only.
+        ftol_start (1e-2), rms_start (1e-2) – the first minimisation at phi_start stops
+            when max |F| < ftol_start·3e-2 or rms |F| < rms_start·3e-2 (3e-2: its typical
+            overlap). The rms stop (0 turns it off) saved 17 % of the time at N = 3e4
+            (3 seeds; ≈ 2.5x fewer steps in that round) and lowers φ by ≈ 7e-4; looser
+            max-force stops (0.03, 0.1) saved nothing overall.
         skin (0.3), skin_jammed (0.15) – Verlet skins for the first minimisation and for
             the search; speed only. dt_max (0.5) – largest FIRE step in √(m/k); 1.0 is
             unstable; speed only.
@@ -726,7 +745,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
     aim = 3e-2  # typical mean overlap at phi_start = 0.70
     if saved is None:
         cur_ftol = float(opts["ftol_start"]) * aim
-        res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
+        res = sysm.minimize(diam, cur_ftol, max_steps, chunk, float(opts["rms_start"]) * aim)
         sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
     else:
         meta, arrays = saved
@@ -775,12 +794,14 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
             if hi is None or phi < hi[0]:
                 hi = state
                 hi_state = (sysm.x.copy(), sysm.L, phi, res)
-            # secant on mean overlap vs phi; first step: affine estimate
-            slope = 0.65  # measured d(mean overlap)/dphi near jamming (R = 1); affine 2/(3phi) ~ 1
+            # secant on mean overlap vs phi; first step: the measured slope. Clamped: two
+            # states close together give a noisy secant, and an overshoot into compression
+            # costs 10-40x the steps of a round (measured at N = 1e4)
+            slope = SLOPE
             if prev is not None and prev[0] != phi:
                 s = (res["mean_overlap"] - prev[1]) / (phi - prev[0])
                 if s > 0:
-                    slope = s
+                    slope = min(max(s, 0.5 * SLOPE), 2.0 * SLOPE)
             # decompress gradually: aim at `decompress` times the current overlap at most
             aim = max(target, float(opts["decompress"]) * res["mean_overlap"])
             new = phi - (res["mean_overlap"] - aim) / slope
