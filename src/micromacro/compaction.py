@@ -27,7 +27,8 @@ packings side by side as in studies, use ``threads=1``. Kernels are cached on di
 Numba (the first call compiles for ≈ 6 s, later processes start in ≈ 1 s).
 The first minimisation (at phi_start, from random centres) stops on the rms force:
 its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 seeds:
-−17 % time). Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
+−17 % time; N = 1e5: that round 18 900 → 2 060 steps, whole packing 212 → 197 s and
+311 → 196 s for seeds 1 and 2). Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
 FIRE to the target pressure (15× more steps than the unloading rounds), linear
 continuation of the positions between rounds (no fewer steps), looser search
 tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE constants
