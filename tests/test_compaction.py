@@ -238,3 +238,23 @@ def test_rms_stop_of_the_first_minimisation():
     assert rms < rtol < loose["residual"]  # stopped by the rms criterion
     assert loose["steps"] < strict["steps"]
     assert strict["residual"] < ftol
+
+
+def test_progress_ticks_keep_their_clock_through_list_rebuilds():
+    """The progress callback fires every `chunk` FIRE steps even when the Verlet list is
+    rebuilt more often than that (first minimisation), and does not change the result."""
+    import micromacro.compaction as comp
+
+    rng = np.random.default_rng(3)
+    n, phi = 600, 0.70
+    L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
+    x0 = rng.random((n, 3)) * L
+    ticked = comp._System(x0.copy(), L, skin=0.3)
+    ticks = []
+    ticked.tick = lambda steps, residual: ticks.append(steps)
+    res = ticked.minimize(2.0, 3e-4, 10**6, chunk=50)
+    plain = comp._System(x0.copy(), L, skin=0.3)
+    res_plain = plain.minimize(2.0, 3e-4, 10**6)
+    assert ticked.rebuilds > res["steps"] // 50  # rebuilt more often than it ticked
+    assert ticks == list(range(50, res["steps"] + 1, 50))
+    assert res["steps"] == res_plain["steps"] and np.array_equal(ticked.x, plain.x)

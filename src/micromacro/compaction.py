@@ -479,14 +479,17 @@ class _System:
         st = np.array([0.05, FIRE[0], 0.0, 0.0] + list(FIRE))
         status = 1
         self._rebuild(diam)  # always: a run resumed from a checkpoint takes the same path
+        next_tick = chunk  # on its own clock: list rebuilds do not postpone it
         while True:
             pi, pj, sh = self.pairs
-            stop = min(max_steps, int(st[3]) + chunk) if chunk > 0 else max_steps
+            stop = min(max_steps, next_tick) if chunk > 0 else max_steps
             status = _fire(self.x, self.v, self.F, self.Fb, self.ref, self.L, diam, pi, pj, sh,
                            0.5 * self.skin, ftol, rtol, stop, st, self.dt_max)
-            if status == 2 and stop < max_steps:
+            if chunk > 0 and int(st[3]) >= next_tick:
+                next_tick += chunk
                 if self.tick is not None:
                     self.tick(self.total_steps + int(st[3]), float(np.sqrt((self.F ** 2).sum(1).max())))
+            if status == 2 and stop < max_steps:
                 continue
             if status != 1:
                 break
