@@ -26,7 +26,7 @@ from micromacro.quality import quality_report
 n, seed = int(sys.argv[1]), int(sys.argv[2])
 pack(300, seed=0, progress=False)                     # JIT warm-up (cell-list path too)
 t = time.perf_counter()
-p = pack(n, seed=seed, progress=n >= 10_000)
+p = pack(n, seed=seed, progress=n >= 10_000, threads=2)   # not the load-dependent default
 dt = time.perf_counter() - t
 t = time.perf_counter()
 rep = quality_report(p, rint_ratios=(1.05, 1.6))

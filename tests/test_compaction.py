@@ -258,3 +258,24 @@ def test_progress_ticks_keep_their_clock_through_list_rebuilds():
     assert ticked.rebuilds > res["steps"] // 50  # rebuilt more often than it ticked
     assert ticks == list(range(50, res["steps"] + 1, 50))
     assert res["steps"] == res_plain["steps"] and np.array_equal(ticked.x, plain.x)
+
+
+def test_default_threads_follow_idle_cores(monkeypatch, capsys):
+    """Two threads only on two idle cores: a busy core would stall every FIRE barrier."""
+    import os
+
+    import micromacro.compaction as comp
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    assert comp._default_threads(20_000, progress=True) == 2
+    assert comp._default_threads(1000, progress=True) == 1  # small: not worth a thread
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.9, 1.0, 0.5))
+    assert comp._default_threads(20_000, progress=True) == 1
+    assert "machine busy (load 1.9 on 2 cores)" in capsys.readouterr().err
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert comp._default_threads(20_000, progress=True) == 1
+    import numba
+
+    assert pack(700, seed=4, threads=2).meta["threads"] == min(2, numba.config.NUMBA_NUM_THREADS)

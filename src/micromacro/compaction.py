@@ -543,7 +543,10 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     threads : Numba threads for the force loop, FIRE update and neighbour search
         (1 or 2; the work is always split into ``NCHUNK`` = 2 fixed chunks, so the
         result is bit-identical for any value). Default: 2 for N ≥ 5000 if two cores
-        are available, else 1. Use 1 when several packings run side by side.
+        are available and idle (1-minute load average below cores − 1.5), else 1: each
+        FIRE step has three thread barriers, and a thread that shares its core with
+        another busy process stalls them all (N = 1e4 beside a two-thread run: 102.6 s
+        with 2 threads, 14.4 s with 1). Use 1 when several packings run side by side.
     checkpoint : path of a ``.npz`` file: the jamming search saves its state there at
         every round and, if the file already holds a state for the same n, seed,
         protocol, options and version, resumes from it (same result bit for bit as an
@@ -629,7 +632,7 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     import numba
 
     if threads is None:
-        threads = NCHUNK if n >= 5000 else 1
+        threads = _default_threads(n, progress)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise InputError(f"threads must be a positive integer, got {threads!r}")
     threads = int(min(threads, NCHUNK, numba.config.NUMBA_NUM_THREADS))
@@ -656,9 +659,32 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
         "options": {k: opts[k] for k in sorted(opts)},
         "packing_fraction": phi,
         **info,
+        "threads": threads,
         "time_s": round(time.perf_counter() - t0, 3),
     }
     return Packing(x * radius, L * radius, radius, meta)
+
+
+def _default_threads(n: int, progress: bool) -> int:
+    """NCHUNK threads for n ≥ 5000 on a machine with that many idle cores, else 1."""
+    import os
+
+    if n < 5000:
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = 0.0
+    if cores >= NCHUNK and load < cores - 1.5:
+        return NCHUNK
+    if progress and cores >= NCHUNK:
+        print(f"pack: machine busy (load {load:.1f} on {cores} cores): 1 thread "
+              f"(--threads {NCHUNK} to override)", file=sys.stderr)
+    return 1
 
 
 def _random_start(n: int, seed: int, phi: float, opts: dict) -> _System:

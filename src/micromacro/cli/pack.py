@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "it matches (default OUT.checkpoint.npz for N >= 20000, 'none' to disable); "
                         "removed when the packing is written")
     p.add_argument("--threads", default=None,
-                   help="threads (1 or 2; same result either way; default 2 for N >= 5000)")
+                   help="threads (1 or 2; same result either way; default 2 for N >= 5000 when two cores are idle)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.set_defaults(func=run)
 
