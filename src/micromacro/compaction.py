@@ -28,7 +28,9 @@ Numba (the first call compiles for ≈ 6 s, later processes start in ≈ 1 s).
 The first minimisation (at phi_start, from random centres) stops on the rms force:
 its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 seeds:
 −17 % time; N = 1e5: that round 18 900 → 2 060 steps, whole packing 212 → 197 s and
-311 → 196 s for seeds 1 and 2). Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
+311 → 196 s for seeds 1 and 2; N = 1e6: 32 665 steps / 30.6 min → 2 115 steps / 3 min).
+At 1e6 the next round (first decompression, 0.70 → 0.651) is the bottleneck: still
+unfinished after 65 min (1e4: 7–8.5k steps, 1e5: 27k). Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
 FIRE to the target pressure (15× more steps than the unloading rounds), linear
 continuation of the positions between rounds (no fewer steps), looser search
 tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE constants
@@ -41,7 +43,9 @@ evaluations), Newton–CG with an AMG-preconditioned Hessian for the final round
 jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
 neighbour list with the FIRE sums fused in (−15 % per step at 1.25e6, +20 % at 8e4)
 and blocked or i-grouped force loops (slower: Numba does not vectorise the gathers).
-The step count is chaotic: a different summation order (another skin) moves it by
+A block-stratified start (equal counts in cubes of edge 10 R, uniform inside) to
+suppress long-wavelength density fluctuations: no fewer steps (3e4: +22 %; 1e5 seed 2:
+89.6k vs 77.2k steps). The step count is chaotic: a different summation order (another skin) moves it by
 ±15 %, so protocol changes were judged on several seeds.
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
