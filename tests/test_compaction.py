@@ -264,18 +264,32 @@ def test_default_threads_follow_idle_cores(monkeypatch, capsys):
     """Two threads only on two idle cores: a busy core would stall every FIRE barrier."""
     import os
 
+    import numba
+
     import micromacro.compaction as comp
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    monkeypatch.setattr(comp, "_other_load", lambda: 0.2)
     assert comp._default_threads(20_000, progress=True) == 2
     assert comp._default_threads(1000, progress=True) == 1  # small: not worth a thread
-    monkeypatch.setattr(os, "getloadavg", lambda: (1.9, 1.0, 0.5))
+    monkeypatch.setattr(comp, "_other_load", lambda: 1.9)
     assert comp._default_threads(20_000, progress=True) == 1
     assert "machine busy (load 1.9 on 2 cores)" in capsys.readouterr().err
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(comp, "_other_load", lambda: 0.0)
     assert comp._default_threads(20_000, progress=True) == 1
-    import numba
-
     assert pack(700, seed=4, threads=2).meta["threads"] == min(2, numba.config.NUMBA_NUM_THREADS)
+
+
+def test_other_load_ignores_a_job_that_has_ended(monkeypatch):
+    """Load = min(1-minute average, processes runnable now besides this one)."""
+    import os
+
+    import micromacro.compaction as comp
+
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.6, 1.2, 0.9))
+    assert comp._other_load("1.60 1.20 0.90 1/118 30243\n") == 0.0  # only this process runs
+    assert comp._other_load("1.60 1.20 0.90 3/118 30243\n") == 1.6  # two others run
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.2, 0.1))
+    assert comp._other_load("0.30 0.20 0.10 2/118 30243\n") == 0.3  # a short-lived one
+    assert comp._other_load("garbled") == 0.3  # falls back to the load average

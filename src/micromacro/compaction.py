@@ -547,7 +547,7 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     threads : Numba threads for the force loop, FIRE update and neighbour search
         (1 or 2; the work is always split into ``NCHUNK`` = 2 fixed chunks, so the
         result is bit-identical for any value). Default: 2 for N ≥ 5000 if two cores
-        are available and idle (1-minute load average below cores − 1.5), else 1: each
+        are available and idle (other processes' load below cores − 1.5), else 1: each
         FIRE step has three thread barriers, and a thread that shares its core with
         another busy process stalls them all (N = 1e4 beside a two-thread run: 102.6 s
         with 2 threads, 14.4 s with 1). Use 1 when several packings run side by side.
@@ -669,6 +669,26 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     return Packing(x * radius, L * radius, radius, meta)
 
 
+def _other_load(loadavg: str | None = None) -> float:
+    """How many cores other processes keep busy: the smaller of the 1-minute load average
+    and the processes runnable right now besides this one (Linux ``/proc/loadavg``), so
+    that a job that has just ended does not count; the load average alone elsewhere."""
+    import os
+
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        load = 0.0
+    try:
+        if loadavg is None:
+            with open("/proc/loadavg") as fh:
+                loadavg = fh.read()
+        running = int(loadavg.split()[3].split("/")[0]) - 1  # minus this process
+        return max(0.0, min(load, float(running)))
+    except (OSError, IndexError, ValueError):
+        return load
+
+
 def _default_threads(n: int, progress: bool) -> int:
     """NCHUNK threads for n ≥ 5000 on a machine with that many idle cores, else 1."""
     import os
@@ -679,14 +699,11 @@ def _default_threads(n: int, progress: bool) -> int:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):
-        load = 0.0
-    if cores >= NCHUNK and load < cores - 1.5:
+    busy = _other_load()
+    if cores >= NCHUNK and busy < cores - 1.5:
         return NCHUNK
     if progress and cores >= NCHUNK:
-        print(f"pack: machine busy (load {load:.1f} on {cores} cores): 1 thread "
+        print(f"pack: machine busy (load {busy:.1f} on {cores} cores): 1 thread "
               f"(--threads {NCHUNK} to override)", file=sys.stderr)
     return 1
 
