@@ -37,7 +37,8 @@ tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE cons
 (N_delay 20, α_start 0.25: within the ±20 % seed-to-seed scatter of the step count),
 the rms stop also in the search rounds (their saved steps reappear in the tight final
 round, and the loose states overestimate the overlap by 10–600 %, so the final aim
-misses: 1–5x more steps at 1e4), L-BFGS (scipy) instead of FIRE (3x more gradient
+misses: 1–5x more steps at 1e4; only in the first search round: its 27k steps at 1e5
+drop to 900 but the next two rounds grow from 40k to 68k, 204 s vs 196 s), L-BFGS (scipy) instead of FIRE (3x more gradient
 evaluations), Newton–CG with an AMG-preconditioned Hessian for the final round
 (contacts open and close: steps of 1e-2 of Newton's), smaller Verlet skins near
 jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
