@@ -30,7 +30,8 @@ its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 see
 −17 % time; N = 1e5: that round 18 900 → 2 060 steps, whole packing 212 → 197 s and
 311 → 196 s for seeds 1 and 2; N = 1e6: 32 665 steps / 30.6 min → 2 115 steps / 3 min).
 At 1e6 the next round (first decompression, 0.70 → 0.651) is the bottleneck: still
-unfinished after 65 min (1e4: 7–8.5k steps, 1e5: 27k). Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
+unfinished after 65 min (1e4: 7–8.5k steps, 1e5: 27k).
+Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
 FIRE to the target pressure (15× more steps than the unloading rounds), linear
 continuation of the positions between rounds (no fewer steps), looser search
 tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE constants
@@ -38,16 +39,17 @@ tolerances (the jammed/unjammed decisions fail: 5× more steps), other FIRE cons
 the rms stop also in the search rounds (their saved steps reappear in the tight final
 round, and the loose states overestimate the overlap by 10–600 %, so the final aim
 misses: 1–5x more steps at 1e4; only in the first search round: its 27k steps at 1e5
-drop to 900 but the next two rounds grow from 40k to 68k, 204 s vs 196 s), L-BFGS (scipy) instead of FIRE (3x more gradient
-evaluations), Newton–CG with an AMG-preconditioned Hessian for the final round
-(contacts open and close: steps of 1e-2 of Newton's), smaller Verlet skins near
+drop to 900 but the next two rounds grow from 40k to 68k, 204 s vs 196 s), L-BFGS
+(scipy) instead of FIRE (one round at 1e4: 17.5k gradient evaluations, about half of
+them for the stopping test, against 6.0k FIRE steps; 25x the time), Newton–CG with an AMG-preconditioned Hessian for the final round
+(contacts open and close: line-search steps of 1e-4 to 6e-2 of Newton's), smaller Verlet skins near
 jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
 neighbour list with the FIRE sums fused in (−15 % per step at 1.25e6, +20 % at 8e4)
 and blocked or i-grouped force loops (slower: Numba does not vectorise the gathers).
 A block-stratified start (equal counts in cubes of edge 10 R, uniform inside) to
 suppress long-wavelength density fluctuations: no fewer steps (3e4: +22 %; 1e5 seed 2:
-89.6k vs 77.2k steps). The step count is chaotic: a different summation order (another skin) moves it by
-±15 %, so protocol changes were judged on several seeds.
+89.6k vs 77.2k steps). The step count is chaotic: a different summation order
+(another skin) moves it by ±15 %, so protocol changes were judged on several seeds.
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
 jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
@@ -848,7 +850,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
                 hi_state = (sysm.x.copy(), sysm.L, phi, res)
             # secant on mean overlap vs phi; first step: the measured slope. Clamped: two
             # states close together give a noisy secant, and an overshoot into compression
-            # costs 10-40x the steps of a round (measured at N = 1e4)
+            # cost 15-45x the steps of a round (seen at N = 1e4)
             slope = SLOPE
             if prev is not None and prev[0] != phi:
                 s = (res["mean_overlap"] - prev[1]) / (phi - prev[0])
