@@ -70,6 +70,7 @@ InputError says so.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from typing import Any
@@ -676,8 +677,6 @@ def _other_load(loadavg: str | None = None) -> float:
     """How many cores other processes keep busy: the smaller of the 1-minute load average
     and the processes runnable right now besides this one (Linux ``/proc/loadavg``), so
     that a job that has just ended does not count; the load average alone elsewhere."""
-    import os
-
     try:
         load = os.getloadavg()[0]
     except (AttributeError, OSError):
@@ -694,8 +693,6 @@ def _other_load(loadavg: str | None = None) -> float:
 
 def _default_threads(n: int, progress: bool) -> int:
     """NCHUNK threads for n ≥ 5000 on a machine with that many idle cores, else 1."""
-    import os
-
     if n < 5000:
         return 1
     try:
@@ -748,7 +745,6 @@ def _save_checkpoint(path, key: dict, sysm: _System, state: dict, hi_state) -> N
 def _load_checkpoint(path, key: dict):
     """(meta, arrays) of a checkpoint written for the same ``key``, else None."""
     import json
-    import os
 
     if path is None or not os.path.exists(path):
         return None
