@@ -39,7 +39,7 @@ def test_pack_fraction_radius_lammps_quiet(tmp_path, capsys):
 def test_same_seed_same_file(tmp_path):
     for name in ("a.txt", "b.txt"):
         assert main(["pack", "--n", "50", "--seed", "9", "-o", str(tmp_path / name), "--quiet"]) == 0
-    strip = lambda t: [l for l in t.splitlines() if not l.startswith("# time_s")]
+    strip = lambda t: [l for l in t.splitlines() if not l.startswith("# time_")]
     assert strip((tmp_path / "a.txt").read_text()) == strip((tmp_path / "b.txt").read_text())
 
 

@@ -147,6 +147,19 @@ def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
     got = np.stack([np.minimum(pi, pj), np.maximum(pi, pj)], 1)
     assert len(pi) == len(ref)
     assert set(map(tuple, got.tolist())) == set(map(tuple, ref.tolist()))
+    assert np.all(np.diff(pi) >= 0)  # sorted by i: the force loop walks particles in order
+
+
+def test_sort_pairs_is_a_stable_permutation():
+    from micromacro.compaction import _sort_pairs
+
+    rng = np.random.default_rng(2)
+    pi = rng.integers(0, 50, 400).astype(np.int32)
+    pj = np.arange(400, dtype=np.int32)  # tags the original position
+    sh = rng.integers(-1, 2, (400, 3)).astype(np.int8)
+    qi, qj, qs = _sort_pairs(50, pi, pj, sh)
+    order = np.argsort(pi, kind="stable")
+    assert np.array_equal(qi, pi[order]) and np.array_equal(qj, pj[order]) and np.array_equal(qs, sh[order])
 
 
 def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
@@ -184,6 +197,9 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
     assert resumed_calls == counted["n"] - 3  # the three finished minimisations were not redone
     assert np.array_equal(resumed.positions, ref.positions) and resumed.cell == ref.cell
     assert resumed.meta["steps"] == ref.meta["steps"] and resumed.meta["rounds"] == ref.meta["rounds"]
+    # the time of the interrupted process (up to its last checkpoint) is counted in the total
+    assert resumed.meta["time_total_s"] > resumed.meta["time_s"]
+    assert ref.meta["time_total_s"] == ref.meta["time_s"]
     # a checkpoint of other inputs is ignored (and says so), not resumed
     other = pack(800, seed=7, checkpoint=str(ck))
     assert not np.array_equal(other.positions, ref.positions)

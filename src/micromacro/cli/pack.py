@@ -91,7 +91,9 @@ def summary_text(rep: dict, out: Path) -> str:
     eig = rep["fabric_eigenvalues"]
     lines = [
         f"micromacro pack: {out}  (N = {rep['n']}, seed {meta.get('seed')}, protocol {meta.get('protocol')}, "
-        f"{meta.get('time_s', float('nan')):.1f} s)",
+        f"{meta.get('time_s', float('nan')):.1f} s"
+        + (f", {meta['time_total_s']:.1f} s with the run(s) it resumed"
+           if meta.get("time_total_s", 0.0) > meta.get("time_s", 0.0) + 0.05 else "") + ")",
         f"  packing fraction   {rep['packing_fraction']:.5f}   cell C = {rep['cell']:.6g}, R = {rep['radius']:.6g}",
         f"  contacts (gap < {rep['gap_tol_R']:g} R): {rep['contacts']}; coordination {rep['coordination_all']:.3f} "
         f"all, {rep['coordination_nonrattlers']:.3f} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
