@@ -29,8 +29,10 @@ The first minimisation (at phi_start, from random centres) stops on the rms forc
 its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 seeds:
 −17 % time; N = 1e5: that round 18 900 → 2 060 steps, whole packing 212 → 197 s and
 311 → 196 s for seeds 1 and 2; N = 1e6: 32 665 steps / 30.6 min → 2 115 steps / 3 min).
-At 1e6 the next round (first decompression, 0.70 → 0.651) is the bottleneck: still
-unfinished after 65 min (1e4: 7–8.5k steps, 1e5: 27k).
+The decompression rounds are the bottleneck and their FIRE steps grow like N^0.5–0.6
+(first decompression, 0.70 → 0.650: 1e4 5–8.5k, 1e5 24–35k, 5e5 73.7k steps; whole
+packing 1e5 ≈ 70k, 5e5 160k steps at 16 ms each, 44 min; 1e6 unfinished after 65 min in
+that round).
 Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
 FIRE to the target pressure (15× more steps than the unloading rounds), linear
 continuation of the positions between rounds (no fewer steps), looser search
@@ -50,6 +52,22 @@ A block-stratified start (equal counts in cubes of edge 10 R, uniform inside) to
 suppress long-wavelength density fluctuations: no fewer steps (3e4: +22 %; 1e5 seed 2:
 89.6k vs 77.2k steps). The step count is chaotic: a different summation order
 (another skin) moves it by ±15 %, so protocol changes were judged on several seeds.
+What the costly rounds are: in the first decompression (N = 1e5) the residual force does
+not decay smoothly; rearrangements set off bursts in which the whole cell moves again
+(99 % of 6 R blocks above 0.3× the force tolerance, from 5–40 % between bursts). Also
+tried for them (first decompression unless stated, steps of that round): a coarse-grid
+preconditioner in FIRE (particle forces onto a periodic grid of 2.5–6 R, isotropic
+elastic Green's function by FFT, displacement interpolated back; N = 1e4: 5.5k steps
+without, 5.6k–170k with it, the more so the stronger the correction: the slow part is not
+long-wavelength), a floor on the FIRE mixing α (0.02: 1e4, 3 seeds, 20.5k → 14.1k steps,
+but 1e5 24.4k → 27.2k; 0.01 / 0.04 / 0.08 at 1e4: 19.5k / 17.2k / 26.8k), per-particle
+velocity resets where F·v < 0 (2–5× more steps; in blocks of 8 / 16 R, 1e5: 51.3k /
+35.5k vs 29.2k), contact dashpots on the normal relative
+velocity (γ = 0.05, 0.15: 1e4 18.1k → 17.3k / 18.1k steps, 1e5 29.2k → 26.7k, each step
+2.6× dearer), phi_start 0.66 (3e4, 3 seeds, whole packing: 124k → 203k steps, φ 0.639),
+compaction from below (zero-overlap quench at 0.62, then the search from 0.655: 3e4
+65.1k vs 41.0k steps, φ 0.638; unjammed relaxation slows down near jamming: fraction
+mode at 3e4 takes 1.3k / 8.3k / 46k steps at φ = 0.62 / 0.63 / 0.635).
 
 Protocol ``"jam"`` (default): N uniform random centres at ``phi_start`` (well above
 jamming), minimise, then unload gradually: rescale the cell affinely so that the mean
@@ -416,7 +434,8 @@ def _cell_pairs(x, L, cutoff, cap):
 @njit(cache=True)
 def _sort_pairs(n, pi, pj, sh):
     """Stable counting sort of the pairs by i: the force loop then reads x[i] and adds
-    to row i of its buffer in particle order (N = 1.25e6: force loop 31 -> 23 ms)."""
+    to row i of its buffer in particle order (N = 1.25e6: force loop 23.0 -> 20.8 ms per
+    evaluation, same run; no change at 1e4 and 2.7e5, where the arrays fit in cache)."""
     start = np.zeros(n + 1, np.int64)
     for p in range(pi.shape[0]):
         start[pi[p] + 1] += 1
