@@ -47,7 +47,7 @@ them for the stopping test, against 6.0k FIRE steps; 25x the time), Newton–CG 
 (contacts open and close: line-search steps of 1e-4 to 6e-2 of Newton's), smaller Verlet skins near
 jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
 neighbour list with the FIRE sums fused in (−15 % per step at 1.25e6, +20 % at 8e4)
-and blocked or i-grouped force loops (slower: Numba does not vectorise the gathers).
+and blocked or i-grouped force loops (the force on i summed in registers; slower: Numba does not vectorise the gathers).
 A block-stratified start (equal counts in cubes of edge 10 R, uniform inside) to
 suppress long-wavelength density fluctuations: no fewer steps (3e4: +22 %; 1e5 seed 2:
 89.6k vs 77.2k steps). The step count is chaotic: a different summation order
@@ -403,7 +403,7 @@ def _cell_pairs(x, L, cutoff, cap):
             ax = c // (nc * nc)
             ay = (c // nc) % nc
             az = c % nc
-            # particle-major: the pairs of one particle are contiguous (cheaper sort)
+            # particle-major: the pairs of one particle come out together
             for k in range(cstart[c], cstart[c + 1]):
                 for o in range(14):  # the own cell, then half of the 26 neighbours
                     q = o + 13  # offsets 13..26 of the 3x3x3 block: (0,0,0), then lexicographically > 0
@@ -463,6 +463,7 @@ def _pairs(x: np.ndarray, L: float, cutoff: float):
 
 
 def _pairs_unsorted(x: np.ndarray, L: float, cutoff: float):
+    """The pairs of :func:`_pairs` in the order the search finds them."""
     np.mod(x, L, out=x)
     x[x >= L] = 0.0
     if cutoff * 3.0 <= L:
