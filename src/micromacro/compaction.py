@@ -47,7 +47,8 @@ them for the stopping test, against 6.0k FIRE steps; 25x the time), Newton–CG 
 (contacts open and close: line-search steps of 1e-4 to 6e-2 of Newton's), smaller Verlet skins near
 jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
 neighbour list with the FIRE sums fused in (−15 % per step at 1.25e6, +20 % at 8e4)
-and blocked or i-grouped force loops (the force on i summed in registers; slower: Numba does not vectorise the gathers).
+and blocked or i-grouped force loops (the force on i summed in registers; slower: Numba
+does not vectorise the gathers).
 A block-stratified start (equal counts in cubes of edge 10 R, uniform inside) to
 suppress long-wavelength density fluctuations: no fewer steps (3e4: +22 %; 1e5 seed 2:
 89.6k vs 77.2k steps). The step count is chaotic: a different summation order
