@@ -48,7 +48,7 @@ them for the stopping test, against 6.0k FIRE steps; 25x the time), Newton–CG 
 jamming (0.1, 0.07: same time per step within 3 %), an owner-computes full (CSR)
 neighbour list with the FIRE sums fused in (−15 % per step at 1.25e6, +20 % at 8e4)
 and blocked or i-grouped force loops (the force on i summed in registers; slower: Numba
-does not vectorise the gathers).
+does not vectorise the gathers); float32 force buffers (1.25e6: 34.6 → 43.5 ms per step).
 A block-stratified start (equal counts in cubes of edge 10 R, uniform inside) to
 suppress long-wavelength density fluctuations: no fewer steps (3e4: +22 %; 1e5 seed 2:
 89.6k vs 77.2k steps). The step count is chaotic: a different summation order
