@@ -221,7 +221,7 @@ def test_verlet_list_stays_exact_during_fire():
         st = np.array([0.05, comp.FIRE[0], 0.0, 0.0] + list(comp.FIRE))
         pi, pj, sh = sysm.pairs
         status = comp._fire(sysm.x, sysm.v, sysm.F, sysm.ref, sysm.L, 2.0, pi, pj, sh, *sysm.plan,
-                            0.5 * sysm.skin, 0.0, 0.0, 25, st, 0.5)
+                            0.5 * sysm.skin, 0.0, 0.0, 0, 25, st, 0.5)
         # the list expires exactly when the two largest displacements reach the skin
         moved = comp._displacement_bound(sysm.x, sysm.ref, comp.NCHUNK)
         assert (moved > sysm.skin) if status == 1 else (moved <= sysm.skin)
@@ -257,6 +257,31 @@ def test_rms_stop_of_the_first_minimisation():
     assert rms < rtol < loose["residual"]  # stopped by the rms criterion
     assert loose["steps"] < strict["steps"]
     assert strict["residual"] < ftol
+
+
+@pytest.mark.parametrize("nover", [8, 800])
+def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
+    """With ``nover`` FIRE stops once at most nover particles have |F| >= ftol and all
+    have |F| < FTOL_CAP·ftol (nover = n: the cap alone decides), not a step before, and
+    earlier than the max-force criterion."""
+    import micromacro.compaction as comp
+
+    rng = np.random.default_rng(6)
+    n, phi = 800, 0.70
+    L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
+    x0 = rng.random((n, 3)) * L
+    ftol = 3e-4
+    strict = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
+    share_sys = comp._System(x0.copy(), L, skin=0.3)
+    share = share_sys.minimize(2.0, ftol, 10**6, nover=nover)
+    f = np.sqrt((share_sys.F ** 2).sum(1))
+    assert strict["converged"] and share["converged"]
+    assert strict["residual"] < ftol
+    assert 0 < (f >= ftol).sum() <= nover
+    assert f.max() < comp.FTOL_CAP * ftol
+    assert share["steps"] < strict["steps"]
+    early = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, share["steps"] - 1, nover=nover)
+    assert not early["converged"]
 
 
 def test_progress_ticks_keep_their_clock_through_list_rebuilds():

@@ -40,6 +40,11 @@ A Morton (Z-order) numbering instead of the slab order made steps slower (1.25e6
 37.6 → 44.4 ms, cells of 2 R; 40.5 ms with cells of 1 R). On a loaded machine, or with several
 packings side by side as in studies, use ``threads=1``. Kernels are cached on disk by
 Numba (the first call compiles for ≈ 6 s, later processes start in ≈ 1 s).
+The search and final rounds stop when all but N/1000 particles are below the force
+tolerance (and those below 10×it, ``ftol_share``): the FIRE rounds were dominated by a tail
+in which a few near-rattlers (1–4 contacts, sliding along floppy directions) converge
+slowly, and the max criterion waited for them (N = 1e5: 72.7k → 24.7k and 83.1k → 25.0k
+steps for seeds 1 and 2, 174 → 62 s, same φ and z; N = 1e4, 3 seeds: 23–31k → 16–17k).
 The first minimisation (at phi_start, from random centres) stops on the rms force:
 its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 seeds:
 −17 % time; N = 1e5: that round 18 900 → 2 060 steps, whole packing 212 → 197 s and
@@ -146,6 +151,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "ftol_search": 1e-2,     # FIRE stop in the search rounds, relative to the aimed overlap
         "ftol_start": 1e-2,      # FIRE stop of the first minimisation, relative to 3e-2
         "rms_start": 1e-2,       # ... or when rms |F| < rms_start * 3e-2 (0: max criterion only)
+        "ftol_share": 1e-3,      # ... except for at most this share of N (below FTOL_CAP * ftol)
         "max_steps": 2_000_000,  # FIRE steps per minimisation
         "max_rounds": 60,        # rescale/re-minimise rounds in the search of jamming
     },
@@ -314,10 +320,15 @@ def _displacement_bound(x, ref, nch):
     return math.sqrt(m1) + math.sqrt(m2)
 
 
+#: with ``nover`` > 0 FIRE may stop while up to nover particles have ftol <= |F| < FTOL_CAP·ftol
+FTOL_CAP = 10.0
+
+
 @njit(parallel=True, cache=True, fastmath=False)
-def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rtol, max_steps, st, dtmax):
-    """FIRE steps until max|F| < ftol or rms|F| < rtol (return 0), the Verlet list expires (1) or
-    max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
+def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rtol, nover, max_steps,
+          st, dtmax):
+    """FIRE steps until at most ``nover`` particles have |F| >= ftol (0: max|F| < ftol) or
+    rms|F| < rtol (return 0), the Verlet list expires (1) or max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
 
     Forces, the FIRE sums and the update run over NCHUNK fixed chunks (prange);
     partial results are combined in chunk order, so the trajectory is bit-identical
@@ -334,8 +345,9 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rt
     fdec = st[7]
     falpha = st[8]
     skin2 = 2.0 * half_skin
-    part = np.zeros((nch, 4))
-    top = np.zeros(nch)  # largest squared displacement of the step, per chunk
+    part = np.zeros((nch, 5))
+    top = np.zeros(nch)
+    ftol2 = ftol * ftol  # largest squared displacement of the step, per chunk
     _forces_owned(x, L, diam, pi, pj, sh, F, pp, cs, cj, cb)
     bound = _displacement_bound(x, ref, nch)
     status = 2
@@ -347,6 +359,7 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rt
             power = 0.0
             vv = 0.0
             ff = 0.0
+            over = 0
             for a in range(lo, hi):
                 fa2 = 0.0
                 for k in range(3):
@@ -355,22 +368,26 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rt
                     vv += v[a, k] * v[a, k]
                     fa2 += f * f
                 ff += fa2
+                over += fa2 >= ftol2
                 if fa2 > fmax2:
                     fmax2 = fa2
             part[c, 0] = fmax2
             part[c, 1] = power
             part[c, 2] = vv
             part[c, 3] = ff
+            part[c, 4] = over
         fmax2 = part[0, 0]
         power = part[0, 1]
         vv = part[0, 2]
         ff = part[0, 3]
+        over = part[0, 4]
         for c in range(1, nch):
             fmax2 = max(fmax2, part[c, 0])
             power += part[c, 1]
             vv += part[c, 2]
             ff += part[c, 3]
-        if fmax2 < ftol * ftol or ff < n * rtol * rtol:
+            over += part[c, 4]
+        if (over <= nover and fmax2 < FTOL_CAP * FTOL_CAP * ftol2) or ff < n * rtol * rtol:
             status = 0
             break
         if power > 0.0:
@@ -647,7 +664,8 @@ class _System:
         self.plan = (pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3)))
         self.ref = self.x.copy()
 
-    def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0, rtol: float = 0.0) -> dict:
+    def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0, rtol: float = 0.0,
+                 nover: int = 0) -> dict:
         """FIRE until max |F| < ftol or rms |F| < rtol; ``chunk`` > 0 calls ``self.tick``
         every chunk steps."""
         self.v[:] = 0.0
@@ -661,7 +679,7 @@ class _System:
             pi, pj, sh = self.pairs
             stop = min(max_steps, next_tick) if chunk > 0 else max_steps
             status = _fire(self.x, self.v, self.F, self.ref, self.L, diam, pi, pj, sh, *self.plan,
-                           0.5 * skin, ftol, rtol, stop, st, self.dt_max)
+                           0.5 * skin, ftol, rtol, nover, stop, st, self.dt_max)
             if chunk > 0 and int(st[3]) >= next_tick:
                 next_tick += chunk
                 if self.tick is not None:
@@ -749,6 +767,14 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
             fraction of the aimed mean overlap (final / search rounds). Looser values
             (0.03–0.1) are faster but leave fewer contacts equilibrated (z 5.85–5.93
             among non-rattlers, more rattlers) and φ ≈ 0.001 lower.
+        ftol_share (1e-3) – in the search and final rounds FIRE stops once all but
+            floor(ftol_share·N) particles are below that tolerance, and all of them below
+            FTOL_CAP = 10 times it (N < 1000: the max criterion). The last particles to
+            converge are mostly near-rattlers (1–4 contacts, sliding along floppy
+            directions): waiting for them cost 2/3 of all FIRE steps at N = 1e5 (72.7k →
+            24.7k steps, seed 1; 83.1k → 25.0k, seed 2), more at larger N, with the same
+            φ (0.6433–0.6435), z = 6.00 among non-rattlers, largest residual ≤ 4 % of a
+            mean contact force. 0 restores the max criterion; speed only.
         ftol_start (1e-2), rms_start (1e-2) – the first minimisation at phi_start stops
             when max |F| < ftol_start·3e-2 or rms |F| < rms_start·3e-2 (3e-2: its typical
             overlap). The rms stop (0 turns it off) saved 17 % of the time at N = 3e4
@@ -949,6 +975,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
     ftol = ftol_rel * target
     max_steps = int(opts["max_steps"])
     max_ov = float(opts["max_overlap"])
+    nover = int(float(opts["ftol_share"]) * n)  # particles allowed above ftol (below FTOL_CAP·ftol)
     phi = float(opts["phi_start"])
     saved = _load_checkpoint(checkpoint, key)
     sysm = _random_start(n, seed, phi, opts)
@@ -1010,7 +1037,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
             if target / 3.0 <= res["mean_overlap"] <= 3.0 * target:
                 if cur_ftol > ftol:  # loose round: polish once at this phi
                     cur_ftol = ftol_rel * target
-                    res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
+                    res = sysm.minimize(diam, cur_ftol, max_steps, chunk, 0.0, nover)
                     continue
                 if res["max_overlap"] <= 1.2 * max_ov:  # any shrink stays below GAP_TOL
                     best = (sysm.x.copy(), sysm.L, phi, res)
@@ -1047,7 +1074,7 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
         sysm.rescale(phi, new)
         phi = new
         cur_ftol = ftol if aim <= target else float(opts["ftol_search"]) * aim
-        res = sysm.minimize(diam, cur_ftol, max_steps, chunk)
+        res = sysm.minimize(diam, cur_ftol, max_steps, chunk, 0.0, nover)
     if bar is not None:
         bar.close()
     best_found = best is not None
