@@ -44,14 +44,16 @@ The search and final rounds stop when all but N/1000 particles are below the for
 tolerance (and those below 10×it, ``ftol_share``): the FIRE rounds were dominated by a tail
 in which a few near-rattlers (1–4 contacts, sliding along floppy directions) converge
 slowly, and the max criterion waited for them (N = 1e5: 72.7k → 24.7k and 83.1k → 25.0k
-steps for seeds 1 and 2, 174 → 62 s, same φ and z; N = 1e4, 3 seeds: 23–31k → 16–17k).
+steps for seeds 1 and 2, 174 → 62 s, same φ and z; N = 1e4, 3 seeds: 23–31k → 16–17k;
+N = 1e6: 33.5k steps, 18.8 min, where the max criterion had not finished the first
+decompression after 94k steps). The history below was measured with the max criterion.
 The first minimisation (at phi_start, from random centres) stops on the rms force:
 its fine equilibrium is undone by the first decompression anyway (N = 3e4, 3 seeds:
 −17 % time; N = 1e5: that round 18 900 → 2 060 steps, whole packing 212 → 197 s and
 311 → 196 s for seeds 1 and 2; N = 1e6: 32 665 steps / 30.6 min → 2 115 steps / 3 min).
-The decompression rounds are the bottleneck and their FIRE steps grow like N^0.5–0.6
-(first decompression, 0.70 → 0.650: 1e4 5–8.5k, 1e5 24–35k, 5e5 73.7k steps; whole
-packing 1e5 ≈ 70k, 5e5 160k steps at 16 ms each, 44 min, and with the adapted skin 178k
+With the max criterion the decompression rounds were the bottleneck and their FIRE
+steps grew like N^0.5–0.6 (first decompression, 0.70 → 0.650: 1e4 5–8.5k, 1e5 24–35k,
+5e5 73.7k steps; whole packing 1e5 ≈ 70k, 5e5 160k steps at 16 ms each, 44 min, and with the adapted skin 178k
 steps at 12.7 ms, 37.7 min; first decompression at 5e5 71.2k steps at 13.9 ms; at 1e6 the first round took 159 s
 and the first decompression was unfinished after 94.1k steps, 52 min, 31–36 ms per step).
 Tried and rejected (measured at N = 5e3–1e5): a one-pass enthalpy (cell + particles)
