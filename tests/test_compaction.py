@@ -108,6 +108,8 @@ def test_small_n_fraction_mode():
     (dict(n=10, seed=-1), "seed"),
     (dict(n=10, seed=1.5), "seed"),
     (dict(n=10, bogus=1), "unknown option"),
+    (dict(n=10, ftol_share=-0.1), "ftol_share"),
+    (dict(n=10, ftol_share=1.0), "ftol_share"),
     (dict(n=10, threads=0), "threads"),
     (dict(n=10, threads=1.5), "threads"),
 ])

@@ -330,7 +330,8 @@ FTOL_CAP = 10.0
 def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rtol, nover, max_steps,
           st, dtmax):
     """FIRE steps until at most ``nover`` particles have |F| >= ftol (0: max|F| < ftol) or
-    rms|F| < rtol (return 0), the Verlet list expires (1) or max_steps (2). ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
+    rms|F| < rtol (return 0), the Verlet list expires (1) or max_steps (2); with nover > 0 all
+    must be below FTOL_CAP·ftol. ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
 
     Forces, the FIRE sums and the update run over NCHUNK fixed chunks (prange);
     partial results are combined in chunk order, so the trajectory is bit-identical
@@ -348,8 +349,8 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rt
     falpha = st[8]
     skin2 = 2.0 * half_skin
     part = np.zeros((nch, 5))
-    top = np.zeros(nch)
-    ftol2 = ftol * ftol  # largest squared displacement of the step, per chunk
+    top = np.zeros(nch)  # largest squared displacement of the step, per chunk
+    ftol2 = ftol * ftol
     _forces_owned(x, L, diam, pi, pj, sh, F, pp, cs, cj, cb)
     bound = _displacement_bound(x, ref, nch)
     status = 2
@@ -668,8 +669,8 @@ class _System:
 
     def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0, rtol: float = 0.0,
                  nover: int = 0) -> dict:
-        """FIRE until max |F| < ftol or rms |F| < rtol; ``chunk`` > 0 calls ``self.tick``
-        every chunk steps."""
+        """FIRE until max |F| < ftol (all but ``nover`` particles, see ``_fire``) or
+        rms |F| < rtol; ``chunk`` > 0 calls ``self.tick`` every chunk steps."""
         self.v[:] = 0.0
         st = np.array([0.05, FIRE[0], 0.0, 0.0] + list(FIRE))
         status = 1
@@ -775,8 +776,8 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
             converge are mostly near-rattlers (1–4 contacts, sliding along floppy
             directions): waiting for them cost 2/3 of all FIRE steps at N = 1e5 (72.7k →
             24.7k steps, seed 1; 83.1k → 25.0k, seed 2), more at larger N, with the same
-            φ (0.6433–0.6435), z = 6.00 among non-rattlers, largest residual ≤ 4 % of a
-            mean contact force. 0 restores the max criterion; speed only.
+            φ (0.6433–0.6435), z = 6.00 among non-rattlers; the largest residual left is
+            2–9 % of a mean contact force. 0 restores the max criterion; speed only.
         ftol_start (1e-2), rms_start (1e-2) – the first minimisation at phi_start stops
             when max |F| < ftol_start·3e-2 or rms |F| < rms_start·3e-2 (3e-2: its typical
             overlap). The rms stop (0 turns it off) saved 17 % of the time at N = 3e4
@@ -833,6 +834,8 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
                              "jammed packing")
     if not (0.0 < float(opts["phi_start"]) < MAX_FRACTION):
         raise InputError(f"phi_start must be in (0, {MAX_FRACTION:.4f}), got {opts['phi_start']}")
+    if not (0.0 <= float(opts["ftol_share"]) < 1.0):
+        raise InputError(f"ftol_share must be in [0, 1), got {opts['ftol_share']}")
     if progress is None:
         progress = n >= 10_000
 
