@@ -4,7 +4,7 @@ Prints a table for N = 1e3, 1e4 (and 1e5 with --big) at rint_ratio 1.6 and 1.05
 (and 5.0 where the cell is large enough), split into link search, assembly and
 solve, with the solver used. Times are also given as ratios to the N = 1e3,
 rint_ratio 1.6 baseline measured in the same run. Packings come from
-``micromacro.compaction.pack`` and are cached in ``benchmarks/.cache``.
+``micromacro.generate.compaction.pack`` and are cached in ``benchmarks/.cache``.
 
     python benchmarks/bench_homogenize.py [--big] [--solver auto|direct|amg] [--ns 1000,10000]
 
@@ -30,9 +30,9 @@ def one_case(n: int, rint: float, solver: str) -> dict:
     from threadpoolctl import threadpool_limits
 
     import micromacro as mm
-    from micromacro.compaction import pack
-    from micromacro.solver import condense
-    from micromacro.stiffness import assemble
+    from micromacro.generate.compaction import pack
+    from micromacro.core.solver import condense
+    from micromacro.core.stiffness import assemble
 
     CACHE.mkdir(exist_ok=True)
     path = CACHE / f"pack_n{n}_s1.txt"

@@ -1,4 +1,4 @@
-"""Benchmark of micromacro.compaction.pack: φ, coordination, rattlers, time, peak memory.
+"""Benchmark of micromacro.generate.compaction.pack: φ, coordination, rattlers, time, peak memory.
 
     python benchmarks/bench_packing.py            # N = 1e3, 1e4, 1e5
     python benchmarks/bench_packing.py --big      # ... and 1e6 (long: tens of minutes)
@@ -21,8 +21,8 @@ import sys
 
 CHILD = r"""
 import json, resource, sys, time
-from micromacro.compaction import pack
-from micromacro.quality import quality_report
+from micromacro.generate.compaction import pack
+from micromacro.generate.quality import quality_report
 n, seed = int(sys.argv[1]), int(sys.argv[2])
 pack(300, seed=0, progress=False)                     # JIT warm-up (cell-list path too)
 t = time.perf_counter()

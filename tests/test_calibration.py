@@ -18,8 +18,8 @@ from micromacro.calibration import (CalibrationWarning, analytic_inverse, calibr
                                     calibration_map_from_study, get_packing, plot_calibration_map)
 from micromacro.cli import main
 from micromacro.errors import InputError
-from micromacro.homogenization import homogenize
-from micromacro.network import links
+from micromacro.core.homogenization import homogenize
+from micromacro.core.network import links
 
 N = 300  # R_int/R = 3 needs 4·R_int < C, i.e. N >= 270 at phi = 0.645
 #: stated tolerance of the calibrated alpha against the analytical inverse of eq. 16 at R_int/R >= 3

@@ -151,7 +151,7 @@ def test_entry_point_has_version_and_no_traceback(tmp_path):
 
 
 def test_reads_lammps_data(tmp_path, capsys):
-    from micromacro.formats import write_any
+    from micromacro.io.formats import write_any
 
     p = random_dense(200, seed=6)
     write_any(p, tmp_path / "p.data")

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from micromacro.cli import main
-from micromacro.formats import read_any
+from micromacro.io.formats import read_any
 
 
 def test_pack_writes_packing_and_quality(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Tests of micromacro.compaction.pack (issue 3): jammed band, overlaps, isostaticity,
+"""Tests of micromacro.generate.compaction.pack (issue 3): jammed band, overlaps, isostaticity,
 fraction mode, reproducibility, small N, bad input."""
 
 import math
@@ -8,9 +8,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from micromacro import __version__
-from micromacro.compaction import OVERLAP_TOLERANCE, pack
+from micromacro.generate.compaction import OVERLAP_TOLERANCE, pack
 from micromacro.errors import InputError
-from micromacro.quality import quality_report
+from micromacro.generate.quality import quality_report
 
 PHI_BAND = (0.63, 0.645)
 
@@ -136,7 +136,7 @@ def test_progress_bar_does_not_change_the_result(capsys):
 
 @pytest.mark.parametrize("n, phi, cutoff", [(3000, 0.64, 2.15), (400, 0.70, 2.3), (60, 0.60, 2.3), (30, 0.60, 2.3)])
 def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
-    from micromacro.compaction import _pairs
+    from micromacro.generate.compaction import _pairs
 
     rng = np.random.default_rng(5)
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
@@ -153,7 +153,7 @@ def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
 
 
 def test_sort_pairs_is_a_stable_permutation():
-    from micromacro.compaction import _sort_pairs
+    from micromacro.generate.compaction import _sort_pairs
 
     rng = np.random.default_rng(2)
     pi = rng.integers(0, 50, 400).astype(np.int32)
@@ -167,7 +167,7 @@ def test_sort_pairs_is_a_stable_permutation():
 def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
     """A jamming search killed mid-way and resumed from its checkpoint ends in the same
     packing as an uninterrupted run (and as a run without checkpoint)."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     ref = pack(800, seed=6)
     ck = tmp_path / "state.npz"
@@ -211,7 +211,7 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
 def test_verlet_list_stays_exact_during_fire():
     """Between rebuilds (two largest displacements < skin) the list holds every touching
     pair: forces from the list equal forces from a fresh list, at every checked step."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     rng = np.random.default_rng(2)
     n, phi = 600, 0.70
@@ -244,7 +244,7 @@ def test_verlet_list_stays_exact_during_fire():
 def test_rms_stop_of_the_first_minimisation():
     """FIRE stops at rms |F| < rtol (first minimisation), not before, and earlier than
     with the max-force criterion alone."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     rng = np.random.default_rng(5)
     n, phi = 800, 0.70
@@ -266,7 +266,7 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     """With ``nover`` FIRE stops once at most nover particles have |F| >= ftol and all
     have |F| < FTOL_CAP·ftol (nover = n: the cap alone decides), not a step before, and
     earlier than the max-force criterion."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     rng = np.random.default_rng(6)
     n, phi = 800, 0.70
@@ -289,7 +289,7 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
 def test_progress_ticks_keep_their_clock_through_list_rebuilds():
     """The progress callback fires every `chunk` FIRE steps even when the Verlet list is
     rebuilt more often than that (first minimisation), and does not change the result."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     rng = np.random.default_rng(3)
     n, phi = 600, 0.70
@@ -312,7 +312,7 @@ def test_default_threads_follow_idle_cores(monkeypatch, capsys):
 
     import numba
 
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     monkeypatch.setattr(comp, "_other_load", lambda: 0.2)
@@ -331,7 +331,7 @@ def test_other_load_ignores_a_job_that_has_ended(monkeypatch):
     """Load = min(1-minute average, processes runnable now besides this one)."""
     import os
 
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     monkeypatch.setattr(os, "getloadavg", lambda: (1.6, 1.2, 0.9))
     assert comp._other_load("1.60 1.20 0.90 1/118 30243\n") == 0.0  # only this process runs
@@ -345,7 +345,7 @@ def test_other_load_ignores_a_job_that_has_ended(monkeypatch):
 def test_owner_computes_forces_equal_the_serial_forces(shuffle):
     """Each chunk adds the forces of the particles it owns; cross pairs (j owned by the
     other chunk) go through slots. Shuffled particles make about half the pairs cross."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     rng = np.random.default_rng(5)
     n, phi = 3000, 0.66
@@ -368,7 +368,7 @@ def test_owner_computes_forces_equal_the_serial_forces(shuffle):
 
 
 def test_adapted_skin_follows_the_motion():
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     base = 0.15
     assert comp._adapted_skin(base, 10_000, base) == base           # slow: the base skin
@@ -381,7 +381,7 @@ def test_adapted_skin_follows_the_motion():
 def test_lists_with_adapted_skins_stay_exact(monkeypatch):
     """minimize() rebuilds with skins adapted to the motion: the list in use at the end
     gives the forces of a fresh list, and the adaptation did pick larger skins."""
-    import micromacro.compaction as comp
+    import micromacro.generate.compaction as comp
 
     cutoffs = []
     orig = comp._pairs

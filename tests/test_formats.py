@@ -1,4 +1,4 @@
-"""Tests of micromacro.formats (issue 3, point 5): round trips, LAMMPS diameters,
+"""Tests of micromacro.io.formats (issue 3, point 5): round trips, LAMMPS diameters,
 YADE text with a given cell, atomic writes, bad files."""
 
 import os
@@ -6,10 +6,10 @@ import os
 import numpy as np
 import pytest
 
-from micromacro import formats
-from micromacro.compaction import pack
+from micromacro.io import formats
+from micromacro.generate.compaction import pack
 from micromacro.errors import InputError
-from micromacro.formats import read_any, write_any
+from micromacro.io.formats import read_any, write_any
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import micromacro as mm
-from micromacro import elastic
-from micromacro.network import links
-from micromacro.stiffness import affine_stiffness
+from micromacro.core import elastic
+from micromacro.core.network import links
+from micromacro.core.stiffness import affine_stiffness
 
 from .lattices import bcc, fcc, random_dense, simple_cubic
 
@@ -46,7 +46,7 @@ def test_simple_cubic_checkerboard_mechanism_even_cells():
     """Even SC lattice: counter-rotating checkerboard is a global zero mode of K_uu."""
     p = simple_cubic(4)
     net = links(p, 1.05)
-    from micromacro.stiffness import assemble
+    from micromacro.core.stiffness import assemble
     K = assemble(net, 1.0, 0.3).K_uu.toarray()
     phi = np.zeros((p.n, 6))
     idx = np.rint(p.positions / 2.0 - 0.15).astype(int)
@@ -248,7 +248,7 @@ def test_floppy_network_is_reported():
 
 
 def test_auto_solver_choice():
-    from micromacro.solver import choose_solver
+    from micromacro.core.solver import choose_solver
     assert choose_solver(100, 18.0) == "direct"
     assert choose_solver(10_000, 18.0) == "amg"      # R_int/R = 1.6
     assert choose_solver(10_000, 600.0) == "jacobi"  # R_int/R = 5
@@ -279,7 +279,7 @@ def test_amg_vcycle_matches_pyamg_preconditioner():
     import pyamg
     import scipy.sparse as sp
 
-    from micromacro.solver import _vcycle_operator
+    from micromacro.core.solver import _vcycle_operator
 
     A = pyamg.gallery.poisson((30, 30, 6), format="csr")
     A = (A + sp.identity(A.shape[0])).tobsr(blocksize=(6, 6))

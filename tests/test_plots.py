@@ -11,7 +11,7 @@ import pytest
 
 from micromacro.cli import main
 from micromacro.errors import InputError
-from micromacro.plots import plot_study
+from micromacro.plotting.study import plot_study
 
 KS = [0.0] + list(np.logspace(-2, 2, 5)) + [math.inf]
 N_SIZE = [50, 100, 200, 500]
@@ -110,7 +110,7 @@ def test_fig9_points(synthetic):
 
 def test_plotted_values_are_the_means(synthetic, tmp_path):
     """The drawn y values equal the means over seeds (read back from the figure)."""
-    from micromacro import plots
+    from micromacro.plotting import study as plots
 
     out, _ = synthetic
     df = pd.read_parquet(out / "results.parquet")

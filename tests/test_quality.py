@@ -1,4 +1,4 @@
-"""Tests of micromacro.quality (issue 3): isotropy and amorphousness of a jammed N = 2000
+"""Tests of micromacro.generate.quality (issue 3): isotropy and amorphousness of a jammed N = 2000
 packing, with an FCC crystal as the counter-example; contacts, rattlers, overlaps, links."""
 
 import json
@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from micromacro.compaction import pack
-from micromacro.network import links
-from micromacro.packing import Packing
-from micromacro.quality import AMORPHOUS_Q6, quality_report
+from micromacro.generate.compaction import pack
+from micromacro.core.network import links
+from micromacro.core.packing import Packing
+from micromacro.generate.quality import AMORPHOUS_Q6, quality_report
 
 
 def fcc(k: int, radius: float = 1.0, jitter: float = 0.0, seed: int = 0) -> Packing:

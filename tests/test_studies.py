@@ -12,9 +12,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from micromacro import studies
+from micromacro import provenance, studies
 from micromacro.cli import main
 from micromacro.errors import InputError, SingularNetworkError
+from micromacro import provenance
 from micromacro.studies import RESULT_COLUMNS, load_study, parse_study, run_study
 
 # A tiny study: N <= 200, 2 seeds, a 2 x 3 grid of rint_ratio x ks_kn (with both limits)
@@ -221,9 +222,9 @@ def test_keys_hash_inputs_and_code_version(monkeypatch):
     assert len(keys) == N_POINTS
     assert keys == set(studies._points(parse_study(TINY)))
     assert keys.isdisjoint(studies._points(parse_study(TINY.replace("seeds = 2", "seeds = [2, 3]"))))
-    monkeypatch.setattr(studies, "_CODE_VERSIONS", {"result": "0+other", "packing": "0+other"})
+    monkeypatch.setattr(provenance, "_CODE_VERSIONS", {"result": "0+other", "packing": "0+other"})
     assert keys.isdisjoint(studies._points(spec))
-    monkeypatch.setattr(studies, "_CODE_VERSIONS", {})
+    monkeypatch.setattr(provenance, "_CODE_VERSIONS", {})
     monkeypatch.setenv("MICROMACRO_CODE_VERSION", "pinned")
     assert studies.code_version() == f"{studies.__version__}+pinned"
 
@@ -247,7 +248,7 @@ def test_long_tasks_are_split_for_load_balance():
 # --- failures --------------------------------------------------------------
 
 def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch):
-    from micromacro import homogenization
+    from micromacro.core import homogenization
 
     real = homogenization.homogenize
 
@@ -286,7 +287,7 @@ def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch)
 
 
 def test_failing_packing_fails_its_points_only(tmp_path, monkeypatch):
-    from micromacro import compaction
+    from micromacro.generate import compaction
 
     real = compaction.pack
 
@@ -436,7 +437,7 @@ def test_bad_values(tmp_path):
 
 
 def test_rint_too_large_for_smallest_n_fails_before_any_work(tmp_path, monkeypatch):
-    from micromacro import compaction
+    from micromacro.generate import compaction
 
     def boom(*a, **k):
         raise AssertionError("no work may start")

@@ -17,16 +17,16 @@ Three lines in a notebook::
     res.E_mean, res.nu_mean, res.D
 """
 
-from ._version import __version__
-from .errors import InputError, SingularNetworkError
-from .homogenization import Homogenization, Homogenizer, homogenize
-from .network import LinkNetwork, links
-from .packing import Packing, read_packing, write_packing
+from micromacro._version import __version__
+from micromacro.errors import InputError, SingularNetworkError
+from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
+from micromacro.core.network import LinkNetwork, links
+from micromacro.core.packing import Packing, read_packing, write_packing
 
 # Stages with heavy imports (Numba, Dask, matplotlib) load on first use.
 _LAZY = {
-    "pack": ("compaction", "pack"),
-    "quality_report": ("quality", "quality_report"),
+    "pack": ("generate.compaction", "pack"),
+    "quality_report": ("generate.quality", "quality_report"),
     "load_study": ("studies", "load_study"),
     "run_study": ("studies", "run_study"),
     "calibrate": ("calibration", "calibrate"),

@@ -13,8 +13,8 @@ import importlib
 import sys
 import warnings
 
-from .._version import __version__
-from ..errors import InputError
+from micromacro._version import __version__
+from micromacro.errors import InputError
 
 #: subcommand modules, in the order shown by --help
 SUBCOMMANDS = ("homogenize", "pack", "study", "plot", "calibrate")

@@ -13,8 +13,8 @@ import math
 import time
 from pathlib import Path
 
-from ..errors import InputError
-from ..util import atomic_write
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -154,7 +154,7 @@ def summary_text(cal) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import calibration as C
+    from micromacro import calibration as C
 
     cache = False if args.no_cache else args.cache
     progress = not args.quiet

@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from ..errors import InputError
-from ..util import atomic_write
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -106,8 +106,8 @@ def _read(path: str, cell: float | None):
     """LAMMPS data and VTK files by extension (micromacro.formats); anything else is x y z r text."""
     from pathlib import Path
 
-    from ..formats import FORMATS, read_any
-    from ..packing import read_packing
+    from micromacro.io.formats import FORMATS, read_any
+    from micromacro.core.packing import read_packing
 
     if FORMATS.get(Path(path).suffix.lower(), "text") != "text":
         return read_any(path, cell=cell)
@@ -115,12 +115,12 @@ def _read(path: str, cell: float | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..homogenization import homogenize
-    from ..network import links
+    from micromacro.core.homogenization import homogenize
+    from micromacro.core.network import links
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
-    from ..homogenization import check_stiffnesses
-    from ..network import check_rint_ratio
+    from micromacro.core.homogenization import check_stiffnesses
+    from micromacro.core.network import check_rint_ratio
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
     packing = _read(args.packing, args.cell)

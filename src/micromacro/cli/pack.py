@@ -15,12 +15,12 @@ import os
 import sys
 from pathlib import Path
 
-from ..errors import InputError
-from ..util import atomic_write
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from ..compaction import PROTOCOLS
+    from micromacro.generate.compaction import PROTOCOLS
 
     p = sub.add_parser(
         "pack", help="random dense periodic packing by simulated compaction",
@@ -69,7 +69,7 @@ def quality_path(out: Path) -> Path:
 
 
 def _check_output(out: Path) -> None:
-    from ..formats import _kind
+    from micromacro.io.formats import _kind
 
     if out.is_dir():
         raise InputError(f"{out}: is a directory")
@@ -108,9 +108,9 @@ def summary_text(rep: dict, out: Path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..compaction import MAX_FRACTION, pack
-    from ..formats import write_any
-    from ..quality import GAP_TOL, quality_report
+    from micromacro.generate.compaction import MAX_FRACTION, pack
+    from micromacro.io.formats import write_any
+    from micromacro.generate.quality import GAP_TOL, quality_report
 
     n_text = str(args.n)
     try:

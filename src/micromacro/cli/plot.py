@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..plots import plot_study
+    from micromacro.plotting.study import plot_study
 
     manifest = plot_study(args.out, formats=tuple(args.format or ("png", "pdf")), error=args.error,
                           dpi=args.dpi)

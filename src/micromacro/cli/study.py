@@ -34,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-    from ..studies import load_study, run_study
+    from micromacro.errors import InputError
+    from micromacro.studies import load_study, run_study
 
     spec = load_study(args.study)
     if args.workers is not None and args.workers < 1:
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     run_study(spec, args.out, scheduler=args.scheduler, quiet=args.quiet, workers=args.workers,
               retry_failed=args.retry_failed)
     if not args.no_plots:
-        from ..plots import plot_study
+        from micromacro.plotting.study import plot_study
 
         manifest = plot_study(args.out)
         if not args.quiet:

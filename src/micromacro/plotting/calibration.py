@@ -21,8 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import InputError
-from .util import atomic_write
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
 
 __all__ = ["plot_calibration_map"]
 

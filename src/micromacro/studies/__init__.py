@@ -86,10 +86,11 @@ import pandas as pd
 from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
                       field_validator, model_validator)
 
-from ._version import __version__
-from .errors import InputError
-from .network import min_particles as _min_particles
-from .util import atomic_write, json_ready, one_blas_thread
+from micromacro._version import __version__
+from micromacro.errors import InputError
+from micromacro.core.network import min_particles as _min_particles
+from micromacro.provenance import code_version
+from micromacro.util import atomic_write, json_ready, one_blas_thread
 
 __all__ = ["StudySpec", "Sweep", "load_study", "parse_study", "run_study", "code_version",
            "build_tables", "PHI_MAX", "RESULT_COLUMNS"]
@@ -521,68 +522,6 @@ def _suggest(loc: tuple, data: dict) -> str:
 # Keys, code version, points and tasks
 # ---------------------------------------------------------------------------
 
-#: the modules whose code produces each stage's numbers (their relative imports are followed)
-_STAGE_ROOTS = {"packing": ("compaction", "packing", "_version"),
-                "result": ("compaction", "packing", "network", "homogenization", "_version")}
-
-
-def _stage_modules(stage: str) -> list[Path]:
-    """Source files of a stage: its root modules and, recursively, every module of this
-    package they import (``from . import x``, ``from .x import y``), found statically."""
-    import ast
-
-    pkg = Path(__file__).parent
-    todo, seen = list(_STAGE_ROOTS[stage]), set()
-    while todo:
-        name = todo.pop()
-        if name in seen or not (pkg / f"{name}.py").exists():
-            continue
-        seen.add(name)
-        try:
-            tree = ast.parse((pkg / f"{name}.py").read_text())
-        except SyntaxError:
-            continue
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                if node.module:
-                    todo.append(node.module.split(".")[0])
-                else:
-                    todo.extend(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("micromacro."):
-                todo.append(node.module.split(".")[1])
-    return sorted(pkg / f"{n}.py" for n in seen)
-
-
-def _source_hash(stage: str) -> str:
-    h = hashlib.sha256()
-    for p in _stage_modules(stage):
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:12]
-
-
-_CODE_VERSIONS: dict[str, str] = {}
-
-
-def code_version(stage: str = "result") -> str:
-    """``<version>+<hash of the sources of that stage>``, part of every store key.
-
-    ``"packing"``: compaction.py, packing.py and the modules they import (changing
-    the homogenization does not regenerate packings); ``"result"``: those plus
-    network.py, homogenization.py and everything they import (stiffness, solver,
-    elastic, ...), found by following the package's relative imports. Not the studies,
-    plots, CLI or calibration modules. Computed once per process. The environment variable
-    ``MICROMACRO_CODE_VERSION`` replaces the source hash (e.g. to keep a store after
-    an edit known not to change any number).
-    """
-    cv = _CODE_VERSIONS.get(stage)
-    if cv is None:
-        override = os.environ.get("MICROMACRO_CODE_VERSION")
-        tag = override or _source_hash("packing" if stage == "packing" else "result")
-        cv = _CODE_VERSIONS[stage] = f"{__version__}+{tag}"
-    return cv
-
-
 def _hash(obj: dict) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:24]
 
@@ -733,8 +672,8 @@ def packing_task(job: dict) -> str:
     path = Path(job["path"])
     if path.exists() and path.with_suffix(".json").exists():
         return str(path)
-    from . import compaction
-    from .packing import write_packing
+    from micromacro.generate import compaction
+    from micromacro.core.packing import write_packing
 
     import warnings
 
@@ -799,8 +738,8 @@ def _flatten(res, kn: float, ks: float) -> dict:
 def link_task(task: dict, packing_path: str | None = None) -> dict:
     """Build the link network of one (packing, rint_ratio) and homogenize it for every
     point of the task; store each point the moment it is done. Returns a small summary."""
-    from .network import links
-    from .packing import read_packing
+    from micromacro.core.network import links
+    from micromacro.core.packing import read_packing
 
     pj = task["packing"]
     path = Path(packing_path or pj["path"])
@@ -866,7 +805,7 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
 
 def _homogenizer(net, options: dict, positions) -> Callable:
     """homogenize(kn, ks) for one network: assembled once when the task has several points."""
-    from .homogenization import Homogenizer
+    from micromacro.core.homogenization import Homogenizer
 
     opts = dict(options)
     h = Homogenizer(net, form=opts.pop("form", "symmetric"), positions=positions)

@@ -41,7 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .stiffness import StiffnessSystem
+from micromacro.core.stiffness import StiffnessSystem
 
 __all__ = ["condense", "CondensationInfo", "PRECONDITIONERS", "AUTO_DIRECT_MAX"]
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .util import atomic_write
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
 
 __all__ = ["Packing", "read_packing", "write_packing", "validate_positions"]
 

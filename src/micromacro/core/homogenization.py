@@ -18,13 +18,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from . import elastic
-from ._version import __version__
-from .errors import InputError, SingularNetworkError
-from .network import LinkNetwork
-from .solver import condense
-from .stiffness import FORMS, StiffnessSystem, affine_stiffness, assemble
-from .util import json_ready
+from micromacro.core import elastic
+from micromacro._version import __version__
+from micromacro.errors import InputError, SingularNetworkError
+from micromacro.core.network import LinkNetwork
+from micromacro.core.solver import condense
+from micromacro.core.stiffness import FORMS, StiffnessSystem, affine_stiffness, assemble
+from micromacro.util import json_ready
 
 __all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses"]
 

@@ -54,10 +54,11 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from ._version import __version__
-from .errors import InputError
-from .network import min_particles
-from .util import json_ready, one_blas_thread
+from micromacro._version import __version__
+from micromacro.errors import InputError
+from micromacro.core.network import min_particles
+from micromacro.provenance import code_version
+from micromacro.util import json_ready, one_blas_thread
 
 __all__ = ["Calibration", "calibrate", "calibration_map", "calibration_map_from_study",
            "plot_calibration_map", "analytic_inverse", "CalibrationWarning", "DEFAULT_GRID",
@@ -96,13 +97,7 @@ def default_cache_dir() -> Path:
 
 
 def _packing_version() -> str:
-    from . import compaction
-
-    try:
-        h = hashlib.sha256(Path(compaction.__file__).read_bytes()).hexdigest()[:12]
-    except OSError:  # pragma: no cover
-        h = "unknown"
-    return f"{__version__}+{h}"
+    return code_version("packing")
 
 
 def get_packing(n: int, seed: int, cache: str | os.PathLike | bool | None = None,
@@ -112,8 +107,8 @@ def get_packing(n: int, seed: int, cache: str | os.PathLike | bool | None = None
     ``cache``: a folder, None (default folder, :func:`default_cache_dir`) or False (no
     caching). The key hashes N, seed, options and the packing code's version.
     """
-    from .compaction import pack
-    from .packing import read_packing, write_packing
+    from micromacro.generate.compaction import pack
+    from micromacro.core.packing import read_packing, write_packing
 
     opts = dict(pack_options or {})
     path = None
@@ -188,7 +183,7 @@ class _ComputedRelation(_Relation):
 
     def __init__(self, packing, rint_ratio: float, seed: int, grid: Sequence[float], rtol: float,
                  solver: str, on_eval: Callable[[], None] | None = None) -> None:
-        from .network import links
+        from micromacro.core.network import links
 
         super().__init__()
         self.net = links(packing, rint_ratio)
@@ -203,7 +198,7 @@ class _ComputedRelation(_Relation):
 
     def homogenize(self, kn: float, ks: float):
         if self._homogenizer is None:
-            from .homogenization import Homogenizer
+            from micromacro.core.homogenization import Homogenizer
 
             self._homogenizer = Homogenizer(self.net, positions=self.positions)  # assembles once
         res = self._homogenizer(kn, ks, rtol=self.rtol, solver=self.solver)
@@ -637,7 +632,7 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
     """
     t_start = time.perf_counter()
     E, nu = _check_targets(E, nu)
-    from .network import check_rint_ratio
+    from micromacro.core.network import check_rint_ratio
 
     r = check_rint_ratio(rint_ratio)
     xtol = _number("xtol", xtol)
@@ -753,8 +748,8 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
 
 def _verify(E, nu, kn, ks, r, N, seeds, cache, pack_options, rtol, solver, progress) -> dict:
     """Homogenize fresh packings with the calibrated k_N, k_S."""
-    from .homogenization import homogenize
-    from .network import links
+    from micromacro.core.homogenization import homogenize
+    from micromacro.core.network import links
 
     rows = []
     if seeds:
@@ -834,7 +829,7 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
     rs = sorted({float(x) for x in rint_ratios})
     if not rs:
         raise InputError("give at least one R_int/R")
-    from .network import check_rint_ratio
+    from micromacro.core.network import check_rint_ratio
 
     for r in rs:
         check_rint_ratio(r)
@@ -944,6 +939,6 @@ def _check_map_monotone(summary) -> None:
 
 def plot_calibration_map(df, out_prefix: str | os.PathLike, formats: Sequence[str] = ("png", "pdf")) -> list[str]:
     """Figure of a calibration map (see :mod:`micromacro.calibration_plots`); returns the files."""
-    from .calibration_plots import plot_calibration_map as _plot
+    from micromacro.plotting.calibration import plot_calibration_map as _plot
 
     return _plot(df, out_prefix, formats=formats)

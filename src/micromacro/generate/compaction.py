@@ -126,9 +126,9 @@ import numpy as np
 from numba import njit, prange
 from scipy.spatial import cKDTree
 
-from ._version import __version__
-from .errors import InputError
-from .packing import Packing
+from micromacro._version import __version__
+from micromacro.errors import InputError
+from micromacro.core.packing import Packing
 
 __all__ = ["pack", "PROTOCOLS", "MAX_FRACTION", "OVERLAP_TOLERANCE"]
 
@@ -934,7 +934,7 @@ def _save_checkpoint(path, key: dict, sysm: _System, state: dict, hi_state) -> N
     """State of the jamming search at the top of a round, written atomically (.npz)."""
     import json
 
-    from .util import atomic_write, json_ready
+    from micromacro.util import atomic_write, json_ready
 
     meta = {"key": key, "state": json_ready(state, nan_as_none=False),
             "system": {"L": sysm.L, "skin": sysm.skin, "total_steps": sysm.total_steps,

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .network import LinkNetwork
+from micromacro.core.network import LinkNetwork
 
 __all__ = ["StiffnessSystem", "assemble", "strain_map", "link_stiffness", "FORMS"]
 

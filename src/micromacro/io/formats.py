@@ -27,9 +27,9 @@ from typing import Iterator
 
 import numpy as np
 
-from .errors import InputError
-from .packing import Packing, read_packing, validate_positions, write_packing
-from .util import atomic_write
+from micromacro.errors import InputError
+from micromacro.core.packing import Packing, read_packing, validate_positions, write_packing
+from micromacro.util import atomic_write
 
 __all__ = ["read_any", "write_any", "read_lammps", "write_lammps", "read_vtp", "write_vtp",
            "read_vtu", "write_vtu", "FORMATS"]

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import InputError
+from micromacro.errors import InputError
 
 __all__ = ["plot_study", "FIG_RINT"]
 
@@ -380,7 +380,7 @@ def plot_study(out_dir: str | os.PathLike, formats=("png", "pdf"), error: str = 
             for name, r in FIG_RINT.items():
                 _fig_ks(df, study, figdir, formats, manifest, error, name, r)
             _fig9(df, study, figdir, formats, manifest, error)
-    from .util import atomic_write
+    from micromacro.util import atomic_write
 
     with atomic_write(figdir / "figures.json", "w") as fh:
         json.dump(manifest, fh, indent=1)

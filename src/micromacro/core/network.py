@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import InputError
-from .packing import Packing
+from micromacro.errors import InputError
+from micromacro.core.packing import Packing
 
 __all__ = ["LinkNetwork", "links", "check_rint_ratio", "min_particles"]
 
