@@ -43,13 +43,20 @@ print(json.dumps({"n": n, "phi": rep["packing_fraction"], "z_all": rep["coordina
 
 def run_one(n: int, seed: int) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    r = subprocess.run([sys.executable, "-c", CHILD, str(n), str(seed)], env=env,
-                       stdout=subprocess.PIPE, text=True, check=True)
+    r = subprocess.run(
+        [sys.executable, "-c", CHILD, str(n), str(seed)],
+        env=env,
+        stdout=subprocess.PIPE,
+        text=True,
+        check=True,
+    )
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--big", action="store_true", help="also N = 1e6")
     ap.add_argument("--n", type=int, nargs="+", default=None, help="explicit list of N")
     ap.add_argument("--seed", type=int, default=1)
@@ -59,8 +66,10 @@ def main() -> None:
     if 1000 not in ns:
         ns = [1000] + ns
     rows = []
-    hdr = (f"{'N':>8} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} {'Q6':>6} "
-           f"{'steps':>8} {'time s':>8} {'x1e3':>7} {'peak MiB':>9}")
+    hdr = (
+        f"{'N':>8} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} {'Q6':>6} "
+        f"{'steps':>8} {'time s':>8} {'x1e3':>7} {'peak MiB':>9}"
+    )
     print(hdr, flush=True)
     base = None
     for n in ns:
@@ -68,9 +77,12 @@ def main() -> None:
         base = row["time"] if n == 1000 else base
         row["ratio"] = row["time"] / base if base else float("nan")
         rows.append(row)
-        print(f"{n:>8} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} {100 * row['rattlers']:6.2f} "
-              f"{row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} {row['time']:8.1f} {row['ratio']:7.1f} "
-              f"{row['peak_mib']:9.0f}", flush=True)
+        print(
+            f"{n:>8} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} {100 * row['rattlers']:6.2f} "
+            f"{row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} {row['time']:8.1f} {row['ratio']:7.1f} "
+            f"{row['peak_mib']:9.0f}",
+            flush=True,
+        )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)

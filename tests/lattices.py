@@ -36,7 +36,9 @@ def bcc(cells: int, radius: float = 1.0, offset: float = 0.3) -> Packing:
     return Packing(pos, cells * a, radius)
 
 
-def random_dense(n: int, seed: int = 0, fraction: float = 0.60, radius: float = 1.0, steps: int = 300) -> Packing:
+def random_dense(
+    n: int, seed: int = 0, fraction: float = 0.60, radius: float = 1.0, steps: int = 300
+) -> Packing:
     """Random points relaxed by steepest descent on harmonic overlaps (a test helper, not a generator)."""
     rng = np.random.default_rng(seed)
     C = (4.0 * np.pi * n * radius**3 / (3.0 * fraction)) ** (1.0 / 3.0)

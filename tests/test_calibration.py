@@ -14,12 +14,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from micromacro.calibration import (CalibrationWarning, analytic_inverse, calibrate, calibration_map,
-                                    calibration_map_from_study, get_packing, plot_calibration_map)
+from micromacro.calibration import (
+    CalibrationWarning,
+    analytic_inverse,
+    calibrate,
+    calibration_map,
+    calibration_map_from_study,
+    get_packing,
+    plot_calibration_map,
+)
 from micromacro.cli import main
-from micromacro.errors import InputError
 from micromacro.core.homogenization import homogenize
 from micromacro.core.network import links
+from micromacro.errors import InputError
 
 N = 300  # R_int/R = 3 needs 4·R_int < C, i.e. N >= 270 at phi = 0.645
 #: stated tolerance of the calibrated alpha against the analytical inverse of eq. 16 at R_int/R >= 3
@@ -50,10 +57,23 @@ def _theory_study(path, rints=(1.3, 2.0), seeds=(0, 1, 2), bump=False):
                         nu += 0.2
                     E = Et = pref * (2 + 3 * a) / (4 + a)
                     units = "k_N"
-                rows.append({"N": 1000, "seed": s, "packing_fraction": 0.64, "rint_ratio": r, "ks_kn": a,
-                             "E_mean": E, "nu_mean": nu, "G_mean": np.nan, "E_theory": Et,
-                             "nu_theory": (1 - a) / (4 + a) if math.isfinite(a) else -1.0,
-                             "links_per_particle": 5.0, "status": "ok", "units": units})
+                rows.append(
+                    {
+                        "N": 1000,
+                        "seed": s,
+                        "packing_fraction": 0.64,
+                        "rint_ratio": r,
+                        "ks_kn": a,
+                        "E_mean": E,
+                        "nu_mean": nu,
+                        "G_mean": np.nan,
+                        "E_theory": Et,
+                        "nu_theory": (1 - a) / (4 + a) if math.isfinite(a) else -1.0,
+                        "links_per_particle": 5.0,
+                        "status": "ok",
+                        "units": units,
+                    }
+                )
     path.mkdir(parents=True, exist_ok=True)
     pd.DataFrame(rows).to_csv(path / "results.csv", index=False)
     return path
@@ -62,6 +82,7 @@ def _theory_study(path, rints=(1.3, 2.0), seeds=(0, 1, 2), bump=False):
 # ---------------------------------------------------------------------------
 # numerics
 # ---------------------------------------------------------------------------
+
 
 def test_round_trip_recovers_kn_ks(cache):
     kn0, ks0 = 2.0e9, 0.6e9
@@ -86,8 +107,18 @@ def test_round_trip_recovers_kn_ks(cache):
 
 def test_large_rint_agrees_with_eq16(cache):
     nu = 0.2
-    cal = calibrate(1.0, nu, 3.0, n=N, seeds=1, verify_seeds=0, grid=(0.0, 0.1, 1.0), xtol=1e-4, cache=cache,
-                    progress=False)
+    cal = calibrate(
+        1.0,
+        nu,
+        3.0,
+        n=N,
+        seeds=1,
+        verify_seeds=0,
+        grid=(0.0, 0.1, 1.0),
+        xtol=1e-4,
+        cache=cache,
+        progress=False,
+    )
     a_th = (1 - 4 * nu) / (1 + nu)
     assert cal.analytic["ks_kn"] == pytest.approx(a_th)
     assert abs(cal.ks_kn / a_th - 1) < ALPHA_RTOL_LARGE_RINT, (cal.ks_kn, a_th)
@@ -106,21 +137,26 @@ def test_small_rint_alpha_above_eq16(cache):
 
 
 def test_nu_above_reach_gives_range(cache):
-    with pytest.raises(InputError, match=r"out of reach at R_int/R = 3.*reachable range -1 < nu <= 0\.2[45]"):
+    with pytest.raises(
+        InputError, match=r"out of reach at R_int/R = 3.*reachable range -1 < nu <= 0\.2[45]"
+    ):
         calibrate(1.0, 0.3, 3.0, n=N, seeds=1, verify_seeds=0, cache=cache, progress=False)
     # above 1/4 but reachable at 1.05; eq. 16 has no solution there
     cal = calibrate(1.0, 0.27, 1.05, n=N, seeds=1, verify_seeds=0, cache=cache, progress=False)
     assert cal.analytic["kn"] is None and cal.ks_kn > 0
 
 
-@pytest.mark.parametrize("E, nu, match", [
-    (1.0, -1.0, "out of reach.*-1 < nu"),
-    (1.0, -1.5, "out of reach"),
-    (1.0, 0.5, "nu < 1/2"),
-    (0.0, 0.2, "E must be > 0"),
-    (-3e9, 0.2, "E must be > 0"),
-    (float("nan"), 0.2, "E must be a finite"),
-])
+@pytest.mark.parametrize(
+    "E, nu, match",
+    [
+        (1.0, -1.0, "out of reach.*-1 < nu"),
+        (1.0, -1.5, "out of reach"),
+        (1.0, 0.5, "nu < 1/2"),
+        (0.0, 0.2, "E must be > 0"),
+        (-3e9, 0.2, "E must be > 0"),
+        (float("nan"), 0.2, "E must be a finite"),
+    ],
+)
 def test_bad_targets(tmp_path, E, nu, match):
     with pytest.raises(InputError, match=match):
         calibrate(E, nu, 1.6, n=N, seeds=1, cache=tmp_path / "c", progress=False)
@@ -140,6 +176,7 @@ def test_bad_setup(cache):
 # study source
 # ---------------------------------------------------------------------------
 
+
 def test_from_study_interpolates(tmp_path):
     src = _theory_study(tmp_path / "study")
     cal = calibrate(30e9, 0.1, 2.0, source=src, verify_seeds=0, progress=False)
@@ -148,8 +185,10 @@ def test_from_study_interpolates(tmp_path):
     for p in cal.per_packing:
         t = 0.1 - 0.002 * p["seed"]
         assert p["ks_kn"] == pytest.approx((1 - 4 * t) / (1 + t), rel=2e-3)
-        assert p["kn"] == pytest.approx(30e9 / (2.0 * 8 * (1 + 0.01 * p["seed"]) * (2 + 3 * p["ks_kn"]) / (4 + p["ks_kn"])),
-                                        rel=2e-3)
+        assert p["kn"] == pytest.approx(
+            30e9 / (2.0 * 8 * (1 + 0.01 * p["seed"]) * (2 + 3 * p["ks_kn"]) / (4 + p["ks_kn"])),
+            rel=2e-3,
+        )
     assert cal.ks_kn_std > 0 and cal.kn_std > 0
     # the analytic answer uses the study's mean prefactor
     assert cal.analytic["prefactor"] == pytest.approx(16.0 * 1.01, rel=1e-9)
@@ -165,14 +204,35 @@ def test_from_real_study_matches_on_demand(cache, tmp_path):
         net = links(p, 1.05)
         for a in alphas:
             res = homogenize(net, kn=1.0, ks=a, positions=p.positions)
-            rows.append({"N": N, "seed": s, "packing_fraction": p.packing_fraction, "rint_ratio": 1.05,
-                         "ks_kn": a, "E_mean": res.E_mean, "nu_mean": res.nu_mean, "E_theory": res.theory["E"],
-                         "nu_theory": res.theory["nu"], "status": "ok"})
+            rows.append(
+                {
+                    "N": N,
+                    "seed": s,
+                    "packing_fraction": p.packing_fraction,
+                    "rint_ratio": 1.05,
+                    "ks_kn": a,
+                    "E_mean": res.E_mean,
+                    "nu_mean": res.nu_mean,
+                    "E_theory": res.theory["E"],
+                    "nu_theory": res.theory["nu"],
+                    "status": "ok",
+                }
+            )
     (tmp_path / "s").mkdir()
     pd.DataFrame(rows).to_csv(tmp_path / "s" / "results.csv", index=False)
     stored = calibrate(1.0, 0.2, 1.05, source=tmp_path / "s", verify_seeds=0, progress=False)
-    direct = calibrate(1.0, 0.2, 1.05, n=N, seeds=2, verify_seeds=0, grid=(0.0, 0.1, 1.0), xtol=1e-5,
-                       cache=cache, progress=False)
+    direct = calibrate(
+        1.0,
+        0.2,
+        1.05,
+        n=N,
+        seeds=2,
+        verify_seeds=0,
+        grid=(0.0, 0.1, 1.0),
+        xtol=1e-5,
+        cache=cache,
+        progress=False,
+    )
     for a, b in zip(stored.per_packing, direct.per_packing):
         assert a["seed"] == b["seed"]
         assert a["ks_kn"] == pytest.approx(b["ks_kn"], rel=0.01)
@@ -216,10 +276,13 @@ def test_analytic_inverse_matches_eq16_17():
 # map and CLI
 # ---------------------------------------------------------------------------
 
+
 def test_calibration_map_and_figure(cache, tmp_path):
-    df = calibration_map([1.05, 1.6], n=N, seeds=2, alphas=[0, 0.1, 1, 10, "inf"], cache=cache, progress=False)
+    df = calibration_map(
+        [1.05, 1.6], n=N, seeds=2, alphas=[0, 0.1, 1, 10, "inf"], cache=cache, progress=False
+    )
     assert len(df) == 10 and set(df["n_packings"]) == {2}
-    for r, g in df.groupby("rint_ratio"):
+    for _, g in df.groupby("rint_ratio"):
         g = g.sort_values("ks_kn")
         assert np.all(np.diff(g["nu_mean"]) < 0)  # monotone, as in the paper
         assert g["nu_mean"].iloc[-1] == pytest.approx(-1.0)
@@ -236,15 +299,37 @@ def test_calibration_map_and_figure(cache, tmp_path):
 
 def test_cli_json_keys(cache, tmp_path, capsys):
     out = tmp_path / "cal.json"
-    rc = main(["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "1.05", "--n", str(N), "--seeds", "2",
-               "--verify-seeds", "1", "--cache", str(cache), "--json", str(out), "--quiet"])
+    rc = main(
+        [
+            "calibrate",
+            "--E",
+            "30e9",
+            "--nu",
+            "0.2",
+            "--rint-ratio",
+            "1.05",
+            "--n",
+            str(N),
+            "--seeds",
+            "2",
+            "--verify-seeds",
+            "1",
+            "--cache",
+            str(cache),
+            "--json",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0 and capsys.readouterr().out == ""
     d = json.loads(out.read_text())
     for k in ("kn", "ks", "ks_kn", "kn_std", "ks_std"):
         assert isinstance(d[k], float) and d[k] > 0, k
     for k in ("E_mean", "E_std", "nu_mean", "nu_std"):
         assert k in d["verified"]
-    assert isinstance(d["verified"]["E_mean"], float) and d["verified"]["E_std"] is None  # one fresh packing
+    assert (
+        isinstance(d["verified"]["E_mean"], float) and d["verified"]["E_std"] is None
+    )  # one fresh packing
     # one fresh N = 300 cell: its E differs from the ensemble's by about its own anisotropy
     # (ΔE/E ≈ 4 % here), so allow 8 %; a wrong calibration is off by far more
     assert d["verified"]["per_seed"][0]["dE_E"] < 0.08
@@ -255,25 +340,82 @@ def test_cli_json_keys(cache, tmp_path, capsys):
 
 def test_cli_text_errors_and_map(tmp_path, capsys):
     src = _theory_study(tmp_path / "study")
-    rc = main(["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "2", "--from", str(src),
-               "--verify-seeds", "0"])
+    rc = main(
+        [
+            "calibrate",
+            "--E",
+            "30e9",
+            "--nu",
+            "0.2",
+            "--rint-ratio",
+            "2",
+            "--from",
+            str(src),
+            "--verify-seeds",
+            "0",
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0
-    assert "k_S/k_N = " in text and "analytic (eq. 16-17" in text and "numerical vs analytic" in text
-    rc = main(["calibrate", "--E", "30e9", "--nu", "0.3", "--rint-ratio", "5", "--from", str(src), "--quiet"])
+    assert (
+        "k_S/k_N = " in text and "analytic (eq. 16-17" in text and "numerical vs analytic" in text
+    )
+    rc = main(
+        [
+            "calibrate",
+            "--E",
+            "30e9",
+            "--nu",
+            "0.3",
+            "--rint-ratio",
+            "5",
+            "--from",
+            str(src),
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and "outside the range studied" in err and "Traceback" not in err
-    rc = main(["calibrate", "--E", "30e9", "--nu", "0.3", "--rint-ratio", "2", "--from", str(src), "--quiet"])
+    rc = main(
+        [
+            "calibrate",
+            "--E",
+            "30e9",
+            "--nu",
+            "0.3",
+            "--rint-ratio",
+            "2",
+            "--from",
+            str(src),
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err
-    assert rc == 2 and "reachable range -1 < nu <= 0.25" in err and len(err.strip().splitlines()) == 1
+    assert (
+        rc == 2 and "reachable range -1 < nu <= 0.25" in err and len(err.strip().splitlines()) == 1
+    )
     rc = main(["calibrate", "--E", "-1", "--nu", "0.2", "--rint-ratio", "2", "--quiet"])
     assert rc == 2 and "E must be > 0" in capsys.readouterr().err
     out = tmp_path / "map"
-    rc = main(["calibrate", "--map", "--rint-ratio", "1.3,2", "--from", str(src), "-o", str(out), "--quiet"])
+    rc = main(
+        [
+            "calibrate",
+            "--map",
+            "--rint-ratio",
+            "1.3,2",
+            "--from",
+            str(src),
+            "-o",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     table = pd.read_csv(out / "calibration_map.csv")
     assert set(table["rint_ratio"]) == {1.3, 2.0} and len(table) == 2 * 19
-    assert (out / "calibration_map.png").stat().st_size > 1000 and (out / "calibration_map.pdf").stat().st_size > 1000
+    assert (out / "calibration_map.png").stat().st_size > 1000 and (
+        out / "calibration_map.pdf"
+    ).stat().st_size > 1000
 
 
 def test_map_from_study_matches_rows(tmp_path):

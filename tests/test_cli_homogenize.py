@@ -28,18 +28,46 @@ def run(argv, capsys):
 
 def test_summary_and_json_schema(packfile, tmp_path, capsys):
     js = tmp_path / "sub" / "out.json"
-    code, out, err = run(["homogenize", packfile, "--rint-ratio", 1.6, "--ks-kn", 0.2, "--json", js], capsys)
+    code, out, err = run(
+        ["homogenize", packfile, "--rint-ratio", 1.6, "--ks-kn", 0.2, "--json", js], capsys
+    )
     assert code == 0, err
     assert "D_e" in out and "theory" in out and "anisotropy" in out
     d = json.loads(js.read_text())
-    for key in ("D", "E", "nu", "G", "E_mean", "nu_mean", "G_mean", "anisotropy", "isotropic", "affine",
-                "theory", "links", "input", "timings", "version"):
+    for key in (
+        "D",
+        "E",
+        "nu",
+        "G",
+        "E_mean",
+        "nu_mean",
+        "G_mean",
+        "anisotropy",
+        "isotropic",
+        "affine",
+        "theory",
+        "links",
+        "input",
+        "timings",
+        "version",
+    ):
         assert key in d
-    assert np.array(d["D"]).shape == (6, 6) and len(d["E"]) == 3 and len(d["nu"]) == 6 and len(d["G"]) == 3
+    assert (
+        np.array(d["D"]).shape == (6, 6)
+        and len(d["E"]) == 3
+        and len(d["nu"]) == 6
+        and len(d["G"]) == 3
+    )
     assert set(d["anisotropy"]) >= {"dE_E", "dnu_nu", "dG_G", "Delta_D"}
     assert set(d["isotropic"]) >= {"E", "nu", "K", "G"}
     assert set(d["affine"]) >= {"D", "E", "nu"} and set(d["theory"]) >= {"E", "nu"}
-    assert set(d["links"]) >= {"count", "per_particle", "particles_with_0", "particles_with_1", "particles_with_2"}
+    assert set(d["links"]) >= {
+        "count",
+        "per_particle",
+        "particles_with_0",
+        "particles_with_1",
+        "particles_with_2",
+    }
     assert set(d["input"]) >= {"file", "N", "C", "R", "packing_fraction", "rint_ratio", "kn", "ks"}
     assert d["version"] == mm.__version__
     # same numbers as the Python API
@@ -48,7 +76,10 @@ def test_summary_and_json_schema(packfile, tmp_path, capsys):
     assert np.allclose(d["D"], res.D, rtol=1e-12, atol=0)
     # --kn/--ks scales stiffness and leaves nu alone
     js2 = tmp_path / "o2.json"
-    code, _, _ = run(["homogenize", packfile, "--rint-ratio", 1.6, "--kn", 3e9, "--ks", 0.6e9, "--json", js2], capsys)
+    code, _, _ = run(
+        ["homogenize", packfile, "--rint-ratio", 1.6, "--kn", 3e9, "--ks", 0.6e9, "--json", js2],
+        capsys,
+    )
     d2 = json.loads(js2.read_text())
     assert code == 0 and d2["E_mean"] == pytest.approx(3e9 * d["E_mean"], rel=1e-9)
     assert d2["nu_mean"] == pytest.approx(d["nu_mean"], rel=1e-9)
@@ -57,7 +88,9 @@ def test_summary_and_json_schema(packfile, tmp_path, capsys):
 def test_kn_zero_works(packfile, tmp_path, capsys):
     js = tmp_path / "inf.json"
     for argv in (["--ks-kn", "inf"], ["--kn", 0, "--ks", 1]):
-        code, out, err = run(["homogenize", packfile, "--rint-ratio", 1.3, *argv, "--json", js], capsys)
+        code, out, err = run(
+            ["homogenize", packfile, "--rint-ratio", 1.3, *argv, "--json", js], capsys
+        )
         assert code == 0, err
         d = json.loads(js.read_text())
         assert d["nu_mean"] == pytest.approx(-1.0) and d["input"]["kn"] == 0.0
@@ -72,17 +105,20 @@ def write(tmp_path, text, name="p.txt"):
 GOOD_HEAD = "# cell 10\n"
 
 
-@pytest.mark.parametrize("body,message", [
-    ("1 1 1 1\n2 2 2\n", "expected four numbers"),
-    ("1 1 1 1\n2 2 x 1\n", "expected four numbers"),
-    ("1 1 1 1\n2 2 nan 1\n", "NaN or inf"),
-    ("1 1 1 1\n2 2 inf 1\n", "NaN or inf"),
-    ("1 1 1 0\n5 5 5 0\n", "radius"),
-    ("1 1 1 -1\n5 5 5 -1\n", "radius"),
-    ("1 1 1 1\n5 5 5 1.2\n", "only equal radii are supported"),
-    ("1 1 1 1\n1 1 1.000000000001 1\n", "closer than 1e-9"),
-    ("", "no particles"),
-])
+@pytest.mark.parametrize(
+    "body,message",
+    [
+        ("1 1 1 1\n2 2 2\n", "expected four numbers"),
+        ("1 1 1 1\n2 2 x 1\n", "expected four numbers"),
+        ("1 1 1 1\n2 2 nan 1\n", "NaN or inf"),
+        ("1 1 1 1\n2 2 inf 1\n", "NaN or inf"),
+        ("1 1 1 0\n5 5 5 0\n", "radius"),
+        ("1 1 1 -1\n5 5 5 -1\n", "radius"),
+        ("1 1 1 1\n5 5 5 1.2\n", "only equal radii are supported"),
+        ("1 1 1 1\n1 1 1.000000000001 1\n", "closer than 1e-9"),
+        ("", "no particles"),
+    ],
+)
 def test_bad_packing_files(tmp_path, capsys, body, message):
     path = write(tmp_path, GOOD_HEAD + body)
     code, out, err = run(["homogenize", path, "--rint-ratio", 1.05, "--ks-kn", 0.2], capsys)
@@ -91,7 +127,9 @@ def test_bad_packing_files(tmp_path, capsys, body, message):
 
 
 def test_missing_unreadable_and_no_cell(tmp_path, capsys):
-    code, _, err = run(["homogenize", tmp_path / "nope.txt", "--rint-ratio", 1.05, "--ks-kn", 0.2], capsys)
+    code, _, err = run(
+        ["homogenize", tmp_path / "nope.txt", "--rint-ratio", 1.05, "--ks-kn", 0.2], capsys
+    )
     assert code == 2 and "no such file" in err
     code, _, err = run(["homogenize", tmp_path, "--rint-ratio", 1.05, "--ks-kn", 0.2], capsys)
     assert code == 2 and "directory" in err
@@ -114,16 +152,19 @@ def test_cell_too_small_for_rint(tmp_path, capsys, packfile):
     assert code == 2 and "cell too small" in err and "N >=" in err
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["--rint-ratio", 0.9, "--ks-kn", 0.2], "rint_ratio"),
-    (["--rint-ratio", 1.3, "--ks-kn", -0.1], "--ks-kn"),
-    (["--rint-ratio", 1.3, "--ks-kn", "nan"], "--ks-kn"),
-    (["--rint-ratio", 1.3, "--ks-kn", "abc"], "--ks-kn"),
-    (["--rint-ratio", 1.3, "--kn", -1, "--ks", 1], "kn must be"),
-    (["--rint-ratio", 1.3, "--kn", 1, "--ks", -1], "ks must be"),
-    (["--rint-ratio", 1.3, "--kn", 0, "--ks", 0], "both zero"),
-    (["--rint-ratio", 1.3, "--kn", 1], "give --ks-kn"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--rint-ratio", 0.9, "--ks-kn", 0.2], "rint_ratio"),
+        (["--rint-ratio", 1.3, "--ks-kn", -0.1], "--ks-kn"),
+        (["--rint-ratio", 1.3, "--ks-kn", "nan"], "--ks-kn"),
+        (["--rint-ratio", 1.3, "--ks-kn", "abc"], "--ks-kn"),
+        (["--rint-ratio", 1.3, "--kn", -1, "--ks", 1], "kn must be"),
+        (["--rint-ratio", 1.3, "--kn", 1, "--ks", -1], "ks must be"),
+        (["--rint-ratio", 1.3, "--kn", 0, "--ks", 0], "both zero"),
+        (["--rint-ratio", 1.3, "--kn", 1], "give --ks-kn"),
+    ],
+)
 def test_bad_parameters(packfile, capsys, argv, message):
     code, _, err = run(["homogenize", packfile, *argv], capsys)
     assert code == 2 and message in err and "Traceback" not in err
@@ -145,8 +186,19 @@ def test_entry_point_has_version_and_no_traceback(tmp_path):
     exe = [sys.executable, "-m", "micromacro"]
     out = subprocess.run([*exe, "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and mm.__version__ in out.stdout
-    out = subprocess.run([*exe, "homogenize", str(tmp_path / "missing.txt"), "--rint-ratio", "1.3",
-                          "--ks-kn", "0.2"], capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            *exe,
+            "homogenize",
+            str(tmp_path / "missing.txt"),
+            "--rint-ratio",
+            "1.3",
+            "--ks-kn",
+            "0.2",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 2 and "Traceback" not in out.stderr and "no such file" in out.stderr
 
 
@@ -159,7 +211,10 @@ def test_reads_lammps_data(tmp_path, capsys):
     outs = []
     for name in ("p.data", "p.txt"):
         js = tmp_path / f"{name}.json"
-        code, _, err = run(["homogenize", tmp_path / name, "--rint-ratio", 1.3, "--ks-kn", 0.3, "--json", js], capsys)
+        code, _, err = run(
+            ["homogenize", tmp_path / name, "--rint-ratio", 1.3, "--ks-kn", 0.3, "--json", js],
+            capsys,
+        )
         assert code == 0, err
         outs.append(json.loads(js.read_text())["D"])
     assert np.allclose(outs[0], outs[1], rtol=1e-10, atol=1e-14)

@@ -27,8 +27,25 @@ def test_pack_writes_packing_and_quality(tmp_path, capsys):
 
 def test_pack_fraction_radius_lammps_quiet(tmp_path, capsys):
     out = tmp_path / "loose.data"
-    assert main(["pack", "--n", "200", "--seed", "2", "--radius", "0.5", "--fraction", "0.6",
-                 "-o", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "pack",
+                "--n",
+                "200",
+                "--seed",
+                "2",
+                "--radius",
+                "0.5",
+                "--fraction",
+                "0.6",
+                "-o",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert capsys.readouterr().out == ""
     p = read_any(out)
     assert p.radius == 0.5 and abs(p.packing_fraction - 0.60) < 1e-9
@@ -38,25 +55,33 @@ def test_pack_fraction_radius_lammps_quiet(tmp_path, capsys):
 
 def test_same_seed_same_file(tmp_path):
     for name in ("a.txt", "b.txt"):
-        assert main(["pack", "--n", "50", "--seed", "9", "-o", str(tmp_path / name), "--quiet"]) == 0
-    strip = lambda t: [l for l in t.splitlines() if not l.startswith("# time_")]
+        assert (
+            main(["pack", "--n", "50", "--seed", "9", "-o", str(tmp_path / name), "--quiet"]) == 0
+        )
+
+    def strip(text):
+        return [line for line in text.splitlines() if not line.startswith("# time_")]
+
     assert strip((tmp_path / "a.txt").read_text()) == strip((tmp_path / "b.txt").read_text())
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--n", "1"], "--n must be an integer >= 2"),
-    (["--n", "-5"], "--n must be an integer >= 2"),
-    (["--n", "2.5"], "--n must be an integer >= 2"),
-    (["--n", "many"], "--n must be an integer >= 2"),
-    (["--n", "20", "--radius", "0"], "--radius must be > 0"),
-    (["--n", "20", "--radius", "-1"], "--radius must be > 0"),
-    (["--n", "20", "--radius", "abc"], "--radius must be a number"),
-    (["--n", "20", "--fraction", "0"], "--fraction must be in (0"),
-    (["--n", "20", "--fraction", "0.75"], "Kepler"),
-    (["--n", "20", "--fraction", "0.70"], "above what protocol 'jam' reaches"),
-    (["--n", "20", "--option", "phi_start"], "KEY=VALUE"),
-    (["--n", "20", "--option", "nonsense=1"], "unknown option"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--n", "1"], "--n must be an integer >= 2"),
+        (["--n", "-5"], "--n must be an integer >= 2"),
+        (["--n", "2.5"], "--n must be an integer >= 2"),
+        (["--n", "many"], "--n must be an integer >= 2"),
+        (["--n", "20", "--radius", "0"], "--radius must be > 0"),
+        (["--n", "20", "--radius", "-1"], "--radius must be > 0"),
+        (["--n", "20", "--radius", "abc"], "--radius must be a number"),
+        (["--n", "20", "--fraction", "0"], "--fraction must be in (0"),
+        (["--n", "20", "--fraction", "0.75"], "Kepler"),
+        (["--n", "20", "--fraction", "0.70"], "above what protocol 'jam' reaches"),
+        (["--n", "20", "--option", "phi_start"], "KEY=VALUE"),
+        (["--n", "20", "--option", "nonsense=1"], "unknown option"),
+    ],
+)
 def test_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "x.txt"
     assert main(["pack", *args, "-o", str(out)]) == 2
@@ -66,11 +91,14 @@ def test_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
-@pytest.mark.parametrize("target, message", [
-    ("missing/p.txt", "cannot write"),
-    ("p.unknown", "unknown packing format"),
-    (".", "is a directory"),
-])
+@pytest.mark.parametrize(
+    "target, message",
+    [
+        ("missing/p.txt", "cannot write"),
+        ("p.unknown", "unknown packing format"),
+        (".", "is a directory"),
+    ],
+)
 def test_unwritable_output_leaves_nothing(tmp_path, capsys, target, message):
     assert main(["pack", "--n", "20", "-o", str(tmp_path / target)]) == 2
     assert message in capsys.readouterr().err
@@ -94,22 +122,52 @@ def test_read_only_directory(tmp_path, capsys):
 
 
 def test_cli_subprocess_no_traceback(tmp_path):
-    r = subprocess.run([sys.executable, "-c", "import sys; from micromacro.cli import main; sys.exit(main())", "pack", "--n", "0", "-o", str(tmp_path / "p.txt")],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from micromacro.cli import main; sys.exit(main())",
+            "pack",
+            "--n",
+            "0",
+            "-o",
+            str(tmp_path / "p.txt"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
 
 
 def test_pack_checkpoint_is_removed_after_success_and_bad_directory_is_an_error(tmp_path, capsys):
     out = tmp_path / "pack.txt"
     ck = tmp_path / "state.npz"
-    assert main(["pack", "--n", "400", "--seed", "3", "-o", str(out), "--checkpoint", str(ck),
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "pack",
+                "--n",
+                "400",
+                "--seed",
+                "3",
+                "-o",
+                str(out),
+                "--checkpoint",
+                str(ck),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert out.exists() and not ck.exists()
     plain = tmp_path / "plain.txt"
     assert main(["pack", "--n", "400", "--seed", "3", "-o", str(plain), "--quiet"]) == 0
     strip = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith("#")]  # noqa: E731
     assert strip(out) == strip(plain)  # checkpointing does not change the packing
     capsys.readouterr()
-    assert main(["pack", "--n", "400", "-o", str(out), "--checkpoint", str(tmp_path / "no" / "s.npz")]) == 2
+    assert (
+        main(["pack", "--n", "400", "-o", str(out), "--checkpoint", str(tmp_path / "no" / "s.npz")])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "does not exist" in err and len(err.strip().splitlines()) == 1

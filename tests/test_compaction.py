@@ -8,8 +8,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from micromacro import __version__
-from micromacro.generate.compaction import OVERLAP_TOLERANCE, pack
 from micromacro.errors import InputError
+from micromacro.generate.compaction import OVERLAP_TOLERANCE, pack
 from micromacro.generate.quality import quality_report
 
 PHI_BAND = (0.63, 0.645)
@@ -92,27 +92,30 @@ def test_small_n_fraction_mode():
     assert min_distance(p) >= 2.0
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(n=1), "N must be"),
-    (dict(n=0), "N must be"),
-    (dict(n=2.5), "N must be"),
-    (dict(n="100"), "N must be"),
-    (dict(n=10, radius=0.0), "radius"),
-    (dict(n=10, radius=-1.0), "radius"),
-    (dict(n=10, radius=float("nan")), "radius"),
-    (dict(n=10, fraction=0.0), "fraction"),
-    (dict(n=10, fraction=-0.1), "fraction"),
-    (dict(n=10, fraction=0.75), "Kepler"),
-    (dict(n=10, fraction=0.70), "reaches"),
-    (dict(n=10, protocol="nope"), "protocol"),
-    (dict(n=10, seed=-1), "seed"),
-    (dict(n=10, seed=1.5), "seed"),
-    (dict(n=10, bogus=1), "unknown option"),
-    (dict(n=10, ftol_share=-0.1), "ftol_share"),
-    (dict(n=10, ftol_share=1.0), "ftol_share"),
-    (dict(n=10, threads=0), "threads"),
-    (dict(n=10, threads=1.5), "threads"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(n=1), "N must be"),
+        (dict(n=0), "N must be"),
+        (dict(n=2.5), "N must be"),
+        (dict(n="100"), "N must be"),
+        (dict(n=10, radius=0.0), "radius"),
+        (dict(n=10, radius=-1.0), "radius"),
+        (dict(n=10, radius=float("nan")), "radius"),
+        (dict(n=10, fraction=0.0), "fraction"),
+        (dict(n=10, fraction=-0.1), "fraction"),
+        (dict(n=10, fraction=0.75), "Kepler"),
+        (dict(n=10, fraction=0.70), "reaches"),
+        (dict(n=10, protocol="nope"), "protocol"),
+        (dict(n=10, seed=-1), "seed"),
+        (dict(n=10, seed=1.5), "seed"),
+        (dict(n=10, bogus=1), "unknown option"),
+        (dict(n=10, ftol_share=-0.1), "ftol_share"),
+        (dict(n=10, ftol_share=1.0), "ftol_share"),
+        (dict(n=10, threads=0), "threads"),
+        (dict(n=10, threads=1.5), "threads"),
+    ],
+)
 def test_bad_input(kwargs, match):
     with pytest.raises(InputError, match=match):
         pack(**kwargs)
@@ -134,7 +137,9 @@ def test_progress_bar_does_not_change_the_result(capsys):
     assert np.array_equal(a.positions, b.positions) and a.cell == b.cell
 
 
-@pytest.mark.parametrize("n, phi, cutoff", [(3000, 0.64, 2.15), (400, 0.70, 2.3), (60, 0.60, 2.3), (30, 0.60, 2.3)])
+@pytest.mark.parametrize(
+    "n, phi, cutoff", [(3000, 0.64, 2.15), (400, 0.70, 2.3), (60, 0.60, 2.3), (30, 0.60, 2.3)]
+)
 def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
     from micromacro.generate.compaction import _pairs
 
@@ -161,7 +166,11 @@ def test_sort_pairs_is_a_stable_permutation():
     sh = rng.integers(-1, 2, (400, 3)).astype(np.int8)
     qi, qj, qs = _sort_pairs(50, pi, pj, sh)
     order = np.argsort(pi, kind="stable")
-    assert np.array_equal(qi, pi[order]) and np.array_equal(qj, pj[order]) and np.array_equal(qs, sh[order])
+    assert (
+        np.array_equal(qi, pi[order])
+        and np.array_equal(qj, pj[order])
+        and np.array_equal(qs, sh[order])
+    )
 
 
 def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
@@ -198,7 +207,9 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
     pack(800, seed=6)
     assert resumed_calls == counted["n"] - 3  # the three finished minimisations were not redone
     assert np.array_equal(resumed.positions, ref.positions) and resumed.cell == ref.cell
-    assert resumed.meta["steps"] == ref.meta["steps"] and resumed.meta["rounds"] == ref.meta["rounds"]
+    assert (
+        resumed.meta["steps"] == ref.meta["steps"] and resumed.meta["rounds"] == ref.meta["rounds"]
+    )
     # the time of the interrupted process (up to its last checkpoint) is counted in the total
     assert resumed.meta["time_total_s"] > resumed.meta["time_s"]
     assert ref.meta["time_total_s"] == ref.meta["time_s"]
@@ -222,8 +233,25 @@ def test_verlet_list_stays_exact_during_fire():
     for _ in range(40):
         st = np.array([0.05, comp.FIRE[0], 0.0, 0.0] + list(comp.FIRE))
         pi, pj, sh = sysm.pairs
-        status = comp._fire(sysm.x, sysm.v, sysm.F, sysm.ref, sysm.L, 2.0, pi, pj, sh, *sysm.plan,
-                            0.5 * sysm.skin, 0.0, 0.0, 0, 25, st, 0.5)
+        status = comp._fire(
+            sysm.x,
+            sysm.v,
+            sysm.F,
+            sysm.ref,
+            sysm.L,
+            2.0,
+            pi,
+            pj,
+            sh,
+            *sysm.plan,
+            0.5 * sysm.skin,
+            0.0,
+            0.0,
+            0,
+            25,
+            st,
+            0.5,
+        )
         # the list expires exactly when the two largest displacements reach the skin
         moved = comp._displacement_bound(sysm.x, sysm.ref, comp.NCHUNK)
         assert (moved > sysm.skin) if status == 1 else (moved <= sysm.skin)
@@ -254,7 +282,7 @@ def test_rms_stop_of_the_first_minimisation():
     strict = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
     loose_sys = comp._System(x0.copy(), L, skin=0.3)
     loose = loose_sys.minimize(2.0, ftol, 10**6, rtol=rtol)
-    rms = float(np.sqrt((loose_sys.F ** 2).sum(1).mean()))
+    rms = float(np.sqrt((loose_sys.F**2).sum(1).mean()))
     assert strict["converged"] and loose["converged"]
     assert rms < rtol < loose["residual"]  # stopped by the rms criterion
     assert loose["steps"] < strict["steps"]
@@ -276,13 +304,15 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     strict = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
     share_sys = comp._System(x0.copy(), L, skin=0.3)
     share = share_sys.minimize(2.0, ftol, 10**6, nover=nover)
-    f = np.sqrt((share_sys.F ** 2).sum(1))
+    f = np.sqrt((share_sys.F**2).sum(1))
     assert strict["converged"] and share["converged"]
     assert strict["residual"] < ftol
     assert 0 < (f >= ftol).sum() <= nover
     assert f.max() < comp.FTOL_CAP * ftol
     assert share["steps"] < strict["steps"]
-    early = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, share["steps"] - 1, nover=nover)
+    early = comp._System(x0.copy(), L, skin=0.3).minimize(
+        2.0, ftol, share["steps"] - 1, nover=nover
+    )
     assert not early["converged"]
 
 
@@ -360,7 +390,9 @@ def test_owner_computes_forces_equal_the_serial_forces(shuffle):
     share = cs[-1] / len(pi)
     assert (share > 0.3) if shuffle else (0 < share < 0.1)
     F = np.full_like(x, np.nan)
-    comp._forces_owned(x, L, 2.0, pi, pj, sh, F, pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3)))
+    comp._forces_owned(
+        x, L, 2.0, pi, pj, sh, F, pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3))
+    )
     F_ref = np.empty_like(x)
     comp._forces(x, L, 2.0, pi, pj, sh, F_ref)
     assert np.abs(F_ref).max() > 0.1  # overlapping start: forces are not trivially zero
@@ -371,9 +403,9 @@ def test_adapted_skin_follows_the_motion():
     import micromacro.generate.compaction as comp
 
     base = 0.15
-    assert comp._adapted_skin(base, 10_000, base) == base           # slow: the base skin
-    assert comp._adapted_skin(base, 1, base) == comp.SKIN_MAX       # fast: capped
-    s = comp._adapted_skin(0.4, 40, base)                           # in between: √(c·u)
+    assert comp._adapted_skin(base, 10_000, base) == base  # slow: the base skin
+    assert comp._adapted_skin(base, 1, base) == comp.SKIN_MAX  # fast: capped
+    s = comp._adapted_skin(0.4, 40, base)  # in between: √(c·u)
     assert s == pytest.approx(math.sqrt(comp.SKIN_COST * 0.4 / 40))
     assert base < s < comp.SKIN_MAX
 

@@ -6,9 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from micromacro.io import formats
-from micromacro.generate.compaction import pack
 from micromacro.errors import InputError
+from micromacro.generate.compaction import pack
 from micromacro.io.formats import read_any, write_any
 
 
@@ -17,9 +16,19 @@ def packing():
     return pack(80, seed=5, radius=0.75)
 
 
-EXTS = [".txt", ".dat", ".data", ".lmp", ".vtu",
-        pytest.param(".vtp", marks=pytest.mark.skipif(
-            __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"))]
+EXTS = [
+    ".txt",
+    ".dat",
+    ".data",
+    ".lmp",
+    ".vtu",
+    pytest.param(
+        ".vtp",
+        marks=pytest.mark.skipif(
+            __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
+        ),
+    ),
+]
 
 
 @pytest.mark.parametrize("ext", EXTS)
@@ -36,7 +45,11 @@ def test_text_header_keeps_provenance(packing, tmp_path):
     path = tmp_path / "p.txt"
     write_any(packing, path)
     meta = read_any(path).meta
-    assert meta["seed"] == "5" and meta["protocol"] == "jam" and meta["version"] == packing.meta["version"]
+    assert (
+        meta["seed"] == "5"
+        and meta["protocol"] == "jam"
+        and meta["version"] == packing.meta["version"]
+    )
     assert '"phi_start": 0.7' in meta["options"]
 
 
@@ -104,8 +117,14 @@ def test_vtu_without_cell_needs_cell(packing, tmp_path):
     import meshio
 
     path = tmp_path / "plain.vtu"
-    meshio.write(path, meshio.Mesh(packing.positions, [("vertex", np.arange(packing.n)[:, None])],
-                                   point_data={"radius": np.full(packing.n, packing.radius)}))
+    meshio.write(
+        path,
+        meshio.Mesh(
+            packing.positions,
+            [("vertex", np.arange(packing.n)[:, None])],
+            point_data={"radius": np.full(packing.n, packing.radius)},
+        ),
+    )
     with pytest.raises(InputError, match="cell"):
         read_any(path)
     assert read_any(path, cell=packing.cell).n == packing.n
@@ -130,6 +149,7 @@ def test_failed_write_leaves_nothing(packing, tmp_path, monkeypatch, ext):
 
     monkeypatch.setattr(np, "savetxt", boom)
     import meshio
+
     monkeypatch.setattr(meshio, "write", boom)
     with pytest.raises((InputError, OSError)):
         write_any(packing, path)

@@ -47,6 +47,7 @@ def test_simple_cubic_checkerboard_mechanism_even_cells():
     p = simple_cubic(4)
     net = links(p, 1.05)
     from micromacro.core.stiffness import assemble
+
     K = assemble(net, 1.0, 0.3).K_uu.toarray()
     phi = np.zeros((p.n, 6))
     idx = np.rint(p.positions / 2.0 - 0.15).astype(int)
@@ -192,7 +193,11 @@ def test_affine_voigt_matches_tensor_form_of_eq11(dense300):
     for n, L in zip(net.normal, net.length):
         N = np.outer(n, n)
         T = np.einsum("i,ijkl->jkl", n, IS) - np.einsum("i,j,k->ijk", n, n, n)
-        C += net.area * L * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
+        C += (
+            net.area
+            * L
+            * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
+        )
     C /= net.volume
     pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
     Dt = np.array([[C[i, j, k, l] for (k, l) in pairs] for (i, j) in pairs])
@@ -249,8 +254,9 @@ def test_floppy_network_is_reported():
 
 def test_auto_solver_choice():
     from micromacro.core.solver import choose_solver
+
     assert choose_solver(100, 18.0) == "direct"
-    assert choose_solver(10_000, 18.0) == "amg"      # R_int/R = 1.6
+    assert choose_solver(10_000, 18.0) == "amg"  # R_int/R = 1.6
     assert choose_solver(10_000, 600.0) == "jacobi"  # R_int/R = 5
 
 
@@ -284,9 +290,13 @@ def test_amg_vcycle_matches_pyamg_preconditioner():
     A = pyamg.gallery.poisson((30, 30, 6), format="csr")
     A = (A + sp.identity(A.shape[0])).tobsr(blocksize=(6, 6))
     ml = pyamg.smoothed_aggregation_solver(
-        A, symmetry="symmetric", max_coarse=120, improve_candidates=None,
+        A,
+        symmetry="symmetric",
+        max_coarse=120,
+        improve_candidates=None,
         presmoother=("block_gauss_seidel", {"sweep": "forward"}),
-        postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
+        postsmoother=("block_gauss_seidel", {"sweep": "backward"}),
+    )
     assert len(ml.levels) > 1
     b = np.random.default_rng(1).random((A.shape[0], 2))
     ours = _vcycle_operator(ml) @ b

@@ -39,13 +39,17 @@ def literal_energy_factory(p: mm.Packing, rint: float, kn: float, ks: float):
         u = dofs[:, : 6 * p.n].reshape(len(dofs), p.n, 6)
         Ex, Ey, Ez, Eyz, Ezx, Exy = (dofs[:, 6 * p.n + c][:, None] for c in range(6))
         kx, ky, kz = K[:, 0], K[:, 1], K[:, 2]
-        jump = np.stack([Ex * kx + Exy * ky, Ey * ky + Eyz * kz, Ez * kz + Ezx * kx], axis=-1)  # eq. (20)
+        jump = np.stack(
+            [Ex * kx + Exy * ky, Ey * ky + Eyz * kz, Ez * kz + Ezx * kx], axis=-1
+        )  # eq. (20)
         uj = u[:, J, :3] + jump
-        c_i, c_j = d / 2, -d / 2           # contact point relative to i and to the image of j
+        c_i, c_j = d / 2, -d / 2  # contact point relative to i and to the image of j
         delta = (uj + np.cross(u[:, J, 3:], c_j)) - (u[:, I, :3] + np.cross(u[:, I, 3:], c_i))
         dn = np.einsum("bmk,mk->bm", delta, n)
         ds = delta - dn[..., None] * n
-        return (0.5 * A * kn / L * dn**2 + 0.5 * A * ks / L * np.einsum("bmk,bmk->bm", ds, ds)).sum(axis=1)
+        return (0.5 * A * kn / L * dn**2 + 0.5 * A * ks / L * np.einsum("bmk,bmk->bm", ds, ds)).sum(
+            axis=1
+        )
 
     return energy, len(pairs)
 

@@ -23,12 +23,30 @@ def _row(n, seed, r, a, sweeps, rng):
     pref = {1.05: 0.6, 1.3: 1.0, 1.6: 1.6, 5.0: 40.0}[r] * (1 + 0.01 * rng.standard_normal())
     nu_t = -1.0 if a == math.inf else (1 - a) / (4 + a)
     E_t = 0.0 if a == math.inf else pref * (2 + 3 * a) / (4 + a)
-    return {"N": n, "seed": seed, "packing_fraction": 0.64 - 1 / n + 0.002 * rng.standard_normal(),
-            "rint_ratio": r, "ks_kn": a, "kn": kn, "ks": ks, "E_mean": 0.95 * E_t, "nu_mean": nu_t + 0.02,
-            "G_mean": 0.4 * E_t, "dE_E": 1 / math.sqrt(n) * (1 + 0.1 * rng.random()),
-            "dnu_nu": 2 / math.sqrt(n), "dG_G": 1.5 / math.sqrt(n), "Delta_D": 0.5 / math.sqrt(n),
-            "E_theory": E_t, "nu_theory": nu_t, "theory_prefactor": pref, "links_per_particle": 8.0,
-            "packing_key": f"p{n}-{seed}", "sweeps": sweeps, "status": "ok", "error": ""}
+    return {
+        "N": n,
+        "seed": seed,
+        "packing_fraction": 0.64 - 1 / n + 0.002 * rng.standard_normal(),
+        "rint_ratio": r,
+        "ks_kn": a,
+        "kn": kn,
+        "ks": ks,
+        "E_mean": 0.95 * E_t,
+        "nu_mean": nu_t + 0.02,
+        "G_mean": 0.4 * E_t,
+        "dE_E": 1 / math.sqrt(n) * (1 + 0.1 * rng.random()),
+        "dnu_nu": 2 / math.sqrt(n),
+        "dG_G": 1.5 / math.sqrt(n),
+        "Delta_D": 0.5 / math.sqrt(n),
+        "E_theory": E_t,
+        "nu_theory": nu_t,
+        "theory_prefactor": pref,
+        "links_per_particle": 8.0,
+        "packing_key": f"p{n}-{seed}",
+        "sweeps": sweeps,
+        "status": "ok",
+        "error": "",
+    }
 
 
 @pytest.fixture(scope="module")
@@ -47,13 +65,22 @@ def synthetic(tmp_path_factory):
             for a in KS:
                 rows.append(_row(n, s, r, a, "ks", rng))
     df = pd.DataFrame(rows)
-    bad = df.index[(df["sweeps"] == "ks") & (df["rint_ratio"] == 1.3) & np.isclose(df["ks_kn"], 1.0)]
-    df.loc[bad, ["status", "error"]] = ["failed", "SingularNetworkError: test"]  # 3 seeds of one point
+    bad = df.index[
+        (df["sweeps"] == "ks") & (df["rint_ratio"] == 1.3) & np.isclose(df["ks_kn"], 1.0)
+    ]
+    df.loc[bad, ["status", "error"]] = [
+        "failed",
+        "SingularNetworkError: test",
+    ]  # 3 seeds of one point
     df.loc[bad, ["E_mean", "nu_mean"]] = np.nan
     df.to_parquet(out / "results.parquet")
-    study = {"name": "synthetic", "sweeps": [
-        {"name": "size", "figures": ["fig2", "fig3"]},
-        {"name": "ks", "figures": ["fig5", "fig6", "fig7", "fig8", "fig9"]}]}
+    study = {
+        "name": "synthetic",
+        "sweeps": [
+            {"name": "size", "figures": ["fig2", "fig3"]},
+            {"name": "ks", "figures": ["fig5", "fig6", "fig7", "fig8", "fig9"]},
+        ],
+    }
     (out / "study.json").write_text(json.dumps(study))
     manifest = plot_study(out, dpi=100)
     return out, manifest
@@ -88,8 +115,9 @@ def test_fig3_points(synthetic):
     assert series == {"$R_{int}/R = 1.05$": len(N_SIZE), "$R_{int}/R = 1.6$": len(N_SIZE)}
 
 
-@pytest.mark.parametrize("name,n,failed", [("fig5", 1000, 0), ("fig6", 1000, 1), ("fig7", 1000, 0),
-                                           ("fig8", 1500, 0)])
+@pytest.mark.parametrize(
+    "name,n,failed", [("fig5", 1000, 0), ("fig6", 1000, 1), ("fig7", 1000, 0), ("fig8", 1500, 0)]
+)
 def test_figs_5_to_8_points(synthetic, name, n, failed):
     panels = synthetic[1][name]["panels"]
     E, nu = panels["$E/k_N$"], panels[r"Poisson ratio $\nu$"]
@@ -126,7 +154,7 @@ def test_plotted_values_are_the_means(synthetic, tmp_path):
         plots.plot_study(out, formats=("png",), dpi=50)
     finally:
         plots._save = orig
-    (lab, c), = [(l, c) for l, c in captured["fig7"] if l == "$E/k_N$"]
+    ((lab, c),) = [(l, c) for l, c in captured["fig7"] if l == "$E/k_N$"]
     y = np.asarray(c.lines[0].get_ydata(), float)
     sub = df[(df["rint_ratio"] == 1.6) & (df["sweeps"] == "ks") & (df["ks_kn"] < math.inf)]
     expect = sub.groupby("ks_kn")["E_mean"].mean().to_numpy()

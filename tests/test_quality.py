@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from micromacro.generate.compaction import pack
 from micromacro.core.network import links
 from micromacro.core.packing import Packing
+from micromacro.generate.compaction import pack
 from micromacro.generate.quality import AMORPHOUS_Q6, quality_report
 
 

@@ -15,7 +15,6 @@ import pytest
 from micromacro import provenance, studies
 from micromacro.cli import main
 from micromacro.errors import InputError, SingularNetworkError
-from micromacro import provenance
 from micromacro.studies import RESULT_COLUMNS, load_study, parse_study, run_study
 
 # A tiny study: N <= 200, 2 seeds, a 2 x 3 grid of rint_ratio x ks_kn (with both limits)
@@ -56,8 +55,9 @@ def client():
 
     for k, v in studies._WORKER_ENV.items():
         os.environ.setdefault(k, v)
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           silence_logs=50)
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50
+    )
     c = Client(cluster)
     yield c
     c.close()
@@ -75,6 +75,7 @@ def full_sync(tmp_path_factory):
 
 # --- engines ---------------------------------------------------------------
 
+
 def test_tiny_study_runs_and_is_complete(full_sync):
     out, df = full_sync
     run = df.attrs["run"]
@@ -84,7 +85,11 @@ def test_tiny_study_runs_and_is_complete(full_sync):
     assert len(df) == N_POINTS
     # the limits: k_S/k_N = inf is k_N = 0 (nu = -1, E in units of k_S); 0 is k_S = 0
     inf = df[df["ks_kn"] == math.inf]
-    assert np.allclose(inf["nu_mean"], -1.0, atol=1e-6) and (inf["kn"] == 0).all() and (inf["units"] == "k_S").all()
+    assert (
+        np.allclose(inf["nu_mean"], -1.0, atol=1e-6)
+        and (inf["kn"] == 0).all()
+        and (inf["units"] == "k_S").all()
+    )
     zero = df[df["ks_kn"] == 0]
     assert (zero["ks"] == 0).all() and (zero["kn"] == 1).all()
     # numbers are the real ones: theory of eq. 16 at k_S = 0 is exactly 1/4
@@ -103,8 +108,11 @@ def test_local_cluster_gives_identical_numbers(full_sync, client, tmp_path):
     # the packings themselves are bit-identical (generated in other processes)
     for p in (out_sync / "store" / "packings").glob("*.txt"):
         body = [ln for ln in p.read_text().splitlines() if not ln.startswith("#")]
-        other = [ln for ln in (tmp_path / "store" / "packings" / p.name).read_text().splitlines()
-                 if not ln.startswith("#")]
+        other = [
+            ln
+            for ln in (tmp_path / "store" / "packings" / p.name).read_text().splitlines()
+            if not ln.startswith("#")
+        ]
         assert body == other and len(body) in (60, 120)
 
 
@@ -130,6 +138,7 @@ def test_workers_run_single_threaded_blas(client):
 
 # --- resume ----------------------------------------------------------------
 
+
 def _mtimes(out: Path) -> dict:
     return {p.name: p.stat().st_mtime_ns for p in (out / "store" / "results").glob("*.json")}
 
@@ -143,7 +152,9 @@ def test_resume_runs_exactly_the_missing_tasks(full_sync, tmp_path):
     stored = _mtimes(tmp_path)
     assert len(stored) == k * 3  # 3 ks_kn values per (packing, rint_ratio) task
     assert run1["missing"] == N_POINTS - k * 3
-    assert len(pd.read_csv(tmp_path / "results.csv")) == k * 3  # partial table, nothing half-written
+    assert (
+        len(pd.read_csv(tmp_path / "results.csv")) == k * 3
+    )  # partial table, nothing half-written
 
     df2 = run_study(spec, tmp_path, scheduler="synchronous", quiet=True)
     run2 = df2.attrs["run"]
@@ -184,8 +195,19 @@ def test_sigkill_and_resume(full_sync, tmp_path):
 
     path = write(tmp_path, TINY)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "micromacro", "study", str(path), "-o", str(out),
-           "--scheduler", "synchronous", "--quiet", "--no-plots"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "micromacro",
+        "study",
+        str(path),
+        "-o",
+        str(out),
+        "--scheduler",
+        "synchronous",
+        "--quiet",
+        "--no-plots",
+    ]
     proc = subprocess.Popen(cmd)
     results = out / "store" / "results"
     deadline = time.time() + 60
@@ -221,7 +243,9 @@ def test_keys_hash_inputs_and_code_version(monkeypatch):
     keys = set(studies._points(spec))
     assert len(keys) == N_POINTS
     assert keys == set(studies._points(parse_study(TINY)))
-    assert keys.isdisjoint(studies._points(parse_study(TINY.replace("seeds = 2", "seeds = [2, 3]"))))
+    assert keys.isdisjoint(
+        studies._points(parse_study(TINY.replace("seeds = 2", "seeds = [2, 3]")))
+    )
     monkeypatch.setattr(provenance, "_CODE_VERSIONS", {"result": "0+other", "packing": "0+other"})
     assert keys.isdisjoint(studies._points(spec))
     monkeypatch.setattr(provenance, "_CODE_VERSIONS", {})
@@ -230,9 +254,12 @@ def test_keys_hash_inputs_and_code_version(monkeypatch):
 
 
 def test_long_tasks_are_split_for_load_balance():
-    spec = parse_study(GOOD_SWEEP.replace("N = [100]", "N = [1300]").replace("[1.6]", "[1.05, 5.0]")
-                       .replace("ks_kn = [0.2]", "ks_kn = { start = 0.01, stop = 100, num = 15 }")
-                       + "seeds = 5\n")
+    spec = parse_study(
+        GOOD_SWEEP.replace("N = [100]", "N = [1300]")
+        .replace("[1.6]", "[1.05, 5.0]")
+        .replace("ks_kn = [0.2]", "ks_kn = { start = 0.01, stop = 100, num = 15 }")
+        + "seeds = 5\n"
+    )
     tasks = studies._tasks(studies._points(spec).values())
     assert len(tasks) == 10
     balanced = studies._balance(tasks, 2)
@@ -246,6 +273,7 @@ def test_long_tasks_are_split_for_load_balance():
 
 
 # --- failures --------------------------------------------------------------
+
 
 def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch):
     from micromacro.core import homogenization
@@ -272,7 +300,9 @@ def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch)
     fails = pd.read_csv(tmp_path / "failures.csv")
     assert len(fails) == 6 and "error" in fails
     summ = pd.read_csv(tmp_path / "summary.csv")
-    row = summ[(summ["N"] == 60) & np.isclose(summ["rint_ratio"], 1.05) & np.isclose(summ["ks_kn"], 0.5)]
+    row = summ[
+        (summ["N"] == 60) & np.isclose(summ["rint_ratio"], 1.05) & np.isclose(summ["ks_kn"], 0.5)
+    ]
     assert int(row["n_failed"].iloc[0]) == 2 and int(row["n_seeds"].iloc[0]) == 0
     assert df.attrs["run"]["points_failed"] == 6
 
@@ -282,7 +312,9 @@ def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch)
     assert df2.attrs["run"]["points_run"] == 2
     assert (df2["status"] != "ok").sum() == 4
     # --retry-failed recomputes the recorded failures too
-    df3 = run_study(parse_study(TINY), tmp_path, scheduler="synchronous", quiet=True, retry_failed=True)
+    df3 = run_study(
+        parse_study(TINY), tmp_path, scheduler="synchronous", quiet=True, retry_failed=True
+    )
     assert df3.attrs["run"]["points_run"] == 4 and (df3["status"] == "ok").all()
 
 
@@ -306,18 +338,51 @@ def test_failing_packing_fails_its_points_only(tmp_path, monkeypatch):
 
 # --- tables ----------------------------------------------------------------
 
+
 def test_table_schema(full_sync):
     out, df = full_sync
     csv = pd.read_csv(out / "results.csv")
     par = pd.read_parquet(out / "results.parquet")
-    for col in RESULT_COLUMNS + ["E1", "E2", "E3", "nu12", "nu32", "G23", "G12", "D11", "D66", "D12",
-                                 "E_iso", "nu_iso", "K_iso", "G_iso", "E_affine", "nu_affine",
-                                 "links_count", "links_coordination", "links_particles_with_0", "sum_length",
-                                 "cell", "radius", "kn", "ks", "units", "status", "error", "sweeps",
-                                 "time_links_s", "time_homogenize_s", "time_packing_s", "version",
-                                 "code_version", "worker_peak_rss_mb", "packing_key", "key"]:
+    for col in RESULT_COLUMNS + [
+        "E1",
+        "E2",
+        "E3",
+        "nu12",
+        "nu32",
+        "G23",
+        "G12",
+        "D11",
+        "D66",
+        "D12",
+        "E_iso",
+        "nu_iso",
+        "K_iso",
+        "G_iso",
+        "E_affine",
+        "nu_affine",
+        "links_count",
+        "links_coordination",
+        "links_particles_with_0",
+        "sum_length",
+        "cell",
+        "radius",
+        "kn",
+        "ks",
+        "units",
+        "status",
+        "error",
+        "sweeps",
+        "time_links_s",
+        "time_homogenize_s",
+        "time_packing_s",
+        "version",
+        "code_version",
+        "worker_peak_rss_mb",
+        "packing_key",
+        "key",
+    ]:
         assert col in csv.columns, col
-    assert list(csv.columns[:len(RESULT_COLUMNS)]) == RESULT_COLUMNS
+    assert list(csv.columns[: len(RESULT_COLUMNS)]) == RESULT_COLUMNS
     assert len(csv) == len(par) == N_POINTS
     assert list(par.columns) == list(csv.columns)
     for col in RESULT_COLUMNS:
@@ -330,7 +395,14 @@ def test_table_schema(full_sync):
     assert np.allclose(par["links_per_particle"], par["links_count"] / par["N"])
     fin = par[par["kn"] > 0]
     a = fin["ks_kn"]
-    expect = np.pi * fin["radius"] ** 2 * fin["sum_length"] / (3 * fin["cell"] ** 3) * (2 + 3 * a) / (4 + a)
+    expect = (
+        np.pi
+        * fin["radius"] ** 2
+        * fin["sum_length"]
+        / (3 * fin["cell"] ** 3)
+        * (2 + 3 * a)
+        / (4 + a)
+    )
     assert np.allclose(fin["E_theory"], expect, rtol=1e-12)
 
 
@@ -338,25 +410,43 @@ def test_summary_over_seeds(full_sync):
     out, df = full_sync
     summ = pd.read_csv(out / "summary.csv")
     assert len(summ) == N_POINTS // 2
-    for col in ("E_mean", "E_mean_std", "E_mean_ci95", "nu_mean_ci95", "dE_E_std", "E_theory", "n_seeds",
-                "n_failed", "packing_fraction", "links_per_particle"):
+    for col in (
+        "E_mean",
+        "E_mean_std",
+        "E_mean_ci95",
+        "nu_mean_ci95",
+        "dE_E_std",
+        "E_theory",
+        "n_seeds",
+        "n_failed",
+        "packing_fraction",
+        "links_per_particle",
+    ):
         assert col in summ.columns, col
     assert (summ["n_seeds"] == 2).all() and (summ["n_failed"] == 0).all()
     from scipy import stats
 
-    row = summ[(summ["N"] == 120) & np.isclose(summ["rint_ratio"], 1.6) & np.isclose(summ["ks_kn"], 0.5)].iloc[0]
+    row = summ[
+        (summ["N"] == 120) & np.isclose(summ["rint_ratio"], 1.6) & np.isclose(summ["ks_kn"], 0.5)
+    ].iloc[0]
     v = df[(df["N"] == 120) & (df["rint_ratio"] == 1.6) & (df["ks_kn"] == 0.5)]["E_mean"].to_numpy()
     assert row["E_mean"] == pytest.approx(v.mean(), rel=1e-12)
     assert row["E_mean_std"] == pytest.approx(v.std(ddof=1), rel=1e-9)
-    assert row["E_mean_ci95"] == pytest.approx(stats.t.ppf(0.975, 1) * v.std(ddof=1) / np.sqrt(2), rel=1e-9)
+    assert row["E_mean_ci95"] == pytest.approx(
+        stats.t.ppf(0.975, 1) * v.std(ddof=1) / np.sqrt(2), rel=1e-9
+    )
     run = json.loads((out / "run.json").read_text())
     assert run["points"] == N_POINTS and run["worker_peak_rss_mb"] > 10
 
 
 # --- study files -----------------------------------------------------------
 
+
 def test_ks_range_and_defaults(tmp_path):
-    spec = load_study(write(tmp_path, """\
+    spec = load_study(
+        write(
+            tmp_path,
+            """\
         [defaults]
         seeds = 3
         packing = { protocol = "jam" }
@@ -373,15 +463,23 @@ def test_ks_range_and_defaults(tmp_path):
         rint_ratio = [1.05]
         ks_kn = ["inf", 0.2]
         seeds = [7, 8]
-        """))
+        """,
+        )
+    )
     ks, size = spec.sweeps
     assert ks.ks_kn[0] == 0 and ks.ks_kn[-1] == math.inf and len(ks.ks_kn) == 19
     assert np.allclose(ks.ks_kn[1:-1], np.logspace(-2, 2, 17))
     assert ks.seeds == (0, 1, 2) and size.seeds == (7, 8)
     assert ks.packing == {"protocol": "jam"}
-    assert ks.figures == ("fig5", "fig6", "fig7", "fig8", "fig9") and size.figures == ("fig2", "fig3",
-                                                                                       "fig5", "fig6", "fig7",
-                                                                                       "fig8", "fig9")
+    assert ks.figures == ("fig5", "fig6", "fig7", "fig8", "fig9") and size.figures == (
+        "fig2",
+        "fig3",
+        "fig5",
+        "fig6",
+        "fig7",
+        "fig8",
+        "fig9",
+    )
     assert size.ks_kn == (math.inf, 0.2)
     assert spec.n_points == 19 * 3 + 2 * 2 * 2
 
@@ -406,7 +504,12 @@ ks_kn = [0.2]
 
 def test_unknown_key_names_key_and_line(tmp_path):
     msg = _error(tmp_path, GOOD_SWEEP + "rint_ratios = [1.3]\n")
-    assert "study.toml:6" in msg and "rint_ratios" in msg and "unknown key" in msg and "rint_ratio" in msg
+    assert (
+        "study.toml:6" in msg
+        and "rint_ratios" in msg
+        and "unknown key" in msg
+        and "rint_ratio" in msg
+    )
     msg = _error(tmp_path, "[defaults]\nseed = 3\n\n" + GOOD_SWEEP)
     assert "study.toml:2" in msg and "'seed'" in msg and "seeds" in msg
 
@@ -414,8 +517,13 @@ def test_unknown_key_names_key_and_line(tmp_path):
 def test_wrong_type_names_key_and_line(tmp_path):
     msg = _error(tmp_path, GOOD_SWEEP.replace("N = [100]", 'N = ["many"]'))
     assert "study.toml:3" in msg and "sweep[0].N" in msg and "many" in msg
-    msg = _error(tmp_path, GOOD_SWEEP + GOOD_SWEEP.replace('"a"', '"b"').replace("ks_kn = [0.2]",
-                                                                                  "ks_kn = { start = 1, num = 3 }"))
+    msg = _error(
+        tmp_path,
+        GOOD_SWEEP
+        + GOOD_SWEEP.replace('"a"', '"b"').replace(
+            "ks_kn = [0.2]", "ks_kn = { start = 1, num = 3 }"
+        ),
+    )
     assert "sweep[1].ks_kn.stop" in msg and "study.toml:10" in msg
 
 
@@ -447,7 +555,17 @@ def test_rint_too_large_for_smallest_n_fails_before_any_work(tmp_path, monkeypat
     msg = _error(tmp_path, text)
     assert "rint_ratio 5" in msg and "N = 200" in msg and "N >= 12" in msg and "study.toml:3" in msg
     out = tmp_path / "out"
-    code = main(["study", str(tmp_path / "study.toml"), "-o", str(out), "--scheduler", "synchronous", "--quiet"])
+    code = main(
+        [
+            "study",
+            str(tmp_path / "study.toml"),
+            "-o",
+            str(out),
+            "--scheduler",
+            "synchronous",
+            "--quiet",
+        ]
+    )
     assert code == 2 and not out.exists()
     assert studies.min_particles(5.0) > 1200 and studies.min_particles(1.6) < 60
 
@@ -460,12 +578,22 @@ def test_cli_error_is_one_line(tmp_path, capsys):
 
 
 def test_cli_study_end_to_end(tmp_path, capsys):
-    path = write(tmp_path, TINY.replace("N = [60, 120]", "N = [60]").replace("seeds = 2", "seeds = 1"))
+    path = write(
+        tmp_path, TINY.replace("N = [60, 120]", "N = [60]").replace("seeds = 2", "seeds = 1")
+    )
     out = tmp_path / "out"
     assert main(["study", str(path), "-o", str(out), "--scheduler", "synchronous", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
-    for name in ("results.csv", "results.parquet", "summary.csv", "failures.csv", "study.json", "run.json",
-                 "figures/fig5.png", "figures/fig9.pdf"):
+    for name in (
+        "results.csv",
+        "results.parquet",
+        "summary.csv",
+        "failures.csv",
+        "study.json",
+        "run.json",
+        "figures/fig5.png",
+        "figures/fig9.pdf",
+    ):
         assert (out / name).stat().st_size > 0, name
     assert len(pd.read_csv(out / "results.csv")) == 6
     assert main(["study", str(path), "-o", str(out), "--check"]) == 0
@@ -482,6 +610,12 @@ def test_example_studies_are_valid():
     for name, r in (("fig5", 1.05), ("fig6", 1.3), ("fig7", 1.6), ("fig8", 5.0)):
         ks = [a for s in paper.sweeps if name in s.figures and r in s.rint_ratio for a in s.ks_kn]
         fin = [a for a in ks if 0 < a < math.inf]
-        assert len(set(fin)) >= 15 and min(fin) <= 0.01 and max(fin) >= 100 and 0 in ks and math.inf in ks
+        assert (
+            len(set(fin)) >= 15
+            and min(fin) <= 0.01
+            and max(fin) >= 100
+            and 0 in ks
+            and math.inf in ks
+        )
     assert all(len(s.seeds) == 5 for s in paper.sweeps)
     load_study(root / "quick.toml")

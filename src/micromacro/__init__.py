@@ -18,10 +18,10 @@ Three lines in a notebook::
 """
 
 from micromacro._version import __version__
-from micromacro.errors import InputError, SingularNetworkError
 from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
 from micromacro.core.network import LinkNetwork, links
 from micromacro.core.packing import Packing, read_packing, write_packing
+from micromacro.errors import InputError, SingularNetworkError
 
 # Stages with heavy imports (Numba, Dask, matplotlib) load on first use.
 _LAZY = {
@@ -33,9 +33,18 @@ _LAZY = {
 }
 
 __all__ = [
-    "__version__", "InputError", "SingularNetworkError",
-    "Packing", "read_packing", "write_packing", "LinkNetwork", "links",
-    "Homogenization", "Homogenizer", "homogenize", *_LAZY,
+    "__version__",
+    "InputError",
+    "SingularNetworkError",
+    "Packing",
+    "read_packing",
+    "write_packing",
+    "LinkNetwork",
+    "links",
+    "Homogenization",
+    "Homogenizer",
+    "homogenize",
+    *_LAZY,
 ]
 
 

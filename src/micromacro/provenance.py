@@ -23,8 +23,12 @@ _PKG = Path(__file__).resolve().parent
 #: the modules whose code produces each stage's numbers; their imports are followed
 STAGE_ROOTS: dict[str, tuple[str, ...]] = {
     "packing": ("micromacro.generate.compaction", "micromacro.core.packing"),
-    "result": ("micromacro.generate.compaction", "micromacro.core.packing",
-               "micromacro.core.network", "micromacro.core.homogenization"),
+    "result": (
+        "micromacro.generate.compaction",
+        "micromacro.core.packing",
+        "micromacro.core.network",
+        "micromacro.core.homogenization",
+    ),
 }
 
 _CODE_VERSIONS: dict[str, str] = {}

@@ -48,21 +48,33 @@ import os
 import sys
 import time
 import warnings
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
 from micromacro._version import __version__
-from micromacro.errors import InputError
 from micromacro.core.network import min_particles
+from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.util import json_ready, one_blas_thread
 
-__all__ = ["Calibration", "calibrate", "calibration_map", "calibration_map_from_study",
-           "plot_calibration_map", "analytic_inverse", "CalibrationWarning", "DEFAULT_GRID",
-           "DEFAULT_MAP_ALPHAS", "XTOL_LN_ALPHA", "default_cache_dir", "get_packing"]
+__all__ = [
+    "Calibration",
+    "calibrate",
+    "calibration_map",
+    "calibration_map_from_study",
+    "plot_calibration_map",
+    "analytic_inverse",
+    "CalibrationWarning",
+    "DEFAULT_GRID",
+    "DEFAULT_MAP_ALPHAS",
+    "XTOL_LN_ALPHA",
+    "default_cache_dir",
+    "get_packing",
+]
 
 #: α grid of the on-demand relation (0 is the limit k_S = 0)
 DEFAULT_GRID = (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0)
@@ -87,6 +99,7 @@ class CalibrationWarning(UserWarning):
 # Packings (cached)
 # ---------------------------------------------------------------------------
 
+
 def default_cache_dir() -> Path:
     """``$MICROMACRO_CACHE``, else ``$XDG_CACHE_HOME/micromacro/packings`` (``~/.cache/...``)."""
     env = os.environ.get("MICROMACRO_CACHE")
@@ -100,22 +113,30 @@ def _packing_version() -> str:
     return code_version("packing")
 
 
-def get_packing(n: int, seed: int, cache: str | os.PathLike | bool | None = None,
-                pack_options: dict | None = None):
+def get_packing(
+    n: int,
+    seed: int,
+    cache: str | os.PathLike | bool | None = None,
+    pack_options: dict | None = None,
+):
     """Jammed packing of ``n`` unit spheres (seed ``seed``), from the cache if stored.
 
     ``cache``: a folder, None (default folder, :func:`default_cache_dir`) or False (no
     caching). The key hashes N, seed, options and the packing code's version.
     """
-    from micromacro.generate.compaction import pack
     from micromacro.core.packing import read_packing, write_packing
+    from micromacro.generate.compaction import pack
 
     opts = dict(pack_options or {})
     path = None
     if cache is not False:
         folder = default_cache_dir() if cache in (None, True) else Path(cache)
         ver = _packing_version()
-        okey = hashlib.sha256(json.dumps(opts, sort_keys=True).encode()).hexdigest()[:8] if opts else "default"
+        okey = (
+            hashlib.sha256(json.dumps(opts, sort_keys=True).encode()).hexdigest()[:8]
+            if opts
+            else "default"
+        )
         path = folder / f"pack-n{int(n)}-seed{int(seed)}-{okey}-{ver}.txt"
         if path.exists():
             try:
@@ -126,24 +147,40 @@ def get_packing(n: int, seed: int, cache: str | os.PathLike | bool | None = None
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            write_packing(p, path, header={"seed": int(seed), "packing_version": _packing_version(),
-                                           "options": json.dumps(opts, sort_keys=True),
-                                           "packing_fraction": repr(p.packing_fraction)})
+            write_packing(
+                p,
+                path,
+                header={
+                    "seed": int(seed),
+                    "packing_version": _packing_version(),
+                    "options": json.dumps(opts, sort_keys=True),
+                    "packing_fraction": repr(p.packing_fraction),
+                },
+            )
         except (OSError, InputError) as exc:
-            warnings.warn(f"cannot cache packing in {path.parent}: {exc}", CalibrationWarning, stacklevel=2)
+            warnings.warn(
+                f"cannot cache packing in {path.parent}: {exc}", CalibrationWarning, stacklevel=2
+            )
     return p
 
 
 def _bar(total: int | None, desc: str, progress: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, file=sys.stderr, disable=not progress, leave=False,
-                dynamic_ncols=True)
+    return tqdm(
+        total=total,
+        desc=desc,
+        file=sys.stderr,
+        disable=not progress,
+        leave=False,
+        dynamic_ncols=True,
+    )
 
 
 # ---------------------------------------------------------------------------
 # Numerical relations ν(α), E/k_N(α) of one packing
 # ---------------------------------------------------------------------------
+
 
 class _Relation:
     """ν(α) and E/k_N(α) of one packing; subclasses compute or interpolate."""
@@ -172,8 +209,10 @@ class _Relation:
         return len(self.points)
 
     def table(self) -> list[dict]:
-        return [{"seed": self.seed, "N": self.N, "ks_kn": a, "nu": v[0], "E_kn": v[1]}
-                for a, v in sorted(self.points.items())]
+        return [
+            {"seed": self.seed, "N": self.N, "ks_kn": a, "nu": v[0], "E_kn": v[1]}
+            for a, v in sorted(self.points.items())
+        ]
 
 
 class _ComputedRelation(_Relation):
@@ -181,8 +220,16 @@ class _ComputedRelation(_Relation):
 
     can_extend = True
 
-    def __init__(self, packing, rint_ratio: float, seed: int, grid: Sequence[float], rtol: float,
-                 solver: str, on_eval: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self,
+        packing,
+        rint_ratio: float,
+        seed: int,
+        grid: Sequence[float],
+        rtol: float,
+        solver: str,
+        on_eval: Callable[[], None] | None = None,
+    ) -> None:
         from micromacro.core.network import links
 
         super().__init__()
@@ -232,11 +279,18 @@ class _StudyRelation(_Relation):
     over a decade would be off by tens of per cent in α (ν is far from linear in ln α).
     """
 
-    def __init__(self, seed: int, N: int, packing_fraction: float, alpha, nu, E_kn, prefactor: float) -> None:
+    def __init__(
+        self, seed: int, N: int, packing_fraction: float, alpha, nu, E_kn, prefactor: float
+    ) -> None:
         from scipy.interpolate import PchipInterpolator
 
         super().__init__()
-        self.seed, self.N, self.packing_fraction, self.prefactor = int(seed), int(N), float(packing_fraction), prefactor
+        self.seed, self.N, self.packing_fraction, self.prefactor = (
+            int(seed),
+            int(N),
+            float(packing_fraction),
+            prefactor,
+        )
         a = np.asarray(alpha, float)
         order = np.argsort(a)
         a, nu, E_kn = a[order], np.asarray(nu, float)[order], np.asarray(E_kn, float)[order]
@@ -256,8 +310,10 @@ class _StudyRelation(_Relation):
         if alpha in self.data:
             return self.data[alpha]
         if alpha > self.a_max or alpha < 0 or (alpha < self.a_min and not self.has_zero):
-            raise InputError(f"k_S/k_N = {alpha:g} is outside the stored relation "
-                             f"({0 if self.has_zero else self.a_min:g} … {self.a_max:g})")
+            raise InputError(
+                f"k_S/k_N = {alpha:g} is outside the stored relation "
+                f"({0 if self.has_zero else self.a_min:g} … {self.a_max:g})"
+            )
         if alpha < self.a_min:  # linear in α between 0 and a_min
             t = alpha / self.a_min
             dnu = (1 - t) * self._dnu[0.0] + t * self._dnu[self.a_min]
@@ -275,6 +331,7 @@ class _StudyRelation(_Relation):
 # ---------------------------------------------------------------------------
 # Root finding on one relation
 # ---------------------------------------------------------------------------
+
 
 class _OutOfReach(Exception):
     def __init__(self, side: str, nu_limit: float, alpha_limit: float) -> None:
@@ -295,20 +352,28 @@ def _solve_alpha(rel: _Relation, target: float, xtol: float = XTOL_LN_ALPHA) -> 
         while nus[-1] > target and grid[-1] < ALPHA_MAX:
             grid.append(grid[-1] * 10.0)
             nus.append(rel(grid[-1])[0])
-    rises = [(grid[k], grid[k + 1]) for k in range(len(grid) - 1) if nus[k + 1] > nus[k] + MONOTONE_TOL]
+    rises = [
+        (grid[k], grid[k + 1]) for k in range(len(grid) - 1) if nus[k + 1] > nus[k] + MONOTONE_TOL
+    ]
     if rises:
-        warnings.warn(f"ν(k_S/k_N) is not monotonically decreasing on packing seed {rel.seed} "
-                      f"(rises between k_S/k_N = " + ", ".join(f"{a:g}–{b:g}" for a, b in rises) + ")",
-                      CalibrationWarning, stacklevel=3)
+        warnings.warn(
+            f"ν(k_S/k_N) is not monotonically decreasing on packing seed {rel.seed} "
+            f"(rises between k_S/k_N = " + ", ".join(f"{a:g}–{b:g}" for a, b in rises) + ")",
+            CalibrationWarning,
+            stacklevel=3,
+        )
     g = np.asarray(nus) - target
     if g[-1] > 0:
         raise _OutOfReach("below", nus[-1], grid[-1])
-    crossings = [k for k in range(len(grid) - 1) if g[k] >= 0 >= g[k + 1] and not (g[k] == 0 and k > 0)]
+    crossings = [
+        k for k in range(len(grid) - 1) if g[k] >= 0 >= g[k + 1] and not (g[k] == 0 and k > 0)
+    ]
     if len(crossings) > 1:
         raise InputError(
             f"ν = {target:g} is reached at several k_S/k_N on packing seed {rel.seed} (brackets "
             + ", ".join(f"{grid[k]:g}–{grid[k + 1]:g}" for k in crossings)
-            + "): the numerical relation is not monotonic there; use more packings or a larger N")
+            + "): the numerical relation is not monotonic there; use more packings or a larger N"
+        )
     k = crossings[0]
     lo, hi = grid[k], grid[k + 1]
     if g[k] == 0:
@@ -316,37 +381,76 @@ def _solve_alpha(rel: _Relation, target: float, xtol: float = XTOL_LN_ALPHA) -> 
     elif g[k + 1] == 0:
         alpha = hi
     elif lo == 0.0:
-        alpha = brentq(lambda a: rel(a)[0] - target, 0.0, hi, xtol=xtol * hi, rtol=4 * np.finfo(float).eps,
-                       maxiter=200)
+        alpha = brentq(
+            lambda a: rel(a)[0] - target,
+            0.0,
+            hi,
+            xtol=xtol * hi,
+            rtol=4 * np.finfo(float).eps,
+            maxiter=200,
+        )
     else:
-        x = brentq(lambda x: rel(math.exp(x))[0] - target, math.log(lo), math.log(hi), xtol=xtol,
-                   rtol=4 * np.finfo(float).eps, maxiter=200)
+        x = brentq(
+            lambda x: rel(math.exp(x))[0] - target,
+            math.log(lo),
+            math.log(hi),
+            xtol=xtol,
+            rtol=4 * np.finfo(float).eps,
+            maxiter=200,
+        )
         alpha = math.exp(x)
-    if not rel.can_extend and lo > 0 and hi / lo > 10 ** 0.51:
-        warnings.warn(f"the stored relation is coarse around nu = {target:g} (k_S/k_N = {lo:g} … {hi:g} on "
-                      f"packing seed {rel.seed}): the interpolated answer may be off by a few per cent; "
-                      "store more k_S/k_N values or compute on demand", CalibrationWarning, stacklevel=3)
+    if not rel.can_extend and lo > 0 and hi / lo > 10**0.51:
+        warnings.warn(
+            f"the stored relation is coarse around nu = {target:g} (k_S/k_N = {lo:g} … {hi:g} on "
+            f"packing seed {rel.seed}): the interpolated answer may be off by a few per cent; "
+            "store more k_S/k_N values or compute on demand",
+            CalibrationWarning,
+            stacklevel=3,
+        )
     nu_at, E_kn = rel(alpha)
-    return {"seed": rel.seed, "N": rel.N, "packing_fraction": rel.packing_fraction, "ks_kn": alpha,
-            "E_kn": E_kn, "nu_at_root": nu_at, "nu_max": nu0, "bracket": [lo, hi],
-            "prefactor": rel.prefactor, "evaluations": rel.evaluations}
+    return {
+        "seed": rel.seed,
+        "N": rel.N,
+        "packing_fraction": rel.packing_fraction,
+        "ks_kn": alpha,
+        "E_kn": E_kn,
+        "nu_at_root": nu_at,
+        "nu_max": nu0,
+        "bracket": [lo, hi],
+        "prefactor": rel.prefactor,
+        "evaluations": rel.evaluations,
+    }
 
 
 def analytic_inverse(E: float, nu: float, prefactor: float) -> dict:
     """Eq. (16) inverted, α = (1−4ν)/(1+ν), and eq. (17) k_N = E / (prefactor·(2+3α)/(4+α)),
     with ``prefactor`` = A·ΣL/(3V). Defined for −1 < ν ≤ 1/4 (else kn, ks, ks_kn are None)."""
     if not (-1.0 < nu <= 0.25):
-        return {"kn": None, "ks": None, "ks_kn": None, "E_kn": None, "prefactor": prefactor,
-                "note": f"eq. 16 gives -1 < nu <= 1/4 only (nu = {nu:g})"}
+        return {
+            "kn": None,
+            "ks": None,
+            "ks_kn": None,
+            "E_kn": None,
+            "prefactor": prefactor,
+            "note": f"eq. 16 gives -1 < nu <= 1/4 only (nu = {nu:g})",
+        }
     alpha = (1.0 - 4.0 * nu) / (1.0 + nu)
     E_kn = prefactor * (2.0 + 3.0 * alpha) / (4.0 + alpha)
     kn = E / E_kn
-    return {"kn": kn, "ks": alpha * kn, "ks_kn": alpha, "E_kn": E_kn, "prefactor": prefactor, "note": ""}
+    return {
+        "kn": kn,
+        "ks": alpha * kn,
+        "ks_kn": alpha,
+        "E_kn": E_kn,
+        "prefactor": prefactor,
+        "note": "",
+    }
 
 
 # ---------------------------------------------------------------------------
 # Result
 # ---------------------------------------------------------------------------
+
 
 def _std(v) -> float:
     v = np.asarray(v, float)
@@ -358,8 +462,11 @@ def _ci95(v) -> float:
 
     v = np.asarray(v, float)
     v = v[np.isfinite(v)]
-    return float(stats.t.ppf(0.975, len(v) - 1) * np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else math.nan
-
+    return (
+        float(stats.t.ppf(0.975, len(v) - 1) * np.std(v, ddof=1) / math.sqrt(len(v)))
+        if len(v) > 1
+        else math.nan
+    )
 
 
 @dataclass(eq=False)
@@ -412,32 +519,50 @@ class Calibration:
 
     def to_dict(self) -> dict:
         """JSON-ready dict (non-finite numbers become None)."""
-        return json_ready({
-            "version": self.version,
-            "input": {"E": self.E, "nu": self.nu, "rint_ratio": self.rint_ratio, "N": self.N,
-                      "seeds": self.seeds, "method": self.method, "source": self.source},
-            "kn": self.kn, "ks": self.ks, "ks_kn": self.ks_kn,
-            "kn_std": self.kn_std, "ks_std": self.ks_std, "ks_kn_std": self.ks_kn_std,
-            "kn_sem": self.kn_sem, "ks_sem": self.ks_sem, "ks_kn_sem": self.ks_kn_sem,
-            "n_packings": len(self.per_packing),
-            "per_packing": self.per_packing,
-            "verified": self.verified,
-            "analytic": self.analytic,
-            "reachable": self.reachable,
-            "tolerance": self.tolerance,
-            "relation": self.relation,
-            "timings": self.timings,
-        })
+        return json_ready(
+            {
+                "version": self.version,
+                "input": {
+                    "E": self.E,
+                    "nu": self.nu,
+                    "rint_ratio": self.rint_ratio,
+                    "N": self.N,
+                    "seeds": self.seeds,
+                    "method": self.method,
+                    "source": self.source,
+                },
+                "kn": self.kn,
+                "ks": self.ks,
+                "ks_kn": self.ks_kn,
+                "kn_std": self.kn_std,
+                "ks_std": self.ks_std,
+                "ks_kn_std": self.ks_kn_std,
+                "kn_sem": self.kn_sem,
+                "ks_sem": self.ks_sem,
+                "ks_kn_sem": self.ks_kn_sem,
+                "n_packings": len(self.per_packing),
+                "per_packing": self.per_packing,
+                "verified": self.verified,
+                "analytic": self.analytic,
+                "reachable": self.reachable,
+                "tolerance": self.tolerance,
+                "relation": self.relation,
+                "timings": self.timings,
+            }
+        )
 
     def __repr__(self) -> str:
-        return (f"Calibration(kn={self.kn:.6g} ± {self.kn_std:.2g}, ks={self.ks:.6g} ± {self.ks_std:.2g}, "
-                f"ks_kn={self.ks_kn:.6g}, rint_ratio={self.rint_ratio:g}, N={self.N}, "
-                f"packings={len(self.per_packing)})")
+        return (
+            f"Calibration(kn={self.kn:.6g} ± {self.kn_std:.2g}, ks={self.ks:.6g} ± {self.ks_std:.2g}, "
+            f"ks_kn={self.ks_kn:.6g}, rint_ratio={self.rint_ratio:g}, N={self.N}, "
+            f"packings={len(self.per_packing)})"
+        )
 
 
 # ---------------------------------------------------------------------------
 # Input checks
 # ---------------------------------------------------------------------------
+
 
 def _number(name: str, v) -> float:
     if isinstance(v, bool):
@@ -459,7 +584,9 @@ def _seed_list(seeds, name: str = "seeds", allow_empty: bool = False) -> list[in
     try:
         out = [int(s) for s in seeds]
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be a count or a list of integer seeds, got {seeds!r}") from None
+        raise InputError(
+            f"{name} must be a count or a list of integer seeds, got {seeds!r}"
+        ) from None
     if not out and not allow_empty:
         raise InputError(f"{name}: give at least one seed")
     if len(set(out)) != len(out):
@@ -471,33 +598,58 @@ def _check_targets(E, nu) -> tuple[float, float]:
     E = _number("E", E)
     nu = _number("nu", nu)
     if E <= 0:
-        raise InputError(f"E must be > 0, got {E:g}: the model gives a positive Young's modulus for any "
-                         "k_N, k_S >= 0")
+        raise InputError(
+            f"E must be > 0, got {E:g}: the model gives a positive Young's modulus for any "
+            "k_N, k_S >= 0"
+        )
     if nu <= -1.0:
-        raise InputError(f"nu = {nu:g} is out of reach: the model gives -1 < nu (nu -> -1 only in the limit "
-                         "k_S/k_N -> inf, k_N = 0), up to about 1/4 (large R_int/R) or 0.34 (R_int/R = 1.05)")
+        raise InputError(
+            f"nu = {nu:g} is out of reach: the model gives -1 < nu (nu -> -1 only in the limit "
+            "k_S/k_N -> inf, k_N = 0), up to about 1/4 (large R_int/R) or 0.34 (R_int/R = 1.05)"
+        )
     if nu >= 0.5:
-        raise InputError(f"nu = {nu:g} is out of reach: an isotropic solid has nu < 1/2, and this model at "
-                         "most about 1/4 (large R_int/R) or 0.34 (R_int/R = 1.05)")
+        raise InputError(
+            f"nu = {nu:g} is out of reach: an isotropic solid has nu < 1/2, and this model at "
+            "most about 1/4 (large R_int/R) or 0.34 (R_int/R = 1.05)"
+        )
     return E, nu
 
 
-def _out_of_reach_message(exc: _OutOfReach, nu: float, r: float, rel: _Relation, method: str) -> str:
+def _out_of_reach_message(
+    exc: _OutOfReach, nu: float, r: float, rel: _Relation, method: str
+) -> str:
     where = f"at R_int/R = {r:g} (packing seed {rel.seed}, N = {rel.N}{', ' + method if method else ''})"
     if exc.side == "above":
-        zero = "k_S = 0" if exc.alpha_limit == 0 else f"k_S/k_N = {exc.alpha_limit:g}, the smallest stored"
-        return (f"nu = {nu:g} is out of reach {where}: the largest Poisson ratio the model gives is "
-                f"nu({zero}) = {exc.nu_limit:.4f}; reachable range -1 < nu <= {exc.nu_limit:.4f}"
-                + ("; a smaller R_int/R gives a larger nu (about 0.32-0.34 at R_int/R = 1.05)" if r > 1.05 else ""))
-    return (f"nu = {nu:g} is out of reach {where}: nu(k_S/k_N = {exc.alpha_limit:g}) = {exc.nu_limit:.4f} is "
-            f"the smallest value {'computed' if rel.can_extend else 'stored'}; reachable range "
-            f"{exc.nu_limit:.4f} <= nu <= {rel(rel.grid[0])[0]:.4f}"
-            + ("" if rel.can_extend else "; run without a study source to compute larger k_S/k_N on demand"))
+        zero = (
+            "k_S = 0"
+            if exc.alpha_limit == 0
+            else f"k_S/k_N = {exc.alpha_limit:g}, the smallest stored"
+        )
+        return (
+            f"nu = {nu:g} is out of reach {where}: the largest Poisson ratio the model gives is "
+            f"nu({zero}) = {exc.nu_limit:.4f}; reachable range -1 < nu <= {exc.nu_limit:.4f}"
+            + (
+                "; a smaller R_int/R gives a larger nu (about 0.32-0.34 at R_int/R = 1.05)"
+                if r > 1.05
+                else ""
+            )
+        )
+    return (
+        f"nu = {nu:g} is out of reach {where}: nu(k_S/k_N = {exc.alpha_limit:g}) = {exc.nu_limit:.4f} is "
+        f"the smallest value {'computed' if rel.can_extend else 'stored'}; reachable range "
+        f"{exc.nu_limit:.4f} <= nu <= {rel(rel.grid[0])[0]:.4f}"
+        + (
+            ""
+            if rel.can_extend
+            else "; run without a study source to compute larger k_S/k_N on demand"
+        )
+    )
 
 
 # ---------------------------------------------------------------------------
 # Study source
 # ---------------------------------------------------------------------------
+
 
 def _read_study(source) -> tuple[Any, Path]:
     import pandas as pd
@@ -505,11 +657,15 @@ def _read_study(source) -> tuple[Any, Path]:
     path = Path(source)
     csv = path / "results.csv" if path.is_dir() else path
     if not csv.exists():
-        raise InputError(f"{source}: no results.csv (expected the output folder of 'micromacro study')")
+        raise InputError(
+            f"{source}: no results.csv (expected the output folder of 'micromacro study')"
+        )
     try:
         df = pd.read_csv(csv)
     except Exception as exc:  # noqa: BLE001 - any parse error is a bad input file
-        raise InputError(f"{csv}: cannot read ({exc.__class__.__name__}: {exc})".splitlines()[0]) from None
+        raise InputError(
+            f"{csv}: cannot read ({exc.__class__.__name__}: {exc})".splitlines()[0]
+        ) from None
     need = ["N", "seed", "rint_ratio", "ks_kn", "E_mean", "nu_mean"]
     missing = [c for c in need if c not in df]
     if missing:
@@ -517,9 +673,14 @@ def _read_study(source) -> tuple[Any, Path]:
     if "status" in df:
         df = df[df["status"].astype(str) == "ok"]
     df = df.copy()
-    df["ks_kn"] = pd.to_numeric(df["ks_kn"].replace({"inf": math.inf, "Infinity": math.inf}), errors="coerce")
-    df = df[np.isfinite(df["E_mean"].astype(float)) & np.isfinite(df["nu_mean"].astype(float))
-            & df["ks_kn"].notna()]
+    df["ks_kn"] = pd.to_numeric(
+        df["ks_kn"].replace({"inf": math.inf, "Infinity": math.inf}), errors="coerce"
+    )
+    df = df[
+        np.isfinite(df["E_mean"].astype(float))
+        & np.isfinite(df["nu_mean"].astype(float))
+        & df["ks_kn"].notna()
+    ]
     if not len(df):
         raise InputError(f"{csv}: no successful results")
     return df, csv
@@ -533,7 +694,9 @@ def _prefactor_rows(sub) -> np.ndarray:
         a = sub["ks_kn"].to_numpy(float)
         Et = sub["E_theory"].to_numpy(float)
         with np.errstate(invalid="ignore", divide="ignore"):
-            pref = np.where(np.isfinite(a), Et * (4.0 + a) / (2.0 + 3.0 * a), math.nan)  # k_N = 0: E_theory = 0
+            pref = np.where(
+                np.isfinite(a), Et * (4.0 + a) / (2.0 + 3.0 * a), math.nan
+            )  # k_N = 0: E_theory = 0
         return pref
     return np.full(len(sub), math.nan)
 
@@ -544,29 +707,41 @@ def _sweep_ok(g) -> bool:
     return bool(np.sum(fin) >= MIN_STUDY_POINTS and np.sum(fin & (a > 0)) >= 2)
 
 
-def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_StudyRelation], str, dict]:
+def _study_relations(
+    source, rint_ratio: float, n: int | None
+) -> tuple[list[_StudyRelation], str, dict]:
     df, csv = _read_study(source)
     rs = np.sort(df["rint_ratio"].astype(float).unique())
     # a R_int/R is usable if it has a k_S/k_N sweep (>= MIN_STUDY_POINTS finite α > 0 per packing)
-    usable = sorted({float(r) for (r, _N, _s), g in df.groupby(["rint_ratio", "N", "seed"]) if _sweep_ok(g)})
+    usable = sorted(
+        {float(r) for (r, _N, _s), g in df.groupby(["rint_ratio", "N", "seed"]) if _sweep_ok(g)}
+    )
     if not usable:
-        raise InputError(f"{csv}: no k_S/k_N sweep (>= {MIN_STUDY_POINTS} finite values, 2 of them > 0, "
-                         "per packing) to calibrate from")
+        raise InputError(
+            f"{csv}: no k_S/k_N sweep (>= {MIN_STUDY_POINTS} finite values, 2 of them > 0, "
+            "per packing) to calibrate from"
+        )
     thin = [float(x) for x in rs if not any(math.isclose(x, u, rel_tol=1e-9) for u in usable)]
     if any(math.isclose(x, rint_ratio, rel_tol=1e-9) for x in thin):
-        raise InputError(f"R_int/R = {rint_ratio:g} is in {csv} but without a k_S/k_N sweep (need >= "
-                         f"{MIN_STUDY_POINTS} finite values, 2 of them > 0, per packing; usable R_int/R: "
-                         f"{', '.join(f'{r:g}' for r in usable)}); drop --from to compute the relation on demand")
+        raise InputError(
+            f"R_int/R = {rint_ratio:g} is in {csv} but without a k_S/k_N sweep (need >= "
+            f"{MIN_STUDY_POINTS} finite values, 2 of them > 0, per packing; usable R_int/R: "
+            f"{', '.join(f'{r:g}' for r in usable)}); drop --from to compute the relation on demand"
+        )
     lo, hi = usable[0], usable[-1]
     if not (lo * (1 - 1e-9) <= rint_ratio <= hi * (1 + 1e-9)):
-        raise InputError(f"R_int/R = {rint_ratio:g} is outside the range studied in {csv} "
-                         f"({lo:g} … {hi:g}; studied values {', '.join(f'{r:g}' for r in usable)}); "
-                         "choose one of them, or drop --from to compute the relation on demand")
+        raise InputError(
+            f"R_int/R = {rint_ratio:g} is outside the range studied in {csv} "
+            f"({lo:g} … {hi:g}; studied values {', '.join(f'{r:g}' for r in usable)}); "
+            "choose one of them, or drop --from to compute the relation on demand"
+        )
     match = [r for r in usable if math.isclose(r, rint_ratio, rel_tol=1e-9)]
     if not match:
-        raise InputError(f"R_int/R = {rint_ratio:g} was not studied in {csv} (studied values "
-                         f"{', '.join(f'{r:g}' for r in usable)}; the relation is not interpolated between "
-                         "R_int/R values): choose one of them, or drop --from to compute it on demand")
+        raise InputError(
+            f"R_int/R = {rint_ratio:g} was not studied in {csv} (studied values "
+            f"{', '.join(f'{r:g}' for r in usable)}; the relation is not interpolated between "
+            "R_int/R values): choose one of them, or drop --from to compute it on demand"
+        )
     sub = df[np.isclose(df["rint_ratio"].astype(float), match[0], rtol=1e-9)]
     Ns = sorted({int(N_) for (N_, _s), g in sub.groupby(["N", "seed"]) if _sweep_ok(g)})
     if n is not None and n in Ns:
@@ -574,8 +749,12 @@ def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_St
     else:
         N = Ns[-1]
         if n is not None:
-            warnings.warn(f"N = {n} not in the study at R_int/R = {rint_ratio:g}; using N = {N} "
-                          f"(available: {', '.join(map(str, Ns))})", CalibrationWarning, stacklevel=3)
+            warnings.warn(
+                f"N = {n} not in the study at R_int/R = {rint_ratio:g}; using N = {N} "
+                f"(available: {', '.join(map(str, Ns))})",
+                CalibrationWarning,
+                stacklevel=3,
+            )
     sub = sub[sub["N"].astype(int) == N]
     rels = []
     for seed, g in sub.groupby("seed"):
@@ -587,8 +766,17 @@ def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_St
         pref = _prefactor_rows(g)
         pref = float(np.nanmean(pref[fin])) if np.any(np.isfinite(pref[fin])) else math.nan
         phi = float(g["packing_fraction"].iloc[0]) if "packing_fraction" in g else math.nan
-        rels.append(_StudyRelation(int(seed), N, phi, a[fin], g["nu_mean"].to_numpy(float)[fin],
-                                   g["E_mean"].to_numpy(float)[fin], pref))
+        rels.append(
+            _StudyRelation(
+                int(seed),
+                N,
+                phi,
+                a[fin],
+                g["nu_mean"].to_numpy(float)[fin],
+                g["E_mean"].to_numpy(float)[fin],
+                pref,
+            )
+        )
     seeds_used = sorted(int(s) for s in sub["seed"].unique())
     return rels, str(csv), {"N": N, "all_seeds": seeds_used}
 
@@ -597,11 +785,25 @@ def _study_relations(source, rint_ratio: float, n: int | None) -> tuple[list[_St
 # calibrate
 # ---------------------------------------------------------------------------
 
-def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seeds=5, verify_seeds=3,
-              source: str | os.PathLike | None = None, *, grid: Sequence[float] | None = None,
-              seed0: int = 0, cache: str | os.PathLike | bool | None = None, pack_options: dict | None = None,
-              rtol: float = 1e-7, solver: str = "auto", xtol: float = XTOL_LN_ALPHA,
-              progress: bool | None = None) -> Calibration:
+
+def calibrate(
+    E: float,
+    nu: float,
+    rint_ratio: float,
+    n: int | None = None,
+    seeds=5,
+    verify_seeds=3,
+    source: str | os.PathLike | None = None,
+    *,
+    grid: Sequence[float] | None = None,
+    seed0: int = 0,
+    cache: str | os.PathLike | bool | None = None,
+    pack_options: dict | None = None,
+    rtol: float = 1e-7,
+    solver: str = "auto",
+    xtol: float = XTOL_LN_ALPHA,
+    progress: bool | None = None,
+) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
     R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
 
@@ -640,7 +842,9 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
         progress = sys.stderr.isatty()
     if grid is None:
         grid = DEFAULT_GRID
-    grid = sorted({_number("grid value", a) for a in grid if not (isinstance(a, float) and math.isinf(a))})
+    grid = sorted(
+        {_number("grid value", a) for a in grid if not (isinstance(a, float) and math.isinf(a))}
+    )
     if not grid or grid[0] < 0:
         raise InputError("grid: give k_S/k_N values >= 0")
     method = "study" if source is not None else "on demand"
@@ -651,8 +855,13 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
         if not rels:
             raise InputError(f"{src}: no packing has a k_S/k_N sweep at R_int/R = {r:g}, N = {N}")
         cal_seeds = [rel.seed for rel in rels]
-        ver = (_seed_list(verify_seeds, "verify_seeds", allow_empty=True) if not isinstance(verify_seeds, int)
-               else list(range(max(info["all_seeds"]) + 1, max(info["all_seeds"]) + 1 + int(verify_seeds))))
+        ver = (
+            _seed_list(verify_seeds, "verify_seeds", allow_empty=True)
+            if not isinstance(verify_seeds, int)
+            else list(
+                range(max(info["all_seeds"]) + 1, max(info["all_seeds"]) + 1 + int(verify_seeds))
+            )
+        )
         if isinstance(verify_seeds, int) and verify_seeds < 0:
             raise InputError(f"verify_seeds must be >= 0, got {verify_seeds}")
     else:
@@ -663,10 +872,15 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
         N = int(N)
         need = min_particles(r, 0.65)
         if N < need:
-            raise InputError(f"N = {N} is too small for R_int/R = {r:g}: the cell needs C > 4 R_int, "
-                             f"about N >= {need}")
-        cal_seeds = [seed0 + s for s in _seed_list(seeds)] if isinstance(seeds, (int, np.integer)) \
+            raise InputError(
+                f"N = {N} is too small for R_int/R = {r:g}: the cell needs C > 4 R_int, "
+                f"about N >= {need}"
+            )
+        cal_seeds = (
+            [seed0 + s for s in _seed_list(seeds)]
+            if isinstance(seeds, (int, np.integer))
             else _seed_list(seeds)
+        )
         if isinstance(verify_seeds, (int, np.integer)) and not isinstance(verify_seeds, bool):
             if verify_seeds < 0:
                 raise InputError(f"verify_seeds must be >= 0, got {verify_seeds}")
@@ -677,7 +891,9 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
         rels = []
     overlap = sorted(set(ver) & set(cal_seeds))
     if overlap:
-        raise InputError(f"verification seeds {overlap} are also calibration seeds: verify on fresh packings")
+        raise InputError(
+            f"verification seeds {overlap} are also calibration seeds: verify on fresh packings"
+        )
 
     per: list[dict] = []
     used: list[_Relation] = []
@@ -688,7 +904,9 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
                 try:
                     per.append(_solve_alpha(rel, nu, xtol))
                 except _OutOfReach as exc:
-                    raise InputError(_out_of_reach_message(exc, nu, r, rel, f"from {src}")) from None
+                    raise InputError(
+                        _out_of_reach_message(exc, nu, r, rel, f"from {src}")
+                    ) from None
                 used.append(rel)
         else:
             bar = _bar(len(cal_seeds), f"calibrate R_int/R={r:g} N={N}", progress)
@@ -697,8 +915,17 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
                     bar.set_postfix_str(f"seed {s}: packing")
                     p = get_packing(N, s, cache, pack_options)
                     bar.set_postfix_str(f"seed {s}: relation")
-                    rel = _ComputedRelation(p, r, s, grid, rtol, solver,
-                                            on_eval=lambda: bar.set_postfix_str(f"seed {s}: {len(rel.points) + 1} solves"))
+                    rel = _ComputedRelation(
+                        p,
+                        r,
+                        s,
+                        grid,
+                        rtol,
+                        solver,
+                        on_eval=lambda: bar.set_postfix_str(
+                            f"seed {s}: {len(rel.points) + 1} solves"
+                        ),
+                    )
                     try:
                         per.append(_solve_alpha(rel, nu, xtol))
                     except _OutOfReach as exc:
@@ -720,28 +947,58 @@ def calibrate(E: float, nu: float, rint_ratio: float, n: int | None = None, seed
     pref = float(np.nanmean([rel.prefactor for rel in used])) if used else math.nan
     ana = analytic_inverse(E, nu, pref)
     if ana["kn"] is not None:
-        ana["diff"] = {"kn": kn / ana["kn"] - 1.0, "ks": (ks / ana["ks"] - 1.0) if ana["ks"] else None,
-                       "ks_kn": (ks / kn) / ana["ks_kn"] - 1.0 if ana["ks_kn"] else None}
+        ana["diff"] = {
+            "kn": kn / ana["kn"] - 1.0,
+            "ks": (ks / ana["ks"] - 1.0) if ana["ks"] else None,
+            "ks_kn": (ks / kn) / ana["ks_kn"] - 1.0 if ana["ks_kn"] else None,
+        }
     else:
         ana["diff"] = {"kn": None, "ks": None, "ks_kn": None}
     nu_max = float(min(p_["nu_max"] for p_ in per))
-    reach = {"nu_min": -1.0, "nu_max": nu_max,
-             "nu_max_mean": float(np.mean([p_["nu_max"] for p_ in per])),
-             "nu_max_alpha": float(min(rel.grid[0] for rel in used)),
-             "note": "nu_max = nu at the smallest k_S/k_N (k_S = 0 if 0 is on the grid), smallest over packings"}
+    reach = {
+        "nu_min": -1.0,
+        "nu_max": nu_max,
+        "nu_max_mean": float(np.mean([p_["nu_max"] for p_ in per])),
+        "nu_max_alpha": float(min(rel.grid[0] for rel in used)),
+        "note": "nu_max = nu at the smallest k_S/k_N (k_S = 0 if 0 is on the grid), smallest over packings",
+    }
     relation = [row for rel in used for row in rel.table()]
 
     verified = _verify(E, nu, kn, ks, r, N, ver, cache, pack_options, rtol, solver, progress)
     t2 = time.perf_counter()
     return Calibration(
-        E=E, nu=nu, rint_ratio=r, kn=kn, ks=ks, ks_kn=ks / kn if kn else math.nan,
-        kn_std=_std(kn_i), ks_std=_std(ks_i), ks_kn_std=_std(a_i),
-        kn_sem=sem(kn_i), ks_sem=sem(ks_i), ks_kn_sem=sem(a_i),
-        N=N, seeds=[int(s) for s in cal_seeds], per_packing=per, verified=verified, analytic=ana,
-        reachable=reach, relation=relation, method=method, source=src,
-        tolerance={"xtol_ln_alpha": xtol, "homogenize_rtol": rtol, "grid": list(grid),
-                   "root_finder": "scipy.optimize.brentq" + (" on the interpolated study (PCHIP in ln alpha of the deviation from eq. 16-17)"
-                                                            if source is not None else " calling homogenize")},
+        E=E,
+        nu=nu,
+        rint_ratio=r,
+        kn=kn,
+        ks=ks,
+        ks_kn=ks / kn if kn else math.nan,
+        kn_std=_std(kn_i),
+        ks_std=_std(ks_i),
+        ks_kn_std=_std(a_i),
+        kn_sem=sem(kn_i),
+        ks_sem=sem(ks_i),
+        ks_kn_sem=sem(a_i),
+        N=N,
+        seeds=[int(s) for s in cal_seeds],
+        per_packing=per,
+        verified=verified,
+        analytic=ana,
+        reachable=reach,
+        relation=relation,
+        method=method,
+        source=src,
+        tolerance={
+            "xtol_ln_alpha": xtol,
+            "homogenize_rtol": rtol,
+            "grid": list(grid),
+            "root_finder": "scipy.optimize.brentq"
+            + (
+                " on the interpolated study (PCHIP in ln alpha of the deviation from eq. 16-17)"
+                if source is not None
+                else " calling homogenize"
+            ),
+        },
         timings={"calibrate": t1 - t0, "verify": t2 - t1, "total": t2 - t_start},
     )
 
@@ -758,10 +1015,19 @@ def _verify(E, nu, kn, ks, r, N, seeds, cache, pack_options, rtol, solver, progr
             try:
                 for s in seeds:
                     p = get_packing(N, s, cache, pack_options)
-                    res = homogenize(links(p, r), kn=kn, ks=ks, positions=p.positions, rtol=rtol, solver=solver)
-                    rows.append({"seed": int(s), "N": p.n, "packing_fraction": p.packing_fraction,
-                                 "E": float(res.E_mean), "nu": float(res.nu_mean),
-                                 "dE_E": float(res.anisotropy["dE_E"])})
+                    res = homogenize(
+                        links(p, r), kn=kn, ks=ks, positions=p.positions, rtol=rtol, solver=solver
+                    )
+                    rows.append(
+                        {
+                            "seed": int(s),
+                            "N": p.n,
+                            "packing_fraction": p.packing_fraction,
+                            "E": float(res.E_mean),
+                            "nu": float(res.nu_mean),
+                            "dE_E": float(res.anisotropy["dE_E"]),
+                        }
+                    )
                     bar.update()
             finally:
                 bar.close()
@@ -769,21 +1035,35 @@ def _verify(E, nu, kn, ks, r, N, seeds, cache, pack_options, rtol, solver, progr
     nv = np.array([x["nu"] for x in rows])
     E_mean = float(Ev.mean()) if len(rows) else math.nan
     nu_mean = float(nv.mean()) if len(rows) else math.nan
-    return {"seeds": [int(s) for s in seeds], "N": N, "E_mean": E_mean, "E_std": _std(Ev),
-            "nu_mean": nu_mean, "nu_std": _std(nv), "E_rel_error": E_mean / E - 1.0 if rows else math.nan,
-            "nu_error": nu_mean - nu if rows else math.nan, "per_seed": rows}
+    return {
+        "seeds": [int(s) for s in seeds],
+        "N": N,
+        "E_mean": E_mean,
+        "E_std": _std(Ev),
+        "nu_mean": nu_mean,
+        "nu_std": _std(nv),
+        "E_rel_error": E_mean / E - 1.0 if rows else math.nan,
+        "nu_error": nu_mean - nu if rows else math.nan,
+        "per_seed": rows,
+    }
 
 
 # ---------------------------------------------------------------------------
 # Calibration map
 # ---------------------------------------------------------------------------
 
+
 def _summarize_map(raw):
     import pandas as pd
 
     rows = []
     for (r, a), g in raw.groupby(["rint_ratio", "ks_kn"], sort=True):
-        row: dict[str, Any] = {"rint_ratio": r, "ks_kn": a, "N": int(g["N"].iloc[0]), "n_packings": len(g)}
+        row: dict[str, Any] = {
+            "rint_ratio": r,
+            "ks_kn": a,
+            "N": int(g["N"].iloc[0]),
+            "n_packings": len(g),
+        }
         for col in ("nu", "E_kn", "E_ks", "kn_E"):
             v = g[col].to_numpy(float)
             fin = v[np.isfinite(v)]
@@ -793,9 +1073,15 @@ def _summarize_map(raw):
             else:
                 mean, std, ci = float(fin.mean()), _std(fin), _ci95(fin)
             row[f"{col}_mean"], row[f"{col}_std"], row[f"{col}_ci95"] = mean, std, ci
-        pv = raw.loc[raw["rint_ratio"] == r, "prefactor"].to_numpy(float) if "prefactor" in raw else np.array([])
+        pv = (
+            raw.loc[raw["rint_ratio"] == r, "prefactor"].to_numpy(float)
+            if "prefactor" in raw
+            else np.array([])
+        )
         pv = pv[np.isfinite(pv)]
-        pref = float(pv.mean()) if len(pv) else math.nan  # mean A·ΣL/3V of the packings at this R_int/R
+        pref = (
+            float(pv.mean()) if len(pv) else math.nan
+        )  # mean A·ΣL/3V of the packings at this R_int/R
         row["prefactor"] = pref
         if math.isinf(a):
             row["nu_theory"], row["E_kn_theory"] = -1.0, 3.0 * pref  # eq. 17 as k_S/k_N -> inf
@@ -806,10 +1092,20 @@ def _summarize_map(raw):
     return pd.DataFrame(rows)
 
 
-def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas: Sequence[float] | None = None,
-                    *, seed0: int = 0, cache: str | os.PathLike | bool | None = None,
-                    pack_options: dict | None = None, rtol: float = 1e-7, solver: str = "auto",
-                    progress: bool | None = None, return_raw: bool = False):
+def calibration_map(
+    rint_ratios: Iterable[float],
+    n: int = 2000,
+    seeds=5,
+    alphas: Sequence[float] | None = None,
+    *,
+    seed0: int = 0,
+    cache: str | os.PathLike | bool | None = None,
+    pack_options: dict | None = None,
+    rtol: float = 1e-7,
+    solver: str = "auto",
+    progress: bool | None = None,
+    return_raw: bool = False,
+):
     """ν and E/k_N vs k_S/k_N for each R_int/R, with mean, std and 95 % CI over packings.
 
     Computes, on ``seeds`` packings of ``n`` particles (each packing serves every
@@ -837,12 +1133,24 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
         raise InputError(f"n must be an integer >= 2, got {n!r}")
     need = min_particles(max(rs), 0.65)
     if n < need:
-        raise InputError(f"N = {n} is too small for R_int/R = {max(rs):g}: the cell needs C > 4 R_int, "
-                         f"about N >= {need}")
-    cal_seeds = [seed0 + s for s in _seed_list(seeds)] if isinstance(seeds, (int, np.integer)) else _seed_list(seeds)
+        raise InputError(
+            f"N = {n} is too small for R_int/R = {max(rs):g}: the cell needs C > 4 R_int, "
+            f"about N >= {need}"
+        )
+    cal_seeds = (
+        [seed0 + s for s in _seed_list(seeds)]
+        if isinstance(seeds, (int, np.integer))
+        else _seed_list(seeds)
+    )
     al = list(DEFAULT_MAP_ALPHAS if alphas is None else alphas)
-    al = sorted({math.inf if (isinstance(a, str) and a.strip().lower() in ("inf", "infinity")) else float(a)
-                 for a in al})
+    al = sorted(
+        {
+            math.inf
+            if (isinstance(a, str) and a.strip().lower() in ("inf", "infinity"))
+            else float(a)
+            for a in al
+        }
+    )
     if not al or al[0] < 0 or any(math.isnan(a) for a in al):
         raise InputError("alphas: give k_S/k_N values >= 0 (inf allowed)")
     if progress is None:
@@ -866,11 +1174,22 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
                             res = rel.homogenize(1.0, a)
                             nu_, E_kn = float(res.nu_mean), float(res.E_mean)
                             E_ks = E_kn / a if a > 0 else math.inf
-                        recs.append({"rint_ratio": r, "N": p.n, "seed": s, "packing_fraction": p.packing_fraction,
-                                     "ks_kn": a, "nu": nu_, "E_kn": E_kn, "E_ks": E_ks,
-                                     "kn_E": 1.0 / E_kn if E_kn else math.inf, "prefactor": rel.prefactor,
-                                     "links_per_particle": rel.links_per_particle,
-                                     "dE_E": float(res.anisotropy["dE_E"])})
+                        recs.append(
+                            {
+                                "rint_ratio": r,
+                                "N": p.n,
+                                "seed": s,
+                                "packing_fraction": p.packing_fraction,
+                                "ks_kn": a,
+                                "nu": nu_,
+                                "E_kn": E_kn,
+                                "E_ks": E_ks,
+                                "kn_E": 1.0 / E_kn if E_kn else math.inf,
+                                "prefactor": rel.prefactor,
+                                "links_per_particle": rel.links_per_particle,
+                                "dE_E": float(res.anisotropy["dE_E"]),
+                            }
+                        )
                         bar.update()
         finally:
             bar.close()
@@ -880,8 +1199,12 @@ def calibration_map(rint_ratios: Iterable[float], n: int = 2000, seeds=5, alphas
     return (summary, raw) if return_raw else summary
 
 
-def calibration_map_from_study(source, rint_ratios: Iterable[float] | None = None, n: int | None = None,
-                               return_raw: bool = False):
+def calibration_map_from_study(
+    source,
+    rint_ratios: Iterable[float] | None = None,
+    n: int | None = None,
+    return_raw: bool = False,
+):
     """The calibration map of :func:`calibration_map` from a stored study (no computation).
 
     Uses, for each R_int/R with a k_S/k_N sweep (or those in ``rint_ratios``), the study's
@@ -896,7 +1219,9 @@ def calibration_map_from_study(source, rint_ratios: Iterable[float] | None = Non
     for r in want:
         match = [x for x in avail if math.isclose(x, r, rel_tol=1e-9)]
         if not match:
-            raise InputError(f"R_int/R = {r:g} was not studied in {csv} (studied: {', '.join(f'{x:g}' for x in avail)})")
+            raise InputError(
+                f"R_int/R = {r:g} was not studied in {csv} (studied: {', '.join(f'{x:g}' for x in avail)})"
+            )
         sub = df[np.isclose(df["rint_ratio"].astype(float), match[0], rtol=1e-9)]
         counts = sub.groupby("N")["ks_kn"].nunique()
         Ns = sorted(int(k) for k, v in counts.items() if v >= MIN_STUDY_POINTS)
@@ -907,7 +1232,9 @@ def calibration_map_from_study(source, rint_ratios: Iterable[float] | None = Non
         N = n if n in Ns else Ns[-1]
         sub = sub[sub["N"].astype(int) == N]
         pref = _prefactor_rows(sub)
-        units = sub["units"].astype(str).to_numpy() if "units" in sub else np.array(["k_N"] * len(sub))
+        units = (
+            sub["units"].astype(str).to_numpy() if "units" in sub else np.array(["k_N"] * len(sub))
+        )
         for k, (_, row) in enumerate(sub.iterrows()):
             a = float(row["ks_kn"])
             Ev = float(row["E_mean"])
@@ -915,12 +1242,22 @@ def calibration_map_from_study(source, rint_ratios: Iterable[float] | None = Non
                 E_kn, E_ks = math.nan, Ev
             else:
                 E_kn, E_ks = Ev, (Ev / a if a > 0 else math.inf)
-            recs.append({"rint_ratio": match[0], "N": N, "seed": int(row["seed"]),
-                         "packing_fraction": float(row.get("packing_fraction", math.nan)),
-                         "ks_kn": a, "nu": float(row["nu_mean"]), "E_kn": E_kn, "E_ks": E_ks,
-                         "kn_E": 1.0 / E_kn if E_kn else math.inf, "prefactor": float(pref[k]),
-                         "links_per_particle": float(row.get("links_per_particle", math.nan)),
-                         "dE_E": float(row.get("dE_E", math.nan))})
+            recs.append(
+                {
+                    "rint_ratio": match[0],
+                    "N": N,
+                    "seed": int(row["seed"]),
+                    "packing_fraction": float(row.get("packing_fraction", math.nan)),
+                    "ks_kn": a,
+                    "nu": float(row["nu_mean"]),
+                    "E_kn": E_kn,
+                    "E_ks": E_ks,
+                    "kn_E": 1.0 / E_kn if E_kn else math.inf,
+                    "prefactor": float(pref[k]),
+                    "links_per_particle": float(row.get("links_per_particle", math.nan)),
+                    "dE_E": float(row.get("dE_E", math.nan)),
+                }
+            )
     if not recs:
         raise InputError(f"{csv}: no k_S/k_N sweep to map")
     raw = pd.DataFrame.from_records(recs)
@@ -933,11 +1270,16 @@ def _check_map_monotone(summary) -> None:
     for r, g in summary.groupby("rint_ratio"):
         v = g.sort_values("ks_kn")["nu_mean"].to_numpy(float)
         if np.any(np.diff(v) > MONOTONE_TOL):
-            warnings.warn(f"mean nu(k_S/k_N) is not monotonically decreasing at R_int/R = {r:g}",
-                          CalibrationWarning, stacklevel=3)
+            warnings.warn(
+                f"mean nu(k_S/k_N) is not monotonically decreasing at R_int/R = {r:g}",
+                CalibrationWarning,
+                stacklevel=3,
+            )
 
 
-def plot_calibration_map(df, out_prefix: str | os.PathLike, formats: Sequence[str] = ("png", "pdf")) -> list[str]:
+def plot_calibration_map(
+    df, out_prefix: str | os.PathLike, formats: Sequence[str] = ("png", "pdf")
+) -> list[str]:
     """Figure of a calibration map (see :mod:`micromacro.calibration_plots`); returns the files."""
     from micromacro.plotting.calibration import plot_calibration_map as _plot
 

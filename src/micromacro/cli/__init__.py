@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="micromacro",
         description="Calibrate discrete particle models: link stiffnesses (k_N, k_S, R_int) "
-                    "to macroscopic elastic constants (E, nu) by periodic-cell homogenization.",
+        "to macroscopic elastic constants (E, nu) by periodic-cell homogenization.",
     )
     parser.add_argument("--version", action="version", version=f"micromacro {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -1,8 +1,8 @@
 """``micromacro calibrate``: link stiffnesses k_N, k_S for a target E, ν at R_int/R.
 
-    micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
-                         [--verify-seeds 3] [--from results/paper] [--json out.json]
-    micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
+micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
+                     [--verify-seeds 3] [--from results/paper] [--json out.json]
+micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
 from __future__ import annotations
@@ -19,39 +19,78 @@ from micromacro.util import atomic_write
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "calibrate", help="k_N, k_S (with uncertainty) that give a target E and nu at R_int/R",
+        "calibrate",
+        help="k_N, k_S (with uncertainty) that give a target E and nu at R_int/R",
         description="Find the link stiffnesses k_N, k_S that give Young's modulus E and Poisson ratio nu at "
-                    "R_int/R, from the numerical relation nu(k_S/k_N), E/k_N(k_S/k_N) computed on demand on "
-                    "random packings (or interpolated from a study with --from); the uncertainty is the "
-                    "spread over packings, and the answer is verified on fresh packings. With --map, write a "
-                    "calibration map (CSV table and PNG/PDF figure) instead.",
+        "R_int/R, from the numerical relation nu(k_S/k_N), E/k_N(k_S/k_N) computed on demand on "
+        "random packings (or interpolated from a study with --from); the uncertainty is the "
+        "spread over packings, and the answer is verified on fresh packings. With --map, write a "
+        "calibration map (CSV table and PNG/PDF figure) instead.",
         epilog="Defaults: N = 2000, 5 packings to calibrate (seeds 0-4), 3 fresh packings to verify "
-               "(seeds 5-7), k_S/k_N grid 0, 1e-2 ... 1e2, brentq to |d ln(k_S/k_N)| < 1e-6. "
-               "Packings are cached in $MICROMACRO_CACHE or ~/.cache/micromacro/packings. "
-               "Cost on 2 cores at N = 2000: about 0.7 s per solve at R_int/R <= 1.6, 3 s at 3, 7 s at 5 "
-               "(a calibration needs about 13 solves per packing; R_int/R = 5 needs N >= 1242). "
-               "For a quick --map use --n 1300 --seeds 3 --alphas 0.01:100:5, or --from a stored study.")
-    p.add_argument("--E", type=float, default=None, help="target Young's modulus (any unit; k_N, k_S come out in it)")
+        "(seeds 5-7), k_S/k_N grid 0, 1e-2 ... 1e2, brentq to |d ln(k_S/k_N)| < 1e-6. "
+        "Packings are cached in $MICROMACRO_CACHE or ~/.cache/micromacro/packings. "
+        "Cost on 2 cores at N = 2000: about 0.7 s per solve at R_int/R <= 1.6, 3 s at 3, 7 s at 5 "
+        "(a calibration needs about 13 solves per packing; R_int/R = 5 needs N >= 1242). "
+        "For a quick --map use --n 1300 --seeds 3 --alphas 0.01:100:5, or --from a stored study.",
+    )
+    p.add_argument(
+        "--E",
+        type=float,
+        default=None,
+        help="target Young's modulus (any unit; k_N, k_S come out in it)",
+    )
     p.add_argument("--nu", type=float, default=None, help="target Poisson ratio")
-    p.add_argument("--rint-ratio", required=True,
-                   help="R_int/R (with --map: a comma-separated list, e.g. 1.05,1.3,1.6,2,3,5)")
-    p.add_argument("--n", type=int, default=None,
-                   help="particles per packing (default 2000; with --from: the study's largest N)")
+    p.add_argument(
+        "--rint-ratio",
+        required=True,
+        help="R_int/R (with --map: a comma-separated list, e.g. 1.05,1.3,1.6,2,3,5)",
+    )
+    p.add_argument(
+        "--n",
+        type=int,
+        default=None,
+        help="particles per packing (default 2000; with --from: the study's largest N)",
+    )
     p.add_argument("--seeds", type=int, default=5, help="packings to calibrate on (default 5)")
-    p.add_argument("--verify-seeds", type=int, default=3, help="fresh packings to verify on (default 3; 0 skips)")
+    p.add_argument(
+        "--verify-seeds",
+        type=int,
+        default=3,
+        help="fresh packings to verify on (default 3; 0 skips)",
+    )
     p.add_argument("--seed0", type=int, default=0, help="first calibration seed (default 0)")
-    p.add_argument("--from", dest="source", metavar="STUDY", default=None,
-                   help="interpolate the relation from a study output folder (its results.csv)")
+    p.add_argument(
+        "--from",
+        dest="source",
+        metavar="STUDY",
+        default=None,
+        help="interpolate the relation from a study output folder (its results.csv)",
+    )
     p.add_argument("--json", metavar="OUT", default=None, help="write the result as JSON")
-    p.add_argument("--map", action="store_true", help="write a calibration map instead of calibrating")
-    p.add_argument("--alphas", default=None,
-                   help="--map: k_S/k_N values, comma-separated (inf allowed), or START:STOP:NUM for a log range "
-                        "(0 and inf are added); default 0, 17 values 1e-2..1e2, inf")
-    p.add_argument("-o", "--out", default="calibration-map", help="--map: output folder (default calibration-map)")
-    p.add_argument("--cache", default=None, help="packing cache folder (default $MICROMACRO_CACHE or "
-                                                 "~/.cache/micromacro/packings)")
+    p.add_argument(
+        "--map", action="store_true", help="write a calibration map instead of calibrating"
+    )
+    p.add_argument(
+        "--alphas",
+        default=None,
+        help="--map: k_S/k_N values, comma-separated (inf allowed), or START:STOP:NUM for a log range "
+        "(0 and inf are added); default 0, 17 values 1e-2..1e2, inf",
+    )
+    p.add_argument(
+        "-o",
+        "--out",
+        default="calibration-map",
+        help="--map: output folder (default calibration-map)",
+    )
+    p.add_argument(
+        "--cache",
+        default=None,
+        help="packing cache folder (default $MICROMACRO_CACHE or ~/.cache/micromacro/packings)",
+    )
     p.add_argument("--no-cache", action="store_true", help="do not cache packings")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors (no progress bars)")
+    p.add_argument(
+        "--quiet", action="store_true", help="print nothing but errors (no progress bars)"
+    )
     p.set_defaults(func=run)
 
 
@@ -126,14 +165,15 @@ def summary_text(cal) -> str:
         f"  k_S     = {_pm(cal.ks, cal.ks_std)}",
     ]
     for p in cal.per_packing:
-        lines.append(f"    seed {p['seed']:>3d}: k_S/k_N = {p['ks_kn']:.5g}, E/k_N = {p['E_kn']:.5g}, "
-                     f"k_N = {p['kn']:.4g}, k_S = {p['ks']:.4g}  (phi = {p['packing_fraction']:.4f}, "
-                     + (f"{p['evaluations']} solves)" if cal.method != "study" else "interpolated)"))
+        lines.append(
+            f"    seed {p['seed']:>3d}: k_S/k_N = {p['ks_kn']:.5g}, E/k_N = {p['E_kn']:.5g}, "
+            f"k_N = {p['kn']:.4g}, k_S = {p['ks']:.4g}  (phi = {p['packing_fraction']:.4f}, "
+            + (f"{p['evaluations']} solves)" if cal.method != "study" else "interpolated)")
+        )
     if a.get("kn") is not None:
         dd = a["diff"]
         lines += [
-            "analytic (eq. 16-17 with the packings' mean A*sum(L)/3V = "
-            f"{a['prefactor']:.5g}):",
+            f"analytic (eq. 16-17 with the packings' mean A*sum(L)/3V = {a['prefactor']:.5g}):",
             f"  k_S/k_N = {a['ks_kn']:.5g}, k_N = {a['kn']:.4g}, k_S = {a['ks']:.4g}",
             f"  numerical vs analytic: k_S/k_N {_pct(dd['ks_kn'])}, k_N {_pct(dd['kn'])}, k_S {_pct(dd['ks'])}",
         ]
@@ -154,7 +194,7 @@ def summary_text(cal) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromacro import calibration as C
+    from micromacro import calibration as cal_mod
 
     cache = False if args.no_cache else args.cache
     progress = not args.quiet
@@ -165,39 +205,67 @@ def run(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         out = Path(args.out)
         if args.source:
-            df, raw = C.calibration_map_from_study(args.source, rs, n=args.n, return_raw=True)
+            df, raw = cal_mod.calibration_map_from_study(args.source, rs, n=args.n, return_raw=True)
         else:
-            df, raw = C.calibration_map(rs, n=2000 if args.n is None else args.n, seeds=args.seeds,
-                                        alphas=_alphas(args.alphas), seed0=args.seed0, cache=cache,
-                                        progress=progress, return_raw=True)
+            df, raw = cal_mod.calibration_map(
+                rs,
+                n=2000 if args.n is None else args.n,
+                seeds=args.seeds,
+                alphas=_alphas(args.alphas),
+                seed0=args.seed0,
+                cache=cache,
+                progress=progress,
+                return_raw=True,
+            )
         out.mkdir(parents=True, exist_ok=True)
         with atomic_write(out / "calibration_map.csv", "w", newline="") as fh:
             df.to_csv(fh, index=False)
         with atomic_write(out / "calibration_map_raw.csv", "w", newline="") as fh:
             raw.to_csv(fh, index=False)
-        files = C.plot_calibration_map(df, out / "calibration_map")
+        files = cal_mod.plot_calibration_map(df, out / "calibration_map")
         if args.json:
-            _write_json(args.json, {"table": str(out / "calibration_map.csv"),
-                                    "raw": str(out / "calibration_map_raw.csv"), "figures": files,
-                                    "rint_ratio": rs, "rows": len(df)})
+            _write_json(
+                args.json,
+                {
+                    "table": str(out / "calibration_map.csv"),
+                    "raw": str(out / "calibration_map_raw.csv"),
+                    "figures": files,
+                    "rint_ratio": rs,
+                    "rows": len(df),
+                },
+            )
         if not args.quiet:
-            print(f"calibration map for R_int/R = {', '.join(f'{r:g}' for r in rs)} "
-                  f"(N = {', '.join(str(int(n)) for n in sorted(df['N'].unique()))}, "
-                  f"{int(df['n_packings'].max())} packings per point, {time.perf_counter() - t0:.1f} s):")
+            print(
+                f"calibration map for R_int/R = {', '.join(f'{r:g}' for r in rs)} "
+                f"(N = {', '.join(str(int(n)) for n in sorted(df['N'].unique()))}, "
+                f"{int(df['n_packings'].max())} packings per point, {time.perf_counter() - t0:.1f} s):"
+            )
             for name in [out / "calibration_map.csv", out / "calibration_map_raw.csv", *files]:
                 print(f"  wrote {name}")
             for r, g in df.groupby("rint_ratio"):
                 g0 = g[g["ks_kn"] == 0]
                 if len(g0):
-                    print(f"  R_int/R = {r:g}: nu max (k_S = 0) = {float(g0['nu_mean'].iloc[0]):.4f}")
+                    print(
+                        f"  R_int/R = {r:g}: nu max (k_S = 0) = {float(g0['nu_mean'].iloc[0]):.4f}"
+                    )
         return 0
     if args.E is None or args.nu is None:
         raise InputError("give --E and --nu (the target constants), or --map")
     rs = _floats(args.rint_ratio, "--rint-ratio")
     if len(rs) != 1:
         raise InputError("--rint-ratio: give one value to calibrate (a list only with --map)")
-    cal = C.calibrate(args.E, args.nu, rs[0], n=args.n, seeds=args.seeds, verify_seeds=args.verify_seeds,
-                      source=args.source, seed0=args.seed0, cache=cache, progress=progress)
+    cal = cal_mod.calibrate(
+        args.E,
+        args.nu,
+        rs[0],
+        n=args.n,
+        seeds=args.seeds,
+        verify_seeds=args.verify_seeds,
+        source=args.source,
+        seed0=args.seed0,
+        cache=cache,
+        progress=progress,
+    )
     if args.json:
         _write_json(args.json, cal.to_dict())
     if not args.quiet:

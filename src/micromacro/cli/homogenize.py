@@ -16,26 +16,45 @@ from micromacro.util import atomic_write
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "homogenize", help="macroscopic stiffness D_e and elastic constants of a periodic packing",
+        "homogenize",
+        help="macroscopic stiffness D_e and elastic constants of a periodic packing",
         description="Compute D_e of the periodic cell by a direct static solve, and E, nu, G, "
-                    "anisotropies, isotropic fit, affine bound (eq. 11) and theory (eq. 16-17).")
-    p.add_argument("packing", help="packing file: 'x y z r' text with a '# cell C' line, "
-                                   "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)")
+        "anisotropies, isotropic fit, affine bound (eq. 11) and theory (eq. 16-17).",
+    )
+    p.add_argument(
+        "packing",
+        help="packing file: 'x y z r' text with a '# cell C' line, "
+        "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)",
+    )
     p.add_argument("--rint-ratio", type=float, required=True, help="R_int/R (>= 1)")
-    p.add_argument("--ks-kn", type=str, default=None,
-                   help="k_S/k_N (a number >= 0, or 'inf' for k_N = 0); k_N is --kn (default 1)")
-    p.add_argument("--kn", type=float, default=None, help="k_N (default 1); with --ks instead of --ks-kn")
+    p.add_argument(
+        "--ks-kn",
+        type=str,
+        default=None,
+        help="k_S/k_N (a number >= 0, or 'inf' for k_N = 0); k_N is --kn (default 1)",
+    )
+    p.add_argument(
+        "--kn", type=float, default=None, help="k_N (default 1); with --ks instead of --ks-kn"
+    )
     p.add_argument("--ks", type=float, default=None, help="k_S; with --kn instead of --ks-kn")
-    p.add_argument("--cell", type=float, default=None, help="cell edge C for files without a '# cell' line")
-    p.add_argument("--form", choices=("symmetric", "eq20"), default="symmetric",
-                   help="form of the periodic shear terms (both give the same D_e)")
+    p.add_argument(
+        "--cell", type=float, default=None, help="cell edge C for files without a '# cell' line"
+    )
+    p.add_argument(
+        "--form",
+        choices=("symmetric", "eq20"),
+        default="symmetric",
+        help="form of the periodic shear terms (both give the same D_e)",
+    )
     p.add_argument("--solver", choices=("auto", "direct", "amg", "dense"), default="auto")
     p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
 
-def stiffnesses_from_args(ks_kn: str | None, kn: float | None, ks: float | None) -> tuple[float, float]:
+def stiffnesses_from_args(
+    ks_kn: str | None, kn: float | None, ks: float | None
+) -> tuple[float, float]:
     """(kn, ks) from ``--ks-kn A [--kn KN]`` or ``--kn KN --ks KS``; A = inf means kn = 0, ks = 1."""
     if ks_kn is not None:
         if ks is not None:
@@ -48,7 +67,9 @@ def stiffnesses_from_args(ks_kn: str | None, kn: float | None, ks: float | None)
             raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}")
         if math.isinf(alpha):
             if kn not in (None, 0.0):
-                raise InputError("--ks-kn inf means k_N = 0; give --ks for the shear stiffness, not --kn")
+                raise InputError(
+                    "--ks-kn inf means k_N = 0; give --ks for the shear stiffness, not --kn"
+                )
             return 0.0, 1.0
         kn = 1.0 if kn is None else kn
         return kn, alpha * kn
@@ -62,21 +83,33 @@ def _fmt_matrix(D: np.ndarray) -> str:
     scale = np.abs(D).max() or 1.0
     lines = ["        " + "".join(f"{lab:>12s}" for lab in labels)]
     for lab, row in zip(labels, D):
-        lines.append(f"    {lab:>4s}" + "".join(f"{v:12.5g}" if abs(v) > 1e-12 * scale else f"{0:12d}" for v in row))
+        lines.append(
+            f"    {lab:>4s}"
+            + "".join(f"{v:12.5g}" if abs(v) > 1e-12 * scale else f"{0:12d}" for v in row)
+        )
     return "\n".join(lines)
 
 
 def summary_text(res, path: str) -> str:
     d = res.to_dict()
-    inp, lk, an, iso, th, tm = d["input"], d["links"], d["anisotropy"], d["isotropic"], d["theory"], d["timings"]
+    inp, lk, an, iso, th, tm = (
+        d["input"],
+        d["links"],
+        d["anisotropy"],
+        d["isotropic"],
+        d["theory"],
+        d["timings"],
+    )
     if inp["kn"] == 0:
         unit_text = "units of k_S (k_N = 0)"
     elif inp["kn"] == 1:
         unit_text = "units of k_N (E/k_N)"
     else:
         unit_text = "the units of the given k_N, k_S"
+
     def f(v, fmt=".5g"):
         return "n/a" if v is None else format(v, fmt)
+
     out = [
         f"micromacro {d['version']}: {path}",
         f"  N = {inp['N']}, C = {inp['C']:.6g}, R = {inp['R']:.6g}, packing fraction = {inp['packing_fraction']:.4f}",
@@ -88,7 +121,9 @@ def summary_text(res, path: str) -> str:
         _fmt_matrix(res.D),
         f"orthotropic constants (C_e = D_e^-1, eq. 25), E and G in {unit_text}:",
         "  E_1, E_2, E_3    = " + ", ".join(f(v) for v in d["E"]) + f"   mean {f(d['E_mean'])}",
-        "  nu_12,13,21,23,31,32 = " + ", ".join(f(v, '.4f') for v in d["nu"]) + f"   mean {f(d['nu_mean'], '.4f')}",
+        "  nu_12,13,21,23,31,32 = "
+        + ", ".join(f(v, ".4f") for v in d["nu"])
+        + f"   mean {f(d['nu_mean'], '.4f')}",
         "  G_23, G_31, G_12 = " + ", ".join(f(v) for v in d["G"]) + f"   mean {f(d['G_mean'])}",
         f"anisotropy (eq. 26-29): dE/E = {f(an['dE_E'], '.3e')}, dnu/nu = {f(an['dnu_nu'], '.3e')}, "
         f"dG/G = {f(an['dG_G'], '.3e')}, Delta/D = {f(an['Delta_D'], '.3e')}",
@@ -106,8 +141,8 @@ def _read(path: str, cell: float | None):
     """LAMMPS data and VTK files by extension (micromacro.formats); anything else is x y z r text."""
     from pathlib import Path
 
-    from micromacro.io.formats import FORMATS, read_any
     from micromacro.core.packing import read_packing
+    from micromacro.io.formats import FORMATS, read_any
 
     if FORMATS.get(Path(path).suffix.lower(), "text") != "text":
         return read_any(path, cell=cell)
@@ -117,10 +152,12 @@ def _read(path: str, cell: float | None):
 def run(args: argparse.Namespace) -> int:
     from micromacro.core.homogenization import homogenize
     from micromacro.core.network import links
+
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     from micromacro.core.homogenization import check_stiffnesses
     from micromacro.core.network import check_rint_ratio
+
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
     packing = _read(args.packing, args.cell)
@@ -129,17 +166,27 @@ def run(args: argparse.Namespace) -> int:
 
     def stage(text: str) -> None:
         if loud:
-            print(f"micromacro: {text} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+            print(
+                f"micromacro: {text} ({time.perf_counter() - t0:.1f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
 
     stage(f"read {packing.n} particles; finding links")
     net = links(packing, args.rint_ratio)
     t2 = time.perf_counter()
     stage(f"{net.count} links; assembling and solving the periodic cell")
     res = homogenize(net, kn, ks, form=args.form, solver=args.solver, positions=packing.positions)
-    res.timings = {"read": t1 - t0, "links": t2 - t1, **res.timings, "total": time.perf_counter() - t0}
+    res.timings = {
+        "read": t1 - t0,
+        "links": t2 - t1,
+        **res.timings,
+        "total": time.perf_counter() - t0,
+    }
     res.input["file"] = str(args.packing)
     if args.json:
         from pathlib import Path
+
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         payload = json.dumps(res.to_dict(), indent=2)
         try:

@@ -23,27 +23,52 @@ def register(sub: argparse._SubParsersAction) -> None:
     from micromacro.generate.compaction import PROTOCOLS
 
     p = sub.add_parser(
-        "pack", help="random dense periodic packing by simulated compaction",
+        "pack",
+        help="random dense periodic packing by simulated compaction",
         description="Random periodic packing of N equal spheres: jammed (phi ~ 0.64, isostatic) by "
-                    "default, or stopped at --fraction F with zero overlaps. Writes the packing and "
-                    "OUT.quality.json.")
+        "default, or stopped at --fraction F with zero overlaps. Writes the packing and "
+        "OUT.quality.json.",
+    )
     p.add_argument("--n", required=True, help="number of spheres N (integer >= 2)")
     p.add_argument("--seed", default="0", help="random seed (integer, default 0)")
-    p.add_argument("-o", "--output", required=True,
-                   help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .vtp, .vtu")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .vtp, .vtu",
+    )
     p.add_argument("--radius", default="1", help="sphere radius R (> 0, default 1)")
-    p.add_argument("--fraction", default=None,
-                   help="target packing fraction F (0 < F <= ~0.63); default: jammed packing")
-    p.add_argument("--protocol", default="jam", choices=sorted(PROTOCOLS), help="compaction protocol")
-    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
-                   help="protocol option (see `pydoc micromacro.compaction.pack`), repeatable")
-    p.add_argument("--gap-tol", default=None, help="contact gap tolerance of the report, in units of R")
-    p.add_argument("--checkpoint", default=None, metavar="FILE",
-                   help="save the jamming search state here every round and resume from it if "
-                        "it matches (default OUT.checkpoint.npz for N >= 20000, 'none' to disable); "
-                        "removed when the packing is written")
-    p.add_argument("--threads", default=None,
-                   help="threads (1 or 2; same result either way; default 2 for N >= 5000 when two cores are idle)")
+    p.add_argument(
+        "--fraction",
+        default=None,
+        help="target packing fraction F (0 < F <= ~0.63); default: jammed packing",
+    )
+    p.add_argument(
+        "--protocol", default="jam", choices=sorted(PROTOCOLS), help="compaction protocol"
+    )
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="protocol option (see `pydoc micromacro.compaction.pack`), repeatable",
+    )
+    p.add_argument(
+        "--gap-tol", default=None, help="contact gap tolerance of the report, in units of R"
+    )
+    p.add_argument(
+        "--checkpoint",
+        default=None,
+        metavar="FILE",
+        help="save the jamming search state here every round and resume from it if "
+        "it matches (default OUT.checkpoint.npz for N >= 20000, 'none' to disable); "
+        "removed when the packing is written",
+    )
+    p.add_argument(
+        "--threads",
+        default=None,
+        help="threads (1 or 2; same result either way; default 2 for N >= 5000 when two cores are idle)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.set_defaults(func=run)
 
@@ -92,8 +117,12 @@ def summary_text(rep: dict, out: Path) -> str:
     lines = [
         f"micromacro pack: {out}  (N = {rep['n']}, seed {meta.get('seed')}, protocol {meta.get('protocol')}, "
         f"{meta.get('time_s', float('nan')):.1f} s"
-        + (f", {meta['time_total_s']:.1f} s with the run(s) it resumed"
-           if meta.get("time_total_s", 0.0) > meta.get("time_s", 0.0) + 0.05 else "") + ")",
+        + (
+            f", {meta['time_total_s']:.1f} s with the run(s) it resumed"
+            if meta.get("time_total_s", 0.0) > meta.get("time_s", 0.0) + 0.05
+            else ""
+        )
+        + ")",
         f"  packing fraction   {rep['packing_fraction']:.5f}   cell C = {rep['cell']:.6g}, R = {rep['radius']:.6g}",
         f"  contacts (gap < {rep['gap_tol_R']:g} R): {rep['contacts']}; coordination {rep['coordination_all']:.3f} "
         f"all, {rep['coordination_nonrattlers']:.3f} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
@@ -109,8 +138,8 @@ def summary_text(rep: dict, out: Path) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from micromacro.generate.compaction import MAX_FRACTION, pack
-    from micromacro.io.formats import write_any
     from micromacro.generate.quality import GAP_TOL, quality_report
+    from micromacro.io.formats import write_any
 
     n_text = str(args.n)
     try:
@@ -129,7 +158,9 @@ def run(args: argparse.Namespace) -> int:
     if args.fraction is not None:
         fraction = _number("--fraction", args.fraction)
         if fraction <= 0 or fraction > MAX_FRACTION:
-            raise InputError(f"--fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {args.fraction}")
+            raise InputError(
+                f"--fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {args.fraction}"
+            )
     gap_tol = GAP_TOL if args.gap_tol is None else _number("--gap-tol", args.gap_tol)
     if gap_tol < 0:
         raise InputError(f"--gap-tol must be >= 0, got {args.gap_tol}")
@@ -152,13 +183,24 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--checkpoint {ckpt}: directory {ckpt.parent} does not exist")
     threads = None if args.threads is None else _number("--threads", args.threads, int)
     try:
-        packing = pack(n, seed=seed, radius=radius, fraction=fraction, protocol=args.protocol,
-                       progress=False if args.quiet else None, threads=threads,
-                       checkpoint=None if ckpt is None else str(ckpt), **options)
+        packing = pack(
+            n,
+            seed=seed,
+            radius=radius,
+            fraction=fraction,
+            protocol=args.protocol,
+            progress=False if args.quiet else None,
+            threads=threads,
+            checkpoint=None if ckpt is None else str(ckpt),
+            **options,
+        )
     except BaseException:
         if ckpt is not None and ckpt.exists():
-            print(f"micromacro pack: the search state is saved in {ckpt}; run the same command "
-                  "again to resume", file=sys.stderr)
+            print(
+                f"micromacro pack: the search state is saved in {ckpt}; run the same command "
+                "again to resume",
+                file=sys.stderr,
+            )
         raise
     report = quality_report(packing, gap_tol=gap_tol)
     try:

@@ -13,22 +13,44 @@ import sys
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "study", help="run a parameter study (sweep of N, R_int/R, k_S/k_N) on Dask, with tables and figures",
+        "study",
+        help="run a parameter study (sweep of N, R_int/R, k_S/k_N) on Dask, with tables and figures",
         description="Run or resume the study described by a TOML file: packings, link networks and "
-                    "homogenizations as Dask tasks, every result stored at once (a rerun computes only "
-                    "what is missing), then results.csv/.parquet, summary.csv and the paper's figures.")
+        "homogenizations as Dask tasks, every result stored at once (a rerun computes only "
+        "what is missing), then results.csv/.parquet, summary.csv and the paper's figures.",
+    )
     p.add_argument("study", metavar="FILE.toml", help="study file (see examples/paper.toml)")
-    p.add_argument("-o", "--out", required=True, metavar="OUT", help="output folder (result store, tables, figures)")
-    p.add_argument("--scheduler", default=None, metavar="S",
-                   help="'local' (default: a LocalCluster, one single-threaded worker per core), "
-                        "'synchronous' (in this process, for debugging) or tcp://host:port of a running "
-                        "Dask scheduler (its workers must see OUT)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="number of local workers (default: the number of cores)")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="also recompute points stored as failed (e.g. singular networks)")
+    p.add_argument(
+        "-o",
+        "--out",
+        required=True,
+        metavar="OUT",
+        help="output folder (result store, tables, figures)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="S",
+        help="'local' (default: a LocalCluster, one single-threaded worker per core), "
+        "'synchronous' (in this process, for debugging) or tcp://host:port of a running "
+        "Dask scheduler (its workers must see OUT)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="number of local workers (default: the number of cores)",
+    )
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="also recompute points stored as failed (e.g. singular networks)",
+    )
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures at the end")
-    p.add_argument("--check", action="store_true", help="only validate the study file and print its size")
+    p.add_argument(
+        "--check", action="store_true", help="only validate the study file and print its size"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages (errors only)")
     p.set_defaults(func=run)
 
@@ -42,18 +64,29 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     if args.check:
         for sw in spec.sweeps:
-            print(f"sweep {sw.name}: N={list(sw.N)} rint_ratio={list(sw.rint_ratio)} "
-                  f"{len(sw.ks_kn)} ks_kn values, {len(sw.seeds)} seeds -> {sw.n_points} points; "
-                  f"figures {', '.join(sw.figures) or '-'}")
+            print(
+                f"sweep {sw.name}: N={list(sw.N)} rint_ratio={list(sw.rint_ratio)} "
+                f"{len(sw.ks_kn)} ks_kn values, {len(sw.seeds)} seeds -> {sw.n_points} points; "
+                f"figures {', '.join(sw.figures) or '-'}"
+            )
         print(f"study {spec.name}: {spec.n_points} distinct points")
         return 0
-    run_study(spec, args.out, scheduler=args.scheduler, quiet=args.quiet, workers=args.workers,
-              retry_failed=args.retry_failed)
+    run_study(
+        spec,
+        args.out,
+        scheduler=args.scheduler,
+        quiet=args.quiet,
+        workers=args.workers,
+        retry_failed=args.retry_failed,
+    )
     if not args.no_plots:
         from micromacro.plotting.study import plot_study
 
         manifest = plot_study(args.out)
         if not args.quiet:
             made = [k for k, v in manifest.items() if v.get("files")]
-            print(f"micromacro: figures {', '.join(made) or 'none'} in {args.out}/figures", file=sys.stderr)
+            print(
+                f"micromacro: figures {', '.join(made) or 'none'} in {args.out}/figures",
+                file=sys.stderr,
+            )
     return 0

@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from micromacro.core import elastic
 from micromacro._version import __version__
-from micromacro.errors import InputError, SingularNetworkError
+from micromacro.core import elastic
 from micromacro.core.network import LinkNetwork
 from micromacro.core.solver import condense
 from micromacro.core.stiffness import FORMS, StiffnessSystem, affine_stiffness, assemble
+from micromacro.errors import InputError, SingularNetworkError
 from micromacro.util import json_ready
 
 __all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses"]
@@ -88,28 +88,32 @@ class Homogenization:
     def to_dict(self) -> dict:
         """JSON-ready dict; the schema is documented in README.md ("JSON output")."""
 
-        return json_ready({
-            "version": self.version,
-            "input": self.input,
-            "D": self.D,
-            "E": self.E,
-            "nu": self.nu,
-            "G": self.G,
-            "E_mean": self.E_mean,
-            "nu_mean": self.nu_mean,
-            "G_mean": self.G_mean,
-            "anisotropy": self.anisotropy,
-            "isotropic": self.isotropic,
-            "affine": self.affine,
-            "theory": self.theory,
-            "links": self.links,
-            "solver": self.solver,
-            "timings": self.timings,
-        })
+        return json_ready(
+            {
+                "version": self.version,
+                "input": self.input,
+                "D": self.D,
+                "E": self.E,
+                "nu": self.nu,
+                "G": self.G,
+                "E_mean": self.E_mean,
+                "nu_mean": self.nu_mean,
+                "G_mean": self.G_mean,
+                "anisotropy": self.anisotropy,
+                "isotropic": self.isotropic,
+                "affine": self.affine,
+                "theory": self.theory,
+                "links": self.links,
+                "solver": self.solver,
+                "timings": self.timings,
+            }
+        )
 
     def __repr__(self) -> str:
-        return (f"Homogenization(E_mean={self.E_mean:.6g}, nu_mean={self.nu_mean:.6g}, "
-                f"G_mean={self.G_mean:.6g}, dE_E={self.anisotropy['dE_E']:.3g})")
+        return (
+            f"Homogenization(E_mean={self.E_mean:.6g}, nu_mean={self.nu_mean:.6g}, "
+            f"G_mean={self.G_mean:.6g}, dE_E={self.anisotropy['dE_E']:.3g})"
+        )
 
 
 def _describe_direction(v: np.ndarray) -> str:
@@ -138,10 +142,19 @@ def _check_singular(D: np.ndarray, kn: float, net: LinkNetwork) -> None:
         )
 
 
-def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str = "symmetric",
-               fixed: int | None = None, solver: str = "auto", rtol: float = 1e-6,
-               positions: np.ndarray | None = None, check: bool = True,
-               _systems: tuple[StiffnessSystem, StiffnessSystem] | None = None) -> Homogenization:
+def homogenize(
+    net: LinkNetwork,
+    kn: float = 1.0,
+    ks: float = 0.0,
+    *,
+    form: str = "symmetric",
+    fixed: int | None = None,
+    solver: str = "auto",
+    rtol: float = 1e-6,
+    positions: np.ndarray | None = None,
+    check: bool = True,
+    _systems: tuple[StiffnessSystem, StiffnessSystem] | None = None,
+) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
     Parameters
@@ -163,7 +176,8 @@ def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str 
         raise InputError(f"form must be one of {FORMS}, got {form!r}")
     if net.count == 0:
         raise SingularNetworkError(
-            f"the network has no links at rint_ratio {net.rint_ratio:g}: use a larger rint_ratio or a denser packing")
+            f"the network has no links at rint_ratio {net.rint_ratio:g}: use a larger rint_ratio or a denser packing"
+        )
     t0 = time.perf_counter()
     deg = net.degree
     if fixed is None:
@@ -185,25 +199,53 @@ def homogenize(net: LinkNetwork, kn: float = 1.0, ks: float = 0.0, *, form: str 
     t3 = time.perf_counter()
     phi = 4.0 * math.pi * net.n_particles * net.radius**3 / (3.0 * net.volume)
     return Homogenization(
-        D=D, E=ortho["E"], nu=ortho["nu"], G=ortho["G"], anisotropy=aniso,
+        D=D,
+        E=ortho["E"],
+        nu=ortho["nu"],
+        G=ortho["G"],
+        anisotropy=aniso,
         isotropic=elastic.isotropic_fit(D),
         affine={"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
-        theory=th, links=stats,
-        input={"N": net.n_particles, "C": net.cell, "R": net.radius, "packing_fraction": phi,
-               "rint_ratio": net.rint_ratio, "kn": kn, "ks": ks,
-               "ks_kn": (ks / kn if kn > 0 else math.inf), "form": form, "fixed": int(fixed)},
+        theory=th,
+        links=stats,
+        input={
+            "N": net.n_particles,
+            "C": net.cell,
+            "R": net.radius,
+            "packing_fraction": phi,
+            "rint_ratio": net.rint_ratio,
+            "kn": kn,
+            "ks": ks,
+            "ks_kn": (ks / kn if kn > 0 else math.inf),
+            "form": form,
+            "fixed": int(fixed),
+        },
         timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
-        solver={"name": info.solver, "iterations": info.iterations, "residuals": info.residuals,
-                "pinned_dofs": info.pinned_dofs, **{f"t_{k}": v for k, v in info.timings.items()}},
+        solver={
+            "name": info.solver,
+            "iterations": info.iterations,
+            "residuals": info.residuals,
+            "pinned_dofs": info.pinned_dofs,
+            **{f"t_{k}": v for k, v in info.timings.items()},
+        },
     )
 
 
-def _combine(systems: tuple[StiffnessSystem, StiffnessSystem], kn: float, ks: float) -> StiffnessSystem:
+def _combine(
+    systems: tuple[StiffnessSystem, StiffnessSystem], kn: float, ks: float
+) -> StiffnessSystem:
     """K(k_N, k_S) = k_N·K(1, 0) + k_S·K(0, 1): the stiffness system is linear in k_N, k_S."""
     a, b = systems
-    K = sp.bsr_matrix((kn * a.K_uu.data + ks * b.K_uu.data, a.K_uu.indices, a.K_uu.indptr), shape=a.K_uu.shape)
-    return StiffnessSystem(K_uu=K, K_uE=kn * a.K_uE + ks * b.K_uE, K_EE=kn * a.K_EE + ks * b.K_EE,
-                           volume=a.volume, n_particles=a.n_particles)
+    K = sp.bsr_matrix(
+        (kn * a.K_uu.data + ks * b.K_uu.data, a.K_uu.indices, a.K_uu.indptr), shape=a.K_uu.shape
+    )
+    return StiffnessSystem(
+        K_uu=K,
+        K_uE=kn * a.K_uE + ks * b.K_uE,
+        K_EE=kn * a.K_EE + ks * b.K_EE,
+        volume=a.volume,
+        n_particles=a.n_particles,
+    )
 
 
 class Homogenizer:
@@ -217,7 +259,9 @@ class Homogenizer:
         results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
     """
 
-    def __init__(self, net: LinkNetwork, *, form: str = "symmetric", positions: np.ndarray | None = None):
+    def __init__(
+        self, net: LinkNetwork, *, form: str = "symmetric", positions: np.ndarray | None = None
+    ):
         if form not in FORMS:
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
         self.net, self.form, self.positions = net, form, positions
@@ -226,6 +270,9 @@ class Homogenizer:
     def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
         check_stiffnesses(kn, ks)
         if self._systems is None and self.net.count:
-            self._systems = (assemble(self.net, 1.0, 0.0, self.form), assemble(self.net, 0.0, 1.0, self.form))
+            self._systems = (
+                assemble(self.net, 1.0, 0.0, self.form),
+                assemble(self.net, 0.0, 1.0, self.form),
+            )
         options.setdefault("positions", self.positions)
         return homogenize(self.net, kn, ks, form=self.form, _systems=self._systems, **options)

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from micromacro.errors import InputError
 from micromacro.core.packing import Packing
+from micromacro.errors import InputError
 
 __all__ = ["LinkNetwork", "links", "check_rint_ratio", "min_particles"]
 
@@ -64,7 +64,9 @@ class LinkNetwork:
     @property
     def degree(self) -> np.ndarray:
         """(N,) number of links touching each particle."""
-        return np.bincount(self.i, minlength=self.n_particles) + np.bincount(self.j, minlength=self.n_particles)
+        return np.bincount(self.i, minlength=self.n_particles) + np.bincount(
+            self.j, minlength=self.n_particles
+        )
 
     @property
     def periodic(self) -> np.ndarray:
@@ -91,8 +93,10 @@ class LinkNetwork:
         }
 
     def __repr__(self) -> str:
-        return (f"LinkNetwork(count={self.count}, n_particles={self.n_particles}, "
-                f"rint_ratio={self.rint_ratio:g}, per_particle={self.count / max(self.n_particles, 1):.3f})")
+        return (
+            f"LinkNetwork(count={self.count}, n_particles={self.n_particles}, "
+            f"rint_ratio={self.rint_ratio:g}, per_particle={self.count / max(self.n_particles, 1):.3f})"
+        )
 
 
 def check_rint_ratio(rint_ratio: float) -> float:
@@ -149,9 +153,20 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
     if len(length) and length.min() < 1e-9 * C:
         k = int(np.argmin(length))
-        raise InputError(f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres")
+        raise InputError(
+            f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres"
+        )
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     return LinkNetwork(
-        i=i, j=j, shift=shift.astype(np.int8), d=d, length=length, normal=normal,
-        area=math.pi * R * R, rint_ratio=r, n_particles=N, cell=C, radius=R,
+        i=i,
+        j=j,
+        shift=shift.astype(np.int8),
+        d=d,
+        length=length,
+        normal=normal,
+        area=math.pi * R * R,
+        rint_ratio=r,
+        n_particles=N,
+        cell=C,
+        radius=R,
     )

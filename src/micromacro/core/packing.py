@@ -82,13 +82,17 @@ class Packing:
         """Solid fraction 4πNR³/(3C³) (Fig. 2)."""
         return 4.0 * math.pi * self.n * self.radius**3 / (3.0 * self.volume)
 
-    def translated(self, shift) -> "Packing":
+    def translated(self, shift) -> Packing:
         """The same packing rigidly translated by ``shift`` (wrapped back into the cell)."""
-        return Packing(self.positions + np.asarray(shift, float), self.cell, self.radius, dict(self.meta))
+        return Packing(
+            self.positions + np.asarray(shift, float), self.cell, self.radius, dict(self.meta)
+        )
 
     def __repr__(self) -> str:
-        return (f"Packing(n={self.n}, cell={self.cell:.6g}, radius={self.radius:.6g}, "
-                f"packing_fraction={self.packing_fraction:.4f})")
+        return (
+            f"Packing(n={self.n}, cell={self.cell:.6g}, radius={self.radius:.6g}, "
+            f"packing_fraction={self.packing_fraction:.4f})"
+        )
 
 
 def validate_positions(packing: Packing) -> None:
@@ -109,8 +113,10 @@ def validate_positions(packing: Packing) -> None:
 
 
 _FLOAT = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf|infinity)"
-_CELL_RE = re.compile(r"^#\s*cell\s*[:=]?\s*(" + _FLOAT + r")(?:\s+(" + _FLOAT + r")\s+(" + _FLOAT + r"))?\s*$",
-                      re.IGNORECASE)
+_CELL_RE = re.compile(
+    r"^#\s*cell\s*[:=]?\s*(" + _FLOAT + r")(?:\s+(" + _FLOAT + r")\s+(" + _FLOAT + r"))?\s*$",
+    re.IGNORECASE,
+)
 _META_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
 
 
@@ -144,7 +150,9 @@ def read_packing(path: str | os.PathLike, cell: float | None = None) -> Packing:
             if m:
                 edges = [float(g) for g in m.groups() if g is not None]
                 if len(edges) == 3 and not (edges[0] == edges[1] == edges[2]):
-                    raise InputError(f"{path}:{lineno}: cell {edges} is not a cube; only cubic cells are supported")
+                    raise InputError(
+                        f"{path}:{lineno}: cell {edges} is not a cube; only cubic cells are supported"
+                    )
                 file_cell = edges[0]
                 continue
             m = _META_RE.match(line)
@@ -155,16 +163,24 @@ def read_packing(path: str | os.PathLike, cell: float | None = None) -> Packing:
         try:
             values = [float(p) for p in parts]
         except ValueError:
-            raise InputError(f"{path}:{lineno}: expected four numbers 'x y z r', got {raw.strip()!r}") from None
+            raise InputError(
+                f"{path}:{lineno}: expected four numbers 'x y z r', got {raw.strip()!r}"
+            ) from None
         if len(values) != 4:
-            raise InputError(f"{path}:{lineno}: expected four numbers 'x y z r', got {len(values)} value(s)")
+            raise InputError(
+                f"{path}:{lineno}: expected four numbers 'x y z r', got {len(values)} value(s)"
+            )
         if not all(math.isfinite(v) for v in values):
             raise InputError(f"{path}:{lineno}: NaN or inf in {raw.strip()!r}")
         rows.append(values)
 
     if file_cell is None and cell is None:
         raise InputError(f"{path}: no '# cell C' line; add one or pass the cell edge (--cell C)")
-    if file_cell is not None and cell is not None and not math.isclose(file_cell, cell, rel_tol=1e-12):
+    if (
+        file_cell is not None
+        and cell is not None
+        and not math.isclose(file_cell, cell, rel_tol=1e-12)
+    ):
         raise InputError(f"{path}: file says cell {file_cell} but {cell} was given")
     c = float(cell if cell is not None else file_cell)
     if not math.isfinite(c) or c <= 0:
@@ -178,13 +194,17 @@ def read_packing(path: str | os.PathLike, cell: float | None = None) -> Packing:
         raise InputError(f"{path}: particle {k} has radius {radii[k]} (radii must be positive)")
     r0 = float(radii[0])
     if np.any(np.abs(radii - r0) > 1e-9 * r0):
-        raise InputError(f"{path}: radii range from {radii.min():g} to {radii.max():g}; "
-                         "only equal radii are supported yet")
+        raise InputError(
+            f"{path}: radii range from {radii.min():g} to {radii.max():g}; "
+            "only equal radii are supported yet"
+        )
     pos = data[:, :3]
     outside = np.any((pos < 0) | (pos >= c), axis=1)
     if np.any(outside):
-        warnings.warn(f"{path}: {int(outside.sum())} particle(s) outside [0, C) were wrapped into the cell",
-                      stacklevel=2)
+        warnings.warn(
+            f"{path}: {int(outside.sum())} particle(s) outside [0, C) were wrapped into the cell",
+            stacklevel=2,
+        )
     meta.setdefault("source", str(path))
     packing = Packing(pos, c, r0, meta)
     validate_positions(packing)

@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -73,13 +73,15 @@ def _dense_solve(A: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:
 def _direct_preconditioner(As: sp.bsr_matrix, **_) -> spla.LinearOperator:
     """Sparse LU (SuperLU, symmetric mode) of the shifted matrix."""
     As = As.tocsc()
-    lu = spla.splu(As, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                   options={"SymmetricMode": True})
+    lu = spla.splu(
+        As, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+    )
     return spla.LinearOperator(As.shape, matvec=lu.solve, matmat=lu.solve, dtype=np.float64)
 
 
-def _amg_preconditioner(As: sp.bsr_matrix, near_null: np.ndarray | None = None,
-                        **_) -> spla.LinearOperator:
+def _amg_preconditioner(
+    As: sp.bsr_matrix, near_null: np.ndarray | None = None, **_
+) -> spla.LinearOperator:
     """PyAMG smoothed aggregation on 6×6 blocks, rigid-body near-null space, block Gauss–Seidel.
 
     Forward/backward block Gauss–Seidel keeps the V-cycle symmetric at half the cost of
@@ -94,9 +96,14 @@ def _amg_preconditioner(As: sp.bsr_matrix, near_null: np.ndarray | None = None,
     try:
         np.random.seed(20100415)
         ml = pyamg.smoothed_aggregation_solver(
-            As, B=near_null, symmetry="symmetric", max_coarse=120, improve_candidates=None,
+            As,
+            B=near_null,
+            symmetry="symmetric",
+            max_coarse=120,
+            improve_candidates=None,
             presmoother=("block_gauss_seidel", {"sweep": "forward"}),
-            postsmoother=("block_gauss_seidel", {"sweep": "backward"}))
+            postsmoother=("block_gauss_seidel", {"sweep": "backward"}),
+        )
     finally:
         np.random.set_state(state)
     return _vcycle_operator(ml)
@@ -238,9 +245,16 @@ def _multi_pcg(A, B: np.ndarray, M: spla.LinearOperator, rtol: float, maxiter: i
     return X, its, converged | (bn == 0)
 
 
-def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", rtol: float = 1e-6,
-             shift: float = 1e-8, maxiter: int = 2000, positions: np.ndarray | None = None,
-             ) -> tuple[np.ndarray, CondensationInfo]:
+def condense(
+    system: StiffnessSystem,
+    fixed: int = 0,
+    *,
+    solver: str = "auto",
+    rtol: float = 1e-6,
+    shift: float = 1e-8,
+    maxiter: int = 2000,
+    positions: np.ndarray | None = None,
+) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (see the module docstring).
 
     ``fixed`` is the supported particle (three translations set to zero; D_e does not
@@ -254,7 +268,7 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
     scale_ref = diag.max() if diag.size else 1.0
     pinned = diag <= 1e-14 * scale_ref
     if 0 <= fixed < N:
-        pinned[6 * fixed: 6 * fixed + 3] = True
+        pinned[6 * fixed : 6 * fixed + 3] = True
     free = ~pinned
     s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
     # one matrix in memory: the scaled, shifted A + δI; CG applies it as (A + δI) − δI
@@ -271,7 +285,9 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         info.iterations = [0] * 6
     else:
         if solver not in PRECONDITIONERS:
-            raise ValueError(f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}")
+            raise ValueError(
+                f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
+            )
         near_null = None
         if solver == "amg":
             near_null = _rigid_modes(positions, N) / s[:, None]
@@ -288,8 +304,12 @@ def condense(system: StiffnessSystem, fixed: int = 0, *, solver: str = "auto", r
         info.iterations = [int(k) for k in its]
         if not converged.all():
             bad = ", ".join(VOIGT_NAMES[c] for c in np.flatnonzero(~converged))
-            warnings.warn(f"CG did not reach rtol {rtol:g} in {maxiter} iterations for strain component(s) {bad}; "
-                          "D_e may be inaccurate", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"CG did not reach rtol {rtol:g} in {maxiter} iterations for strain component(s) {bad}; "
+                "D_e may be inaccurate",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     t2 = time.perf_counter()
     # variational D_e in scaled DOFs (X = diag(s)·Y; pinned entries of Y are zero):
     # XᵀK_uE = Yᵀ·rhs and XᵀK_uuX = Yᵀ A Y; one product A·Y serves the residuals too

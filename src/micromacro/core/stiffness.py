@@ -118,19 +118,25 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
     n = net.normal
     h = 0.5 * net.d
     iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
-    nn6 = n[:, iu[0]] * n[:, iu[1]]                 # (m, 6) unique entries of nnᵀ
+    nn6 = n[:, iu[0]] * n[:, iu[1]]  # (m, 6) unique entries of nnᵀ
     eye6 = np.array([1.0, 1, 1, 0, 0, 0])
     W6 = a[:, None] * (ks * eye6 + (kn - ks) * nn6)
     R6 = (a * ks * 0.25 * net.length**2)[:, None] * (eye6 - nn6)
-    q = (a * ks)[:, None] * h                        # Q = [q]×
+    q = (a * ks)[:, None] * h  # Q = [q]×
     # diagonal blocks: W and R summed over all links of a particle, Q with sign −1 at i, +1 at j
     diag = np.zeros((N, 6, 6))
-    Wd = np.stack([np.bincount(net.i, W6[:, k], N) + np.bincount(net.j, W6[:, k], N) for k in range(6)], 1)
-    Rd = np.stack([np.bincount(net.i, R6[:, k], N) + np.bincount(net.j, R6[:, k], N) for k in range(6)], 1)
-    qd = np.stack([np.bincount(net.j, q[:, k], N) - np.bincount(net.i, q[:, k], N) for k in range(3)], 1)
+    Wd = np.stack(
+        [np.bincount(net.i, W6[:, k], N) + np.bincount(net.j, W6[:, k], N) for k in range(6)], 1
+    )
+    Rd = np.stack(
+        [np.bincount(net.i, R6[:, k], N) + np.bincount(net.j, R6[:, k], N) for k in range(6)], 1
+    )
+    qd = np.stack(
+        [np.bincount(net.j, q[:, k], N) - np.bincount(net.i, q[:, k], N) for k in range(3)], 1
+    )
     diag[:, :3, :3] = _sym6(Wd)
     diag[:, 3:, 3:] = _sym6(Rd)
-    Qd = _skew(qd)                                   # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
+    Qd = _skew(qd)  # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
     diag[:, :3, 3:] = Qd
     diag[:, 3:, :3] = -Qd
     # BSR assembly: N diagonal blocks, K_ij at (i, j), K_ijᵀ at (j, i); pairs are unique
@@ -148,8 +154,8 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
     kij[:, :3, 3:] = -Q
     kij[:, 3:, :3] = -Q
     kij[:, 3:, 3:] = _sym6(R6)
-    data[where[N:N + m]] = kij
-    data[where[N + m:]] = np.swapaxes(kij, 1, 2)
+    data[where[N : N + m]] = kij
+    data[where[N + m :]] = np.swapaxes(kij, 1, 2)
     del kij
     indptr = np.zeros(N + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=N), out=indptr[1:])
@@ -160,16 +166,20 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
     K_EE = np.zeros((6, 6))
     if per.size:
         G = strain_map(net.shift[per] * net.cell, form)
-        WG = np.einsum("pij,pjk->pik", _sym6(W6[per]), G)   # (p, 3, 6)
-        QG = np.einsum("pij,pjk->pik", Q[per], G)           # SᵀW G = −Q G
+        WG = np.einsum("pij,pjk->pik", _sym6(W6[per]), G)  # (p, 3, 6)
+        QG = np.einsum("pij,pjk->pik", Q[per], G)  # SᵀW G = −Q G
         ip, jp = net.i[per], net.j[per]
         fi = np.concatenate([-WG, -QG], axis=1).reshape(-1, 36)  # B_iᵀ W G
-        fj = np.concatenate([WG, -QG], axis=1).reshape(-1, 36)   # B_jᵀ W G
+        fj = np.concatenate([WG, -QG], axis=1).reshape(-1, 36)  # B_jᵀ W G
         flat = K_uE.reshape(N, 36)
         for c in range(36):
-            flat[:, c] = np.bincount(ip, fi[:, c], minlength=N) + np.bincount(jp, fj[:, c], minlength=N)
+            flat[:, c] = np.bincount(ip, fi[:, c], minlength=N) + np.bincount(
+                jp, fj[:, c], minlength=N
+            )
         K_EE = np.einsum("pki,pkj->ij", G, WG)
-    return StiffnessSystem(K_uu=K_uu, K_uE=K_uE.reshape(6 * N, 6), K_EE=K_EE, volume=net.volume, n_particles=N)
+    return StiffnessSystem(
+        K_uu=K_uu, K_uE=K_uE.reshape(6 * N, 6), K_EE=K_EE, volume=net.volume, n_particles=N
+    )
 
 
 def affine_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:

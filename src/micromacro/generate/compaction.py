@@ -127,8 +127,8 @@ from numba import njit, prange
 from scipy.spatial import cKDTree
 
 from micromacro._version import __version__
-from micromacro.errors import InputError
 from micromacro.core.packing import Packing
+from micromacro.errors import InputError
 
 __all__ = ["pack", "PROTOCOLS", "MAX_FRACTION", "OVERLAP_TOLERANCE"]
 
@@ -141,21 +141,21 @@ REACHABLE = {"jam": 0.645}
 #: protocols and their options with defaults (all lengths in units of R)
 PROTOCOLS: dict[str, dict[str, Any]] = {
     "jam": {
-        "phi_start": 0.70,       # initial random fraction (must exceed jamming)
+        "phi_start": 0.70,  # initial random fraction (must exceed jamming)
         "overlap_target": 5e-6,  # target mean contact overlap / R at the end
         "max_overlap": OVERLAP_TOLERANCE,
         "fraction_margin": 1e-6,  # diameter inflation for the zero-overlap fraction mode
-        "decompress": 0.1,       # each round aims at this factor times the current overlap
-        "skin": 0.3,             # Verlet skin / R (first minimisation)
-        "skin_jammed": 0.15,     # Verlet skin / R near jamming
-        "dt_max": 0.5,           # largest FIRE time step (units sqrt(m/k))
-        "ftol_rel": 1e-2,        # final FIRE stop: max |F| < ftol_rel * overlap_target
-        "ftol_search": 1e-2,     # FIRE stop in the search rounds, relative to the aimed overlap
-        "ftol_start": 1e-2,      # FIRE stop of the first minimisation, relative to 3e-2
-        "rms_start": 1e-2,       # ... or when rms |F| < rms_start * 3e-2 (0: max criterion only)
-        "ftol_share": 1e-3,      # ... except for at most this share of N (below FTOL_CAP * ftol)
+        "decompress": 0.1,  # each round aims at this factor times the current overlap
+        "skin": 0.3,  # Verlet skin / R (first minimisation)
+        "skin_jammed": 0.15,  # Verlet skin / R near jamming
+        "dt_max": 0.5,  # largest FIRE time step (units sqrt(m/k))
+        "ftol_rel": 1e-2,  # final FIRE stop: max |F| < ftol_rel * overlap_target
+        "ftol_search": 1e-2,  # FIRE stop in the search rounds, relative to the aimed overlap
+        "ftol_start": 1e-2,  # FIRE stop of the first minimisation, relative to 3e-2
+        "rms_start": 1e-2,  # ... or when rms |F| < rms_start * 3e-2 (0: max criterion only)
+        "ftol_share": 1e-3,  # ... except for at most this share of N (below FTOL_CAP * ftol)
         "max_steps": 2_000_000,  # FIRE steps per minimisation
-        "max_rounds": 60,        # rescale/re-minimise rounds in the search of jamming
+        "max_rounds": 60,  # rescale/re-minimise rounds in the search of jamming
     },
 }
 
@@ -163,6 +163,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
 # ---------------------------------------------------------------------------
 # Numba kernels (lengths in units of R, k = m = 1)
 # ---------------------------------------------------------------------------
+
 
 @njit(cache=True, fastmath=False)
 def _forces(x, L, diam, pi, pj, sh, F):
@@ -327,8 +328,28 @@ FTOL_CAP = 10.0
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rtol, nover, max_steps,
-          st, dtmax):
+def _fire(
+    x,
+    v,
+    F,
+    ref,
+    L,
+    diam,
+    pi,
+    pj,
+    sh,
+    pp,
+    cs,
+    cj,
+    cb,
+    half_skin,
+    ftol,
+    rtol,
+    nover,
+    max_steps,
+    st,
+    dtmax,
+):
     """FIRE steps until at most ``nover`` particles have |F| >= ftol (0: max|F| < ftol) or
     rms|F| < rtol (return 0), the Verlet list expires (1) or max_steps (2); with nover > 0 all
     must be below FTOL_CAP·ftol. ``st`` = [dt, alpha, n_positive, steps_done] is updated in place.
@@ -450,6 +471,7 @@ def _fire(x, v, F, ref, L, diam, pi, pj, sh, pp, cs, cj, cb, half_skin, ftol, rt
 # Verlet lists
 # ---------------------------------------------------------------------------
 
+
 @njit(cache=True)
 def _cell_sort(x, L, nc):
     """Counting sort of the particles into nc³ cells: (cstart, member, xs, cidx)."""
@@ -518,7 +540,9 @@ def _cell_pairs(x, L, cutoff, cap):
             # particle-major: the pairs of one particle come out together
             for k in range(cstart[c], cstart[c + 1]):
                 for o in range(14):  # the own cell, then half of the 26 neighbours
-                    q = o + 13  # offsets 13..26 of the 3x3x3 block: (0,0,0), then lexicographically > 0
+                    q = (
+                        o + 13
+                    )  # offsets 13..26 of the 3x3x3 block: (0,0,0), then lexicographically > 0
                     bx, sx = _wrap(ax + q // 9 - 1, nc)
                     by, sy = _wrap(ay + (q // 3) % 3 - 1, nc)
                     bz, sz = _wrap(az + q % 3 - 1, nc)
@@ -583,9 +607,11 @@ def _pairs_unsorted(x: np.ndarray, L: float, cutoff: float):
         counts, pi, pj, sh = _cell_pairs(x, L, cutoff, cap)
         if counts.max() > cap:
             counts, pi, pj, sh = _cell_pairs(x, L, cutoff, int(counts.max()))
-        return (np.concatenate([pi[c, :counts[c]] for c in range(NCHUNK)]),
-                np.concatenate([pj[c, :counts[c]] for c in range(NCHUNK)]),
-                np.concatenate([sh[c, :counts[c]] for c in range(NCHUNK)]))
+        return (
+            np.concatenate([pi[c, : counts[c]] for c in range(NCHUNK)]),
+            np.concatenate([pj[c, : counts[c]] for c in range(NCHUNK)]),
+            np.concatenate([sh[c, : counts[c]] for c in range(NCHUNK)]),
+        )
     if cutoff < 0.5 * L:
         tree = cKDTree(x, boxsize=L, balanced_tree=False, compact_nodes=False)
         pr = tree.query_pairs(cutoff, output_type="ndarray")
@@ -602,8 +628,11 @@ def _pairs_unsorted(x: np.ndarray, L: float, cutoff: float):
     d = (x[jj] - x[ii])[:, None, :] + shifts[None, :, :] * L
     ok = np.einsum("pkc,pkc->pk", d, d) < cutoff * cutoff
     p_idx, k_idx = np.nonzero(ok)
-    return (np.ascontiguousarray(ii[p_idx], dtype=np.int32), np.ascontiguousarray(jj[p_idx], dtype=np.int32),
-            np.ascontiguousarray(shifts[k_idx], dtype=np.int8))
+    return (
+        np.ascontiguousarray(ii[p_idx], dtype=np.int32),
+        np.ascontiguousarray(jj[p_idx], dtype=np.int32),
+        np.ascontiguousarray(shifts[k_idx], dtype=np.int8),
+    )
 
 
 def _spatial_sort(x: np.ndarray, L: float) -> np.ndarray:
@@ -667,8 +696,15 @@ class _System:
         self.plan = (pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3)))
         self.ref = self.x.copy()
 
-    def minimize(self, diam: float, ftol: float, max_steps: int, chunk: int = 0, rtol: float = 0.0,
-                 nover: int = 0) -> dict:
+    def minimize(
+        self,
+        diam: float,
+        ftol: float,
+        max_steps: int,
+        chunk: int = 0,
+        rtol: float = 0.0,
+        nover: int = 0,
+    ) -> dict:
         """FIRE until max |F| < ftol (all but ``nover`` particles, see ``_fire``) or
         rms |F| < rtol; ``chunk`` > 0 calls ``self.tick`` every chunk steps."""
         self.v[:] = 0.0
@@ -681,12 +717,31 @@ class _System:
         while True:
             pi, pj, sh = self.pairs
             stop = min(max_steps, next_tick) if chunk > 0 else max_steps
-            status = _fire(self.x, self.v, self.F, self.ref, self.L, diam, pi, pj, sh, *self.plan,
-                           0.5 * skin, ftol, rtol, nover, stop, st, self.dt_max)
+            status = _fire(
+                self.x,
+                self.v,
+                self.F,
+                self.ref,
+                self.L,
+                diam,
+                pi,
+                pj,
+                sh,
+                *self.plan,
+                0.5 * skin,
+                ftol,
+                rtol,
+                nover,
+                stop,
+                st,
+                self.dt_max,
+            )
             if chunk > 0 and int(st[3]) >= next_tick:
                 next_tick += chunk
                 if self.tick is not None:
-                    self.tick(self.total_steps + int(st[3]), float(np.sqrt((self.F ** 2).sum(1).max())))
+                    self.tick(
+                        self.total_steps + int(st[3]), float(np.sqrt((self.F**2).sum(1).max()))
+                    )
             if status == 2 and stop < max_steps:
                 continue
             if status != 1:
@@ -702,14 +757,20 @@ class _System:
             self._rebuild(diam)
         pi, pj, sh = self.pairs
         energy, sdel, mdel, nc = _forces(self.x, self.L, diam, pi, pj, sh, self.F)
-        return {"energy": energy, "mean_overlap": sdel / nc if nc else 0.0, "max_overlap": mdel,
-                "contacts": nc, "sum_overlap": sdel,
-                "residual": float(np.sqrt((self.F ** 2).sum(1).max())) if self.x.shape[0] else 0.0}
+        return {
+            "energy": energy,
+            "mean_overlap": sdel / nc if nc else 0.0,
+            "max_overlap": mdel,
+            "contacts": nc,
+            "sum_overlap": sdel,
+            "residual": float(np.sqrt((self.F**2).sum(1).max())) if self.x.shape[0] else 0.0,
+        }
 
 
 # ---------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------
+
 
 def _check_int(n) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
@@ -723,9 +784,17 @@ def _check_int(n) -> int:
     return n
 
 
-def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = None,
-         protocol: str = "jam", progress: bool | None = None, threads: int | None = None,
-         checkpoint: str | None = None, **protocol_options) -> Packing:
+def pack(
+    n: int,
+    seed: int = 0,
+    radius: float = 1.0,
+    fraction: float | None = None,
+    protocol: str = "jam",
+    progress: bool | None = None,
+    threads: int | None = None,
+    checkpoint: str | None = None,
+    **protocol_options,
+) -> Packing:
     """Random periodic packing of ``n`` equal spheres by simulated compaction.
 
     Parameters
@@ -819,7 +888,9 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     opts = dict(PROTOCOLS[protocol])
     unknown = set(protocol_options) - set(opts)
     if unknown:
-        raise InputError(f"unknown option(s) for protocol {protocol!r}: {', '.join(sorted(unknown))}")
+        raise InputError(
+            f"unknown option(s) for protocol {protocol!r}: {', '.join(sorted(unknown))}"
+        )
     opts.update(protocol_options)
     if fraction is not None:
         try:
@@ -827,11 +898,15 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
         except (TypeError, ValueError):
             raise InputError(f"fraction must be a number, got {fraction!r}") from None
         if not math.isfinite(fraction) or fraction <= 0 or fraction > MAX_FRACTION:
-            raise InputError(f"target fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {fraction}")
+            raise InputError(
+                f"target fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {fraction}"
+            )
         if fraction > REACHABLE[protocol]:
-            raise InputError(f"target fraction {fraction} is above what protocol {protocol!r} reaches "
-                             f"(it jams at phi ~ 0.64; at most {REACHABLE[protocol]}); omit it for the "
-                             "jammed packing")
+            raise InputError(
+                f"target fraction {fraction} is above what protocol {protocol!r} reaches "
+                f"(it jams at phi ~ 0.64; at most {REACHABLE[protocol]}); omit it for the "
+                "jammed packing"
+            )
     if not (0.0 < float(opts["phi_start"]) < MAX_FRACTION):
         raise InputError(f"phi_start must be in (0, {MAX_FRACTION:.4f}), got {opts['phi_start']}")
     if not (0.0 <= float(opts["ftol_share"]) < 1.0):
@@ -839,9 +914,8 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     if progress is None:
         progress = n >= 10_000
 
-    from threadpoolctl import threadpool_limits
-
     import numba
+    from threadpoolctl import threadpool_limits
 
     if threads is None:
         threads = _default_threads(n, progress)
@@ -853,8 +927,13 @@ def pack(n: int, seed: int = 0, radius: float = 1.0, fraction: float | None = No
     try:
         with threadpool_limits(limits=1):
             if fraction is None:
-                key = {"n": n, "seed": int(seed), "protocol": protocol, "version": __version__,
-                       "options": {k: opts[k] for k in sorted(opts)}}
+                key = {
+                    "n": n,
+                    "seed": int(seed),
+                    "protocol": protocol,
+                    "version": __version__,
+                    "options": {k: opts[k] for k in sorted(opts)},
+                }
                 x, L, info = _jam(n, seed, opts, progress, checkpoint, key)
             else:
                 x, L, info = _quench(n, seed, fraction, opts, progress)
@@ -909,8 +988,11 @@ def _default_threads(n: int, progress: bool) -> int:
     if cores >= NCHUNK and busy < cores - 1.5:
         return NCHUNK
     if progress and cores >= NCHUNK:
-        print(f"pack: machine busy (load {busy:.1f} on {cores} cores): 1 thread "
-              f"(--threads {NCHUNK} to override)", file=sys.stderr)
+        print(
+            f"pack: machine busy (load {busy:.1f} on {cores} cores): 1 thread "
+            f"(--threads {NCHUNK} to override)",
+            file=sys.stderr,
+        )
     return 1
 
 
@@ -936,12 +1018,22 @@ def _save_checkpoint(path, key: dict, sysm: _System, state: dict, hi_state) -> N
 
     from micromacro.util import atomic_write, json_ready
 
-    meta = {"key": key, "state": json_ready(state, nan_as_none=False),
-            "system": {"L": sysm.L, "skin": sysm.skin, "total_steps": sysm.total_steps,
-                       "rebuilds": sysm.rebuilds,
-                       "elapsed": sysm.elapsed + time.perf_counter() - sysm.t_start},
-            "hi_state": None if hi_state is None else json_ready(
-                {"L": hi_state[1], "phi": hi_state[2], "res": hi_state[3]}, nan_as_none=False)}
+    meta = {
+        "key": key,
+        "state": json_ready(state, nan_as_none=False),
+        "system": {
+            "L": sysm.L,
+            "skin": sysm.skin,
+            "total_steps": sysm.total_steps,
+            "rebuilds": sysm.rebuilds,
+            "elapsed": sysm.elapsed + time.perf_counter() - sysm.t_start,
+        },
+        "hi_state": None
+        if hi_state is None
+        else json_ready(
+            {"L": hi_state[1], "phi": hi_state[2], "res": hi_state[3]}, nan_as_none=False
+        ),
+    }
     arrays = {"x": sysm.x}
     if hi_state is not None:
         arrays["hi_x"] = hi_state[0]
@@ -994,9 +1086,9 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
             bar.refresh()
 
         sysm.tick = tick
-    lo = None   # highest unjammed phi seen
+    lo = None  # highest unjammed phi seen
     hi_state = None
-    hi = None   # (phi, mean_overlap) of the lowest jammed state
+    hi = None  # (phi, mean_overlap) of the lowest jammed state
     prev = None
     best = None
     rounds = 0
@@ -1012,7 +1104,13 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
             setattr(sysm, k, v)
         sysm.pairs = None
         st = meta["state"]
-        phi, cur_ftol, target, rounds, res = st["phi"], st["cur_ftol"], st["target"], st["rounds"], st["res"]
+        phi, cur_ftol, target, rounds, res = (
+            st["phi"],
+            st["cur_ftol"],
+            st["target"],
+            st["rounds"],
+            st["res"],
+        )
         lo = st["lo"]
         hi = tuple(st["hi"]) if st["hi"] is not None else None
         prev = tuple(st["prev"]) if st["prev"] is not None else None
@@ -1020,21 +1118,38 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
             h = meta["hi_state"]
             hi_state = (arrays["hi_x"], h["L"], h["phi"], h["res"])
         if bar is not None:
-            bar.write(f"pack: resumed from {checkpoint} (round {rounds + 1}, {sysm.total_steps} steps done)")
+            bar.write(
+                f"pack: resumed from {checkpoint} (round {rounds + 1}, {sysm.total_steps} steps done)"
+            )
         else:
             print(f"pack: resumed from {checkpoint} (round {rounds + 1})", file=sys.stderr)
     while True:
         if checkpoint is not None:
-            _save_checkpoint(checkpoint, key, sysm, {"phi": phi, "cur_ftol": cur_ftol, "target": target,
-                                                     "lo": lo, "hi": hi, "prev": prev, "rounds": rounds,
-                                                     "res": res}, hi_state)
+            _save_checkpoint(
+                checkpoint,
+                key,
+                sysm,
+                {
+                    "phi": phi,
+                    "cur_ftol": cur_ftol,
+                    "target": target,
+                    "lo": lo,
+                    "hi": hi,
+                    "prev": prev,
+                    "rounds": rounds,
+                    "res": res,
+                },
+                hi_state,
+            )
         rounds += 1
         # jammed/unjammed decision: mean overlap far above what the force tolerance leaves
         jammed = res["mean_overlap"] > max(5.0 * cur_ftol, 1e-2 * target)
         if bar is not None:
             bar.update(1)
-            bar.set_postfix_str(f"phi={phi:.5f} overlap={res['mean_overlap']:.2e} "
-                                f"residual={res['residual']:.1e} steps={sysm.total_steps}")
+            bar.set_postfix_str(
+                f"phi={phi:.5f} overlap={res['mean_overlap']:.2e} "
+                f"residual={res['residual']:.1e} steps={sysm.total_steps}"
+            )
         if rounds >= int(opts["max_rounds"]):
             break
         new = None
@@ -1092,18 +1207,26 @@ def _jam(n: int, seed: int, opts: dict, progress: bool, checkpoint=None, key: di
     # most a few 1e-5 R, Δφ/φ ~ 1e-4) so that the largest overlap is half the tolerance
     shrink = res["max_overlap"] - 0.5 * max_ov if res["max_overlap"] > 0.9 * max_ov else 0.0
     scale = 1.0 / (1.0 - 0.5 * shrink)
-    info = {"rounds": rounds, "steps": sysm.total_steps, "converged": bool(res["converged"]),
-            "time_before_resume_s": round(sysm.elapsed, 3),
-            "mean_overlap_before_shrink": res["mean_overlap"],
-            "max_overlap": (res["max_overlap"] - shrink) * scale,
-            "radius_shrink": shrink / 2.0,
-            "overlap_tolerance": max_ov, "jammed": best_found or hi_state is not None,
-            "target_reached": best_found}
+    info = {
+        "rounds": rounds,
+        "steps": sysm.total_steps,
+        "converged": bool(res["converged"]),
+        "time_before_resume_s": round(sysm.elapsed, 3),
+        "mean_overlap_before_shrink": res["mean_overlap"],
+        "max_overlap": (res["max_overlap"] - shrink) * scale,
+        "radius_shrink": shrink / 2.0,
+        "overlap_tolerance": max_ov,
+        "jammed": best_found or hi_state is not None,
+        "target_reached": best_found,
+    }
     if not best_found and n >= 100:
         import warnings
 
-        warnings.warn(f"pack: jamming search stopped after {rounds} rounds at mean overlap "
-                      f"{res['mean_overlap']:.3g} R (target {target:g} R)", stacklevel=3)
+        warnings.warn(
+            f"pack: jamming search stopped after {rounds} rounds at mean overlap "
+            f"{res['mean_overlap']:.3g} R (target {target:g} R)",
+            stacklevel=3,
+        )
     return np.mod(x * scale, L * scale), L * scale, info
 
 
@@ -1118,7 +1241,10 @@ def _quench(n: int, seed: int, fraction: float, opts: dict, progress: bool):
     rounds = 1
     # finish until no true overlap is left
     while res["max_overlap"] >= 2.0 * margin and rounds < int(opts["max_rounds"]):
-        if res["mean_overlap"] > max(5.0 * ftol, 1e-2 * opts["overlap_target"]) and res["converged"]:
+        if (
+            res["mean_overlap"] > max(5.0 * ftol, 1e-2 * opts["overlap_target"])
+            and res["converged"]
+        ):
             break
         res = sysm.minimize(diam, ftol * 0.1, int(opts["max_steps"]))
         rounds += 1
@@ -1130,7 +1256,14 @@ def _quench(n: int, seed: int, fraction: float, opts: dict, progress: bool):
         raise InputError(
             f"target fraction {fraction} is above what protocol 'jam' reaches here: the compaction "
             f"jams before (largest overlap {true['max_overlap']:.2g} R); use fraction <= 0.63 or "
-            f"omit it for the jammed packing (phi ~ 0.64)")
-    info = {"rounds": rounds, "steps": sysm.total_steps, "converged": bool(res["converged"]),
-            "mean_overlap": 0.0, "max_overlap": 0.0, "overlap_tolerance": 0.0}
+            f"omit it for the jammed packing (phi ~ 0.64)"
+        )
+    info = {
+        "rounds": rounds,
+        "steps": sysm.total_steps,
+        "converged": bool(res["converged"]),
+        "mean_overlap": 0.0,
+        "max_overlap": 0.0,
+        "overlap_tolerance": 0.0,
+    }
     return np.mod(sysm.x, sysm.L), sysm.L, info

@@ -91,8 +91,9 @@ def rattlers(n: int, i: np.ndarray, j: np.ndarray, min_contacts: int = 4) -> np.
         keep &= alive[i] & alive[j]
 
 
-def bond_order(packing: Packing, cutoff: float = 1.2, threshold: float = 0.7,
-               min_connections: int = 7) -> dict:
+def bond_order(
+    packing: Packing, cutoff: float = 1.2, threshold: float = 0.7, min_connections: int = 7
+) -> dict:
     """Global Q6 and share of crystal-like particles (ten Wolde et al. 1996).
 
     Bonds join centres closer than ``cutoff``·2R (first shell). Returns global Q6,
@@ -113,10 +114,15 @@ def bond_order(packing: Packing, cutoff: float = 1.2, threshold: float = 0.7,
     nb = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
     q = np.zeros((n, 7), dtype=np.complex128)
     for m in range(7):
-        q[:, m] = (np.bincount(i, weights=y[:, m].real, minlength=n)
-                   + np.bincount(j, weights=y[:, m].real, minlength=n)
-                   + 1j * (np.bincount(i, weights=y[:, m].imag, minlength=n)
-                           + np.bincount(j, weights=y[:, m].imag, minlength=n)))
+        q[:, m] = (
+            np.bincount(i, weights=y[:, m].real, minlength=n)
+            + np.bincount(j, weights=y[:, m].real, minlength=n)
+            + 1j
+            * (
+                np.bincount(i, weights=y[:, m].imag, minlength=n)
+                + np.bincount(j, weights=y[:, m].imag, minlength=n)
+            )
+        )
     has = nb > 0
     q[has] /= nb[has, None]
     norm2 = np.sum(w * np.abs(q) ** 2, axis=1)
@@ -147,9 +153,12 @@ def _links_per_particle(packing: Packing, rint_ratio: float):
     return pairs / packing.n
 
 
-def quality_report(packing: Packing, gap_tol: float = GAP_TOL,
-                   rint_ratios: tuple[float, ...] = (1.05, 1.3, 1.6, 5.0),
-                   q6_cutoff: float = 1.2) -> dict:
+def quality_report(
+    packing: Packing,
+    gap_tol: float = GAP_TOL,
+    rint_ratios: tuple[float, ...] = (1.05, 1.3, 1.6, 5.0),
+    q6_cutoff: float = 1.2,
+) -> dict:
     """JSON-ready quality report of ``packing`` (see the module docstring).
 
     ``gap_tol``: contact gap tolerance in units of R; ``rint_ratios``: R_int/R values
@@ -187,6 +196,10 @@ def quality_report(packing: Packing, gap_tol: float = GAP_TOL,
         "max_overlap_R": overlap,
         "fabric_eigenvalues": eig,
         "crystallinity": bond_order(packing, cutoff=q6_cutoff),
-        "meta": {k: v for k, v in packing.meta.items() if isinstance(v, (str, int, float, bool, type(None), dict))},
+        "meta": {
+            k: v
+            for k, v in packing.meta.items()
+            if isinstance(v, (str, int, float, bool, type(None), dict))
+        },
     }
     return report

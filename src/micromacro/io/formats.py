@@ -22,28 +22,44 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
-from micromacro.errors import InputError
 from micromacro.core.packing import Packing, read_packing, validate_positions, write_packing
+from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
-__all__ = ["read_any", "write_any", "read_lammps", "write_lammps", "read_vtp", "write_vtp",
-           "read_vtu", "write_vtu", "FORMATS"]
+__all__ = [
+    "read_any",
+    "write_any",
+    "read_lammps",
+    "write_lammps",
+    "read_vtp",
+    "write_vtp",
+    "read_vtu",
+    "write_vtu",
+    "FORMATS",
+]
 
 TEXT = (".txt", ".dat", ".xyzr")
 LAMMPS = (".data", ".lmp", ".lammps")
-FORMATS = {**{e: "text" for e in TEXT}, **{e: "lammps" for e in LAMMPS}, ".vtp": "vtp", ".vtu": "vtu"}
+FORMATS = {
+    **{e: "text" for e in TEXT},
+    **{e: "lammps" for e in LAMMPS},
+    ".vtp": "vtp",
+    ".vtu": "vtu",
+}
 
 
 def _kind(path: Path) -> str:
     ext = path.suffix.lower()
     if ext not in FORMATS:
-        raise InputError(f"{path}: unknown packing format {ext or '(no extension)'!r}; "
-                         f"use one of {', '.join(sorted(FORMATS))}")
+        raise InputError(
+            f"{path}: unknown packing format {ext or '(no extension)'!r}; "
+            f"use one of {', '.join(sorted(FORMATS))}"
+        )
     return FORMATS[ext]
 
 
@@ -79,7 +95,11 @@ def _flat_meta(meta: dict) -> dict:
 def _cell_check(path: Path, file_cell: float | None, cell: float | None) -> float:
     if file_cell is None and cell is None:
         raise InputError(f"{path}: no cell edge in the file; pass it (--cell C)")
-    if file_cell is not None and cell is not None and not math.isclose(file_cell, cell, rel_tol=1e-12):
+    if (
+        file_cell is not None
+        and cell is not None
+        and not math.isclose(file_cell, cell, rel_tol=1e-12)
+    ):
         raise InputError(f"{path}: file says cell {file_cell} but {cell} was given")
     return float(file_cell if file_cell is not None else cell)
 
@@ -93,8 +113,10 @@ def _packing(path: Path, pos: np.ndarray, radii: np.ndarray, c: float, meta: dic
         raise InputError(f"{path}: radii must be positive")
     r0 = float(radii[0])
     if np.any(np.abs(radii - r0) > 1e-9 * r0):
-        raise InputError(f"{path}: radii range from {radii.min():g} to {radii.max():g}; "
-                         "only equal radii are supported yet")
+        raise InputError(
+            f"{path}: radii range from {radii.min():g} to {radii.max():g}; "
+            "only equal radii are supported yet"
+        )
     meta = dict(meta)
     meta.setdefault("source", str(path))
     p = Packing(pos, c, r0, meta)
@@ -124,8 +146,21 @@ def _atomic_path(path: Path) -> Iterator[Path]:
 # LAMMPS data, atom_style sphere
 # ---------------------------------------------------------------------------
 
-_SECTIONS = {"Atoms", "Velocities", "Masses", "Bonds", "Angles", "Dihedrals", "Impropers",
-             "Ellipsoids", "Lines", "Triangles", "Bodies", "Pair", "PairIJ"}
+_SECTIONS = {
+    "Atoms",
+    "Velocities",
+    "Masses",
+    "Bonds",
+    "Angles",
+    "Dihedrals",
+    "Impropers",
+    "Ellipsoids",
+    "Lines",
+    "Triangles",
+    "Bodies",
+    "Pair",
+    "PairIJ",
+}
 
 
 def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
@@ -133,10 +168,26 @@ def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
     path = Path(path)
     C = packing.cell
     title = "micromacro packing " + json.dumps(
-        {k: v for k, v in packing.meta.items() if k in ("seed", "protocol", "version", "packing_fraction")},
-        sort_keys=True)
-    head = [title, "", f"{packing.n} atoms", "1 atom types", "",
-            f"0.0 {C!r} xlo xhi", f"0.0 {C!r} ylo yhi", f"0.0 {C!r} zlo zhi", "", "Atoms # sphere", ""]
+        {
+            k: v
+            for k, v in packing.meta.items()
+            if k in ("seed", "protocol", "version", "packing_fraction")
+        },
+        sort_keys=True,
+    )
+    head = [
+        title,
+        "",
+        f"{packing.n} atoms",
+        "1 atom types",
+        "",
+        f"0.0 {C!r} xlo xhi",
+        f"0.0 {C!r} ylo yhi",
+        f"0.0 {C!r} zlo zhi",
+        "",
+        "Atoms # sphere",
+        "",
+    ]
     body = np.empty((packing.n, 7))
     body[:, 0] = np.arange(1, packing.n + 1)
     body[:, 1] = 1
@@ -192,7 +243,9 @@ def read_lammps(path: str | os.PathLike, cell: float | None = None) -> Packing:
             break
         parts = line.split()
         if len(parts) not in (7, 10):
-            raise InputError(f"{path}:{k + 1}: expected 'id type diameter density x y z [ix iy iz]'")
+            raise InputError(
+                f"{path}:{k + 1}: expected 'id type diameter density x y z [ix iy iz]'"
+            )
         try:
             rows.append([float(t) for t in parts[:7]])
         except ValueError:
@@ -205,7 +258,10 @@ def read_lammps(path: str | os.PathLike, cell: float | None = None) -> Packing:
         if set(bounds) != {"x", "y", "z"}:
             raise InputError(f"{path}: box bounds incomplete")
         edges = [bounds[a][1] - bounds[a][0] for a in "xyz"]
-        if not (math.isclose(edges[0], edges[1], rel_tol=1e-12) and math.isclose(edges[0], edges[2], rel_tol=1e-12)):
+        if not (
+            math.isclose(edges[0], edges[1], rel_tol=1e-12)
+            and math.isclose(edges[0], edges[2], rel_tol=1e-12)
+        ):
             raise InputError(f"{path}: box {edges} is not a cube; only cubic cells are supported")
         file_cell = edges[0]
         origin = np.array([bounds[a][0] for a in "xyz"])
@@ -219,6 +275,7 @@ def read_lammps(path: str | os.PathLike, cell: float | None = None) -> Packing:
 # VTK
 # ---------------------------------------------------------------------------
 
+
 def _vtk():
     try:
         from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
@@ -226,11 +283,20 @@ def _vtk():
         from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
         from vtkmodules.vtkIOXML import vtkXMLPolyDataReader, vtkXMLPolyDataWriter
     except ImportError:
-        raise InputError(".vtp needs the 'vtk' package (pip install vtk); "
-                         "or write .vtu, which uses meshio") from None
-    return dict(numpy_to_vtk=numpy_to_vtk, vtk_to_numpy=vtk_to_numpy, vtkDoubleArray=vtkDoubleArray,
-                vtkPoints=vtkPoints, vtkStringArray=vtkStringArray, vtkCellArray=vtkCellArray,
-                vtkPolyData=vtkPolyData, reader=vtkXMLPolyDataReader, writer=vtkXMLPolyDataWriter)
+        raise InputError(
+            ".vtp needs the 'vtk' package (pip install vtk); or write .vtu, which uses meshio"
+        ) from None
+    return dict(
+        numpy_to_vtk=numpy_to_vtk,
+        vtk_to_numpy=vtk_to_numpy,
+        vtkDoubleArray=vtkDoubleArray,
+        vtkPoints=vtkPoints,
+        vtkStringArray=vtkStringArray,
+        vtkCellArray=vtkCellArray,
+        vtkPolyData=vtkPolyData,
+        reader=vtkXMLPolyDataReader,
+        writer=vtkXMLPolyDataWriter,
+    )
 
 
 def write_vtp(packing: Packing, path: str | os.PathLike) -> None:
@@ -245,8 +311,10 @@ def write_vtp(packing: Packing, path: str | os.PathLike) -> None:
     from vtkmodules.util.numpy_support import numpy_to_vtkIdTypeArray
 
     verts = v["vtkCellArray"]()  # one vertex cell per sphere: offsets 0..n, connectivity 0..n-1
-    verts.SetData(numpy_to_vtkIdTypeArray(np.arange(n + 1, dtype=np.int64), deep=True),
-                  numpy_to_vtkIdTypeArray(np.arange(n, dtype=np.int64), deep=True))
+    verts.SetData(
+        numpy_to_vtkIdTypeArray(np.arange(n + 1, dtype=np.int64), deep=True),
+        numpy_to_vtkIdTypeArray(np.arange(n, dtype=np.int64), deep=True),
+    )
     poly = v["vtkPolyData"]()
     poly.SetPoints(pts)
     poly.SetVerts(verts)
@@ -308,11 +376,15 @@ def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
     import meshio
 
     path = Path(path)
-    mesh = meshio.Mesh(np.asarray(packing.positions, dtype=np.float64),
-                       [("vertex", np.arange(packing.n, dtype=np.int64)[:, None])],
-                       # meshio's vtu writer drops field data: C goes in a constant point array
-                       point_data={"radius": np.full(packing.n, packing.radius),
-                                   "cell": np.full(packing.n, packing.cell)})
+    mesh = meshio.Mesh(
+        np.asarray(packing.positions, dtype=np.float64),
+        [("vertex", np.arange(packing.n, dtype=np.int64)[:, None])],
+        # meshio's vtu writer drops field data: C goes in a constant point array
+        point_data={
+            "radius": np.full(packing.n, packing.radius),
+            "cell": np.full(packing.n, packing.cell),
+        },
+    )
     try:
         with _atomic_path(path) as tmp:
             meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=None)
@@ -333,6 +405,10 @@ def read_vtu(path: str | os.PathLike, cell: float | None = None) -> Packing:
         raise InputError(f"{path}: no 'radius' point array")
     fc = mesh.point_data.get("cell", mesh.field_data.get("cell"))
     file_cell = float(np.ravel(fc)[0]) if fc is not None and np.size(fc) else None
-    return _packing(path, np.asarray(mesh.points, dtype=np.float64),
-                    np.asarray(mesh.point_data["radius"], dtype=np.float64).ravel(),
-                    _cell_check(path, file_cell, cell), {"format": "vtu"})
+    return _packing(
+        path,
+        np.asarray(mesh.points, dtype=np.float64),
+        np.asarray(mesh.point_data["radius"], dtype=np.float64).ravel(),
+        _cell_check(path, file_cell, cell),
+        {"format": "vtu"},
+    )

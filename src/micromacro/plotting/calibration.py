@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -27,10 +27,22 @@ from micromacro.util import atomic_write
 __all__ = ["plot_calibration_map"]
 
 _RC = {
-    "font.size": 9, "axes.labelsize": 10, "axes.titlesize": 10, "legend.fontsize": 7.5,
-    "xtick.labelsize": 8.5, "ytick.labelsize": 8.5, "lines.linewidth": 1.2, "lines.markersize": 3.5,
-    "axes.grid": True, "grid.alpha": 0.25, "grid.linewidth": 0.5, "legend.frameon": False,
-    "savefig.bbox": "tight", "pdf.fonttype": 42, "font.family": "DejaVu Sans", "mathtext.fontset": "dejavusans",
+    "font.size": 9,
+    "axes.labelsize": 10,
+    "axes.titlesize": 10,
+    "legend.fontsize": 7.5,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "lines.linewidth": 1.2,
+    "lines.markersize": 3.5,
+    "axes.grid": True,
+    "grid.alpha": 0.25,
+    "grid.linewidth": 0.5,
+    "legend.frameon": False,
+    "savefig.bbox": "tight",
+    "pdf.fonttype": 42,
+    "font.family": "DejaVu Sans",
+    "mathtext.fontset": "dejavusans",
 }
 _MARKERS = "osD^vP*Xh<>"
 
@@ -42,8 +54,8 @@ class _Axis:
         a = np.asarray([x for x in alphas if np.isfinite(x) and x > 0], float)
         self.lo = float(a.min()) if len(a) else 1e-2
         self.hi = float(a.max()) if len(a) else 1e2
-        self.x0 = self.lo / 10 ** 0.75
-        self.xinf = self.hi * 10 ** 0.75
+        self.x0 = self.lo / 10**0.75
+        self.xinf = self.hi * 10**0.75
 
     def x(self, a):
         a = np.asarray(a, float)
@@ -54,7 +66,7 @@ class _Axis:
 
         ax.set_xscale("log")
         dec = np.arange(math.floor(math.log10(self.lo)), math.ceil(math.log10(self.hi)) + 1)
-        ticks = [self.x0, *(10.0 ** dec)] + ([self.xinf] if show_inf else [])
+        ticks = [self.x0, *(10.0**dec)] + ([self.xinf] if show_inf else [])
         ax.xaxis.set_major_locator(FixedLocator(ticks))
         ax.xaxis.set_minor_locator(NullLocator())
 
@@ -64,10 +76,10 @@ class _Axis:
             if math.isclose(v, self.xinf):
                 return "∞"
             e = round(math.log10(v))
-            return f"$10^{{{e}}}$" if e not in (0, 1) else f"{10 ** e:g}"
+            return f"$10^{{{e}}}$" if e not in (0, 1) else f"{10**e:g}"
 
         ax.xaxis.set_major_formatter(FuncFormatter(fmt))
-        ax.set_xlim(self.x0 / 10 ** 0.25, (self.xinf if show_inf else self.hi) * 10 ** 0.25)
+        ax.set_xlim(self.x0 / 10**0.25, (self.xinf if show_inf else self.hi) * 10**0.25)
 
 
 def _band(ax, x, y, err, color, horizontal=False):
@@ -81,12 +93,23 @@ def _band(ax, x, y, err, color, horizontal=False):
         ax.fill_between(x[ok], y[ok] - err[ok], y[ok] + err[ok], color=color, alpha=0.22, lw=0)
 
 
-def plot_calibration_map(df, out_prefix: str | os.PathLike, formats: Sequence[str] = ("png", "pdf")) -> list[str]:
+def plot_calibration_map(
+    df, out_prefix: str | os.PathLike, formats: Sequence[str] = ("png", "pdf")
+) -> list[str]:
     """Draw the calibration map ``df`` and write ``out_prefix.png`` and ``.pdf``; returns the paths."""
     import matplotlib
     from matplotlib.figure import Figure
 
-    need = {"rint_ratio", "ks_kn", "nu_mean", "nu_ci95", "E_kn_mean", "E_kn_ci95", "kn_E_mean", "kn_E_ci95"}
+    need = {
+        "rint_ratio",
+        "ks_kn",
+        "nu_mean",
+        "nu_ci95",
+        "E_kn_mean",
+        "E_kn_ci95",
+        "kn_E_mean",
+        "kn_E_ci95",
+    }
     missing = sorted(need - set(df.columns))
     if missing:
         raise InputError(f"calibration map table lacks column(s) {', '.join(missing)}")
@@ -99,7 +122,9 @@ def plot_calibration_map(df, out_prefix: str | os.PathLike, formats: Sequence[st
         (a1, a2), (a3, a4) = fig.subplots(2, 2)
         ax_alpha = _Axis(df["ks_kn"].to_numpy(float))
         has_inf = bool(np.isinf(df["ks_kn"].to_numpy(float)).any())
-        colors = [matplotlib.colormaps["tab10"](k % 10) for k in range(max(df["rint_ratio"].nunique(), 1))]
+        colors = [
+            matplotlib.colormaps["tab10"](k % 10) for k in range(max(df["rint_ratio"].nunique(), 1))
+        ]
         # theory of eq. 16 (independent of R_int)
         at = np.logspace(math.log10(ax_alpha.lo), math.log10(ax_alpha.hi), 200)
         a1.plot(at, (1 - at) / (4 + at), color="k", lw=0.8, ls="--", label="eq. 16", zorder=1)
@@ -155,8 +180,11 @@ def plot_calibration_map(df, out_prefix: str | os.PathLike, formats: Sequence[st
         a3.legend(loc="lower left")
         N = sorted({int(v) for v in df["N"]}) if "N" in df else []
         npk = sorted({int(v) for v in df["n_packings"]}) if "n_packings" in df else []
-        fig.suptitle(f"Calibration map: N = {', '.join(map(str, N))}, {', '.join(map(str, npk))} packings "
-                     "per point; bands: 95 % confidence of the mean", fontsize=9)
+        fig.suptitle(
+            f"Calibration map: N = {', '.join(map(str, N))}, {', '.join(map(str, npk))} packings "
+            "per point; bands: 95 % confidence of the mean",
+            fontsize=9,
+        )
         files = []
         for fmt in formats:
             path = out_prefix.with_name(out_prefix.name + f".{fmt}")

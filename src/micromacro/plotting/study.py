@@ -39,10 +39,22 @@ FIG_RINT = {"fig5": 1.05, "fig6": 1.3, "fig7": 1.6, "fig8": 5.0}
 FIG3_RINT = 1.6
 
 _RC = {
-    "font.size": 9, "axes.labelsize": 10, "axes.titlesize": 10, "legend.fontsize": 8,
-    "xtick.labelsize": 8.5, "ytick.labelsize": 8.5, "lines.linewidth": 1.2, "lines.markersize": 4.5,
-    "errorbar.capsize": 2.5, "axes.grid": True, "grid.alpha": 0.25, "grid.linewidth": 0.5,
-    "legend.frameon": False, "savefig.bbox": "tight", "pdf.fonttype": 42, "font.family": "DejaVu Sans",
+    "font.size": 9,
+    "axes.labelsize": 10,
+    "axes.titlesize": 10,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "lines.linewidth": 1.2,
+    "lines.markersize": 4.5,
+    "errorbar.capsize": 2.5,
+    "axes.grid": True,
+    "grid.alpha": 0.25,
+    "grid.linewidth": 0.5,
+    "legend.frameon": False,
+    "savefig.bbox": "tight",
+    "pdf.fonttype": 42,
+    "font.family": "DejaVu Sans",
     "mathtext.fontset": "dejavusans",
 }
 _MARKERS = "osD^vP*Xh<>"
@@ -113,12 +125,20 @@ def _save(fig, figdir: Path, name: str, formats, manifest: dict) -> None:
     for k, ax in enumerate(fig.axes):
         series = {}
         for c in ax.containers:
-            if isinstance(c, ErrorbarContainer) and c.get_label() and not c.get_label().startswith("_"):
-                series[c.get_label()] = int(np.count_nonzero(np.isfinite(np.asarray(c.lines[0].get_ydata(), float))))
+            if (
+                isinstance(c, ErrorbarContainer)
+                and c.get_label()
+                and not c.get_label().startswith("_")
+            ):
+                series[c.get_label()] = int(
+                    np.count_nonzero(np.isfinite(np.asarray(c.lines[0].get_ydata(), float)))
+                )
         for line in ax.get_lines():
             lab = line.get_label()
             if lab and not lab.startswith("_") and lab not in series:
-                series[lab] = int(np.count_nonzero(np.isfinite(np.asarray(line.get_ydata(), float))))
+                series[lab] = int(
+                    np.count_nonzero(np.isfinite(np.asarray(line.get_ydata(), float)))
+                )
         panels[ax.get_ylabel() or f"axes{k}"] = series
     files = []
     for fmt in formats:
@@ -138,11 +158,20 @@ def _fig2(df, study, figdir, formats, manifest, error):
     d = _select(df, study, "fig2")
     if not len(d):
         return _note_empty(manifest, "fig2", "no sweep tagged fig2")
-    packs = d.drop_duplicates("packing_key") if "packing_key" in d else d.drop_duplicates(["N", "seed"])
+    packs = (
+        d.drop_duplicates("packing_key") if "packing_key" in d else d.drop_duplicates(["N", "seed"])
+    )
     s = _stats(packs, ["N"], "packing_fraction", error)
     fig, ax = _subplots(figsize=(3.5, 2.6), constrained_layout=True)
-    ax.errorbar(s["N"], s["mean"], yerr=s["err"], fmt="o-", ms=4, lw=0.8,
-                label=f"jammed packings (mean ± {_errname(error)}, {_seeds(int(s['n'].max()))})")
+    ax.errorbar(
+        s["N"],
+        s["mean"],
+        yerr=s["err"],
+        fmt="o-",
+        ms=4,
+        lw=0.8,
+        label=f"jammed packings (mean ± {_errname(error)}, {_seeds(int(s['n'].max()))})",
+    )
     ax.axhline(0.64, color="0.35", ls="--", lw=0.8, label="random close packing 0.64")
     ax.axhline(0.625, color="0.35", ls=":", lw=0.8, label="paper, large $N$: 0.625")
     ax.set_xscale("log")
@@ -175,8 +204,12 @@ def _fig3(df, study, figdir, formats, manifest, error):
     rints = sorted(d["rint_ratio"].unique())
     r0 = FIG3_RINT if any(_close(rints, FIG3_RINT)) else rints[0]
     d3 = d[_close(d["rint_ratio"], r0)]
-    measures = [("dE_E", r"$\Delta E/E$"), ("dnu_nu", r"$\Delta\nu/\nu$"), ("dG_G", r"$\Delta G/G$"),
-                ("Delta_D", r"$\Delta/D$")]
+    measures = [
+        ("dE_E", r"$\Delta E/E$"),
+        ("dnu_nu", r"$\Delta\nu/\nu$"),
+        ("dG_G", r"$\Delta G/G$"),
+        ("Delta_D", r"$\Delta/D$"),
+    ]
     fig, axes = _subplots(2, 2, figsize=(7.0, 5.0), constrained_layout=True, sharex=True)
     for ax, (col, lab) in zip(axes.flat, measures):
         # k_S/k_N = inf (k_N = 0) is left out: nu = -1 and E = 0 exactly there
@@ -186,16 +219,25 @@ def _fig3(df, study, figdir, formats, manifest, error):
             if not len(sub) or sub["N"].nunique() < 1:
                 continue
             s = _stats(sub, ["N"], col, error)
-            ax.errorbar(s["N"], s["mean"], yerr=s["err"], fmt=_MARKERS[k % len(_MARKERS)] + "-", lw=0.8,
-                        label=f"$k_S/k_N = {_fmt_alpha(a)}$")
+            ax.errorbar(
+                s["N"],
+                s["mean"],
+                yerr=s["err"],
+                fmt=_MARKERS[k % len(_MARKERS)] + "-",
+                lw=0.8,
+                label=f"$k_S/k_N = {_fmt_alpha(a)}$",
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_ylabel(lab)
     for ax in axes[-1]:
         ax.set_xlabel("number of particles $N$")
     axes.flat[0].legend(loc="best", ncol=1)
-    fig.suptitle(f"Relative anisotropy (eq. 26–29) at $R_{{int}}/R = {r0:g}$ "
-                 f"(mean ± {_errname(error)} over seeds)", fontsize=10)
+    fig.suptitle(
+        f"Relative anisotropy (eq. 26–29) at $R_{{int}}/R = {r0:g}$ "
+        f"(mean ± {_errname(error)} over seeds)",
+        fontsize=10,
+    )
     _save(fig, figdir, "fig3", formats, manifest)
 
     # fig3b: ΔE/E vs N for every R_int/R (convergence is faster at larger R_int/R)
@@ -210,8 +252,14 @@ def _fig3(df, study, figdir, formats, manifest, error):
         if not len(sub):
             continue
         s = _stats(sub, ["N"], "dE_E", error)
-        ax.errorbar(s["N"], s["mean"], yerr=s["err"], fmt=_MARKERS[k % len(_MARKERS)] + "-", lw=0.8,
-                    label=f"$R_{{int}}/R = {r:g}$")
+        ax.errorbar(
+            s["N"],
+            s["mean"],
+            yerr=s["err"],
+            fmt=_MARKERS[k % len(_MARKERS)] + "-",
+            lw=0.8,
+            label=f"$R_{{int}}/R = {r:g}$",
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("number of particles $N$")
@@ -243,11 +291,18 @@ class _AlphaAxis:
 
     def setup(self, ax, show_inf=True):
         ax.set_xscale("log")
-        left = self.x0 / 10**(0.25 * self.gap) if self.has0 else self.lo / 10**(0.25 * self.gap)
-        right = self.xinf * 10**(0.25 * self.gap) if (self.hasinf and show_inf) else self.hi * 10**(0.25 * self.gap)
+        left = self.x0 / 10 ** (0.25 * self.gap) if self.has0 else self.lo / 10 ** (0.25 * self.gap)
+        right = (
+            self.xinf * 10 ** (0.25 * self.gap)
+            if (self.hasinf and show_inf)
+            else self.hi * 10 ** (0.25 * self.gap)
+        )
         ax.set_xlim(left, right)
-        decades = [10.0**k for k in range(math.floor(math.log10(self.lo)), math.ceil(math.log10(self.hi)) + 1)
-                   if self.lo / 1.001 <= 10.0**k <= self.hi * 1.001]
+        decades = [
+            10.0**k
+            for k in range(math.floor(math.log10(self.lo)), math.ceil(math.log10(self.hi)) + 1)
+            if self.lo / 1.001 <= 10.0**k <= self.hi * 1.001
+        ]
         ticks, labels = [], []
         if self.has0:
             ticks.append(self.x0)
@@ -292,26 +347,63 @@ def _fig_ks(df, study, figdir, formats, manifest, error, name, r):
     for k, n in enumerate(Ns):
         sub = d[d["N"] == n]
         nseed = _seeds(sub["seed"].nunique())
-        lab = f"numerical, $N = {n}$ ({nseed})" if len(Ns) > 1 else f"numerical ($N = {n}$, {nseed})"
+        lab = (
+            f"numerical, $N = {n}$ ({nseed})" if len(Ns) > 1 else f"numerical ($N = {n}$, {nseed})"
+        )
         m = _MARKERS[k % len(_MARKERS)]
         color = f"C{k}"
         fin = sub[sub["ks_kn"] < math.inf]
         sE = _point_means(fin, "E_mean", error)
-        axE.errorbar(ax_a.x(sE["ks_kn"]), sE["mean"], yerr=sE["err"], fmt=m, color=color, mfc="none", label=lab)
+        axE.errorbar(
+            ax_a.x(sE["ks_kn"]),
+            sE["mean"],
+            yerr=sE["err"],
+            fmt=m,
+            color=color,
+            mfc="none",
+            label=lab,
+        )
         sn = _point_means(sub, "nu_mean", error)
-        axn.errorbar(ax_a.x(sn["ks_kn"]), sn["mean"], yerr=sn["err"], fmt=m, color=color, mfc="none", label=lab)
+        axn.errorbar(
+            ax_a.x(sn["ks_kn"]),
+            sn["mean"],
+            yerr=sn["err"],
+            fmt=m,
+            color=color,
+            mfc="none",
+            label=lab,
+        )
         # theory E: eq. (17) with the mean A·ΣL/(3V) of these packings at this R_int
-        pref = float(sub.drop_duplicates("packing_key")["theory_prefactor"].mean()) if "theory_prefactor" in sub \
+        pref = (
+            float(sub.drop_duplicates("packing_key")["theory_prefactor"].mean())
+            if "theory_prefactor" in sub
             else float(np.nanmean(fin["E_theory"] / ((2 + 3 * fin["ks_kn"]) / (4 + fin["ks_kn"]))))
+        )
         tl = "theory, eq. (17)" if len(Ns) == 1 else f"theory, eq. (17), $N = {n}$"
-        axE.plot(dense, _theory_E(dense, pref), "-", color=color if len(Ns) > 1 else "k", lw=1.0, label=tl)
+        axE.plot(
+            dense,
+            _theory_E(dense, pref),
+            "-",
+            color=color if len(Ns) > 1 else "k",
+            lw=1.0,
+            label=tl,
+        )
         if ax_a.has0:
-            axE.plot([ax_a.x0], [_theory_E(0.0, pref)], "_", ms=12, mew=1.4, color=color if len(Ns) > 1 else "k",
-                     label="_theory0")
+            axE.plot(
+                [ax_a.x0],
+                [_theory_E(0.0, pref)],
+                "_",
+                ms=12,
+                mew=1.4,
+                color=color if len(Ns) > 1 else "k",
+                label="_theory0",
+            )
     axn.plot(dense, _theory_nu(dense), "-", color="k", lw=1.0, label="theory, eq. (16)")
     lim = [x for x, ok in ((0.0, ax_a.has0), (math.inf, ax_a.hasinf)) if ok]
     if lim:
-        axn.plot(ax_a.x(lim), _theory_nu(lim), "_", ms=12, mew=1.4, color="k", label="_theory_limits")
+        axn.plot(
+            ax_a.x(lim), _theory_nu(lim), "_", ms=12, mew=1.4, color="k", label="_theory_limits"
+        )
     ax_a.setup(axE, show_inf=False)
     ax_a.setup(axn, show_inf=True)
     axE.set_ylabel(r"$E/k_N$")
@@ -336,15 +428,24 @@ def _fig9(df, study, figdir, formats, manifest, error):
         n = int(sub["N"].max())  # the largest cell at this R_int
         sub = sub[sub["N"] == n]
         s = _point_means(sub, "nu_mean", error)
-        ax.errorbar(ax_a.x(s["ks_kn"]), s["mean"], yerr=s["err"], fmt=_MARKERS[k % len(_MARKERS)], color=f"C{k}",
-                    mfc="none", label=f"$R_{{int}}/R = {r:g}$ ($N = {n}$)")
+        ax.errorbar(
+            ax_a.x(s["ks_kn"]),
+            s["mean"],
+            yerr=s["err"],
+            fmt=_MARKERS[k % len(_MARKERS)],
+            color=f"C{k}",
+            mfc="none",
+            label=f"$R_{{int}}/R = {r:g}$ ($N = {n}$)",
+        )
         fin = s[(s["ks_kn"] > 0) & (s["ks_kn"] < math.inf)]
         ax.plot(fin["ks_kn"], fin["mean"], "-", color=f"C{k}", lw=0.6, label="_line")
     dense = np.geomspace(ax_a.lo, ax_a.hi, 200)
     ax.plot(dense, _theory_nu(dense), "-", color="k", lw=1.0, label="theory, eq. (16)")
     lim = [x for x, ok in ((0.0, ax_a.has0), (math.inf, ax_a.hasinf)) if ok]
     if lim:
-        ax.plot(ax_a.x(lim), _theory_nu(lim), "_", ms=12, mew=1.4, color="k", label="_theory_limits")
+        ax.plot(
+            ax_a.x(lim), _theory_nu(lim), "_", ms=12, mew=1.4, color="k", label="_theory_limits"
+        )
     ax_a.setup(ax)
     ax.set_xlabel(r"$k_S/k_N$")
     ax.set_ylabel(r"Poisson ratio $\nu$")
@@ -352,7 +453,9 @@ def _fig9(df, study, figdir, formats, manifest, error):
     _save(fig, figdir, "fig9", formats, manifest)
 
 
-def plot_study(out_dir: str | os.PathLike, formats=("png", "pdf"), error: str = "std", dpi: int = 300) -> dict:
+def plot_study(
+    out_dir: str | os.PathLike, formats=("png", "pdf"), error: str = "std", dpi: int = 300
+) -> dict:
     """Write the paper's figures into ``out_dir/figures``; return the manifest.
 
     The manifest maps each figure name to its files and, per panel (y label), the

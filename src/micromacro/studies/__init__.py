@@ -77,23 +77,41 @@ import sys
 import time
 import tomllib
 import traceback
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Callable, Iterable, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import pandas as pd
-from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
-                      field_validator, model_validator)
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from micromacro._version import __version__
-from micromacro.errors import InputError
 from micromacro.core.network import min_particles as _min_particles
+from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.util import atomic_write, json_ready, one_blas_thread
 
-__all__ = ["StudySpec", "Sweep", "load_study", "parse_study", "run_study", "code_version",
-           "build_tables", "PHI_MAX", "RESULT_COLUMNS"]
+__all__ = [
+    "StudySpec",
+    "Sweep",
+    "load_study",
+    "parse_study",
+    "run_study",
+    "code_version",
+    "build_tables",
+    "PHI_MAX",
+    "RESULT_COLUMNS",
+]
 
 log = logging.getLogger(__name__)
 
@@ -103,8 +121,21 @@ PHI_MAX = 0.65
 
 #: columns that results.csv always has (others follow)
 RESULT_COLUMNS = [
-    "N", "seed", "packing_fraction", "rint_ratio", "ks_kn", "E_mean", "nu_mean", "G_mean",
-    "dE_E", "dnu_nu", "dG_G", "Delta_D", "E_theory", "nu_theory", "links_per_particle",
+    "N",
+    "seed",
+    "packing_fraction",
+    "rint_ratio",
+    "ks_kn",
+    "E_mean",
+    "nu_mean",
+    "G_mean",
+    "dE_E",
+    "dnu_nu",
+    "dG_G",
+    "Delta_D",
+    "E_theory",
+    "nu_theory",
+    "links_per_particle",
 ]
 
 #: columns that vary from run to run (excluded when comparing tables)
@@ -114,6 +145,7 @@ VOLATILE_COLUMNS_PREFIX = ("time_", "timing_", "worker_", "host")
 # ---------------------------------------------------------------------------
 # Study specification (TOML, validated with pydantic)
 # ---------------------------------------------------------------------------
+
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -156,7 +188,7 @@ def _ks_discriminator(v):
 
 
 KsGrid = Annotated[
-    Union[Annotated[list[float], Tag("list")], Annotated[KsRange, Tag("range")]],
+    Annotated[list[float], Tag("list")] | Annotated[KsRange, Tag("range")],
     Discriminator(_ks_discriminator),
 ]
 
@@ -173,7 +205,9 @@ class Options(BaseModel):
             raise ValueError(f"must be a table of options, got {type(data).__name__}")
         for k, v in data.items():
             if not isinstance(v, (bool, int, float, str)) and v is not None:
-                raise ValueError(f"option {k!r} must be a number, string or boolean, got {type(v).__name__}")
+                raise ValueError(
+                    f"option {k!r} must be a number, string or boolean, got {type(v).__name__}"
+                )
         return data
 
     def as_dict(self) -> dict:
@@ -181,7 +215,7 @@ class Options(BaseModel):
 
 
 class Defaults(_Strict):
-    seeds: Union[int, list[int]] = 5
+    seeds: int | list[int] = 5
     radius: float = Field(1.0, gt=0, allow_inf_nan=False)
     packing: Options = Field(default_factory=Options)
     homogenize: Options = Field(default_factory=Options)
@@ -199,7 +233,7 @@ class Sweep(_Strict):
     N: list[int] = Field(min_length=1)
     rint_ratio: list[float] = Field(min_length=1)
     ks_kn: KsGrid
-    seeds: Union[int, list[int], None] = None
+    seeds: int | list[int] | None = None
     radius: float | None = Field(None, gt=0, allow_inf_nan=False)
     packing: Options | None = None
     homogenize: Options | None = None
@@ -232,7 +266,9 @@ class Sweep(_Strict):
     def _r(cls, v):
         for r in v:
             if not math.isfinite(r) or r < 1.0:
-                raise ValueError(f"every rint_ratio = R_int/R must be a finite number >= 1, got {r}")
+                raise ValueError(
+                    f"every rint_ratio = R_int/R must be a finite number >= 1, got {r}"
+                )
         if len(set(v)) != len(v):
             raise ValueError("rint_ratio values must be distinct")
         return v
@@ -307,10 +343,18 @@ class ResolvedSweep:
         return len(self.N) * len(self.rint_ratio) * len(self.ks_kn) * len(self.seeds)
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "description": self.description, "figures": list(self.figures),
-                "N": list(self.N), "rint_ratio": list(self.rint_ratio),
-                "ks_kn": [_json_float(a) for a in self.ks_kn], "seeds": list(self.seeds),
-                "radius": self.radius, "packing": self.packing, "homogenize": self.homogenize}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "figures": list(self.figures),
+            "N": list(self.N),
+            "rint_ratio": list(self.rint_ratio),
+            "ks_kn": [_json_float(a) for a in self.ks_kn],
+            "seeds": list(self.seeds),
+            "radius": self.radius,
+            "packing": self.packing,
+            "homogenize": self.homogenize,
+        }
 
 
 @dataclass(frozen=True)
@@ -328,8 +372,12 @@ class StudySpec:
         return len(_points(self))
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "description": self.description, "source": self.source,
-                "sweeps": [s.as_dict() for s in self.sweeps]}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "source": self.source,
+            "sweeps": [s.as_dict() for s in self.sweeps],
+        }
 
 
 def _json_float(a: float):
@@ -369,36 +417,56 @@ def parse_study(text: str, source: str = "<study>") -> StudySpec:
         names.add(sw.name)
         seeds = sw.seeds if sw.seeds is not None else defaults.seeds
         seeds = tuple(range(seeds)) if isinstance(seeds, int) else tuple(int(s) for s in seeds)
-        ks = tuple(sw.ks_kn.values() if isinstance(sw.ks_kn, KsRange) else (float(a) for a in sw.ks_kn))
+        ks = tuple(
+            sw.ks_kn.values() if isinstance(sw.ks_kn, KsRange) else (float(a) for a in sw.ks_kn)
+        )
         if len(set(ks)) != len(ks):
-            raise InputError(f"{_where(source, lines, ('sweep', k, 'ks_kn'))}sweep[{k}].ks_kn: values must be distinct")
+            raise InputError(
+                f"{_where(source, lines, ('sweep', k, 'ks_kn'))}sweep[{k}].ks_kn: values must be distinct"
+            )
         packing = dict(defaults.packing.as_dict())
         packing.update(sw.packing.as_dict() if sw.packing is not None else {})
         homog = dict(defaults.homogenize.as_dict())
         homog.update(sw.homogenize.as_dict() if sw.homogenize is not None else {})
         for bad in ("n", "seed", "radius", "progress"):
             if bad in packing:
-                raise InputError(f"{_where(source, lines, ('sweep', k, 'packing'))}packing.{bad}: "
-                                 f"set by the study itself ({'N' if bad == 'n' else bad}), not a packing option")
+                raise InputError(
+                    f"{_where(source, lines, ('sweep', k, 'packing'))}packing.{bad}: "
+                    f"set by the study itself ({'N' if bad == 'n' else bad}), not a packing option"
+                )
         for bad in ("kn", "ks", "net"):
             if bad in homog:
-                raise InputError(f"{_where(source, lines, ('sweep', k, 'homogenize'))}homogenize.{bad}: "
-                                 "set by the study itself (from ks_kn), not a homogenize option")
+                raise InputError(
+                    f"{_where(source, lines, ('sweep', k, 'homogenize'))}homogenize.{bad}: "
+                    "set by the study itself (from ks_kn), not a homogenize option"
+                )
         figures = sw.figures
         if figures is None:
-            figures = (["fig2", "fig3"] if len(sw.N) > 1 else []) + \
-                      (["fig5", "fig6", "fig7", "fig8", "fig9"] if len(ks) > 1 else [])
+            figures = (["fig2", "fig3"] if len(sw.N) > 1 else []) + (
+                ["fig5", "fig6", "fig7", "fig8", "fig9"] if len(ks) > 1 else []
+            )
         radius = sw.radius if sw.radius is not None else defaults.radius
         rs = ResolvedSweep(
-            name=sw.name, figures=tuple(figures), N=tuple(int(n) for n in sw.N),
-            rint_ratio=tuple(float(r) for r in sw.rint_ratio), ks_kn=ks, seeds=seeds,
-            radius=float(radius), packing=dict(sorted(packing.items())),
-            homogenize=dict(sorted(homog.items())), description=sw.description,
+            name=sw.name,
+            figures=tuple(figures),
+            N=tuple(int(n) for n in sw.N),
+            rint_ratio=tuple(float(r) for r in sw.rint_ratio),
+            ks_kn=ks,
+            seeds=seeds,
+            radius=float(radius),
+            packing=dict(sorted(packing.items())),
+            homogenize=dict(sorted(homog.items())),
+            description=sw.description,
         )
         _check_cell(rs, k, source, lines, packing)
         sweeps.append(rs)
-    return StudySpec(name=model.study.name, description=model.study.description,
-                     sweeps=tuple(sweeps), source=source, text=text)
+    return StudySpec(
+        name=model.study.name,
+        description=model.study.description,
+        sweeps=tuple(sweeps),
+        source=source,
+        text=text,
+    )
 
 
 def min_particles(rint_ratio: float, phi: float = PHI_MAX) -> int:
@@ -408,7 +476,11 @@ def min_particles(rint_ratio: float, phi: float = PHI_MAX) -> int:
 
 def _check_cell(sw: ResolvedSweep, k: int, source: str, lines: dict, packing: dict) -> None:
     phi = packing.get("fraction")
-    phi = float(phi) if isinstance(phi, (int, float)) and not isinstance(phi, bool) and phi > 0 else PHI_MAX
+    phi = (
+        float(phi)
+        if isinstance(phi, (int, float)) and not isinstance(phi, bool) and phi > 0
+        else PHI_MAX
+    )
     n_small = min(sw.N)
     for r in sorted(sw.rint_ratio, reverse=True):
         need = min_particles(r, phi)
@@ -418,7 +490,8 @@ def _check_cell(sw: ResolvedSweep, k: int, source: str, lines: dict, packing: di
             raise InputError(
                 f"{where}sweep[{k}] ({sw.name!r}): rint_ratio {r:g} needs a cell C > 4*R_int = {4 * r:g} R, "
                 f"but N = {n_small} gives C ~ {cell:.3g} R at packing fraction {phi:.3g}; "
-                f"use N >= {need} for this rint_ratio (or put it in its own [[sweep]])")
+                f"use N >= {need} for this rint_ratio (or put it in its own [[sweep]])"
+            )
 
 
 # --- error messages naming the key and the line ----------------------------
@@ -436,7 +509,7 @@ def _key_lines(text: str) -> dict[tuple, int]:
         line = raw.split("#", 1)[0] if '"' not in raw and "'" not in raw else raw
         m = _TABLE_RE.match(line)
         if m:
-            parts = tuple(p.strip().strip('"\'') for p in m.group(2).split("."))
+            parts = tuple(p.strip().strip("\"'") for p in m.group(2).split("."))
             if m.group(1) == "[[":
                 idx = counters.get(parts, -1) + 1
                 counters[parts] = idx
@@ -449,7 +522,7 @@ def _key_lines(text: str) -> dict[tuple, int]:
             continue
         m = _KEY_RE.match(line)
         if m:
-            key = tuple(p.strip().strip('"\'') for p in m.group(1).split("."))
+            key = tuple(p.strip().strip("\"'") for p in m.group(1).split("."))
             out.setdefault(table + key, lineno)
     return out
 
@@ -488,15 +561,19 @@ def _format_validation(exc: ValidationError, text: str, source: str, data: dict)
         elif etype == "missing":
             msg = "required key is missing"
         elif msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+            msg = msg[len("Value error, ") :]
         inp = err.get("input")
         if etype not in ("extra_forbidden", "missing") and not isinstance(inp, (dict, list)):
             msg += f" (got {inp!r})"
         msgs.append(f"{_where(source, lines, loc)}{_loc_str(loc)}: {msg}")
     first = msgs[0]
     if len(msgs) > 1:
-        first += f" (and {len(msgs) - 1} more problem{'s' if len(msgs) > 2 else ''}: " + \
-                 "; ".join(m.split(": ", 1)[-1] for m in msgs[1:4]) + (" ..." if len(msgs) > 4 else "") + ")"
+        first += (
+            f" (and {len(msgs) - 1} more problem{'s' if len(msgs) > 2 else ''}: "
+            + "; ".join(m.split(": ", 1)[-1] for m in msgs[1:4])
+            + (" ..." if len(msgs) > 4 else "")
+            + ")"
+        )
     return first
 
 
@@ -515,12 +592,19 @@ def _suggest(loc: tuple, data: dict) -> str:
     else:
         known = []
     close = difflib.get_close_matches(str(loc[-1]), known, n=1)
-    return f"; did you mean {close[0]!r}?" if close else f"; known keys: {', '.join(known)}" if known else ""
+    return (
+        f"; did you mean {close[0]!r}?"
+        if close
+        else f"; known keys: {', '.join(known)}"
+        if known
+        else ""
+    )
 
 
 # ---------------------------------------------------------------------------
 # Keys, code version, points and tasks
 # ---------------------------------------------------------------------------
+
 
 def _hash(obj: dict) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:24]
@@ -543,8 +627,14 @@ class PackingJob:
     path: str
 
     def as_dict(self) -> dict:
-        return {"key": self.key, "N": self.N, "seed": self.seed, "radius": self.radius,
-                "options": self.options, "path": self.path}
+        return {
+            "key": self.key,
+            "N": self.N,
+            "seed": self.seed,
+            "radius": self.radius,
+            "options": self.options,
+            "path": self.path,
+        }
 
 
 @dataclass
@@ -566,19 +656,38 @@ def _points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
     for sw in spec.sweeps:
         for n in sw.N:
             for seed in sw.seeds:
-                pin = {"stage": "packing", "N": n, "seed": seed, "radius": sw.radius,
-                       "options": sw.packing, "code": pcode}
+                pin = {
+                    "stage": "packing",
+                    "N": n,
+                    "seed": seed,
+                    "radius": sw.radius,
+                    "options": sw.packing,
+                    "code": pcode,
+                }
                 pkey = _hash(pin)
                 pj = packings.get(pkey)
                 if pj is None:
-                    pj = PackingJob(pkey, n, seed, sw.radius, dict(sw.packing),
-                                    str(store / "packings" / f"{pkey}.txt"))
+                    pj = PackingJob(
+                        pkey,
+                        n,
+                        seed,
+                        sw.radius,
+                        dict(sw.packing),
+                        str(store / "packings" / f"{pkey}.txt"),
+                    )
                     packings[pkey] = pj
                 for r in sw.rint_ratio:
                     for a in sw.ks_kn:
                         kn, ks, _ = stiffnesses(a)
-                        rin = {"stage": "result", "packing": pkey, "rint_ratio": r, "kn": kn, "ks": ks,
-                               "homogenize": sw.homogenize, "code": rcode}
+                        rin = {
+                            "stage": "result",
+                            "packing": pkey,
+                            "rint_ratio": r,
+                            "kn": kn,
+                            "ks": ks,
+                            "homogenize": sw.homogenize,
+                            "code": rcode,
+                        }
                         key = _hash(rin)
                         pt = points.get(key)
                         if pt is None:
@@ -596,9 +705,13 @@ def _tasks(points: Iterable[Point]) -> list[dict]:
         gk = (pt.packing.key, pt.rint_ratio, json.dumps(pt.homogenize, sort_keys=True))
         task = groups.get(gk)
         if task is None:
-            task = {"id": _hash({"p": pt.packing.key, "r": pt.rint_ratio, "h": pt.homogenize})[:16],
-                    "packing": pt.packing.as_dict(), "rint_ratio": pt.rint_ratio,
-                    "homogenize": pt.homogenize, "points": []}
+            task = {
+                "id": _hash({"p": pt.packing.key, "r": pt.rint_ratio, "h": pt.homogenize})[:16],
+                "packing": pt.packing.as_dict(),
+                "rint_ratio": pt.rint_ratio,
+                "homogenize": pt.homogenize,
+                "points": [],
+            }
             groups[gk] = task
         task["points"].append({"key": pt.key, "ks_kn": pt.ks_kn, "sweeps": list(pt.sweeps)})
     tasks = list(groups.values())
@@ -637,7 +750,7 @@ def _balance(tasks: list[dict], n_workers: int, min_cost: float = SPLIT_MIN_COST
         chunks = min(npts, math.ceil(t["cost"] / limit))
         size = math.ceil(npts / chunks)
         for k in range(0, npts, size):
-            part = dict(t, points=t["points"][k:k + size], id=f"{t['id']}.{k // size}")
+            part = dict(t, points=t["points"][k : k + size], id=f"{t['id']}.{k // size}")
             part["cost"] = _cost(t["packing"]["N"], t["rint_ratio"], len(part["points"]))
             out.append(part)
     out.sort(key=lambda t: -t["cost"])
@@ -647,6 +760,7 @@ def _balance(tasks: list[dict], n_workers: int, min_cost: float = SPLIT_MIN_COST
 # ---------------------------------------------------------------------------
 # Task functions (run on the workers; arguments and results are small dicts)
 # ---------------------------------------------------------------------------
+
 
 def _peak_rss_mb() -> float:
     r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -672,28 +786,53 @@ def packing_task(job: dict) -> str:
     path = Path(job["path"])
     if path.exists() and path.with_suffix(".json").exists():
         return str(path)
-    from micromacro.generate import compaction
-    from micromacro.core.packing import write_packing
-
     import warnings
+
+    from micromacro.core.packing import write_packing
+    from micromacro.generate import compaction
 
     t0 = time.perf_counter()
     with one_blas_thread(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        p = compaction.pack(job["N"], seed=job["seed"], radius=job["radius"], progress=False,
-                            threads=1, **job["options"])  # one worker per core already
+        p = compaction.pack(
+            job["N"],
+            seed=job["seed"],
+            radius=job["radius"],
+            progress=False,
+            threads=1,
+            **job["options"],
+        )  # one worker per core already
     elapsed = time.perf_counter() - t0
     notes = sorted({str(w.message).splitlines()[0] for w in caught})
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = {"key": job["key"], "seed": job["seed"], "options": json.dumps(job["options"], sort_keys=True),
-              "packing_fraction": repr(p.packing_fraction)}
-    header.update({k: v for k, v in p.meta.items() if isinstance(v, (int, float, str)) and k not in header})
+    header = {
+        "key": job["key"],
+        "seed": job["seed"],
+        "options": json.dumps(job["options"], sort_keys=True),
+        "packing_fraction": repr(p.packing_fraction),
+    }
+    header.update(
+        {k: v for k, v in p.meta.items() if isinstance(v, (int, float, str)) and k not in header}
+    )
     write_packing(p, path, header=header)
-    info = {"key": job["key"], "N": p.n, "seed": job["seed"], "radius": p.radius, "cell": p.cell,
-            "packing_fraction": p.packing_fraction, "options": job["options"],
-            "time_packing_s": elapsed, "code_version": code_version("packing"), "version": __version__,
-            "meta": {k: v for k, v in p.meta.items() if isinstance(v, (int, float, str, bool, type(None)))},
-            "warnings": notes, "worker_peak_rss_mb": _peak_rss_mb(), "host": socket.gethostname()}
+    info = {
+        "key": job["key"],
+        "N": p.n,
+        "seed": job["seed"],
+        "radius": p.radius,
+        "cell": p.cell,
+        "packing_fraction": p.packing_fraction,
+        "options": job["options"],
+        "time_packing_s": elapsed,
+        "code_version": code_version("packing"),
+        "version": __version__,
+        "meta": {
+            k: v for k, v in p.meta.items() if isinstance(v, (int, float, str, bool, type(None)))
+        },
+        "warnings": notes,
+        "worker_peak_rss_mb": _peak_rss_mb(),
+        "host": socket.gethostname(),
+    }
     _write_json(path.with_suffix(".json"), info)  # written last: marks the packing complete
     return str(path)
 
@@ -701,7 +840,11 @@ def packing_task(job: dict) -> str:
 def _flatten(res, kn: float, ks: float) -> dict:
     """Flat record of a Homogenization (E, G in units of k_N, or of k_S when k_N = 0)."""
     rec: dict[str, Any] = {}
-    rec["E_mean"], rec["nu_mean"], rec["G_mean"] = float(res.E_mean), float(res.nu_mean), float(res.G_mean)
+    rec["E_mean"], rec["nu_mean"], rec["G_mean"] = (
+        float(res.E_mean),
+        float(res.nu_mean),
+        float(res.G_mean),
+    )
     for name, v in zip(("E1", "E2", "E3"), res.E):
         rec[name] = float(v)
     for name, v in zip(("nu12", "nu13", "nu21", "nu23", "nu31", "nu32"), res.nu):
@@ -745,8 +888,15 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
     path = Path(packing_path or pj["path"])
     info_path = path.with_suffix(".json")
     results_dir = Path(task["store"]) / "results"
-    base = {"N": pj["N"], "seed": pj["seed"], "radius": pj["radius"], "rint_ratio": task["rint_ratio"],
-            "packing_key": pj["key"], "task": task["id"], "host": socket.gethostname()}
+    base = {
+        "N": pj["N"],
+        "seed": pj["seed"],
+        "radius": pj["radius"],
+        "rint_ratio": task["rint_ratio"],
+        "packing_key": pj["key"],
+        "task": task["id"],
+        "host": socket.gethostname(),
+    }
     for k, v in pj["options"].items():
         base[f"packing_{k}"] = v
     for k, v in task["homogenize"].items():
@@ -761,7 +911,15 @@ def link_task(task: dict, packing_path: str | None = None) -> dict:
             base["packing_fraction"] = packing.packing_fraction
             base["time_packing_s"] = pinfo.get("time_packing_s", math.nan)
             base["packing_warnings"] = "; ".join(pinfo.get("warnings") or [])
-            for k in ("steps", "rounds", "max_overlap", "mean_overlap", "contacts", "z", "rattlers"):
+            for k in (
+                "steps",
+                "rounds",
+                "max_overlap",
+                "mean_overlap",
+                "contacts",
+                "z",
+                "rattlers",
+            ):
                 v = (pinfo.get("meta") or {}).get(k)
                 if isinstance(v, (int, float)) and not isinstance(v, bool):
                     base[f"packing_meta_{k}"] = v
@@ -816,8 +974,13 @@ def _homogenizer(net, options: dict, positions) -> Callable:
 # Engines
 # ---------------------------------------------------------------------------
 
-_WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-               "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1"}
+_WORKER_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1",
+    "VECLIB_MAXIMUM_THREADS": "1",
+}
 
 
 def machine_cores() -> int:
@@ -835,8 +998,14 @@ class _Progress:
         if not quiet and total:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, desc=desc, unit="task", file=sys.stderr, dynamic_ncols=True,
-                            smoothing=0.1)
+            self.bar = tqdm(
+                total=total,
+                desc=desc,
+                unit="task",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                smoothing=0.1,
+            )
 
     def update(self, failures: int = 0) -> None:
         self.done += 1
@@ -889,8 +1058,13 @@ def _dask_client(scheduler: str | None, workers: int | None, quiet: bool, proces
         old = {k: os.environ.get(k) for k in _WORKER_ENV}
         os.environ.update(_WORKER_ENV)  # inherited by the worker processes
         try:
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=":0",
+                silence_logs=logging.ERROR,
+            )
         finally:
             for k, v in old.items():
                 if v is None:
@@ -931,15 +1105,22 @@ def _run_dask(client, pack_jobs, tasks, on_task, on_pack, on_pack_error, stop_af
     top = max([t["cost"] for t in tasks] + [1.0])
     for job in pack_jobs:
         pack_futs[job["key"]] = client.submit(
-                packing_task, job, key=f"pack-{job['key']}", pure=False,
-            priority=int(1e6 + job["N"]))
+            packing_task, job, key=f"pack-{job['key']}", pure=False, priority=int(1e6 + job["N"])
+        )
     pack_of = {f: j for j, f in zip(pack_jobs, pack_futs.values())}
     futs = {}
     for t in tasks:
         dep = pack_futs.get(t["packing"]["key"])
         prio = int(1e6 * t["cost"] / top)
-        fut = client.submit(link_task, t, dep, key=f"links-{t['id']}-{t['store_tag']}", pure=False,
-                            priority=prio, retries=1)
+        fut = client.submit(
+            link_task,
+            t,
+            dep,
+            key=f"links-{t['id']}-{t['store_tag']}",
+            pure=False,
+            priority=prio,
+            retries=1,
+        )
         futs[fut] = t
     n = 0
     try:
@@ -966,9 +1147,19 @@ def _run_dask(client, pack_jobs, tasks, on_task, on_pack, on_pack_error, stop_af
 # run_study
 # ---------------------------------------------------------------------------
 
-def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, scheduler: str | None = None,
-              quiet: bool = False, *, workers: int | None = None, retry_failed: bool = False,
-              stop_after: int | None = None, processes: bool = True, client=None) -> pd.DataFrame:
+
+def run_study(
+    spec: StudySpec | str | os.PathLike,
+    out_dir: str | os.PathLike,
+    scheduler: str | None = None,
+    quiet: bool = False,
+    *,
+    workers: int | None = None,
+    retry_failed: bool = False,
+    stop_after: int | None = None,
+    processes: bool = True,
+    client=None,
+) -> pd.DataFrame:
     """Run (or resume) a study; write the store and tables into ``out_dir``; return results.
 
     scheduler : None/"local" → a LocalCluster with one single-threaded worker per core
@@ -984,10 +1175,13 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
     """
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
-    if scheduler not in (None, "", "local", "synchronous") and not re.match(r"^(tcp|tls|ucx|inproc|ws|wss)://\S+$",
-                                                                             str(scheduler)):
-        raise InputError(f"--scheduler must be 'local', 'synchronous' or a scheduler address like "
-                         f"tcp://host:8786, got {scheduler!r}")
+    if scheduler not in (None, "", "local", "synchronous") and not re.match(
+        r"^(tcp|tls|ucx|inproc|ws|wss)://\S+$", str(scheduler)
+    ):
+        raise InputError(
+            f"--scheduler must be 'local', 'synchronous' or a scheduler address like "
+            f"tcp://host:8786, got {scheduler!r}"
+        )
     if stop_after is not None and stop_after < 1:
         raise InputError(f"stop_after must be >= 1, got {stop_after}")
     out = Path(out_dir)
@@ -996,14 +1190,18 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
         (store / "packings").mkdir(parents=True, exist_ok=True)
         (store / "results").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
+        raise InputError(
+            f"{out}: cannot create the output folder ({exc.strerror or exc})"
+        ) from None
     t_start = time.time()
     points = _points(spec, store)
     todo = []
     cached = 0
     for key, pt in points.items():
         rec = _read_json(store / "results" / f"{key}.json")
-        if rec is not None and (rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed)):
+        if rec is not None and (
+            rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed)
+        ):
             cached += 1
             continue
         todo.append(pt)
@@ -1017,26 +1215,45 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
     pack_jobs = {}
     for t in tasks:
         pack_jobs.setdefault(t["packing"]["key"], t["packing"])
-    pack_jobs = sorted((j for j in pack_jobs.values()
-                        if not (Path(j["path"]).exists() and Path(j["path"]).with_suffix(".json").exists())),
-                       key=lambda j: -j["N"])
-    _write_json(out / "study.json", spec.as_dict() | {"code_version": code_version("result"),
-                                                      "packing_code_version": code_version("packing")})
+    pack_jobs = sorted(
+        (
+            j
+            for j in pack_jobs.values()
+            if not (Path(j["path"]).exists() and Path(j["path"]).with_suffix(".json").exists())
+        ),
+        key=lambda j: -j["N"],
+    )
+    _write_json(
+        out / "study.json",
+        spec.as_dict()
+        | {"code_version": code_version("result"), "packing_code_version": code_version("packing")},
+    )
     if spec.text is not None:
         with atomic_write(out / "study.toml", "w") as fh:
             fh.write(spec.text)
 
-    _note(f"study {spec.name!r}: {len(points)} points in {len(spec.sweeps)} sweep(s); {cached} already stored, "
-          f"{len(todo)} to compute ({len(pack_jobs)} packing(s) to generate)", quiet)
+    _note(
+        f"study {spec.name!r}: {len(points)} points in {len(spec.sweeps)} sweep(s); {cached} already stored, "
+        f"{len(todo)} to compute ({len(pack_jobs)} packing(s) to generate)",
+        quiet,
+    )
     progress = None
-    stats = {"packings_run": 0, "tasks_run": 0, "points_run": 0, "points_failed": 0, "worker_peak_rss_mb": 0.0}
+    stats = {
+        "packings_run": 0,
+        "tasks_run": 0,
+        "points_run": 0,
+        "points_failed": 0,
+        "worker_peak_rss_mb": 0.0,
+    }
 
     def on_task(t, summary):
         stats["tasks_run"] += 1
         nfail = sum(1 for _, st, _ in summary["points"] if st != "ok")
         stats["points_run"] += len(summary["points"])
         stats["points_failed"] += nfail
-        stats["worker_peak_rss_mb"] = max(stats["worker_peak_rss_mb"], summary.get("worker_peak_rss_mb", 0.0))
+        stats["worker_peak_rss_mb"] = max(
+            stats["worker_peak_rss_mb"], summary.get("worker_peak_rss_mb", 0.0)
+        )
         progress.update(nfail)
 
     def on_pack(job):
@@ -1051,10 +1268,22 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
         pj = t["packing"]
         for p in t["points"]:
             kn, ks, units = stiffnesses(p["ks_kn"])
-            rec = {"N": pj["N"], "seed": pj["seed"], "radius": pj["radius"], "rint_ratio": t["rint_ratio"],
-                   "ks_kn": p["ks_kn"], "kn": kn, "ks": ks, "units": units, "key": p["key"],
-                   "packing_key": pj["key"], "task": t["id"], "status": status,
-                   "error": msg, "code_version": code_version("result")}
+            rec = {
+                "N": pj["N"],
+                "seed": pj["seed"],
+                "radius": pj["radius"],
+                "rint_ratio": t["rint_ratio"],
+                "ks_kn": p["ks_kn"],
+                "kn": kn,
+                "ks": ks,
+                "units": units,
+                "key": p["key"],
+                "packing_key": pj["key"],
+                "task": t["id"],
+                "status": status,
+                "error": msg,
+                "code_version": code_version("result"),
+            }
             for k, v in pj["options"].items():
                 rec[f"packing_{k}"] = v
             for k, v in t["homogenize"].items():
@@ -1066,8 +1295,12 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
 
     stopped = False
     dashboard = None
-    mode = "synchronous" if scheduler == "synchronous" else ("client" if client is not None else
-                                                               (scheduler or "local"))
+    mode = (
+        "synchronous"
+        if scheduler == "synchronous"
+        else ("client" if client is not None else (scheduler or "local"))
+    )
+
     def start(n_workers: int) -> list[dict]:
         nonlocal progress
         balanced = _balance(tasks, n_workers)
@@ -1090,9 +1323,15 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
             with _dask_client(scheduler, workers, quiet, processes=processes) as cl:
                 dashboard = _dashboard(cl)
                 nw = len(cl.scheduler_info().get("workers", {}))
-                _note(f"dask: {nw} worker(s) at {cl.scheduler.address}"
-                      + (f"; dashboard {dashboard}" if dashboard else "; no dashboard (pip install 'micromacro[dashboard]' for one)"),
-                      quiet)
+                _note(
+                    f"dask: {nw} worker(s) at {cl.scheduler.address}"
+                    + (
+                        f"; dashboard {dashboard}"
+                        if dashboard
+                        else "; no dashboard (pip install 'micromacro[dashboard]' for one)"
+                    ),
+                    quiet,
+                )
                 on_dask(cl)
     except _Stop:
         stopped = True
@@ -1101,7 +1340,10 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
             progress.close()
         with contextlib.suppress(Exception):  # tables of what is stored so far
             build_tables(out, spec)
-        _note(f"interrupted: finished points are kept in {store}; run the same command again to resume", quiet)
+        _note(
+            f"interrupted: finished points are kept in {store}; run the same command again to resume",
+            quiet,
+        )
         raise
     finally:
         if progress is not None:
@@ -1110,15 +1352,29 @@ def run_study(spec: StudySpec | str | os.PathLike, out_dir: str | os.PathLike, s
     df = build_tables(out, spec)
     wall = time.time() - t_start
     failures = df[df["status"] != "ok"] if len(df) else df
-    run = {"study": spec.name, "scheduler": mode, "points": len(points), "points_cached": cached,
-           "points_todo": len(todo), "tasks": stats.get("tasks", 0), "tasks_run": stats["tasks_run"],
-           "packings": len(pack_jobs), "packings_run": stats["packings_run"],
-           "points_run": stats["points_run"], "points_failed_this_run": stats["points_failed"],
-           "points_failed": int(len(failures)), "complete": int((df["status"] == "ok").sum()) if len(df) else 0,
-           "missing": len(points) - len(df), "stopped_early": stopped, "wall_s": wall,
-           "worker_peak_rss_mb": _peak_memory(df, stats), "dashboard": dashboard,
-           "code_version": code_version("result"), "version": __version__,
-           "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    run = {
+        "study": spec.name,
+        "scheduler": mode,
+        "points": len(points),
+        "points_cached": cached,
+        "points_todo": len(todo),
+        "tasks": stats.get("tasks", 0),
+        "tasks_run": stats["tasks_run"],
+        "packings": len(pack_jobs),
+        "packings_run": stats["packings_run"],
+        "points_run": stats["points_run"],
+        "points_failed_this_run": stats["points_failed"],
+        "points_failed": int(len(failures)),
+        "complete": int((df["status"] == "ok").sum()) if len(df) else 0,
+        "missing": len(points) - len(df),
+        "stopped_early": stopped,
+        "wall_s": wall,
+        "worker_peak_rss_mb": _peak_memory(df, stats),
+        "dashboard": dashboard,
+        "code_version": code_version("result"),
+        "version": __version__,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
     _write_json(out / "run.json", run)
     df.attrs["run"] = run
     if not quiet:
@@ -1135,16 +1391,22 @@ def _peak_memory(df: pd.DataFrame, stats: dict) -> float:
 
 def _print_summary(run: dict, failures: pd.DataFrame, out: Path) -> None:
     p = sys.stderr
-    print(f"micromacro: study {run['study']!r}: {run['complete']}/{run['points']} points ok, "
-          f"{run['points_failed']} failed, {run['missing']} missing; ran {run['tasks_run']} task(s) "
-          f"in {run['wall_s']:.1f} s; worker peak memory {run['worker_peak_rss_mb']:.0f} MB", file=p)
+    print(
+        f"micromacro: study {run['study']!r}: {run['complete']}/{run['points']} points ok, "
+        f"{run['points_failed']} failed, {run['missing']} missing; ran {run['tasks_run']} task(s) "
+        f"in {run['wall_s']:.1f} s; worker peak memory {run['worker_peak_rss_mb']:.0f} MB",
+        file=p,
+    )
     if run["stopped_early"]:
         print("micromacro: stopped early (stop_after); run again to finish", file=p)
     if len(failures):
         print(f"micromacro: failed points (see {out / 'failures.csv'}):", file=p)
         for _, r in failures.head(20).iterrows():
-            print(f"  N={r['N']} seed={r['seed']} rint_ratio={r['rint_ratio']:g} ks_kn={r['ks_kn']:g}: "
-                  f"{r['error']}", file=p)
+            print(
+                f"  N={r['N']} seed={r['seed']} rint_ratio={r['rint_ratio']:g} ks_kn={r['ks_kn']:g}: "
+                f"{r['error']}",
+                file=p,
+            )
         if len(failures) > 20:
             print(f"  ... and {len(failures) - 20} more", file=p)
     print(f"micromacro: tables in {out}/results.csv, results.parquet, summary.csv", file=p)
@@ -1156,10 +1418,29 @@ def _print_summary(run: dict, failures: pd.DataFrame, out: Path) -> None:
 
 #: quantities summarised over seeds in summary.csv
 SUMMARY_METRICS = [
-    "packing_fraction", "E_mean", "nu_mean", "G_mean", "dE_E", "dnu_nu", "dG_G", "Delta_D",
-    "E_iso", "nu_iso", "K_iso", "G_iso", "E_affine", "nu_affine", "E_theory", "nu_theory",
-    "E_rel_theory", "nu_minus_theory", "links_per_particle", "links_coordination", "sum_length",
-    "theory_prefactor", "time_homogenize_s",
+    "packing_fraction",
+    "E_mean",
+    "nu_mean",
+    "G_mean",
+    "dE_E",
+    "dnu_nu",
+    "dG_G",
+    "Delta_D",
+    "E_iso",
+    "nu_iso",
+    "K_iso",
+    "G_iso",
+    "E_affine",
+    "nu_affine",
+    "E_theory",
+    "nu_theory",
+    "E_rel_theory",
+    "nu_minus_theory",
+    "links_per_particle",
+    "links_coordination",
+    "sum_length",
+    "theory_prefactor",
+    "time_homogenize_s",
 ]
 
 
@@ -1189,9 +1470,15 @@ def build_tables(out_dir: str | os.PathLike, spec: StudySpec | None = None) -> p
         if "E_mean" in df and "E_theory" in df:
             df["E_rel_theory"] = df["E_mean"] / df["E_theory"] - 1.0
             df["nu_minus_theory"] = df["nu_mean"] - df["nu_theory"]
-        lead = [c for c in RESULT_COLUMNS + ["sweeps", "status", "error", "units", "kn", "ks"] if c in df]
+        lead = [
+            c
+            for c in RESULT_COLUMNS + ["sweeps", "status", "error", "units", "kn", "ks"]
+            if c in df
+        ]
         df = df[lead + sorted(c for c in df.columns if c not in lead)]
-        df = df.sort_values(["N", "seed", "rint_ratio", "ks_kn"], kind="stable").reset_index(drop=True)
+        df = df.sort_values(["N", "seed", "rint_ratio", "ks_kn"], kind="stable").reset_index(
+            drop=True
+        )
     for c in RESULT_COLUMNS + ["status", "error", "sweeps"]:
         if c not in df:
             df[c] = pd.Series(dtype=float if c not in ("status", "error", "sweeps") else object)
@@ -1199,7 +1486,11 @@ def build_tables(out_dir: str | os.PathLike, spec: StudySpec | None = None) -> p
     with atomic_write(out / "results.parquet", "wb") as fh:
         df.to_parquet(fh, index=False)
     _write_df(summarize(df), out / "summary.csv")
-    fail_cols = [c for c in ("N", "seed", "rint_ratio", "ks_kn", "sweeps", "status", "error", "key") if c in df]
+    fail_cols = [
+        c
+        for c in ("N", "seed", "rint_ratio", "ks_kn", "sweeps", "status", "error", "key")
+        if c in df
+    ]
     _write_df(df.loc[df["status"] != "ok", fail_cols], out / "failures.csv")
     return df
 
@@ -1210,10 +1501,18 @@ def _write_df(df: pd.DataFrame, path: Path) -> None:
 
 
 def _group_columns(df: pd.DataFrame) -> list[str]:
-    return ["N", "rint_ratio", "ks_kn"] + sorted(c for c in df.columns
-                                                  if c.startswith(("packing_", "homogenize_"))
-                                                  and not c.startswith(("packing_key", "packing_fraction", "packing_warnings",
-                                                                        "packing_meta_"))) + ["units"]
+    return (
+        ["N", "rint_ratio", "ks_kn"]
+        + sorted(
+            c
+            for c in df.columns
+            if c.startswith(("packing_", "homogenize_"))
+            and not c.startswith(
+                ("packing_key", "packing_fraction", "packing_warnings", "packing_meta_")
+            )
+        )
+        + ["units"]
+    )
 
 
 def summarize(df: pd.DataFrame) -> pd.DataFrame:
