@@ -1,4 +1,5 @@
-"""Small helpers shared by the stages: atomic file writes."""
+"""Small helpers shared by the stages: atomic file writes, JSON conversion, progress bars,
+thread limits. One copy of each; every module uses these."""
 
 from __future__ import annotations
 
@@ -10,6 +11,13 @@ from pathlib import Path
 from typing import IO
 
 
+def _umask() -> int:
+    """The process umask (read by setting and restoring it; there is no getter)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary file beside ``path``; rename it onto ``path`` only on success.
@@ -19,8 +27,12 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    except PermissionError as err:
+        raise PermissionError(f"cannot write to {directory}: permission denied") from err
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the mode open() would
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
             fh.flush()
@@ -60,3 +72,17 @@ def one_blas_thread() -> Iterator[None]:
 
     with threadpool_limits(limits=1):
         yield
+
+
+def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str = "it", **kwargs):
+    """A tqdm bar on stderr (the one place the package configures tqdm).
+
+    ``enabled=False`` gives a disabled bar whose methods do nothing, so callers never
+    branch on it. Extra keyword arguments go to :class:`tqdm.tqdm`.
+    """
+    import sys
+
+    from tqdm import tqdm
+
+    options = {"file": sys.stderr, "dynamic_ncols": True, "leave": False, "smoothing": 0.1}
+    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, **(options | kwargs))

@@ -28,10 +28,10 @@ import math
 
 import numpy as np
 
-__all__ = ["orthotropic", "anisotropy", "isotropic_fit", "theory", "VOIGT", "NU_ORDER"]
+from micromacro.conventions import NU_ORDER, VOIGT
+from micromacro.theory import theory
 
-VOIGT = ("xx", "yy", "zz", "yz", "zx", "xy")
-NU_ORDER = ("12", "13", "21", "23", "31", "32")
+__all__ = ["orthotropic", "anisotropy", "isotropic_fit", "theory", "VOIGT", "NU_ORDER"]
 _NU_IJ = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 _VOLUMETRIC = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
 
@@ -87,13 +87,3 @@ def isotropic_fit(D: np.ndarray) -> dict:
     E = 9.0 * K * G / denom if denom else math.nan
     nu = (3.0 * K - 2.0 * G) / (2.0 * denom) if denom else math.nan
     return {"E": E, "nu": nu, "K": K, "G": G}
-
-
-def theory(kn: float, ks: float, sum_length: float, area: float, volume: float) -> dict:
-    """Isotropic theory of eq. (16–17): E and ν (E in the units of k_N, k_S)."""
-    denom = 4.0 * kn + ks
-    if denom == 0:
-        return {"E": math.nan, "nu": math.nan}
-    nu = (kn - ks) / denom
-    E = area * sum_length / (3.0 * volume) * kn * (2.0 * kn + 3.0 * ks) / denom
-    return {"E": E, "nu": nu}

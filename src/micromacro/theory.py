@@ -1,0 +1,91 @@
+r"""The analytical micro–macro relation of the paper (eq. 16–17), forward and inverse.
+
+For any set of link directions the isotropic projection of the affine stiffness
+(eq. 11, computed per link by :func:`micromacro.core.stiffness.affine_stiffness`) is
+
+.. math::
+
+    \nu = \frac{k_N - k_S}{4k_N + k_S}, \qquad
+    E = \frac{A \sum L}{3V}\, k_N \frac{2k_N + 3k_S}{4k_N + k_S}
+      = \frac{A \sum L}{3V}\, k_N \frac{2 + 3\alpha}{4 + \alpha},
+
+with :math:`\alpha = k_S/k_N`. Inverted: :math:`\alpha = (1 - 4\nu)/(1 + \nu)`,
+defined for :math:`-1 < \nu \le 1/4`. This module is the one copy of these formulas.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["theory", "nu_of_ratio", "shape_of_ratio", "prefactor", "analytic_inverse"]
+
+
+def theory(kn: float, ks: float, sum_length: float, area: float, volume: float) -> dict:
+    """Eq. (16–17): E (in the units of k_N, k_S) and ν; NaN when k_N = k_S = 0."""
+    denom = 4.0 * kn + ks
+    if denom == 0:
+        return {"E": math.nan, "nu": math.nan}
+    nu = (kn - ks) / denom
+    E = area * sum_length / (3.0 * volume) * kn * (2.0 * kn + 3.0 * ks) / denom
+    return {"E": E, "nu": nu}
+
+
+def nu_of_ratio(ks_kn):
+    """Eq. (16) as a function of α = k_S/k_N: (1 − α)/(4 + α); −1 at α = ∞."""
+    a = np.asarray(ks_kn, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(np.isinf(a), -1.0, (1.0 - a) / (4.0 + a))
+    return float(out) if out.ndim == 0 else out
+
+
+def shape_of_ratio(ks_kn):
+    """The α-dependence of eq. (17): E/(k_N·prefactor) = (2 + 3α)/(4 + α); 3 at α = ∞."""
+    a = np.asarray(ks_kn, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(np.isinf(a), 3.0, (2.0 + 3.0 * a) / (4.0 + a))
+    return float(out) if out.ndim == 0 else out
+
+
+def prefactor(area: float, sum_length: float, volume: float) -> float:
+    """A·ΣL/(3V), the geometric factor of eq. (17)."""
+    return area * sum_length / (3.0 * volume)
+
+
+def analytic_inverse(E: float, nu: float, prefactor: float) -> dict:
+    """Eq. (16–17) inverted: the k_N, k_S that give a target E and ν.
+
+    Parameters
+    ----------
+    E, nu : float
+        Target Young's modulus and Poisson's ratio.
+    prefactor : float
+        A·ΣL/(3V) of the packing (see :func:`prefactor`).
+
+    Returns
+    -------
+    dict
+        ``kn``, ``ks``, ``ks_kn``, ``E_kn``, ``prefactor`` and ``note``; outside
+        −1 < ν ≤ 1/4 the stiffnesses are ``None`` and ``note`` says why.
+    """
+    if not (-1.0 < nu <= 0.25):
+        return {
+            "kn": None,
+            "ks": None,
+            "ks_kn": None,
+            "E_kn": None,
+            "prefactor": prefactor,
+            "note": f"eq. 16 gives -1 < nu <= 1/4 only (nu = {nu:g})",
+        }
+    alpha = (1.0 - 4.0 * nu) / (1.0 + nu)
+    E_kn = prefactor * (2.0 + 3.0 * alpha) / (4.0 + alpha)
+    kn = E / E_kn
+    return {
+        "kn": kn,
+        "ks": alpha * kn,
+        "ks_kn": alpha,
+        "E_kn": E_kn,
+        "prefactor": prefactor,
+        "note": "",
+    }
