@@ -333,3 +333,29 @@ def test_finite_clusters_store_no_energy_with_every_backend():
     for solver in ("direct", "amg", "jacobi"):
         D = mm.homogenize(net, 1.0, 0.3, solver=solver, positions=full.positions).D
         assert rel(D, ref) < 1e-8, solver
+
+
+def _brute_pairs(x, cell, cutoff):
+    """Every (i < j, k) with |x_j + kC − x_i| ≤ cutoff, by brute force over k ∈ [-3, 3]³."""
+    r = np.arange(-3, 4)
+    ks = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    out = set()
+    for i in range(len(x)):
+        for j in range(i + 1, len(x)):
+            for k in ks:
+                if np.linalg.norm(x[j] + k * cell - x[i]) <= cutoff:
+                    out.add((i, j, *map(int, k)))
+    return out
+
+
+@pytest.mark.parametrize("cell, cutoff", [(10.0, 3.0), (10.0, 4.9), (3.0, 2.5), (2.0, 3.1)])
+def test_periodic_pairs_match_brute_force_in_large_and_small_cells(cell, cutoff):
+    from micromacro.core.neighbours import periodic_pairs
+
+    x = np.random.default_rng(7).random((12, 3)) * cell
+    pairs = periodic_pairs(x, cell, cutoff, sort=True)
+    found = {(int(i), int(j), *map(int, k)) for i, j, k in zip(pairs.i, pairs.j, pairs.shift)}
+    assert found == _brute_pairs(x, cell, cutoff)
+    assert len(found) == pairs.n  # no pair listed twice
+    assert np.allclose(pairs.d, x[pairs.j] + pairs.shift * cell - x[pairs.i], atol=1e-12)
+    assert np.all(np.diff(pairs.i) >= 0)

@@ -6,7 +6,7 @@ eq. (21) such that the branch vector is d = x_j + k·C − x_i, L = |d|, n = d/L
 Links with k ≠ 0 are the "periodic" links of Fig. 4. Each link is a bar of area
 A = πR² (eq. 1).
 
-The neighbour search is O(N) (``scipy.spatial.cKDTree`` with ``boxsize=C``). Each
+The neighbour search is O(N) (:func:`micromacro.core.neighbours.periodic_pairs`). Each
 pair must have a single image within reach, which needs 2·R_int < C/2.
 """
 
@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
 from micromacro.errors import InputError
 
@@ -133,20 +133,8 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
             f"(C = {C:.6g}); use a smaller rint_ratio (< {C / (4 * R):.4g}) or a larger cell "
             f"(about N >= {n_min} at packing fraction {phi:.3f})"
         )
-    pos = packing.positions
-    if N < 2:
-        pairs = np.empty((0, 2), dtype=np.int64)
-    else:
-        tree = cKDTree(pos, boxsize=C)
-        pairs = tree.query_pairs(reach, output_type="ndarray").astype(np.int64, copy=False)
-    if len(pairs):
-        order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-        pairs = pairs[order]
-    i = np.ascontiguousarray(pairs[:, 0])
-    j = np.ascontiguousarray(pairs[:, 1])
-    raw = pos[j] - pos[i]
-    shift = -np.rint(raw / C)
-    d = raw + shift * C
+    pairs = periodic_pairs(packing.positions, C, reach, sort=True)
+    i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
     keep = length <= reach  # guard cKDTree's floating-point edge
     if not np.all(keep):
@@ -160,7 +148,7 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
     return LinkNetwork(
         i=i,
         j=j,
-        shift=shift.astype(np.int8),
+        shift=shift,
         d=d,
         length=length,
         normal=normal,

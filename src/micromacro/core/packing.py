@@ -99,16 +99,15 @@ def validate_positions(packing: Packing) -> None:
     """Raise InputError if two centres coincide (closer than 1e-9·C, minimum image)."""
     if packing.n < 2:
         return
-    from scipy.spatial import cKDTree
+    from micromacro.core.neighbours import periodic_pairs
 
     tol = COINCIDENT_TOL * packing.cell
-    tree = cKDTree(packing.positions, boxsize=packing.cell)
-    pairs = tree.query_pairs(tol, output_type="ndarray")
-    if len(pairs):
-        i, j = (int(v) for v in pairs[0])
+    pairs = periodic_pairs(packing.positions, packing.cell, tol)
+    if pairs.n:
+        i, j = int(pairs.i[0]), int(pairs.j[0])
         raise InputError(
             f"particles {i} and {j} are closer than 1e-9*C ({tol:.3g}): coincident centres "
-            f"({len(pairs)} such pair(s))"
+            f"({pairs.n} such pair(s))"
         )
 
 
