@@ -328,7 +328,7 @@ def grading_report(grading: Grading | str | None, radii, radius: float = 1.0) ->
     at = mass_passing(g, values, radius)
     ks = float(max(np.max(np.abs(after - at)), np.max(np.abs(before - below))))
     realised = [
-        2.0 * float(values[min(np.searchsorted(after, p - 1e-12), len(values) - 1)])
+        2.0 * float(values[min(int(np.searchsorted(after, p - 1e-12)), len(values) - 1)])
         for p in _PERCENTILES
     ]
     requested = _requested_percentiles(g, r, radius)
