@@ -359,3 +359,39 @@ def test_periodic_pairs_match_brute_force_in_large_and_small_cells(cell, cutoff)
     assert len(found) == pairs.n  # no pair listed twice
     assert np.allclose(pairs.d, x[pairs.j] + pairs.shift * cell - x[pairs.i], atol=1e-12)
     assert np.all(np.diff(pairs.i) >= 0)
+
+
+def test_amg_setup_never_touches_numpys_global_generator(dense300, monkeypatch):
+    """Issue 13: the set-up seeded np.random's global state (threads raced on it)."""
+    net = links(dense300, 1.3)
+    ref = mm.homogenize(net, 1.0, 0.2, solver="amg").D
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("NumPy's global generator was used")
+
+    for name in ("seed", "get_state", "set_state", "rand", "random"):
+        monkeypatch.setattr(np.random, name, forbidden)
+    assert np.array_equal(mm.homogenize(net, 1.0, 0.2, solver="amg").D, ref)
+
+
+def test_amg_hierarchy_equals_pyamgs_smoothed_aggregation(dense300):
+    """Our hierarchy is PyAMG's, with the start vectors from a local generator."""
+    import pyamg
+    import scipy.sparse as sp
+
+    from micromacro.core.solver import amg
+    from micromacro.core.stiffness import assemble
+
+    A = assemble(links(dense300, 1.3), 1.0, 0.2).K_uu + 1e-8 * np.eye(6 * dense300.n)
+    A = sp.bsr_matrix(A, blocksize=(6, 6))
+    B = amg.rigid_modes(dense300.positions, dense300.n)
+    np.random.seed(amg.AMG_SEED)
+    theirs = pyamg.smoothed_aggregation_solver(
+        A.copy(), B=B, symmetry="symmetric", max_coarse=amg.MAX_COARSE, improve_candidates=None
+    )
+    ours = amg.sa_hierarchy(A.copy(), B, np.random.RandomState(amg.AMG_SEED))
+    assert len(ours.levels) == len(theirs.levels) > 1
+    for a, b in zip(ours.levels, theirs.levels):
+        assert np.array_equal(a.A.toarray(), b.A.toarray())
+    other = amg.sa_hierarchy(A.copy(), B, np.random.default_rng(5))
+    assert rel(other.levels[-1].A.toarray(), ours.levels[-1].A.toarray()) < 1e-2

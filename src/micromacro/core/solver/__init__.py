@@ -1,0 +1,225 @@
+"""Static condensation of the periodic cell onto the macroscopic strain DOFs (eq. 24).
+
+    V·D_e = K_EE − K_Eu K_uu⁺ K_uE
+
+K_uu is only positive *semi*definite: rigid translation, rattlers (no links),
+particles with one or two links, finite clusters, global mechanisms (e.g. the
+checkerboard of counter-rotating particles in a simple cubic lattice) and, with
+k_S = 0, every rotation are zero-energy modes. Because K is PSD, K_uu·v = 0 implies
+K_Eu·v = 0, so K_uu X = K_uE is consistent and D_e is the same for every solution X.
+How :func:`condense` computes it, the same for every backend:
+
+1. One particle is supported (its three translations fixed, as in the paper); DOFs
+   whose diagonal is zero (rattlers, rotations when k_S = 0) are pinned to zero.
+   Pinned DOFs get an identity row and a zero right-hand side.
+2. The system is scaled symmetrically by diag(K)^(-1/2).
+3. A preconditioner P ≈ (K + δI)⁻¹ is built for the *shifted* matrix (δ = 1e-8 by
+   default), which is positive definite whatever the remaining null space.
+4. Conjugate gradients on the unshifted, consistent system, for the six strain
+   components at once, preconditioned by P (:func:`~.cg.multi_pcg`). CG on a consistent
+   PSD system converges to a solution; components in the null space do not change D_e.
+5. D_e is evaluated variationally, V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX, whose error is
+   second order in the solver residual.
+
+Backends (``solver=``), one module each: ``"dense"`` (:mod:`.dense`, eigen-decomposition
+pseudo-inverse, exact minimum-norm solution, small systems only), ``"direct"``
+(:mod:`.direct`, sparse LU of the shifted matrix as P), ``"amg"`` (:mod:`.amg`, PyAMG
+smoothed aggregation with rigid-body near-null space as P), ``"jacobi"`` (:mod:`.jacobi`,
+6×6 block-Jacobi P, for large R_int/R) and ``"auto"`` (:func:`choose_solver`). New
+backends register a preconditioner factory in :data:`PRECONDITIONERS`.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from micromacro.conventions import VOIGT
+from micromacro.core.solver.amg import amg_preconditioner, rigid_modes
+from micromacro.core.solver.amg import vcycle_operator as _vcycle_operator
+from micromacro.core.solver.cg import Unshifted, multi_pcg
+from micromacro.core.solver.dense import dense_solve
+from micromacro.core.solver.direct import direct_preconditioner
+from micromacro.core.solver.jacobi import jacobi_preconditioner
+from micromacro.core.stiffness import StiffnessSystem
+
+__all__ = [
+    "condense",
+    "choose_solver",
+    "CondensationInfo",
+    "PRECONDITIONERS",
+    "AUTO_DIRECT_MAX",
+    "AUTO_JACOBI_BLOCKS",
+    "_vcycle_operator",
+]
+
+#: ``solver="auto"`` uses the direct backend up to this many particles, AMG above
+AUTO_DIRECT_MAX = 300
+#: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row
+AUTO_JACOBI_BLOCKS = 50.0
+
+#: backend name -> factory(A_shifted_bsr, near_null=...) -> LinearOperator ≈ (A + δI)⁻¹
+PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
+    "direct": direct_preconditioner,
+    "amg": amg_preconditioner,
+    "jacobi": jacobi_preconditioner,
+}
+
+
+@dataclass
+class CondensationInfo:
+    """What the solve did: backend, iterations per strain component, residuals, times."""
+
+    solver: str
+    pinned_dofs: int
+    iterations: list = field(default_factory=list)
+    residuals: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+
+def choose_solver(n: int, blocks_per_row: float) -> str:
+    """Backend for ``solver="auto"``, by measurement (benchmarks/bench_homogenize.py).
+
+    Direct for tiny cells (``n`` ≤ :data:`AUTO_DIRECT_MAX` particles), block-Jacobi CG
+    when a particle has more than :data:`AUTO_JACOBI_BLOCKS` neighbour blocks
+    (R_int/R ≳ 2.5), AMG-CG otherwise.
+    """
+    if n <= AUTO_DIRECT_MAX:
+        return "direct"
+    return "jacobi" if blocks_per_row > AUTO_JACOBI_BLOCKS else "amg"
+
+
+def _scaled_bsr(K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray) -> sp.bsr_matrix:
+    """diag(s)·K·diag(s) + diag(add_diag) for a BSR matrix with all diagonal blocks present."""
+    R, _ = K.blocksize
+    nb = K.shape[0] // R
+    indptr, indices = K.indptr, K.indices
+    rows = np.repeat(np.arange(nb), np.diff(indptr))
+    sb = s.reshape(nb, R)
+    data = K.data * sb[rows][:, :, None]
+    data *= sb[indices][:, None, :]
+    is_diag = np.flatnonzero(rows == indices)
+    if len(is_diag) != nb:
+        raise ValueError("every particle must have a diagonal block")
+    data[is_diag[:, None], np.arange(R), np.arange(R)] += add_diag.reshape(nb, R)
+    return sp.bsr_matrix((data, indices, indptr), shape=K.shape)
+
+
+@dataclass
+class _Scaled:
+    """The pinned, scaled system of steps 1–2: As = S·K·S + δI (pinned rows: I), rhs = S·K_uE."""
+
+    As: sp.bsr_matrix
+    rhs: np.ndarray
+    s: np.ndarray
+    pinned: np.ndarray
+
+
+def _scale(system: StiffnessSystem, fixed: int, shift: float) -> _Scaled:
+    """Steps 1–2: support particle ``fixed``, pin zero-diagonal DOFs, scale by diag^(-1/2)."""
+    K = system.K_uu
+    diag = K.diagonal()
+    scale_ref = diag.max() if diag.size else 1.0
+    pinned = diag <= 1e-14 * scale_ref
+    if 0 <= fixed < system.n_particles:
+        pinned[6 * fixed : 6 * fixed + 3] = True
+    free = ~pinned
+    s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
+    # one matrix in memory: the scaled, shifted A + δI; CG applies it as (A + δI) − δI
+    As = _scaled_bsr(K, np.where(free, s, 0.0), np.where(pinned, 1.0, shift))
+    rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
+    return _Scaled(As, rhs, s, pinned)
+
+
+def _iterate(
+    sc: _Scaled, solver: str, shift: float, rtol: float, maxiter: int, positions
+) -> tuple[np.ndarray, Unshifted, list, float]:
+    """Steps 3–4: preconditioner of the backend, then block PCG. Returns Y, A, its, setup time."""
+    if solver not in PRECONDITIONERS:
+        raise ValueError(
+            f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
+        )
+    t0 = time.perf_counter()
+    near_null = None
+    if solver == "amg":
+        near_null = rigid_modes(positions, sc.As.shape[0] // 6) / sc.s[:, None]
+        near_null[sc.pinned] = 0.0
+    P = PRECONDITIONERS[solver](sc.As, near_null=near_null)
+    As = sc.As
+    if solver == "jacobi":
+        # SciPy's CSR product with six vectors is ~1.8x faster than its BSR one (measured);
+        # the block-Jacobi preconditioner no longer needs the BSR form
+        As = As.tocsr()
+    A = Unshifted(As, shift)
+    t_setup = time.perf_counter() - t0
+    Y, its, converged = multi_pcg(A, sc.rhs, P, rtol, maxiter)
+    if not converged.all():
+        bad = ", ".join(VOIGT[c] for c in np.flatnonzero(~converged))
+        warnings.warn(
+            f"CG did not reach rtol {rtol:g} in {maxiter} iterations for strain component(s) "
+            f"{bad}; D_e may be inaccurate",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    return Y, A, [int(k) for k in its], t_setup
+
+
+def condense(
+    system: StiffnessSystem,
+    fixed: int = 0,
+    *,
+    solver: str = "auto",
+    rtol: float = 1e-6,
+    shift: float = 1e-8,
+    maxiter: int = 2000,
+    positions: np.ndarray | None = None,
+) -> tuple[np.ndarray, CondensationInfo]:
+    """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (eq. 24; see the module docstring).
+
+    ``fixed`` is the supported particle (three translations set to zero; D_e does not
+    depend on the choice). ``positions`` (optional) improve the AMG near-null space.
+    Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`.
+    """
+    t0 = time.perf_counter()
+    N = system.n_particles
+    sc = _scale(system, fixed, shift)
+    info = CondensationInfo(solver=solver, pinned_dofs=int(sc.pinned.sum()))
+    if solver == "auto":
+        solver = choose_solver(N, system.K_uu.nnz / max(N, 1) / 36.0)
+    info.solver = solver
+    t1 = time.perf_counter()
+    if solver == "dense":
+        A = Unshifted(sc.As, shift)
+        Y = dense_solve(sc.As - shift * sp.identity(sc.As.shape[0], format="csr"), sc.rhs)
+        info.iterations = [0] * 6
+    else:
+        Y, A, info.iterations, info.timings["setup"] = _iterate(
+            sc, solver, shift, rtol, maxiter, positions
+        )
+    t2 = time.perf_counter()
+    D, info.residuals = _variational_D(system, sc, A, Y)
+    info.timings.update(prepare=t1 - t0, solve=t2 - t1)
+    return D, info
+
+
+def _variational_D(
+    system: StiffnessSystem, sc: _Scaled, A: Unshifted, Y: np.ndarray
+) -> tuple[np.ndarray, list]:
+    """Step 5: V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX in scaled DOFs, and the relative residuals.
+
+    X = diag(s)·Y with the pinned entries of Y zero, so XᵀK_uE = Yᵀ·rhs and
+    XᵀK_uuX = Yᵀ A Y; one product A·Y serves the residuals too.
+    """
+    Y[sc.pinned] = 0.0
+    AY = A @ Y
+    bn = np.linalg.norm(sc.rhs, axis=0)
+    res = np.linalg.norm(sc.rhs - AY, axis=0)
+    residuals = [float(r / b) if b else 0.0 for r, b in zip(res, bn)]
+    VD = system.K_EE - 2.0 * (Y.T @ sc.rhs) + Y.T @ AY
+    return 0.5 * (VD + VD.T) / system.volume, residuals
