@@ -1,0 +1,135 @@
+"""Defaults, tolerances and input checks of the calibration (one-line :class:`InputError`)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from micromacro.core.network import min_particles
+from micromacro.errors import InputError
+
+__all__ = [
+    "CalibrationWarning",
+    "DEFAULT_GRID",
+    "DEFAULT_MAP_ALPHAS",
+    "XTOL_LN_ALPHA",
+    "ALPHA_MAX",
+    "MONOTONE_TOL",
+    "MIN_STUDY_POINTS",
+]
+
+#: α grid of the on-demand relation (0 is the limit k_S = 0)
+DEFAULT_GRID = (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0)
+#: α values of the calibration map: 0, 17 log-spaced values 10⁻²…10², ∞
+DEFAULT_MAP_ALPHAS = (0.0, *np.logspace(-2, 2, 17).tolist(), math.inf)
+#: brentq tolerance on ln α (absolute), i.e. relative tolerance on α
+XTOL_LN_ALPHA = 1e-6
+#: largest α the on-demand bracket search goes to (ν → −1 as α → ∞)
+ALPHA_MAX = 1e8
+#: ν(α) may rise by this much between grid points before it counts as non-monotonic
+MONOTONE_TOL = 1e-6
+#: a packing's stored relation is interpolated only if it has at least this many finite
+#: α values (0 included), of which at least two are > 0
+MIN_STUDY_POINTS = 3
+
+
+class CalibrationWarning(UserWarning):
+    """The numerical relation is not monotonic, or the calibration is otherwise suspect."""
+
+
+def number(name: str, value: object) -> float:
+    """``value`` as a finite float, else :class:`InputError` naming ``name``."""
+    if isinstance(value, bool):
+        raise InputError(f"{name} must be a number, got {value!r}")
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} must be a number, got {value!r}") from err
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be a finite number, got {value!r}")
+    return x
+
+
+def seed_list(seeds: object, name: str = "seeds", allow_empty: bool = False) -> list[int]:
+    """Seeds from a count (0 … count−1) or an iterable of distinct integers."""
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
+        if seeds < (0 if allow_empty else 1):
+            raise InputError(f"{name} must be {'>= 0' if allow_empty else '>= 1'}, got {seeds}")
+        return list(range(int(seeds)))
+    try:
+        out = [int(s) for s in seeds]  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as err:
+        raise InputError(
+            f"{name} must be a count or a list of integer seeds, got {seeds!r}"
+        ) from err
+    if not out and not allow_empty:
+        raise InputError(f"{name}: give at least one seed")
+    if len(set(out)) != len(out):
+        raise InputError(f"{name}: repeated seeds {out}")
+    return out
+
+
+def calibration_seeds(seeds: object, seed0: int) -> list[int]:
+    """A count gives ``seed0 … seed0 + seeds − 1``; a list is used as it is."""
+    if isinstance(seeds, (int, np.integer)):
+        return [seed0 + s for s in seed_list(seeds)]
+    return seed_list(seeds)
+
+
+def fresh_seeds(verify_seeds: object, after: Iterable[int]) -> list[int]:
+    """Verification seeds: a count gives the seeds following ``max(after)``; or a list."""
+    if isinstance(verify_seeds, (int, np.integer)) and not isinstance(verify_seeds, bool):
+        if verify_seeds < 0:
+            raise InputError(f"verify_seeds must be >= 0, got {verify_seeds}")
+        start = max(after) + 1
+        return list(range(start, start + int(verify_seeds)))
+    return seed_list(verify_seeds, "verify_seeds", allow_empty=True)
+
+
+def check_n(n: object, rint_ratio: float) -> int:
+    """A particle count ≥ 2 that leaves the cell larger than 4 R_int at φ ≈ 0.65."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise InputError(f"n must be an integer >= 2, got {n!r}")
+    need = min_particles(rint_ratio, 0.65)
+    if n < need:
+        raise InputError(
+            f"N = {n} is too small for R_int/R = {rint_ratio:g}: the cell needs C > 4 R_int, "
+            f"about N >= {need}"
+        )
+    return int(n)
+
+
+def check_targets(E: object, nu: object) -> tuple[float, float]:
+    """The target E > 0 and −1 < ν < 1/2, else a one-line error with the model's range."""
+    E_, nu_ = number("E", E), number("nu", nu)
+    if E_ <= 0:
+        raise InputError(
+            f"E must be > 0, got {E_:g}: the model gives a positive Young's modulus for any "
+            "k_N, k_S >= 0"
+        )
+    if nu_ <= -1.0:
+        raise InputError(
+            f"nu = {nu_:g} is out of reach: the model gives -1 < nu (nu -> -1 only in the limit "
+            "k_S/k_N -> inf, k_N = 0), up to about 1/4 (large R_int/R) or 0.34 (R_int/R = 1.05)"
+        )
+    if nu_ >= 0.5:
+        raise InputError(
+            f"nu = {nu_:g} is out of reach: an isotropic solid has nu < 1/2, and this model at "
+            "most about 1/4 (large R_int/R) or 0.34 (R_int/R = 1.05)"
+        )
+    return E_, nu_
+
+
+def check_grid(grid: Iterable[object] | None) -> list[float]:
+    """The sorted α grid of the on-demand relation (∞ is dropped: ν = −1 there)."""
+    values = DEFAULT_GRID if grid is None else grid
+    out = sorted({number("grid value", a) for a in values if not _is_inf_float(a)})
+    if not out or out[0] < 0:
+        raise InputError("grid: give k_S/k_N values >= 0")
+    return out
+
+
+def _is_inf_float(a: object) -> bool:
+    return isinstance(a, float) and math.isinf(a)

@@ -1,0 +1,117 @@
+"""The result of :func:`micromacro.calibration.calibrate` and the statistics over packings.
+
+The spread reported is that of independent packings (cells) of the same N, from
+:func:`micromacro.stats.summarize`: ``*_std`` is the scatter of one cell, ``*_sem`` the
+standard error of the mean; both NaN for a single packing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from micromacro._version import __version__
+from micromacro.stats import summarize
+from micromacro.util import json_ready
+
+__all__ = ["Calibration", "stiffness_statistics"]
+
+
+def stiffness_statistics(per_packing: Sequence[dict]) -> dict[str, float]:
+    """kn, ks (means over packings), ks_kn = ks/kn, and the std and sem of kn, ks, ks_kn."""
+    out: dict[str, float] = {}
+    for key in ("kn", "ks", "ks_kn"):
+        s = summarize([p[key] for p in per_packing])
+        out[key], out[f"{key}_std"], out[f"{key}_sem"] = s.mean, s.std, s.sem
+    out["ks_kn"] = out["ks"] / out["kn"] if out["kn"] else float("nan")
+    return out
+
+
+@dataclass(eq=False)
+class Calibration:
+    """Result of :func:`calibrate`.
+
+    kn, ks, ks_kn : calibrated k_N, k_S (units of E) and α = k_S/k_N: means over packings
+        (ks_kn = ks/kn)
+    kn_std, ks_std, ks_kn_std : standard deviation over packings (the spread of one cell)
+    kn_sem, ks_sem, ks_kn_sem : standard error of the mean (std/√n)
+    per_packing : per packing: seed, N, packing_fraction, ks_kn, E_kn, kn, ks, nu_max, …
+    verified : E_mean, E_std, nu_mean, nu_std, E_rel_error, nu_error, seeds, per_seed
+        (achieved constants on fresh packings; empty values if verify_seeds = 0)
+    analytic : kn, ks, ks_kn from eq. 16–17 with the packings' mean A·ΣL/(3V), and the
+        relative differences numerical/analytic − 1 (None where ν > 1/4)
+    reachable : nu_min, nu_max: the range of ν the relation reaches at this R_int/R
+    relation : the relation table used (seed, N, ks_kn, nu, E_kn per evaluated point)
+    """
+
+    E: float
+    nu: float
+    rint_ratio: float
+    kn: float
+    ks: float
+    ks_kn: float
+    kn_std: float
+    ks_std: float
+    ks_kn_std: float
+    kn_sem: float
+    ks_sem: float
+    ks_kn_sem: float
+    N: int
+    seeds: list[int]
+    per_packing: list[dict]
+    verified: dict
+    analytic: dict
+    reachable: dict
+    relation: list[dict]
+    method: str
+    source: str | None = None
+    tolerance: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+    version: str = __version__
+
+    def relation_frame(self):
+        """The relation table as a pandas DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame.from_records(self.relation)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (non-finite numbers become None)."""
+        return json_ready(
+            {
+                "version": self.version,
+                "input": {
+                    "E": self.E,
+                    "nu": self.nu,
+                    "rint_ratio": self.rint_ratio,
+                    "N": self.N,
+                    "seeds": self.seeds,
+                    "method": self.method,
+                    "source": self.source,
+                },
+                "kn": self.kn,
+                "ks": self.ks,
+                "ks_kn": self.ks_kn,
+                "kn_std": self.kn_std,
+                "ks_std": self.ks_std,
+                "ks_kn_std": self.ks_kn_std,
+                "kn_sem": self.kn_sem,
+                "ks_sem": self.ks_sem,
+                "ks_kn_sem": self.ks_kn_sem,
+                "n_packings": len(self.per_packing),
+                "per_packing": self.per_packing,
+                "verified": self.verified,
+                "analytic": self.analytic,
+                "reachable": self.reachable,
+                "tolerance": self.tolerance,
+                "relation": self.relation,
+                "timings": self.timings,
+            }
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"Calibration(kn={self.kn:.6g} ± {self.kn_std:.2g}, ks={self.ks:.6g} ± {self.ks_std:.2g}, "
+            f"ks_kn={self.ks_kn:.6g}, rint_ratio={self.rint_ratio:g}, N={self.N}, "
+            f"packings={len(self.per_packing)})"
+        )

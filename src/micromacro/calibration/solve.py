@@ -1,0 +1,321 @@
+"""``calibrate``: the k_N, k_S that give a target E and ν, with uncertainty and verification.
+
+Steps (see the package docstring): check the inputs; per packing, build the relation
+(computed, or from a study) and find α with ν(α) = target
+(:func:`~micromacro.calibration.roots.solve_alpha`); k_N = E/(E/k_N)(α), k_S = α·k_N per
+packing, mean and spread over packings; eq. (16–17) inverted beside it
+(:func:`micromacro.theory.analytic_inverse`); verify on fresh packings.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from micromacro.calibration.cache import get_packing
+from micromacro.calibration.options import (
+    XTOL_LN_ALPHA,
+    calibration_seeds,
+    check_grid,
+    check_n,
+    check_targets,
+    fresh_seeds,
+    number,
+)
+from micromacro.calibration.relations import ComputedRelation, Relation, StudyRelation
+from micromacro.calibration.result import Calibration, stiffness_statistics
+from micromacro.calibration.roots import OutOfReach, out_of_reach_message, solve_alpha
+from micromacro.calibration.study_source import study_relations
+from micromacro.errors import InputError
+from micromacro.stats import summarize
+from micromacro.theory import analytic_inverse
+from micromacro.util import one_blas_thread, progress_bar
+
+__all__ = ["calibrate"]
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """How relations are computed and packings obtained (on demand and in verification)."""
+
+    grid: list[float]
+    rtol: float
+    solver: str
+    cache: str | os.PathLike | bool | None
+    pack_options: dict | None
+
+
+@dataclass
+class _Plan:
+    """What a calibration runs on: N, the seeds, and the stored relations (if any)."""
+
+    N: int
+    cal_seeds: list[int]
+    verify: list[int]
+    rels: list[StudyRelation]
+    source: str | None
+
+
+def calibrate(
+    E: float,
+    nu: float,
+    rint_ratio: float,
+    n: int | None = None,
+    seeds: int | Sequence[int] = 5,
+    verify_seeds: int | Sequence[int] = 3,
+    source: str | os.PathLike | None = None,
+    *,
+    grid: Sequence[float] | None = None,
+    seed0: int = 0,
+    cache: str | os.PathLike | bool | None = None,
+    pack_options: dict | None = None,
+    rtol: float = 1e-7,
+    solver: str = "auto",
+    xtol: float = XTOL_LN_ALPHA,
+    progress: bool | None = None,
+) -> Calibration:
+    """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
+    R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
+
+    Parameters
+    ----------
+    E, nu : target macroscopic constants (E in any unit; k_N, k_S come out in the same unit)
+    rint_ratio : R_int/R (≥ 1)
+    n : particles per packing (default 2000 on demand; with ``source``, the study's N if
+        given and present, else the largest N with a k_S/k_N sweep)
+    seeds : packings to calibrate on: a count (seeds ``seed0`` … ``seed0+seeds−1``, default 5)
+        or a list of seeds; ignored with ``source`` (the study's seeds are used)
+    verify_seeds : fresh packings to verify on (a count, default 3: the seeds following the
+        calibration seeds, or following the study's largest seed; or a list; 0 skips it)
+    source : a study output folder (or its results.csv) to interpolate the relation from,
+        instead of computing it
+    grid : α values of the on-demand relation (default :data:`DEFAULT_GRID`; 0 is k_S = 0)
+    cache : packing cache folder, None (default folder) or False
+    pack_options : keyword options of :func:`micromacro.generate.compaction.pack`
+    rtol, solver : passed to :func:`micromacro.homogenize`
+    xtol : brentq tolerance on ln α (default 1e-6: α to a relative 1e-6)
+    progress : tqdm bars on stderr (default: when stderr is a terminal)
+
+    Raises
+    ------
+    InputError : E ≤ 0, ν ≤ −1, ν ≥ 1/2, ν above ν(k_S = 0) of a packing (the largest value
+        the model gives at that R_int/R; the message states the reachable range), R_int/R
+        outside the studied range (``source``), N too small for R_int/R, bad seeds.
+    """
+    from micromacro.core.network import check_rint_ratio
+
+    t_start = time.perf_counter()
+    E, nu = check_targets(E, nu)
+    r = check_rint_ratio(rint_ratio)
+    xtol = number("xtol", xtol)
+    how = _Settings(check_grid(grid), rtol, solver, cache, pack_options)
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    plan = _plan(r, n, seeds, verify_seeds, seed0, source)
+    t0 = time.perf_counter()
+    with one_blas_thread():
+        if plan.source is not None:
+            per, used = _solve_stored(plan, nu, r, xtol)
+        else:
+            per, used = _solve_on_demand(plan, nu, r, xtol, how, show)
+    t1 = time.perf_counter()
+    stats: dict[str, Any] = _stiffnesses(E, per)
+    verified = _verify(E, nu, stats["kn"], stats["ks"], r, plan.N, plan.verify, how, show)
+    t2 = time.perf_counter()
+    return Calibration(
+        E=E,
+        nu=nu,
+        rint_ratio=r,
+        **stats,
+        N=plan.N,
+        seeds=[int(s) for s in plan.cal_seeds],
+        per_packing=per,
+        verified=verified,
+        analytic=_analytic(E, nu, stats, used),
+        reachable=_reachable(per, used),
+        relation=[row for rel in used for row in rel.table()],
+        method="study" if plan.source is not None else "on demand",
+        source=plan.source,
+        tolerance=_tolerance(xtol, how, plan.source is not None),
+        timings={"calibrate": t1 - t0, "verify": t2 - t1, "total": t2 - t_start},
+    )
+
+
+def _stiffnesses(E: float, per: list[dict]) -> dict[str, float]:
+    """k_N = E/(E/k_N), k_S = α·k_N per packing (stored in ``per``); their statistics."""
+    for rec in per:
+        rec["kn"] = E / rec["E_kn"]
+        rec["ks"] = rec["ks_kn"] * rec["kn"]
+    return stiffness_statistics(per)
+
+
+def _plan(
+    r: float,
+    n: int | None,
+    seeds: object,
+    verify_seeds: object,
+    seed0: int,
+    source: str | os.PathLike | None,
+) -> _Plan:
+    """N and the seeds to calibrate and verify on; with a study source its relations."""
+    if source is not None:
+        rels, src, info = study_relations(source, r, n)
+        if not rels:
+            raise InputError(
+                f"{src}: no packing has a k_S/k_N sweep at R_int/R = {r:g}, N = {info['N']}"
+            )
+        cal_seeds = [rel.seed for rel in rels]
+        ver = fresh_seeds(verify_seeds, info["all_seeds"])
+        plan = _Plan(info["N"], cal_seeds, ver, rels, src)
+    else:
+        N = check_n(2000 if n is None else n, r)
+        cal_seeds = calibration_seeds(seeds, seed0)
+        plan = _Plan(N, cal_seeds, fresh_seeds(verify_seeds, cal_seeds), [], None)
+    overlap = sorted(set(plan.verify) & set(plan.cal_seeds))
+    if overlap:
+        raise InputError(
+            f"verification seeds {overlap} are also calibration seeds: verify on fresh packings"
+        )
+    return plan
+
+
+def _solve(rel: Relation, nu: float, r: float, xtol: float, where: str) -> dict:
+    """:func:`solve_alpha` with the one-line error of a target out of reach."""
+    try:
+        return solve_alpha(rel, nu, xtol)
+    except OutOfReach as exc:
+        raise InputError(out_of_reach_message(exc, nu, r, rel, where)) from exc
+
+
+def _solve_stored(plan: _Plan, nu: float, r: float, xtol: float) -> tuple[list, list[Relation]]:
+    """Root per stored relation (interpolated, no homogenization)."""
+    per = [_solve(rel, nu, r, xtol, f"from {plan.source}") for rel in plan.rels]
+    return per, list(plan.rels)
+
+
+def _solve_on_demand(
+    plan: _Plan, nu: float, r: float, xtol: float, how: _Settings, show: bool
+) -> tuple[list, list[Relation]]:
+    """Root per packing, homogenizing inside the root finder (one network per packing)."""
+    per: list[dict] = []
+    used: list[Relation] = []
+    with progress_bar(
+        len(plan.cal_seeds), f"calibrate R_int/R={r:g} N={plan.N}", enabled=show
+    ) as bar:
+
+        def solves(rel: ComputedRelation) -> None:
+            bar.set_postfix_str(f"seed {rel.seed}: {len(rel.points) + 1} solves")
+
+        for s in plan.cal_seeds:
+            bar.set_postfix_str(f"seed {s}: packing")
+            p = get_packing(plan.N, s, how.cache, how.pack_options)
+            bar.set_postfix_str(f"seed {s}: relation")
+            rel = ComputedRelation(p, r, s, how.grid, how.rtol, how.solver, on_eval=solves)
+            per.append(_solve(rel, nu, r, xtol, ""))
+            used.append(rel)
+            bar.update()
+    return per, used
+
+
+def _analytic(E: float, nu: float, stats: dict, used: Sequence[Relation]) -> dict:
+    """Eq. (16–17) inverted with the packings' mean A·ΣL/(3V), and numerical/analytic − 1."""
+    kn, ks = stats["kn"], stats["ks"]
+    pref = float(np.nanmean([rel.prefactor for rel in used])) if used else math.nan
+    ana = analytic_inverse(E, nu, pref)
+    if ana["kn"] is not None:
+        ana["diff"] = {
+            "kn": kn / ana["kn"] - 1.0,
+            "ks": (ks / ana["ks"] - 1.0) if ana["ks"] else None,
+            "ks_kn": (ks / kn) / ana["ks_kn"] - 1.0 if ana["ks_kn"] else None,
+        }
+    else:
+        ana["diff"] = {"kn": None, "ks": None, "ks_kn": None}
+    return ana
+
+
+def _reachable(per: Sequence[dict], used: Sequence[Relation]) -> dict:
+    """The range of ν the relations reach (ν_max: the smallest over packings)."""
+    return {
+        "nu_min": -1.0,
+        "nu_max": float(min(p_["nu_max"] for p_ in per)),
+        "nu_max_mean": float(np.mean([p_["nu_max"] for p_ in per])),
+        "nu_max_alpha": float(min(rel.grid[0] for rel in used)),
+        "note": "nu_max = nu at the smallest k_S/k_N (k_S = 0 if 0 is on the grid), "
+        "smallest over packings",
+    }
+
+
+def _tolerance(xtol: float, how: _Settings, stored: bool) -> dict:
+    """The tolerances and the root finder, as reported in the result."""
+    route = (
+        " on the interpolated study (PCHIP in ln alpha of the deviation from eq. 16-17)"
+        if stored
+        else " calling homogenize"
+    )
+    return {
+        "xtol_ln_alpha": xtol,
+        "homogenize_rtol": how.rtol,
+        "grid": list(how.grid),
+        "root_finder": "scipy.optimize.brentq" + route,
+    }
+
+
+def _verify(
+    E: float,
+    nu: float,
+    kn: float,
+    ks: float,
+    r: float,
+    N: int,
+    seeds: Sequence[int],
+    how: _Settings,
+    progress: bool,
+) -> dict:
+    """Homogenize fresh packings with the calibrated k_N, k_S; achieved E, ν mean ± std."""
+    rows = _verify_rows(kn, ks, r, N, seeds, how, progress) if len(seeds) else []
+    Es, nus = summarize([x["E"] for x in rows]), summarize([x["nu"] for x in rows])
+    return {
+        "seeds": [int(s) for s in seeds],
+        "N": N,
+        "E_mean": Es.mean,
+        "E_std": Es.std,
+        "nu_mean": nus.mean,
+        "nu_std": nus.std,
+        "E_rel_error": Es.mean / E - 1.0 if rows else math.nan,
+        "nu_error": nus.mean - nu if rows else math.nan,
+        "per_seed": rows,
+    }
+
+
+def _verify_rows(
+    kn: float, ks: float, r: float, N: int, seeds: Sequence[int], how: _Settings, progress: bool
+) -> list[dict]:
+    """One row per fresh packing: seed, N, packing_fraction, E, nu, dE_E."""
+    from micromacro.core.homogenization import homogenize
+    from micromacro.core.network import links
+
+    rows = []
+    with one_blas_thread(), progress_bar(len(seeds), f"verify N={N}", enabled=progress) as bar:
+        for s in seeds:
+            p = get_packing(N, s, how.cache, how.pack_options)
+            res = homogenize(
+                links(p, r), kn=kn, ks=ks, positions=p.positions, rtol=how.rtol, solver=how.solver
+            )
+            rows.append(
+                {
+                    "seed": int(s),
+                    "N": p.n,
+                    "packing_fraction": p.packing_fraction,
+                    "E": float(res.E_mean),
+                    "nu": float(res.nu_mean),
+                    "dE_E": float(res.anisotropy["dE_E"]),
+                }
+            )
+            bar.update()
+    return rows

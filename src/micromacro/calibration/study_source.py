@@ -1,0 +1,177 @@
+"""Reading a study's ``results.csv`` as the source of stored relations ν(α), E/k_N(α).
+
+A R_int/R is usable when its packings have a k_S/k_N sweep: at least
+:data:`~micromacro.calibration.options.MIN_STUDY_POINTS` finite α per packing, two of
+them > 0. The relation is not interpolated between R_int/R values.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from micromacro.calibration.options import MIN_STUDY_POINTS, CalibrationWarning
+from micromacro.calibration.relations import StudyRelation
+from micromacro.conventions import parse_ks_kn
+from micromacro.errors import InputError
+from micromacro.theory import shape_of_ratio
+
+__all__ = ["read_study", "prefactor_rows", "study_relations"]
+
+#: columns a study table must have
+NEED = ("N", "seed", "rint_ratio", "ks_kn", "E_mean", "nu_mean")
+
+
+def _ratio_or_nan(value: object) -> float:
+    """k_S/k_N of a table cell (any spelling of ∞); NaN for what is not a ratio."""
+    try:
+        return parse_ks_kn(value)
+    except ValueError:
+        return math.nan
+
+
+def read_study(source: str | os.PathLike) -> tuple[Any, Path]:
+    """The successful rows of a study's table (a folder or its results.csv) and the CSV path."""
+    import pandas as pd
+
+    path = Path(source)
+    csv = path / "results.csv" if path.is_dir() else path
+    if not csv.exists():
+        raise InputError(
+            f"{source}: no results.csv (expected the output folder of 'micromacro study')"
+        )
+    try:
+        df = pd.read_csv(csv)
+    except Exception as exc:  # noqa: BLE001 - any parse error is a bad input file
+        raise InputError(
+            f"{csv}: cannot read ({exc.__class__.__name__}: {exc})".splitlines()[0]
+        ) from exc
+    missing = [c for c in NEED if c not in df]
+    if missing:
+        raise InputError(f"{csv}: missing column(s) {', '.join(missing)}")
+    if "status" in df:
+        df = df[df["status"].astype(str) == "ok"]
+    df = df.copy()
+    df["ks_kn"] = df["ks_kn"].map(_ratio_or_nan).astype(float)
+    df = df[
+        np.isfinite(df["E_mean"].astype(float))
+        & np.isfinite(df["nu_mean"].astype(float))
+        & df["ks_kn"].notna()
+    ]
+    if not len(df):
+        raise InputError(f"{csv}: no successful results")
+    return df, csv
+
+
+def prefactor_rows(sub: Any) -> np.ndarray:
+    """A·ΣL/(3V) per row: ``theory_prefactor``, or E_theory / shape of eq. (17)."""
+    if "theory_prefactor" in sub and sub["theory_prefactor"].notna().all():
+        return sub["theory_prefactor"].to_numpy(float)
+    if "E_theory" in sub:
+        a = sub["ks_kn"].to_numpy(float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # k_N = 0 (α = ∞): E_theory is 0 in units of k_S, no prefactor there
+            return np.where(
+                np.isfinite(a), sub["E_theory"].to_numpy(float) / shape_of_ratio(a), math.nan
+            )
+    return np.full(len(sub), math.nan)
+
+
+def sweep_ok(g: Any) -> bool:
+    """Whether one packing's rows make a k_S/k_N sweep that can be interpolated."""
+    a = g["ks_kn"].to_numpy(float)
+    fin = np.isfinite(a)
+    return bool(np.sum(fin) >= MIN_STUDY_POINTS and np.sum(fin & (a > 0)) >= 2)
+
+
+def _matching_rint(df: Any, csv: Path, rint_ratio: float) -> float:
+    """The studied R_int/R equal to ``rint_ratio``, else an error listing the usable ones."""
+    rs = np.sort(df["rint_ratio"].astype(float).unique())
+    usable = sorted(
+        {float(r) for (r, _N, _s), g in df.groupby(["rint_ratio", "N", "seed"]) if sweep_ok(g)}
+    )
+    if not usable:
+        raise InputError(
+            f"{csv}: no k_S/k_N sweep (>= {MIN_STUDY_POINTS} finite values, 2 of them > 0, "
+            "per packing) to calibrate from"
+        )
+    listed = ", ".join(f"{r:g}" for r in usable)
+    thin = [float(x) for x in rs if not any(math.isclose(x, u, rel_tol=1e-9) for u in usable)]
+    if any(math.isclose(x, rint_ratio, rel_tol=1e-9) for x in thin):
+        raise InputError(
+            f"R_int/R = {rint_ratio:g} is in {csv} but without a k_S/k_N sweep (need >= "
+            f"{MIN_STUDY_POINTS} finite values, 2 of them > 0, per packing; usable R_int/R: "
+            f"{listed}); drop --from to compute the relation on demand"
+        )
+    lo, hi = usable[0], usable[-1]
+    if not (lo * (1 - 1e-9) <= rint_ratio <= hi * (1 + 1e-9)):
+        raise InputError(
+            f"R_int/R = {rint_ratio:g} is outside the range studied in {csv} "
+            f"({lo:g} … {hi:g}; studied values {listed}); "
+            "choose one of them, or drop --from to compute the relation on demand"
+        )
+    match = [r for r in usable if math.isclose(r, rint_ratio, rel_tol=1e-9)]
+    if not match:
+        raise InputError(
+            f"R_int/R = {rint_ratio:g} was not studied in {csv} (studied values {listed}; the "
+            "relation is not interpolated between R_int/R values): choose one of them, or drop "
+            "--from to compute it on demand"
+        )
+    return match[0]
+
+
+def _choose_n(sub: Any, rint_ratio: float, n: int | None) -> int:
+    """``n`` if it has a sweep, else the largest N that has one (with a warning if n was given)."""
+    Ns = sorted({int(N_) for (N_, _s), g in sub.groupby(["N", "seed"]) if sweep_ok(g)})
+    if n is not None and n in Ns:
+        return n
+    if n is not None:
+        warnings.warn(
+            f"N = {n} not in the study at R_int/R = {rint_ratio:g}; using N = {Ns[-1]} "
+            f"(available: {', '.join(map(str, Ns))})",
+            CalibrationWarning,
+            stacklevel=4,
+        )
+    return Ns[-1]
+
+
+def _relation(seed: int, N: int, g: Any) -> StudyRelation:
+    """One packing's stored relation (its finite α)."""
+    a = g["ks_kn"].to_numpy(float)
+    fin = np.isfinite(a)
+    pref = prefactor_rows(g)
+    pref_mean = float(np.nanmean(pref[fin])) if np.any(np.isfinite(pref[fin])) else math.nan
+    phi = float(g["packing_fraction"].iloc[0]) if "packing_fraction" in g else math.nan
+    return StudyRelation(
+        int(seed),
+        N,
+        phi,
+        a[fin],
+        g["nu_mean"].to_numpy(float)[fin],
+        g["E_mean"].to_numpy(float)[fin],
+        pref_mean,
+    )
+
+
+def study_relations(
+    source: str | os.PathLike, rint_ratio: float, n: int | None
+) -> tuple[list[StudyRelation], str, dict]:
+    """The stored relations at ``rint_ratio`` (one per packing), the CSV path, and
+    ``{"N": the N used, "all_seeds": every seed stored at that N}``."""
+    df, csv = read_study(source)
+    r = _matching_rint(df, csv, rint_ratio)
+    sub = df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
+    N = _choose_n(sub, rint_ratio, n)
+    sub = sub[sub["N"].astype(int) == N]
+    rels = []
+    for seed, g in sub.groupby("seed"):
+        g = g.drop_duplicates("ks_kn")
+        if sweep_ok(g):
+            rels.append(_relation(int(seed), N, g))
+    seeds_used = sorted(int(s) for s in sub["seed"].unique())
+    return rels, str(csv), {"N": N, "all_seeds": seeds_used}
