@@ -155,3 +155,98 @@ def test_failed_write_leaves_nothing(packing, tmp_path, monkeypatch, ext):
         write_any(packing, path)
     assert path.read_text() == "old content"  # previous file intact
     assert sorted(os.listdir(tmp_path)) == [path.name]  # no temporary left
+
+
+# ---------------------------------------------------------------------------
+# issue 14: damaged or ambiguous files give one clear error
+# ---------------------------------------------------------------------------
+
+GOOD_BODY = "1 1 1 1\n4 4 4 1\n"
+
+
+def _write(tmp_path, text, name="p.txt"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("n", [1, 3, 2000])
+def test_text_sphere_count_must_match_the_header(tmp_path, n):
+    import micromacro as mm
+
+    path = _write(tmp_path, f"# cell 8\n# n: {n}\n" + GOOD_BODY)
+    with pytest.raises(InputError, match=f"header says n: {n} but the file has 2 sphere"):
+        mm.read_packing(path)
+    ok = _write(tmp_path, "# cell 8\n# n: 2\n" + GOOD_BODY, "ok.txt")
+    assert mm.read_packing(ok).n == 2
+
+
+def test_text_two_cell_lines_are_refused(tmp_path):
+    path = _write(tmp_path, "# cell 8\n# cell 9\n" + GOOD_BODY)
+    with pytest.raises(
+        InputError, match=r"p.txt:2: a second '# cell' line \(the first is line 1\)"
+    ):
+        read_any(path)
+
+
+@pytest.mark.parametrize("line", ["# cell abc", "# cell: abc", "# cell = 8x", "# CELL 1 2 z"])
+def test_text_cell_that_is_not_a_number(tmp_path, line):
+    path = _write(tmp_path, line + "\n" + GOOD_BODY)
+    with pytest.raises(InputError, match="is not a number"):
+        read_any(path)
+
+
+def test_text_comment_starting_with_cell_is_still_a_comment(tmp_path):
+    path = _write(tmp_path, "# cell list built with skin 0.3 R\n# cell 8\n" + GOOD_BODY)
+    assert read_any(path).cell == 8.0
+
+
+@pytest.mark.parametrize("cell", ["1e300", "inf", "nan", "0", "-3"])
+def test_text_absurd_cell_is_a_one_line_error(tmp_path, cell):
+    path = _write(tmp_path, f"# cell {cell}\n1 1 1 1\n5e299 5e299 5e299 1\n")
+    with pytest.raises(InputError, match="cell edge must be a positive number"):
+        read_any(path)
+
+
+@pytest.mark.parametrize(
+    "ext",
+    [
+        ".data",
+        ".vtu",
+        pytest.param(
+            ".vtp",
+            marks=pytest.mark.skipif(
+                __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
+            ),
+        ),
+    ],
+)
+def test_read_packing_reads_every_format(packing, tmp_path, ext):
+    import micromacro as mm
+
+    path = tmp_path / f"p{ext}"
+    write_any(packing, path)
+    back = mm.read_packing(path)
+    assert np.array_equal(back.positions, packing.positions) and back.cell == packing.cell
+
+
+def test_random_bytes_as_vtu_give_an_input_error_not_sys_exit(tmp_path, capfd):
+    path = tmp_path / "notvtk.vtu"
+    path.write_bytes(np.random.default_rng(3).bytes(2000))
+    with pytest.raises(InputError, match="cannot read as .vtu"):
+        read_any(path)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
+)
+def test_empty_xml_vtp_is_quiet(tmp_path, capfd):
+    path = _write(
+        tmp_path, '<?xml version="1.0"?>\n<VTKFile type="PolyData">\n</VTKFile>\n', "e.vtp"
+    )
+    with pytest.raises(InputError, match="no points"):
+        read_any(path)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""

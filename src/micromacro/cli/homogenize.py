@@ -137,18 +137,6 @@ def summary_text(res, path: str) -> str:
     return "\n".join(out)
 
 
-def _read(path: str, cell: float | None):
-    """LAMMPS data and VTK files by extension (micromacro.formats); anything else is x y z r text."""
-    from pathlib import Path
-
-    from micromacro.core.packing import read_packing
-    from micromacro.io.formats import FORMATS, read_any
-
-    if FORMATS.get(Path(path).suffix.lower(), "text") != "text":
-        return read_any(path, cell=cell)
-    return read_packing(path, cell=cell)
-
-
 def run(args: argparse.Namespace) -> int:
     from micromacro.core.homogenization import homogenize
     from micromacro.core.network import links
@@ -160,7 +148,9 @@ def run(args: argparse.Namespace) -> int:
 
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
-    packing = _read(args.packing, args.cell)
+    from micromacro.core.packing import read_packing
+
+    packing = read_packing(args.packing, cell=args.cell)
     t1 = time.perf_counter()
     loud = not args.quiet and packing.n >= 20_000  # stage messages on long work
 

@@ -1,32 +1,42 @@
 """Periodic packings of equal spheres in a cube (the paper's "assembly").
 
 A :class:`Packing` holds N sphere centres wrapped into the periodic cube [0, C)³,
-the cube edge C and the common radius R. The plain-text format is the one YADE users
-export with ``export.text`` (``x y z r`` per line) plus a ``# cell C`` header line;
-other ``#`` lines are comments, ``# key: value`` lines are kept as metadata.
+the cube edge C and the common radius R. This module holds the data object and the
+ONE copy of its checks, which every reader uses (:func:`resolve_cell`,
+:func:`check_radii`, :func:`packing_from_arrays`, :func:`validate_positions`).
+Files are read and written by :mod:`micromacro.io` (one module per format);
+:func:`read_packing` reads every supported format (by extension, ``x y z r`` text
+otherwise) and :func:`write_packing` writes the text format.
 
-Particles outside [0, C) are wrapped back into the cell with a warning (documented
-choice); everything else that is not a valid equal-sphere packing raises
+Particles outside [0, C) are wrapped back into the cell (documented choice);
+everything else that is not a valid equal-sphere packing raises
 :class:`~micromacro.errors.InputError`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import re
-import warnings
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from micromacro.errors import InputError
-from micromacro.util import atomic_write
 
-__all__ = ["Packing", "read_packing", "write_packing", "validate_positions"]
+__all__ = [
+    "Packing",
+    "read_packing",
+    "write_packing",
+    "validate_positions",
+    "resolve_cell",
+    "check_radii",
+    "packing_from_arrays",
+]
 
+#: Largest cell edge and radius: C³ and R³ (volume, packing fraction) stay finite floats
+MAX_LENGTH = 1e100
+#: Smallest radius: R³ stays a normal float
+MIN_RADIUS = 1e-100
 #: Two centres closer than this fraction of C are considered coincident.
 COINCIDENT_TOL = 1e-9
 
@@ -54,10 +64,15 @@ class Packing:
             raise InputError(f"positions must have shape (N, 3), got {pos.shape}")
         cell = float(self.cell)
         radius = float(self.radius)
-        if not math.isfinite(cell) or cell <= 0:
-            raise InputError(f"cell edge C must be a finite positive number, got {self.cell}")
-        if not math.isfinite(radius) or radius <= 0:
-            raise InputError(f"radius must be a finite positive number, got {self.radius}")
+        if not 0 < cell <= MAX_LENGTH:  # also refuses NaN
+            raise InputError(
+                f"cell edge C must be a positive number <= {MAX_LENGTH:g}, got {self.cell}"
+            )
+        if not MIN_RADIUS <= radius <= MAX_LENGTH:
+            raise InputError(
+                f"radius must be a number between {MIN_RADIUS:g} and {MAX_LENGTH:g}, "
+                f"got {self.radius}"
+            )
         if not np.all(np.isfinite(pos)):
             raise InputError("positions contain NaN or inf")
         pos = np.mod(pos, cell)
@@ -111,126 +126,101 @@ def validate_positions(packing: Packing) -> None:
         )
 
 
-_FLOAT = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf|infinity)"
-_CELL_RE = re.compile(
-    r"^#\s*cell\s*[:=]?\s*(" + _FLOAT + r")(?:\s+(" + _FLOAT + r")\s+(" + _FLOAT + r"))?\s*$",
-    re.IGNORECASE,
-)
-_META_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
+def resolve_cell(
+    source: object, file_cell: float | None, cell: float | None, missing: str | None = None
+) -> float:
+    """The cell edge C from the file's value and/or the one given (they must agree).
 
-
-def read_packing(path: str | os.PathLike, cell: float | None = None) -> Packing:
-    """Read a packing from the ``x y z r`` text format with a ``# cell C`` header.
-
-    ``cell`` gives C for files without a cell line (YADE's ``export.text``); if both
-    are present they must agree. Raises :class:`InputError` with a one-line message
-    on any problem (missing file, no cell, malformed line, NaN/inf, bad or unequal
-    radii, coincident centres). Centres outside [0, C) are wrapped with a warning.
+    Parameters
+    ----------
+    source : file name for the messages
+    file_cell : C stored in the file, or None
+    cell : C given by the caller (``--cell``), or None
+    missing : message when neither is known (default: "no cell edge in the file; ...")
     """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a packing file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read ({exc.__class__.__name__}: {exc})") from None
-
-    file_cell = None
-    meta: dict = {}
-    rows = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line:
-            continue
-        if line.startswith("#"):
-            m = _CELL_RE.match(line)
-            if m:
-                edges = [float(g) for g in m.groups() if g is not None]
-                if len(edges) == 3 and not (edges[0] == edges[1] == edges[2]):
-                    raise InputError(
-                        f"{path}:{lineno}: cell {edges} is not a cube; only cubic cells are supported"
-                    )
-                file_cell = edges[0]
-                continue
-            m = _META_RE.match(line)
-            if m:
-                meta[m.group(1)] = m.group(2)
-            continue
-        parts = line.split("#", 1)[0].split()
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            raise InputError(
-                f"{path}:{lineno}: expected four numbers 'x y z r', got {raw.strip()!r}"
-            ) from None
-        if len(values) != 4:
-            raise InputError(
-                f"{path}:{lineno}: expected four numbers 'x y z r', got {len(values)} value(s)"
-            )
-        if not all(math.isfinite(v) for v in values):
-            raise InputError(f"{path}:{lineno}: NaN or inf in {raw.strip()!r}")
-        rows.append(values)
-
     if file_cell is None and cell is None:
-        raise InputError(f"{path}: no '# cell C' line; add one or pass the cell edge (--cell C)")
+        raise InputError(
+            f"{source}: " + (missing or "no cell edge in the file; pass it (--cell C)")
+        )
     if (
         file_cell is not None
         and cell is not None
         and not math.isclose(file_cell, cell, rel_tol=1e-12)
     ):
-        raise InputError(f"{path}: file says cell {file_cell} but {cell} was given")
-    c = float(cell if cell is not None else file_cell)
-    if not math.isfinite(c) or c <= 0:
-        raise InputError(f"{path}: cell edge must be a finite positive number, got {c}")
-    if not rows:
-        raise InputError(f"{path}: no particles")
-    data = np.asarray(rows, dtype=np.float64)
-    radii = data[:, 3]
+        raise InputError(f"{source}: file says cell {file_cell} but {cell} was given")
+    c = float(file_cell if file_cell is not None else cell)  # type: ignore[arg-type]
+    if not 0 < c <= MAX_LENGTH:
+        raise InputError(
+            f"{source}: cell edge must be a positive number <= {MAX_LENGTH:g}, got {c}"
+        )
+    return c
+
+
+def check_radii(source: object, radii: np.ndarray) -> float:
+    """The common radius R of ``radii``; InputError unless all are finite, positive, equal.
+
+    Only equal spheres are supported (the paper's model): radii may differ by 1e-9·R.
+    """
+    radii = np.asarray(radii, dtype=np.float64).ravel()
+    if not np.all(np.isfinite(radii)):
+        k = int(np.argmin(np.isfinite(radii)))
+        raise InputError(f"{source}: particle {k} has radius {radii[k]} (NaN or inf)")
     if np.any(radii <= 0):
         k = int(np.argmax(radii <= 0))
-        raise InputError(f"{path}: particle {k} has radius {radii[k]} (radii must be positive)")
+        raise InputError(f"{source}: particle {k} has radius {radii[k]} (radii must be positive)")
     r0 = float(radii[0])
     if np.any(np.abs(radii - r0) > 1e-9 * r0):
         raise InputError(
-            f"{path}: radii range from {radii.min():g} to {radii.max():g}; "
+            f"{source}: radii range from {radii.min():g} to {radii.max():g}; "
             "only equal radii are supported yet"
         )
-    pos = data[:, :3]
-    outside = np.any((pos < 0) | (pos >= c), axis=1)
-    if np.any(outside):
-        warnings.warn(
-            f"{path}: {int(outside.sum())} particle(s) outside [0, C) were wrapped into the cell",
-            stacklevel=2,
-        )
-    meta.setdefault("source", str(path))
-    packing = Packing(pos, c, r0, meta)
+    return r0
+
+
+def packing_from_arrays(
+    source: object, positions: np.ndarray, radii: np.ndarray, cell: float, meta: dict
+) -> Packing:
+    """A validated :class:`Packing` from what a reader found (every reader ends here).
+
+    Checks: at least one particle, finite positions, radii (:func:`check_radii`), the
+    cell (``cell`` comes from :func:`resolve_cell`), no coincident centres. ``meta``
+    gets ``source``.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.shape[0] == 0:
+        raise InputError(f"{source}: no particles")
+    if not np.all(np.isfinite(positions)):
+        raise InputError(f"{source}: NaN or inf in the positions")
+    r0 = check_radii(source, radii)
+    meta = dict(meta)
+    meta.setdefault("source", str(source))
+    try:
+        packing = Packing(positions, cell, r0, meta)
+    except InputError as err:
+        raise InputError(f"{source}: {err}") from err
     validate_positions(packing)
     return packing
+
+
+def read_packing(path: str | os.PathLike, cell: float | None = None) -> Packing:
+    """Read a packing file of any supported format (:data:`micromacro.io.FORMATS`).
+
+    The format comes from the extension; unknown extensions are read as ``x y z r``
+    text with a ``# cell C`` header (:mod:`micromacro.io.text`). ``cell`` gives C for
+    files without one (YADE's ``export.text``); if both are present they must agree.
+    Raises :class:`InputError` with a one-line message on any problem.
+    """
+    from micromacro.io import read_any
+
+    return read_any(path, cell=cell, default="text")
 
 
 def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
     """Write ``packing`` as ``x y z r`` text with a ``# cell C`` line, atomically.
 
-    ``header`` (default: ``packing.meta``) is written as ``# key: value`` comments.
-    Values round-trip exactly (17 significant digits).
+    ``header`` (default: ``packing.meta``) is written as ``# key: value`` comments;
+    see :func:`micromacro.io.text.write_text`.
     """
-    path = Path(path)
-    meta = dict(packing.meta if header is None else header)
-    lines = ["# micromacro packing: x y z r", f"# cell {packing.cell!r}", f"# n: {packing.n}"]
-    for key, value in meta.items():
-        if key in ("n", "source"):
-            continue
-        if isinstance(value, (dict, list, tuple, bool)) or value is None:
-            value = json.dumps(value, sort_keys=True, default=str)
-        lines.append(f"# {key}: {value}")
-    body = np.empty((packing.n, 4))
-    body[:, :3] = packing.positions
-    body[:, 3] = packing.radius
-    try:
-        with atomic_write(path, "w") as fh:
-            fh.write("\n".join(lines) + "\n")
-            np.savetxt(fh, body, fmt="%.17g")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    from micromacro.io.text import write_text
+
+    write_text(packing, path, header=header)

@@ -1,0 +1,94 @@
+"""Packing files: one module per format, one registry (:func:`read_any`, :func:`write_any`).
+
+========================  ==========  ==========================================
+extension                 format      module
+========================  ==========  ==========================================
+``.txt .dat .xyzr``       text        :mod:`micromacro.io.text` (``x y z r``, ``# cell C``)
+``.data .lmp .lammps``    lammps      :mod:`micromacro.io.lammps` (``atom_style sphere``)
+``.vtp``                  vtp         :mod:`micromacro.io.vtk` (through ``vtk``)
+``.vtu``                  vtu         :mod:`micromacro.io.vtk` (through ``meshio``)
+========================  ==========  ==========================================
+
+Every writer is atomic (the file appears complete or not at all); everything read is
+validated by the checks of :mod:`micromacro.core.packing`; problems raise
+:class:`~micromacro.errors.InputError` with a one-line message.
+:func:`micromacro.read_packing` is :func:`read_any` with unknown extensions read as text.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from micromacro.core.packing import Packing
+from micromacro.errors import InputError
+
+__all__ = ["FORMATS", "kind_of", "read_any", "write_any", "READERS", "WRITERS"]
+
+#: extension -> format name
+FORMATS: dict[str, str] = {
+    **{e: "text" for e in (".txt", ".dat", ".xyzr")},
+    **{e: "lammps" for e in (".data", ".lmp", ".lammps")},
+    ".vtp": "vtp",
+    ".vtu": "vtu",
+}
+
+
+def _readers() -> dict[str, Callable[..., Packing]]:
+    from micromacro.io.lammps import read_lammps
+    from micromacro.io.text import read_text
+    from micromacro.io.vtk import read_vtp, read_vtu
+
+    return {"text": read_text, "lammps": read_lammps, "vtp": read_vtp, "vtu": read_vtu}
+
+
+def _writers() -> dict[str, Callable[..., None]]:
+    from micromacro.io.lammps import write_lammps
+    from micromacro.io.text import write_text
+    from micromacro.io.vtk import write_vtp, write_vtu
+
+    return {"text": write_text, "lammps": write_lammps, "vtp": write_vtp, "vtu": write_vtu}
+
+
+READERS = _readers()
+WRITERS = _writers()
+
+
+def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
+    """Format name of ``path`` by its extension (:data:`FORMATS`).
+
+    Unknown extensions give ``default``, or raise InputError naming the known ones.
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext in FORMATS:
+        return FORMATS[ext]
+    if default is not None:
+        return default
+    raise InputError(
+        f"{path}: unknown packing format {ext or '(no extension)'!r}; "
+        f"use one of {', '.join(sorted(FORMATS))}"
+    )
+
+
+def read_any(
+    path: str | os.PathLike, cell: float | None = None, *, default: str | None = None
+) -> Packing:
+    """Read a packing, format by extension (``default`` for unknown extensions, else an error).
+
+    ``cell`` gives C for files without one (YADE text, plain .vtu); if both are present
+    they must agree.
+    """
+    path = Path(path)
+    kind = kind_of(path, default)
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory, not a packing file")
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    return READERS[kind](path, cell=cell)
+
+
+def write_any(packing: Packing, path: str | os.PathLike) -> None:
+    """Write ``packing`` atomically, format by extension (unknown extensions: InputError)."""
+    WRITERS[kind_of(path)](packing, path)

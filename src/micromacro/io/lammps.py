@@ -1,0 +1,151 @@
+"""LAMMPS data files, ``atom_style sphere`` (``.data``, ``.lmp``, ``.lammps``).
+
+``Atoms # sphere`` lines are ``id type diameter density x y z [ix iy iz]``: LAMMPS
+stores the *diameter*; density is written as 1. The box must be a cube; a shifted
+origin is moved to 0. Atoms are sorted by id.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
+
+__all__ = ["read_lammps", "write_lammps"]
+
+_SECTIONS = {
+    "Atoms",
+    "Velocities",
+    "Masses",
+    "Bonds",
+    "Angles",
+    "Dihedrals",
+    "Impropers",
+    "Ellipsoids",
+    "Lines",
+    "Triangles",
+    "Bodies",
+    "Pair",
+    "PairIJ",
+}
+
+#: meta keys written into the title line
+_TITLE_KEYS = ("seed", "protocol", "version", "packing_fraction")
+
+
+def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
+    """LAMMPS data file, ``atom_style sphere``: ``id type diameter density x y z``."""
+    path = Path(path)
+    C = packing.cell
+    title = "micromacro packing " + json.dumps(
+        {k: v for k, v in packing.meta.items() if k in _TITLE_KEYS}, sort_keys=True
+    )
+    head = [title, "", f"{packing.n} atoms", "1 atom types", ""]
+    head += [f"0.0 {C!r} {a}lo {a}hi" for a in "xyz"]
+    head += ["", "Atoms # sphere", ""]
+    body = np.empty((packing.n, 7))
+    body[:, 0] = np.arange(1, packing.n + 1)
+    body[:, 1] = 1
+    body[:, 2] = 2.0 * packing.radius
+    body[:, 3] = 1.0
+    body[:, 4:] = packing.positions
+    try:
+        with atomic_write(path, "w") as fh:
+            fh.write("\n".join(head) + "\n")
+            np.savetxt(fh, body, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
+    except OSError as err:
+        raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
+
+
+def _header(path: Path, lines: list[str]) -> tuple[int, dict[str, tuple[float, float]], int]:
+    """Atom count, box bounds and the index of the ``Atoms`` line."""
+    natoms = None
+    bounds: dict[str, tuple[float, float]] = {}
+    for k, raw in enumerate(lines[1:], start=1):
+        parts = raw.split("#", 1)[0].split()
+        if not parts:
+            continue
+        if len(parts) == 2 and parts[1] == "atoms":
+            natoms = int(parts[0])
+        elif len(parts) == 4 and parts[2] in ("xlo", "ylo", "zlo"):
+            bounds[parts[2][0]] = (float(parts[0]), float(parts[1]))
+        elif len(parts) >= 6 and parts[3] == "xy":
+            if any(float(t) != 0.0 for t in parts[:3]):
+                raise InputError(f"{path}: triclinic box; only cubic cells are supported")
+        elif parts[0] == "Atoms":
+            style = raw.split("#", 1)[1].strip() if "#" in raw else "sphere"
+            if style and style != "sphere":
+                raise InputError(f"{path}: Atoms section style {style!r}; expected 'sphere'")
+            if natoms is not None:
+                return natoms, bounds, k
+            break
+    raise InputError(f"{path}: not a LAMMPS data file (no 'N atoms' line or no Atoms section)")
+
+
+def _atoms(path: Path, lines: list[str], start: int, natoms: int) -> np.ndarray:
+    """The rows ``id type diameter density x y z`` of the Atoms section, sorted by id."""
+    rows: list[list[float]] = []
+    for k in range(start + 1, len(lines)):
+        line = lines[k].split("#", 1)[0].strip()
+        if not line:
+            if len(rows) >= natoms:
+                break
+            continue
+        parts = line.split()
+        if parts[0] in _SECTIONS:
+            break
+        if len(parts) not in (7, 10):
+            raise InputError(
+                f"{path}:{k + 1}: expected 'id type diameter density x y z [ix iy iz]'"
+            )
+        try:
+            rows.append([float(t) for t in parts[:7]])
+        except ValueError as err:
+            raise InputError(f"{path}:{k + 1}: malformed atom line {lines[k].strip()!r}") from err
+    if len(rows) != natoms:
+        raise InputError(f"{path}: header says {natoms} atoms, Atoms section has {len(rows)}")
+    data = np.asarray(rows).reshape(-1, 7)
+    return data[np.argsort(data[:, 0], kind="stable")]
+
+
+def _box(path: Path, bounds: dict[str, tuple[float, float]]) -> tuple[float | None, np.ndarray]:
+    """Cube edge (None without bounds) and origin of the box."""
+    if not bounds:
+        return None, np.zeros(3)
+    if set(bounds) != {"x", "y", "z"}:
+        raise InputError(f"{path}: box bounds incomplete")
+    edges = [bounds[a][1] - bounds[a][0] for a in "xyz"]
+    if not (
+        math.isclose(edges[0], edges[1], rel_tol=1e-12)
+        and math.isclose(edges[0], edges[2], rel_tol=1e-12)
+    ):
+        raise InputError(f"{path}: box {edges} is not a cube; only cubic cells are supported")
+    return edges[0], np.array([bounds[a][0] for a in "xyz"])
+
+
+def read_lammps(path: str | os.PathLike, cell: float | None = None) -> Packing:
+    """Read a LAMMPS data file written with ``atom_style sphere`` (cubic box)."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: cannot read ({err})") from err
+    try:
+        natoms, bounds, atoms_at = _header(path, lines)
+    except ValueError as err:
+        if isinstance(err, InputError):
+            raise
+        raise InputError(f"{path}: malformed header line ({err})") from err
+    file_cell, origin = _box(path, bounds)
+    c = resolve_cell(path, file_cell, cell)
+    data = _atoms(path, lines, atoms_at, natoms)
+    return packing_from_arrays(
+        path, data[:, 4:7] - origin, 0.5 * data[:, 2], c, {"format": "lammps"}
+    )

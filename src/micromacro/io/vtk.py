@@ -1,0 +1,219 @@
+"""VTK point clouds: ``.vtp`` (XML PolyData, through ``vtk``) and ``.vtu`` (through ``meshio``).
+
+* ``.vtp``: points + vertices, point array ``radius``, field arrays ``cell`` and
+  ``meta`` (JSON), for ParaView; needs the optional ``vtk`` package.
+* ``.vtu``: UnstructuredGrid of vertex cells, point arrays ``radius`` and ``cell``
+  (meshio writes no field data), for when ``vtk`` is missing.
+
+Foreign libraries stay quiet: VTK's error output is switched off while reading (our
+checks give the one-line message), and a reader that calls ``sys.exit`` (meshio
+does, on some malformed files) becomes an :class:`~micromacro.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
+from micromacro.errors import InputError
+from micromacro.util import _umask, atomic_write
+
+__all__ = ["read_vtp", "write_vtp", "read_vtu", "write_vtu"]
+
+
+def _vtk() -> Any:
+    """The ``vtkmodules`` pieces used here (one import, one error if vtk is missing)."""
+    try:
+        from vtkmodules.util import numpy_support
+        from vtkmodules.vtkCommonCore import vtkDoubleArray, vtkObject, vtkPoints, vtkStringArray
+        from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
+        from vtkmodules.vtkIOXML import vtkXMLPolyDataReader, vtkXMLPolyDataWriter
+    except ImportError as err:
+        raise InputError(
+            ".vtp needs the 'vtk' package (pip install vtk); or write .vtu, which uses meshio"
+        ) from err
+    return type(
+        "vtk",
+        (),
+        dict(
+            np=numpy_support,
+            DoubleArray=vtkDoubleArray,
+            Object=vtkObject,
+            Points=vtkPoints,
+            StringArray=vtkStringArray,
+            CellArray=vtkCellArray,
+            PolyData=vtkPolyData,
+            Reader=vtkXMLPolyDataReader,
+            Writer=vtkXMLPolyDataWriter,
+        ),
+    )
+
+
+@contextlib.contextmanager
+def _vtk_quiet(v: Any) -> Iterator[None]:
+    """Switch VTK's error and warning output off (restored afterwards)."""
+    was = v.Object.GetGlobalWarningDisplay()
+    v.Object.GlobalWarningDisplayOff()
+    try:
+        yield
+    finally:
+        v.Object.SetGlobalWarningDisplay(was)
+
+
+def _poly(v: Any, packing: Packing) -> Any:
+    """vtkPolyData of the packing: one vertex per sphere, ``radius``, ``cell``, ``meta``."""
+    n = packing.n
+    pts = v.Points()
+    pts.SetDataTypeToDouble()
+    pts.SetData(v.np.numpy_to_vtk(np.ascontiguousarray(packing.positions), deep=True))
+    verts = v.CellArray()  # one vertex cell per sphere: offsets 0..n, connectivity 0..n-1
+    verts.SetData(
+        v.np.numpy_to_vtkIdTypeArray(np.arange(n + 1, dtype=np.int64), deep=True),
+        v.np.numpy_to_vtkIdTypeArray(np.arange(n, dtype=np.int64), deep=True),
+    )
+    poly = v.PolyData()
+    poly.SetPoints(pts)
+    poly.SetVerts(verts)
+    rad = v.np.numpy_to_vtk(np.full(n, packing.radius), deep=True)
+    rad.SetName("radius")
+    poly.GetPointData().AddArray(rad)
+    poly.GetPointData().SetActiveScalars("radius")
+    cell = v.DoubleArray()
+    cell.SetName("cell")
+    cell.InsertNextValue(packing.cell)
+    poly.GetFieldData().AddArray(cell)
+    meta = v.StringArray()
+    meta.SetName("meta")
+    meta.InsertNextValue(json.dumps(packing.meta, sort_keys=True, default=str))
+    poly.GetFieldData().AddArray(meta)
+    return poly
+
+
+def write_vtp(packing: Packing, path: str | os.PathLike) -> None:
+    """VTK XML PolyData: one vertex per sphere, point array ``radius``, field ``cell``."""
+    path = Path(path)
+    v = _vtk()
+    w = v.Writer()
+    w.SetInputData(_poly(v, packing))
+    w.SetDataModeToBinary()
+    w.SetWriteToOutputString(True)
+    if not w.Write():
+        raise InputError(f"{path}: VTK writer failed")
+    try:
+        with atomic_write(path, "w") as fh:
+            fh.write(w.GetOutputString())
+    except OSError as err:
+        raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
+
+
+def _vtp_meta(path: Path, poly: Any) -> dict:
+    """The ``meta`` field array (JSON) with ``format``; unreadable JSON is warned about."""
+    meta: dict = {"format": "vtp"}
+    m = poly.GetFieldData().GetAbstractArray("meta")
+    if m is not None:
+        try:
+            meta.update(json.loads(m.GetValue(0)))
+        except ValueError as err:
+            warnings.warn(f"{path}: 'meta' field is not JSON ({err}); ignored", stacklevel=4)
+    return meta
+
+
+def read_vtp(path: str | os.PathLike, cell: float | None = None) -> Packing:
+    """Read a .vtp point cloud with a ``radius`` point array (and ``cell`` field)."""
+    path = Path(path)
+    v = _vtk()
+    r = v.Reader()
+    with _vtk_quiet(v):
+        if not r.CanReadFile(str(path)):
+            raise InputError(f"{path}: not a readable VTK PolyData file")
+        r.SetFileName(str(path))
+        r.Update()
+    poly = r.GetOutput()
+    if poly is None or poly.GetPoints() is None:
+        raise InputError(f"{path}: no points (empty or damaged VTK PolyData file)")
+    pos = np.array(v.np.vtk_to_numpy(poly.GetPoints().GetData()), dtype=np.float64)
+    arr = poly.GetPointData().GetArray("radius")
+    if arr is None:
+        raise InputError(f"{path}: no 'radius' point array")
+    radii = np.array(v.np.vtk_to_numpy(arr), dtype=np.float64)
+    fc = poly.GetFieldData().GetAbstractArray("cell")
+    file_cell = float(fc.GetValue(0)) if fc is not None else None
+    c = resolve_cell(path, file_cell, cell)
+    return packing_from_arrays(path, pos, radii, c, _vtp_meta(path, poly))
+
+
+@contextlib.contextmanager
+def _atomic_path(path: Path) -> Iterator[Path]:
+    """A temporary file name beside ``path`` (same suffix), renamed onto it on success.
+
+    For writers that take a file name, not a file object (meshio); the final file gets
+    the mode the umask allows, as :func:`micromacro.util.atomic_write` gives.
+    """
+    directory = path.parent if str(path.parent) else Path(".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=directory)
+    except OSError as err:
+        raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the mode open() would
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
+    """VTK XML UnstructuredGrid of vertex cells via meshio (``radius``, ``cell``)."""
+    import meshio
+
+    path = Path(path)
+    mesh = meshio.Mesh(
+        np.asarray(packing.positions, dtype=np.float64),
+        [("vertex", np.arange(packing.n, dtype=np.int64)[:, None])],
+        # meshio's vtu writer drops field data: C goes in a constant point array
+        point_data={
+            "radius": np.full(packing.n, packing.radius),
+            "cell": np.full(packing.n, packing.cell),
+        },
+    )
+    try:
+        with _atomic_path(path) as tmp:
+            meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=None)
+    except OSError as err:
+        raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
+
+
+def read_vtu(path: str | os.PathLike, cell: float | None = None) -> Packing:
+    """Read a .vtu point cloud written by :func:`write_vtu` (or any with ``radius``)."""
+    import meshio.vtu
+
+    path = Path(path)
+    try:
+        # meshio.read prints and calls sys.exit on some damaged files; its vtu reader raises
+        mesh = meshio.vtu.read(str(path))
+    except (Exception, SystemExit) as err:  # meshio raises many types on malformed files
+        why = f"{err.__class__.__name__}: {err}" if str(err) else err.__class__.__name__
+        raise InputError(f"{path}: cannot read as .vtu ({why})") from err
+    if "radius" not in mesh.point_data:
+        raise InputError(f"{path}: no 'radius' point array")
+    fc = mesh.point_data.get("cell", mesh.field_data.get("cell"))
+    file_cell = float(np.ravel(fc)[0]) if fc is not None and np.size(fc) else None
+    return packing_from_arrays(
+        path,
+        np.asarray(mesh.points, dtype=np.float64),
+        np.asarray(mesh.point_data["radius"], dtype=np.float64).ravel(),
+        resolve_cell(path, file_cell, cell),
+        {"format": "vtu"},
+    )
