@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -145,9 +146,9 @@ def test_plotted_values_are_the_means(synthetic, tmp_path):
     captured = {}
     orig = plots._save
 
-    def spy(fig, figdir, name, formats, manifest):
+    def spy(fig, name, out):
         captured[name] = [(ax.get_ylabel(), c) for ax in fig.axes for c in ax.containers]
-        return orig(fig, tmp_path, name, ("png",), manifest)
+        return orig(fig, name, dataclasses.replace(out, figdir=tmp_path, formats=("png",)))
 
     plots._save = spy
     try:
