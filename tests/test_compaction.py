@@ -9,6 +9,7 @@ from scipy.spatial import cKDTree
 
 from micromacro import __version__
 from micromacro.errors import InputError
+from micromacro.generate import cells, kernels, system, threads
 from micromacro.generate.compaction import OVERLAP_TOLERANCE, pack
 from micromacro.generate.quality import quality_report
 
@@ -104,8 +105,8 @@ def test_small_n_fraction_mode():
         (dict(n=10, radius=float("nan")), "radius"),
         (dict(n=10, fraction=0.0), "fraction"),
         (dict(n=10, fraction=-0.1), "fraction"),
-        (dict(n=10, fraction=0.75), "Kepler"),
-        (dict(n=10, fraction=0.70), "reaches"),
+        (dict(n=10, fraction=0.75), "0.645"),
+        (dict(n=10, fraction=0.70), "0.645"),
         (dict(n=10, protocol="nope"), "protocol"),
         (dict(n=10, seed=-1), "seed"),
         (dict(n=10, seed=1.5), "seed"),
@@ -141,7 +142,7 @@ def test_progress_bar_does_not_change_the_result(capsys):
     "n, phi, cutoff", [(3000, 0.64, 2.15), (400, 0.70, 2.3), (60, 0.60, 2.3), (30, 0.60, 2.3)]
 )
 def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
-    from micromacro.generate.compaction import _pairs
+    from micromacro.generate.cells import _pairs
 
     rng = np.random.default_rng(5)
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
@@ -158,7 +159,7 @@ def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
 
 
 def test_sort_pairs_is_a_stable_permutation():
-    from micromacro.generate.compaction import _sort_pairs
+    from micromacro.generate.cells import _sort_pairs
 
     rng = np.random.default_rng(2)
     pi = rng.integers(0, 50, 400).astype(np.int32)
@@ -176,12 +177,10 @@ def test_sort_pairs_is_a_stable_permutation():
 def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
     """A jamming search killed mid-way and resumed from its checkpoint ends in the same
     packing as an uninterrupted run (and as a run without checkpoint)."""
-    import micromacro.generate.compaction as comp
-
     ref = pack(800, seed=6)
     ck = tmp_path / "state.npz"
     calls = {"n": 0}
-    original = comp._System.minimize
+    original = system._System.minimize
 
     def dying(self, *a, **k):
         calls["n"] += 1
@@ -189,7 +188,7 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
             raise KeyboardInterrupt
         return original(self, *a, **k)
 
-    monkeypatch.setattr(comp._System, "minimize", dying)
+    monkeypatch.setattr(system._System, "minimize", dying)
     with pytest.raises(KeyboardInterrupt):
         pack(800, seed=6, checkpoint=str(ck))
     assert ck.exists()
@@ -199,7 +198,7 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
         counted["n"] += 1
         return original(self, *a, **k)
 
-    monkeypatch.setattr(comp._System, "minimize", counting)
+    monkeypatch.setattr(system._System, "minimize", counting)
     resumed = pack(800, seed=6, checkpoint=str(ck))
     assert "resumed from" in capsys.readouterr().err
     resumed_calls = counted["n"]
@@ -222,18 +221,16 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
 def test_verlet_list_stays_exact_during_fire():
     """Between rebuilds (two largest displacements < skin) the list holds every touching
     pair: forces from the list equal forces from a fresh list, at every checked step."""
-    import micromacro.generate.compaction as comp
-
     rng = np.random.default_rng(2)
     n, phi = 600, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
-    sysm = comp._System(rng.random((n, 3)) * L, L, skin=0.3)
+    sysm = system._System(rng.random((n, 3)) * L, L, skin=0.3)
     sysm._rebuild(2.0)
     checked = 0
     for _ in range(40):
-        st = np.array([0.05, comp.FIRE[0], 0.0, 0.0] + list(comp.FIRE))
+        st = np.array([0.05, kernels.FIRE[0], 0.0, 0.0] + list(kernels.FIRE))
         pi, pj, sh = sysm.pairs
-        status = comp._fire(
+        status = kernels._fire(
             sysm.x,
             sysm.v,
             sysm.F,
@@ -253,14 +250,14 @@ def test_verlet_list_stays_exact_during_fire():
             0.5,
         )
         # the list expires exactly when the two largest displacements reach the skin
-        moved = comp._displacement_bound(sysm.x, sysm.ref, comp.NCHUNK)
+        moved = kernels._displacement_bound(sysm.x, sysm.ref, kernels.NCHUNK)
         assert (moved > sysm.skin) if status == 1 else (moved <= sysm.skin)
         F_list = np.empty_like(sysm.x)
-        e_list = comp._forces(sysm.x, sysm.L, 2.0, pi, pj, sh, F_list)
+        e_list = kernels._forces(sysm.x, sysm.L, 2.0, pi, pj, sh, F_list)
         F_new = np.empty_like(sysm.x)
         xw = sysm.x.copy()  # _pairs wraps its input into the cell
-        fresh = comp._pairs(xw, sysm.L, 2.0)
-        e_new = comp._forces(xw, sysm.L, 2.0, *fresh, F_new)
+        fresh = cells._pairs(xw, sysm.L, 2.0)
+        e_new = kernels._forces(xw, sysm.L, 2.0, *fresh, F_new)
         assert e_list[3] == e_new[3]  # same number of touching pairs
         np.testing.assert_allclose(F_list, F_new, rtol=0, atol=1e-12)
         checked += 1
@@ -272,15 +269,13 @@ def test_verlet_list_stays_exact_during_fire():
 def test_rms_stop_of_the_first_minimisation():
     """FIRE stops at rms |F| < rtol (first minimisation), not before, and earlier than
     with the max-force criterion alone."""
-    import micromacro.generate.compaction as comp
-
     rng = np.random.default_rng(5)
     n, phi = 800, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x0 = rng.random((n, 3)) * L
     ftol, rtol = 3e-4, 3e-4
-    strict = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
-    loose_sys = comp._System(x0.copy(), L, skin=0.3)
+    strict = system._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
+    loose_sys = system._System(x0.copy(), L, skin=0.3)
     loose = loose_sys.minimize(2.0, ftol, 10**6, rtol=rtol)
     rms = float(np.sqrt((loose_sys.F**2).sum(1).mean()))
     assert strict["converged"] and loose["converged"]
@@ -294,23 +289,21 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     """With ``nover`` FIRE stops once at most nover particles have |F| >= ftol and all
     have |F| < FTOL_CAP·ftol (nover = n: the cap alone decides), not a step before, and
     earlier than the max-force criterion."""
-    import micromacro.generate.compaction as comp
-
     rng = np.random.default_rng(6)
     n, phi = 800, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x0 = rng.random((n, 3)) * L
     ftol = 3e-4
-    strict = comp._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
-    share_sys = comp._System(x0.copy(), L, skin=0.3)
+    strict = system._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
+    share_sys = system._System(x0.copy(), L, skin=0.3)
     share = share_sys.minimize(2.0, ftol, 10**6, nover=nover)
     f = np.sqrt((share_sys.F**2).sum(1))
     assert strict["converged"] and share["converged"]
     assert strict["residual"] < ftol
     assert 0 < (f >= ftol).sum() <= nover
-    assert f.max() < comp.FTOL_CAP * ftol
+    assert f.max() < kernels.FTOL_CAP * ftol
     assert share["steps"] < strict["steps"]
-    early = comp._System(x0.copy(), L, skin=0.3).minimize(
+    early = system._System(x0.copy(), L, skin=0.3).minimize(
         2.0, ftol, share["steps"] - 1, nover=nover
     )
     assert not early["converged"]
@@ -319,17 +312,15 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
 def test_progress_ticks_keep_their_clock_through_list_rebuilds():
     """The progress callback fires every `chunk` FIRE steps even when the Verlet list is
     rebuilt more often than that (first minimisation), and does not change the result."""
-    import micromacro.generate.compaction as comp
-
     rng = np.random.default_rng(3)
     n, phi = 600, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x0 = rng.random((n, 3)) * L
-    ticked = comp._System(x0.copy(), L, skin=0.3)
+    ticked = system._System(x0.copy(), L, skin=0.3)
     ticks = []
     ticked.tick = lambda steps, residual: ticks.append(steps)
     res = ticked.minimize(2.0, 3e-4, 10**6, chunk=50)
-    plain = comp._System(x0.copy(), L, skin=0.3)
+    plain = system._System(x0.copy(), L, skin=0.3)
     res_plain = plain.minimize(2.0, 3e-4, 10**6)
     assert ticked.rebuilds > res["steps"] // 50  # rebuilt more often than it ticked
     assert ticks == list(range(50, res["steps"] + 1, 50))
@@ -342,18 +333,16 @@ def test_default_threads_follow_idle_cores(monkeypatch, capsys):
 
     import numba
 
-    import micromacro.generate.compaction as comp
-
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    monkeypatch.setattr(comp, "_other_load", lambda: 0.2)
-    assert comp._default_threads(20_000, progress=True) == 2
-    assert comp._default_threads(1000, progress=True) == 1  # small: not worth a thread
-    monkeypatch.setattr(comp, "_other_load", lambda: 1.9)
-    assert comp._default_threads(20_000, progress=True) == 1
+    monkeypatch.setattr(threads, "_other_load", lambda: 0.2)
+    assert threads._default_threads(20_000, progress=True) == 2
+    assert threads._default_threads(1000, progress=True) == 1  # small: not worth a thread
+    monkeypatch.setattr(threads, "_other_load", lambda: 1.9)
+    assert threads._default_threads(20_000, progress=True) == 1
     assert "machine busy (load 1.9 on 2 cores)" in capsys.readouterr().err
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
-    monkeypatch.setattr(comp, "_other_load", lambda: 0.0)
-    assert comp._default_threads(20_000, progress=True) == 1
+    monkeypatch.setattr(threads, "_other_load", lambda: 0.0)
+    assert threads._default_threads(20_000, progress=True) == 1
     assert pack(700, seed=4, threads=2).meta["threads"] == min(2, numba.config.NUMBA_NUM_THREADS)
 
 
@@ -361,78 +350,70 @@ def test_other_load_ignores_a_job_that_has_ended(monkeypatch):
     """Load = min(1-minute average, processes runnable now besides this one)."""
     import os
 
-    import micromacro.generate.compaction as comp
-
     monkeypatch.setattr(os, "getloadavg", lambda: (1.6, 1.2, 0.9))
-    assert comp._other_load("1.60 1.20 0.90 1/118 30243\n") == 0.0  # only this process runs
-    assert comp._other_load("1.60 1.20 0.90 3/118 30243\n") == 1.6  # two others run
+    assert threads._other_load("1.60 1.20 0.90 1/118 30243\n") == 0.0  # only this process runs
+    assert threads._other_load("1.60 1.20 0.90 3/118 30243\n") == 1.6  # two others run
     monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.2, 0.1))
-    assert comp._other_load("0.30 0.20 0.10 2/118 30243\n") == 0.3  # a short-lived one
-    assert comp._other_load("garbled") == 0.3  # falls back to the load average
+    assert threads._other_load("0.30 0.20 0.10 2/118 30243\n") == 0.3  # a short-lived one
+    assert threads._other_load("garbled") == 0.3  # falls back to the load average
 
 
 @pytest.mark.parametrize("shuffle", [False, True])
 def test_owner_computes_forces_equal_the_serial_forces(shuffle):
     """Each chunk adds the forces of the particles it owns; cross pairs (j owned by the
     other chunk) go through slots. Shuffled particles make about half the pairs cross."""
-    import micromacro.generate.compaction as comp
-
     rng = np.random.default_rng(5)
     n, phi = 3000, 0.66
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x = rng.random((n, 3)) * L
-    x = x[comp._spatial_sort(x, L)]
+    x = x[cells._spatial_sort(x, L)]
     if shuffle:
         x = x[rng.permutation(n)]
-    pi, pj, sh = comp._pairs(x, L, 2.3)
-    pp, cs = comp._chunk_plan(n, pi, pj, comp.NCHUNK)
+    pi, pj, sh = cells._pairs(x, L, 2.3)
+    pp, cs = kernels._chunk_plan(n, pi, pj, kernels.NCHUNK)
     assert pp[0] == 0 and pp[-1] == len(pi)  # every pair belongs to one chunk
     share = cs[-1] / len(pi)
     assert (share > 0.3) if shuffle else (0 < share < 0.1)
     F = np.full_like(x, np.nan)
-    comp._forces_owned(
+    kernels._forces_owned(
         x, L, 2.0, pi, pj, sh, F, pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3))
     )
     F_ref = np.empty_like(x)
-    comp._forces(x, L, 2.0, pi, pj, sh, F_ref)
+    kernels._forces(x, L, 2.0, pi, pj, sh, F_ref)
     assert np.abs(F_ref).max() > 0.1  # overlapping start: forces are not trivially zero
     np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-12)
 
 
 def test_adapted_skin_follows_the_motion():
-    import micromacro.generate.compaction as comp
-
     base = 0.15
-    assert comp._adapted_skin(base, 10_000, base) == base  # slow: the base skin
-    assert comp._adapted_skin(base, 1, base) == comp.SKIN_MAX  # fast: capped
-    s = comp._adapted_skin(0.4, 40, base)  # in between: √(c·u)
-    assert s == pytest.approx(math.sqrt(comp.SKIN_COST * 0.4 / 40))
-    assert base < s < comp.SKIN_MAX
+    assert system._adapted_skin(base, 10_000, base) == base  # slow: the base skin
+    assert system._adapted_skin(base, 1, base) == system.SKIN_MAX  # fast: capped
+    s = system._adapted_skin(0.4, 40, base)  # in between: √(c·u)
+    assert s == pytest.approx(math.sqrt(system.SKIN_COST * 0.4 / 40))
+    assert base < s < system.SKIN_MAX
 
 
 def test_lists_with_adapted_skins_stay_exact(monkeypatch):
     """minimize() rebuilds with skins adapted to the motion: the list in use at the end
     gives the forces of a fresh list, and the adaptation did pick larger skins."""
-    import micromacro.generate.compaction as comp
-
     cutoffs = []
-    orig = comp._pairs
+    orig = system._pairs
 
     def spy(x, L, cutoff):
         cutoffs.append(cutoff)
         return orig(x, L, cutoff)
 
-    monkeypatch.setattr(comp, "_pairs", spy)
+    monkeypatch.setattr(system, "_pairs", spy)
     rng = np.random.default_rng(3)
     n, phi = 2000, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
-    sysm = comp._System(rng.random((n, 3)) * L, L, skin=0.15)
+    sysm = system._System(rng.random((n, 3)) * L, L, skin=0.15)
     res = sysm.minimize(2.0, 1e-12, 400)
     assert res["steps"] == 400 and sysm.rebuilds > 3
-    assert cutoffs[0] == 2.15 and max(cutoffs) > 2.3 and max(cutoffs) <= 2.0 + comp.SKIN_MAX
+    assert cutoffs[0] == 2.15 and max(cutoffs) > 2.3 and max(cutoffs) <= 2.0 + system.SKIN_MAX
     F_list = np.empty_like(sysm.x)
-    comp._forces(sysm.x, sysm.L, 2.0, *sysm.pairs, F_list)
+    kernels._forces(sysm.x, sysm.L, 2.0, *sysm.pairs, F_list)
     xw = sysm.x.copy()
     F_new = np.empty_like(sysm.x)
-    comp._forces(xw, sysm.L, 2.0, *orig(xw, sysm.L, 2.0), F_new)
+    kernels._forces(xw, sysm.L, 2.0, *orig(xw, sysm.L, 2.0), F_new)
     np.testing.assert_allclose(F_list, F_new, rtol=0, atol=1e-12)

@@ -1,9 +1,16 @@
 """``micromacro pack --n N --seed S -o OUT [--radius R] [--fraction F] [--protocol NAME] [--quiet]``.
 
-Makes a random periodic packing by simulated compaction (:func:`micromacro.compaction.pack`),
-writes it (format by extension: .txt/.dat text, .data/.lmp LAMMPS, .vtp, .vtu) and its
-quality report as JSON beside it (``pack.txt`` → ``pack.quality.json``), and prints a
-readable summary.
+Makes a random periodic packing by simulated compaction
+(:func:`micromacro.generate.compaction.pack`), writes it (format by extension: .txt/.dat
+text, .data/.lmp LAMMPS, .vtp, .vtu) and its quality report as JSON beside it
+(``pack.txt`` → ``pack.quality.json``), and prints a readable summary. ``--option
+key=value`` sets the protocol's numerical options, validated by
+:class:`micromacro.generate.options.PackOptions` (the same model as the Python API and
+study files).
+
+The same command gives the same coordinates bit for bit, for any ``--threads``; the
+file's header and the report also record the run time (``time_s``) and the thread
+count, which differ from run to run.
 """
 
 from __future__ import annotations
@@ -20,7 +27,7 @@ from micromacro.util import atomic_write
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from micromacro.generate.compaction import PROTOCOLS
+    from micromacro.generate.compaction import PROTOCOLS, REACHABLE
 
     p = sub.add_parser(
         "pack",
@@ -41,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--fraction",
         default=None,
-        help="target packing fraction F (0 < F <= ~0.63); default: jammed packing",
+        help=f"target packing fraction F, 0 < F <= {REACHABLE['jam']} (stopped there with zero "
+        "overlaps); default: the jammed packing (phi ~ 0.643)",
     )
     p.add_argument(
         "--protocol", default="jam", choices=sorted(PROTOCOLS), help="compaction protocol"
@@ -51,7 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="protocol option (see `pydoc micromacro.compaction.pack`), repeatable",
+        help="numerical option of the protocol, repeatable; names, defaults and ranges: "
+        "`pydoc micromacro.generate.options.PackOptions`",
     )
     p.add_argument(
         "--gap-tol", default=None, help="contact gap tolerance of the report, in units of R"
@@ -67,7 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--threads",
         default=None,
-        help="threads (1 or 2; same result either way; default 2 for N >= 5000 when two cores are idle)",
+        help="threads (1 or 2; the same coordinates either way; default 2 for N >= 5000 "
+        "when two cores are idle)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     p.set_defaults(func=run)
@@ -80,9 +90,9 @@ CHECKPOINT_N = 20_000
 def _number(name: str, text: str, kind=float):
     try:
         value = kind(text)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError) as err:
         what = "an integer" if kind is int else "a number"
-        raise InputError(f"{name} must be {what}, got {text!r}") from None
+        raise InputError(f"{name} must be {what}, got {text!r}") from err
     if kind is float and not math.isfinite(value):
         raise InputError(f"{name} must be finite, got {text!r}")
     return value
@@ -136,16 +146,29 @@ def summary_text(rep: dict, out: Path) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    from micromacro.generate.compaction import MAX_FRACTION, pack
-    from micromacro.generate.quality import GAP_TOL, quality_report
-    from micromacro.io.formats import write_any
+def _options(args: argparse.Namespace) -> dict:
+    """The ``--option KEY=VALUE`` items as numbers (checked by PackOptions in ``pack``)."""
+    options = {}
+    for item in args.option:
+        key, sep, val = item.partition("=")
+        key = key.strip()
+        if not sep:
+            raise InputError(f"--option must be KEY=VALUE, got {item!r}")
+        if key in ("fraction", "protocol"):
+            raise InputError(f"--option {key}: use --{key}")
+        options[key] = _number(f"--option {key}", val)
+    return options
+
+
+def _inputs(args: argparse.Namespace) -> dict:
+    """Validated arguments of ``pack`` (one-line InputError for a bad one)."""
+    from micromacro.generate.options import check_radius, pack_options
 
     n_text = str(args.n)
     try:
         n = int(n_text)
-    except ValueError:
-        raise InputError(f"--n must be an integer >= 2, got {n_text!r}") from None
+    except ValueError as err:
+        raise InputError(f"--n must be an integer >= 2, got {n_text!r}") from err
     if n < 2:
         raise InputError(f"--n must be an integer >= 2, got {n}")
     seed = _number("--seed", args.seed, int)
@@ -154,45 +177,67 @@ def run(args: argparse.Namespace) -> int:
     radius = _number("--radius", args.radius)
     if radius <= 0:
         raise InputError(f"--radius must be > 0, got {args.radius}")
-    fraction = None
-    if args.fraction is not None:
-        fraction = _number("--fraction", args.fraction)
-        if fraction <= 0 or fraction > MAX_FRACTION:
-            raise InputError(
-                f"--fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {args.fraction}"
-            )
-    gap_tol = GAP_TOL if args.gap_tol is None else _number("--gap-tol", args.gap_tol)
-    if gap_tol < 0:
-        raise InputError(f"--gap-tol must be >= 0, got {args.gap_tol}")
-    options = {}
-    for item in args.option:
-        key, sep, val = item.partition("=")
-        if not sep:
-            raise InputError(f"--option must be KEY=VALUE, got {item!r}")
-        options[key.strip()] = _number(f"--option {key}", val)
-    out = Path(args.output)
-    _check_output(out)
-    qpath = quality_path(out)
+    try:
+        radius = check_radius(radius)
+    except InputError as err:
+        raise InputError(f"--{err}") from err
+    fraction = None if args.fraction is None else _number("--fraction", args.fraction)
+    options = _options(args)
+    pack_options(protocol=args.protocol, fraction=fraction, **options)  # fail before any work
+    threads = None if args.threads is None else _number("--threads", args.threads, int)
+    return {
+        "n": n,
+        "seed": seed,
+        "radius": radius,
+        "fraction": fraction,
+        "protocol": args.protocol,
+        "threads": threads,
+        **options,
+    }
 
+
+def _checkpoint(args: argparse.Namespace, inputs: dict, out: Path) -> Path | None:
+    """Where the jamming search keeps its state (None: nowhere)."""
     ckpt = None
     if args.checkpoint is not None:
         ckpt = Path(args.checkpoint) if args.checkpoint.lower() != "none" else None
-    elif n >= CHECKPOINT_N and fraction is None:
+    elif inputs["n"] >= CHECKPOINT_N and inputs["fraction"] is None:
         ckpt = out.with_name(out.name + ".checkpoint.npz")
     if ckpt is not None and not (ckpt.parent if str(ckpt.parent) else Path(".")).is_dir():
         raise InputError(f"--checkpoint {ckpt}: directory {ckpt.parent} does not exist")
-    threads = None if args.threads is None else _number("--threads", args.threads, int)
+    return ckpt
+
+
+def _write(packing, report: dict, out: Path, qpath: Path) -> None:
+    """The quality report and the packing, the report only if the packing is written."""
+    from micromacro.io.formats import write_any
+
+    try:
+        with atomic_write(qpath, "w") as fh:
+            json.dump(report, fh, indent=2, sort_keys=False, default=str)
+            fh.write("\n")
+            write_any(packing, out)
+    except OSError as exc:
+        raise InputError(f"{qpath}: cannot write ({exc.strerror or exc})") from exc
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromacro.generate.compaction import pack
+    from micromacro.generate.quality import GAP_TOL, quality_report
+
+    inputs = _inputs(args)
+    gap_tol = GAP_TOL if args.gap_tol is None else _number("--gap-tol", args.gap_tol)
+    if gap_tol < 0:
+        raise InputError(f"--gap-tol must be >= 0, got {args.gap_tol}")
+    out = Path(args.output)
+    _check_output(out)
+    qpath = quality_path(out)
+    ckpt = _checkpoint(args, inputs, out)
     try:
         packing = pack(
-            n,
-            seed=seed,
-            radius=radius,
-            fraction=fraction,
-            protocol=args.protocol,
             progress=False if args.quiet else None,
-            threads=threads,
             checkpoint=None if ckpt is None else str(ckpt),
-            **options,
+            **inputs,
         )
     except BaseException:
         if ckpt is not None and ckpt.exists():
@@ -203,13 +248,7 @@ def run(args: argparse.Namespace) -> int:
             )
         raise
     report = quality_report(packing, gap_tol=gap_tol)
-    try:
-        with atomic_write(qpath, "w") as fh:  # the report appears only if the packing does
-            json.dump(report, fh, indent=2, sort_keys=False, default=str)
-            fh.write("\n")
-            write_any(packing, out)
-    except OSError as exc:
-        raise InputError(f"{qpath}: cannot write ({exc.strerror or exc})") from None
+    _write(packing, report, out, qpath)
     if ckpt is not None:
         ckpt.unlink(missing_ok=True)  # the packing is written: the search state is not needed
     if not args.quiet:

@@ -26,6 +26,8 @@ __all__ = [
     "PackOptions",
     "pack_options",
     "protocol_defaults",
+    "check_radius",
+    "RADIUS_RANGE",
     "MAX_FRACTION",
     "OVERLAP_TOLERANCE",
     "REACHABLE",
@@ -50,18 +52,74 @@ def _finite(**kw: Any) -> Any:
 
 
 class PackOptions(BaseModel):
-    """Protocol, target fraction and numerical options of :func:`pack` (lengths in R).
+    """Protocol, target fraction and numerical options of :func:`pack`.
 
-    Every field is checked against its meaning; see :func:`pack` for what each does.
-    ``fraction=None`` asks for the jammed packing (φ ≈ 0.643); a number F stops the
-    compaction at φ = F with zero overlaps and must lie in (0, ``REACHABLE[protocol]``]
-    (F above the Kepler bound π/√18 ≈ 0.7405 is impossible for any protocol).
+    Every field is checked against its meaning (a value outside its range is an
+    :class:`InputError` naming the option). Lengths in units of R, forces in k·R.
+
+    Attributes
+    ----------
+    protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
+    fraction : None (default) → the jammed packing, φ ≈ 0.643. A number F in
+        (0, ``REACHABLE[protocol]``] = (0, 0.645] → the compaction stops at φ = F
+        exactly, with zero overlaps (an InputError if it jams before F).
+    phi_start : default 0.70
+        Fraction of the random start, above jamming. It moves the
+        final φ a little: 0.67 / 0.68 / 0.70 gave 0.6412 / 0.6425 / 0.6436 (N = 3000,
+        one seed): a harder initial squeeze leaves a denser jammed state. Below ≈ 0.65
+        the start may be unjammed; φ is then raised by 1 % steps until it jams.
+    overlap_target : default 5e-6
+        Mean contact overlap at which the search stops (accepted
+        within a factor 3). The final φ lies above the zero-pressure jamming point
+        by ≈ 1.5·overlap_target (Δφ ≈ 1e-5, negligible); smaller values cost steps.
+    max_overlap : default 1e-4
+        Overlap tolerance: if the largest overlap exceeds 0.9 of it,
+        all radii are shrunk uniformly so that it becomes half the tolerance
+        (meta ``radius_shrink``, typically 0; lowers φ by 1.5·shrink/R relative).
+    decompress : default 0.1
+        Each search round aims at this fraction of the current mean
+        overlap (gradual unloading; 0.03 or 0.2 needed 1.6–2.6× more FIRE steps).
+        Does not move φ measurably.
+    ftol_rel, ftol_search : default 1e-2 each
+        FIRE stops when max |F| is below this
+        fraction of the aimed mean overlap (final / search rounds). Looser values
+        (0.03–0.1) are faster but leave fewer contacts equilibrated (z 5.85–5.93
+        among non-rattlers, more rattlers) and φ ≈ 0.001 lower.
+    ftol_share : default 1e-3
+        In the search and final rounds FIRE stops once all but
+        floor(ftol_share·N) particles are below that tolerance, and all of them below
+        FTOL_CAP = 10 times it (N < 1000: the max criterion). The last particles to
+        converge are mostly near-rattlers (1–4 contacts, sliding along floppy
+        directions): waiting for them cost 2/3 of all FIRE steps at N = 1e5 (72.7k →
+        24.7k steps, seed 1; 83.1k → 25.0k, seed 2), more at larger N, with the same
+        φ (0.6433–0.6435), z = 6.00 among non-rattlers; the largest residual left is
+        2–9 % of a mean contact force. 0 restores the max criterion; speed only.
+    ftol_start, rms_start : default 1e-2 each
+        The first minimisation at phi_start stops
+        when max |F| < ftol_start·3e-2 or rms |F| < rms_start·3e-2 (3e-2: its typical
+        overlap). The rms stop (0 turns it off) saved 17 % of the time at N = 3e4
+        (3 seeds; ≈ 2.5x fewer steps in that round) and lowers φ by ≈ 7e-4; looser
+        max-force stops (0.03, 0.1) saved nothing overall.
+    skin, skin_jammed : default 0.3, 0.15
+        Smallest Verlet skins for the first minimisation
+        and for the search: each list's skin is adapted to how fast the previous one
+        expired (``_adapted_skin``, up to SKIN_MAX = 1 R); speed only.
+    dt_max : default 0.5
+        Largest FIRE step in √(m/k), at most 1 (1.0 is already unstable); speed only.
+    fraction_margin : default 1e-6
+        Fraction mode: relative diameter inflation during the
+        relaxation, so the true spheres keep strictly positive gaps.
+    max_steps : default 2e6
+        FIRE steps per minimisation (>= 1; a minimisation that does not converge
+        within them is an InputError: its state cannot tell jammed from unjammed).
+    max_rounds : default 60
+        Rounds of the jamming search.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
 
     protocol: Literal["jam"] = "jam"
-    fraction: float | None = _finite(default=None, gt=0.0)
+    fraction: float | None = _finite(default=None)
     #: initial random fraction (must exceed jamming)
     phi_start: float = _finite(default=0.70, gt=0.0, lt=MAX_FRACTION)
     #: target mean contact overlap / R at the end
@@ -104,16 +162,11 @@ class PackOptions(BaseModel):
 
     @model_validator(mode="after")
     def _reachable(self) -> PackOptions:
-        f = self.fraction
-        if f is not None and f > MAX_FRACTION:
+        most = REACHABLE[self.protocol]
+        if self.fraction is not None and not 0.0 < self.fraction <= most:
             raise ValueError(
-                f"target fraction must be in (0, {MAX_FRACTION:.4f}] (Kepler bound), got {f}"
-            )
-        if f is not None and f > REACHABLE[self.protocol]:
-            raise ValueError(
-                f"target fraction {f} is above what protocol {self.protocol!r} reaches "
-                f"(it jams at phi ~ 0.64; at most {REACHABLE[self.protocol]}); omit it for "
-                "the jammed packing"
+                f"target fraction must be in (0, {most}] for protocol {self.protocol!r}, got "
+                f"{self.fraction} (omit it for the jammed packing, phi ~ 0.643)"
             )
         return self
 
@@ -141,6 +194,25 @@ def _message(err: ValidationError) -> str:
     if first["type"] == "literal_error":
         return f"unknown protocol {first['input']!r}; choose one of {', '.join(REACHABLE)}"
     return f"option {key}: {msg}, got {first['input']!r}"
+
+
+#: radii pack accepts: R³ and the cell volume must stay normal floating-point numbers
+RADIUS_RANGE = (1e-50, 1e50)
+
+
+def check_radius(radius: Any) -> float:
+    """The sphere radius as a float, or a one-line :class:`InputError`."""
+    try:
+        value = float(radius)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"radius must be a positive number, got {radius!r}") from err
+    lo, hi = RADIUS_RANGE
+    if isinstance(radius, bool) or not (lo <= value <= hi):
+        raise InputError(
+            f"radius must be a number in [{lo:g}, {hi:g}] (R³ and the cell volume must be "
+            f"representable), got {radius!r}"
+        )
+    return value
 
 
 def pack_options(**options: Any) -> PackOptions:

@@ -1,0 +1,184 @@
+"""Verlet pair lists of a periodic cube: which pairs the force loop visits.
+
+A list holds every pair within ``cutoff`` = 2R + skin (int32 indices, int8 image
+shifts), sorted by i. It comes from a Numba periodic cell list (half stencil of 14
+cells, cells split into ``NCHUNK`` slabs searched in parallel; the result does not
+depend on the thread count) when the cell holds three cutoffs, else from the one
+periodic neighbour search of :mod:`micromacro.core.neighbours` (k-d tree, or explicit
+image enumeration for cells smaller than two cutoffs, so N = 2 works).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+from scipy.spatial import cKDTree
+
+from micromacro.core.neighbours import periodic_pairs
+from micromacro.generate.kernels import NCHUNK
+
+__all__: list[str] = []  # internal: _pairs, _spatial_sort
+
+
+@njit(cache=True)
+def _cell_sort(x, L, nc):
+    """Counting sort of the particles into nc³ cells: (cstart, member, xs, cidx)."""
+    n = x.shape[0]
+    cs = L / nc
+    ncell = nc * nc * nc
+    cstart = np.zeros(ncell + 1, np.int64)
+    cid = np.empty(n, np.int64)
+    for a in range(n):
+        cx = min(int(x[a, 0] / cs), nc - 1)
+        cy = min(int(x[a, 1] / cs), nc - 1)
+        cz = min(int(x[a, 2] / cs), nc - 1)
+        c = (cx * nc + cy) * nc + cz
+        cid[a] = c
+        cstart[c + 1] += 1
+    for c in range(ncell):
+        cstart[c + 1] += cstart[c]
+    fill = cstart[:ncell].copy()
+    member = np.empty(n, np.int32)
+    xs = np.empty((n, 3), np.float64)  # positions in cell order (locality)
+    for a in range(n):  # ascending a: members of a cell stay in ascending order
+        c = cid[a]
+        k = fill[c]
+        member[k] = a
+        xs[k, 0] = x[a, 0]
+        xs[k, 1] = x[a, 1]
+        xs[k, 2] = x[a, 2]
+        fill[c] = k + 1
+    return cstart, member, xs
+
+
+@njit(cache=True, inline="always")
+def _wrap(b, nc):
+    """Periodic cell index and image shift of cell coordinate b in [-1, nc]."""
+    if b < 0:
+        return b + nc, -1
+    if b >= nc:
+        return b - nc, 1
+    return b, 0
+
+
+@njit(parallel=True, cache=True)
+def _cell_pairs(x, L, cutoff, cap):
+    """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff), half stencil.
+
+    Each pair once: within a cell, members in order; to the 13 neighbour cells with a
+    lexicographically positive offset. Cells are split into NCHUNK contiguous slabs
+    searched in parallel into separate buffers (``cap`` pairs each); the result is the
+    same for any thread count. Returns (counts, pi, pj, sh) per chunk; a count larger
+    than ``cap`` means the buffer was too small (rerun with a larger one)."""
+    nc = int(L / cutoff)
+    ncell = nc * nc * nc
+    cstart, member, xs = _cell_sort(x, L, nc)
+    c2 = cutoff * cutoff
+    nch = NCHUNK
+    counts = np.zeros(nch, np.int64)
+    pi = np.empty((nch, cap), np.int32)
+    pj = np.empty((nch, cap), np.int32)
+    sh = np.empty((nch, cap, 3), np.int8)
+    for ch in prange(nch):
+        cnt = 0
+        for c in range(ncell * ch // nch, ncell * (ch + 1) // nch):
+            ax = c // (nc * nc)
+            ay = (c // nc) % nc
+            az = c % nc
+            # particle-major: the pairs of one particle come out together
+            for k in range(cstart[c], cstart[c + 1]):
+                for o in range(14):  # the own cell, then half of the 26 neighbours
+                    q = (
+                        o + 13
+                    )  # offsets 13..26 of the 3x3x3 block: (0,0,0), then lexicographically > 0
+                    bx, sx = _wrap(ax + q // 9 - 1, nc)
+                    by, sy = _wrap(ay + (q // 3) % 3 - 1, nc)
+                    bz, sz = _wrap(az + q % 3 - 1, nc)
+                    cb = (bx * nc + by) * nc + bz
+                    xa = xs[k, 0] - sx * L
+                    ya = xs[k, 1] - sy * L
+                    za = xs[k, 2] - sz * L
+                    k0 = k + 1 if o == 0 else cstart[cb]
+                    for k2 in range(k0, cstart[cb + 1]):
+                        dx = xs[k2, 0] - xa
+                        dy = xs[k2, 1] - ya
+                        dz = xs[k2, 2] - za
+                        if dx * dx + dy * dy + dz * dz < c2:
+                            if cnt < cap:
+                                pi[ch, cnt] = member[k]
+                                pj[ch, cnt] = member[k2]
+                                sh[ch, cnt, 0] = sx
+                                sh[ch, cnt, 1] = sy
+                                sh[ch, cnt, 2] = sz
+                            cnt += 1
+        counts[ch] = cnt
+    return counts, pi, pj, sh
+
+
+@njit(cache=True)
+def _sort_pairs(n, pi, pj, sh):
+    """Stable counting sort of the pairs by i: the force loop then reads x[i] and adds
+    to row i of its buffer in particle order (N = 1.25e6: force loop 23.0 -> 20.8 ms per
+    evaluation, same run; no change at 1e4 and 2.7e5, where the arrays fit in cache)."""
+    start = np.zeros(n + 1, np.int64)
+    for p in range(pi.shape[0]):
+        start[pi[p] + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    qi = np.empty_like(pi)
+    qj = np.empty_like(pj)
+    qs = np.empty_like(sh)
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        k = start[i]
+        start[i] = k + 1
+        qi[k] = i
+        qj[k] = pj[p]
+        qs[k, 0] = sh[p, 0]
+        qs[k, 1] = sh[p, 1]
+        qs[k, 2] = sh[p, 2]
+    return qi, qj, qs
+
+
+def _pairs(x: np.ndarray, L: float, cutoff: float):
+    """Pairs (i, j, image shift) with |x_j + kL − x_i| < cutoff, sorted by i; x is
+    wrapped in place."""
+    return _sort_pairs(x.shape[0], *_pairs_unsorted(x, L, cutoff))
+
+
+def _pairs_unsorted(x: np.ndarray, L: float, cutoff: float):
+    """The pairs of :func:`_pairs` in the order the search finds them."""
+    np.mod(x, L, out=x)
+    x[x >= L] = 0.0
+    if cutoff * 3.0 <= L:
+        cap = int(1.3 * x.shape[0] * 0.75 * cutoff**3 / 2.0 / NCHUNK) + 64
+        counts, pi, pj, sh = _cell_pairs(x, L, cutoff, cap)
+        if counts.max() > cap:
+            counts, pi, pj, sh = _cell_pairs(x, L, cutoff, int(counts.max()))
+        return (
+            np.concatenate([pi[c, : counts[c]] for c in range(NCHUNK)]),
+            np.concatenate([pj[c, : counts[c]] for c in range(NCHUNK)]),
+            np.concatenate([sh[c, : counts[c]] for c in range(NCHUNK)]),
+        )
+    if cutoff < 0.5 * L:
+        # a k-d tree tuned for one query (not core.neighbours' balanced tree: it lists
+        # the pairs in another order, which changes the force sums' rounding and so
+        # the coordinates of packings with N ≲ 100)
+        tree = cKDTree(x, boxsize=L, balanced_tree=False, compact_nodes=False)
+        pr = tree.query_pairs(cutoff, output_type="ndarray")
+        pi = np.ascontiguousarray(pr[:, 0], dtype=np.int32)
+        pj = np.ascontiguousarray(pr[:, 1], dtype=np.int32)
+        sh = -np.rint((x[pj] - x[pi]) / L)
+        return pi, pj, np.ascontiguousarray(sh, dtype=np.int8)
+    # cells smaller than two cutoffs (N ≲ 20): every image, by the package's one search
+    found = periodic_pairs(x, L, cutoff)
+    return found.i.astype(np.int32), found.j.astype(np.int32), found.shift
+
+
+def _spatial_sort(x: np.ndarray, L: float) -> np.ndarray:
+    """Permutation putting particles in cell order (cache locality of the force loop)."""
+    n = x.shape[0]
+    nc = max(1, min(1024, int(round(L / 2.0))))
+    c = np.minimum((x / L * nc).astype(np.int64), nc - 1)
+    key = (c[:, 0] * nc + c[:, 1]) * nc + c[:, 2]
+    return np.argsort(key, kind="stable") if n > 1 else np.arange(n)
