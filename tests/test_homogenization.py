@@ -1,6 +1,7 @@
 """Physics of the homogenization core against exactly known results and invariances."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -395,3 +396,28 @@ def test_amg_hierarchy_equals_pyamgs_smoothed_aggregation(dense300):
         assert np.array_equal(a.A.toarray(), b.A.toarray())
     other = amg.sa_hierarchy(A.copy(), B, np.random.default_rng(5))
     assert rel(other.levels[-1].A.toarray(), ours.levels[-1].A.toarray()) < 1e-2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("rint", [1.8, 2.0, 2.2])
+def test_dilute_network_of_round_off_stiffness_is_singular(seed, rint):
+    """Issue 14.1: phi = 0.05, every eigenvalue of D_e round-off; reported, not returned."""
+    p = mm.Packing(np.random.default_rng(seed).random((100, 3)) * 20.0, 20.0, 1.0)
+    net = links(p, rint)
+    with pytest.raises(mm.SingularNetworkError, match="cannot carry load.*larger rint_ratio"):
+        mm.homogenize(net, 1.0, 0.2)
+
+
+def test_huge_ks_kn_suggests_infinity_not_a_larger_rint_ratio():
+    net = links(random_dense(300, seed=3), 1.6)
+    with pytest.raises(mm.SingularNetworkError, match="volumetric") as err:
+        mm.homogenize(net, 1.0, 1e10)
+    assert "--ks-kn inf" in str(err.value) and "larger rint_ratio" not in str(err.value)
+    assert mm.homogenize(net, 0.0, 1.0).G_mean > 0  # the remedy works
+
+
+@pytest.mark.parametrize("kn, ks", [(1.0, 0.0), (1.0, 0.2), (1.0, 1e6), (0.0, 1.0)])
+def test_jammed_packing_at_contact_radius_is_not_singular(kn, ks):
+    p = mm.read_packing(Path(__file__).parent.parent / "examples" / "random500.txt")
+    res = mm.homogenize(links(p, 1.05), kn, ks)
+    assert res.G_mean > 0 and (kn == 0 or res.E_mean > 0)

@@ -29,6 +29,7 @@ from micromacro.util import json_ready
 __all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses"]
 
 #: D_e is called singular when its smallest eigenvalue is below this times the largest
+#: eigenvalue of the affine stiffness D_aff of the same links (an absolute scale)
 SINGULAR_RTOL = 1e-8
 
 
@@ -125,21 +126,40 @@ def _describe_direction(v: np.ndarray) -> str:
     return " + ".join(main) + " (strain direction " + ", ".join(f"{x:+.2f}" for x in v) + ")"
 
 
-def _check_singular(D: np.ndarray, kn: float, net: LinkNetwork) -> None:
+def _check_singular(
+    D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: LinkNetwork
+) -> None:
+    """Raise SingularNetworkError if D_e cannot carry load in some strain direction.
+
+    The smallest eigenvalue of D_e is judged against an absolute scale, the largest
+    eigenvalue of the affine stiffness D_aff of the same links (eq. 11, an upper bound
+    of D_e): comparing D_e with itself misses networks whose every eigenvalue is
+    round-off. With k_N = 0 uniform expansion is an exact zero mode (handled by the
+    constants, eq. 25–29), so the complement is judged.
+    """
     Dm = D
     if kn == 0:  # uniform expansion is an exact zero mode; check the complement
         v = elastic._VOLUMETRIC[:, None]
         P = np.eye(6) - v @ v.T
         Dm = P @ D @ P + v @ v.T * max(np.abs(D).max(), 1e-300)
     lam, vec = np.linalg.eigh(Dm)
-    if lam[-1] <= 0 or lam[0] <= SINGULAR_RTOL * lam[-1]:
-        where = _describe_direction(vec[:, 0])
-        raise SingularNetworkError(
-            f"the link network cannot carry load in {where}: D_e is singular "
-            f"(smallest/largest eigenvalue {lam[0] / max(lam[-1], 1e-300):.1e}, "
-            f"{net.count / max(net.n_particles, 1):.2f} links per particle); "
-            "use a larger rint_ratio or a denser packing"
+    scale = max(float(np.linalg.eigvalsh(D_aff)[-1]), 0.0)
+    if scale > 0 and lam[0] > SINGULAR_RTOL * scale:
+        return
+    where = _describe_direction(vec[:, 0])
+    if kn > 0 and ks > kn and abs(vec[:, 0] @ elastic._VOLUMETRIC) > 0.99:
+        remedy = (
+            f"at ks/kn = {ks / kn:g} the volumetric stiffness (from k_N alone) is below "
+            f"{SINGULAR_RTOL:g} of the shear stiffness: use ks_kn = inf (--ks-kn inf, k_N = 0), "
+            "whose volumetric zero mode is handled"
         )
+    else:
+        remedy = "use a larger rint_ratio or a denser packing"
+    raise SingularNetworkError(
+        f"the link network cannot carry load in {where}: D_e is singular "
+        f"(smallest eigenvalue {lam[0] / max(scale, 1e-300):.1e} of the affine stiffness's "
+        f"largest, {net.count / max(net.n_particles, 1):.2f} links per particle); {remedy}"
+    )
 
 
 def homogenize(
@@ -188,11 +208,11 @@ def homogenize(
     t1 = time.perf_counter()
     D, info = condense(system, int(fixed), solver=solver, rtol=rtol, positions=positions)
     t2 = time.perf_counter()
+    D_aff = affine_stiffness(net, kn, ks)
     if check:
-        _check_singular(D, kn, net)
+        _check_singular(D, D_aff, kn, ks, net)
     ortho = elastic.orthotropic(D, volumetric_null=(kn == 0))
     aniso = elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"])
-    D_aff = affine_stiffness(net, kn, ks)
     aff_iso = elastic.isotropic_fit(D_aff)
     stats = net.stats()
     th = elastic.theory(kn, ks, stats["sum_length"], net.area, net.volume)
