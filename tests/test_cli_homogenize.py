@@ -10,7 +10,7 @@ import pytest
 import micromacro as mm
 from micromacro.cli import main
 
-from .lattices import random_dense, simple_cubic
+from .lattices import fcc, random_dense, simple_cubic
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,7 @@ def run(argv, capsys):
 
 
 def test_summary_and_json_schema(packfile, tmp_path, capsys):
-    js = tmp_path / "sub" / "out.json"
+    js = tmp_path / "out.json"
     code, out, err = run(
         ["homogenize", packfile, "--rint-ratio", 1.6, "--ks-kn", 0.2, "--json", js], capsys
     )
@@ -203,7 +203,7 @@ def test_entry_point_has_version_and_no_traceback(tmp_path):
 
 
 def test_reads_lammps_data(tmp_path, capsys):
-    from micromacro.io.formats import write_any
+    from micromacro.io import write_any
 
     p = random_dense(200, seed=6)
     write_any(p, tmp_path / "p.data")
@@ -218,3 +218,35 @@ def test_reads_lammps_data(tmp_path, capsys):
         assert code == 0, err
         outs.append(json.loads(js.read_text())["D"])
     assert np.allclose(outs[0], outs[1], rtol=1e-10, atol=1e-14)
+
+
+def test_json_into_a_missing_folder_is_refused_before_any_work(packfile, tmp_path, capsys):
+    js = tmp_path / "missing" / "dir" / "out.json"
+    code, out, err = run(
+        ["homogenize", packfile, "--rint-ratio", 1.6, "--ks-kn", 0.2, "--json", js], capsys
+    )
+    assert code == 2 and out == "" and "does not exist" in err and err.count("\n") == 1
+    assert not (tmp_path / "missing").exists()
+
+
+def test_solver_flag_has_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["homogenize", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--solver {auto,direct,amg,dense} linear solver" in text
+
+
+def test_dnu_nu_of_round_off_poisson_ratio_is_na(tmp_path, capsys):
+    """k_S = k_N on an FCC lattice: nu = 0 up to round-off; dnu/nu is n/a, not 40."""
+    path = tmp_path / "fcc.txt"
+    mm.write_packing(fcc(3), path)
+    code, out, err = run(["homogenize", path, "--rint-ratio", 1.05, "--ks-kn", 1], capsys)
+    assert code == 0, err
+    assert "dnu/nu = n/a" in out and "dE/E = " in out and "dE/E = n/a" not in out
+
+
+def test_foreign_readers_give_one_line(tmp_path, capsys):
+    bad = tmp_path / "notvtk.vtu"
+    bad.write_bytes(np.random.default_rng(2).bytes(3000))
+    code, out, err = run(["homogenize", bad, "--rint-ratio", 1.3, "--ks-kn", 0.2], capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1 and "cannot read as .vtu" in err

@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+from micromacro.conventions import VOIGT, parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
@@ -46,7 +49,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="symmetric",
         help="form of the periodic shear terms (both give the same D_e)",
     )
-    p.add_argument("--solver", choices=("auto", "direct", "amg", "dense"), default="auto")
+    p.add_argument(
+        "--solver",
+        choices=("auto", "direct", "amg", "dense"),
+        default="auto",
+        help="linear solver of the periodic cell: sparse LU (direct), AMG-preconditioned CG "
+        "(amg), dense pseudo-inverse (dense, small cells only); auto picks by size "
+        "(default: auto)",
+    )
     p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
@@ -60,11 +70,9 @@ def stiffnesses_from_args(
         if ks is not None:
             raise InputError("give either --ks-kn or --ks, not both")
         try:
-            alpha = float(ks_kn)
-        except ValueError:
-            raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}") from None
-        if math.isnan(alpha) or alpha < 0:
-            raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}")
+            alpha = parse_ks_kn(ks_kn)
+        except ValueError as err:
+            raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}") from err
         if math.isinf(alpha):
             if kn not in (None, 0.0):
                 raise InputError(
@@ -79,7 +87,7 @@ def stiffnesses_from_args(
 
 
 def _fmt_matrix(D: np.ndarray) -> str:
-    labels = ("xx", "yy", "zz", "yz", "zx", "xy")
+    labels = VOIGT
     scale = np.abs(D).max() or 1.0
     lines = ["        " + "".join(f"{lab:>12s}" for lab in labels)]
     for lab, row in zip(labels, D):
@@ -137,6 +145,17 @@ def summary_text(res, path: str) -> str:
     return "\n".join(out)
 
 
+def _check_json_target(out: Path) -> None:
+    """Refuse a --json path in a missing or unwritable folder before any work (as ``pack -o``)."""
+    if out.is_dir():
+        raise InputError(f"{out}: is a directory")
+    directory = out.parent if str(out.parent) else Path(".")
+    if not directory.is_dir():
+        raise InputError(f"{out}: cannot write (directory {directory} does not exist)")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise InputError(f"{out}: cannot write (directory {directory} is not writable)")
+
+
 def run(args: argparse.Namespace) -> int:
     from micromacro.core.homogenization import homogenize
     from micromacro.core.network import links
@@ -148,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
+    if args.json:
+        _check_json_target(Path(args.json))
     from micromacro.core.packing import read_packing
 
     packing = read_packing(args.packing, cell=args.cell)
@@ -175,15 +196,12 @@ def run(args: argparse.Namespace) -> int:
     }
     res.input["file"] = str(args.packing)
     if args.json:
-        from pathlib import Path
-
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         payload = json.dumps(res.to_dict(), indent=2)
         try:
             with atomic_write(args.json, "w") as fh:
                 fh.write(payload + "\n")
-        except OSError as exc:
-            raise InputError(f"{args.json}: cannot write ({exc.strerror or exc})") from None
+        except OSError as err:
+            raise InputError(f"{args.json}: cannot write ({err.strerror or err})") from err
     if not args.quiet:
         print(summary_text(res, args.packing))
         if args.json:

@@ -57,12 +57,20 @@ def orthotropic(D: np.ndarray, volumetric_null: bool = False) -> dict:
     return {"E": E, "nu": nu, "G": G}
 
 
+#: a mean Poisson's ratio of at most this size is round-off (ν is dimensionless; at
+#: k_S = k_N, ν = 0 by eq. 17): Δν/ν is then undefined (NaN, printed n/a)
+NU_ROUNDOFF = 1e-9
+
+
 def anisotropy(D: np.ndarray, E: np.ndarray, nu: np.ndarray, G: np.ndarray) -> dict:
-    """ΔE/E, Δν/ν, ΔG/G and Δ/D of eq. (26–29) (NaN where a denominator is zero)."""
+    """ΔE/E, Δν/ν, ΔG/G and Δ/D of eq. (26–29).
+
+    NaN where a denominator is zero, and Δν/ν where |mean ν| ≤ :data:`NU_ROUNDOFF`.
+    """
     E_mean, nu_mean = float(np.mean(E)), float(np.mean(nu))
 
-    def rel(dev: float, ref: float) -> float:
-        return dev / abs(ref) if ref != 0 else math.nan
+    def rel(dev: float, ref: float, tiny: float = 0.0) -> float:
+        return dev / abs(ref) if abs(ref) > tiny else math.nan
 
     G_ref = E_mean / (2.0 * (1.0 + nu_mean)) if nu_mean != -1.0 else math.nan
     mask = np.ones((6, 6), dtype=bool)
@@ -70,7 +78,7 @@ def anisotropy(D: np.ndarray, E: np.ndarray, nu: np.ndarray, G: np.ndarray) -> d
     mask[np.arange(6), np.arange(6)] = False
     return {
         "dE_E": rel(float(np.max(np.abs(E - E_mean))), E_mean),
-        "dnu_nu": rel(float(np.max(np.abs(nu - nu_mean))), nu_mean),
+        "dnu_nu": rel(float(np.max(np.abs(nu - nu_mean))), nu_mean, NU_ROUNDOFF),
         "dG_G": rel(float(np.max(np.abs(G - G_ref))), G_ref) if math.isfinite(G_ref) else math.nan,
         "Delta_D": rel(float(np.max(np.abs(D[mask]))), E_mean),
     }
