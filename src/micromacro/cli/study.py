@@ -1,14 +1,16 @@
-"""``micromacro study FILE.toml -o OUT [--scheduler S] [--workers N] [--quiet]``.
+"""``micromacro study FILE.toml -o OUT [--scheduler S] [--workers N] [--force] [--quiet]``.
 
 Runs (or resumes) a parameter study on Dask and writes OUT/results.csv,
 results.parquet, summary.csv, failures.csv and OUT/figures/ (see
-:mod:`micromacro.studies` for the TOML schema).
+:mod:`micromacro.studies` for the TOML schema). Exit status 0 when every point is ok,
+1 when some failed (named in OUT/failures.csv), 2 for a bad study file or argument.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,6 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also recompute points stored as failed (e.g. singular networks)",
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run even if OUT holds a different study (its tables and study.toml are "
+        "replaced; the stored points are kept and reused); the same study always resumes",
+    )
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures at the end")
     p.add_argument(
         "--check", action="store_true", help="only validate the study file and print its size"
@@ -55,7 +63,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _print_check(spec) -> None:
+    for sw in spec.sweeps:
+        print(
+            f"sweep {sw.name}: N={list(sw.N)} rint_ratio={list(sw.rint_ratio)} "
+            f"{len(sw.ks_kn)} ks_kn values, {len(sw.seeds)} seeds -> {sw.n_points} points; "
+            f"figures {', '.join(sw.figures) or '-'}"
+        )
+    print(f"study {spec.name}: {spec.n_points} distinct points")
+
+
 def run(args: argparse.Namespace) -> int:
+    """Run the study; exit 1 if any of its points failed (after writing tables and figures)."""
     from micromacro.errors import InputError
     from micromacro.studies import load_study, run_study
 
@@ -63,21 +82,16 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     if args.check:
-        for sw in spec.sweeps:
-            print(
-                f"sweep {sw.name}: N={list(sw.N)} rint_ratio={list(sw.rint_ratio)} "
-                f"{len(sw.ks_kn)} ks_kn values, {len(sw.seeds)} seeds -> {sw.n_points} points; "
-                f"figures {', '.join(sw.figures) or '-'}"
-            )
-        print(f"study {spec.name}: {spec.n_points} distinct points")
+        _print_check(spec)
         return 0
-    run_study(
+    df = run_study(
         spec,
         args.out,
         scheduler=args.scheduler,
         quiet=args.quiet,
         workers=args.workers,
         retry_failed=args.retry_failed,
+        force=args.force,
     )
     if not args.no_plots:
         from micromacro.plotting.study import plot_study
@@ -89,4 +103,12 @@ def run(args: argparse.Namespace) -> int:
                 f"micromacro: figures {', '.join(made) or 'none'} in {args.out}/figures",
                 file=sys.stderr,
             )
+    run = df.attrs["run"]
+    if run["points_failed"]:
+        print(
+            f"micromacro: error: {run['points_failed']} of {run['points']} points failed; "
+            f"see {Path(args.out) / 'failures.csv'}",
+            file=sys.stderr,
+        )
+        return 1
     return 0

@@ -1,0 +1,228 @@
+"""Checks of a study made before any work starts (each names the file, line and key).
+
+- :func:`check_options`: the names in ``packing = {...}`` must be keyword parameters of
+  :func:`micromacro.generate.compaction.pack` (or its protocol options,
+  :class:`~micromacro.generate.options.PackOptions`), those in ``homogenize = {...}`` of
+  :class:`~micromacro.core.homogenization.Homogenizer` / ``homogenize``; what the study
+  sets itself (N, seed, radius, k_N, k_S, ...) is refused. :func:`check_merged_packing`
+  validates the packing options' values with ``PackOptions``.
+- :func:`check_cell`: the cell of the smallest N must hold 4·R_int < C (eq. 21 needs a
+  unique minimum image, :func:`micromacro.core.network.links`), estimated at packing
+  fraction :data:`PHI_MAX`.
+- :func:`check_memory`: one point of N particles must fit in this machine's memory.
+- :func:`check_size`: at most :data:`MAX_SEEDS` seeds per sweep and :data:`MAX_POINTS`
+  points per study (so ``--check`` stays instant).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import os
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
+
+from micromacro.core.network import min_particles as _min_particles
+from micromacro.errors import InputError
+from micromacro.studies.locate import KeyLines, loc_str, suggest, where
+
+if TYPE_CHECKING:
+    from micromacro.studies.spec import ResolvedSweep
+
+__all__ = [
+    "PHI_MAX",
+    "MAX_SEEDS",
+    "MAX_POINTS",
+    "check_options",
+    "check_merged_packing",
+    "check_cell",
+    "check_memory",
+    "check_size",
+    "min_particles",
+    "memory_per_point",
+]
+
+#: packing fraction assumed when checking that the smallest cell can hold R_int
+#: (jammed packings reach ≈ 0.645; a denser estimate gives a smaller, safer C)
+PHI_MAX = 0.65
+#: most seeds (packings per point) of one sweep
+MAX_SEEDS = 10_000
+#: most points (sum over sweeps) of one study
+MAX_POINTS = 1_000_000
+
+#: options the study sets itself, with what sets them
+STUDY_SET = {
+    "packing": {
+        "n": "N",
+        "seed": "seeds",
+        "radius": "radius",
+        "progress": "no bar in workers",
+        "threads": "one thread per worker",
+    },
+    "homogenize": {
+        "net": "rint_ratio",
+        "kn": "ks_kn",
+        "ks": "ks_kn",
+        "positions": "the packing",
+    },
+}
+
+#: generous memory estimate of one point, about twice what was measured (peak RSS above
+#: the imports: 28 kB/particle at R_int/R = 1.05, 49 kB at 1.6, 144 kB at 2.5 with N = 3000,
+#: 1.14 MB at 5.0 with N = 1300; a fit gives ≈ 15 kB per particle + 3.5 kB per link)
+BYTES_PER_PARTICLE = 32768
+BYTES_PER_LINK = 6144
+
+
+def _keywords(*functions: Callable) -> tuple[set[str], bool]:
+    """Keyword parameter names of ``functions`` and whether one takes ``**kwargs``."""
+    names: set[str] = set()
+    var_kw = False
+    for fn in functions:
+        for p in inspect.signature(fn).parameters.values():
+            if p.kind is p.VAR_KEYWORD:
+                var_kw = True
+            elif p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD) and p.name != "self":
+                names.add(p.name)
+    return names, var_kw
+
+
+def _pack_option_fields() -> set[str]:
+    from micromacro.generate.options import PackOptions
+
+    return set(PackOptions.model_fields)
+
+
+def valid_keys(table: str) -> list[str]:
+    """Option names a study accepts in its ``packing`` or ``homogenize`` tables."""
+    if table == "packing":
+        from micromacro.generate import compaction
+
+        names, var_kw = _keywords(compaction.pack)
+        if var_kw:  # pack(..., **protocol_options)
+            names |= _pack_option_fields()
+    else:
+        from micromacro.core import homogenization
+
+        names, _ = _keywords(homogenization.Homogenizer.__init__, homogenization.homogenize)
+    return sorted(k for k in names - set(STUDY_SET[table]) if not k.startswith("_"))
+
+
+def check_options(table: str, options: dict, parent: tuple, source: str, lines: KeyLines) -> None:
+    """Refuse unknown option names (with a suggestion) and options the study sets itself.
+
+    ``parent`` is the key path of the table holding them (``("defaults",)`` or
+    ``("sweep", k)``); defaults are also value-checked here.
+    """
+    known = valid_keys(table)
+    for key in options:
+        loc = parent + (table, key)
+        at = f"{where(source, lines, loc)}{loc_str(loc)}: "
+        if key in STUDY_SET[table]:
+            raise InputError(
+                f"{at}set by the study itself ({STUDY_SET[table][key]}), not a {table} option"
+            )
+        if key not in known:
+            target = "micromacro.pack" if table == "packing" else "micromacro.homogenize"
+            raise InputError(
+                f"{at}unknown {table} option {key!r} (keyword options of {target})"
+                + suggest(key, known)
+            )
+    if table == "packing" and parent == ("defaults",):
+        _check_pack_values(options, parent, source, lines)
+
+
+def _check_pack_values(options: dict, parent: tuple, source: str, lines: KeyLines) -> None:
+    from pydantic import ValidationError
+
+    from micromacro.generate.options import pack_options
+
+    fields = _pack_option_fields()
+    try:
+        pack_options(**{k: v for k, v in options.items() if k in fields})
+    except InputError as err:
+        key: tuple[str, ...] = ()
+        cause = err.__cause__
+        if isinstance(cause, ValidationError) and cause.errors():
+            key = tuple(str(p) for p in cause.errors()[0]["loc"])[:1]
+        loc = parent + ("packing",) + key
+        raise InputError(f"{where(source, lines, loc)}{loc_str(loc)}: {err}") from err
+
+
+def check_merged_packing(packing: dict, k: int, source: str, lines: KeyLines) -> None:
+    """Validate the values of a sweep's packing options (its own merged with the defaults)."""
+    _check_pack_values(packing, ("sweep", k), source, lines)
+
+
+def min_particles(rint_ratio: float, phi: float = PHI_MAX) -> int:
+    """Smallest N whose cubic cell (at packing fraction ``phi``) holds 4·R_int < C."""
+    return _min_particles(rint_ratio, phi)
+
+
+def _fraction(packing: dict) -> float:
+    phi = packing.get("fraction")
+    if isinstance(phi, (int, float)) and not isinstance(phi, bool) and phi > 0:
+        return float(phi)
+    return PHI_MAX
+
+
+def check_cell(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
+    """The smallest N of the sweep must give a cell C > 4·R_int for every rint_ratio."""
+    phi = _fraction(sw.packing)
+    n_small = min(sw.N)
+    for r in sorted(sw.rint_ratio, reverse=True):
+        need = min_particles(r, phi)
+        if n_small < need:
+            cell = (4.0 * math.pi * n_small / (3.0 * phi)) ** (1.0 / 3.0)
+            raise InputError(
+                f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "
+                f"rint_ratio {r:g} needs a cell C > 4*R_int = {4 * r:g} R, "
+                f"but N = {n_small} gives C ~ {cell:.3g} R at packing fraction {phi:.3g}; "
+                f"use N >= {need} for this rint_ratio (or put it in its own [[sweep]])"
+            )
+
+
+def memory_per_point(n: int, rint_ratio: float, phi: float = PHI_MAX) -> float:
+    """Generous estimate (bytes) of one worker's memory for one point.
+
+    Links per particle ≈ ½·(links within 2·R_int of a particle) = 4·φ·(R_int/R)³
+    (eq. 21 counts pairs at L ≤ 2·R_int), at least 4 (a jammed packing's z/2 + rattlers).
+    """
+    per_particle = max(4.0, 4.0 * phi * rint_ratio**3)
+    return float(n) * (BYTES_PER_PARTICLE + BYTES_PER_LINK * per_particle)
+
+
+def physical_memory() -> float | None:
+    """Bytes of physical memory of this machine (None where the OS does not say)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # not POSIX: no check
+        return None
+
+
+def check_memory(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
+    """Refuse a sweep whose largest point cannot fit in this machine's memory."""
+    total = physical_memory()
+    if total is None:
+        return
+    phi = _fraction(sw.packing)
+    for n in sorted(sw.N, reverse=True):
+        for r in sw.rint_ratio:
+            need = memory_per_point(n, r, phi)
+            if need > total:
+                raise InputError(
+                    f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "
+                    f"N = {n} at rint_ratio {r:g} needs about {need / 2**30:.3g} GiB of memory "
+                    f"per point (estimated {need / n / 1024:.0f} kB per particle), more than "
+                    f"this machine has ({total / 2**30:.3g} GiB); use a smaller N"
+                )
+
+
+def check_size(sweeps: Iterable[ResolvedSweep], source: str) -> None:
+    """At most :data:`MAX_POINTS` points in the whole study."""
+    total = sum(sw.n_points for sw in sweeps)
+    if total > MAX_POINTS:
+        raise InputError(
+            f"{source}: the study has {total:,} points, more than the {MAX_POINTS:,} one "
+            "study can hold; split it into several studies or use fewer seeds"
+        )

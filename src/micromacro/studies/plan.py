@@ -1,0 +1,200 @@
+"""Planning a study: its distinct points, their store keys, and the tasks that compute them.
+
+A *point* is one (packing, rint_ratio, ks_kn, homogenize options); a *packing job*
+one (N, seed, radius, packing options). Keys are SHA-256 hashes of every input of the
+stage plus :func:`micromacro.provenance.code_version` of that stage, so an edit of the
+code that computes a stage invalidates exactly that stage's stored files.
+
+Points are grouped into *link tasks*, one per (packing, rint_ratio, homogenize options):
+the link network is built once and homogenized for every k_S/k_N of the group.
+:func:`balance` splits the k_S/k_N list of tasks estimated far longer than the others.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from micromacro.provenance import code_version
+from micromacro.studies.spec import StudySpec
+
+__all__ = [
+    "PackingJob",
+    "Point",
+    "stiffnesses",
+    "points",
+    "count_points",
+    "tasks",
+    "balance",
+    "SPLIT_MIN_COST",
+]
+
+
+def key_hash(obj: dict) -> str:
+    """24 hex digits of SHA-256 over the canonical JSON of ``obj``."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:24]
+
+
+def stiffnesses(ks_kn: float) -> tuple[float, float, str]:
+    """(kn, ks, units of E and G) run for a k_S/k_N value (0 and inf are the limits)."""
+    if ks_kn == math.inf:
+        return 0.0, 1.0, "k_S"
+    return 1.0, float(ks_kn), "k_N"
+
+
+@dataclass(frozen=True)
+class PackingJob:
+    """One packing of the store: its key, inputs and path (``<key>.txt``)."""
+
+    key: str
+    N: int
+    seed: int
+    radius: float
+    options: dict
+    path: str
+
+    def as_dict(self) -> dict:
+        return {
+            "key": self.key,
+            "N": self.N,
+            "seed": self.seed,
+            "radius": self.radius,
+            "options": self.options,
+            "path": self.path,
+        }
+
+
+@dataclass
+class Point:
+    """One result of the store and the sweeps that ask for it."""
+
+    key: str
+    packing: PackingJob
+    rint_ratio: float
+    ks_kn: float
+    homogenize: dict
+    sweeps: list = field(default_factory=list)
+
+
+def _packing_key(n: int, seed: int, radius: float, options: dict, code: str) -> str:
+    return key_hash(
+        {
+            "stage": "packing",
+            "N": n,
+            "seed": seed,
+            "radius": radius,
+            "options": options,
+            "code": code,
+        }
+    )
+
+
+def _result_key(pkey: str, rint_ratio: float, ks_kn: float, homogenize: dict, code: str) -> str:
+    kn, ks, _ = stiffnesses(ks_kn)
+    return key_hash(
+        {
+            "stage": "result",
+            "packing": pkey,
+            "rint_ratio": rint_ratio,
+            "kn": kn,
+            "ks": ks,
+            "homogenize": homogenize,
+            "code": code,
+        }
+    )
+
+
+def points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
+    """All distinct points of the study, keyed by their result key (insertion-ordered)."""
+    store = Path(store) if store is not None else Path("store")
+    pcode, rcode = code_version("packing"), code_version("result")
+    out: dict[str, Point] = {}
+    packings: dict[str, PackingJob] = {}
+    for sw in spec.sweeps:
+        for n in sw.N:
+            for seed in sw.seeds:
+                pkey = _packing_key(n, seed, sw.radius, sw.packing, pcode)
+                path = str(store / "packings" / f"{pkey}.txt")
+                pj = packings.setdefault(
+                    pkey, PackingJob(pkey, n, seed, sw.radius, dict(sw.packing), path)
+                )
+                for r in sw.rint_ratio:
+                    for a in sw.ks_kn:
+                        key = _result_key(pkey, r, a, sw.homogenize, rcode)
+                        pt = out.setdefault(key, Point(key, pj, r, a, dict(sw.homogenize)))
+                        if sw.name not in pt.sweeps:
+                            pt.sweeps.append(sw.name)
+    return out
+
+
+def count_points(spec: StudySpec) -> int:
+    """Number of distinct points, without hashing (same inputs as the keys)."""
+    seen: set[tuple] = set()
+    for sw in spec.sweeps:
+        pack = json.dumps(sw.packing, sort_keys=True)
+        homog = json.dumps(sw.homogenize, sort_keys=True)
+        for n in sw.N:
+            for seed in sw.seeds:
+                for r in sw.rint_ratio:
+                    seen.update((n, seed, sw.radius, pack, r, a, homog) for a in sw.ks_kn)
+    return len(seen)
+
+
+def tasks(todo: Iterable[Point]) -> list[dict]:
+    """Group points into link tasks: one per (packing, rint_ratio, homogenize options)."""
+    groups: dict[tuple, dict] = {}
+    for pt in todo:
+        gk = (pt.packing.key, pt.rint_ratio, json.dumps(pt.homogenize, sort_keys=True))
+        task = groups.get(gk)
+        if task is None:
+            task = groups[gk] = {
+                "id": key_hash({"p": pt.packing.key, "r": pt.rint_ratio, "h": pt.homogenize})[:16],
+                "packing": pt.packing.as_dict(),
+                "rint_ratio": pt.rint_ratio,
+                "homogenize": pt.homogenize,
+                "points": [],
+            }
+        task["points"].append({"key": pt.key, "ks_kn": pt.ks_kn, "sweeps": list(pt.sweeps)})
+    out = list(groups.values())
+    for t in out:
+        t["points"].sort(key=lambda p: p["ks_kn"])
+        t["cost"] = cost(t["packing"]["N"], t["rint_ratio"], len(t["points"]))
+    return out
+
+
+def cost(n: int, rint_ratio: float, n_points: int) -> float:
+    """Rough relative cost of a link task (links ∝ N·R_int³; solves ∝ links).
+
+    One unit is about 2e-4 s on one core of the 2-core test machine (N = 1300 at
+    R_int/R = 5 takes ≈ 35 s per k_S/k_N)."""
+    return n * rint_ratio**3 * (1.0 + n_points)
+
+
+#: link tasks estimated above this cost (≈ 40 s) may be split for load balance
+SPLIT_MIN_COST = 2e5
+
+
+def balance(todo: list[dict], n_workers: int, min_cost: float = SPLIT_MIN_COST) -> list[dict]:
+    """Split the k_S/k_N list of very long link tasks so that no task exceeds about
+    1/8 of a worker's share: rebuilding the network for a chunk costs far less than
+    one solve at the sizes where this applies. Small tasks are never split."""
+    if n_workers <= 1 or not todo:
+        return todo
+    limit = max(sum(t["cost"] for t in todo) / (8.0 * n_workers), min_cost)
+    out = []
+    for t in todo:
+        npts = len(t["points"])
+        if t["cost"] <= limit or npts < 2:
+            out.append(t)
+            continue
+        size = math.ceil(npts / min(npts, math.ceil(t["cost"] / limit)))
+        for k in range(0, npts, size):
+            part = dict(t, points=t["points"][k : k + size], id=f"{t['id']}.{k // size}")
+            part["cost"] = cost(t["packing"]["N"], t["rint_ratio"], len(part["points"]))
+            out.append(part)
+    out.sort(key=lambda t: -t["cost"])
+    return out

@@ -1,0 +1,397 @@
+"""The study file: its TOML schema (pydantic), validation and resolution into sweeps.
+
+:func:`load_study` / :func:`parse_study` validate a study file completely before any
+work starts (unknown keys, wrong types, empty grids, unknown or invalid ``packing`` and
+``homogenize`` options, cells too small for R_int, studies too large for the store or
+for this machine's memory: see :mod:`micromacro.studies.checks`) and return a
+:class:`StudySpec` whose :class:`ResolvedSweep` s have their defaults applied and their
+k_S/k_N grids expanded.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from micromacro.conventions import format_ks_kn, is_infinity
+from micromacro.errors import InputError
+from micromacro.studies import checks
+from micromacro.studies.locate import KeyLines, format_validation, key_lines, where
+
+__all__ = ["StudySpec", "ResolvedSweep", "Sweep", "KsRange", "load_study", "parse_study"]
+
+FIGURES = ("fig2", "fig3", "fig5", "fig6", "fig7", "fig8", "fig9")
+Figure = Literal["fig2", "fig3", "fig5", "fig6", "fig7", "fig8", "fig9"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _as_list(v: Any) -> Any:
+    if isinstance(v, (int, float, str)) and not isinstance(v, bool):
+        return [v]
+    return v
+
+
+def _no_bools(v: Any) -> Any:
+    """Refuse ``true``/``false`` where numbers are expected (pydantic takes them as 1/0)."""
+    if isinstance(v, bool) or (isinstance(v, list) and any(isinstance(x, bool) for x in v)):
+        raise ValueError("expected numbers, not true/false")
+    return v
+
+
+def _ks_value(v: Any) -> Any:
+    return math.inf if is_infinity(v) else v
+
+
+class KsRange(_Strict):
+    """Log-spaced k_S/k_N values ``numpy.geomspace(start, stop, num)`` plus the limits."""
+
+    start: float = Field(gt=0, allow_inf_nan=False)
+    stop: float = Field(gt=0, allow_inf_nan=False)
+    num: int = Field(ge=1, le=1000)
+    zero: bool = False
+    infinity: bool = False
+
+    @model_validator(mode="after")
+    def _order(self) -> KsRange:
+        if self.stop < self.start:
+            raise ValueError(f"stop ({self.stop}) must not be below start ({self.start})")
+        return self
+
+    def values(self) -> list[float]:
+        """The grid: 0 (if ``zero``), the geometric range, ∞ (if ``infinity``)."""
+        vals = [float(v) for v in np.geomspace(self.start, self.stop, self.num)]
+        return ([0.0] if self.zero else []) + vals + ([math.inf] if self.infinity else [])
+
+
+def _ks_discriminator(v: Any) -> str:
+    return "range" if isinstance(v, (dict, KsRange)) else "list"
+
+
+KsGrid = Annotated[
+    Annotated[list[float], Tag("list")] | Annotated[KsRange, Tag("range")],
+    Discriminator(_ks_discriminator),
+]
+
+
+class Options(BaseModel):
+    """Keyword options passed through (to pack / homogenize): scalar values only.
+
+    Their names (and, for packings, their values) are checked against the functions
+    they go to by :func:`micromacro.studies.checks.check_options`.
+    """
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scalars(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            raise ValueError(f"must be a table of options, got {type(data).__name__}")
+        for k, v in data.items():
+            if not isinstance(v, (bool, int, float, str)) and v is not None:
+                raise ValueError(
+                    f"option {k!r} must be a number, string or boolean, got {type(v).__name__}"
+                )
+        return data
+
+    def as_dict(self) -> dict:
+        return dict(sorted((self.model_extra or {}).items()))
+
+
+def _check_seeds(v: int | list[int] | None) -> int | list[int] | None:
+    if v is None:
+        return v
+    limit = checks.MAX_SEEDS
+    if isinstance(v, int):
+        if not 1 <= v <= limit:
+            raise ValueError(f"seeds must be a count in 1..{limit} or a list of seeds, got {v}")
+        return v
+    if not v:
+        raise ValueError("the seeds list is empty")
+    if len(v) > limit:
+        raise ValueError(f"at most {limit} seeds per sweep, got {len(v)}")
+    if any(s < 0 for s in v) or len(set(v)) != len(v):
+        raise ValueError("seeds must be distinct integers >= 0")
+    return v
+
+
+class Defaults(_Strict):
+    seeds: int | list[int] = 5
+    radius: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    packing: Options = Field(default_factory=lambda: Options())
+    homogenize: Options = Field(default_factory=lambda: Options())
+
+    @field_validator("seeds", mode="before")
+    @classmethod
+    def _seeds_before(cls, v: Any) -> Any:
+        return _no_bools(v)
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: int | list[int]) -> int | list[int] | None:
+        return _check_seeds(v)
+
+
+def _distinct(v: list, what: str) -> list:
+    if len(set(v)) != len(v):
+        raise ValueError(f"{what} values must be distinct")
+    return v
+
+
+class Sweep(_Strict):
+    """One grid N × rint_ratio × ks_kn × seeds (unset keys come from [defaults])."""
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    figures: list[Figure] | None = None
+    N: list[int] = Field(min_length=1)
+    rint_ratio: list[float] = Field(min_length=1)
+    ks_kn: KsGrid
+    seeds: int | list[int] | None = None
+    radius: float | None = Field(None, gt=0, allow_inf_nan=False)
+    packing: Options | None = None
+    homogenize: Options | None = None
+
+    @field_validator("N", "rint_ratio", mode="before")
+    @classmethod
+    def _wrap(cls, v: Any) -> Any:
+        return _no_bools(_as_list(v))
+
+    @field_validator("seeds", mode="before")
+    @classmethod
+    def _seeds_before(cls, v: Any) -> Any:
+        return _no_bools(v)
+
+    @field_validator("ks_kn", mode="before")
+    @classmethod
+    def _ks_before(cls, v: Any) -> Any:
+        v = _no_bools(_as_list(_ks_value(v)))
+        return [_ks_value(x) for x in v] if isinstance(v, list) else v
+
+    @field_validator("N")
+    @classmethod
+    def _n(cls, v: list[int]) -> list[int]:
+        for n in v:
+            if n < 2:
+                raise ValueError(f"every N must be >= 2, got {n}")
+        return _distinct(v, "N")
+
+    @field_validator("rint_ratio")
+    @classmethod
+    def _r(cls, v: list[float]) -> list[float]:
+        for r in v:
+            if not math.isfinite(r) or r < 1.0:
+                raise ValueError(
+                    f"every rint_ratio = R_int/R must be a finite number >= 1, got {r}"
+                )
+        return _distinct(v, "rint_ratio")
+
+    @field_validator("ks_kn")
+    @classmethod
+    def _ks(cls, v: Any) -> Any:
+        if isinstance(v, list):
+            if not v:
+                raise ValueError("the ks_kn grid is empty")
+            for a in v:
+                if math.isnan(a) or a < 0:
+                    raise ValueError(f"every ks_kn must be >= 0 (or inf), got {a}")
+            _distinct(v, "ks_kn")
+        return v
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: int | list[int] | None) -> int | list[int] | None:
+        return _check_seeds(v)
+
+
+class StudyMeta(_Strict):
+    name: str = Field(default="study", min_length=1)
+    description: str = ""
+
+
+class _SpecModel(_Strict):
+    study: StudyMeta = Field(default_factory=lambda: StudyMeta())
+    defaults: Defaults = Field(default_factory=lambda: Defaults())
+    sweep: list[Sweep] = Field(min_length=1)
+
+
+def _known_keys(parent: tuple) -> list[str]:
+    """Keys allowed in the table at ``parent`` (for "did you mean")."""
+    if parent == ():
+        return list(_SpecModel.model_fields)
+    if parent[0] == "sweep":
+        return list(Sweep.model_fields) if len(parent) == 2 else list(KsRange.model_fields)
+    if parent == ("defaults",):
+        return list(Defaults.model_fields)
+    if parent == ("study",):
+        return list(StudyMeta.model_fields)
+    return []
+
+
+@dataclass(frozen=True)
+class ResolvedSweep:
+    """A sweep with its defaults applied and its k_S/k_N grid expanded."""
+
+    name: str
+    figures: tuple[str, ...]
+    N: tuple[int, ...]
+    rint_ratio: tuple[float, ...]
+    ks_kn: tuple[float, ...]
+    seeds: tuple[int, ...]
+    radius: float
+    packing: dict
+    homogenize: dict
+    description: str = ""
+
+    @property
+    def n_points(self) -> int:
+        return len(self.N) * len(self.rint_ratio) * len(self.ks_kn) * len(self.seeds)
+
+    def as_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "figures": list(self.figures),
+            "N": list(self.N),
+            "rint_ratio": list(self.rint_ratio),
+            "ks_kn": [format_ks_kn(a) for a in self.ks_kn],
+            "seeds": list(self.seeds),
+            "radius": self.radius,
+            "packing": self.packing,
+            "homogenize": self.homogenize,
+        }
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A validated study: its name and its resolved sweeps (see :mod:`micromacro.studies`)."""
+
+    name: str
+    sweeps: tuple[ResolvedSweep, ...]
+    description: str = ""
+    source: str | None = None
+    text: str | None = None
+
+    @property
+    def n_points(self) -> int:
+        """Number of distinct points (a point shared by two sweeps counts once)."""
+        from micromacro.studies.plan import count_points
+
+        return count_points(self)
+
+    def as_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "source": self.source,
+            "sweeps": [s.as_dict() for s in self.sweeps],
+        }
+
+
+def load_study(path: str | os.PathLike) -> StudySpec:
+    """Read and validate a study file; raise InputError (one line, key and line named)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such study file") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
+    return parse_study(text, source=str(path))
+
+
+def parse_study(text: str, source: str = "<study>") -> StudySpec:
+    """Validate the TOML ``text`` of a study (see :func:`load_study`)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{source}: not valid TOML: {err}") from err
+    try:
+        model = _SpecModel.model_validate(data)
+    except ValidationError as err:
+        raise InputError(format_validation(err, text, source, _known_keys)) from err
+    lines = key_lines(text)
+    defaults = model.defaults
+    for table in ("packing", "homogenize"):
+        checks.check_options(
+            table, getattr(defaults, table).as_dict(), ("defaults",), source, lines
+        )
+    sweeps: list[ResolvedSweep] = []
+    for k, sw in enumerate(model.sweep):
+        if sw.name in {s.name for s in sweeps}:
+            raise InputError(
+                f"{where(source, lines, ('sweep', k, 'name'))}sweep[{k}].name: "
+                f"duplicate sweep name {sw.name!r}"
+            )
+        sweeps.append(_resolve(sw, k, defaults, source, lines))
+    checks.check_size(sweeps, source)
+    return StudySpec(
+        name=model.study.name,
+        description=model.study.description,
+        sweeps=tuple(sweeps),
+        source=source,
+        text=text,
+    )
+
+
+def _merged(default: Options, own: Options | None) -> dict:
+    out = default.as_dict() | (own.as_dict() if own is not None else {})
+    return dict(sorted(out.items()))
+
+
+def _default_figures(n: Sequence[int], ks: Sequence[float]) -> list[str]:
+    return (["fig2", "fig3"] if len(n) > 1 else []) + (
+        ["fig5", "fig6", "fig7", "fig8", "fig9"] if len(ks) > 1 else []
+    )
+
+
+def _resolve(sw: Sweep, k: int, defaults: Defaults, source: str, lines: KeyLines) -> ResolvedSweep:
+    """Apply the defaults to one sweep, expand its grids and check it (before any work)."""
+    for table in ("packing", "homogenize"):
+        own = getattr(sw, table)
+        if own is not None:
+            checks.check_options(table, own.as_dict(), ("sweep", k), source, lines)
+    seeds = sw.seeds if sw.seeds is not None else defaults.seeds
+    ks = tuple(sw.ks_kn.values() if isinstance(sw.ks_kn, KsRange) else (float(a) for a in sw.ks_kn))
+    if len(set(ks)) != len(ks):
+        raise InputError(
+            f"{where(source, lines, ('sweep', k, 'ks_kn'))}sweep[{k}].ks_kn: "
+            "values must be distinct"
+        )
+    packing = _merged(defaults.packing, sw.packing)
+    rs = ResolvedSweep(
+        name=sw.name,
+        figures=tuple(sw.figures if sw.figures is not None else _default_figures(sw.N, ks)),
+        N=tuple(int(n) for n in sw.N),
+        rint_ratio=tuple(float(r) for r in sw.rint_ratio),
+        ks_kn=ks,
+        seeds=tuple(range(seeds)) if isinstance(seeds, int) else tuple(int(s) for s in seeds),
+        radius=float(sw.radius if sw.radius is not None else defaults.radius),
+        packing=packing,
+        homogenize=_merged(defaults.homogenize, sw.homogenize),
+        description=sw.description,
+    )
+    checks.check_merged_packing(packing, k, source, lines)
+    checks.check_cell(rs, k, source, lines)
+    checks.check_memory(rs, k, source, lines)
+    return rs

@@ -1,0 +1,175 @@
+"""The tables of a study, rebuilt from its store.
+
+``results.csv`` and ``results.parquet``: one row per packing × rint_ratio × ks_kn
+(failures included, with ``status`` and ``error``); ``summary.csv``: per (N,
+rint_ratio, ks_kn, options) the mean, standard deviation and 95 % confidence
+half-width over seeds of :data:`SUMMARY_METRICS` (:func:`micromacro.stats.summarize`:
+NaN spread with fewer than two seeds); ``failures.csv``: the rows that are not ok.
+``E_rel_theory`` and ``nu_minus_theory`` compare with eq. 16-17.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+
+from micromacro import stats
+from micromacro.studies import store
+from micromacro.studies.plan import points
+from micromacro.studies.spec import StudySpec
+from micromacro.util import atomic_write
+
+__all__ = ["RESULT_COLUMNS", "SUMMARY_METRICS", "build_tables", "summary_table"]
+
+#: columns that results.csv always has (others follow)
+RESULT_COLUMNS = [
+    "N",
+    "seed",
+    "packing_fraction",
+    "rint_ratio",
+    "ks_kn",
+    "E_mean",
+    "nu_mean",
+    "G_mean",
+    "dE_E",
+    "dnu_nu",
+    "dG_G",
+    "Delta_D",
+    "E_theory",
+    "nu_theory",
+    "links_per_particle",
+]
+
+#: columns that vary from run to run (excluded when comparing tables)
+VOLATILE_COLUMNS_PREFIX = ("time_", "timing_", "worker_", "host")
+
+#: quantities summarised over seeds in summary.csv
+SUMMARY_METRICS = [
+    "packing_fraction",
+    "E_mean",
+    "nu_mean",
+    "G_mean",
+    "dE_E",
+    "dnu_nu",
+    "dG_G",
+    "Delta_D",
+    "E_iso",
+    "nu_iso",
+    "K_iso",
+    "G_iso",
+    "E_affine",
+    "nu_affine",
+    "E_theory",
+    "nu_theory",
+    "E_rel_theory",
+    "nu_minus_theory",
+    "links_per_particle",
+    "links_coordination",
+    "sum_length",
+    "theory_prefactor",
+    "time_homogenize_s",
+]
+
+_TEXT_COLUMNS = ("status", "error", "sweeps")
+_FAILURE_COLUMNS = ("N", "seed", "rint_ratio", "ks_kn", "sweeps", "status", "error", "key")
+
+
+def _records(store_dir: Path, spec: StudySpec | None) -> list[dict]:
+    """Stored records: the study's points (with their sweeps), or every stored result."""
+    results = store_dir / "results"
+    if spec is None:
+        found = (store.read_json(p) for p in sorted(results.glob("*.json")))
+        return [r for r in found if r]
+    recs = []
+    for key, pt in points(spec, store_dir).items():
+        rec = store.read_json(results / f"{key}.json")
+        if rec is not None:
+            rec["sweeps"] = ";".join(pt.sweeps)
+            recs.append(rec)
+    return recs
+
+
+def results_table(recs: list[dict]) -> pd.DataFrame:
+    """The results table of stored records: lead columns first, sorted rows."""
+    df = pd.DataFrame.from_records(recs)
+    if len(df):
+        if "traceback" in df:
+            df = df.drop(columns=["traceback"])
+        df["ks_kn"] = df["ks_kn"].map(store.as_ks_kn)
+        if "E_mean" in df and "E_theory" in df:
+            df["E_rel_theory"] = df["E_mean"] / df["E_theory"] - 1.0
+            df["nu_minus_theory"] = df["nu_mean"] - df["nu_theory"]
+        extra = ["sweeps", "status", "error", "units", "kn", "ks"]
+        lead = [c for c in RESULT_COLUMNS + extra if c in df]
+        df = df[lead + sorted(c for c in df.columns if c not in lead)]
+        df = df.sort_values(["N", "seed", "rint_ratio", "ks_kn"], kind="stable")
+        df = df.reset_index(drop=True)
+    for c in RESULT_COLUMNS + list(_TEXT_COLUMNS):
+        if c not in df:
+            df[c] = pd.Series(dtype=object if c in _TEXT_COLUMNS else float)
+    return df
+
+
+def build_tables(out_dir: str | os.PathLike, spec: StudySpec | None = None) -> pd.DataFrame:
+    """(Re)write results.csv/.parquet, summary.csv and failures.csv from the store.
+
+    With ``spec`` only the study's points are included (the store may hold more);
+    without it, every stored result.
+    """
+    out = Path(out_dir)
+    df = results_table(_records(out / "store", spec))
+    _write_csv(df, out / "results.csv")
+    with atomic_write(out / "results.parquet", "wb") as fh:
+        df.to_parquet(fh, index=False)
+    _write_csv(summary_table(df), out / "summary.csv")
+    fail_cols = [c for c in _FAILURE_COLUMNS if c in df]
+    _write_csv(df.loc[df["status"] != "ok", fail_cols], out / "failures.csv")
+    return df
+
+
+def _write_csv(df: pd.DataFrame, path: Path) -> None:
+    with atomic_write(path, "w", newline="") as fh:
+        df.to_csv(fh, index=False)
+
+
+def _group_columns(df: pd.DataFrame) -> list[str]:
+    """N, rint_ratio, ks_kn, the option columns and the units: one summary row each."""
+    not_options = ("packing_key", "packing_fraction", "packing_warnings", "packing_meta_")
+    options = sorted(
+        c
+        for c in df.columns
+        if c.startswith(("packing_", "homogenize_")) and not c.startswith(not_options)
+    )
+    return [c for c in ["N", "rint_ratio", "ks_kn"] + options + ["units"] if c in df]
+
+
+def _summary_row(keys: tuple, gcols: list[str], grp: pd.DataFrame) -> dict:
+    ok = grp[grp["status"] == "ok"]
+    row = dict(zip(gcols, keys))
+    sweeps = set(";".join(grp["sweeps"].astype(str)).split(";")) - {""}
+    row["sweeps"] = ";".join(sorted(sweeps))
+    row["n_seeds"] = int(len(ok))
+    row["n_failed"] = int(len(grp) - len(ok))
+    row["failed_seeds"] = " ".join(str(int(s)) for s in grp.loc[grp["status"] != "ok", "seed"])
+    for m in SUMMARY_METRICS:
+        if m in ok:
+            s = stats.summarize(ok[m].to_numpy(float))
+            row[m], row[f"{m}_std"], row[f"{m}_ci95"] = s.mean, s.std, s.ci95
+    return row
+
+
+def summary_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Means, standard deviations and 95 % confidence half-widths (Student t) over seeds."""
+    if not len(df):
+        return pd.DataFrame(columns=["N", "rint_ratio", "ks_kn", "n_seeds", "n_failed"])
+    gcols = _group_columns(df)
+    g = df.copy()
+    for c in gcols:
+        g[c] = g[c].fillna("")  # options absent in some sweeps
+    rows = [
+        _summary_row(keys if isinstance(keys, tuple) else (keys,), gcols, grp)
+        for keys, grp in g.groupby(gcols, sort=True, dropna=False)
+    ]
+    return pd.DataFrame(rows)

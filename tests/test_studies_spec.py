@@ -1,0 +1,257 @@
+"""Study files: schema, line-located errors, option names and values, size and memory."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from micromacro import studies
+from micromacro.cli import main
+from micromacro.studies import checks, load_study, parse_study, plan
+
+from .studies_helpers import GOOD_SWEEP, spec_error, write
+
+
+def test_ks_range_and_defaults(tmp_path):
+    spec = load_study(
+        write(
+            tmp_path,
+            """\
+        [defaults]
+        seeds = 3
+        packing = { protocol = "jam" }
+
+        [[sweep]]
+        name = "ks"
+        N = 300
+        rint_ratio = 1.3
+        ks_kn = { start = 0.01, stop = 100, num = 17, zero = true, infinity = true }
+
+        [[sweep]]
+        name = "size"
+        N = [50, 100]
+        rint_ratio = [1.05]
+        ks_kn = ["inf", 0.2]
+        seeds = [7, 8]
+        """,
+        )
+    )
+    ks, size = spec.sweeps
+    assert ks.ks_kn[0] == 0 and ks.ks_kn[-1] == math.inf and len(ks.ks_kn) == 19
+    assert np.allclose(ks.ks_kn[1:-1], np.logspace(-2, 2, 17))
+    assert ks.seeds == (0, 1, 2) and size.seeds == (7, 8)
+    assert ks.packing == {"protocol": "jam"}
+    assert ks.figures == ("fig5", "fig6", "fig7", "fig8", "fig9") and size.figures == (
+        "fig2",
+        "fig3",
+        "fig5",
+        "fig6",
+        "fig7",
+        "fig8",
+        "fig9",
+    )
+    assert size.ks_kn == (math.inf, 0.2)
+    assert spec.n_points == 19 * 3 + 2 * 2 * 2
+
+
+def test_unknown_key_names_key_and_line(tmp_path):
+    msg = spec_error(tmp_path, GOOD_SWEEP + "rint_ratios = [1.3]\n")
+    assert (
+        "study.toml:6" in msg
+        and "rint_ratios" in msg
+        and "unknown key" in msg
+        and "rint_ratio" in msg
+    )
+    msg = spec_error(tmp_path, "[defaults]\nseed = 3\n\n" + GOOD_SWEEP)
+    assert "study.toml:2" in msg and "'seed'" in msg and "seeds" in msg
+
+
+def test_wrong_type_names_key_and_line(tmp_path):
+    msg = spec_error(tmp_path, GOOD_SWEEP.replace("N = [100]", 'N = ["many"]'))
+    assert "study.toml:3" in msg and "sweep[0].N" in msg and "many" in msg
+    msg = spec_error(
+        tmp_path,
+        GOOD_SWEEP
+        + GOOD_SWEEP.replace('"a"', '"b"').replace(
+            "ks_kn = [0.2]", "ks_kn = { start = 1, num = 3 }"
+        ),
+    )
+    assert "sweep[1].ks_kn.stop" in msg and "study.toml:10" in msg
+
+
+def test_empty_grid(tmp_path):
+    msg = spec_error(tmp_path, GOOD_SWEEP.replace("ks_kn = [0.2]", "ks_kn = []"))
+    assert "sweep[0].ks_kn" in msg and "empty" in msg and "study.toml:5" in msg
+    msg = spec_error(tmp_path, GOOD_SWEEP.replace("N = [100]", "N = []"))
+    assert "sweep[0].N" in msg and "study.toml:3" in msg
+    msg = spec_error(tmp_path, "[study]\nname = 'x'\n")
+    assert "sweep" in msg and "missing" in msg
+
+
+def test_bad_values(tmp_path):
+    assert "ks_kn" in spec_error(tmp_path, GOOD_SWEEP.replace("[0.2]", "[-1]"))
+    assert "rint_ratio" in spec_error(tmp_path, GOOD_SWEEP.replace("[1.6]", "[0.5]"))
+    assert "duplicate sweep name" in spec_error(tmp_path, GOOD_SWEEP + GOOD_SWEEP)
+    assert "not valid TOML" in spec_error(tmp_path, GOOD_SWEEP + "N = \n")
+    assert "packing.seed" in spec_error(tmp_path, GOOD_SWEEP + "packing = { seed = 3 }\n")
+
+
+def test_rint_too_large_for_smallest_n_fails_before_any_work(tmp_path, monkeypatch):
+    from micromacro.generate import compaction
+
+    def boom(*a, **k):
+        raise AssertionError("no work may start")
+
+    monkeypatch.setattr(compaction, "pack", boom)
+    text = GOOD_SWEEP.replace("N = [100]", "N = [200, 2000]").replace("[1.6]", "[1.6, 5.0]")
+    msg = spec_error(tmp_path, text)
+    assert "rint_ratio 5" in msg and "N = 200" in msg and "N >= 12" in msg and "study.toml:3" in msg
+    out = tmp_path / "out"
+    code = main(
+        [
+            "study",
+            str(tmp_path / "study.toml"),
+            "-o",
+            str(out),
+            "--scheduler",
+            "synchronous",
+            "--quiet",
+        ]
+    )
+    assert code == 2 and not out.exists()
+    assert studies.min_particles(5.0) > 1200 and studies.min_particles(1.6) < 60
+
+
+def test_cli_error_is_one_line(tmp_path, capsys):
+    path = write(tmp_path, GOOD_SWEEP + "bogus = 1\n")
+    assert main(["study", str(path), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("micromacro: error:") and "bogus" in err[0]
+
+
+def test_example_studies_are_valid():
+    root = Path(__file__).resolve().parents[1] / "examples"
+    paper = load_study(root / "paper.toml")
+    figs = {f for s in paper.sweeps for f in s.figures}
+    assert figs >= {"fig2", "fig3", "fig5", "fig6", "fig7", "fig8", "fig9"}
+    fig2_n = {n for s in paper.sweeps if "fig2" in s.figures for n in s.N}
+    assert min(fig2_n) <= 50 and max(fig2_n) >= 10_000
+    for name, r in (("fig5", 1.05), ("fig6", 1.3), ("fig7", 1.6), ("fig8", 5.0)):
+        ks = [a for s in paper.sweeps if name in s.figures and r in s.rint_ratio for a in s.ks_kn]
+        fin = [a for a in ks if 0 < a < math.inf]
+        assert (
+            len(set(fin)) >= 15
+            and min(fin) <= 0.01
+            and max(fin) >= 100
+            and 0 in ks
+            and math.inf in ks
+        )
+    assert all(len(s.seeds) == 5 for s in paper.sweeps)
+    load_study(root / "quick.toml")
+
+
+# --- options of pack and homogenize (issue 13) ---------------------------------
+
+
+def test_unknown_packing_option_is_reported_with_line_and_suggestion(tmp_path):
+    msg = spec_error(tmp_path, "[defaults]\npacking = { max_stepz = 10 }\n\n" + GOOD_SWEEP)
+    assert "study.toml:2:" in msg and "defaults.packing.max_stepz" in msg
+    assert "unknown packing option 'max_stepz'" in msg and "did you mean 'max_steps'" in msg
+    msg = spec_error(tmp_path, GOOD_SWEEP + "packing = { protocl = 'jam' }\n")
+    assert "study.toml:6:" in msg and "sweep[0].packing.protocl" in msg
+    assert "did you mean 'protocol'" in msg
+
+
+def test_unknown_homogenize_option_is_reported_with_line_and_suggestion(tmp_path):
+    msg = spec_error(tmp_path, GOOD_SWEEP + "homogenize = { solvr = 'auto' }\n")
+    assert "study.toml:6:" in msg and "sweep[0].homogenize.solvr" in msg
+    assert "unknown homogenize option 'solvr'" in msg and "did you mean 'solver'" in msg
+    table = GOOD_SWEEP + "\n[sweep.homogenize]\nsolver = 'auto'\nrtoll = 1e-8\n"
+    msg = spec_error(tmp_path, table)
+    assert "study.toml:9:" in msg and "did you mean 'rtol'" in msg
+
+
+def test_options_the_study_sets_are_refused(tmp_path):
+    assert "set by the study itself" in spec_error(tmp_path, GOOD_SWEEP + "packing = {threads=2}\n")
+    msg = spec_error(tmp_path, GOOD_SWEEP + "homogenize = { kn = 2.0 }\n")
+    assert "sweep[0].homogenize.kn" in msg and "set by the study itself" in msg
+
+
+def test_valid_options_are_those_of_pack_and_homogenize(tmp_path):
+    import inspect
+
+    from micromacro.core import homogenization
+
+    spec = load_study(
+        write(
+            tmp_path,
+            GOOD_SWEEP
+            + "packing = { protocol = 'jam', phi_start = 0.68, max_rounds = 40 }\n"
+            + "homogenize = { solver = 'auto', rtol = 1e-7, form = 'symmetric', check = true }\n",
+        )
+    )
+    assert spec.sweeps[0].packing == {"max_rounds": 40, "phi_start": 0.68, "protocol": "jam"}
+    keys = set(checks.valid_keys("homogenize"))
+    assert {"solver", "rtol", "form", "fixed", "check"} <= keys
+    assert keys <= set(inspect.signature(homogenization.homogenize).parameters)
+    assert not keys & {"net", "kn", "ks", "positions", "_systems"}
+    assert {"fraction", "protocol", "max_steps", "dt_max"} <= set(checks.valid_keys("packing"))
+
+
+def test_packing_option_values_are_checked_at_check(tmp_path, capsys):
+    path = write(tmp_path, GOOD_SWEEP + "packing = { max_steps = 0 }\n")
+    assert main(["study", str(path), "-o", str(tmp_path / "out"), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert "study.toml:6" in err and "max_steps" in err and not (tmp_path / "out").exists()
+    msg = spec_error(tmp_path, "[defaults]\npacking = { dt_max = -1 }\n\n" + GOOD_SWEEP)
+    assert "study.toml:2" in msg and "dt_max" in msg
+
+
+# --- size of a study (issue 14.9) -------------------------------------------------
+
+
+def test_huge_seed_count_is_refused_at_once(tmp_path, capsys):
+    path = write(tmp_path, "[defaults]\nseeds = 100000000\n\n" + GOOD_SWEEP)
+    t0 = time.perf_counter()
+    assert main(["study", str(path), "-o", str(tmp_path / "out"), "--check"]) == 2
+    assert time.perf_counter() - t0 < 5.0
+    err = capsys.readouterr().err
+    assert "seeds" in err and f"{checks.MAX_SEEDS}" in err and "study.toml:2" in err
+    msg = spec_error(tmp_path, GOOD_SWEEP + f"seeds = {list(range(checks.MAX_SEEDS + 1))}\n")
+    assert "at most" in msg and "seeds" in msg
+
+
+def test_too_many_points_are_refused(tmp_path):
+    grid = "ks_kn = { start = 0.01, stop = 100, num = 1000 }"
+    text = GOOD_SWEEP.replace("ks_kn = [0.2]", grid).replace("N = [100]", "N = [100, 200]")
+    msg = spec_error(tmp_path, text + "seeds = 1000\n")
+    assert "2,000,000 points" in msg and f"{checks.MAX_POINTS:,}" in msg
+
+
+def test_n_points_counts_distinct_points_without_keys():
+    two = GOOD_SWEEP + GOOD_SWEEP.replace('"a"', '"b"').replace("[0.2]", "[0.2, 0.5]")
+    spec = parse_study(two + "seeds = 3\n")  # a: 5 seeds x 1 ks_kn; b: 3 seeds x 2 ks_kn
+    assert spec.n_points == 5 + 6 - 3 == len(plan.points(spec))  # 3 points are in both
+
+
+@pytest.mark.parametrize("key", ["seeds = true", "N = true", "N = [100, false]", "seeds = [true]"])
+def test_booleans_are_not_numbers(tmp_path, key):
+    name = key.split()[0]
+    text = GOOD_SWEEP.replace("N = [100]\n", "") if name == "N" else GOOD_SWEEP
+    msg = spec_error(tmp_path, text + key + "\n")
+    assert name in msg and "true/false" in msg
+
+
+def test_a_point_too_large_for_this_machine_is_refused_at_check(tmp_path, capsys):
+    path = write(tmp_path, GOOD_SWEEP.replace("N = [100]", "N = [100, 100000000000]"))
+    assert main(["study", str(path), "-o", str(tmp_path / "out"), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert "memory" in err and "N = 100000000000" in err and "study.toml:3" in err
+    total = checks.physical_memory()
+    assert total is not None and checks.memory_per_point(10**11, 1.6) > total
+    # the estimate is generous but lets through what this machine has run
+    assert checks.memory_per_point(2000, 1.6) < 1e9 and checks.memory_per_point(1300, 5.0) < 4e9
