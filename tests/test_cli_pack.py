@@ -184,3 +184,19 @@ def test_pack_checkpoint_is_removed_after_success_and_bad_directory_is_an_error(
     )
     err = capsys.readouterr().err
     assert "does not exist" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_two_thread_pack_exits_when_done(tmp_path):
+    """The process ends once the packing is written (issue 14.4: TBB kept it spinning for
+    minutes); the bound is a generous subprocess timeout, not a speed claim."""
+    out = tmp_path / "p.txt"
+    r = subprocess.run(
+        [sys.executable, "-m", "micromacro", "pack", "--n", "300", "--threads", "2"]
+        + ["-o", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert out.exists() and "# threads: 2" in out.read_text()

@@ -122,13 +122,17 @@ def test_bad_input(kwargs, match):
         pack(**kwargs)
 
 
+@pytest.mark.slow
 def test_thread_count_does_not_change_the_result():
     """Forces, FIRE sums and neighbour search run in NCHUNK fixed chunks: 1 or 2 threads
     give the same trajectory bit for bit (the cell-list path, L >= 3 cutoffs)."""
+    import numba
+
     a = pack(700, seed=4, threads=1)
     b = pack(700, seed=4, threads=2)
     assert np.array_equal(a.positions, b.positions) and a.cell == b.cell
     assert a.meta["steps"] == b.meta["steps"]
+    assert b.meta["threads"] == min(2, numba.config.NUMBA_NUM_THREADS)
 
 
 def test_progress_bar_does_not_change_the_result(capsys):
@@ -174,6 +178,7 @@ def test_sort_pairs_is_a_stable_permutation():
     )
 
 
+@pytest.mark.slow
 def test_checkpoint_resume_is_bit_identical(tmp_path, monkeypatch, capsys):
     """A jamming search killed mid-way and resumed from its checkpoint ends in the same
     packing as an uninterrupted run (and as a run without checkpoint)."""
@@ -284,7 +289,7 @@ def test_rms_stop_of_the_first_minimisation():
     assert strict["residual"] < ftol
 
 
-@pytest.mark.parametrize("nover", [8, 800])
+@pytest.mark.parametrize("nover", [8, pytest.param(800, marks=pytest.mark.slow)])
 def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     """With ``nover`` FIRE stops once at most nover particles have |F| >= ftol and all
     have |F| < FTOL_CAP·ftol (nover = n: the cap alone decides), not a step before, and
@@ -309,6 +314,7 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     assert not early["converged"]
 
 
+@pytest.mark.slow
 def test_progress_ticks_keep_their_clock_through_list_rebuilds():
     """The progress callback fires every `chunk` FIRE steps even when the Verlet list is
     rebuilt more often than that (first minimisation), and does not change the result."""
@@ -331,8 +337,6 @@ def test_default_threads_follow_idle_cores(monkeypatch, capsys):
     """Two threads only on two idle cores: a busy core would stall every FIRE barrier."""
     import os
 
-    import numba
-
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     monkeypatch.setattr(threads, "_other_load", lambda: 0.2)
     assert threads._default_threads(20_000, progress=True) == 2
@@ -343,7 +347,6 @@ def test_default_threads_follow_idle_cores(monkeypatch, capsys):
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
     monkeypatch.setattr(threads, "_other_load", lambda: 0.0)
     assert threads._default_threads(20_000, progress=True) == 1
-    assert pack(700, seed=4, threads=2).meta["threads"] == min(2, numba.config.NUMBA_NUM_THREADS)
 
 
 def test_other_load_ignores_a_job_that_has_ended(monkeypatch):
@@ -417,3 +420,96 @@ def test_lists_with_adapted_skins_stay_exact(monkeypatch):
     F_new = np.empty_like(sysm.x)
     kernels._forces(xw, sysm.L, 2.0, *orig(xw, sysm.L, 2.0), F_new)
     np.testing.assert_allclose(F_list, F_new, rtol=0, atol=1e-12)
+
+
+def test_changed_code_version_does_not_resume_a_stale_checkpoint(tmp_path, monkeypatch, capsys):
+    """The checkpoint key holds the packing stage's code hash (issue 13): a checkpoint
+    written by other code is ignored, and the run gives the packing of a fresh start."""
+    from micromacro.generate import checkpoint as ckmod
+    from micromacro.provenance import code_version
+
+    ck = tmp_path / "state.npz"
+    original = system._System.minimize
+    calls = {"n": 0}
+
+    def dying(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(system._System, "minimize", dying)
+    with pytest.raises(KeyboardInterrupt):
+        pack(400, seed=2, checkpoint=str(ck))
+    monkeypatch.setattr(system._System, "minimize", original)
+    assert ck.exists()
+    capsys.readouterr()
+    monkeypatch.setattr(ckmod, "code_version", lambda stage: code_version(stage) + "-edited")
+    stale = pack(400, seed=2, checkpoint=str(ck))
+    err = capsys.readouterr().err
+    assert "resumed from" not in err and "written for other code" in err
+    assert np.array_equal(stale.positions, pack(400, seed=2).positions)
+
+
+@pytest.mark.parametrize("max_steps", [0, 10])
+def test_too_few_steps_is_an_error_not_a_jammed_packing(max_steps):
+    """max_steps = 0 wrote a phi = 0.012 packing marked jammed; 10 gave a traceback."""
+    with pytest.raises(InputError, match="max_steps"):
+        pack(300, seed=1, max_steps=max_steps)
+
+
+@pytest.mark.parametrize(
+    "option, value",
+    [
+        ("dt_max", 0.0),
+        ("dt_max", -1.0),
+        ("overlap_target", 0.0),
+        ("max_overlap", -1.0),
+        ("skin", -1.0),
+        ("skin_jammed", 0.0),
+        ("ftol_rel", 0.0),
+        ("decompress", 1.5),
+        ("max_rounds", 0),
+        ("phi_start", float("inf")),
+    ],
+)
+def test_options_are_checked_against_their_meaning(option, value):
+    with pytest.raises(InputError, match=f"option {option}"):
+        pack(50, **{option: value})
+
+
+@pytest.mark.parametrize("radius", [1e-300, 1e300, True])
+def test_radius_outside_the_representable_range(radius):
+    with pytest.raises(InputError, match="radius"):
+        pack(20, radius=radius)
+
+
+def test_search_warning_only_above_the_aim():
+    """A fallback state jammed below the aimed overlap is no reason to warn (issue 14.9:
+    "stopped at 8.61e-07 R (target 5e-06 R)"); one above the band, or none jammed, is."""
+    from micromacro.generate.protocols import _Search, _search_warning
+
+    res = {"mean_overlap": 8.61e-7}
+    jammed = _Search(0.64, 5e-8, 5e-6, res, rounds=60, hi_state=("x", 1.0, 0.64, res))
+    assert _search_warning(jammed, res, 2000) is None
+    high = {"mean_overlap": 2e-5}
+    assert "2e-05 R (target 5e-06 R)" in _search_warning(jammed, high, 2000)
+    unjammed = _Search(0.64, 5e-8, 5e-6, res, rounds=60)
+    assert "without a jammed state" in _search_warning(unjammed, res, 2000)
+    assert _search_warning(unjammed, res, 50) is None  # small N: jamming is history-dependent
+
+
+def test_max_rounds_fallback_is_jammed_and_warns():
+    with pytest.warns(UserWarning, match="jamming search stopped after 2 rounds"):
+        p = pack(200, seed=3, max_rounds=2)
+    assert p.meta["jammed"] is True and p.meta["target_reached"] is False
+
+
+@pytest.mark.slow
+def test_threading_layer_that_does_not_spin():
+    """TBB spins at every barrier and on exit (issue 14.4): it comes last."""
+    import numba
+
+    assert numba.config.THREADING_LAYER_PRIORITY[0] != "tbb"
+    pack(300, seed=1, threads=2)
+    assert numba.threading_layer() in ("omp", "workqueue")
