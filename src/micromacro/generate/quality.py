@@ -26,6 +26,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
 
 __all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "AMORPHOUS_Q6"]
@@ -50,24 +51,12 @@ except ImportError:  # pragma: no cover - older SciPy
 
 
 def _pairs(packing: Packing, cutoff: float):
-    """Pairs (i, j, branch vector d = x_j + kC − x_i) with |d| < cutoff, all images."""
-    x = np.array(packing.positions, dtype=np.float64)
-    C = packing.cell
-    if cutoff < 0.5 * C:
-        tree = cKDTree(x, boxsize=C)
-        pr = tree.query_pairs(cutoff, output_type="ndarray")
-        i, j = pr[:, 0].astype(np.int64), pr[:, 1].astype(np.int64)
-        d = x[j] - x[i]
-        d -= C * np.rint(d / C)
-        return i, j, d
-    m = int(math.ceil(cutoff / C))
-    r = np.arange(-m, m + 1, dtype=np.float64)
-    shifts = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
-    ii, jj = np.triu_indices(packing.n, 1)
-    d = (x[jj] - x[ii])[:, None, :] + shifts[None] * C
-    ok = np.einsum("pkc,pkc->pk", d, d) < cutoff * cutoff
-    p, k = np.nonzero(ok)
-    return ii[p], jj[p], d[p, k]
+    """Pairs (i, j, branch vector d = x_j + kC − x_i) with |d| < cutoff, all images
+    (:func:`micromacro.core.neighbours.periodic_pairs`, which includes |d| = cutoff)."""
+    found = periodic_pairs(np.asarray(packing.positions, dtype=np.float64), packing.cell, cutoff)
+    d = found.d
+    inside = np.einsum("pc,pc->p", d, d) < cutoff * cutoff
+    return found.i[inside], found.j[inside], d[inside]
 
 
 def contacts(packing: Packing, gap_tol: float = GAP_TOL):
