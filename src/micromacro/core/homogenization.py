@@ -37,8 +37,8 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
     """Validate k_N, k_S: finite, ≥ 0, not both zero."""
     try:
         kn, ks = float(kn), float(ks)
-    except (TypeError, ValueError):
-        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from None
+    except (TypeError, ValueError) as err:
+        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from err
     for name, v in (("kn", kn), ("ks", ks)):
         if not math.isfinite(v) or v < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v}")
@@ -192,54 +192,21 @@ def homogenize(
     For many (kn, ks) on one network use :class:`Homogenizer`, which assembles once.
     """
     kn, ks = check_stiffnesses(kn, ks)
-    if form not in FORMS:
-        raise InputError(f"form must be one of {FORMS}, got {form!r}")
-    if net.count == 0:
-        raise SingularNetworkError(
-            f"the network has no links at rint_ratio {net.rint_ratio:g}: use a larger rint_ratio or a denser packing"
-        )
+    fixed = _check_network(net, form, fixed)
     t0 = time.perf_counter()
-    deg = net.degree
-    if fixed is None:
-        fixed = int(np.argmax(deg))
-    elif not 0 <= int(fixed) < net.n_particles:
-        raise InputError(f"fixed particle {fixed} out of range 0..{net.n_particles - 1}")
     system = assemble(net, kn, ks, form) if _systems is None else _combine(_systems, kn, ks)
     t1 = time.perf_counter()
-    D, info = condense(system, int(fixed), solver=solver, rtol=rtol, positions=positions)
+    D, info = condense(system, fixed, solver=solver, rtol=rtol, positions=positions)
     t2 = time.perf_counter()
     D_aff = affine_stiffness(net, kn, ks)
     if check:
         _check_singular(D, D_aff, kn, ks, net)
-    ortho = elastic.orthotropic(D, volumetric_null=(kn == 0))
-    aniso = elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"])
-    aff_iso = elastic.isotropic_fit(D_aff)
-    stats = net.stats()
-    th = elastic.theory(kn, ks, stats["sum_length"], net.area, net.volume)
+    constants = _constants(D, D_aff, kn, ks, net)
     t3 = time.perf_counter()
-    phi = 4.0 * math.pi * net.n_particles * net.radius**3 / (3.0 * net.volume)
     return Homogenization(
         D=D,
-        E=ortho["E"],
-        nu=ortho["nu"],
-        G=ortho["G"],
-        anisotropy=aniso,
-        isotropic=elastic.isotropic_fit(D),
-        affine={"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
-        theory=th,
-        links=stats,
-        input={
-            "N": net.n_particles,
-            "C": net.cell,
-            "R": net.radius,
-            "packing_fraction": phi,
-            "rint_ratio": net.rint_ratio,
-            "kn": kn,
-            "ks": ks,
-            "ks_kn": (ks / kn if kn > 0 else math.inf),
-            "form": form,
-            "fixed": int(fixed),
-        },
+        **constants,
+        input=_input(net, kn, ks, form, fixed),
         timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
         solver={
             "name": info.solver,
@@ -249,6 +216,56 @@ def homogenize(
             **{f"t_{k}": v for k, v in info.timings.items()},
         },
     )
+
+
+def _check_network(net: LinkNetwork, form: str, fixed: int | None) -> int:
+    """Validate the form and the network; the supported particle (default: most links)."""
+    if form not in FORMS:
+        raise InputError(f"form must be one of {FORMS}, got {form!r}")
+    if net.count == 0:
+        raise SingularNetworkError(
+            f"the network has no links at rint_ratio {net.rint_ratio:g}: "
+            "use a larger rint_ratio or a denser packing"
+        )
+    if fixed is None:
+        return int(np.argmax(net.degree))
+    if not 0 <= int(fixed) < net.n_particles:
+        raise InputError(f"fixed particle {fixed} out of range 0..{net.n_particles - 1}")
+    return int(fixed)
+
+
+def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: LinkNetwork) -> dict:
+    """E, ν, G (eq. 25), anisotropy (eq. 26–29), isotropic fit, affine bound (eq. 11),
+    theory (eq. 16–17) and the link statistics, as :class:`Homogenization` fields."""
+    ortho = elastic.orthotropic(D, volumetric_null=(kn == 0))
+    aff_iso = elastic.isotropic_fit(D_aff)
+    stats = net.stats()
+    return {
+        "E": ortho["E"],
+        "nu": ortho["nu"],
+        "G": ortho["G"],
+        "anisotropy": elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"]),
+        "isotropic": elastic.isotropic_fit(D),
+        "affine": {"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
+        "theory": elastic.theory(kn, ks, stats["sum_length"], net.area, net.volume),
+        "links": stats,
+    }
+
+
+def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dict:
+    """The ``input`` record of a result: the packing, the link rule and the stiffnesses."""
+    return {
+        "N": net.n_particles,
+        "C": net.cell,
+        "R": net.radius,
+        "packing_fraction": 4.0 * math.pi * net.n_particles * net.radius**3 / (3.0 * net.volume),
+        "rint_ratio": net.rint_ratio,
+        "kn": kn,
+        "ks": ks,
+        "ks_kn": (ks / kn if kn > 0 else math.inf),
+        "form": form,
+        "fixed": fixed,
+    }
 
 
 def _combine(

@@ -103,8 +103,8 @@ def check_rint_ratio(rint_ratio: float) -> float:
     """Validate R_int/R: a finite number ≥ 1."""
     try:
         r = float(rint_ratio)
-    except (TypeError, ValueError):
-        raise InputError(f"rint_ratio must be a number, got {rint_ratio!r}") from None
+    except (TypeError, ValueError) as err:
+        raise InputError(f"rint_ratio must be a number, got {rint_ratio!r}") from err
     if not math.isfinite(r) or r < 1.0:
         raise InputError(f"rint_ratio = R_int/R must be a finite number >= 1, got {rint_ratio}")
     return r

@@ -113,33 +113,62 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
         W = a(k_S I + (k_N − k_S) nnᵀ),  Q = a k_S [h]×,  R = a k_S (L²/4)(I − nnᵀ)
         K_ii = [[W, −Q], [Q, R]],  K_jj = [[W, Q], [−Q, R]],  K_ij = [[−W, −Q], [−Q, R]]
     """
-    N, m = net.n_particles, net.count
+    W6, R6, q = _link_terms(net, kn, ks)
+    Q = _skew(q)
+    kij = np.empty((net.count, 6, 6))
+    kij[:, :3, :3] = -_sym6(W6)
+    kij[:, :3, 3:] = -Q
+    kij[:, 3:, :3] = -Q
+    kij[:, 3:, 3:] = _sym6(R6)
+    K_uu = _bsr(net, _diagonal_blocks(net, W6, R6, q), kij)
+    del kij
+    K_uE, K_EE = _strain_coupling(net, W6, Q, form)
+    return StiffnessSystem(
+        K_uu=K_uu, K_uE=K_uE, K_EE=K_EE, volume=net.volume, n_particles=net.n_particles
+    )
+
+
+def _link_terms(
+    net: LinkNetwork, kn: float, ks: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per link: unique entries (m, 6) of W and R (Voigt order) and q with Q = [q]×."""
     a = net.area / net.length
     n = net.normal
-    h = 0.5 * net.d
     iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
     nn6 = n[:, iu[0]] * n[:, iu[1]]  # (m, 6) unique entries of nnᵀ
     eye6 = np.array([1.0, 1, 1, 0, 0, 0])
     W6 = a[:, None] * (ks * eye6 + (kn - ks) * nn6)
     R6 = (a * ks * 0.25 * net.length**2)[:, None] * (eye6 - nn6)
-    q = (a * ks)[:, None] * h  # Q = [q]×
-    # diagonal blocks: W and R summed over all links of a particle, Q with sign −1 at i, +1 at j
-    diag = np.zeros((N, 6, 6))
-    Wd = np.stack(
-        [np.bincount(net.i, W6[:, k], N) + np.bincount(net.j, W6[:, k], N) for k in range(6)], 1
-    )
-    Rd = np.stack(
-        [np.bincount(net.i, R6[:, k], N) + np.bincount(net.j, R6[:, k], N) for k in range(6)], 1
-    )
-    qd = np.stack(
-        [np.bincount(net.j, q[:, k], N) - np.bincount(net.i, q[:, k], N) for k in range(3)], 1
-    )
-    diag[:, :3, :3] = _sym6(Wd)
-    diag[:, 3:, 3:] = _sym6(Rd)
-    Qd = _skew(qd)  # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
+    q = (a * ks)[:, None] * (0.5 * net.d)  # Q = [q]×, h = d/2
+    return W6, R6, q
+
+
+def _diagonal_blocks(net: LinkNetwork, W6: np.ndarray, R6: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(N, 6, 6) diagonal blocks: ΣW and ΣR over a particle's links, ΣQ with −1 at i, +1 at j."""
+    diag = np.zeros((net.n_particles, 6, 6))
+    diag[:, :3, :3] = _sym6(_end_sums(net, W6))
+    diag[:, 3:, 3:] = _sym6(_end_sums(net, R6))
+    Qd = _skew(_end_sums(net, q, sign_i=-1.0))  # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
     diag[:, :3, 3:] = Qd
     diag[:, 3:, :3] = -Qd
-    # BSR assembly: N diagonal blocks, K_ij at (i, j), K_ijᵀ at (j, i); pairs are unique
+    return diag
+
+
+def _end_sums(net: LinkNetwork, v: np.ndarray, sign_i: float = 1.0) -> np.ndarray:
+    """(N, k): Σ of the link values ``v`` (m, k) at end j plus ``sign_i`` times those at end i."""
+    N = net.n_particles
+    return np.stack(
+        [
+            np.bincount(net.j, v[:, k], N) + sign_i * np.bincount(net.i, v[:, k], N)
+            for k in range(v.shape[1])
+        ],
+        1,
+    )
+
+
+def _bsr(net: LinkNetwork, diag: np.ndarray, kij: np.ndarray) -> sp.bsr_matrix:
+    """BSR K_uu: N diagonal blocks, K_ij at (i, j), K_ijᵀ at (j, i); pairs are unique."""
+    N, m = net.n_particles, net.count
     rows = np.concatenate([np.arange(N), net.i, net.j])
     cols = np.concatenate([np.arange(N), net.j, net.i])
     order = np.lexsort((cols, rows))
@@ -147,20 +176,21 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
     where[order] = np.arange(order.size)
     data = np.empty((N + 2 * m, 6, 6))
     data[where[:N]] = diag
-    del diag
-    Q = _skew(q)
-    kij = np.empty((m, 6, 6))
-    kij[:, :3, :3] = -_sym6(W6)
-    kij[:, :3, 3:] = -Q
-    kij[:, 3:, :3] = -Q
-    kij[:, 3:, 3:] = _sym6(R6)
     data[where[N : N + m]] = kij
     data[where[N + m :]] = np.swapaxes(kij, 1, 2)
-    del kij
     indptr = np.zeros(N + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=N), out=indptr[1:])
-    K_uu = sp.bsr_matrix((data, cols[order], indptr), shape=(6 * N, 6 * N))
-    # strain coupling, periodic links only: B_iᵀWG = [−WG; −QᵀWG...] with SᵀW = −Q
+    return sp.bsr_matrix((data, cols[order], indptr), shape=(6 * N, 6 * N))
+
+
+def _strain_coupling(
+    net: LinkNetwork, W6: np.ndarray, Q: np.ndarray, form: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """K_uE (6N, 6) and K_EE (6, 6) from the periodic links (eq. 21–24).
+
+    B_iᵀWG = [−WG; −QG], B_jᵀWG = [WG; −QG] (SᵀW = −Q); K_EE = Σ GᵀWG.
+    """
+    N = net.n_particles
     per = np.flatnonzero(net.periodic)
     K_uE = np.zeros((N, 6, 6))
     K_EE = np.zeros((6, 6))
@@ -177,9 +207,7 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
                 jp, fj[:, c], minlength=N
             )
         K_EE = np.einsum("pki,pkj->ij", G, WG)
-    return StiffnessSystem(
-        K_uu=K_uu, K_uE=K_uE.reshape(6 * N, 6), K_EE=K_EE, volume=net.volume, n_particles=N
-    )
+    return K_uE.reshape(6 * N, 6), K_EE
 
 
 def affine_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
