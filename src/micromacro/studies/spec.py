@@ -30,7 +30,7 @@ from pydantic import (
     model_validator,
 )
 
-from micromacro.conventions import format_ks_kn, is_infinity
+from micromacro.conventions import format_ks_kn, parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.studies import checks
 from micromacro.studies.locate import KeyLines, format_validation, key_lines, where
@@ -59,7 +59,8 @@ def _no_bools(v: Any) -> Any:
 
 
 def _ks_value(v: Any) -> Any:
-    return math.inf if is_infinity(v) else v
+    """Strings ("inf", "0.5") through :func:`~micromacro.conventions.parse_ks_kn`."""
+    return parse_ks_kn(v) if isinstance(v, str) else v
 
 
 class KsRange(_Strict):

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.util import atomic_write, json_ready
 
@@ -144,4 +144,4 @@ def is_done(rec: dict[str, Any] | None, retry_failed: bool) -> bool:
 
 def as_ks_kn(value: Any) -> float:
     """k_S/k_N of a stored record (JSON writes ∞ as "inf" or Infinity)."""
-    return math.inf if value in ("inf", "Infinity") else float(value)
+    return parse_ks_kn(value)
