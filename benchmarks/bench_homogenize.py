@@ -30,6 +30,7 @@ def one_case(n: int, rint: float, solver: str) -> dict:
     from threadpoolctl import threadpool_limits
 
     import micromacro as mm
+    from micromacro.core.elastic import isotropic_fit
     from micromacro.core.solver import condense
     from micromacro.core.stiffness import assemble
     from micromacro.generate.compaction import pack
@@ -52,7 +53,7 @@ def one_case(n: int, rint: float, solver: str) -> dict:
         t2 = time.perf_counter()
         D, info = condense(system, 0, solver=solver, positions=p.positions)
         t3 = time.perf_counter()
-    iso = mm.elastic.isotropic_fit(D)
+    iso = isotropic_fit(D)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
     return {
         "n": n,
@@ -70,6 +71,60 @@ def one_case(n: int, rint: float, solver: str) -> dict:
     }
 
 
+def run_cases(ns: list[int], solver: str) -> list[dict]:
+    """Every (N, R_int/R) case in a fresh subprocess; cases over 5e6 links are skipped."""
+    rows = []
+    for n in ns:
+        for rint in (1.6, 1.05, 5.0):
+            est_links = 4.0 * rint**3 * 0.64 * n  # (2R_int)^3 * phi / 2 per particle
+            if est_links > 5e6:
+                why = f"about {est_links:.1e} links, > 5e6 (memory)"
+                rows.append({"n": n, "rint": rint, "skipped": why})
+                continue
+            out = subprocess.run(
+                [sys.executable, __file__, "--case", f"{n},{rint}", "--solver", solver],
+                capture_output=True,
+                text=True,
+                env={**os.environ, "OMP_NUM_THREADS": "1"},
+            )
+            if out.returncode != 0:
+                print(out.stderr, file=sys.stderr)
+                continue
+            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return rows
+
+
+def print_table(rows: list[dict], n0: int) -> None:
+    """The table, times also as ratios to the (n0, R_int/R = 1.6) case."""
+    base = next(
+        (r["total"] for r in rows if r.get("n") == n0 and r.get("rint") == 1.6 and "total" in r),
+        None,
+    )
+    head = (
+        f"{'N':>7} {'R_int/R':>7} {'links':>9} {'links s':>8} {'assem s':>8} {'solve s':>8} "
+        f"{'total s':>8} {'x base':>7} {'peak GB':>8} {'solver':>7} {'iters':>5} {'E/kN':>7} "
+        f"{'nu':>7}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        if "skipped" in r:
+            why = r["skipped"] if "links" in r["skipped"] else "cell too small"
+            print(f"{r['n']:>7} {r['rint']:>7g}  skipped: {why}")
+            continue
+        ratio = f"{r['total'] / base:>7.1f}" if base else f"{'n/a':>7}"
+        print(
+            f"{r['n']:>7} {r['rint']:>7g} {r['links']:>9} {r['t_links']:>8.3f} "
+            f"{r['t_assemble']:>8.3f} {r['t_solve']:>8.3f} {r['total']:>8.3f} {ratio} "
+            f"{r['peak_gb']:>8.2f} {r['solver']:>7} {r['iters']:>5} {r['E']:>7.4f} {r['nu']:>7.4f}"
+        )
+    base_text = f"{base:.3f} s" if base else "n/a"
+    print(
+        f"(k_S/k_N = 0.2; baseline: N = {n0}, R_int/R = 1.6, total {base_text}; "
+        "peak = max RSS of the case)"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--big", action="store_true", help="include N = 1e5")
@@ -81,57 +136,10 @@ def main() -> None:
         n, rint = args.case.split(",")
         print(json.dumps(one_case(int(n), float(rint), args.solver)))
         return
-    ns = (
-        [int(x) for x in args.ns.split(",")]
-        if args.ns
-        else [1000, 10000] + ([100000] if args.big else [])
-    )
-    rows = []
-    for n in ns:
-        for rint in (1.6, 1.05, 5.0):
-            est_links = 4.0 * rint**3 * 0.64 * n  # (2R_int)^3 * phi / 2 per particle
-            if est_links > 5e6:
-                rows.append(
-                    {
-                        "n": n,
-                        "rint": rint,
-                        "skipped": f"about {est_links:.1e} links, > 5e6 (memory)",
-                    }
-                )
-                continue
-            out = subprocess.run(
-                [sys.executable, __file__, "--case", f"{n},{rint}", "--solver", args.solver],
-                capture_output=True,
-                text=True,
-                env={**os.environ, "OMP_NUM_THREADS": "1"},
-            )
-            if out.returncode != 0:
-                print(out.stderr, file=sys.stderr)
-                continue
-            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
-    base = next(
-        (r["total"] for r in rows if r.get("n") == ns[0] and r.get("rint") == 1.6 and "total" in r),
-        None,
-    )
-    head = (
-        f"{'N':>7} {'R_int/R':>7} {'links':>9} {'links s':>8} {'assem s':>8} {'solve s':>8} {'total s':>8} "
-        f"{'x base':>7} {'peak GB':>8} {'solver':>7} {'iters':>5} {'E/kN':>7} {'nu':>7}"
-    )
-    print(head)
-    print("-" * len(head))
-    for r in rows:
-        if "skipped" in r:
-            why = r["skipped"] if "links" in r["skipped"] else "cell too small"
-            print(f"{r['n']:>7} {r['rint']:>7g}  skipped: {why}")
-            continue
-        print(
-            f"{r['n']:>7} {r['rint']:>7g} {r['links']:>9} {r['t_links']:>8.3f} {r['t_assemble']:>8.3f} "
-            f"{r['t_solve']:>8.3f} {r['total']:>8.3f} {r['total'] / base:>7.1f} {r['peak_gb']:>8.2f} "
-            f"{r['solver']:>7} {r['iters']:>5} {r['E']:>7.4f} {r['nu']:>7.4f}"
-        )
-    print(
-        f"(k_S/k_N = 0.2; baseline: N = {ns[0]}, R_int/R = 1.6, total {base:.3f} s; peak = max RSS of the case)"
-    )
+    ns = [int(x) for x in args.ns.split(",")] if args.ns else [1000, 10000]
+    if args.big and not args.ns:
+        ns.append(100000)
+    print_table(run_cases(ns, args.solver), ns[0])
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import pytest
 
 from micromacro.errors import InputError
 from micromacro.generate.compaction import pack
-from micromacro.io.formats import read_any, write_any
+from micromacro.io import read_any, write_any
 
 
 @pytest.fixture(scope="module")
@@ -16,19 +16,10 @@ def packing():
     return pack(80, seed=5, radius=0.75)
 
 
-EXTS = [
-    ".txt",
-    ".dat",
-    ".data",
-    ".lmp",
-    ".vtu",
-    pytest.param(
-        ".vtp",
-        marks=pytest.mark.skipif(
-            __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
-        ),
-    ),
-]
+needs_vtk = pytest.mark.skipif(
+    __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
+)
+EXTS = [".txt", ".dat", ".data", ".lmp", ".vtu", pytest.param(".vtp", marks=needs_vtk)]
 
 
 @pytest.mark.parametrize("ext", EXTS)
@@ -208,19 +199,7 @@ def test_text_absurd_cell_is_a_one_line_error(tmp_path, cell):
         read_any(path)
 
 
-@pytest.mark.parametrize(
-    "ext",
-    [
-        ".data",
-        ".vtu",
-        pytest.param(
-            ".vtp",
-            marks=pytest.mark.skipif(
-                __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("ext", [".data", ".vtu", pytest.param(".vtp", marks=needs_vtk)])
 def test_read_packing_reads_every_format(packing, tmp_path, ext):
     import micromacro as mm
 
@@ -239,9 +218,7 @@ def test_random_bytes_as_vtu_give_an_input_error_not_sys_exit(tmp_path, capfd):
     assert out == "" and err == ""
 
 
-@pytest.mark.skipif(
-    __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
-)
+@needs_vtk
 def test_empty_xml_vtp_is_quiet(tmp_path, capfd):
     path = _write(
         tmp_path, '<?xml version="1.0"?>\n<VTKFile type="PolyData">\n</VTKFile>\n', "e.vtp"

@@ -19,6 +19,7 @@ import tempfile
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -41,20 +42,16 @@ def _vtk() -> Any:
         raise InputError(
             ".vtp needs the 'vtk' package (pip install vtk); or write .vtu, which uses meshio"
         ) from err
-    return type(
-        "vtk",
-        (),
-        dict(
-            np=numpy_support,
-            DoubleArray=vtkDoubleArray,
-            Object=vtkObject,
-            Points=vtkPoints,
-            StringArray=vtkStringArray,
-            CellArray=vtkCellArray,
-            PolyData=vtkPolyData,
-            Reader=vtkXMLPolyDataReader,
-            Writer=vtkXMLPolyDataWriter,
-        ),
+    return SimpleNamespace(
+        np=numpy_support,
+        DoubleArray=vtkDoubleArray,
+        Object=vtkObject,
+        Points=vtkPoints,
+        StringArray=vtkStringArray,
+        CellArray=vtkCellArray,
+        PolyData=vtkPolyData,
+        Reader=vtkXMLPolyDataReader,
+        Writer=vtkXMLPolyDataWriter,
     )
 
 
