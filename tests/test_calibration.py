@@ -424,3 +424,58 @@ def test_map_from_study_matches_rows(tmp_path):
     g = df.set_index("ks_kn")
     assert g.loc[1.0, "nu_mean"] == pytest.approx(0.002)  # mean over seeds 0, 1, 2
     assert math.isnan(g.loc[math.inf, "E_kn_mean"]) and g.loc[math.inf, "nu_mean"] == -1.0
+
+
+# ---------------------------------------------------------------------------
+# defects of issues 13 and 14
+# ---------------------------------------------------------------------------
+
+
+def test_unreadable_cache_entry_warns_and_is_regenerated(tmp_path):
+    """issue 13: a corrupt cached packing was silently skipped (except InputError: pass)."""
+    first = get_packing(40, 3, tmp_path)
+    (path,) = tmp_path.glob("pack-n40-seed3-*.txt")
+    path.write_text("# cell abc\n1 2\n")
+    with pytest.warns(CalibrationWarning, match=r"cached packing .* is unreadable \(.+\); regen"):
+        again = get_packing(40, 3, tmp_path)
+    assert np.array_equal(again.positions, first.positions)
+    assert np.array_equal(get_packing(40, 3, tmp_path).positions, first.positions)  # re-stored
+
+
+def test_cli_json_into_missing_folder_is_refused(tmp_path, capsys):
+    """issue 14.9: calibrate --json created missing parent folders while pack -o refuses."""
+    src = _theory_study(tmp_path / "study")
+    target = tmp_path / "missing" / "deeper" / "cal.json"
+    args = ["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "2", "--from", str(src)]
+    rc = main([*args, "--verify-seeds", "0", "--json", str(target), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"directory {target.parent} does not exist" in err
+    assert not (tmp_path / "missing").exists()
+    (tmp_path / "here").mkdir()
+    rc = main(
+        [*args, "--verify-seeds", "0", "--json", str(tmp_path / "here" / "c.json"), "--quiet"]
+    )
+    assert rc == 0 and json.loads((tmp_path / "here" / "c.json").read_text())["kn"] > 0
+
+
+@pytest.mark.parametrize("value", ["-30e9", "-3E10", "-1.5e+9", "-30"])
+def test_cli_negative_number_after_flag(tmp_path, value, capsys):
+    """issue 14.9: '--E -30e9' was taken for an option ('expected one argument')."""
+    rc = main(["calibrate", "--E", value, "--nu", "0.2", "--rint-ratio", "2", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "E must be > 0, got -" in err and "expected one argument" not in err
+
+
+def test_cli_negative_nu_after_flag(tmp_path, capsys):
+    src = _theory_study(tmp_path / "study")
+    args = ["calibrate", "--E", "1", "--nu", "-2e-1", "--rint-ratio", "2", "--from", str(src)]
+    assert main([*args, "--verify-seeds", "0", "--quiet", "--json", str(tmp_path / "c.json")]) == 0
+    assert json.loads((tmp_path / "c.json").read_text())["input"]["nu"] == -0.2
+
+
+def test_map_alphas_are_parsed_as_ratios(cache):
+    with pytest.raises(InputError, match="alphas: give k_S/k_N values >= 0"):
+        calibration_map([1.6], n=N, seeds=1, alphas=[0, "abc"], cache=cache, progress=False)
+    with pytest.raises(InputError, match="alphas: give k_S/k_N values >= 0"):
+        calibration_map([1.6], n=N, seeds=1, alphas=[-1.0, 1.0], cache=cache, progress=False)

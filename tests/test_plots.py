@@ -190,3 +190,83 @@ def test_plots_from_a_real_study(tmp_path):
     assert manifest["fig7"]["panels"]["$E/k_N$"]["numerical ($N = 80$, 2 seeds)"] == 4
     assert manifest["fig7"]["panels"][r"Poisson ratio $\nu$"]["numerical ($N = 80$, 2 seeds)"] == 5
     assert manifest["fig6"]["files"] == [] and "skipped" in manifest["fig6"]
+
+
+def _png_width(path) -> int:
+    return int.from_bytes(path.read_bytes()[16:20], "big")
+
+
+def test_dpi_applies_to_one_call_only(synthetic, tmp_path):
+    """issue 13: plot_study rewrote a module-level DPI dict, so a setting leaked into
+    later calls; now nothing in the plotting modules changes, and each call gets its dpi."""
+    import copy
+    import sys
+
+    from micromacro.plotting import calibration
+    from micromacro.plotting import study as plots
+
+    out, _ = synthetic
+    modules = [plots, calibration, sys.modules.get("micromacro.plotting.style", calibration)]
+
+    def state():
+        return [
+            {
+                k: copy.deepcopy(v)
+                for k, v in vars(m).items()
+                if isinstance(v, (dict, list, set)) and not k.startswith("__")
+            }
+            for m in modules
+        ]
+
+    before = state()
+    plot_study(out, formats=("png",), dpi=40)
+    assert state() == before
+    w40 = _png_width(out / "figures" / "fig2.png")
+    plot_study(out, formats=("png",), dpi=80)
+    w80 = _png_width(out / "figures" / "fig2.png")
+    assert abs(w80 / w40 - 2) < 0.05, (w40, w80)
+
+
+@pytest.mark.parametrize("dpi", ["0", "-5"])
+def test_bad_dpi_is_a_one_line_error(synthetic, dpi, capsys):
+    """issue 14.5: --dpi 0 and --dpi -5 gave tracebacks."""
+    out, _ = synthetic
+    assert main(["plot", str(out), "--dpi", dpi, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "dpi must be a positive integer" in err
+
+
+@pytest.mark.parametrize("dpi", [0, -5, 2.5, True, "300", float("nan")])
+def test_bad_dpi_in_python(synthetic, dpi):
+    out, _ = synthetic
+    with pytest.raises(InputError, match="dpi must be a positive integer"):
+        plot_study(out, formats=("png",), dpi=dpi)
+
+
+def test_single_seed_point_has_no_error_bar(tmp_path):
+    """A point of one seed has no spread (NaN from stats.summarize): no bar, not a bar of 0."""
+    from micromacro.plotting import study as plots
+
+    rng = np.random.default_rng(1)
+    rows = [
+        _row(n, s, 1.6, 0.2, "size", rng)
+        for n, seeds in ((50, [0]), (100, [0, 1, 2]))
+        for s in seeds
+    ]
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    captured = {}
+    orig = plots._save
+
+    def spy(fig, name, out):
+        captured[name] = fig
+        return orig(fig, name, out)
+
+    plots._save = spy
+    try:
+        plot_study(tmp_path, formats=("png",), dpi=30)
+    finally:
+        plots._save = orig
+    (container,) = captured["fig2"].axes[0].containers
+    segments = container.lines[2][0].get_segments()
+    drawn = [len(seg) > 0 for seg in segments]  # a bar of length 0 is still a segment
+    assert drawn == [False, True]  # N = 50 (one seed): no bar; N = 100 (three seeds): a bar

@@ -10,29 +10,58 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
+if TYPE_CHECKING:
+    from micromacro.calibration import Calibration
+
+#: what argparse must take as a (negative) number, not an option: -30e9, -1.5, -.2, -1E-3
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+_DESCRIPTION = (
+    "Find the link stiffnesses k_N, k_S that give Young's modulus E and Poisson ratio nu at "
+    "R_int/R, from the numerical relation nu(k_S/k_N), E/k_N(k_S/k_N) computed on demand on "
+    "random packings (or interpolated from a study with --from); the uncertainty is the "
+    "spread over packings, and the answer is verified on fresh packings. With --map, write a "
+    "calibration map (CSV table and PNG/PDF figure) instead."
+)
+_EPILOG = (
+    "Defaults: N = 2000, 5 packings to calibrate (seeds 0-4), 3 fresh packings to verify "
+    "(seeds 5-7), k_S/k_N grid 0, 1e-2 ... 1e2, brentq to |d ln(k_S/k_N)| < 1e-6. "
+    "Packings are cached in $MICROMACRO_CACHE or ~/.cache/micromacro/packings. "
+    "Cost on 2 cores at N = 2000: about 0.7 s per solve at R_int/R <= 1.6, 3 s at 3, 7 s at 5 "
+    "(a calibration needs about 13 solves per packing; R_int/R = 5 needs N >= 1242). "
+    "For a quick --map use --n 1300 --seeds 3 --alphas 0.01:100:5, or --from a stored study. "
+    "Negative numbers may follow their flag (--E -30e9) or be joined to it (--E=-30e9)."
+)
+
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``calibrate`` subcommand."""
     p = sub.add_parser(
         "calibrate",
         help="k_N, k_S (with uncertainty) that give a target E and nu at R_int/R",
-        description="Find the link stiffnesses k_N, k_S that give Young's modulus E and Poisson ratio nu at "
-        "R_int/R, from the numerical relation nu(k_S/k_N), E/k_N(k_S/k_N) computed on demand on "
-        "random packings (or interpolated from a study with --from); the uncertainty is the "
-        "spread over packings, and the answer is verified on fresh packings. With --map, write a "
-        "calibration map (CSV table and PNG/PDF figure) instead.",
-        epilog="Defaults: N = 2000, 5 packings to calibrate (seeds 0-4), 3 fresh packings to verify "
-        "(seeds 5-7), k_S/k_N grid 0, 1e-2 ... 1e2, brentq to |d ln(k_S/k_N)| < 1e-6. "
-        "Packings are cached in $MICROMACRO_CACHE or ~/.cache/micromacro/packings. "
-        "Cost on 2 cores at N = 2000: about 0.7 s per solve at R_int/R <= 1.6, 3 s at 3, 7 s at 5 "
-        "(a calibration needs about 13 solves per packing; R_int/R = 5 needs N >= 1242). "
-        "For a quick --map use --n 1300 --seeds 3 --alphas 0.01:100:5, or --from a stored study.",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
     )
+    _target_arguments(p)
+    _run_arguments(p)
+    # argparse takes "-30e9" for an option (its own pattern knows only -30 and -3.0):
+    # widen it so that "--E -30e9" works as "--E=-30e9" does
+    p._negative_number_matcher = _NEGATIVE_NUMBER
+    p.set_defaults(func=run)
+
+
+def _target_arguments(p: argparse.ArgumentParser) -> None:
+    """What to calibrate: E, nu, R_int/R, packings, study source."""
     p.add_argument(
         "--E",
         type=float,
@@ -66,15 +95,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="interpolate the relation from a study output folder (its results.csv)",
     )
-    p.add_argument("--json", metavar="OUT", default=None, help="write the result as JSON")
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    """Outputs, the map, the cache and verbosity."""
+    p.add_argument(
+        "--json",
+        metavar="OUT",
+        default=None,
+        help="write the result as JSON (the folder must exist)",
+    )
     p.add_argument(
         "--map", action="store_true", help="write a calibration map instead of calibrating"
     )
     p.add_argument(
         "--alphas",
         default=None,
-        help="--map: k_S/k_N values, comma-separated (inf allowed), or START:STOP:NUM for a log range "
-        "(0 and inf are added); default 0, 17 values 1e-2..1e2, inf",
+        help="--map: k_S/k_N values, comma-separated (inf allowed), or START:STOP:NUM for a "
+        "log range (0 and inf are added); default 0, 17 values 1e-2..1e2, inf",
     )
     p.add_argument(
         "-o",
@@ -91,7 +129,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--quiet", action="store_true", help="print nothing but errors (no progress bars)"
     )
-    p.set_defaults(func=run)
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -102,40 +139,57 @@ def _floats(text: str, what: str) -> list[float]:
             continue
         try:
             out.append(float(tok))
-        except ValueError:
-            raise InputError(f"{what}: not a number: {tok!r}") from None
+        except ValueError as err:
+            raise InputError(f"{what}: not a number: {tok!r}") from err
     if not out:
         raise InputError(f"{what}: give at least one value")
     return out
 
 
-def _alphas(text: str | None):
+def _alphas(text: str | None) -> list[float] | None:
     if text is None:
         return None
     if ":" in text:
         parts = text.split(":")
         try:
             a, b, k = float(parts[0]), float(parts[1]), int(parts[2])
-        except (ValueError, IndexError):
-            raise InputError(f"--alphas: expected START:STOP:NUM, got {text!r}") from None
+        except (ValueError, IndexError) as err:
+            raise InputError(f"--alphas: expected START:STOP:NUM, got {text!r}") from err
         if not (0 < a < b) or k < 2:
             raise InputError(f"--alphas: need 0 < START < STOP and NUM >= 2, got {text!r}")
         import numpy as np
 
         return [0.0, *np.logspace(math.log10(a), math.log10(b), k).tolist(), math.inf]
-    return _floats(text, "--alphas")
+    out = []
+    for tok in (t.strip() for t in text.split(",")):
+        if tok:
+            try:
+                out.append(parse_ks_kn(tok))
+            except ValueError as err:
+                raise InputError(f"--alphas: {err}") from err
+    if not out:
+        raise InputError("--alphas: give at least one value")
+    return out
+
+
+def _check_json_folder(path: str | None) -> None:
+    """Refuse, before any work, a --json file whose folder does not exist (as ``pack -o``)."""
+    if path is None:
+        return
+    directory = Path(path).parent if str(Path(path).parent) else Path(".")
+    if not directory.is_dir():
+        raise InputError(f"--json {path}: cannot write (directory {directory} does not exist)")
 
 
 def _write_json(path: str, obj: dict) -> None:
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:
         with atomic_write(path, "w") as fh:
             fh.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
     except OSError as exc:
-        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from exc
 
 
-def _pm(v, s, fmt=".4g") -> str:
+def _pm(v: float | None, s: float | None, fmt: str = ".4g") -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "n/a"
     if s is None or not math.isfinite(s):
@@ -143,22 +197,24 @@ def _pm(v, s, fmt=".4g") -> str:
     return f"{v:{fmt}} ± {s:.2g}"
 
 
-def _pct(x) -> str:
+def _pct(x: float | None) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{100 * x:+.2f} %"
 
 
-def summary_text(cal) -> str:
-    d = cal.to_dict()
-    v, a, rc = cal.verified, cal.analytic, cal.reachable
-    seeds = cal.seeds
+def summary_text(cal: Calibration) -> str:
+    """The console report of a calibration (what ``micromacro calibrate`` prints)."""
+    rc = cal.reachable
     src = f"from {cal.source}" if cal.source else "computed on demand"
     m = len(cal.per_packing)
     lines = [
-        f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, R_int/R = {cal.rint_ratio:g}",
-        f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} (seeds {', '.join(map(str, seeds))}), "
+        f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, "
+        f"R_int/R = {cal.rint_ratio:g}",
+        f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} "
+        f"(seeds {', '.join(map(str, cal.seeds))}), "
         f"brentq to |d ln(k_S/k_N)| < {cal.tolerance['xtol_ln_alpha']:g}",
         f"  reachable at R_int/R = {cal.rint_ratio:g}: -1 < nu <= {rc['nu_max']:.4f} "
-        f"(nu at k_S/k_N = {rc['nu_max_alpha']:g}, smallest over packings; mean {rc['nu_max_mean']:.4f})",
+        f"(nu at k_S/k_N = {rc['nu_max_alpha']:g}, smallest over packings; "
+        f"mean {rc['nu_max_mean']:.4f})",
         "calibrated (mean ± std over packings; std of the mean = std/sqrt(n)):",
         f"  k_S/k_N = {_pm(cal.ks_kn, cal.ks_kn_std, '.5g')}",
         f"  k_N     = {_pm(cal.kn, cal.kn_std)}",
@@ -170,85 +226,44 @@ def summary_text(cal) -> str:
             f"k_N = {p['kn']:.4g}, k_S = {p['ks']:.4g}  (phi = {p['packing_fraction']:.4f}, "
             + (f"{p['evaluations']} solves)" if cal.method != "study" else "interpolated)")
         )
-    if a.get("kn") is not None:
-        dd = a["diff"]
-        lines += [
-            f"analytic (eq. 16-17 with the packings' mean A*sum(L)/3V = {a['prefactor']:.5g}):",
-            f"  k_S/k_N = {a['ks_kn']:.5g}, k_N = {a['kn']:.4g}, k_S = {a['ks']:.4g}",
-            f"  numerical vs analytic: k_S/k_N {_pct(dd['ks_kn'])}, k_N {_pct(dd['kn'])}, k_S {_pct(dd['ks'])}",
-        ]
-    else:
-        lines.append(f"analytic (eq. 16-17): no solution ({a.get('note', '')})")
-    if v["seeds"]:
-        lines += [
-            f"verification on {len(v['seeds'])} fresh packing{'s' if len(v['seeds']) != 1 else ''} "
-            f"(seeds {', '.join(map(str, v['seeds']))}, N = {v['N']}), mean ± std:",
-            f"  E  = {_pm(v['E_mean'], v['E_std'])}   (target {cal.E:g}, {_pct(v['E_rel_error'])})",
-            f"  nu = {_pm(v['nu_mean'], v['nu_std'], '.4f')}   (target {cal.nu:g}, difference {v['nu_error']:+.4f})",
-        ]
-    else:
-        lines.append("verification: skipped (--verify-seeds 0)")
+    lines += _analytic_lines(cal.analytic) + _verification_lines(cal)
     lines.append(f"time: {cal.timings['total']:.1f} s")
-    del d
     return "\n".join(lines)
 
 
+def _analytic_lines(a: dict) -> list[str]:
+    if a.get("kn") is None:
+        return [f"analytic (eq. 16-17): no solution ({a.get('note', '')})"]
+    dd = a["diff"]
+    return [
+        f"analytic (eq. 16-17 with the packings' mean A*sum(L)/3V = {a['prefactor']:.5g}):",
+        f"  k_S/k_N = {a['ks_kn']:.5g}, k_N = {a['kn']:.4g}, k_S = {a['ks']:.4g}",
+        f"  numerical vs analytic: k_S/k_N {_pct(dd['ks_kn'])}, k_N {_pct(dd['kn'])}, "
+        f"k_S {_pct(dd['ks'])}",
+    ]
+
+
+def _verification_lines(cal: Calibration) -> list[str]:
+    v = cal.verified
+    if not v["seeds"]:
+        return ["verification: skipped (--verify-seeds 0)"]
+    k = len(v["seeds"])
+    return [
+        f"verification on {k} fresh packing{'s' if k != 1 else ''} "
+        f"(seeds {', '.join(map(str, v['seeds']))}, N = {v['N']}), mean ± std:",
+        f"  E  = {_pm(v['E_mean'], v['E_std'])}   (target {cal.E:g}, {_pct(v['E_rel_error'])})",
+        f"  nu = {_pm(v['nu_mean'], v['nu_std'], '.4f')}   (target {cal.nu:g}, "
+        f"difference {v['nu_error']:+.4f})",
+    ]
+
+
 def run(args: argparse.Namespace) -> int:
+    """Calibrate (or, with --map, write a calibration map); print the report."""
     from micromacro import calibration as cal_mod
 
-    cache = False if args.no_cache else args.cache
-    progress = not args.quiet
+    _check_json_folder(args.json)
     if args.map:
-        if args.E is not None or args.nu is not None:
-            raise InputError("--map writes the relation for every nu; do not give --E/--nu with it")
-        rs = _floats(args.rint_ratio, "--rint-ratio")
-        t0 = time.perf_counter()
-        out = Path(args.out)
-        if args.source:
-            df, raw = cal_mod.calibration_map_from_study(args.source, rs, n=args.n, return_raw=True)
-        else:
-            df, raw = cal_mod.calibration_map(
-                rs,
-                n=2000 if args.n is None else args.n,
-                seeds=args.seeds,
-                alphas=_alphas(args.alphas),
-                seed0=args.seed0,
-                cache=cache,
-                progress=progress,
-                return_raw=True,
-            )
-        out.mkdir(parents=True, exist_ok=True)
-        with atomic_write(out / "calibration_map.csv", "w", newline="") as fh:
-            df.to_csv(fh, index=False)
-        with atomic_write(out / "calibration_map_raw.csv", "w", newline="") as fh:
-            raw.to_csv(fh, index=False)
-        files = cal_mod.plot_calibration_map(df, out / "calibration_map")
-        if args.json:
-            _write_json(
-                args.json,
-                {
-                    "table": str(out / "calibration_map.csv"),
-                    "raw": str(out / "calibration_map_raw.csv"),
-                    "figures": files,
-                    "rint_ratio": rs,
-                    "rows": len(df),
-                },
-            )
-        if not args.quiet:
-            print(
-                f"calibration map for R_int/R = {', '.join(f'{r:g}' for r in rs)} "
-                f"(N = {', '.join(str(int(n)) for n in sorted(df['N'].unique()))}, "
-                f"{int(df['n_packings'].max())} packings per point, {time.perf_counter() - t0:.1f} s):"
-            )
-            for name in [out / "calibration_map.csv", out / "calibration_map_raw.csv", *files]:
-                print(f"  wrote {name}")
-            for r, g in df.groupby("rint_ratio"):
-                g0 = g[g["ks_kn"] == 0]
-                if len(g0):
-                    print(
-                        f"  R_int/R = {r:g}: nu max (k_S = 0) = {float(g0['nu_mean'].iloc[0]):.4f}"
-                    )
-        return 0
+        return _run_map(args)
     if args.E is None or args.nu is None:
         raise InputError("give --E and --nu (the target constants), or --map")
     rs = _floats(args.rint_ratio, "--rint-ratio")
@@ -263,8 +278,8 @@ def run(args: argparse.Namespace) -> int:
         verify_seeds=args.verify_seeds,
         source=args.source,
         seed0=args.seed0,
-        cache=cache,
-        progress=progress,
+        cache=False if args.no_cache else args.cache,
+        progress=not args.quiet,
     )
     if args.json:
         _write_json(args.json, cal.to_dict())
@@ -273,3 +288,53 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print(f"wrote {args.json}")
     return 0
+
+
+def _run_map(args: argparse.Namespace) -> int:
+    """``--map``: the table (summary and per packing) and its figure into ``--out``."""
+    from micromacro import calibration as cal_mod
+
+    if args.E is not None or args.nu is not None:
+        raise InputError("--map writes the relation for every nu; do not give --E/--nu with it")
+    rs = _floats(args.rint_ratio, "--rint-ratio")
+    t0 = time.perf_counter()
+    out = Path(args.out)
+    if args.source:
+        df, raw = cal_mod.calibration_map_from_study(args.source, rs, n=args.n, return_raw=True)
+    else:
+        df, raw = cal_mod.calibration_map(
+            rs,
+            n=2000 if args.n is None else args.n,
+            seeds=args.seeds,
+            alphas=_alphas(args.alphas),
+            seed0=args.seed0,
+            cache=False if args.no_cache else args.cache,
+            progress=not args.quiet,
+            return_raw=True,
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    tables = [out / "calibration_map.csv", out / "calibration_map_raw.csv"]
+    for table, path in zip((df, raw), tables):
+        with atomic_write(path, "w", newline="") as fh:
+            table.to_csv(fh, index=False)
+    files = cal_mod.plot_calibration_map(df, out / "calibration_map")
+    if args.json:
+        made = {"table": str(tables[0]), "raw": str(tables[1]), "figures": files}
+        _write_json(args.json, made | {"rint_ratio": rs, "rows": len(df)})
+    if not args.quiet:
+        _print_map(df, rs, [*tables, *files], time.perf_counter() - t0)
+    return 0
+
+
+def _print_map(df: Any, rs: list[float], written: list, seconds: float) -> None:
+    print(
+        f"calibration map for R_int/R = {', '.join(f'{r:g}' for r in rs)} "
+        f"(N = {', '.join(str(int(n)) for n in sorted(df['N'].unique()))}, "
+        f"{int(df['n_packings'].max())} packings per point, {seconds:.1f} s):"
+    )
+    for name in written:
+        print(f"  wrote {name}")
+    for r, g in df.groupby("rint_ratio"):
+        g0 = g[g["ks_kn"] == 0]
+        if len(g0):
+            print(f"  R_int/R = {r:g}: nu max (k_S = 0) = {float(g0['nu_mean'].iloc[0]):.4f}")
