@@ -227,3 +227,14 @@ def test_empty_xml_vtp_is_quiet(tmp_path, capfd):
         read_any(path)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+@pytest.mark.parametrize(
+    "cell, radius", [(1e300, 1.0), (10.0, 1e-300), (1e120, 1e110), (float("nan"), 1.0)]
+)
+def test_packing_with_overflowing_volume_or_underflowing_radius_is_refused(cell, radius):
+    """Issue 14.5/14.3: C³ or R³ that overflow or underflow gave tracebacks further on."""
+    import micromacro as mm
+
+    with pytest.raises(InputError, match="must be a"):
+        mm.Packing(np.array([[0.1, 0.2, 0.3]]), cell, radius)

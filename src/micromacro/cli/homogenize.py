@@ -70,17 +70,17 @@ def stiffnesses_from_args(
         if ks is not None:
             raise InputError("give either --ks-kn or --ks, not both")
         try:
-            alpha = parse_ks_kn(ks_kn)
+            ratio = parse_ks_kn(ks_kn)
         except ValueError as err:
             raise InputError(f"--ks-kn must be a number >= 0 or 'inf', got {ks_kn!r}") from err
-        if math.isinf(alpha):
+        if math.isinf(ratio):
             if kn not in (None, 0.0):
                 raise InputError(
                     "--ks-kn inf means k_N = 0; give --ks for the shear stiffness, not --kn"
                 )
             return 0.0, 1.0
         kn = 1.0 if kn is None else kn
-        return kn, alpha * kn
+        return kn, ratio * kn
     if ks is None:
         raise InputError("give --ks-kn RATIO, or --kn KN --ks KS")
     return (1.0 if kn is None else kn), ks

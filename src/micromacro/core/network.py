@@ -122,24 +122,24 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
     minimum image (needs 2·R_int < C/2).
     """
     r = check_rint_ratio(rint_ratio)
-    C, R, N = packing.cell, packing.radius, packing.n
+    cell, R, n = packing.cell, packing.radius, packing.n
     reach = 2.0 * r * R
-    if not reach < 0.5 * C:
+    if not reach < 0.5 * cell:
         phi = packing.packing_fraction
         # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
         n_min = min_particles(r, phi)
         raise InputError(
             f"cell too small for rint_ratio {r:g}: needs 2*R_int < C/2, i.e. C > {4 * r * R:.6g} "
-            f"(C = {C:.6g}); use a smaller rint_ratio (< {C / (4 * R):.4g}) or a larger cell "
+            f"(C = {cell:.6g}); use a smaller rint_ratio (< {cell / (4 * R):.4g}) or a larger cell "
             f"(about N >= {n_min} at packing fraction {phi:.3f})"
         )
-    pairs = periodic_pairs(packing.positions, C, reach, sort=True)
+    pairs = periodic_pairs(packing.positions, cell, reach, sort=True)
     i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
     keep = length <= reach  # guard cKDTree's floating-point edge
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
-    if len(length) and length.min() < 1e-9 * C:
+    if len(length) and length.min() < 1e-9 * cell:
         k = int(np.argmin(length))
         raise InputError(
             f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres"
@@ -154,7 +154,7 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
         normal=normal,
         area=math.pi * R * R,
         rint_ratio=r,
-        n_particles=N,
-        cell=C,
+        n_particles=n,
+        cell=cell,
         radius=R,
     )

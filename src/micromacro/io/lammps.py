@@ -43,12 +43,11 @@ _TITLE_KEYS = ("seed", "protocol", "version", "packing_fraction")
 def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
     """LAMMPS data file, ``atom_style sphere``: ``id type diameter density x y z``."""
     path = Path(path)
-    C = packing.cell
     title = "micromacro packing " + json.dumps(
         {k: v for k, v in packing.meta.items() if k in _TITLE_KEYS}, sort_keys=True
     )
     head = [title, "", f"{packing.n} atoms", "1 atom types", ""]
-    head += [f"0.0 {C!r} {a}lo {a}hi" for a in "xyz"]
+    head += [f"0.0 {packing.cell!r} {a}lo {a}hi" for a in "xyz"]
     head += ["", "Atoms # sphere", ""]
     body = np.empty((packing.n, 7))
     body[:, 0] = np.arange(1, packing.n + 1)

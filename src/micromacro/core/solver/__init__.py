@@ -187,11 +187,11 @@ def condense(
     Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`.
     """
     t0 = time.perf_counter()
-    N = system.n_particles
+    n = system.n_particles
     sc = _scale(system, fixed, shift)
     info = CondensationInfo(solver=solver, pinned_dofs=int(sc.pinned.sum()))
     if solver == "auto":
-        solver = choose_solver(N, system.K_uu.nnz / max(N, 1) / 36.0)
+        solver = choose_solver(n, system.K_uu.nnz / max(n, 1) / 36.0)
     info.solver = solver
     t1 = time.perf_counter()
     if solver == "dense":
