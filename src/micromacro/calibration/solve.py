@@ -94,8 +94,7 @@ def calibrate(
         or a list of seeds; ignored with ``source`` (the study's seeds are used)
     verify_seeds : fresh packings to verify on (a count, default 3: the seeds following the
         calibration seeds, or following the study's largest seed; or a list; 0 skips it)
-    source : a study output folder (or its results.csv) to interpolate the relation from,
-        instead of computing it
+    source : a study output folder (or its results.csv) to interpolate the relation from
     grid : α values of the on-demand relation (default :data:`DEFAULT_GRID`; 0 is k_S = 0)
     cache : packing cache folder, None (default folder) or False
     pack_options : keyword options of :func:`micromacro.generate.compaction.pack`
@@ -119,32 +118,51 @@ def calibrate(
     show = sys.stderr.isatty() if progress is None else bool(progress)
     plan = _plan(r, n, seeds, verify_seeds, seed0, source)
     t0 = time.perf_counter()
-    with one_blas_thread():
-        if plan.source is not None:
-            per, used = _solve_stored(plan, nu, r, xtol)
-        else:
-            per, used = _solve_on_demand(plan, nu, r, xtol, how, show)
+    per, used = _solve_all(plan, nu, r, xtol, how, show)
     t1 = time.perf_counter()
     stats: dict[str, Any] = _stiffnesses(E, per)
     verified = _verify(E, nu, stats["kn"], stats["ks"], r, plan.N, plan.verify, how, show)
-    t2 = time.perf_counter()
-    return Calibration(
-        E=E,
-        nu=nu,
-        rint_ratio=r,
-        **stats,
-        N=plan.N,
-        seeds=[int(s) for s in plan.cal_seeds],
-        per_packing=per,
-        verified=verified,
-        analytic=_analytic(E, nu, stats, used),
-        reachable=_reachable(per, used),
-        relation=[row for rel in used for row in rel.table()],
-        method="study" if plan.source is not None else "on demand",
-        source=plan.source,
-        tolerance=_tolerance(xtol, how, plan.source is not None),
-        timings={"calibrate": t1 - t0, "verify": t2 - t1, "total": t2 - t_start},
+    times = {"calibrate": t1 - t0, "verify": time.perf_counter() - t1}
+    times["total"] = time.perf_counter() - t_start
+    details = _details(
+        E, nu, plan, per, used, stats, _tolerance(xtol, how, plan.source is not None)
     )
+    return Calibration(
+        E=E, nu=nu, rint_ratio=r, **stats, **details, verified=verified, timings=times
+    )
+
+
+def _solve_all(
+    plan: _Plan, nu: float, r: float, xtol: float, how: _Settings, show: bool
+) -> tuple[list, list[Relation]]:
+    """The root on every packing's relation: stored (interpolated) or computed on demand."""
+    with one_blas_thread():
+        if plan.source is not None:
+            return _solve_stored(plan, nu, r, xtol)
+        return _solve_on_demand(plan, nu, r, xtol, how, show)
+
+
+def _details(
+    E: float,
+    nu: float,
+    plan: _Plan,
+    per: list[dict],
+    used: list[Relation],
+    stats: dict,
+    tolerance: dict,
+) -> dict[str, Any]:
+    """The fields of :class:`Calibration` that describe how the answer was found."""
+    return {
+        "N": plan.N,
+        "seeds": [int(s) for s in plan.cal_seeds],
+        "per_packing": per,
+        "analytic": _analytic(E, nu, stats, used),
+        "reachable": _reachable(per, used),
+        "relation": [row for rel in used for row in rel.table()],
+        "method": "study" if plan.source is not None else "on demand",
+        "source": plan.source,
+        "tolerance": tolerance,
+    }
 
 
 def _stiffnesses(E: float, per: list[dict]) -> dict[str, float]:
