@@ -3,11 +3,13 @@
     python benchmarks/bench_packing.py            # N = 1e3, 1e4, 1e5
     python benchmarks/bench_packing.py --big      # ... and 1e6 (long: tens of minutes)
     python benchmarks/bench_packing.py --n 1000 20000 --seed 3
+    python benchmarks/bench_packing.py --n 10000 --threads 1 2   # 1 vs 2 threads
 
 Each N runs in its own subprocess (one at a time, BLAS limited to one thread) so that
 its peak resident memory is its own; times are wall-clock seconds of ``pack()`` (Numba
 compilation excluded by a warm-up inside the subprocess) and ratios to the N = 1e3 run
-of the same invocation. Targets (issue 3, 2 cores): 1e4 at φ ≥ 0.635 in < 20 s,
+of the same invocation; ``load`` is the 1-minute load average before the run, ``layer``
+Numba's threading layer. Targets (issue 3, 2 cores): 1e4 at φ ≥ 0.635 in < 20 s,
 1e5 < 4 min, 1e6 < 60 min within 24 GB.
 """
 
@@ -20,13 +22,15 @@ import subprocess
 import sys
 
 CHILD = r"""
-import json, resource, sys, time
+import json, os, resource, sys, time
+import numba
 from micromacro.generate.compaction import pack
 from micromacro.generate.quality import quality_report
-n, seed = int(sys.argv[1]), int(sys.argv[2])
-pack(300, seed=0, progress=False)                     # JIT warm-up (cell-list path too)
+n, seed, threads = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+pack(300, seed=0, progress=False, threads=threads)    # JIT warm-up (cell-list path too)
+load = os.getloadavg()[0]
 t = time.perf_counter()
-p = pack(n, seed=seed, progress=n >= 10_000, threads=2)   # not the load-dependent default
+p = pack(n, seed=seed, progress=n >= 10_000, threads=threads)  # not the load-dependent default
 dt = time.perf_counter() - t
 t = time.perf_counter()
 rep = quality_report(p, rint_ratios=(1.05, 1.6))
@@ -37,14 +41,15 @@ print(json.dumps({"n": n, "phi": rep["packing_fraction"], "z_all": rep["coordina
                   "overlap": rep["max_overlap_R"], "Q6": rep["crystallinity"]["Q6_global"],
                   "crystal": rep["crystallinity"]["crystal_fraction"],
                   "steps": p.meta["steps"], "rounds": p.meta["rounds"],
-                  "time": dt, "time_quality": tq, "peak_mib": peak}))
+                  "time": dt, "time_quality": tq, "peak_mib": peak, "threads": p.meta["threads"],
+                  "load": load, "layer": numba.threading_layer()}))
 """
 
 
-def run_one(n: int, seed: int) -> dict:
+def run_one(n: int, seed: int, threads: int = 2) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     r = subprocess.run(
-        [sys.executable, "-c", CHILD, str(n), str(seed)],
+        [sys.executable, "-c", CHILD, str(n), str(seed), str(threads)],
         env=env,
         stdout=subprocess.PIPE,
         text=True,
@@ -60,6 +65,7 @@ def main() -> None:
     ap.add_argument("--big", action="store_true", help="also N = 1e6")
     ap.add_argument("--n", type=int, nargs="+", default=None, help="explicit list of N")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--threads", type=int, nargs="+", default=[2], help="thread counts to run")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
     args = ap.parse_args()
     ns = args.n or ([1000, 10_000, 100_000] + ([1_000_000] if args.big else []))
@@ -68,19 +74,19 @@ def main() -> None:
     rows = []
     hdr = (
         f"{'N':>8} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} {'Q6':>6} "
-        f"{'steps':>8} {'time s':>8} {'x1e3':>7} {'peak MiB':>9}"
+        f"{'steps':>8} {'time s':>8} {'x1e3':>7} {'peak MiB':>9} {'thr':>3} {'load':>5} layer"
     )
     print(hdr, flush=True)
     base = None
-    for n in ns:
-        row = run_one(n, args.seed)
-        base = row["time"] if n == 1000 else base
+    for n, threads in [(n, t) for n in ns for t in args.threads]:
+        row = run_one(n, args.seed, threads)
+        base = row["time"] if n == 1000 and base is None else base
         row["ratio"] = row["time"] / base if base else float("nan")
         rows.append(row)
         print(
             f"{n:>8} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} {100 * row['rattlers']:6.2f} "
             f"{row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} {row['time']:8.1f} {row['ratio']:7.1f} "
-            f"{row['peak_mib']:9.0f}",
+            f"{row['peak_mib']:9.0f} {row['threads']:3d} {row['load']:5.2f} {row['layer']}",
             flush=True,
         )
     if args.json:

@@ -507,9 +507,13 @@ def test_max_rounds_fallback_is_jammed_and_warns():
 
 @pytest.mark.slow
 def test_threading_layer_that_does_not_spin():
-    """TBB spins at every barrier and on exit (issue 14.4): it comes last."""
+    """TBB spins at every barrier and on exit (issue 14.4): it comes last; OpenMP's
+    workers wait passively unless the user said otherwise."""
+    import os
+
     import numba
 
-    assert numba.config.THREADING_LAYER_PRIORITY[0] != "tbb"
+    assert numba.config.THREADING_LAYER_PRIORITY[-1] == "tbb"
+    assert os.environ.get("OMP_WAIT_POLICY")
     pack(300, seed=1, threads=2)
     assert numba.threading_layer() in ("omp", "workqueue")

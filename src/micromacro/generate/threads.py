@@ -6,12 +6,19 @@ step has three thread barriers, so a thread that shares its core with another bu
 process stalls them all: two threads are used by default only on idle cores, for N
 large enough to pay (:func:`_default_threads`).
 
-Threading layer: TBB's workers spin at every barrier and in its finalisation (issue 14.4:
-``pack --n 300 --threads 2`` took 43 s instead of 4.7 s, and the process stayed alive
-minutes after writing its output in ``tbb::finalize``), so unless the user chose a layer
-(``NUMBA_THREADING_LAYER``), :func:`_choose_layer` puts OpenMP, then the workqueue,
-before TBB. It must run before Numba launches its threads (the first parallel kernel
-call, or ``numba.get_num_threads``): importing this module does it.
+Threading layer (issue 14.4): TBB's workers spin at every barrier and in its
+finalisation (``pack --n 300 --threads 2`` took 43 s instead of 4.7 s, and the process
+stayed alive minutes after writing its output in ``tbb::finalize``); GNU OpenMP's
+workers also spin by default before they sleep, and the workqueue layer is not
+thread-safe (two Python threads running a kernel at once abort the process). Measured
+at N = 1e4 on a loaded machine (load 4–6 on 2 cores): one thread 10.5 s; two threads
+138 s with OpenMP as it comes, 15.2 s with the workqueue, 9.3 s with OpenMP told to
+wait passively (``OMP_WAIT_POLICY=PASSIVE``). So unless the user chose a layer
+(``NUMBA_THREADING_LAYER``), :func:`_choose_layer` prefers OpenMP with passive waiting
+(unless ``OMP_WAIT_POLICY`` is set), then the workqueue, then TBB. It must run before
+Numba launches its threads (the first parallel kernel call, or
+``numba.get_num_threads``) and before the OpenMP runtime is loaded: importing this
+module does it.
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ def _choose_layer() -> None:
         return
     if _CONFIG.THREADING_LAYER == "default":
         _CONFIG.THREADING_LAYER_PRIORITY = list(LAYER_PRIORITY)
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read when libgomp loads
 
 
 _choose_layer()
