@@ -125,7 +125,7 @@ def _check_seeds(v: int | list[int] | None) -> int | list[int] | None:
     limit = checks.MAX_SEEDS
     if isinstance(v, int):
         if not 1 <= v <= limit:
-            raise ValueError(f"seeds must be a count in 1..{limit} or a list of seeds, got {v}")
+            raise ValueError(f"seeds must be a count in 1..{limit} or a list of seeds")
         return v
     if not v:
         raise ValueError("the seeds list is empty")
