@@ -34,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="random dense periodic packing by simulated compaction",
         description="Random periodic packing of N equal spheres: jammed (phi ~ 0.64, isostatic) by "
         "default, or stopped at --fraction F with zero overlaps. Writes the packing and "
-        "OUT.quality.json.",
+        "OUT.quality.json. The same command writes the same coordinates bit for bit, on 1 or "
+        "2 threads (the run time and thread count recorded in both files vary).",
     )
     p.add_argument("--n", required=True, help="number of spheres N (integer >= 2)")
     p.add_argument("--seed", default="0", help="random seed (integer, default 0)")
@@ -44,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         required=True,
         help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .vtp, .vtu",
     )
-    p.add_argument("--radius", default="1", help="sphere radius R (> 0, default 1)")
+    p.add_argument("--radius", default="1", help="sphere radius R (1e-50 to 1e50, default 1)")
     p.add_argument(
         "--fraction",
         default=None,
