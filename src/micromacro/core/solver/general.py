@@ -1,0 +1,158 @@
+r"""Condensation for the force-based link rules, whose K = Tᵀ W B is not symmetric.
+
+.. math::
+
+    V D_e = K_{EE} - K_{Eu} X, \qquad K_{uu} X = K_{uE}.
+
+The system is pinned and scaled as in :func:`micromacro.core.solver.condense` (one particle
+supported, zero-diagonal DOFs pinned, diag^(-1/2) on both sides), then solved with
+restarted GMRES for each strain component, preconditioned by a V-cycle (or, for small
+cells, a sparse LU) of a *symmetric* positive semidefinite reference: the energy-based
+``gap`` rule on the same links, which differs from the force-based rules only by the
+β-scaling of the shear translation and the torque arms. The adjoint problem
+:math:`K_{uu}^T Y = K_{Eu}^T` is solved too and D_e is evaluated as
+
+.. math::
+
+    V D_e = K_{EE} - K_{Eu} X - Y^T K_{uE} + Y^T K_{uu} X,
+
+whose error is second order in the two residuals (the non-symmetric analogue of the
+variational evaluation). Right and left null spaces of K_uu differ for these rules
+(particles with one or two links); the system stays consistent because the left null
+vectors have T y = 0, and D_e does not depend on the null components of X, Y.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from micromacro.conventions import VOIGT
+from micromacro.core.rule_stiffness import RuleSystem
+
+__all__ = ["condense_general"]
+
+#: sparse LU of the reference below this many particles, AMG V-cycle above
+DIRECT_MAX = 300
+
+
+def _pinned_scaling(K: sp.bsr_matrix, n: int, fixed: int) -> tuple[np.ndarray, np.ndarray]:
+    diag = K.diagonal()
+    ref = diag.max() if diag.size else 1.0
+    pinned = diag <= 1e-14 * ref
+    if 0 <= fixed < n:
+        pinned[6 * fixed : 6 * fixed + 3] = True
+    s = np.where(pinned, 0.0, 1.0 / np.sqrt(np.where(pinned, 1.0, diag)))
+    return s, pinned
+
+
+def _scaled(K: sp.spmatrix, s: np.ndarray, pinned: np.ndarray, shift: float) -> sp.csr_matrix:
+    S = sp.diags(s)
+    return (S @ K @ S + sp.diags(np.where(pinned, 1.0, shift))).tocsr()
+
+
+def _preconditioner(
+    ref: sp.spmatrix, s: np.ndarray, pinned: np.ndarray, positions: Any, shift: float
+) -> spla.LinearOperator:
+    """Symmetric preconditioner: LU (small) or AMG (large) of the scaled, shifted reference."""
+    Ms = _scaled(ref, s, pinned, shift)
+    n = Ms.shape[0] // 6
+    if n <= DIRECT_MAX:
+        lu = spla.splu(Ms.tocsc())
+        return spla.LinearOperator(Ms.shape, matvec=lu.solve, dtype=np.float64)
+    from micromacro.core.solver.amg import amg_preconditioner, rigid_modes
+
+    near_null = rigid_modes(positions, n) / np.where(s > 0, s, 1.0)[:, None]
+    near_null[pinned] = 0.0
+    return amg_preconditioner(Ms.tobsr(blocksize=(6, 6)), near_null=near_null)
+
+
+def _gmres_columns(
+    A: sp.csr_matrix, rhs: np.ndarray, P: spla.LinearOperator, rtol: float, maxiter: int
+) -> tuple[np.ndarray, list[int], list[bool]]:
+    out = np.zeros_like(rhs)
+    its, ok = [], []
+    for c in range(rhs.shape[1]):
+        count = [0]
+
+        def tick(_: Any, count: list[int] = count) -> None:
+            count[0] += 1
+
+        b = rhs[:, c]
+        if not np.any(b):
+            its.append(0)
+            ok.append(True)
+            continue
+        x, info = spla.gmres(
+            A,
+            b,
+            M=P,
+            rtol=rtol,
+            atol=0.0,
+            restart=40,
+            maxiter=maxiter,
+            callback=tick,
+            callback_type="pr_norm",
+        )
+        out[:, c] = x
+        its.append(count[0])
+        ok.append(info == 0)
+    return out, its, ok
+
+
+def condense_general(
+    system: RuleSystem,
+    fixed: int,
+    reference: sp.spmatrix,
+    *,
+    rtol: float = 1e-8,
+    shift: float = 1e-8,
+    maxiter: int = 50,
+    positions: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict]:
+    """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
+
+    Parameters
+    ----------
+    system : the assembled :class:`~micromacro.core.rule_stiffness.RuleSystem`
+    fixed : the supported particle
+    reference : K_uu of the energy-based ``gap`` rule on the same links (preconditioner)
+    rtol : GMRES relative residual; maxiter : restarts (of 40 iterations each)
+    """
+    t0 = time.perf_counter()
+    s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
+    A = _scaled(system.K_uu, s, pinned, 0.0)
+    P = _preconditioner(reference, s, pinned, positions, shift)
+    t1 = time.perf_counter()
+    free = ~pinned
+    rx = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
+    ry = s[:, None] * np.where(free[:, None], system.K_Eu.T, 0.0)
+    yx, its_x, ok_x = _gmres_columns(A, rx, P, rtol, maxiter)
+    yy, its_y, ok_y = _gmres_columns(A.T.tocsr(), ry, P, rtol, maxiter)
+    if not all(ok_x + ok_y):
+        bad = [VOIGT[c] for c in range(6) if not (ok_x[c] and ok_y[c])]
+        warnings.warn(
+            f"GMRES did not reach rtol {rtol:g} for {', '.join(bad)}; D_e may be inaccurate",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    X, Y = s[:, None] * yx, s[:, None] * yy
+    KX = system.K_uu @ X
+    VD = system.K_EE - system.K_Eu @ X - Y.T @ system.K_uE + Y.T @ KX
+    res = np.linalg.norm((KX - system.K_uE)[free], axis=0)
+    scale = np.maximum(np.linalg.norm(system.K_uE, axis=0), 1e-300)
+    info = {
+        "name": "gmres",
+        "iterations": its_x,
+        "adjoint_iterations": its_y,
+        "residuals": (res / scale).tolist(),
+        "pinned_dofs": int(pinned.sum()),
+        "t_setup": t1 - t0,
+        "t_solve": time.perf_counter() - t1,
+    }
+    return VD / system.volume, info
