@@ -114,7 +114,6 @@ GOOD_HEAD = "# cell 10\n"
         ("1 1 1 1\n2 2 inf 1\n", "NaN or inf"),
         ("1 1 1 0\n5 5 5 0\n", "radius"),
         ("1 1 1 -1\n5 5 5 -1\n", "radius"),
-        ("1 1 1 1\n5 5 5 1.2\n", "only equal radii are supported"),
         ("1 1 1 1\n1 1 1.000000000001 1\n", "closer than 1e-9"),
         ("", "no particles"),
     ],

@@ -191,14 +191,10 @@ def test_affine_voigt_matches_tensor_form_of_eq11(dense300):
     d = np.eye(3)
     IS = 0.5 * (np.einsum("ik,jl->ijkl", d, d) + np.einsum("il,jk->ijkl", d, d))
     C = np.zeros((3, 3, 3, 3))
-    for n, L in zip(net.normal, net.length):
+    for n, L, A in zip(net.normal, net.length, net.area):
         N = np.outer(n, n)
         T = np.einsum("i,ijkl->jkl", n, IS) - np.einsum("i,j,k->ijk", n, n, n)
-        C += (
-            net.area
-            * L
-            * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
-        )
+        C += A * L * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
     C /= net.volume
     pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
     Dt = np.array([[C[i, j, k, l] for (k, l) in pairs] for (i, j) in pairs])

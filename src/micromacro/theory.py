@@ -6,10 +6,11 @@ For any set of link directions the isotropic projection of the affine stiffness
 .. math::
 
     \nu = \frac{k_N - k_S}{4k_N + k_S}, \qquad
-    E = \frac{A \sum L}{3V}\, k_N \frac{2k_N + 3k_S}{4k_N + k_S}
-      = \frac{A \sum L}{3V}\, k_N \frac{2 + 3\alpha}{4 + \alpha},
+    E = \frac{\sum_l A_l L_l}{3V}\, k_N \frac{2k_N + 3k_S}{4k_N + k_S}
+      = \frac{\sum_l A_l L_l}{3V}\, k_N \frac{2 + 3\alpha}{4 + \alpha},
 
-with :math:`\alpha = k_S/k_N`. Inverted: :math:`\alpha = (1 - 4\nu)/(1 + \nu)`,
+with :math:`\alpha = k_S/k_N`; :math:`\sum_l A_l L_l = A \sum L` for equal spheres
+(the paper's form, computed so), per-link cross-sections A_l otherwise. Inverted: :math:`\alpha = (1 - 4\nu)/(1 + \nu)`,
 defined for :math:`-1 < \nu \le 1/4`. This module is the one copy of these formulas.
 """
 
@@ -19,16 +20,50 @@ import math
 
 import numpy as np
 
-__all__ = ["theory", "nu_of_ratio", "shape_of_ratio", "prefactor", "analytic_inverse"]
+from micromacro.errors import InputError
+
+__all__ = [
+    "theory",
+    "nu_of_ratio",
+    "shape_of_ratio",
+    "prefactor",
+    "analytic_inverse",
+    "area_length",
+]
 
 
-def theory(kn: float, ks: float, sum_length: float, area: float, volume: float) -> dict:
-    """Eq. (16–17): E (in the units of k_N, k_S) and ν; NaN when k_N = k_S = 0."""
+def area_length(area, length) -> float:
+    """Σ_l A_l·L_l of eq. (17).
+
+    ``area`` is the common cross-section A (a number) or the per-link areas A_l;
+    ``length`` is ΣL (a number) or the per-link lengths L_l. Equal areas give A·ΣL,
+    the paper's form (bit-identical); unequal per-link areas need per-link lengths.
+    """
+    a = np.asarray(area, dtype=np.float64)
+    if a.ndim == 0 or (a.size and np.all(a == a.flat[0])):
+        return float(a.flat[0] if a.ndim else a) * float(np.sum(length))
+    if a.size == 0:
+        return 0.0
+    lengths = np.asarray(length, dtype=np.float64)
+    if lengths.shape != a.shape:
+        raise InputError(
+            f"per-link areas {a.shape} need the per-link lengths of the same shape, "
+            f"got {lengths.shape} (pass net.length, not its sum)"
+        )
+    return float(np.sum(a * lengths))
+
+
+def theory(kn: float, ks: float, sum_length, area, volume: float) -> dict:
+    """Eq. (16–17): E (in the units of k_N, k_S) and ν; NaN when k_N = k_S = 0.
+
+    ``area``·``sum_length`` is Σ A_l L_l (:func:`area_length`): pass A and ΣL for
+    equal areas, or the per-link arrays ``net.area`` and ``net.length``.
+    """
     denom = 4.0 * kn + ks
     if denom == 0:
         return {"E": math.nan, "nu": math.nan}
     nu = (kn - ks) / denom
-    E = area * sum_length / (3.0 * volume) * kn * (2.0 * kn + 3.0 * ks) / denom
+    E = area_length(area, sum_length) / (3.0 * volume) * kn * (2.0 * kn + 3.0 * ks) / denom
     return {"E": E, "nu": nu}
 
 
@@ -48,9 +83,12 @@ def shape_of_ratio(ks_kn):
     return float(out) if out.ndim == 0 else out
 
 
-def prefactor(area: float, sum_length: float, volume: float) -> float:
-    """A·ΣL/(3V), the geometric factor of eq. (17)."""
-    return area * sum_length / (3.0 * volume)
+def prefactor(area, sum_length, volume: float) -> float:
+    """Σ A_l L_l/(3V) (A·ΣL/(3V) for equal areas), the geometric factor of eq. (17).
+
+    ``area`` and ``sum_length`` as in :func:`area_length`.
+    """
+    return area_length(area, sum_length) / (3.0 * volume)
 
 
 def analytic_inverse(E: float, nu: float, prefactor: float) -> dict:

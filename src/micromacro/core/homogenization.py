@@ -1,9 +1,10 @@
 """From a link network to D_e and every quantity the paper derives from it.
 
-``homogenize(net, kn, ks)`` assembles the periodic-cell stiffness system
-(:mod:`micromacro.stiffness`, eq. 18–24), condenses it onto the six macroscopic
-strain DOFs (:mod:`micromacro.solver`; the paper's six unit-strain load cases with
-stress = load/V) and evaluates the orthotropic constants, anisotropy measures,
+``homogenize(net, kn, ks)`` assembles the periodic-cell stiffness system of the
+network's link rule (:mod:`micromacro.core.link_systems`, eq. 18–24), condenses it onto
+the six macroscopic strain DOFs (the paper's six unit-strain load cases with
+stress = load/V; D_e as it is, not symmetrised, for the force-based ``yade-*`` rules,
+with its relative asymmetry ‖D − Dᵀ‖/‖D‖) and evaluates the orthotropic constants, anisotropy measures,
 isotropic fit, affine bound (eq. 11) and theory (eq. 16–17)
 (:mod:`micromacro.elastic`). Stiffness values are in the units of ``kn`` and ``ks``:
 with ``kn=1`` they are the paper's E/k_N.
@@ -16,13 +17,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from micromacro._version import __version__
-from micromacro.core import elastic
+from micromacro.core import elastic, link_systems
 from micromacro.core.network import LinkNetwork
-from micromacro.core.solver import condense
-from micromacro.core.stiffness import FORMS, StiffnessSystem, affine_stiffness, assemble
+from micromacro.core.rules import LINK_RULES
+from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import InputError, SingularNetworkError
 from micromacro.util import json_ready
 
@@ -51,13 +51,15 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
 class Homogenization:
     """Result of :func:`homogenize` (all stiffnesses in the units of kn, ks).
 
-    D : (6, 6) macroscopic stiffness D_e, Voigt xx, yy, zz, yz, zx, xy
+    D : (6, 6) macroscopic stiffness D_e, Voigt xx, yy, zz, yz, zx, xy (not symmetrised
+        for the force-based rules);  asymmetry : ‖D − Dᵀ‖/‖D‖ (Frobenius; 0 for energy-based)
     E : (3,) E_1, E_2, E_3;  nu : (6,) ν_12, ν_13, ν_21, ν_23, ν_31, ν_32;
     G : (3,) G_23, G_31, G_12;  E_mean, nu_mean, G_mean : their means
     anisotropy : dE_E, dnu_nu, dG_G, Delta_D (eq. 26–29)
     isotropic : E, nu, K, G of the isotropic projection of D
     affine : D, E, nu of the affine bound (eq. 11);  theory : E, nu (eq. 16–17)
     links : coordination statistics of the network;  input, timings, solver : provenance
+    (``input`` has the link and area rules, f and the radius statistics)
     """
 
     D: np.ndarray
@@ -72,6 +74,7 @@ class Homogenization:
     input: dict
     timings: dict
     solver: dict = field(default_factory=dict)
+    asymmetry: float = 0.0
     version: str = __version__
 
     @property
@@ -94,6 +97,7 @@ class Homogenization:
                 "version": self.version,
                 "input": self.input,
                 "D": self.D,
+                "asymmetry": self.asymmetry,
                 "E": self.E,
                 "nu": self.nu,
                 "G": self.G,
@@ -142,7 +146,7 @@ def _check_singular(
         v = elastic._VOLUMETRIC[:, None]
         P = np.eye(6) - v @ v.T
         Dm = P @ D @ P + v @ v.T * max(np.abs(D).max(), 1e-300)
-    lam, vec = np.linalg.eigh(Dm)
+    lam, vec = np.linalg.eigh(0.5 * (Dm + Dm.T))  # = Dm for the energy-based rules
     scale = max(float(np.linalg.eigvalsh(D_aff)[-1]), 0.0)
     if scale > 0 and lam[0] > SINGULAR_RTOL * scale:
         return
@@ -173,49 +177,70 @@ def homogenize(
     rtol: float = 1e-6,
     positions: np.ndarray | None = None,
     check: bool = True,
-    _systems: tuple[StiffnessSystem, StiffnessSystem] | None = None,
+    _systems: tuple | None = None,
 ) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
     Parameters
     ----------
-    net : link network (:func:`micromacro.links`)
+    net : link network (:func:`micromacro.links`); its ``link_rule`` picks the assembly
+        and solver (:mod:`micromacro.core.link_systems`)
     kn, ks : link stiffnesses k_N, k_S (eq. 3–4); ``kn=0, ks>0`` is the limit k_S/k_N → ∞
     form : ``"symmetric"`` strain or the paper's ``"eq20"`` form of the periodic shear terms
     fixed : supported particle (default: the one with the most links); D_e does not depend on it
-    solver : ``"auto"``, ``"direct"``, ``"amg"`` or ``"dense"`` (see :mod:`micromacro.solver`)
-    rtol : relative residual of the conjugate-gradient solves
+    solver : ``"auto"``, ``"direct"``, ``"amg"`` or ``"dense"`` (see :mod:`micromacro.solver`;
+        energy-based rules only, the force-based ones use GMRES)
+    rtol : relative residual of the conjugate-gradient (GMRES) solves
     positions : particle centres, to sharpen the AMG near-null space (optional)
     check : raise :class:`SingularNetworkError` if D_e is singular
 
-    Raises InputError for bad stiffnesses, a network without links, or a singular D_e.
-    For many (kn, ks) on one network use :class:`Homogenizer`, which assembles once.
+    Raises InputError for bad stiffnesses, SingularNetworkError for a network without
+    links, a singular D_e or (force-based rules) no static equilibrium. The constants
+    (eq. 25) come from the raw D_e. For many (kn, ks) on one network use
+    :class:`Homogenizer`, which assembles once.
     """
     kn, ks = check_stiffnesses(kn, ks)
     fixed = _check_network(net, form, fixed)
     t0 = time.perf_counter()
-    system = assemble(net, kn, ks, form) if _systems is None else _combine(_systems, kn, ks)
-    t1 = time.perf_counter()
-    D, info = condense(system, fixed, solver=solver, rtol=rtol, positions=positions)
+    D, record, t_assemble = link_systems.solve(
+        net,
+        kn,
+        ks,
+        form=form,
+        fixed=fixed,
+        solver=solver,
+        rtol=rtol,
+        positions=positions,
+        units=_systems,
+    )
     t2 = time.perf_counter()
-    D_aff = affine_stiffness(net, kn, ks)
+    D_aff = _affine(net, kn, ks)
     if check:
         _check_singular(D, D_aff, kn, ks, net)
     constants = _constants(D, D_aff, kn, ks, net)
     t3 = time.perf_counter()
+    t1 = t0 + t_assemble
     return Homogenization(
         D=D,
         **constants,
         input=_input(net, kn, ks, form, fixed),
         timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
-        solver={
-            "name": info.solver,
-            "iterations": info.iterations,
-            "residuals": info.residuals,
-            "pinned_dofs": info.pinned_dofs,
-            **{f"t_{k}": v for k, v in info.timings.items()},
-        },
+        solver=record,
+        asymmetry=asymmetry(D),
     )
+
+
+def asymmetry(D: np.ndarray) -> float:
+    """Relative asymmetry ‖D − Dᵀ‖/‖D‖ (Frobenius norms) of a stiffness matrix."""
+    norm = float(np.linalg.norm(D))
+    return float(np.linalg.norm(D - D.T)) / norm if norm > 0 else 0.0
+
+
+def _affine(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
+    """The affine stiffness of eq. (11) for the network's rule (β-scaled shear for yade-*)."""
+    if LINK_RULES[net.link_rule]:
+        return affine_stiffness(net, kn, ks)
+    return affine_stiffness(net, kn, ks, beta=link_systems.arms_of(net).beta)
 
 
 def _check_network(net: LinkNetwork, form: str, fixed: int | None) -> int:
@@ -247,7 +272,7 @@ def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: Link
         "anisotropy": elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"]),
         "isotropic": elastic.isotropic_fit(D),
         "affine": {"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
-        "theory": elastic.theory(kn, ks, stats["sum_length"], net.area, net.volume),
+        "theory": elastic.theory(kn, ks, net.length, net.area, net.volume),
         "links": stats,
     }
 
@@ -258,8 +283,11 @@ def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dic
         "N": net.n_particles,
         "C": net.cell,
         "R": net.radius,
-        "packing_fraction": 4.0 * math.pi * net.n_particles * net.radius**3 / (3.0 * net.volume),
+        "packing_fraction": _fraction(net),
+        **radius_stats(net.radii),
         "rint_ratio": net.rint_ratio,
+        "link_rule": net.link_rule,
+        "area": net.area_rule,
         "kn": kn,
         "ks": ks,
         "ks_kn": (ks / kn if kn > 0 else math.inf),
@@ -268,29 +296,34 @@ def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dic
     }
 
 
-def _combine(
-    systems: tuple[StiffnessSystem, StiffnessSystem], kn: float, ks: float
-) -> StiffnessSystem:
-    """K(k_N, k_S) = k_N·K(1, 0) + k_S·K(0, 1): the stiffness system is linear in k_N, k_S."""
-    a, b = systems
-    K = sp.bsr_matrix(
-        (kn * a.K_uu.data + ks * b.K_uu.data, a.K_uu.indices, a.K_uu.indptr), shape=a.K_uu.shape
-    )
-    return StiffnessSystem(
-        K_uu=K,
-        K_uE=kn * a.K_uE + ks * b.K_uE,
-        K_EE=kn * a.K_EE + ks * b.K_EE,
-        volume=a.volume,
-        n_particles=a.n_particles,
-    )
+def _fraction(net: LinkNetwork) -> float:
+    """Solid fraction Σ(4/3)πR_i³/V (the paper's 4πNR³/(3V) for equal spheres)."""
+    if net.equal_radii:
+        return 4.0 * math.pi * net.n_particles * net.radius**3 / (3.0 * net.volume)
+    return 4.0 * math.pi * float(np.sum(np.asarray(net.radii) ** 3)) / (3.0 * net.volume)
+
+
+def radius_stats(radii: np.ndarray) -> dict:
+    """Number- and volume-weighted mean radius (Σr/N, Σr⁴/Σr³), size ratio R_max/R_min."""
+    r = np.asarray(radii, dtype=np.float64)
+    if r.size == 0:
+        return {"R_number_mean": math.nan, "R_volume_mean": math.nan, "size_ratio": math.nan}
+    r3 = r**3
+    return {
+        "R_number_mean": float(r.mean()),
+        "R_volume_mean": float(np.sum(r3 * r) / np.sum(r3)),
+        "size_ratio": float(np.max(r)) / float(np.min(r)),
+    }
 
 
 class Homogenizer:
     """Homogenize one link network for many (k_N, k_S), assembling it once.
 
-    The stiffness system is linear in k_N and k_S, so K(1, 0) and K(0, 1) are assembled
-    on the first call and combined for every later one (twice the matrix memory of a
-    single :func:`homogenize`). Calls take the keyword options of :func:`homogenize`::
+    The stiffness system of every link rule is linear in k_N and k_S, so K(1, 0) and
+    K(0, 1) are assembled on the first call and combined for every later one (twice the
+    matrix memory of a single :func:`homogenize`; four times for the force-based rules,
+    which keep the ``gap`` preconditioner's too). Calls take the keyword options of
+    :func:`homogenize`::
 
         h = Homogenizer(net, positions=packing.positions)
         results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
@@ -302,14 +335,11 @@ class Homogenizer:
         if form not in FORMS:
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
         self.net, self.form, self.positions = net, form, positions
-        self._systems: tuple[StiffnessSystem, StiffnessSystem] | None = None
+        self._systems: tuple | None = None
 
     def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
         check_stiffnesses(kn, ks)
         if self._systems is None and self.net.count:
-            self._systems = (
-                assemble(self.net, 1.0, 0.0, self.form),
-                assemble(self.net, 0.0, 1.0, self.form),
-            )
+            self._systems = link_systems.unit_systems(self.net, self.form)
         options.setdefault("positions", self.positions)
         return homogenize(self.net, kn, ks, form=self.form, _systems=self._systems, **options)

@@ -1,13 +1,16 @@
-"""Link network of a periodic packing (eq. 1, 21; Fig. 4).
+"""Link network of a periodic packing (eq. 1, 21; Fig. 4), equal or unequal spheres.
 
-Every pair of particles whose minimum-image centre distance L ≤ 2·R_int is linked.
-A link i→j (i < j) is stored once, with the integer image shift k ∈ {−1, 0, 1}³ of
-eq. (21) such that the branch vector is d = x_j + k·C − x_i, L = |d|, n = d/L.
-Links with k ≠ 0 are the "periodic" links of Fig. 4. Each link is a bar of area
-A = πR² (eq. 1).
+Particles i and j are linked iff their minimum-image centre distance
+L ≤ f·(R_i + R_j), f = ``rint_ratio`` (YADE's ``interactionDetectionFactor``; for equal
+spheres this is the paper's L ≤ 2·R_int with f = R_int/R). A link i→j (i < j) is stored
+once, with the integer image shift k ∈ {−1, 0, 1}³ of eq. (21) such that the branch
+vector is d = x_j + k·C − x_i, L = |d|, n = d/L. Links with k ≠ 0 are the "periodic"
+links of Fig. 4. Each link is a bar of cross-section A_l (eq. 1: A = πR² for equal
+spheres; the ``area`` rule of :mod:`micromacro.core.rules` otherwise) and carries the
+``link_rule`` that fixes its kinematics.
 
 The neighbour search is O(N) (:func:`micromacro.core.neighbours.periodic_pairs`). Each
-pair must have a single image within reach, which needs 2·R_int < C/2.
+pair must have a single image within reach, which needs 2·f·R_max < C/2.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
+from micromacro.core.rules import check_rule, link_areas
 from micromacro.errors import InputError
 
 __all__ = ["LinkNetwork", "links", "check_rint_ratio", "min_particles"]
@@ -26,7 +30,7 @@ __all__ = ["LinkNetwork", "links", "check_rint_ratio", "min_particles"]
 
 @dataclass(frozen=True, eq=False)
 class LinkNetwork:
-    """Links of a packing at interaction radius R_int = rint_ratio·R.
+    """Links of a packing with L ≤ f·(R_i + R_j), f = ``rint_ratio``.
 
     Attributes
     ----------
@@ -35,9 +39,11 @@ class LinkNetwork:
     d : (m, 3) branch vectors x_j + kC − x_i
     length : (m,) link lengths L
     normal : (m, 3) unit vectors n = d/L
-    area : A = πR² (eq. 1)
-    rint_ratio : R_int/R
-    n_particles, cell, radius : of the packing
+    area : (m,) cross-sections A_l (eq. 1; πR² each for equal spheres)
+    rint_ratio : f (R_int/R for equal spheres)
+    n_particles, cell, radius : of the packing (radius: the common or number-mean radius)
+    radii : (N,) particle radii
+    area_rule, link_rule : the rules of :mod:`micromacro.core.rules`
     """
 
     i: np.ndarray
@@ -46,11 +52,34 @@ class LinkNetwork:
     d: np.ndarray
     length: np.ndarray
     normal: np.ndarray
-    area: float
+    area: np.ndarray
     rint_ratio: float
     n_particles: int
     cell: float
     radius: float
+    radii: np.ndarray
+    area_rule: str = "min"
+    link_rule: str = "paper"
+
+    @property
+    def equal_radii(self) -> bool:
+        """True for equal spheres."""
+        return bool(self.radii.size == 0 or np.all(self.radii == self.radii[0]))
+
+    @property
+    def common_area(self) -> float | None:
+        """The cross-section when every link has the same one (equal spheres), else None."""
+        if self.count == 0 or not np.all(self.area == self.area[0]):
+            return math.pi * self.radius**2 if self.count == 0 else None
+        return float(self.area[0])
+
+    @property
+    def area_length(self) -> float:
+        """Σ A_l·L_l (= A·ΣL for equal areas, computed so: bit-identical to the paper's)."""
+        a = self.common_area
+        if a is not None:
+            return a * float(self.length.sum())
+        return float(np.sum(self.area * self.length))
 
     @property
     def count(self) -> int:
@@ -115,28 +144,37 @@ def min_particles(rint_ratio: float, phi: float) -> int:
     return math.floor(phi * 3.0 * (4.0 * rint_ratio) ** 3 / (4.0 * math.pi)) + 1
 
 
-def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
-    """All links with L ≤ 2·R_int of a periodic packing (eq. 1, 21).
+def links(
+    packing: Packing, rint_ratio: float, *, area: str = "min", link_rule: str = "paper"
+) -> LinkNetwork:
+    """All links with L ≤ f·(R_i + R_j), f = ``rint_ratio``, of a periodic packing (eq. 1, 21).
 
-    Raises InputError if rint_ratio < 1 or the cell is too small for a unique
-    minimum image (needs 2·R_int < C/2).
+    Parameters
+    ----------
+    packing : the packing (equal or unequal spheres)
+    rint_ratio : f ≥ 1 (R_int/R for equal spheres: L ≤ 2·R_int)
+    area : cross-section rule, ``"min"``, ``"mean"`` or ``"harmonic"``
+        (:mod:`micromacro.core.rules`; all πR² for equal spheres)
+    link_rule : ``"paper"``, ``"gap"``, ``"yade-cpm"``, ``"yade-cpm-noratchet"`` or
+        ``"yade-cohfrict"`` (:mod:`micromacro.core.rules`), used by
+        :func:`micromacro.homogenize`
+
+    Raises InputError for a bad rule, rint_ratio < 1 or a cell too small for a unique
+    minimum image (needs 2·f·R_max < C/2).
     """
+    check_rule(link_rule, area)
     r = check_rint_ratio(rint_ratio)
-    cell, R, n = packing.cell, packing.radius, packing.n
-    reach = 2.0 * r * R
+    cell, radii = packing.cell, np.asarray(packing.radii)
+    equal = packing.equal_radii
+    R_max = packing.radius if equal else float(radii.max())
+    reach = 2.0 * r * R_max
     if not reach < 0.5 * cell:
-        phi = packing.packing_fraction
-        # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
-        n_min = min_particles(r, phi)
-        raise InputError(
-            f"cell too small for rint_ratio {r:g}: needs 2*R_int < C/2, i.e. C > {4 * r * R:.6g} "
-            f"(C = {cell:.6g}); use a smaller rint_ratio (< {cell / (4 * R):.4g}) or a larger cell "
-            f"(about N >= {n_min} at packing fraction {phi:.3f})"
-        )
+        raise InputError(_too_small(packing, r, R_max, equal))
     pairs = periodic_pairs(packing.positions, cell, reach, sort=True)
     i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
-    keep = length <= reach  # guard cKDTree's floating-point edge
+    # guard cKDTree's floating-point edge; f·(R_i + R_j) for unequal spheres
+    keep = length <= (reach if equal else r * (radii[i] + radii[j]))
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
     if len(length) and length.min() < 1e-9 * cell:
@@ -145,6 +183,8 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
             f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres"
         )
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
+    R = packing.radius
+    areas = np.full(len(length), math.pi * R * R) if equal else link_areas(area, radii[i], radii[j])
     return LinkNetwork(
         i=i,
         j=j,
@@ -152,9 +192,29 @@ def links(packing: Packing, rint_ratio: float) -> LinkNetwork:
         d=d,
         length=length,
         normal=normal,
-        area=math.pi * R * R,
+        area=areas,
         rint_ratio=r,
-        n_particles=n,
+        n_particles=packing.n,
         cell=cell,
         radius=R,
+        radii=radii,
+        area_rule=area,
+        link_rule=link_rule,
+    )
+
+
+def _too_small(packing: Packing, r: float, R_max: float, equal: bool) -> str:
+    """The message for a cell with 2·f·R_max ≥ C/2."""
+    cell, phi = packing.cell, packing.packing_fraction
+    if not equal:
+        return (
+            f"cell too small for rint_ratio {r:g} with the largest radius {R_max:.6g}: needs "
+            f"2*f*R_max < C/2, i.e. C > {4 * r * R_max:.6g} (C = {cell:.6g}); use a smaller "
+            f"rint_ratio (< {cell / (4 * R_max):.4g}), a larger cell or a narrower grading"
+        )
+    # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
+    return (
+        f"cell too small for rint_ratio {r:g}: needs 2*R_int < C/2, i.e. C > {4 * r * R_max:.6g} "
+        f"(C = {cell:.6g}); use a smaller rint_ratio (< {cell / (4 * R_max):.4g}) or a larger cell "
+        f"(about N >= {min_particles(r, phi)} at packing fraction {phi:.3f})"
     )

@@ -1,7 +1,8 @@
-"""Periodic packings of equal spheres in a cube (the paper's "assembly").
+"""Periodic packings of spheres in a cube (the paper's "assembly"), equal or polydisperse.
 
 A :class:`Packing` holds N sphere centres wrapped into the periodic cube [0, C)³,
-the cube edge C and the common radius R. This module holds the data object and the
+the cube edge C and one radius R_i per particle (``radii``); ``radius`` is the common
+radius of equal spheres (the paper's R) or the number-mean radius otherwise. This module holds the data object and the
 ONE copy of its checks, which every reader uses (:func:`resolve_cell`,
 :func:`check_radii`, :func:`packing_from_arrays`, :func:`validate_positions`).
 Files are read and written by :mod:`micromacro.io` (one module per format);
@@ -9,7 +10,7 @@ Files are read and written by :mod:`micromacro.io` (one module per format);
 otherwise) and :func:`write_packing` writes the text format.
 
 Particles outside [0, C) are wrapped back into the cell (documented choice);
-everything else that is not a valid equal-sphere packing raises
+everything else that is not a valid sphere packing raises
 :class:`~micromacro.errors.InputError`.
 """
 
@@ -43,36 +44,38 @@ COINCIDENT_TOL = 1e-9
 
 @dataclass(frozen=True, eq=False)
 class Packing:
-    """N equal spheres in a periodic cube.
+    """N spheres in a periodic cube, equal or polydisperse.
+
+    ``Packing(positions, cell, radius)`` is a packing of equal spheres (the paper's);
+    ``Packing(positions, cell, radii=r)`` one with a radius per particle (``radius``,
+    if given too, must be the mean of ``r``).
 
     Attributes
     ----------
     positions : (N, 3) float64 array, centres wrapped into [0, C)
     cell : cube edge C (V = C³)
-    radius : sphere radius R
+    radius : the common radius R of equal spheres, the number-mean radius otherwise
     meta : provenance (seed, protocol, version, source file, ...), JSON-serialisable
+    radii : (N,) float64 array (read-only), one radius per particle; radii within
+        1e-9·R of the first are equal spheres and are all set to the first
     """
 
     positions: np.ndarray
     cell: float
-    radius: float
+    radius: float = math.nan
     meta: dict = field(default_factory=dict)
+    radii: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pos = np.ascontiguousarray(self.positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3:
             raise InputError(f"positions must have shape (N, 3), got {pos.shape}")
         cell = float(self.cell)
-        radius = float(self.radius)
         if not 0 < cell <= MAX_LENGTH:  # also refuses NaN
             raise InputError(
                 f"cell edge C must be a positive number <= {MAX_LENGTH:g}, got {self.cell}"
             )
-        if not MIN_RADIUS <= radius <= MAX_LENGTH:
-            raise InputError(
-                f"radius must be a number between {MIN_RADIUS:g} and {MAX_LENGTH:g}, "
-                f"got {self.radius}"
-            )
+        radius, radii = _resolve_radii(self.radius, self.radii, pos.shape[0])
         if not np.all(np.isfinite(pos)):
             raise InputError("positions contain NaN or inf")
         pos = np.mod(pos, cell)
@@ -81,6 +84,7 @@ class Packing:
         object.__setattr__(self, "positions", pos)
         object.__setattr__(self, "cell", cell)
         object.__setattr__(self, "radius", radius)
+        object.__setattr__(self, "radii", radii)
 
     @property
     def n(self) -> int:
@@ -93,21 +97,83 @@ class Packing:
         return self.cell**3
 
     @property
+    def equal_radii(self) -> bool:
+        """True for equal spheres (the paper's model)."""
+        radii = self.radii
+        assert radii is not None
+        return bool(radii.size == 0 or np.all(radii == radii[0]))
+
+    @property
     def packing_fraction(self) -> float:
-        """Solid fraction 4πNR³/(3C³) (Fig. 2)."""
-        return 4.0 * math.pi * self.n * self.radius**3 / (3.0 * self.volume)
+        """Solid fraction Σ(4/3)πR_i³/C³ (Fig. 2; 4πNR³/(3C³) for equal spheres)."""
+        if self.equal_radii:
+            return 4.0 * math.pi * self.n * self.radius**3 / (3.0 * self.volume)
+        assert self.radii is not None
+        return 4.0 * math.pi * float(np.sum(self.radii**3)) / (3.0 * self.volume)
 
     def translated(self, shift) -> Packing:
         """The same packing rigidly translated by ``shift`` (wrapped back into the cell)."""
         return Packing(
-            self.positions + np.asarray(shift, float), self.cell, self.radius, dict(self.meta)
+            self.positions + np.asarray(shift, float),
+            self.cell,
+            self.radius,
+            dict(self.meta),
+            radii=None if self.equal_radii else self.radii,
         )
 
     def __repr__(self) -> str:
+        r = np.asarray(self.radii)
+        size = "" if self.equal_radii else f", radii={r.min():.6g}..{r.max():.6g}"
         return (
-            f"Packing(n={self.n}, cell={self.cell:.6g}, radius={self.radius:.6g}, "
+            f"Packing(n={self.n}, cell={self.cell:.6g}, radius={self.radius:.6g}{size}, "
             f"packing_fraction={self.packing_fraction:.4f})"
         )
+
+
+def _resolve_radii(radius: object, radii: object, n: int) -> tuple[float, np.ndarray]:
+    """(radius, read-only radii) of a :class:`Packing`; InputError on bad values."""
+    if radius is not None and not isinstance(radius, str) and radius != radius:
+        radius = None  # NaN: the default, derive it from the radii
+    if radii is None or n == 0:
+        if radius is None:
+            raise InputError("give the radius (equal spheres) or the radii of the particles")
+        r = _check_radius(radius)
+        out = np.full(n, r)
+    else:
+        out = np.array(radii, dtype=np.float64)
+        if out.shape != (n,):
+            raise InputError(f"radii must have shape ({n},), got {out.shape}")
+        bad = ~((out >= MIN_RADIUS) & (out <= MAX_LENGTH))  # also NaN
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise InputError(
+                f"particle {k} has radius {out[k]}; radii must be numbers between "
+                f"{MIN_RADIUS:g} and {MAX_LENGTH:g}"
+            )
+        if np.all(np.abs(out - out[0]) <= 1e-9 * out[0]):
+            out[:] = out[0]  # equal spheres, within round-off
+            r = float(out[0])
+        else:
+            r = float(np.mean(out))
+        if radius is not None and not math.isclose(_check_radius(radius), r, rel_tol=1e-9):
+            raise InputError(
+                f"radius {radius} is not the mean of the radii ({r:.17g}); pass radius=None"
+            )
+    out.setflags(write=False)
+    return r, out
+
+
+def _check_radius(value: object) -> float:
+    """A radius between MIN_RADIUS and MAX_LENGTH, as float."""
+    try:
+        r = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise InputError(f"radius must be a number, got {value!r}") from err
+    if not MIN_RADIUS <= r <= MAX_LENGTH:
+        raise InputError(
+            f"radius must be a number between {MIN_RADIUS:g} and {MAX_LENGTH:g}, got {value}"
+        )
+    return r
 
 
 def validate_positions(packing: Packing) -> None:
@@ -156,11 +222,8 @@ def resolve_cell(
     return c
 
 
-def check_radii(source: object, radii: np.ndarray) -> float:
-    """The common radius R of ``radii``; InputError unless all are finite, positive, equal.
-
-    Only equal spheres are supported (the paper's model): radii may differ by 1e-9·R.
-    """
+def check_radii(source: object, radii: np.ndarray) -> np.ndarray:
+    """The radii as a float64 array; InputError unless all are finite and positive."""
     radii = np.asarray(radii, dtype=np.float64).ravel()
     if not np.all(np.isfinite(radii)):
         k = int(np.argmin(np.isfinite(radii)))
@@ -168,13 +231,7 @@ def check_radii(source: object, radii: np.ndarray) -> float:
     if np.any(radii <= 0):
         k = int(np.argmax(radii <= 0))
         raise InputError(f"{source}: particle {k} has radius {radii[k]} (radii must be positive)")
-    r0 = float(radii[0])
-    if np.any(np.abs(radii - r0) > 1e-9 * r0):
-        raise InputError(
-            f"{source}: radii range from {radii.min():g} to {radii.max():g}; "
-            "only equal radii are supported yet"
-        )
-    return r0
+    return radii
 
 
 def packing_from_arrays(
@@ -191,11 +248,13 @@ def packing_from_arrays(
         raise InputError(f"{source}: no particles")
     if not np.all(np.isfinite(positions)):
         raise InputError(f"{source}: NaN or inf in the positions")
-    r0 = check_radii(source, radii)
+    radii = check_radii(source, radii)
+    if radii.shape[0] != positions.shape[0]:
+        raise InputError(f"{source}: {positions.shape[0]} positions but {radii.shape[0]} radii")
     meta = dict(meta)
     meta.setdefault("source", str(source))
     try:
-        packing = Packing(positions, cell, r0, meta)
+        packing = Packing(positions, cell, meta=meta, radii=radii)
     except InputError as err:
         raise InputError(f"{source}: {err}") from err
     validate_positions(packing)

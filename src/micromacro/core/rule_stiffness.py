@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from micromacro.core.rules import Arms
+from micromacro.core.stiffness import block_bsr, skew
 
 __all__ = ["RuleSystem", "assemble_rule", "link_maps"]
 
@@ -44,14 +45,6 @@ class RuleSystem:
     symmetric: bool
 
 
-def _skew(a: np.ndarray) -> np.ndarray:
-    s = np.zeros((a.shape[0], 3, 3))
-    s[:, 0, 1], s[:, 0, 2] = -a[:, 2], a[:, 1]
-    s[:, 1, 0], s[:, 1, 2] = a[:, 2], -a[:, 0]
-    s[:, 2, 0], s[:, 2, 1] = -a[:, 1], a[:, 0]
-    return s
-
-
 def link_maps(normal: np.ndarray, arms: Arms) -> tuple[np.ndarray, ...]:
     """(m, 3, 6) maps B_i, B_j, T_i, T_j and the (m, 3, 3) translation part M_β."""
     n = np.asarray(normal, float)
@@ -59,7 +52,7 @@ def link_maps(normal: np.ndarray, arms: Arms) -> tuple[np.ndarray, ...]:
     nn = n[:, :, None] * n[:, None, :]
     eye = np.broadcast_to(np.eye(3), (m, 3, 3))
     M = nn + arms.beta[:, None, None] * (eye - nn)
-    S = _skew(n)
+    S = skew(n)
     Bi = np.concatenate([-M, arms.b_i[:, None, None] * S], axis=2)
     Bj = np.concatenate([M, arms.b_j[:, None, None] * S], axis=2)
     Ti = np.concatenate([-eye, arms.t_i[:, None, None] * S], axis=2)
@@ -82,13 +75,7 @@ def _bsr(n: int, i: np.ndarray, j: np.ndarray, blocks: dict[str, np.ndarray]) ->
         diag[:, c] = np.bincount(i, blocks["ii"].reshape(-1, 36)[:, c], n) + np.bincount(
             j, blocks["jj"].reshape(-1, 36)[:, c], n
         )
-    rows = np.concatenate([np.arange(n), i, j])
-    cols = np.concatenate([np.arange(n), j, i])
-    data = np.concatenate([diag.reshape(n, 6, 6), blocks["ij"], blocks["ji"]])
-    order = np.lexsort((cols, rows))
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
-    return sp.bsr_matrix((data[order], cols[order], indptr), shape=(6 * n, 6 * n))
+    return block_bsr(n, i, j, diag.reshape(n, 6, 6), blocks["ij"], blocks["ji"])
 
 
 def assemble_rule(

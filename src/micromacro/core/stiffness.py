@@ -31,7 +31,16 @@ import scipy.sparse as sp
 
 from micromacro.core.network import LinkNetwork
 
-__all__ = ["StiffnessSystem", "assemble", "strain_map", "link_stiffness", "FORMS"]
+__all__ = [
+    "StiffnessSystem",
+    "assemble",
+    "strain_map",
+    "link_stiffness",
+    "affine_stiffness",
+    "block_bsr",
+    "skew",
+    "FORMS",
+]
 
 FORMS = ("symmetric", "eq20")
 
@@ -86,7 +95,7 @@ def link_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
     return w * (net.area / net.length)[:, None, None]
 
 
-def _skew(a: np.ndarray) -> np.ndarray:
+def skew(a: np.ndarray) -> np.ndarray:
     """(m, 3, 3) matrices [a]× with [a]× b = a × b."""
     s = np.zeros((a.shape[0], 3, 3))
     s[:, 0, 1], s[:, 0, 2] = -a[:, 2], a[:, 1]
@@ -114,13 +123,13 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
         K_ii = [[W, −Q], [Q, R]],  K_jj = [[W, Q], [−Q, R]],  K_ij = [[−W, −Q], [−Q, R]]
     """
     W6, R6, q = _link_terms(net, kn, ks)
-    Q = _skew(q)
+    Q = skew(q)
     kij = np.empty((net.count, 6, 6))
     kij[:, :3, :3] = -_sym6(W6)
     kij[:, :3, 3:] = -Q
     kij[:, 3:, :3] = -Q
     kij[:, 3:, 3:] = _sym6(R6)
-    K_uu = _bsr(net, _diagonal_blocks(net, W6, R6, q), kij)
+    K_uu = block_bsr(net.n_particles, net.i, net.j, _diagonal_blocks(net, W6, R6, q), kij)
     del kij
     K_uE, K_EE = _strain_coupling(net, W6, Q, form)
     return StiffnessSystem(
@@ -148,7 +157,7 @@ def _diagonal_blocks(net: LinkNetwork, W6: np.ndarray, R6: np.ndarray, q: np.nda
     diag = np.zeros((net.n_particles, 6, 6))
     diag[:, :3, :3] = _sym6(_end_sums(net, W6))
     diag[:, 3:, 3:] = _sym6(_end_sums(net, R6))
-    Qd = _skew(_end_sums(net, q, sign_i=-1.0))  # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
+    Qd = skew(_end_sums(net, q, sign_i=-1.0))  # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
     diag[:, :3, 3:] = Qd
     diag[:, 3:, :3] = -Qd
     return diag
@@ -166,21 +175,31 @@ def _end_sums(net: LinkNetwork, v: np.ndarray, sign_i: float = 1.0) -> np.ndarra
     )
 
 
-def _bsr(net: LinkNetwork, diag: np.ndarray, kij: np.ndarray) -> sp.bsr_matrix:
-    """BSR K_uu: N diagonal blocks, K_ij at (i, j), K_ijᵀ at (j, i); pairs are unique."""
-    N, m = net.n_particles, net.count
-    rows = np.concatenate([np.arange(N), net.i, net.j])
-    cols = np.concatenate([np.arange(N), net.j, net.i])
+def block_bsr(
+    n: int,
+    i: np.ndarray,
+    j: np.ndarray,
+    diag: np.ndarray,
+    kij: np.ndarray,
+    kji: np.ndarray | None = None,
+) -> sp.bsr_matrix:
+    """(6n, 6n) BSR matrix: ``diag`` (n, 6, 6) on the diagonal, K_ij at (i, j), K_ji at (j, i).
+
+    ``kji`` defaults to K_ijᵀ (a symmetric matrix). Pairs (i, j) must be unique.
+    """
+    m = i.shape[0]
+    rows = np.concatenate([np.arange(n), i, j])
+    cols = np.concatenate([np.arange(n), j, i])
     order = np.lexsort((cols, rows))
     where = np.empty_like(order)
     where[order] = np.arange(order.size)
-    data = np.empty((N + 2 * m, 6, 6))
-    data[where[:N]] = diag
-    data[where[N : N + m]] = kij
-    data[where[N + m :]] = np.swapaxes(kij, 1, 2)
-    indptr = np.zeros(N + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=N), out=indptr[1:])
-    return sp.bsr_matrix((data, cols[order], indptr), shape=(6 * N, 6 * N))
+    data = np.empty((n + 2 * m, 6, 6))
+    data[where[:n]] = diag
+    data[where[n : n + m]] = kij
+    data[where[n + m :]] = np.swapaxes(kij, 1, 2) if kji is None else kji
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    return sp.bsr_matrix((data, cols[order], indptr), shape=(6 * n, 6 * n))
 
 
 def _strain_coupling(
@@ -210,17 +229,33 @@ def _strain_coupling(
     return K_uE.reshape(6 * N, 6), K_EE
 
 
-def affine_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
-    """Affine (Voigt) bound of eq. (11): D_aff = (1/V) Σ A L [k_N N⊗N + k_S TᵀT].
+def affine_stiffness(
+    net: LinkNetwork, kn: float, ks: float, beta: np.ndarray | None = None
+) -> np.ndarray:
+    r"""Affine (Voigt) bound of eq. (11): D_aff = (1/V) Σ A_l L_l [k_N N⊗N + k_S TᵀT].
 
     With Δ = ε·d for every link, Δ_N = L vᵀE (v = Voigt vector of nnᵀ) and
-    |Δ|² = L² Eᵀ G(n)ᵀG(n) E, so D_aff = (A/V) Σ L [k_N v vᵀ + k_S (G(n)ᵀG(n) − v vᵀ)].
+    |Δ|² = L² Eᵀ G(n)ᵀG(n) E, so D_aff = (1/V) Σ A_l L_l [k_N v vᵀ + k_S (G(n)ᵀG(n) − v vᵀ)]
+    (A·ΣL as one factor when all areas are equal, as in the paper).
+
+    ``beta`` (per link) gives the affine stiffness of a force-based rule of
+    :mod:`micromacro.core.rules`: "affine" is u = H x, φ = 0 for every particle, pushed
+    through the rule's own kinematics and force maps, D_aff = (1/V) Σ G(d)ᵀ W M_β G(d)
+    with M_β = nnᵀ + β(I − nnᵀ): the shear term of link l is scaled by β_l. It is
+    symmetric, but not an upper bound of the (non-symmetric) D_e of such a rule.
     """
     if net.count == 0:
         return np.zeros((6, 6))
     n, L = net.normal, net.length
     G = strain_map(n, "symmetric")
     v = np.einsum("pk,pki->pi", n, G)
-    vv = (v * L[:, None]).T @ v
-    GG = np.einsum("pki,pkj->ij", G * L[:, None, None], G)
-    return net.area / net.volume * (kn * vv + ks * (GG - vv))
+    area = net.common_area
+    if area is not None and beta is None:
+        vv = (v * L[:, None]).T @ v
+        GG = np.einsum("pki,pkj->ij", G * L[:, None, None], G)
+        return area / net.volume * (kn * vv + ks * (GG - vv))
+    wn = net.area * L
+    ws = wn if beta is None else wn * beta
+    vvn, vvs = (v * wn[:, None]).T @ v, (v * ws[:, None]).T @ v
+    GGs = np.einsum("pki,pkj->ij", G * ws[:, None, None], G)
+    return (kn * vvn + ks * (GGs - vvs)) / net.volume

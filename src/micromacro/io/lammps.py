@@ -52,7 +52,7 @@ def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
     body = np.empty((packing.n, 7))
     body[:, 0] = np.arange(1, packing.n + 1)
     body[:, 1] = 1
-    body[:, 2] = 2.0 * packing.radius
+    body[:, 2] = 2.0 * np.asarray(packing.radii)
     body[:, 3] = 1.0
     body[:, 4:] = packing.positions
     try:

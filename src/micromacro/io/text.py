@@ -127,7 +127,7 @@ def read_text(path: str | os.PathLike, cell: float | None = None) -> Packing:
 
     Raises :class:`InputError` with a one-line message on any problem (unreadable
     file, no, two or a non-numeric cell line, malformed line, NaN/inf, a sphere count
-    that differs from ``# n:``, bad or unequal radii, coincident centres).
+    that differs from ``# n:``, bad radii, coincident centres).
     """
     path = Path(path)
     try:
@@ -167,7 +167,7 @@ def write_text(packing: Packing, path: str | os.PathLike, header: dict | None = 
         lines.append(f"# {key}: {value}")
     body = np.empty((packing.n, 4))
     body[:, :3] = packing.positions
-    body[:, 3] = packing.radius
+    body[:, 3] = np.asarray(packing.radii)
     try:
         with atomic_write(path, "w") as fh:
             fh.write("\n".join(lines) + "\n")

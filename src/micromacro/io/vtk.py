@@ -80,7 +80,7 @@ def _poly(v: Any, packing: Packing) -> Any:
     poly = v.PolyData()
     poly.SetPoints(pts)
     poly.SetVerts(verts)
-    rad = v.np.numpy_to_vtk(np.full(n, packing.radius), deep=True)
+    rad = v.np.numpy_to_vtk(np.asarray(packing.radii, dtype=np.float64), deep=True)
     rad.SetName("radius")
     poly.GetPointData().AddArray(rad)
     poly.GetPointData().SetActiveScalars("radius")
@@ -181,7 +181,7 @@ def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
         [("vertex", np.arange(packing.n, dtype=np.int64)[:, None])],
         # meshio's vtu writer drops field data: C goes in a constant point array
         point_data={
-            "radius": np.full(packing.n, packing.radius),
+            "radius": np.asarray(packing.radii, dtype=np.float64),
             "cell": np.full(packing.n, packing.cell),
         },
     )

@@ -114,6 +114,7 @@ def condense_general(
     shift: float = 1e-8,
     maxiter: int = 50,
     positions: np.ndarray | None = None,
+    warn: bool = True,
 ) -> tuple[np.ndarray, dict]:
     """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
 
@@ -123,6 +124,8 @@ def condense_general(
     fixed : the supported particle
     reference : K_uu of the energy-based ``gap`` rule on the same links (preconditioner)
     rtol : GMRES relative residual; maxiter : restarts (of 40 iterations each)
+    warn : warn when GMRES does not reach ``rtol`` (the caller may raise instead: the
+        record has ``converged`` per solve and the forward and adjoint ``residuals``)
     """
     t0 = time.perf_counter()
     s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
@@ -134,7 +137,7 @@ def condense_general(
     ry = s[:, None] * np.where(free[:, None], system.K_Eu.T, 0.0)
     yx, its_x, ok_x = _gmres_columns(A, rx, P, rtol, maxiter)
     yy, its_y, ok_y = _gmres_columns(A.T.tocsr(), ry, P, rtol, maxiter)
-    if not all(ok_x + ok_y):
+    if warn and not all(ok_x + ok_y):
         bad = [VOIGT[c] for c in range(6) if not (ok_x[c] and ok_y[c])]
         warnings.warn(
             f"GMRES did not reach rtol {rtol:g} for {', '.join(bad)}; D_e may be inaccurate",
@@ -144,15 +147,23 @@ def condense_general(
     X, Y = s[:, None] * yx, s[:, None] * yy
     KX = system.K_uu @ X
     VD = system.K_EE - system.K_Eu @ X - Y.T @ system.K_uE + Y.T @ KX
-    res = np.linalg.norm((KX - system.K_uE)[free], axis=0)
-    scale = np.maximum(np.linalg.norm(system.K_uE, axis=0), 1e-300)
     info = {
         "name": "gmres",
         "iterations": its_x,
         "adjoint_iterations": its_y,
-        "residuals": (res / scale).tolist(),
+        "converged": ok_x + ok_y,
+        "residuals": _relative(KX - system.K_uE, system.K_uE, free),
+        "adjoint_residuals": _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free),
         "pinned_dofs": int(pinned.sum()),
         "t_setup": t1 - t0,
         "t_solve": time.perf_counter() - t1,
     }
     return VD / system.volume, info
+
+
+def _relative(residual: np.ndarray, rhs: np.ndarray, free: np.ndarray) -> list[float]:
+    """Per column ‖residual‖/‖rhs‖ over the free DOFs (0 for a zero rhs, inf for NaN)."""
+    res = np.linalg.norm(residual[free], axis=0)
+    scale = np.linalg.norm(rhs[free], axis=0)
+    out = np.where(scale > 0, res / np.where(scale > 0, scale, 1.0), 0.0)
+    return np.nan_to_num(out, nan=np.inf).tolist()

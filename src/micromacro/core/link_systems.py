@@ -1,0 +1,180 @@
+r"""The stiffness system of each link rule, its reuse over (k_N, k_S), and D_e from it.
+
+Which assembly and which condensation each ``link_rule`` (:mod:`micromacro.core.rules`)
+goes through:
+
+* ``paper``: the closed-form :func:`micromacro.core.stiffness.assemble` (per-link A) and
+  the conjugate-gradient :func:`micromacro.core.solver.condense` (today's model,
+  bit-identical for equal spheres);
+* ``gap``: the general K = Tᵀ W B of :func:`micromacro.core.rule_stiffness.assemble_rule`
+  (symmetric positive semidefinite, T = B) and the same CG condensation;
+* ``yade-cpm``, ``yade-cpm-noratchet``, ``yade-cohfrict`` (force-based, K not symmetric):
+  :func:`~micromacro.core.rule_stiffness.assemble_rule` and the GMRES condensation
+  :func:`micromacro.core.solver.general.condense_general`, preconditioned by the ``gap``
+  rule on the same links, with the adjoint-corrected D_e (not symmetrised).
+
+K is linear in k_N and k_S for every rule: :func:`unit_systems` assembles K(1, 0) and
+K(0, 1) once (and those of the ``gap`` reference for the force-based rules) and
+:func:`combine` forms K(k_N, k_S) = k_N·K(1, 0) + k_S·K(0, 1) for each later call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from micromacro.core.network import LinkNetwork
+from micromacro.core.rule_stiffness import RuleSystem, assemble_rule
+from micromacro.core.rules import LINK_RULES, Arms, link_arms
+from micromacro.core.solver import condense
+from micromacro.core.solver.general import condense_general
+from micromacro.core.stiffness import StiffnessSystem, assemble, strain_map
+from micromacro.errors import SingularNetworkError
+
+__all__ = ["unit_systems", "combine", "rule_system", "solve", "arms_of", "NO_EQUILIBRIUM_RES"]
+
+System = StiffnessSystem | RuleSystem
+
+#: a force-based solve whose relative residual stays above this has no static equilibrium
+NO_EQUILIBRIUM_RES = 1e-3
+
+
+def arms_of(net: LinkNetwork, link_rule: str | None = None) -> Arms:
+    """The :class:`~micromacro.core.rules.Arms` of the network's links (or of ``link_rule``)."""
+    r = np.asarray(net.radii)
+    return link_arms(link_rule or net.link_rule, net.length, r[net.i], r[net.j])
+
+
+def rule_system(
+    net: LinkNetwork, kn: float, ks: float, form: str, link_rule: str | None = None
+) -> RuleSystem:
+    """K = Tᵀ W B of ``link_rule`` (default: the network's) by the general assembly."""
+    G = strain_map(net.shift * net.cell, form)
+    return assemble_rule(
+        net.n_particles,
+        net.i,
+        net.j,
+        net.normal,
+        net.area / net.length,
+        arms_of(net, link_rule),
+        G,
+        kn,
+        ks,
+        net.volume,
+    )
+
+
+def _system(net: LinkNetwork, kn: float, ks: float, form: str) -> tuple[System, ...]:
+    """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules."""
+    if net.link_rule == "paper":
+        return (assemble(net, kn, ks, form),)
+    if LINK_RULES[net.link_rule]:
+        return (rule_system(net, kn, ks, form),)
+    return rule_system(net, kn, ks, form), rule_system(net, kn, ks, form, "gap")
+
+
+def unit_systems(net: LinkNetwork, form: str) -> tuple[tuple[System, ...], tuple[System, ...]]:
+    """The systems of :func:`_system` at (k_N, k_S) = (1, 0) and (0, 1)."""
+    return _system(net, 1.0, 0.0, form), _system(net, 0.0, 1.0, form)
+
+
+def _mix(a: sp.bsr_matrix, b: sp.bsr_matrix, kn: float, ks: float) -> sp.bsr_matrix:
+    return sp.bsr_matrix((kn * a.data + ks * b.data, a.indices, a.indptr), shape=a.shape)
+
+
+def _combine_one(a: System, b: System, kn: float, ks: float) -> System:
+    K = _mix(a.K_uu, b.K_uu, kn, ks)
+    if isinstance(a, StiffnessSystem):
+        return StiffnessSystem(
+            K_uu=K,
+            K_uE=kn * a.K_uE + ks * b.K_uE,
+            K_EE=kn * a.K_EE + ks * b.K_EE,
+            volume=a.volume,
+            n_particles=a.n_particles,
+        )
+    assert isinstance(b, RuleSystem)
+    return replace(
+        a,
+        K_uu=K,
+        K_uE=kn * a.K_uE + ks * b.K_uE,
+        K_Eu=kn * a.K_Eu + ks * b.K_Eu,
+        K_EE=kn * a.K_EE + ks * b.K_EE,
+    )
+
+
+def combine(
+    units: tuple[tuple[System, ...], tuple[System, ...]], kn: float, ks: float
+) -> tuple[System, ...]:
+    """K(k_N, k_S) = k_N·K(1, 0) + k_S·K(0, 1) for each system of :func:`unit_systems`."""
+    return tuple(_combine_one(a, b, kn, ks) for a, b in zip(*units))
+
+
+def _symmetric(system: RuleSystem) -> StiffnessSystem:
+    return StiffnessSystem(
+        K_uu=system.K_uu,
+        K_uE=system.K_uE,
+        K_EE=system.K_EE,
+        volume=system.volume,
+        n_particles=system.n_particles,
+    )
+
+
+def solve(
+    net: LinkNetwork,
+    kn: float,
+    ks: float,
+    *,
+    form: str,
+    fixed: int,
+    solver: str,
+    rtol: float,
+    positions: np.ndarray | None,
+    units: tuple[tuple[System, ...], tuple[System, ...]] | None = None,
+) -> tuple[np.ndarray, dict, float]:
+    """D_e of the network's rule, the solver record, and the assembly time.
+
+    Raises :class:`SingularNetworkError` when a force-based rule's GMRES solve does not
+    converge (no static equilibrium: e.g. clusters that wrap the cell in only one or two
+    directions).
+    """
+    import time
+
+    t0 = time.perf_counter()
+    systems = _system(net, kn, ks, form) if units is None else combine(units, kn, ks)
+    t_assemble = time.perf_counter() - t0
+    if len(systems) == 1:
+        system = systems[0]
+        sym = system if isinstance(system, StiffnessSystem) else _symmetric(system)
+        D, info = condense(sym, fixed, solver=solver, rtol=rtol, positions=positions)
+        record: dict[str, Any] = {
+            "name": info.solver,
+            "iterations": info.iterations,
+            "residuals": info.residuals,
+            "pinned_dofs": info.pinned_dofs,
+            **{f"t_{k}": v for k, v in info.timings.items()},
+        }
+        return D, record, t_assemble
+    rule, ref = systems
+    assert isinstance(rule, RuleSystem)
+    D, rec = condense_general(rule, fixed, ref.K_uu, rtol=rtol, positions=positions, warn=False)
+    _check_equilibrium(net, rec, rtol)
+    return D, rec, t_assemble
+
+
+def _check_equilibrium(net: LinkNetwork, rec: dict, rtol: float) -> None:
+    """SingularNetworkError if the force-based solve found no static equilibrium."""
+    worst = max(rec["residuals"] + rec["adjoint_residuals"], default=0.0)
+    if all(rec["converged"]) and worst <= NO_EQUILIBRIUM_RES:
+        return
+    deg = net.degree
+    raise SingularNetworkError(
+        f"no static equilibrium under the force-based link rule {net.link_rule!r}: GMRES "
+        f"left a relative residual {worst:.1e} (rtol {rtol:g}); typical causes are clusters "
+        "that wrap the cell in only one or two directions, or a floppy network "
+        f"({net.count / max(net.n_particles, 1):.2f} links per particle, "
+        f"{int(np.sum((deg > 0) & (deg < 3)))} particles with 1-2 links); "
+        "use a larger rint_ratio, a denser packing or an energy-based rule (paper, gap)"
+    )
