@@ -94,7 +94,7 @@ class ComputedRelation(Relation):
         self.positions = packing.positions
         self.seed, self.N = int(seed), packing.n
         self.packing_fraction = packing.packing_fraction
-        self.prefactor = prefactor(self.net.area, float(self.net.length.sum()), self.net.volume)
+        self.prefactor = prefactor(self.net.area, self.net.length, self.net.volume)
         self.links_per_particle = self.net.count / max(self.net.n_particles, 1)
         self.grid = tuple(grid)
         self.rtol, self.solver, self.on_eval = rtol, solver, on_eval

@@ -173,7 +173,7 @@ def _network(task: dict, path: Path, base: dict) -> Callable:
     base |= {f"links_{k}": v for k, v in stats.items()}
     base["links_per_particle"] = stats["per_particle"]
     base["sum_length"] = stats["sum_length"]
-    base["theory_prefactor"] = net.area * stats["sum_length"] / (3.0 * net.volume)
+    base["theory_prefactor"] = net.area_length / (3.0 * net.volume)  # Σ A_l L_l/3V, eq. 17
     return homogenize
 
 
