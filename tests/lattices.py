@@ -57,3 +57,37 @@ def random_dense(
         np.add.at(disp, pairs[:, 0], -f)
         x = np.mod(x + 0.5 * disp, C)
     return Packing(x, C, radius, {"protocol": "test-relaxation", "seed": seed})
+
+
+def cscl(cells: int, r_a: float, r_b: float, a: float = 1.0, offset: float = 0.13) -> Packing:
+    """CsCl-type lattice: radius r_a at the cube corners, r_b at the body centres (edge a)."""
+    g = np.arange(cells)
+    cx, cy, cz = np.meshgrid(g, g, g, indexing="ij")
+    corners = np.c_[cx.ravel(), cy.ravel(), cz.ravel()].astype(float)
+    pos = np.vstack([corners, corners + 0.5]) * a + offset
+    radii = np.r_[np.full(len(corners), r_a), np.full(len(corners), r_b)]
+    return Packing(pos, cells * a, radii=radii)
+
+
+def polydisperse(n: int, seed: int = 0, fuzz: float = 0.3, fraction: float = 0.60) -> Packing:
+    """Random dense packing with radii uniform in 1 ± fuzz (overlaps relaxed, a test helper)."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(1.0 - fuzz, 1.0 + fuzz, n)
+    C = (4.0 * np.pi * np.sum(radii**3) / (3.0 * fraction)) ** (1.0 / 3.0)
+    x = rng.uniform(0, C, (n, 3))
+    for _ in range(300):
+        tree = cKDTree(x, boxsize=C)
+        pairs = tree.query_pairs(2 * radii.max(), output_type="ndarray")
+        d = x[pairs[:, 1]] - x[pairs[:, 0]]
+        d -= C * np.rint(d / C)
+        L = np.linalg.norm(d, axis=1)
+        overlap = radii[pairs[:, 0]] + radii[pairs[:, 1]] - L
+        hit = overlap > 0
+        if not np.any(hit):
+            break
+        f = (overlap[hit] / np.maximum(L[hit], 1e-12))[:, None] * d[hit] * 0.5
+        disp = np.zeros_like(x)
+        np.add.at(disp, pairs[hit, 1], f)
+        np.add.at(disp, pairs[hit, 0], -f)
+        x = np.mod(x + 0.5 * disp, C)
+    return Packing(x, C, radii=radii, meta={"protocol": "test-relaxation", "seed": seed})

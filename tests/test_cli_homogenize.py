@@ -249,3 +249,34 @@ def test_foreign_readers_give_one_line(tmp_path, capsys):
     bad.write_bytes(np.random.default_rng(2).bytes(3000))
     code, out, err = run(["homogenize", bad, "--rint-ratio", 1.3, "--ks-kn", 0.2], capsys)
     assert code == 2 and out == "" and err.count("\n") == 1 and "cannot read as .vtu" in err
+
+
+def test_area_and_link_rule_flags(tmp_path, capsys):
+    """--area and --link-rule reach the result, its JSON and the summary."""
+    from .lattices import polydisperse
+
+    path = tmp_path / "poly.txt"
+    mm.write_packing(polydisperse(300, seed=2), path)
+    js = tmp_path / "out.json"
+    argv = ["homogenize", path, "--rint-ratio", 1.5, "--ks-kn", 0.5, "--json", js]
+    code, out, err = run(argv + ["--area", "mean", "--link-rule", "yade-cpm"], capsys)
+    assert code == 0, err
+    d = json.loads(js.read_text())
+    assert d["input"]["area"] == "mean" and d["input"]["link_rule"] == "yade-cpm"
+    assert d["input"]["size_ratio"] > 1.5 and d["asymmetry"] > 1e-7
+    assert d["solver"]["name"] == "gmres" and "link rule yade-cpm, area rule mean" in out
+    assert "size ratio R_max/R_min" in out and "relative asymmetry" in out
+    code, out, err = run(argv, capsys)
+    d0 = json.loads(js.read_text())
+    assert d0["input"]["area"] == "min" and d0["input"]["link_rule"] == "paper"
+    assert d0["asymmetry"] == 0.0 and d0["E_mean"] != d["E_mean"]
+
+
+@pytest.mark.parametrize(
+    "flag, value, allowed",
+    [("--area", "max", "min, mean, harmonic"), ("--link-rule", "cpm", "paper, gap, yade-cpm")],
+)
+def test_bad_rule_flags(packfile, capsys, flag, value, allowed):
+    argv = ["homogenize", packfile, "--rint-ratio", 1.5, "--ks-kn", 0.5, flag, value]
+    code, out, err = run(argv, capsys)
+    assert code == 2 and err.count("\n") == 1 and allowed in err and repr(value) in err

@@ -238,3 +238,19 @@ def test_packing_with_overflowing_volume_or_underflowing_radius_is_refused(cell,
 
     with pytest.raises(InputError, match="must be a"):
         mm.Packing(np.array([[0.1, 0.2, 0.3]]), cell, radius)
+
+
+@pytest.mark.parametrize("ext", EXTS)
+def test_round_trip_keeps_per_particle_radii(tmp_path, ext):
+    """Polydisperse packings: every format keeps the radii (bit-exact)."""
+    from micromacro import Packing
+
+    rng = np.random.default_rng(2)
+    radii = rng.uniform(0.5, 1.5, 40)
+    p = Packing(rng.uniform(0, 20.0, (40, 3)), 20.0, radii=radii)
+    path = tmp_path / f"p{ext}"
+    write_any(p, path)
+    back = read_any(path)
+    assert not back.equal_radii
+    assert np.array_equal(back.radii, p.radii) and back.radius == p.radius
+    assert np.array_equal(back.positions, p.positions)

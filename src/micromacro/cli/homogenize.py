@@ -1,4 +1,5 @@
-"""``micromacro homogenize PACKING --rint-ratio R (--ks-kn A | --kn KN --ks KS) [--json OUT]``."""
+"""``micromacro homogenize PACKING --rint-ratio F (--ks-kn A | --kn KN --ks KS) [--area RULE]
+[--link-rule RULE] [--json OUT]``."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from micromacro.conventions import VOIGT, parse_ks_kn
+from micromacro.core.rules import LINK_RULES
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
@@ -29,7 +31,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="packing file: 'x y z r' text with a '# cell C' line, "
         "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)",
     )
-    p.add_argument("--rint-ratio", type=float, required=True, help="R_int/R (>= 1)")
+    p.add_argument(
+        "--rint-ratio",
+        type=float,
+        required=True,
+        help="f >= 1: particles are linked iff L <= f*(R_i + R_j) (R_int/R for equal radii)",
+    )
+    p.add_argument(
+        "--area",
+        default="min",
+        help="link cross-section: min (pi*min(R_i,R_j)^2, YADE CPM), mean (pi*((R_i+R_j)/2)^2) "
+        "or harmonic (pi*(2R_iR_j/(R_i+R_j))^2); all pi*R^2 for equal radii (default: min)",
+    )
+    p.add_argument(
+        "--link-rule",
+        default="paper",
+        help="link kinematics: " + ", ".join(LINK_RULES) + " (paper: contact at the midpoint; "
+        "gap: at the centre of the gap; yade-*: YADE's CPM and CohFrict laws, force-based, "
+        "non-symmetric D_e; see micromacro.core.rules) (default: paper)",
+    )
     p.add_argument(
         "--ks-kn",
         type=str,
@@ -121,12 +141,17 @@ def summary_text(res, path: str) -> str:
     out = [
         f"micromacro {d['version']}: {path}",
         f"  N = {inp['N']}, C = {inp['C']:.6g}, R = {inp['R']:.6g}, packing fraction = {inp['packing_fraction']:.4f}",
+        f"  radii: number-mean {inp['R_number_mean']:.6g}, volume-mean {inp['R_volume_mean']:.6g}, "
+        f"size ratio R_max/R_min = {inp['size_ratio']:.4g}",
+        f"  link rule {inp['link_rule']}, area rule {inp['area']} (linked iff L <= f*(R_i + R_j), f = rint_ratio)",
         f"  rint_ratio = {inp['rint_ratio']:g}, kn = {inp['kn']:g}, ks = {inp['ks']:g}, ks/kn = {f(inp['ks_kn'], 'g') if inp['kn'] > 0 else 'inf'}",
         f"  links: {lk['count']} ({lk['per_particle']:.3f} per particle, coordination {lk['coordination']:.3f}, "
         f"{lk['periodic']} periodic); particles with 0/1/2 links: "
         f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
         "D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
         _fmt_matrix(res.D),
+        f"  relative asymmetry |D - D^T|/|D| = {d['asymmetry']:.2e}"
+        + ("" if d["asymmetry"] else " (energy-based rule)"),
         f"orthotropic constants (C_e = D_e^-1, eq. 25), E and G in {unit_text}:",
         "  E_1, E_2, E_3    = " + ", ".join(f(v) for v in d["E"]) + f"   mean {f(d['E_mean'])}",
         "  nu_12,13,21,23,31,32 = "
@@ -138,11 +163,23 @@ def summary_text(res, path: str) -> str:
         f"isotropic fit: E = {f(iso['E'])}, nu = {f(iso['nu'], '.4f')}, K = {f(iso['K'])}, G = {f(iso['G'])}",
         f"affine bound (eq. 11): E = {f(d['affine']['E'])}, nu = {f(d['affine']['nu'], '.4f')}",
         f"theory (eq. 16-17):    E = {f(th['E'])}, nu = {f(th['nu'], '.4f')}",
-        f"solver: {d['solver']['name']}, CG iterations {d['solver']['iterations']}, "
-        f"max residual {max(d['solver']['residuals']):.1e}",
+        _solver_line(d["solver"]),
         "timings [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in tm.items()),
     ]
     return "\n".join(out)
+
+
+def _solver_line(sv: dict) -> str:
+    if sv["name"] == "gmres":
+        return (
+            f"solver: gmres (gap-rule preconditioner), iterations {sv['iterations']}, adjoint "
+            f"{sv['adjoint_iterations']}, max residual "
+            f"{max(sv['residuals'] + sv['adjoint_residuals']):.1e}"
+        )
+    return (
+        f"solver: {sv['name']}, CG iterations {sv['iterations']}, "
+        f"max residual {max(sv['residuals']):.1e}"
+    )
 
 
 def _check_json_target(out: Path) -> None:
@@ -164,9 +201,11 @@ def run(args: argparse.Namespace) -> int:
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     from micromacro.core.homogenization import check_stiffnesses
     from micromacro.core.network import check_rint_ratio
+    from micromacro.core.rules import check_rule
 
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
+    check_rule(args.link_rule, args.area)
     if args.json:
         _check_json_target(Path(args.json))
     from micromacro.core.packing import read_packing
@@ -184,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
             )
 
     stage(f"read {packing.n} particles; finding links")
-    net = links(packing, args.rint_ratio)
+    net = links(packing, args.rint_ratio, area=args.area, link_rule=args.link_rule)
     t2 = time.perf_counter()
     stage(f"{net.count} links; assembling and solving the periodic cell")
     res = homogenize(net, kn, ks, form=args.form, solver=args.solver, positions=packing.positions)
