@@ -151,7 +151,7 @@ def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
     rng = np.random.default_rng(5)
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x = rng.random((n, 3)) * L
-    pi, pj, sh = _pairs(x, L, cutoff)  # cell list (L >= 3 cutoff) or cKDTree
+    pi, pj, sh = _pairs(x, L, np.ones(n), cutoff - 2.0)  # cell list (L >= 3 cutoff) or tree
     assert pi.dtype == np.int32 and pj.dtype == np.int32 and sh.dtype == np.int8
     d = x[pj] - x[pi] + sh * L
     assert np.all(np.einsum("pc,pc->p", d, d) < cutoff**2)
@@ -230,7 +230,7 @@ def test_verlet_list_stays_exact_during_fire():
     n, phi = 600, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     sysm = system._System(rng.random((n, 3)) * L, L, skin=0.3)
-    sysm._rebuild(2.0)
+    sysm._rebuild(sysm.rad)
     checked = 0
     for _ in range(40):
         st = np.array([0.05, kernels.FIRE[0], 0.0, 0.0] + list(kernels.FIRE))
@@ -241,7 +241,7 @@ def test_verlet_list_stays_exact_during_fire():
             sysm.F,
             sysm.ref,
             sysm.L,
-            2.0,
+            sysm.rad,
             pi,
             pj,
             sh,
@@ -258,16 +258,16 @@ def test_verlet_list_stays_exact_during_fire():
         moved = kernels._displacement_bound(sysm.x, sysm.ref, kernels.NCHUNK)
         assert (moved > sysm.skin) if status == 1 else (moved <= sysm.skin)
         F_list = np.empty_like(sysm.x)
-        e_list = kernels._forces(sysm.x, sysm.L, 2.0, pi, pj, sh, F_list)
+        e_list = kernels._forces(sysm.x, sysm.L, sysm.rad, pi, pj, sh, F_list)
         F_new = np.empty_like(sysm.x)
         xw = sysm.x.copy()  # _pairs wraps its input into the cell
-        fresh = cells._pairs(xw, sysm.L, 2.0)
-        e_new = kernels._forces(xw, sysm.L, 2.0, *fresh, F_new)
+        fresh = cells._pairs(xw, sysm.L, sysm.rad, 0.0)
+        e_new = kernels._forces(xw, sysm.L, sysm.rad, *fresh, F_new)
         assert e_list[3] == e_new[3]  # same number of touching pairs
         np.testing.assert_allclose(F_list, F_new, rtol=0, atol=1e-12)
         checked += 1
         if status == 1:
-            sysm._rebuild(2.0)
+            sysm._rebuild(sysm.rad)
     assert checked == 40 and sysm.rebuilds > 3  # the list did expire and get rebuilt
 
 
@@ -279,9 +279,9 @@ def test_rms_stop_of_the_first_minimisation():
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x0 = rng.random((n, 3)) * L
     ftol, rtol = 3e-4, 3e-4
-    strict = system._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
+    strict = system._System(x0.copy(), L, skin=0.3).minimize(1.0, ftol, 10**6)
     loose_sys = system._System(x0.copy(), L, skin=0.3)
-    loose = loose_sys.minimize(2.0, ftol, 10**6, rtol=rtol)
+    loose = loose_sys.minimize(1.0, ftol, 10**6, rtol=rtol)
     rms = float(np.sqrt((loose_sys.F**2).sum(1).mean()))
     assert strict["converged"] and loose["converged"]
     assert rms < rtol < loose["residual"]  # stopped by the rms criterion
@@ -299,9 +299,9 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     x0 = rng.random((n, 3)) * L
     ftol = 3e-4
-    strict = system._System(x0.copy(), L, skin=0.3).minimize(2.0, ftol, 10**6)
+    strict = system._System(x0.copy(), L, skin=0.3).minimize(1.0, ftol, 10**6)
     share_sys = system._System(x0.copy(), L, skin=0.3)
-    share = share_sys.minimize(2.0, ftol, 10**6, nover=nover)
+    share = share_sys.minimize(1.0, ftol, 10**6, nover=nover)
     f = np.sqrt((share_sys.F**2).sum(1))
     assert strict["converged"] and share["converged"]
     assert strict["residual"] < ftol
@@ -309,7 +309,7 @@ def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     assert f.max() < kernels.FTOL_CAP * ftol
     assert share["steps"] < strict["steps"]
     early = system._System(x0.copy(), L, skin=0.3).minimize(
-        2.0, ftol, share["steps"] - 1, nover=nover
+        1.0, ftol, share["steps"] - 1, nover=nover
     )
     assert not early["converged"]
 
@@ -325,9 +325,9 @@ def test_progress_ticks_keep_their_clock_through_list_rebuilds():
     ticked = system._System(x0.copy(), L, skin=0.3)
     ticks = []
     ticked.tick = lambda steps, residual: ticks.append(steps)
-    res = ticked.minimize(2.0, 3e-4, 10**6, chunk=50)
+    res = ticked.minimize(1.0, 3e-4, 10**6, chunk=50)
     plain = system._System(x0.copy(), L, skin=0.3)
-    res_plain = plain.minimize(2.0, 3e-4, 10**6)
+    res_plain = plain.minimize(1.0, 3e-4, 10**6)
     assert ticked.rebuilds > res["steps"] // 50  # rebuilt more often than it ticked
     assert ticks == list(range(50, res["steps"] + 1, 50))
     assert res["steps"] == res_plain["steps"] and np.array_equal(ticked.x, plain.x)
@@ -372,17 +372,18 @@ def test_owner_computes_forces_equal_the_serial_forces(shuffle):
     x = x[cells._spatial_sort(x, L)]
     if shuffle:
         x = x[rng.permutation(n)]
-    pi, pj, sh = cells._pairs(x, L, 2.3)
+    ones = np.ones(n)
+    pi, pj, sh = cells._pairs(x, L, ones, 0.3)
     pp, cs = kernels._chunk_plan(n, pi, pj, kernels.NCHUNK)
     assert pp[0] == 0 and pp[-1] == len(pi)  # every pair belongs to one chunk
     share = cs[-1] / len(pi)
     assert (share > 0.3) if shuffle else (0 < share < 0.1)
     F = np.full_like(x, np.nan)
     kernels._forces_owned(
-        x, L, 2.0, pi, pj, sh, F, pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3))
+        x, L, ones, pi, pj, sh, F, pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3))
     )
     F_ref = np.empty_like(x)
-    kernels._forces(x, L, 2.0, pi, pj, sh, F_ref)
+    kernels._forces(x, L, ones, pi, pj, sh, F_ref)
     assert np.abs(F_ref).max() > 0.1  # overlapping start: forces are not trivially zero
     np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-12)
 
@@ -402,23 +403,23 @@ def test_lists_with_adapted_skins_stay_exact(monkeypatch):
     cutoffs = []
     orig = system._pairs
 
-    def spy(x, L, cutoff):
-        cutoffs.append(cutoff)
-        return orig(x, L, cutoff)
+    def spy(x, L, rad, skin):
+        cutoffs.append(2.0 * rad.max() + skin)
+        return orig(x, L, rad, skin)
 
     monkeypatch.setattr(system, "_pairs", spy)
     rng = np.random.default_rng(3)
     n, phi = 2000, 0.70
     L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
     sysm = system._System(rng.random((n, 3)) * L, L, skin=0.15)
-    res = sysm.minimize(2.0, 1e-12, 400)
+    res = sysm.minimize(1.0, 1e-12, 400)
     assert res["steps"] == 400 and sysm.rebuilds > 3
     assert cutoffs[0] == 2.15 and max(cutoffs) > 2.3 and max(cutoffs) <= 2.0 + system.SKIN_MAX
     F_list = np.empty_like(sysm.x)
-    kernels._forces(sysm.x, sysm.L, 2.0, *sysm.pairs, F_list)
+    kernels._forces(sysm.x, sysm.L, sysm.rad, *sysm.pairs, F_list)
     xw = sysm.x.copy()
     F_new = np.empty_like(sysm.x)
-    kernels._forces(xw, sysm.L, 2.0, *orig(xw, sysm.L, 2.0), F_new)
+    kernels._forces(xw, sysm.L, sysm.rad, *orig(xw, sysm.L, sysm.rad, 0.0), F_new)
     np.testing.assert_allclose(F_list, F_new, rtol=0, atol=1e-12)
 
 

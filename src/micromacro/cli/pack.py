@@ -1,4 +1,4 @@
-"""``micromacro pack --n N --seed S -o OUT [--radius R] [--fraction F] [--protocol NAME] [--quiet]``.
+"""``micromacro pack --n N --seed S -o OUT [--radius R] [--psd SPEC] [--fraction F] [--quiet]``.
 
 Makes a random periodic packing by simulated compaction
 (:func:`micromacro.generate.compaction.pack`), writes it (format by extension: .txt/.dat
@@ -28,12 +28,14 @@ from micromacro.util import atomic_write
 
 def register(sub: argparse._SubParsersAction) -> None:
     from micromacro.generate.compaction import PROTOCOLS, REACHABLE
+    from micromacro.generate.options import REACHABLE_PSD
 
     p = sub.add_parser(
         "pack",
         help="random dense periodic packing by simulated compaction",
-        description="Random periodic packing of N equal spheres: jammed (phi ~ 0.64, isostatic) by "
-        "default, or stopped at --fraction F with zero overlaps. Writes the packing and "
+        description="Random periodic packing of N equal spheres (or of a grading, --psd): jammed "
+        "(phi ~ 0.64 for equal spheres, isostatic) by default, or stopped at --fraction F with "
+        "zero overlaps. Writes the packing and "
         "OUT.quality.json. The same command writes the same coordinates bit for bit, on 1 or "
         "2 threads (the run time and thread count recorded in both files vary).",
     )
@@ -45,12 +47,28 @@ def register(sub: argparse._SubParsersAction) -> None:
         required=True,
         help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .vtp, .vtu",
     )
-    p.add_argument("--radius", default="1", help="sphere radius R (1e-50 to 1e50, default 1)")
+    p.add_argument(
+        "--radius",
+        default="1",
+        help="sphere radius R (1e-50 to 1e50, default 1); with a relative --psd the "
+        "number-mean radius",
+    )
+    p.add_argument(
+        "--psd",
+        default=None,
+        metavar="SPEC",
+        help="radius distribution, drawn from the seed (exactly N radii): uniform:FUZZ "
+        "(R(1 +- FUZZ), 0 <= FUZZ < 1), lognormal:SIGMA (of ln R), fuller:DMIN,DMAX[,Q] "
+        "(passing (d/DMAX)^Q by mass, Q = 0.5, absolute diameters), sieve:FILE (diameter, "
+        "cumulative passing by mass), bidisperse:RATIO,FRACTION_LARGE (by volume); "
+        "default: equal spheres",
+    )
     p.add_argument(
         "--fraction",
         default=None,
-        help=f"target packing fraction F, 0 < F <= {REACHABLE['jam']} (stopped there with zero "
-        "overlaps); default: the jammed packing (phi ~ 0.643)",
+        help=f"target packing fraction F, 0 < F <= {REACHABLE['jam']} ({REACHABLE_PSD} with "
+        "--psd) (stopped there with zero overlaps); default: the jammed packing (phi ~ 0.643 "
+        "for equal spheres)",
     )
     p.add_argument(
         "--protocol", default="jam", choices=sorted(PROTOCOLS), help="compaction protocol"
@@ -144,7 +162,35 @@ def summary_text(rep: dict, out: Path) -> str:
         f"  crystallinity      Q6 = {f(cr['Q6_global'])} (FCC 0.575), crystal-like particles "
         f"{f(None if cr['crystal_fraction'] is None else 100 * cr['crystal_fraction'], '.1f')} %",
     ]
-    return "\n".join(lines)
+    return "\n".join(lines + _grading_lines(rep))
+
+
+def _grading_lines(rep: dict) -> list[str]:
+    """Summary lines of a polydisperse packing: the grading and the size classes."""
+    if "grading" not in rep:
+        return []
+    g = rep["grading"]
+    lines = [
+        f"  radii              {g['radius_min']:.4g} .. {g['radius_max']:.4g} (ratio "
+        f"{g['size_ratio']:.3g}), mean {g['radius_mean']:.4g} by number, "
+        f"{g['radius_mean_volume']:.4g} by volume; psd {rep.get('psd')}"
+    ]
+    if "ks_mass" in g:
+        req = " ".join(f"{v:.4g}" for v in g["d10_d50_d90_requested"])
+        got = " ".join(f"{v:.4g}" for v in g["d10_d50_d90_realised"])
+        lines.append(
+            f"  d10 d50 d90 (mass) requested {req}, realised {got}; KS distance {g['ks_mass']:.3g}"
+        )
+    for c in rep["size_classes"]:
+        z = c["coordination_nonrattlers"]
+        lines.append(
+            f"  size class {c['class']}  r {c['radius_min']:.4g}..{c['radius_max']:.4g}: "
+            f"{c['n']} spheres, {100 * c['volume_fraction']:.0f} % of the volume, "
+            f"rattlers {100 * c['rattler_fraction']:.1f} %, coordination "
+            f"{c['coordination_all']:.2f} all, {'n/a' if z is None else format(z, '.2f')} "
+            "without rattlers"
+        )
+    return lines
 
 
 def _options(args: argparse.Namespace) -> dict:
@@ -184,12 +230,14 @@ def _inputs(args: argparse.Namespace) -> dict:
         raise InputError(f"--{err}") from err
     fraction = None if args.fraction is None else _number("--fraction", args.fraction)
     options = _options(args)
-    pack_options(protocol=args.protocol, fraction=fraction, **options)  # fail before any work
+    # fail before any work (the psd spec too: one line naming the kinds)
+    pack_options(protocol=args.protocol, fraction=fraction, psd=args.psd, **options)
     threads = None if args.threads is None else _number("--threads", args.threads, int)
     return {
         "n": n,
         "seed": seed,
         "radius": radius,
+        "psd": args.psd,
         "fraction": fraction,
         "protocol": args.protocol,
         "threads": threads,

@@ -1,7 +1,8 @@
 """Verlet pair lists of a periodic cube: which pairs the force loop visits.
 
-A list holds every pair within ``cutoff`` = 2R + skin (int32 indices, int8 image
-shifts), sorted by i. It comes from a Numba periodic cell list (half stencil of 14
+A list holds every pair closer than R_i + R_j + skin (int32 indices, int8 image
+shifts), sorted by i; the cells are sized by the largest pair cutoff 2·R_max + skin.
+It comes from a Numba periodic cell list (half stencil of 14
 cells, cells split into ``NCHUNK`` slabs searched in parallel; the result does not
 depend on the thread count) when the cell holds three cutoffs, else from the one
 periodic neighbour search of :mod:`micromacro.core.neighbours` (k-d tree, or explicit
@@ -62,18 +63,19 @@ def _wrap(b, nc):
 
 
 @njit(parallel=True, cache=True)
-def _cell_pairs(x, L, cutoff, cap):
-    """Pairs within ``cutoff`` by a periodic cell list (needs L >= 3·cutoff), half stencil.
+def _cell_pairs(x, L, rad, skin, cap):
+    """Pairs closer than rad_i + rad_j + skin by a periodic cell list (cells of the
+    largest cutoff 2·max(rad) + skin; needs L >= 3 of them), half stencil.
 
     Each pair once: within a cell, members in order; to the 13 neighbour cells with a
     lexicographically positive offset. Cells are split into NCHUNK contiguous slabs
     searched in parallel into separate buffers (``cap`` pairs each); the result is the
     same for any thread count. Returns (counts, pi, pj, sh) per chunk; a count larger
     than ``cap`` means the buffer was too small (rerun with a larger one)."""
-    nc = int(L / cutoff)
+    nc = int(L / (2.0 * rad.max() + skin))
     ncell = nc * nc * nc
     cstart, member, xs = _cell_sort(x, L, nc)
-    c2 = cutoff * cutoff
+    rs = rad[member]  # radii in cell order
     nch = NCHUNK
     counts = np.zeros(nch, np.int64)
     pi = np.empty((nch, cap), np.int32)
@@ -98,12 +100,14 @@ def _cell_pairs(x, L, cutoff, cap):
                     xa = xs[k, 0] - sx * L
                     ya = xs[k, 1] - sy * L
                     za = xs[k, 2] - sz * L
+                    ra = rs[k]
                     k0 = k + 1 if o == 0 else cstart[cb]
                     for k2 in range(k0, cstart[cb + 1]):
                         dx = xs[k2, 0] - xa
                         dy = xs[k2, 1] - ya
                         dz = xs[k2, 2] - za
-                        if dx * dx + dy * dy + dz * dz < c2:
+                        cut = ra + rs[k2] + skin
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
                             if cnt < cap:
                                 pi[ch, cnt] = member[k]
                                 pj[ch, cnt] = member[k2]
@@ -140,21 +144,40 @@ def _sort_pairs(n, pi, pj, sh):
     return qi, qj, qs
 
 
-def _pairs(x: np.ndarray, L: float, cutoff: float):
-    """Pairs (i, j, image shift) with |x_j + kL − x_i| < cutoff, sorted by i; x is
-    wrapped in place."""
-    return _sort_pairs(x.shape[0], *_pairs_unsorted(x, L, cutoff))
+def _pairs(x: np.ndarray, L: float, rad: np.ndarray, skin: float):
+    """Pairs (i, j, image shift) with |x_j + kL − x_i| < rad_i + rad_j + skin, sorted by i;
+    x is wrapped in place."""
+    return _sort_pairs(x.shape[0], *_pairs_unsorted(x, L, rad, skin))
 
 
-def _pairs_unsorted(x: np.ndarray, L: float, cutoff: float):
+def _list_capacity(n: int, L: float, rad: np.ndarray, skin: float) -> int:
+    """Pairs per search chunk to allocate (a larger count is found and searched again)."""
+    r_max = float(rad[0]) if n else 1.0
+    if n and rad.min() == rad.max():  # equal spheres: the estimate measured for them
+        return int(1.3 * n * 0.75 * (2.0 * r_max + skin) ** 3 / 2.0 / NCHUNK) + 64
+    # ρ (4/3)π E[(R_i + R_j + skin)³] / 2 pairs per particle, E over (shuffled) neighbours
+    mean_cut3 = float(np.mean((rad + np.roll(rad, 1) + skin) ** 3))
+    per_particle = n / L**3 * (4.0 * np.pi / 3.0) * mean_cut3 / 2.0
+    return int(1.3 * n * per_particle / NCHUNK) + 64
+
+
+def _within(x: np.ndarray, L: float, rad: np.ndarray, skin: float, pi, pj, sh):
+    """The listed pairs that are closer than their own cutoff rad_i + rad_j + skin."""
+    d = x[pj] - x[pi] + sh.astype(np.float64) * L
+    keep = np.einsum("pc,pc->p", d, d) < (rad[pi] + rad[pj] + skin) ** 2
+    return pi[keep], pj[keep], np.ascontiguousarray(sh[keep])
+
+
+def _pairs_unsorted(x: np.ndarray, L: float, rad: np.ndarray, skin: float):
     """The pairs of :func:`_pairs` in the order the search finds them."""
     np.mod(x, L, out=x)
     x[x >= L] = 0.0
+    cutoff = 2.0 * float(rad.max()) + skin
     if cutoff * 3.0 <= L:
-        cap = int(1.3 * x.shape[0] * 0.75 * cutoff**3 / 2.0 / NCHUNK) + 64
-        counts, pi, pj, sh = _cell_pairs(x, L, cutoff, cap)
+        cap = _list_capacity(x.shape[0], L, rad, skin)
+        counts, pi, pj, sh = _cell_pairs(x, L, rad, skin, cap)
         if counts.max() > cap:
-            counts, pi, pj, sh = _cell_pairs(x, L, cutoff, int(counts.max()))
+            counts, pi, pj, sh = _cell_pairs(x, L, rad, skin, int(counts.max()))
         return (
             np.concatenate([pi[c, : counts[c]] for c in range(NCHUNK)]),
             np.concatenate([pj[c, : counts[c]] for c in range(NCHUNK)]),
@@ -168,11 +191,14 @@ def _pairs_unsorted(x: np.ndarray, L: float, cutoff: float):
         pr = tree.query_pairs(cutoff, output_type="ndarray")
         pi = np.ascontiguousarray(pr[:, 0], dtype=np.int32)
         pj = np.ascontiguousarray(pr[:, 1], dtype=np.int32)
-        sh = -np.rint((x[pj] - x[pi]) / L)
-        return pi, pj, np.ascontiguousarray(sh, dtype=np.int8)
-    # cells smaller than two cutoffs (N ≲ 20): every image, by the package's one search
-    found = periodic_pairs(x, L, cutoff)
-    return found.i.astype(np.int32), found.j.astype(np.int32), found.shift
+        sh = np.ascontiguousarray(-np.rint((x[pj] - x[pi]) / L), dtype=np.int8)
+    else:
+        # cells smaller than two cutoffs (N ≲ 20): every image, by the package's one search
+        found = periodic_pairs(x, L, cutoff)
+        pi, pj, sh = found.i.astype(np.int32), found.j.astype(np.int32), found.shift
+    if rad.min() == rad.max():  # equal spheres: every pair found is within its cutoff
+        return pi, pj, sh
+    return _within(x, L, rad, skin, pi, pj, sh)
 
 
 def _spatial_sort(x: np.ndarray, L: float) -> np.ndarray:

@@ -1,16 +1,19 @@
-"""Random dense periodic packings of equal spheres by simulated compaction.
+"""Random dense periodic packings of equal or polydisperse spheres by simulated compaction.
 
 The paper's assemblies were made "by a compaction process" in a periodic cube with
 YADE; their packing fraction 4πNR³/(3C³) tends to ≈ 0.625 for large N (Fig. 2), close
 to random close packing (≈ 0.64). :func:`pack` makes such packings itself.
 
 Algorithm: soft-sphere energy minimisation of harmonic overlaps U = ½ Σ δ²,
-δ = 2R − L > 0 (O'Hern et al. 2003) with FIRE (Bitzek et al. 2006, with the FIRE 2.0
+δ = R_i + R_j − L > 0 (O'Hern et al. 2003) with FIRE (Bitzek et al. 2006, with the FIRE 2.0
 step correction of Guénolé et al. 2020), unloaded gradually until the minimised state is
 jammed at a tiny pressure (protocol ``"jam"``, :mod:`.protocols`). The result is an
 isostatic, amorphous, isotropic packing at φ ≈ 0.643 (z ≈ 6 among non-rattlers, ~2 %
 rattlers). With ``fraction=F`` the compaction instead stops at φ = F exactly, with zero
-overlaps.
+overlaps. With a grading (``psd``, :mod:`.psd`) the radii are drawn from the seed
+(exactly N of them, their own random stream) and the same protocol runs in units of
+the smallest radius: overlap and force tolerances are relative to it, the initial cell
+holds Σ(4/3)πr³ at ``phi_start``, the pair lists use each pair's R_i + R_j + skin.
 
 Where the parts live: the options and their checks in :mod:`.options`
 (:class:`~micromacro.generate.options.PackOptions`), the Numba force and FIRE kernels in
@@ -43,6 +46,8 @@ from micromacro.generate.options import (
     protocol_defaults,
 )
 from micromacro.generate.protocols import _jam, _quench
+from micromacro.generate.psd import Grading, parse_psd, sample_radii
+from micromacro.generate.system import solid_volume
 from micromacro.generate.threads import numba_threads, threads_for
 
 __all__ = ["pack", "PROTOCOLS", "MAX_FRACTION", "OVERLAP_TOLERANCE", "REACHABLE", "PackOptions"]
@@ -73,6 +78,7 @@ def pack(
     n: int,
     seed: int = 0,
     radius: float = 1.0,
+    psd: str | None = None,
     fraction: float | None = None,
     protocol: str = "jam",
     progress: bool | None = None,
@@ -80,7 +86,7 @@ def pack(
     checkpoint: str | None = None,
     **protocol_options: Any,
 ) -> Packing:
-    """Random periodic packing of ``n`` equal spheres by simulated compaction.
+    """Random periodic packing of ``n`` spheres by simulated compaction.
 
     Parameters
     ----------
@@ -88,9 +94,18 @@ def pack(
     seed : seed of ``numpy.random.Generator(PCG64(seed))``; same n, seed, options and
         code give bit-identical coordinates on the same platform, for any ``threads``.
     radius : sphere radius R in [1e-50, 1e50]; the packing is made at R = 1 and scaled.
-    fraction : None (default) → jammed packing, φ ≈ 0.643, overlaps < 1e-4·R, isostatic
-        contacts. A number F in (0, 0.645] → compaction stopped at φ = F exactly, with
-        zero overlaps (an InputError if it jams before reaching F).
+        With a relative ``psd`` (uniform, lognormal, bidisperse) the number-mean radius;
+        ``fuller`` and ``sieve`` fix the diameters themselves (``radius`` must stay 1).
+    psd : None (equal spheres) or a grading spec such as ``"uniform:0.3"``,
+        ``"lognormal:0.25"``, ``"fuller:1,4"``, ``"sieve:FILE"``, ``"bidisperse:2,0.5"``
+        (:mod:`micromacro.generate.psd`): exactly N radii drawn from the seed
+        (:func:`~micromacro.generate.psd.sample_radii`). Equal-sphere packings are
+        unchanged by this option. A grading whose largest sphere is wider than half the
+        jammed cell is refused (an InputError: use more spheres).
+    fraction : None (default) → jammed packing, φ ≈ 0.643 (equal spheres; higher for
+        polydisperse ones), overlaps < 1e-4·R (the smallest R with a psd), isostatic
+        contacts. A number F in (0, 0.645] ((0, 0.74] with a psd) → compaction stopped at
+        φ = F exactly, with zero overlaps (an InputError if it jams before reaching F).
     protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
     progress : tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
     threads : Numba threads for the force loop, FIRE update and neighbour search
@@ -98,7 +113,7 @@ def pack(
         bit-identical for any value). Default: see :func:`.threads._default_threads`.
         Use 1 when several packings run side by side.
     checkpoint : path of a ``.npz`` file: the jamming search saves its state there at
-        every round and, if the file already holds a state for the same n, seed,
+        every round and, if the file already holds a state for the same n, seed, psd,
         protocol, options and packing code (:func:`micromacro.provenance.code_version`),
         resumes from it (same result bit for bit as an uninterrupted run). The file is
         left in place; the CLI removes it on success. Fraction mode ignores it.
@@ -112,7 +127,8 @@ def pack(
     Packing
         With ``meta`` holding seed, protocol, options, version, φ, overlaps, steps,
         whether it jammed, the thread count and timing (the timing differs from run to
-        run; the coordinates do not).
+        run; the coordinates do not); with a psd also ``psd`` and ``radius_min`` (the
+        unit of the overlaps in ``meta``). Radii in ``Packing.radii``.
 
     Notes
     -----
@@ -123,28 +139,74 @@ def pack(
     n = _check_int(n)
     seed = _check_seed(seed)
     radius = check_radius(radius)
-    options = pack_options(protocol=protocol, fraction=fraction, **protocol_options)
+    options = pack_options(protocol=protocol, fraction=fraction, psd=psd, **protocol_options)
     progress = n >= 10_000 if progress is None else bool(progress)
     threads = threads_for(threads, n, progress)
-    x, cell, info = _run(n, seed, options, progress, threads, checkpoint)
-    meta = _meta(n, seed, options, cell, info, threads, t0)
-    return Packing(x * radius, cell * radius, radius, meta)
+    if options.psd is None:
+        x, cell, _, info = _run(n, seed, options, progress, threads, checkpoint, None)
+        meta = _meta(n, seed, options, cell, info, threads, t0, None)
+        return Packing(x * radius, cell * radius, radius, meta)
+    unit, rad = _radii(options.psd, n, seed, radius)
+    x, cell, rad, info = _run(n, seed, options, progress, threads, checkpoint, rad)
+    meta = _meta(n, seed, options, cell, info, threads, t0, rad)
+    meta |= {"psd_radius": radius, "radius_min": unit}
+    return Packing(x * unit, cell * unit, meta=meta, radii=rad * unit)
+
+
+def _radii(spec: str, n: int, seed: int, radius: float) -> tuple[float, np.ndarray]:
+    """(smallest radius, radii in its units) of the grading, or an InputError if the
+    largest sphere is too big for the cell (diameter ≥ C/2 at the crystal bound)."""
+    grading = parse_psd(spec)
+    assert isinstance(grading, Grading)
+    if grading.absolute and radius != 1.0:
+        raise InputError(
+            f"--psd {grading.kind} gives absolute diameters: leave --radius at 1 "
+            f"(got {radius:g}), or use a relative kind (uniform, lognormal, bidisperse)"
+        )
+    r = sample_radii(grading, n, seed, radius)
+    unit = float(r.min())
+    rad = r / unit
+    cell = (solid_volume(n, rad) / MAX_FRACTION) ** (1.0 / 3.0)  # the densest possible
+    d_max = 2.0 * float(rad.max())
+    if not d_max < 0.5 * cell:
+        need = math.ceil(1.2 * n * (2.0 * d_max / cell) ** 3)
+        raise InputError(
+            f"--psd {spec}: the largest sphere (diameter {d_max * unit:.4g}) is too big for "
+            f"a cell of {n} such spheres (edge <= {cell * unit:.4g}); its diameter must be "
+            f"below half the cell: use more spheres (N >~ {need}) or a narrower grading"
+        )
+    return unit, rad
 
 
 def _run(
-    n: int, seed: int, options: PackOptions, progress: bool, threads: int, checkpoint: str | None
-) -> tuple[np.ndarray, float, dict]:
-    """The protocol at R = 1 on ``threads`` threads: positions, cell edge, info."""
+    n: int,
+    seed: int,
+    options: PackOptions,
+    progress: bool,
+    threads: int,
+    checkpoint: str | None,
+    rad: np.ndarray | None,
+) -> tuple[np.ndarray, float, np.ndarray, dict]:
+    """The protocol on ``threads`` threads, in units of the smallest radius (R = 1 for
+    equal spheres): positions, cell edge, radii in the order of the positions, info."""
     opts = options.protocol_options()
     with numba_threads(threads):
         if options.fraction is None:
-            key = checkpoint_key(n, seed, options.protocol, opts)
-            return _jam(n, seed, opts, progress, checkpoint, key)
-        return _quench(n, seed, options.fraction, opts, progress)
+            keyed = opts if options.psd is None else opts | {"psd": options.psd}
+            key = checkpoint_key(n, seed, options.protocol, keyed)
+            return _jam(n, seed, opts, progress, checkpoint, key, rad)
+        return _quench(n, seed, options.fraction, opts, progress, rad)
 
 
 def _meta(
-    n: int, seed: int, options: PackOptions, cell: float, info: dict, threads: int, t0: float
+    n: int,
+    seed: int,
+    options: PackOptions,
+    cell: float,
+    info: dict,
+    threads: int,
+    t0: float,
+    rad: np.ndarray | None,
 ) -> dict[str, Any]:
     """What the packing records about how it was made."""
     meta = {
@@ -153,9 +215,10 @@ def _meta(
         "protocol": options.protocol,
         "seed": seed,
         "n": n,
+        **({} if options.psd is None else {"psd": options.psd}),
         "fraction_target": options.fraction,
         "options": options.protocol_options(),
-        "packing_fraction": n * 4.0 * math.pi / 3.0 / cell**3,
+        "packing_fraction": solid_volume(n, rad) / cell**3,
         **info,
         "threads": threads,
         "time_s": round(time.perf_counter() - t0, 3),

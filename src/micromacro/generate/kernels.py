@@ -1,7 +1,8 @@
 """Numba kernels of the soft-sphere minimisation: overlap forces and FIRE steps.
 
-Lengths in units of R, k = m = 1. The energy is U = ½ Σ δ², δ = 2R − L > 0 over the
-listed pairs (O'Hern et al. 2003); FIRE is Bitzek et al. (2006) with the FIRE 2.0 step
+Lengths in units of the smallest radius, k = m = 1. The energy is U = ½ Σ δ²,
+δ = R_i + R_j − L > 0 over the listed pairs (O'Hern et al. 2003; ``rad`` holds the
+radii R_i, all 1 for equal spheres, so that R_i + R_j = 2 exactly as before); FIRE is Bitzek et al. (2006) with the FIRE 2.0 step
 correction of Guénolé et al. (2020). The particles (and their pairs, sorted by i) are
 split into ``NCHUNK`` fixed chunks, whose partial sums are combined in chunk order, so
 the trajectory is bit-identical for any number of threads (see docs/dev/compaction.md
@@ -28,7 +29,7 @@ FTOL_CAP = 10.0
 
 
 @njit(cache=True, fastmath=False)
-def _forces(x, L, diam, pi, pj, sh, F):
+def _forces(x, L, rad, pi, pj, sh, F):
     """Harmonic overlap forces into F; returns (energy, sum δ, max δ, contacts)."""
     n = x.shape[0]
     for a in range(n):
@@ -39,10 +40,10 @@ def _forces(x, L, diam, pi, pj, sh, F):
     sdel = 0.0
     mdel = 0.0
     nc = 0
-    d2 = diam * diam
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
+        diam = rad[i] + rad[j]
         dx = x[j, 0] - x[i, 0] + sh[p, 0] * L
         dy = x[j, 1] - x[i, 1] + sh[p, 1] * L
         dz = x[j, 2] - x[i, 2] + sh[p, 2] * L
@@ -55,7 +56,7 @@ def _forces(x, L, diam, pi, pj, sh, F):
         energy += 0.5 * delta * delta
         sdel += delta
         mdel = max(mdel, delta)
-        nc += r2 < d2
+        nc += r2 < diam * diam
         f = delta / r
         F[i, 0] -= f * dx
         F[i, 1] -= f * dy
@@ -89,7 +90,7 @@ def _chunk_plan(n, pi, pj, nch):
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def _forces_owned(x, L, diam, pi, pj, sh, F, pp, cs, cj, cb):
+def _forces_owned(x, L, rad, pi, pj, sh, F, pp, cs, cj, cb):
     """Harmonic overlap forces into F, owner-computes (no reductions: the FIRE loop).
 
     Chunk c adds the forces of its pairs to the particles it owns; the j-share of a
@@ -113,7 +114,7 @@ def _forces_owned(x, L, diam, pi, pj, sh, F, pp, cs, cj, cb):
             dy = x[j, 1] - x[i, 1] + sh[p, 1] * L
             dz = x[j, 2] - x[i, 2] + sh[p, 2] * L
             r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            f = max(diam - r, 0.0) / r  # branchless, see _forces
+            f = max(rad[i] + rad[j] - r, 0.0) / r  # branchless, see _forces
             fx = f * dx
             fy = f * dy
             fz = f * dz
@@ -287,7 +288,7 @@ def _fire(
     F,
     ref,
     L,
-    diam,
+    rad,
     pi,
     pj,
     sh,
@@ -318,7 +319,7 @@ def _fire(
     part = np.zeros((nch, 5))
     top = np.zeros(nch)  # largest squared displacement of the step, per chunk
     ftol2 = ftol * ftol
-    _forces_owned(x, L, diam, pi, pj, sh, F, pp, cs, cj, cb)
+    _forces_owned(x, L, rad, pi, pj, sh, F, pp, cs, cj, cb)
     bound = _displacement_bound(x, ref, nch)
     status = 2
     while steps < max_steps:
@@ -329,7 +330,7 @@ def _fire(
         keep, scale, back = _fire_mix(power, vv, ff, st, dtmax)
         _fire_move(x, v, F, keep, scale, back, st[0], top)
         steps += 1
-        _forces_owned(x, L, diam, pi, pj, sh, F, pp, cs, cj, cb)
+        _forces_owned(x, L, rad, pi, pj, sh, F, pp, cs, cj, cb)
         # the list stays exact while no pair distance can have changed by more than the
         # skin: |d_i| + |d_j| <= sum of the two largest displacements since the rebuild.
         # That sum grows by at most twice this step's largest displacement: the exact

@@ -18,7 +18,7 @@ import difflib
 import math
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from micromacro.errors import InputError
 
@@ -31,6 +31,7 @@ __all__ = [
     "MAX_FRACTION",
     "OVERLAP_TOLERANCE",
     "REACHABLE",
+    "REACHABLE_PSD",
     "SKIN_MAX",
 ]
 
@@ -40,11 +41,15 @@ MAX_FRACTION = math.pi / math.sqrt(18.0)
 OVERLAP_TOLERANCE = 1e-4
 #: highest target fraction each protocol can stop at (its quench jams above ≈ 0.64)
 REACHABLE = {"jam": 0.645}
+#: highest target fraction accepted with a grading (``psd``): polydisperse spheres jam
+#: higher (0.644 for radii 0.7–1.3, ≈ 0.668 for 0.5–2.0, more for wide gradings), so only
+#: the crystal bound applies up front; a quench that jams before F is an InputError
+REACHABLE_PSD = 0.74
 #: largest Verlet skin / R (the adaptation of the skin to the motion stops here)
 SKIN_MAX = 1.0
 
 #: options that are not protocol options (they have their own argument or flag)
-_NOT_PROTOCOL = ("protocol", "fraction")
+_NOT_PROTOCOL = ("protocol", "fraction", "psd")
 
 
 def _finite(**kw: Any) -> Any:
@@ -62,7 +67,14 @@ class PackOptions(BaseModel):
     protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
     fraction : None (default) → the jammed packing, φ ≈ 0.643. A number F in
         (0, ``REACHABLE[protocol]``] = (0, 0.645] → the compaction stops at φ = F
-        exactly, with zero overlaps (an InputError if it jams before F).
+        exactly, with zero overlaps (an InputError if it jams before F). With a
+        ``psd`` the limit is ``REACHABLE_PSD`` = 0.74 (polydisperse spheres jam higher,
+        at a fraction that depends on the grading: the quench says if it jams first).
+    psd : None (default, equal spheres) or a grading spec (``uniform:FUZZ``,
+        ``lognormal:SIGMA``, ``fuller:DMIN,DMAX[,Q]``, ``sieve:FILE``,
+        ``bidisperse:RATIO,FRACTION_LARGE``; :mod:`micromacro.generate.psd`), checked
+        by :func:`~micromacro.generate.psd.parse_psd`. Lengths and tolerances are then
+        in units of the smallest radius.
     phi_start : default 0.70
         Fraction of the random start, above jamming. It moves the
         final φ a little: 0.67 / 0.68 / 0.70 gave 0.6412 / 0.6425 / 0.6436 (N = 3000,
@@ -120,6 +132,7 @@ class PackOptions(BaseModel):
 
     protocol: Literal["jam"] = "jam"
     fraction: float | None = _finite(default=None)
+    psd: str | None = None
     #: initial random fraction (must exceed jamming)
     phi_start: float = _finite(default=0.70, gt=0.0, lt=MAX_FRACTION)
     #: target mean contact overlap / R at the end
@@ -160,13 +173,22 @@ class PackOptions(BaseModel):
                     raise ValueError(f"{key} must be a number, got {value!r}")
         return data
 
+    @field_validator("psd", mode="before")
+    @classmethod
+    def _grading(cls, value: Any) -> Any:
+        from micromacro.generate.psd import parse_psd
+
+        grading = parse_psd(value)  # InputError: a one-line message naming the kinds
+        return None if grading is None else grading.spec
+
     @model_validator(mode="after")
     def _reachable(self) -> PackOptions:
-        most = REACHABLE[self.protocol]
+        most = REACHABLE[self.protocol] if self.psd is None else REACHABLE_PSD
         if self.fraction is not None and not 0.0 < self.fraction <= most:
             raise ValueError(
-                f"target fraction must be in (0, {most}] for protocol {self.protocol!r}, got "
-                f"{self.fraction} (omit it for the jammed packing, phi ~ 0.643)"
+                f"target fraction must be in (0, {most}] for protocol {self.protocol!r}"
+                f"{' with a psd' if self.psd else ''}, got {self.fraction} (omit it for the "
+                f"jammed packing, phi ~ {'0.643' if self.psd is None else '0.64-0.70'})"
             )
         return self
 
@@ -189,7 +211,7 @@ def _message(err: ValidationError) -> str:
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         return f"unknown option {key!r}{hint}; options: {', '.join(PackOptions.model_fields)}"
     msg = first["msg"].removeprefix("Value error, ")
-    if not key:
+    if not key or key == "psd":
         return msg
     if first["type"] == "literal_error":
         return f"unknown protocol {first['input']!r}; choose one of {', '.join(REACHABLE)}"

@@ -98,7 +98,7 @@ def _bar(progress: bool, n: int) -> Any:
 def _minimize(sysm: _System, c: _Controls, ftol: float, rtol: float = 0.0, nover: int = 0):
     """One FIRE minimisation; an InputError if it did not converge within max_steps
     (its state could not tell a jammed packing from an unjammed one)."""
-    res = sysm.minimize(2.0, ftol, c.max_steps, c.chunk, rtol, nover)
+    res = sysm.minimize(1.0, ftol, c.max_steps, c.chunk, rtol, nover)
     if not res["converged"]:
         raise InputError(
             f"pack: a FIRE minimisation did not converge within max_steps = {c.max_steps} "
@@ -235,15 +235,18 @@ def _jam(
     progress: bool,
     checkpoint: str | None = None,
     key: dict | None = None,
-) -> tuple[np.ndarray, float, dict]:
-    """Jamming search (see the module docstring); returns positions, cell, info (R = 1).
+    rad: np.ndarray | None = None,
+) -> tuple[np.ndarray, float, np.ndarray, dict]:
+    """Jamming search (see the module docstring); returns positions, cell, radii (in the
+    order of the positions) and info, in units of the smallest radius (``rad``: the
+    radii in those units, None for equal spheres).
 
     With ``checkpoint`` (a path), the search state is saved at the start of every round
     and a matching checkpoint is resumed from: the result is the same bit for bit as
     an uninterrupted run."""
     c = _Controls(n, opts)
     saved = load_checkpoint(checkpoint, key)
-    sysm = _random_start(n, seed, float(opts["phi_start"]), opts)
+    sysm = _random_start(n, seed, float(opts["phi_start"]), opts, rad)
     bar = _bar(progress, n)
     holder: list[_Search] = []
     if bar is not None:
@@ -284,7 +287,9 @@ def _search_warning(s: _Search, res: dict, n: int) -> str | None:
     )
 
 
-def _finish(n: int, sysm: _System, s: _Search, c: _Controls) -> tuple[np.ndarray, float, dict]:
+def _finish(
+    n: int, sysm: _System, s: _Search, c: _Controls
+) -> tuple[np.ndarray, float, np.ndarray, dict]:
     """The accepted state (or the fallback), shrunk to the overlap tolerance, and its info."""
     best_found = s.best is not None
     # fall back to the lowest jammed state seen (small N: jamming is history-dependent
@@ -311,20 +316,21 @@ def _finish(n: int, sysm: _System, s: _Search, c: _Controls) -> tuple[np.ndarray
     message = _search_warning(s, res, n)
     if message is not None:
         warnings.warn(message, stacklevel=5)  # the caller of pack
-    return np.mod(x * scale, L * scale), L * scale, info
+    return np.mod(x * scale, L * scale), L * scale, sysm.rad, info
 
 
 def _quench(
-    n: int, seed: int, fraction: float, opts: dict, progress: bool
-) -> tuple[np.ndarray, float, dict]:
-    """Compaction stopped at φ = fraction with zero overlaps (R = 1)."""
+    n: int, seed: int, fraction: float, opts: dict, progress: bool, rad: np.ndarray | None = None
+) -> tuple[np.ndarray, float, np.ndarray, dict]:
+    """Compaction stopped at φ = fraction with zero overlaps (units of the smallest
+    radius; returns positions, cell, radii, info like :func:`_jam`)."""
     margin = float(opts["fraction_margin"])
     ftol = 1e-2 * margin
-    diam = 2.0 * (1.0 + margin)
+    inflate = 1.0 + margin  # every radius: pair overlaps are off by >= 2·margin
     max_steps = int(opts["max_steps"])
-    sysm = _random_start(n, seed, fraction, opts)
+    sysm = _random_start(n, seed, fraction, opts, rad)
     bar = _bar(progress, n)
-    res = sysm.minimize(diam, ftol, max_steps)
+    res = sysm.minimize(inflate, ftol, max_steps)
     rounds = 1
     # finish until no true overlap is left
     while res["max_overlap"] >= 2.0 * margin and rounds < int(opts["max_rounds"]):
@@ -333,12 +339,12 @@ def _quench(
             and res["converged"]
         ):
             break
-        res = sysm.minimize(diam, ftol * 0.1, max_steps)
+        res = sysm.minimize(inflate, ftol * 0.1, max_steps)
         rounds += 1
     if bar is not None:
         bar.update(rounds)
         bar.close()
-    true = sysm.measure(2.0)
+    true = sysm.measure()
     if true["max_overlap"] > 0.0:
         if not res["converged"]:
             raise InputError(
@@ -358,4 +364,4 @@ def _quench(
         "max_overlap": 0.0,
         "overlap_tolerance": 0.0,
     }
-    return np.mod(sysm.x, sysm.L), sysm.L, info
+    return np.mod(sysm.x, sysm.L), sysm.L, sysm.rad, info

@@ -3,20 +3,31 @@
 Everything the user needs to see that a packing is dense, jammed, amorphous and
 isotropic (issue 3, point 3):
 
-* packing fraction 4πNR³/(3C³) (the paper's Fig. 2);
-* contacts: pairs with gap L − 2R < ``gap_tol``·R (overlapping pairs included); mean
+* packing fraction Σ(4/3)πR_i³/C³ (4πNR³/(3C³) for equal spheres, the paper's Fig. 2);
+* contacts: pairs with gap L − R_i − R_j < ``gap_tol``·(R_i + R_j)/2 (= ``gap_tol``·R for
+  equal spheres; overlapping pairs included); mean
   contact coordination with and without rattlers (particles left with fewer than 4
   contacts, removed iteratively) and the rattler fraction; an isostatic jammed packing
   has z ≈ 6 among non-rattlers;
-* links per particle m/N within L ≤ 2·R_int for each R_int/R (eq. 1; null when the cell
-  is too small for a unique minimum image, 4·R_int ≥ C);
-* largest overlap (units of R);
+* links per particle m/N within L ≤ f·(R_i + R_j) for each f = R_int/R (eq. 1, 2·R_int
+  for equal spheres; null when the cell is too small for a unique minimum image,
+  4·f·R_max ≥ C);
+* largest overlap (units of R; of (R_i + R_j)/2 for unequal spheres);
 * eigenvalues of the contact fabric tensor ⟨n⊗n⟩ (all 1/3 for an isotropic packing);
 * crystallinity: global Steinhardt Q6 over all neighbour bonds (≈ 0.575 for FCC, → 0
   for amorphous packings, ~1/√bonds noise) and the share of crystal-like particles
   (ten Wolde, Ruiz-Montero & Frenkel 1996): neighbours within ``q6_cutoff``·2R are
   "connected" when their normalised q6 vectors have dot product > 0.7; a particle with
-  ≥ 7 connections is crystal-like.
+  ≥ 7 connections is crystal-like (neighbours within ``q6_cutoff``·(R_i + R_j) for
+  unequal spheres).
+
+Polydisperse packings (unequal radii) add ``psd`` (from ``meta``), ``grading``
+(:func:`micromacro.generate.psd.grading_report`: number- and volume-mean radius, size
+ratio, requested and realised d10/d50/d90 by volume and their Kolmogorov–Smirnov
+distance) and ``size_classes``: the particles split into ``SIZE_CLASSES`` classes of
+about equal solid volume (by radius), each with its radius range, count, rattler
+fraction and coordination with and without rattlers. Reports of equal spheres are
+unchanged.
 """
 
 from __future__ import annotations
@@ -28,11 +39,14 @@ from scipy.spatial import cKDTree
 
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
+from micromacro.generate.psd import grading_report
 
 __all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "AMORPHOUS_Q6"]
 
-#: default contact gap tolerance, in units of R
+#: default contact gap tolerance, in units of R ((R_i + R_j)/2 for unequal spheres)
 GAP_TOL = 1e-4
+#: classes of about equal solid volume in the per-size report of polydisperse packings
+SIZE_CLASSES = 4
 #: global Q6 below this counts as amorphous for N ≳ 1000 (FCC 0.575; jammed N = 2000 ≈ 0.03,
 #: finite-size noise ~ 1/√bonds); a random-orientation polycrystal also passes it, hence
 #: the local crystal-like fraction
@@ -59,8 +73,20 @@ def _pairs(packing: Packing, cutoff: float):
     return found.i[inside], found.j[inside], d[inside]
 
 
+def _scaled_pairs(packing: Packing, factor: float):
+    """Pairs (i, j, d) with L < factor·(R_i + R_j), every image (unequal spheres)."""
+    r = np.asarray(packing.radii)
+    i, j, d = _pairs(packing, factor * 2.0 * float(r.max()))
+    keep = np.einsum("pc,pc->p", d, d) < (factor * (r[i] + r[j])) ** 2
+    return i[keep], j[keep], d[keep]
+
+
 def contacts(packing: Packing, gap_tol: float = GAP_TOL):
-    """Contacts (i, j, d): pairs with L < 2R + gap_tol·R (every periodic image)."""
+    """Contacts (i, j, d): pairs with L < R_i + R_j + gap_tol·(R_i + R_j)/2, i.e. with
+    R_i + R_j − L > −gap_tol·(R_i + R_j)/2 (L < 2R + gap_tol·R for equal spheres; every
+    periodic image)."""
+    if not packing.equal_radii:
+        return _scaled_pairs(packing, 1.0 + 0.5 * gap_tol)
     R = packing.radius
     return _pairs(packing, 2.0 * R + gap_tol * R)
 
@@ -89,7 +115,10 @@ def bond_order(
     mean local q6, the crystal-like fraction and the bond count.
     """
     n = packing.n
-    i, j, d = _pairs(packing, cutoff * 2.0 * packing.radius)
+    if packing.equal_radii:
+        i, j, d = _pairs(packing, cutoff * 2.0 * packing.radius)
+    else:
+        i, j, d = _scaled_pairs(packing, cutoff)
     if i.size == 0:
         return {"Q6_global": None, "q6_local_mean": None, "crystal_fraction": None, "bonds": 0}
     r = np.linalg.norm(d, axis=1)
@@ -133,13 +162,87 @@ def bond_order(
 
 
 def _links_per_particle(packing: Packing, rint_ratio: float):
-    """m/N with L ≤ 2·R_int, counted without storing links; None if 4·R_int ≥ C."""
-    reach = 2.0 * rint_ratio * packing.radius
+    """m/N with L ≤ f·(R_i + R_j) (2·R_int for equal spheres), counted without storing
+    links for equal spheres; None if 4·f·R_max ≥ C."""
+    reach = 2.0 * rint_ratio * float(np.max(np.asarray(packing.radii)))
     if not reach < 0.5 * packing.cell:
         return None
+    if not packing.equal_radii:
+        r = np.asarray(packing.radii)
+        i, j, d = _pairs(packing, reach * (1.0 + 1e-12))
+        keep = np.einsum("pc,pc->p", d, d) <= (rint_ratio * (r[i] + r[j])) ** 2
+        return int(keep.sum()) / packing.n
     tree = cKDTree(packing.positions, boxsize=packing.cell)
     pairs = (int(tree.count_neighbors(tree, reach)) - packing.n) // 2
     return pairs / packing.n
+
+
+def _size_class(r: np.ndarray, classes: int) -> np.ndarray:
+    """(n,) class index: equal radii share a class; class k holds the radii whose
+    cumulative solid volume (up to the middle of their own) lies in [k, k+1)/classes."""
+    values, inverse = np.unique(r, return_inverse=True)
+    vol = np.bincount(inverse, weights=r**3)
+    mid = (np.cumsum(vol) - 0.5 * vol) / vol.sum()
+    return np.minimum((mid * classes).astype(np.int64), classes - 1)[inverse]
+
+
+def size_classes(
+    packing: Packing, i: np.ndarray, j: np.ndarray, ratt: np.ndarray, classes: int = SIZE_CLASSES
+) -> list[dict]:
+    """Rattlers and coordination per size class (classes of about equal solid volume).
+
+    ``i, j``: the contacts, ``ratt``: the rattlers (:func:`rattlers`). For each non-empty
+    class: radius range, particle count, share of the solid volume, rattler fraction,
+    mean contacts per particle (all) and per non-rattler (contacts between non-rattlers).
+    """
+    r = np.asarray(packing.radii)
+    n = packing.n
+    cls = _size_class(r, classes)
+    deg = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    keep = ~ratt[i] & ~ratt[j]
+    deg_nr = np.bincount(i[keep], minlength=n) + np.bincount(j[keep], minlength=n)
+    out = []
+    for k in range(classes):
+        member = cls == k
+        if not member.any():
+            continue
+        alive = member & ~ratt
+        out.append(
+            {
+                "class": k,
+                "radius_min": float(r[member].min()),
+                "radius_max": float(r[member].max()),
+                "n": int(member.sum()),
+                "volume_fraction": float(np.sum(r[member] ** 3) / np.sum(r**3)),
+                "rattler_fraction": float(ratt[member].mean()),
+                "coordination_all": float(deg[member].mean()),
+                "coordination_nonrattlers": float(deg_nr[alive].mean()) if alive.any() else None,
+            }
+        )
+    return out
+
+
+def _overlap(packing: Packing, i: np.ndarray, j: np.ndarray, L: np.ndarray) -> float:
+    """Largest overlap of the contacts, in units of R ((R_i + R_j)/2 for unequal spheres)."""
+    if not L.size:
+        return 0.0
+    if packing.equal_radii:
+        R = packing.radius
+        return float(max(0.0, (2.0 * R - L.min()) / R))
+    r = np.asarray(packing.radii)
+    s = r[i] + r[j]
+    return float(max(0.0, np.max((s - L) / (0.5 * s))))
+
+
+def _polydisperse(packing: Packing, i: np.ndarray, j: np.ndarray, ratt: np.ndarray) -> dict:
+    """What the report adds for unequal spheres: psd, grading, size classes."""
+    psd = packing.meta.get("psd")
+    radius = float(packing.meta.get("psd_radius", packing.radius))
+    return {
+        "psd": psd,
+        "grading": grading_report(psd, packing.radii, radius),
+        "size_classes": size_classes(packing, i, j, ratt),
+    }
 
 
 def quality_report(
@@ -150,8 +253,9 @@ def quality_report(
 ) -> dict:
     """JSON-ready quality report of ``packing`` (see the module docstring).
 
-    ``gap_tol``: contact gap tolerance in units of R; ``rint_ratios``: R_int/R values
-    for the link counts; ``q6_cutoff``: bond cutoff for Q6 in units of 2R.
+    ``gap_tol``: contact gap tolerance in units of R ((R_i + R_j)/2 for unequal
+    spheres); ``rint_ratios``: R_int/R values (f) for the link counts; ``q6_cutoff``:
+    bond cutoff for Q6 in units of 2R (R_i + R_j).
     """
     n, R = packing.n, packing.radius
     i, j, d = contacts(packing, gap_tol)
@@ -162,7 +266,6 @@ def quality_report(
     n_nr = int(n - ratt.sum())
     z_all = 2.0 * nc / n
     z_nr = 2.0 * int(keep.sum()) / n_nr if n_nr else 0.0
-    overlap = float(max(0.0, (2.0 * R - L.min()) / R)) if nc else 0.0
     if nc:
         nrm = d / L[:, None]
         fabric = nrm.T @ nrm / nc
@@ -182,13 +285,15 @@ def quality_report(
         # isostatic count of a periodic jammed packing: N_c = 3(N' − 1) + 1 (Goodrich et al. 2012)
         "isostatic_nonrattlers": 2.0 * (3.0 * (n_nr - 1) + 1.0) / n_nr if n_nr else None,
         "links_per_particle": {f"{r:g}": _links_per_particle(packing, r) for r in rint_ratios},
-        "max_overlap_R": overlap,
+        "max_overlap_R": _overlap(packing, i, j, L),
         "fabric_eigenvalues": eig,
         "crystallinity": bond_order(packing, cutoff=q6_cutoff),
-        "meta": {
-            k: v
-            for k, v in packing.meta.items()
-            if isinstance(v, (str, int, float, bool, type(None), dict))
-        },
+    }
+    if not packing.equal_radii:
+        report |= _polydisperse(packing, i, j, ratt)
+    report["meta"] = {
+        k: v
+        for k, v in packing.meta.items()
+        if isinstance(v, (str, int, float, bool, type(None), dict))
     }
     return report

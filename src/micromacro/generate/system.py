@@ -1,6 +1,7 @@
 """The state of one soft-sphere minimisation: positions, cell, Verlet list, FIRE runs.
 
-:class:`_System` holds the positions x (R = 1), the cell edge, velocities and forces,
+:class:`_System` holds the positions x and radii (in units of the smallest radius: all
+1 for equal spheres), the cell edge, velocities and forces,
 and the current Verlet list; :meth:`_System.minimize` runs FIRE (:mod:`.kernels`) until
 the force tolerance, rebuilding the list (:mod:`.cells`) each time it expires with a
 skin adapted to the motion (:func:`_adapted_skin`).
@@ -50,9 +51,18 @@ class _System:
     pairs: PairList | None
     tick: Callable[[int, float], None] | None
 
-    def __init__(self, x: np.ndarray, L: float, skin: float, dt_max: float = 0.5):
+    def __init__(
+        self,
+        x: np.ndarray,
+        L: float,
+        skin: float,
+        dt_max: float = 0.5,
+        rad: np.ndarray | None = None,
+    ):
         self.dt_max = float(dt_max)
         self.x = np.ascontiguousarray(x, dtype=np.float64)
+        n = self.x.shape[0]
+        self.rad = np.ones(n) if rad is None else np.ascontiguousarray(rad, dtype=np.float64)
         self.L = float(L)
         self.skin = float(skin)
         self.v = np.zeros_like(self.x)
@@ -71,9 +81,13 @@ class _System:
         self.L *= s
         self.pairs = None
 
-    def _rebuild(self, diam: float, skin: float | None = None) -> None:
+    def radii(self, inflate: float = 1.0) -> np.ndarray:
+        """The radii the forces see: ``rad``, or inflated by the factor ``inflate``."""
+        return self.rad if inflate == 1.0 else self.rad * inflate
+
+    def _rebuild(self, rad: np.ndarray, skin: float | None = None) -> None:
         self.rebuilds += 1
-        pairs = _pairs(self.x, self.L, diam + (self.skin if skin is None else skin))
+        pairs = _pairs(self.x, self.L, rad, self.skin if skin is None else skin)
         self.pairs = pairs
         pp, cs = _chunk_plan(self.x.shape[0], pairs[0], pairs[1], NCHUNK)
         self.plan = (pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3)))
@@ -81,7 +95,7 @@ class _System:
 
     def minimize(
         self,
-        diam: float,
+        inflate: float,
         ftol: float,
         max_steps: int,
         chunk: int = 0,
@@ -89,12 +103,14 @@ class _System:
         nover: int = 0,
     ) -> dict:
         """FIRE until max |F| < ftol (all but ``nover`` particles, see ``_fire``) or
-        rms |F| < rtol; ``chunk`` > 0 calls ``self.tick`` every chunk steps."""
+        rms |F| < rtol, radii inflated by ``inflate`` (1: as they are); ``chunk`` > 0
+        calls ``self.tick`` every chunk steps."""
+        rad = self.radii(inflate)
         self.v[:] = 0.0
         st = np.array([0.05, FIRE[0], 0.0, 0.0] + list(FIRE))
         status = 1
         skin = self.skin  # adapted to the motion from here on (_adapted_skin)
-        self._rebuild(diam, skin)  # always: a run resumed from a checkpoint takes the same path
+        self._rebuild(rad, skin)  # always: a run resumed from a checkpoint takes the same path
         built = 0  # step count at the last rebuild
         next_tick = chunk  # on its own clock: list rebuilds do not postpone it
         while True:
@@ -106,7 +122,7 @@ class _System:
                 self.F,
                 self.ref,
                 self.L,
-                diam,
+                rad,
                 pi,
                 pj,
                 sh,
@@ -128,9 +144,9 @@ class _System:
                 break
             skin = _adapted_skin(skin, int(st[3]) - built, self.skin)
             built = int(st[3])
-            self._rebuild(diam, skin)
+            self._rebuild(rad, skin)
         self.total_steps += int(st[3])
-        return self.measure(diam) | {"converged": status == 0, "steps": int(st[3])}
+        return self.measure(inflate) | {"converged": status == 0, "steps": int(st[3])}
 
     def _list(self) -> PairList:
         assert self.pairs is not None, "no Verlet list: call _rebuild first"
@@ -141,12 +157,14 @@ class _System:
         if self.tick is not None:
             self.tick(self.total_steps + steps, float(np.sqrt((self.F**2).sum(1).max())))
 
-    def measure(self, diam: float) -> dict:
-        """Energy, mean and largest overlap, contacts and largest force of the state."""
+    def measure(self, inflate: float = 1.0) -> dict:
+        """Energy, mean and largest overlap, contacts and largest force of the state
+        (radii inflated by ``inflate``)."""
+        rad = self.radii(inflate)
         if self.pairs is None:
-            self._rebuild(diam)
+            self._rebuild(rad)
         pi, pj, sh = self._list()
-        energy, sdel, mdel, nc = _forces(self.x, self.L, diam, pi, pj, sh, self.F)
+        energy, sdel, mdel, nc = _forces(self.x, self.L, rad, pi, pj, sh, self.F)
         return {
             "energy": energy,
             "mean_overlap": sdel / nc if nc else 0.0,
@@ -157,10 +175,24 @@ class _System:
         }
 
 
-def _random_start(n: int, seed: int, phi: float, opts: dict) -> _System:
-    """N uniform random centres (PCG64(seed)) at fraction phi, in cell order."""
+def solid_volume(n: int, rad: np.ndarray | None) -> float:
+    """Σ (4/3)π r³ of the spheres (``rad`` None: n unit spheres, as before radii)."""
+    if rad is None:
+        return n * 4.0 * math.pi / 3.0
+    return 4.0 * math.pi / 3.0 * float(np.sum(rad**3))
+
+
+def _random_start(
+    n: int, seed: int, phi: float, opts: dict, rad: np.ndarray | None = None
+) -> _System:
+    """N uniform random centres (PCG64(seed)) at fraction phi, in cell order; ``rad``
+    (in units of the smallest radius) are the particles' radii, None for equal spheres.
+    The cell edge follows from the solid volume: C³ = Σ (4/3)π r³ / φ."""
     rng = np.random.Generator(np.random.PCG64(seed))
-    L = (n * 4.0 * math.pi / 3.0 / phi) ** (1.0 / 3.0)
+    L = (solid_volume(n, rad) / phi) ** (1.0 / 3.0)
     x = rng.random((n, 3)) * L
-    x = x[_spatial_sort(x, L)]
-    return _System(x, L, opts["skin"], opts["dt_max"])
+    order = _spatial_sort(x, L)
+    x = x[order]
+    if rad is not None:
+        rad = rad[order]
+    return _System(x, L, opts["skin"], opts["dt_max"], rad)
