@@ -14,6 +14,7 @@ from micromacro import provenance, studies
 from micromacro.errors import InputError
 from micromacro.studies import RESULT_COLUMNS, engines, parse_study, plan, run_study
 from micromacro.studies.store import StoreWarning
+from micromacro.studies.tables import MODEL_AXES
 
 from .studies_helpers import (  # noqa: F401 - fixtures
     GOOD_SWEEP,
@@ -290,7 +291,10 @@ def test_table_schema(full_sync):
     assert len(csv) == len(par) == N_POINTS
     assert list(par.columns) == list(csv.columns)
     for col in RESULT_COLUMNS:
-        assert pd.api.types.is_numeric_dtype(par[col]), col
+        if col in MODEL_AXES:  # text: the grading, the area and link rules (their defaults)
+            assert (par[col] == MODEL_AXES[col]).all(), col
+        else:
+            assert pd.api.types.is_numeric_dtype(par[col]), col
     assert par["N"].dtype.kind == "i" and par["seed"].dtype.kind == "i"
     assert np.isinf(par["ks_kn"]).sum() == 8
     # one row per packing x rint_ratio x ks_kn

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 
 from micromacro.core.network import min_particles as _min_particles
 from micromacro.errors import InputError
+from micromacro.studies import axes
 from micromacro.studies.locate import KeyLines, loc_str, suggest, where
 
 if TYPE_CHECKING:
@@ -58,12 +59,15 @@ STUDY_SET = {
         "radius": "radius",
         "progress": "no bar in workers",
         "threads": "one thread per worker",
+        "psd": "the study key psd",
     },
     "homogenize": {
         "net": "rint_ratio",
         "kn": "ks_kn",
         "ks": "ks_kn",
         "positions": "the packing",
+        "area": "the study key area",
+        "link_rule": "the study key link_rule",
     },
 }
 
@@ -167,9 +171,15 @@ def _fraction(packing: dict) -> float:
 
 
 def check_cell(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
-    """The smallest N of the sweep must give a cell C > 4·R_int for every rint_ratio."""
+    """The smallest N of the sweep must give a cell C > 4·R_int for every rint_ratio
+    (C > 4·f·R_max for a grading)."""
     phi = _fraction(sw.packing)
     n_small = min(sw.N)
+    for psd in sw.psd:
+        if psd != axes.MONO:
+            _check_graded_cell(sw, psd, k, phi, source, lines)
+    if axes.MONO not in sw.psd:
+        return
     for r in sorted(sw.rint_ratio, reverse=True):
         need = min_particles(r, phi)
         if n_small < need:
@@ -180,6 +190,22 @@ def check_cell(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
                 f"but N = {n_small} gives C ~ {cell:.3g} R at packing fraction {phi:.3g}; "
                 f"use N >= {need} for this rint_ratio (or put it in its own [[sweep]])"
             )
+
+
+def _check_graded_cell(
+    sw: ResolvedSweep, psd: str, k: int, phi: float, source: str, lines: KeyLines
+) -> None:
+    """2·f·R_max < C/2 for the radii of the grading ``psd`` at the smallest N."""
+    n_small, f = min(sw.N), max(sw.rint_ratio)
+    r_max, cell = axes.max_radius_and_cell(psd, sw.base, n_small, sw.radius, phi)
+    if 4.0 * f * r_max >= cell:
+        raise InputError(
+            f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "
+            f"psd {psd!r} with N = {n_small} gives a cell C ~ {cell:.4g} at packing fraction "
+            f"{phi:.3g} but its largest spheres (R_max = {r_max:.4g}) at rint_ratio {f:g} need "
+            f"C > 4*f*R_max = {4 * f * r_max:.4g}; use a larger N, a smaller rint_ratio or a "
+            "narrower grading"
+        )
 
 
 def memory_per_point(n: int, rint_ratio: float, phi: float = PHI_MAX) -> float:

@@ -1,11 +1,14 @@
 """Planning a study: its distinct points, their store keys, and the tasks that compute them.
 
-A *point* is one (packing, rint_ratio, ks_kn, homogenize options); a *packing job*
-one (N, seed, radius, packing options). Keys are SHA-256 hashes of every input of the
+A *point* is one (packing, rint_ratio, area, link_rule, ks_kn, homogenize options); a
+*packing job* one (N, seed, radius, psd, packing options). Keys are SHA-256 hashes of every input of the
 stage plus :func:`micromacro.provenance.code_version` of that stage, so an edit of the
 code that computes a stage invalidates exactly that stage's stored files.
 
-Points are grouped into *link tasks*, one per (packing, rint_ratio, homogenize options):
+The model axes at their defaults (equal spheres, ``area = "min"``, ``link_rule = "paper"``)
+add nothing to the keys (:mod:`micromacro.studies.axes`): a study without them keeps
+its store. Points are grouped into *link tasks*, one per (packing, rint_ratio, area,
+link_rule, homogenize options):
 the link network is built once and homogenized for every k_S/k_N of the group.
 :func:`balance` splits the k_S/k_N list of tasks estimated far longer than the others.
 """
@@ -20,7 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from micromacro.provenance import code_version
-from micromacro.studies.spec import StudySpec
+from micromacro.studies import axes
+from micromacro.studies.spec import ResolvedSweep, StudySpec
 
 __all__ = [
     "PackingJob",
@@ -56,6 +60,9 @@ class PackingJob:
     radius: float
     options: dict
     path: str
+    #: the grading as written (``"none"``: equal spheres) and what ``pack`` gets
+    psd: str = axes.MONO
+    psd_argument: str | None = None
 
     def as_dict(self) -> dict:
         return {
@@ -65,6 +72,8 @@ class PackingJob:
             "radius": self.radius,
             "options": self.options,
             "path": self.path,
+            "psd": self.psd,
+            "psd_argument": self.psd_argument,
         }
 
 
@@ -78,34 +87,63 @@ class Point:
     ks_kn: float
     homogenize: dict
     sweeps: list = field(default_factory=list)
+    area: str = axes.DEFAULT_AREA
+    link_rule: str = axes.DEFAULT_LINK_RULE
 
 
-def _packing_key(n: int, seed: int, radius: float, options: dict, code: str) -> str:
-    return key_hash(
-        {
-            "stage": "packing",
-            "N": n,
-            "seed": seed,
-            "radius": radius,
-            "options": options,
-            "code": code,
-        }
-    )
+def _packing_key(
+    n: int, seed: int, radius: float, options: dict, code: str, psd: str | None = None
+) -> str:
+    """Key of a packing; ``psd`` (:func:`~micromacro.studies.axes.psd_key`) only if graded."""
+    inputs = {
+        "stage": "packing",
+        "N": n,
+        "seed": seed,
+        "radius": radius,
+        "options": options,
+        "code": code,
+    }
+    return key_hash(inputs if psd is None else inputs | {"psd": psd})
 
 
-def _result_key(pkey: str, rint_ratio: float, ks_kn: float, homogenize: dict, code: str) -> str:
+def _result_key(
+    pkey: str,
+    rint_ratio: float,
+    ks_kn: float,
+    homogenize: dict,
+    code: str,
+    rules: tuple[str, str] = (axes.DEFAULT_AREA, axes.DEFAULT_LINK_RULE),
+) -> str:
+    """Key of a point; the (area, link_rule) ``rules`` only where they are not the default."""
     kn, ks, _ = stiffnesses(ks_kn)
-    return key_hash(
-        {
-            "stage": "result",
-            "packing": pkey,
-            "rint_ratio": rint_ratio,
-            "kn": kn,
-            "ks": ks,
-            "homogenize": homogenize,
-            "code": code,
-        }
-    )
+    inputs = {
+        "stage": "result",
+        "packing": pkey,
+        "rint_ratio": rint_ratio,
+        "kn": kn,
+        "ks": ks,
+        "homogenize": homogenize,
+        "code": code,
+    }
+    if rules[0] != axes.DEFAULT_AREA:
+        inputs["area"] = rules[0]
+    if rules[1] != axes.DEFAULT_LINK_RULE:
+        inputs["link_rule"] = rules[1]
+    return key_hash(inputs)
+
+
+def _packing_jobs(sw: ResolvedSweep, store: Path, code: str) -> list[PackingJob]:
+    """The packings of one sweep: N × seeds × psd."""
+    psd_keys = {p: axes.psd_key(p, sw.base) for p in sw.psd}
+    jobs = []
+    for n in sw.N:
+        for seed in sw.seeds:
+            for psd in sw.psd:
+                pkey = _packing_key(n, seed, sw.radius, sw.packing, code, psd_keys[psd])
+                path = str(store / "packings" / f"{pkey}.txt")
+                arg = axes.psd_argument(psd, sw.base)
+                jobs.append(PackingJob(pkey, n, seed, sw.radius, dict(sw.packing), path, psd, arg))
+    return jobs
 
 
 def points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
@@ -115,17 +153,16 @@ def points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
     out: dict[str, Point] = {}
     packings: dict[str, PackingJob] = {}
     for sw in spec.sweeps:
-        for n in sw.N:
-            for seed in sw.seeds:
-                pkey = _packing_key(n, seed, sw.radius, sw.packing, pcode)
-                path = str(store / "packings" / f"{pkey}.txt")
-                pj = packings.setdefault(
-                    pkey, PackingJob(pkey, n, seed, sw.radius, dict(sw.packing), path)
-                )
-                for r in sw.rint_ratio:
+        rules = [(ar, lr) for ar in sw.area for lr in sw.link_rule]
+        for job in _packing_jobs(sw, store, pcode):
+            pj = packings.setdefault(job.key, job)
+            for r in sw.rint_ratio:
+                for rule in rules:
                     for a in sw.ks_kn:
-                        key = _result_key(pkey, r, a, sw.homogenize, rcode)
-                        pt = out.setdefault(key, Point(key, pj, r, a, dict(sw.homogenize)))
+                        key = _result_key(pj.key, r, a, sw.homogenize, rcode, rule)
+                        pt = out.get(key)
+                        if pt is None:
+                            pt = out[key] = Point(key, pj, r, a, dict(sw.homogenize), [], *rule)
                         if sw.name not in pt.sweeps:
                             pt.sweeps.append(sw.name)
     return out
@@ -137,24 +174,34 @@ def count_points(spec: StudySpec) -> int:
     for sw in spec.sweeps:
         pack = json.dumps(sw.packing, sort_keys=True)
         homog = json.dumps(sw.homogenize, sort_keys=True)
+        model = [(p, ar, lr) for p in sw.psd for ar in sw.area for lr in sw.link_rule]
         for n in sw.N:
             for seed in sw.seeds:
                 for r in sw.rint_ratio:
-                    seen.update((n, seed, sw.radius, pack, r, a, homog) for a in sw.ks_kn)
+                    seen.update(
+                        (n, seed, sw.radius, pack, r, a, homog, *m) for a in sw.ks_kn for m in model
+                    )
     return len(seen)
 
 
 def tasks(todo: Iterable[Point]) -> list[dict]:
-    """Group points into link tasks: one per (packing, rint_ratio, homogenize options)."""
+    """Group points into link tasks: one per (packing, rint_ratio, area, link_rule,
+    homogenize options)."""
     groups: dict[tuple, dict] = {}
     for pt in todo:
-        gk = (pt.packing.key, pt.rint_ratio, json.dumps(pt.homogenize, sort_keys=True))
+        rules = (pt.area, pt.link_rule)
+        gk = (pt.packing.key, pt.rint_ratio, *rules, json.dumps(pt.homogenize, sort_keys=True))
         task = groups.get(gk)
         if task is None:
+            ident = {"p": pt.packing.key, "r": pt.rint_ratio, "h": pt.homogenize}
+            if rules != (axes.DEFAULT_AREA, axes.DEFAULT_LINK_RULE):
+                ident["rules"] = list(rules)
             task = groups[gk] = {
-                "id": key_hash({"p": pt.packing.key, "r": pt.rint_ratio, "h": pt.homogenize})[:16],
+                "id": key_hash(ident)[:16],
                 "packing": pt.packing.as_dict(),
                 "rint_ratio": pt.rint_ratio,
+                "area": pt.area,
+                "link_rule": pt.link_rule,
                 "homogenize": pt.homogenize,
                 "points": [],
             }

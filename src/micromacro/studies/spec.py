@@ -26,13 +26,14 @@ from pydantic import (
     Field,
     Tag,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
 
 from micromacro.conventions import format_ks_kn, parse_ks_kn
 from micromacro.errors import InputError
-from micromacro.studies import checks
+from micromacro.studies import axes, checks
 from micromacro.studies.locate import KeyLines, format_validation, key_lines, where
 
 __all__ = ["StudySpec", "ResolvedSweep", "Sweep", "KsRange", "load_study", "parse_study"]
@@ -136,9 +137,31 @@ def _check_seeds(v: int | list[int] | None) -> int | list[int] | None:
     return v
 
 
-class Defaults(_Strict):
+def _base(info: ValidationInfo) -> str | None:
+    """The folder a relative ``sieve:FILE`` is read from (the study file's)."""
+    return (info.context or {}).get("base")
+
+
+class _Axes(_Strict):
+    """The model axes ``psd``, ``area``, ``link_rule`` (:mod:`micromacro.studies.axes`)."""
+
+    @field_validator("psd", mode="before", check_fields=False)
+    @classmethod
+    def _psd(cls, v: Any, info: ValidationInfo) -> Any:
+        return v if v is None else axes.check_psd(v, _base(info))
+
+    @field_validator("area", "link_rule", mode="before", check_fields=False)
+    @classmethod
+    def _choice(cls, v: Any, info: ValidationInfo) -> Any:
+        return v if v is None else axes.check_choice(v, str(info.field_name))
+
+
+class Defaults(_Axes):
     seeds: int | list[int] = 5
     radius: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    psd: list[str] = [axes.MONO]
+    area: list[str] = [axes.DEFAULT_AREA]
+    link_rule: list[str] = [axes.DEFAULT_LINK_RULE]
     packing: Options = Field(default_factory=lambda: Options())
     homogenize: Options = Field(default_factory=lambda: Options())
 
@@ -159,8 +182,9 @@ def _distinct(v: list, what: str) -> list:
     return v
 
 
-class Sweep(_Strict):
-    """One grid N × rint_ratio × ks_kn × seeds (unset keys come from [defaults])."""
+class Sweep(_Axes):
+    """One grid N × psd × rint_ratio × area × link_rule × ks_kn × seeds (unset keys come
+    from [defaults])."""
 
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
@@ -170,6 +194,9 @@ class Sweep(_Strict):
     ks_kn: KsGrid
     seeds: int | list[int] | None = None
     radius: float | None = Field(None, gt=0, allow_inf_nan=False)
+    psd: list[str] | None = None
+    area: list[str] | None = None
+    link_rule: list[str] | None = None
     packing: Options | None = None
     homogenize: Options | None = None
 
@@ -263,13 +290,32 @@ class ResolvedSweep:
     packing: dict
     homogenize: dict
     description: str = ""
+    psd: tuple[str, ...] = (axes.MONO,)
+    area: tuple[str, ...] = (axes.DEFAULT_AREA,)
+    link_rule: tuple[str, ...] = (axes.DEFAULT_LINK_RULE,)
+    #: folder of the study file (a relative ``sieve:FILE`` is read from there)
+    base: str | None = None
 
     @property
     def n_points(self) -> int:
-        return len(self.N) * len(self.rint_ratio) * len(self.ks_kn) * len(self.seeds)
+        axes_size = len(self.psd) * len(self.area) * len(self.link_rule)
+        return len(self.N) * len(self.rint_ratio) * len(self.ks_kn) * len(self.seeds) * axes_size
+
+    def model_axes(self) -> dict:
+        """The non-default model axes (a study without them keeps its identity)."""
+        out: dict[str, list[str]] = {}
+        for name, default in (
+            ("psd", axes.MONO),
+            ("area", axes.DEFAULT_AREA),
+            ("link_rule", axes.DEFAULT_LINK_RULE),
+        ):
+            values = list(getattr(self, name))
+            if values != [default]:
+                out[name] = values
+        return out
 
     def as_dict(self) -> dict:
-        return {
+        return self.model_axes() | {
             "name": self.name,
             "description": self.description,
             "figures": list(self.figures),
@@ -327,8 +373,9 @@ def parse_study(text: str, source: str = "<study>") -> StudySpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{source}: not valid TOML: {err}") from err
+    base = str(Path(source).parent) if source and not source.startswith("<") else None
     try:
-        model = _SpecModel.model_validate(data)
+        model = _SpecModel.model_validate(data, context={"base": base})
     except ValidationError as err:
         raise InputError(format_validation(err, text, source, _known_keys)) from err
     lines = key_lines(text)
@@ -344,7 +391,7 @@ def parse_study(text: str, source: str = "<study>") -> StudySpec:
                 f"{where(source, lines, ('sweep', k, 'name'))}sweep[{k}].name: "
                 f"duplicate sweep name {sw.name!r}"
             )
-        sweeps.append(_resolve(sw, k, defaults, source, lines))
+        sweeps.append(_resolve(sw, k, defaults, source, lines, base))
     checks.check_size(sweeps, source)
     return StudySpec(
         name=model.study.name,
@@ -366,7 +413,9 @@ def _default_figures(n: Sequence[int], ks: Sequence[float]) -> list[str]:
     )
 
 
-def _resolve(sw: Sweep, k: int, defaults: Defaults, source: str, lines: KeyLines) -> ResolvedSweep:
+def _resolve(
+    sw: Sweep, k: int, defaults: Defaults, source: str, lines: KeyLines, base: str | None
+) -> ResolvedSweep:
     """Apply the defaults to one sweep, expand its grids and check it (before any work)."""
     for table in ("packing", "homogenize"):
         own = getattr(sw, table)
@@ -391,6 +440,10 @@ def _resolve(sw: Sweep, k: int, defaults: Defaults, source: str, lines: KeyLines
         packing=packing,
         homogenize=_merged(defaults.homogenize, sw.homogenize),
         description=sw.description,
+        psd=tuple(sw.psd if sw.psd is not None else defaults.psd),
+        area=tuple(sw.area if sw.area is not None else defaults.area),
+        link_rule=tuple(sw.link_rule if sw.link_rule is not None else defaults.link_rule),
+        base=base,
     )
     checks.check_merged_packing(packing, k, source, lines)
     checks.check_cell(rs, k, source, lines)

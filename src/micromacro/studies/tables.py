@@ -1,8 +1,12 @@
 """The tables of a study, rebuilt from its store.
 
-``results.csv`` and ``results.parquet``: one row per packing × rint_ratio × ks_kn
-(failures included, with ``status`` and ``error``); ``summary.csv``: per (N,
-rint_ratio, ks_kn, options) the mean, standard deviation and 95 % confidence
+``results.csv`` and ``results.parquet``: one row per packing × rint_ratio × area ×
+link_rule × ks_kn (failures included, with ``status`` and ``error``); the model axes
+``psd``, ``area``, ``link_rule`` are columns (records stored before they existed get
+their defaults ``none``, ``min``, ``paper``, which is what they were computed with), with
+the radius statistics ``R_number_mean``, ``R_volume_mean``, ``size_ratio`` and the
+relative asymmetry of D_e ``asymmetry`` (non-zero for the force-based ``yade-*`` rules);
+``summary.csv``: per (N, psd, rint_ratio, area, link_rule, ks_kn, options) the mean, standard deviation and 95 % confidence
 half-width over seeds of :data:`SUMMARY_METRICS` (:func:`micromacro.stats.summarize`:
 NaN spread with fewer than two seeds); ``failures.csv``: the rows that are not ok.
 ``E_rel_theory`` and ``nu_minus_theory`` compare with eq. 16-17.
@@ -16,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from micromacro import stats
-from micromacro.studies import store
+from micromacro.studies import axes, store
 from micromacro.studies.plan import points
 from micromacro.studies.spec import StudySpec
 from micromacro.util import atomic_write
@@ -27,8 +31,11 @@ __all__ = ["RESULT_COLUMNS", "SUMMARY_METRICS", "build_tables", "summary_table"]
 RESULT_COLUMNS = [
     "N",
     "seed",
+    "psd",
     "packing_fraction",
     "rint_ratio",
+    "area",
+    "link_rule",
     "ks_kn",
     "E_mean",
     "nu_mean",
@@ -40,7 +47,14 @@ RESULT_COLUMNS = [
     "E_theory",
     "nu_theory",
     "links_per_particle",
+    "asymmetry",
+    "R_number_mean",
+    "R_volume_mean",
+    "size_ratio",
 ]
+
+#: the model axes and the value of records stored without them
+MODEL_AXES = {"psd": axes.MONO, "area": axes.DEFAULT_AREA, "link_rule": axes.DEFAULT_LINK_RULE}
 
 #: columns that vary from run to run (excluded when comparing tables)
 VOLATILE_COLUMNS_PREFIX = ("time_", "timing_", "worker_", "host")
@@ -69,11 +83,29 @@ SUMMARY_METRICS = [
     "links_coordination",
     "sum_length",
     "theory_prefactor",
+    "asymmetry",
+    "R_number_mean",
+    "R_volume_mean",
+    "size_ratio",
     "time_homogenize_s",
 ]
 
-_TEXT_COLUMNS = ("status", "error", "sweeps")
-_FAILURE_COLUMNS = ("N", "seed", "rint_ratio", "ks_kn", "sweeps", "status", "error", "key")
+_TEXT_COLUMNS = ("status", "error", "sweeps", *MODEL_AXES)
+_FAILURE_COLUMNS = (
+    "N",
+    "seed",
+    "psd",
+    "rint_ratio",
+    "area",
+    "link_rule",
+    "ks_kn",
+    "sweeps",
+    "status",
+    "error",
+    "key",
+)
+#: the order of the rows
+_SORT = ["N", "psd", "seed", "rint_ratio", "area", "link_rule", "ks_kn"]
 
 
 def _records(store_dir: Path, spec: StudySpec | None) -> list[dict]:
@@ -98,13 +130,15 @@ def results_table(recs: list[dict]) -> pd.DataFrame:
         if "traceback" in df:
             df = df.drop(columns=["traceback"])
         df["ks_kn"] = df["ks_kn"].map(store.as_ks_kn)
+        for col, default in MODEL_AXES.items():
+            df[col] = df[col].fillna(default) if col in df else default
         if "E_mean" in df and "E_theory" in df:
             df["E_rel_theory"] = df["E_mean"] / df["E_theory"] - 1.0
             df["nu_minus_theory"] = df["nu_mean"] - df["nu_theory"]
         extra = ["sweeps", "status", "error", "units", "kn", "ks"]
         lead = [c for c in RESULT_COLUMNS + extra if c in df]
         df = df[lead + sorted(c for c in df.columns if c not in lead)]
-        df = df.sort_values(["N", "seed", "rint_ratio", "ks_kn"], kind="stable")
+        df = df.sort_values(_SORT, kind="stable")
         df = df.reset_index(drop=True)
     for c in RESULT_COLUMNS + list(_TEXT_COLUMNS):
         if c not in df:
@@ -135,14 +169,16 @@ def _write_csv(df: pd.DataFrame, path: Path) -> None:
 
 
 def _group_columns(df: pd.DataFrame) -> list[str]:
-    """N, rint_ratio, ks_kn, the option columns and the units: one summary row each."""
+    """N, the model axes, rint_ratio, ks_kn, the option columns and the units: one summary
+    row each."""
     not_options = ("packing_key", "packing_fraction", "packing_warnings", "packing_meta_")
     options = sorted(
         c
         for c in df.columns
         if c.startswith(("packing_", "homogenize_")) and not c.startswith(not_options)
     )
-    return [c for c in ["N", "rint_ratio", "ks_kn"] + options + ["units"] if c in df]
+    lead = ["N", "psd", "rint_ratio", "area", "link_rule", "ks_kn"]
+    return [c for c in lead + options + ["units"] if c in df]
 
 
 def _summary_row(keys: tuple, gcols: list[str], grp: pd.DataFrame) -> dict:

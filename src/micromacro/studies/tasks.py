@@ -33,6 +33,7 @@ from micromacro._version import __version__
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.studies import store
+from micromacro.studies.axes import DEFAULT_AREA, DEFAULT_LINK_RULE, MONO
 from micromacro.studies.plan import stiffnesses
 from micromacro.util import one_blas_thread
 
@@ -42,6 +43,8 @@ log = logging.getLogger(__name__)
 
 #: packing statistics copied from the packing's meta into each result (packing_meta_*)
 _PACKING_META = ("steps", "rounds", "max_overlap", "mean_overlap", "contacts", "z", "rattlers")
+#: radius statistics of the result's input (number- and volume-weighted means, R_max/R_min)
+_RADIUS_STATS = ("R_number_mean", "R_volume_mean", "size_ratio")
 
 
 def peak_rss_mb() -> float:
@@ -69,6 +72,7 @@ def packing_task(job: dict) -> str:
     from micromacro.generate import compaction
 
     t0 = time.perf_counter()
+    graded = {"psd": job["psd_argument"]} if job.get("psd_argument") else {}
     with one_blas_thread(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         p = compaction.pack(
@@ -78,6 +82,7 @@ def packing_task(job: dict) -> str:
             progress=False,
             threads=1,  # one worker per core already
             **job["options"],
+            **graded,
         )
     elapsed = time.perf_counter() - t0
     header = {
@@ -86,6 +91,8 @@ def packing_task(job: dict) -> str:
         "options": json.dumps(job["options"], sort_keys=True),
         "packing_fraction": repr(p.packing_fraction),
     }
+    if graded:
+        header["psd"] = job["psd"]
     header |= {
         k: v for k, v in p.meta.items() if isinstance(v, (int, float, str)) and k not in header
     }
@@ -99,6 +106,7 @@ def packing_task(job: dict) -> str:
         "cell": p.cell,
         "packing_fraction": p.packing_fraction,
         "options": job["options"],
+        "psd": job.get("psd", MONO),
         "sha256": store.file_sha256(path),
         "time_packing_s": elapsed,
         "code_version": code_version("packing"),
@@ -121,7 +129,10 @@ def task_record(task: dict) -> dict[str, Any]:
         "N": pj["N"],
         "seed": pj["seed"],
         "radius": pj["radius"],
+        "psd": pj.get("psd", MONO),
         "rint_ratio": task["rint_ratio"],
+        "area": task.get("area", DEFAULT_AREA),
+        "link_rule": task.get("link_rule", DEFAULT_LINK_RULE),
         "packing_key": pj["key"],
         "task": task["id"],
     }
@@ -167,7 +178,12 @@ def _network(task: dict, path: Path, base: dict) -> Callable:
 
     packing, pinfo = _stored_packing(task["packing"], path)
     base.update(_packing_fields(packing, pinfo))
-    net = links(packing, task["rint_ratio"])
+    net = links(
+        packing,
+        task["rint_ratio"],
+        area=task.get("area", DEFAULT_AREA),
+        link_rule=task.get("link_rule", DEFAULT_LINK_RULE),
+    )
     homogenize = _homogenizer(net, task["homogenize"], packing.positions)
     stats = net.stats()
     base |= {f"links_{k}": v for k, v in stats.items()}
@@ -248,6 +264,8 @@ def flatten(res) -> dict:
     D = np.asarray(res.D, float)
     rec |= {f"D{a + 1}{b + 1}": float(D[a, b]) for a in range(6) for b in range(a, 6)}
     rec |= {f"{k}_iso": float(res.isotropic.get(k, math.nan)) for k in ("E", "nu", "K", "G")}
+    rec["asymmetry"] = float(getattr(res, "asymmetry", 0.0))  # ‖D − Dᵀ‖/‖D‖, force-based rules
+    rec |= {k: float(res.input.get(k, math.nan)) for k in _RADIUS_STATS}
     rec["E_affine"] = float(res.affine.get("E", math.nan))
     rec["nu_affine"] = float(res.affine.get("nu", math.nan))
     rec["E_theory"] = float(res.theory.get("E", math.nan))

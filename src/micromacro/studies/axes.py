@@ -1,0 +1,129 @@
+"""The model axes of a study: the grading ``psd``, the cross-section ``area`` and the
+``link_rule`` (issue 15; :mod:`micromacro.generate.psd`, :mod:`micromacro.core.rules`).
+
+Each is a sweep-level key (or a ``[defaults]`` key), a value or a list of values; a list
+is a grid axis like ``rint_ratio``. They are axes, not entries of ``packing = {...}`` or
+``homogenize = {...}``, because a study compares them: every value gets its own column
+(``psd``, ``area``, ``link_rule`` in ``results.csv``), its own summary rows and, for the
+grading, its own packings (the packing key includes it), while one packing serves every
+area and link rule (they only change the links built on it).
+
+``psd = "none"`` (the default) means equal spheres. A relative ``sieve:FILE`` is read from
+the study file's folder, and the packing key holds the SHA-256 of the table, so an edited
+sieve file gives new packings. Defaults (``none``, ``min``, ``paper``) add nothing to the
+store keys: a study without these keys keeps the keys it had.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from micromacro.core.rules import AREA_RULES, LINK_RULES
+from micromacro.errors import InputError
+
+__all__ = [
+    "MONO",
+    "DEFAULT_AREA",
+    "DEFAULT_LINK_RULE",
+    "check_psd",
+    "check_choice",
+    "psd_argument",
+    "psd_key",
+    "max_radius_and_cell",
+]
+
+#: the ``psd`` value of equal spheres
+MONO = "none"
+DEFAULT_AREA = "min"
+DEFAULT_LINK_RULE = "paper"
+
+
+def _as_list(v: object) -> object:
+    return [v] if isinstance(v, str) else v
+
+
+def check_choice(v: object, what: str) -> list[str]:
+    """``area`` or ``link_rule``: a name or a list of distinct names of the allowed ones."""
+    allowed = tuple(AREA_RULES) if what == "area" else tuple(LINK_RULES)
+    values = _as_list(v)
+    if not isinstance(values, list) or not values or not all(isinstance(x, str) for x in values):
+        raise ValueError(f"{what} must be a name or a list of names of: {', '.join(allowed)}")
+    for x in values:
+        if x not in allowed:
+            raise ValueError(f"unknown {what} {x!r}; allowed: {', '.join(allowed)}")
+    if len(set(values)) != len(values):
+        raise ValueError(f"{what} values must be distinct")
+    return values
+
+
+def _parse(spec: str, base: str | os.PathLike | None):
+    """:func:`micromacro.generate.psd.parse_psd` with the study's wording (no ``--psd``)."""
+    from micromacro.generate.psd import parse_psd
+
+    try:
+        return parse_psd(spec, base=base)
+    except InputError as err:
+        raise ValueError(str(err).replace("--psd ", "psd ", 1)) from err
+
+
+def check_psd(v: object, base: str | os.PathLike | None) -> list[str]:
+    """``psd``: a grading spec or a list of distinct ones (``"none"``: equal spheres)."""
+    values = _as_list(v)
+    if not isinstance(values, list) or not values or not all(isinstance(x, str) for x in values):
+        raise ValueError(
+            "psd must be a grading spec such as 'uniform:0.3' (or 'none'), or a list of them"
+        )
+    out = [x.strip() for x in values]
+    for x in out:
+        if x.lower() != MONO:
+            _parse(x, base)
+    if len(set(out)) != len(out):
+        raise ValueError("psd values must be distinct")
+    return [MONO if x.lower() == MONO else x for x in out]
+
+
+def _sieve_path(spec: str, base: str | os.PathLike | None) -> Path:
+    name = Path(spec.partition(":")[2].strip())
+    return name if base is None or name.is_absolute() else Path(base) / name
+
+
+def psd_argument(spec: str, base: str | os.PathLike | None) -> str | None:
+    """What :func:`micromacro.pack` gets as ``psd=``: None for equal spheres, a sieve
+    file as an absolute path (workers may run elsewhere), otherwise the spec."""
+    if spec == MONO:
+        return None
+    if spec.partition(":")[0].strip().lower() == "sieve":
+        return f"sieve:{_sieve_path(spec, base).resolve()}"
+    return spec
+
+
+def psd_key(spec: str, base: str | os.PathLike | None) -> str | None:
+    """The grading's part of the packing key: None for equal spheres (no key change),
+    the canonical spec (kind and parameters as numbers), or for ``sieve`` the SHA-256
+    of the table's bytes."""
+    if spec == MONO:
+        return None
+    g = _parse(spec, base)
+    if g.kind == "sieve":
+        digest = hashlib.sha256(_sieve_path(spec, base).read_bytes()).hexdigest()
+        return f"sieve:sha256={digest}"
+    return f"{g.kind}:" + ",".join(repr(float(p)) for p in g.params)
+
+
+def max_radius_and_cell(
+    spec: str, base: str | os.PathLike | None, n: int, radius: float, phi: float
+) -> tuple[float, float]:
+    """Largest radius and the cell edge C of ``n`` spheres of the grading at fraction ``phi``
+    (for the check 2·f·R_max < C/2 before any work), from the radii of seed 0."""
+    if spec == MONO:
+        return radius, (4.0 * math.pi * n / (3.0 * phi)) ** (1.0 / 3.0) * radius
+    from micromacro.generate.psd import sample_radii
+
+    r = sample_radii(_parse(spec, base), n, 0, radius)
+    volume = 4.0 * math.pi * float(np.sum(r**3)) / 3.0
+    return float(np.max(r)), (volume / phi) ** (1.0 / 3.0)
