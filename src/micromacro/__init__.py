@@ -1,14 +1,25 @@
 """micromacro: macroscopic elastic constants of particle models by periodic homogenization.
 
-Pipeline (data flows one way)::
+Pipeline (data flows one way; each stage is a subpackage)::
 
     Packing  ->  LinkNetwork  ->  stiffness system  ->  D_e  ->  elastic constants
-    (packing)    (network)        (stiffness)          (solver)  (elastic)
+    generate/, io/   core/network     core/stiffness       core/solver/   core/elastic
+                                                                 -> studies/, calibration/
 
-Conventions, used everywhere: Voigt order xx, yy, zz, yz, zx, xy with engineering
-shear strains γ = 2ε; ``kn``, ``ks`` are the link stiffnesses k_N, k_S of eq. (3–4);
-``rint_ratio`` is R_int/R; ``alpha`` or ``ks_kn`` is k_S/k_N. Equation numbers refer
-to Stránský, Jirásek & Šmilauer, "Macroscopic elastic properties of particle models".
+``core/`` is the model (packing, neighbour search, links and link rules, assembly,
+solver backends, constants, :func:`homogenize`); ``generate/`` makes packings
+(:func:`pack`, size distributions, quality report); ``io/`` reads and writes them;
+``studies/`` runs parameter sweeps on Dask; ``calibration/`` solves the inverse problem;
+``plotting/`` and ``cli/`` sit on top and are never imported by the core. Single-file
+modules hold what every stage shares, one copy each: :mod:`micromacro.conventions`
+(Voigt order, vocabulary, units), :mod:`micromacro.theory` (eq. 16–17),
+:mod:`micromacro.stats`, :mod:`micromacro.provenance` (code hash of cache keys) and
+:mod:`micromacro.util`.
+
+Conventions, used everywhere (:mod:`micromacro.conventions`): Voigt order xx, yy, zz,
+yz, zx, xy with engineering shear strains γ = 2ε; ``kn``, ``ks`` are the link stiffnesses
+k_N, k_S of eq. (3–4); ``rint_ratio`` is R_int/R; ``ks_kn`` is k_S/k_N. Equation numbers
+refer to Stránský, Jirásek & Šmilauer, "Macroscopic elastic properties of particle models".
 
 Three lines in a notebook::
 
