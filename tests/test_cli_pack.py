@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from micromacro.cli import main
@@ -200,3 +201,77 @@ def test_two_thread_pack_exits_when_done(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert out.exists() and "# threads: 2" in out.read_text()
+
+
+def _sieve(tmp_path, rows: str) -> str:
+    path = tmp_path / "grading.sieve"
+    path.write_text(rows)
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "psd, message",
+    [
+        ("gravel:1", "unknown --psd kind 'gravel'; allowed: uniform:FUZZ (0 <= FUZZ < 1)"),
+        ("uniform:1", "--psd uniform: FUZZ must be in [0, 1), got 1"),
+        ("uniform:-0.1", "FUZZ must be in [0, 1)"),
+        ("uniform:abc", "--psd uniform: not a number in 'abc'; expected uniform:FUZZ"),
+        ("uniform:0.1,0.2", "--psd uniform: expected uniform:FUZZ (0 <= FUZZ < 1)"),
+        ("lognormal:0", "--psd lognormal: SIGMA must be > 0"),
+        ("lognormal:", "--psd lognormal: expected lognormal:SIGMA"),
+        ("fuller:2,1", "--psd fuller: need 0 < DMIN < DMAX, got DMIN = 2, DMAX = 1"),
+        ("fuller:1,1", "need 0 < DMIN < DMAX"),
+        ("fuller:1,4,-1", "--psd fuller: Q must be > 0"),
+        ("fuller:1", "--psd fuller: expected fuller:DMIN,DMAX[,Q]"),
+        ("bidisperse:0.5,0.5", "--psd bidisperse: expected bidisperse:RATIO,FRACTION_LARGE"),
+        ("bidisperse:2,1.5", "RATIO >= 1, 0 <= FRACTION_LARGE <= 1"),
+        ("sieve:", "--psd sieve: expected sieve:FILE"),
+        ("sieve:SIEVE:1 0\n2 60\n3 50\n", "the passing fraction must not decrease"),
+        ("sieve:SIEVE:1 0\n2 60\n3 90\n", "must reach 100 % (1 or 100) at the largest diameter"),
+        ("sieve:SIEVE:1 0\n0.5 60\n3 100\n", "diameters must be positive and increasing"),
+        ("sieve:SIEVE:1 a\n", "not a table of two numbers per line"),
+        ("sieve:/no/such/file", "--psd sieve: no such file"),
+        # the largest spheres of these gradings are wider than half the cell of 50 spheres
+        ("fuller:1,100", "the largest sphere (diameter"),
+        ("lognormal:2.5", "its diameter must be below half the cell: use more spheres"),
+    ],
+)
+def test_bad_psd_one_line_exit_2(tmp_path, capsys, psd, message):
+    if psd.startswith("sieve:SIEVE:"):
+        psd = "sieve:" + _sieve(tmp_path, psd.removeprefix("sieve:SIEVE:"))
+    out = tmp_path / "out" / "x.txt"
+    out.parent.mkdir()
+    assert main(["pack", "--n", "50", "--psd", psd, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("micromacro: error:") and message in err, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert list(out.parent.iterdir()) == []  # nothing written
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--psd", "fuller:1,2", "--radius", "2"], "leave --radius at 1 (got 2)"),
+        (["--psd", "uniform:0.3", "--fraction", "0.75"], "(0, 0.74] for protocol 'jam' with a psd"),
+    ],
+)
+def test_psd_with_radius_or_fraction_out_of_range(tmp_path, capsys, args, message):
+    assert main(["pack", "--n", "50", *args, "-o", str(tmp_path / "x.txt")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_pack_psd_writes_radii_psd_and_grading(tmp_path, capsys):
+    out = tmp_path / "p.txt"
+    assert main(["pack", "--n", "300", "--seed", "2", "--psd", "uniform:0.3", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "psd uniform:0.3" in text and "KS distance" in text and "size class 3" in text
+    data = np.loadtxt(out)
+    assert data.shape == (300, 4) and 0.7 - 1e-12 <= data[:, 3].min() < data[:, 3].max() <= 1.3
+    assert "# psd: uniform:0.3" in out.read_text()
+    rep = json.loads((tmp_path / "p.quality.json").read_text())
+    assert rep["psd"] == "uniform:0.3" and rep["grading"]["ks_mass"] < 0.02
+    assert [c["class"] for c in rep["size_classes"]] == [0, 1, 2, 3]
+    packing = read_any(out)
+    assert not packing.equal_radii and np.allclose(packing.radii, data[:, 3], rtol=0, atol=0)

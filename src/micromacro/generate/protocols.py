@@ -73,13 +73,27 @@ class _Search:
         )
 
 
-class _Controls:
-    """The protocol options of a jamming search, as numbers (R = 1)."""
+def overlap_scale(rad: np.ndarray | None) -> float:
+    """Typical contact radius in units of the smallest one: Σr²/Σr (contacts grow with r),
+    1 for equal spheres. Mean overlaps and their slope vs φ scale with it."""
+    if rad is None:
+        return 1.0
+    return float(np.sum(rad**2) / np.sum(rad))
 
-    def __init__(self, n: int, opts: dict):
+
+class _Controls:
+    """The protocol options of a jamming search, as numbers (units of the smallest
+    radius). The mean overlaps (``overlap_target``, the start's and the slope vs φ) are
+    scaled by :func:`overlap_scale`; the largest overlap ``max_overlap`` is not."""
+
+    def __init__(self, n: int, opts: dict, scale: float = 1.0):
         self.opts = opts
+        self.scale = scale
+        self.target = float(opts["overlap_target"]) * scale
+        self.slope = SLOPE * scale
+        self.start = START_OVERLAP * scale
         self.ftol_rel = float(opts["ftol_rel"])
-        self.ftol = self.ftol_rel * float(opts["overlap_target"])
+        self.ftol = self.ftol_rel * self.target
         self.max_steps = int(opts["max_steps"])
         self.max_ov = float(opts["max_overlap"])
         # particles allowed above ftol (below FTOL_CAP·ftol)
@@ -111,11 +125,11 @@ def _start(sysm: _System, c: _Controls, checkpoint: str | None, saved, bar) -> _
     """The search state: from the checkpoint, or after the first minimisation."""
     opts = c.opts
     if saved is None:
-        cur_ftol = float(opts["ftol_start"]) * START_OVERLAP
-        rtol = float(opts["rms_start"]) * START_OVERLAP
+        cur_ftol = float(opts["ftol_start"]) * c.start
+        rtol = float(opts["rms_start"]) * c.start
         res = _minimize(sysm, c, cur_ftol, rtol)
         sysm.skin = float(opts["skin_jammed"])  # particles move little from here on
-        return _Search(float(opts["phi_start"]), cur_ftol, float(opts["overlap_target"]), res)
+        return _Search(float(opts["phi_start"]), cur_ftol, c.target, res)
     meta, arrays = saved
     sysm.x = np.ascontiguousarray(arrays["x"])
     for k, v in meta["system"].items():
@@ -140,11 +154,11 @@ def _secant_phi(s: _Search, c: _Controls) -> tuple[float, float]:
     # secant on mean overlap vs phi; first step: the measured slope. Clamped: two
     # states close together give a noisy secant, and an overshoot into compression
     # cost 15-45x the steps of a round (seen at N = 1e4)
-    slope = SLOPE
+    slope = c.slope
     if s.prev is not None and s.prev[0] != s.phi:
         secant = (mo - s.prev[1]) / (s.phi - s.prev[0])
         if secant > 0:
-            slope = min(max(secant, 0.5 * SLOPE), 2.0 * SLOPE)
+            slope = min(max(secant, 0.5 * c.slope), 2.0 * c.slope)
     # decompress gradually: aim at `decompress` times the current overlap at most
     aim = max(s.target, float(c.opts["decompress"]) * mo)
     return s.phi - (mo - aim) / slope, aim
@@ -244,7 +258,7 @@ def _jam(
     With ``checkpoint`` (a path), the search state is saved at the start of every round
     and a matching checkpoint is resumed from: the result is the same bit for bit as
     an uninterrupted run."""
-    c = _Controls(n, opts)
+    c = _Controls(n, opts, overlap_scale(rad))
     saved = load_checkpoint(checkpoint, key)
     sysm = _random_start(n, seed, float(opts["phi_start"]), opts, rad)
     bar = _bar(progress, n)
