@@ -107,3 +107,119 @@ def test_bad_sieve_tables(tmp_path, rows, words):
     with pytest.raises(InputError) as exc:
         parse_psd(f"sieve:{f}")
     assert words in str(exc.value)
+
+
+# ---------------------------------------------------------------------------
+# Packings of a grading (micromacro.generate.compaction.pack with psd=)
+# ---------------------------------------------------------------------------
+
+
+def _pair_gaps(p) -> np.ndarray:
+    """L − R_i − R_j of every pair closer than 2·R_max (all images)."""
+    from micromacro.core.neighbours import periodic_pairs
+
+    r = np.asarray(p.radii)
+    found = periodic_pairs(p.positions, p.cell, 2.0 * float(r.max()))
+    return np.linalg.norm(found.d, axis=1) - r[found.i] - r[found.j]
+
+
+@pytest.fixture(scope="module")
+def sieve_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("psd") / "lab.sieve"
+    path.write_text("# d  passing %\n0.5 0\n1.0 30\n1.5 70\n2.0 100\n")
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "spec", ["uniform:0.3", "lognormal:0.2", "fuller:0.8,3.2", "bidisperse:2,0.5", "sieve"]
+)
+def test_packing_has_the_requested_grading(spec, sieve_file):
+    from micromacro.generate.compaction import pack
+
+    spec = f"sieve:{sieve_file}" if spec == "sieve" else spec
+    n = 600
+    p = pack(n, seed=2, psd=spec, threads=1)
+    r = np.asarray(p.radii)
+    assert not p.equal_radii and p.meta["psd"] == spec
+    # the radii drawn from the seed, to round-off (made in units of the smallest one)
+    np.testing.assert_allclose(np.sort(r), np.sort(sample_radii(spec, n, seed=2)), rtol=1e-14)
+    rep = grading_report(spec, r, 1.0)
+    assert rep["ks_mass"] <= _bound(r)
+    assert p.packing_fraction == pytest.approx(
+        4.0 * np.pi / 3.0 * np.sum(r**3) / p.cell**3, rel=1e-12
+    )
+    assert p.meta["jammed"]  # (the search may end on its lowest jammed state at small N)
+    assert _pair_gaps(p).min() >= -1e-4 * r.min()  # overlaps within the tolerance
+
+
+@pytest.mark.parametrize("spec", ["uniform:0.3", "bidisperse:2,0.5"])
+def test_jammed_polydisperse_packings_are_isostatic(spec):
+    from micromacro.generate.compaction import pack
+    from micromacro.generate.quality import quality_report
+
+    rep = quality_report(pack(1500, seed=3, psd=spec, threads=1))
+    assert abs(rep["coordination_nonrattlers"] - 6.0) < 0.1
+    assert rep["rattler_fraction"] < 0.15
+    # polydisperse spheres jam denser than equal ones (0.643)
+    assert 0.645 < rep["packing_fraction"] < 0.69
+    # each size class: ~a quarter of the volume; the smallest spheres rattle most
+    classes = rep["size_classes"]
+    assert sum(c["n"] for c in classes) == 1500
+    ratt = sum(c["n"] * c["rattler_fraction"] for c in classes)
+    assert ratt == pytest.approx(rep["rattler_fraction"] * 1500)
+    assert classes[0]["rattler_fraction"] >= classes[-1]["rattler_fraction"]
+
+
+def test_same_seed_same_bits_for_any_thread_count():
+    from micromacro.generate.compaction import pack
+
+    a = pack(400, seed=5, psd="lognormal:0.2", threads=1)
+    b = pack(400, seed=5, psd="lognormal:0.2", threads=2)
+    assert a.positions.tobytes() == b.positions.tobytes() and a.cell == b.cell
+    assert np.asarray(a.radii).tobytes() == np.asarray(b.radii).tobytes()
+    c = pack(400, seed=6, psd="lognormal:0.2", threads=1)
+    assert not np.array_equal(np.sort(a.radii), np.sort(c.radii))
+
+
+def test_a_grading_of_equal_radii_is_the_equal_sphere_packing():
+    from micromacro.generate.compaction import pack
+
+    plain = pack(300, seed=4)
+    fuzz0 = pack(300, seed=4, psd="uniform:0")
+    assert fuzz0.equal_radii and fuzz0.positions.tobytes() == plain.positions.tobytes()
+    assert "psd" not in plain.meta and fuzz0.meta["psd"] == "uniform:0"
+
+
+def test_fraction_mode_with_a_grading_has_no_overlaps():
+    from micromacro.generate.compaction import pack
+
+    p = pack(400, seed=1, psd="uniform:0.3", fraction=0.6, threads=1)
+    assert p.packing_fraction == pytest.approx(0.6, rel=1e-12)
+    assert _pair_gaps(p).min() >= 0.0
+    # above the equal-sphere limit (0.645), below this grading's jamming (≈ 0.67)
+    q = pack(400, seed=1, psd="bidisperse:2,0.5", fraction=0.65, threads=1)
+    assert q.packing_fraction == pytest.approx(0.65, rel=1e-12) and _pair_gaps(q).min() >= 0.0
+
+
+def test_pack_options_check_the_grading():
+    from micromacro.generate.options import pack_options
+
+    assert pack_options(psd=" uniform:0.3 ").psd == "uniform:0.3"
+    assert pack_options(psd=None).psd is None and pack_options(psd="").psd is None
+    assert "psd" not in pack_options(psd="uniform:0.3").protocol_options()
+    with pytest.raises(InputError, match=r"^unknown --psd kind 'sand'; allowed: uniform:FUZZ"):
+        pack_options(psd="sand:2")
+    with pytest.raises(InputError, match=r"FUZZ must be in \[0, 1\), got 1.5$"):
+        pack_options(psd="uniform:1.5")
+    with pytest.raises(InputError, match=r"in \(0, 0.645\] for protocol 'jam', got 0.65"):
+        pack_options(fraction=0.65)  # without a grading the equal-sphere limit
+    assert pack_options(fraction=0.65, psd="uniform:0.3").fraction == 0.65
+
+
+def test_grading_too_wide_for_the_cell_is_refused_before_any_work():
+    from micromacro.generate.compaction import pack
+
+    with pytest.raises(InputError, match=r"too big for a cell of 40 such spheres.*N >~ \d+"):
+        pack(40, seed=1, psd="fuller:1,50")
+    with pytest.raises(InputError, match="leave --radius at 1"):
+        pack(40, seed=1, radius=2.0, psd="fuller:1,2")

@@ -10,7 +10,7 @@ import pytest
 from micromacro.core.network import links
 from micromacro.core.packing import Packing
 from micromacro.generate.compaction import pack
-from micromacro.generate.quality import AMORPHOUS_Q6, quality_report
+from micromacro.generate.quality import AMORPHOUS_Q6, contacts, quality_report
 
 
 def fcc(k: int, radius: float = 1.0, jitter: float = 0.0, seed: int = 0) -> Packing:
@@ -105,3 +105,47 @@ def test_rattler_pruning_is_iterative():
     rep = quality_report(Packing(x, 30.0, 1.0), rint_ratios=())
     assert rep["contacts"] == 4 and rep["rattler_fraction"] == 1.0
     assert rep["coordination_nonrattlers"] == 0.0
+
+
+def _two_sizes(gap: float) -> Packing:
+    """A sphere of radius 1 and one of radius 2 with the gap L − R_i − R_j = gap, far
+    from everything else (a big cell with two distant spheres of radius 0.5)."""
+    x = np.array([[10.0, 10.0, 10.0], [13.0 + gap, 10.0, 10.0], [30.0, 30.0, 30.0], [1, 30, 1]])
+    return Packing(x, 40.0, radii=np.array([1.0, 2.0, 0.5, 0.5]))
+
+
+@pytest.mark.parametrize("gap, touching", [(1.4e-4, True), (-0.01, True), (1.6e-4, False)])
+def test_contacts_of_unequal_spheres_use_the_pair_radius(gap, touching):
+    # gap_tol 1e-4 in units of (R_i + R_j)/2 = 1.5: contacts up to a gap of 1.5e-4
+    i, j, d = contacts(_two_sizes(gap), 1e-4)
+    assert (i.size == 1) == touching
+    if touching:
+        assert {int(i[0]), int(j[0])} == {0, 1}
+        assert np.linalg.norm(d[0]) == pytest.approx(3.0 + gap)
+
+
+def test_polydisperse_report_adds_grading_and_size_classes():
+    p = pack(800, seed=2, psd="uniform:0.3", threads=1)
+    rep = quality_report(p)
+    assert rep["psd"] == "uniform:0.3"
+    g = rep["grading"]
+    assert g["size_ratio"] == pytest.approx(np.max(p.radii) / np.min(p.radii))
+    assert g["ks_mass"] < 0.02 and len(g["d10_d50_d90_realised"]) == 3
+    classes = rep["size_classes"]
+    assert [c["class"] for c in classes] == [0, 1, 2, 3]
+    largest = float(np.max(p.radii) ** 3 / np.sum(p.radii**3))
+    for c in classes:  # about equal shares of the solid volume, radii in order
+        assert abs(c["volume_fraction"] - 0.25) <= largest
+    assert all(a["radius_max"] <= b["radius_min"] for a, b in zip(classes, classes[1:]))
+    # coordination grows with size (a large sphere has more neighbours)
+    z = [c["coordination_all"] for c in classes]
+    assert z == sorted(z) and z[-1] > z[0] + 1.0
+    mean_z = sum(c["n"] * c["coordination_all"] for c in classes) / p.n
+    assert mean_z == pytest.approx(rep["coordination_all"])
+    assert rep["max_overlap_R"] < 1e-4
+    json.dumps(rep)  # JSON-ready
+
+
+def test_equal_sphere_report_has_no_grading(jammed2000):
+    _, rep = jammed2000
+    assert "grading" not in rep and "size_classes" not in rep and "psd" not in rep
