@@ -9,6 +9,12 @@ rint_ratio 1.6 baseline measured in the same run. Packings come from
     python benchmarks/bench_homogenize.py [--big] [--solver auto|direct|amg] [--ns 1000,10000]
 
 Each case runs in a fresh subprocess so that its peak RSS is its own.
+
+``--rules PACKING[,PACKING...]`` instead times :func:`micromacro.homogenize` for every
+link rule (issue 15) on the same network of each packing (f = ``--rint``, default 1.5;
+k_S/k_N = 0.2), as ratios to ``paper`` in the same run, and for ``yade-cpm`` compares
+the adjoint-corrected GMRES D_e with the plain one at tighter rtol (error against a
+reference solved to rtol 1e-12).
 """
 
 from __future__ import annotations
@@ -125,13 +131,142 @@ def print_table(rows: list[dict], n0: int) -> None:
     )
 
 
+RULES = ("paper", "gap", "yade-cpm", "yade-cpm-noratchet", "yade-cohfrict")
+
+
+def rules_case(path: str, rint: float) -> dict:
+    """Every link rule on one network: times, iterations, E, ν, asymmetry; adjoint study."""
+    from dataclasses import replace
+
+    from threadpoolctl import threadpool_limits
+
+    import micromacro as mm
+
+    p = mm.read_packing(path)
+    rows = []
+    with threadpool_limits(1):
+        base = mm.links(p, rint)
+        for rule in RULES:
+            net = replace(base, link_rule=rule)
+            t0 = time.perf_counter()
+            res = mm.homogenize(net, 1.0, 0.2, positions=p.positions)
+            t = time.perf_counter() - t0
+            its = res.solver["iterations"]
+            adj = res.solver.get("adjoint_iterations", [])
+            rows.append(
+                {
+                    "rule": rule,
+                    "assemble": res.timings["assemble"],
+                    "solve": res.timings["solve"],
+                    "total": t,
+                    "solver": res.solver["name"],
+                    "iters": f"{max(its)}" + (f"+{max(adj)}" if adj else ""),
+                    "E": res.E_mean,
+                    "nu": res.nu_mean,
+                    "asym": res.asymmetry,
+                }
+            )
+        study = adjoint_study(replace(base, link_rule="yade-cpm"), p.positions)
+    return {
+        "n": p.n,
+        "links": base.count,
+        "size_ratio": p.radii.max() / p.radii.min(),
+        "rows": rows,
+        "adjoint": study,
+    }
+
+
+def adjoint_study(net, positions) -> list[dict]:
+    """yade-cpm: GMRES with and without the adjoint correction, D_e error and time."""
+    import numpy as np
+
+    from micromacro.core.link_systems import rule_system
+    from micromacro.core.solver.general import condense_general
+
+    fixed = int(np.argmax(net.degree))
+    rule = rule_system(net, 1.0, 0.2, "symmetric")
+    ref = rule_system(net, 1.0, 0.2, "symmetric", "gap").K_uu
+    D_ref, _ = condense_general(rule, fixed, ref, rtol=1e-12, positions=positions)
+    out = []
+    for adjoint, rtol in (
+        (True, 1e-6),
+        (True, 1e-8),
+        (False, 1e-8),
+        (False, 1e-10),
+        (False, 1e-12),
+    ):
+        t0 = time.perf_counter()
+        D, info = condense_general(
+            rule, fixed, ref, rtol=rtol, positions=positions, adjoint=adjoint
+        )
+        err = float(np.abs(D - D_ref).max() / np.abs(D_ref).max())
+        its = sum(info["iterations"]) + sum(info["adjoint_iterations"])
+        out.append(
+            {
+                "adjoint": adjoint,
+                "rtol": rtol,
+                "time": time.perf_counter() - t0,
+                "error": err,
+                "iters": its,
+            }
+        )
+    return out
+
+
+def print_rules(case: dict) -> None:
+    """The per-rule table of one packing, times as ratios to ``paper``."""
+    rows = case["rows"]
+    base = rows[0]["total"]
+    print(
+        f"N = {case['n']}, {case['links']} links, R_max/R_min = {case['size_ratio']:.3f}, "
+        "k_S/k_N = 0.2, one thread"
+    )
+    head = (
+        f"{'rule':>19} {'assem s':>8} {'solve s':>8} {'total s':>8} {'x paper':>7} "
+        f"{'solver':>6} {'iters':>7} {'E/kN':>8} {'nu':>7} {'asym':>8}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(
+            f"{r['rule']:>19} {r['assemble']:>8.3f} {r['solve']:>8.3f} {r['total']:>8.3f} "
+            f"{r['total'] / base:>7.2f} {r['solver']:>6} {r['iters']:>7} {r['E']:>8.5f} "
+            f"{r['nu']:>7.4f} {r['asym']:>8.1e}"
+        )
+    print("yade-cpm condensation: adjoint correction vs a plain GMRES at tighter rtol")
+    for a in case["adjoint"]:
+        print(
+            f"  adjoint {'yes' if a['adjoint'] else 'no ':3} rtol {a['rtol']:.0e}: "
+            f"{a['time']:7.3f} s, {a['iters']:4d} GMRES iterations, D_e error {a['error']:.1e}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--big", action="store_true", help="include N = 1e5")
     ap.add_argument("--ns", default=None, help="comma-separated N values (overrides --big)")
     ap.add_argument("--solver", default="auto")
     ap.add_argument("--case", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--rules", default=None, help="packing files: every link rule on each")
+    ap.add_argument("--rint", type=float, default=1.5, help="f for --rules (default 1.5)")
+    ap.add_argument("--rules-case", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.rules_case:
+        print(json.dumps(rules_case(args.rules_case, args.rint)))
+        return
+    if args.rules:
+        for path in args.rules.split(","):
+            out = subprocess.run(
+                [sys.executable, __file__, "--rules-case", path, "--rint", str(args.rint)],
+                capture_output=True,
+                text=True,
+                env={**os.environ, "OMP_NUM_THREADS": "1"},
+            )
+            if out.returncode != 0:
+                print(out.stderr, file=sys.stderr)
+                continue
+            print_rules(json.loads(out.stdout.strip().splitlines()[-1]))
+        return
     if args.case:
         n, rint = args.case.split(",")
         print(json.dumps(one_case(int(n), float(rint), args.solver)))

@@ -64,7 +64,7 @@ class Packing:
     cell: float
     radius: float = math.nan
     meta: dict = field(default_factory=dict)
-    radii: np.ndarray | None = None
+    radii: np.ndarray = None  # type: ignore[assignment]  # None: equal spheres of ``radius``
 
     def __post_init__(self) -> None:
         pos = np.ascontiguousarray(self.positions, dtype=np.float64)
@@ -100,7 +100,6 @@ class Packing:
     def equal_radii(self) -> bool:
         """True for equal spheres (the paper's model)."""
         radii = self.radii
-        assert radii is not None
         return bool(radii.size == 0 or np.all(radii == radii[0]))
 
     @property
@@ -108,7 +107,6 @@ class Packing:
         """Solid fraction Σ(4/3)πR_i³/C³ (Fig. 2; 4πNR³/(3C³) for equal spheres)."""
         if self.equal_radii:
             return 4.0 * math.pi * self.n * self.radius**3 / (3.0 * self.volume)
-        assert self.radii is not None
         return 4.0 * math.pi * float(np.sum(self.radii**3)) / (3.0 * self.volume)
 
     def translated(self, shift) -> Packing:
@@ -118,7 +116,7 @@ class Packing:
             self.cell,
             self.radius,
             dict(self.meta),
-            radii=None if self.equal_radii else self.radii,
+            radii=self.radii,
         )
 
     def __repr__(self) -> str:

@@ -73,8 +73,14 @@ def _preconditioner(
 
 
 def _gmres_columns(
-    A: sp.csr_matrix, rhs: np.ndarray, P: spla.LinearOperator, rtol: float, maxiter: int
+    A: sp.csr_matrix,
+    rhs: np.ndarray,
+    P: spla.LinearOperator,
+    rtol: float,
+    maxiter: int,
+    x0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[int], list[bool]]:
+    """GMRES(40) for each column of ``rhs`` (starting from the columns of ``x0``, if given)."""
     out = np.zeros_like(rhs)
     its, ok = [], []
     for c in range(rhs.shape[1]):
@@ -92,6 +98,7 @@ def _gmres_columns(
             A,
             b,
             M=P,
+            x0=None if x0 is None else x0[:, c],
             rtol=rtol,
             atol=0.0,
             restart=40,
@@ -115,6 +122,7 @@ def condense_general(
     maxiter: int = 50,
     positions: np.ndarray | None = None,
     warn: bool = True,
+    adjoint: bool = True,
 ) -> tuple[np.ndarray, dict]:
     """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
 
@@ -126,6 +134,8 @@ def condense_general(
     rtol : GMRES relative residual; maxiter : restarts (of 40 iterations each)
     warn : warn when GMRES does not reach ``rtol`` (the caller may raise instead: the
         record has ``converged`` per solve and the forward and adjoint ``residuals``)
+    adjoint : solve the adjoint problem too (D_e error second order in the residuals);
+        ``False`` gives V·D_e = K_EE − K_Eu X, first order (for benchmarks)
     """
     t0 = time.perf_counter()
     s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
@@ -136,7 +146,10 @@ def condense_general(
     rx = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
     ry = s[:, None] * np.where(free[:, None], system.K_Eu.T, 0.0)
     yx, its_x, ok_x = _gmres_columns(A, rx, P, rtol, maxiter)
-    yy, its_y, ok_y = _gmres_columns(A.T.tocsr(), ry, P, rtol, maxiter)
+    yy, its_y, ok_y = np.zeros_like(ry), [0] * 6, [True] * 6
+    if adjoint:
+        # K^T is close to K: the forward solution is a good start (measured: ~40 % fewer iterations)
+        yy, its_y, ok_y = _gmres_columns(A.T.tocsr(), ry, P, rtol, maxiter, x0=yx)
     if warn and not all(ok_x + ok_y):
         bad = [VOIGT[c] for c in range(6) if not (ok_x[c] and ok_y[c])]
         warnings.warn(
@@ -153,7 +166,9 @@ def condense_general(
         "adjoint_iterations": its_y,
         "converged": ok_x + ok_y,
         "residuals": _relative(KX - system.K_uE, system.K_uE, free),
-        "adjoint_residuals": _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free),
+        "adjoint_residuals": (
+            _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free) if adjoint else []
+        ),
         "pinned_dofs": int(pinned.sum()),
         "t_setup": t1 - t0,
         "t_solve": time.perf_counter() - t1,
