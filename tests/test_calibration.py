@@ -479,3 +479,85 @@ def test_map_alphas_are_parsed_as_ratios(cache):
         calibration_map([1.6], n=N, seeds=1, alphas=[0, "abc"], cache=cache, progress=False)
     with pytest.raises(InputError, match="alphas: give k_S/k_N values >= 0"):
         calibration_map([1.6], n=N, seeds=1, alphas=[-1.0, 1.0], cache=cache, progress=False)
+
+
+# --- the model: psd, area, link_rule (issue 15) ------------------------------
+
+
+@pytest.mark.parametrize(
+    "flags, words",
+    [
+        (["--psd", "uniform:1.2"], ["FUZZ", "[0, 1)"]),
+        (["--psd", "gauss:1"], ["unknown --psd kind", "lognormal:SIGMA"]),
+        (["--area", "max"], ["'max'", "min, mean, harmonic"]),
+        (["--link-rule", "yade"], ["'yade'", "paper, gap, yade-cpm"]),
+    ],
+)
+def test_cli_bad_model_one_line(tmp_path, capsys, flags, words):
+    for extra in ([], ["--map"]):
+        target = ["--E", "30e9", "--nu", "0.2"] if not extra else []
+        rc = main(["calibrate", *target, "--rint-ratio", "1.5", *flags, *extra, "--quiet"])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
+        assert all(w in err for w in words), err
+
+
+def test_calibrate_psd_yade_cpm_verified(tmp_path):
+    """k_N, k_S of YADE's CPM kinematics on graded packings reproduce the target on fresh
+    packings of the same grading (within the spread between packings)."""
+    cal = calibrate(
+        30e9,
+        0.2,
+        1.5,
+        n=200,
+        seeds=2,
+        verify_seeds=2,
+        cache=tmp_path,
+        progress=False,
+        psd="uniform:0.3",
+        link_rule="yade-cpm",
+    )
+    v = cal.verified
+    assert abs(v["nu_error"]) < 3 * v["nu_std"] + 1e-3
+    assert abs(v["E_rel_error"]) < 3 * v["E_std"] / 30e9 + 2e-3
+    assert all(row["asymmetry"] > 1e-7 for row in v["per_seed"])  # force-based rule used
+    echo = cal.to_dict()["input"]
+    assert (echo["psd"], echo["area"], echo["link_rule"]) == ("uniform:0.3", "min", "yade-cpm")
+    names = sorted(p.name for p in tmp_path.glob("pack-*.txt"))
+    assert len(names) == 4 and all("-default-" not in n for n in names)
+    p = get_packing(200, 0, tmp_path, psd="uniform:0.3")
+    assert p.radii.max() / p.radii.min() > 1.5  # the cached packing is the graded one
+
+
+def test_cache_key_holds_the_grading(tmp_path):
+    from micromacro.calibration.cache import cache_path
+
+    plain = cache_path(100, 0, tmp_path, {})
+    assert "-default-" in plain.name  # equal spheres: the existing cache stays valid
+    a, b = (
+        cache_path(100, 0, tmp_path, {}, "uniform:0.3"),
+        cache_path(100, 0, tmp_path, {}, "uniform:0.2"),
+    )
+    assert len({plain, a, b}) == 3
+    table = tmp_path / "g.txt"
+    table.write_text("1 0\n2 50\n3 100\n")
+    s1 = cache_path(100, 0, tmp_path, {}, f"sieve:{table}")
+    table.write_text("1 0\n2 60\n3 100\n")
+    assert cache_path(100, 0, tmp_path, {}, f"sieve:{table}") != s1
+
+
+def test_from_study_selects_the_model(tmp_path):
+    src = _theory_study(tmp_path / "study")
+    with pytest.raises(InputError, match="no results for psd=none, area=min, link_rule=yade-cpm"):
+        calibrate(30e9, 0.1, 2.0, source=src, verify_seeds=0, progress=False, link_rule="yade-cpm")
+    df = pd.read_csv(src / "results.csv")
+    other = df.assign(link_rule="yade-cpm", nu_mean=df["nu_mean"] - 0.01)
+    pd.concat([df.assign(link_rule="paper"), other]).to_csv(src / "results.csv", index=False)
+    paper = calibrate(30e9, 0.1, 2.0, source=src, verify_seeds=0, progress=False)
+    cpm = calibrate(
+        30e9, 0.1, 2.0, source=src, verify_seeds=0, progress=False, link_rule="yade-cpm"
+    )
+    assert cpm.ks_kn < paper.ks_kn  # a lower nu(alpha) needs a smaller k_S/k_N
+    mp = calibration_map_from_study(src, [2.0], link_rule="yade-cpm")
+    assert set(mp["link_rule"]) == {"yade-cpm"}
+    assert mp["nu_mean"].max() == pytest.approx(paper.reachable["nu_max_mean"] - 0.01, abs=1e-3)

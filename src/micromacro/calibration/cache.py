@@ -1,7 +1,9 @@
 """The calibration's packing cache: jammed packings on disk, keyed on the packing code.
 
 A packing is stored as ``pack-n{N}-seed{S}-{options}-{code}.txt`` where ``options`` hashes
-the keyword options of :func:`micromacro.generate.compaction.pack` and ``code`` is
+the keyword options of :func:`micromacro.generate.compaction.pack` and the grading ``psd``
+(its canonical spec, or for ``sieve:FILE`` the SHA-256 of the table:
+:func:`micromacro.studies.axes.psd_key`; equal spheres add nothing) and ``code`` is
 :func:`micromacro.provenance.code_version` ``("packing")``, the same code hash the study
 store uses: an edited packing code never serves a stale packing.
 """
@@ -35,15 +37,24 @@ def default_cache_dir() -> Path:
 
 
 def cache_path(
-    n: int, seed: int, cache: str | os.PathLike | bool | None, options: dict
+    n: int,
+    seed: int,
+    cache: str | os.PathLike | bool | None,
+    options: dict,
+    psd: str | None = None,
 ) -> Path | None:
-    """Where the packing (n, seed, options) is cached; None when ``cache`` is False."""
+    """Where the packing (n, seed, options, psd) is cached; None when ``cache`` is False."""
     if cache is False:
         return None
     folder = default_cache_dir() if cache is None or cache is True else Path(cache)
+    inputs = dict(options)
+    if psd is not None:
+        from micromacro.studies.axes import psd_key
+
+        inputs["psd"] = psd_key(psd, None)
     okey = (
-        hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:8]
-        if options
+        hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()[:8]
+        if inputs
         else "default"
     )
     return folder / f"pack-n{int(n)}-seed{int(seed)}-{okey}-{code_version('packing')}.txt"
@@ -54,8 +65,9 @@ def get_packing(
     seed: int,
     cache: str | os.PathLike | bool | None = None,
     pack_options: dict | None = None,
+    psd: str | None = None,
 ) -> Packing:
-    """Jammed packing of ``n`` unit spheres (seed ``seed``), from the cache if stored.
+    """Jammed packing of ``n`` spheres (seed ``seed``, grading ``psd``), from the cache.
 
     Parameters
     ----------
@@ -66,6 +78,8 @@ def get_packing(
         (no caching). The key hashes n, seed, the options and the packing code.
     pack_options : dict, optional
         Keyword options of :func:`~micromacro.generate.compaction.pack`.
+    psd : str, optional
+        Grading spec (:mod:`micromacro.generate.psd`); None: equal unit spheres.
 
     Warns
     -----
@@ -77,7 +91,7 @@ def get_packing(
     from micromacro.generate.compaction import pack
 
     options = dict(pack_options or {})
-    path = cache_path(n, seed, cache, options)
+    path = cache_path(n, seed, cache, options, psd)
     if path is not None and path.exists():
         try:
             return read_packing(path)
@@ -87,6 +101,8 @@ def get_packing(
                 CalibrationWarning,
                 stacklevel=2,
             )
+    if psd is not None:
+        options["psd"] = psd  # a keyword of pack (the cache key holds it apart)
     packing = pack(int(n), seed=int(seed), progress=False, **options)
     if path is not None:
         _store(packing, path, int(seed), options)

@@ -23,10 +23,11 @@ from micromacro.calibration.options import (
     MONOTONE_TOL,
     CalibrationWarning,
     calibration_seeds,
+    check_model,
     check_n,
 )
 from micromacro.calibration.relations import ComputedRelation
-from micromacro.calibration.study_source import prefactor_rows, read_study
+from micromacro.calibration.study_source import prefactor_rows, read_study, select_model
 from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.stats import summarize
@@ -132,6 +133,9 @@ def calibration_map(
     solver: str = "auto",
     progress: bool | None = None,
     return_raw: bool = False,
+    psd: str | None = None,
+    area: str = "min",
+    link_rule: str = "paper",
 ) -> Any:
     """ν and E/k_N vs k_S/k_N for each R_int/R, with mean, std and 95 % CI over packings.
 
@@ -144,7 +148,8 @@ def calibration_map(
 
     Returns a DataFrame with a row per (rint_ratio, ks_kn): ``N``, ``n_packings``,
     ``nu_mean/_std/_ci95``, ``E_kn_*`` (E/k_N), ``E_ks_*`` (E/k_S), ``kn_E_*`` (k_N/E),
-    ``prefactor`` (mean A·ΣL/3V), ``nu_theory``, ``E_kn_theory`` (eq. 16–17).
+    ``prefactor`` (mean A·ΣL/3V), ``nu_theory``, ``E_kn_theory`` (eq. 16–17), and the
+    model's ``psd``, ``area``, ``link_rule`` (as in :func:`~micromacro.calibration.calibrate`).
     With ``return_raw=True`` also the per-packing table: ``(summary, raw)``.
     """
     import pandas as pd
@@ -156,7 +161,8 @@ def calibration_map(
         raise InputError("give at least one R_int/R")
     for r in rs:
         check_rint_ratio(r)
-    n = check_n(n, max(rs))
+    model = check_model(psd, area, link_rule)
+    n = check_n(n, max(rs), model["psd"])
     cal_seeds = calibration_seeds(seeds, seed0)
     al = _map_alphas(alphas)
     show = sys.stderr.isatty() if progress is None else bool(progress)
@@ -165,17 +171,23 @@ def calibration_map(
     with one_blas_thread(), progress_bar(total, f"calibration map N={n}", enabled=show) as bar:
         for s in cal_seeds:
             bar.set_postfix_str(f"seed {s}: packing")
-            p = get_packing(n, s, cache, pack_options)
+            p = get_packing(n, s, cache, pack_options, model["psd"])
             for r in rs:
-                rel = ComputedRelation(p, r, s, al, rtol, solver)
+                rules = {"area": model["area"], "link_rule": model["link_rule"]}
+                rel = ComputedRelation(p, r, s, al, rtol, solver, **rules)
                 for a in al:
                     bar.set_postfix_str(f"seed {s}, R_int/R {r:g}, k_S/k_N {a:g}")
                     recs.append(_computed_record(rel, r, a))
                     bar.update()
     raw = pd.DataFrame.from_records(recs)
-    summary = _summarize_map(raw)
+    summary = _labelled(_summarize_map(raw), model)
     _check_map_monotone(summary)
-    return (summary, raw) if return_raw else summary
+    return (summary, _labelled(raw, model)) if return_raw else summary
+
+
+def _labelled(df: Any, model: dict) -> Any:
+    """``df`` with the model's columns psd ("none": equal spheres), area, link_rule."""
+    return df.assign(psd=model["psd"] or "none", area=model["area"], link_rule=model["link_rule"])
 
 
 def _computed_record(rel: ComputedRelation, r: float, a: float) -> dict:
@@ -201,15 +213,21 @@ def calibration_map_from_study(
     rint_ratios: Iterable[float] | None = None,
     n: int | None = None,
     return_raw: bool = False,
+    psd: str | None = None,
+    area: str = "min",
+    link_rule: str = "paper",
 ) -> Any:
     """The calibration map of :func:`calibration_map` from a stored study (no computation).
 
     Uses, for each R_int/R with a k_S/k_N sweep (or those in ``rint_ratios``), the study's
-    N ``n`` if present, else its largest N.
+    N ``n`` if present, else its largest N, and only its rows of the model ``psd``,
+    ``area``, ``link_rule``.
     """
     import pandas as pd
 
+    model = check_model(psd, area, link_rule)
     df, csv = read_study(source)
+    df = select_model(df, csv, model)
     avail = sorted(float(x) for x in df["rint_ratio"].unique())
     want = avail if rint_ratios is None else [float(x) for x in rint_ratios]
     recs = []
@@ -224,9 +242,9 @@ def calibration_map_from_study(
     if not recs:
         raise InputError(f"{csv}: no k_S/k_N sweep to map")
     raw = pd.DataFrame.from_records(recs)
-    summary = _summarize_map(raw)
+    summary = _labelled(_summarize_map(raw), model)
     _check_map_monotone(summary)
-    return (summary, raw) if return_raw else summary
+    return (summary, _labelled(raw, model)) if return_raw else summary
 
 
 def _study_records(df: Any, csv: Any, r: float, n: int | None, required: bool) -> list[dict]:

@@ -88,10 +88,22 @@ def fresh_seeds(verify_seeds: object, after: Iterable[int]) -> list[int]:
     return seed_list(verify_seeds, "verify_seeds", allow_empty=True)
 
 
-def check_n(n: object, rint_ratio: float) -> int:
-    """A particle count ≥ 2 that leaves the cell larger than 4 R_int at φ ≈ 0.65."""
+def check_n(n: object, rint_ratio: float, psd: str | None = None) -> int:
+    """A particle count ≥ 2 that leaves the cell larger than 4 R_int at φ ≈ 0.65
+    (4·f·R_max for a grading ``psd``, from the radii it gives seed 0)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
         raise InputError(f"n must be an integer >= 2, got {n!r}")
+    if psd is not None:
+        from micromacro.generate.psd import sample_radii
+
+        r = sample_radii(psd, int(n), 0)
+        cell = (4.0 * math.pi * float(np.sum(r**3)) / (3.0 * 0.65)) ** (1.0 / 3.0)
+        if 4.0 * rint_ratio * float(r.max()) >= cell:
+            raise InputError(
+                f"N = {n} is too small for f = {rint_ratio:g} with psd {psd!r}: the cell "
+                f"(C ~ {cell:.4g}) needs C > 4 f R_max = {4.0 * rint_ratio * float(r.max()):.4g}"
+            )
+        return int(n)
     need = min_particles(rint_ratio, 0.65)
     if n < need:
         raise InputError(
@@ -99,6 +111,23 @@ def check_n(n: object, rint_ratio: float) -> int:
             f"about N >= {need}"
         )
     return int(n)
+
+
+def check_model(psd: object, area: object, link_rule: object) -> dict:
+    """The grading and the rules, validated before any work (one-line errors naming the
+    allowed values): ``{"psd": spec or None, "area": ..., "link_rule": ...}``."""
+    from micromacro.core.rules import check_rule
+    from micromacro.generate.psd import parse_psd
+
+    if psd is not None and not isinstance(psd, str):
+        raise InputError(f"psd must be a grading spec such as 'uniform:0.3', got {psd!r}")
+    grading = parse_psd(psd.strip() if psd else None)
+    rule, area_rule = check_rule(str(link_rule), str(area))
+    return {
+        "psd": None if grading is None else psd.strip(),  # type: ignore[union-attr]
+        "area": area_rule,
+        "link_rule": rule,
+    }
 
 
 def check_targets(E: object, nu: object) -> tuple[float, float]:

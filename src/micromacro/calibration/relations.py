@@ -73,7 +73,8 @@ class Relation:
 
 
 class ComputedRelation(Relation):
-    """Homogenize one link network on demand (one network serves every α)."""
+    """Homogenize one link network on demand (one network serves every α), built with the
+    cross-section rule ``area`` and the ``link_rule`` (:mod:`micromacro.core.rules`)."""
 
     can_extend = True
 
@@ -86,11 +87,14 @@ class ComputedRelation(Relation):
         rtol: float,
         solver: str,
         on_eval: Callable[[ComputedRelation], None] | None = None,
+        *,
+        area: str = "min",
+        link_rule: str = "paper",
     ) -> None:
         from micromacro.core.network import links
 
         super().__init__()
-        self.net = links(packing, rint_ratio)
+        self.net = links(packing, rint_ratio, area=area, link_rule=link_rule)
         self.positions = packing.positions
         self.seed, self.N = int(seed), packing.n
         self.packing_fraction = packing.packing_fraction

@@ -42,6 +42,8 @@ class Calibration:
         relative differences numerical/analytic − 1 (None where ν > 1/4)
     reachable : nu_min, nu_max: the range of ν the relation reaches at this R_int/R
     relation : the relation table used (seed, N, ks_kn, nu, E_kn per evaluated point)
+    psd, area, link_rule : the model calibrated: the packings' grading (None: equal
+        spheres), the cross-section and link rules (:mod:`micromacro.core.rules`)
     """
 
     E: float
@@ -67,6 +69,9 @@ class Calibration:
     source: str | None = None
     tolerance: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    psd: str | None = None
+    area: str = "min"
+    link_rule: str = "paper"
     version: str = __version__
 
     def relation_frame(self):
@@ -88,6 +93,9 @@ class Calibration:
                     "seeds": self.seeds,
                     "method": self.method,
                     "source": self.source,
+                    "psd": self.psd,
+                    "area": self.area,
+                    "link_rule": self.link_rule,
                 },
                 "kn": self.kn,
                 "ks": self.ks,
@@ -113,5 +121,6 @@ class Calibration:
         return (
             f"Calibration(kn={self.kn:.6g} ± {self.kn_std:.2g}, ks={self.ks:.6g} ± {self.ks_std:.2g}, "
             f"ks_kn={self.ks_kn:.6g}, rint_ratio={self.rint_ratio:g}, N={self.N}, "
+            f"psd={self.psd}, area={self.area}, link_rule={self.link_rule}, "
             f"packings={len(self.per_packing)})"
         )

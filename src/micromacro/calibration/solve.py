@@ -24,6 +24,7 @@ from micromacro.calibration.options import (
     XTOL_LN_ALPHA,
     calibration_seeds,
     check_grid,
+    check_model,
     check_n,
     check_targets,
     fresh_seeds,
@@ -43,13 +44,27 @@ __all__ = ["calibrate"]
 
 @dataclass(frozen=True)
 class _Settings:
-    """How relations are computed and packings obtained (on demand and in verification)."""
+    """How relations are computed and packings obtained (on demand and in verification):
+    also the model, the grading ``psd`` and the ``area`` and ``link_rule``."""
 
     grid: list[float]
     rtol: float
     solver: str
     cache: str | os.PathLike | bool | None
     pack_options: dict | None
+    psd: str | None = None
+    area: str = "min"
+    link_rule: str = "paper"
+
+    def packing(self, n: int, seed: int):
+        """The packing of ``n`` spheres of the grading, seed ``seed`` (cached)."""
+        return get_packing(n, seed, self.cache, self.pack_options, self.psd)
+
+    def network(self, packing, r: float):
+        """The links of the model at f = ``r`` (eq. 1, 21; L ≤ f·(R_i + R_j))."""
+        from micromacro.core.network import links
+
+        return links(packing, r, area=self.area, link_rule=self.link_rule)
 
 
 @dataclass
@@ -80,6 +95,9 @@ def calibrate(
     solver: str = "auto",
     xtol: float = XTOL_LN_ALPHA,
     progress: bool | None = None,
+    psd: str | None = None,
+    area: str = "min",
+    link_rule: str = "paper",
 ) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
     R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
@@ -101,6 +119,12 @@ def calibrate(
     rtol, solver : passed to :func:`micromacro.homogenize`
     xtol : brentq tolerance on ln α (default 1e-6: α to a relative 1e-6)
     progress : tqdm bars on stderr (default: when stderr is a terminal)
+    psd : grading of the packings (:mod:`micromacro.generate.psd`, e.g. ``"uniform:0.3"``;
+        None: equal spheres), the same for the calibration and the fresh verification
+        packings; with ``source``, the study's rows of that grading are used
+    area, link_rule : the model's cross-section and link rules (:mod:`micromacro.core.rules`;
+        e.g. ``link_rule="yade-cpm"`` for YADE's default CPM kinematics); ``rint_ratio`` is
+        then f of L ≤ f·(R_i + R_j) (YADE's ``interactionDetectionFactor``)
 
     Raises
     ------
@@ -114,9 +138,10 @@ def calibrate(
     E, nu = check_targets(E, nu)
     r = check_rint_ratio(rint_ratio)
     xtol = number("xtol", xtol)
-    how = _Settings(check_grid(grid), rtol, solver, cache, pack_options)
+    model = check_model(psd, area, link_rule)
+    how = _Settings(check_grid(grid), rtol, solver, cache, pack_options, **model)
     show = sys.stderr.isatty() if progress is None else bool(progress)
-    plan = _plan(r, n, seeds, verify_seeds, seed0, source)
+    plan = _plan(r, n, seeds, verify_seeds, seed0, source, how)
     t0 = time.perf_counter()
     per, used = _solve_all(plan, nu, r, xtol, how, show)
     t1 = time.perf_counter()
@@ -128,7 +153,7 @@ def calibrate(
         E, nu, plan, per, used, stats, _tolerance(xtol, how, plan.source is not None)
     )
     return Calibration(
-        E=E, nu=nu, rint_ratio=r, **stats, **details, verified=verified, timings=times
+        E=E, nu=nu, rint_ratio=r, **stats, **details, **model, verified=verified, timings=times
     )
 
 
@@ -180,10 +205,12 @@ def _plan(
     verify_seeds: object,
     seed0: int,
     source: str | os.PathLike | None,
+    how: _Settings,
 ) -> _Plan:
     """N and the seeds to calibrate and verify on; with a study source its relations."""
     if source is not None:
-        rels, src, info = study_relations(source, r, n)
+        model = {"psd": how.psd, "area": how.area, "link_rule": how.link_rule}
+        rels, src, info = study_relations(source, r, n, model)
         if not rels:
             raise InputError(
                 f"{src}: no packing has a k_S/k_N sweep at R_int/R = {r:g}, N = {info['N']}"
@@ -192,7 +219,7 @@ def _plan(
         ver = fresh_seeds(verify_seeds, info["all_seeds"])
         plan = _Plan(info["N"], cal_seeds, ver, rels, src)
     else:
-        N = check_n(2000 if n is None else n, r)
+        N = check_n(2000 if n is None else n, r, how.psd)
         cal_seeds = calibration_seeds(seeds, seed0)
         plan = _Plan(N, cal_seeds, fresh_seeds(verify_seeds, cal_seeds), [], None)
     overlap = sorted(set(plan.verify) & set(plan.cal_seeds))
@@ -232,9 +259,19 @@ def _solve_on_demand(
 
         for s in plan.cal_seeds:
             bar.set_postfix_str(f"seed {s}: packing")
-            p = get_packing(plan.N, s, how.cache, how.pack_options)
+            p = how.packing(plan.N, s)
             bar.set_postfix_str(f"seed {s}: relation")
-            rel = ComputedRelation(p, r, s, how.grid, how.rtol, how.solver, on_eval=solves)
+            rel = ComputedRelation(
+                p,
+                r,
+                s,
+                how.grid,
+                how.rtol,
+                how.solver,
+                on_eval=solves,
+                area=how.area,
+                link_rule=how.link_rule,
+            )
             per.append(_solve(rel, nu, r, xtol, ""))
             used.append(rel)
             bar.update()
@@ -316,14 +353,14 @@ def _verify_rows(
 ) -> list[dict]:
     """One row per fresh packing: seed, N, packing_fraction, E, nu, dE_E."""
     from micromacro.core.homogenization import homogenize
-    from micromacro.core.network import links
 
     rows = []
     with one_blas_thread(), progress_bar(len(seeds), f"verify N={N}", enabled=progress) as bar:
         for s in seeds:
-            p = get_packing(N, s, how.cache, how.pack_options)
+            p = how.packing(N, s)
+            net = how.network(p, r)
             res = homogenize(
-                links(p, r), kn=kn, ks=ks, positions=p.positions, rtol=how.rtol, solver=how.solver
+                net, kn=kn, ks=ks, positions=p.positions, rtol=how.rtol, solver=how.solver
             )
             rows.append(
                 {
@@ -333,6 +370,7 @@ def _verify_rows(
                     "E": float(res.E_mean),
                     "nu": float(res.nu_mean),
                     "dE_E": float(res.anisotropy["dE_E"]),
+                    "asymmetry": float(res.asymmetry),
                 }
             )
             bar.update()

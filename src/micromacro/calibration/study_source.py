@@ -2,7 +2,9 @@
 
 A R_int/R is usable when its packings have a k_S/k_N sweep: at least
 :data:`~micromacro.calibration.options.MIN_STUDY_POINTS` finite α per packing, two of
-them > 0. The relation is not interpolated between R_int/R values.
+them > 0. The relation is not interpolated between R_int/R values. Only the rows of the
+model asked for are used (columns ``psd``, ``area``, ``link_rule``; a table without them
+is of equal spheres, ``min``, ``paper``).
 """
 
 from __future__ import annotations
@@ -21,10 +23,35 @@ from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.theory import shape_of_ratio
 
-__all__ = ["read_study", "prefactor_rows", "study_relations"]
+__all__ = ["read_study", "prefactor_rows", "study_relations", "select_model"]
 
 #: columns a study table must have
 NEED = ("N", "seed", "rint_ratio", "ks_kn", "E_mean", "nu_mean")
+#: the model columns and the value of a table without them
+MODEL_DEFAULTS = {"psd": "none", "area": "min", "link_rule": "paper"}
+
+
+def select_model(df: Any, csv: Path, model: dict | None) -> Any:
+    """The rows of ``df`` computed with the model ``{"psd", "area", "link_rule"}``
+    (psd None: equal spheres); an error listing the models the study has if none is."""
+    want = {k: (model or {}).get(k) or v for k, v in MODEL_DEFAULTS.items()}
+    cols = {k: (df[k].astype(str) if k in df else None) for k in MODEL_DEFAULTS}
+    mask = np.ones(len(df), bool)
+    for k, col in cols.items():
+        mask &= (col == want[k]).to_numpy() if col is not None else want[k] == MODEL_DEFAULTS[k]
+    if not mask.any():
+        have = sorted(
+            {
+                tuple(str(row.get(k, MODEL_DEFAULTS[k])) for k in MODEL_DEFAULTS)
+                for row in df.to_dict("records")
+            }
+        )
+        listed = "; ".join(f"psd={p}, area={a}, link_rule={r}" for p, a, r in have)
+        raise InputError(
+            f"{csv}: no results for psd={want['psd']}, area={want['area']}, "
+            f"link_rule={want['link_rule']} (the study has: {listed})"
+        )
+    return df[mask]
 
 
 def _ratio_or_nan(value: object) -> float:
@@ -159,11 +186,13 @@ def _relation(seed: int, N: int, g: Any) -> StudyRelation:
 
 
 def study_relations(
-    source: str | os.PathLike, rint_ratio: float, n: int | None
+    source: str | os.PathLike, rint_ratio: float, n: int | None, model: dict | None = None
 ) -> tuple[list[StudyRelation], str, dict]:
-    """The stored relations at ``rint_ratio`` (one per packing), the CSV path, and
-    ``{"N": the N used, "all_seeds": every seed stored at that N}``."""
+    """The stored relations at ``rint_ratio`` (one per packing) of the ``model``
+    (:func:`select_model`), the CSV path, and ``{"N": the N used, "all_seeds": every
+    seed stored at that N}``."""
     df, csv = read_study(source)
+    df = select_model(df, csv, model)
     r = _matching_rint(df, csv, rint_ratio)
     sub = df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
     N = _choose_n(sub, rint_ratio, n)

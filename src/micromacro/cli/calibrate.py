@@ -2,6 +2,7 @@
 
 micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--verify-seeds 3] [--from results/paper] [--json out.json]
+                     [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
@@ -94,6 +95,34 @@ def _target_arguments(p: argparse.ArgumentParser) -> None:
         metavar="STUDY",
         default=None,
         help="interpolate the relation from a study output folder (its results.csv)",
+    )
+    _model_arguments(p)
+
+
+def _model_arguments(p: argparse.ArgumentParser) -> None:
+    """The model: grading, cross-section and link rules (issue 15)."""
+    from micromacro.core.rules import AREA_RULES, LINK_RULES
+
+    p.add_argument(
+        "--psd",
+        metavar="SPEC",
+        default=None,
+        help="grading of the packings, as in 'micromacro pack --psd' (uniform:FUZZ, "
+        "lognormal:SIGMA, fuller:DMIN,DMAX[,Q], sieve:FILE, bidisperse:RATIO,FRACTION_LARGE); "
+        "default: equal spheres",
+    )
+    p.add_argument(
+        "--area",
+        default="min",
+        metavar="RULE",
+        help=f"link cross-section rule: {', '.join(AREA_RULES)} (default min)",
+    )
+    p.add_argument(
+        "--link-rule",
+        default="paper",
+        metavar="RULE",
+        help=f"link kinematics: {', '.join(LINK_RULES)} (default paper; yade-cpm is YADE's "
+        "default CPM); --rint-ratio is then f of L <= f (R_i + R_j)",
     )
 
 
@@ -209,6 +238,8 @@ def summary_text(cal: Calibration) -> str:
     lines = [
         f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, "
         f"R_int/R = {cal.rint_ratio:g}",
+        f"  model: psd = {cal.psd or 'none (equal spheres)'}, area = {cal.area}, "
+        f"link_rule = {cal.link_rule}",
         f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} "
         f"(seeds {', '.join(map(str, cal.seeds))}), "
         f"brentq to |d ln(k_S/k_N)| < {cal.tolerance['xtol_ln_alpha']:g}",
@@ -260,8 +291,10 @@ def _verification_lines(cal: Calibration) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     """Calibrate (or, with --map, write a calibration map); print the report."""
     from micromacro import calibration as cal_mod
+    from micromacro.calibration.options import check_model
 
     _check_json_folder(args.json)
+    args.model = check_model(args.psd, args.area, args.link_rule)  # before any work
     if args.map:
         return _run_map(args)
     if args.E is None or args.nu is None:
@@ -280,6 +313,7 @@ def run(args: argparse.Namespace) -> int:
         seed0=args.seed0,
         cache=False if args.no_cache else args.cache,
         progress=not args.quiet,
+        **args.model,
     )
     if args.json:
         _write_json(args.json, cal.to_dict())
@@ -300,7 +334,9 @@ def _run_map(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = Path(args.out)
     if args.source:
-        df, raw = cal_mod.calibration_map_from_study(args.source, rs, n=args.n, return_raw=True)
+        df, raw = cal_mod.calibration_map_from_study(
+            args.source, rs, n=args.n, return_raw=True, **args.model
+        )
     else:
         df, raw = cal_mod.calibration_map(
             rs,
@@ -311,6 +347,7 @@ def _run_map(args: argparse.Namespace) -> int:
             cache=False if args.no_cache else args.cache,
             progress=not args.quiet,
             return_raw=True,
+            **args.model,
         )
     out.mkdir(parents=True, exist_ok=True)
     tables = [out / "calibration_map.csv", out / "calibration_map_raw.csv"]
@@ -320,7 +357,7 @@ def _run_map(args: argparse.Namespace) -> int:
     files = cal_mod.plot_calibration_map(df, out / "calibration_map")
     if args.json:
         made = {"table": str(tables[0]), "raw": str(tables[1]), "figures": files}
-        _write_json(args.json, made | {"rint_ratio": rs, "rows": len(df)})
+        _write_json(args.json, made | {"rint_ratio": rs, "rows": len(df), **args.model})
     if not args.quiet:
         _print_map(df, rs, [*tables, *files], time.perf_counter() - t0)
     return 0
