@@ -1,0 +1,182 @@
+"""Sphinx configuration of the micromacro documentation (``make docs``)."""
+
+import os
+import re
+from pathlib import Path
+
+import micromacro
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+HERE = Path(__file__).parent
+
+project = "micromacro"
+author = "micromacro contributors"
+copyright = "micromacro contributors, MIT licence"
+release = micromacro.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "myst_parser",
+    "sphinx_gallery.gen_gallery",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+exclude_patterns = ["_build", "_generated", "**/README.md"]
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
+myst_heading_anchors = 3
+
+# API reference: autosummary pages of the public API, numpydoc docstrings
+autosummary_generate = True
+autosummary_imported_members = False
+autodoc_default_options = {"members": True, "inherited-members": False}
+autodoc_typehints = "none"
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_validation_checks: set[str] = set()
+numpydoc_xref_param_type = False
+nitpicky = False
+
+# executed examples: a failing example fails the build
+sphinx_gallery_conf = {
+    "examples_dirs": "examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "abort_on_example_error": True,
+    "only_warn_on_example_error": False,
+    "remove_config_comments": True,
+    "download_all_examples": False,
+    "within_subsection_order": "FileNameSortKey",
+    "matplotlib_animations": False,
+}
+
+html_theme = "pydata_sphinx_theme"
+html_title = f"micromacro {release}"
+html_theme_options = {
+    "navigation_with_keys": False,
+    "show_toc_level": 2,
+    "header_links_before_dropdown": 8,
+}
+html_static_path: list[str] = []
+html_show_sourcelink = False
+
+
+# --- docstrings that are not valid reST --------------------------------------------------
+# Some docstrings list fields as "name : text" paragraphs or write |x| for a norm, which
+# reST reads as definition lists and substitutions. Rather than fail the build on them,
+# the paragraph with the syntax error is shown verbatim (a literal block) and named in the
+# build log; fix the docstring to get it formatted.
+
+SYNTAX_ERRORS = (
+    "Unexpected indentation",
+    "ends without a blank line",
+    "Undefined substitution",
+    "start-string without end-string",
+)
+DIRECTIVE = re.compile(r"\s*\.\. [\w:-]+::")
+SUBSTITUTION = re.compile(r'Undefined substitution referenced: "(.*)"')
+ROLE = re.compile(r":[\w:.+-]+:`[^`]*`")
+
+
+def _plain(lines: list[str]) -> str:
+    """``lines`` without directives and roles (same line numbers), for plain docutils."""
+    out, skip = [], None
+    for s in lines:
+        indent = len(s) - len(s.lstrip())
+        if skip is not None and (not s.strip() or indent > skip):
+            out.append("")
+            continue
+        skip = indent if DIRECTIVE.match(s) else None
+        out.append("" if skip is not None else ROLE.sub("x", s))
+    return "\n".join(out)
+
+
+def _syntax_errors(lines: list[str]) -> tuple[list[int], set[str]]:
+    """Lines (0-based) with reST syntax errors in ``lines``, and undefined |substitutions|."""
+    from docutils.core import publish_doctree
+    from docutils.nodes import system_message
+
+    settings = {"report_level": 2, "halt_level": 5, "warning_stream": False}
+    tree = publish_doctree(_plain(lines), settings_overrides=settings)
+    bad, names = [], set()
+    for msg in [*tree.findall(system_message), *tree.transform_messages]:
+        text = msg.astext()
+        if msg["level"] < 2 or not any(s in text for s in SYNTAX_ERRORS):
+            continue
+        if m := SUBSTITUTION.search(text):
+            names.add(m.group(1))
+        else:
+            bad.append(max(int(msg.get("line") or 1) - 1, 0))
+    return bad, names
+
+
+def _block(lines: list[str], i: int) -> tuple[int, int]:
+    """The blank-line delimited paragraph around line ``i``: (first, end)."""
+    i = min(i, len(lines) - 1)
+    start, end = i, i + 1
+    while start > 0 and lines[start - 1].strip():
+        start -= 1
+    while end < len(lines) and lines[end].strip():
+        end += 1
+    return start, end
+
+
+def _verbatim(lines: list[str], bad: list[int]) -> list[str]:
+    """``lines`` with the paragraphs holding the lines ``bad`` as literal blocks."""
+    spans = sorted({_block(lines, i) for i in bad})
+    out, pos = [], 0
+    for start, end in spans:
+        if start < pos:
+            continue
+        indent = min(len(s) - len(s.lstrip()) for s in lines[start:end] if s.strip())
+        out += lines[pos:start] + [" " * indent + "::", ""]
+        out += ["    " + s for s in lines[start:end]] + [""]
+        pos = end
+    return out + lines[pos:]
+
+
+def _check_docstring(app, what, name, obj, options, lines):
+    from sphinx.util import logging
+
+    for _ in range(5):
+        bad, names = _syntax_errors(lines)
+        if not bad and not names:
+            return
+        logging.getLogger(__name__).info("docstring not valid reST, adjusted: %s", name)
+        for sub in names:  # |x| meant as a norm or absolute value, not a substitution
+            lines[:] = [s.replace(f"|{sub}|", rf"\|{sub}\|") for s in lines]
+        if bad:
+            lines[:] = _verbatim(lines, bad)
+
+
+# --- tables generated from the code -------------------------------------------------------
+
+
+def _pack_options_table(app) -> None:
+    """``_generated/pack-options.md``: the fields of PackOptions with defaults and comments."""
+    from sphinx.pycode import ModuleAnalyzer
+
+    from micromacro.generate.options import PackOptions
+
+    notes = ModuleAnalyzer.for_module("micromacro.generate.options").find_attr_docs()
+    rows = ["| option | default | meaning |", "| --- | --- | --- |"]
+    for name, field in PackOptions.model_fields.items():
+        note = " ".join(notes.get(("PackOptions", name), [])).strip()
+        note = note.replace("|", "\\|") or "see {class}`~micromacro.generate.options.PackOptions`"
+        rows.append(f"| `{name}` | `{field.default!r}` | {note} |")
+    out = HERE / "_generated" / "pack-options.md"
+    out.parent.mkdir(exist_ok=True)
+    text = "\n".join(rows) + "\n"
+    if not out.exists() or out.read_text() != text:
+        out.write_text(text)
+
+
+def setup(app):
+    app.connect("autodoc-process-docstring", _check_docstring, priority=900)
+    app.connect("builder-inited", _pack_options_table)
