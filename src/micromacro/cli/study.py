@@ -65,8 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _print_check(spec) -> None:
     for sw in spec.sweeps:
+        model = "".join(f" {k}={v}" for k, v in sw.model_axes().items())
         print(
-            f"sweep {sw.name}: N={list(sw.N)} rint_ratio={list(sw.rint_ratio)} "
+            f"sweep {sw.name}: N={list(sw.N)} rint_ratio={list(sw.rint_ratio)}{model} "
             f"{len(sw.ks_kn)} ks_kn values, {len(sw.seeds)} seeds -> {sw.n_points} points; "
             f"figures {', '.join(sw.figures) or '-'}"
         )

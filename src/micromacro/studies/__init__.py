@@ -26,6 +26,17 @@ numbers ``N``, interaction radii ``rint_ratio`` = R_int/R and stiffness ratios
     rint_ratio = [1.05, 1.3, 1.6]
     ks_kn = { start = 0.01, stop = 100, num = 17, zero = true, infinity = true }  # ... or a log range
 
+The model axes ``psd`` (a grading of :mod:`micromacro.generate.psd`, ``"none"`` = equal
+spheres), ``area`` and ``link_rule`` (:mod:`micromacro.core.rules`) go in ``[defaults]``
+or a ``[[sweep]]``, each a value or a list (a grid axis like ``rint_ratio``)::
+
+    psd = "fuller:1,4"                  # or ["none", "uniform:0.3"]; sieve:FILE is read
+    link_rule = ["paper", "yade-cpm"]   # from the study file's folder
+    area = "min"
+
+They are columns of the tables and parts of the store keys only where not at their
+defaults (:mod:`.axes`), so a study without them keeps its keys.
+
 ``ks_kn = 0`` is run as k_N = 1, k_S = 0; ``ks_kn = inf`` as k_N = 0, k_S = 1 (then E and
 G are in units of k_S, column ``units``); otherwise k_N = 1, k_S = ks_kn. Every sweep
 is checked before any work starts: the cell of the smallest N must hold 4·R_int < C
@@ -64,7 +75,8 @@ per (N, rint_ratio, ks_kn, options)), ``failures.csv``, ``study.json`` (the reso
 study) and ``run.json`` (counts, times, peak worker memory).
 
 Modules, in the order of a run: :mod:`.spec` (the TOML schema, :func:`load_study`),
-:mod:`.locate` (file:line of a key, for error messages), :mod:`.checks` (options,
+:mod:`.locate` (file:line of a key, for error messages), :mod:`.axes` (psd, area,
+link_rule), :mod:`.checks` (options,
 cell size, memory, study size: before any work), :mod:`.plan` (points, keys, tasks,
 load balance), :mod:`.store` (atomic JSON, verified packings), :mod:`.tasks` (what
 the workers run), :mod:`.engines` (Dask, synchronous), :mod:`.run` (:func:`run_study`
