@@ -134,7 +134,7 @@ def print_table(rows: list[dict], n0: int) -> None:
 RULES = ("paper", "gap", "yade-cpm", "yade-cpm-noratchet", "yade-cohfrict")
 
 
-def rules_case(path: str, rint: float) -> dict:
+def rules_case(path: str, rint: float, rules: tuple[str, ...] = RULES, study: bool = True) -> dict:
     """Every link rule on one network: times, iterations, E, ν, asymmetry; adjoint study."""
     from dataclasses import replace
 
@@ -146,7 +146,7 @@ def rules_case(path: str, rint: float) -> dict:
     rows = []
     with threadpool_limits(1):
         base = mm.links(p, rint)
-        for rule in RULES:
+        for rule in rules:
             net = replace(base, link_rule=rule)
             t0 = time.perf_counter()
             res = mm.homogenize(net, 1.0, 0.2, positions=p.positions)
@@ -166,13 +166,13 @@ def rules_case(path: str, rint: float) -> dict:
                     "asym": res.asymmetry,
                 }
             )
-        study = adjoint_study(replace(base, link_rule="yade-cpm"), p.positions)
+        adjoint = adjoint_study(replace(base, link_rule="yade-cpm"), p.positions) if study else []
     return {
         "n": p.n,
         "links": base.count,
         "size_ratio": p.radii.max() / p.radii.min(),
         "rows": rows,
-        "adjoint": study,
+        "adjoint": adjoint,
     }
 
 
@@ -233,7 +233,8 @@ def print_rules(case: dict) -> None:
             f"{r['total'] / base:>7.2f} {r['solver']:>6} {r['iters']:>7} {r['E']:>8.5f} "
             f"{r['nu']:>7.4f} {r['asym']:>8.1e}"
         )
-    print("yade-cpm condensation: adjoint correction vs a plain GMRES at tighter rtol")
+    if case["adjoint"]:
+        print("yade-cpm condensation: adjoint correction vs a plain GMRES at tighter rtol")
     for a in case["adjoint"]:
         print(
             f"  adjoint {'yes' if a['adjoint'] else 'no ':3} rtol {a['rtol']:.0e}: "
@@ -249,15 +250,20 @@ def main() -> None:
     ap.add_argument("--case", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--rules", default=None, help="packing files: every link rule on each")
     ap.add_argument("--rint", type=float, default=1.5, help="f for --rules (default 1.5)")
+    ap.add_argument("--only", default=",".join(RULES), help="link rules for --rules")
+    ap.add_argument("--no-study", action="store_true", help="--rules without the adjoint study")
     ap.add_argument("--rules-case", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.rules_case:
-        print(json.dumps(rules_case(args.rules_case, args.rint)))
+        rules = tuple(args.only.split(","))
+        print(json.dumps(rules_case(args.rules_case, args.rint, rules, not args.no_study)))
         return
     if args.rules:
         for path in args.rules.split(","):
             out = subprocess.run(
-                [sys.executable, __file__, "--rules-case", path, "--rint", str(args.rint)],
+                [sys.executable, __file__, "--rules-case", path, "--rint", str(args.rint)]
+                + ["--only", args.only]
+                + (["--no-study"] if args.no_study else []),
                 capture_output=True,
                 text=True,
                 env={**os.environ, "OMP_NUM_THREADS": "1"},

@@ -78,6 +78,63 @@ def _bsr(n: int, i: np.ndarray, j: np.ndarray, blocks: dict[str, np.ndarray]) ->
     return block_bsr(n, i, j, diag.reshape(n, 6, 6), blocks["ij"], blocks["ji"])
 
 
+def _link_blocks(
+    normal: np.ndarray, factor: np.ndarray, arms: Arms, kn: float, ks: float
+) -> tuple[np.ndarray, ...]:
+    """Per link (m, 3, 3): W M_β, W [n]×, [n]×ᵀ W M_β, [n]×ᵀ W [n]× in closed form.
+
+    With W = a(k_N nnᵀ + k_S P_t) (a = A/L), [n]× n = 0 and P_t [n]× = [n]×:
+    W M_β = a(k_N nnᵀ + β k_S P_t), W[n]× = a k_S [n]×, [n]×ᵀ W M_β = −a β k_S [n]×,
+    [n]×ᵀ W [n]× = a k_S P_t.
+    """
+    nn = normal[:, :, None] * normal[:, None, :]
+    P = np.eye(3) - nn
+    S = skew(normal)
+    aks = (factor * ks)[:, None, None]
+    WM = factor[:, None, None] * (kn * nn + (arms.beta * ks)[:, None, None] * P)
+    return WM, aks * S, -(aks * arms.beta[:, None, None]) * S, aks * P
+
+
+def _uu_block(parts: tuple[np.ndarray, ...], s_a: float, t_a, s_b: float, b_b) -> np.ndarray:
+    """(m, 6, 6) T_aᵀ W B_b with T_a = [s_a I, t_a [n]×], B_b = [s_b M_β, b_b [n]×]."""
+    WM, WS, SWM, SWS = parts
+    out = np.empty((WM.shape[0], 6, 6))
+    out[:, :3, :3] = (s_a * s_b) * WM
+    out[:, :3, 3:] = (s_a * b_b)[:, None, None] * WS
+    out[:, 3:, :3] = (t_a * s_b)[:, None, None] * SWM
+    out[:, 3:, 3:] = (t_a * b_b)[:, None, None] * SWS
+    return out
+
+
+def _strain_blocks(
+    n: int, i: np.ndarray, j: np.ndarray, parts: tuple, strain: np.ndarray, arms: Arms
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K_uE (N, 6, 6), K_Eu (N, 6 E, 6 DOF) and K_EE from the links with G(kC) ≠ 0.
+
+    T_aᵀ W M_β G = [s_a W M_β G; t_a [n]×ᵀ W M_β G], Gᵀ W B_b = [s_b (W M_β G)ᵀ, b_b Gᵀ W [n]×].
+    """
+    per = np.flatnonzero(np.any(strain != 0, axis=(1, 2)))
+    K_uE, K_Eu = np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
+    if per.size == 0:
+        return K_uE, K_Eu, np.zeros((6, 6))
+    G = strain[per]
+    WMG = parts[0][per] @ G  # (p, 3, 6)
+    SWMG = parts[2][per] @ G
+    GWS = -np.swapaxes(parts[1][per] @ G, 1, 2)  # Gᵀ W[n]× = −(W[n]× G)ᵀ (skew)
+    ends = (
+        (i[per], -1.0, arms.t_i[per], arms.b_i[per]),
+        (j[per], 1.0, arms.t_j[per], arms.b_j[per]),
+    )
+    for idx, sign, t, b in ends:
+        uE = np.concatenate([sign * WMG, t[:, None, None] * SWMG], axis=1)  # (p, 6, 6)
+        Eu = np.concatenate([sign * np.swapaxes(WMG, 1, 2), b[:, None, None] * GWS], axis=2)
+        for c in range(36):
+            r, s = divmod(c, 6)
+            K_uE[:, r, s] += np.bincount(idx, uE[:, r, s], n)
+            K_Eu[:, r, s] += np.bincount(idx, Eu[:, r, s], n)
+    return K_uE, K_Eu, np.einsum("pki,pkj->ij", G, WMG)
+
+
 def assemble_rule(
     n_particles: int,
     i: np.ndarray,
@@ -93,34 +150,20 @@ def assemble_rule(
     """K = Tᵀ W B for links (i, j) with normals, A/L ``factor``, :class:`Arms`, vectorised.
 
     ``strain`` is the (m, 3, 6) map G(kC) of each link (zero for links inside the cell).
-    Pairs (i, j) must be unique, as :func:`micromacro.links` makes them.
+    Pairs (i, j) must be unique, as :func:`micromacro.links` makes them. The blocks are
+    written in closed form (:func:`_link_blocks`); :func:`link_maps` gives the same K as
+    explicit products (tests/test_rules.py checks it link by link).
     """
-    W = _link_matrix(normal, factor, kn, ks)
-    Bi, Bj, Ti, Tj, M = link_maps(normal, arms)
-    WBi, WBj = W @ Bi, W @ Bj
-    tT = np.swapaxes
+    parts = _link_blocks(np.asarray(normal, float), factor, arms, kn, ks)
     blocks = {
-        "ii": tT(Ti, 1, 2) @ WBi,
-        "jj": tT(Tj, 1, 2) @ WBj,
-        "ij": tT(Ti, 1, 2) @ WBj,
-        "ji": tT(Tj, 1, 2) @ WBi,
+        "ii": _uu_block(parts, -1.0, arms.t_i, -1.0, arms.b_i),
+        "jj": _uu_block(parts, 1.0, arms.t_j, 1.0, arms.b_j),
+        "ij": _uu_block(parts, -1.0, arms.t_i, 1.0, arms.b_j),
+        "ji": _uu_block(parts, 1.0, arms.t_j, -1.0, arms.b_i),
     }
     K_uu = _bsr(n_particles, i, j, blocks)
-    WBE = W @ (M @ strain)  # (m, 3, 6)
-    K_uE = np.zeros((n_particles, 6, 6))
-    K_Eu = np.zeros((n_particles, 6, 6))
-    TiWBE, TjWBE = tT(Ti, 1, 2) @ WBE, tT(Tj, 1, 2) @ WBE  # (m, 6, 6)
-    GW = tT(strain, 1, 2) @ W  # (m, 6, 3)
-    GWBi, GWBj = GW @ Bi, GW @ Bj
-    for c in range(36):
-        r, s = divmod(c, 6)
-        K_uE[:, r, s] = np.bincount(i, TiWBE[:, r, s], n_particles) + np.bincount(
-            j, TjWBE[:, r, s], n_particles
-        )
-        K_Eu[:, r, s] = np.bincount(i, GWBi[:, r, s], n_particles) + np.bincount(
-            j, GWBj[:, r, s], n_particles
-        )
-    K_EE = np.einsum("pki,pkj->ij", strain, WBE)
+    del blocks
+    K_uE, K_Eu, K_EE = _strain_blocks(n_particles, i, j, parts, strain, arms)
     return RuleSystem(
         K_uu=K_uu,
         K_uE=K_uE.reshape(6 * n_particles, 6),
