@@ -187,6 +187,10 @@ def homogenize(
         and solver (:mod:`micromacro.core.link_systems`)
     kn, ks : link stiffnesses k_N, k_S (eq. 3–4); ``kn=0, ks>0`` is the limit k_S/k_N → ∞
     form : ``"symmetric"`` strain or the paper's ``"eq20"`` form of the periodic shear terms
+        (the same D_e for the energy-based rules; for the force-based ones, whose
+        Love–Weber stress is not symmetric, ``"symmetric"`` gives the stiffness of the
+        symmetrised stress, as YADE's scripts measure it, and ``"eq20"`` that of the
+        stress components conjugate to eq. 20, which differ by about the asymmetry)
     fixed : supported particle (default: the one with the most links); D_e does not depend on it
     solver : ``"auto"``, ``"direct"``, ``"amg"`` or ``"dense"`` (see :mod:`micromacro.solver`;
         energy-based rules only, the force-based ones use GMRES)
