@@ -155,6 +155,82 @@ def _check_docstring(app, what, name, obj, options, lines):
             lines[:] = _verbatim(lines, bad)
 
 
+# --- "name : description" parameter lines ------------------------------------------------
+# Many docstrings write a parameter as "name : what it is" on one line, which numpydoc
+# reads as a name and a *type*. Such lines become "name" + an indented description, a
+# paragraph after the list that is no parameter starts a Notes section, and a function
+# docstring that lists its own parameters without a header gets "Parameters".
+
+LIST_SECTIONS = {"Parameters", "Other Parameters", "Attributes", "Returns", "Yields", "Raises"}
+TYPE_WORDS = {
+    "int", "float", "str", "bool", "dict", "list", "tuple", "set", "bytes", "complex",
+    "array", "ndarray", "array_like", "array-like", "sequence", "iterable", "mapping",
+    "callable", "object", "any", "path", "pathlike", "np.ndarray", "numpy.ndarray",
+}  # fmt: skip
+PARAM = re.compile(r"^([\w*][\w*.]*(?:\s*,\s*[\w*][\w*.]*)*)(?:\s+:\s*(.*))?$")
+
+
+def _is_type(rest: str) -> bool:
+    """Whether the text after "name :" is a type ("int, optional") or a description."""
+    words = re.findall(r"[A-Za-z_][\w.-]*", rest)
+    if not words or len(rest) > 50:
+        return False
+    if words[0].lower() in TYPE_WORDS:
+        return True
+    small = {"or", "of", "optional", "None", "default"}
+    return words[0][0].isupper() and all(w in small or w[0].isupper() for w in words)
+
+
+def _is_header(lines: list[str], i: int) -> bool:
+    nxt = lines[i + 1].strip() if i + 1 < len(lines) else ""
+    return bool(lines[i].strip()) and len(nxt) >= 3 and set(nxt) == {"-"}
+
+
+def _split_params(lines: list[str], has_notes: bool) -> list[str]:
+    """Rewrite the list sections of a raw numpydoc docstring (see above)."""
+    out: list[str] = []
+    section, blank = None, False
+    for i, s in enumerate(lines):
+        if _is_header(lines, i):
+            section = s.strip()
+        elif section in LIST_SECTIONS and s.strip() and not s[0].isspace():
+            m = PARAM.match(s.strip())
+            if blank and not m and not has_notes:
+                out += ["Notes", "-----"]
+                section, has_notes = "Notes", True
+            elif m and m.group(2) and (section == "Raises" or not _is_type(m.group(2))):
+                out += [m.group(1), "    " + m.group(2)]
+                blank = False
+                continue
+        blank = not s.strip()
+        out.append(s)
+    return out
+
+
+def _add_parameters_header(lines: list[str], obj) -> list[str]:
+    """Put "Parameters" before the first paragraph that starts with one of obj's params."""
+    import inspect
+
+    if any(_is_header(lines, i) for i in range(len(lines))):
+        return lines
+    try:
+        names = set(inspect.signature(obj).parameters)
+    except (TypeError, ValueError):
+        return lines
+    for i in range(1, len(lines)):
+        m = PARAM.match(lines[i].strip()) if not lines[i - 1].strip() else None
+        if m and m.group(2) and set(re.split(r"\s*,\s*", m.group(1))) <= names:
+            return lines[:i] + ["Parameters", "----------"] + lines[i:]
+    return lines
+
+
+def _numpydoc_params(app, what, name, obj, options, lines):
+    if what in ("function", "method"):
+        lines[:] = _add_parameters_header(lines, obj)
+    has_notes = any(_is_header(lines, i) and s.strip() == "Notes" for i, s in enumerate(lines))
+    lines[:] = _split_params(lines, has_notes)
+
+
 # --- tables generated from the code -------------------------------------------------------
 
 
@@ -178,5 +254,6 @@ def _pack_options_table(app) -> None:
 
 
 def setup(app):
+    app.connect("autodoc-process-docstring", _numpydoc_params, priority=100)
     app.connect("autodoc-process-docstring", _check_docstring, priority=900)
     app.connect("builder-inited", _pack_options_table)
