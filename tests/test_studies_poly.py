@@ -186,3 +186,18 @@ def test_poly_study_end_to_end(poly_run):
     assert list(par["link_rule"]) == list(df["link_rule"])
     stored = json.loads(next((out / "store" / "packings").glob("*.json")).read_text())
     assert stored["psd"] == "uniform:0.3"
+
+
+def test_figures_per_model(poly_run):
+    from micromacro.plotting.study import plot_study
+
+    out, _ = poly_run
+    manifest = plot_study(out, formats=("png",), dpi=40)
+    for rule in ("paper", "yade-cpm"):
+        entry = manifest[f"uniform_0.3-min-{rule}/fig9"]
+        assert entry["files"] and all(Path(f).exists() for f in entry["files"])
+        assert f"uniform_0.3-min-{rule}" in entry["files"][0]
+        # one nu per k_S/k_N of this model: the two rules are not averaged together
+        counts = [n for series in entry["panels"].values() for n in series.values()]
+        assert 2 in counts
+    assert "fig9" not in manifest

@@ -14,6 +14,9 @@
 * ``fig9``  ν vs k_S/k_N for every R_int/R with the theory line (16)
 
 Which rows feed which figure is decided by the sweeps' ``figures`` lists in study.json.
+A study of several models (columns ``psd``, ``area``, ``link_rule``) gets one set of
+figures per model, in ``figures/<psd>-<area>-<link_rule>/`` (manifest names prefixed so):
+the means over seeds never mix two models.
 Error bars are one standard deviation over seeds (``error="ci95"`` for 95 % confidence
 half-widths), from :func:`micromacro.stats.summarize`; a point of a single seed has no
 spread and so no bar. ``figures/figures.json`` lists, for every figure, panel and series,
@@ -56,10 +59,35 @@ class _Output:
     dpi: int
     error: str
     manifest: dict = field(default_factory=dict)
+    #: the model's folder below ``figures`` ("" for a study of one model)
+    model: str = ""
+
+    @property
+    def folder(self) -> Path:
+        return self.figdir / self.model if self.model else self.figdir
+
+    def entry(self, name: str) -> str:
+        return f"{self.model}/{name}" if self.model else name
 
     def skip(self, name: str, why: str) -> None:
         """Record a figure that was not drawn, and why."""
-        self.manifest[name] = {"files": [], "panels": {}, "skipped": why}
+        self.manifest[self.entry(name)] = {"files": [], "panels": {}, "skipped": why}
+
+
+#: the model columns of a study table (:mod:`micromacro.studies.axes`)
+MODEL_COLUMNS = ("psd", "area", "link_rule")
+
+
+def _models(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """(folder name, rows) per model; one unnamed group when the study has one model."""
+    cols = [c for c in MODEL_COLUMNS if c in df]
+    if not cols or len(df[cols].astype(str).drop_duplicates()) <= 1:
+        return [("", df)]
+    out = []
+    for keys, rows in df.groupby([df[c].astype(str) for c in cols], sort=True):
+        name = "-".join(str(k) for k in (keys if isinstance(keys, tuple) else (keys,)))
+        out.append(("".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in name), rows))
+    return out
 
 
 def _check_dpi(dpi: object) -> int:
@@ -147,8 +175,9 @@ def _panels(fig: Any) -> dict:
 def _save(fig: Any, name: str, out: _Output) -> None:
     """Write ``name`` in every format and record its panels in the manifest."""
     panels = _panels(fig)
-    files = save(fig, out.figdir / name, out.formats, out.dpi)
-    out.manifest[name] = {"files": files, "panels": panels}
+    out.folder.mkdir(parents=True, exist_ok=True)
+    files = save(fig, out.folder / name, out.formats, out.dpi)
+    out.manifest[out.entry(name)] = {"files": files, "panels": panels}
 
 
 def _seeds(n: int) -> str:
@@ -346,6 +375,15 @@ def _fig9(df: pd.DataFrame, study: dict, out: _Output) -> None:
     _save(fig, "fig9", out)
 
 
+def _figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
+    """Every figure of one model's rows."""
+    _fig2(df, study, out)
+    _fig3(df, study, out)
+    for name, r in FIG_RINT.items():
+        _fig_ks(df, study, out, name, r)
+    _fig9(df, study, out)
+
+
 def plot_study(
     out_dir: str | os.PathLike,
     formats: tuple[str, ...] | list[str] = ("png", "pdf"),
@@ -384,12 +422,9 @@ def plot_study(
         if not len(df):
             for name in ("fig2", "fig3", *FIG_RINT, "fig9"):
                 out.skip(name, "no successful results")
-        else:
-            _fig2(df, study, out)
-            _fig3(df, study, out)
-            for name, r in FIG_RINT.items():
-                _fig_ks(df, study, out, name, r)
-            _fig9(df, study, out)
+        for model, rows in _models(df) if len(df) else []:
+            out.model = model
+            _figures(rows, study, out)
     with atomic_write(out.figdir / "figures.json", "w") as fh:
         json.dump(out.manifest, fh, indent=1)
     return out.manifest
