@@ -31,12 +31,13 @@ lint: $(STAMP)
 
 # the documentation site into docs/_build/html; runs docs/examples/ (warnings are errors)
 DOCS_STAMP := $(VENV)/.installed-docs
+SPHINXOPTS ?= -W --keep-going
 $(DOCS_STAMP): $(STAMP)
 	$(BIN)/pip install --quiet -e ".[test,docs]"
 	touch $(DOCS_STAMP)
 
 docs: $(DOCS_STAMP)
-	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/sphinx-build $(SPHINXOPTS) -b html docs docs/_build/html
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_homogenize.py
