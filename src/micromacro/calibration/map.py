@@ -152,8 +152,6 @@ def calibration_map(
     model's ``psd``, ``area``, ``link_rule`` (as in :func:`~micromacro.calibration.calibrate`).
     With ``return_raw=True`` also the per-packing table: ``(summary, raw)``.
     """
-    import pandas as pd
-
     from micromacro.core.network import check_rint_ratio
 
     rs = sorted({float(x) for x in rint_ratios})
@@ -179,15 +177,20 @@ def calibration_map(
                     bar.set_postfix_str(f"seed {s}, R_int/R {r:g}, k_S/k_N {a:g}")
                     recs.append(_computed_record(rel, r, a))
                     bar.update()
+    return _finished(recs, model, return_raw)
+
+
+def _finished(recs: list[dict], model: dict, return_raw: bool) -> Any:
+    """The summary (and the per-packing table) of the records, labelled with the model's
+    columns psd ("none": equal spheres), area and link_rule; monotonicity checked."""
+    import pandas as pd
+
+    label = {"psd": model["psd"] or "none", "area": model["area"]}
+    label["link_rule"] = model["link_rule"]
     raw = pd.DataFrame.from_records(recs)
-    summary = _labelled(_summarize_map(raw), model)
+    summary = _summarize_map(raw).assign(**label)
     _check_map_monotone(summary)
-    return (summary, _labelled(raw, model)) if return_raw else summary
-
-
-def _labelled(df: Any, model: dict) -> Any:
-    """``df`` with the model's columns psd ("none": equal spheres), area, link_rule."""
-    return df.assign(psd=model["psd"] or "none", area=model["area"], link_rule=model["link_rule"])
+    return (summary, raw.assign(**label)) if return_raw else summary
 
 
 def _computed_record(rel: ComputedRelation, r: float, a: float) -> dict:
@@ -223,8 +226,6 @@ def calibration_map_from_study(
     N ``n`` if present, else its largest N, and only its rows of the model ``psd``,
     ``area``, ``link_rule``.
     """
-    import pandas as pd
-
     model = check_model(psd, area, link_rule)
     df, csv = read_study(source)
     df = select_model(df, csv, model)
@@ -241,10 +242,7 @@ def calibration_map_from_study(
         recs += _study_records(df, csv, match[0], n, required=rint_ratios is not None)
     if not recs:
         raise InputError(f"{csv}: no k_S/k_N sweep to map")
-    raw = pd.DataFrame.from_records(recs)
-    summary = _labelled(_summarize_map(raw), model)
-    _check_map_monotone(summary)
-    return (summary, _labelled(raw, model)) if return_raw else summary
+    return _finished(recs, model, return_raw)
 
 
 def _study_records(df: Any, csv: Any, r: float, n: int | None, required: bool) -> list[dict]:
