@@ -4,6 +4,8 @@
     python benchmarks/bench_packing.py --big      # ... and 1e6 (long: tens of minutes)
     python benchmarks/bench_packing.py --n 1000 20000 --seed 3
     python benchmarks/bench_packing.py --n 10000 --threads 1 2   # 1 vs 2 threads
+    python benchmarks/bench_packing.py --n 10000 --psd uniform:0.3      # vs monodisperse
+    python benchmarks/bench_packing.py --n 100000 --psd fuller:0.5,2 --no-base
 
 Each N runs in its own subprocess (one at a time, BLAS limited to one thread) so that
 its peak resident memory is its own; times are wall-clock seconds of ``pack()`` (Numba
@@ -11,6 +13,11 @@ compilation excluded by a warm-up inside the subprocess) and ratios to the N = 1
 of the same invocation; ``load`` is the 1-minute load average before the run, ``layer``
 Numba's threading layer. Targets (issue 3, 2 cores): 1e4 at φ ≥ 0.635 in < 20 s,
 1e5 < 4 min, 1e6 < 60 min within 24 GB.
+
+With ``--psd SPEC ...`` every N also runs each grading, and ``x mono`` is its time over
+the monodisperse run of the same N in the same invocation (issue 15: ``uniform:0.3``
+within 1.3x at 1e4, ``fuller`` with d_max/d_min = 4 within 3x at 1e5); ``--no-base``
+skips the N = 1e3 reference run.
 """
 
 from __future__ import annotations
@@ -27,10 +34,11 @@ import numba
 from micromacro.generate.compaction import pack
 from micromacro.generate.quality import quality_report
 n, seed, threads = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-pack(300, seed=0, progress=False, threads=threads)    # JIT warm-up (cell-list path too)
+psd = sys.argv[4] or None
+pack(300, seed=0, progress=False, threads=threads, psd=psd)  # JIT warm-up (cell-list path too)
 load = os.getloadavg()[0]
 t = time.perf_counter()
-p = pack(n, seed=seed, progress=n >= 10_000, threads=threads)  # not the load-dependent default
+p = pack(n, seed=seed, progress=n >= 10_000, threads=threads, psd=psd)  # not the default
 dt = time.perf_counter() - t
 t = time.perf_counter()
 rep = quality_report(p, rint_ratios=(1.05, 1.6))
@@ -42,20 +50,37 @@ print(json.dumps({"n": n, "phi": rep["packing_fraction"], "z_all": rep["coordina
                   "crystal": rep["crystallinity"]["crystal_fraction"],
                   "steps": p.meta["steps"], "rounds": p.meta["rounds"],
                   "time": dt, "time_quality": tq, "peak_mib": peak, "threads": p.meta["threads"],
-                  "load": load, "layer": numba.threading_layer()}))
+                  "load": load, "layer": numba.threading_layer(), "psd": psd or "-"}))
 """
 
 
-def run_one(n: int, seed: int, threads: int = 2) -> dict:
+def run_one(n: int, seed: int, threads: int = 2, psd: str | None = None) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     r = subprocess.run(
-        [sys.executable, "-c", CHILD, str(n), str(seed), str(threads)],
+        [sys.executable, "-c", CHILD, str(n), str(seed), str(threads), psd or ""],
         env=env,
         stdout=subprocess.PIPE,
         text=True,
         check=True,
     )
     return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+HEADER = (
+    f"{'N':>8} {'psd':>16} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} "
+    f"{'Q6':>6} {'steps':>8} {'time s':>8} {'x1e3':>7} {'x mono':>7} {'peak MiB':>9} {'thr':>3} "
+    f"{'load':>5} layer"
+)
+
+
+def line(row: dict) -> str:
+    """One table row."""
+    return (
+        f"{row['n']:>8} {row['psd']:>16} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} "
+        f"{100 * row['rattlers']:6.2f} {row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} "
+        f"{row['time']:8.1f} {row['ratio']:7.1f} {row['ratio_mono']:7.2f} {row['peak_mib']:9.0f} "
+        f"{row['threads']:3d} {row['load']:5.2f} {row['layer']}"
+    )
 
 
 def main() -> None:
@@ -66,29 +91,26 @@ def main() -> None:
     ap.add_argument("--n", type=int, nargs="+", default=None, help="explicit list of N")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--threads", type=int, nargs="+", default=[2], help="thread counts to run")
+    ap.add_argument("--psd", nargs="+", default=[], help="gradings to run besides equal spheres")
+    ap.add_argument("--no-base", action="store_true", help="no N = 1e3 reference run")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
     args = ap.parse_args()
     ns = args.n or ([1000, 10_000, 100_000] + ([1_000_000] if args.big else []))
-    if 1000 not in ns:
+    if 1000 not in ns and not args.no_base:
         ns = [1000] + ns
     rows = []
-    hdr = (
-        f"{'N':>8} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} {'Q6':>6} "
-        f"{'steps':>8} {'time s':>8} {'x1e3':>7} {'peak MiB':>9} {'thr':>3} {'load':>5} layer"
-    )
-    print(hdr, flush=True)
+    print(HEADER, flush=True)
     base = None
-    for n, threads in [(n, t) for n in ns for t in args.threads]:
-        row = run_one(n, args.seed, threads)
+    mono: dict[tuple[int, int], float] = {}
+    for n, threads, psd in [(n, t, g) for n in ns for t in args.threads for g in [None, *args.psd]]:
+        row = run_one(n, args.seed, threads, psd)
+        if psd is None:
+            mono[n, threads] = row["time"]
         base = row["time"] if n == 1000 and base is None else base
         row["ratio"] = row["time"] / base if base else float("nan")
+        row["ratio_mono"] = row["time"] / mono[n, threads]
         rows.append(row)
-        print(
-            f"{n:>8} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} {100 * row['rattlers']:6.2f} "
-            f"{row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} {row['time']:8.1f} {row['ratio']:7.1f} "
-            f"{row['peak_mib']:9.0f} {row['threads']:3d} {row['load']:5.2f} {row['layer']}",
-            flush=True,
-        )
+        print(line(row), flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
