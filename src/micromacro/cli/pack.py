@@ -25,6 +25,14 @@ from pathlib import Path
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
+PSD_HELP = (
+    "radius distribution, drawn from the seed (exactly N radii): uniform:FUZZ "
+    "(R(1 +- FUZZ), 0 <= FUZZ < 1), lognormal:SIGMA (of ln R), fuller:DMIN,DMAX[,Q] "
+    "(passing (d/DMAX)^Q by mass, Q = 0.5, absolute diameters), sieve:FILE (diameter, "
+    "cumulative passing by mass), bidisperse:RATIO,FRACTION_LARGE (by volume); "
+    "default: equal spheres"
+)
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from micromacro.generate.compaction import PROTOCOLS, REACHABLE
@@ -57,11 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--psd",
         default=None,
         metavar="SPEC",
-        help="radius distribution, drawn from the seed (exactly N radii): uniform:FUZZ "
-        "(R(1 +- FUZZ), 0 <= FUZZ < 1), lognormal:SIGMA (of ln R), fuller:DMIN,DMAX[,Q] "
-        "(passing (d/DMAX)^Q by mass, Q = 0.5, absolute diameters), sieve:FILE (diameter, "
-        "cumulative passing by mass), bidisperse:RATIO,FRACTION_LARGE (by volume); "
-        "default: equal spheres",
+        help=PSD_HELP,
     )
     p.add_argument(
         "--fraction",

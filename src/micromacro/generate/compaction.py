@@ -127,8 +127,9 @@ def pack(
     Packing
         With ``meta`` holding seed, protocol, options, version, φ, overlaps, steps,
         whether it jammed, the thread count and timing (the timing differs from run to
-        run; the coordinates do not); with a psd also ``psd`` and ``radius_min`` (the
-        unit of the overlaps in ``meta``). Radii in ``Packing.radii``.
+        run; the coordinates do not); with a psd also ``psd``, ``psd_radius`` (the
+        ``radius`` asked for) and ``radius_min`` (the unit of the overlaps and
+        ``radius_shrink`` in ``meta``). Radii in ``Packing.radii``.
 
     Notes
     -----
