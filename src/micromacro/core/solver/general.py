@@ -34,6 +34,7 @@ import scipy.sparse.linalg as spla
 
 from micromacro.conventions import VOIGT
 from micromacro.core.rule_stiffness import RuleSystem
+from micromacro.core.solver import _scaled_bsr
 
 __all__ = ["condense_general"]
 
@@ -51,13 +52,13 @@ def _pinned_scaling(K: sp.bsr_matrix, n: int, fixed: int) -> tuple[np.ndarray, n
     return s, pinned
 
 
-def _scaled(K: sp.spmatrix, s: np.ndarray, pinned: np.ndarray, shift: float) -> sp.csr_matrix:
-    S = sp.diags(s)
-    return (S @ K @ S + sp.diags(np.where(pinned, 1.0, shift))).tocsr()
+def _scaled(K: sp.bsr_matrix, s: np.ndarray, pinned: np.ndarray, shift: float) -> sp.bsr_matrix:
+    """diag(s)·K·diag(s) + diag(pinned ? 1 : shift), kept in 6×6 BSR form (no CSR copy)."""
+    return _scaled_bsr(K, s, np.where(pinned, 1.0, shift))
 
 
 def _preconditioner(
-    ref: sp.spmatrix, s: np.ndarray, pinned: np.ndarray, positions: Any, shift: float
+    ref: sp.bsr_matrix, s: np.ndarray, pinned: np.ndarray, positions: Any, shift: float
 ) -> spla.LinearOperator:
     """Symmetric preconditioner: LU (small) or AMG (large) of the scaled, shifted reference."""
     Ms = _scaled(ref, s, pinned, shift)
@@ -69,11 +70,11 @@ def _preconditioner(
 
     near_null = rigid_modes(positions, n) / np.where(s > 0, s, 1.0)[:, None]
     near_null[pinned] = 0.0
-    return amg_preconditioner(Ms.tobsr(blocksize=(6, 6)), near_null=near_null)
+    return amg_preconditioner(Ms, near_null=near_null)
 
 
 def _gmres_columns(
-    A: sp.csr_matrix,
+    A: sp.spmatrix,
     rhs: np.ndarray,
     P: spla.LinearOperator,
     rtol: float,
@@ -115,7 +116,7 @@ def _gmres_columns(
 def condense_general(
     system: RuleSystem,
     fixed: int,
-    reference: sp.spmatrix,
+    reference: sp.bsr_matrix,
     *,
     rtol: float = 1e-8,
     shift: float = 1e-8,
@@ -149,7 +150,7 @@ def condense_general(
     yy, its_y, ok_y = np.zeros_like(ry), [0] * 6, [True] * 6
     if adjoint:
         # K^T is close to K: the forward solution is a good start (measured: ~40 % fewer iterations)
-        yy, its_y, ok_y = _gmres_columns(A.T.tocsr(), ry, P, rtol, maxiter, x0=yx)
+        yy, its_y, ok_y = _gmres_columns(A.T, ry, P, rtol, maxiter, x0=yx)
     if warn and not all(ok_x + ok_y):
         bad = [VOIGT[c] for c in range(6) if not (ok_x[c] and ok_y[c])]
         warnings.warn(
