@@ -9,10 +9,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from micromacro._version import __version__
 from micromacro.stats import summarize
 from micromacro.util import json_ready
+
+if TYPE_CHECKING:
+    from micromacro.core.packing import Packing
+    from micromacro.engines import EngineParameters
 
 __all__ = ["Calibration", "stiffness_statistics"]
 
@@ -117,6 +122,70 @@ class Calibration:
             }
         )
 
+    def for_engine(self, engine: str, packing: Packing | None = None) -> EngineParameters:
+        """The calibrated model in the parameters of ``engine``, with its record.
+
+        Parameters
+        ----------
+        engine : str
+            ``"yade-cpm"`` (``CpmMat(young=k_N, poisson=k_S/k_N)``, the detection factor
+            f for the first step and the ``avoidGranularRatcheting`` of the link rule),
+            ``"yade-cohfrict"`` (per-interaction kn = k_N·A/L0, ks = k_S·A/L0 and ``unp``)
+            or ``"table"`` (one row per link: i, j, image shift, L0, A, kn, ks); see
+            :mod:`micromacro.engines`.
+        packing : Packing, optional
+            The packing the ``table`` lists; by default the first fresh verification
+            packing (else the first calibration packing) of this calibration, from the
+            packing cache (regenerated if it is not there).
+
+        Returns
+        -------
+        EngineParameters
+            ``text`` (what ``micromacro calibrate --engine`` prints), ``params``,
+            ``mismatch``, ``table``; ``write(path)`` writes them.
+
+        Warns
+        -----
+        EngineMismatchWarning
+            The engine does not run the calibrated link or area rule (for example the
+            ``paper`` rule of unequal spheres in CPM): the numbers are for a different
+            model, and the text says so.
+        """
+        from micromacro.engines import EngineModel, check_engine, engine_parameters
+
+        check_engine(engine)
+        if engine == "table" and packing is None:
+            packing = self._record_packing()
+        model = EngineModel(
+            self.kn, self.ks, self.rint_ratio, self.link_rule, self.area, self.psd, self._record()
+        )
+        return engine_parameters(engine, model, packing)
+
+    def _record(self) -> dict[str, str]:
+        """Target, spread over packings and verification, as lines of the engine output."""
+        v = self.verified
+        out = {
+            "target": f"E = {self.E:g}, nu = {self.nu:g} (micromacro calibrate, "
+            f"{len(self.per_packing)} packings of N = {self.N}, seeds "
+            f"{', '.join(map(str, self.seeds))})",
+            "spread over packings (std)": f"k_N {_g(self.kn_std)}, k_S {_g(self.ks_std)}, "
+            f"k_S/k_N {_g(self.ks_kn_std)}",
+        }
+        if v.get("seeds"):
+            out["verified"] = (
+                f"E = {_g(v['E_mean'])} ± {_g(v['E_std'])}, nu = {_g(v['nu_mean'])} ± "
+                f"{_g(v['nu_std'])} on {len(v['seeds'])} fresh packings (seeds "
+                f"{', '.join(map(str, v['seeds']))})"
+            )
+        return out
+
+    def _record_packing(self) -> Packing:
+        """The first verification (else calibration) packing, from the packing cache."""
+        from micromacro.calibration.cache import get_packing
+
+        seeds = self.verified.get("seeds") or self.seeds
+        return get_packing(self.N, int(seeds[0]), psd=self.psd)
+
     def __repr__(self) -> str:
         return (
             f"Calibration(kn={self.kn:.6g} ± {self.kn_std:.2g}, ks={self.ks:.6g} ± {self.ks_std:.2g}, "
@@ -124,3 +193,10 @@ class Calibration:
             f"psd={self.psd}, area={self.area}, link_rule={self.link_rule}, "
             f"packings={len(self.per_packing)})"
         )
+
+
+def _g(value: float | None) -> str:
+    """A number for the record (n/a for None or NaN)."""
+    if value is None or value != value:
+        return "n/a"
+    return f"{value:.6g}"

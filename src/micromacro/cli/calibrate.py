@@ -3,6 +3,8 @@
 micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--verify-seeds 3] [--from results/paper] [--json out.json]
                      [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
+                     [--engine yade-cpm|yade-cohfrict|table] [--engine-out FILE]
+                     [--packing FILE]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
@@ -155,9 +157,72 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         help="packing cache folder (default $MICROMACRO_CACHE or ~/.cache/micromacro/packings)",
     )
     p.add_argument("--no-cache", action="store_true", help="do not cache packings")
+    _engine_arguments(p)
     p.add_argument(
         "--quiet", action="store_true", help="print nothing but errors (no progress bars)"
     )
+
+
+def _engine_arguments(p: argparse.ArgumentParser) -> None:
+    """--engine, --engine-out, --packing (issue 17)."""
+    p.add_argument(
+        "--engine",
+        metavar="ENGINE",
+        default=None,
+        help="also print the engine's own parameters for the calibrated model: yade-cpm "
+        "(CpmMat young = k_N, poisson = k_S/k_N, detection factor, avoidGranularRatcheting), "
+        "yade-cohfrict (per-interaction kn, ks, unp) or table (per-link Parquet and CSV); "
+        "warns when the engine does not run the calibrated link rule",
+    )
+    p.add_argument(
+        "--engine-out",
+        metavar="FILE",
+        default=None,
+        help="--engine: write the parameters to FILE (table: FILE.parquet and FILE.csv)",
+    )
+    p.add_argument(
+        "--packing",
+        metavar="FILE",
+        default=None,
+        help="--engine table: the packing whose links are listed (default: the first "
+        "verification packing of the calibration, from the packing cache)",
+    )
+
+
+def _check_engine_args(args: argparse.Namespace) -> None:
+    """Refuse bad --engine/--engine-out/--packing before any work."""
+    from micromacro.engines import check_engine
+
+    if args.engine is None:
+        if args.engine_out or args.packing:
+            raise InputError("--engine-out and --packing need --engine")
+        return
+    check_engine(args.engine)
+    if args.map:
+        raise InputError("--engine translates one calibration; do not give it with --map")
+    if args.packing and args.engine != "table":
+        raise InputError("--packing is for --engine table (the links it lists)")
+    if args.packing and not Path(args.packing).is_file():
+        raise InputError(f"--packing {args.packing}: no such file")
+    _check_json_folder(args.engine_out)
+
+
+def _engine_output(args: argparse.Namespace, cal: Calibration) -> None:
+    """Print (and with --engine-out write) the engine parameters of the calibration."""
+    if args.engine is None:
+        return
+    packing = None
+    if args.packing:
+        from micromacro.core.packing import read_packing
+
+        packing = read_packing(args.packing)
+    params = cal.for_engine(args.engine, packing)
+    written = params.write(args.engine_out) if args.engine_out else []
+    if not args.quiet:
+        print(f"\nengine {args.engine}:")
+        print(params.text.rstrip("\n"))
+        for name in written:
+            print(f"wrote {name}")
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -294,6 +359,7 @@ def run(args: argparse.Namespace) -> int:
     from micromacro.calibration.options import check_model
 
     _check_json_folder(args.json)
+    _check_engine_args(args)
     args.model = check_model(args.psd, args.area, args.link_rule)  # before any work
     if args.map:
         return _run_map(args)
@@ -321,6 +387,7 @@ def run(args: argparse.Namespace) -> int:
         print(summary_text(cal))
         if args.json:
             print(f"wrote {args.json}")
+    _engine_output(args, cal)
     return 0
 
 

@@ -1,0 +1,143 @@
+"""The calibrated model as an engine sees it, and which engine settings reproduce which rule.
+
+An engine runs one link law; micromacro calibrates one ``link_rule`` and ``area`` rule
+(:mod:`micromacro.core.rules`). The pairs that are the same linearised model (checked
+against YADE 2023.02a to 1e-11 in D_e, ``benchmarks/yade/README.md``):
+
+==================  ==========================  =================================
+engine              ``avoidGranularRatcheting``  micromacro rule (area)
+==================  ==========================  =================================
+``yade-cpm``        True (YADE's default)        ``yade-cpm`` (``min`` only)
+``yade-cpm``        False                        ``yade-cpm-noratchet`` (``min``)
+``yade-cohfrict``   True (YADE's default)        ``yade-cohfrict`` (any area)
+``yade-cohfrict``   False                        ``gap`` (any area; = ``paper`` for
+                                                 equal spheres)
+``table``           —                            any rule
+==================  ==========================  =================================
+
+CPM computes its own cross-section π·min(R_i, R_j)², so it runs only the ``min`` rule
+(every area rule is π R² for equal spheres). CohFrict's kn, ks are overwritten per
+interaction from Python, so any area rule can be given to it.
+
+A calibration for a rule that the engine does not run is still translated (the numbers
+are those of the calibrated model), but :func:`engine_rule` returns the reason, which the
+callers turn into a :class:`EngineMismatchWarning` and a warning line in the output.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from micromacro.core.rules import check_rule
+from micromacro.errors import InputError
+
+__all__ = [
+    "ENGINES",
+    "EngineModel",
+    "EngineMismatchWarning",
+    "check_engine",
+    "engine_rule",
+    "ratchet_of",
+    "YADE_RULES",
+]
+
+#: the engines micromacro writes parameters for
+ENGINES = ("yade-cpm", "yade-cohfrict", "table")
+
+#: YADE law -> {avoidGranularRatcheting: micromacro rule}
+YADE_RULES = {
+    "yade-cpm": {True: "yade-cpm", False: "yade-cpm-noratchet"},
+    "yade-cohfrict": {True: "yade-cohfrict", False: "gap"},
+}
+
+
+class EngineMismatchWarning(UserWarning):
+    """The engine does not run the calibrated link or area rule (the numbers are for
+    a different model)."""
+
+
+def check_engine(engine: str) -> str:
+    """Validate an engine name; one-line InputError naming the allowed values."""
+    if engine not in ENGINES:
+        raise InputError(f"unknown engine {engine!r}; allowed: {', '.join(ENGINES)}")
+    return engine
+
+
+@dataclass(frozen=True)
+class EngineModel:
+    """A calibrated (or given) link model: what every engine translation needs.
+
+    Parameters
+    ----------
+    kn, ks : link stiffnesses k_N, k_S (eq. 3–4; force per unit relative displacement
+        times L/A, i.e. a modulus)
+    rint_ratio : f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres)
+    link_rule, area : the rules of :mod:`micromacro.core.rules`
+    psd : the grading (None: equal spheres)
+    record : what is echoed next to the parameters (target and verified E, ν, spreads…),
+        name → value
+    """
+
+    kn: float
+    ks: float
+    rint_ratio: float
+    link_rule: str = "paper"
+    area: str = "min"
+    psd: str | None = None
+    record: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_rule(self.link_rule, self.area)
+
+    @property
+    def ks_kn(self) -> float:
+        """k_S/k_N (∞ for k_N = 0)."""
+        return self.ks / self.kn if self.kn else math.inf
+
+    @property
+    def equal_spheres(self) -> bool:
+        """True when the grading is one radius (then ``gap`` = ``paper``, areas coincide)."""
+        return self.psd is None
+
+
+def ratchet_of(engine: str, link_rule: str) -> bool | None:
+    """The ``avoidGranularRatcheting`` of YADE law ``engine`` that runs ``link_rule``.
+
+    None when no setting of that law runs the rule.
+    """
+    for ratchet, rule in YADE_RULES.get(engine, {}).items():
+        if rule == link_rule:
+            return ratchet
+    return None
+
+
+def engine_rule(engine: str, model: EngineModel) -> tuple[bool | None, str | None]:
+    """(avoidGranularRatcheting, mismatch) for running ``model`` in ``engine``.
+
+    ``mismatch`` is None when the engine runs exactly the model's link and area rules,
+    else one sentence saying why not; the ratchet setting is then YADE's default (True).
+    For ``table`` both are None (the table holds any rule).
+    """
+    check_engine(engine)
+    if engine == "table":
+        return None, None
+    rule = model.link_rule
+    if rule == "paper" and model.equal_spheres:
+        rule = "gap"  # the same model for equal spheres
+    ratchet = ratchet_of(engine, rule)
+    if ratchet is None:
+        runs = " or ".join(f"{r!r}" for r in YADE_RULES[engine].values())
+        why = (
+            f"{engine} does not run the link rule {model.link_rule!r} (it runs {runs}): "
+            f"these numbers are for a different model; calibrate with --link-rule "
+            f"{YADE_RULES[engine][True]}"
+        )
+        return True, why
+    if engine == "yade-cpm" and model.area != "min" and not model.equal_spheres:
+        why = (
+            f"CPM's cross-section is pi*min(R_i, R_j)^2, not the area rule {model.area!r}: "
+            "these numbers are for a different model; calibrate with --area min"
+        )
+        return ratchet, why
+    return ratchet, None

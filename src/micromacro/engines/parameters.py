@@ -1,0 +1,137 @@
+"""One entry point for every engine: :func:`engine_parameters` → :class:`EngineParameters`."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from micromacro._version import __version__
+from micromacro.engines.model import EngineMismatchWarning, EngineModel, check_engine
+from micromacro.engines.table import link_table, table_paths, write_table
+from micromacro.engines.yade import yade_blocks, yade_text
+from micromacro.errors import InputError
+from micromacro.util import atomic_write
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from micromacro.core.packing import Packing
+
+__all__ = ["EngineParameters", "engine_parameters", "model_lines"]
+
+#: rows of the link table shown in the text
+_SHOWN_ROWS = 5
+
+
+@dataclass(eq=False)
+class EngineParameters:
+    """An engine's own parameters for a link model.
+
+    Attributes
+    ----------
+    engine : str
+        ``"yade-cpm"``, ``"yade-cohfrict"`` or ``"table"``.
+    text : str
+        What ``micromacro calibrate --engine`` prints: the record and the parameters
+        (for YADE, Python to paste into a script).
+    params : dict
+        The numbers by name.
+    mismatch : str or None
+        Why the engine does not run the model's link or area rule (None if it does).
+    table : pandas.DataFrame or None
+        ``table`` only: one row per link (:mod:`micromacro.engines.table`).
+    metadata : dict
+        The model (rules, f, k_N, k_S, the packing), written with the table.
+    """
+
+    engine: str
+    text: str
+    params: dict
+    mismatch: str | None = None
+    table: pd.DataFrame | None = None
+    metadata: dict = field(default_factory=dict)
+
+    def write(self, path: str | os.PathLike) -> list[str]:
+        """Write the parameters: the text to ``path`` (YADE), or the table as
+        ``STEM.parquet`` and ``STEM.csv`` (``table``; a .csv/.parquet suffix is the stem's).
+        Returns the files written."""
+        if self.table is not None:
+            return write_table(self.table, path, self.metadata)
+        with atomic_write(path, "w") as fh:
+            fh.write(self.text)
+        return [str(path)]
+
+
+def model_lines(model: EngineModel) -> list[str]:
+    """The record of the model: rules, f, grading, k_N, k_S, then ``model.record``."""
+    lines = [
+        f"model: link rule {model.link_rule}, area {model.area}, f = {model.rint_ratio:g} "
+        f"(links L <= f*(R_i + R_j)), grading {model.psd or 'none (equal spheres)'}",
+        f"k_N = {model.kn:.10g}, k_S = {model.ks:.10g}, k_S/k_N = {model.ks_kn:.10g}",
+    ]
+    return lines + [f"{k}: {v}" for k, v in model.record.items()]
+
+
+def engine_parameters(
+    engine: str, model: EngineModel, packing: Packing | None = None, *, warn: bool = True
+) -> EngineParameters:
+    """The parameters of ``engine`` that run ``model``.
+
+    Parameters
+    ----------
+    engine : str
+        ``"yade-cpm"``, ``"yade-cohfrict"`` (:mod:`micromacro.engines.yade`) or ``"table"``
+        (:mod:`micromacro.engines.table`, needs ``packing``).
+    model : EngineModel
+        The link model (k_N, k_S, f, rules, grading and the record to echo).
+    packing : Packing, optional
+        The packing whose links the table lists.
+    warn : bool
+        Issue an :class:`EngineMismatchWarning` when the engine does not run the model's
+        rules (the text says so in any case).
+
+    Raises
+    ------
+    InputError
+        An unknown engine, or ``table`` without a packing.
+    """
+    check_engine(engine)
+    if engine == "table":
+        if packing is None:
+            raise InputError("the 'table' engine needs a packing (the links it lists)")
+        out = _table(model, packing)
+    else:
+        blocks = yade_blocks(engine, model)
+        text = yade_text(engine, model, model_lines(model))
+        out = EngineParameters(engine, text, blocks["params"], blocks["mismatch"])
+    if out.mismatch and warn:
+        warnings.warn(out.mismatch, EngineMismatchWarning, stacklevel=2)
+    return out
+
+
+def _table(model: EngineModel, packing: Packing) -> EngineParameters:
+    """The link table of ``packing`` under ``model`` and its text (record, first rows)."""
+    from micromacro.core.network import links
+
+    net = links(packing, model.rint_ratio, area=model.area, link_rule=model.link_rule)
+    table = link_table(net, model.kn, model.ks)
+    meta: dict[str, Any] = {
+        "link_rule": model.link_rule,
+        "area": model.area,
+        "rint_ratio": model.rint_ratio,
+        "k_N": model.kn,
+        "k_S": model.ks,
+        "psd": model.psd,
+        "packing": {"n": packing.n, "cell": packing.cell},
+        "columns": "i, j, image shift kx ky kz of j, L0, A, kn = k_N*A/L0, ks = k_S*A/L0",
+    }
+    lines = [f"micromacro {__version__}: per-link table ({net.count} links, N = {packing.n})"]
+    lines += model_lines(model)
+    lines.append(f"columns: {meta['columns']}")
+    lines.append(f"the engine must apply the link rule {model.link_rule!r} (micromacro.core.rules)")
+    head = table.head(_SHOWN_ROWS).to_string(index=False, float_format=lambda v: f"{v:.6g}")
+    text = "\n".join(lines) + "\n" + head + ("\n..." if net.count > _SHOWN_ROWS else "") + "\n"
+    params = {"links": net.count, "files": [str(p) for p in table_paths("links")]}
+    return EngineParameters("table", text, params, None, table, meta)
