@@ -6,7 +6,10 @@ the six macroscopic strain DOFs (the paper's six unit-strain load cases with
 stress = load/V; D_e as it is, not symmetrised, for the force-based ``yade-*`` rules,
 with its relative asymmetry ‖D − Dᵀ‖/‖D‖) and evaluates the orthotropic constants, anisotropy measures,
 isotropic fit, affine bound (eq. 11) and theory (eq. 16–17)
-(:mod:`micromacro.elastic`). Stiffness values are in the units of ``kn`` and ``ks``:
+(:mod:`micromacro.elastic`). Optional moment springs on the links (``kb_kn`` = k_B/k_N,
+``kt_ks`` = k_T/k_S; :mod:`micromacro.core.rules`, "Moment springs") stiffen D_e; they
+change neither the affine bound (affine rotations are zero) nor the theory of eq. 16–17,
+which does not cover them. Stiffness values are in the units of ``kn`` and ``ks``:
 with ``kn=1`` they are the paper's E/k_N.
 """
 
@@ -26,7 +29,7 @@ from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import InputError, SingularNetworkError
 from micromacro.util import json_ready
 
-__all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses"]
+__all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses", "check_moments"]
 
 #: D_e is called singular when its smallest eigenvalue is below this times the largest
 #: eigenvalue of the affine stiffness D_aff of the same links (an absolute scale)
@@ -45,6 +48,20 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
     if kn == 0 and ks == 0:
         raise InputError("kn and ks are both zero: at least one link stiffness must be positive")
     return kn, ks
+
+
+def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:
+    """Validate the moment-spring ratios k_B/k_N, k_T/k_S: finite numbers ≥ 0."""
+    out = []
+    for name, v in (("kb_kn", kb_kn), ("kt_ks", kt_ks)):
+        try:
+            x = float(v)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"{name} must be a number, got {v!r}") from err
+        if not math.isfinite(x) or x < 0:
+            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
+        out.append(x)
+    return out[0], out[1]
 
 
 @dataclass(eq=False)
@@ -177,7 +194,10 @@ def homogenize(
     rtol: float = 1e-6,
     positions: np.ndarray | None = None,
     check: bool = True,
+    kb_kn: float = 0.0,
+    kt_ks: float = 0.0,
     _systems: tuple | None = None,
+    _moments: tuple | None = None,
 ) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
@@ -197,6 +217,9 @@ def homogenize(
     rtol : relative residual of the conjugate-gradient (GMRES) solves
     positions : particle centres, to sharpen the AMG near-null space (optional)
     check : raise :class:`SingularNetworkError` if D_e is singular
+    kb_kn, kt_ks : moment springs on the links, k_B = kb_kn·k_N (bending) and
+        k_T = kt_ks·k_S (twist), moments k_B (I/L) θ_b and k_T (J/L) θ_t
+        (:mod:`micromacro.core.rules`); 0 (the default) is the paper's model, bit for bit
 
     Raises InputError for bad stiffnesses, SingularNetworkError for a network without
     links, a singular D_e or (force-based rules) no static equilibrium. The constants
@@ -204,6 +227,7 @@ def homogenize(
     :class:`Homogenizer`, which assembles once.
     """
     kn, ks = check_stiffnesses(kn, ks)
+    kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
     fixed = _check_network(net, form, fixed)
     t0 = time.perf_counter()
     D, record, t_assemble = link_systems.solve(
@@ -216,6 +240,9 @@ def homogenize(
         rtol=rtol,
         positions=positions,
         units=_systems,
+        kb_kn=kb_kn,
+        kt_ks=kt_ks,
+        moments=_moments,
     )
     t2 = time.perf_counter()
     D_aff = _affine(net, kn, ks)
@@ -227,7 +254,7 @@ def homogenize(
     return Homogenization(
         D=D,
         **constants,
-        input=_input(net, kn, ks, form, fixed),
+        input=_input(net, kn, ks, form, fixed) | {"kb_kn": kb_kn, "kt_ks": kt_ks},
         timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
         solver=record,
         asymmetry=asymmetry(D),
@@ -326,8 +353,9 @@ class Homogenizer:
     The stiffness system of every link rule is linear in k_N and k_S, so K(1, 0) and
     K(0, 1) are assembled on the first call and combined for every later one (twice the
     matrix memory of a single :func:`homogenize`; four times for the force-based rules,
-    which keep the ``gap`` preconditioner's too). Calls take the keyword options of
-    :func:`homogenize`::
+    which keep the ``gap`` preconditioner's too). Moment springs (``kb_kn``, ``kt_ks``) are
+    added to the combined K from their unit matrices, assembled on the first call that
+    needs them. Calls take the keyword options of :func:`homogenize`::
 
         h = Homogenizer(net, positions=packing.positions)
         results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
@@ -340,10 +368,22 @@ class Homogenizer:
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
         self.net, self.form, self.positions = net, form, positions
         self._systems: tuple | None = None
+        self._moments: tuple | None = None
 
     def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
         check_stiffnesses(kn, ks)
+        moment = any(check_moments(options.get("kb_kn", 0.0), options.get("kt_ks", 0.0)))
         if self._systems is None and self.net.count:
             self._systems = link_systems.unit_systems(self.net, self.form)
+        if moment and self._moments is None and self.net.count:
+            self._moments = link_systems.moment_units(self.net)
         options.setdefault("positions", self.positions)
-        return homogenize(self.net, kn, ks, form=self.form, _systems=self._systems, **options)
+        return homogenize(
+            self.net,
+            kn,
+            ks,
+            form=self.form,
+            _systems=self._systems,
+            _moments=self._moments,
+            **options,
+        )

@@ -16,6 +16,12 @@ goes through:
 K is linear in k_N and k_S for every rule: :func:`unit_systems` assembles K(1, 0) and
 K(0, 1) once (and those of the ``gap`` reference for the force-based rules) and
 :func:`combine` forms K(k_N, k_S) = k_N·K(1, 0) + k_S·K(0, 1) for each later call.
+
+Moment springs (``kb_kn``, ``kt_ks``; :mod:`micromacro.core.rules`, "Moment springs") add
+the symmetric φ–φ matrix k_N·kb_kn·M_B + k_S·kt_ks·M_T to K_uu of every rule (and of the
+``gap`` preconditioner), with the unit matrices M_B = Σ (I/L) P_t, M_T = Σ (J/L) nnᵀ of
+:func:`moment_units`: still linear in (k_N, k_S) for fixed ratios. With both ratios zero
+nothing is assembled or added (today's K, bit for bit).
 """
 
 from __future__ import annotations
@@ -27,14 +33,28 @@ import numpy as np
 import scipy.sparse as sp
 
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rule_stiffness import RuleSystem, assemble_rule
+from micromacro.core.rule_stiffness import (
+    RuleSystem,
+    assemble_rule,
+    moment_bsr,
+    moment_unit_blocks,
+)
 from micromacro.core.rules import LINK_RULES, Arms, link_arms
 from micromacro.core.solver import condense
 from micromacro.core.solver.general import condense_general
 from micromacro.core.stiffness import StiffnessSystem, assemble, strain_map
 from micromacro.errors import SingularNetworkError
 
-__all__ = ["unit_systems", "combine", "rule_system", "solve", "arms_of", "NO_EQUILIBRIUM_RES"]
+__all__ = [
+    "unit_systems",
+    "combine",
+    "rule_system",
+    "solve",
+    "arms_of",
+    "moment_units",
+    "with_moments",
+    "NO_EQUILIBRIUM_RES",
+]
 
 System = StiffnessSystem | RuleSystem
 
@@ -112,6 +132,26 @@ def combine(
     return tuple(_combine_one(a, b, kn, ks) for a, b in zip(*units))
 
 
+def moment_units(net: LinkNetwork) -> tuple[sp.bsr_matrix, sp.bsr_matrix]:
+    """The unit moment matrices M_B = Σ (I/L)·P_t and M_T = Σ (J/L)·nnᵀ (φ–φ blocks)."""
+    MB, MT = moment_unit_blocks(net.normal, net.area, net.length)
+    N = net.n_particles
+    return moment_bsr(N, net.i, net.j, MB), moment_bsr(N, net.i, net.j, MT)
+
+
+def with_moments(
+    system: System, moments: tuple[sp.bsr_matrix, sp.bsr_matrix], kb: float, kt: float
+) -> System:
+    """``system`` with k_B·M_B + k_T·M_T added to K_uu (absolute k_B, k_T)."""
+    K, MB, MT = system.K_uu, moments[0], moments[1]
+    if np.array_equal(K.indptr, MB.indptr) and np.array_equal(K.indices, MB.indices):
+        data = K.data + kb * MB.data + kt * MT.data
+        K_new = sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
+    else:  # a different block layout: add as sparse matrices
+        K_new = (K + kb * MB + kt * MT).tobsr(blocksize=(6, 6))
+    return replace(system, K_uu=K_new)
+
+
 def _symmetric(system: RuleSystem) -> StiffnessSystem:
     return StiffnessSystem(
         K_uu=system.K_uu,
@@ -133,8 +173,14 @@ def solve(
     rtol: float,
     positions: np.ndarray | None,
     units: tuple[tuple[System, ...], tuple[System, ...]] | None = None,
+    kb_kn: float = 0.0,
+    kt_ks: float = 0.0,
+    moments: tuple[sp.bsr_matrix, sp.bsr_matrix] | None = None,
 ) -> tuple[np.ndarray, dict, float]:
     """D_e of the network's rule, the solver record, and the assembly time.
+
+    ``kb_kn``, ``kt_ks`` add the moment springs k_B = kb_kn·k_N, k_T = kt_ks·k_S
+    (``moments``: the :func:`moment_units` of ``net``, assembled here when not given).
 
     Raises :class:`SingularNetworkError` when a force-based rule's GMRES solve does not
     converge (no static equilibrium: e.g. clusters that wrap the cell in only one or two
@@ -144,6 +190,9 @@ def solve(
 
     t0 = time.perf_counter()
     systems = _system(net, kn, ks, form) if units is None else combine(units, kn, ks)
+    if kb_kn or kt_ks:
+        moments = moment_units(net) if moments is None else moments
+        systems = tuple(with_moments(s, moments, kn * kb_kn, ks * kt_ks) for s in systems)
     t_assemble = time.perf_counter() - t0
     if len(systems) == 1:
         system = systems[0]

@@ -173,3 +173,36 @@ def assemble_rule(
         n_particles=n_particles,
         symmetric=arms.energy_based,
     )
+
+
+def moment_unit_blocks(
+    normal: np.ndarray, area: np.ndarray, length: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 3, 3) unit moment-spring matrices (I/L)·P_t (bending) and (J/L)·nnᵀ (twist).
+
+    I = A²/(4π), J = A²/(2π) (circular section of area A); the link's moment matrix is
+    Q = k_B (I/L) P_t + k_T (J/L) nnᵀ (:mod:`micromacro.core.rules`, "Moment springs").
+    """
+    n = np.asarray(normal, float)
+    nn = n[:, :, None] * n[:, None, :]
+    inertia = (area * area / (4.0 * np.pi) / length)[:, None, None]
+    return inertia * (np.eye(3) - nn), (2.0 * inertia) * nn
+
+
+def moment_bsr(n_particles: int, i: np.ndarray, j: np.ndarray, Q: np.ndarray) -> sp.bsr_matrix:
+    """(6N, 6N) BSR of the energy ½ Σ θᵀ Q θ, θ = φ_j − φ_i: only φ–φ blocks, ±Q.
+
+    Same sparsity as :func:`micromacro.core.stiffness.assemble` and :func:`assemble_rule`
+    on the same links (both built by :func:`~micromacro.core.stiffness.block_bsr`), so
+    the two add by their ``data`` arrays.
+    """
+    m = Q.shape[0]
+    diag = np.zeros((n_particles, 6, 6))
+    for r in range(3):
+        for c in range(3):
+            diag[:, 3 + r, 3 + c] = np.bincount(i, Q[:, r, c], n_particles) + np.bincount(
+                j, Q[:, r, c], n_particles
+            )
+    kij = np.zeros((m, 6, 6))
+    kij[:, 3:, 3:] = -Q
+    return block_bsr(n_particles, i, j, diag, kij)

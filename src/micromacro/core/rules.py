@@ -37,6 +37,61 @@ W = (A/L)(k_N nnᵀ + k_S P_t)) the stiffness is K = Tᵀ W B: symmetric only wh
 
 Cross-section (``area``): ``min`` π·min(R_i, R_j)² (YADE CPM; πR² for equal radii),
 ``mean`` π((R_i + R_j)/2)², ``harmonic`` π(2R_iR_j/(R_i + R_j))².
+
+Moment springs
+--------------
+Optionally a link also carries moments (issue 18). With the relative rotation
+θ = φ_j − φ_i, its twist θ_t = (n·θ) n and bending θ_b = P_t θ,
+
+.. math::
+
+    M_t = k_T \frac{J}{L}\,\theta_t, \qquad M_b = k_B \frac{I}{L}\,\theta_b, \qquad
+    I = \frac{A^2}{4\pi}, \quad J = \frac{A^2}{2\pi}
+
+(the second moments of a circular section of area A: πr⁴/4, πr⁴/2), resisting on j and
+opposite on i, i.e. the energy ½ θᵀ Q θ with Q = k_B (I/L) P_t + k_T (J/L) nnᵀ for every
+link rule: only φ–φ blocks, symmetric, no coupling to E (the affine field has φ = 0, so
+the affine bound of eq. 11 is unchanged) and zero under a rigid rotation (φ_i = φ_j).
+Parameters ``kb_kn`` = k_B/k_N and ``kt_ks`` = k_T/k_S (default 0: the paper's model, bit
+for bit); with fixed ratios K stays linear in (k_N, k_S). Eq. 16–17 do not cover them.
+
+How the engines' parameters map onto these (linearised; ``--moment-law`` presets,
+:func:`moment_ratios`):
+
+* **YADE CohFrict** (``CohFrictMat(momentRotationLaw=True, alphaKr, alphaKtw)``,
+  ``Law2_ScGeom6D_CohFrictPhys_CohesionMoment``; sources ``pkg/dem/CohesiveFrictionalContactLaw.cpp``,
+  ``ScGeom6D::precomputeRotations``, ``Ip2_CohFrictMat_CohFrictMat_CohFrictPhys``):
+  ``kr = alphaKr·R_1 R_2·ks`` and ``ktw = alphaKtw·R_1 R_2·ks`` (harmonic means of the two
+  materials' alphas; ``useMeanRad`` puts ((R_1+R_2)/2)² for R_1R_2), with ks the contact's
+  shear stiffness (force/length). The relative orientation
+  q = (ori_1 q⁰_1⁻¹)(q⁰_2 ori_2⁻¹) linearises to φ_1 − φ_2; twist = its component along n,
+  bending the rest; moment ``ktw·twist·n + kr·bending`` on body 2 and its opposite on
+  body 1 (total form; the incremental form linearises the same). This is exactly the
+  spring above with k_T J/L = ktw, k_B I/L = kr, independent of the force law's β and
+  arms (the moment law is symmetric even where the force law is not). With the paper's
+  link set per interaction (ks = k_S A/L, as ``benchmarks/yade`` does; kr and ktw must
+  then be set to alphaKr·R_1R_2·ks, alphaKtw·R_1R_2·ks too, since YADE computes them
+  once from its own ks) and equal radii, A = πR²: **k_B/k_S = 4·alphaKr, k_T/k_S =
+  2·alphaKtw**, i.e. kb_kn = 4·alphaKr·ks_kn, kt_ks = 2·alphaKtw (exact). Unequal radii:
+  YADE's k_B/k_S = 4·alphaKr·(πR_iR_j/A), a per-link factor πR_iR_j/A
+  (= R_max/R_min ≥ 1 for ``area="min"``) on the equal-radius value: not one constant,
+  so not exact (the preset uses the equal-radius value).
+* **LAMMPS** ``bond_style bpm/rotational`` (``bond_coeff`` Kr Ks Kt Kb ...; source
+  ``src/BPM/bond_bpm_rotational.cpp``, after Wang 2009 and Mora & Wang 2009): normal force
+  Kr·(r − r₀), shear from the bond rotation with arms r/2 (the ``paper`` rule), bending
+  torque Kb·θ_bend and twisting torque Kt·ψ_twist from the relative rotation of the two
+  particles (opposite on the two). Per bond: k_N A/L = Kr, k_S A/L = Ks, k_B I/L = Kb,
+  k_T J/L = Kt, so ks_kn = Ks/Kr, **kb_kn = (Kb/Kr)·4π/A, kt_ks = (Kt/Ks)·2π/A**. LAMMPS
+  takes one set per bond type (``normalize`` divides Kr, Ks, not Kt, Kb, by r₀): exact
+  for equal-length bonds (lattices) or one bond type per length; for a random packing's
+  spread of L the LAMMPS springs are not ∝ 1/L and the mapping is not exact.
+* **OOFEM** ``latticelinearelastic`` (``e``, ``a1`` shear, ``a2`` bending, ``a3`` torsion,
+  a3 = a2 by default; older releases have one a2 for all three rotations) on ``lattice3d``
+  elements: D = e·diag(1, a1, a1, a3, a2, a2) on the strains (Δ, θ)/L, times A for the
+  forces and the facet's polar and principal second moments for the moments. So
+  k_N = e, ks_kn = a1, **kb_kn = a2, kt_ks = a3/a1** — exact for the ratios; OOFEM's
+  section is the Voronoi facet polygon (its own A, I_1 ≠ I_2, I_p) with the contact at the
+  facet centroid, not a circle on the link: the mapping of A, I, J is not exact.
 """
 
 from __future__ import annotations
@@ -47,7 +102,16 @@ import numpy as np
 
 from micromacro.errors import InputError
 
-__all__ = ["LINK_RULES", "AREA_RULES", "Arms", "link_arms", "link_areas", "check_rule"]
+__all__ = [
+    "LINK_RULES",
+    "AREA_RULES",
+    "MOMENT_LAWS",
+    "Arms",
+    "link_arms",
+    "link_areas",
+    "check_rule",
+    "moment_ratios",
+]
 
 #: the link rules and whether each is energy-based (symmetric stiffness)
 LINK_RULES = {
@@ -110,3 +174,57 @@ def link_arms(link_rule: str, length: np.ndarray, r_i: np.ndarray, r_j: np.ndarr
     if link_rule == "yade-cpm-noratchet":
         return Arms(one, a_i, a_j, r_i, r_j, False)
     return Arms(scaled, r_i, r_j, a_i, a_j, False)  # yade-cohfrict
+
+
+#: ``--moment-law`` presets: name -> its parameters (see the module docstring)
+MOMENT_LAWS = {
+    "none": "",
+    "yade-cohfrict": "ALPHA_KR,ALPHA_KTW",
+    "lammps-bpm": "KR,KS,KT,KB",
+    "oofem-lattice": "A1,A2[,A3]",
+}
+
+
+def _law_numbers(spec: str) -> tuple[str, list[float]]:
+    """Split ``NAME:X,Y,...`` into the name and its numbers; InputError if malformed."""
+    name, _, rest = spec.partition(":")
+    if name not in MOMENT_LAWS:
+        allowed = ", ".join(f"{k}:{v}" if v else k for k, v in MOMENT_LAWS.items())
+        raise InputError(f"unknown moment law {name!r}; allowed: {allowed}")
+    try:
+        values = [float(x) for x in rest.split(",")] if rest else []
+    except ValueError as err:
+        raise InputError(f"moment law {spec!r}: parameters must be numbers") from err
+    need = {"none": (0,), "yade-cohfrict": (2,), "lammps-bpm": (4,), "oofem-lattice": (2, 3)}
+    if len(values) not in need[name] or any(not np.isfinite(v) or v < 0 for v in values):
+        raise InputError(f"moment law {name!r} takes {MOMENT_LAWS[name] or 'no'} parameters >= 0")
+    return name, values
+
+
+def moment_ratios(spec: str, ks_kn: float, area: float | None = None) -> dict[str, float]:
+    """(kb_kn, kt_ks[, ks_kn]) of a ``--moment-law`` preset (module docstring, exact cases).
+
+    ``ks_kn`` is the model's k_S/k_N (YADE's kr, ktw scale with ks); ``area`` the links'
+    common cross-section A (needed by ``lammps-bpm``). Presets that fix k_S/k_N
+    themselves (``lammps-bpm``: Ks/Kr, ``oofem-lattice``: a1) return it as ``ks_kn``.
+    """
+    name, v = _law_numbers(spec)
+    if name == "none":
+        return {"kb_kn": 0.0, "kt_ks": 0.0}
+    if name == "yade-cohfrict":
+        return {"kb_kn": 4.0 * v[0] * ks_kn, "kt_ks": 2.0 * v[1]}
+    if name == "oofem-lattice":
+        a3 = v[2] if len(v) == 3 else v[1]
+        if v[0] <= 0:
+            raise InputError("moment law 'oofem-lattice': a1 (k_S/k_N) must be > 0")
+        return {"kb_kn": v[1], "kt_ks": a3 / v[0], "ks_kn": v[0]}
+    kr, ks, kt, kb = v
+    if area is None or kr <= 0 or ks <= 0:
+        raise InputError(
+            "moment law 'lammps-bpm' needs Kr, Ks > 0 and equal cross-sections (equal radii)"
+        )
+    return {
+        "kb_kn": kb / kr * 4.0 * np.pi / area,
+        "kt_ks": kt / ks * 2.0 * np.pi / area,
+        "ks_kn": ks / kr,
+    }
