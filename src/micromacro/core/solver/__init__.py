@@ -74,13 +74,18 @@ PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
 
 @dataclass
 class CondensationInfo:
-    """What the solve did: backend, iterations per strain component, residuals, times."""
+    """What the solve did: backend, iterations per strain component, residuals, times.
+
+    ``solution`` is X (6N × 6, unscaled DOFs, pinned DOFs 0) of K_uu X = K_uE when
+    :func:`condense` was asked for it (``return_solution=True``), else None.
+    """
 
     solver: str
     pinned_dofs: int
     iterations: list = field(default_factory=list)
     residuals: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    solution: np.ndarray | None = None
 
 
 def choose_solver(n: int, blocks_per_row: float) -> str:
@@ -179,12 +184,15 @@ def condense(
     shift: float = 1e-8,
     maxiter: int = 2000,
     positions: np.ndarray | None = None,
+    return_solution: bool = False,
 ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (eq. 24; see the module docstring).
 
     ``fixed`` is the supported particle (three translations set to zero; D_e does not
     depend on the choice). ``positions`` (optional) improve the AMG near-null space.
-    Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`.
+    Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`; ``return_solution=True``
+    keeps the solution X of K_uu X = K_uE in ``info.solution`` (the particle DOFs under a
+    strain E are u = −X·E; D_e and the other fields are the same either way).
     """
     t0 = time.perf_counter()
     n = system.n_particles
@@ -205,6 +213,8 @@ def condense(
     t2 = time.perf_counter()
     D, info.residuals = _variational_D(system, sc, A, Y)
     info.timings.update(prepare=t1 - t0, solve=t2 - t1)
+    if return_solution:
+        info.solution = sc.s[:, None] * Y  # Y's pinned rows are zero (_variational_D)
     return D, info
 
 

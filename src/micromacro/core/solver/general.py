@@ -124,6 +124,7 @@ def condense_general(
     positions: np.ndarray | None = None,
     warn: bool = True,
     adjoint: bool = True,
+    return_solution: bool = False,
 ) -> tuple[np.ndarray, dict]:
     """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
 
@@ -137,6 +138,8 @@ def condense_general(
         record has ``converged`` per solve and the forward and adjoint ``residuals``)
     adjoint : solve the adjoint problem too (D_e error second order in the residuals);
         ``False`` gives V·D_e = K_EE − K_Eu X, first order (for benchmarks)
+    return_solution : keep X (6N × 6, unscaled DOFs, pinned DOFs 0) of K_uu X = K_uE in
+        the record as ``"solution"`` (the particle DOFs under a strain E are u = −X·E)
     """
     t0 = time.perf_counter()
     s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
@@ -174,6 +177,8 @@ def condense_general(
         "t_setup": t1 - t0,
         "t_solve": time.perf_counter() - t1,
     }
+    if return_solution:
+        info["solution"] = X
     return VD / system.volume, info
 
 

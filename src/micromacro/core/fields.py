@@ -1,0 +1,276 @@
+r"""What the links carry: particle displacements and link forces under a macroscopic strain.
+
+The condensation of eq. (24) solves :math:`K_{uu} X = K_{uE}` for the particle DOFs of the
+periodic cell; under a macroscopic strain E (Voigt, engineering shear) the particle
+displacements and rotations are :math:`q = -X E` (u: the *non-affine* fluctuation, the
+total displacement of particle p being :math:`\varepsilon(E)\,x_p + u_p`; φ: the
+rotation). For every link rule (:mod:`micromacro.core.rules`) the kinematic map B of
+:func:`micromacro.core.rule_stiffness.link_maps` gives the relative displacement at the
+contact, with the macroscopic jump :math:`M_\beta G(kC) E` of the periodic links
+(eq. 20–21, symmetric form),
+
+.. math::
+
+    \Delta = B_i q_i + B_j q_j + M_\beta G(kC)\,E, \qquad
+    f = \frac{A}{L}\,(k_N \Delta_N n + k_S \Delta_S)
+    \quad (\Delta_N = n\cdot\Delta,\ \Delta_S = (I - nn^T)\Delta),
+
+eq. (3–4): f is the force on particle i (−f on j), so the normal force
+:math:`f_N = n\cdot f` is positive in tension. At equilibrium the Love–Weber stress
+:math:`\sigma = \frac1V \sum_l \mathrm{sym}(f_l \otimes l_l)` (branch vectors
+:math:`l = x_j + kC - x_i`) is the column :math:`D_e E` of the macroscopic stiffness.
+
+:func:`network_fields` computes these for the six unit strains (load cases ``xx`` … ``xy``)
+or for one given strain; :func:`love_weber` gives the stress back.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from micromacro.conventions import VOIGT
+from micromacro.core.homogenization import check_stiffnesses
+from micromacro.core.link_systems import NO_EQUILIBRIUM_RES, arms_of, rule_system
+from micromacro.core.network import LinkNetwork
+from micromacro.core.rule_stiffness import RuleSystem, link_maps
+from micromacro.core.rules import LINK_RULES
+from micromacro.core.solver import condense
+from micromacro.core.solver.general import condense_general
+from micromacro.core.stiffness import StiffnessSystem, assemble, strain_map
+from micromacro.errors import InputError, SingularNetworkError
+
+__all__ = ["NetworkFields", "network_fields", "solve_strains", "love_weber", "parse_strain"]
+
+#: relative residual of the solves behind the fields (tighter than homogenize's 1e-6:
+#: the Love–Weber stress of the forces is first order in it, D_e second order)
+FIELDS_RTOL = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class NetworkFields:
+    """Particle and link fields of one network under c load cases.
+
+    names : (c,) load-case names, ``VOIGT`` for the six unit strains, ``("",)`` for one strain
+    strains : (c, 6) the macroscopic strain of each case (Voigt, engineering shear)
+    u, phi : (c, N, 3) non-affine displacement (mean over linked particles zero) and rotation
+    normal_force : (c, m) f_N = n·f, positive in tension
+    shear_force : (c, m, 3) the shear force vector (I − nnᵀ) f
+    kn, ks, link_rule : the link stiffnesses and rule;  solver : what the solve did
+    """
+
+    names: tuple[str, ...]
+    strains: np.ndarray
+    u: np.ndarray
+    phi: np.ndarray
+    normal_force: np.ndarray
+    shear_force: np.ndarray
+    kn: float
+    ks: float
+    link_rule: str
+    solver: dict
+
+    @property
+    def shear_magnitude(self) -> np.ndarray:
+        """(c, m) |f_S|."""
+        return np.linalg.norm(self.shear_force, axis=2)
+
+    def force(self, net: LinkNetwork) -> np.ndarray:
+        """(c, m, 3) the link force vectors f = f_N n + f_S (on particle i)."""
+        return self.normal_force[:, :, None] * net.normal[None] + self.shear_force
+
+
+def parse_strain(text: str | np.ndarray | list) -> np.ndarray:
+    """A strain ``"exx,eyy,ezz,gyz,gzx,gxy"`` (engineering shear) as a (6,) array."""
+    try:
+        parts = text.split(",") if isinstance(text, str) else list(np.ravel(text))
+        strain = np.array([float(p) for p in parts], dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"strain must be six numbers exx,eyy,ezz,gyz,gzx,gxy: {err}") from err
+    if strain.shape != (6,) or not np.all(np.isfinite(strain)) or not np.any(strain):
+        raise InputError(
+            f"strain must be six finite numbers exx,eyy,ezz,gyz,gzx,gxy, not all zero; got {text!r}"
+        )
+    return strain
+
+
+def _systems(net: LinkNetwork, kn: float, ks: float) -> tuple[StiffnessSystem | RuleSystem, ...]:
+    """The rule's system (symmetric strain form) and, for force-based rules, the gap reference."""
+    if net.link_rule == "paper":
+        return (assemble(net, kn, ks, "symmetric"),)
+    rule = rule_system(net, kn, ks, "symmetric")
+    if LINK_RULES[net.link_rule]:
+        return (rule,)
+    return rule, rule_system(net, kn, ks, "symmetric", "gap")
+
+
+def _solve_symmetric(
+    system: StiffnessSystem | RuleSystem, S: np.ndarray, fixed: int, **options
+) -> tuple[np.ndarray, dict]:
+    """X of K_uu X = K_uE·S by the CG condensation (energy-based rules)."""
+    projected = StiffnessSystem(
+        K_uu=system.K_uu,
+        K_uE=system.K_uE @ S,
+        K_EE=S.T @ system.K_EE @ S,
+        volume=system.volume,
+        n_particles=system.n_particles,
+    )
+    _, info = condense(projected, fixed, return_solution=True, **options)
+    record = {"name": info.solver, "iterations": info.iterations, "residuals": info.residuals}
+    assert info.solution is not None
+    return info.solution, record
+
+
+def _solve_general(
+    systems: tuple, S: np.ndarray, fixed: int, link_rule: str, rtol: float, positions
+) -> tuple[np.ndarray, dict]:
+    """X of K_uu X = K_uE·S by GMRES (force-based rules); no equilibrium raises."""
+    rule, ref = systems
+    projected = replace(rule, K_uE=rule.K_uE @ S, K_Eu=S.T @ rule.K_Eu, K_EE=S.T @ rule.K_EE @ S)
+    _, rec = condense_general(
+        projected,
+        fixed,
+        ref.K_uu,
+        rtol=rtol,
+        positions=positions,
+        warn=False,
+        adjoint=False,
+        return_solution=True,
+    )
+    worst = max(rec["residuals"], default=0.0)
+    if worst > NO_EQUILIBRIUM_RES:
+        raise SingularNetworkError(
+            f"no static equilibrium under the force-based link rule {link_rule!r}: GMRES left "
+            f"a relative residual {worst:.1e}; use a larger rint_ratio or a denser packing"
+        )
+    if not all(rec["converged"][: S.shape[1]]):
+        warnings.warn(
+            f"GMRES did not reach rtol {rtol:g} (worst residual {worst:.1e}); "
+            "the link forces may be inaccurate",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    keep = ("name", "iterations", "residuals")
+    return rec.pop("solution"), {k: rec[k] for k in keep}
+
+
+def solve_strains(
+    net: LinkNetwork,
+    kn: float,
+    ks: float,
+    strains: np.ndarray | None = None,
+    *,
+    fixed: int | None = None,
+    solver: str = "auto",
+    rtol: float = FIELDS_RTOL,
+    positions: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict]:
+    """Particle DOFs q = −X·E (6N × c, order u_x u_y u_z φ_x φ_y φ_z) for each strain E.
+
+    ``strains`` is (c, 6) (default: the six unit strains); the system is projected onto
+    them (K_uE·Eᵀ), so one strain costs one solve. ``fixed`` is the supported particle
+    (default: the one with the most links, as :func:`micromacro.homogenize`); ``solver``
+    and ``positions`` as there (energy-based rules; the force-based ones use GMRES).
+    """
+    kn, ks = check_stiffnesses(kn, ks)
+    if net.count == 0:
+        raise SingularNetworkError("the network has no links: nothing to solve")
+    S = np.eye(6) if strains is None else np.asarray(strains, dtype=np.float64).reshape(-1, 6).T
+    fixed = int(np.argmax(net.degree)) if fixed is None else int(fixed)
+    systems = _systems(net, kn, ks)
+    if len(systems) == 1:
+        X, record = _solve_symmetric(
+            systems[0], S, fixed, solver=solver, rtol=rtol, positions=positions
+        )
+    else:
+        X, record = _solve_general(systems, S, fixed, net.link_rule, rtol, positions)
+    return -X, record
+
+
+def link_forces(
+    net: LinkNetwork, kn: float, ks: float, q: np.ndarray, strains: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normal (c, m) and shear (c, m, 3) link forces from particle DOFs q (6N × c).
+
+    Δ = B_i q_i + B_j q_j + M_β G(kC) E with the rule's kinematic map
+    (:func:`~micromacro.core.rule_stiffness.link_maps`), f = (A/L)(k_N Δ_N n + k_S Δ_S).
+    """
+    Bi, Bj, _, _, M = link_maps(net.normal, arms_of(net))
+    c = strains.shape[0]
+    dofs = q.reshape(net.n_particles, 6, c)
+    jump = M @ strain_map(net.shift * net.cell, "symmetric")  # (m, 3, 6)
+    delta = np.einsum("mkl,cl->mkc", jump, strains)
+    delta += np.einsum("mkd,mdc->mkc", Bi, dofs[net.i])
+    delta += np.einsum("mkd,mdc->mkc", Bj, dofs[net.j])
+    n = net.normal
+    a = (net.area / net.length)[:, None]
+    dn = np.einsum("mk,mkc->mc", n, delta)
+    shear = (ks * a[:, :, None]) * (delta - n[:, :, None] * dn[:, None, :])
+    return (kn * a * dn).T, np.moveaxis(shear, 2, 0)
+
+
+def network_fields(
+    net: LinkNetwork,
+    kn: float = 1.0,
+    ks: float = 0.0,
+    strain: np.ndarray | str | None = None,
+    *,
+    solver: str = "auto",
+    rtol: float = FIELDS_RTOL,
+    positions: np.ndarray | None = None,
+    fixed: int | None = None,
+) -> NetworkFields:
+    """Displacements, rotations and link forces under the six unit strains (or ``strain``).
+
+    Parameters
+    ----------
+    net : link network (:func:`micromacro.links`), any link rule
+    kn, ks : link stiffnesses (eq. 3–4)
+    strain : None for the six unit strains (load cases ``xx`` … ``xy``), or one strain
+        exx, eyy, ezz, gyz, gzx, gxy (array or comma-separated text; engineering shear)
+    solver, rtol, positions, fixed : as :func:`solve_strains`
+
+    The displacements of particles without links are zero (undetermined); so are the
+    rotations when k_S = 0. Floppy parts (particles with one or two links) carry no
+    force in their undetermined components, which the solver fixes arbitrarily.
+    """
+    strains = np.eye(6) if strain is None else parse_strain(strain)[None, :]
+    names = VOIGT if strain is None else ("",)
+    q, record = solve_strains(
+        net, kn, ks, strains, fixed=fixed, solver=solver, rtol=rtol, positions=positions
+    )
+    fn, fs = link_forces(net, kn, ks, q, strains)
+    dofs = np.moveaxis(q.reshape(net.n_particles, 6, -1), 2, 0)  # (c, N, 6)
+    u = dofs[:, :, :3].copy()
+    linked = net.degree > 0
+    u[:, linked] -= u[:, linked].mean(axis=1, keepdims=True)  # a rigid translation
+    return NetworkFields(
+        names=tuple(names),
+        strains=strains,
+        u=u,
+        phi=dofs[:, :, 3:].copy(),
+        normal_force=fn,
+        shear_force=fs,
+        kn=float(kn),
+        ks=float(ks),
+        link_rule=net.link_rule,
+        solver=record,
+    )
+
+
+def love_weber(net: LinkNetwork, fields: NetworkFields) -> np.ndarray:
+    """(c, 6) Voigt stress σ = (1/V) Σ sym(f ⊗ l) of each load case (= D_e E at equilibrium)."""
+    f = fields.force(net)
+    s = np.einsum("cmk,ml->ckl", f, net.d) / net.volume
+    s = 0.5 * (s + np.swapaxes(s, 1, 2))
+    rows, cols = [0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]
+    return s[:, rows, cols]
+
+
+def force_scale(fields: NetworkFields) -> float:
+    """The largest |f| over links and load cases (1 when every force is zero)."""
+    scale = float(np.sqrt(np.max(fields.normal_force**2 + fields.shear_magnitude**2)))
+    return scale if scale > 0 and math.isfinite(scale) else 1.0

@@ -1,0 +1,243 @@
+"""The link network and what it carries as VTK XML PolyData (``.vtp``) for ParaView.
+
+One file, readable by ParaView (and VisIt, PyVista) without plugins, written through
+``vtk`` (:mod:`micromacro.io.vtk` imports it quietly):
+
+* **points**: the N particles, then one *image point* per periodic link (the image
+  x_j + kC of its far end, eq. 21), so that every link is drawn as its branch vector;
+  point arrays ``radius``, ``particle`` (the particle's index; for an image, that of
+  particle j), ``image`` (1 for image points), ``degree`` (links per particle) and, per
+  load case, ``u_<case>`` (the non-affine displacement) and ``phi_<case>`` (the
+  rotation), three components each (image points carry the values of their particle);
+* **lines**: one per link, in the order of the :class:`~micromacro.core.network.LinkNetwork`;
+  cell arrays ``i``, ``j``, ``periodic`` (1 for a link across a face), ``shift`` (k),
+  ``length``, ``area``, ``normal`` and, per load case, ``FN_<case>`` (normal force,
+  positive in tension), ``FS_<case>`` (shear force magnitude) and ``FSvec_<case>``
+  (shear force vector), all acting on particle i (:mod:`micromacro.core.fields`);
+* **field data**: ``cell`` (the edge C) and ``meta`` (JSON: k_N, k_S, the link and area
+  rules, R_int/R, the strain of each load case, the solver record).
+
+Load cases are the six unit strains ``xx yy zz yz zx xy`` (engineering shear γ = 1) or
+one given strain (arrays ``FN``, ``FS``, ``FSvec``, ``u``, ``phi`` without suffix).
+Values are per unit strain and in the units of k_N, k_S and the radii. In ParaView:
+*Glyph* (sphere, scale array ``radius``, scale factor 2) for the particles, *Tube* or
+colouring the lines by ``FN_xx`` for the force chains, *Threshold* on ``image`` to hide
+the image points.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from micromacro.core.fields import NetworkFields, network_fields
+from micromacro.core.network import LinkNetwork
+from micromacro.core.packing import Packing
+from micromacro.errors import InputError
+from micromacro.io.vtk import _atomic_path, _vtk, _vtk_quiet
+
+__all__ = ["write_network_vtk", "read_network_vtk", "export_network_vtk", "NetworkFile"]
+
+
+@dataclass(frozen=True)
+class NetworkFile:
+    """A network ``.vtp`` read back: points (P, 3), lines (m, 2) point indices, the arrays."""
+
+    points: np.ndarray
+    lines: np.ndarray
+    point_data: dict[str, np.ndarray]
+    cell_data: dict[str, np.ndarray]
+    cell: float
+    meta: dict
+
+
+def _suffix(name: str) -> str:
+    return f"_{name}" if name else ""
+
+
+def _geometry(net: LinkNetwork, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points (particles, then images), line connectivity (m, 2) and each point's particle."""
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.shape != (net.n_particles, 3):
+        raise InputError(
+            f"positions must be ({net.n_particles}, 3) for this network, got {positions.shape}"
+        )
+    per = np.flatnonzero(net.periodic)
+    images = positions[net.j[per]] + net.shift[per] * net.cell
+    points = np.concatenate([positions, images])
+    far = net.j.copy()
+    far[per] = net.n_particles + np.arange(per.size)
+    particle = np.concatenate([np.arange(net.n_particles), net.j[per]])
+    return points, np.stack([net.i, far], axis=1), particle
+
+
+def _point_arrays(net: LinkNetwork, fields: NetworkFields, particle: np.ndarray) -> dict:
+    """Point arrays: radius, particle, image, degree, u_<case>, phi_<case>."""
+    out: dict[str, np.ndarray] = {
+        "radius": np.asarray(net.radii, dtype=np.float64)[particle],
+        "particle": particle.astype(np.int64),
+        "image": (np.arange(particle.size) >= net.n_particles).astype(np.uint8),
+        "degree": net.degree[particle].astype(np.int64),
+    }
+    for c, name in enumerate(fields.names):
+        out["u" + _suffix(name)] = fields.u[c][particle]
+        out["phi" + _suffix(name)] = fields.phi[c][particle]
+    return out
+
+
+def _cell_arrays(net: LinkNetwork, fields: NetworkFields) -> dict:
+    """Line arrays: i, j, periodic, shift, length, area, normal, FN/FS/FSvec_<case>."""
+    out: dict[str, np.ndarray] = {
+        "i": net.i.astype(np.int64),
+        "j": net.j.astype(np.int64),
+        "periodic": net.periodic.astype(np.uint8),
+        "shift": net.shift.astype(np.int8),
+        "length": net.length,
+        "area": net.area,
+        "normal": net.normal,
+    }
+    shear = fields.shear_magnitude
+    for c, name in enumerate(fields.names):
+        out["FN" + _suffix(name)] = fields.normal_force[c]
+        out["FS" + _suffix(name)] = shear[c]
+        out["FSvec" + _suffix(name)] = fields.shear_force[c]
+    return out
+
+
+def _meta(net: LinkNetwork, fields: NetworkFields, extra: dict | None) -> str:
+    meta = {
+        "kn": fields.kn,
+        "ks": fields.ks,
+        "link_rule": net.link_rule,
+        "area_rule": net.area_rule,
+        "rint_ratio": net.rint_ratio,
+        "load_cases": list(fields.names),
+        "strains": fields.strains.tolist(),
+        "solver": fields.solver,
+        **(extra or {}),
+    }
+    return json.dumps(meta, sort_keys=True, default=str)
+
+
+def _add(v: Any, data: Any, arrays: dict[str, np.ndarray]) -> None:
+    for name, values in arrays.items():
+        arr = v.np.numpy_to_vtk(np.ascontiguousarray(values), deep=True)
+        arr.SetName(name)
+        data.AddArray(arr)
+
+
+def _polydata(v: Any, net: LinkNetwork, fields: NetworkFields, positions, extra) -> Any:
+    """vtkPolyData of the network: points, lines, point/cell arrays, field data."""
+    points, lines, particle = _geometry(net, positions)
+    pts = v.Points()
+    pts.SetDataTypeToDouble()
+    pts.SetData(v.np.numpy_to_vtk(points, deep=True))
+    cells = v.CellArray()
+    cells.SetData(
+        v.np.numpy_to_vtkIdTypeArray(np.arange(0, 2 * net.count + 1, 2, dtype=np.int64), deep=True),
+        v.np.numpy_to_vtkIdTypeArray(lines.ravel().astype(np.int64), deep=True),
+    )
+    poly = v.PolyData()
+    poly.SetPoints(pts)
+    poly.SetLines(cells)
+    _add(v, poly.GetPointData(), _point_arrays(net, fields, particle))
+    _add(v, poly.GetCellData(), _cell_arrays(net, fields))
+    poly.GetPointData().SetActiveScalars("radius")
+    cell = v.DoubleArray()
+    cell.SetName("cell")
+    cell.InsertNextValue(net.cell)
+    poly.GetFieldData().AddArray(cell)
+    meta = v.StringArray()
+    meta.SetName("meta")
+    meta.InsertNextValue(_meta(net, fields, extra))
+    poly.GetFieldData().AddArray(meta)
+    return poly
+
+
+def write_network_vtk(
+    path: str | os.PathLike,
+    net: LinkNetwork,
+    fields: NetworkFields,
+    positions: np.ndarray,
+    *,
+    meta: dict | None = None,
+) -> None:
+    """Write the network, its forces and the particle fields as ``.vtp`` (module docstring).
+
+    ``positions`` are the (N, 3) particle centres of the packing of ``net``; ``fields``
+    come from :func:`micromacro.core.fields.network_fields`; ``meta`` adds entries to the
+    JSON ``meta`` field. The file appears complete or not at all.
+    """
+    path = Path(path)
+    v = _vtk()
+    w = v.Writer()
+    w.SetInputData(_polydata(v, net, fields, positions, meta))
+    w.SetDataModeToAppended()
+    w.EncodeAppendedDataOff()  # raw binary: smaller and faster than base64
+    try:
+        with _atomic_path(path) as tmp:
+            w.SetFileName(str(tmp))
+            if not w.Write():
+                raise InputError(f"{path}: VTK writer failed")
+    except OSError as err:
+        raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
+
+
+def _arrays(v: Any, data: Any) -> dict[str, np.ndarray]:
+    out = {}
+    for k in range(data.GetNumberOfArrays()):
+        arr = data.GetArray(k)
+        out[arr.GetName()] = np.array(v.np.vtk_to_numpy(arr))
+    return out
+
+
+def read_network_vtk(path: str | os.PathLike) -> NetworkFile:
+    """Read a file of :func:`write_network_vtk` back (points, lines, arrays, ``meta``)."""
+    path = Path(path)
+    v = _vtk()
+    r = v.Reader()
+    with _vtk_quiet(v):
+        if not r.CanReadFile(str(path)):
+            raise InputError(f"{path}: not a readable VTK PolyData file")
+        r.SetFileName(str(path))
+        r.Update()
+    poly = r.GetOutput()
+    if poly is None or poly.GetPoints() is None or poly.GetLines() is None:
+        raise InputError(f"{path}: no points or lines (not a network file?)")
+    conn = v.np.vtk_to_numpy(poly.GetLines().GetConnectivityArray())
+    field = poly.GetFieldData()
+    cell, meta = field.GetAbstractArray("cell"), field.GetAbstractArray("meta")
+    return NetworkFile(
+        points=np.array(v.np.vtk_to_numpy(poly.GetPoints().GetData()), dtype=np.float64),
+        lines=np.asarray(conn, dtype=np.int64).reshape(-1, 2),
+        point_data=_arrays(v, poly.GetPointData()),
+        cell_data=_arrays(v, poly.GetCellData()),
+        cell=float(cell.GetValue(0)) if cell is not None else float("nan"),
+        meta=json.loads(meta.GetValue(0)) if meta is not None else {},
+    )
+
+
+def export_network_vtk(
+    path: str | os.PathLike,
+    packing: Packing,
+    net: LinkNetwork,
+    kn: float,
+    ks: float,
+    *,
+    strain: np.ndarray | str | None = None,
+    solver: str = "auto",
+) -> NetworkFields:
+    """Solve the fields of ``net`` (six unit strains, or ``strain``) and write them to ``path``.
+
+    The one call behind ``micromacro homogenize … --vtk FILE [--strain …]``: returns the
+    :class:`~micromacro.core.fields.NetworkFields` it wrote.
+    """
+    positions = np.asarray(packing.positions)
+    fields = network_fields(net, kn, ks, strain, solver=solver, positions=positions)
+    write_network_vtk(path, net, fields, positions)
+    return fields

@@ -1,0 +1,205 @@
+"""The link network in VTK (io/network_vtk.py) and the fields behind it (core/fields.py).
+
+The file is read back with plain ``vtk`` and its force arrays are checked against what
+the solver must satisfy: equilibrium of every particle, the Love–Weber stress equal to
+the columns of D_e from :func:`micromacro.homogenize`, and linearity in the strain.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+from micromacro import homogenize, links, pack, read_packing
+from micromacro.conventions import VOIGT
+from micromacro.core.fields import love_weber, network_fields, parse_strain
+from micromacro.core.rules import link_arms
+from micromacro.core.solver import condense
+from micromacro.core.stiffness import assemble
+from micromacro.errors import InputError
+from micromacro.io.network_vtk import export_network_vtk, read_network_vtk, write_network_vtk
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "random500.txt"
+KN, KS = 1.0, 0.2
+STRAIN = np.array([1e-3, -2e-4, 0.0, 5e-4, 0.0, -3e-4])
+
+
+def _read(path: Path) -> dict:
+    """Points, line connectivity and every array of a .vtp, by plain vtk."""
+    r = vtkXMLPolyDataReader()
+    r.SetFileName(str(path))
+    r.Update()
+    poly = r.GetOutput()
+    out = {
+        "points": vtk_to_numpy(poly.GetPoints().GetData()),
+        "lines": vtk_to_numpy(poly.GetLines().GetConnectivityArray()).reshape(-1, 2),
+        "n_lines": poly.GetNumberOfLines(),
+        "n_cells": poly.GetNumberOfCells(),
+    }
+    for data in (poly.GetPointData(), poly.GetCellData()):
+        for k in range(data.GetNumberOfArrays()):
+            out[data.GetArrayName(k)] = vtk_to_numpy(data.GetArray(k))
+    return out
+
+
+@pytest.fixture(scope="module")
+def mono(tmp_path_factory):
+    packing = read_packing(EXAMPLE)
+    net = links(packing, 1.6)
+    path = tmp_path_factory.mktemp("vtk") / "net.vtp"
+    export_network_vtk(path, packing, net, KN, KS)
+    return packing, net, _read(path)
+
+
+@pytest.fixture(scope="module")
+def poly_packing():
+    return pack(300, seed=2, psd="uniform:0.3", threads=1)
+
+
+def _forces(f: dict, case: str) -> tuple[np.ndarray, np.ndarray]:
+    """Link force vectors (on i) of a load case and the link normals, from the file alone."""
+    a, b = f["lines"][:, 0], f["lines"][:, 1]
+    d = f["points"][b] - f["points"][a]
+    n = d / np.linalg.norm(d, axis=1)[:, None]
+    return f[f"FN_{case}"][:, None] * n + f[f"FSvec_{case}"], d
+
+
+def test_geometry_and_link_arrays(mono):
+    packing, net, f = mono
+    N, per = packing.n, net.periodic
+    assert f["n_lines"] == f["n_cells"] == net.count
+    assert len(f["points"]) == N + per.sum()
+    np.testing.assert_array_equal(f["radius"][:N], packing.radii)
+    np.testing.assert_array_equal(f["image"], np.arange(len(f["points"])) >= N)
+    np.testing.assert_array_equal(f["periodic"].astype(bool), per)
+    np.testing.assert_array_equal(f["lines"][:, 0], net.i)
+    np.testing.assert_array_equal(f["lines"][~per, 1], net.j[~per])
+    far = f["lines"][per, 1]
+    assert np.all(far >= N)  # periodic links end at their image point
+    np.testing.assert_array_equal(f["particle"][far], net.j[per])
+    d = f["points"][f["lines"][:, 1]] - f["points"][f["lines"][:, 0]]
+    np.testing.assert_allclose(d, net.d, atol=1e-12 * packing.cell)
+    np.testing.assert_array_equal(f["length"], net.length)
+    np.testing.assert_array_equal(f["area"], net.area)
+    for case in VOIGT:
+        np.testing.assert_allclose(f[f"FS_{case}"], np.linalg.norm(f[f"FSvec_{case}"], axis=1))
+        np.testing.assert_array_equal(f[f"u_{case}"][far], f[f"u_{case}"][net.j[per]])
+        assert f[f"phi_{case}"].shape == (len(f["points"]), 3)
+
+
+def _check_equilibrium(net, f: dict, fixed: int) -> None:
+    """Σ forces and Σ torques (rule's torque arms) ≈ 0 on every particle but the supported one."""
+    r = np.asarray(net.radii)
+    arms = link_arms(net.link_rule, net.length, r[net.i], r[net.j])
+    N = net.n_particles
+    for case in VOIGT:
+        force, d = _forces(f, case)
+        n = d / np.linalg.norm(d, axis=1)[:, None]
+        torque = np.cross(n, force)
+        net_f = np.zeros((N, 3))
+        net_t = np.zeros((N, 3))
+        np.add.at(net_f, net.i, force)
+        np.add.at(net_f, net.j, -force)
+        np.add.at(net_t, net.i, arms.t_i[:, None] * torque)
+        np.add.at(net_t, net.j, arms.t_j[:, None] * torque)
+        scale = np.abs(force).max()
+        assert scale > 0
+        free = np.arange(N) != fixed
+        assert np.abs(net_f[free]).max() < 1e-7 * scale, case
+        assert np.abs(net_t).max() < 1e-7 * scale * net.length.max(), case
+
+
+def _check_love_weber(net, f: dict, D: np.ndarray) -> None:
+    """(1/V) Σ sym(f ⊗ l) under unit strain c is column c of D_e."""
+    rows, cols = [0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]
+    for c, case in enumerate(VOIGT):
+        force, d = _forces(f, case)
+        s = force.T @ d / net.volume
+        sigma = 0.5 * (s + s.T)[rows, cols]
+        np.testing.assert_allclose(sigma, D[:, c], rtol=0, atol=1e-8 * np.abs(D).max())
+
+
+def test_equilibrium_and_love_weber_paper(mono):
+    _, net, f = mono
+    _check_equilibrium(net, f, int(np.argmax(net.degree)))
+    _check_love_weber(net, f, homogenize(net, KN, KS).D)
+
+
+@pytest.mark.parametrize("rule", ["yade-cpm", "yade-cohfrict", "gap"])
+def test_equilibrium_and_love_weber_polydisperse(poly_packing, rule, tmp_path):
+    net = links(poly_packing, 1.5, link_rule=rule, area="min")
+    path = tmp_path / "poly.vtp"
+    export_network_vtk(path, poly_packing, net, KN, 0.3)
+    f = _read(path)
+    np.testing.assert_array_equal(f["radius"][: poly_packing.n], poly_packing.radii)
+    np.testing.assert_array_equal(f["area"], net.area)
+    _check_equilibrium(net, f, int(np.argmax(net.degree)))
+    res = homogenize(net, KN, 0.3)
+    if rule != "gap":
+        assert res.asymmetry > 1e-6  # a non-symmetric D_e: the columns are what is checked
+    _check_love_weber(net, f, res.D)
+
+
+@pytest.mark.parametrize("rule", ["paper", "yade-cpm"])
+def test_one_strain_is_the_combination_of_unit_cases(poly_packing, rule, tmp_path):
+    net = links(poly_packing, 1.5, link_rule=rule)
+    unit = tmp_path / "unit.vtp"
+    one = tmp_path / "one.vtp"
+    export_network_vtk(unit, poly_packing, net, KN, KS)
+    export_network_vtk(one, poly_packing, net, KN, KS, strain=",".join(map(str, STRAIN)))
+    fu, f1 = _read(unit), _read(one)
+    assert "FN_xx" not in f1 and "FN" in f1
+    for name in ("FN", "FSvec", "u", "phi"):
+        combo = sum(e * fu[f"{name}_{case}"] for e, case in zip(STRAIN, VOIGT))
+        scale = np.abs(combo).max()
+        np.testing.assert_allclose(f1[name], combo, rtol=0, atol=1e-7 * scale, err_msg=name)
+    np.testing.assert_allclose(f1["FS"], np.linalg.norm(f1["FSvec"], axis=1))
+
+
+def test_reader_and_meta(mono, tmp_path):
+    packing, net, _ = mono
+    fields = network_fields(net, KN, KS, STRAIN)
+    path = tmp_path / "one.vtp"
+    write_network_vtk(path, net, fields, packing.positions, meta={"source": "test"})
+    back = read_network_vtk(path)
+    assert back.cell == packing.cell
+    assert back.meta["link_rule"] == "paper" and back.meta["source"] == "test"
+    np.testing.assert_array_equal(back.meta["strains"][0], STRAIN)
+    np.testing.assert_array_equal(back.cell_data["FN"], fields.normal_force[0])
+    sigma = love_weber(net, fields)[0]
+    D = homogenize(net, KN, KS).D
+    np.testing.assert_allclose(sigma, D @ STRAIN, rtol=0, atol=1e-8 * np.abs(D @ STRAIN).max())
+
+
+def test_bad_input(mono, tmp_path):
+    packing, net, _ = mono
+    fields = network_fields(net, KN, KS, STRAIN)
+    with pytest.raises(InputError, match="positions must be"):
+        write_network_vtk(tmp_path / "x.vtp", net, fields, packing.positions[:-1])
+    with pytest.raises(InputError, match="cannot write|VTK writer"):
+        write_network_vtk(tmp_path / "missing" / "x.vtp", net, fields, packing.positions)
+    for bad in ("1,2,3", "a,0,0,0,0,0", "0,0,0,0,0,0", "nan,0,0,0,0,0"):
+        with pytest.raises(InputError, match="six"):
+            parse_strain(bad)
+    with pytest.raises(InputError, match="not a readable"):
+        (tmp_path / "junk.vtp").write_text("junk")
+        read_network_vtk(tmp_path / "junk.vtp")
+
+
+def test_condense_solution_is_opt_in_and_changes_nothing(mono):
+    _, net, _ = mono
+    system = assemble(net, KN, KS)
+    D0, info0 = condense(system, 3)
+    D1, info1 = condense(system, 3, return_solution=True)
+    np.testing.assert_array_equal(D0, D1)
+    assert info0.solution is None and info1.solution is not None
+    X = info1.solution
+    assert X.shape == (6 * net.n_particles, 6)
+    free = np.ones(6 * net.n_particles, bool)
+    free[18:21] = False  # particle 3 is supported
+    res = system.K_uu @ X - system.K_uE
+    assert np.abs(res[free]).max() < 1e-4 * np.abs(system.K_uE).max()
