@@ -208,3 +208,37 @@ def test_bad_moment_laws_name_what_is_wrong(spec, words):
 def test_bad_ratios_are_input_errors(mono, bad):
     with pytest.raises(InputError, match="kb_kn"):
         homogenize(mono, 1.0, 0.2, kb_kn=bad)
+
+
+def _cli(argv, capsys):
+    from micromacro.cli import main
+
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_flags_presets_and_json(tmp_path, capsys):
+    import json
+
+    from micromacro import write_packing
+
+    path = tmp_path / "pack.txt"
+    write_packing(random_dense(150, seed=5, fraction=0.62), path)
+    base = ["homogenize", path, "--rint-ratio", 1.3, "--ks-kn", 0.2, "--json"]
+    code, out, _ = _cli([*base, tmp_path / "a.json", "--kb-kn", 0.4, "--kt-ks", 1], capsys)
+    assert code == 0 and "moment springs: kb/kn = 0.4, kt/ks = 1" in out
+    a = json.loads((tmp_path / "a.json").read_text())
+    code, out, _ = _cli(
+        [*base, tmp_path / "b.json", "--moment-law", "yade-cohfrict:0.5,0.5"], capsys
+    )
+    b = json.loads((tmp_path / "b.json").read_text())
+    assert a["input"]["kb_kn"] == b["input"]["kb_kn"] == pytest.approx(0.4)
+    assert b["input"]["moment_law"] == "yade-cohfrict:0.5,0.5" and a["D"] == b["D"]
+    code, out, _ = _cli([*base, tmp_path / "c.json"], capsys)
+    assert code == 0 and "moment springs" not in out
+    assert json.loads((tmp_path / "c.json").read_text())["E_mean"] < a["E_mean"]
+    code, _, err = _cli([*base, tmp_path / "d.json", "--moment-law", "oofem-lattice:0.3,1"], capsys)
+    assert code == 2 and "implies ks/kn = 0.3" in err
+    code, _, err = _cli([*base, tmp_path / "e.json", "--kb-kn", -1], capsys)
+    assert code == 2 and "kb_kn must be a finite number >= 0" in err

@@ -1,5 +1,9 @@
 """``micromacro homogenize PACKING --rint-ratio F (--ks-kn A | --kn KN --ks KS) [--area RULE]
-[--link-rule RULE] [--json OUT]``."""
+[--link-rule RULE] [--kb-kn X] [--kt-ks Y] [--moment-law PRESET] [--json OUT]``.
+
+:func:`add_moment_args` and :func:`moments_from_args` are the moment-spring flags and
+their reading, shared with ``micromacro calibrate``.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from micromacro.conventions import VOIGT, parse_ks_kn
-from micromacro.core.rules import LINK_RULES
+from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
@@ -77,9 +81,64 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(amg), dense pseudo-inverse (dense, small cells only); auto picks by size "
         "(default: auto)",
     )
+    add_moment_args(p)
     p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
+
+
+def add_moment_args(p: argparse.ArgumentParser) -> None:
+    """The flags ``--kb-kn``, ``--kt-ks`` and ``--moment-law`` (moment springs, issue 18)."""
+    p.add_argument(
+        "--kb-kn",
+        type=float,
+        default=None,
+        help="bending springs k_B/k_N: moments k_B*(I/L)*theta_b, I = A^2/(4 pi) (default 0)",
+    )
+    p.add_argument(
+        "--kt-ks",
+        type=float,
+        default=None,
+        help="twisting springs k_T/k_S: moments k_T*(J/L)*theta_t, J = A^2/(2 pi) (default 0)",
+    )
+    presets = ", ".join(f"{k}:{v}" if v else k for k, v in MOMENT_LAWS.items())
+    p.add_argument(
+        "--moment-law",
+        default=None,
+        metavar="PRESET",
+        help=f"kb_kn, kt_ks from an engine's parameters: {presets} "
+        "(exact cases in micromacro.core.rules; instead of --kb-kn/--kt-ks)",
+    )
+
+
+def moments_from_args(
+    kb_kn: float | None,
+    kt_ks: float | None,
+    moment_law: str | None,
+    ks_kn: float,
+    area: float | None = None,
+) -> tuple[float, float]:
+    """(kb_kn, kt_ks) from ``--kb-kn/--kt-ks`` or ``--moment-law`` (default 0, 0).
+
+    ``ks_kn`` is the model's k_S/k_N (``inf`` for k_N = 0), ``area`` the common link
+    cross-section (``lammps-bpm``). A preset that fixes k_S/k_N (``lammps-bpm``,
+    ``oofem-lattice``) must agree with ``ks_kn``: InputError otherwise.
+    """
+    from micromacro.core.homogenization import check_moments
+    from micromacro.core.rules import moment_ratios
+
+    if moment_law is None:
+        return check_moments(kb_kn or 0.0, kt_ks or 0.0)
+    if kb_kn is not None or kt_ks is not None:
+        raise InputError("give either --moment-law or --kb-kn/--kt-ks, not both")
+    ratios = moment_ratios(moment_law, ks_kn, area)
+    implied = ratios.get("ks_kn")
+    if implied is not None and not math.isclose(implied, ks_kn, rel_tol=1e-9):
+        raise InputError(
+            f"--moment-law {moment_law} implies ks/kn = {implied:g}, but ks/kn = {ks_kn:g}: "
+            f"give --ks-kn {implied:g}"
+        )
+    return check_moments(ratios["kb_kn"], ratios["kt_ks"])
 
 
 def stiffnesses_from_args(
@@ -163,10 +222,23 @@ def summary_text(res, path: str) -> str:
         f"isotropic fit: E = {f(iso['E'])}, nu = {f(iso['nu'], '.4f')}, K = {f(iso['K'])}, G = {f(iso['G'])}",
         f"affine bound (eq. 11): E = {f(d['affine']['E'])}, nu = {f(d['affine']['nu'], '.4f')}",
         f"theory (eq. 16-17):    E = {f(th['E'])}, nu = {f(th['nu'], '.4f')}",
+        *_moment_lines(inp),
         _solver_line(d["solver"]),
         "timings [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in tm.items()),
     ]
     return "\n".join(out)
+
+
+def _moment_lines(inp: dict) -> list[str]:
+    """The moment-spring line of the summary (none when both ratios are zero)."""
+    kb, kt = inp.get("kb_kn", 0.0), inp.get("kt_ks", 0.0)
+    if not (kb or kt):
+        return []
+    law = f" (--moment-law {inp['moment_law']})" if inp.get("moment_law") else ""
+    return [
+        f"moment springs: kb/kn = {kb:g}, kt/ks = {kt:g}{law}; the affine bound and "
+        "eq. 16-17 do not include them (affine rotations are zero)"
+    ]
 
 
 def _solver_line(sv: dict) -> str:
@@ -226,7 +298,22 @@ def run(args: argparse.Namespace) -> int:
     net = links(packing, args.rint_ratio, area=args.area, link_rule=args.link_rule)
     t2 = time.perf_counter()
     stage(f"{net.count} links; assembling and solving the periodic cell")
-    res = homogenize(net, kn, ks, form=args.form, solver=args.solver, positions=packing.positions)
+    ks_kn = ks / kn if kn > 0 else math.inf
+    kb_kn, kt_ks = moments_from_args(
+        args.kb_kn, args.kt_ks, args.moment_law, ks_kn, net.common_area
+    )
+    res = homogenize(
+        net,
+        kn,
+        ks,
+        form=args.form,
+        solver=args.solver,
+        positions=packing.positions,
+        kb_kn=kb_kn,
+        kt_ks=kt_ks,
+    )
+    if args.moment_law:
+        res.input["moment_law"] = args.moment_law
     res.timings = {
         "read": t1 - t0,
         "links": t2 - t1,
