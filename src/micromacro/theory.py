@@ -12,6 +12,12 @@ For any set of link directions the isotropic projection of the affine stiffness
 with :math:`\alpha = k_S/k_N`; :math:`\sum_l A_l L_l = A \sum L` for equal spheres
 (the paper's form, computed so), per-link cross-sections A_l otherwise. Inverted: :math:`\alpha = (1 - 4\nu)/(1 + \nu)`,
 defined for :math:`-1 < \nu \le 1/4`. This module is the one copy of these formulas.
+
+Eq. 16–17 do not cover moment springs on the links (``kb_kn``, ``kt_ks``;
+:mod:`micromacro.core.rules`, "Moment springs"): they act on relative rotations, which
+the affine field (u = εx, φ = 0) does not have, so they add nothing to the affine
+stiffness these formulas project, while they do stiffen D_e (moving it towards the
+affine value). Use the computed D_e for models with moment springs.
 """
 
 from __future__ import annotations

@@ -15,7 +15,8 @@ Voigt order xx, yy, zz, yz, zx, xy with engineering shear strains, so that
   G = (C_ijij − C_iijj/3)/10, then E = 9KG/(3K+G), ν = (3K−2G)/(2(3K+G)).
 * Theory of eq. (16–17): ν = (k_N − k_S)/(4k_N + k_S),
   E = (Σ A_l L_l/3V)·k_N(2k_N + 3k_S)/(4k_N + k_S); it is the isotropic projection of the
-  affine stiffness of eq. (11) for any set of link directions.
+  affine stiffness of eq. (11) for any set of link directions. Moment springs on the links
+  (``kb_kn``, ``kt_ks``) are not in it: affine rotations are zero (:mod:`micromacro.theory`).
 
 The limit k_S/k_N → ∞ is k_N = 0: then uniform expansion costs no energy, D_e is
 singular along (1,1,1,0,0,0), and the exact limits are E_i = 0, ν_ij = −1, with the
