@@ -138,6 +138,7 @@ def test_equilibrium_and_love_weber_polydisperse(poly_packing, rule, tmp_path):
     np.testing.assert_array_equal(f["radius"][: poly_packing.n], poly_packing.radii)
     np.testing.assert_array_equal(f["area"], net.area)
     _check_equilibrium(net, f, int(np.argmax(net.degree)))
+    _check_kinematics(net, f, KN, 0.3)
     res = homogenize(net, KN, 0.3)
     if rule != "gap":
         assert res.asymmetry > 1e-6  # a non-symmetric D_e: the columns are what is checked
@@ -162,7 +163,7 @@ def test_one_strain_is_the_combination_of_unit_cases(poly_packing, rule, tmp_pat
 
 def test_reader_and_meta(mono, tmp_path):
     packing, net, _ = mono
-    fields = network_fields(net, KN, KS, STRAIN)
+    fields = network_fields(net, KN, KS, STRAIN, positions=packing.positions)
     path = tmp_path / "one.vtp"
     write_network_vtk(path, net, fields, packing.positions, meta={"source": "test"})
     back = read_network_vtk(path)
@@ -177,7 +178,7 @@ def test_reader_and_meta(mono, tmp_path):
 
 def test_bad_input(mono, tmp_path):
     packing, net, _ = mono
-    fields = network_fields(net, KN, KS, STRAIN)
+    fields = network_fields(net, KN, KS, STRAIN, positions=packing.positions)
     with pytest.raises(InputError, match="positions must be"):
         write_network_vtk(tmp_path / "x.vtp", net, fields, packing.positions[:-1])
     with pytest.raises(InputError, match="cannot write|VTK writer"):
@@ -188,6 +189,41 @@ def test_bad_input(mono, tmp_path):
     with pytest.raises(InputError, match="not a readable"):
         (tmp_path / "junk.vtp").write_text("junk")
         read_network_vtk(tmp_path / "junk.vtp")
+
+
+def _check_kinematics(net, f: dict, kn: float, ks: float) -> None:
+    """The forces again from the file's u, φ and points: Δ = M_β w + b_i n×φ_i + b_j n×φ_j.
+
+    w is the relative displacement of the line's end points, the affine ε(E)·x of each
+    (image points included) plus the non-affine u (eq. 3–4, rules.py).
+    """
+    r = np.asarray(net.radii)
+    arms = link_arms(net.link_rule, net.length, r[net.i], r[net.j])
+    a, b = f["lines"][:, 0], f["lines"][:, 1]
+    for c, case in enumerate(VOIGT):
+        e = np.eye(6)[c]
+        eps = np.array([[e[0], e[5] / 2, e[4] / 2], [e[5] / 2, e[1], e[3] / 2]])
+        eps = np.vstack([eps, [e[4] / 2, e[3] / 2, e[2]]])
+        total = f["points"] @ eps.T + f[f"u_{case}"]
+        force, d = _forces(f, case)
+        n = d / np.linalg.norm(d, axis=1)[:, None]
+        w = total[b] - total[a]
+        wn = np.sum(w * n, axis=1)[:, None]
+        phi = f[f"phi_{case}"]
+        delta = wn * n + arms.beta[:, None] * (w - wn * n)
+        delta += np.cross(n, arms.b_i[:, None] * phi[a] + arms.b_j[:, None] * phi[b])
+        dn = np.sum(delta * n, axis=1)[:, None]
+        rebuilt = (net.area / net.length)[:, None] * (kn * dn * n + ks * (delta - dn * n))
+        np.testing.assert_allclose(rebuilt, force, rtol=0, atol=1e-9 * np.abs(force).max())
+        # ũ is periodic: no affine part left (the total displacement has slope 1)
+        x = f["points"][: net.n_particles]
+        fit = np.linalg.lstsq(np.c_[x, np.ones(len(x))], f[f"u_{case}"][: len(x)], rcond=None)
+        assert np.abs(fit[0][:3]).max() < 0.1, case
+
+
+def test_displacements_give_the_forces(mono):
+    _, net, f = mono
+    _check_kinematics(net, f, KN, KS)
 
 
 def test_condense_solution_is_opt_in_and_changes_nothing(mono):

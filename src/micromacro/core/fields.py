@@ -2,9 +2,12 @@ r"""What the links carry: particle displacements and link forces under a macrosc
 
 The condensation of eq. (24) solves :math:`K_{uu} X = K_{uE}` for the particle DOFs of the
 periodic cell; under a macroscopic strain E (Voigt, engineering shear) the particle
-displacements and rotations are :math:`q = -X E` (u: the *non-affine* fluctuation, the
-total displacement of particle p being :math:`\varepsilon(E)\,x_p + u_p`; φ: the
-rotation). For every link rule (:mod:`micromacro.core.rules`) the kinematic map B of
+displacements and rotations are :math:`q = -X E`: the *total* displacement of each
+particle (the images of a periodic link's far end move by the extra jump
+:math:`G(kC)E = \varepsilon(E)\,kC`) and its rotation φ. The *non-affine* displacement is
+:math:`\tilde u_p = u_p - \varepsilon(E)\,x_p`, periodic, defined up to a rigid
+translation (its mean over the linked particles is set to zero); with the symmetric
+strain the affine field has no rotation, so φ is non-affine as it is. For every link rule (:mod:`micromacro.core.rules`) the kinematic map B of
 :func:`micromacro.core.rule_stiffness.link_maps` gives the relative displacement at the
 contact, with the macroscopic jump :math:`M_\beta G(kC) E` of the periodic links
 (eq. 20–21, symmetric form),
@@ -43,7 +46,15 @@ from micromacro.core.solver.general import condense_general
 from micromacro.core.stiffness import StiffnessSystem, assemble, strain_map
 from micromacro.errors import InputError, SingularNetworkError
 
-__all__ = ["NetworkFields", "network_fields", "solve_strains", "love_weber", "parse_strain"]
+__all__ = [
+    "NetworkFields",
+    "network_fields",
+    "solve_strains",
+    "link_forces",
+    "love_weber",
+    "parse_strain",
+    "check_positions",
+]
 
 #: relative residual of the solves behind the fields (tighter than homogenize's 1e-6:
 #: the Love–Weber stress of the forces is first order in it, D_e second order)
@@ -56,7 +67,8 @@ class NetworkFields:
 
     names : (c,) load-case names, ``VOIGT`` for the six unit strains, ``("",)`` for one strain
     strains : (c, 6) the macroscopic strain of each case (Voigt, engineering shear)
-    u, phi : (c, N, 3) non-affine displacement (mean over linked particles zero) and rotation
+    u, phi : (c, N, 3) non-affine displacement ũ = u − ε(E)x (mean over linked particles
+        zero) and rotation φ
     normal_force : (c, m) f_N = n·f, positive in tension
     shear_force : (c, m, 3) the shear force vector (I − nnᵀ) f
     kn, ks, link_rule : the link stiffnesses and rule;  solver : what the solve did
@@ -81,6 +93,16 @@ class NetworkFields:
     def force(self, net: LinkNetwork) -> np.ndarray:
         """(c, m, 3) the link force vectors f = f_N n + f_S (on particle i)."""
         return self.normal_force[:, :, None] * net.normal[None] + self.shear_force
+
+
+def check_positions(net: LinkNetwork, positions: np.ndarray) -> np.ndarray:
+    """``positions`` as an (N, 3) float array; InputError if they do not fit ``net``."""
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.shape != (net.n_particles, 3):
+        raise InputError(
+            f"positions must be ({net.n_particles}, 3) for this network, got {positions.shape}"
+        )
+    return positions
 
 
 def parse_strain(text: str | np.ndarray | list) -> np.ndarray:
@@ -218,9 +240,9 @@ def network_fields(
     ks: float = 0.0,
     strain: np.ndarray | str | None = None,
     *,
+    positions: np.ndarray,
     solver: str = "auto",
     rtol: float = FIELDS_RTOL,
-    positions: np.ndarray | None = None,
     fixed: int | None = None,
 ) -> NetworkFields:
     """Displacements, rotations and link forces under the six unit strains (or ``strain``).
@@ -231,21 +253,26 @@ def network_fields(
     kn, ks : link stiffnesses (eq. 3–4)
     strain : None for the six unit strains (load cases ``xx`` … ``xy``), or one strain
         exx, eyy, ezz, gyz, gzx, gxy (array or comma-separated text; engineering shear)
-    solver, rtol, positions, fixed : as :func:`solve_strains`
+    positions : (N, 3) particle centres of the packing of ``net`` (for the affine part
+        ε(E)x taken off the displacements, and the AMG near-null space)
+    solver, rtol, fixed : as :func:`solve_strains`
 
     The displacements of particles without links are zero (undetermined); so are the
     rotations when k_S = 0. Floppy parts (particles with one or two links) carry no
     force in their undetermined components, which the solver fixes arbitrarily.
     """
     strains = np.eye(6) if strain is None else parse_strain(strain)[None, :]
+    positions = check_positions(net, positions)
     names = VOIGT if strain is None else ("",)
     q, record = solve_strains(
         net, kn, ks, strains, fixed=fixed, solver=solver, rtol=rtol, positions=positions
     )
     fn, fs = link_forces(net, kn, ks, q, strains)
     dofs = np.moveaxis(q.reshape(net.n_particles, 6, -1), 2, 0)  # (c, N, 6)
-    u = dofs[:, :, :3].copy()
+    # ε(E)·x = G(x)·E (the symmetric strain map of eq. 20–21 applied to the centres)
+    u = dofs[:, :, :3] - np.einsum("nkl,cl->cnk", strain_map(positions, "symmetric"), strains)
     linked = net.degree > 0
+    u[:, ~linked] = 0.0  # undetermined: particles without links do not move
     u[:, linked] -= u[:, linked].mean(axis=1, keepdims=True)  # a rigid translation
     return NetworkFields(
         names=tuple(names),

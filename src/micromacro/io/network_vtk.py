@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from micromacro.core.fields import NetworkFields, network_fields
+from micromacro.core.fields import NetworkFields, check_positions, network_fields
 from micromacro.core.network import LinkNetwork
 from micromacro.core.packing import Packing
 from micromacro.errors import InputError
@@ -62,11 +62,7 @@ def _suffix(name: str) -> str:
 
 def _geometry(net: LinkNetwork, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points (particles, then images), line connectivity (m, 2) and each point's particle."""
-    positions = np.asarray(positions, dtype=np.float64)
-    if positions.shape != (net.n_particles, 3):
-        raise InputError(
-            f"positions must be ({net.n_particles}, 3) for this network, got {positions.shape}"
-        )
+    positions = check_positions(net, positions)
     per = np.flatnonzero(net.periodic)
     images = positions[net.j[per]] + net.shift[per] * net.cell
     points = np.concatenate([positions, images])
@@ -238,6 +234,6 @@ def export_network_vtk(
     :class:`~micromacro.core.fields.NetworkFields` it wrote.
     """
     positions = np.asarray(packing.positions)
-    fields = network_fields(net, kn, ks, strain, solver=solver, positions=positions)
+    fields = network_fields(net, kn, ks, strain, positions=positions, solver=solver)
     write_network_vtk(path, net, fields, positions)
     return fields

@@ -155,12 +155,7 @@ def condense_general(
         # K^T is close to K: the forward solution is a good start (measured: ~40 % fewer iterations)
         yy, its_y, ok_y = _gmres_columns(A.T, ry, P, rtol, maxiter, x0=yx)
     if warn and not all(ok_x + ok_y):
-        bad = [VOIGT[c] for c in range(6) if not (ok_x[c] and ok_y[c])]
-        warnings.warn(
-            f"GMRES did not reach rtol {rtol:g} for {', '.join(bad)}; D_e may be inaccurate",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        _warn_unconverged(ok_x, ok_y, rtol)
     X, Y = s[:, None] * yx, s[:, None] * yy
     KX = system.K_uu @ X
     VD = system.K_EE - system.K_Eu @ X - Y.T @ system.K_uE + Y.T @ KX
@@ -180,6 +175,16 @@ def condense_general(
     if return_solution:
         info["solution"] = X
     return VD / system.volume, info
+
+
+def _warn_unconverged(ok_x: list[bool], ok_y: list[bool], rtol: float) -> None:
+    """RuntimeWarning naming the strain components whose forward or adjoint solve failed."""
+    bad = [VOIGT[c] for c in range(len(ok_x)) if not (ok_x[c] and ok_y[c])]
+    warnings.warn(
+        f"GMRES did not reach rtol {rtol:g} for {', '.join(bad)}; D_e may be inaccurate",
+        RuntimeWarning,
+        stacklevel=3,
+    )
 
 
 def _relative(residual: np.ndarray, rhs: np.ndarray, free: np.ndarray) -> list[float]:
