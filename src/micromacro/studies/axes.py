@@ -12,6 +12,11 @@ area and link rule (they only change the links built on it).
 the study file's folder, and the packing key holds the SHA-256 of the table, so an edited
 sieve file gives new packings. Defaults (``none``, ``min``, ``paper``) add nothing to the
 store keys: a study without these keys keeps the keys it had.
+
+The moment-spring ratios ``kb_kn`` = k_B/k_N and ``kt_ks`` = k_T/k_S (issue 18,
+:mod:`micromacro.core.rules`) are numeric axes of the same kind: a number or a list of
+distinct numbers ≥ 0, columns of ``results.csv``, in a result key only when non-zero (0,
+the default, is the paper's model and keeps existing stores valid).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ __all__ = [
     "DEFAULT_LINK_RULE",
     "check_psd",
     "check_choice",
+    "check_ratios",
+    "MOMENT_AXES",
     "psd_argument",
     "psd_key",
     "max_radius_and_cell",
@@ -41,6 +48,8 @@ __all__ = [
 MONO = "none"
 DEFAULT_AREA = "min"
 DEFAULT_LINK_RULE = "paper"
+#: the moment-spring axes and their defaults (no moment springs)
+MOMENT_AXES = {"kb_kn": 0.0, "kt_ks": 0.0}
 
 
 def _as_list(v: object) -> object:
@@ -59,6 +68,21 @@ def check_choice(v: object, what: str) -> list[str]:
     if len(set(values)) != len(values):
         raise ValueError(f"{what} values must be distinct")
     return values
+
+
+def check_ratios(v: object, what: str) -> list[float]:
+    """``kb_kn`` or ``kt_ks``: a number or a list of distinct finite numbers ≥ 0."""
+    values = v if isinstance(v, list) else [v]
+    ok = values and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+        for x in values
+    )
+    if not ok:
+        raise ValueError(f"{what} must be a finite number >= 0 or a list of them, got {v!r}")
+    out = [float(x) for x in values if isinstance(x, (int, float))]
+    if len(set(out)) != len(out):
+        raise ValueError(f"{what} values must be distinct")
+    return out
 
 
 def _parse(spec: str, base: str | os.PathLike | None):

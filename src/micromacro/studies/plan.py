@@ -1,6 +1,7 @@
 """Planning a study: its distinct points, their store keys, and the tasks that compute them.
 
-A *point* is one (packing, rint_ratio, area, link_rule, ks_kn, homogenize options); a
+A *point* is one (packing, rint_ratio, area, link_rule, ks_kn, kb_kn, kt_ks, homogenize
+options); a
 *packing job* one (N, seed, radius, psd, packing options). Keys are SHA-256 hashes of every input of the
 stage plus :func:`micromacro.provenance.code_version` of that stage, so an edit of the
 code that computes a stage invalidates exactly that stage's stored files.
@@ -9,13 +10,16 @@ The model axes at their defaults (equal spheres, ``area = "min"``, ``link_rule =
 add nothing to the keys (:mod:`micromacro.studies.axes`): a study without them keeps
 its store. Points are grouped into *link tasks*, one per (packing, rint_ratio, area,
 link_rule, homogenize options):
-the link network is built once and homogenized for every k_S/k_N of the group.
+the link network is built once and homogenized for every (k_S/k_N, k_B/k_N, k_T/k_S) of the
+group; non-zero moment ratios enter the result key and the task's point entries only then.
 :func:`balance` splits the k_S/k_N list of tasks estimated far longer than the others.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import itertools
 import json
 import math
 from collections.abc import Iterable
@@ -89,6 +93,12 @@ class Point:
     sweeps: list = field(default_factory=list)
     area: str = axes.DEFAULT_AREA
     link_rule: str = axes.DEFAULT_LINK_RULE
+    kb_kn: float = 0.0
+    kt_ks: float = 0.0
+
+    def moment_entries(self) -> dict[str, float]:
+        """The non-zero moment ratios (what keys and task entries hold)."""
+        return {k: v for k, v in (("kb_kn", self.kb_kn), ("kt_ks", self.kt_ks)) if v}
 
 
 def _packing_key(
@@ -113,8 +123,10 @@ def _result_key(
     homogenize: dict,
     code: str,
     rules: tuple[str, str] = (axes.DEFAULT_AREA, axes.DEFAULT_LINK_RULE),
+    moments: dict[str, float] | None = None,
 ) -> str:
-    """Key of a point; the (area, link_rule) ``rules`` only where they are not the default."""
+    """Key of a point; the (area, link_rule) ``rules`` only where they are not the default,
+    the ``moments`` (non-zero kb_kn, kt_ks) only when given."""
     kn, ks, _ = stiffnesses(ks_kn)
     inputs = {
         "stage": "result",
@@ -129,7 +141,7 @@ def _result_key(
         inputs["area"] = rules[0]
     if rules[1] != axes.DEFAULT_LINK_RULE:
         inputs["link_rule"] = rules[1]
-    return key_hash(inputs)
+    return key_hash(inputs | (moments or {}))
 
 
 def _packing_jobs(sw: ResolvedSweep, store: Path, code: str) -> list[PackingJob]:
@@ -156,16 +168,22 @@ def points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
         rules = [(ar, lr) for ar in sw.area for lr in sw.link_rule]
         for job in _packing_jobs(sw, store, pcode):
             pj = packings.setdefault(job.key, job)
-            for r in sw.rint_ratio:
-                for rule in rules:
-                    for a in sw.ks_kn:
-                        key = _result_key(pj.key, r, a, sw.homogenize, rcode, rule)
-                        pt = out.get(key)
-                        if pt is None:
-                            pt = out[key] = Point(key, pj, r, a, dict(sw.homogenize), [], *rule)
-                        if sw.name not in pt.sweeps:
-                            pt.sweeps.append(sw.name)
+            grid = itertools.product(sw.rint_ratio, rules, sw.ks_kn, sw.moments)
+            for r, rule, a, (kb, kt) in grid:  # the order of nested loops over these axes
+                pt = Point("", pj, r, a, dict(sw.homogenize), [], *rule, kb, kt)
+                _add_point(out, pt, sw.name, rcode)
     return out
+
+
+def _add_point(out: dict[str, Point], pt: Point, sweep: str, rcode: str) -> None:
+    """Add ``pt`` (keyed here) to ``out``, or the sweep to the equal point already there."""
+    rules = (pt.area, pt.link_rule)
+    key = _result_key(
+        pt.packing.key, pt.rint_ratio, pt.ks_kn, pt.homogenize, rcode, rules, pt.moment_entries()
+    )
+    pt = out.setdefault(key, dataclasses.replace(pt, key=key))
+    if sweep not in pt.sweeps:
+        pt.sweeps.append(sweep)
 
 
 def count_points(spec: StudySpec) -> int:
@@ -174,7 +192,13 @@ def count_points(spec: StudySpec) -> int:
     for sw in spec.sweeps:
         pack = json.dumps(sw.packing, sort_keys=True)
         homog = json.dumps(sw.homogenize, sort_keys=True)
-        model = [(p, ar, lr) for p in sw.psd for ar in sw.area for lr in sw.link_rule]
+        model = [
+            (p, ar, lr, m)
+            for p in sw.psd
+            for ar in sw.area
+            for lr in sw.link_rule
+            for m in sw.moments
+        ]
         for n in sw.N:
             for seed in sw.seeds:
                 for r in sw.rint_ratio:
@@ -205,10 +229,11 @@ def tasks(todo: Iterable[Point]) -> list[dict]:
                 "homogenize": pt.homogenize,
                 "points": [],
             }
-        task["points"].append({"key": pt.key, "ks_kn": pt.ks_kn, "sweeps": list(pt.sweeps)})
+        entry = {"key": pt.key, "ks_kn": pt.ks_kn, "sweeps": list(pt.sweeps)}
+        task["points"].append(entry | pt.moment_entries())
     out = list(groups.values())
     for t in out:
-        t["points"].sort(key=lambda p: p["ks_kn"])
+        t["points"].sort(key=lambda p: (p["ks_kn"], p.get("kb_kn", 0.0), p.get("kt_ks", 0.0)))
         t["cost"] = cost(t["packing"]["N"], t["rint_ratio"], len(t["points"]))
     return out
 

@@ -143,7 +143,13 @@ def _base(info: ValidationInfo) -> str | None:
 
 
 class _Axes(_Strict):
-    """The model axes ``psd``, ``area``, ``link_rule`` (:mod:`micromacro.studies.axes`)."""
+    """The model axes ``psd``, ``area``, ``link_rule``, ``kb_kn``, ``kt_ks``
+    (:mod:`micromacro.studies.axes`)."""
+
+    @field_validator("kb_kn", "kt_ks", mode="before", check_fields=False)
+    @classmethod
+    def _ratios(cls, v: Any, info: ValidationInfo) -> Any:
+        return v if v is None else axes.check_ratios(v, str(info.field_name))
 
     @field_validator("psd", mode="before", check_fields=False)
     @classmethod
@@ -162,6 +168,8 @@ class Defaults(_Axes):
     psd: list[str] = [axes.MONO]
     area: list[str] = [axes.DEFAULT_AREA]
     link_rule: list[str] = [axes.DEFAULT_LINK_RULE]
+    kb_kn: list[float] = [0.0]
+    kt_ks: list[float] = [0.0]
     packing: Options = Field(default_factory=lambda: Options())
     homogenize: Options = Field(default_factory=lambda: Options())
 
@@ -197,6 +205,8 @@ class Sweep(_Axes):
     psd: list[str] | None = None
     area: list[str] | None = None
     link_rule: list[str] | None = None
+    kb_kn: list[float] | None = None
+    kt_ks: list[float] | None = None
     packing: Options | None = None
     homogenize: Options | None = None
 
@@ -293,21 +303,29 @@ class ResolvedSweep:
     psd: tuple[str, ...] = (axes.MONO,)
     area: tuple[str, ...] = (axes.DEFAULT_AREA,)
     link_rule: tuple[str, ...] = (axes.DEFAULT_LINK_RULE,)
+    kb_kn: tuple[float, ...] = (0.0,)
+    kt_ks: tuple[float, ...] = (0.0,)
     #: folder of the study file (a relative ``sieve:FILE`` is read from there)
     base: str | None = None
 
     @property
     def n_points(self) -> int:
-        axes_size = len(self.psd) * len(self.area) * len(self.link_rule)
+        axes_size = len(self.psd) * len(self.area) * len(self.link_rule) * len(self.moments)
         return len(self.N) * len(self.rint_ratio) * len(self.ks_kn) * len(self.seeds) * axes_size
+
+    @property
+    def moments(self) -> list[tuple[float, float]]:
+        """The (kb_kn, kt_ks) pairs of the sweep's grid."""
+        return [(b, t) for b in self.kb_kn for t in self.kt_ks]
 
     def model_axes(self) -> dict:
         """The non-default model axes (a study without them keeps its identity)."""
-        out: dict[str, list[str]] = {}
+        out: dict[str, list] = {}
         for name, default in (
             ("psd", axes.MONO),
             ("area", axes.DEFAULT_AREA),
             ("link_rule", axes.DEFAULT_LINK_RULE),
+            *((k, 0.0) for k in axes.MOMENT_AXES),
         ):
             values = list(getattr(self, name))
             if values != [default]:
@@ -443,6 +461,8 @@ def _resolve(
         psd=tuple(sw.psd if sw.psd is not None else defaults.psd),
         area=tuple(sw.area if sw.area is not None else defaults.area),
         link_rule=tuple(sw.link_rule if sw.link_rule is not None else defaults.link_rule),
+        kb_kn=tuple(sw.kb_kn if sw.kb_kn is not None else defaults.kb_kn),
+        kt_ks=tuple(sw.kt_ks if sw.kt_ks is not None else defaults.kt_ks),
         base=base,
     )
     checks.check_merged_packing(packing, k, source, lines)

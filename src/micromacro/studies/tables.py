@@ -37,6 +37,8 @@ RESULT_COLUMNS = [
     "area",
     "link_rule",
     "ks_kn",
+    "kb_kn",
+    "kt_ks",
     "E_mean",
     "nu_mean",
     "G_mean",
@@ -99,13 +101,15 @@ _FAILURE_COLUMNS = (
     "area",
     "link_rule",
     "ks_kn",
+    "kb_kn",
+    "kt_ks",
     "sweeps",
     "status",
     "error",
     "key",
 )
 #: the order of the rows
-_SORT = ["N", "psd", "seed", "rint_ratio", "area", "link_rule", "ks_kn"]
+_SORT = ["N", "psd", "seed", "rint_ratio", "area", "link_rule", "ks_kn", "kb_kn", "kt_ks"]
 
 
 def _records(store_dir: Path, spec: StudySpec | None) -> list[dict]:
@@ -130,7 +134,7 @@ def results_table(recs: list[dict]) -> pd.DataFrame:
         if "traceback" in df:
             df = df.drop(columns=["traceback"])
         df["ks_kn"] = df["ks_kn"].map(store.as_ks_kn)
-        for col, default in MODEL_AXES.items():
+        for col, default in (MODEL_AXES | axes.MOMENT_AXES).items():
             df[col] = df[col].fillna(default) if col in df else default
         if "E_mean" in df and "E_theory" in df:
             df["E_rel_theory"] = df["E_mean"] / df["E_theory"] - 1.0
@@ -177,7 +181,7 @@ def _group_columns(df: pd.DataFrame) -> list[str]:
         for c in df.columns
         if c.startswith(("packing_", "homogenize_")) and not c.startswith(not_options)
     )
-    lead = ["N", "psd", "rint_ratio", "area", "link_rule", "ks_kn"]
+    lead = ["N", "psd", "rint_ratio", "area", "link_rule", "ks_kn", "kb_kn", "kt_ks"]
     return [c for c in lead + options + ["units"] if c in df]
 
 

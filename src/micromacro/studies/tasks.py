@@ -142,9 +142,10 @@ def task_record(task: dict) -> dict[str, Any]:
 
 
 def point_record(base: dict, point: dict) -> dict[str, Any]:
-    """``base`` plus the point's k_S/k_N, stiffnesses, units and key."""
+    """``base`` plus the point's k_S/k_N, stiffnesses, units, moment ratios and key."""
     kn, ks, units = stiffnesses(point["ks_kn"])
-    return dict(base, ks_kn=point["ks_kn"], kn=kn, ks=ks, units=units, key=point["key"])
+    moments = {"kb_kn": point.get("kb_kn", 0.0), "kt_ks": point.get("kt_ks", 0.0)}
+    return dict(base, ks_kn=point["ks_kn"], kn=kn, ks=ks, units=units, key=point["key"]) | moments
 
 
 def _stored_packing(pj: dict, path: Path):
@@ -194,12 +195,12 @@ def _network(task: dict, path: Path, base: dict) -> Callable:
 
 
 def _homogenizer(net, options: dict, positions) -> Callable:
-    """homogenize(kn, ks) for one network: assembled once when the task has several points."""
+    """homogenize(kn, ks, kb_kn, kt_ks) for one network, assembled once for all its points."""
     from micromacro.core import homogenization
 
     opts = dict(options)
     h = homogenization.Homogenizer(net, form=opts.pop("form", "symmetric"), positions=positions)
-    return lambda kn, ks: h(kn, ks, **opts)
+    return lambda kn, ks, kb_kn=0.0, kt_ks=0.0: h(kn, ks, kb_kn=kb_kn, kt_ks=kt_ks, **opts)
 
 
 def _solve_point(rec: dict, homogenize: Callable | None, net_error: Exception | None) -> None:
@@ -209,7 +210,7 @@ def _solve_point(rec: dict, homogenize: Callable | None, net_error: Exception | 
         if net_error is not None:
             raise net_error
         assert homogenize is not None
-        rec.update(flatten(homogenize(rec["kn"], rec["ks"])))
+        rec.update(flatten(homogenize(rec["kn"], rec["ks"], rec["kb_kn"], rec["kt_ks"])))
         rec["status"], rec["error"] = "ok", ""
     except Exception as exc:  # noqa: BLE001 - recorded, the study goes on
         rec["status"], rec["error"] = failure_status(exc), error_line(exc)
