@@ -242,6 +242,7 @@ def test_verlet_list_stays_exact_during_fire():
             sysm.ref,
             sysm.L,
             sysm.rad,
+            sysm.mass,
             pi,
             pj,
             sh,

@@ -178,10 +178,11 @@ def _displacement_bound(x, ref, nch):
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def _fire_sums(F, v, ftol2, part):
+def _fire_sums(F, v, m, ftol2, part):
     """The sums FIRE needs, per chunk (``part``, one row each), combined in chunk order.
 
-    Returns (max |F|², power F·v, v·v, F·F, particles with |F|² >= ftol2)."""
+    ``m`` holds the masses (all 1 for equal spheres: every product by them is exact).
+    Returns (max |F|², power F·v, Σ m v², Σ F²/m, particles with |F|² >= ftol2)."""
     n = F.shape[0]
     nch = part.shape[0]
     for c in prange(nch):
@@ -197,9 +198,9 @@ def _fire_sums(F, v, ftol2, part):
             for k in range(3):
                 f = F[a, k]
                 power += f * v[a, k]
-                vv += v[a, k] * v[a, k]
+                vv += v[a, k] * v[a, k] * m[a]
                 fa2 += f * f
-            ff += fa2
+            ff += fa2 / m[a]
             over += fa2 >= ftol2
             if fa2 > fmax2:
                 fmax2 = fa2
@@ -256,9 +257,9 @@ def _fire_mix(power, vv, ff, st, dtmax):
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def _fire_move(x, v, F, keep, scale, back, dt, top):
-    """One fused pass per chunk: step back, mix, kick, drift; ``top[c]`` is the largest
-    squared displacement of this step in chunk c (for the Verlet-list test)."""
+def _fire_move(x, v, F, m, keep, scale, back, dt, top):
+    """One fused pass per chunk: step back, mix, kick (acceleration F/m), drift; ``top[c]``
+    is the largest squared displacement of this step in chunk c (Verlet-list test)."""
     n = x.shape[0]
     nch = top.shape[0]
     for c in prange(nch):
@@ -271,7 +272,7 @@ def _fire_move(x, v, F, keep, scale, back, dt, top):
                 vc = v[a, k]
                 xo = x[a, k]
                 xc = xo - back * vc
-                vc = keep * vc + scale * F[a, k] + dt * F[a, k]
+                vc = keep * vc + scale * F[a, k] / m[a] + dt * F[a, k] / m[a]
                 v[a, k] = vc
                 xn = xc + dt * vc
                 x[a, k] = xn
@@ -289,6 +290,7 @@ def _fire(
     ref,
     L,
     rad,
+    m,
     pi,
     pj,
     sh,
@@ -323,12 +325,12 @@ def _fire(
     bound = _displacement_bound(x, ref, nch)
     status = 2
     while steps < max_steps:
-        fmax2, power, vv, ff, over = _fire_sums(F, v, ftol2, part)
+        fmax2, power, vv, ff, over = _fire_sums(F, v, m, ftol2, part)
         if (over <= nover and fmax2 < FTOL_CAP * FTOL_CAP * ftol2) or ff < n * rtol * rtol:
             status = 0
             break
         keep, scale, back = _fire_mix(power, vv, ff, st, dtmax)
-        _fire_move(x, v, F, keep, scale, back, st[0], top)
+        _fire_move(x, v, F, m, keep, scale, back, st[0], top)
         steps += 1
         _forces_owned(x, L, rad, pi, pj, sh, F, pp, cs, cj, cb)
         # the list stays exact while no pair distance can have changed by more than the

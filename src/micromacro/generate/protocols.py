@@ -35,6 +35,11 @@ __all__ = ["SLOPE"]
 SLOPE = 0.65
 #: typical mean overlap at phi_start = 0.70: the scale of the first minimisation's tolerance
 START_OVERLAP = 3e-2
+#: unequal spheres: a search round (not the final one) also stops once rms |F| is below
+#: this fraction of its max-force tolerance. Such rounds only decide jammed or not and
+#: measure the mean overlap; waiting for the last few (mostly large or near-rattler)
+#: spheres cost most of the FIRE steps at N = 4000 (fuller:0.5,2 and uniform:0.3)
+RMS_SEARCH = 0.3
 #: FIRE steps between progress-bar updates
 TICK_STEPS = 2000
 
@@ -99,6 +104,8 @@ class _Controls:
         # particles allowed above ftol (below FTOL_CAP·ftol)
         self.nover = int(float(opts["ftol_share"]) * n)
         self.chunk = 0
+        # unequal spheres: the search rounds also stop on the rms force (RMS_SEARCH)
+        self.rms_search = RMS_SEARCH if scale != 1.0 else 0.0
 
 
 def _bar(progress: bool, n: int) -> Any:
@@ -239,7 +246,8 @@ def _search(sysm: _System, s: _Search, c: _Controls, checkpoint, key, bar) -> No
         sysm.rescale(s.phi, new)
         s.phi = new
         s.cur_ftol = c.ftol if aim <= s.target else float(c.opts["ftol_search"]) * aim
-        s.res = _minimize(sysm, c, s.cur_ftol, 0.0, c.nover)
+        rtol = c.rms_search * s.cur_ftol if aim > s.target else 0.0
+        s.res = _minimize(sysm, c, s.cur_ftol, rtol, c.nover)
 
 
 def _jam(
@@ -260,7 +268,7 @@ def _jam(
     an uninterrupted run."""
     c = _Controls(n, opts, overlap_scale(rad))
     saved = load_checkpoint(checkpoint, key)
-    sysm = _random_start(n, seed, float(opts["phi_start"]), opts, rad)
+    sysm = _random_start(n, seed, float(opts["phi_start"]), opts, rad, masses=True)
     bar = _bar(progress, n)
     holder: list[_Search] = []
     if bar is not None:

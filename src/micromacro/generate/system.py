@@ -58,11 +58,14 @@ class _System:
         skin: float,
         dt_max: float = 0.5,
         rad: np.ndarray | None = None,
+        mass: np.ndarray | None = None,
     ):
         self.dt_max = float(dt_max)
         self.x = np.ascontiguousarray(x, dtype=np.float64)
         n = self.x.shape[0]
         self.rad = np.ones(n) if rad is None else np.ascontiguousarray(rad, dtype=np.float64)
+        # FIRE masses: 1, or ∝ r for unequal spheres (see polydisperse_masses)
+        self.mass = np.ones(n) if mass is None else np.ascontiguousarray(mass, dtype=np.float64)
         self.L = float(L)
         self.skin = float(skin)
         self.v = np.zeros_like(self.x)
@@ -123,6 +126,7 @@ class _System:
                 self.ref,
                 self.L,
                 rad,
+                self.mass,
                 pi,
                 pj,
                 sh,
@@ -182,11 +186,27 @@ def solid_volume(n: int, rad: np.ndarray | None) -> float:
     return 4.0 * math.pi / 3.0 * float(np.sum(rad**3))
 
 
+def polydisperse_masses(rad: np.ndarray | None) -> np.ndarray | None:
+    """FIRE masses of the jamming search: None (all 1) for equal radii, else m_i = r_i
+    (units of the smallest radius).
+
+    A large sphere touches many more neighbours than a small one (≈ r² more): with unit
+    masses its stiffness/mass ratio is the largest in the system, and at a size ratio
+    of 4 the largest spheres carried the largest residual forces for tens of thousands
+    of FIRE steps. m ∝ r halved the FIRE steps of ``fuller:0.5,2`` at N = 4000 (with
+    the search rounds' rms stop, 2 seeds: 80k/180k → 32k/36k); m ∝ r² and r³ were
+    slower (docs/dev/compaction.md, "Polydisperse packings")."""
+    if rad is None or float(rad.max()) == float(rad.min()):
+        return None
+    return np.asarray(rad, dtype=np.float64).copy()
+
+
 def _random_start(
-    n: int, seed: int, phi: float, opts: dict, rad: np.ndarray | None = None
+    n: int, seed: int, phi: float, opts: dict, rad: np.ndarray | None = None, masses: bool = False
 ) -> _System:
     """N uniform random centres (PCG64(seed)) at fraction phi, in cell order; ``rad``
-    (in units of the smallest radius) are the particles' radii, None for equal spheres.
+    (in units of the smallest radius) are the particles' radii, None for equal spheres;
+    ``masses``: FIRE masses from :func:`polydisperse_masses` (else all 1).
     The cell edge follows from the solid volume: C³ = Σ (4/3)π r³ / φ."""
     rng = np.random.Generator(np.random.PCG64(seed))
     L = (solid_volume(n, rad) / phi) ** (1.0 / 3.0)
@@ -195,4 +215,5 @@ def _random_start(
     x = x[order]
     if rad is not None:
         rad = rad[order]
-    return _System(x, L, opts["skin"], opts["dt_max"], rad)
+    mass = polydisperse_masses(rad) if masses else None
+    return _System(x, L, opts["skin"], opts["dt_max"], rad, mass)
