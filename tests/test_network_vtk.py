@@ -106,6 +106,9 @@ def _check_equilibrium(net, f: dict, fixed: int) -> None:
         np.add.at(net_f, net.j, -force)
         np.add.at(net_t, net.i, arms.t_i[:, None] * torque)
         np.add.at(net_t, net.j, arms.t_j[:, None] * torque)
+        if f"Mvec_{case}" in f:  # moment springs: M on i, −M on j
+            np.add.at(net_t, net.i, f[f"Mvec_{case}"])
+            np.add.at(net_t, net.j, -f[f"Mvec_{case}"])
         scale = np.abs(force).max()
         assert scale > 0
         free = np.arange(N) != fixed
@@ -143,6 +146,25 @@ def test_equilibrium_and_love_weber_polydisperse(poly_packing, rule, tmp_path):
     if rule != "gap":
         assert res.asymmetry > 1e-6  # a non-symmetric D_e: the columns are what is checked
     _check_love_weber(net, f, res.D)
+
+
+@pytest.mark.parametrize("rule", ["paper", "yade-cohfrict"])
+def test_moment_springs(poly_packing, rule, tmp_path):
+    net = links(poly_packing, 1.5, link_rule=rule)
+    path = tmp_path / "moments.vtp"
+    export_network_vtk(path, poly_packing, net, KN, KS, kb_kn=0.5, kt_ks=2.0)
+    f = _read(path)
+    assert "MT_xx" in f and "MB_xx" in f and "Mvec_xx" in f
+    n = net.normal
+    twist = np.sum(f["Mvec_yz"] * n, axis=1)
+    np.testing.assert_allclose(f["MT_yz"], twist)
+    np.testing.assert_allclose(
+        f["MB_yz"], np.linalg.norm(f["Mvec_yz"] - twist[:, None] * n, axis=1)
+    )
+    _check_equilibrium(net, f, int(np.argmax(net.degree)))
+    D = homogenize(net, KN, KS, kb_kn=0.5, kt_ks=2.0).D
+    assert np.abs(D - homogenize(net, KN, KS).D).max() > 1e-3 * np.abs(D).max()
+    _check_love_weber(net, f, D)
 
 
 @pytest.mark.parametrize("rule", ["paper", "yade-cpm"])

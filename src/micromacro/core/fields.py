@@ -24,7 +24,11 @@ eq. (3–4): f is the force on particle i (−f on j), so the normal force
 :math:`l = x_j + kC - x_i`) is the column :math:`D_e E` of the macroscopic stiffness.
 
 :func:`network_fields` computes these for the six unit strains (load cases ``xx`` … ``xy``)
-or for one given strain; :func:`love_weber` gives the stress back.
+or for one given strain; :func:`love_weber` gives the stress back. Optional moment springs
+(``kb_kn``, ``kt_ks``; :mod:`micromacro.core.rules`, "Moment springs") add the link moment
+:math:`M = Q\,(\varphi_j - \varphi_i)`, :math:`Q = k_B (I/L) P_t + k_T (J/L) nn^T`, on
+particle i (−M on j); they change the rotations and hence the forces, not the form of
+the Love–Weber stress.
 """
 
 from __future__ import annotations
@@ -32,14 +36,21 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from micromacro.conventions import VOIGT
-from micromacro.core.homogenization import check_stiffnesses
-from micromacro.core.link_systems import NO_EQUILIBRIUM_RES, arms_of, rule_system
+from micromacro.core.homogenization import check_moments, check_stiffnesses
+from micromacro.core.link_systems import (
+    NO_EQUILIBRIUM_RES,
+    arms_of,
+    moment_units,
+    rule_system,
+    with_moments,
+)
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rule_stiffness import RuleSystem, link_maps
+from micromacro.core.rule_stiffness import RuleSystem, link_maps, moment_unit_blocks
 from micromacro.core.rules import LINK_RULES
 from micromacro.core.solver import condense
 from micromacro.core.solver.general import condense_general
@@ -72,6 +83,8 @@ class NetworkFields:
     normal_force : (c, m) f_N = n·f, positive in tension
     shear_force : (c, m, 3) the shear force vector (I − nnᵀ) f
     kn, ks, link_rule : the link stiffnesses and rule;  solver : what the solve did
+    moment : (c, m, 3) the moment-spring moment on particle i (None without moment springs)
+    kb_kn, kt_ks : the moment-spring ratios k_B/k_N, k_T/k_S
     """
 
     names: tuple[str, ...]
@@ -84,6 +97,9 @@ class NetworkFields:
     ks: float
     link_rule: str
     solver: dict
+    moment: np.ndarray | None = None
+    kb_kn: float = 0.0
+    kt_ks: float = 0.0
 
     @property
     def shear_magnitude(self) -> np.ndarray:
@@ -119,14 +135,24 @@ def parse_strain(text: str | np.ndarray | list) -> np.ndarray:
     return strain
 
 
-def _systems(net: LinkNetwork, kn: float, ks: float) -> tuple[StiffnessSystem | RuleSystem, ...]:
-    """The rule's system (symmetric strain form) and, for force-based rules, the gap reference."""
+def _systems(
+    net: LinkNetwork, kn: float, ks: float, kb: float, kt: float
+) -> tuple[StiffnessSystem | RuleSystem, ...]:
+    """The rule's system (symmetric strain form), the gap reference for force-based rules,
+    with the moment springs k_B, k_T (absolute) added when either is nonzero."""
     if net.link_rule == "paper":
-        return (assemble(net, kn, ks, "symmetric"),)
-    rule = rule_system(net, kn, ks, "symmetric")
-    if LINK_RULES[net.link_rule]:
-        return (rule,)
-    return rule, rule_system(net, kn, ks, "symmetric", "gap")
+        systems: tuple = (assemble(net, kn, ks, "symmetric"),)
+    elif LINK_RULES[net.link_rule]:
+        systems = (rule_system(net, kn, ks, "symmetric"),)
+    else:
+        systems = (
+            rule_system(net, kn, ks, "symmetric"),
+            rule_system(net, kn, ks, "symmetric", "gap"),
+        )
+    if kb or kt:
+        units = moment_units(net)
+        systems = tuple(with_moments(s, units, kb, kt) for s in systems)
+    return systems
 
 
 def _solve_symmetric(
@@ -189,20 +215,24 @@ def solve_strains(
     solver: str = "auto",
     rtol: float = FIELDS_RTOL,
     positions: np.ndarray | None = None,
+    kb_kn: float = 0.0,
+    kt_ks: float = 0.0,
 ) -> tuple[np.ndarray, dict]:
     """Particle DOFs q = −X·E (6N × c, order u_x u_y u_z φ_x φ_y φ_z) for each strain E.
 
     ``strains`` is (c, 6) (default: the six unit strains); the system is projected onto
     them (K_uE·Eᵀ), so one strain costs one solve. ``fixed`` is the supported particle
     (default: the one with the most links, as :func:`micromacro.homogenize`); ``solver``
-    and ``positions`` as there (energy-based rules; the force-based ones use GMRES).
+    and ``positions`` as there (energy-based rules; the force-based ones use GMRES);
+    ``kb_kn``, ``kt_ks`` the moment springs k_B = kb_kn·k_N, k_T = kt_ks·k_S.
     """
     kn, ks = check_stiffnesses(kn, ks)
+    kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
     if net.count == 0:
         raise SingularNetworkError("the network has no links: nothing to solve")
     S = np.eye(6) if strains is None else np.asarray(strains, dtype=np.float64).reshape(-1, 6).T
     fixed = int(np.argmax(net.degree)) if fixed is None else int(fixed)
-    systems = _systems(net, kn, ks)
+    systems = _systems(net, kn, ks, kn * kb_kn, ks * kt_ks)
     if len(systems) == 1:
         X, record = _solve_symmetric(
             systems[0], S, fixed, solver=solver, rtol=rtol, positions=positions
@@ -234,6 +264,25 @@ def link_forces(
     return (kn * a * dn).T, np.moveaxis(shear, 2, 0)
 
 
+def link_moments(net: LinkNetwork, kb: float, kt: float, phi: np.ndarray) -> np.ndarray:
+    """(c, m, 3) moment-spring moments M = Q (φ_j − φ_i) on particle i, ``phi`` (c, N, 3)."""
+    bend, twist = moment_unit_blocks(net.normal, net.area, net.length)
+    theta = phi[:, net.j] - phi[:, net.i]
+    return np.einsum("mkl,cml->cmk", kb * bend + kt * twist, theta)
+
+
+def _non_affine(
+    net: LinkNetwork, positions: np.ndarray, u: np.ndarray, strains: np.ndarray
+) -> np.ndarray:
+    """(c, N, 3) ũ = u − ε(E)x, mean zero over the linked particles, zero for the others."""
+    # ε(E)·x = G(x)·E (the symmetric strain map of eq. 20–21 applied to the centres)
+    u = u - np.einsum("nkl,cl->cnk", strain_map(positions, "symmetric"), strains)
+    linked = net.degree > 0
+    u[:, ~linked] = 0.0  # undetermined: particles without links do not move
+    u[:, linked] -= u[:, linked].mean(axis=1, keepdims=True)  # a rigid translation
+    return u
+
+
 def network_fields(
     net: LinkNetwork,
     kn: float = 1.0,
@@ -244,6 +293,8 @@ def network_fields(
     solver: str = "auto",
     rtol: float = FIELDS_RTOL,
     fixed: int | None = None,
+    kb_kn: float = 0.0,
+    kt_ks: float = 0.0,
 ) -> NetworkFields:
     """Displacements, rotations and link forces under the six unit strains (or ``strain``).
 
@@ -255,7 +306,7 @@ def network_fields(
         exx, eyy, ezz, gyz, gzx, gxy (array or comma-separated text; engineering shear)
     positions : (N, 3) particle centres of the packing of ``net`` (for the affine part
         ε(E)x taken off the displacements, and the AMG near-null space)
-    solver, rtol, fixed : as :func:`solve_strains`
+    solver, rtol, fixed, kb_kn, kt_ks : as :func:`solve_strains`
 
     The displacements of particles without links are zero (undetermined); so are the
     rotations when k_S = 0. Floppy parts (particles with one or two links) carry no
@@ -264,27 +315,26 @@ def network_fields(
     strains = np.eye(6) if strain is None else parse_strain(strain)[None, :]
     positions = check_positions(net, positions)
     names = VOIGT if strain is None else ("",)
-    q, record = solve_strains(
-        net, kn, ks, strains, fixed=fixed, solver=solver, rtol=rtol, positions=positions
-    )
+    options: dict[str, Any] = {"fixed": fixed, "solver": solver, "rtol": rtol}
+    options.update(positions=positions, kb_kn=kb_kn, kt_ks=kt_ks)
+    q, record = solve_strains(net, kn, ks, strains, **options)
     fn, fs = link_forces(net, kn, ks, q, strains)
     dofs = np.moveaxis(q.reshape(net.n_particles, 6, -1), 2, 0)  # (c, N, 6)
-    # ε(E)·x = G(x)·E (the symmetric strain map of eq. 20–21 applied to the centres)
-    u = dofs[:, :, :3] - np.einsum("nkl,cl->cnk", strain_map(positions, "symmetric"), strains)
-    linked = net.degree > 0
-    u[:, ~linked] = 0.0  # undetermined: particles without links do not move
-    u[:, linked] -= u[:, linked].mean(axis=1, keepdims=True)  # a rigid translation
+    phi = dofs[:, :, 3:].copy()
     return NetworkFields(
         names=tuple(names),
         strains=strains,
-        u=u,
-        phi=dofs[:, :, 3:].copy(),
+        u=_non_affine(net, positions, dofs[:, :, :3], strains),
+        phi=phi,
         normal_force=fn,
         shear_force=fs,
         kn=float(kn),
         ks=float(ks),
         link_rule=net.link_rule,
         solver=record,
+        moment=link_moments(net, kn * kb_kn, ks * kt_ks, phi) if kb_kn or kt_ks else None,
+        kb_kn=float(kb_kn),
+        kt_ks=float(kt_ks),
     )
 
 

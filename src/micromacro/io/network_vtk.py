@@ -13,7 +13,9 @@ One file, readable by ParaView (and VisIt, PyVista) without plugins, written thr
   cell arrays ``i``, ``j``, ``periodic`` (1 for a link across a face), ``shift`` (k),
   ``length``, ``area``, ``normal`` and, per load case, ``FN_<case>`` (normal force,
   positive in tension), ``FS_<case>`` (shear force magnitude) and ``FSvec_<case>``
-  (shear force vector), all acting on particle i (:mod:`micromacro.core.fields`);
+  (shear force vector), all acting on particle i (:mod:`micromacro.core.fields`); with
+  moment springs also ``MT_<case>`` (twisting moment n·M, signed), ``MB_<case>``
+  (bending moment magnitude) and ``Mvec_<case>`` (the moment M on particle i);
 * **field data**: ``cell`` (the edge C) and ``meta`` (JSON: k_N, k_S, the link and area
   rules, R_int/R, the strain of each load case, the solver record).
 
@@ -102,6 +104,13 @@ def _cell_arrays(net: LinkNetwork, fields: NetworkFields) -> dict:
         out["FN" + _suffix(name)] = fields.normal_force[c]
         out["FS" + _suffix(name)] = shear[c]
         out["FSvec" + _suffix(name)] = fields.shear_force[c]
+        if fields.moment is not None:
+            twist = np.einsum("mk,mk->m", fields.moment[c], net.normal)
+            out["MT" + _suffix(name)] = twist
+            out["MB" + _suffix(name)] = np.linalg.norm(
+                fields.moment[c] - twist[:, None] * net.normal, axis=1
+            )
+            out["Mvec" + _suffix(name)] = fields.moment[c]
     return out
 
 
@@ -109,6 +118,8 @@ def _meta(net: LinkNetwork, fields: NetworkFields, extra: dict | None) -> str:
     meta = {
         "kn": fields.kn,
         "ks": fields.ks,
+        "kb_kn": fields.kb_kn,
+        "kt_ks": fields.kt_ks,
         "link_rule": net.link_rule,
         "area_rule": net.area_rule,
         "rint_ratio": net.rint_ratio,
@@ -227,6 +238,8 @@ def export_network_vtk(
     *,
     strain: np.ndarray | str | None = None,
     solver: str = "auto",
+    kb_kn: float = 0.0,
+    kt_ks: float = 0.0,
 ) -> NetworkFields:
     """Solve the fields of ``net`` (six unit strains, or ``strain``) and write them to ``path``.
 
@@ -234,6 +247,8 @@ def export_network_vtk(
     :class:`~micromacro.core.fields.NetworkFields` it wrote.
     """
     positions = np.asarray(packing.positions)
-    fields = network_fields(net, kn, ks, strain, positions=positions, solver=solver)
+    fields = network_fields(
+        net, kn, ks, strain, positions=positions, solver=solver, kb_kn=kb_kn, kt_ks=kt_ks
+    )
     write_network_vtk(path, net, fields, positions)
     return fields
