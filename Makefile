@@ -45,3 +45,11 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
+
+# the YADE cross-check (tests marked yade: YADE re-measures D_e of exported scripts);
+# installs YADE from the distribution's packages (Debian/Ubuntu) if it is missing
+.PHONY: crosscheck
+crosscheck: $(STAMP)
+	command -v yade >/dev/null 2>&1 || { apt-get update && apt-get install -y yade; } \
+		|| { sudo apt-get update && sudo apt-get install -y yade; }
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m yade tests/test_engines.py
