@@ -561,3 +561,45 @@ def test_from_study_selects_the_model(tmp_path):
     mp = calibration_map_from_study(src, [2.0], link_rule="yade-cpm")
     assert set(mp["link_rule"]) == {"yade-cpm"}
     assert mp["nu_mean"].max() == pytest.approx(paper.reachable["nu_max_mean"] - 0.01, abs=1e-3)
+
+
+def test_calibrate_with_moment_springs_held_fixed(cache):
+    """Round trip with k_B = 2 k_N, k_T = 3 k_S: the calibrated k_N, k_S reproduce the
+    targets with the same moment ratios, and the reachable ν range records them."""
+    kn0, ks0, moments = 2.0, 0.3, {"kb_kn": 2.0, "kt_ks": 3.0}
+    p = get_packing(N, 0, cache)
+    res = homogenize(links(p, 1.3), kn=kn0, ks=ks0, positions=p.positions, **moments)
+    opts = dict(n=N, seeds=[0], verify_seeds=0, cache=cache, progress=False)
+    cal = calibrate(res.E_mean, res.nu_mean, 1.3, **opts, **moments)
+    assert cal.kn == pytest.approx(kn0, rel=1e-4) and cal.ks == pytest.approx(ks0, rel=1e-4)
+    assert cal.reachable["kb_kn"] == 2.0 and cal.reachable["kt_ks"] == 3.0
+    plain = calibrate(res.E_mean, res.nu_mean, 1.3, **opts)
+    assert abs(plain.ks / plain.kn - ks0 / kn0) > 1e-3  # without them: another answer
+    assert plain.reachable["kb_kn"] == 0.0
+    with pytest.raises(InputError, match="kt_ks"):
+        calibrate(1.0, 0.2, 1.3, **opts, kt_ks=-1.0)
+
+
+def test_cli_moment_helper_for_calibrate():
+    from micromacro.cli.homogenize import moments_from_args
+
+    assert moments_from_args(1.5, None, None, None) == (1.5, 0.0)
+    assert moments_from_args(None, None, "none", None) == (0.0, 0.0)
+    with pytest.raises(InputError, match="give --kb-kn/--kt-ks"):
+        moments_from_args(None, None, "yade-cohfrict:0.5,0.5", None)
+    with pytest.raises(InputError, match="not both"):
+        moments_from_args(1.0, None, "none", None)
+
+
+def test_study_rows_are_selected_by_moment_ratios(tmp_path):
+    import pandas as pd
+
+    from micromacro.calibration.study_source import select_model
+
+    df = pd.DataFrame({"ks_kn": [0.1, 0.1, 0.2], "kb_kn": [0.0, 2.0, np.nan]})
+    csv = tmp_path / "results.csv"
+    assert list(select_model(df, csv, {"kb_kn": 2.0}).index) == [1]
+    assert list(select_model(df, csv, {}).index) == [0, 2]  # NaN: stored before the axes
+    assert list(select_model(df.drop(columns="kb_kn"), csv, None).index) == [0, 1, 2]
+    with pytest.raises(InputError, match="kb_kn=5"):
+        select_model(df, csv, {"kb_kn": 5.0})

@@ -74,7 +74,8 @@ class Relation:
 
 class ComputedRelation(Relation):
     """Homogenize one link network on demand (one network serves every α), built with the
-    cross-section rule ``area`` and the ``link_rule`` (:mod:`micromacro.core.rules`)."""
+    cross-section rule ``area`` and the ``link_rule`` (:mod:`micromacro.core.rules`), with
+    the moment-spring ratios ``kb_kn``, ``kt_ks`` held fixed along the relation."""
 
     can_extend = True
 
@@ -90,6 +91,8 @@ class ComputedRelation(Relation):
         *,
         area: str = "min",
         link_rule: str = "paper",
+        kb_kn: float = 0.0,
+        kt_ks: float = 0.0,
     ) -> None:
         from micromacro.core.network import links
 
@@ -102,6 +105,7 @@ class ComputedRelation(Relation):
         self.links_per_particle = self.net.count / max(self.net.n_particles, 1)
         self.grid = tuple(grid)
         self.rtol, self.solver, self.on_eval = rtol, solver, on_eval
+        self.moments = {"kb_kn": float(kb_kn), "kt_ks": float(kt_ks)}
         self._homogenizer: Homogenizer | None = None
 
     def homogenize(self, kn: float, ks: float) -> Homogenization:
@@ -110,7 +114,7 @@ class ComputedRelation(Relation):
             from micromacro.core.homogenization import Homogenizer
 
             self._homogenizer = Homogenizer(self.net, positions=self.positions)
-        res = self._homogenizer(kn, ks, rtol=self.rtol, solver=self.solver)
+        res = self._homogenizer(kn, ks, rtol=self.rtol, solver=self.solver, **self.moments)
         if self.on_eval is not None:
             self.on_eval(self)
         return res

@@ -55,6 +55,13 @@ class _Settings:
     psd: str | None = None
     area: str = "min"
     link_rule: str = "paper"
+    #: moment-spring ratios k_B/k_N, k_T/k_S held fixed (issue 18)
+    kb_kn: float = 0.0
+    kt_ks: float = 0.0
+
+    @property
+    def moments(self) -> dict[str, float]:
+        return {"kb_kn": self.kb_kn, "kt_ks": self.kt_ks}
 
     def packing(self, n: int, seed: int):
         """The packing of ``n`` spheres of the grading, seed ``seed`` (cached)."""
@@ -98,6 +105,8 @@ def calibrate(
     psd: str | None = None,
     area: str = "min",
     link_rule: str = "paper",
+    kb_kn: float = 0.0,
+    kt_ks: float = 0.0,
 ) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
     R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
@@ -125,6 +134,10 @@ def calibrate(
     area, link_rule : the model's cross-section and link rules (:mod:`micromacro.core.rules`;
         e.g. ``link_rule="yade-cpm"`` for YADE's default CPM kinematics); ``rint_ratio`` is
         then f of L ≤ f·(R_i + R_j) (YADE's ``interactionDetectionFactor``)
+    kb_kn, kt_ks : moment springs k_B = kb_kn·k_N, k_T = kt_ks·k_S (:mod:`micromacro.core.rules`),
+        held fixed while α = k_S/k_N is solved for; ``reachable`` then gives the ν range
+        with them (and records them), and with ``source`` the study's rows of these
+        ratios are used. 0 (default): the paper's model
 
     Raises
     ------
@@ -132,6 +145,7 @@ def calibrate(
         the model gives at that R_int/R; the message states the reachable range), R_int/R
         outside the studied range (``source``), N too small for R_int/R, bad seeds.
     """
+    from micromacro.core.homogenization import check_moments
     from micromacro.core.network import check_rint_ratio
 
     t_start = time.perf_counter()
@@ -139,7 +153,10 @@ def calibrate(
     r = check_rint_ratio(rint_ratio)
     xtol = number("xtol", xtol)
     model = check_model(psd, area, link_rule)
-    how = _Settings(check_grid(grid), rtol, solver, cache, pack_options, **model)
+    kb, kt = check_moments(kb_kn, kt_ks)
+    how = _Settings(
+        check_grid(grid), rtol, solver, cache, pack_options, **model, kb_kn=kb, kt_ks=kt
+    )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     plan = _plan(r, n, seeds, verify_seeds, seed0, source, how)
     t0 = time.perf_counter()
@@ -152,6 +169,7 @@ def calibrate(
     details = _details(
         E, nu, plan, per, used, stats, _tolerance(xtol, how, plan.source is not None)
     )
+    details["reachable"] |= how.moments
     return Calibration(
         E=E, nu=nu, rint_ratio=r, **stats, **details, **model, verified=verified, timings=times
     )
@@ -209,7 +227,7 @@ def _plan(
 ) -> _Plan:
     """N and the seeds to calibrate and verify on; with a study source its relations."""
     if source is not None:
-        model = {"psd": how.psd, "area": how.area, "link_rule": how.link_rule}
+        model = {"psd": how.psd, "area": how.area, "link_rule": how.link_rule, **how.moments}
         rels, src, info = study_relations(source, r, n, model)
         if not rels:
             raise InputError(
@@ -271,6 +289,7 @@ def _solve_on_demand(
                 on_eval=solves,
                 area=how.area,
                 link_rule=how.link_rule,
+                **how.moments,
             )
             per.append(_solve(rel, nu, r, xtol, ""))
             used.append(rel)
@@ -302,7 +321,7 @@ def _reachable(per: Sequence[dict], used: Sequence[Relation]) -> dict:
         "nu_max_mean": float(np.mean([p_["nu_max"] for p_ in per])),
         "nu_max_alpha": float(min(rel.grid[0] for rel in used)),
         "note": "nu_max = nu at the smallest k_S/k_N (k_S = 0 if 0 is on the grid), "
-        "smallest over packings",
+        "smallest over packings; with the moment ratios kb_kn, kt_ks held fixed",
     }
 
 
@@ -360,7 +379,14 @@ def _verify_rows(
             p = how.packing(N, s)
             net = how.network(p, r)
             res = homogenize(
-                net, kn=kn, ks=ks, positions=p.positions, rtol=how.rtol, solver=how.solver
+                net,
+                kn=kn,
+                ks=ks,
+                positions=p.positions,
+                rtol=how.rtol,
+                solver=how.solver,
+                kb_kn=how.kb_kn,
+                kt_ks=how.kt_ks,
             )
             rows.append(
                 {

@@ -51,6 +51,20 @@ def select_model(df: Any, csv: Path, model: dict | None) -> Any:
             f"{csv}: no results for psd={want['psd']}, area={want['area']}, "
             f"link_rule={want['link_rule']} (the study has: {listed})"
         )
+    return _select_moments(df[mask], csv, model or {})
+
+
+def _select_moments(df: Any, csv: Path, model: dict) -> Any:
+    """The rows with the model's moment ratios kb_kn, kt_ks (0 where a table has none)."""
+    mask = np.ones(len(df), bool)
+    for k in ("kb_kn", "kt_ks"):
+        have = df[k].fillna(0.0).to_numpy(float) if k in df else np.zeros(len(df))
+        mask &= np.isclose(have, float(model.get(k) or 0.0), rtol=1e-12, atol=0.0)
+    if not mask.any():
+        raise InputError(
+            f"{csv}: no results with kb_kn={model.get('kb_kn') or 0:g}, "
+            f"kt_ks={model.get('kt_ks') or 0:g} for this model (study keys kb_kn, kt_ks)"
+        )
     return df[mask]
 
 

@@ -115,14 +115,17 @@ def moments_from_args(
     kb_kn: float | None,
     kt_ks: float | None,
     moment_law: str | None,
-    ks_kn: float,
+    ks_kn: float | None,
     area: float | None = None,
 ) -> tuple[float, float]:
     """(kb_kn, kt_ks) from ``--kb-kn/--kt-ks`` or ``--moment-law`` (default 0, 0).
 
     ``ks_kn`` is the model's k_S/k_N (``inf`` for k_N = 0), ``area`` the common link
     cross-section (``lammps-bpm``). A preset that fixes k_S/k_N (``lammps-bpm``,
-    ``oofem-lattice``) must agree with ``ks_kn``: InputError otherwise.
+    ``oofem-lattice``) must agree with ``ks_kn``: InputError otherwise. ``ks_kn=None``
+    (``micromacro calibrate``, which solves for k_S/k_N) accepts only ``none``: the
+    presets' ratios depend on k_S/k_N (YADE's kr, ktw scale with ks; OOFEM's and LAMMPS's
+    fix it), so they cannot be held fixed while it is solved for.
     """
     from micromacro.core.homogenization import check_moments
     from micromacro.core.rules import moment_ratios
@@ -131,6 +134,13 @@ def moments_from_args(
         return check_moments(kb_kn or 0.0, kt_ks or 0.0)
     if kb_kn is not None or kt_ks is not None:
         raise InputError("give either --moment-law or --kb-kn/--kt-ks, not both")
+    if ks_kn is None:
+        if moment_law.partition(":")[0] != "none":
+            raise InputError(
+                f"--moment-law {moment_law}: calibrate holds k_B/k_N and k_T/k_S fixed while it "
+                "solves for k_S/k_N, on which the presets' ratios depend; give --kb-kn/--kt-ks"
+            )
+        ks_kn = 0.0
     ratios = moment_ratios(moment_law, ks_kn, area)
     implied = ratios.get("ks_kn")
     if implied is not None and not math.isclose(implied, ks_kn, rel_tol=1e-9):
