@@ -2,7 +2,7 @@
 
     V·D_e = K_EE − K_Eu K_uu⁺ K_uE
 
-K_uu is only positive *semi*definite: rigid translation, rattlers (no links),
+K_uu is only positive semidefinite: rigid translation, rattlers (no links),
 particles with one or two links, finite clusters, global mechanisms (e.g. the
 checkerboard of counter-rotating particles in a simple cubic lattice) and, with
 k_S = 0, every rotation are zero-energy modes. Because K is PSD, K_uu·v = 0 implies
