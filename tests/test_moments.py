@@ -123,6 +123,15 @@ def test_a_simple_cubic_lattice_is_unchanged_by_moment_springs():
     assert np.allclose(D1, D0, rtol=0, atol=1e-9 * np.abs(D0).max())
 
 
+def test_moment_springs_change_nothing_without_shear_springs(mono):
+    """By hand: at k_S = 0 no force involves the rotations, so they decouple from the
+    translations and E; the moment springs act on rotations alone and D_e is unchanged
+    (ν_max = ν(k_S = 0), the top of the reachable range, stays where it was)."""
+    D0 = homogenize(mono, 1.0, 0.0, **TIGHT).D
+    D1 = homogenize(mono, 1.0, 0.0, kb_kn=10.0, kt_ks=10.0, **TIGHT).D
+    assert np.allclose(D1, D0, rtol=0, atol=1e-9 * np.abs(D0).max())
+
+
 def _dense_reference(net, kn, ks, kb_kn, kt_ks):
     """D_e by dense least squares, moments added link by link from θ = φ_j − φ_i."""
     sysm = assemble(net, kn, ks)

@@ -13,6 +13,7 @@ import pytest
 from micromacro.cli import main
 from micromacro.errors import InputError
 from micromacro.plotting.study import plot_study
+from micromacro.plotting.style import style
 
 KS = [0.0] + list(np.logspace(-2, 2, 5)) + [math.inf]
 N_SIZE = [50, 100, 200, 500]
@@ -270,3 +271,41 @@ def test_single_seed_point_has_no_error_bar(tmp_path):
     segments = container.lines[2][0].get_segments()
     drawn = [len(seg) > 0 for seg in segments]  # a bar of length 0 is still a segment
     assert drawn == [False, True]  # N = 50 (one seed): no bar; N = 100 (three seeds): a bar
+
+
+def test_moments_figure_draws_each_ratio_and_its_shift(tmp_path):
+    """Synthetic rows: ν drops by 0.01·kb at each k_S/k_N > 0; the shift panel shows it."""
+    from micromacro.plotting.moments import moment_series, moments_figure
+    from micromacro.plotting.study import _Output
+
+    rows = []
+    for seed in (0, 1):
+        for a in (0.0, 0.1, 1.0):
+            for kb in (0.0, 1.0, 3.0):
+                nu = 0.3 - 0.2 * a - (0.01 * kb if a > 0 else 0.0) + 0.001 * seed
+                rows.append(
+                    dict(
+                        seed=seed,
+                        N=100,
+                        rint_ratio=1.2,
+                        ks_kn=a,
+                        kb_kn=kb,
+                        kt_ks=0.0,
+                        nu_mean=nu,
+                        nu_affine=0.25 - 0.2 * a,
+                        sweeps="m",
+                    )
+                )
+    df = pd.DataFrame(rows)
+    assert moment_series(df) == [(0.0, 0.0), (1.0, 0.0), (3.0, 0.0)]
+    out = _Output(tmp_path, ("png",), 50, "std")
+    study = {"sweeps": [{"name": "m", "figures": ["moments"]}]}
+    with style():
+        moments_figure(df, study, out)
+    entry = out.manifest["moments"]
+    assert entry["files"] and (tmp_path / "moments.png").exists()
+    shifts = entry["panels"][r"$\nu - \nu$(no moment springs)"]
+    assert shifts == {"$k_B/k_N = 1$": 3, "$k_B/k_N = 3$": 3, "affine": 3}
+    empty = _Output(tmp_path / "e", ("png",), 50, "std")
+    moments_figure(df, {"sweeps": [{"name": "m", "figures": []}]}, empty)
+    assert empty.manifest["moments"]["skipped"]

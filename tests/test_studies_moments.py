@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from micromacro import homogenize, links, read_packing
+from micromacro.plotting.study import plot_study
 from micromacro.studies import parse_study, plan, run_study
 
 from .studies_helpers import GOOD_SWEEP, TINY, pinned_code_fixture, spec_error  # noqa: F401
@@ -21,6 +22,7 @@ seeds = 1
 
 [[sweep]]
 name = "m"
+figures = ["moments"]
 N = [120]
 rint_ratio = [1.3]
 ks_kn = [0.1, 0.5]
@@ -73,3 +75,9 @@ def test_moment_study_records_and_results(tmp_path):
     assert row["nu_mean"] == pytest.approx(res.nu_mean, abs=1e-6)
     stiff = df[df["ks_kn"] == 0.5].sort_values("kb_kn")["E_mean"].to_numpy()
     assert np.all(np.diff(stiff) > 0)  # bending springs stiffen
+    manifest = plot_study(out, formats=("png",), dpi=50)
+    panels = manifest["moments"]["panels"]
+    top = panels["Poisson ratio $\\nu$"]
+    assert top["$k_T/k_S = 1$"] == 2 and top["$k_B/k_N = 2$, $k_T/k_S = 1$"] == 2
+    assert (out / "figures" / "moments.png").exists()
+    assert "fig9" not in manifest or manifest["fig9"].get("skipped")

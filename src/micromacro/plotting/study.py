@@ -12,11 +12,15 @@
   axis, at ticks labelled 0 and ∞ (E/k_N is not defined at k_N = 0, so that panel stops
   at the largest finite ratio)
 * ``fig9``  ν vs k_S/k_N for every R_int/R with the theory line (16)
+* ``moments``  ν vs k_S/k_N per R_int/R for every moment-spring ratio k_B/k_N, k_T/k_S
+  (issue 18; :mod:`micromacro.plotting.moments`)
 
 Which rows feed which figure is decided by the sweeps' ``figures`` lists in study.json.
 A study of several models (columns ``psd``, ``area``, ``link_rule``) gets one set of
 figures per model, in ``figures/<psd>-<area>-<link_rule>/`` (manifest names prefixed so):
-the means over seeds never mix two models.
+the means over seeds never mix two models. Moment-spring ratios (columns ``kb_kn``,
+``kt_ks``) that vary split the paper's figures the same way (folder names get them only
+then), while the ``moments`` figure compares them within one model.
 Error bars are one standard deviation over seeds (``error="ci95"`` for 95 % confidence
 half-widths), from :func:`micromacro.stats.summarize`; a point of a single seed has no
 spread and so no bar. ``figures/figures.json`` lists, for every figure, panel and series,
@@ -76,11 +80,15 @@ class _Output:
 
 #: the model columns of a study table (:mod:`micromacro.studies.axes`)
 MODEL_COLUMNS = ("psd", "area", "link_rule")
+#: the moment-spring columns (they split the paper's figures only where they vary)
+MOMENT_COLUMNS = ("kb_kn", "kt_ks")
 
 
-def _models(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """(folder name, rows) per model; one unnamed group when the study has one model."""
-    cols = [c for c in MODEL_COLUMNS if c in df]
+def _models(df: pd.DataFrame, moments: bool = True) -> list[tuple[str, pd.DataFrame]]:
+    """(folder name, rows) per model; one unnamed group when the study has one model.
+    ``moments``: the varying moment-spring columns count as model columns too."""
+    varying = [c for c in MOMENT_COLUMNS if moments and c in df and df[c].nunique() > 1]
+    cols = [c for c in MODEL_COLUMNS if c in df] + varying
     if not cols or len(df[cols].astype(str).drop_duplicates()) <= 1:
         return [("", df)]
     out = []
@@ -384,6 +392,16 @@ def _figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
     _fig9(df, study, out)
 
 
+def _moment_figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
+    """The ``moments`` figure per model (psd, area, link_rule), if a sweep is tagged so."""
+    from micromacro.plotting.moments import moments_figure
+
+    tagged = any("moments" in s.get("figures", []) for s in study.get("sweeps", []))
+    for model, rows in _models(df, moments=False) if len(df) and tagged else []:
+        out.model = model
+        moments_figure(rows, study, out)
+
+
 def plot_study(
     out_dir: str | os.PathLike,
     formats: tuple[str, ...] | list[str] = ("png", "pdf"),
@@ -425,6 +443,7 @@ def plot_study(
         for model, rows in _models(df) if len(df) else []:
             out.model = model
             _figures(rows, study, out)
+        _moment_figures(df, study, out)
     with atomic_write(out.figdir / "figures.json", "w") as fh:
         json.dump(out.manifest, fh, indent=1)
     return out.manifest
