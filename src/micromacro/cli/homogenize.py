@@ -275,8 +275,30 @@ def _check_json_target(out: Path) -> None:
         raise InputError(f"{out}: cannot write (directory {directory} is not writable)")
 
 
-def run(args: argparse.Namespace) -> int:
+def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: np.ndarray):
+    """homogenize with the flags' form, solver and moment springs (``input`` records a preset)."""
     from micromacro.core.homogenization import homogenize
+
+    ks_kn = ks / kn if kn > 0 else math.inf
+    kb_kn, kt_ks = moments_from_args(
+        args.kb_kn, args.kt_ks, args.moment_law, ks_kn, net.common_area
+    )
+    res = homogenize(
+        net,
+        kn,
+        ks,
+        form=args.form,
+        solver=args.solver,
+        positions=positions,
+        kb_kn=kb_kn,
+        kt_ks=kt_ks,
+    )
+    if args.moment_law:
+        res.input["moment_law"] = args.moment_law
+    return res
+
+
+def run(args: argparse.Namespace) -> int:
     from micromacro.core.network import links
 
     t0 = time.perf_counter()
@@ -308,22 +330,7 @@ def run(args: argparse.Namespace) -> int:
     net = links(packing, args.rint_ratio, area=args.area, link_rule=args.link_rule)
     t2 = time.perf_counter()
     stage(f"{net.count} links; assembling and solving the periodic cell")
-    ks_kn = ks / kn if kn > 0 else math.inf
-    kb_kn, kt_ks = moments_from_args(
-        args.kb_kn, args.kt_ks, args.moment_law, ks_kn, net.common_area
-    )
-    res = homogenize(
-        net,
-        kn,
-        ks,
-        form=args.form,
-        solver=args.solver,
-        positions=packing.positions,
-        kb_kn=kb_kn,
-        kt_ks=kt_ks,
-    )
-    if args.moment_law:
-        res.input["moment_law"] = args.moment_law
+    res = _homogenize(args, net, kn, ks, packing.positions)
     res.timings = {
         "read": t1 - t0,
         "links": t2 - t1,

@@ -54,6 +54,10 @@ link rule: only φ–φ blocks, symmetric, no coupling to E (the affine field ha
 the affine bound of eq. 11 is unchanged) and zero under a rigid rotation (φ_i = φ_j).
 Parameters ``kb_kn`` = k_B/k_N and ``kt_ks`` = k_T/k_S (default 0: the paper's model, bit
 for bit); with fixed ratios K stays linear in (k_N, k_S). Eq. 16–17 do not cover them.
+At k_S = 0 no force involves the rotations, so moment springs leave D_e unchanged there:
+ν(k_S = 0), the top of the reachable ν range, does not move; in between they stiffen D_e
+towards (not to) the affine value (``examples/moments.toml``). YADE's CohFrict moment law
+with these kr, ktw reproduces micromacro's D_e to 1e-11 (``benchmarks/yade/moments``).
 
 How the engines' parameters map onto these (linearised; ``--moment-law`` presets,
 :func:`moment_ratios`):
