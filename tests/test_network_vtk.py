@@ -261,3 +261,45 @@ def test_condense_solution_is_opt_in_and_changes_nothing(mono):
     free[18:21] = False  # particle 3 is supported
     res = system.K_uu @ X - system.K_uE
     assert np.abs(res[free]).max() < 1e-4 * np.abs(system.K_uE).max()
+
+
+def test_cli_vtk_and_to_vtk_write_what_the_library_writes(mono, tmp_path):
+    from micromacro.cli import main
+
+    packing, net, ref = mono
+    out = tmp_path / "cli.vtp"
+    argv = ["homogenize", str(EXAMPLE), "--rint-ratio", "1.6", "--ks-kn", "0.2", "--quiet"]
+    assert main([*argv, "--vtk", str(out)]) == 0
+    got = _read(out)
+    for name in ("radius", "length", "area", "FN_xx", "FS_yz", "u_zx", "phi_xy"):
+        assert np.allclose(got[name], ref[name], rtol=1e-7, atol=1e-9 * np.abs(ref[name]).max())
+    one = tmp_path / "one.vtp"
+    assert main([*argv, "--vtk", str(one), "--strain=1e-3,-2e-4,0,5e-4,0,-3e-4"]) == 0
+    single = _read(one)
+    combo = sum(s * ref[f"FN_{c}"] for s, c in zip(STRAIN, VOIGT))
+    assert np.allclose(single["FN"], combo, rtol=1e-6, atol=1e-9 * np.abs(combo).max())
+    res = homogenize(net, KN, KS)
+    method = tmp_path / "method.vtp"
+    res.to_vtk(method, packing, net)
+    assert np.allclose(_read(method)["FN_xx"], ref["FN_xx"], rtol=1e-7, atol=1e-12)
+    with pytest.raises(InputError, match="not the network"):
+        res.to_vtk(method, packing, links(packing, 1.3))
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--strain", "1,0,0,0,0,0"], "--strain needs --vtk"),
+        (["--vtk", "x.vtu"], "use .vtp"),
+        (["--vtk", "/no/such/dir/x.vtp"], "does not exist"),
+        (["--vtk", "x.vtp", "--strain", "1,2"], "six"),
+    ],
+)
+def test_cli_vtk_bad_input(tmp_path, capsys, extra, words, monkeypatch):
+    from micromacro.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["homogenize", str(EXAMPLE), "--rint-ratio", "1.6", "--ks-kn", "0.2", *extra]
+    assert main(argv) == 2
+    assert words in capsys.readouterr().err
+    assert not (tmp_path / "x.vtp").exists()

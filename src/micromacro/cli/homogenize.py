@@ -83,6 +83,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_moment_args(p)
     p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
+    p.add_argument(
+        "--vtk",
+        metavar="FILE",
+        default=None,
+        help="write the link network as VTK PolyData (.vtp, opens in ParaView): particles "
+        "with radius, links (periodic ones drawn to the image point) with length, area and "
+        "the normal/shear forces FN_xx, FS_xx, ... under the six unit strains (or --strain), "
+        "particle non-affine displacements u_xx and rotations phi_xx",
+    )
+    p.add_argument(
+        "--strain",
+        metavar="E",
+        default=None,
+        help="with --vtk: one strain exx,eyy,ezz,gyz,gzx,gxy (engineering shear) instead of "
+        "the six unit strains (arrays FN, FS, u, phi); write --strain=-1e-3,0,0,0,0,0 when "
+        "it starts with a minus",
+    )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -275,6 +292,20 @@ def _check_json_target(out: Path) -> None:
         raise InputError(f"{out}: cannot write (directory {directory} is not writable)")
 
 
+def _check_vtk_args(args: argparse.Namespace) -> None:
+    """--strain needs --vtk; both checked before any work."""
+    if args.strain is not None:
+        if not args.vtk:
+            raise InputError("--strain needs --vtk FILE")
+        from micromacro.core.fields import parse_strain
+
+        parse_strain(args.strain)
+    if args.vtk:
+        if not str(args.vtk).endswith(".vtp"):
+            raise InputError(f"--vtk {args.vtk}: the network is written as VTK PolyData: use .vtp")
+        _check_json_target(Path(args.vtk))
+
+
 def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: np.ndarray):
     """homogenize with the flags' form, solver and moment springs (``input`` records a preset)."""
     from micromacro.core.homogenization import homogenize
@@ -312,6 +343,7 @@ def run(args: argparse.Namespace) -> int:
     check_rule(args.link_rule, args.area)
     if args.json:
         _check_json_target(Path(args.json))
+    _check_vtk_args(args)
     from micromacro.core.packing import read_packing
 
     packing = read_packing(args.packing, cell=args.cell)
@@ -338,6 +370,21 @@ def run(args: argparse.Namespace) -> int:
         "total": time.perf_counter() - t0,
     }
     res.input["file"] = str(args.packing)
+    if args.vtk:
+        from micromacro.io.network_vtk import export_network_vtk
+
+        stage("writing the link network and its forces to VTK")
+        export_network_vtk(
+            args.vtk,
+            packing,
+            net,
+            kn,
+            ks,
+            strain=args.strain,
+            solver=args.solver,
+            kb_kn=float(res.input.get("kb_kn", 0.0)),
+            kt_ks=float(res.input.get("kt_ks", 0.0)),
+        )
     if args.json:
         payload = json.dumps(res.to_dict(), indent=2)
         try:
@@ -349,4 +396,6 @@ def run(args: argparse.Namespace) -> int:
         print(summary_text(res, args.packing))
         if args.json:
             print(f"wrote {args.json}")
+        if args.vtk:
+            print(f"wrote {args.vtk}")
     return 0
