@@ -603,3 +603,22 @@ def test_study_rows_are_selected_by_moment_ratios(tmp_path):
     assert list(select_model(df.drop(columns="kb_kn"), csv, None).index) == [0, 1, 2]
     with pytest.raises(InputError, match="kb_kn=5"):
         select_model(df, csv, {"kb_kn": 5.0})
+
+
+def test_cli_moment_springs_are_held_fixed(cache, tmp_path, capsys):
+    """``calibrate --kb-kn`` passes the ratio to the library (same answer as the API)."""
+    out = tmp_path / "cal.json"
+    argv = ["calibrate", "--E", "30e9", "--nu", "0.1", "--rint-ratio", "1.05", "--n", str(N)]
+    argv += ["--seeds", "2", "--verify-seeds", "1", "--cache", str(cache), "--quiet"]
+    assert main([*argv, "--kb-kn", "10", "--json", str(out)]) == 0
+    got = json.loads(out.read_text())
+    api = calibrate(
+        30e9, 0.1, 1.05, n=N, seeds=2, verify_seeds=1, cache=cache, kb_kn=10.0, progress=False
+    )
+    assert got["reachable"]["kb_kn"] == 10.0
+    assert got["ks_kn"] == pytest.approx(api.ks_kn, rel=1e-12)
+    plain = calibrate(30e9, 0.1, 1.05, n=N, seeds=2, verify_seeds=1, cache=cache, progress=False)
+    assert abs(plain.ks_kn - api.ks_kn) > 1e-3  # bending springs change the answer
+
+    assert main([*argv, "--moment-law", "yade-cohfrict:1,1"]) == 2  # presets need a fixed ks_kn
+    assert "give --kb-kn/--kt-ks" in capsys.readouterr().err

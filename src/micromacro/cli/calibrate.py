@@ -126,6 +126,9 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
         help=f"link kinematics: {', '.join(LINK_RULES)} (default paper; yade-cpm is YADE's "
         "default CPM); --rint-ratio is then f of L <= f (R_i + R_j)",
     )
+    from micromacro.cli.homogenize import add_moment_args
+
+    add_moment_args(p)  # held fixed while k_S/k_N is solved for (issue 18)
 
 
 def _run_arguments(p: argparse.ArgumentParser) -> None:
@@ -368,6 +371,9 @@ def run(args: argparse.Namespace) -> int:
     rs = _floats(args.rint_ratio, "--rint-ratio")
     if len(rs) != 1:
         raise InputError("--rint-ratio: give one value to calibrate (a list only with --map)")
+    from micromacro.cli.homogenize import moments_from_args
+
+    kb_kn, kt_ks = moments_from_args(args.kb_kn, args.kt_ks, args.moment_law, None)
     cal = cal_mod.calibrate(
         args.E,
         args.nu,
@@ -379,6 +385,8 @@ def run(args: argparse.Namespace) -> int:
         seed0=args.seed0,
         cache=False if args.no_cache else args.cache,
         progress=not args.quiet,
+        kb_kn=kb_kn,
+        kt_ks=kt_ks,
         **args.model,
     )
     if args.json:
