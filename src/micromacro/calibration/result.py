@@ -36,19 +36,31 @@ def stiffness_statistics(per_packing: Sequence[dict]) -> dict[str, float]:
 class Calibration:
     """Result of :func:`calibrate`.
 
-    kn, ks, ks_kn : calibrated k_N, k_S (units of E) and α = k_S/k_N: means over packings
-        (ks_kn = ks/kn)
-    kn_std, ks_std, ks_kn_std : standard deviation over packings (the spread of one cell)
-    kn_sem, ks_sem, ks_kn_sem : standard error of the mean (std/√n)
-    per_packing : per packing: seed, N, packing_fraction, ks_kn, E_kn, kn, ks, nu_max, …
-    verified : E_mean, E_std, nu_mean, nu_std, E_rel_error, nu_error, seeds, per_seed
-        (achieved constants on fresh packings; empty values if verify_seeds = 0)
-    analytic : kn, ks, ks_kn from eq. 16–17 with the packings' mean A·ΣL/(3V), and the
-        relative differences numerical/analytic − 1 (None where ν > 1/4)
-    reachable : nu_min, nu_max: the range of ν the relation reaches at this R_int/R
-    relation : the relation table used (seed, N, ks_kn, nu, E_kn per evaluated point)
-    psd, area, link_rule : the model calibrated: the packings' grading (None: equal
-        spheres), the cross-section and link rules (:mod:`micromacro.core.rules`)
+    Attributes
+    ----------
+    kn, ks, ks_kn : float
+        Calibrated k_N, k_S (units of E) and α = k_S/k_N: means over packings
+        (``ks_kn = ks/kn``).
+    kn_std, ks_std, ks_kn_std : float
+        Standard deviation over packings (the spread of one cell).
+    kn_sem, ks_sem, ks_kn_sem : float
+        Standard error of the mean (std/√n).
+    per_packing : list of dict
+        Per packing: seed, N, packing_fraction, ks_kn, E_kn, kn, ks, nu_max, …
+    verified : dict
+        E_mean, E_std, nu_mean, nu_std, E_rel_error, nu_error, seeds, per_seed: the
+        achieved constants on fresh packings (empty values if ``verify_seeds = 0``).
+    analytic : dict
+        kn, ks, ks_kn from eq. 16–17 with the packings' mean A·ΣL/(3V), and the relative
+        differences numerical/analytic − 1 (None where ν > 1/4).
+    reachable : dict
+        nu_min, nu_max: the range of ν the relation reaches at this R_int/R (and the
+        moment ratios held fixed).
+    relation : list of dict
+        The relation table used (seed, N, ks_kn, nu, E_kn per evaluated point).
+    psd, area, link_rule : str or None
+        The model calibrated: the packings' grading (None: equal spheres), the
+        cross-section and link rules (:mod:`micromacro.core.rules`).
     """
 
     E: float

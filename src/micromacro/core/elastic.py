@@ -7,9 +7,9 @@ Voigt order xx, yy, zz, yz, zx, xy with engineering shear strains, so that
   ν_ij = −C_ji/C_ii (so that ε_j = −ν_ij σ_i/E_i; eq. 25's entry in row 3, column 1
   is a typo for −ν13/E1), G_23 = 1/C_44, G_31 = 1/C_55, G_12 = 1/C_66. The six ν_ij
   are ordered 12, 13, 21, 23, 31, 32.
-* Anisotropy measures (eq. 26–29). Eq. 27 divides by ν_mean; we divide by |ν_mean|
+* Anisotropy measures (eq. 26–29). Eq. 27 divides by ν_mean; we divide by abs(ν_mean)
   so that the measure stays a non-negative relative deviation when ν < 0. Δ/D is the
-  largest |D_ij| over the entries that vanish for an isotropic material (normal–shear
+  largest abs(D_ij) over the entries that vanish for an isotropic material (normal–shear
   coupling and off-diagonal shear entries), divided by E_mean.
 * Isotropic best fit: projection onto the isotropic basis, K = C_iijj/9,
   G = (C_ijij − C_iijj/3)/10, then E = 9KG/(3K+G), ν = (3K−2G)/(2(3K+G)).
@@ -66,7 +66,7 @@ NU_ROUNDOFF = 1e-9
 def anisotropy(D: np.ndarray, E: np.ndarray, nu: np.ndarray, G: np.ndarray) -> dict:
     """ΔE/E, Δν/ν, ΔG/G and Δ/D of eq. (26–29).
 
-    NaN where a denominator is zero, and Δν/ν where |mean ν| ≤ :data:`NU_ROUNDOFF`.
+    NaN where a denominator is zero, and Δν/ν where abs(mean ν) ≤ :data:`NU_ROUNDOFF`.
     """
     E_mean, nu_mean = float(np.mean(E)), float(np.mean(nu))
 

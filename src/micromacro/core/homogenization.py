@@ -68,15 +68,27 @@ def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]
 class Homogenization:
     """Result of :func:`homogenize` (all stiffnesses in the units of kn, ks).
 
-    D : (6, 6) macroscopic stiffness D_e, Voigt xx, yy, zz, yz, zx, xy (not symmetrised
-        for the force-based rules);  asymmetry : ‖D − Dᵀ‖/‖D‖ (Frobenius; 0 for energy-based)
-    E : (3,) E_1, E_2, E_3;  nu : (6,) ν_12, ν_13, ν_21, ν_23, ν_31, ν_32;
-    G : (3,) G_23, G_31, G_12;  E_mean, nu_mean, G_mean : their means
-    anisotropy : dE_E, dnu_nu, dG_G, Delta_D (eq. 26–29)
-    isotropic : E, nu, K, G of the isotropic projection of D
-    affine : D, E, nu of the affine bound (eq. 11);  theory : E, nu (eq. 16–17)
-    links : coordination statistics of the network;  input, timings, solver : provenance
-    (``input`` has the link and area rules, f and the radius statistics)
+    Attributes
+    ----------
+    D : (6, 6) ndarray
+        Macroscopic stiffness D_e, Voigt order xx, yy, zz, yz, zx, xy (not symmetrised for
+        the force-based rules).
+    asymmetry : float
+        ‖D − Dᵀ‖/‖D‖ (Frobenius; 0 for the energy-based rules).
+    E, nu, G : ndarray
+        E_1, E_2, E_3; ν_12, ν_13, ν_21, ν_23, ν_31, ν_32; G_23, G_31, G_12 (eq. 25).
+        ``E_mean``, ``nu_mean``, ``G_mean`` are their means.
+    anisotropy : dict
+        ``dE_E``, ``dnu_nu``, ``dG_G``, ``Delta_D`` (eq. 26–29).
+    isotropic : dict
+        ``E``, ``nu``, ``K``, ``G`` of the isotropic projection of D.
+    affine, theory : dict
+        ``D``, ``E``, ``nu`` of the affine bound (eq. 11); ``E``, ``nu`` of eq. 16–17.
+    links : dict
+        Coordination statistics of the network.
+    input, timings, solver : dict
+        Provenance: ``input`` has the stiffnesses, the link and area rules, f, the moment
+        ratios and the radius statistics.
     """
 
     D: np.ndarray
