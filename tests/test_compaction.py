@@ -290,6 +290,40 @@ def test_rms_stop_of_the_first_minimisation():
     assert strict["residual"] < ftol
 
 
+def test_fire_kick_is_force_over_mass():
+    """With FIRE masses (unequal spheres) the first step from rest moves each sphere by
+    dt²·F/m: two overlapping spheres of masses 1 and 4 move apart in the ratio 4 : 1,
+    and with unit masses symmetrically."""
+    x0 = np.array([[4.0, 5.0, 5.0], [5.5, 5.0, 5.0]])
+    moved = {}
+    for mass in (None, np.array([1.0, 4.0])):
+        sysm = system._System(x0.copy(), 10.0, skin=0.3, mass=mass)
+        sysm.minimize(1.0, 0.0, 1)
+        moved[mass is None] = (sysm.x - x0)[:, 0]
+    assert moved[True][0] == pytest.approx(-moved[True][1], rel=1e-12)
+    assert moved[False][0] == pytest.approx(-4.0 * moved[False][1], rel=1e-12)
+    assert moved[False][0] < 0.0 < moved[False][1]
+
+
+def test_polydisperse_masses_only_for_unequal_radii():
+    """Equal radii and gradings within a size ratio of 2 keep unit masses (equal-sphere
+    packings bit-identical); wider ones get m = max(1, r / 2 r_min); only unequal radii
+    stop search rounds on rms |F|."""
+    from micromacro.generate import protocols
+
+    assert system.polydisperse_masses(None) is None
+    assert system.polydisperse_masses(np.ones(5)) is None
+    assert system.polydisperse_masses(np.array([1.0, 1.9, 2.0])) is None
+    rad = np.array([1.0, 5.0, 1.7, 3.0])
+    assert np.array_equal(system.polydisperse_masses(rad), [1.0, 2.5, 1.0, 1.5])
+    assert np.array_equal(system.polydisperse_masses(2.0 * rad), [1.0, 2.5, 1.0, 1.5])
+    from micromacro.generate.compaction import PROTOCOLS
+
+    assert protocols._Controls(100, PROTOCOLS["jam"], 1.0).rms_search == 0.0
+    c = protocols._Controls(100, PROTOCOLS["jam"], protocols.overlap_scale(rad))
+    assert c.rms_search == protocols.RMS_SEARCH > 0.0
+
+
 @pytest.mark.parametrize("nover", [8, pytest.param(800, marks=pytest.mark.slow)])
 def test_share_stop_lets_a_few_particles_stay_above_ftol(nover):
     """With ``nover`` FIRE stops once at most nover particles have |F| >= ftol and all

@@ -1,9 +1,12 @@
 """Numba kernels of the soft-sphere minimisation: overlap forces and FIRE steps.
 
-Lengths in units of the smallest radius, k = m = 1. The energy is U = ½ Σ δ²,
+Lengths in units of the smallest radius, k = 1. The energy is U = ½ Σ δ²,
 δ = R_i + R_j − L > 0 over the listed pairs (O'Hern et al. 2003; ``rad`` holds the
-radii R_i, all 1 for equal spheres, so that R_i + R_j = 2 exactly as before); FIRE is Bitzek et al. (2006) with the FIRE 2.0 step
-correction of Guénolé et al. (2020). The particles (and their pairs, sorted by i) are
+radii R_i, all 1 for equal spheres, so that R_i + R_j = 2 exactly as before); FIRE is
+Bitzek et al. (2006) with the FIRE 2.0 step correction of Guénolé et al. (2020), with
+masses ``m`` (FIRE's mixing in the mass-weighted velocities √m·v; all 1 for equal
+spheres, and every product or quotient by 1 is exact, so their trajectory is unchanged;
+see :func:`~micromacro.generate.system.polydisperse_masses`). The particles (and their pairs, sorted by i) are
 split into ``NCHUNK`` fixed chunks, whose partial sums are combined in chunk order, so
 the trajectory is bit-identical for any number of threads (see docs/dev/compaction.md
 for how each choice was measured).

@@ -187,18 +187,20 @@ def solid_volume(n: int, rad: np.ndarray | None) -> float:
 
 
 def polydisperse_masses(rad: np.ndarray | None) -> np.ndarray | None:
-    """FIRE masses of the jamming search: None (all 1) for equal radii, else m_i = r_i
-    (units of the smallest radius).
+    """FIRE masses of the jamming search: None (all 1) unless some sphere is more than
+    twice the smallest; then m_i = max(1, r_i / (2 r_min)) (``rad`` in units of r_min).
 
     A large sphere touches many more neighbours than a small one (≈ r² more): with unit
     masses its stiffness/mass ratio is the largest in the system, and at a size ratio
     of 4 the largest spheres carried the largest residual forces for tens of thousands
-    of FIRE steps. m ∝ r halved the FIRE steps of ``fuller:0.5,2`` at N = 4000 (with
-    the search rounds' rms stop, 2 seeds: 80k/180k → 32k/36k); m ∝ r² and r³ were
-    slower (docs/dev/compaction.md, "Polydisperse packings")."""
-    if rad is None or float(rad.max()) == float(rad.min()):
+    of FIRE steps. With the search rounds' rms stop, ``fuller:0.5,2`` at N = 4000
+    (2 seeds) took 80k/180k FIRE steps with unit masses, 32k/36k with m ∝ r and
+    27k/43k with this m; m ∝ r² and r³ were slower. For ``uniform:0.3`` (r < 2 r_min)
+    m ∝ r cost steps (N = 1e4: 21.8k against 18.2k), hence unit masses up to 2 r_min
+    (docs/dev/compaction.md, "Polydisperse packings")."""
+    if rad is None or float(rad.max()) <= 2.0 * float(rad.min()):
         return None
-    return np.asarray(rad, dtype=np.float64).copy()
+    return np.maximum(1.0, np.asarray(rad, dtype=np.float64) / (2.0 * float(rad.min())))
 
 
 def _random_start(
