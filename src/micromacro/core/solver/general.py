@@ -136,8 +136,12 @@ def condense_general(
     rtol : GMRES relative residual; maxiter : restarts (of 40 iterations each)
     warn : warn when GMRES does not reach ``rtol`` (the caller may raise instead: the
         record has ``converged`` per solve and the forward and adjoint ``residuals``)
-    adjoint : solve the adjoint problem too (D_e error second order in the residuals);
-        ``False`` gives V·D_e = K_EE − K_Eu X, first order (for benchmarks)
+    adjoint : solve the adjoint problem too; ``False`` gives V·D_e = K_EE − K_Eu X, first
+        order in the residual (for benchmarks). The D_e error is e_Yᵀ K_uu e_X (the product
+        of the two solution errors), so the adjoint, started from the forward solution
+        (K is nearly symmetric), is solved only to :func:`adjoint_rtol` ``(rtol)`` =
+        √rtol (at most 1e-3): the error stays ~rtol^1.5, far below the first-order rtol,
+        at a fraction of a second solve.
     return_solution : keep X (6N × 6, unscaled DOFs, pinned DOFs 0) of K_uu X = K_uE in
         the record as ``"solution"`` (the particle DOFs under a strain E are u = −X·E)
     """
@@ -153,7 +157,7 @@ def condense_general(
     yy, its_y, ok_y = np.zeros_like(ry), [0] * 6, [True] * 6
     if adjoint:
         # K^T is close to K: the forward solution is a good start (measured: ~40 % fewer iterations)
-        yy, its_y, ok_y = _gmres_columns(A.T, ry, P, rtol, maxiter, x0=yx)
+        yy, its_y, ok_y = _gmres_columns(A.T, ry, P, adjoint_rtol(rtol), maxiter, x0=yx)
     if warn and not all(ok_x + ok_y):
         _warn_unconverged(ok_x, ok_y, rtol)
     X, Y = s[:, None] * yx, s[:, None] * yy
@@ -175,6 +179,11 @@ def condense_general(
     if return_solution:
         info["solution"] = X
     return VD / system.volume, info
+
+
+def adjoint_rtol(rtol: float) -> float:
+    """Tolerance of the adjoint solve: √rtol, at most 1e-3, never below ``rtol``."""
+    return max(rtol, min(1e-3, rtol**0.5))
 
 
 def _warn_unconverged(ok_x: list[bool], ok_y: list[bool], rtol: float) -> None:
