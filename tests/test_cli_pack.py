@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from micromacro.cli import main
-from micromacro.io.formats import read_any
+from micromacro.io import read_any
 
 
 def test_pack_writes_packing_and_quality(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Tests of micromacro.io.formats (issue 3, point 5): round trips, LAMMPS diameters,
+"""Tests of micromacro.io (issue 3, point 5): round trips, LAMMPS diameters,
 YADE text with a given cell, atomic writes, bad files."""
 
 import os

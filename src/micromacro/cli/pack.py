@@ -127,7 +127,7 @@ def quality_path(out: Path) -> Path:
 
 
 def _check_output(out: Path) -> None:
-    from micromacro.io.formats import _kind
+    from micromacro.io import kind_of as _kind
 
     if out.is_dir():
         raise InputError(f"{out}: is a directory")
@@ -263,7 +263,7 @@ def _checkpoint(args: argparse.Namespace, inputs: dict, out: Path) -> Path | Non
 
 def _write(packing, report: dict, out: Path, qpath: Path) -> None:
     """The quality report and the packing, the report only if the packing is written."""
-    from micromacro.io.formats import write_any
+    from micromacro.io import write_any
 
     try:
         with atomic_write(qpath, "w") as fh:
