@@ -12,7 +12,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# the main job: the reduced study of examples/quick.toml (about 2 minutes on 2 cores)
+# the main job: the reduced study of examples/quick.toml (39 s on 2 idle cores, ~2 min loaded;
+# the first run also creates the venv, 2-3 min)
 run: $(STAMP)
 	$(BIN)/micromacro study examples/quick.toml -o results/quick
 
