@@ -41,7 +41,7 @@ from micromacro.core.fields import NetworkFields, check_positions, network_field
 from micromacro.core.network import LinkNetwork
 from micromacro.core.packing import Packing
 from micromacro.errors import InputError
-from micromacro.io.vtk import _atomic_path, _vtk, _vtk_quiet
+from micromacro.io.vtk import _atomic_path, _vtk, read_polydata
 
 __all__ = ["write_network_vtk", "read_network_vtk", "export_network_vtk", "NetworkFile"]
 
@@ -206,14 +206,7 @@ def _arrays(v: Any, data: Any) -> dict[str, np.ndarray]:
 def read_network_vtk(path: str | os.PathLike) -> NetworkFile:
     """Read a file of :func:`write_network_vtk` back (points, lines, arrays, ``meta``)."""
     path = Path(path)
-    v = _vtk()
-    r = v.Reader()
-    with _vtk_quiet(v):
-        if not r.CanReadFile(str(path)):
-            raise InputError(f"{path}: not a readable VTK PolyData file")
-        r.SetFileName(str(path))
-        r.Update()
-    poly = r.GetOutput()
+    v, poly = read_polydata(path)
     if poly is None or poly.GetPoints() is None or poly.GetLines() is None:
         raise InputError(f"{path}: no points or lines (not a network file?)")
     conn = v.np.vtk_to_numpy(poly.GetLines().GetConnectivityArray())

@@ -124,9 +124,8 @@ def _vtp_meta(path: Path, poly: Any) -> dict:
     return meta
 
 
-def read_vtp(path: str | os.PathLike, cell: float | None = None) -> Packing:
-    """Read a .vtp point cloud with a ``radius`` point array (and ``cell`` field)."""
-    path = Path(path)
+def read_polydata(path: Path) -> tuple[Any, Any]:
+    """(vtk namespace, vtkPolyData) of an XML PolyData file, VTK's own logging silenced."""
     v = _vtk()
     r = v.Reader()
     with _vtk_quiet(v):
@@ -134,7 +133,13 @@ def read_vtp(path: str | os.PathLike, cell: float | None = None) -> Packing:
             raise InputError(f"{path}: not a readable VTK PolyData file")
         r.SetFileName(str(path))
         r.Update()
-    poly = r.GetOutput()
+    return v, r.GetOutput()
+
+
+def read_vtp(path: str | os.PathLike, cell: float | None = None) -> Packing:
+    """Read a .vtp point cloud with a ``radius`` point array (and ``cell`` field)."""
+    path = Path(path)
+    v, poly = read_polydata(path)
     if poly is None or poly.GetPoints() is None:
         raise InputError(f"{path}: no points (empty or damaged VTK PolyData file)")
     pos = np.array(v.np.vtk_to_numpy(poly.GetPoints().GetData()), dtype=np.float64)
