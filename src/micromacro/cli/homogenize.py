@@ -329,6 +329,16 @@ def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: 
     return res
 
 
+def _write_json(path: str, payload: dict) -> None:
+    """The results as JSON, written atomically; one-line error if the file cannot be written."""
+    text = json.dumps(payload, indent=2)
+    try:
+        with atomic_write(path, "w") as fh:
+            fh.write(text + "\n")
+    except OSError as err:
+        raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
+
+
 def run(args: argparse.Namespace) -> int:
     from micromacro.core.network import links
 
@@ -371,27 +381,10 @@ def run(args: argparse.Namespace) -> int:
     }
     res.input["file"] = str(args.packing)
     if args.vtk:
-        from micromacro.io.network_vtk import export_network_vtk
-
         stage("writing the link network and its forces to VTK")
-        export_network_vtk(
-            args.vtk,
-            packing,
-            net,
-            kn,
-            ks,
-            strain=args.strain,
-            solver=args.solver,
-            kb_kn=float(res.input.get("kb_kn", 0.0)),
-            kt_ks=float(res.input.get("kt_ks", 0.0)),
-        )
+        res.to_vtk(args.vtk, packing, net, strain=args.strain, solver=args.solver)
     if args.json:
-        payload = json.dumps(res.to_dict(), indent=2)
-        try:
-            with atomic_write(args.json, "w") as fh:
-                fh.write(payload + "\n")
-        except OSError as err:
-            raise InputError(f"{args.json}: cannot write ({err.strerror or err})") from err
+        _write_json(args.json, res.to_dict())
     if not args.quiet:
         print(summary_text(res, args.packing))
         if args.json:
