@@ -41,7 +41,7 @@ from micromacro.core.fields import NetworkFields, check_positions, network_field
 from micromacro.core.network import LinkNetwork
 from micromacro.core.packing import Packing
 from micromacro.errors import InputError
-from micromacro.io.vtk import _atomic_path, _vtk, read_polydata
+from micromacro.io.vtk import _atomic_path, _vtk, add_cell_and_meta, read_polydata
 
 __all__ = ["write_network_vtk", "read_network_vtk", "export_network_vtk", "NetworkFile"]
 
@@ -155,14 +155,7 @@ def _polydata(v: Any, net: LinkNetwork, fields: NetworkFields, positions, extra)
     _add(v, poly.GetPointData(), _point_arrays(net, fields, particle))
     _add(v, poly.GetCellData(), _cell_arrays(net, fields))
     poly.GetPointData().SetActiveScalars("radius")
-    cell = v.DoubleArray()
-    cell.SetName("cell")
-    cell.InsertNextValue(net.cell)
-    poly.GetFieldData().AddArray(cell)
-    meta = v.StringArray()
-    meta.SetName("meta")
-    meta.InsertNextValue(_meta(net, fields, extra))
-    poly.GetFieldData().AddArray(meta)
+    add_cell_and_meta(v, poly, net.cell, _meta(net, fields, extra))
     return poly
 
 

@@ -84,15 +84,20 @@ def _poly(v: Any, packing: Packing) -> Any:
     rad.SetName("radius")
     poly.GetPointData().AddArray(rad)
     poly.GetPointData().SetActiveScalars("radius")
-    cell = v.DoubleArray()
-    cell.SetName("cell")
-    cell.InsertNextValue(packing.cell)
-    poly.GetFieldData().AddArray(cell)
-    meta = v.StringArray()
-    meta.SetName("meta")
-    meta.InsertNextValue(json.dumps(packing.meta, sort_keys=True, default=str))
-    poly.GetFieldData().AddArray(meta)
+    add_cell_and_meta(v, poly, packing.cell, json.dumps(packing.meta, sort_keys=True, default=str))
     return poly
+
+
+def add_cell_and_meta(v: Any, poly: Any, cell: float, meta: str) -> None:
+    """Field data ``cell`` (the cube edge) and ``meta`` (a JSON string) of a PolyData."""
+    arr = v.DoubleArray()
+    arr.SetName("cell")
+    arr.InsertNextValue(cell)
+    poly.GetFieldData().AddArray(arr)
+    text = v.StringArray()
+    text.SetName("meta")
+    text.InsertNextValue(meta)
+    poly.GetFieldData().AddArray(text)
 
 
 def write_vtp(packing: Packing, path: str | os.PathLike) -> None:
