@@ -28,19 +28,40 @@ Three lines in a notebook::
     res.E_mean, res.nu_mean, res.D
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from micromacro._version import __version__
-from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
-from micromacro.core.network import LinkNetwork, links
-from micromacro.core.packing import Packing, read_packing, write_packing
 from micromacro.errors import InputError, SingularNetworkError
 
-# Stages with heavy imports (Numba, Dask, matplotlib) load on first use.
+if TYPE_CHECKING:
+    from micromacro.calibration import calibrate
+    from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
+    from micromacro.core.network import LinkNetwork, links
+    from micromacro.core.packing import Packing, read_packing, write_packing
+    from micromacro.generate.compaction import pack
+    from micromacro.generate.quality import quality_report
+    from micromacro.studies import load_study, run_study
+
+#: public name -> the module (relative to this package) that defines it. Every stage
+#: loads on first use, so ``import micromacro`` and the CLI start without NumPy, SciPy,
+#: Numba, Dask or pandas (tests/test_startup.py).
 _LAZY = {
-    "pack": ("generate.compaction", "pack"),
-    "quality_report": ("generate.quality", "quality_report"),
-    "load_study": ("studies", "load_study"),
-    "run_study": ("studies", "run_study"),
-    "calibrate": ("calibration", "calibrate"),
+    "Packing": "core.packing",
+    "read_packing": "core.packing",
+    "write_packing": "core.packing",
+    "LinkNetwork": "core.network",
+    "links": "core.network",
+    "Homogenization": "core.homogenization",
+    "Homogenizer": "core.homogenization",
+    "homogenize": "core.homogenization",
+    "pack": "generate.compaction",
+    "quality_report": "generate.quality",
+    "load_study": "studies",
+    "run_study": "studies",
+    "calibrate": "calibration",
 }
 
 __all__ = [
@@ -55,14 +76,22 @@ __all__ = [
     "Homogenization",
     "Homogenizer",
     "homogenize",
-    *_LAZY,
+    "pack",
+    "quality_report",
+    "load_study",
+    "run_study",
+    "calibrate",
 ]
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
+def __getattr__(name: str) -> Any:
+    """Load a public name's module on first use (PEP 562) and keep the name."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    globals()[name] = value
+    return value
 
-        module, attr = _LAZY[name]
-        return getattr(importlib.import_module(f".{module}", __name__), attr)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -14,13 +14,15 @@ import os
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, parse_ks_kn
 from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
+
+if TYPE_CHECKING:  # the parser is built without NumPy (tests/test_startup.py)
+    import numpy as np
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -193,6 +195,8 @@ def stiffnesses_from_args(
 
 
 def _fmt_matrix(D: np.ndarray) -> str:
+    import numpy as np
+
     labels = VOIGT
     scale = np.abs(D).max() or 1.0
     lines = ["        " + "".join(f"{lab:>12s}" for lab in labels)]

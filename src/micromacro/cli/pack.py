@@ -35,8 +35,7 @@ PSD_HELP = (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from micromacro.generate.compaction import PROTOCOLS, REACHABLE
-    from micromacro.generate.options import REACHABLE_PSD
+    from micromacro.generate.limits import REACHABLE, REACHABLE_PSD
 
     p = sub.add_parser(
         "pack",
@@ -75,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "for equal spheres)",
     )
     p.add_argument(
-        "--protocol", default="jam", choices=sorted(PROTOCOLS), help="compaction protocol"
+        "--protocol", default="jam", choices=sorted(REACHABLE), help="compaction protocol"
     )
     p.add_argument(
         "--option",

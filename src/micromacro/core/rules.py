@@ -101,10 +101,12 @@ How the engines' parameters map onto these (linearised; ``--moment-law`` presets
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from micromacro.errors import InputError
+
+if TYPE_CHECKING:  # NumPy loads in the functions: the CLI's parsers import the names above
+    import numpy as np
 
 __all__ = [
     "LINK_RULES",
@@ -139,6 +141,8 @@ def check_rule(link_rule: str = "paper", area: str = "min") -> tuple[str, str]:
 
 def link_areas(area: str, r_i: np.ndarray, r_j: np.ndarray) -> np.ndarray:
     """(m,) cross-sections A of the links for the rule ``area`` (see the module docstring)."""
+    import numpy as np
+
     check_rule("paper", area)
     if area == "min":
         r = np.minimum(r_i, r_j)
@@ -163,6 +167,8 @@ class Arms:
 
 def link_arms(link_rule: str, length: np.ndarray, r_i: np.ndarray, r_j: np.ndarray) -> Arms:
     """The :class:`Arms` of rule ``link_rule`` for links of these lengths and end radii."""
+    import numpy as np
+
     check_rule(link_rule)
     length = np.asarray(length, float)
     half_gap = 0.5 * (length - r_i - r_j)
@@ -191,6 +197,8 @@ MOMENT_LAWS = {
 
 def _law_numbers(spec: str) -> tuple[str, list[float]]:
     """Split ``NAME:X,Y,...`` into the name and its numbers; InputError if malformed."""
+    import numpy as np
+
     name, _, rest = spec.partition(":")
     if name not in MOMENT_LAWS:
         allowed = ", ".join(f"{k}:{v}" if v else k for k, v in MOMENT_LAWS.items())
@@ -212,6 +220,8 @@ def moment_ratios(spec: str, ks_kn: float, area: float | None = None) -> dict[st
     common cross-section A (needed by ``lammps-bpm``). Presets that fix k_S/k_N
     themselves (``lammps-bpm``: Ks/Kr, ``oofem-lattice``: a1) return it as ``ks_kn``.
     """
+    import numpy as np
+
     name, v = _law_numbers(spec)
     if name == "none":
         return {"kb_kn": 0.0, "kt_ks": 0.0}

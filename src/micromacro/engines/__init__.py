@@ -15,16 +15,39 @@ interaction kn, ks and unp. This subpackage translates:
 Which engine setting runs which micromacro rule: :mod:`~micromacro.engines.model`.
 """
 
-from micromacro.engines.check import check_script, law_of
-from micromacro.engines.model import (
-    ENGINES,
-    EngineMismatchWarning,
-    EngineModel,
-    check_engine,
-    engine_rule,
-)
-from micromacro.engines.parameters import EngineParameters, engine_parameters
-from micromacro.engines.table import TABLE_COLUMNS, link_table, write_table
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from micromacro.engines.check import check_script, law_of
+    from micromacro.engines.model import (
+        ENGINES,
+        EngineMismatchWarning,
+        EngineModel,
+        check_engine,
+        engine_rule,
+    )
+    from micromacro.engines.parameters import EngineParameters, engine_parameters
+    from micromacro.engines.table import TABLE_COLUMNS, link_table, write_table
+
+#: public name -> its module; loaded on first use, so that ``micromacro export-yade``'s
+#: parser (engines.check.CHECK_DEFAULTS) does not import pandas (engines.table)
+_LAZY = {
+    "check_script": "check",
+    "law_of": "check",
+    "ENGINES": "model",
+    "EngineMismatchWarning": "model",
+    "EngineModel": "model",
+    "check_engine": "model",
+    "engine_rule": "model",
+    "EngineParameters": "parameters",
+    "engine_parameters": "parameters",
+    "TABLE_COLUMNS": "table",
+    "link_table": "table",
+    "write_table": "table",
+}
 
 __all__ = [
     "ENGINES",
@@ -40,3 +63,16 @@ __all__ = [
     "link_table",
     "write_table",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name's module on first use (PEP 562)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

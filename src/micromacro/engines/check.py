@@ -21,14 +21,15 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from micromacro._version import __version__
-from micromacro.core.packing import Packing
 from micromacro.engines.model import EngineModel, engine_rule, ratchet_of
 from micromacro.engines.yade import yade_blocks
 from micromacro.errors import InputError
+
+if TYPE_CHECKING:  # NumPy loads in the functions: export-yade's parser reads CHECK_DEFAULTS
+    from micromacro.core.packing import Packing
 
 __all__ = ["check_script", "law_of", "CHECK_DEFAULTS"]
 
@@ -93,6 +94,8 @@ def check_script(
         A rule no YADE law runs, an area rule CPM does not have, k_N ≤ 0, or a bad
         strain or tolerance.
     """
+    import numpy as np
+
     from micromacro.core.network import links
 
     model, engine = _check_model(packing, rint_ratio, kn, ks, link_rule, area, source)
@@ -152,6 +155,8 @@ def _check_model(
 
 def _micromacro_values(net, model: EngineModel, packing: Packing) -> dict:
     """micromacro's D_e, E, ν (eq. 18–25) of the links, and the time it took."""
+    import numpy as np
+
     from micromacro.core.homogenization import homogenize
 
     t0 = time.perf_counter()
@@ -169,6 +174,8 @@ def _micromacro_values(net, model: EngineModel, packing: Packing) -> dict:
 
 def _link_rows(net) -> list[list[int]]:
     """(i, j, kx, ky, kz) per link, as YADE's (id1, id2, cellDist) with id1 < id2."""
+    import numpy as np
+
     shift = np.asarray(net.shift, dtype=np.int64).reshape(-1, 3)
     return np.column_stack([net.i, net.j, shift]).astype(int).tolist()
 

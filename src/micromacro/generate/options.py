@@ -21,6 +21,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from micromacro.errors import InputError
+from micromacro.generate.limits import REACHABLE, REACHABLE_PSD
 
 __all__ = [
     "PackOptions",
@@ -39,12 +40,6 @@ __all__ = [
 MAX_FRACTION = math.pi / math.sqrt(18.0)
 #: largest overlap left in a jammed packing, in units of R (issue 3).
 OVERLAP_TOLERANCE = 1e-4
-#: highest target fraction each protocol can stop at (its quench jams above ≈ 0.64)
-REACHABLE = {"jam": 0.645}
-#: highest target fraction accepted with a grading (``psd``): polydisperse spheres jam
-#: higher (0.644 for radii 0.7–1.3, ≈ 0.668 for 0.5–2.0, more for wide gradings), so only
-#: the crystal bound applies up front; a quench that jams before F is an InputError
-REACHABLE_PSD = 0.74
 #: largest Verlet skin / R (the adaptation of the skin to the motion stops here)
 SKIN_MAX = 1.0
 
