@@ -344,22 +344,20 @@ def _write_json(path: str, payload: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromacro.core.network import links
+    # the core loads here, before the clock starts: the timings are the stages' own
+    from micromacro.core.homogenization import check_stiffnesses
+    from micromacro.core.network import check_rint_ratio, links
+    from micromacro.core.packing import read_packing
+    from micromacro.core.rules import check_rule
 
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
-    from micromacro.core.homogenization import check_stiffnesses
-    from micromacro.core.network import check_rint_ratio
-    from micromacro.core.rules import check_rule
-
     check_stiffnesses(kn, ks)
     check_rint_ratio(args.rint_ratio)
     check_rule(args.link_rule, args.area)
     if args.json:
         _check_json_target(Path(args.json))
     _check_vtk_args(args)
-    from micromacro.core.packing import read_packing
-
     packing = read_packing(args.packing, cell=args.cell)
     t1 = time.perf_counter()
     loud = not args.quiet and packing.n >= 20_000  # stage messages on long work
