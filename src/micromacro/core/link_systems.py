@@ -34,15 +34,23 @@ import scipy.sparse as sp
 
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rule_stiffness import (
+    RuleLinks,
     RuleSystem,
-    assemble_rule,
-    moment_bsr,
+    assemble_rule_on,
+    moment_bsr_on,
     moment_unit_blocks,
 )
 from micromacro.core.rules import LINK_RULES, Arms, link_arms
 from micromacro.core.solver import condense
 from micromacro.core.solver.general import condense_general
-from micromacro.core.stiffness import StiffnessSystem, assemble, strain_map
+from micromacro.core.stiffness import (
+    BlockPattern,
+    StiffnessSystem,
+    assemble_on,
+    block_pattern,
+    link_chunks,
+    strain_map,
+)
 from micromacro.errors import SingularNetworkError
 
 __all__ = [
@@ -72,37 +80,67 @@ def rule_system(
     net: LinkNetwork, kn: float, ks: float, form: str, link_rule: str | None = None
 ) -> RuleSystem:
     """K = Tᵀ W B of ``link_rule`` (default: the network's) by the general assembly."""
-    G = strain_map(net.shift * net.cell, form)
-    return assemble_rule(
-        net.n_particles,
-        net.i,
-        net.j,
-        net.normal,
-        net.area / net.length,
-        arms_of(net, link_rule),
-        G,
-        kn,
-        ks,
-        net.volume,
-    )
+    return _rule_system(_pattern(net), net, kn, ks, form, link_rule)
 
 
-def _system(net: LinkNetwork, kn: float, ks: float, form: str) -> tuple[System, ...]:
+def _pattern(net: LinkNetwork) -> BlockPattern:
+    """The BSR block pattern of the network's links (shared by all its systems)."""
+    return block_pattern(net.n_particles, net.i, net.j)
+
+
+def _rule_system(
+    pattern: BlockPattern,
+    net: LinkNetwork,
+    kn: float,
+    ks: float,
+    form: str,
+    link_rule: str | None = None,
+) -> RuleSystem:
+    """:func:`rule_system` on the network's ``pattern``; G(kC) only of the periodic links."""
+    per = np.flatnonzero(net.periodic)
+    G = strain_map(net.shift[per] * net.cell, form)
+    links = RuleLinks(net.i, net.j, net.normal, net.area / net.length, arms_of(net, link_rule))
+    return assemble_rule_on(pattern, links, per, G, kn, ks, net.volume)
+
+
+def _system(
+    net: LinkNetwork, kn: float, ks: float, form: str, pattern: BlockPattern | None = None
+) -> tuple[System, ...]:
     """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules."""
+    pattern = _pattern(net) if pattern is None else pattern
     if net.link_rule == "paper":
-        return (assemble(net, kn, ks, form),)
+        return (assemble_on(pattern, net, kn, ks, form),)
     if LINK_RULES[net.link_rule]:
-        return (rule_system(net, kn, ks, form),)
-    return rule_system(net, kn, ks, form), rule_system(net, kn, ks, form, "gap")
+        return (_rule_system(pattern, net, kn, ks, form),)
+    return (
+        _rule_system(pattern, net, kn, ks, form),
+        _rule_system(pattern, net, kn, ks, form, "gap"),
+    )
 
 
 def unit_systems(net: LinkNetwork, form: str) -> tuple[tuple[System, ...], tuple[System, ...]]:
     """The systems of :func:`_system` at (k_N, k_S) = (1, 0) and (0, 1)."""
-    return _system(net, 1.0, 0.0, form), _system(net, 0.0, 1.0, form)
+    pattern = _pattern(net)
+    return _system(net, 1.0, 0.0, form, pattern), _system(net, 0.0, 1.0, form, pattern)
 
 
 def _mix(a: sp.bsr_matrix, b: sp.bsr_matrix, kn: float, ks: float) -> sp.bsr_matrix:
-    return sp.bsr_matrix((kn * a.data + ks * b.data, a.indices, a.indptr), shape=a.shape)
+    """k_N·a + k_S·b on a's layout."""
+    return _add_data(a, np.multiply(a.data, kn), ((ks, b.data),))
+
+
+def _add_data(
+    K: sp.bsr_matrix, data: np.ndarray, terms: tuple[tuple[float, np.ndarray], ...]
+) -> sp.bsr_matrix:
+    """The BSR matrix of K's layout with blocks ``data`` + Σ c·x over ``terms``.
+
+    ``data`` (a new array) is updated in place, chunk by chunk: no temporary of the
+    matrix's size, and the rounding of the whole-array expression data + c₁x₁ + c₂x₂.
+    """
+    for s in link_chunks(data.shape[0]):
+        for c, x in terms:
+            data[s] += c * x[s]
+    return sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
 
 
 def _combine_one(a: System, b: System, kn: float, ks: float) -> System:
@@ -134,9 +172,13 @@ def combine(
 
 def moment_units(net: LinkNetwork) -> tuple[sp.bsr_matrix, sp.bsr_matrix]:
     """The unit moment matrices M_B = Σ (I/L)·P_t and M_T = Σ (J/L)·nnᵀ (φ–φ blocks)."""
-    MB, MT = moment_unit_blocks(net.normal, net.area, net.length)
-    N = net.n_particles
-    return moment_bsr(N, net.i, net.j, MB), moment_bsr(N, net.i, net.j, MT)
+    pattern = _pattern(net)
+    i, j = net.i, net.j
+
+    def unit(k: int):
+        return lambda s: moment_unit_blocks(net.normal[s], net.area[s], net.length[s])[k]
+
+    return moment_bsr_on(pattern, i, j, unit(0)), moment_bsr_on(pattern, i, j, unit(1))
 
 
 def with_moments(
@@ -145,8 +187,7 @@ def with_moments(
     """``system`` with k_B·M_B + k_T·M_T added to K_uu (absolute k_B, k_T)."""
     K, MB, MT = system.K_uu, moments[0], moments[1]
     if np.array_equal(K.indptr, MB.indptr) and np.array_equal(K.indices, MB.indices):
-        data = K.data + kb * MB.data + kt * MT.data
-        K_new = sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
+        K_new = _add_data(K, K.data.copy(), ((kb, MB.data), (kt, MT.data)))
     else:  # a different block layout: add as sparse matrices
         K_new = (K + kb * MB + kt * MT).tobsr(blocksize=(6, 6))
     return replace(system, K_uu=K_new)

@@ -21,15 +21,32 @@ it is not symmetric for the force-based rules.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from micromacro.core.rules import Arms
-from micromacro.core.stiffness import block_bsr, skew
+from micromacro.core.stiffness import (
+    BlockPattern,
+    add_at,
+    block_bsr,
+    block_pattern,
+    link_chunks,
+    skew,
+)
 
-__all__ = ["RuleSystem", "assemble_rule", "link_maps"]
+__all__ = [
+    "RuleSystem",
+    "RuleLinks",
+    "assemble_rule",
+    "assemble_rule_on",
+    "link_maps",
+    "moment_bsr",
+    "moment_bsr_on",
+    "moment_unit_blocks",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +95,18 @@ def _bsr(n: int, i: np.ndarray, j: np.ndarray, blocks: dict[str, np.ndarray]) ->
     return block_bsr(n, i, j, diag.reshape(n, 6, 6), blocks["ij"], blocks["ji"])
 
 
+def _arms_of(arms: Arms, sel: slice | np.ndarray) -> Arms:
+    """The :class:`Arms` of the links ``sel``."""
+    return Arms(
+        arms.beta[sel],
+        arms.b_i[sel],
+        arms.b_j[sel],
+        arms.t_i[sel],
+        arms.t_j[sel],
+        arms.energy_based,
+    )
+
+
 def _link_blocks(
     normal: np.ndarray, factor: np.ndarray, arms: Arms, kn: float, ks: float
 ) -> tuple[np.ndarray, ...]:
@@ -107,24 +136,20 @@ def _uu_block(parts: tuple[np.ndarray, ...], s_a: float, t_a, s_b: float, b_b) -
 
 
 def _strain_blocks(
-    n: int, i: np.ndarray, j: np.ndarray, parts: tuple, strain: np.ndarray, arms: Arms
+    n: int, i: np.ndarray, j: np.ndarray, parts: tuple, G: np.ndarray, arms: Arms
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """K_uE (N, 6, 6), K_Eu (N, 6 E, 6 DOF) and K_EE from the links with G(kC) ≠ 0.
 
+    ``i``, ``j``, ``parts`` (:func:`_link_blocks`), ``G`` and ``arms`` are those links'.
     T_aᵀ W M_β G = [s_a W M_β G; t_a [n]×ᵀ W M_β G], Gᵀ W B_b = [s_b (W M_β G)ᵀ, b_b Gᵀ W [n]×].
     """
-    per = np.flatnonzero(np.any(strain != 0, axis=(1, 2)))
     K_uE, K_Eu = np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
-    if per.size == 0:
+    if G.shape[0] == 0:
         return K_uE, K_Eu, np.zeros((6, 6))
-    G = strain[per]
-    WMG = parts[0][per] @ G  # (p, 3, 6)
-    SWMG = parts[2][per] @ G
-    GWS = -np.swapaxes(parts[1][per] @ G, 1, 2)  # Gᵀ W[n]× = −(W[n]× G)ᵀ (skew)
-    ends = (
-        (i[per], -1.0, arms.t_i[per], arms.b_i[per]),
-        (j[per], 1.0, arms.t_j[per], arms.b_j[per]),
-    )
+    WMG = parts[0] @ G  # (p, 3, 6)
+    SWMG = parts[2] @ G
+    GWS = -np.swapaxes(parts[1] @ G, 1, 2)  # Gᵀ W[n]× = −(W[n]× G)ᵀ (skew)
+    ends = ((i, -1.0, arms.t_i, arms.b_i), (j, 1.0, arms.t_j, arms.b_j))
     for idx, sign, t, b in ends:
         uE = np.concatenate([sign * WMG, t[:, None, None] * SWMG], axis=1)  # (p, 6, 6)
         Eu = np.concatenate([sign * np.swapaxes(WMG, 1, 2), b[:, None, None] * GWS], axis=2)
@@ -154,23 +179,62 @@ def assemble_rule(
     written in closed form (:func:`_link_blocks`); :func:`link_maps` gives the same K as
     explicit products (tests/test_rules.py checks it link by link).
     """
-    parts = _link_blocks(np.asarray(normal, float), factor, arms, kn, ks)
-    blocks = {
-        "ii": _uu_block(parts, -1.0, arms.t_i, -1.0, arms.b_i),
-        "jj": _uu_block(parts, 1.0, arms.t_j, 1.0, arms.b_j),
-        "ij": _uu_block(parts, -1.0, arms.t_i, 1.0, arms.b_j),
-        "ji": _uu_block(parts, 1.0, arms.t_j, -1.0, arms.b_i),
-    }
-    K_uu = _bsr(n_particles, i, j, blocks)
-    del blocks
-    K_uE, K_Eu, K_EE = _strain_blocks(n_particles, i, j, parts, strain, arms)
+    per = np.flatnonzero(np.any(strain != 0, axis=(1, 2)))
+    links = RuleLinks(i, j, np.asarray(normal, float), factor, arms)
+    pattern = block_pattern(n_particles, i, j)
+    return assemble_rule_on(pattern, links, per, strain[per], kn, ks, volume)
+
+
+@dataclass(frozen=True, eq=False)
+class RuleLinks:
+    """The per-link input of :func:`assemble_rule_on`: ends, normals, A/L, :class:`Arms`."""
+
+    i: np.ndarray
+    j: np.ndarray
+    normal: np.ndarray
+    factor: np.ndarray
+    arms: Arms
+
+
+def assemble_rule_on(
+    pattern: BlockPattern,
+    links: RuleLinks,
+    per: np.ndarray,
+    G: np.ndarray,
+    kn: float,
+    ks: float,
+    volume: float,
+) -> RuleSystem:
+    """:func:`assemble_rule` on the :func:`~micromacro.core.stiffness.block_pattern` of
+    the links, with the strain maps ``G`` (p, 3, 6) of the links ``per`` where G ≠ 0.
+
+    The blocks go straight into the BSR data in chunks of links; the diagonal sums
+    Σ K_ii + Σ K_jj are accumulated in link order (the same sums as one ``bincount``).
+    """
+    n = pattern.indptr.shape[0] - 1
+    i, j, arms = links.i, links.j, links.arms
+    data = np.empty((pattern.size, 6, 6))
+    ends = np.zeros((2, 36, n))  # Σ K_ii at end i, Σ K_jj at end j
+    for s in link_chunks(i.shape[0]):
+        a = _arms_of(arms, s)
+        parts = _link_blocks(links.normal[s], links.factor[s], a, kn, ks)
+        kij = _uu_block(parts, -1.0, a.t_i, 1.0, a.b_j)
+        pattern.put(data, s, kij, _uu_block(parts, 1.0, a.t_j, -1.0, a.b_i))
+        add_at(ends[0], i[s], _uu_block(parts, -1.0, a.t_i, -1.0, a.b_i).reshape(-1, 36))
+        add_at(ends[1], j[s], _uu_block(parts, 1.0, a.t_j, 1.0, a.b_j).reshape(-1, 36))
+    for s in link_chunks(n):  # chunks of particles
+        data[pattern.diag[s]] = (ends[0][:, s] + ends[1][:, s]).T.reshape(-1, 6, 6)
+    del ends
+    a = _arms_of(arms, per)
+    parts = _link_blocks(links.normal[per], links.factor[per], a, kn, ks)
+    K_uE, K_Eu, K_EE = _strain_blocks(n, i[per], j[per], parts, G, a)
     return RuleSystem(
-        K_uu=K_uu,
-        K_uE=K_uE.reshape(6 * n_particles, 6),
-        K_Eu=np.swapaxes(K_Eu, 1, 2).reshape(6 * n_particles, 6).T.copy(),
+        K_uu=pattern.matrix(data),
+        K_uE=K_uE.reshape(6 * n, 6),
+        K_Eu=np.swapaxes(K_Eu, 1, 2).reshape(6 * n, 6).T.copy(),
         K_EE=K_EE,
         volume=volume,
-        n_particles=n_particles,
+        n_particles=n,
         symmetric=arms.energy_based,
     )
 
@@ -193,16 +257,29 @@ def moment_bsr(n_particles: int, i: np.ndarray, j: np.ndarray, Q: np.ndarray) ->
     """(6N, 6N) BSR of the energy ½ Σ θᵀ Q θ, θ = φ_j − φ_i: only φ–φ blocks, ±Q.
 
     Same sparsity as :func:`micromacro.core.stiffness.assemble` and :func:`assemble_rule`
-    on the same links (both built by :func:`~micromacro.core.stiffness.block_bsr`), so
+    on the same links (all built on :func:`~micromacro.core.stiffness.block_pattern`), so
     the two add by their ``data`` arrays.
     """
-    m = Q.shape[0]
-    diag = np.zeros((n_particles, 6, 6))
-    for r in range(3):
-        for c in range(3):
-            diag[:, 3 + r, 3 + c] = np.bincount(i, Q[:, r, c], n_particles) + np.bincount(
-                j, Q[:, r, c], n_particles
-            )
-    kij = np.zeros((m, 6, 6))
-    kij[:, 3:, 3:] = -Q
-    return block_bsr(n_particles, i, j, diag, kij)
+    pattern = block_pattern(n_particles, i, j)
+    return moment_bsr_on(pattern, i, j, lambda s: Q[s])
+
+
+def moment_bsr_on(
+    pattern: BlockPattern,
+    i: np.ndarray,
+    j: np.ndarray,
+    Q_of: Callable[[slice], np.ndarray],
+) -> sp.bsr_matrix:
+    """:func:`moment_bsr` on ``pattern``, with ``Q_of(s)`` the (c, 3, 3) Q of the links ``s``."""
+    n = pattern.indptr.shape[0] - 1
+    data = np.zeros((pattern.size, 6, 6))
+    ends = np.zeros((2, 9, n))  # Σ Q at end i and at end j
+    for s in link_chunks(i.shape[0]):
+        Q = Q_of(s)
+        data[pattern.ij[s], 3:, 3:] = -Q
+        data[pattern.ji[s], 3:, 3:] = -np.swapaxes(Q, 1, 2)
+        add_at(ends[0], i[s], Q.reshape(-1, 9))
+        add_at(ends[1], j[s], Q.reshape(-1, 9))
+    for s in link_chunks(n):  # chunks of particles
+        data[pattern.diag[s], 3:, 3:] = (ends[0][:, s] + ends[1][:, s]).T.reshape(-1, 3, 3)
+    return pattern.matrix(data)

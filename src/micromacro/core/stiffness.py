@@ -18,13 +18,14 @@ the particle rotations absorb):
 
 The link energy is ½ Δᵀ W Δ with W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)), which are the
 forces of eq. (3–4) (eq. 18's K^e = L Bᵀ D B with ε = Δ/L, times the bar area A).
-Assembly is vectorised over links; the particle block matrix K_uu is returned in
-BSR form with 6×6 blocks.
+Assembly is vectorised over chunks of links; the particle block matrix K_uu is returned
+in BSR form with 6×6 blocks, written in place into its data array (:func:`block_pattern`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -37,12 +38,21 @@ __all__ = [
     "strain_map",
     "link_stiffness",
     "affine_stiffness",
+    "assemble_on",
     "block_bsr",
+    "block_pattern",
+    "BlockPattern",
+    "link_chunks",
+    "add_at",
+    "CHUNK",
     "skew",
     "FORMS",
 ]
 
 FORMS = ("symmetric", "eq20")
+
+#: links (or particles) per chunk of the assembly loops: ~20 MB per temporary
+CHUNK = 1 << 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,58 +131,157 @@ def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") ->
 
         W = a(k_S I + (k_N − k_S) nnᵀ),  Q = a k_S [h]×,  R = a k_S (L²/4)(I − nnᵀ)
         K_ii = [[W, −Q], [Q, R]],  K_jj = [[W, Q], [−Q, R]],  K_ij = [[−W, −Q], [−Q, R]]
+
+    The blocks are written straight into the BSR data (:func:`block_pattern`), in
+    chunks of :data:`CHUNK` links: the BSR data is the only array of the matrix's size.
     """
-    W6, R6, q = _link_terms(net, kn, ks)
-    Q = skew(q)
-    kij = np.empty((net.count, 6, 6))
-    kij[:, :3, :3] = -_sym6(W6)
-    kij[:, :3, 3:] = -Q
-    kij[:, 3:, :3] = -Q
-    kij[:, 3:, 3:] = _sym6(R6)
-    K_uu = block_bsr(net.n_particles, net.i, net.j, _diagonal_blocks(net, W6, R6, q), kij)
-    del kij
-    K_uE, K_EE = _strain_coupling(net, W6, Q, form)
+    return assemble_on(block_pattern(net.n_particles, net.i, net.j), net, kn, ks, form)
+
+
+def assemble_on(
+    pattern: BlockPattern, net: LinkNetwork, kn: float, ks: float, form: str = "symmetric"
+) -> StiffnessSystem:
+    """:func:`assemble` on the precomputed ``pattern`` of ``net`` (reused over (k_N, k_S))."""
+    N = net.n_particles
+    data = np.empty((pattern.size, 6, 6))
+    ends = np.zeros((2, 15, N))  # Σ of (W6, R6, q) at end j and at end i
+    for s in link_chunks(net.count):
+        W6, R6, q = _link_terms(net, kn, ks, s)
+        Q = skew(q)
+        kij = np.empty((W6.shape[0], 6, 6))
+        kij[:, :3, :3] = -_sym6(W6)
+        kij[:, :3, 3:] = -Q
+        kij[:, 3:, :3] = -Q
+        kij[:, 3:, 3:] = _sym6(R6)
+        pattern.put(data, s, kij)
+        terms = np.concatenate([W6, R6, q], axis=1)
+        add_at(ends[0], net.j[s], terms)
+        add_at(ends[1], net.i[s], terms)
+    for s in link_chunks(N):  # chunks of particles
+        data[pattern.diag[s]] = _diagonal_blocks(ends[:, :, s])
+    K_uE, K_EE = _strain_coupling(net, kn, ks, form)
     return StiffnessSystem(
-        K_uu=K_uu, K_uE=K_uE, K_EE=K_EE, volume=net.volume, n_particles=net.n_particles
+        K_uu=pattern.matrix(data),
+        K_uE=K_uE,
+        K_EE=K_EE,
+        volume=net.volume,
+        n_particles=N,
     )
 
 
 def _link_terms(
-    net: LinkNetwork, kn: float, ks: float
+    net: LinkNetwork, kn: float, ks: float, sel: slice | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per link: unique entries (m, 6) of W and R (Voigt order) and q with Q = [q]×."""
-    a = net.area / net.length
-    n = net.normal
+    """Links ``sel``: unique entries (m, 6) of W and R (Voigt order) and q with Q = [q]×."""
+    length = net.length[sel]
+    a = net.area[sel] / length
+    n = net.normal[sel]
     iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
     nn6 = n[:, iu[0]] * n[:, iu[1]]  # (m, 6) unique entries of nnᵀ
     eye6 = np.array([1.0, 1, 1, 0, 0, 0])
     W6 = a[:, None] * (ks * eye6 + (kn - ks) * nn6)
-    R6 = (a * ks * 0.25 * net.length**2)[:, None] * (eye6 - nn6)
-    q = (a * ks)[:, None] * (0.5 * net.d)  # Q = [q]×, h = d/2
+    R6 = (a * ks * 0.25 * length**2)[:, None] * (eye6 - nn6)
+    q = (a * ks)[:, None] * (0.5 * net.d[sel])  # Q = [q]×, h = d/2
     return W6, R6, q
 
 
-def _diagonal_blocks(net: LinkNetwork, W6: np.ndarray, R6: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(N, 6, 6) diagonal blocks: ΣW and ΣR over a particle's links, ΣQ with −1 at i, +1 at j."""
-    diag = np.zeros((net.n_particles, 6, 6))
-    diag[:, :3, :3] = _sym6(_end_sums(net, W6))
-    diag[:, 3:, 3:] = _sym6(_end_sums(net, R6))
-    Qd = skew(_end_sums(net, q, sign_i=-1.0))  # Σ ±Q: K_pp = [[ΣW, Qd], [−Qd, ΣR]]
+def _diagonal_blocks(ends: np.ndarray) -> np.ndarray:
+    """(n, 6, 6) diagonal blocks from the end sums ``ends`` (2, 15, n) of (W6, R6, q).
+
+    ΣW and ΣR over a particle's links, ΣQ with −1 at i, +1 at j:
+    K_pp = [[ΣW, Qd], [−Qd, ΣR]].
+    """
+    sign = np.repeat([1.0, -1.0], [12, 3])[:, None]
+    sums = (ends[0] + sign * ends[1]).T  # (n, 15)
+    diag = np.zeros((sums.shape[0], 6, 6))
+    diag[:, :3, :3] = _sym6(sums[:, :6])
+    diag[:, 3:, 3:] = _sym6(sums[:, 6:12])
+    Qd = skew(sums[:, 12:])
     diag[:, :3, 3:] = Qd
     diag[:, 3:, :3] = -Qd
     return diag
 
 
-def _end_sums(net: LinkNetwork, v: np.ndarray, sign_i: float = 1.0) -> np.ndarray:
-    """(N, k): Σ of the link values ``v`` (m, k) at end j plus ``sign_i`` times those at end i."""
-    N = net.n_particles
-    return np.stack(
-        [
-            np.bincount(net.j, v[:, k], N) + sign_i * np.bincount(net.i, v[:, k], N)
-            for k in range(v.shape[1])
-        ],
-        1,
-    )
+def link_chunks(m: int, size: int | None = None) -> list[slice]:
+    """Slices of ``size`` (default :data:`CHUNK`) consecutive links covering 0 … m − 1."""
+    size = size or CHUNK
+    return [slice(a, min(a + size, m)) for a in range(0, m, size)]
+
+
+def add_at(acc: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
+    """acc[k, index[l]] += values[l, k], sequentially in l: chunk by chunk, the same sums
+    bit for bit as one ``np.bincount(index, values[:, k])`` over all links."""
+    for k in range(values.shape[1]):
+        np.add.at(acc[k], index, values[:, k])
+
+
+class BlockPattern(NamedTuple):
+    """Block layout of a (6n, 6n) BSR matrix with blocks (p, p), (i_l, j_l) and (j_l, i_l).
+
+    Rows sorted, columns sorted within a row; blocks at the same place (several
+    images of one pair) kept apart in the order diagonal, (i, j) links, (j, i) links.
+
+    Attributes
+    ----------
+    indptr : (n + 1,) int64 block-row pointers
+    indices : (n + 2m,) block columns (int32 when the matrix allows it)
+    diag : (n,) slot in the BSR data of diagonal block p
+    ij, ji : (m,) slots of the blocks (i_l, j_l) and (j_l, i_l) of link l
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    diag: np.ndarray
+    ij: np.ndarray
+    ji: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of 6×6 blocks n + 2m."""
+        return int(self.indices.shape[0])
+
+    def put(
+        self, data: np.ndarray, s: slice, kij: np.ndarray, kji: np.ndarray | None = None
+    ) -> None:
+        """Write the blocks of links ``s``: K_ij at (i, j), K_ji (default K_ijᵀ) at (j, i)."""
+        data[self.ij[s]] = kij
+        data[self.ji[s]] = np.swapaxes(kij, 1, 2) if kji is None else kji
+
+    def matrix(self, data: np.ndarray) -> sp.bsr_matrix:
+        """The (6n, 6n) BSR matrix with the blocks ``data`` (not copied)."""
+        n = self.indptr.shape[0] - 1
+        return sp.bsr_matrix((data, self.indices, self.indptr), shape=(6 * n, 6 * n))
+
+
+def block_pattern(n: int, i: np.ndarray, j: np.ndarray) -> BlockPattern:
+    """The :class:`BlockPattern` of n diagonal blocks and the links (i, j).
+
+    One stable sort of the block keys row·n + column (that of
+    ``np.lexsort((cols, rows))``), with arrays of n + 2m integers.
+    """
+    i64, j64 = np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64)
+    m = i64.shape[0]
+    size = n + 2 * m
+    small = max(size, 6 * n) < 2**31 - 1
+    idx = np.int32 if small else np.int64
+    key = np.empty(size, dtype=np.int64)
+    key[:n] = np.arange(n, dtype=np.int64) * (n + 1)
+    np.multiply(i64, n, out=key[n : n + m])
+    key[n : n + m] += j64
+    np.multiply(j64, n, out=key[n + m :])
+    key[n + m :] += i64
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    key %= max(n, 1)
+    indices = key.astype(idx)
+    del key
+    slot = np.empty(size, dtype=idx)
+    slot[order] = np.arange(size, dtype=idx)
+    del order
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    counts = np.bincount(i64, minlength=n) + np.bincount(j64, minlength=n) + 1
+    np.cumsum(counts, out=indptr[1:])
+    return BlockPattern(indptr, indices, slot[:n], slot[n : n + m], slot[n + m :])
 
 
 def block_bsr(
@@ -185,25 +294,19 @@ def block_bsr(
 ) -> sp.bsr_matrix:
     """(6n, 6n) BSR matrix: ``diag`` (n, 6, 6) on the diagonal, K_ij at (i, j), K_ji at (j, i).
 
-    ``kji`` defaults to K_ijᵀ (a symmetric matrix). Pairs (i, j) must be unique.
+    ``kji`` defaults to K_ijᵀ (a symmetric matrix). Pairs (i, j) must be unique (a pair
+    given twice gives two blocks at one place, which scipy adds in products).
     """
-    m = i.shape[0]
-    rows = np.concatenate([np.arange(n), i, j])
-    cols = np.concatenate([np.arange(n), j, i])
-    order = np.lexsort((cols, rows))
-    where = np.empty_like(order)
-    where[order] = np.arange(order.size)
-    data = np.empty((n + 2 * m, 6, 6))
-    data[where[:n]] = diag
-    data[where[n : n + m]] = kij
-    data[where[n + m :]] = np.swapaxes(kij, 1, 2) if kji is None else kji
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
-    return sp.bsr_matrix((data, cols[order], indptr), shape=(6 * n, 6 * n))
+    pattern = block_pattern(n, i, j)
+    data = np.empty((pattern.size, 6, 6))
+    data[pattern.diag] = diag
+    for s in link_chunks(i.shape[0]):
+        pattern.put(data, s, kij[s], None if kji is None else kji[s])
+    return pattern.matrix(data)
 
 
 def _strain_coupling(
-    net: LinkNetwork, W6: np.ndarray, Q: np.ndarray, form: str
+    net: LinkNetwork, kn: float, ks: float, form: str
 ) -> tuple[np.ndarray, np.ndarray]:
     """K_uE (6N, 6) and K_EE (6, 6) from the periodic links (eq. 21–24).
 
@@ -214,9 +317,10 @@ def _strain_coupling(
     K_uE = np.zeros((N, 6, 6))
     K_EE = np.zeros((6, 6))
     if per.size:
+        W6, _, q = _link_terms(net, kn, ks, per)
         G = strain_map(net.shift[per] * net.cell, form)
-        WG = np.einsum("pij,pjk->pik", _sym6(W6[per]), G)  # (p, 3, 6)
-        QG = np.einsum("pij,pjk->pik", Q[per], G)  # SᵀW G = −Q G
+        WG = np.einsum("pij,pjk->pik", _sym6(W6), G)  # (p, 3, 6)
+        QG = np.einsum("pij,pjk->pik", skew(q), G)  # SᵀW G = −Q G
         ip, jp = net.i[per], net.j[per]
         fi = np.concatenate([-WG, -QG], axis=1).reshape(-1, 36)  # B_iᵀ W G
         fj = np.concatenate([WG, -QG], axis=1).reshape(-1, 36)  # B_jᵀ W G
