@@ -119,6 +119,34 @@ class Packing:
             radii=self.radii,
         )
 
+    def tile(self, reps: int | tuple[int, int, int] = 2) -> Packing:
+        """The periodic packing repeated n×n×n times in a cube of edge n·C.
+
+        D_e is invariant under tiling (the tiled cell is a periodic repetition of the
+        same infinite medium), so a tiled packing checks a solver at n³ times the size.
+
+        Parameters
+        ----------
+        reps : n, or (n, n, n); the cell stays a cube, so the three must be equal
+
+        Returns
+        -------
+        Packing
+            n³·N particles: copy t = (a·n + b)·n + c holds particles t·N … t·N + N − 1,
+            at x + (a, b, c)·C; radii repeated; ``meta`` gains ``"tiled": n``.
+        """
+        three = np.ravel(reps) if np.ndim(reps) else np.repeat(reps, 3)
+        if three.shape != (3,) or three.dtype.kind not in "iu" or not (three[0] == three).all():
+            raise InputError(f"reps must be n or (n, n, n), n a positive integer; got {reps!r}")
+        n = int(three[0])
+        if n < 1:
+            raise InputError(f"reps must be a positive integer, got {reps!r}")
+        r = np.arange(n, dtype=np.float64) * self.cell
+        offsets = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 1, 3)
+        pos = (self.positions[None, :, :] + offsets).reshape(-1, 3)
+        meta = {**self.meta, "tiled": n * int(self.meta.get("tiled", 1))}
+        return Packing(pos, n * self.cell, self.radius, meta, radii=np.tile(self.radii, n**3))
+
     def __repr__(self) -> str:
         r = np.asarray(self.radii)
         size = "" if self.equal_radii else f", radii={r.min():.6g}..{r.max():.6g}"
