@@ -74,23 +74,36 @@ def periodic_pairs(
         i = np.empty(0, dtype=np.int64)
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
     if cutoff < 0.5 * cell:
-        i, j, k, d = _tree_pairs(x, cell, cutoff)
-    else:
-        i, j, k, d = _image_pairs(x, cell, cutoff)
+        return _tree_pairs(x, cell, cutoff, sort)
+    i, j, k, d = _image_pairs(x, cell, cutoff)
     if sort and len(i):
         order = np.lexsort((j, i))
         i, j, k, d = i[order], j[order], k[order], d[order]
     return Pairs(np.ascontiguousarray(i), np.ascontiguousarray(j), k.astype(np.int8), d)
 
 
-def _tree_pairs(x: np.ndarray, cell: float, cutoff: float):
-    """Minimum-image pairs from a periodic k-d tree (needs cutoff < C/2)."""
+def _tree_pairs(x: np.ndarray, cell: float, cutoff: float, sort: bool) -> Pairs:
+    """Minimum-image pairs from a periodic k-d tree (needs cutoff < C/2).
+
+    Sorted (if asked) before the branch vectors are formed, d and k computed in place:
+    about 70 bytes per pair at the peak besides the tree's own.
+    """
     tree = cKDTree(x, boxsize=cell)
-    pairs = tree.query_pairs(cutoff, output_type="ndarray").astype(np.int64, copy=False)
-    i, j = pairs[:, 0], pairs[:, 1]
-    raw = x[j] - x[i]
-    k = -np.rint(raw / cell)
-    return i, j, k, raw + k * cell
+    pairs = tree.query_pairs(cutoff, output_type="ndarray")
+    del tree
+    if sort and len(pairs):
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    i = pairs[:, 0].astype(np.int64)
+    j = pairs[:, 1].astype(np.int64)
+    del pairs
+    d = x[j]
+    d -= x[i]  # x_j − x_i
+    k = d / cell
+    np.rint(k, out=k)  # −(image shift)
+    shift = (-k).astype(np.int8)
+    k *= cell
+    d -= k  # x_j + kC − x_i
+    return Pairs(i, j, shift, d)
 
 
 def _image_pairs(x: np.ndarray, cell: float, cutoff: float):
