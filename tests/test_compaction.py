@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from micromacro import __version__
+from micromacro import __version__, parallel
 from micromacro.errors import InputError
 from micromacro.generate import cells, kernels, system, threads
 from micromacro.generate.compaction import OVERLAP_TOLERANCE, pack
@@ -373,14 +373,14 @@ def test_default_threads_follow_idle_cores(monkeypatch, capsys):
     import os
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    monkeypatch.setattr(threads, "_other_load", lambda: 0.2)
+    monkeypatch.setattr(parallel, "other_load", lambda: 0.2)
     assert threads._default_threads(20_000, progress=True) == 2
     assert threads._default_threads(1000, progress=True) == 1  # small: not worth a thread
-    monkeypatch.setattr(threads, "_other_load", lambda: 1.9)
+    monkeypatch.setattr(parallel, "other_load", lambda: 1.9)
     assert threads._default_threads(20_000, progress=True) == 1
     assert "machine busy (load 1.9 on 2 cores)" in capsys.readouterr().err
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
-    monkeypatch.setattr(threads, "_other_load", lambda: 0.0)
+    monkeypatch.setattr(parallel, "other_load", lambda: 0.0)
     assert threads._default_threads(20_000, progress=True) == 1
 
 
@@ -389,11 +389,11 @@ def test_other_load_ignores_a_job_that_has_ended(monkeypatch):
     import os
 
     monkeypatch.setattr(os, "getloadavg", lambda: (1.6, 1.2, 0.9))
-    assert threads._other_load("1.60 1.20 0.90 1/118 30243\n") == 0.0  # only this process runs
-    assert threads._other_load("1.60 1.20 0.90 3/118 30243\n") == 1.6  # two others run
+    assert parallel.other_load("1.60 1.20 0.90 1/118 30243\n") == 0.0  # only this process runs
+    assert parallel.other_load("1.60 1.20 0.90 3/118 30243\n") == 1.6  # two others run
     monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.2, 0.1))
-    assert threads._other_load("0.30 0.20 0.10 2/118 30243\n") == 0.3  # a short-lived one
-    assert threads._other_load("garbled") == 0.3  # falls back to the load average
+    assert parallel.other_load("0.30 0.20 0.10 2/118 30243\n") == 0.3  # a short-lived one
+    assert parallel.other_load("garbled") == 0.3  # falls back to the load average
 
 
 @pytest.mark.parametrize("shuffle", [False, True])

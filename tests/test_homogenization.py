@@ -55,7 +55,7 @@ def test_simple_cubic_checkerboard_mechanism_even_cells():
     phi[:, 5] = (-1.0) ** idx.sum(axis=1)  # rotation about z, alternating
     v = phi.ravel()
     assert abs(v @ K @ v) < 1e-12 * np.abs(K).max() * v @ v
-    for solver in ("dense", "direct", "amg", "jacobi"):
+    for solver in ("dense", "direct", "amg", "sa", "jacobi"):
         res = mm.homogenize(net, 1.0, 0.3, solver=solver)
         assert np.all(np.isfinite(res.D))
         assert rel(res.D, res.affine["D"]) < 1e-10
@@ -96,7 +96,7 @@ def test_affine_is_upper_bound(dense300, rint, ks):
 def test_solvers_agree_with_dense_pseudoinverse(dense300):
     net = links(dense300, 1.3)
     ref = mm.homogenize(net, 1.0, 0.3, solver="dense").D
-    for solver in ("direct", "amg", "jacobi", "auto"):
+    for solver in ("direct", "amg", "sa", "jacobi", "auto"):
         D = mm.homogenize(net, 1.0, 0.3, solver=solver, positions=dense300.positions).D
         assert rel(D, ref) < 1e-9
 
@@ -261,7 +261,7 @@ def test_kn_zero_with_jacobi_and_amg_agree():
     p = random_dense(300, seed=3)
     net = links(p, 1.3)
     ref = mm.homogenize(net, 0.0, 1.0, solver="dense").D
-    for solver in ("amg", "jacobi", "direct"):
+    for solver in ("amg", "sa", "jacobi", "direct"):
         assert rel(mm.homogenize(net, 0.0, 1.0, solver=solver).D, ref) < 1e-8
 
 
@@ -327,7 +327,7 @@ def test_finite_clusters_store_no_energy_with_every_backend():
     net = links(full, rint)
     assert net.degree[-5:].tolist() == [1, 1, 2, 2, 2]
     ref = mm.homogenize(links(base, rint), 1.0, 0.3, solver="direct").D
-    for solver in ("direct", "amg", "jacobi"):
+    for solver in ("direct", "amg", "sa", "jacobi"):
         D = mm.homogenize(net, 1.0, 0.3, solver=solver, positions=full.positions).D
         assert rel(D, ref) < 1e-8, solver
 

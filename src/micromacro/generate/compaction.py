@@ -110,7 +110,7 @@ def pack(
     progress : tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
     threads : Numba threads for the force loop, FIRE update and neighbour search
         (1 or 2; the work is always split into 2 fixed chunks, so the coordinates are
-        bit-identical for any value). Default: see :func:`.threads._default_threads`.
+        bit-identical for any value). Default: see :func:`micromacro.generate.threads._default_threads`.
         Use 1 when several packings run side by side.
     checkpoint : path of a ``.npz`` file: the jamming search saves its state there at
         every round and, if the file already holds a state for the same n, seed, psd,

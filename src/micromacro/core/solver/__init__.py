@@ -31,14 +31,15 @@ backends register a preconditioner factory in :data:`PRECONDITIONERS`.
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from micromacro.conventions import VOIGT
 from micromacro.core.solver.amg import amg_preconditioner, rigid_modes
@@ -47,11 +48,13 @@ from micromacro.core.solver.cg import Unshifted, multi_pcg
 from micromacro.core.solver.dense import dense_solve
 from micromacro.core.solver.direct import direct_preconditioner
 from micromacro.core.solver.jacobi import jacobi_preconditioner
+from micromacro.core.solver.sa import sa_preconditioner
 from micromacro.core.stiffness import StiffnessSystem
 
 __all__ = [
     "condense",
     "choose_solver",
+    "default_threads",
     "CondensationInfo",
     "PRECONDITIONERS",
     "AUTO_DIRECT_MAX",
@@ -64,12 +67,18 @@ AUTO_DIRECT_MAX = 300
 #: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row
 AUTO_JACOBI_BLOCKS = 50.0
 
-#: backend name -> factory(A_shifted_bsr, near_null=...) -> LinearOperator ≈ (A + δI)⁻¹
-PRECONDITIONERS: dict[str, Callable[..., spla.LinearOperator]] = {
-    "direct": direct_preconditioner,
-    "amg": amg_preconditioner,
-    "jacobi": jacobi_preconditioner,
-}
+#: a preconditioner factory: (A_shifted_bsr, near_null=..., cache=...) -> LinearOperator
+Factory = Callable[..., Any]
+#: backend name -> factory, whose LinearOperator ≈ (A + δI)⁻¹
+PRECONDITIONERS: dict[str, Factory] = {}
+PRECONDITIONERS.update(
+    direct=direct_preconditioner,
+    amg=amg_preconditioner,
+    sa=sa_preconditioner,
+    jacobi=jacobi_preconditioner,
+)
+#: backends whose CG products run on the threaded Numba BSR kernel
+NUMBA_PRODUCT = {"sa"}
 
 
 @dataclass
@@ -82,10 +91,34 @@ class CondensationInfo:
 
     solver: str
     pinned_dofs: int
+    threads: int = 1
     iterations: list = field(default_factory=list)
     residuals: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     solution: np.ndarray | None = None
+
+
+def default_threads(n: int) -> int:
+    """Threads of the ``"sa"`` backend by default: one per idle core for n ≥ 5000, else 1."""
+    from micromacro import parallel
+
+    if n < 5000:
+        return 1
+    cores, busy = parallel.idle_cores()
+    return parallel.check_threads(max(1, round(cores - busy)))
+
+
+@contextlib.contextmanager
+def _threads_for(solver: str, threads: int | None, n: int) -> Iterator[int]:
+    """Run the block on the backend's Numba threads; yields the count (1 for SciPy backends)."""
+    if solver not in NUMBA_PRODUCT:
+        yield 1
+        return
+    from micromacro import parallel
+
+    count = default_threads(n) if threads is None else parallel.check_threads(threads)
+    with parallel.numba_threads(count):
+        yield count
 
 
 def choose_solver(n: int, blocks_per_row: float) -> str:
@@ -143,7 +176,13 @@ def _scale(system: StiffnessSystem, fixed: int, shift: float) -> _Scaled:
 
 
 def _iterate(
-    sc: _Scaled, solver: str, shift: float, rtol: float, maxiter: int, positions
+    sc: _Scaled,
+    solver: str,
+    shift: float,
+    rtol: float,
+    maxiter: int,
+    positions,
+    cache: dict | None = None,
 ) -> tuple[np.ndarray, Unshifted, list, float]:
     """Steps 3–4: preconditioner of the backend, then block PCG. Returns Y, A, its, setup time."""
     if solver not in PRECONDITIONERS:
@@ -152,16 +191,16 @@ def _iterate(
         )
     t0 = time.perf_counter()
     near_null = None
-    if solver == "amg":
+    if solver in ("amg", "sa"):
         near_null = rigid_modes(positions, sc.As.shape[0] // 6) / sc.s[:, None]
         near_null[sc.pinned] = 0.0
-    P = PRECONDITIONERS[solver](sc.As, near_null=near_null)
+    P = PRECONDITIONERS[solver](sc.As, near_null=near_null, cache=cache)
     As = sc.As
     if solver == "jacobi":
         # SciPy's CSR product with six vectors is ~1.8x faster than its BSR one (measured);
         # the block-Jacobi preconditioner no longer needs the BSR form
         As = As.tocsr()
-    A = Unshifted(As, shift)
+    A = Unshifted(As, shift, threaded=solver in NUMBA_PRODUCT)
     t_setup = time.perf_counter() - t0
     Y, its, converged = multi_pcg(A, sc.rhs, P, rtol, maxiter)
     if not converged.all():
@@ -185,11 +224,17 @@ def condense(
     maxiter: int = 2000,
     positions: np.ndarray | None = None,
     return_solution: bool = False,
+    threads: int | None = None,
+    cache: dict | None = None,
 ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (eq. 24; see the module docstring).
 
     ``fixed`` is the supported particle (three translations set to zero; D_e does not
     depend on the choice). ``positions`` (optional) improve the AMG near-null space.
+    ``threads``: Numba threads of the ``"sa"`` backend (default :func:`default_threads`;
+    the same D_e bit for bit on any count); the other backends run on one. ``cache``: a
+    dict kept between calls on matrices of one pattern (the ``"sa"`` backend keeps its
+    aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`).
     Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`; ``return_solution=True``
     keeps the solution X of K_uu X = K_uE in ``info.solution`` (the particle DOFs under a
     strain E are u = −X·E; D_e and the other fields are the same either way).
@@ -202,16 +247,17 @@ def condense(
         solver = choose_solver(n, system.K_uu.nnz / max(n, 1) / 36.0)
     info.solver = solver
     t1 = time.perf_counter()
-    if solver == "dense":
-        A = Unshifted(sc.As, shift)
-        Y = dense_solve(sc.As - shift * sp.identity(sc.As.shape[0], format="csr"), sc.rhs)
-        info.iterations = [0] * 6
-    else:
-        Y, A, info.iterations, info.timings["setup"] = _iterate(
-            sc, solver, shift, rtol, maxiter, positions
-        )
-    t2 = time.perf_counter()
-    D, info.residuals = _variational_D(system, sc, A, Y)
+    with _threads_for(solver, threads, n) as info.threads:
+        if solver == "dense":
+            A = Unshifted(sc.As, shift)
+            Y = dense_solve(sc.As - shift * sp.identity(sc.As.shape[0], format="csr"), sc.rhs)
+            info.iterations = [0] * 6
+        else:
+            Y, A, info.iterations, info.timings["setup"] = _iterate(
+                sc, solver, shift, rtol, maxiter, positions, cache
+            )
+        t2 = time.perf_counter()
+        D, info.residuals = _variational_D(system, sc, A, Y)
     info.timings.update(prepare=t1 - t0, solve=t2 - t1)
     if return_solution:
         info.solution = sc.s[:, None] * Y  # Y's pinned rows are zero (_variational_D)

@@ -16,10 +16,20 @@ class Unshifted:
     CG applies the unshifted, consistent system with it.
     """
 
-    def __init__(self, As: sp.bsr_matrix | sp.csr_matrix, shift: float):
+    def __init__(self, As: sp.bsr_matrix | sp.csr_matrix, shift: float, threaded: bool = False):
         self.As, self.shift, self.shape = As, shift, As.shape
+        self.threaded = threaded and isinstance(As, sp.bsr_matrix) and As.blocksize == (6, 6)
+        if self.threaded:  # the index types of the compiled kernels
+            self._ptr = As.indptr.astype(np.int64)
+            self._ind = As.indices.astype(np.int32, copy=False)
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        if self.threaded and x.ndim == 2 and x.shape[1] == 6:
+            from micromacro.core.solver.kernels import bsr_mm
+
+            xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
+            y = xb * -self.shift
+            return bsr_mm(self._ptr, self._ind, self.As.data, xb, y, 1.0, y).reshape(x.shape)
         return self.As @ x - self.shift * x
 
 

@@ -1,0 +1,165 @@
+"""Numba kernels of the multigrid backend: BSR products with several vectors, SpGEMM.
+
+Every kernel runs its block rows in parallel (``prange``) and computes each row in one
+fixed order on one thread, so the results are the same bit for bit on any number of
+threads. Matrices are BSR arrays ``(indptr, indices, data)`` with ``data`` of shape
+(nnzb, r, c), float64 or float32 (products accumulate in float64); vectors are stacks
+of blocks, shape (rows, c, k), for k right-hand sides at once (k = 6 in the products).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = [
+    "bsr_mm",
+    "block_apply",
+    "scale_block_rows",
+    "spgemm_symbolic",
+    "spgemm_numeric",
+]
+
+#: chunks of block rows of the SpGEMM passes (one marker array per chunk) and products
+SPGEMM_CHUNKS = 64
+MM_CHUNKS = 256
+
+
+@numba.njit(parallel=True, cache=True)
+def bsr_mm(indptr, indices, data, x, b, sign, out):  # pragma: no cover - compiled
+    """out = b + sign·A·x for a BSR matrix of 6×6 blocks and x, b, out of shape (n, 6, 6).
+
+    ``sign`` = 1 with b = 0 is the product, ``sign`` = −1 the residual b − A·x. Block
+    rows run in parallel in chunks, each with its own accumulator (6 columns unrolled
+    by the compiler: 2× faster than a column count known only at run time, measured).
+    """
+    nb = indptr.shape[0] - 1
+    chunk = (nb + MM_CHUNKS - 1) // MM_CHUNKS
+    for t in numba.prange(MM_CHUNKS):
+        acc = np.empty(36)
+        for i in range(t * chunk, min(nb, (t + 1) * chunk)):
+            for m in range(36):
+                acc[m] = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                xj = x[indices[p]]
+                d = data[p]
+                for a in range(6):
+                    for bb in range(6):
+                        v = np.float64(d[a, bb])
+                        for q in range(6):
+                            acc[a * 6 + q] += v * xj[bb, q]
+            for a in range(6):
+                for q in range(6):
+                    out[i, a, q] = b[i, a, q] + sign * acc[a * 6 + q]
+    return out
+
+
+@numba.njit(parallel=True, cache=True)
+def block_apply(blocks, x, out):  # pragma: no cover - compiled
+    """out[i] = blocks[i]·x[i] for a block-diagonal matrix (rows in parallel)."""
+    nb, r, c = blocks.shape
+    k = x.shape[2]
+    for i in numba.prange(nb):
+        for a in range(r):
+            for q in range(k):
+                s = 0.0
+                for b in range(c):
+                    s += blocks[i, a, b] * x[i, b, q]
+                out[i, a, q] = s
+    return out
+
+
+@numba.njit(parallel=True, cache=True)
+def spgemm_symbolic(a_ptr, a_ind, b_ptr, b_ind, ncols):  # pragma: no cover - compiled
+    """Row pointer and sorted column indices of the block pattern of C = A·B."""
+    n = a_ptr.shape[0] - 1
+    counts = np.zeros(n + 1, dtype=np.int64)
+    chunk = (n + SPGEMM_CHUNKS - 1) // SPGEMM_CHUNKS
+    for t in numba.prange(SPGEMM_CHUNKS):
+        mark = np.full(ncols, -1, dtype=np.int64)
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            m = 0
+            for p in range(a_ptr[i], a_ptr[i + 1]):
+                g = a_ind[p]
+                for s in range(b_ptr[g], b_ptr[g + 1]):
+                    col = b_ind[s]
+                    if mark[col] != i:
+                        mark[col] = i
+                        m += 1
+            counts[i + 1] = m
+    ptr = np.cumsum(counts)
+    ind = np.empty(ptr[-1], dtype=np.int32)
+    for t in numba.prange(SPGEMM_CHUNKS):
+        mark = np.full(ncols, -1, dtype=np.int64)
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            m = ptr[i]
+            for p in range(a_ptr[i], a_ptr[i + 1]):
+                g = a_ind[p]
+                for s in range(b_ptr[g], b_ptr[g + 1]):
+                    col = b_ind[s]
+                    if mark[col] != i:
+                        mark[col] = i
+                        ind[m] = col
+                        m += 1
+            ind[ptr[i] : m].sort()
+    return ptr, ind
+
+
+@numba.njit(parallel=True, cache=True)
+def spgemm_numeric(
+    a_ptr, a_ind, a_data, b_ptr, b_ind, b_data, c_ptr, c_ind, c_data, ncols
+):  # pragma: no cover - compiled
+    """Fill ``c_data`` (its dtype) with the blocks of C = A·B on the pattern (c_ptr, c_ind).
+
+    Accumulates in float64 per row, then stores (a float32 ``c_data`` rounds once).
+    """
+    n = a_ptr.shape[0] - 1
+    r, kk, c = a_data.shape[1], a_data.shape[2], b_data.shape[2]
+    chunk = (n + SPGEMM_CHUNKS - 1) // SPGEMM_CHUNKS
+    for t in numba.prange(SPGEMM_CHUNKS):
+        slot = np.full(ncols, -1, dtype=np.int64)
+        maxrow = 0
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            maxrow = max(maxrow, c_ptr[i + 1] - c_ptr[i])
+        acc = np.zeros((maxrow, r, c))
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            base = c_ptr[i]
+            width = c_ptr[i + 1] - base
+            for m in range(width):
+                slot[c_ind[base + m]] = m
+            acc[:width] = 0.0
+            for p in range(a_ptr[i], a_ptr[i + 1]):
+                g = a_ind[p]
+                for s in range(b_ptr[g], b_ptr[g + 1]):
+                    m = slot[b_ind[s]]
+                    for x in range(r):
+                        for y in range(kk):
+                            v = np.float64(a_data[p, x, y])
+                            for z in range(c):
+                                acc[m, x, z] += v * b_data[s, y, z]
+            for m in range(width):
+                for x in range(r):
+                    for z in range(c):
+                        c_data[base + m, x, z] = acc[m, x, z]
+    return c_data
+
+
+@numba.njit(parallel=True, cache=True)
+def scale_block_rows(indptr, data, blocks, factor):  # pragma: no cover - compiled
+    """data[p] ← factor · blocks[i] · data[p] for every block p of row i (in place)."""
+    nb = indptr.shape[0] - 1
+    r, c = data.shape[1], data.shape[2]
+    tmp_rows = blocks.shape[1]
+    for i in numba.prange(nb):
+        tmp = np.empty((tmp_rows, c))
+        for p in range(indptr[i], indptr[i + 1]):
+            for a in range(tmp_rows):
+                for q in range(c):
+                    s = 0.0
+                    for b in range(r):
+                        s += blocks[i, a, b] * data[p, b, q]
+                    tmp[a, q] = s
+            for a in range(tmp_rows):
+                for q in range(c):
+                    data[p, a, q] = factor * tmp[a, q]
+    return data

@@ -1,0 +1,340 @@
+"""Multigrid backend ``"sa"``: smoothed aggregation for six right-hand sides at once.
+
+The same kind of hierarchy as :mod:`.amg` (PyAMG's symmetric strength, standard
+aggregation and tentative prolongator fitted to the rigid-body near-null space,
+Galerkin coarse operators A_c = Pᵀ A P), built and applied differently (issue 16):
+
+* the smoother is a Chebyshev polynomial in D⁻¹A (D: the 6×6 diagonal blocks) of
+  degree :data:`DEGREE` on [λ_max/:data:`EIG_RATIO`, λ_max], applied to all six
+  strain columns at once as BSR × multivector products, so a sweep streams each
+  matrix once, not six times, and runs on several threads (:mod:`.kernels`); the
+  same polynomial before and after the coarse correction keeps the V-cycle symmetric;
+* the prolongator P = (I − ω D⁻¹A/λ_max)·T (ω = 4/3) and the triple product are Numba
+  SpGEMMs on 6×6 blocks, with no copy of the fine matrix;
+* below the fine level, P, Pᵀ and A_c are stored in float32 (:data:`COARSE_DTYPE`):
+  the preconditioner changes by rounding only, CG and the variational D_e stay in
+  float64 on the fine matrix, so D_e moves by far less than the solver tolerance;
+* the coarsest level is solved with a dense pseudo-inverse.
+
+λ_max comes from :data:`LANCZOS_STEPS` Lanczos steps (D-inner product) from a start
+vector of a local, seeded generator, raised by :data:`EIG_SAFETY`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from micromacro.core.solver import kernels
+
+__all__ = ["Bsr", "Level", "Hierarchy", "Pattern", "sa_preconditioner", "build_hierarchy"]
+
+#: degree of the Chebyshev smoother (before and after the coarse correction)
+DEGREE = 2
+#: the smoother targets eigenvalues of D⁻¹A in [λ_max/EIG_RATIO, λ_max]
+EIG_RATIO = 30.0
+#: Lanczos steps of the λ_max estimate, and the factor it is raised by
+LANCZOS_STEPS = 12
+EIG_SAFETY = 1.1
+#: Jacobi weight of the prolongation smoother, ω/λ_max
+OMEGA = 4.0 / 3.0
+#: coarsen until a level has at most this many 6×6 blocks, at most MAX_LEVELS levels
+MAX_COARSE = 120
+MAX_LEVELS = 10
+#: storage of P, Pᵀ and A_c below the fine level
+COARSE_DTYPE = np.float32
+#: seed of the Lanczos start vectors
+SEED = 20100415
+
+
+@dataclass(eq=False)
+class Bsr:
+    """A BSR matrix as plain arrays: (indptr, indices, data (nnzb, r, c)) and its shape in blocks."""
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    nrows: int
+    ncols: int
+
+    @classmethod
+    def of(cls, m: sp.bsr_matrix, dtype: Any = None) -> Bsr:
+        """Wrap a SciPy BSR matrix: int64 row pointer, int32 indices (one set of compiled
+        kernels), data as it is (no copy) or cast to ``dtype``."""
+        r, c = m.blocksize
+        data = m.data if dtype is None else m.data.astype(dtype)
+        ptr, ind = m.indptr.astype(np.int64), m.indices.astype(np.int32, copy=False)
+        return cls(ptr, ind, data, m.shape[0] // r, m.shape[1] // c)
+
+    def scipy(self) -> sp.bsr_matrix:
+        """The SciPy view (no copy)."""
+        r, c = self.data.shape[1:]
+        shape = (self.nrows * r, self.ncols * c)
+        return sp.bsr_matrix((self.data, self.indices, self.indptr), shape=shape)
+
+    def mm(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """A·x for x of shape (ncols, 6, 6) (6×6 blocks)."""
+        out = np.zeros((self.nrows, 6, 6)) if out is None else out
+        out[...] = 0.0
+        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, out, 1.0, out)
+
+    def residual(self, x: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """b − A·x for x, b of shape (n, 6, 6)."""
+        out = np.empty_like(b)
+        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, b, -1.0, out)
+
+    def diagonal_blocks(self) -> np.ndarray:
+        """(nrows, r, c) diagonal blocks, float64 (zero where a block is missing)."""
+        rows = np.repeat(np.arange(self.nrows), np.diff(self.indptr))
+        on = np.flatnonzero(rows == self.indices)
+        out = np.zeros((self.nrows, *self.data.shape[1:]))
+        out[rows[on]] = self.data[on]
+        return out
+
+
+def matmul(a: Bsr, b: Bsr, dtype: Any = np.float32, pattern: tuple | None = None) -> Bsr:
+    """C = A·B (Numba SpGEMM), blocks stored as ``dtype``; ``pattern`` = C's (indptr,
+    indices) when known (the symbolic pass is then skipped)."""
+    if pattern is None:
+        pattern = kernels.spgemm_symbolic(a.indptr, a.indices, b.indptr, b.indices, b.ncols)
+    ptr, ind = pattern
+    data = np.empty((ind.shape[0], a.data.shape[1], b.data.shape[2]), dtype=dtype)
+    args = (a.indptr, a.indices, a.data, b.indptr, b.indices, b.data, ptr, ind, data, b.ncols)
+    kernels.spgemm_numeric(*args)
+    return Bsr(ptr, ind, data, a.nrows, b.ncols)
+
+
+def transpose(a: Bsr) -> Bsr:
+    """Aᵀ (SciPy's BSR transpose, blocks transposed)."""
+    t = a.scipy().T.tobsr(blocksize=a.data.shape[1:][::-1])
+    t.sort_indices()
+    return Bsr.of(t)
+
+
+def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
+    """Pseudo-inverse of each symmetric block (eigenvalues below rcond·max dropped)."""
+    sym = 0.5 * (blocks + np.swapaxes(blocks, 1, 2))
+    w, v = np.linalg.eigh(sym)
+    cut = rcond * np.maximum(np.abs(w).max(axis=1, keepdims=True), 1e-300)
+    winv = np.where(w > cut, 1.0 / np.where(w > cut, w, 1.0), 0.0)
+    return np.einsum("nij,nj,nkj->nik", v, winv, v)
+
+
+@dataclass(eq=False)
+class Level:
+    """One level: A, its block-Jacobi inverse, λ_max(D⁻¹A), and P, R = Pᵀ to the next."""
+
+    A: Bsr
+    dinv: np.ndarray
+    lmax: float
+    P: Bsr | None = None
+    R: Bsr | None = None
+
+
+@dataclass(eq=False)
+class Hierarchy:
+    """Levels from fine to coarse and the coarsest level's dense pseudo-inverse."""
+
+    levels: list[Level]
+    coarse_pinv: np.ndarray
+    timings: dict = field(default_factory=dict)
+
+    def vcycle(self, b: np.ndarray) -> np.ndarray:
+        """One V-cycle from x = 0 for b of shape (nrows, 6, 6)."""
+        return _vcycle(self, 0, b)
+
+
+def lanczos_lmax(A: Bsr, dinv: np.ndarray, rng: np.random.RandomState) -> float:
+    """Largest eigenvalue of D⁻¹A (self-adjoint in the D-inner product): the largest of
+    six Lanczos estimates from random starts, run together (one product per step)."""
+    D = A.diagonal_blocks()
+
+    def dot(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        return np.einsum("nik,nik->k", u, w)
+
+    def dnorm(u: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.maximum(dot(u, kernels.block_apply(D, u, np.empty_like(u))), 0.0))
+
+    v = rng.random_sample((A.nrows, 6, 6)) - 0.5
+    v /= dnorm(v)
+    v_old, beta = np.zeros_like(v), np.zeros(6)
+    alphas, betas = [], []
+    for _ in range(min(LANCZOS_STEPS, 6 * A.nrows)):
+        Av = A.mm(v)
+        alpha = dot(Av, v)
+        w = kernels.block_apply(dinv, Av, np.empty_like(v)) - alpha * v - beta * v_old
+        alphas.append(alpha)
+        beta = dnorm(w)
+        if np.any(beta <= 1e-12 * np.abs(alpha)):
+            break
+        betas.append(beta)
+        v_old, v = v, w / beta
+    k = len(alphas)
+    a, b = np.array(alphas), np.array(betas[: k - 1]).reshape(k - 1, 6)
+    return max(
+        float(
+            np.linalg.eigvalsh(np.diag(a[:, c]) + np.diag(b[:, c], 1) + np.diag(b[:, c], -1)).max()
+        )
+        for c in range(6)
+    )
+
+
+def prolongator(A: Bsr, dinv: np.ndarray, lmax: float, T: Bsr, pattern: tuple | None = None) -> Bsr:
+    """P = T − (ω/λ_max)·D⁻¹A·T on the pattern of A·T (which holds T's blocks), as T's dtype."""
+    AT = matmul(A, T, T.data.dtype, pattern)
+    kernels.scale_block_rows(AT.indptr, AT.data, dinv, -OMEGA / lmax)
+    keys = np.repeat(np.arange(AT.nrows, dtype=np.int64), np.diff(AT.indptr)) * AT.ncols
+    keys += AT.indices
+    trow = np.repeat(np.arange(T.nrows, dtype=np.int64), np.diff(T.indptr))
+    slots = np.searchsorted(keys, trow * AT.ncols + T.indices)
+    AT.data[slots] += T.data
+    return AT
+
+
+@dataclass(eq=False)
+class Pattern:
+    """What a level's set-up keeps for the next matrix with the same pattern.
+
+    The strength graph (symmetric, θ = 0) is the block pattern, so the aggregates and
+    every SpGEMM pattern depend on the matrix pattern only, not on k_N, k_S: a
+    :class:`~micromacro.Homogenizer` reuses them for every ratio (``cache``).
+    """
+
+    strength: tuple[np.ndarray, np.ndarray]
+    aggregates: Any
+    P: tuple
+    AP: tuple
+    Ac: tuple
+
+
+def _aggregate(A: Bsr, cached: Pattern | None) -> tuple[Any, tuple, Pattern | None]:
+    """Standard aggregation of the strength graph, reused when its pattern is unchanged."""
+    from pyamg.aggregation import standard_aggregation
+    from pyamg.strength import symmetric_strength_of_connection
+
+    S = symmetric_strength_of_connection(A.scipy())
+    key = (S.indptr, S.indices)
+    if cached is not None and all(np.array_equal(u, v) for u, v in zip(key, cached.strength)):
+        return cached.aggregates, key, cached
+    return standard_aggregation(S)[0], key, None
+
+
+def _coarsen(
+    level: Level, B: np.ndarray, cached: Pattern | None
+) -> tuple[Bsr, np.ndarray, Pattern]:
+    """P (COARSE_DTYPE), the coarse near-null space and the pattern record of one level."""
+    from pyamg.aggregation import fit_candidates
+
+    aggregates, key, cached = _aggregate(level.A, cached)
+    T, B_coarse = fit_candidates(aggregates, B)
+    T = Bsr.of(T.tobsr(blocksize=(6, 6)), COARSE_DTYPE)
+    P = prolongator(level.A, level.dinv, level.lmax, T, None if cached is None else cached.P)
+    level.P, level.R = P, transpose(P)
+    AP = matmul(level.A, P, COARSE_DTYPE, None if cached is None else cached.AP)
+    Ac = matmul(level.R, AP, COARSE_DTYPE, None if cached is None else cached.Ac)
+    if cached is None:
+        patterns = [(m.indptr, m.indices) for m in (P, AP, Ac)]
+        cached = Pattern(key, aggregates, *patterns)
+    return Ac, B_coarse, cached
+
+
+def _level(A: Bsr, rng: np.random.RandomState) -> Level:
+    """A level's block-Jacobi inverse and λ_max(D⁻¹A)."""
+    dinv = pseudo_inverse_blocks(A.diagonal_blocks())
+    return Level(A=A, dinv=dinv, lmax=EIG_SAFETY * lanczos_lmax(A, dinv, rng))
+
+
+def build_hierarchy(
+    As: sp.bsr_matrix, near_null: np.ndarray | None = None, cache: dict | None = None
+) -> Hierarchy:
+    """Smoothed-aggregation hierarchy of the scaled, shifted fine matrix ``As`` (6×6 BSR).
+
+    ``cache`` (a dict, kept by the caller between matrices of one network) holds the
+    pattern records (:class:`Pattern`) of each level and is updated.
+    """
+    rng = np.random.RandomState(SEED)
+    nb = As.shape[0] // 6
+    B = np.kron(np.ones((nb, 1)), np.eye(6)) if near_null is None else near_null
+    records = [] if cache is None else cache.setdefault("sa", [])
+    levels = [_level(Bsr.of(As), rng)]
+    while len(levels) < MAX_LEVELS and levels[-1].A.nrows > MAX_COARSE:
+        depth = len(levels) - 1
+        cached = records[depth] if depth < len(records) else None
+        Ac, B, record = _coarsen(levels[-1], B, cached)
+        if Ac.nrows >= levels[-1].A.nrows:  # no coarsening left (all nodes isolated)
+            levels[-1].P = levels[-1].R = None
+            break
+        records[depth:] = [record]
+        levels.append(_level(Ac, rng))
+    last = levels[-1].A.scipy().toarray().astype(np.float64)
+    w, v = np.linalg.eigh(0.5 * (last + last.T))
+    keep = w > 1e-12 * max(abs(w).max(), 1e-300)
+    coarse_pinv = (v[:, keep] / w[keep]) @ v[:, keep].T
+    return Hierarchy(levels=levels, coarse_pinv=coarse_pinv)
+
+
+def _chebyshev(level: Level, x: np.ndarray, r: np.ndarray, final_residual: bool) -> None:
+    """DEGREE Chebyshev steps on x (in place) for r = b − A·x (updated in place if asked)."""
+    lmax = level.lmax
+    lmin = lmax / EIG_RATIO
+    theta, delta = 0.5 * (lmax + lmin), 0.5 * (lmax - lmin)
+    sigma = theta / delta
+    rho = 1.0 / sigma
+    d = kernels.block_apply(level.dinv, r, np.empty_like(r))
+    d *= 1.0 / theta
+    Ad = np.empty_like(r)
+    for k in range(DEGREE):
+        x += d
+        if k == DEGREE - 1 and not final_residual:
+            break
+        r -= level.A.mm(d, Ad)
+        if k == DEGREE - 1:
+            break
+        rho_new = 1.0 / (2.0 * sigma - rho)
+        z = kernels.block_apply(level.dinv, r, Ad)
+        d *= rho_new * rho
+        d += (2.0 * rho_new / delta) * z
+        rho = rho_new
+
+
+def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
+    """V-cycle on level ``lvl`` from x = 0: Chebyshev, coarse correction, Chebyshev."""
+    level = h.levels[lvl]
+    if lvl == len(h.levels) - 1:
+        k = b.shape[2]
+        flat = b.reshape(-1, k)
+        return (h.coarse_pinv @ flat).reshape(b.shape)
+    assert level.P is not None and level.R is not None
+    x = np.zeros_like(b)
+    r = b.copy()
+    _chebyshev(level, x, r, final_residual=True)
+    x += level.P.mm(_vcycle(h, lvl + 1, level.R.mm(r)))
+    r = level.A.residual(x, b)
+    _chebyshev(level, x, r, final_residual=False)
+    return x
+
+
+def sa_preconditioner(
+    As: sp.bsr_matrix, near_null: np.ndarray | None = None, cache: dict | None = None, **_: Any
+) -> spla.LinearOperator:
+    """The V-cycle of :func:`build_hierarchy` as a linear operator on (6N,) or (6N, k) arrays."""
+    h = build_hierarchy(As, near_null, cache)
+    nb = As.shape[0] // 6
+
+    def apply(b: np.ndarray) -> np.ndarray:
+        cols = np.asarray(b, dtype=np.float64).reshape(6 * nb, -1)
+        out = np.empty_like(cols)
+        for c0 in range(0, cols.shape[1], 6):  # groups of six columns (zero-padded)
+            w = min(6, cols.shape[1] - c0)
+            group = np.zeros((6 * nb, 6))
+            group[:, :w] = cols[:, c0 : c0 + w]
+            out[:, c0 : c0 + w] = h.vcycle(group.reshape(nb, 6, 6)).reshape(6 * nb, 6)[:, :w]
+        return out.reshape(np.shape(b))
+
+    op = spla.LinearOperator(As.shape, matvec=apply, matmat=apply, dtype=np.float64)
+    op.hierarchy = h
+    return op
