@@ -38,6 +38,7 @@ def test_tile_copies_positions_and_radii():
 def test_tile_keeps_equal_spheres(random500):
     t = random500.tile((2, 2, 2))
     assert t.equal_radii and t.radius == random500.radius
+    assert t.meta["n"] == 4000 and t.meta["source"] == random500.meta["source"]
 
 
 @pytest.mark.parametrize("reps", [(2, 2, 1), 0, -1, 1.5, (2, 2)])

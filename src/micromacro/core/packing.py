@@ -133,7 +133,8 @@ class Packing:
         -------
         Packing
             n³·N particles: copy t = (a·n + b)·n + c holds particles t·N … t·N + N − 1,
-            at x + (a, b, c)·C; radii repeated; ``meta`` gains ``"tiled": n``.
+            at x + (a, b, c)·C; radii repeated; ``meta`` gains ``"tiled": n`` (its
+            ``"n"``, if any, becomes n³·N).
         """
         three = np.ravel(reps) if np.ndim(reps) else np.repeat(reps, 3)
         if three.shape != (3,) or three.dtype.kind not in "iu" or not (three[0] == three).all():
@@ -145,6 +146,8 @@ class Packing:
         offsets = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 1, 3)
         pos = (self.positions[None, :, :] + offsets).reshape(-1, 3)
         meta = {**self.meta, "tiled": n * int(self.meta.get("tiled", 1))}
+        if "n" in meta:  # a reader's "# n:" header
+            meta["n"] = n**3 * self.n
         return Packing(pos, n * self.cell, self.radius, meta, radii=np.tile(self.radii, n**3))
 
     def __repr__(self) -> str:
