@@ -59,8 +59,10 @@ def _imports(path: Path, name: str) -> list[str]:
             else:
                 mod = node.module or ""
             if mod.startswith("micromacro"):
-                out.append(mod)
-                out += [f"{mod}.{a.name}" for a in node.names]  # `from pkg import module`
+                # `from pkg import module` depends on the module, not on pkg/__init__.py
+                subs = [f"{mod}.{a.name}" for a in node.names]
+                modules = [m for m in subs if _module_file(m) is not None]
+                out += modules if len(modules) == len(subs) else [mod, *modules]
     return out
 
 

@@ -48,7 +48,6 @@ from micromacro.core.solver.cg import Unshifted, multi_pcg
 from micromacro.core.solver.dense import dense_solve
 from micromacro.core.solver.direct import direct_preconditioner
 from micromacro.core.solver.jacobi import jacobi_preconditioner
-from micromacro.core.solver.sa import sa_preconditioner
 from micromacro.core.stiffness import StiffnessSystem
 
 __all__ = [
@@ -66,6 +65,14 @@ __all__ = [
 AUTO_DIRECT_MAX = 300
 #: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row
 AUTO_JACOBI_BLOCKS = 50.0
+
+
+def sa_preconditioner(As: sp.bsr_matrix, **options: Any) -> Any:
+    """:func:`.sa.sa_preconditioner`, imported on first use (Numba loads with it)."""
+    from micromacro.core.solver.sa import sa_preconditioner as factory
+
+    return factory(As, **options)
+
 
 #: a preconditioner factory: (A_shifted_bsr, near_null=..., cache=...) -> LinearOperator
 Factory = Callable[..., Any]
@@ -133,19 +140,35 @@ def choose_solver(n: int, blocks_per_row: float) -> str:
     return "jacobi" if blocks_per_row > AUTO_JACOBI_BLOCKS else "amg"
 
 
-def _scaled_bsr(K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray) -> sp.bsr_matrix:
-    """diag(s)·K·diag(s) + diag(add_diag) for a BSR matrix with all diagonal blocks present."""
+#: block rows per chunk of the in-place scaling (bounds its temporaries)
+SCALE_CHUNK = 1 << 16
+
+
+def _scaled_bsr(
+    K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray, overwrite: bool = False
+) -> sp.bsr_matrix:
+    """diag(s)·K·diag(s) + diag(add_diag) for a BSR matrix with all diagonal blocks present.
+
+    Chunks of block rows, so the temporaries stay small; ``overwrite=True`` scales K's
+    own data array (K is then the scaled matrix), else a copy.
+    """
     R, _ = K.blocksize
     nb = K.shape[0] // R
     indptr, indices = K.indptr, K.indices
-    rows = np.repeat(np.arange(nb), np.diff(indptr))
     sb = s.reshape(nb, R)
-    data = K.data * sb[rows][:, :, None]
-    data *= sb[indices][:, None, :]
-    is_diag = np.flatnonzero(rows == indices)
-    if len(is_diag) != nb:
+    data = K.data if overwrite else np.empty_like(K.data)
+    found = 0
+    for r0 in range(0, nb, SCALE_CHUNK):
+        r1 = min(nb, r0 + SCALE_CHUNK)
+        p0, p1 = indptr[r0], indptr[r1]
+        rows = np.repeat(np.arange(r0, r1), np.diff(indptr[r0 : r1 + 1]))
+        block = np.multiply(K.data[p0:p1], sb[rows][:, :, None], out=data[p0:p1])
+        block *= sb[indices[p0:p1]][:, None, :]
+        on = np.flatnonzero(rows == indices[p0:p1])
+        found += len(on)
+        block[on[:, None], np.arange(R), np.arange(R)] += add_diag.reshape(nb, R)[rows[on]]
+    if found != nb:
         raise ValueError("every particle must have a diagonal block")
-    data[is_diag[:, None], np.arange(R), np.arange(R)] += add_diag.reshape(nb, R)
     return sp.bsr_matrix((data, indices, indptr), shape=K.shape)
 
 
@@ -159,8 +182,9 @@ class _Scaled:
     pinned: np.ndarray
 
 
-def _scale(system: StiffnessSystem, fixed: int, shift: float) -> _Scaled:
-    """Steps 1–2: support particle ``fixed``, pin zero-diagonal DOFs, scale by diag^(-1/2)."""
+def _scale(system: StiffnessSystem, fixed: int, shift: float, overwrite: bool = False) -> _Scaled:
+    """Steps 1–2: support particle ``fixed``, pin zero-diagonal DOFs, scale by diag^(-1/2)
+    (in K_uu's own memory with ``overwrite``)."""
     K = system.K_uu
     diag = K.diagonal()
     scale_ref = diag.max() if diag.size else 1.0
@@ -170,7 +194,7 @@ def _scale(system: StiffnessSystem, fixed: int, shift: float) -> _Scaled:
     free = ~pinned
     s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
     # one matrix in memory: the scaled, shifted A + δI; CG applies it as (A + δI) − δI
-    As = _scaled_bsr(K, np.where(free, s, 0.0), np.where(pinned, 1.0, shift))
+    As = _scaled_bsr(K, np.where(free, s, 0.0), np.where(pinned, 1.0, shift), overwrite)
     rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
     return _Scaled(As, rhs, s, pinned)
 
@@ -226,6 +250,7 @@ def condense(
     return_solution: bool = False,
     threads: int | None = None,
     cache: dict | None = None,
+    overwrite: bool = False,
 ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (eq. 24; see the module docstring).
 
@@ -234,14 +259,16 @@ def condense(
     ``threads``: Numba threads of the ``"sa"`` backend (default :func:`default_threads`;
     the same D_e bit for bit on any count); the other backends run on one. ``cache``: a
     dict kept between calls on matrices of one pattern (the ``"sa"`` backend keeps its
-    aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`).
+    aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`). ``overwrite=True``
+    scales ``system.K_uu`` in place instead of copying it (one matrix less in memory;
+    the system must not be used again).
     Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`; ``return_solution=True``
     keeps the solution X of K_uu X = K_uE in ``info.solution`` (the particle DOFs under a
     strain E are u = −X·E; D_e and the other fields are the same either way).
     """
     t0 = time.perf_counter()
     n = system.n_particles
-    sc = _scale(system, fixed, shift)
+    sc = _scale(system, fixed, shift, overwrite)
     info = CondensationInfo(solver=solver, pinned_dofs=int(sc.pinned.sum()))
     if solver == "auto":
         solver = choose_solver(n, system.K_uu.nnz / max(n, 1) / 36.0)

@@ -28,9 +28,47 @@ class Unshifted:
             from micromacro.core.solver.kernels import bsr_mm
 
             xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
-            y = xb * -self.shift
-            return bsr_mm(self._ptr, self._ind, self.As.data, xb, y, 1.0, y).reshape(x.shape)
+            y = np.empty_like(xb)
+            bsr_mm(self._ptr, self._ind, self.As.data, xb, 1.0, xb, -self.shift, y)
+            return y.reshape(x.shape)
         return self.As @ x - self.shift * x
+
+
+class _NumpyOps:
+    """The vector updates of :func:`multi_pcg` in NumPy."""
+
+    @staticmethod
+    def dots(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ij->j", u, v)
+
+    @staticmethod
+    def update(X: np.ndarray, R: np.ndarray, P: np.ndarray, AP: np.ndarray, alpha) -> np.ndarray:
+        X += alpha * P
+        R -= alpha * AP
+        return np.linalg.norm(R, axis=0) ** 2
+
+    @staticmethod
+    def direction(P: np.ndarray, Z: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        return Z + beta * P
+
+
+class _FusedOps:
+    """The same updates as fused, threaded Numba passes (:mod:`.kernels`)."""
+
+    def __init__(self) -> None:
+        from micromacro.core.solver import kernels
+
+        self.k = kernels
+
+    def dots(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.k.column_dots(u, v)
+
+    def update(self, X: np.ndarray, R: np.ndarray, P: np.ndarray, AP: np.ndarray, alpha):
+        return self.k.cg_update(X, R, P, AP, np.ascontiguousarray(alpha, dtype=np.float64))
+
+    def direction(self, P: np.ndarray, Z: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        self.k.cg_direction(P, Z, np.ascontiguousarray(beta, dtype=np.float64))
+        return P
 
 
 def multi_pcg(
@@ -47,29 +85,29 @@ def multi_pcg(
     iterations : (k,) iterations per column
     converged : (k,) bool, ‖B − A X‖ ≤ 10·rtol·‖B‖ per column
     """
+    ops = _FusedOps() if getattr(A, "threaded", False) else _NumpyOps()
     bn = np.linalg.norm(B, axis=0)
     X = np.asarray(M.matmat(B))
     R = B - A @ X
     Z = np.asarray(M.matmat(R))
     P = Z.copy()
-    rz = np.einsum("ij,ij->j", R, Z)
+    rz = ops.dots(R, Z)
     its = np.zeros(B.shape[1], dtype=int)
     done = np.linalg.norm(R, axis=0) <= rtol * bn
     for _ in range(maxiter):
         if done.all():
             break
         AP = A @ P
-        pAp = np.einsum("ij,ij->j", P, AP)
+        pAp = ops.dots(P, AP)
         ok = ~done & (pAp > 0)
         alpha = np.where(ok, rz / np.where(ok, pAp, 1.0), 0.0)
-        X += alpha * P
-        R -= alpha * AP
+        rr = ops.update(X, R, P, AP, alpha)
         its += ~done
-        done |= ~ok | (np.linalg.norm(R, axis=0) <= rtol * bn)
+        done |= ~ok | (np.sqrt(rr) <= rtol * bn)
         Z = np.asarray(M.matmat(R))
-        rz_new = np.einsum("ij,ij->j", R, Z)
+        rz_new = ops.dots(R, Z)
         beta = np.where(~done & (rz != 0), rz_new / np.where(rz != 0, rz, 1.0), 0.0)
-        P = Z + beta * P
+        P = ops.direction(P, Z, beta)
         rz = rz_new
     converged = np.linalg.norm(B - A @ X, axis=0) <= 10 * rtol * np.maximum(bn, 1e-300)
     return X, its, converged | (bn == 0)

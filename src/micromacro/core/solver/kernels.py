@@ -14,44 +14,151 @@ import numpy as np
 
 __all__ = [
     "bsr_mm",
+    "chebyshev_step",
     "block_apply",
+    "column_dots",
+    "cg_update",
+    "cg_direction",
     "scale_block_rows",
     "spgemm_symbolic",
     "spgemm_numeric",
 ]
 
-#: chunks of block rows of the SpGEMM passes (one marker array per chunk) and products
+#: LLVM flags of the product: reassociation and FMA contraction let it vectorise the
+#: 36 accumulators (results differ from strict IEEE order by round-off only, and are
+#: the same on any thread count: every row is computed by the same code)
+FASTMATH = {"reassoc", "contract"}
+#: chunks of block rows of the SpGEMM passes (one marker array per chunk) and reductions
 SPGEMM_CHUNKS = 64
 MM_CHUNKS = 256
 
 
-@numba.njit(parallel=True, cache=True)
-def bsr_mm(indptr, indices, data, x, b, sign, out):  # pragma: no cover - compiled
-    """out = b + sign·A·x for a BSR matrix of 6×6 blocks and x, b, out of shape (n, 6, 6).
+@numba.njit(parallel=True, cache=True, fastmath=FASTMATH)
+def bsr_mm(indptr, indices, data, x, alpha, y, beta, out):  # pragma: no cover - compiled
+    """out = alpha·A·x + beta·y for 6×6 blocks and x, y, out of shape (n, 6, 6).
 
-    ``sign`` = 1 with b = 0 is the product, ``sign`` = −1 the residual b − A·x. Block
-    rows run in parallel in chunks, each with its own accumulator (6 columns unrolled
-    by the compiler: 2× faster than a column count known only at run time, measured).
+    ``y`` may be ``out`` or ``x`` (a row of y is read before that row of out is
+    written); with beta = 0 it is not read. Block rows run in parallel; the 6×6 result
+    of a row lives in 36 scalars (registers), which the compiler vectorises with FMA
+    (:data:`FASTMATH`): 1.7× faster than an accumulator array, measured at N = 1e5.
     """
     nb = indptr.shape[0] - 1
-    chunk = (nb + MM_CHUNKS - 1) // MM_CHUNKS
-    for t in numba.prange(MM_CHUNKS):
-        acc = np.empty(36)
-        for i in range(t * chunk, min(nb, (t + 1) * chunk)):
-            for m in range(36):
-                acc[m] = 0.0
-            for p in range(indptr[i], indptr[i + 1]):
-                xj = x[indices[p]]
-                d = data[p]
-                for a in range(6):
-                    for bb in range(6):
-                        v = np.float64(d[a, bb])
-                        for q in range(6):
-                            acc[a * 6 + q] += v * xj[bb, q]
-            for a in range(6):
-                for q in range(6):
-                    out[i, a, q] = b[i, a, q] + sign * acc[a * 6 + q]
+    for i in numba.prange(nb):
+        s00 = s01 = s02 = s03 = s04 = s05 = 0.0
+        s10 = s11 = s12 = s13 = s14 = s15 = 0.0
+        s20 = s21 = s22 = s23 = s24 = s25 = 0.0
+        s30 = s31 = s32 = s33 = s34 = s35 = 0.0
+        s40 = s41 = s42 = s43 = s44 = s45 = 0.0
+        s50 = s51 = s52 = s53 = s54 = s55 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            for b in range(6):
+                x0 = x[j, b, 0]
+                x1 = x[j, b, 1]
+                x2 = x[j, b, 2]
+                x3 = x[j, b, 3]
+                x4 = x[j, b, 4]
+                x5 = x[j, b, 5]
+                v = np.float64(data[p, 0, b])
+                s00 += v * x0
+                s01 += v * x1
+                s02 += v * x2
+                s03 += v * x3
+                s04 += v * x4
+                s05 += v * x5
+                v = np.float64(data[p, 1, b])
+                s10 += v * x0
+                s11 += v * x1
+                s12 += v * x2
+                s13 += v * x3
+                s14 += v * x4
+                s15 += v * x5
+                v = np.float64(data[p, 2, b])
+                s20 += v * x0
+                s21 += v * x1
+                s22 += v * x2
+                s23 += v * x3
+                s24 += v * x4
+                s25 += v * x5
+                v = np.float64(data[p, 3, b])
+                s30 += v * x0
+                s31 += v * x1
+                s32 += v * x2
+                s33 += v * x3
+                s34 += v * x4
+                s35 += v * x5
+                v = np.float64(data[p, 4, b])
+                s40 += v * x0
+                s41 += v * x1
+                s42 += v * x2
+                s43 += v * x3
+                s44 += v * x4
+                s45 += v * x5
+                v = np.float64(data[p, 5, b])
+                s50 += v * x0
+                s51 += v * x1
+                s52 += v * x2
+                s53 += v * x3
+                s54 += v * x4
+                s55 += v * x5
+        acc = (
+            s00,
+            s01,
+            s02,
+            s03,
+            s04,
+            s05,
+            s10,
+            s11,
+            s12,
+            s13,
+            s14,
+            s15,
+            s20,
+            s21,
+            s22,
+            s23,
+            s24,
+            s25,
+            s30,
+            s31,
+            s32,
+            s33,
+            s34,
+            s35,
+            s40,
+            s41,
+            s42,
+            s43,
+            s44,
+            s45,
+            s50,
+            s51,
+            s52,
+            s53,
+            s54,
+            s55,
+        )
+        for m in range(36):
+            a, q = m // 6, m % 6
+            out[i, a, q] = alpha * acc[m] if beta == 0.0 else alpha * acc[m] + beta * y[i, a, q]
     return out
+
+
+@numba.njit(parallel=True, cache=True)
+def chebyshev_step(dinv, r, d, x, c_d, c_r):  # pragma: no cover - compiled
+    """d ← c_d·d + c_r·D⁻¹r, then x ← x + d, row by row (d is not read when c_d = 0)."""
+    nb = r.shape[0]
+    k = r.shape[2]
+    for i in numba.prange(nb):
+        for a in range(6):
+            for q in range(k):
+                z = 0.0
+                for b in range(6):
+                    z += dinv[i, a, b] * r[i, b, q]
+                v = c_r * z if c_d == 0.0 else c_d * d[i, a, q] + c_r * z
+                d[i, a, q] = v
+                x[i, a, q] += v
 
 
 @numba.njit(parallel=True, cache=True)
@@ -163,3 +270,41 @@ def scale_block_rows(indptr, data, blocks, factor):  # pragma: no cover - compil
                 for q in range(c):
                     data[p, a, q] = factor * tmp[a, q]
     return data
+
+
+@numba.njit(parallel=True, cache=True)
+def column_dots(u, v):  # pragma: no cover - compiled
+    """Σ_rows u·v per column of (n, k) arrays; partial sums in fixed chunks (deterministic)."""
+    n, k = u.shape
+    chunk = (n + MM_CHUNKS - 1) // MM_CHUNKS
+    part = np.zeros((MM_CHUNKS, k))
+    for t in numba.prange(MM_CHUNKS):
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            for q in range(k):
+                part[t, q] += u[i, q] * v[i, q]
+    return part.sum(axis=0)
+
+
+@numba.njit(parallel=True, cache=True)
+def cg_update(x, r, p, ap, alpha):  # pragma: no cover - compiled
+    """x ← x + α·p, r ← r − α·ap per column; returns ‖r‖² per column (fixed chunks)."""
+    n, k = x.shape
+    chunk = (n + MM_CHUNKS - 1) // MM_CHUNKS
+    part = np.zeros((MM_CHUNKS, k))
+    for t in numba.prange(MM_CHUNKS):
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            for q in range(k):
+                x[i, q] += alpha[q] * p[i, q]
+                v = r[i, q] - alpha[q] * ap[i, q]
+                r[i, q] = v
+                part[t, q] += v * v
+    return part.sum(axis=0)
+
+
+@numba.njit(parallel=True, cache=True)
+def cg_direction(p, z, beta):  # pragma: no cover - compiled
+    """p ← z + β·p per column, in place."""
+    n, k = p.shape
+    for i in numba.prange(n):
+        for q in range(k):
+            p[i, q] = z[i, q] + beta[q] * p[i, q]

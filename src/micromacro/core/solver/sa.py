@@ -11,9 +11,11 @@ Galerkin coarse operators A_c = Pᵀ A P), built and applied differently (issue 
   same polynomial before and after the coarse correction keeps the V-cycle symmetric;
 * the prolongator P = (I − ω D⁻¹A/λ_max)·T (ω = 4/3) and the triple product are Numba
   SpGEMMs on 6×6 blocks, with no copy of the fine matrix;
-* below the fine level, P, Pᵀ and A_c are stored in float32 (:data:`COARSE_DTYPE`):
-  the preconditioner changes by rounding only, CG and the variational D_e stay in
-  float64 on the fine matrix, so D_e moves by far less than the solver tolerance;
+* the hierarchy is stored in float32 (:data:`COARSE_DTYPE`; the smoother's copy of
+  the fine matrix too, :data:`FINE_DTYPE`: the products are bound by memory bandwidth,
+  so half the bytes is half the time): the preconditioner changes by rounding only,
+  CG and the variational D_e stay in float64 on the fine matrix, so D_e moves by far
+  less than the solver tolerance;
 * the coarsest level is solved with a dense pseudo-inverse.
 
 λ_max comes from :data:`LANCZOS_STEPS` Lanczos steps (D-inner product) from a start
@@ -38,7 +40,7 @@ DEGREE = 2
 #: the smoother targets eigenvalues of D⁻¹A in [λ_max/EIG_RATIO, λ_max]
 EIG_RATIO = 30.0
 #: Lanczos steps of the λ_max estimate, and the factor it is raised by
-LANCZOS_STEPS = 12
+LANCZOS_STEPS = 8
 EIG_SAFETY = 1.1
 #: Jacobi weight of the prolongation smoother, ω/λ_max
 OMEGA = 4.0 / 3.0
@@ -47,6 +49,9 @@ MAX_COARSE = 120
 MAX_LEVELS = 10
 #: storage of P, Pᵀ and A_c below the fine level
 COARSE_DTYPE = np.float32
+#: the fine matrix of the smoother and the set-up: a float32 copy (half the bytes per
+#: sweep; products are bound by memory bandwidth) or None for the float64 matrix itself
+FINE_DTYPE: Any = np.float32
 #: seed of the Lanczos start vectors
 SEED = 20100415
 
@@ -78,14 +83,21 @@ class Bsr:
 
     def mm(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """A·x for x of shape (ncols, 6, 6) (6×6 blocks)."""
-        out = np.zeros((self.nrows, 6, 6)) if out is None else out
-        out[...] = 0.0
-        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, out, 1.0, out)
+        out = np.empty((self.nrows, 6, 6)) if out is None else out
+        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, out, 0.0, out)
 
-    def residual(self, x: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def residual(self, x: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """b − A·x for x, b of shape (n, 6, 6)."""
-        out = np.empty_like(b)
-        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, b, -1.0, out)
+        out = np.empty_like(b) if out is None else out
+        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, -1.0, b, 1.0, out)
+
+    def add_product(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """y ← y + A·x in place."""
+        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, y, 1.0, y)
+
+    def update_residual(self, d: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """r ← r − A·d in place."""
+        return kernels.bsr_mm(self.indptr, self.indices, self.data, d, -1.0, r, 1.0, r)
 
     def diagonal_blocks(self) -> np.ndarray:
         """(nrows, r, c) diagonal blocks, float64 (zero where a block is missing)."""
@@ -260,7 +272,7 @@ def build_hierarchy(
     nb = As.shape[0] // 6
     B = np.kron(np.ones((nb, 1)), np.eye(6)) if near_null is None else near_null
     records = [] if cache is None else cache.setdefault("sa", [])
-    levels = [_level(Bsr.of(As), rng)]
+    levels = [_level(Bsr.of(As, FINE_DTYPE), rng)]
     while len(levels) < MAX_LEVELS and levels[-1].A.nrows > MAX_COARSE:
         depth = len(levels) - 1
         cached = records[depth] if depth < len(records) else None
@@ -278,26 +290,26 @@ def build_hierarchy(
 
 
 def _chebyshev(level: Level, x: np.ndarray, r: np.ndarray, final_residual: bool) -> None:
-    """DEGREE Chebyshev steps on x (in place) for r = b − A·x (updated in place if asked)."""
+    """DEGREE Chebyshev steps on x (in place) for r = b − A·x (updated in place if asked).
+
+    The three-term recurrence of Saad, *Iterative Methods*, Alg. 12.1, for D⁻¹A on
+    [λ_max/EIG_RATIO, λ_max]; one fused pass (D⁻¹r, direction, x) and one product per step.
+    """
     lmax = level.lmax
     lmin = lmax / EIG_RATIO
     theta, delta = 0.5 * (lmax + lmin), 0.5 * (lmax - lmin)
     sigma = theta / delta
     rho = 1.0 / sigma
-    d = kernels.block_apply(level.dinv, r, np.empty_like(r))
-    d *= 1.0 / theta
-    Ad = np.empty_like(r)
-    for k in range(DEGREE):
-        x += d
-        if k == DEGREE - 1 and not final_residual:
+    d = np.empty_like(r)
+    kernels.chebyshev_step(level.dinv, r, d, x, 0.0, 1.0 / theta)
+    for k in range(1, DEGREE + 1):
+        if k == DEGREE and not final_residual:
             break
-        r -= level.A.mm(d, Ad)
-        if k == DEGREE - 1:
+        level.A.update_residual(d, r)
+        if k == DEGREE:
             break
         rho_new = 1.0 / (2.0 * sigma - rho)
-        z = kernels.block_apply(level.dinv, r, Ad)
-        d *= rho_new * rho
-        d += (2.0 * rho_new / delta) * z
+        kernels.chebyshev_step(level.dinv, r, d, x, rho_new * rho, 2.0 * rho_new / delta)
         rho = rho_new
 
 
@@ -312,8 +324,8 @@ def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
     x = np.zeros_like(b)
     r = b.copy()
     _chebyshev(level, x, r, final_residual=True)
-    x += level.P.mm(_vcycle(h, lvl + 1, level.R.mm(r)))
-    r = level.A.residual(x, b)
+    level.P.add_product(_vcycle(h, lvl + 1, level.R.mm(r)), x)
+    level.A.residual(x, b, out=r)
     _chebyshev(level, x, r, final_residual=False)
     return x
 
