@@ -5,6 +5,11 @@ lines: ``# cell C`` (or ``# cell C C C``: a cube) gives the cell edge, ``# n: N`
 number of spheres (checked when present), other ``# key: value`` lines are kept as
 metadata and other ``#`` lines are comments. Files without a cell line need
 ``cell=C``. Centres outside [0, C) are wrapped into the cell with a warning.
+
+Files over a megabyte are read vectorised (comments cut once, numbers parsed by
+pyarrow, bit-identical to ``float()``); the line-by-line reader remains the reference,
+and any file the fast path declines or finds damaged is read by it, so every error
+message and ``file:line`` is the reference's.
 """
 
 from __future__ import annotations
@@ -34,6 +39,15 @@ _CELL_WORD_RE = re.compile(r"^#\s*cell(?:\s*[:=]\s*|\s+)(\S+(?:\s+\S+){0,2})\s*$
 _META_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
 
 _MISSING_CELL = "no '# cell C' line; add one or pass the cell edge (--cell C)"
+
+#: texts this long go to the vectorised reader (shorter ones parse faster than pyarrow imports)
+_FAST_MIN_CHARS = 1 << 20
+#: characters that split lines or words for ``str.splitlines``/``str.split`` besides LF,
+#: CR LF, space and tab: text with one is left to the line-by-line reader
+_ODD_ASCII = "\v\f\x1c\x1d\x1e\x1f"
+_ODD_UNICODE = "\x85\u2028\u2029"
+#: rows per formatting call of :func:`_write_rows`
+_WRITE_ROWS = 8192
 
 
 class _Header:
@@ -92,8 +106,12 @@ def _row(path: Path, lineno: int, raw: str) -> list[float]:
     return values
 
 
-def _parse(path: Path, text: str) -> tuple[_Header, list[list[float]]]:
-    """Header and sphere rows of the file's text."""
+def _parse_lines(path: Path, text: str) -> tuple[_Header, list[list[float]]]:
+    """Header and sphere rows of the file's text, line by line: the reference reader.
+
+    It defines what the format accepts and every error message; :func:`_parse_fast`
+    must give the same header and rows wherever it gives any.
+    """
     header = _Header(path)
     rows: list[list[float]] = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
@@ -105,6 +123,131 @@ def _parse(path: Path, text: str) -> tuple[_Header, list[list[float]]]:
         else:
             rows.append(_row(path, lineno, raw))
     return header, rows
+
+
+def _plain_lines(text: str) -> str | None:
+    """``text`` with CRLF as LF, or None if it has a line break or space besides LF, space
+    and tab that ``str.splitlines``/``str.split`` would see (lone CR, VT, FF, U+2028, ...)."""
+    if "\r" in text:
+        text = text.replace("\r\n", "\n")
+        if "\r" in text:
+            return None
+    odd = _ODD_ASCII if text.isascii() else _ODD_ASCII + _ODD_UNICODE
+    return None if any(c in text for c in odd) else text
+
+
+def _cut_comments(path: Path, text: str) -> tuple[_Header, str] | None:
+    """The header of ``text`` (LF lines only) and the text with every ``#`` comment cut out.
+
+    Comment lines become empty lines and trailing comments are cut with the spaces
+    before them, so line ``k`` of the result holds the numbers of line ``k``. None if a
+    header line is refused: :func:`_parse_lines` then reports the first error in order.
+    """
+    header = _Header(path)
+    pieces: list[str] = []
+    done = 0  # text[done:] is not copied yet
+    lineno, counted = 1, 0  # lineno is the line of text[counted]
+    at = text.find("#")
+    while at >= 0:
+        start = text.rfind("\n", 0, at) + 1
+        end = text.find("\n", at)
+        end = len(text) if end < 0 else end
+        before = text[start:at]
+        if before.strip():  # a sphere line with a trailing comment
+            cut = start + len(before.rstrip())
+        else:
+            lineno += text.count("\n", counted, start)
+            counted, cut = start, start
+            try:
+                header.add(lineno, text[start:end].strip())
+            except InputError:
+                return None
+        pieces.append(text[done:cut])
+        done = end
+        at = text.find("#", end)
+    pieces.append(text[done:])
+    return header, "".join(pieces)
+
+
+def _csv_rows(data: str) -> np.ndarray:
+    """The rows of ``data`` by Arrow's CSV reader, split at each space (at each tab if there
+    is no space); ValueError if a line is not four numbers that way (two spaces in a row,
+    spaces at its start, a spaces-only line, ...) or any is not a number.
+
+    Arrow trims spaces and tabs around each field, as ``str.split`` would.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    sep = " " if " " in data else "\t"
+    names = ["x", "y", "z", "r"]
+    table = pcsv.read_csv(
+        pa.BufferReader(data.encode("ascii")),
+        read_options=pcsv.ReadOptions(column_names=names, use_threads=False),
+        parse_options=pcsv.ParseOptions(
+            delimiter=sep, quote_char=False, double_quote=False, escape_char=False
+        ),
+        convert_options=pcsv.ConvertOptions(
+            column_types=dict.fromkeys(names, pa.float64()),
+            null_values=[],
+            strings_can_be_null=False,
+            quoted_strings_can_be_null=False,
+        ),
+    )
+    if any(col.null_count for col in table.columns):
+        raise ValueError("empty field")
+    return np.column_stack([col.to_numpy() for col in table.columns])
+
+
+def _split_rows(data: str) -> np.ndarray:
+    """The rows of ``data`` (any runs of spaces and tabs) by Arrow's string kernels;
+    ValueError if any non-blank line is not four numbers."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    lines = pc.split_pattern(pa.array([data], type=pa.large_string()), "\n").flatten()
+    lines = pc.ascii_trim_whitespace(lines)
+    lines = lines.filter(pc.greater(pc.binary_length(lines), 0))
+    tokens = pc.ascii_split_whitespace(lines)
+    if not np.all(pc.list_value_length(tokens).to_numpy(zero_copy_only=False) == 4):
+        raise ValueError("a line without four numbers")
+    values = pc.cast(tokens.flatten(), pa.float64())
+    return values.to_numpy(zero_copy_only=False, writable=True).reshape(-1, 4)
+
+
+def _parse_fast(path: Path, text: str) -> tuple[_Header, np.ndarray] | None:
+    """What :func:`_parse_lines` gives, vectorised, or None if ``text`` is not the common
+    case (an error, NaN/inf, no spheres, unusual characters) and needs the reference.
+
+    Comments are cut by :func:`_cut_comments`; the numbers are parsed by Arrow
+    (``fast_float``: correctly rounded like ``float()``, so bit-identical), by its CSV
+    reader when one space or tab separates them, else by its whitespace split.
+    """
+    plain = _plain_lines(text)
+    cut = None if plain is None else _cut_comments(path, plain)
+    if cut is None or not cut[1].isascii():
+        return None
+    header, data = cut
+    for reader in (_csv_rows, _split_rows):
+        try:
+            rows = reader(data)
+        except ValueError:  # pyarrow.ArrowInvalid is a ValueError
+            continue
+        if rows.shape[0] == 0 or not np.all(np.isfinite(rows)):
+            return None
+        return header, rows
+    return None
+
+
+def _parse(path: Path, text: str) -> tuple[_Header, np.ndarray]:
+    """Header and ``(N, 4)`` sphere rows: :func:`_parse_fast` for big files, else (and on
+    any problem, for its exact message) :func:`_parse_lines`."""
+    if len(text) >= _FAST_MIN_CHARS:
+        fast = _parse_fast(path, text)
+        if fast is not None:
+            return fast
+    header, rows = _parse_lines(path, text)
+    return header, np.asarray(rows, dtype=np.float64).reshape(-1, 4)
 
 
 def _check_count(path: Path, meta: dict[str, str], found: int) -> None:
@@ -134,12 +277,11 @@ def read_text(path: str | os.PathLike, cell: float | None = None) -> Packing:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
-    header, rows = _parse(path, text)
+    header, data = _parse(path, text)
     c = resolve_cell(path, header.cell, cell, missing=_MISSING_CELL)
-    if not rows:
+    if data.shape[0] == 0:
         raise InputError(f"{path}: no particles")
-    _check_count(path, header.meta, len(rows))
-    data = np.asarray(rows, dtype=np.float64)
+    _check_count(path, header.meta, data.shape[0])
     pos = data[:, :3]
     outside = np.any((pos < 0) | (pos >= c), axis=1)
     if np.any(outside):
@@ -148,6 +290,16 @@ def read_text(path: str | os.PathLike, cell: float | None = None) -> Packing:
             stacklevel=4,
         )
     return packing_from_arrays(path, pos, data[:, 3], c, header.meta)
+
+
+def _write_rows(fh, body: np.ndarray) -> None:
+    """``body`` as ``%.17g`` lines, byte for byte what ``np.savetxt(fh, body, fmt="%.17g")``
+    writes: each chunk of rows goes to ``np.savetxt`` as one long row with a format of that
+    many lines, one Python formatting call per chunk instead of per row."""
+    line = " ".join(["%.17g"] * body.shape[1])
+    for start in range(0, body.shape[0], _WRITE_ROWS):
+        chunk = body[start : start + _WRITE_ROWS]
+        np.savetxt(fh, chunk.reshape(1, -1), fmt="\n".join([line] * chunk.shape[0]))
 
 
 def write_text(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
@@ -171,6 +323,6 @@ def write_text(packing: Packing, path: str | os.PathLike, header: dict | None = 
     try:
         with atomic_write(path, "w") as fh:
             fh.write("\n".join(lines) + "\n")
-            np.savetxt(fh, body, fmt="%.17g")
+            _write_rows(fh, body)
     except OSError as err:
         raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
