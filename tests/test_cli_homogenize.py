@@ -232,7 +232,8 @@ def test_solver_flag_has_help(capsys):
     with pytest.raises(SystemExit):
         main(["homogenize", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "--solver {auto,direct,amg,dense} linear solver" in text
+    assert "--solver {auto,direct,amg,sa,jacobi,dense} linear solver" in text
+    assert "--threads THREADS threads of the sa solver" in text
 
 
 def test_dnu_nu_of_round_off_poisson_ratio_is_na(tmp_path, capsys):

@@ -253,8 +253,10 @@ def test_auto_solver_choice():
     from micromacro.core.solver import choose_solver
 
     assert choose_solver(100, 18.0) == "direct"
-    assert choose_solver(10_000, 18.0) == "amg"  # R_int/R = 1.6
-    assert choose_solver(10_000, 600.0) == "jacobi"  # R_int/R = 5
+    assert choose_solver(1000, 18.0) == "amg"  # R_int/R = 1.6
+    assert choose_solver(1000, 600.0) == "jacobi"  # R_int/R = 5
+    assert choose_solver(10_000, 18.0) == "sa"  # large cells: threaded multigrid
+    assert choose_solver(10_000, 600.0) == "sa"
 
 
 def test_kn_zero_with_jacobi_and_amg_agree():

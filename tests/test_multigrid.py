@@ -156,3 +156,23 @@ def test_kernel_chunking_covers_every_row():
         m = random_bsr(n, n, 0.05, rng)
         x = rng.standard_normal((n, 6, 6))
         assert rel(sa.Bsr.of(m).mm(x), (m @ x.reshape(-1, 6)).reshape(n, 6, 6)) < 1e-13
+
+
+def test_generated_product_kernel_is_up_to_date():
+    """_bsr66.py is the output of tools/generate_bsr66.py (edit the generator, not it)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("gen", root / "tools/generate_bsr66.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    assert gen.TARGET.read_text() == gen.source()
+
+
+def test_threads_option_reaches_the_solver_and_is_checked(packing):
+    net = links(packing, 1.6)
+    res = mm.homogenize(net, 1.0, 0.2, solver="sa", positions=packing.positions, threads=1)
+    assert res.solver["threads"] == 1
+    with pytest.raises(mm.InputError, match="threads"):
+        mm.homogenize(net, 1.0, 0.2, solver="amg", threads=-1)

@@ -77,11 +77,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--solver",
-        choices=("auto", "direct", "amg", "dense"),
+        choices=("auto", "direct", "amg", "sa", "jacobi", "dense"),
         default="auto",
         help="linear solver of the periodic cell: sparse LU (direct), AMG-preconditioned CG "
-        "(amg), dense pseudo-inverse (dense, small cells only); auto picks by size "
-        "(default: auto)",
+        "(amg), threaded multigrid CG on all six strains at once (sa), block-Jacobi CG "
+        "(jacobi), dense pseudo-inverse (dense, small cells only); auto picks by size: sa "
+        "from 5000 particles (default: auto)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="threads of the sa solver (the same D_e on any count; default: one per idle "
+        "core from 5000 particles)",
     )
     add_moment_args(p)
     p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
@@ -279,8 +287,9 @@ def _solver_line(sv: dict) -> str:
             f"{sv['adjoint_iterations']}, max residual "
             f"{max(sv['residuals'] + sv['adjoint_residuals']):.1e}"
         )
+    threads = f", {sv['threads']} threads" if sv.get("threads", 1) > 1 else ""
     return (
-        f"solver: {sv['name']}, CG iterations {sv['iterations']}, "
+        f"solver: {sv['name']}{threads}, CG iterations {sv['iterations']}, "
         f"max residual {max(sv['residuals']):.1e}"
     )
 
@@ -327,6 +336,7 @@ def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: 
         positions=positions,
         kb_kn=kb_kn,
         kt_ks=kt_ks,
+        threads=args.threads,
     )
     if args.moment_law:
         res.input["moment_law"] = args.moment_law

@@ -232,8 +232,10 @@ def homogenize(
     check: bool = True,
     kb_kn: float = 0.0,
     kt_ks: float = 0.0,
+    threads: int | None = None,
     _systems: tuple | None = None,
     _moments: tuple | None = None,
+    _cache: dict | None = None,
 ) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
@@ -248,7 +250,8 @@ def homogenize(
         symmetrised stress, as YADE's scripts measure it, and ``"eq20"`` that of the
         stress components conjugate to eq. 20, which differ by about the asymmetry)
     fixed : supported particle (default: the one with the most links); D_e does not depend on it
-    solver : ``"auto"``, ``"direct"``, ``"amg"`` or ``"dense"`` (see :mod:`micromacro.solver`;
+    solver : ``"auto"``, ``"direct"``, ``"amg"``, ``"sa"``, ``"jacobi"`` or ``"dense"`` (see
+        :mod:`micromacro.core.solver`;
         energy-based rules only, the force-based ones use GMRES)
     rtol : relative residual of the conjugate-gradient (GMRES) solves
     positions : particle centres, to sharpen the AMG near-null space (optional)
@@ -256,6 +259,8 @@ def homogenize(
     kb_kn, kt_ks : moment springs on the links, k_B = kb_kn·k_N (bending) and
         k_T = kt_ks·k_S (twist), moments k_B (I/L) θ_b and k_T (J/L) θ_t
         (:mod:`micromacro.core.rules`); 0 (the default) is the paper's model, bit for bit
+    threads : threads of the ``"sa"`` solver (default: one per idle core for N ≥ 5000;
+        D_e is the same bit for bit on any count)
 
     Raises InputError for bad stiffnesses, SingularNetworkError for a network without
     links, a singular D_e or (force-based rules) no static equilibrium. The constants
@@ -264,6 +269,10 @@ def homogenize(
     """
     kn, ks = check_stiffnesses(kn, ks)
     kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
+    if threads is not None:
+        from micromacro.parallel import check_threads
+
+        threads = check_threads(threads)
     fixed = _check_network(net, form, fixed)
     t0 = time.perf_counter()
     D, record, t_assemble = link_systems.solve(
@@ -279,6 +288,7 @@ def homogenize(
         kb_kn=kb_kn,
         kt_ks=kt_ks,
         moments=_moments,
+        solver_options={"threads": threads, "cache": _cache},
     )
     t2 = time.perf_counter()
     D_aff = _affine(net, kn, ks)
@@ -405,6 +415,7 @@ class Homogenizer:
         self.net, self.form, self.positions = net, form, positions
         self._systems: tuple | None = None
         self._moments: tuple | None = None
+        self._cache: dict = {}  # the solver's set-up that depends on the pattern only
 
     def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
         check_stiffnesses(kn, ks)
@@ -421,5 +432,6 @@ class Homogenizer:
             form=self.form,
             _systems=self._systems,
             _moments=self._moments,
+            _cache=self._cache,
             **options,
         )

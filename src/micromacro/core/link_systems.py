@@ -217,8 +217,12 @@ def solve(
     kb_kn: float = 0.0,
     kt_ks: float = 0.0,
     moments: tuple[sp.bsr_matrix, sp.bsr_matrix] | None = None,
+    solver_options: dict | None = None,
 ) -> tuple[np.ndarray, dict, float]:
     """D_e of the network's rule, the solver record, and the assembly time.
+
+    ``solver_options`` go to :func:`~micromacro.core.solver.condense` (``threads``,
+    ``cache``); the matrix assembled here is scaled in place (``overwrite``).
 
     ``kb_kn``, ``kt_ks`` add the moment springs k_B = kb_kn·k_N, k_T = kt_ks·k_S
     (``moments``: the :func:`moment_units` of ``net``, assembled here when not given).
@@ -238,9 +242,13 @@ def solve(
     if len(systems) == 1:
         system = systems[0]
         sym = system if isinstance(system, StiffnessSystem) else _symmetric(system)
-        D, info = condense(sym, fixed, solver=solver, rtol=rtol, positions=positions)
+        options = solver_options or {}
+        D, info = condense(
+            sym, fixed, solver=solver, rtol=rtol, positions=positions, overwrite=True, **options
+        )
         record: dict[str, Any] = {
             "name": info.solver,
+            "threads": info.threads,
             "iterations": info.iterations,
             "residuals": info.residuals,
             "pinned_dofs": info.pinned_dofs,

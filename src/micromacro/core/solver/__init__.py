@@ -24,9 +24,13 @@ How :func:`condense` computes it, the same for every backend:
 Backends (``solver=``), one module each: ``"dense"`` (:mod:`.dense`, eigen-decomposition
 pseudo-inverse, exact minimum-norm solution, small systems only), ``"direct"``
 (:mod:`.direct`, sparse LU of the shifted matrix as P), ``"amg"`` (:mod:`.amg`, PyAMG
-smoothed aggregation with rigid-body near-null space as P), ``"jacobi"`` (:mod:`.jacobi`,
-6×6 block-Jacobi P, for large R_int/R) and ``"auto"`` (:func:`choose_solver`). New
-backends register a preconditioner factory in :data:`PRECONDITIONERS`.
+smoothed aggregation with rigid-body near-null space and block Gauss–Seidel as P, one
+right-hand side after another), ``"sa"`` (:mod:`.sa`, smoothed aggregation with a
+Chebyshev/block-Jacobi smoother on all six right-hand sides at once, threaded Numba
+kernels :mod:`.kernels`, float32 hierarchy; the CG products run on the same threaded
+kernel), ``"jacobi"`` (:mod:`.jacobi`, 6×6 block-Jacobi P) and ``"auto"``
+(:func:`choose_solver`). New backends register a preconditioner factory in
+:data:`PRECONDITIONERS`.
 """
 
 from __future__ import annotations
@@ -58,6 +62,7 @@ __all__ = [
     "PRECONDITIONERS",
     "AUTO_DIRECT_MAX",
     "AUTO_JACOBI_BLOCKS",
+    "AUTO_SA_MIN",
     "_vcycle_operator",
 ]
 
@@ -65,6 +70,9 @@ __all__ = [
 AUTO_DIRECT_MAX = 300
 #: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row
 AUTO_JACOBI_BLOCKS = 50.0
+#: ``solver="auto"`` uses the threaded multigrid ``"sa"`` from this many particles
+#: (below, loading its Numba kernels costs more than it saves)
+AUTO_SA_MIN = 5000
 
 
 def sa_preconditioner(As: sp.bsr_matrix, **options: Any) -> Any:
@@ -129,14 +137,18 @@ def _threads_for(solver: str, threads: int | None, n: int) -> Iterator[int]:
 
 
 def choose_solver(n: int, blocks_per_row: float) -> str:
-    """Backend for ``solver="auto"``, by measurement (benchmarks/bench_homogenize.py).
+    """Backend for ``solver="auto"``, by measurement (benchmarks/bench_solver.py).
 
-    Direct for tiny cells (``n`` ≤ :data:`AUTO_DIRECT_MAX` particles), block-Jacobi CG
+    Direct for tiny cells (``n`` ≤ :data:`AUTO_DIRECT_MAX` particles); the multigrid
+    ``"sa"`` from :data:`AUTO_SA_MIN` particles (faster than ``"amg"`` at R_int/R = 1.6
+    and than ``"jacobi"`` at 5, measured at N = 1e4); between the two, block-Jacobi CG
     when a particle has more than :data:`AUTO_JACOBI_BLOCKS` neighbour blocks
     (R_int/R ≳ 2.5), AMG-CG otherwise.
     """
     if n <= AUTO_DIRECT_MAX:
         return "direct"
+    if n >= AUTO_SA_MIN:
+        return "sa"
     return "jacobi" if blocks_per_row > AUTO_JACOBI_BLOCKS else "amg"
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from micromacro.core.solver._bsr66 import bsr_mm
+
 __all__ = [
     "bsr_mm",
     "chebyshev_step",
@@ -24,125 +26,9 @@ __all__ = [
     "spgemm_numeric",
 ]
 
-#: LLVM flags of the product: reassociation and FMA contraction let it vectorise the
-#: 36 accumulators (results differ from strict IEEE order by round-off only, and are
-#: the same on any thread count: every row is computed by the same code)
-FASTMATH = {"reassoc", "contract"}
 #: chunks of block rows of the SpGEMM passes (one marker array per chunk) and reductions
 SPGEMM_CHUNKS = 64
 MM_CHUNKS = 256
-
-
-@numba.njit(parallel=True, cache=True, fastmath=FASTMATH)
-def bsr_mm(indptr, indices, data, x, alpha, y, beta, out):  # pragma: no cover - compiled
-    """out = alpha·A·x + beta·y for 6×6 blocks and x, y, out of shape (n, 6, 6).
-
-    ``y`` may be ``out`` or ``x`` (a row of y is read before that row of out is
-    written); with beta = 0 it is not read. Block rows run in parallel; the 6×6 result
-    of a row lives in 36 scalars (registers), which the compiler vectorises with FMA
-    (:data:`FASTMATH`): 1.7× faster than an accumulator array, measured at N = 1e5.
-    """
-    nb = indptr.shape[0] - 1
-    for i in numba.prange(nb):
-        s00 = s01 = s02 = s03 = s04 = s05 = 0.0
-        s10 = s11 = s12 = s13 = s14 = s15 = 0.0
-        s20 = s21 = s22 = s23 = s24 = s25 = 0.0
-        s30 = s31 = s32 = s33 = s34 = s35 = 0.0
-        s40 = s41 = s42 = s43 = s44 = s45 = 0.0
-        s50 = s51 = s52 = s53 = s54 = s55 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            for b in range(6):
-                x0 = x[j, b, 0]
-                x1 = x[j, b, 1]
-                x2 = x[j, b, 2]
-                x3 = x[j, b, 3]
-                x4 = x[j, b, 4]
-                x5 = x[j, b, 5]
-                v = np.float64(data[p, 0, b])
-                s00 += v * x0
-                s01 += v * x1
-                s02 += v * x2
-                s03 += v * x3
-                s04 += v * x4
-                s05 += v * x5
-                v = np.float64(data[p, 1, b])
-                s10 += v * x0
-                s11 += v * x1
-                s12 += v * x2
-                s13 += v * x3
-                s14 += v * x4
-                s15 += v * x5
-                v = np.float64(data[p, 2, b])
-                s20 += v * x0
-                s21 += v * x1
-                s22 += v * x2
-                s23 += v * x3
-                s24 += v * x4
-                s25 += v * x5
-                v = np.float64(data[p, 3, b])
-                s30 += v * x0
-                s31 += v * x1
-                s32 += v * x2
-                s33 += v * x3
-                s34 += v * x4
-                s35 += v * x5
-                v = np.float64(data[p, 4, b])
-                s40 += v * x0
-                s41 += v * x1
-                s42 += v * x2
-                s43 += v * x3
-                s44 += v * x4
-                s45 += v * x5
-                v = np.float64(data[p, 5, b])
-                s50 += v * x0
-                s51 += v * x1
-                s52 += v * x2
-                s53 += v * x3
-                s54 += v * x4
-                s55 += v * x5
-        acc = (
-            s00,
-            s01,
-            s02,
-            s03,
-            s04,
-            s05,
-            s10,
-            s11,
-            s12,
-            s13,
-            s14,
-            s15,
-            s20,
-            s21,
-            s22,
-            s23,
-            s24,
-            s25,
-            s30,
-            s31,
-            s32,
-            s33,
-            s34,
-            s35,
-            s40,
-            s41,
-            s42,
-            s43,
-            s44,
-            s45,
-            s50,
-            s51,
-            s52,
-            s53,
-            s54,
-            s55,
-        )
-        for m in range(36):
-            a, q = m // 6, m % 6
-            out[i, a, q] = alpha * acc[m] if beta == 0.0 else alpha * acc[m] + beta * y[i, a, q]
-    return out
 
 
 @numba.njit(parallel=True, cache=True)

@@ -35,8 +35,10 @@ from micromacro.core.solver import kernels
 
 __all__ = ["Bsr", "Level", "Hierarchy", "Pattern", "sa_preconditioner", "build_hierarchy"]
 
-#: degree of the Chebyshev smoother (before and after the coarse correction)
-DEGREE = 2
+#: degree of the Chebyshev smoother (before and after the coarse correction): 1 (a
+#: damped block-Jacobi step) measured fastest at N = 1e5, R_int/R = 1.6 — 16 iterations
+#: against 12 for degree 2 and 8 for degree 3, at fewer products in all (13.7 s, 18.5 s, 14.6 s)
+DEGREE = 1
 #: the smoother targets eigenvalues of D⁻¹A in [λ_max/EIG_RATIO, λ_max]
 EIG_RATIO = 30.0
 #: Lanczos steps of the λ_max estimate, and the factor it is raised by
@@ -51,7 +53,7 @@ MAX_LEVELS = 10
 COARSE_DTYPE = np.float32
 #: the fine matrix of the smoother and the set-up: a float32 copy (half the bytes per
 #: sweep; products are bound by memory bandwidth) or None for the float64 matrix itself
-FINE_DTYPE: Any = np.float32
+FINE_DTYPE: Any = None
 #: seed of the Lanczos start vectors
 SEED = 20100415
 
