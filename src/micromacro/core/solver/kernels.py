@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from micromacro.core.solver._bsr66 import bsr_mm
+from micromacro.core.solver._bsr66 import SPGEMM_CHUNKS, bsr_mm, spgemm_numeric
 
 __all__ = [
     "bsr_mm",
@@ -26,8 +26,7 @@ __all__ = [
     "spgemm_numeric",
 ]
 
-#: chunks of block rows of the SpGEMM passes (one marker array per chunk) and reductions
-SPGEMM_CHUNKS = 64
+#: chunks of block rows of the reductions (SpGEMM: SPGEMM_CHUNKS, one marker array each)
 MM_CHUNKS = 256
 
 
@@ -96,45 +95,6 @@ def spgemm_symbolic(a_ptr, a_ind, b_ptr, b_ind, ncols):  # pragma: no cover - co
                         m += 1
             ind[ptr[i] : m].sort()
     return ptr, ind
-
-
-@numba.njit(parallel=True, cache=True)
-def spgemm_numeric(
-    a_ptr, a_ind, a_data, b_ptr, b_ind, b_data, c_ptr, c_ind, c_data, ncols
-):  # pragma: no cover - compiled
-    """Fill ``c_data`` (its dtype) with the blocks of C = A·B on the pattern (c_ptr, c_ind).
-
-    Accumulates in float64 per row, then stores (a float32 ``c_data`` rounds once).
-    """
-    n = a_ptr.shape[0] - 1
-    r, kk, c = a_data.shape[1], a_data.shape[2], b_data.shape[2]
-    chunk = (n + SPGEMM_CHUNKS - 1) // SPGEMM_CHUNKS
-    for t in numba.prange(SPGEMM_CHUNKS):
-        slot = np.full(ncols, -1, dtype=np.int64)
-        maxrow = 0
-        for i in range(t * chunk, min(n, (t + 1) * chunk)):
-            maxrow = max(maxrow, c_ptr[i + 1] - c_ptr[i])
-        acc = np.zeros((maxrow, r, c))
-        for i in range(t * chunk, min(n, (t + 1) * chunk)):
-            base = c_ptr[i]
-            width = c_ptr[i + 1] - base
-            for m in range(width):
-                slot[c_ind[base + m]] = m
-            acc[:width] = 0.0
-            for p in range(a_ptr[i], a_ptr[i + 1]):
-                g = a_ind[p]
-                for s in range(b_ptr[g], b_ptr[g + 1]):
-                    m = slot[b_ind[s]]
-                    for x in range(r):
-                        for y in range(kk):
-                            v = np.float64(a_data[p, x, y])
-                            for z in range(c):
-                                acc[m, x, z] += v * b_data[s, y, z]
-            for m in range(width):
-                for x in range(r):
-                    for z in range(c):
-                        c_data[base + m, x, z] = acc[m, x, z]
-    return c_data
 
 
 @numba.njit(parallel=True, cache=True)
