@@ -68,6 +68,7 @@ STUDY_SET = {
         "positions": "the packing",
         "area": "the study key area",
         "link_rule": "the study key link_rule",
+        "threads": "one thread per worker",
     },
 }
 

@@ -341,6 +341,8 @@ def sa_preconditioner(
 
     def apply(b: np.ndarray) -> np.ndarray:
         cols = np.asarray(b, dtype=np.float64).reshape(6 * nb, -1)
+        if cols.shape[1] == 6:  # the six strain columns: no copy
+            return h.vcycle(np.ascontiguousarray(cols).reshape(nb, 6, 6)).reshape(np.shape(b))
         out = np.empty_like(cols)
         for c0 in range(0, cols.shape[1], 6):  # groups of six columns (zero-padded)
             w = min(6, cols.shape[1] - c0)
