@@ -176,3 +176,17 @@ def test_threads_option_reaches_the_solver_and_is_checked(packing):
     assert res.solver["threads"] == 1
     with pytest.raises(mm.InputError, match="threads"):
         mm.homogenize(net, 1.0, 0.2, solver="amg", threads=-1)
+
+
+def test_in_place_chunked_scaling_gives_the_same_bits(packing, monkeypatch):
+    """overwrite=True scales K_uu's own memory, in chunks of rows: the same D_e bit for bit."""
+    import micromacro.core.solver as solver_mod
+
+    net = links(packing, 1.6)
+    ref = condense(assemble(net, 1.0, 0.2), solver="amg", positions=packing.positions)[0]
+    monkeypatch.setattr(solver_mod, "SCALE_CHUNK", 7)
+    system = assemble(net, 1.0, 0.2)
+    before = system.K_uu.data.copy()
+    D = condense(system, solver="amg", positions=packing.positions, overwrite=True)[0]
+    assert np.array_equal(D, ref)
+    assert not np.array_equal(system.K_uu.data, before)  # scaled where it was
