@@ -198,7 +198,7 @@ def _homogenizer(net, options: dict, positions) -> Callable:
     """homogenize(kn, ks, kb_kn, kt_ks) for one network, assembled once for all its points."""
     from micromacro.core import homogenization
 
-    opts = dict(options, threads=1)  # one task per core already (STUDY_SET)
+    opts: dict[str, Any] = {**options, "threads": 1}  # one task per core already (STUDY_SET)
     h = homogenization.Homogenizer(net, form=opts.pop("form", "symmetric"), positions=positions)
     return lambda kn, ks, kb_kn=0.0, kt_ks=0.0: h(kn, ks, kb_kn=kb_kn, kt_ks=kt_ks, **opts)
 

@@ -207,7 +207,9 @@ def _scale(system: StiffnessSystem, fixed: int, shift: float, overwrite: bool = 
     s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
     # one matrix in memory: the scaled, shifted A + δI; CG applies it as (A + δI) − δI
     As = _scaled_bsr(K, np.where(free, s, 0.0), np.where(pinned, 1.0, shift), overwrite)
-    rhs = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
+    rhs = system.K_uE if overwrite else system.K_uE.copy()
+    rhs *= s[:, None]
+    rhs[pinned] = 0.0
     return _Scaled(As, rhs, s, pinned)
 
 

@@ -16,6 +16,7 @@ from micromacro.core.solver._bsr66 import SPGEMM_CHUNKS, bsr_mm, spgemm_numeric
 
 __all__ = [
     "bsr_mm",
+    "bsr_tmm",
     "chebyshev_step",
     "block_apply",
     "column_dots",
@@ -154,3 +155,33 @@ def cg_direction(p, z, beta):  # pragma: no cover - compiled
     for i in numba.prange(n):
         for q in range(k):
             p[i, q] = z[i, q] + beta[q] * p[i, q]
+
+
+#: fixed parts of the transposed product (one partial sum each, added in order)
+TMM_PARTS = 8
+
+
+@numba.njit(parallel=True, cache=True)
+def bsr_tmm(indptr, indices, data, r, ncols, out):  # pragma: no cover - compiled
+    """out = Aᵀ·r for a BSR matrix A (6×6 blocks) without storing Aᵀ.
+
+    The block rows are cut into :data:`TMM_PARTS` fixed parts, each scattering into its
+    own partial sum; the parts are added in order, so the result is the same on any
+    thread count.
+    """
+    nb = indptr.shape[0] - 1
+    part = np.zeros((TMM_PARTS, ncols, 6, 6))
+    chunk = (nb + TMM_PARTS - 1) // TMM_PARTS
+    for t in numba.prange(TMM_PARTS):
+        for f in range(t * chunk, min(nb, (t + 1) * chunk)):
+            for p in range(indptr[f], indptr[f + 1]):
+                col = indices[p]
+                for b in range(6):
+                    for a in range(6):
+                        v = np.float64(data[p, a, b])
+                        for q in range(6):
+                            part[t, col, b, q] += v * r[f, a, q]
+    out[...] = 0.0
+    for t in range(TMM_PARTS):
+        out += part[t]
+    return out

@@ -93,6 +93,11 @@ class Bsr:
         out = np.empty_like(b) if out is None else out
         return kernels.bsr_mm(self.indptr, self.indices, self.data, x, -1.0, b, 1.0, out)
 
+    def tmm(self, r: np.ndarray) -> np.ndarray:
+        """Aᵀ·r for r of shape (nrows, 6, 6), without storing Aᵀ."""
+        out = np.empty((self.ncols, 6, 6))
+        return kernels.bsr_tmm(self.indptr, self.indices, self.data, r, self.ncols, out)
+
     def add_product(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """y ← y + A·x in place."""
         return kernels.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, y, 1.0, y)
@@ -140,13 +145,13 @@ def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarra
 
 @dataclass(eq=False)
 class Level:
-    """One level: A, its block-Jacobi inverse, λ_max(D⁻¹A), and P, R = Pᵀ to the next."""
+    """One level: A, its block-Jacobi inverse, λ_max(D⁻¹A), and P to the next (the
+    restriction Pᵀ is applied without being stored, :meth:`Bsr.tmm`)."""
 
     A: Bsr
     dinv: np.ndarray
     lmax: float
     P: Bsr | None = None
-    R: Bsr | None = None
 
 
 @dataclass(eq=False)
@@ -247,9 +252,9 @@ def _coarsen(
     T, B_coarse = fit_candidates(aggregates, B)
     T = Bsr.of(T.tobsr(blocksize=(6, 6)), COARSE_DTYPE)
     P = prolongator(level.A, level.dinv, level.lmax, T, None if cached is None else cached.P)
-    level.P, level.R = P, transpose(P)
+    level.P = P
     AP = matmul(level.A, P, COARSE_DTYPE, None if cached is None else cached.AP)
-    Ac = matmul(level.R, AP, COARSE_DTYPE, None if cached is None else cached.Ac)
+    Ac = matmul(transpose(P), AP, COARSE_DTYPE, None if cached is None else cached.Ac)
     if cached is None:
         patterns = [(m.indptr, m.indices) for m in (P, AP, Ac)]
         cached = Pattern(key, aggregates, *patterns)
@@ -280,7 +285,7 @@ def build_hierarchy(
         cached = records[depth] if depth < len(records) else None
         Ac, B, record = _coarsen(levels[-1], B, cached)
         if Ac.nrows >= levels[-1].A.nrows:  # no coarsening left (all nodes isolated)
-            levels[-1].P = levels[-1].R = None
+            levels[-1].P = None
             break
         records[depth:] = [record]
         levels.append(_level(Ac, rng))
@@ -322,11 +327,11 @@ def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
         k = b.shape[2]
         flat = b.reshape(-1, k)
         return (h.coarse_pinv @ flat).reshape(b.shape)
-    assert level.P is not None and level.R is not None
+    assert level.P is not None
     x = np.zeros_like(b)
     r = b.copy()
     _chebyshev(level, x, r, final_residual=True)
-    level.P.add_product(_vcycle(h, lvl + 1, level.R.mm(r)), x)
+    level.P.add_product(_vcycle(h, lvl + 1, level.P.tmm(r)), x)
     level.A.residual(x, b, out=r)
     _chebyshev(level, x, r, final_residual=False)
     return x
