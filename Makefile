@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-fast lint bench docs clean
+.PHONY: run test test-fast lint bench bench-solver docs clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -43,6 +43,11 @@ docs: $(DOCS_STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_homogenize.py
 	$(BIN)/python benchmarks/bench_packing.py
+	$(BIN)/python benchmarks/bench_startup.py
+
+# the solver backends at 1e4-1e6 particles (issue 16; about 15 min, needs the packings it names)
+bench-solver: $(STAMP)
+	$(BIN)/python benchmarks/bench_solver.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

@@ -8,7 +8,7 @@ included), total s (read + links + assembly + solve + constants), peak RSS after
 stage, and |ΔD|/|D| = max|D − D_ref|/max|D_ref| against the case's reference.
 
     python benchmarks/bench_solver.py                    # the standard set (about 15 min)
-    python benchmarks/bench_solver.py --cases 1e4:1.6:amg,1e4:1.6:sa
+    python benchmarks/bench_solver.py --cases 1e4:1.6:sa:2:ref,1e4:1.6:amg:1=1e4:1.6:sa:2:ref
 
 A case is ``N:R_int/R:backend[:threads[:option]]``; N = ``8e5t`` is the 1e5 packing
 tiled 2×2×2 (:meth:`Packing.tile`), whose D_e must equal the 1e5 one; option ``h``
@@ -54,9 +54,8 @@ def _peak_gb() -> float:
 def _packing(label: str):
     import micromacro as mm
 
-    if label.endswith("t"):
-        return mm.read_packing(CACHE / f"pack_n{int(float(label[:-1]) / 8)}_s1.txt").tile(2)
-    return mm.read_packing(CACHE / f"pack_n{int(float(label))}_s1.txt")
+    p = mm.read_packing(_packing_file(label))
+    return p.tile(2) if label.endswith("t") else p
 
 
 def one_case(case: str) -> dict:
@@ -120,8 +119,19 @@ def _homogenizer_case(case: str, net, p, kw: dict) -> dict:
     }
 
 
+def _packing_file(label: str) -> Path:
+    n = int(float(label[:-1]) / 8) if label.endswith("t") else int(float(label))
+    return CACHE / f"pack_n{n}_s1.txt"
+
+
 def run(case: str) -> dict | None:
-    """One case in a fresh subprocess (its own peak RSS); None if it failed."""
+    """One case in a fresh subprocess (its own peak RSS); None if it failed or its
+    packing is missing (the command that makes it is printed)."""
+    path = _packing_file(case.split(":")[0])
+    if not path.exists():
+        n = path.name.split("_")[1][1:]
+        print(f"{case}: skipped, no {path} (micromacro pack --n {n} --seed 1 -o {path})")
+        return None
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     out = subprocess.run(
         [sys.executable, __file__, "--one", case], capture_output=True, text=True, env=env
@@ -179,6 +189,12 @@ def print_table(rows: dict, refs: dict) -> None:
     )
 
 
+def _planned(text: str) -> tuple[str, str | None]:
+    """``CASE`` or ``CASE=REFERENCE`` (the reference must run earlier in the same list)."""
+    case, _, ref = text.partition("=")
+    return case, ref or None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=None, help="comma-separated cases (see the docstring)")
@@ -187,7 +203,7 @@ def main() -> None:
     if args.one:
         print(json.dumps(one_case(args.one)))
         return
-    plan = [(c, None) for c in args.cases.split(",")] if args.cases else STANDARD
+    plan = [_planned(c) for c in args.cases.split(",")] if args.cases else STANDARD
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} at start", flush=True)
     rows, refs = {}, {}
     for case, ref in plan:
