@@ -399,9 +399,10 @@ class Homogenizer:
     The stiffness system of every link rule is linear in k_N and k_S, so K(1, 0) and
     K(0, 1) are assembled on the first call and combined for every later one (twice the
     matrix memory of a single :func:`homogenize`; four times for the force-based rules,
-    which keep the ``gap`` preconditioner's too). Moment springs (``kb_kn``, ``kt_ks``) are
-    added to the combined K from their unit matrices, assembled on the first call that
-    needs them. Calls take the keyword options of :func:`homogenize`::
+    which keep the ``gap`` preconditioner's too). The ``"sa"`` solver keeps its
+    aggregates and SpGEMM patterns for the later calls (they depend on the pattern only).
+    Moment springs (``kb_kn``, ``kt_ks``) are added to the combined K from their unit
+    matrices, assembled on the first call that needs them. Calls take the keyword options of :func:`homogenize`::
 
         h = Homogenizer(net, positions=packing.positions)
         results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
