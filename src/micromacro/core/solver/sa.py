@@ -11,11 +11,9 @@ Galerkin coarse operators A_c = Pᵀ A P), built and applied differently (issue 
   same polynomial before and after the coarse correction keeps the V-cycle symmetric;
 * the prolongator P = (I − ω D⁻¹A/λ_max)·T (ω = 4/3) and the triple product are Numba
   SpGEMMs on 6×6 blocks, with no copy of the fine matrix;
-* the hierarchy is stored in float32 (:data:`COARSE_DTYPE`; the smoother's copy of
-  the fine matrix too, :data:`FINE_DTYPE`: the products are bound by memory bandwidth,
-  so half the bytes is half the time): the preconditioner changes by rounding only,
-  CG and the variational D_e stay in float64 on the fine matrix, so D_e moves by far
-  less than the solver tolerance;
+* P and the coarse levels are stored in float32 (:data:`COARSE_DTYPE`): the
+  preconditioner changes by rounding only, CG and the variational D_e stay in float64
+  on the fine matrix, so D_e moves by far less than the solver tolerance;
 * the coarsest level is solved with a dense pseudo-inverse.
 
 λ_max comes from :data:`LANCZOS_STEPS` Lanczos steps (D-inner product) from a start
@@ -51,8 +49,9 @@ MAX_COARSE = 120
 MAX_LEVELS = 10
 #: storage of P, Pᵀ and A_c below the fine level
 COARSE_DTYPE = np.float32
-#: the fine matrix of the smoother and the set-up: a float32 copy (half the bytes per
-#: sweep; products are bound by memory bandwidth) or None for the float64 matrix itself
+#: the fine matrix of the smoother and the set-up: None, the float64 matrix itself, or a
+#: dtype for a copy; a float32 copy was not faster (the vectorised product is bound by
+#: arithmetic, not bandwidth, at N = 1e5) and costs half a matrix of memory
 FINE_DTYPE: Any = None
 #: seed of the Lanczos start vectors
 SEED = 20100415
