@@ -22,7 +22,7 @@ vector of a local, seeded generator, raised by :data:`EIG_SAFETY`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -159,7 +159,6 @@ class Hierarchy:
 
     levels: list[Level]
     coarse_pinv: np.ndarray
-    timings: dict = field(default_factory=dict)
 
     def vcycle(self, b: np.ndarray) -> np.ndarray:
         """One V-cycle from x = 0 for b of shape (nrows, 6, 6)."""
