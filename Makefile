@@ -26,8 +26,8 @@ test-fast: $(STAMP)
 
 # lint, format and type checks (run by CI before the tests)
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks tools
-	$(BIN)/ruff format --check src tests benchmarks tools
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy
 
 # the documentation site into docs/_build/html; runs docs/examples/ (warnings are errors)

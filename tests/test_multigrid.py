@@ -98,8 +98,9 @@ def test_vcycle_is_symmetric_positive_definite(packing):
 def test_lanczos_estimate_is_close_to_the_largest_eigenvalue(packing):
     sc, _ = _scaled(packing)
     A = sa.Bsr.of(sc.As)
-    dinv = sa.pseudo_inverse_blocks(A.diagonal_blocks())
-    lmax = sa.lanczos_lmax(A, dinv, np.random.RandomState(0))
+    D = A.diagonal_blocks()
+    dinv = sa.pseudo_inverse_blocks(D)
+    lmax = sa.lanczos_lmax(A, D, dinv, np.random.RandomState(0))
     Dinv = sp.block_diag(list(dinv)).toarray()
     exact = np.linalg.eigvals(Dinv @ sc.As.toarray()).real.max()
     assert 0.9 * exact < lmax <= exact * (1 + 1e-8)
@@ -149,6 +150,25 @@ def test_bad_thread_count_is_refused(packing):
         condense(system, solver="sa", threads=0)
 
 
+def test_block_inverses_cholesky_and_pseudo_inverse():
+    """SPD blocks by Cholesky equal the exact inverse; singular ones get the pseudo-inverse."""
+    rng = np.random.default_rng(3)
+    g = rng.standard_normal((50, 6, 6))
+    blocks = g @ np.swapaxes(g, 1, 2) + 0.1 * np.eye(6)
+    blocks[7] = 0.0  # a missing block
+    v = rng.standard_normal((6, 4))
+    blocks[9] = v @ v.T  # rank 4
+    blocks[11, 2, 2] = -10.0  # indefinite
+    out = sa.pseudo_inverse_blocks(blocks)
+    good = np.setdiff1d(np.arange(50), [7, 9, 11])
+    assert rel(out[good], np.linalg.inv(blocks[good])) < 1e-10
+    assert np.array_equal(out[7], np.zeros((6, 6)))
+    assert rel(out[9], np.linalg.pinv(blocks[9])) < 1e-8
+    w, v = np.linalg.eigh(blocks[11])  # negative eigenvalues are dropped too
+    assert w.min() < 0
+    assert rel(out[11], (v[:, w > 0] / w[w > 0]) @ v[:, w > 0].T) < 1e-8
+
+
 def test_kernel_chunking_covers_every_row():
     """More chunks than rows and fewer: every block row is computed exactly once."""
     rng = np.random.default_rng(7)
@@ -156,18 +176,6 @@ def test_kernel_chunking_covers_every_row():
         m = random_bsr(n, n, 0.05, rng)
         x = rng.standard_normal((n, 6, 6))
         assert rel(sa.Bsr.of(m).mm(x), (m @ x.reshape(-1, 6)).reshape(n, 6, 6)) < 1e-13
-
-
-def test_generated_product_kernel_is_up_to_date():
-    """_bsr66.py is the output of tools/generate_bsr66.py (edit the generator, not it)."""
-    import importlib.util
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("gen", root / "tools/generate_bsr66.py")
-    gen = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gen)
-    assert gen.TARGET.read_text() == gen.source()
 
 
 def test_threads_option_reaches_the_solver_and_is_checked(packing):

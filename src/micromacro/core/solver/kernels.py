@@ -5,6 +5,10 @@ fixed order on one thread, so the results are the same bit for bit on any number
 threads. Matrices are BSR arrays ``(indptr, indices, data)`` with ``data`` of shape
 (nnzb, r, c), float64 or float32 (products accumulate in float64); vectors are stacks
 of blocks, shape (rows, c, k), for k right-hand sides at once (k = 6 in the products).
+The 6×6-block kernels work on flat views (a block as 36 numbers) and are compiled with
+LLVM's SLP vectoriser (:mod:`micromacro._jit`), which packs their fixed 6-long inner
+loops into FMAs; ``FASTMATH`` lets it reassociate the sums (round-off differs from strict
+IEEE order, but is the same on any thread count).
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from micromacro.core.solver._bsr66 import SPGEMM_CHUNKS, bsr_mm, spgemm_numeric
+from micromacro._jit import njit
 
 __all__ = [
     "bsr_mm",
@@ -25,13 +29,55 @@ __all__ = [
     "scale_block_rows",
     "spgemm_symbolic",
     "spgemm_numeric",
+    "spd_block_inverses",
 ]
 
-#: chunks of block rows of the reductions (SpGEMM: SPGEMM_CHUNKS, one marker array each)
+#: chunks of block rows of the reductions
 MM_CHUNKS = 256
+#: chunks of block rows of the SpGEMM (one slot map and accumulator each)
+SPGEMM_CHUNKS = 64
+#: LLVM flags of the block products: reassociation and FMA contraction
+FASTMATH = {"reassoc", "contract"}
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def _bsr_mm(indptr, indices, data, x, alpha, y, beta, out):  # pragma: no cover - compiled
+    """out = alpha·A·x + beta·y on flat blocks: data (nnzb, 36), x, y, out (n, 36)."""
+    nb = indptr.shape[0] - 1
+    for i in numba.prange(nb):
+        acc = np.zeros(36)
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            for a in range(6):
+                for b in range(6):
+                    v = np.float64(data[p, 6 * a + b])
+                    for q in range(6):
+                        acc[6 * a + q] += v * x[j, 6 * b + q]
+        if beta == 0.0:
+            for k in range(36):
+                out[i, k] = alpha * acc[k]
+        else:
+            for k in range(36):
+                out[i, k] = alpha * acc[k] + beta * y[i, k]
+    return out
+
+
+def _flat(a: np.ndarray) -> np.ndarray:
+    """A (n, 6, 6) C-contiguous stack of blocks as an (n, 36) view."""
+    return a.reshape(a.shape[0], 36)
+
+
+def bsr_mm(indptr, indices, data, x, alpha, y, beta, out):
+    """out = alpha·A·x + beta·y for 6×6 blocks, x, y, out of shape (n, 6, 6), C-contiguous.
+
+    ``y`` may be ``out`` or ``x`` (a row of y is read before that row of out is
+    written); with beta = 0 it is not read.
+    """
+    _bsr_mm(indptr, indices, _flat(data), _flat(x), alpha, _flat(y), beta, _flat(out))
+    return out
+
+
+@njit(parallel=True, cache=True)
 def chebyshev_step(dinv, r, d, x, c_d, c_r):  # pragma: no cover - compiled
     """d ← c_d·d + c_r·D⁻¹r, then x ← x + d, row by row (d is not read when c_d = 0)."""
     nb = r.shape[0]
@@ -47,7 +93,7 @@ def chebyshev_step(dinv, r, d, x, c_d, c_r):  # pragma: no cover - compiled
                 x[i, a, q] += v
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def block_apply(blocks, x, out):  # pragma: no cover - compiled
     """out[i] = blocks[i]·x[i] for a block-diagonal matrix (rows in parallel)."""
     nb, r, c = blocks.shape
@@ -60,6 +106,49 @@ def block_apply(blocks, x, out):  # pragma: no cover - compiled
                     s += blocks[i, a, b] * x[i, b, q]
                 out[i, a, q] = s
     return out
+
+
+@njit(parallel=True, cache=True)
+def spd_block_inverses(blocks, rcond, out):  # pragma: no cover - compiled
+    """out[i] = blocks[i]⁻¹ by Cholesky for symmetric positive definite 6×6 blocks.
+
+    Returns a mask of the blocks that are not (a pivot ≤ rcond·max diagonal, or a
+    non-positive diagonal): their ``out`` is left undefined, for the caller to fill.
+    """
+    nb = blocks.shape[0]
+    bad = np.zeros(nb, dtype=np.bool_)
+    for i in numba.prange(nb):
+        L = np.zeros((6, 6))
+        top = 0.0
+        for a in range(6):
+            top = max(top, blocks[i, a, a])
+        for a in range(6):
+            for b in range(a + 1):
+                s = 0.5 * (blocks[i, a, b] + blocks[i, b, a])
+                for c in range(b):
+                    s -= L[a, c] * L[b, c]
+                if a == b:
+                    if not s > rcond * top:
+                        bad[i] = True
+                        s = 1.0
+                    L[a, a] = np.sqrt(s)
+                else:
+                    L[a, b] = s / L[b, b]
+        W = np.zeros((6, 6))  # W = L⁻¹ (lower triangular)
+        for a in range(6):
+            W[a, a] = 1.0 / L[a, a]
+            for b in range(a):
+                s = 0.0
+                for c in range(b, a):
+                    s -= L[a, c] * W[c, b]
+                W[a, b] = s / L[a, a]
+        for a in range(6):  # out = Wᵀ W
+            for b in range(6):
+                s = 0.0
+                for c in range(max(a, b), 6):
+                    s += W[c, a] * W[c, b]
+                out[i, a, b] = s
+    return bad
 
 
 @numba.njit(parallel=True, cache=True)
@@ -98,7 +187,7 @@ def spgemm_symbolic(a_ptr, a_ind, b_ptr, b_ind, ncols):  # pragma: no cover - co
     return ptr, ind
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def scale_block_rows(indptr, data, blocks, factor):  # pragma: no cover - compiled
     """data[p] ← factor · blocks[i] · data[p] for every block p of row i (in place)."""
     nb = indptr.shape[0] - 1
@@ -119,7 +208,7 @@ def scale_block_rows(indptr, data, blocks, factor):  # pragma: no cover - compil
     return data
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def column_dots(u, v):  # pragma: no cover - compiled
     """Σ_rows u·v per column of (n, k) arrays; partial sums in fixed chunks (deterministic)."""
     n, k = u.shape
@@ -132,7 +221,7 @@ def column_dots(u, v):  # pragma: no cover - compiled
     return part.sum(axis=0)
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def cg_update(x, r, p, ap, alpha):  # pragma: no cover - compiled
     """x ← x + α·p, r ← r − α·ap per column; returns ‖r‖² per column (fixed chunks)."""
     n, k = x.shape
@@ -148,7 +237,7 @@ def cg_update(x, r, p, ap, alpha):  # pragma: no cover - compiled
     return part.sum(axis=0)
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def cg_direction(p, z, beta):  # pragma: no cover - compiled
     """p ← z + β·p per column, in place."""
     n, k = p.shape
@@ -161,27 +250,76 @@ def cg_direction(p, z, beta):  # pragma: no cover - compiled
 TMM_PARTS = 8
 
 
-@numba.njit(parallel=True, cache=True)
-def bsr_tmm(indptr, indices, data, r, ncols, out):  # pragma: no cover - compiled
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def _bsr_tmm(indptr, indices, data, r, ncols):  # pragma: no cover - compiled
+    """Aᵀ·r on flat blocks, in TMM_PARTS partial sums (see :func:`bsr_tmm`)."""
+    nb = indptr.shape[0] - 1
+    part = np.zeros((TMM_PARTS, ncols, 36))
+    chunk = (nb + TMM_PARTS - 1) // TMM_PARTS
+    for t in numba.prange(TMM_PARTS):
+        for f in range(t * chunk, min(nb, (t + 1) * chunk)):
+            for p in range(indptr[f], indptr[f + 1]):
+                col = indices[p]
+                for a in range(6):
+                    for b in range(6):
+                        v = np.float64(data[p, 6 * a + b])
+                        for q in range(6):
+                            part[t, col, 6 * b + q] += v * r[f, 6 * a + q]
+    return part
+
+
+def bsr_tmm(indptr, indices, data, r, ncols, out):
     """out = Aᵀ·r for a BSR matrix A (6×6 blocks) without storing Aᵀ.
 
     The block rows are cut into :data:`TMM_PARTS` fixed parts, each scattering into its
     own partial sum; the parts are added in order, so the result is the same on any
     thread count.
     """
-    nb = indptr.shape[0] - 1
-    part = np.zeros((TMM_PARTS, ncols, 6, 6))
-    chunk = (nb + TMM_PARTS - 1) // TMM_PARTS
-    for t in numba.prange(TMM_PARTS):
-        for f in range(t * chunk, min(nb, (t + 1) * chunk)):
-            for p in range(indptr[f], indptr[f + 1]):
-                col = indices[p]
-                for b in range(6):
-                    for a in range(6):
-                        v = np.float64(data[p, a, b])
-                        for q in range(6):
-                            part[t, col, b, q] += v * r[f, a, q]
-    out[...] = 0.0
-    for t in range(TMM_PARTS):
-        out += part[t]
+    part = _bsr_tmm(indptr, indices, _flat(data), _flat(r), ncols)
+    np.sum(part, axis=0, out=_flat(out))
     return out
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def _spgemm_numeric(
+    a_ptr, a_ind, a_data, b_ptr, b_ind, b_data, c_ptr, c_ind, c_data, ncols
+):  # pragma: no cover - compiled
+    """C = A·B on flat blocks (see :func:`spgemm_numeric`)."""
+    n = a_ptr.shape[0] - 1
+    chunk = (n + SPGEMM_CHUNKS - 1) // SPGEMM_CHUNKS
+    for t in numba.prange(SPGEMM_CHUNKS):
+        slot = np.full(ncols, -1, dtype=np.int64)
+        maxrow = 0
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            maxrow = max(maxrow, c_ptr[i + 1] - c_ptr[i])
+        acc = np.zeros((maxrow, 36))
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            base = c_ptr[i]
+            width = c_ptr[i + 1] - base
+            for m in range(width):
+                slot[c_ind[base + m]] = m
+            acc[:width] = 0.0
+            for p in range(a_ptr[i], a_ptr[i + 1]):
+                g = a_ind[p]
+                for s in range(b_ptr[g], b_ptr[g + 1]):
+                    m = slot[b_ind[s]]
+                    for x in range(6):
+                        for y in range(6):
+                            v = np.float64(a_data[p, 6 * x + y])
+                            for z in range(6):
+                                acc[m, 6 * x + z] += v * b_data[s, 6 * y + z]
+            for m in range(width):
+                for k in range(36):
+                    c_data[base + m, k] = acc[m, k]
+    return c_data
+
+
+def spgemm_numeric(a_ptr, a_ind, a_data, b_ptr, b_ind, b_data, c_ptr, c_ind, c_data, ncols):
+    """Fill ``c_data`` (its dtype) with the 6×6 blocks of C = A·B on the pattern (c_ptr, c_ind).
+
+    Rows in SPGEMM_CHUNKS fixed chunks, each with its own slot map and float64
+    accumulator (a float32 ``c_data`` rounds once, at the store).
+    """
+    args = (_flat(a_data), b_ptr, b_ind, _flat(b_data), c_ptr, c_ind, _flat(c_data), ncols)
+    _spgemm_numeric(a_ptr, a_ind, *args)
+    return c_data

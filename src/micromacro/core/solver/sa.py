@@ -134,12 +134,20 @@ def transpose(a: Bsr) -> Bsr:
 
 
 def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
-    """Pseudo-inverse of each symmetric block (eigenvalues below rcond·max dropped)."""
-    sym = 0.5 * (blocks + np.swapaxes(blocks, 1, 2))
-    w, v = np.linalg.eigh(sym)
-    cut = rcond * np.maximum(np.abs(w).max(axis=1, keepdims=True), 1e-300)
-    winv = np.where(w > cut, 1.0 / np.where(w > cut, w, 1.0), 0.0)
-    return np.einsum("nij,nj,nkj->nik", v, winv, v)
+    """Pseudo-inverse of each symmetric block (eigenvalues below rcond·max dropped).
+
+    Positive definite blocks (pivots above 1e-8 of the largest diagonal) are inverted by
+    Cholesky (:func:`.kernels.spd_block_inverses`); the rest by eigendecomposition.
+    """
+    out = np.empty(blocks.shape)
+    bad = kernels.spd_block_inverses(np.ascontiguousarray(blocks, dtype=np.float64), 1e-8, out)
+    if bad.any():
+        sym = 0.5 * (blocks[bad] + np.swapaxes(blocks[bad], 1, 2))
+        w, v = np.linalg.eigh(sym)
+        cut = rcond * np.maximum(np.abs(w).max(axis=1, keepdims=True), 1e-300)
+        winv = np.where(w > cut, 1.0 / np.where(w > cut, w, 1.0), 0.0)
+        out[bad] = np.einsum("nij,nj,nkj->nik", v, winv, v)
+    return out
 
 
 @dataclass(eq=False)
@@ -165,31 +173,35 @@ class Hierarchy:
         return _vcycle(self, 0, b)
 
 
-def lanczos_lmax(A: Bsr, dinv: np.ndarray, rng: np.random.RandomState) -> float:
-    """Largest eigenvalue of D⁻¹A (self-adjoint in the D-inner product): the largest of
-    six Lanczos estimates from random starts, run together (one product per step)."""
-    D = A.diagonal_blocks()
+def lanczos_lmax(A: Bsr, D: np.ndarray, dinv: np.ndarray, rng: np.random.RandomState) -> float:
+    """Largest eigenvalue of D⁻¹A (self-adjoint in the D-inner product; D: the diagonal
+    blocks): the largest of six Lanczos estimates from random starts, run together (one
+    product per step)."""
 
     def dot(u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return np.einsum("nik,nik->k", u, w)
+        return kernels.column_dots(u.reshape(-1, 6), w.reshape(-1, 6))
 
-    def dnorm(u: np.ndarray) -> np.ndarray:
-        return np.sqrt(np.maximum(dot(u, kernels.block_apply(D, u, np.empty_like(u))), 0.0))
+    def dnorm(u: np.ndarray, work: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.maximum(dot(u, kernels.block_apply(D, u, work)), 0.0))
 
     v = rng.random_sample((A.nrows, 6, 6)) - 0.5
-    v /= dnorm(v)
+    Av, w = np.empty_like(v), np.empty_like(v)
+    v /= dnorm(v, w)
     v_old, beta = np.zeros_like(v), np.zeros(6)
     alphas, betas = [], []
     for _ in range(min(LANCZOS_STEPS, 6 * A.nrows)):
-        Av = A.mm(v)
+        A.mm(v, out=Av)
         alpha = dot(Av, v)
-        w = kernels.block_apply(dinv, Av, np.empty_like(v)) - alpha * v - beta * v_old
+        kernels.block_apply(dinv, Av, w)
+        w -= alpha * v
+        w -= beta * v_old
         alphas.append(alpha)
-        beta = dnorm(w)
+        beta = dnorm(w, Av)
         if np.any(beta <= 1e-12 * np.abs(alpha)):
             break
         betas.append(beta)
-        v_old, v = v, w / beta
+        w /= beta
+        v_old, v, w = v, w, v_old
     k = len(alphas)
     a, b = np.array(alphas), np.array(betas[: k - 1]).reshape(k - 1, 6)
     return max(
@@ -261,8 +273,9 @@ def _coarsen(
 
 def _level(A: Bsr, rng: np.random.RandomState) -> Level:
     """A level's block-Jacobi inverse and λ_max(D⁻¹A)."""
-    dinv = pseudo_inverse_blocks(A.diagonal_blocks())
-    return Level(A=A, dinv=dinv, lmax=EIG_SAFETY * lanczos_lmax(A, dinv, rng))
+    D = A.diagonal_blocks()
+    dinv = pseudo_inverse_blocks(D)
+    return Level(A=A, dinv=dinv, lmax=EIG_SAFETY * lanczos_lmax(A, D, dinv, rng))
 
 
 def build_hierarchy(
