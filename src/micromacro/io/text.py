@@ -196,7 +196,17 @@ def _csv_rows(data: str) -> np.ndarray:
     )
     if any(col.null_count for col in table.columns):
         raise ValueError("empty field")
-    return np.column_stack([col.to_numpy() for col in table.columns])
+    return np.column_stack([_float64_values(col.chunks) for col in table.columns])
+
+
+def _float64_values(chunks) -> np.ndarray:
+    """The values of float64 Arrow arrays without nulls, through their buffers (Arrow's
+    ``to_numpy`` imports pandas, 0.5 s)."""
+    parts = [
+        np.frombuffer(c.buffers()[1], dtype=np.float64)[c.offset : c.offset + len(c)]
+        for c in chunks
+    ]
+    return np.concatenate(parts) if parts else np.empty(0)
 
 
 def _split_rows(data: str) -> np.ndarray:
@@ -212,7 +222,7 @@ def _split_rows(data: str) -> np.ndarray:
     if not np.all(pc.list_value_length(tokens).to_numpy(zero_copy_only=False) == 4):
         raise ValueError("a line without four numbers")
     values = pc.cast(tokens.flatten(), pa.float64())
-    return values.to_numpy(zero_copy_only=False, writable=True).reshape(-1, 4)
+    return _float64_values([values]).reshape(-1, 4)
 
 
 def _parse_fast(path: Path, text: str) -> tuple[_Header, np.ndarray] | None:
