@@ -156,10 +156,14 @@ def _random_net(seed: int, n: int = 40, m: int = 150) -> LinkNetwork:
     )
 
 
-@pytest.fixture(params=[None, 7], ids=["one-chunk", "chunks-of-7"])
+@pytest.fixture(params=[None, 7, "numba"], ids=["one-chunk", "chunks-of-7", "numba-put"])
 def chunk(request, monkeypatch):
-    """Run each test with one chunk and with many (7 links, not dividing m)."""
-    if request.param:
+    """Run each test with one chunk, with many (7 links, not dividing m), and with the
+    block writes of every chunk by the Numba kernel (core.scatter)."""
+    if request.param == "numba":
+        monkeypatch.setattr(stiffness, "NUMBA_PUT_MIN", 1)
+        monkeypatch.setattr(stiffness, "CHUNK", 7)
+    elif request.param:
         monkeypatch.setattr(stiffness, "CHUNK", request.param)
     return request.param
 

@@ -198,3 +198,19 @@ def test_in_place_chunked_scaling_gives_the_same_bits(packing, monkeypatch):
     D = condense(system, solver="amg", positions=packing.positions, overwrite=True)[0]
     assert np.array_equal(D, ref)
     assert not np.array_equal(system.K_uu.data, before)  # scaled where it was
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+def test_numba_scaling_gives_the_numpy_bits(packing, monkeypatch, overwrite):
+    """The threaded scaling pass and NumPy's chunked expression: the same bytes."""
+    import micromacro.core.solver as solver_mod
+
+    K = assemble(links(packing, 1.6), 1.0, 0.2).K_uu
+    rng = np.random.default_rng(5)
+    s, add = rng.uniform(0.5, 2.0, K.shape[0]), rng.uniform(0.0, 1.0, K.shape[0])
+    monkeypatch.setattr(solver_mod, "NUMBA_SCALE_MIN", 1 << 62)
+    ref = solver_mod._scaled_bsr(K, s, add).data
+    monkeypatch.setattr(solver_mod, "NUMBA_SCALE_MIN", 1)
+    new = solver_mod._scaled_bsr(K.copy() if overwrite else K, s, add, overwrite=overwrite)
+    assert new.data.tobytes() == ref.tobytes()
+    assert not np.array_equal(ref, K.data)

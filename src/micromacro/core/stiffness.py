@@ -53,6 +53,8 @@ FORMS = ("symmetric", "eq20")
 
 #: links (or particles) per chunk of the assembly loops: ~20 MB per temporary
 CHUNK = 1 << 16
+#: links of a chunk from which :meth:`BlockPattern.put` uses its Numba kernel
+NUMBA_PUT_MIN = 1 << 15
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,7 +245,16 @@ class BlockPattern(NamedTuple):
     def put(
         self, data: np.ndarray, s: slice, kij: np.ndarray, kji: np.ndarray | None = None
     ) -> None:
-        """Write the blocks of links ``s``: K_ij at (i, j), K_ji (default K_ijᵀ) at (j, i)."""
+        """Write the blocks of links ``s``: K_ij at (i, j), K_ji (default K_ijᵀ) at (j, i).
+
+        Chunks of :data:`NUMBA_PUT_MIN` links or more go through the threaded kernel of
+        :mod:`micromacro.core.scatter` (the same bytes).
+        """
+        if kij.shape[0] >= NUMBA_PUT_MIN and data.flags.c_contiguous:
+            from micromacro.core.scatter import put_blocks
+
+            put_blocks(data, self.ij[s], self.ji[s], kij, kji)
+            return
         data[self.ij[s]] = kij
         data[self.ji[s]] = np.swapaxes(kij, 1, 2) if kji is None else kji
 
@@ -351,15 +362,24 @@ def affine_stiffness(
     if net.count == 0:
         return np.zeros((6, 6))
     n, L = net.normal, net.length
-    G = strain_map(n, "symmetric")
-    v = np.einsum("pk,pki->pi", n, G)
+    iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
+    v = n[:, iu[0]] * n[:, iu[1]]  # G(n)ᵀn: the Voigt vector of nnᵀ
     area = net.common_area
     if area is not None and beta is None:
-        vv = (v * L[:, None]).T @ v
-        GG = np.einsum("pki,pkj->ij", G * L[:, None, None], G)
-        return area / net.volume * (kn * vv + ks * (GG - vv))
+        return area / net.volume * _affine_sums(n, v, L, L, kn, ks)
     wn = net.area * L
     ws = wn if beta is None else wn * beta
-    vvn, vvs = (v * wn[:, None]).T @ v, (v * ws[:, None]).T @ v
-    GGs = np.einsum("pki,pkj->ij", G * ws[:, None, None], G)
-    return (kn * vvn + ks * (GGs - vvs)) / net.volume
+    return _affine_sums(n, v, wn, ws, kn, ks) / net.volume
+
+
+def _affine_sums(
+    n: np.ndarray, v: np.ndarray, wn: np.ndarray, ws: np.ndarray, kn: float, ks: float
+) -> np.ndarray:
+    """Σ wn k_N v vᵀ + Σ ws k_S (G(n)ᵀG(n) − v vᵀ), with G linear in n: G(n) = Σ_a n_a G(e_a),
+    so Σ ws G(n)ᵀG(n) = Σ_ab M_ab G(e_a)ᵀG(e_b) for the fabric M = Σ ws n nᵀ."""
+    vvn = (v * wn[:, None]).T @ v
+    vvs = vvn if ws is wn else (v * ws[:, None]).T @ v
+    M = (n * ws[:, None]).T @ n
+    E = strain_map(np.eye(3), "symmetric")  # E[a] = G(e_a)
+    GGs = np.einsum("ab,aki,bkj->ij", M, E, E)
+    return kn * vvn + ks * (GGs - vvs)

@@ -154,6 +154,8 @@ def choose_solver(n: int, blocks_per_row: float) -> str:
 
 #: block rows per chunk of the in-place scaling (bounds its temporaries)
 SCALE_CHUNK = 1 << 16
+#: blocks from which the scaling runs as one threaded Numba pass (the same bits)
+NUMBA_SCALE_MIN = 1 << 18
 
 
 def _scaled_bsr(
@@ -169,6 +171,13 @@ def _scaled_bsr(
     indptr, indices = K.indptr, K.indices
     sb = s.reshape(nb, R)
     data = K.data if overwrite else np.empty_like(K.data)
+    if K.data.shape[0] >= NUMBA_SCALE_MIN and K.blocksize == (6, 6):
+        from micromacro.core.solver.kernels import scale_symmetric
+
+        found = scale_symmetric(indptr, indices, K.data, s, add_diag, data)
+        if found != nb:
+            raise ValueError("every particle must have a diagonal block")
+        return sp.bsr_matrix((data, indices, indptr), shape=K.shape)
     found = 0
     for r0 in range(0, nb, SCALE_CHUNK):
         r1 = min(nb, r0 + SCALE_CHUNK)

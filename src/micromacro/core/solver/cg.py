@@ -87,8 +87,8 @@ def multi_pcg(
     """
     ops = _FusedOps() if getattr(A, "threaded", False) else _NumpyOps()
     bn = np.linalg.norm(B, axis=0)
-    X = np.asarray(M.matmat(B))
-    R = B - A @ X
+    X = np.zeros_like(B)  # the first step is then the best one along M·B
+    R = B.copy()
     Z = np.asarray(M.matmat(R))
     P = Z.copy()
     rz = ops.dots(R, Z)

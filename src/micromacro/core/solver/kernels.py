@@ -30,6 +30,9 @@ __all__ = [
     "spgemm_symbolic",
     "spgemm_numeric",
     "spd_block_inverses",
+    "block_dots",
+    "lanczos_step",
+    "scale_symmetric",
 ]
 
 #: chunks of block rows of the reductions
@@ -151,6 +154,30 @@ def spd_block_inverses(blocks, rcond, out):  # pragma: no cover - compiled
     return bad
 
 
+@njit(parallel=True, cache=True)
+def scale_symmetric(indptr, indices, data, s, add_diag, out):  # pragma: no cover - compiled
+    """out = diag(s)·A·diag(s) + diag(add_diag) on BSR blocks (out may be data).
+
+    Each entry is (data·s_row)·s_col, in that order, as NumPy's chunked expression in
+    :func:`~micromacro.core.solver._scaled_bsr` computes it (the same bits). Returns the
+    number of diagonal blocks found.
+    """
+    nb = indptr.shape[0] - 1
+    r, c = data.shape[1], data.shape[2]
+    found = np.zeros(nb, dtype=np.int64)
+    for i in numba.prange(nb):
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            for a in range(r):
+                for b in range(c):
+                    out[p, a, b] = data[p, a, b] * s[i * r + a] * s[j * c + b]
+            if j == i:
+                found[i] += 1
+                for a in range(r):
+                    out[p, a, a] += add_diag[i * r + a]
+    return found.sum()
+
+
 @numba.njit(parallel=True, cache=True)
 def spgemm_symbolic(a_ptr, a_ind, b_ptr, b_ind, ncols):  # pragma: no cover - compiled
     """Row pointer and sorted column indices of the block pattern of C = A·B."""
@@ -206,6 +233,37 @@ def scale_block_rows(indptr, data, blocks, factor):  # pragma: no cover - compil
                 for q in range(c):
                     data[p, a, q] = factor * tmp[a, q]
     return data
+
+
+@njit(parallel=True, cache=True)
+def block_dots(blocks, u):  # pragma: no cover - compiled
+    """Σ_i u_iᵀ·blocks[i]·u_i per column of u (n, 6, k): the D-inner products of a
+    block-diagonal D, in fixed chunks (deterministic)."""
+    nb, k = u.shape[0], u.shape[2]
+    chunk = (nb + MM_CHUNKS - 1) // MM_CHUNKS
+    part = np.zeros((MM_CHUNKS, k))
+    for t in numba.prange(MM_CHUNKS):
+        for i in range(t * chunk, min(nb, (t + 1) * chunk)):
+            for a in range(6):
+                for b in range(6):
+                    m = blocks[i, a, b]
+                    for q in range(k):
+                        part[t, q] += u[i, a, q] * m * u[i, b, q]
+    return part.sum(axis=0)
+
+
+@njit(parallel=True, cache=True)
+def lanczos_step(dinv, av, v, v_old, alpha, beta, w):  # pragma: no cover - compiled
+    """w = D⁻¹·av − α·v − β·v_old per column (one pass; α, β of length k)."""
+    nb, k = v.shape[0], v.shape[2]
+    for i in numba.prange(nb):
+        for a in range(6):
+            for q in range(k):
+                z = 0.0
+                for b in range(6):
+                    z += dinv[i, a, b] * av[i, b, q]
+                w[i, a, q] = z - alpha[q] * v[i, a, q] - beta[q] * v_old[i, a, q]
+    return w
 
 
 @njit(parallel=True, cache=True)

@@ -152,13 +152,16 @@ def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarra
 
 @dataclass(eq=False)
 class Level:
-    """One level: A, its block-Jacobi inverse, λ_max(D⁻¹A), and P to the next (the
-    restriction Pᵀ is applied without being stored, :meth:`Bsr.tmm`)."""
+    """One level: A, its block-Jacobi inverse, λ_max(D⁻¹A), P to the next (the
+    restriction Pᵀ is applied without being stored, :meth:`Bsr.tmm`) and A·P, which
+    updates the residual after the coarse correction (a product with fewer, float32
+    blocks than A)."""
 
     A: Bsr
     dinv: np.ndarray
     lmax: float
     P: Bsr | None = None
+    AP: Bsr | None = None
 
 
 @dataclass(eq=False)
@@ -178,25 +181,20 @@ def lanczos_lmax(A: Bsr, D: np.ndarray, dinv: np.ndarray, rng: np.random.RandomS
     blocks): the largest of six Lanczos estimates from random starts, run together (one
     product per step)."""
 
-    def dot(u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return kernels.column_dots(u.reshape(-1, 6), w.reshape(-1, 6))
-
-    def dnorm(u: np.ndarray, work: np.ndarray) -> np.ndarray:
-        return np.sqrt(np.maximum(dot(u, kernels.block_apply(D, u, work)), 0.0))
+    def dnorm(u: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.maximum(kernels.block_dots(D, u), 0.0))
 
     v = rng.random_sample((A.nrows, 6, 6)) - 0.5
     Av, w = np.empty_like(v), np.empty_like(v)
-    v /= dnorm(v, w)
+    v /= dnorm(v)
     v_old, beta = np.zeros_like(v), np.zeros(6)
     alphas, betas = [], []
     for _ in range(min(LANCZOS_STEPS, 6 * A.nrows)):
         A.mm(v, out=Av)
-        alpha = dot(Av, v)
-        kernels.block_apply(dinv, Av, w)
-        w -= alpha * v
-        w -= beta * v_old
+        alpha = kernels.column_dots(Av.reshape(-1, 6), v.reshape(-1, 6))
+        kernels.lanczos_step(dinv, Av, v, v_old, alpha, beta, w)
         alphas.append(alpha)
-        beta = dnorm(w, Av)
+        beta = dnorm(w)
         if np.any(beta <= 1e-12 * np.abs(alpha)):
             break
         betas.append(beta)
@@ -262,8 +260,8 @@ def _coarsen(
     T, B_coarse = fit_candidates(aggregates, B)
     T = Bsr.of(T.tobsr(blocksize=(6, 6)), COARSE_DTYPE)
     P = prolongator(level.A, level.dinv, level.lmax, T, None if cached is None else cached.P)
-    level.P = P
     AP = matmul(level.A, P, COARSE_DTYPE, None if cached is None else cached.AP)
+    level.P, level.AP = P, AP
     Ac = matmul(transpose(P), AP, COARSE_DTYPE, None if cached is None else cached.Ac)
     if cached is None:
         patterns = [(m.indptr, m.indices) for m in (P, AP, Ac)]
@@ -296,7 +294,7 @@ def build_hierarchy(
         cached = records[depth] if depth < len(records) else None
         Ac, B, record = _coarsen(levels[-1], B, cached)
         if Ac.nrows >= levels[-1].A.nrows:  # no coarsening left (all nodes isolated)
-            levels[-1].P = None
+            levels[-1].P = levels[-1].AP = None
             break
         records[depth:] = [record]
         levels.append(_level(Ac, rng))
@@ -332,18 +330,20 @@ def _chebyshev(level: Level, x: np.ndarray, r: np.ndarray, final_residual: bool)
 
 
 def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
-    """V-cycle on level ``lvl`` from x = 0: Chebyshev, coarse correction, Chebyshev."""
+    """V-cycle on level ``lvl`` from x = 0: Chebyshev, coarse correction x += P·e (and
+    r −= (A·P)·e), Chebyshev."""
     level = h.levels[lvl]
     if lvl == len(h.levels) - 1:
         k = b.shape[2]
         flat = b.reshape(-1, k)
         return (h.coarse_pinv @ flat).reshape(b.shape)
-    assert level.P is not None
+    assert level.P is not None and level.AP is not None
     x = np.zeros_like(b)
     r = b.copy()
     _chebyshev(level, x, r, final_residual=True)
-    level.P.add_product(_vcycle(h, lvl + 1, level.P.tmm(r)), x)
-    level.A.residual(x, b, out=r)
+    e = _vcycle(h, lvl + 1, level.P.tmm(r))
+    level.P.add_product(e, x)
+    level.AP.update_residual(e, r)  # r = b − A·x
     _chebyshev(level, x, r, final_residual=False)
     return x
 
