@@ -81,8 +81,9 @@ def bsr_mm(indptr, indices, data, x, alpha, y, beta, out):
 
 
 @njit(parallel=True, cache=True)
-def chebyshev_step(dinv, r, d, x, c_d, c_r):  # pragma: no cover - compiled
-    """d ← c_d·d + c_r·D⁻¹r, then x ← x + d, row by row (d is not read when c_d = 0)."""
+def chebyshev_step(dinv, r, d, x, c_d, c_r, first):  # pragma: no cover - compiled
+    """d ← c_d·d + c_r·D⁻¹r, then x ← x + d (``first``: x ← d), row by row; d is not
+    read when c_d = 0, x not when ``first``."""
     nb = r.shape[0]
     k = r.shape[2]
     for i in numba.prange(nb):
@@ -93,7 +94,10 @@ def chebyshev_step(dinv, r, d, x, c_d, c_r):  # pragma: no cover - compiled
                     z += dinv[i, a, b] * r[i, b, q]
                 v = c_r * z if c_d == 0.0 else c_d * d[i, a, q] + c_r * z
                 d[i, a, q] = v
-                x[i, a, q] += v
+                if first:
+                    x[i, a, q] = v
+                else:
+                    x[i, a, q] += v
 
 
 @njit(parallel=True, cache=True)

@@ -127,10 +127,17 @@ def matmul(a: Bsr, b: Bsr, dtype: Any = np.float32, pattern: tuple | None = None
 
 
 def transpose(a: Bsr) -> Bsr:
-    """Aᵀ (SciPy's BSR transpose, blocks transposed)."""
-    t = a.scipy().T.tobsr(blocksize=a.data.shape[1:][::-1])
+    """Aᵀ with sorted indices: the block pattern transposed by SciPy (CSR of block numbers,
+    1-based so none is an explicit zero), then the blocks gathered and transposed."""
+    nnz = a.indices.shape[0]
+    number = np.arange(1, nnz + 1, dtype=np.int64)
+    pattern = sp.csr_matrix((number, a.indices, a.indptr), shape=(a.nrows, a.ncols))
+    t = pattern.T.tocsr()
     t.sort_indices()
-    return Bsr.of(t)
+    order = t.data - 1
+    data = np.ascontiguousarray(np.swapaxes(a.data[order], 1, 2))
+    ptr, ind = t.indptr.astype(np.int64), t.indices.astype(np.int32, copy=False)
+    return Bsr(ptr, ind, data, a.ncols, a.nrows)
 
 
 def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
@@ -162,6 +169,7 @@ class Level:
     lmax: float
     P: Bsr | None = None
     AP: Bsr | None = None
+    work: np.ndarray | None = None
 
 
 @dataclass(eq=False)
@@ -305,46 +313,61 @@ def build_hierarchy(
     return Hierarchy(levels=levels, coarse_pinv=coarse_pinv)
 
 
-def _chebyshev(level: Level, x: np.ndarray, r: np.ndarray, final_residual: bool) -> None:
-    """DEGREE Chebyshev steps on x (in place) for r = b − A·x (updated in place if asked).
-
-    The three-term recurrence of Saad, *Iterative Methods*, Alg. 12.1, for D⁻¹A on
-    [λ_max/EIG_RATIO, λ_max]; one fused pass (D⁻¹r, direction, x) and one product per step.
-    """
-    lmax = level.lmax
-    lmin = lmax / EIG_RATIO
-    theta, delta = 0.5 * (lmax + lmin), 0.5 * (lmax - lmin)
+def _coefficients() -> list[tuple[float, float]]:
+    """(c_d, λ_max·c_r) of the DEGREE steps of the Chebyshev recurrence (Saad, *Iterative
+    Methods*, Alg. 12.1) for D⁻¹A on [λ_max/EIG_RATIO, λ_max] (:func:`kernels.chebyshev_step`)."""
+    lmin = 1.0 / EIG_RATIO
+    theta, delta = 0.5 * (1.0 + lmin), 0.5 * (1.0 - lmin)
     sigma = theta / delta
     rho = 1.0 / sigma
-    d = np.empty_like(r)
-    kernels.chebyshev_step(level.dinv, r, d, x, 0.0, 1.0 / theta)
-    for k in range(1, DEGREE + 1):
-        if k == DEGREE and not final_residual:
-            break
-        level.A.update_residual(d, r)
-        if k == DEGREE:
-            break
+    steps = [(0.0, 1.0 / theta)]
+    for _ in range(1, DEGREE):
         rho_new = 1.0 / (2.0 * sigma - rho)
-        kernels.chebyshev_step(level.dinv, r, d, x, rho_new * rho, 2.0 * rho_new / delta)
+        steps.append((rho_new * rho, 2.0 * rho_new / delta))
         rho = rho_new
+    return steps
+
+
+def _presmooth(level: Level, b: np.ndarray, x: np.ndarray, r: np.ndarray, d: np.ndarray) -> None:
+    """x = S·b from x = 0 (DEGREE Chebyshev steps) and r = b − A·x; b is not changed.
+
+    One fused pass (D⁻¹r, direction, x) and one product per step.
+    """
+    for k, (c_d, c_r) in enumerate(_coefficients()):
+        kernels.chebyshev_step(level.dinv, b if k == 0 else r, d, x, c_d, c_r / level.lmax, k == 0)
+        if k == 0:
+            level.A.residual(d, b, out=r)  # r = b − A·x (x = d)
+        else:
+            level.A.update_residual(d, r)
+
+
+def _postsmooth(level: Level, x: np.ndarray, r: np.ndarray, d: np.ndarray) -> None:
+    """DEGREE Chebyshev steps on x for r = b − A·x (r is used up)."""
+    steps = _coefficients()
+    for k, (c_d, c_r) in enumerate(steps):
+        if k:
+            level.A.update_residual(d, r)
+        kernels.chebyshev_step(level.dinv, r, d, x, c_d, c_r / level.lmax, False)
 
 
 def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
     """V-cycle on level ``lvl`` from x = 0: Chebyshev, coarse correction x += P·e (and
-    r −= (A·P)·e), Chebyshev."""
+    r −= (A·P)·e), Chebyshev. The residual and direction live in the level's buffers."""
     level = h.levels[lvl]
     if lvl == len(h.levels) - 1:
         k = b.shape[2]
         flat = b.reshape(-1, k)
         return (h.coarse_pinv @ flat).reshape(b.shape)
     assert level.P is not None and level.AP is not None
-    x = np.zeros_like(b)
-    r = b.copy()
-    _chebyshev(level, x, r, final_residual=True)
+    if level.work is None or level.work.shape[1:] != b.shape:
+        level.work = np.empty((2, *b.shape))
+    r, d = level.work
+    x = np.empty_like(b)
+    _presmooth(level, b, x, r, d)
     e = _vcycle(h, lvl + 1, level.P.tmm(r))
     level.P.add_product(e, x)
     level.AP.update_residual(e, r)  # r = b − A·x
-    _chebyshev(level, x, r, final_residual=False)
+    _postsmooth(level, x, r, d)
     return x
 
 
