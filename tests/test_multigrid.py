@@ -1,6 +1,8 @@
 """The ``"sa"`` multigrid backend (issue 16): kernels against SciPy, the V-cycle's
 symmetry, thread invariance, the pattern cache, and D_e against exact results."""
 
+import warnings
+
 import numba
 import numpy as np
 import pytest
@@ -214,3 +216,16 @@ def test_numba_scaling_gives_the_numpy_bits(packing, monkeypatch, overwrite):
     new = solver_mod._scaled_bsr(K.copy() if overwrite else K, s, add, overwrite=overwrite)
     assert new.data.tobytes() == ref.tobytes()
     assert not np.array_equal(ref, K.data)
+
+
+@pytest.mark.parametrize("solver", ["sa", "amg", "jacobi"])
+def test_unconverged_solve_warns_from_the_final_residual(packing, solver):
+    """Two iterations cannot reach rtol 1e-6: the residuals say so, and a warning names them."""
+    system = assemble(links(packing, 1.6), 1.0, 0.2)
+    with pytest.warns(RuntimeWarning, match="did not reach rtol"):
+        _, info = condense(system, solver=solver, positions=packing.positions, maxiter=2)
+    assert max(info.residuals) > 1e-5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, info = condense(system, solver=solver, positions=packing.positions)
+    assert max(info.residuals) <= 1e-5

@@ -249,16 +249,20 @@ def _iterate(
         As = As.tocsr()
     A = Unshifted(As, shift, threaded=solver in NUMBA_PRODUCT)
     t_setup = time.perf_counter() - t0
-    Y, its, converged = multi_pcg(A, sc.rhs, P, rtol, maxiter)
-    if not converged.all():
-        bad = ", ".join(VOIGT[c] for c in np.flatnonzero(~converged))
+    Y, its, _ = multi_pcg(A, sc.rhs, P, rtol, maxiter, check=False)
+    return Y, A, [int(k) for k in its], t_setup
+
+
+def _warn_unconverged(residuals: list, rtol: float, maxiter: int) -> None:
+    """Warn when a final relative residual ‖rhs − A·Y‖/‖rhs‖ is above 10·rtol."""
+    bad = ", ".join(VOIGT[c] for c, r in enumerate(residuals) if not r <= 10 * rtol)
+    if bad:
         warnings.warn(
             f"CG did not reach rtol {rtol:g} in {maxiter} iterations for strain component(s) "
             f"{bad}; D_e may be inaccurate",
             RuntimeWarning,
             stacklevel=3,
         )
-    return Y, A, [int(k) for k in its], t_setup
 
 
 def condense(
@@ -308,6 +312,8 @@ def condense(
             )
         t2 = time.perf_counter()
         D, info.residuals = _variational_D(system, sc, A, Y)
+    if solver != "dense":
+        _warn_unconverged(info.residuals, rtol, maxiter)
     info.timings.update(prepare=t1 - t0, solve=t2 - t1)
     if return_solution:
         info.solution = sc.s[:, None] * Y  # Y's pinned rows are zero (_variational_D)

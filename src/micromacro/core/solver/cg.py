@@ -72,7 +72,12 @@ class _FusedOps:
 
 
 def multi_pcg(
-    A: Unshifted, B: np.ndarray, M: spla.LinearOperator, rtol: float, maxiter: int
+    A: Unshifted,
+    B: np.ndarray,
+    M: spla.LinearOperator,
+    rtol: float,
+    maxiter: int,
+    check: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Preconditioned CG for the k columns of B at once (independent recurrences).
 
@@ -83,7 +88,8 @@ def multi_pcg(
     -------
     X : (n, k) solutions
     iterations : (k,) iterations per column
-    converged : (k,) bool, ‖B − A X‖ ≤ 10·rtol·‖B‖ per column
+    converged : (k,) bool, ‖B − A X‖ ≤ 10·rtol·‖B‖ per column (one more product;
+        ``check=False``: the recurrence's own residuals, for a caller that forms B − A X)
     """
     ops = _FusedOps() if getattr(A, "threaded", False) else _NumpyOps()
     bn = np.linalg.norm(B, axis=0)
@@ -109,5 +115,7 @@ def multi_pcg(
         beta = np.where(~done & (rz != 0), rz_new / np.where(rz != 0, rz, 1.0), 0.0)
         P = ops.direction(P, Z, beta)
         rz = rz_new
+    if not check:
+        return X, its, done
     converged = np.linalg.norm(B - A @ X, axis=0) <= 10 * rtol * np.maximum(bn, 1e-300)
     return X, its, converged | (bn == 0)
