@@ -11,7 +11,9 @@ Galerkin coarse operators A_c = Pᵀ A P), built and applied differently (issue 
   same polynomial before and after the coarse correction keeps the V-cycle symmetric;
 * the prolongator P = (I − ω D⁻¹A/λ_max)·T (ω = 4/3) and the triple product are Numba
   SpGEMMs on 6×6 blocks, with no copy of the fine matrix;
-* P and the coarse levels are stored in float32 (:data:`COARSE_DTYPE`): the
+* after the coarse correction x += P·e the residual is updated by r −= (A·P)·e, with
+  the A·P of the triple product kept, instead of a product with the fine matrix;
+* P, A·P and the coarse levels are stored in float32 (:data:`COARSE_DTYPE`): the
   preconditioner changes by rounding only, CG and the variational D_e stay in float64
   on the fine matrix, so D_e moves by far less than the solver tolerance;
 * the coarsest level is solved with a dense pseudo-inverse.
@@ -160,9 +162,10 @@ def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarra
 @dataclass(eq=False)
 class Level:
     """One level: A, its block-Jacobi inverse, λ_max(D⁻¹A), P to the next (the
-    restriction Pᵀ is applied without being stored, :meth:`Bsr.tmm`) and A·P, which
+    restriction Pᵀ is applied without being stored, :meth:`Bsr.tmm`), A·P, which
     updates the residual after the coarse correction (a product with fewer, float32
-    blocks than A)."""
+    blocks than A; the triple product needs it anyway), and the V-cycle's residual and
+    direction buffers (``work``: a hierarchy serves one solve at a time)."""
 
     A: Bsr
     dinv: np.ndarray
