@@ -229,3 +229,13 @@ def test_unconverged_solve_warns_from_the_final_residual(packing, solver):
         warnings.simplefilter("error")
         _, info = condense(system, solver=solver, positions=packing.positions)
     assert max(info.residuals) <= 1e-5
+
+
+def test_block_kernels_refuse_arrays_they_would_copy():
+    """A non-contiguous output would be reshaped into a copy and the product lost."""
+    rng = np.random.default_rng(2)
+    m = sa.Bsr.of(random_bsr(4, 4, 0.5, rng))
+    x = rng.standard_normal((4, 6, 6))
+    out = np.empty((4, 6, 12))[:, :, ::2]
+    with pytest.raises(ValueError, match="C-contiguous"):
+        kernels.bsr_mm(m.indptr, m.indices, m.data, x, 1.0, out, 0.0, out)

@@ -66,7 +66,10 @@ def _bsr_mm(indptr, indices, data, x, alpha, y, beta, out):  # pragma: no cover 
 
 
 def _flat(a: np.ndarray) -> np.ndarray:
-    """A (n, 6, 6) C-contiguous stack of blocks as an (n, 36) view."""
+    """A (n, 6, 6) C-contiguous stack of blocks as an (n, 36) view (a copy would lose
+    the kernel's writes, so anything else is refused)."""
+    if not a.flags.c_contiguous or a.shape[1:] != (6, 6):
+        raise ValueError(f"expected a C-contiguous (n, 6, 6) array, got shape {a.shape}")
     return a.reshape(a.shape[0], 36)
 
 
