@@ -9,6 +9,7 @@ stage, and |ΔD|/|D| = max|D − D_ref|/max|D_ref| against the case's reference.
 
     python benchmarks/bench_solver.py                    # the standard set (about 15 min)
     python benchmarks/bench_solver.py --cases 1e4:1.6:sa:2:ref,1e4:1.6:amg:1=1e4:1.6:sa:2:ref
+    python benchmarks/bench_solver.py --repeat 3 --cases 1e5:1.6:amg:1,1e5:1.6:sa:2
 
 A case is ``N:R_int/R:backend[:threads[:option]]``; N = ``8e5t`` is the 1e5 packing
 tiled 2×2×2 (:meth:`Packing.tile`), whose D_e must equal the 1e5 one; option ``h``
@@ -43,6 +44,8 @@ STANDARD = [
     ("1e4:5:sa:2", "1e4:5:jacobi:1"),
     ("1e5:1.6:sa:2:h", None),
     ("8e5t:1.6:sa:2", "1e5:1.6:sa:2:ref"),
+    ("1.25e5:1.6:sa:2:ref", None),
+    ("1e6t:1.6:sa:2", "1.25e5:1.6:sa:2:ref"),
     ("1e6:1.6:sa:2", None),
 ]
 
@@ -198,6 +201,12 @@ def _planned(text: str) -> tuple[str, str | None]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=None, help="comma-separated cases (see the docstring)")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="run the list K times, interleaved; each row is the run with the median total",
+    )
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
@@ -205,14 +214,29 @@ def main() -> None:
         return
     plan = [_planned(c) for c in args.cases.split(",")] if args.cases else STANDARD
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} at start", flush=True)
-    rows, refs = {}, {}
-    for case, ref in plan:
-        row = run(case)
-        if row is not None:
-            rows[case], refs[case] = row, ref
-            print(f"  done {case}: {row.get('total', row.get('homogenizer'))}", flush=True)
+    runs: dict[str, list] = {}
+    refs = {}
+    for k in range(args.repeat):
+        for case, ref in plan:
+            row = run(case)
+            if row is not None:
+                runs.setdefault(case, []).append(row)
+                refs[case] = ref
+                print(f"  done {case} ({k + 1}): {row.get('total', row.get('homogenizer'))}")
     print(f"load {os.getloadavg()[0]:.2f} at the end")
+    rows = {case: _median_run(r) for case, r in runs.items()}
+    if args.repeat > 1:
+        for case, r in runs.items():
+            totals = ", ".join(f"{x['total']:.2f}" for x in r if "total" in x)
+            print(f"  {case}: totals {totals} s")
     print_table(rows, refs)
+
+
+def _median_run(rows: list) -> dict:
+    """The run whose total is the median (the lower middle one for an even count)."""
+    if "total" not in rows[0]:
+        return rows[0]
+    return sorted(rows, key=lambda r: r["total"])[(len(rows) - 1) // 2]
 
 
 if __name__ == "__main__":
