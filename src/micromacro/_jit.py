@@ -38,6 +38,8 @@ def njit(**options: Any) -> Callable[[Callable], Callable]:
 
     def wrap(fn: Callable) -> Callable:
         dispatcher = numba.njit(**options)(fn)
+        if not hasattr(dispatcher, "overloads"):  # NUMBA_DISABLE_JIT: the plain function
+            return dispatcher
 
         @functools.wraps(fn)
         def call(*args: Any) -> Any:
