@@ -12,7 +12,9 @@ stage, and |ΔD|/|D| = max|D − D_ref|/max|D_ref| against the case's reference.
     python benchmarks/bench_solver.py --repeat 3 --cases 1e5:1.6:amg:1,1e5:1.6:sa:2
 
 A case is ``N:R_int/R:backend[:threads[:option]]``; N = ``8e5t`` is the 1e5 packing
-tiled 2×2×2 (:meth:`Packing.tile`), whose D_e must equal the 1e5 one; option ``h``
+tiled 2×2×2 (:meth:`Packing.tile`), whose D_e must equal the 1e5 one (``1e6t``: the
+1.25e5 packing tiled), N = ``1e6q`` a packing compacted to φ = 0.6 only
+(``micromacro pack --fraction 0.6``, file ``pack_nN_f0.6_s1.txt``); option ``h``
 runs a :class:`~micromacro.Homogenizer` over k_S/k_N = 0.1, 0.2, 0.5 and reports the
 first and the later calls; option ``ref`` solves to rtol 1e-10 (the reference).
 Packings: ``micromacro pack --n N --seed 1 -o benchmarks/.cache/pack_nN_s1.txt``.
@@ -47,6 +49,7 @@ STANDARD = [
     ("1.25e5:1.6:sa:2:ref", None),
     ("1e6t:1.6:sa:2", "1.25e5:1.6:sa:2:ref"),
     ("1e6:1.6:sa:2", None),
+    ("1e6q:1.6:sa:2", None),
 ]
 
 
@@ -123,6 +126,8 @@ def _homogenizer_case(case: str, net, p, kw: dict) -> dict:
 
 
 def _packing_file(label: str) -> Path:
+    if label.endswith("q"):  # not jammed: compacted to phi = 0.6 (--fraction 0.6)
+        return CACHE / f"pack_n{int(float(label[:-1]))}_f0.6_s1.txt"
     n = int(float(label[:-1]) / 8) if label.endswith("t") else int(float(label))
     return CACHE / f"pack_n{n}_s1.txt"
 
@@ -133,7 +138,8 @@ def run(case: str) -> dict | None:
     path = _packing_file(case.split(":")[0])
     if not path.exists():
         n = path.name.split("_")[1][1:]
-        print(f"{case}: skipped, no {path} (micromacro pack --n {n} --seed 1 -o {path})")
+        frac = " --fraction 0.6" if "_f0.6_" in path.name else ""
+        print(f"{case}: skipped, no {path} (micromacro pack --n {n}{frac} --seed 1 -o {path})")
         return None
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     out = subprocess.run(
