@@ -32,6 +32,7 @@ __all__ = [
     "spd_block_inverses",
     "block_dots",
     "lanczos_step",
+    "gather_transposed",
     "scale_symmetric",
 ]
 
@@ -260,17 +261,39 @@ def block_dots(blocks, u):  # pragma: no cover - compiled
 
 
 @njit(parallel=True, cache=True)
-def lanczos_step(dinv, av, v, v_old, alpha, beta, w):  # pragma: no cover - compiled
-    """w = D⁻¹·av − α·v − β·v_old per column (one pass; α, β of length k)."""
+def lanczos_step(dinv, D, av, v, v_old, alpha, beta, w):  # pragma: no cover - compiled
+    """w = D⁻¹·av − α·v − β·v_old per column (α, β of length k), in one pass that also
+    returns wᵀ·D·w per column (partial sums in fixed chunks: deterministic)."""
     nb, k = v.shape[0], v.shape[2]
-    for i in numba.prange(nb):
-        for a in range(6):
-            for q in range(k):
-                z = 0.0
-                for b in range(6):
-                    z += dinv[i, a, b] * av[i, b, q]
-                w[i, a, q] = z - alpha[q] * v[i, a, q] - beta[q] * v_old[i, a, q]
-    return w
+    chunk = (nb + MM_CHUNKS - 1) // MM_CHUNKS
+    part = np.zeros((MM_CHUNKS, k))
+    for t in numba.prange(MM_CHUNKS):
+        for i in range(t * chunk, min(nb, (t + 1) * chunk)):
+            for a in range(6):
+                for q in range(k):
+                    z = 0.0
+                    for b in range(6):
+                        z += dinv[i, a, b] * av[i, b, q]
+                    w[i, a, q] = z - alpha[q] * v[i, a, q] - beta[q] * v_old[i, a, q]
+            for a in range(6):
+                for q in range(k):
+                    z = 0.0
+                    for b in range(6):
+                        z += D[i, a, b] * w[i, b, q]
+                    part[t, q] += w[i, a, q] * z
+    return part.sum(axis=0)
+
+
+@njit(parallel=True, cache=True)
+def gather_transposed(data, order, out):  # pragma: no cover - compiled
+    """out[p] = data[order[p]]ᵀ for blocks (the blocks of a transposed BSR matrix)."""
+    r, c = data.shape[1], data.shape[2]
+    for p in numba.prange(order.shape[0]):
+        g = order[p]
+        for a in range(c):
+            for b in range(r):
+                out[p, a, b] = data[g, b, a]
+    return out
 
 
 @njit(parallel=True, cache=True)

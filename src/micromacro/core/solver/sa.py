@@ -137,7 +137,8 @@ def transpose(a: Bsr) -> Bsr:
     t = pattern.T.tocsr()
     t.sort_indices()
     order = t.data - 1
-    data = np.ascontiguousarray(np.swapaxes(a.data[order], 1, 2))
+    r, c = a.data.shape[1:]
+    data = kernels.gather_transposed(a.data, order, np.empty((nnz, c, r), dtype=a.data.dtype))
     ptr, ind = t.indptr.astype(np.int64), t.indices.astype(np.int32, copy=False)
     return Bsr(ptr, ind, data, a.ncols, a.nrows)
 
@@ -203,9 +204,9 @@ def lanczos_lmax(A: Bsr, D: np.ndarray, dinv: np.ndarray, rng: np.random.RandomS
     for _ in range(min(LANCZOS_STEPS, 6 * A.nrows)):
         A.mm(v, out=Av)
         alpha = kernels.column_dots(Av.reshape(-1, 6), v.reshape(-1, 6))
-        kernels.lanczos_step(dinv, Av, v, v_old, alpha, beta, w)
+        wDw = kernels.lanczos_step(dinv, D, Av, v, v_old, alpha, beta, w)
         alphas.append(alpha)
-        beta = dnorm(w)
+        beta = np.sqrt(np.maximum(wDw, 0.0))
         if np.any(beta <= 1e-12 * np.abs(alpha)):
             break
         betas.append(beta)
