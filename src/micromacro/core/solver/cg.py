@@ -24,11 +24,16 @@ class Unshifted:
             self._ind = As.indices.astype(np.int32, copy=False)
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.matmul(x)
+
+    def matmul(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """A·x; ``out`` (same shape, C-contiguous) is written and returned by the threaded
+        product, to spare a new array of x's size (ignored otherwise)."""
         if self.threaded and x.ndim == 2 and x.shape[1] == 6:
             from micromacro.core.solver.kernels import bsr_mm
 
             xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
-            y = np.empty_like(xb)
+            y = np.empty_like(xb) if out is None else out.reshape(xb.shape)
             bsr_mm(self._ptr, self._ind, self.As.data, xb, 1.0, xb, -self.shift, y)
             return y.reshape(x.shape)
         return self.As @ x - self.shift * x
@@ -98,12 +103,14 @@ def multi_pcg(
     Z = np.asarray(M.matmat(R))
     P = Z.copy()
     rz = ops.dots(R, Z)
+    del Z
     its = np.zeros(B.shape[1], dtype=int)
     done = np.linalg.norm(R, axis=0) <= rtol * bn
+    AP = None
     for _ in range(maxiter):
         if done.all():
             break
-        AP = A @ P
+        AP = A.matmul(P, out=AP)  # the previous A·P's memory
         pAp = ops.dots(P, AP)
         ok = ~done & (pAp > 0)
         alpha = np.where(ok, rz / np.where(ok, pAp, 1.0), 0.0)
@@ -114,6 +121,7 @@ def multi_pcg(
         rz_new = ops.dots(R, Z)
         beta = np.where(~done & (rz != 0), rz_new / np.where(rz != 0, rz, 1.0), 0.0)
         P = ops.direction(P, Z, beta)
+        del Z  # freed before the next V-cycle makes a new one
         rz = rz_new
     if not check:
         return X, its, done
