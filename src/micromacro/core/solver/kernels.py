@@ -22,7 +22,6 @@ __all__ = [
     "bsr_mm",
     "bsr_tmm",
     "chebyshev_step",
-    "block_apply",
     "column_dots",
     "cg_update",
     "cg_direction",
@@ -102,21 +101,6 @@ def chebyshev_step(dinv, r, d, x, c_d, c_r, first):  # pragma: no cover - compil
                     x[i, a, q] = v
                 else:
                     x[i, a, q] += v
-
-
-@njit(parallel=True, cache=True)
-def block_apply(blocks, x, out):  # pragma: no cover - compiled
-    """out[i] = blocks[i]·x[i] for a block-diagonal matrix (rows in parallel)."""
-    nb, r, c = blocks.shape
-    k = x.shape[2]
-    for i in numba.prange(nb):
-        for a in range(r):
-            for q in range(k):
-                s = 0.0
-                for b in range(c):
-                    s += blocks[i, a, b] * x[i, b, q]
-                out[i, a, q] = s
-    return out
 
 
 @njit(parallel=True, cache=True)
