@@ -78,7 +78,7 @@ def _old_assemble(net, kn, ks, form):
     K = _old_block_bsr(net.n_particles, net.i, net.j, diag, kij)
     N, per = net.n_particles, np.flatnonzero(net.periodic)
     K_uE = np.zeros((N, 36))
-    G = strain_map(net.shift[per] * net.cell, form)
+    G = strain_map(net.shift[per] * net.cell.edge, form)
     WG = np.einsum("pij,pjk->pik", _sym6(W6[per]), G)
     QG = np.einsum("pij,pjk->pik", Q[per], G)
     fi = np.concatenate([-WG, -QG], axis=1).reshape(-1, 36)
@@ -206,7 +206,7 @@ def test_rule_assembly_is_the_old_algorithm(rule, chunk):
     net = _random_net(4)
     r = net.radii
     arms = link_arms(rule, net.length, r[net.i], r[net.j])
-    G = strain_map(net.shift * net.cell, "symmetric")
+    G = strain_map(net.shift * net.cell.edge, "symmetric")
     args = (net.n_particles, net.i, net.j, net.normal, net.area / net.length, arms)
     new = assemble_rule(*args, G, 1.1, 0.3, net.volume)
     _same_bsr(new.K_uu, _old_rule_K(*args, 1.1, 0.3))
@@ -288,7 +288,7 @@ def test_neighbour_search_is_the_old_algorithm(sort):
     """The in-place minimum-image search returns the same arrays, bit for bit."""
     p = mm.read_packing("examples/random500.txt")
     new = periodic_pairs(p.positions, p.cell, 3.2, sort=sort)
-    old = _old_periodic_pairs(p.positions, p.cell, 3.2, sort)
+    old = _old_periodic_pairs(p.positions, p.cell.edge, 3.2, sort)
     assert new.n > 4000 and np.any(new.shift)
     for a, b in zip(new, old):
         assert _same_bits(a, b)

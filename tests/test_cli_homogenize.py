@@ -108,8 +108,8 @@ GOOD_HEAD = "# cell 10\n"
 @pytest.mark.parametrize(
     "body,message",
     [
-        ("1 1 1 1\n2 2 2\n", "expected four numbers"),
-        ("1 1 1 1\n2 2 x 1\n", "expected four numbers"),
+        ("1 1 1 1\n2 2 2\n", "expected 'x y z r'"),
+        ("1 1 1 1\n2 2 x 1\n", "expected 'x y z r'"),
         ("1 1 1 1\n2 2 nan 1\n", "NaN or inf"),
         ("1 1 1 1\n2 2 inf 1\n", "NaN or inf"),
         ("1 1 1 0\n5 5 5 0\n", "radius"),
@@ -134,14 +134,14 @@ def test_missing_unreadable_and_no_cell(tmp_path, capsys):
     assert code == 2 and "directory" in err
     path = write(tmp_path, "1 1 1 1\n5 5 5 1\n")
     code, _, err = run(["homogenize", path, "--rint-ratio", 1.05, "--ks-kn", 0.2], capsys)
-    assert code == 2 and "no '# cell C' line" in err
+    assert code == 2 and "no '# cell' line" in err
 
 
 def test_outside_particles_are_wrapped_with_warning(tmp_path, capsys):
     p = simple_cubic(3)
     lines = [GOOD_HEAD.replace("10", "6")] + [f"{x + 6} {y} {z - 6} 1\n" for x, y, z in p.positions]
     path = write(tmp_path, "".join(lines))
-    with pytest.warns(UserWarning, match="wrapped into the cell"):
+    with pytest.warns(UserWarning, match="outside the cell were wrapped"):
         q = mm.read_packing(path)
     assert np.allclose(np.sort(q.positions, axis=0), np.sort(p.positions, axis=0))
 

@@ -18,7 +18,7 @@ PHI_BAND = (0.63, 0.645)
 
 def min_distance(p):
     """Smallest centre distance over all periodic images (brute force for small cells)."""
-    x, C = p.positions, p.cell
+    x, C = p.positions, p.cell.edge
     if 2.2 * p.radius * 2 < C:
         d, _ = cKDTree(x, boxsize=C).query(x, k=2)
         return float(d[:, 1].min())

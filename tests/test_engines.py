@@ -48,7 +48,7 @@ def poly():
 
 def _brute_links(p, f):
     """Every (i, j, k) with |x_j + kC - x_i| <= f (R_i + R_j), i < j, over all 27 images."""
-    x, r, c = p.positions, np.asarray(p.radii), p.cell
+    x, r, c = p.positions, np.asarray(p.radii), p.cell.edge
     out = {}
     for k in itertools.product((-1, 0, 1), repeat=3):
         d = x[None, :, :] + np.array(k) * c - x[:, None, :]

@@ -81,12 +81,12 @@ Velocities
     np.testing.assert_allclose(p.positions, [[3.0, 5.0, 5.0], [6.0, 5.0, 5.0]])
 
 
-def test_lammps_rejects_non_cubic_and_unequal(tmp_path):
+def test_lammps_reads_orthorhombic_and_rejects_bad_diameters(tmp_path):
     base = "t\n\n1 atoms\n\n0 4 xlo xhi\n0 4 ylo yhi\n0 {z} zlo zhi\n\nAtoms # sphere\n\n1 1 {d} 1 1 1 1\n"
     bad = tmp_path / "a.data"
     bad.write_text(base.format(z=5, d=2))
-    with pytest.raises(InputError, match="not a cube"):
-        read_any(bad)
+    p = read_any(bad)
+    assert p.cell.kind == "orthorhombic" and p.volume == 80.0
     bad.write_text(base.format(z=4, d=-2))
     with pytest.raises(InputError, match="positive"):
         read_any(bad)
@@ -236,7 +236,7 @@ def test_packing_with_overflowing_volume_or_underflowing_radius_is_refused(cell,
     """Issue 14.5/14.3: C³ or R³ that overflow or underflow gave tracebacks further on."""
     import micromacro as mm
 
-    with pytest.raises(InputError, match="must be a"):
+    with pytest.raises(InputError, match="must be"):
         mm.Packing(np.array([[0.1, 0.2, 0.3]]), cell, radius)
 
 
@@ -247,7 +247,8 @@ def test_round_trip_keeps_per_particle_radii(tmp_path, ext):
 
     rng = np.random.default_rng(2)
     radii = rng.uniform(0.5, 1.5, 40)
-    p = Packing(rng.uniform(0, 20.0, (40, 3)), 20.0, radii=radii)
+    grid = np.stack(np.meshgrid(*[np.arange(4.0)] * 3, indexing="ij"), -1).reshape(-1, 3)[:40]
+    p = Packing(5.0 * grid + rng.uniform(0, 1.0, (40, 3)), 20.0, radii=radii)
     path = tmp_path / f"p{ext}"
     write_any(p, path)
     back = read_any(path)

@@ -104,7 +104,7 @@ def test_solvers_agree_with_dense_pseudoinverse(dense300):
 def test_translation_relabelling_and_fixed_particle_invariance(dense300):
     p = dense300
     ref = mm.homogenize(links(p, 1.3), 1.0, 0.4).D
-    moved = p.translated([0.37 * p.cell, -1.3, 2.9])
+    moved = p.translated([0.37 * p.cell.edge, -1.3, 2.9])
     assert rel(mm.homogenize(links(moved, 1.3), 1.0, 0.4).D, ref) < 1e-10
     perm = np.random.default_rng(0).permutation(p.n)
     relabelled = mm.Packing(p.positions[perm], p.cell, p.radius)
@@ -144,7 +144,7 @@ def _hole(p, rint, keep):
     """Remove all particles linked to a chosen site except the ``keep`` nearest; return base, site."""
     site = p.positions[0] + 0.3
     d = p.positions - site
-    d -= p.cell * np.rint(d / p.cell)
+    d -= p.cell.edge * np.rint(d / p.cell.edge)
     dist = np.linalg.norm(d, axis=1)
     near = np.argsort(dist)
     within = near[dist[near] <= 2 * rint * p.radius + 1e-9]
@@ -319,7 +319,7 @@ def test_finite_clusters_store_no_energy_with_every_backend():
     keep = np.ones(p.n, bool)
     for c in holes:
         d = pos - c
-        d -= p.cell * np.rint(d / p.cell)
+        d -= p.cell.edge * np.rint(d / p.cell.edge)
         keep &= np.linalg.norm(d, axis=1) > 4.5
     base = mm.Packing(pos[keep], p.cell, p.radius)
     dimer = holes[0] + np.array([[-1.0, 0, 0], [1.0, 0, 0]])

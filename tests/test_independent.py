@@ -17,7 +17,7 @@ from .lattices import random_dense
 
 
 def literal_energy_factory(p: mm.Packing, rint: float, kn: float, ks: float):
-    C, R, x = p.cell, p.radius, p.positions
+    C, R, x = p.cell.edge, p.radius, p.positions
     pairs = []
     for i in range(p.n):
         for j in range(i + 1, p.n):
@@ -73,7 +73,7 @@ def test_literal_model_matches_homogenize(kn, ks):
     H = hessian(energy, n6 + 6)
     keep = np.r_[3:n6]  # support particle 0 (its three translations)
     Kuu, KuE, KEE = H[np.ix_(keep, keep)], H[keep, n6:], H[n6:, n6:]
-    D_ref = (KEE - KuE.T @ np.linalg.pinv(Kuu, rcond=1e-10, hermitian=True) @ KuE) / p.cell**3
+    D_ref = (KEE - KuE.T @ np.linalg.pinv(Kuu, rcond=1e-10, hermitian=True) @ KuE) / p.cell.edge**3
     net = mm.links(p, rint)
     assert net.count == m
     D = mm.homogenize(net, kn, ks, check=False).D

@@ -82,7 +82,7 @@ def test_geometry_and_link_arrays(mono):
     assert np.all(far >= N)  # periodic links end at their image point
     np.testing.assert_array_equal(f["particle"][far], net.j[per])
     d = f["points"][f["lines"][:, 1]] - f["points"][f["lines"][:, 0]]
-    np.testing.assert_allclose(d, net.d, atol=1e-12 * packing.cell)
+    np.testing.assert_allclose(d, net.d, atol=1e-12 * packing.cell.edge)
     np.testing.assert_array_equal(f["length"], net.length)
     np.testing.assert_array_equal(f["area"], net.area)
     for case in VOIGT:

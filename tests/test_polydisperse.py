@@ -189,7 +189,7 @@ def test_relabel_and_translate_force_based(poly400):
     base = mm.homogenize(mm.links(p, 1.5, link_rule="yade-cpm"), 1.0, 0.5, rtol=1e-10)
     perm = np.random.default_rng(4).permutation(p.n)
     relabelled = mm.Packing(p.positions[perm], p.cell, radii=p.radii[perm])
-    moved = p.translated([0.37 * p.cell, -1.1, 2.9])
+    moved = p.translated([0.37 * p.cell.edge, -1.1, 2.9])
     for q in (relabelled, moved):
         res = mm.homogenize(mm.links(q, 1.5, link_rule="yade-cpm"), 1.0, 0.5, rtol=1e-10)
         assert rel(res.D, base.D) < 1e-9
@@ -226,7 +226,7 @@ def test_radius_statistics(poly400):
     assert res.input["R_volume_mean"] == pytest.approx((r**4).sum() / (r**3).sum(), rel=1e-14)
     assert res.input["packing_fraction"] == pytest.approx(poly400.packing_fraction, rel=1e-14)
     assert poly400.packing_fraction == pytest.approx(
-        4 * math.pi * (r**3).sum() / (3 * poly400.cell**3), rel=1e-14
+        4 * math.pi * (r**3).sum() / (3 * poly400.cell.edge**3), rel=1e-14
     )
 
 
@@ -288,7 +288,7 @@ def test_bad_rules(poly400, kwargs, message):
 
 def test_cell_too_small_names_the_largest_radius():
     p = mm.Packing(np.array([[1.0, 1, 1], [4.0, 4, 4]]), 8.0, radii=[1.0, 1.5])
-    with pytest.raises(InputError, match="largest radius 1.5: needs 2\\*f\\*R_max < C/2"):
+    with pytest.raises(InputError, match="largest radius 1.5: needs 2\\*f\\*R_max < w/2"):
         mm.links(p, 1.5)
 
 

@@ -146,7 +146,7 @@ def test_packing_has_the_requested_grading(spec, sieve_file):
     rep = grading_report(spec, r, 1.0)
     assert rep["ks_mass"] <= _bound(r)
     assert p.packing_fraction == pytest.approx(
-        4.0 * np.pi / 3.0 * np.sum(r**3) / p.cell**3, rel=1e-12
+        4.0 * np.pi / 3.0 * np.sum(r**3) / p.cell.edge**3, rel=1e-12
     )
     assert p.meta["jammed"]  # (the search may end on its lowest jammed state at small N)
     assert _pair_gaps(p).min() >= -1e-4 * r.min()  # overlaps within the tolerance

@@ -125,7 +125,7 @@ def test_paper_and_gap_equal_the_closed_form_for_equal_radii():
     net = links(p, 1.6)
     ref = assemble(net, 1.0, 0.3)
     r = np.full(p.n, p.radius)
-    G = strain_map(net.shift * net.cell, "symmetric")
+    G = strain_map(net.shift * net.cell.edge, "symmetric")
     for rule in ("paper", "gap"):
         arms = link_arms(rule, net.length, r[net.i], r[net.j])
         s = assemble_rule(

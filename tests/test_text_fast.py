@@ -115,6 +115,7 @@ def test_both_arrow_readers_agree_with_float():
 def test_a_big_file_goes_the_fast_way_and_reads_the_same(tmp_path, monkeypatch):
     rng = np.random.default_rng(3)
     x = rng.uniform(0, 10, (20000, 4))
+    x[:, 3] *= 1e-5  # radii small enough for random centres not to overlap
     lines = [HEAD, "# n: 20000\n"]
     for i, row in enumerate(x):
         sep = "\t" if i % 7 == 0 else " "
@@ -134,37 +135,58 @@ def test_a_big_file_goes_the_fast_way_and_reads_the_same(tmp_path, monkeypatch):
 
 # damaged files: (text, the message read_text must give); line numbers counted by hand
 BAD = [
-    (HEAD + "1 2 3 0.5\n4 5 6\n", r"p.txt:4: expected four numbers 'x y z r', got 3 value(s)"),
-    (HEAD + "1 2 3 0.5\n4 5 6 7 8\n", "p.txt:4: expected four numbers 'x y z r', got 5 value(s)"),
-    (HEAD + "1 2 3 0.5\n4 5 x 0.5\n", "p.txt:4: expected four numbers 'x y z r', got '4 5 x 0.5'"),
+    (
+        HEAD + "1 2 3 0.5\n4 5 6\n",
+        r"p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 3 value(s)",
+    ),
+    (
+        HEAD + "1 2 3 0.5\n4 5 6 7 8.5\n",
+        "p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 5 value(s)",
+    ),
+    (
+        HEAD + "1 2 3 0.5\n4 5 x 0.5\n",
+        "p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'), got '4 5 x 0.5'",
+    ),
     (
         HEAD + "1 2 3 0.5\n4 5 1e 0.5\n",
-        "p.txt:4: expected four numbers 'x y z r', got '4 5 1e 0.5'",
+        "p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'), got '4 5 1e 0.5'",
     ),
-    (HEAD + "1,2,3,0.5\n", "p.txt:3: expected four numbers 'x y z r', got '1,2,3,0.5'"),
-    (HEAD + "1 2 3 nan(1)\n", "p.txt:3: expected four numbers 'x y z r', got '1 2 3 nan(1)'"),
+    (
+        HEAD + "1,2,3,0.5\n",
+        "p.txt:3: expected 'x y z r' (or YADE's 'x y z r clumpId'), got '1,2,3,0.5'",
+    ),
+    (
+        HEAD + "1 2 3 nan(1)\n",
+        "p.txt:3: expected 'x y z r' (or YADE's 'x y z r clumpId'), got '1 2 3 nan(1)'",
+    ),
     (HEAD + "1 2 3 0.5\n4 5 nan 0.5\n", "p.txt:4: NaN or inf in '4 5 nan 0.5'"),
     (HEAD + "1 2 3 0.5\n4 5 -Infinity 0.5\n", "p.txt:4: NaN or inf in '4 5 -Infinity 0.5'"),
     (HEAD + "1 2 3 0.5\n4 5 1e999 0.5 # big\n", "p.txt:4: NaN or inf in '4 5 1e999 0.5 # big'"),
-    (HEAD + "1 2 3 0.5\n4 5 6 # 0.5\n", "p.txt:4: expected four numbers 'x y z r', got 3 value(s)"),
+    (
+        HEAD + "1 2 3 0.5\n4 5 6 # 0.5\n",
+        "p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 3 value(s)",
+    ),
     (
         (HEAD + "\n1 2 3 0.5\n\n4 5 6\n").replace("\n", "\r\n"),
-        "p.txt:6: expected four numbers 'x y z r', got 3 value(s)",
+        "p.txt:6: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 3 value(s)",
     ),
     (
         HEAD + "  1.0   2.0  3.0  0.5\n\n  4.0   5.0  6.0\n",
-        "p.txt:5: expected four numbers 'x y z r', got 3 value(s)",
+        "p.txt:5: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 3 value(s)",
     ),
-    ("1 2 3\n# cell abc\n", "p.txt:1: expected four numbers 'x y z r', got 3 value(s)"),
+    (
+        "1 2 3\n# cell abc\n",
+        "p.txt:1: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 3 value(s)",
+    ),
     ("# cell 8\n1 2 3 0.5\n# cell 9\n", "p.txt:3: a second '# cell' line (the first is line 1)"),
-    ("# cell abc\n" + BODY, "p.txt:1: the cell edge 'abc' is not a number"),
+    ("# cell abc\n" + BODY, "p.txt:1: the cell 'abc' is not a number"),
     (
         HEAD + "# n: 3\n" + BODY,
         "p.txt: the header says n: 3 but the file has 2 sphere line(s) (truncated or edited?)",
     ),
     (HEAD + "# n: two\n" + BODY, "p.txt: '# n: two' is not a whole number"),
     (HEAD + "\n# nothing here\n", "p.txt: no particles"),
-    (BODY, "p.txt: no '# cell C' line"),
+    (BODY, "p.txt: no '# cell' line"),
 ]
 
 

@@ -19,18 +19,18 @@ def random500() -> mm.Packing:
 def test_tile_copies_positions_and_radii():
     p = polydisperse(60, seed=3)
     t = p.tile(3)
-    assert t.n == 27 * p.n and t.cell == 3 * p.cell
+    assert t.n == 27 * p.n and t.cell == 3 * p.cell.edge
     assert t.volume == pytest.approx(27 * p.volume, rel=1e-14)
     assert t.packing_fraction == pytest.approx(p.packing_fraction, rel=1e-12)
     np.testing.assert_array_equal(t.radii, np.tile(p.radii, 27))
     assert t.radius == pytest.approx(p.radius, rel=1e-14)
     # copy (a, b, c) = (1, 2, 0) is block t = (a·3 + b)·3 + c = 15, shifted by (1, 2, 0)·C
     block = t.positions[15 * p.n : 16 * p.n]
-    np.testing.assert_allclose(block - [p.cell, 2 * p.cell, 0.0], p.positions, atol=1e-12)
+    np.testing.assert_allclose(block - [p.cell.edge, 2 * p.cell.edge, 0.0], p.positions, atol=1e-12)
     # every tiled position folds back onto its original in the small cell
-    folded = np.mod(t.positions, p.cell).reshape(27, p.n, 3)
+    folded = np.mod(t.positions, p.cell.edge).reshape(27, p.n, 3)
     gap = np.abs(folded - p.positions[None])
-    np.testing.assert_allclose(np.minimum(gap, p.cell - gap), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.minimum(gap, p.cell.edge - gap), 0.0, atol=1e-12)
     assert t.meta["tiled"] == 3 and t.tile(2).meta["tiled"] == 6
     assert t.tile((1, 1, 1)).n == t.n
 
@@ -41,8 +41,8 @@ def test_tile_keeps_equal_spheres(random500):
     assert t.meta["n"] == 4000 and t.meta["source"] == random500.meta["source"]
 
 
-@pytest.mark.parametrize("reps", [(2, 2, 1), 0, -1, 1.5, (2, 2)])
-def test_tile_refuses_non_cubic_or_bad_reps(random500, reps):
+@pytest.mark.parametrize("reps", [0, -1, 1.5, (2, 2), (1, 0, 2)])
+def test_tile_refuses_bad_reps(random500, reps):
     with pytest.raises((InputError, ValueError)):
         random500.tile(reps)
 

@@ -13,7 +13,8 @@ Voigt order and strain
 Names
     ====================  =============================================================
     ``n``                 number of particles (``N`` in tables, TOML and the CLI)
-    ``cell``              edge of the periodic cube (paper: the cell size)
+    ``cell``              the periodic cell H, columns a, b, c (a cube C·I in the paper;
+                          :class:`micromacro.core.cell.Cell`)
     ``radius``            particle radius R (one per particle: ``Packing.radii``)
     ``length``            link length L (centre to centre, minimum image)
     ``normal``            unit link direction n (eq. 1)
@@ -74,3 +75,13 @@ def parse_ks_kn(value: object) -> float:
 def format_ks_kn(value: float) -> str | float:
     """``"inf"`` for ∞ (JSON and TOML have no infinity), else the float itself."""
     return "inf" if value == math.inf else float(value)
+
+
+def cell_arg(text: str):
+    """``--cell`` of the CLI: 1, 3 or 9 numbers (:func:`micromacro.core.cell.parse_cell`).
+
+    Imported on use, so building the parsers does not load NumPy.
+    """
+    from micromacro.core.cell import parse_cell
+
+    return parse_cell(text)

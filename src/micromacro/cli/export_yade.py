@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from micromacro.conventions import cell_arg
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
@@ -66,7 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=CHECK_DEFAULTS["tolerance"],
         help="accepted max|D - D_mm| / max|D_mm| (default 1e-4)",
     )
-    p.add_argument("--cell", type=float, default=None, help="cell edge for files without one")
+    p.add_argument(
+        "--cell",
+        type=cell_arg,
+        default=None,
+        help="the cell for files without one: C, 'LX,LY,LZ' or the 9 numbers of a, b, c",
+    )
     p.add_argument("-o", "--output", required=True, help="the script to write (check.py)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)

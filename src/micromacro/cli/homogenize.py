@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from micromacro.conventions import VOIGT, parse_ks_kn
+from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
 from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
@@ -67,7 +67,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--ks", type=float, default=None, help="k_S; with --kn instead of --ks-kn")
     p.add_argument(
-        "--cell", type=float, default=None, help="cell edge C for files without a '# cell' line"
+        "--cell",
+        type=cell_arg,
+        default=None,
+        help="the cell for files without a '# cell' line: C (cube), 'LX,LY,LZ' "
+        "(orthorhombic) or the 9 numbers of the cell vectors a, b, c",
     )
     p.add_argument(
         "--form",

@@ -253,7 +253,7 @@ def link_forces(
     Bi, Bj, _, _, M = link_maps(net.normal, arms_of(net))
     c = strains.shape[0]
     dofs = q.reshape(net.n_particles, 6, c)
-    jump = M @ strain_map(net.shift * net.cell, "symmetric")  # (m, 3, 6)
+    jump = M @ strain_map(net.images, "symmetric")  # (m, 3, 6)
     delta = np.einsum("mkl,cl->mkc", jump, strains)
     delta += np.einsum("mkd,mdc->mkc", Bi, dofs[net.i])
     delta += np.einsum("mkd,mdc->mkc", Bj, dofs[net.j])

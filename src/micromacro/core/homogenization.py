@@ -358,7 +358,9 @@ def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dic
     """The ``input`` record of a result: the packing, the link rule and the stiffnesses."""
     return {
         "N": net.n_particles,
-        "C": net.cell,
+        "C": net.cell.to_json(),
+        "H": net.cell.matrix.tolist(),
+        "cell_kind": net.cell.kind,
         "R": net.radius,
         "packing_fraction": _fraction(net),
         **radius_stats(net.radii),

@@ -98,7 +98,7 @@ def _rule_system(
 ) -> RuleSystem:
     """:func:`rule_system` on the network's ``pattern``; G(kC) only of the periodic links."""
     per = np.flatnonzero(net.periodic)
-    G = strain_map(net.shift[per] * net.cell, form)
+    G = strain_map(net.cell.images(net.shift[per]), form)
     links = RuleLinks(net.i, net.j, net.normal, net.area / net.length, arms_of(net, link_rule))
     return assemble_rule_on(pattern, links, per, G, kn, ks, net.volume)
 

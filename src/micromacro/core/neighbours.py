@@ -1,16 +1,23 @@
 """Periodic neighbour search: the one copy used by every module.
 
-For centres x in the periodic cube [0, C)³ (``cell`` = C) a pair i < j is a neighbour
-pair if some periodic image of j lies within ``cutoff`` of i:
+For centres x in a periodic cell H (:class:`~micromacro.core.cell.Cell`; a cube
+C·I in the paper) a pair i < j is a neighbour pair if some periodic image of j lies
+within ``cutoff`` of i:
 
-.. math::  d = x_j + k\\,C - x_i, \\qquad |d| \\le \\text{cutoff}, \\qquad k \\in \\mathbb{Z}^3
+.. math::  d = x_j + H k - x_i, \\qquad |d| \\le \\text{cutoff}, \\qquad k \\in \\mathbb{Z}^3
 
-(the branch vector and image shift of eq. 21). Two regimes:
+(the branch vector and image shift of eq. 21). Three regimes, w being the perpendicular
+widths of the cell:
 
-* ``cutoff < C/2``: each pair has at most one image within reach, the minimum image;
-  the pairs come from ``scipy.spatial.cKDTree`` with ``boxsize=C`` (O(N)).
-* ``cutoff ≥ C/2`` (cells smaller than about two cutoffs, tiny N): every image within
-  reach is listed, by enumerating the shifts k ∈ {−m, …, m}³, m = ⌈cutoff/C⌉, for all
+* ``cutoff < min(w)/2``, cube or orthorhombic: each pair has at most one image within
+  reach, the minimum image; the pairs come from ``scipy.spatial.cKDTree`` with
+  ``boxsize = (L_x, L_y, L_z)`` (O(N)).
+* ``cutoff < min(w)/2``, triclinic: still one image per pair. The tree holds the centres
+  and the images x + H k (k ∈ {−1, 0, 1}³) of those within ``cutoff`` of a face
+  (fractional distance cutoff/w), and is queried with the centres (O(N); freud's
+  neighbour queries, float32, were not needed).
+* otherwise (cells smaller than about two cutoffs, tiny N): every image within reach is
+  listed, by enumerating the shifts k_a ∈ {−m_a, …, m_a}, m_a = ⌈cutoff/w_a⌉, for all
   N(N−1)/2 pairs. A pair can then appear several times, once per image.
 
 Pairs come in the order the search finds them unless ``sort=True`` (by i, then j).
@@ -18,11 +25,12 @@ Pairs come in the order the search finds them unless ``sort=True`` (by i, then j
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from micromacro.core.cell import Cell, as_cell, shift_range
 
 __all__ = ["Pairs", "periodic_pairs"]
 
@@ -34,7 +42,7 @@ class Pairs(NamedTuple):
     ----------
     i, j : (m,) int64 particle indices, i < j
     shift : (m, 3) int8 image shift k of particle j (eq. 21)
-    d : (m, 3) float64 branch vectors x_j + kC − x_i
+    d : (m, 3) float64 branch vectors x_j + H k − x_i
     """
 
     i: np.ndarray
@@ -49,16 +57,16 @@ class Pairs(NamedTuple):
 
 
 def periodic_pairs(
-    positions: np.ndarray, cell: float, cutoff: float, *, sort: bool = False
+    positions: np.ndarray, cell: Cell | float, cutoff: float, *, sort: bool = False
 ) -> Pairs:
-    """All pairs (i < j, image k) with |x_j + kC − x_i| ≤ ``cutoff`` in a periodic cube.
+    """All pairs (i < j, image k) with |x_j + H k − x_i| ≤ ``cutoff`` in a periodic cell.
 
     Parameters
     ----------
     positions : (N, 3) array
-        Centres, wrapped into [0, C).
-    cell : float
-        Cube edge C.
+        Centres, wrapped into the cell.
+    cell : Cell or float
+        The cell H (a float is a cube edge C).
     cutoff : float
         Largest centre distance of a pair (inclusive).
     sort : bool
@@ -70,11 +78,14 @@ def periodic_pairs(
         Indices, image shifts and branch vectors (see :class:`Pairs`).
     """
     x = np.asarray(positions, dtype=np.float64)
+    cell = as_cell(cell)
     if x.shape[0] < 2:
         i = np.empty(0, dtype=np.int64)
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
-    if cutoff < 0.5 * cell:
-        return _tree_pairs(x, cell, cutoff, sort)
+    if cutoff < 0.5 * cell.min_width:
+        if cell.diagonal:
+            return _tree_pairs(x, cell, cutoff, sort)
+        return _ghost_pairs(x, cell, cutoff, sort)
     i, j, k, d = _image_pairs(x, cell, cutoff)
     if sort and len(i):
         order = np.lexsort((j, i))
@@ -82,13 +93,14 @@ def periodic_pairs(
     return Pairs(np.ascontiguousarray(i), np.ascontiguousarray(j), k.astype(np.int8), d)
 
 
-def _tree_pairs(x: np.ndarray, cell: float, cutoff: float, sort: bool) -> Pairs:
-    """Minimum-image pairs from a periodic k-d tree (needs cutoff < C/2).
+def _tree_pairs(x: np.ndarray, cell: Cell, cutoff: float, sort: bool) -> Pairs:
+    """Minimum-image pairs from a periodic k-d tree (diagonal H, cutoff < min(L)/2).
 
     Sorted (if asked) before the branch vectors are formed, d and k computed in place:
     about 70 bytes per pair at the peak besides the tree's own.
     """
-    tree = cKDTree(x, boxsize=cell)
+    L = np.diag(cell.matrix)
+    tree = cKDTree(x, boxsize=L if cell.kind == "orthorhombic" else float(L[0]))
     pairs = tree.query_pairs(cutoff, output_type="ndarray")
     del tree
     if sort and len(pairs):
@@ -98,21 +110,55 @@ def _tree_pairs(x: np.ndarray, cell: float, cutoff: float, sort: bool) -> Pairs:
     del pairs
     d = x[j]
     d -= x[i]  # x_j − x_i
-    k = d / cell
+    k = d / L if cell.kind == "orthorhombic" else d / float(L[0])
     np.rint(k, out=k)  # −(image shift)
     shift = (-k).astype(np.int8)
-    k *= cell
-    d -= k  # x_j + kC − x_i
+    k *= L if cell.kind == "orthorhombic" else float(L[0])
+    d -= k  # x_j + kL − x_i
     return Pairs(i, j, shift, d)
 
 
-def _image_pairs(x: np.ndarray, cell: float, cutoff: float):
+def _ghost_pairs(x: np.ndarray, cell: Cell, cutoff: float, sort: bool) -> Pairs:
+    """Minimum-image pairs of a triclinic cell (cutoff < min(w)/2) from one k-d tree of
+    the centres and their images near the faces; each pair i < j is kept once."""
+    s = cell.fractional(x)
+    reach = cutoff / cell.widths  # fractional distance of the faces' neighbourhood
+    parts, shifts = [np.arange(x.shape[0])], [np.zeros((x.shape[0], 3), np.int64)]
+    r = (-1, 0, 1)
+    for k in np.array([(a, b, c) for a in r for b in r for c in r if (a, b, c) != (0, 0, 0)]):
+        near = np.ones(x.shape[0], dtype=bool)
+        for ax in range(3):
+            if k[ax] == 1:  # the image sits beyond face 1: sources near face 0
+                near &= s[:, ax] <= reach[ax]
+            elif k[ax] == -1:
+                near &= s[:, ax] >= 1.0 - reach[ax]
+        idx = np.flatnonzero(near)
+        parts.append(idx)
+        shifts.append(np.broadcast_to(k, (idx.size, 3)))
+    src = np.concatenate(parts)
+    shift = np.concatenate(shifts)
+    images = x[src] + cell.images(shift)
+    found = cKDTree(x).sparse_distance_matrix(cKDTree(images), cutoff, output_type="ndarray")
+    i = found["i"].astype(np.int64)
+    j = src[found["j"]]
+    e = found["j"]
+    del found
+    keep = i < j
+    i, j, k = i[keep], j[keep], shift[e[keep]]
+    if sort and len(i):
+        order = np.lexsort((j, i))
+        i, j, k = i[order], j[order], k[order]
+    d = x[j] + cell.images(k) - x[i]
+    return Pairs(i, j, k.astype(np.int8), d)
+
+
+def _image_pairs(x: np.ndarray, cell: Cell, cutoff: float):
     """Every image within reach, by explicit enumeration of the shifts (small cells)."""
-    m = int(math.ceil(cutoff / cell))
-    r = np.arange(-m, m + 1, dtype=np.float64)
-    shifts = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    m = shift_range(cell, cutoff)
+    grids = [np.arange(-k, k + 1, dtype=np.float64) for k in m]
+    shifts = np.stack(np.meshgrid(*grids, indexing="ij"), -1).reshape(-1, 3)
     ii, jj = np.triu_indices(x.shape[0], 1)
-    d = (x[jj] - x[ii])[:, None, :] + shifts[None] * cell
+    d = (x[jj] - x[ii])[:, None, :] + cell.images(shifts)[None]
     ok = np.einsum("pkc,pkc->pk", d, d) <= cutoff * cutoff
     p, k = np.nonzero(ok)
     return ii[p].astype(np.int64), jj[p].astype(np.int64), shifts[k], d[p, k]

@@ -4,7 +4,8 @@ Particles i and j are linked iff their minimum-image centre distance
 L ≤ f·(R_i + R_j), f = ``rint_ratio`` (YADE's ``interactionDetectionFactor``; for equal
 spheres this is the paper's L ≤ 2·R_int with f = R_int/R). A link i→j (i < j) is stored
 once, with the integer image shift k ∈ {−1, 0, 1}³ of eq. (21) such that the branch
-vector is d = x_j + k·C − x_i, L = |d|, n = d/L. Links with k ≠ 0 are the "periodic"
+vector is d = x_j + H·k − x_i (H the cell matrix: C·I for the paper's cube), L = |d|,
+n = d/L. Links with k ≠ 0 are the "periodic"
 links of Fig. 4. Each link is a bar of cross-section A_l (eq. 1: A = πR² for equal
 spheres; the ``area`` rule of :mod:`micromacro.core.rules` otherwise) and carries the
 ``link_rule`` that fixes its kinematics.
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from micromacro.core.cell import Cell, as_cell
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
 from micromacro.core.rules import check_rule, link_areas
@@ -36,12 +38,13 @@ class LinkNetwork:
     ----------
     i, j : (m,) int64 particle indices, i < j
     shift : (m, 3) int8 image shift k of particle j (eq. 21)
-    d : (m, 3) branch vectors x_j + kC − x_i
+    d : (m, 3) branch vectors x_j + H k − x_i
     length : (m,) link lengths L
     normal : (m, 3) unit vectors n = d/L
     area : (m,) cross-sections A_l (eq. 1; πR² each for equal spheres)
     rint_ratio : f (R_int/R for equal spheres)
-    n_particles, cell, radius : of the packing (radius: the common or number-mean radius)
+    n_particles, radius : of the packing (radius: the common or number-mean radius)
+    cell : the packing's :class:`~micromacro.core.cell.Cell` H
     radii : (N,) particle radii
     area_rule, link_rule : the rules of :mod:`micromacro.core.rules`
     """
@@ -55,11 +58,14 @@ class LinkNetwork:
     area: np.ndarray
     rint_ratio: float
     n_particles: int
-    cell: float
+    cell: Cell
     radius: float
     radii: np.ndarray
     area_rule: str = "min"
     link_rule: str = "paper"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "cell", as_cell(self.cell))  # a float is a cube edge
 
     @property
     def equal_radii(self) -> bool:
@@ -88,7 +94,13 @@ class LinkNetwork:
 
     @property
     def volume(self) -> float:
-        return self.cell**3
+        """Cell volume V = det H."""
+        return self.cell.volume
+
+    @property
+    def images(self) -> np.ndarray:
+        """(m, 3) image translations H k of the links (zero inside the cell)."""
+        return self.cell.images(self.shift)
 
     @property
     def degree(self) -> np.ndarray:
@@ -160,7 +172,7 @@ def links(
         :func:`micromacro.homogenize`
 
     Raises InputError for a bad rule, rint_ratio < 1 or a cell too small for a unique
-    minimum image (needs 2·f·R_max < C/2).
+    minimum image (needs 2·f·R_max below half the smallest width of the cell).
     """
     check_rule(link_rule, area)
     r = check_rint_ratio(rint_ratio)
@@ -168,7 +180,7 @@ def links(
     equal = packing.equal_radii
     R_max = packing.radius if equal else float(radii.max())
     reach = 2.0 * r * R_max
-    if not reach < 0.5 * cell:
+    if not reach < 0.5 * cell.min_width:
         raise InputError(_too_small(packing, r, R_max, equal))
     pairs = periodic_pairs(packing.positions, cell, reach, sort=True)
     i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
@@ -177,7 +189,7 @@ def links(
     keep = length <= (reach if equal else r * (radii[i] + radii[j]))
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
-    if len(length) and length.min() < 1e-9 * cell:
+    if len(length) and length.min() < 1e-9 * float(cell.lengths.max()):
         k = int(np.argmin(length))
         raise InputError(
             f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres"
@@ -204,17 +216,22 @@ def links(
 
 
 def _too_small(packing: Packing, r: float, R_max: float, equal: bool) -> str:
-    """The message for a cell with 2·f·R_max ≥ C/2."""
-    cell, phi = packing.cell, packing.packing_fraction
+    """The message for a cell with 2·f·R_max ≥ w/2 (w its smallest perpendicular width)."""
+    w, phi = packing.cell.min_width, packing.packing_fraction
+    what = "width w" if packing.cell.kind != "cube" else "edge C"
+    head = (
+        f"cell too small for rint_ratio {r:g}"
+        + ("" if equal else f" with the largest radius {R_max:.6g}")
+        + f": needs 2*f*R_max < w/2 (w: the cell's smallest {what}), i.e. w > "
+        f"{4 * r * R_max:.6g} (cell {packing.cell.describe()}); use a smaller rint_ratio "
+        f"(< {w / (4 * R_max):.4g})"
+    )
     if not equal:
-        return (
-            f"cell too small for rint_ratio {r:g} with the largest radius {R_max:.6g}: needs "
-            f"2*f*R_max < C/2, i.e. C > {4 * r * R_max:.6g} (C = {cell:.6g}); use a smaller "
-            f"rint_ratio (< {cell / (4 * R_max):.4g}), a larger cell or a narrower grading"
-        )
+        return head + ", a larger cell or a narrower grading"
+    if packing.cell.kind != "cube":
+        return head + " or a larger cell"
     # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
     return (
-        f"cell too small for rint_ratio {r:g}: needs 2*R_int < C/2, i.e. C > {4 * r * R_max:.6g} "
-        f"(C = {cell:.6g}); use a smaller rint_ratio (< {cell / (4 * R_max):.4g}) or a larger cell "
-        f"(about N >= {min_particles(r, phi)} at packing fraction {phi:.3f})"
+        head
+        + f" or a larger cell (about N >= {min_particles(r, phi)} at packing fraction {phi:.3f})"
     )

@@ -1,7 +1,8 @@
-"""Periodic packings of spheres in a cube (the paper's "assembly"), equal or polydisperse.
+"""Periodic packings of spheres (the paper's "assembly"), equal or polydisperse.
 
-A :class:`Packing` holds N sphere centres wrapped into the periodic cube [0, C)³,
-the cube edge C and one radius R_i per particle (``radii``); ``radius`` is the common
+A :class:`Packing` holds N sphere centres wrapped into the periodic cell (a cube
+[0, C)³ as in the paper, an orthorhombic box or any triclinic cell H:
+:class:`~micromacro.core.cell.Cell`) and one radius R_i per particle (``radii``); ``radius`` is the common
 radius of equal spheres (the paper's R) or the number-mean radius otherwise. This module holds the data object and the
 ONE copy of its checks, which every reader uses (:func:`resolve_cell`,
 :func:`check_radii`, :func:`packing_from_arrays`, :func:`validate_positions`).
@@ -9,7 +10,7 @@ Files are read and written by :mod:`micromacro.io` (one module per format);
 :func:`read_packing` reads every supported format (by extension, ``x y z r`` text
 otherwise) and :func:`write_packing` writes the text format.
 
-Particles outside [0, C) are wrapped back into the cell (documented choice);
+Particles outside the cell are wrapped back into the cell (documented choice);
 everything else that is not a valid sphere packing raises
 :class:`~micromacro.errors.InputError`.
 """
@@ -18,10 +19,12 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from micromacro.core.cell import MAX_LENGTH, Cell, as_cell
 from micromacro.errors import InputError
 
 __all__ = [
@@ -32,36 +35,49 @@ __all__ = [
     "resolve_cell",
     "check_radii",
     "packing_from_arrays",
+    "check_inside",
 ]
 
-#: Largest cell edge and radius: C³ and R³ (volume, packing fraction) stay finite floats
-MAX_LENGTH = 1e100
 #: Smallest radius: R³ stays a normal float
 MIN_RADIUS = 1e-100
-#: Two centres closer than this fraction of C are considered coincident.
+#: Two centres closer than this fraction of the longest cell edge are coincident.
 COINCIDENT_TOL = 1e-9
+#: Two spheres with centres closer than this fraction of R_i + R_j overlap heavily (error).
+HEAVY_OVERLAP = 0.5
+#: Centres further outside the cell than this fraction of a cell vector are an error
+#: (engines that do not wrap, as YADE's ``state.pos``, leave bodies a cell away at most)
+OUTSIDE_TOL = 1.0
 
 
 @dataclass(frozen=True, eq=False)
 class Packing:
-    """N spheres in a periodic cube, equal or polydisperse.
+    """N spheres in a periodic cell, equal or polydisperse.
 
     ``Packing(positions, cell, radius)`` is a packing of equal spheres (the paper's);
     ``Packing(positions, cell, radii=r)`` one with a radius per particle (``radius``,
-    if given too, must be the mean of ``r``).
+    if given too, must be the mean of ``r``). ``cell`` is a cube edge C (the paper's
+    cell), three edges L_x, L_y, L_z, the nine numbers of the cell vectors a, b, c, a
+    (3, 3) matrix H with columns a, b, c, or a :class:`~micromacro.core.cell.Cell`.
 
     Attributes
     ----------
-    positions : (N, 3) float64 array, centres wrapped into [0, C)
-    cell : cube edge C (V = C³)
+    positions : (N, 3) float64 array, centres wrapped into the cell (fractional
+        coordinates in [0, 1))
+    cell : :class:`~micromacro.core.cell.Cell`, the matrix H (V = det H)
     radius : the common radius R of equal spheres, the number-mean radius otherwise
     meta : provenance (seed, protocol, version, source file, ...), JSON-serialisable
     radii : (N,) float64 array (read-only), one radius per particle; radii within
         1e-9·R of the first are equal spheres and are all set to the first
+
+    Raises
+    ------
+    InputError
+        Bad positions, radii or cell (:class:`~micromacro.core.cell.Cell`), or a cell
+        narrower than the largest radius.
     """
 
     positions: np.ndarray
-    cell: float
+    cell: Cell
     radius: float = math.nan
     meta: dict = field(default_factory=dict)
     radii: np.ndarray = None  # type: ignore[assignment]  # None: equal spheres of ``radius``
@@ -70,16 +86,17 @@ class Packing:
         pos = np.ascontiguousarray(self.positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3:
             raise InputError(f"positions must have shape (N, 3), got {pos.shape}")
-        cell = float(self.cell)
-        if not 0 < cell <= MAX_LENGTH:  # also refuses NaN
-            raise InputError(
-                f"cell edge C must be a positive number <= {MAX_LENGTH:g}, got {self.cell}"
-            )
+        cell = as_cell(self.cell)
         radius, radii = _resolve_radii(self.radius, self.radii, pos.shape[0])
         if not np.all(np.isfinite(pos)):
             raise InputError("positions contain NaN or inf")
-        pos = np.mod(pos, cell)
-        pos[pos >= cell] = 0.0  # np.mod can round up to exactly C
+        r_max = float(radii.max()) if radii.size else radius
+        if not r_max <= cell.min_width:
+            raise InputError(
+                f"cell ({cell.describe()}) is narrower than the largest radius "
+                f"{r_max:.6g}: a sphere would overlap its own periodic images"
+            )
+        pos = cell.wrap(pos)
         pos.setflags(write=False)
         object.__setattr__(self, "positions", pos)
         object.__setattr__(self, "cell", cell)
@@ -93,8 +110,8 @@ class Packing:
 
     @property
     def volume(self) -> float:
-        """Cell volume V = C³."""
-        return self.cell**3
+        """Cell volume V = det H (C³ for a cube)."""
+        return self.cell.volume
 
     @property
     def equal_radii(self) -> bool:
@@ -104,7 +121,7 @@ class Packing:
 
     @property
     def packing_fraction(self) -> float:
-        """Solid fraction Σ(4/3)πR_i³/C³ (Fig. 2; 4πNR³/(3C³) for equal spheres)."""
+        """Solid fraction Σ(4/3)πR_i³/V (Fig. 2; 4πNR³/(3C³) for equal spheres in a cube)."""
         if self.equal_radii:
             return 4.0 * math.pi * self.n * self.radius**3 / (3.0 * self.volume)
         return 4.0 * math.pi * float(np.sum(self.radii**3)) / (3.0 * self.volume)
@@ -119,42 +136,59 @@ class Packing:
             radii=self.radii,
         )
 
+    def transformed(self, Q) -> Packing:
+        """The packing rotated (or otherwise mapped) by the 3×3 matrix ``Q``: x → Qx, H → QH.
+
+        D_e of the rotated packing is D_e rotated as a fourth-order tensor.
+        """
+        Q = np.asarray(Q, dtype=np.float64)
+        return Packing(
+            self.positions @ Q.T,
+            Cell(Q @ self.cell.matrix),
+            self.radius,
+            dict(self.meta),
+            radii=self.radii,
+        )
+
     def tile(self, reps: int | tuple[int, int, int] = 2) -> Packing:
-        """The periodic packing repeated n×n×n times in a cube of edge n·C.
+        """The periodic packing repeated n_a × n_b × n_c times, in the cell H·diag(n).
 
         D_e is invariant under tiling (the tiled cell is a periodic repetition of the
         same infinite medium), so a tiled packing checks a solver at n³ times the size.
 
         Parameters
         ----------
-        reps : n, or (n, n, n); the cell stays a cube, so the three must be equal
+        reps : n (n × n × n), or (n_a, n_b, n_c), positive integers
 
         Returns
         -------
         Packing
-            n³·N particles: copy t = (a·n + b)·n + c holds particles t·N … t·N + N − 1,
-            at x + (a, b, c)·C; radii repeated; ``meta`` gains ``"tiled": n`` (its
-            ``"n"``, if any, becomes n³·N).
+            n_a·n_b·n_c·N particles: copy t = (a·n_b + b)·n_c + c holds particles
+            t·N … t·N + N − 1, at x + H (a, b, c); radii repeated; ``meta`` gains
+            ``"tiled"``: n (n × n × n in all) or [n_a, n_b, n_c] (its ``"n"``, if any,
+            becomes the new count).
         """
         three = np.ravel(reps) if np.ndim(reps) else np.repeat(reps, 3)
-        if three.shape != (3,) or three.dtype.kind not in "iu" or not (three[0] == three).all():
-            raise InputError(f"reps must be n or (n, n, n), n a positive integer; got {reps!r}")
-        n = int(three[0])
-        if n < 1:
-            raise InputError(f"reps must be a positive integer, got {reps!r}")
-        r = np.arange(n, dtype=np.float64) * self.cell
-        offsets = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 1, 3)
+        if three.shape != (3,) or three.dtype.kind not in "iu" or not np.all(three >= 1):
+            raise InputError(f"reps must be n or (n_a, n_b, n_c), positive integers; got {reps!r}")
+        grids = [np.arange(int(k), dtype=np.float64) for k in three]
+        k = np.stack(np.meshgrid(*grids, indexing="ij"), -1).reshape(-1, 3)
+        offsets = self.cell.images(k).reshape(-1, 1, 3)
         pos = (self.positions[None, :, :] + offsets).reshape(-1, 3)
-        meta = {**self.meta, "tiled": n * int(self.meta.get("tiled", 1))}
+        copies = int(np.prod(three))
+        tiled = np.broadcast_to(np.asarray(self.meta.get("tiled", 1), dtype=np.int64), (3,))
+        tiled = tiled * three
+        meta = {**self.meta, "tiled": int(tiled[0]) if len(set(tiled)) == 1 else tiled.tolist()}
         if "n" in meta:  # a reader's "# n:" header
-            meta["n"] = n**3 * self.n
-        return Packing(pos, n * self.cell, self.radius, meta, radii=np.tile(self.radii, n**3))
+            meta["n"] = copies * self.n
+        cell = self.cell.scaled(three)
+        return Packing(pos, cell, self.radius, meta, radii=np.tile(self.radii, copies))
 
     def __repr__(self) -> str:
         r = np.asarray(self.radii)
         size = "" if self.equal_radii else f", radii={r.min():.6g}..{r.max():.6g}"
         return (
-            f"Packing(n={self.n}, cell={self.cell:.6g}, radius={self.radius:.6g}{size}, "
+            f"Packing(n={self.n}, cell={self.cell.describe()}, radius={self.radius:.6g}{size}, "
             f"packing_fraction={self.packing_fraction:.4f})"
         )
 
@@ -206,49 +240,93 @@ def _check_radius(value: object) -> float:
 
 
 def validate_positions(packing: Packing) -> None:
-    """Raise InputError if two centres coincide (closer than 1e-9·C, minimum image)."""
+    """Raise InputError if two centres coincide or two spheres overlap heavily.
+
+    Coincident: closer than 1e-9 of the longest cell edge. Heavy overlap: a centre
+    distance below :data:`HEAVY_OVERLAP` × (R_i + R_j), which no packing of an engine
+    has but particles wrapped into a cell that is not theirs do (minimum image).
+    """
     if packing.n < 2:
         return
     from micromacro.core.neighbours import periodic_pairs
 
-    tol = COINCIDENT_TOL * packing.cell
-    pairs = periodic_pairs(packing.positions, packing.cell, tol)
-    if pairs.n:
-        i, j = int(pairs.i[0]), int(pairs.j[0])
+    tol = COINCIDENT_TOL * float(packing.cell.lengths.max())
+    r = np.asarray(packing.radii)
+    cutoff = max(tol, min(HEAVY_OVERLAP * 2.0 * float(r.max()), 0.49 * packing.cell.min_width))
+    pairs = periodic_pairs(packing.positions, packing.cell, cutoff)
+    if not pairs.n:
+        return
+    dist = np.sqrt(np.einsum("ij,ij->i", pairs.d, pairs.d))
+    close = dist <= tol
+    if np.any(close):
+        k = int(np.argmax(close))
         raise InputError(
-            f"particles {i} and {j} are closer than 1e-9*C ({tol:.3g}): coincident centres "
-            f"({pairs.n} such pair(s))"
+            f"particles {int(pairs.i[k])} and {int(pairs.j[k])} are closer than 1e-9 of the "
+            f"cell edge ({tol:.3g}): coincident centres ({int(close.sum())} such pair(s))"
+        )
+    heavy = dist < HEAVY_OVERLAP * (r[pairs.i] + r[pairs.j])
+    if np.any(heavy):
+        k = int(np.argmax(heavy))
+        i, j = int(pairs.i[k]), int(pairs.j[k])
+        raise InputError(
+            f"particles {i} and {j} overlap heavily (centre distance {dist[k]:.4g} for radii "
+            f"{r[i]:.4g} + {r[j]:.4g}; {int(heavy.sum())} such pair(s)) in the cell "
+            f"{packing.cell.describe()}: is it the packing's own cell?"
         )
 
 
+def check_inside(source: object, positions: np.ndarray, cell: Cell) -> int:
+    """The number of centres outside the cell; InputError if any lies far outside.
+
+    Far: a fractional coordinate outside [−:data:`OUTSIDE_TOL`, 1 + :data:`OUTSIDE_TOL`),
+    which a packing in its own cell never has (engines let bodies drift out by a few
+    radii at most); it means the cell given is not the packing's.
+    """
+    s = cell.fractional(positions)
+    far = np.any((s < -OUTSIDE_TOL) | (s >= 1.0 + OUTSIDE_TOL), axis=1)
+    if np.any(far):
+        k = int(np.argmax(far))
+        raise InputError(
+            f"{source}: {int(far.sum())} particle(s) lie far outside the cell "
+            f"{cell.describe()} (particle {k} at {np.asarray(positions)[k].tolist()}): "
+            "is it the packing's own cell?"
+        )
+    return int(np.count_nonzero(np.any((s < 0) | (s >= 1.0), axis=1)))
+
+
 def resolve_cell(
-    source: object, file_cell: float | None, cell: float | None, missing: str | None = None
-) -> float:
-    """The cell edge C from the file's value and/or the one given (they must agree).
+    source: object, file_cell: object | None, cell: object | None, missing: str | None = None
+) -> Cell:
+    """The cell from the file's value and/or the one given (they must agree).
 
     Parameters
     ----------
     source : file name for the messages
-    file_cell : C stored in the file, or None
-    cell : C given by the caller (``--cell``), or None
-    missing : message when neither is known (default: "no cell edge in the file; ...")
+    file_cell : the cell stored in the file (anything :class:`Cell` takes), or None
+    cell : the cell given by the caller (``--cell``), or None
+    missing : message when neither is known (default: "no cell in the file; ...")
+
+    Raises
+    ------
+    InputError
+        Neither given, a bad cell, or a given cell that is not the file's.
     """
     if file_cell is None and cell is None:
-        raise InputError(
-            f"{source}: " + (missing or "no cell edge in the file; pass it (--cell C)")
-        )
-    if (
-        file_cell is not None
-        and cell is not None
-        and not math.isclose(file_cell, cell, rel_tol=1e-12)
-    ):
-        raise InputError(f"{source}: file says cell {file_cell} but {cell} was given")
-    c = float(file_cell if file_cell is not None else cell)  # type: ignore[arg-type]
-    if not 0 < c <= MAX_LENGTH:
-        raise InputError(
-            f"{source}: cell edge must be a positive number <= {MAX_LENGTH:g}, got {c}"
-        )
-    return c
+        raise InputError(f"{source}: " + (missing or "no cell in the file; pass it (--cell C)"))
+    try:
+        found = None if file_cell is None else as_cell(file_cell)
+        given = None if cell is None else as_cell(cell)
+    except InputError as err:
+        raise InputError(f"{source}: {err}") from err
+    if found is not None and given is not None:
+        scale = float(np.abs(found.matrix).max())
+        if not np.allclose(found.matrix, given.matrix, rtol=0, atol=1e-12 * scale):
+            raise InputError(
+                f"{source}: the file says cell {found.describe()} but {given.describe()} was given"
+            )
+    out = found if found is not None else given
+    assert out is not None
+    return out
 
 
 def check_radii(source: object, radii: np.ndarray) -> np.ndarray:
@@ -264,7 +342,7 @@ def check_radii(source: object, radii: np.ndarray) -> np.ndarray:
 
 
 def packing_from_arrays(
-    source: object, positions: np.ndarray, radii: np.ndarray, cell: float, meta: dict
+    source: object, positions: np.ndarray, radii: np.ndarray, cell: object, meta: dict
 ) -> Packing:
     """A validated :class:`Packing` from what a reader found (every reader ends here).
 
@@ -283,6 +361,16 @@ def packing_from_arrays(
     meta = dict(meta)
     meta.setdefault("source", str(source))
     try:
+        cell = as_cell(cell)
+    except InputError as err:
+        raise InputError(f"{source}: {err}") from err
+    outside = check_inside(source, positions, cell)
+    if outside:
+        warnings.warn(
+            f"{source}: {outside} particle(s) outside the cell were wrapped into it",
+            stacklevel=4,
+        )
+    try:
         packing = Packing(positions, cell, meta=meta, radii=radii)
     except InputError as err:
         raise InputError(f"{source}: {err}") from err
@@ -290,12 +378,13 @@ def packing_from_arrays(
     return packing
 
 
-def read_packing(path: str | os.PathLike, cell: float | None = None) -> Packing:
+def read_packing(path: str | os.PathLike, cell: object | None = None) -> Packing:
     """Read a packing file of any supported format (:data:`micromacro.io.FORMATS`).
 
     The format comes from the extension; unknown extensions are read as ``x y z r``
-    text with a ``# cell C`` header (:mod:`micromacro.io.text`). ``cell`` gives C for
-    files without one (YADE's ``export.text``); if both are present they must agree.
+    text with a ``# cell`` header (:mod:`micromacro.io.text`). ``cell`` gives the cell
+    (anything :class:`~micromacro.core.cell.Cell` takes) for files without one (YADE's
+    ``export.text``); if both are present they must agree.
     Raises :class:`InputError` with a one-line message on any problem.
     """
     from micromacro.io import read_any

@@ -329,7 +329,7 @@ def _strain_coupling(
     K_EE = np.zeros((6, 6))
     if per.size:
         W6, _, q = _link_terms(net, kn, ks, per)
-        G = strain_map(net.shift[per] * net.cell, form)
+        G = strain_map(net.cell.images(net.shift[per]), form)
         WG = np.einsum("pij,pjk->pik", _sym6(W6), G)  # (p, 3, 6)
         QG = np.einsum("pij,pjk->pik", skew(q), G)  # SᵀW G = −Q G
         ip, jp = net.i[per], net.j[per]

@@ -60,8 +60,8 @@ def build():
     ns = namespace()
     O.reset()
     O.periodic = True
-    c = DATA["cell"]
-    O.cell.setBox(c, c, c)
+    H = DATA["cell"]  # rows of H; its columns are the cell vectors, as O.cell.hSize
+    O.cell.hSize = Matrix3(*[v for row in H for v in row])
     exec(DATA["material"], ns)
     mat = ns["mat"]
     if DATA["engine"] == "yade-cpm":  # elastic only: no damage, no plasticity

@@ -114,7 +114,7 @@ def check_script(
         "rint_ratio": float(rint_ratio),
         "kn": model.kn,
         "ks": model.ks,
-        "cell": float(packing.cell),
+        "cell": packing.cell.matrix.tolist(),  # H, rows; columns are a, b, c (hSize)
         **CHECK_DEFAULTS,
         "strain": float(strain),
         "tolerance": float(tolerance),

@@ -124,7 +124,7 @@ def _table(model: EngineModel, packing: Packing) -> EngineParameters:
         "k_N": model.kn,
         "k_S": model.ks,
         "psd": model.psd,
-        "packing": {"n": packing.n, "cell": packing.cell},
+        "packing": {"n": packing.n, "cell": packing.cell.to_json()},
         "columns": "i, j, image shift kx ky kz of j, L0, A, kn = k_N*A/L0, ks = k_S*A/L0",
     }
     lines = [f"micromacro {__version__}: per-link table ({net.count} links, N = {packing.n})"]

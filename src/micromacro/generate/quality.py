@@ -165,14 +165,15 @@ def _links_per_particle(packing: Packing, rint_ratio: float):
     """m/N with L ≤ f·(R_i + R_j) (2·R_int for equal spheres), counted without storing
     links for equal spheres; None if 4·f·R_max ≥ C."""
     reach = 2.0 * rint_ratio * float(np.max(np.asarray(packing.radii)))
-    if not reach < 0.5 * packing.cell:
+    if not reach < 0.5 * packing.cell.min_width:
         return None
-    if not packing.equal_radii:
+    if not packing.equal_radii or not packing.cell.diagonal:
         r = np.asarray(packing.radii)
         i, j, d = _pairs(packing, reach * (1.0 + 1e-12))
         keep = np.einsum("pc,pc->p", d, d) <= (rint_ratio * (r[i] + r[j])) ** 2
         return int(keep.sum()) / packing.n
-    tree = cKDTree(packing.positions, boxsize=packing.cell)
+    L = np.diag(packing.cell.matrix)
+    tree = cKDTree(packing.positions, boxsize=L if packing.cell.kind != "cube" else float(L[0]))
     pairs = (int(tree.count_neighbors(tree, reach)) - packing.n) // 2
     return pairs / packing.n
 
@@ -274,7 +275,8 @@ def quality_report(
         eig = [None, None, None]
     report = {
         "n": n,
-        "cell": packing.cell,
+        "cell": packing.cell.to_json(),
+        "cell_kind": packing.cell.kind,
         "radius": R,
         "packing_fraction": packing.packing_fraction,
         "gap_tol_R": gap_tol,

@@ -1,19 +1,22 @@
 """LAMMPS data files, ``atom_style sphere`` (``.data``, ``.lmp``, ``.lammps``).
 
 ``Atoms # sphere`` lines are ``id type diameter density x y z [ix iy iz]``: LAMMPS
-stores the *diameter*; density is written as 1. The box must be a cube; a shifted
-origin is moved to 0. Atoms are sorted by id.
+stores the *diameter*; density is written as 1. The box is orthorhombic (a cube is one)
+or triclinic with an ``xy xz yz`` tilt line: cell vectors a = (l_x, 0, 0),
+b = (xy, l_y, 0), c = (xz, yz, l_z), LAMMPS's restricted form. A shifted origin is moved
+to 0. Atoms are sorted by id. A cell not in that form (rotate it with
+:meth:`~micromacro.core.packing.Packing.transformed` first) cannot be written.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
 import numpy as np
 
+from micromacro.core.cell import Cell
 from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
@@ -47,7 +50,7 @@ def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
         {k: v for k, v in packing.meta.items() if k in _TITLE_KEYS}, sort_keys=True
     )
     head = [title, "", f"{packing.n} atoms", "1 atom types", ""]
-    head += [f"0.0 {packing.cell!r} {a}lo {a}hi" for a in "xyz"]
+    head += _box_lines(path, packing.cell)
     head += ["", "Atoms # sphere", ""]
     body = np.empty((packing.n, 7))
     body[:, 0] = np.arange(1, packing.n + 1)
@@ -63,9 +66,42 @@ def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
         raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
 
 
-def _header(path: Path, lines: list[str]) -> tuple[int, dict[str, tuple[float, float]], int]:
-    """Atom count, box bounds and the index of the ``Atoms`` line."""
+def _box_lines(path: Path, cell: Cell) -> list[str]:
+    """The box lines of ``cell``: bounds from 0, and the tilt line of a triclinic cell."""
+    H = cell.matrix
+    if H[1, 0] != 0 or H[2, 0] != 0 or H[2, 1] != 0:
+        raise InputError(
+            f"{path}: LAMMPS boxes have a = (lx, 0, 0), b = (xy, ly, 0), c = (xz, yz, lz); "
+            f"this cell ({cell.describe()}) is not in that form: rotate the packing first "
+            "(Packing.transformed)"
+        )
+    lines = [f"0.0 {float(H[k, k])!r} {a}lo {a}hi" for k, a in enumerate("xyz")]
+    if cell.kind == "triclinic":
+        lines.append(f"{float(H[0, 1])!r} {float(H[0, 2])!r} {float(H[1, 2])!r} xy xz yz")
+    return lines
+
+
+def _tilt(path: Path, k: int, parts: list[str]) -> tuple[float, float, float] | None:
+    """The (xy, xz, yz) of a tilt line, None for other lines; InputError if malformed."""
+    if not {"xy", "xz", "yz"} & set(parts):
+        return None
+    if len(parts) != 6 or parts[3:] != ["xy", "xz", "yz"]:
+        raise InputError(
+            f"{path}:{k + 1}: tilt line must be 'XY XZ YZ xy xz yz', got {' '.join(parts)!r}"
+        )
+    try:
+        values = tuple(float(t) for t in parts[:3])
+    except ValueError as err:
+        raise InputError(f"{path}:{k + 1}: tilt factors must be numbers, got {parts[:3]}") from err
+    return values  # type: ignore[return-value]
+
+
+def _header(
+    path: Path, lines: list[str]
+) -> tuple[int, dict[str, tuple[float, float]], tuple[float, float, float] | None, int]:
+    """Atom count, box bounds, tilt factors (or None) and the index of the ``Atoms`` line."""
     natoms = None
+    tilt = None
     bounds: dict[str, tuple[float, float]] = {}
     for k, raw in enumerate(lines[1:], start=1):
         parts = raw.split("#", 1)[0].split()
@@ -75,15 +111,14 @@ def _header(path: Path, lines: list[str]) -> tuple[int, dict[str, tuple[float, f
             natoms = int(parts[0])
         elif len(parts) == 4 and parts[2] in ("xlo", "ylo", "zlo"):
             bounds[parts[2][0]] = (float(parts[0]), float(parts[1]))
-        elif len(parts) >= 6 and parts[3] == "xy":
-            if any(float(t) != 0.0 for t in parts[:3]):
-                raise InputError(f"{path}: triclinic box; only cubic cells are supported")
+        elif _tilt(path, k, parts) is not None:
+            tilt = _tilt(path, k, parts)
         elif parts[0] == "Atoms":
             style = raw.split("#", 1)[1].strip() if "#" in raw else "sphere"
             if style and style != "sphere":
                 raise InputError(f"{path}: Atoms section style {style!r}; expected 'sphere'")
             if natoms is not None:
-                return natoms, bounds, k
+                return natoms, bounds, tilt, k
             break
     raise InputError(f"{path}: not a LAMMPS data file (no 'N atoms' line or no Atoms section)")
 
@@ -114,35 +149,40 @@ def _atoms(path: Path, lines: list[str], start: int, natoms: int) -> np.ndarray:
     return data[np.argsort(data[:, 0], kind="stable")]
 
 
-def _box(path: Path, bounds: dict[str, tuple[float, float]]) -> tuple[float | None, np.ndarray]:
-    """Cube edge (None without bounds) and origin of the box."""
+def _box(
+    path: Path, bounds: dict[str, tuple[float, float]], tilt: tuple[float, float, float] | None
+) -> tuple[Cell | None, np.ndarray]:
+    """The cell (None without bounds) and the origin of the box."""
     if not bounds:
+        if tilt is not None:
+            raise InputError(f"{path}: a tilt line but no box bounds")
         return None, np.zeros(3)
     if set(bounds) != {"x", "y", "z"}:
-        raise InputError(f"{path}: box bounds incomplete")
-    edges = [bounds[a][1] - bounds[a][0] for a in "xyz"]
-    if not (
-        math.isclose(edges[0], edges[1], rel_tol=1e-12)
-        and math.isclose(edges[0], edges[2], rel_tol=1e-12)
-    ):
-        raise InputError(f"{path}: box {edges} is not a cube; only cubic cells are supported")
-    return edges[0], np.array([bounds[a][0] for a in "xyz"])
+        raise InputError(f"{path}: box bounds incomplete (need xlo xhi, ylo yhi, zlo zhi)")
+    lx, ly, lz = (bounds[a][1] - bounds[a][0] for a in "xyz")
+    xy, xz, yz = tilt if tilt is not None else (0.0, 0.0, 0.0)
+    H = np.array([[lx, xy, xz], [0.0, ly, yz], [0.0, 0.0, lz]])
+    try:
+        cell = Cell(H)
+    except InputError as err:
+        raise InputError(f"{path}: box: {err}") from err
+    return cell, np.array([bounds[a][0] for a in "xyz"])
 
 
-def read_lammps(path: str | os.PathLike, cell: float | None = None) -> Packing:
-    """Read a LAMMPS data file written with ``atom_style sphere`` (cubic box)."""
+def read_lammps(path: str | os.PathLike, cell: object | None = None) -> Packing:
+    """Read a LAMMPS data file written with ``atom_style sphere`` (any box, see the module)."""
     path = Path(path)
     try:
         lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read ({err})") from err
     try:
-        natoms, bounds, atoms_at = _header(path, lines)
+        natoms, bounds, tilt, atoms_at = _header(path, lines)
     except ValueError as err:
         if isinstance(err, InputError):
             raise
         raise InputError(f"{path}: malformed header line ({err})") from err
-    file_cell, origin = _box(path, bounds)
+    file_cell, origin = _box(path, bounds, tilt)
     c = resolve_cell(path, file_cell, cell)
     data = _atoms(path, lines, atoms_at, natoms)
     return packing_from_arrays(

@@ -16,7 +16,7 @@ One file, readable by ParaView (and VisIt, PyVista) without plugins, written thr
   (shear force vector), all acting on particle i (:mod:`micromacro.core.fields`); with
   moment springs also ``MT_<case>`` (twisting moment n·M, signed), ``MB_<case>``
   (bending moment magnitude) and ``Mvec_<case>`` (the moment M on particle i);
-* **field data**: ``cell`` (the edge C) and ``meta`` (JSON: k_N, k_S, the link and area
+* **field data**: ``cell`` (C, L_x L_y L_z or the 9 numbers of a, b, c) and ``meta`` (JSON: k_N, k_S, the link and area
   rules, R_int/R, the strain of each load case, the solver record).
 
 Load cases are the six unit strains ``xx yy zz yz zx xy`` (engineering shear γ = 1) or
@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from micromacro.core.cell import Cell
 from micromacro.core.fields import NetworkFields, check_positions, network_fields
 from micromacro.core.network import LinkNetwork
 from micromacro.core.packing import Packing
@@ -54,7 +55,7 @@ class NetworkFile:
     lines: np.ndarray
     point_data: dict[str, np.ndarray]
     cell_data: dict[str, np.ndarray]
-    cell: float
+    cell: Cell | None
     meta: dict
 
 
@@ -66,7 +67,7 @@ def _geometry(net: LinkNetwork, positions: np.ndarray) -> tuple[np.ndarray, np.n
     """Points (particles, then images), line connectivity (m, 2) and each point's particle."""
     positions = check_positions(net, positions)
     per = np.flatnonzero(net.periodic)
-    images = positions[net.j[per]] + net.shift[per] * net.cell
+    images = positions[net.j[per]] + net.cell.images(net.shift[per])
     points = np.concatenate([positions, images])
     far = net.j.copy()
     far[per] = net.n_particles + np.arange(per.size)
@@ -196,6 +197,14 @@ def _arrays(v: Any, data: Any) -> dict[str, np.ndarray]:
     return out
 
 
+def _cell_matrix(arr: Any) -> Cell | None:
+    """The :class:`~micromacro.core.cell.Cell` of a ``cell`` field array (None without)."""
+    if arr is None:
+        return None
+    values = [float(arr.GetValue(k)) for k in range(arr.GetNumberOfValues())]
+    return Cell(values if len(values) > 1 else values[0])
+
+
 def read_network_vtk(path: str | os.PathLike) -> NetworkFile:
     """Read a file of :func:`write_network_vtk` back (points, lines, arrays, ``meta``)."""
     path = Path(path)
@@ -210,7 +219,7 @@ def read_network_vtk(path: str | os.PathLike) -> NetworkFile:
         lines=np.asarray(conn, dtype=np.int64).reshape(-1, 2),
         point_data=_arrays(v, poly.GetPointData()),
         cell_data=_arrays(v, poly.GetCellData()),
-        cell=float(cell.GetValue(0)) if cell is not None else float("nan"),
+        cell=_cell_matrix(cell),
         meta=json.loads(meta.GetValue(0)) if meta is not None else {},
     )
 

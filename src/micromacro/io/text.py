@@ -1,10 +1,15 @@
 """The ``x y z r`` text format (``.txt``, ``.dat``, ``.xyzr``, and any unknown extension).
 
-One sphere per line, ``x y z r``, as YADE's ``export.text`` writes it, plus header
-lines: ``# cell C`` (or ``# cell C C C``: a cube) gives the cell edge, ``# n: N`` the
-number of spheres (checked when present), other ``# key: value`` lines are kept as
-metadata and other ``#`` lines are comments. Files without a cell line need
-``cell=C``. Centres outside [0, C) are wrapped into the cell with a warning.
+One sphere per line, ``x y z r``, as YADE's ``export.text`` writes it (or
+``x y z r clumpId``, as YADE's ``SpherePack.save`` does; the clump id is ignored), plus
+header lines: ``# cell C`` (a cube), ``# cell LX LY LZ`` (orthorhombic) or
+``# cell ax ay az bx by bz cx cy cz`` (the cell vectors a, b, c one after another, the
+columns of YADE's ``O.cell.hSize``) gives the cell, as does YADE's
+``##PERIODIC:: LX LY LZ``; ``# n: N`` the number of spheres (checked when present),
+other ``# key: value`` lines are kept as metadata and other ``#`` lines are comments.
+Files without a cell line need ``cell=``. Centres slightly outside the cell are wrapped
+into it with a warning; far outside (or overlapping heavily once wrapped) is an error
+(:func:`~micromacro.core.packing.packing_from_arrays`).
 
 Files over a megabyte are read vectorised (comments cut once, numbers parsed by
 pyarrow, bit-identical to ``float()``); the line-by-line reader remains the reference,
@@ -18,11 +23,11 @@ import json
 import math
 import os
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
 
+from micromacro.core.cell import Cell
 from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
@@ -30,15 +35,17 @@ from micromacro.util import atomic_write
 __all__ = ["read_text", "write_text"]
 
 _FLOAT = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf|infinity)"
-_CELL_RE = re.compile(
-    r"^#\s*cell\s*[:=]?\s*(" + _FLOAT + r")(?:\s+(" + _FLOAT + r")\s+(" + _FLOAT + r"))?\s*$",
-    re.IGNORECASE,
-)
-#: a line that means to give the cell (``# cell`` then one to three words) but may not parse
-_CELL_WORD_RE = re.compile(r"^#\s*cell(?:\s*[:=]\s*|\s+)(\S+(?:\s+\S+){0,2})\s*$", re.IGNORECASE)
+_NUMBERS_RE = re.compile(r"^(?:" + _FLOAT + r")(?:[\s,]+(?:" + _FLOAT + r"))*$", re.IGNORECASE)
+#: ``# cell`` then its words (numbers, or words that mean to be: up to three non-numbers)
+_CELL_WORD_RE = re.compile(r"^#\s*cell(?:\s*[:=]\s*|\s+)(\S.*?)\s*$", re.IGNORECASE)
+#: YADE's ``SpherePack.save``: ``##PERIODIC:: LX LY LZ``
+_PERIODIC_RE = re.compile(r"^##PERIODIC::\s*(.*?)\s*$")
 _META_RE = re.compile(r"^#\s*([A-Za-z_][\w.-]*)\s*:\s*(.*?)\s*$")
 
-_MISSING_CELL = "no '# cell C' line; add one or pass the cell edge (--cell C)"
+_MISSING_CELL = (
+    "no '# cell' line; add one ('# cell C', '# cell LX LY LZ' or the 9 numbers of the cell "
+    "vectors a, b, c) or pass the cell (--cell C, --cell LX,LY,LZ or --cell with 9 numbers)"
+)
 
 #: texts this long go to the vectorised reader (shorter ones parse faster than pyarrow imports)
 _FAST_MIN_CHARS = 1 << 20
@@ -55,52 +62,58 @@ class _Header:
 
     def __init__(self, path: Path):
         self.path = path
-        self.cell: float | None = None
+        self.cell: list[float] | None = None
         self.cell_line = 0
         self.meta: dict[str, str] = {}
 
     def add(self, lineno: int, line: str) -> None:
         """Take one ``#`` line: a cell line, a ``key: value`` line or a comment."""
-        m = _CELL_RE.match(line)
-        if m:
-            self._cell(lineno, [float(g) for g in m.groups() if g is not None])
-            return
-        word = _CELL_WORD_RE.match(line)
+        periodic = _PERIODIC_RE.match(line)
+        word = periodic or _CELL_WORD_RE.match(line)
         if word:
-            raise InputError(
-                f"{self.path}:{lineno}: the cell edge {word.group(1)!r} is not a number "
-                "(expected '# cell C')"
-            )
+            text = word.group(1)
+            if _NUMBERS_RE.match(text):
+                self._cell(lineno, [float(g) for g in text.replace(",", " ").split()])
+                return
+            if periodic or len(text.split()) <= 3:
+                raise InputError(
+                    f"{self.path}:{lineno}: the cell {text!r} is not a number "
+                    "(expected '# cell C', '# cell LX LY LZ' or 9 numbers a, b, c)"
+                )
         m = _META_RE.match(line)
         if m:
             self.meta[m.group(1)] = m.group(2)
 
-    def _cell(self, lineno: int, edges: list[float]) -> None:
+    def _cell(self, lineno: int, values: list[float]) -> None:
         if self.cell is not None:
             raise InputError(
                 f"{self.path}:{lineno}: a second '# cell' line (the first is line "
-                f"{self.cell_line}); give the cell edge once"
+                f"{self.cell_line}); give the cell once"
             )
-        if len(edges) == 3 and not (edges[0] == edges[1] == edges[2]):
+        if len(values) not in (1, 3, 9):
             raise InputError(
-                f"{self.path}:{lineno}: cell {edges} is not a cube; only cubic cells are supported"
+                f"{self.path}:{lineno}: a cell line has 1 (cube), 3 (orthorhombic) or 9 numbers "
+                f"(cell vectors a, b, c), got {len(values)}"
             )
-        self.cell, self.cell_line = edges[0], lineno
+        try:
+            Cell(values if len(values) > 1 else values[0])
+        except InputError as err:
+            raise InputError(f"{self.path}:{lineno}: {err}") from err
+        self.cell, self.cell_line = values, lineno
 
 
 def _row(path: Path, lineno: int, raw: str) -> list[float]:
-    """The four numbers of one sphere line."""
+    """The four numbers x y z r of one sphere line (a fifth, YADE's clump id, is dropped)."""
     parts = raw.split("#", 1)[0].split()
+    expected = "expected 'x y z r' (or YADE's 'x y z r clumpId')"
     try:
         values = [float(p) for p in parts]
     except ValueError as err:
-        raise InputError(
-            f"{path}:{lineno}: expected four numbers 'x y z r', got {raw.strip()!r}"
-        ) from err
+        raise InputError(f"{path}:{lineno}: {expected}, got {raw.strip()!r}") from err
+    if len(values) == 5 and float(values[4]).is_integer():
+        values = values[:4]
     if len(values) != 4:
-        raise InputError(
-            f"{path}:{lineno}: expected four numbers 'x y z r', got {len(values)} value(s)"
-        )
+        raise InputError(f"{path}:{lineno}: {expected}, got {len(values)} value(s)")
     if not all(math.isfinite(v) for v in values):
         raise InputError(f"{path}:{lineno}: NaN or inf in {raw.strip()!r}")
     return values
@@ -288,18 +301,17 @@ def read_text(path: str | os.PathLike, cell: float | None = None) -> Packing:
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
     header, data = _parse(path, text)
-    c = resolve_cell(path, header.cell, cell, missing=_MISSING_CELL)
+    file_cell = None if header.cell is None else _cell_value(header.cell)
+    c = resolve_cell(path, file_cell, cell, missing=_MISSING_CELL)
     if data.shape[0] == 0:
         raise InputError(f"{path}: no particles")
     _check_count(path, header.meta, data.shape[0])
-    pos = data[:, :3]
-    outside = np.any((pos < 0) | (pos >= c), axis=1)
-    if np.any(outside):
-        warnings.warn(
-            f"{path}: {int(outside.sum())} particle(s) outside [0, C) were wrapped into the cell",
-            stacklevel=4,
-        )
-    return packing_from_arrays(path, pos, data[:, 3], c, header.meta)
+    return packing_from_arrays(path, data[:, :3], data[:, 3], c, header.meta)
+
+
+def _cell_value(values: list[float]) -> object:
+    """What :class:`~micromacro.core.cell.Cell` takes for a cell line's numbers."""
+    return values[0] if len(values) == 1 else values
 
 
 def _write_rows(fh, body: np.ndarray) -> None:
@@ -320,7 +332,8 @@ def write_text(packing: Packing, path: str | os.PathLike, header: dict | None = 
     """
     path = Path(path)
     meta = dict(packing.meta if header is None else header)
-    lines = ["# micromacro packing: x y z r", f"# cell {packing.cell!r}", f"# n: {packing.n}"]
+    cell = " ".join(repr(v) for v in packing.cell.header_values())
+    lines = ["# micromacro packing: x y z r", f"# cell {cell}", f"# n: {packing.n}"]
     for key, value in meta.items():
         if key in ("n", "source", "cell"):
             continue

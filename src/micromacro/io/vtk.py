@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from micromacro.core.cell import Cell
 from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
 from micromacro.util import _umask, atomic_write
@@ -88,11 +89,16 @@ def _poly(v: Any, packing: Packing) -> Any:
     return poly
 
 
-def add_cell_and_meta(v: Any, poly: Any, cell: float, meta: str) -> None:
-    """Field data ``cell`` (the cube edge) and ``meta`` (a JSON string) of a PolyData."""
+def add_cell_and_meta(v: Any, poly: Any, cell: Cell, meta: str) -> None:
+    """Field data ``cell`` and ``meta`` (a JSON string) of a PolyData.
+
+    ``cell`` holds the numbers of a text file's cell line: C (cube), L_x L_y L_z
+    (orthorhombic) or the 9 numbers of the cell vectors a, b, c (the columns of H).
+    """
     arr = v.DoubleArray()
     arr.SetName("cell")
-    arr.InsertNextValue(cell)
+    for value in cell.header_values():
+        arr.InsertNextValue(value)
     poly.GetFieldData().AddArray(arr)
     text = v.StringArray()
     text.SetName("meta")
@@ -153,7 +159,11 @@ def read_vtp(path: str | os.PathLike, cell: float | None = None) -> Packing:
         raise InputError(f"{path}: no 'radius' point array")
     radii = np.array(v.np.vtk_to_numpy(arr), dtype=np.float64)
     fc = poly.GetFieldData().GetAbstractArray("cell")
-    file_cell = float(fc.GetValue(0)) if fc is not None else None
+    file_cell = None
+    if fc is not None:
+        file_cell = _cell_numbers(
+            path, [float(fc.GetValue(k)) for k in range(fc.GetNumberOfValues())]
+        )
     c = resolve_cell(path, file_cell, cell)
     return packing_from_arrays(path, pos, radii, c, _vtp_meta(path, poly))
 
@@ -181,6 +191,21 @@ def _atomic_path(path: Path) -> Iterator[Path]:
         raise
 
 
+def _cell_numbers(path: Path, values: list[float]) -> object:
+    """The cell of a ``cell`` array's numbers (1, 3 or 9); InputError otherwise."""
+    if len(values) not in (1, 3, 9):
+        raise InputError(f"{path}: 'cell' array has {len(values)} values; expected 1, 3 or 9")
+    return values[0] if len(values) == 1 else values
+
+
+def _cell_points(packing: Packing) -> np.ndarray:
+    """The ``cell`` point array of a .vtu: (N,) C for a cube, (N, 3) or (N, 9) otherwise."""
+    values = packing.cell.header_values()
+    if len(values) == 1:
+        return np.full(packing.n, values[0])
+    return np.tile(np.asarray(values), (packing.n, 1))
+
+
 def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
     """VTK XML UnstructuredGrid of vertex cells via meshio (``radius``, ``cell``)."""
     import meshio
@@ -189,10 +214,10 @@ def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
     mesh = meshio.Mesh(
         np.asarray(packing.positions, dtype=np.float64),
         [("vertex", np.arange(packing.n, dtype=np.int64)[:, None])],
-        # meshio's vtu writer drops field data: C goes in a constant point array
+        # meshio's vtu writer drops field data: the cell goes in a constant point array
         point_data={
             "radius": np.asarray(packing.radii, dtype=np.float64),
-            "cell": np.full(packing.n, packing.cell),
+            "cell": _cell_points(packing),
         },
     )
     try:
@@ -216,7 +241,12 @@ def read_vtu(path: str | os.PathLike, cell: float | None = None) -> Packing:
     if "radius" not in mesh.point_data:
         raise InputError(f"{path}: no 'radius' point array")
     fc = mesh.point_data.get("cell", mesh.field_data.get("cell"))
-    file_cell = float(np.ravel(fc)[0]) if fc is not None and np.size(fc) else None
+    file_cell = None
+    if fc is not None and np.size(fc):
+        fc = np.asarray(fc, dtype=np.float64)
+        file_cell = _cell_numbers(
+            path, (fc if fc.ndim == 1 else fc[0]).ravel()[: 1 if fc.ndim == 1 else None].tolist()
+        )
     return packing_from_arrays(
         path,
         np.asarray(mesh.points, dtype=np.float64),

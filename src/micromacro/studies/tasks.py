@@ -103,7 +103,7 @@ def packing_task(job: dict) -> str:
         "N": p.n,
         "seed": job["seed"],
         "radius": p.radius,
-        "cell": p.cell,
+        "cell": p.cell.to_json(),
         "packing_fraction": p.packing_fraction,
         "options": job["options"],
         "psd": job.get("psd", MONO),
@@ -160,7 +160,7 @@ def _stored_packing(pj: dict, path: Path):
 
 def _packing_fields(packing, pinfo: dict) -> dict[str, Any]:
     rec: dict[str, Any] = {
-        "cell": packing.cell,
+        "cell": packing.cell.to_json(),
         "packing_fraction": packing.packing_fraction,
         "time_packing_s": pinfo.get("time_packing_s", math.nan),
         "packing_warnings": "; ".join(pinfo.get("warnings") or []),
