@@ -146,12 +146,12 @@ def pack(
     if options.psd is None:
         x, cell, _, info = _run(n, seed, options, progress, threads, checkpoint, None)
         meta = _meta(n, seed, options, cell, info, threads, t0, None)
-        return Packing(x * radius, cell * radius, radius, meta)
+        return Packing(x * radius, Cell(cell * radius), radius, meta)
     unit, rad = _radii(options.psd, n, seed, radius)
     x, cell, rad, info = _run(n, seed, options, progress, threads, checkpoint, rad)
     meta = _meta(n, seed, options, cell, info, threads, t0, rad)
     meta |= {"psd_radius": radius, "radius_min": unit}
-    return Packing(x * unit, cell * unit, meta=meta, radii=rad * unit)
+    return Packing(x * unit, Cell(cell * unit), meta=meta, radii=rad * unit)
 
 
 def _radii(spec: str, n: int, seed: int, radius: float) -> tuple[float, np.ndarray]:

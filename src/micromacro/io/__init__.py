@@ -73,7 +73,7 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
 
 
 def read_any(
-    path: str | os.PathLike, cell: float | None = None, *, default: str | None = None
+    path: str | os.PathLike, cell: object | None = None, *, default: str | None = None
 ) -> Packing:
     """Read a packing, format by extension (``default`` for unknown extensions, else an error).
 

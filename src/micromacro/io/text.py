@@ -288,7 +288,7 @@ def _check_count(path: Path, meta: dict[str, str], found: int) -> None:
         )
 
 
-def read_text(path: str | os.PathLike, cell: float | None = None) -> Packing:
+def read_text(path: str | os.PathLike, cell: object | None = None) -> Packing:
     """Read the ``x y z r`` text format (see the module docstring).
 
     Raises :class:`InputError` with a one-line message on any problem (unreadable

@@ -147,7 +147,7 @@ def read_polydata(path: Path) -> tuple[Any, Any]:
     return v, r.GetOutput()
 
 
-def read_vtp(path: str | os.PathLike, cell: float | None = None) -> Packing:
+def read_vtp(path: str | os.PathLike, cell: object | None = None) -> Packing:
     """Read a .vtp point cloud with a ``radius`` point array (and ``cell`` field)."""
     path = Path(path)
     v, poly = read_polydata(path)
@@ -227,7 +227,7 @@ def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
         raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
 
 
-def read_vtu(path: str | os.PathLike, cell: float | None = None) -> Packing:
+def read_vtu(path: str | os.PathLike, cell: object | None = None) -> Packing:
     """Read a .vtu point cloud written by :func:`write_vtu` (or any with ``radius``)."""
     import meshio.vtu
 
