@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
 from micromacro import Homogenizer, Packing, homogenize, links
-from micromacro.core import link_systems
+from micromacro.core import homogenization, link_systems
 from micromacro.core.rule_stiffness import assemble_rule, moment_bsr, moment_unit_blocks
 from micromacro.core.rules import LINK_RULES, link_arms, moment_ratios
 from micromacro.core.stiffness import assemble, strain_map
-from micromacro.errors import InputError
+from micromacro.errors import IllConditionedError, InputError
 
 from .lattices import polydisperse, random_dense, simple_cubic
 
@@ -219,6 +220,34 @@ def test_bad_ratios_are_input_errors(mono, bad):
         homogenize(mono, 1.0, 0.2, kb_kn=bad)
 
 
+@pytest.mark.parametrize("ratio", ["kb_kn", "kt_ks"])
+def test_ratios_above_the_documented_limit_are_input_errors(mono, ratio):
+    limit = homogenization.MAX_MOMENT_RATIO
+    assert homogenization.check_moments(**{ratio: limit}) == (
+        (limit, 0.0) if ratio == "kb_kn" else (0.0, limit)
+    )
+    with pytest.raises(InputError, match=re.escape(f"{ratio} must be at most {limit:g}")):
+        homogenize(mono, 1.0, 0.2, **{ratio: 10 * limit})
+
+
+def test_a_d_e_above_the_affine_bound_is_an_ill_conditioning_error(monkeypatch):
+    """kb_kn = 1e14 (allowed before the limit) pins translations: D_e exceeds D_aff."""
+    net = links(polydisperse(150, seed=2, fuzz=0.3), 1.3)
+    monkeypatch.setattr(homogenization, "MAX_MOMENT_RATIO", math.inf)
+    with pytest.raises(IllConditionedError, match="ill-conditioned.*smaller kb_kn/kt_ks"):
+        homogenize(net, 1.0, 0.2, kb_kn=1e14, solver="direct")
+    res = homogenize(net, 1.0, 0.2, kb_kn=1e14, solver="direct", check=False)
+    assert _min_eig(res.affine["D"] - res.D) < 0  # the wrong answer the check refuses
+
+
+def test_ordinary_solves_pass_the_bound_check_with_room(poly):
+    """The bound tolerance is far above what converged solves give (the loosest: k_N = 0)."""
+    for kn, ks, solver in ((1.0, 0.2, "jacobi"), (0.0, 1.0, "jacobi"), (1.0, 0.2, "amg")):
+        res = homogenize(poly, kn, ks, kb_kn=1e6, kt_ks=1e6, solver=solver)
+        scale = np.linalg.eigvalsh(res.affine["D"])[-1]
+        assert _min_eig(res.affine["D"] - res.D) > -0.1 * homogenization.BOUND_RTOL * scale
+
+
 def _cli(argv, capsys):
     from micromacro.cli import main
 
@@ -251,3 +280,17 @@ def test_cli_flags_presets_and_json(tmp_path, capsys):
     assert code == 2 and "implies ks/kn = 0.3" in err
     code, _, err = _cli([*base, tmp_path / "e.json", "--kb-kn", -1], capsys)
     assert code == 2 and "kb_kn must be a finite number >= 0" in err
+
+
+def test_cli_refuses_ratios_above_the_limit_before_any_output(tmp_path, capsys):
+    from micromacro import write_packing
+
+    path = tmp_path / "pack.txt"
+    write_packing(random_dense(150, seed=5, fraction=0.62), path)
+    argv = ["homogenize", path, "--rint-ratio", 1.3, "--ks-kn", 0.2, "--json", tmp_path / "o.json"]
+    code, out, err = _cli([*argv, "--kt-ks", "1e14"], capsys)
+    assert code == 2 and out == "" and not (tmp_path / "o.json").exists()
+    assert err.count("\n") == 1 and "kt_ks must be at most 1e+06" in err
+    with pytest.raises(SystemExit):
+        _cli(["homogenize", "--help"], capsys)
+    assert "0 to 1e+06" in capsys.readouterr().out

@@ -95,7 +95,8 @@ def test_homogenize_loads_no_plotting_tables_or_vtk(tmp_path):
 
 def test_public_names_resolve_to_their_modules():
     assert set(mm.__all__) <= set(dir(mm))
-    assert set(mm._LAZY) | {"__version__", "InputError", "SingularNetworkError"} == set(mm.__all__)
+    errors = {"InputError", "SingularNetworkError", "IllConditionedError"}
+    assert set(mm._LAZY) | {"__version__"} | errors == set(mm.__all__)
     for name, module in mm._LAZY.items():
         obj = getattr(importlib.import_module(f"micromacro.{module}"), name)
         assert getattr(mm, name) is obj

@@ -58,6 +58,7 @@ def test_ratios_are_grid_axes_with_their_own_keys(pinned_code):
         ("kb_kn = -1", "kb_kn must be a finite number >= 0"),
         ('kt_ks = "x"', "kt_ks must be a finite number >= 0"),
         ("kb_kn = [1, 1]", "kb_kn values must be distinct"),
+        ("kt_ks = [1, 1e7]", "kt_ks must be a finite number >= 0 and <= 1e+06"),
     ],
 )
 def test_bad_ratios_one_line_errors(tmp_path, line, words):

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 from micromacro._lazy import lazy_names
 from micromacro._version import __version__
-from micromacro.errors import InputError, SingularNetworkError
+from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 
 if TYPE_CHECKING:
     from micromacro.calibration import calibrate
@@ -68,6 +68,7 @@ __all__ = [
     "__version__",
     "InputError",
     "SingularNetworkError",
+    "IllConditionedError",
     "Packing",
     "read_packing",
     "write_packing",

@@ -11,3 +11,7 @@ class InputError(ValueError):
 
 class SingularNetworkError(InputError):
     """The link network cannot carry load in some direction (D_e singular)."""
+
+
+class IllConditionedError(InputError):
+    """The solve was too ill-conditioned to trust: D_e violates the affine bound (eq. 11)."""

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, parse_ks_kn
-from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
+from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
@@ -116,17 +116,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def add_moment_args(p: argparse.ArgumentParser) -> None:
     """The flags ``--kb-kn``, ``--kt-ks`` and ``--moment-law`` (moment springs, issue 18)."""
+    limit = (
+        f"0 to {MAX_MOMENT_RATIO:g}: rotations are locked from about 1e4, and beyond "
+        f"{MAX_MOMENT_RATIO:g} the solve loses accuracy (default 0)"
+    )
     p.add_argument(
         "--kb-kn",
         type=float,
         default=None,
-        help="bending springs k_B/k_N: moments k_B*(I/L)*theta_b, I = A^2/(4 pi) (default 0)",
+        help=f"bending springs k_B/k_N: moments k_B*(I/L)*theta_b, I = A^2/(4 pi); {limit}",
     )
     p.add_argument(
         "--kt-ks",
         type=float,
         default=None,
-        help="twisting springs k_T/k_S: moments k_T*(J/L)*theta_t, J = A^2/(2 pi) (default 0)",
+        help=f"twisting springs k_T/k_S: moments k_T*(J/L)*theta_t, J = A^2/(2 pi); {limit}",
     )
     presets = ", ".join(f"{k}:{v}" if v else k for k, v in MOMENT_LAWS.items())
     p.add_argument(

@@ -24,9 +24,9 @@ import numpy as np
 from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rules import LINK_RULES
+from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO
 from micromacro.core.stiffness import FORMS, affine_stiffness
-from micromacro.errors import InputError, SingularNetworkError
+from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 from micromacro.util import json_ready
 
 __all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses", "check_moments"]
@@ -34,6 +34,10 @@ __all__ = ["Homogenization", "homogenize", "Homogenizer", "check_stiffnesses", "
 #: D_e is called singular when its smallest eigenvalue is below this times the largest
 #: eigenvalue of the affine stiffness D_aff of the same links (an absolute scale)
 SINGULAR_RTOL = 1e-8
+#: D_aff − D_e ⪰ 0 (the affine bound, eq. 11) is judged violated when the smallest
+#: eigenvalue of the symmetric part of D_aff − D_e is below −BOUND_RTOL times the largest
+#: eigenvalue of D_aff (times rtol/1e-6 for looser solves; see :func:`_check_bound`)
+BOUND_RTOL = 1e-5
 
 
 def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
@@ -51,7 +55,23 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
 
 
 def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:
-    """Validate the moment-spring ratios k_B/k_N, k_T/k_S: finite numbers ≥ 0."""
+    """Validate the moment-spring ratios k_B/k_N, k_T/k_S: finite, ≥ 0, ≤ 1e6.
+
+    The upper limit :data:`~micromacro.core.rules.MAX_MOMENT_RATIO` = 1e6 comes from a
+    measurement (N = 300, radii 0.7–1.3, R_int/R = 1.05 and 1.5, k_S/k_N = 0.2, kb_kn or
+    kt_ks or both = 1e0 … 1e18): the ``direct`` solve agrees with a ``dense`` one to
+    ≤ 3.4e-9 (relative, max |D_ij|) up to 1e6, to 1.5e-7 at 1e7 and 3e-6 at 1e8, and E
+    has reached its locked-rotation value to 5 digits from 1e4 on, so nothing is lost
+    below the limit. From about 1e14 (1e16 for equal spheres) the solvers' zero-diagonal
+    test (1e-14 of the largest diagonal) pins translations as well (157 pinned DOFs
+    instead of 3 on 150 spheres) and D_e exceeds the affine bound it cannot exceed
+    (E = 3.2 against 1.5). Such a D_e is caught anyway (:data:`BOUND_RTOL`).
+
+    Raises
+    ------
+    InputError
+        If a ratio is not a number, is NaN, negative, infinite or above the limit.
+    """
     out = []
     for name, v in (("kb_kn", kb_kn), ("kt_ks", kt_ks)):
         try:
@@ -60,6 +80,11 @@ def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]
             raise InputError(f"{name} must be a number, got {v!r}") from err
         if not math.isfinite(x) or x < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
+        if x > MAX_MOMENT_RATIO:
+            raise InputError(
+                f"{name} must be at most {MAX_MOMENT_RATIO:g} (beyond it the solve loses "
+                f"accuracy; rotations are locked from about 1e4), got {x:g}"
+            )
         out.append(x)
     return out[0], out[1]
 
@@ -219,6 +244,38 @@ def _check_singular(
     )
 
 
+def _check_bound(D: np.ndarray, D_aff: np.ndarray, rtol: float, kb_kn: float, kt_ks: float) -> None:
+    """Raise IllConditionedError if D_e violates the affine bound D_aff − D_e ⪰ 0 (eq. 11).
+
+    The affine field is admissible, so no solve can give a D_e above D_aff (moment
+    springs do not change it: affine rotations are zero); for the force-based rules the
+    symmetric part of D_aff − D_e is judged. Its smallest eigenvalue, relative to the
+    largest of D_aff, was measured at the default rtol 1e-6 on N = 150–300 equal and
+    polydisperse spheres, R_int/R 1.05–2, k_S/k_N 0.2, 1, ∞: ≥ −1.6e-10 in 306 solves
+    of the rules paper, gap, yade-cpm, yade-cohfrict (kb_kn = kt_ks = 0, 10); ≥ −2.3e-10
+    in 648 ``jacobi``, ``amg``, ``sa`` solves with kb_kn = kt_ks = 0 … 1e4, and −7.3e-8
+    at the limit 1e6 (``jacobi``; ``amg``, ``sa`` −5e-11). Looser solves (``jacobi``,
+    k_N = 0) give −1.6e-6, −1.4e-4, −2.6e-2 at rtol 1e-4, 1e-3, 1e-2; an ill-conditioned
+    one (kb_kn = 1e14) −0.7 and worse. The tolerance is :data:`BOUND_RTOL` = 1e-5, times
+    rtol/1e-6 above the default rtol: > 100 times the worst converged case.
+    """
+    if not D_aff.any():
+        return
+    M = D_aff - D
+    worst = float(np.linalg.eigvalsh(0.5 * (M + M.T))[0])
+    scale = float(np.linalg.eigvalsh(D_aff)[-1])
+    if worst >= -BOUND_RTOL * max(1.0, rtol / 1e-6) * scale:
+        return
+    if kb_kn or kt_ks:
+        remedy = f"use a smaller kb_kn/kt_ks (now {kb_kn:g}, {kt_ks:g})"
+    else:
+        remedy = "use a smaller rtol or the direct solver"
+    raise IllConditionedError(
+        f"the solve is ill-conditioned: D_e exceeds the affine bound (eq. 11) by "
+        f"{-worst / scale:.1e} of its largest eigenvalue, which no exact D_e can; {remedy}"
+    )
+
+
 def homogenize(
     net: LinkNetwork,
     kn: float = 1.0,
@@ -255,7 +312,8 @@ def homogenize(
         energy-based rules only, the force-based ones use GMRES)
     rtol : relative residual of the conjugate-gradient (GMRES) solves
     positions : particle centres, to sharpen the AMG near-null space (optional)
-    check : raise :class:`SingularNetworkError` if D_e is singular
+    check : raise :class:`SingularNetworkError` if D_e is singular and
+        :class:`~micromacro.errors.IllConditionedError` if it exceeds the affine bound
     kb_kn, kt_ks : moment springs on the links, k_B = kb_kn·k_N (bending) and
         k_T = kt_ks·k_S (twist), moments k_B (I/L) θ_b and k_T (J/L) θ_t
         (:mod:`micromacro.core.rules`); 0 (the default) is the paper's model, bit for bit
@@ -263,7 +321,8 @@ def homogenize(
         D_e is the same bit for bit on any count)
 
     Raises InputError for bad stiffnesses, SingularNetworkError for a network without
-    links, a singular D_e or (force-based rules) no static equilibrium. The constants
+    links, a singular D_e or (force-based rules) no static equilibrium, IllConditionedError
+    for a D_e above the affine bound. The constants
     (eq. 25) come from the raw D_e. For many (kn, ks) on one network use
     :class:`Homogenizer`, which assembles once.
     """
@@ -294,6 +353,7 @@ def homogenize(
     D_aff = _affine(net, kn, ks)
     if check:
         _check_singular(D, D_aff, kn, ks, net)
+        _check_bound(D, D_aff, rtol, kb_kn, kt_ks)
     constants = _constants(D, D_aff, kn, ks, net)
     t3 = time.perf_counter()
     t1 = t0 + t_assemble

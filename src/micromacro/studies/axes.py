@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from micromacro.core.rules import AREA_RULES, LINK_RULES
+from micromacro.core.rules import AREA_RULES, LINK_RULES, MAX_MOMENT_RATIO
 from micromacro.errors import InputError
 
 __all__ = [
@@ -71,14 +71,18 @@ def check_choice(v: object, what: str) -> list[str]:
 
 
 def check_ratios(v: object, what: str) -> list[float]:
-    """``kb_kn`` or ``kt_ks``: a number or a list of distinct finite numbers ≥ 0."""
+    """``kb_kn`` or ``kt_ks``: a number or a list of distinct numbers in [0, 1e6]
+    (:data:`~micromacro.core.rules.MAX_MOMENT_RATIO`)."""
     values = v if isinstance(v, list) else [v]
     ok = values and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+        isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x <= MAX_MOMENT_RATIO
         for x in values
     )
     if not ok:
-        raise ValueError(f"{what} must be a finite number >= 0 or a list of them, got {v!r}")
+        raise ValueError(
+            f"{what} must be a finite number >= 0 and <= {MAX_MOMENT_RATIO:g}, "
+            f"or a list of them, got {v!r}"
+        )
     out = [float(x) for x in values if isinstance(x, (int, float))]
     if len(set(out)) != len(out):
         raise ValueError(f"{what} values must be distinct")
