@@ -281,3 +281,21 @@ def test_bad_rule_flags(packfile, capsys, flag, value, allowed):
     argv = ["homogenize", packfile, "--rint-ratio", 1.5, "--ks-kn", 0.5, flag, value]
     code, out, err = run(argv, capsys)
     assert code == 2 and err.count("\n") == 1 and allowed in err and repr(value) in err
+
+
+def test_gmres_solver_line_reports_the_forward_and_the_adjoint_residual_apart(
+    packfile, tmp_path, capsys
+):
+    """The adjoint is solved only to √rtol: its residual is not the forward solve's."""
+    js = tmp_path / "y.json"
+    argv = ["homogenize", packfile, "--rint-ratio", 1.5, "--ks-kn", 0.2, "--json", js]
+    code, out, err = run([*argv, "--link-rule", "yade-cpm"], capsys)
+    assert code == 0, err
+    sv = json.loads(js.read_text())["solver"]
+    assert sv["rtol"] == 1e-6 and sv["adjoint_rtol"] == pytest.approx(1e-3)
+    forward, adjoint = max(sv["residuals"]), max(sv["adjoint_residuals"])
+    assert forward <= sv["rtol"] < adjoint  # the case that misled: adjoint ≫ rtol
+    (line,) = [s for s in out.splitlines() if s.startswith("solver:")]
+    head, _, tail = line.partition("; adjoint")
+    assert f"max residual {forward:.1e}" in head and f"{adjoint:.1e}" not in head
+    assert f"iterations {sv['adjoint_iterations']}, max residual {adjoint:.1e}" in tail

@@ -285,11 +285,19 @@ def _moment_lines(inp: dict) -> list[str]:
 
 
 def _solver_line(sv: dict) -> str:
+    """The summary's solver line; for GMRES the forward and the adjoint solve separately
+    (the adjoint is solved only to √rtol: D_e's error is the product of the two)."""
     if sv["name"] == "gmres":
+        line = (
+            f"solver: gmres (gap-rule preconditioner), iterations {sv['iterations']}, "
+            f"max residual {max(sv['residuals'], default=0.0):.1e}"
+        )
+        if not sv.get("adjoint_residuals"):
+            return line
+        target = f" (target {sv['adjoint_rtol']:.0e})" if sv.get("adjoint_rtol") else ""
         return (
-            f"solver: gmres (gap-rule preconditioner), iterations {sv['iterations']}, adjoint "
-            f"{sv['adjoint_iterations']}, max residual "
-            f"{max(sv['residuals'] + sv['adjoint_residuals']):.1e}"
+            f"{line}; adjoint iterations {sv['adjoint_iterations']}, max residual "
+            f"{max(sv['adjoint_residuals']):.1e}{target}"
         )
     threads = f", {sv['threads']} threads" if sv.get("threads", 1) > 1 else ""
     return (

@@ -135,7 +135,8 @@ def condense_general(
     reference : K_uu of the energy-based ``gap`` rule on the same links (preconditioner)
     rtol : GMRES relative residual; maxiter : restarts (of 40 iterations each)
     warn : warn when GMRES does not reach ``rtol`` (the caller may raise instead: the
-        record has ``converged`` per solve and the forward and adjoint ``residuals``)
+        record has ``converged`` per solve, the forward ``residuals`` and
+        ``adjoint_residuals`` and their targets ``rtol`` and ``adjoint_rtol``)
     adjoint : solve the adjoint problem too; ``False`` gives V·D_e = K_EE − K_Eu X, first
         order in the residual (for benchmarks). The D_e error is e_Yᵀ K_uu e_X (the product
         of the two solution errors), so the adjoint, started from the forward solution
@@ -172,6 +173,8 @@ def condense_general(
         "adjoint_residuals": (
             _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free) if adjoint else []
         ),
+        "rtol": rtol,
+        "adjoint_rtol": adjoint_rtol(rtol) if adjoint else None,
         "pinned_dofs": int(pinned.sum()),
         "t_setup": t1 - t0,
         "t_solve": time.perf_counter() - t1,
