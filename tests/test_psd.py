@@ -109,6 +109,53 @@ def test_bad_sieve_tables(tmp_path, rows, words):
     assert words in str(exc.value)
 
 
+_SIEVE_ROWS = [("0.5", "0"), ("1.25", "35.5"), ("2", "70"), ("4", "100")]
+
+
+@pytest.mark.parametrize(
+    "header, sep, newline, bom",
+    [
+        ("", ",", "\n", False),
+        ("diameter [mm],passing [%]", ",", "\r\n", True),  # a spreadsheet's CSV export
+        ('"d","P"', ",", "\r\n", False),
+        ("d\tpassing", "\t", "\n", False),  # a tab-separated export
+        ("d;p", ";", "\r\n", True),
+        ("# a comment", "  ", "\n", False),
+    ],
+)
+def test_sieve_tables_in_csv_and_tab_exports_read_as_the_plain_table(
+    tmp_path, header, sep, newline, bom
+):
+    plain = tmp_path / "plain.txt"
+    plain.write_text("\n".join(f"{d} {p}" for d, p in _SIEVE_ROWS) + "\n")
+    lines = ([header] if header else []) + [sep.join(row) for row in _SIEVE_ROWS]
+    f = tmp_path / "export.csv"
+    f.write_bytes((b"\xef\xbb\xbf" if bom else b"") + newline.join(lines).encode() + b"\n")
+    ref, g = parse_psd(f"sieve:{plain}"), parse_psd(f"sieve:{f}")
+    assert np.array_equal(g.sizes, ref.sizes) and np.array_equal(g.passing, ref.passing)
+    assert np.array_equal(g.sizes, [float(d) for d, _ in _SIEVE_ROWS])
+
+
+@pytest.mark.parametrize(
+    "text, line, words",
+    [
+        ("d,p\n1,0\n2,x\n4,100\n", 3, "expected two numbers"),
+        ("1;0\n2,5;40\n4;100\n", 2, "decimal commas"),
+        ("1 0\n2 40 7\n4 100\n", 2, "expected two numbers"),
+        ("d p\nsize passing\n1 0\n4 100\n", 2, "expected two numbers"),  # one header only
+        ("1,0\r\n3,50\r\n2,60\r\n4,100\r\n", 3, "increasing"),
+        ("1,0\n2,60\n3,50\n4,100\n", 3, "must not decrease"),
+    ],
+)
+def test_a_bad_sieve_line_is_named_file_colon_line(tmp_path, text, line, words):
+    f = tmp_path / "lab.csv"
+    f.write_text(text)
+    with pytest.raises(InputError) as exc:
+        parse_psd(f"sieve:{f}")
+    assert f"{f}:{line}: " in str(exc.value) and words in str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
 # ---------------------------------------------------------------------------
 # Packings of a grading (micromacro.generate.compaction.pack with psd=)
 # ---------------------------------------------------------------------------

@@ -12,7 +12,9 @@ and :func:`micromacro.calibrate`:
                                         truncated at DMIN (no spheres below DMIN)
 ``sieve:FILE``                          a table of diameters and cumulative passing
                                         fraction **by mass** (YADE's ``psdSizes``,
-                                        ``psdCumm``), linear within each bin
+                                        ``psdCumm``), linear within each bin;
+                                        whitespace-, comma-, semicolon- or
+                                        tab-separated, one header line allowed
 ``bidisperse:RATIO,FRACTION_LARGE``     two sizes, d_large/d_small = RATIO, volume
                                         fraction FRACTION_LARGE of the large ones
 ======================================  ================================================
@@ -146,21 +148,14 @@ def _sieve(spec: str, name: str, base: str | os.PathLike | None) -> Grading:
     if not name:
         raise InputError(f"--psd sieve: expected {KINDS['sieve']}")
     path = Path(name) if base is None or Path(name).is_absolute() else Path(base) / name
-    try:
-        table = np.loadtxt(path, comments="#", delimiter=None, ndmin=2)
-    except FileNotFoundError as err:
-        raise InputError(f"--psd sieve: no such file: {path}") from err
-    except ValueError as err:
-        raise InputError(
-            f"--psd sieve: {path}: not a table of two numbers per line ({err})"
-        ) from err
-    if table.shape[1] != 2 or table.shape[0] < 2:
-        raise InputError(f"--psd sieve: {path}: need >= 2 lines of 'diameter passing'")
+    table, lines = _read_sieve_table(path)
     d, p = table[:, 0], table[:, 1]
-    if not np.all(np.isfinite(table)) or d[0] <= 0 or np.any(np.diff(d) <= 0):
-        raise InputError(f"--psd sieve: {path}: diameters must be positive and increasing")
+    if d[0] <= 0 or np.any(np.diff(d) <= 0):
+        at = lines[0] if d[0] <= 0 else lines[int(np.argmax(np.diff(d) <= 0)) + 1]
+        raise InputError(f"--psd sieve: {path}:{at}: diameters must be positive and increasing")
     if np.any(np.diff(p) < 0) or p[0] < 0:
-        raise InputError(f"--psd sieve: {path}: the passing fraction must not decrease")
+        at = lines[0] if p[0] < 0 else lines[int(np.argmax(np.diff(p) < 0)) + 1]
+        raise InputError(f"--psd sieve: {path}:{at}: the passing fraction must not decrease")
     top = 100.0 if p[-1] > 1.0 + 1e-9 else 1.0
     if abs(p[-1] - top) > 1e-6 * top:
         raise InputError(
@@ -171,6 +166,71 @@ def _sieve(spec: str, name: str, base: str | os.PathLike | None) -> Grading:
     if p[-1] - p[0] <= 0:
         raise InputError(f"--psd sieve: {path}: no mass between the smallest and largest sieve")
     return Grading(spec, "sieve", (), d.copy(), (p - p[0]) / (p[-1] - p[0]))
+
+
+def _read_sieve_table(path: Path) -> tuple[np.ndarray, list[int]]:
+    """The (diameter, passing) rows of a sieve table and their line numbers.
+
+    Columns are separated by commas, semicolons, tabs or whitespace (a spreadsheet's CSV
+    or tab export as well as a plain table); ``#`` starts a comment; a UTF-8 BOM, CRLF
+    line ends, empty trailing fields and one header line of column names (the first
+    line that is not a comment) are accepted. Anything else is an InputError naming
+    ``file:line``.
+    """
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except FileNotFoundError as err:
+        raise InputError(f"--psd sieve: no such file: {path}") from err
+    except UnicodeDecodeError as err:
+        raise InputError(f"--psd sieve: {path}: not a UTF-8 text table") from err
+    except OSError as err:
+        raise InputError(f"--psd sieve: {path}: cannot read ({err.strerror or err})") from err
+    rows: list[tuple[float, float]] = []
+    lines: list[int] = []
+    header_allowed = True  # one line of column names, before the first row
+    for number, raw in enumerate(text.splitlines(), start=1):
+        fields = _sieve_fields(raw)
+        if not fields:
+            continue
+        values = [_number(f) for f in fields]
+        if header_allowed and all(v is None for v in values):
+            header_allowed = False
+            continue
+        header_allowed = False
+        nums = [v for v in values if v is not None and math.isfinite(v)]
+        if len(values) != 2 or len(nums) != 2:
+            comma = "," in "".join(fields)
+            raise InputError(
+                f"--psd sieve: {path}:{number}: expected two numbers 'diameter passing', "
+                f"got {raw.strip()!r}" + (" (decimal commas are not read)" if comma else "")
+            )
+        rows.append((nums[0], nums[1]))
+        lines.append(number)
+    if len(rows) < 2:
+        raise InputError(f"--psd sieve: {path}: need >= 2 lines of 'diameter passing'")
+    return np.array(rows), lines
+
+
+def _sieve_fields(line: str) -> list[str]:
+    """The fields of one table line: comment dropped, split at tabs, semicolons or commas
+    (the first of these the line has) or else at whitespace, quotes around a field and
+    trailing empty fields dropped."""
+    body = line.split("#", 1)[0].strip()
+    if not body:
+        return []
+    sep = next((c for c in "\t;," if c in body), None)
+    fields = [f.strip().strip("\"'").strip() for f in body.split(sep)]
+    while fields and not fields[-1]:
+        fields.pop()
+    return fields
+
+
+def _number(field: str) -> float | None:
+    """``float(field)``, or None if it is not a number."""
+    try:
+        return float(field)
+    except ValueError:
+        return None
 
 
 # ---------------------------------------------------------------------------
