@@ -229,7 +229,9 @@ def _sieve(tmp_path, rows: str) -> str:
         ("sieve:SIEVE:1 0\n2 60\n3 50\n", "the passing fraction must not decrease"),
         ("sieve:SIEVE:1 0\n2 60\n3 90\n", "must reach 100 % (1 or 100) at the largest diameter"),
         ("sieve:SIEVE:1 0\n0.5 60\n3 100\n", "diameters must be positive and increasing"),
-        ("sieve:SIEVE:1 a\n", "not a table of two numbers per line"),
+        ("sieve:SIEVE:1 a\n", ":1: expected two numbers 'diameter passing', got '1 a'"),
+        ("", "--psd is empty (''): give a grading such as 'uniform:0.3', or leave --psd out"),
+        (" ", "--psd is empty (' ')"),
         ("sieve:/no/such/file", "--psd sieve: no such file"),
         # the largest spheres of these gradings are wider than half the cell of 50 spheres
         ("fuller:1,100", "the largest sphere (diameter"),

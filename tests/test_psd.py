@@ -252,7 +252,10 @@ def test_pack_options_check_the_grading():
     from micromacro.generate.options import pack_options
 
     assert pack_options(psd=" uniform:0.3 ").psd == "uniform:0.3"
-    assert pack_options(psd=None).psd is None and pack_options(psd="").psd is None
+    assert pack_options(psd=None).psd is None
+    for empty in ("", "  "):  # an unset shell variable is not a request for equal spheres
+        with pytest.raises(InputError, match=r"^--psd is empty .*leave --psd out"):
+            pack_options(psd=empty)
     assert "psd" not in pack_options(psd="uniform:0.3").protocol_options()
     with pytest.raises(InputError, match=r"^unknown --psd kind 'sand'; allowed: uniform:FUZZ"):
         pack_options(psd="sand:2")

@@ -97,17 +97,22 @@ def _numbers(kind: str, text: str, count: tuple[int, int]) -> tuple[float, ...]:
 
 
 def parse_psd(spec: str | Grading | None, base: str | os.PathLike | None = None) -> Grading | None:
-    """Parse a grading spec (see the module docstring); ``None`` or ``""`` means equal radii.
+    """Parse a grading spec (see the module docstring); ``None`` means equal radii.
 
     ``base`` is the folder a relative ``sieve:FILE`` is read from (default: the working
-    directory). Raises :class:`InputError` naming what is wrong and the allowed kinds.
+    directory). Raises :class:`InputError` naming what is wrong and the allowed kinds; an
+    empty spec is one (``--psd ""`` from a script whose variable was not set), not equal
+    radii.
     """
     if spec is None or isinstance(spec, Grading):
         return spec
-    if not isinstance(spec, str) or not spec.strip():
-        if spec == "":
-            return None
+    if not isinstance(spec, str):
         raise InputError(f"--psd must be a string such as 'uniform:0.3', got {spec!r}")
+    if not spec.strip():
+        raise InputError(
+            f"--psd is empty ({spec!r}): give a grading such as 'uniform:0.3', or leave "
+            "--psd out for equal spheres"
+        )
     kind, _, rest = spec.strip().partition(":")
     kind = kind.strip().lower()
     if kind not in KINDS:

@@ -96,7 +96,7 @@ def _parse(spec: str, base: str | os.PathLike | None):
     try:
         return parse_psd(spec, base=base)
     except InputError as err:
-        raise ValueError(str(err).replace("--psd ", "psd ", 1)) from err
+        raise ValueError(str(err).replace("--psd ", "psd ")) from err
 
 
 def check_psd(v: object, base: str | os.PathLike | None) -> list[str]:
