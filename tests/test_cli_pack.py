@@ -277,3 +277,13 @@ def test_pack_psd_writes_radii_psd_and_grading(tmp_path, capsys):
     assert [c["class"] for c in rep["size_classes"]] == [0, 1, 2, 3]
     packing = read_any(out)
     assert not packing.equal_radii and np.allclose(packing.radii, data[:, 3], rtol=0, atol=0)
+
+
+def test_fraction_above_a_gradings_jamming_claims_no_equal_sphere_fraction(tmp_path, capsys):
+    """fuller:0.5,2 jams near 0.68, not at the equal spheres' 0.643: no number is claimed."""
+    out = tmp_path / "x.txt"
+    argv = ["pack", "--n", "200", "--psd", "fuller:0.5,2", "--fraction", "0.7", "-o", out]
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert "jams before" in err and "this grading's jammed packing" in err, err
+    assert "0.643" not in err and err.count("\n") == 1 and not out.exists()

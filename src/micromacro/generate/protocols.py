@@ -373,10 +373,16 @@ def _quench(
                 f"pack: the relaxation at fraction {fraction} did not converge within "
                 f"max_steps = {max_steps} steps; raise max_steps (default 2000000)"
             )
+        equal = rad is None or float(np.ptp(rad)) == 0.0
+        jammed = (
+            "the jammed packing (phi ~ 0.643)"
+            if equal
+            else "this grading's jammed packing (its fraction depends on the grading)"
+        )
         raise InputError(
             f"target fraction {fraction} is above what protocol 'jam' reaches here: the compaction "
             f"jams before (largest overlap {true['max_overlap']:.2g} R); use a lower fraction or "
-            "omit it for the jammed packing (phi ~ 0.643)"
+            f"omit it for {jammed}"
         )
     info = {
         "rounds": rounds,
