@@ -255,3 +255,17 @@ def test_a_point_too_large_for_this_machine_is_refused_at_check(tmp_path, capsys
     assert total is not None and checks.memory_per_point(10**11, 1.6) > total
     # the estimate is generous but lets through what this machine has run
     assert checks.memory_per_point(2000, 1.6) < 1e9 and checks.memory_per_point(1300, 5.0) < 4e9
+
+
+@pytest.mark.parametrize(
+    "line, value, words",
+    [
+        ('link_rule = "yade-cmp"', "'yade-cmp'", "unknown link_rule 'yade-cmp'"),
+        ('area = "mni"', "'mni'", "unknown area 'mni'"),
+        ("kb_kn = nan", "nan", "kb_kn must be a finite number >= 0"),
+        ("seeds = -1", "-1", "(got -1)"),  # pydantic's own message: the value is added once
+    ],
+)
+def test_a_bad_value_is_named_once(tmp_path, line, value, words):
+    msg = spec_error(tmp_path, GOOD_SWEEP + line + "\n")
+    assert words in msg and msg.count(value) == 1, msg

@@ -1,5 +1,5 @@
 """Small helpers shared by the stages: atomic file writes, JSON conversion, progress bars,
-thread limits. One copy of each; every module uses these."""
+thread limits, the bad value in a message. One copy of each; every module uses these."""
 
 from __future__ import annotations
 
@@ -86,3 +86,17 @@ def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str =
 
     options = {"file": sys.stderr, "dynamic_ncols": True, "leave": False, "smoothing": 0.1}
     return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, **(options | kwargs))
+
+
+def with_value(msg: str, value: object) -> str:
+    """``msg`` naming the bad ``value``: ``" (got 'x')"`` appended unless it already does.
+
+    A validator's own message names the value ("..., got nan", "unknown area 'mni'");
+    pydantic's do not. Appending blindly gave "got nan (got nan)".
+    """
+    shown = (
+        repr(value) in msg
+        if isinstance(value, str)
+        else (f"got {value!r}" in msg or f"got {value}" in msg)
+    )
+    return msg if shown else f"{msg} (got {value!r})"

@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from micromacro.errors import InputError
 from micromacro.generate.limits import REACHABLE, REACHABLE_PSD
+from micromacro.util import with_value
 
 __all__ = [
     "PackOptions",
@@ -210,7 +211,7 @@ def _message(err: ValidationError) -> str:
         return msg
     if first["type"] == "literal_error":
         return f"unknown protocol {first['input']!r}; choose one of {', '.join(REACHABLE)}"
-    return f"option {key}: {msg}, got {first['input']!r}"
+    return with_value(f"option {key}: {msg}", first["input"])
 
 
 #: radii pack accepts: R³ and the cell volume must stay normal floating-point numbers

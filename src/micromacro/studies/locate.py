@@ -14,6 +14,8 @@ from collections.abc import Callable, Iterable, Sequence
 
 from pydantic import ValidationError
 
+from micromacro.util import with_value
+
 __all__ = ["key_lines", "where", "loc_str", "suggest", "format_validation"]
 
 _TABLE_RE = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
@@ -95,7 +97,7 @@ def _one_line(err: dict, known_keys: Callable[[tuple], Sequence[str]]) -> tuple[
         msg = msg[len("Value error, ") :]
     inp = err.get("input")
     if etype not in ("extra_forbidden", "missing") and not isinstance(inp, (dict, list)):
-        msg += f" (got {inp!r})"
+        msg = with_value(msg, inp)
     return loc, msg
 
 
