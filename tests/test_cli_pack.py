@@ -268,13 +268,14 @@ def test_pack_psd_writes_radii_psd_and_grading(tmp_path, capsys):
     out = tmp_path / "p.txt"
     assert main(["pack", "--n", "300", "--seed", "2", "--psd", "uniform:0.3", "-o", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "psd uniform:0.3" in text and "KS distance" in text and "size class 3" in text
+    assert "psd uniform:0.3" in text and "KS distance" in text and "size class largest " in text
     data = np.loadtxt(out)
     assert data.shape == (300, 4) and 0.7 - 1e-12 <= data[:, 3].min() < data[:, 3].max() <= 1.3
     assert "# psd: uniform:0.3" in out.read_text()
     rep = json.loads((tmp_path / "p.quality.json").read_text())
     assert rep["psd"] == "uniform:0.3" and rep["grading"]["ks_mass"] < 0.02
     assert [c["class"] for c in rep["size_classes"]] == [0, 1, 2, 3]
+    assert [c["label"] for c in rep["size_classes"]] == ["smallest", "small", "large", "largest"]
     packing = read_any(out)
     assert not packing.equal_radii and np.allclose(packing.radii, data[:, 3], rtol=0, atol=0)
 

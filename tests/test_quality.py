@@ -149,3 +149,19 @@ def test_polydisperse_report_adds_grading_and_size_classes():
 def test_equal_sphere_report_has_no_grading(jammed2000):
     _, rep = jammed2000
     assert "grading" not in rep and "size_classes" not in rep and "psd" not in rep
+
+
+def test_bidisperse_size_classes_are_labelled_small_and_large():
+    """Two sizes fill two of the four volume classes: labelled by size, numbered 0 and 1."""
+    from micromacro.cli.pack import _grading_lines
+
+    rng = np.random.default_rng(3)
+    radii = np.where(rng.random(300) < 0.8, 1.0, 2.0)
+    p = Packing(rng.uniform(0, 20.0, (300, 3)), 20.0, radii=radii)
+    rep = quality_report(p)
+    classes = rep["size_classes"]
+    assert [(c["class"], c["label"]) for c in classes] == [(0, "small"), (1, "large")]
+    assert [c["radius_min"] for c in classes] == [1.0, 2.0]
+    text = "\n".join(_grading_lines(rep))
+    assert "size class small    r = 1:" in text and "size class large    r = 2:" in text
+    assert "size class 1" not in text and "size class 3" not in text

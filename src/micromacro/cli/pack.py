@@ -186,8 +186,10 @@ def _grading_lines(rep: dict) -> list[str]:
         )
     for c in rep["size_classes"]:
         z = c["coordination_nonrattlers"]
+        lo, hi = c["radius_min"], c["radius_max"]
+        radii = f"r = {lo:.4g}" if lo == hi else f"r {lo:.4g}..{hi:.4g}"
         lines.append(
-            f"  size class {c['class']}  r {c['radius_min']:.4g}..{c['radius_max']:.4g}: "
+            f"  size class {c.get('label', c['class']):8s} {radii}: "
             f"{c['n']} spheres, {100 * c['volume_fraction']:.0f} % of the volume, "
             f"rattlers {100 * c['rattler_fraction']:.1f} %, coordination "
             f"{c['coordination_all']:.2f} all, {'n/a' if z is None else format(z, '.2f')} "

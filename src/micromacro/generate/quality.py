@@ -186,14 +186,29 @@ def _size_class(r: np.ndarray, classes: int) -> np.ndarray:
     return np.minimum((mid * classes).astype(np.int64), classes - 1)[inverse]
 
 
+def class_labels(count: int) -> list[str]:
+    """Names of ``count`` size classes, smallest first: ``small``, ``large`` for two,
+    ``small``, ``medium``, ``large`` for three, ``smallest`` … ``largest`` for four."""
+    names = {
+        1: ["all"],
+        2: ["small", "large"],
+        3: ["small", "medium", "large"],
+        4: ["smallest", "small", "large", "largest"],
+    }
+    return names.get(count, [f"{k + 1} of {count}" for k in range(count)])
+
+
 def size_classes(
     packing: Packing, i: np.ndarray, j: np.ndarray, ratt: np.ndarray, classes: int = SIZE_CLASSES
 ) -> list[dict]:
     """Rattlers and coordination per size class (classes of about equal solid volume).
 
     ``i, j``: the contacts, ``ratt``: the rattlers (:func:`rattlers`). For each non-empty
-    class: radius range, particle count, share of the solid volume, rattler fraction,
-    mean contacts per particle (all) and per non-rattler (contacts between non-rattlers).
+    class, smallest first: its index among them (``class``, from 0), a ``label``
+    (:func:`class_labels`: ``small``/``large`` for a bidisperse packing, whose two sizes
+    fall into two of the volume classes), radius range, particle count, share of the
+    solid volume, rattler fraction, mean contacts per particle (all) and per non-rattler
+    (contacts between non-rattlers).
     """
     r = np.asarray(packing.radii)
     n = packing.n
@@ -201,15 +216,16 @@ def size_classes(
     deg = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
     keep = ~ratt[i] & ~ratt[j]
     deg_nr = np.bincount(i[keep], minlength=n) + np.bincount(j[keep], minlength=n)
+    present = [k for k in range(classes) if np.any(cls == k)]
+    names = class_labels(len(present))
     out = []
-    for k in range(classes):
+    for index, k in enumerate(present):
         member = cls == k
-        if not member.any():
-            continue
         alive = member & ~ratt
         out.append(
             {
-                "class": k,
+                "class": index,
+                "label": names[index],
                 "radius_min": float(r[member].min()),
                 "radius_max": float(r[member].max()),
                 "n": int(member.sum()),
