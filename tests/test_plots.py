@@ -309,3 +309,27 @@ def test_moments_figure_draws_each_ratio_and_its_shift(tmp_path):
     empty = _Output(tmp_path / "e", ("png",), 50, "std")
     moments_figure(df, {"sweeps": [{"name": "m", "figures": []}]}, empty)
     assert empty.manifest["moments"]["skipped"]
+
+
+def test_model_folders_are_readable_and_titles_name_the_model():
+    """Issue 28.10: not ``sieve_sieve.txt-min-paper``, and the model in every title."""
+    from micromacro.plotting.study import _models
+
+    df = pd.DataFrame(
+        {
+            "psd": ["sieve:lab/sand.csv", "sieve:lab/sand.csv", "none", "fuller:0.5,2"],
+            "area": ["min"] * 4,
+            "link_rule": ["paper", "yade-cpm", "paper", "paper"],
+            "kb_kn": [0.0, 0.0, 10.0, 0.0],
+        }
+    )
+    got = {folder: title for folder, title, _ in _models(df)}
+    assert got == {
+        "sieve-sand_min_paper_kb0": "psd sieve:lab/sand.csv, area min, link rule paper, "
+        "$k_B/k_N$ = 0",
+        "sieve-sand_min_yade-cpm_kb0": "psd sieve:lab/sand.csv, area min, link rule yade-cpm, "
+        "$k_B/k_N$ = 0",
+        "none_min_paper_kb10": "equal spheres, area min, link rule paper, $k_B/k_N$ = 10",
+        "fuller0.5-2_min_paper_kb0": "psd fuller:0.5,2, area min, link rule paper, $k_B/k_N$ = 0",
+    }
+    assert [f for f, _, _ in _models(df.iloc[:1])] == [""]  # one model: no folder, no title

@@ -194,9 +194,10 @@ def test_figures_per_model(poly_run):
     out, _ = poly_run
     manifest = plot_study(out, formats=("png",), dpi=40)
     for rule in ("paper", "yade-cpm"):
-        entry = manifest[f"uniform_0.3-min-{rule}/fig9"]
+        entry = manifest[f"uniform0.3_min_{rule}/fig9"]
         assert entry["files"] and all(Path(f).exists() for f in entry["files"])
-        assert f"uniform_0.3-min-{rule}" in entry["files"][0]
+        assert f"uniform0.3_min_{rule}" in entry["files"][0]
+        assert entry["title"] == f"psd uniform:0.3, area min, link rule {rule}"
         # one nu per k_S/k_N of this model: the two rules are not averaged together
         counts = [n for series in entry["panels"].values() for n in series.values()]
         assert 2 in counts

@@ -17,14 +17,15 @@
 
 Which rows feed which figure is decided by the sweeps' ``figures`` lists in study.json.
 A study of several models (columns ``psd``, ``area``, ``link_rule``) gets one set of
-figures per model, in ``figures/<psd>-<area>-<link_rule>/`` (manifest names prefixed so):
-the means over seeds never mix two models. Moment-spring ratios (columns ``kb_kn``,
+figures per model, in ``figures/<psd>_<area>_<link_rule>/`` (``uniform0.3_min_paper``,
+``sieve-sand_min_yade-cpm`` for ``sieve:sand.csv``; manifest names prefixed so), each
+figure titled with its model: the means over seeds never mix two models. Moment-spring ratios (columns ``kb_kn``,
 ``kt_ks``) that vary split the paper's figures the same way (folder names get them only
 then), while the ``moments`` figure compares them within one model.
 Error bars are one standard deviation over seeds (``error="ci95"`` for 95 % confidence
 half-widths), from :func:`micromacro.stats.summarize`; a point of a single seed has no
 spread and so no bar. ``figures/figures.json`` lists, for every figure, panel and series,
-the number of plotted points (read back from the drawn artists).
+the number of plotted points (read back from the drawn artists), and its title.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ class _Output:
     manifest: dict = field(default_factory=dict)
     #: the model's folder below ``figures`` ("" for a study of one model)
     model: str = ""
+    #: the model as a figure title line ("" for a study of one model)
+    title: str = ""
 
     @property
     def folder(self) -> Path:
@@ -84,18 +87,45 @@ MODEL_COLUMNS = ("psd", "area", "link_rule")
 MOMENT_COLUMNS = ("kb_kn", "kt_ks")
 
 
-def _models(df: pd.DataFrame, moments: bool = True) -> list[tuple[str, pd.DataFrame]]:
-    """(folder name, rows) per model; one unnamed group when the study has one model.
+def _models(df: pd.DataFrame, moments: bool = True) -> list[tuple[str, str, pd.DataFrame]]:
+    """(folder name, title, rows) per model; one unnamed group when the study has one model.
     ``moments``: the varying moment-spring columns count as model columns too."""
     varying = [c for c in MOMENT_COLUMNS if moments and c in df and df[c].nunique() > 1]
     cols = [c for c in MODEL_COLUMNS if c in df] + varying
     if not cols or len(df[cols].astype(str).drop_duplicates()) <= 1:
-        return [("", df)]
+        return [("", "", df)]
     out = []
     for keys, rows in df.groupby([df[c].astype(str) for c in cols], sort=True):
-        name = "-".join(str(k) for k in (keys if isinstance(keys, tuple) else (keys,)))
-        out.append(("".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in name), rows))
+        values = {c: str(k) for c, k in zip(cols, keys if isinstance(keys, tuple) else (keys,))}
+        out.append((_model_folder(values), _model_title(values), rows))
     return out
+
+
+def _model_folder(values: dict[str, str]) -> str:
+    """A readable folder name: ``uniform0.3_min_paper``, ``sieve-sand_min_yade-cpm``
+    (a sieve file by its stem), ``none_min_paper_kb10`` (moment ratios only if they vary)."""
+    parts = []
+    for col, v in values.items():
+        if col == "psd":
+            kind, _, arg = v.partition(":")
+            v = f"sieve-{Path(arg).stem}" if kind == "sieve" else kind + arg.replace(",", "-")
+        elif col in MOMENT_COLUMNS:
+            v = ("kb" if col == "kb_kn" else "kt") + f"{float(v):g}"
+        parts.append("".join(ch if ch.isalnum() or ch in ".-" else "-" for ch in v))
+    return "_".join(parts)
+
+
+def _model_title(values: dict[str, str]) -> str:
+    """The model as a title line: ``psd uniform:0.3, area min, link rule paper``."""
+    names = {"psd": "psd", "area": "area", "link_rule": "link rule"}
+    parts = []
+    for col, v in values.items():
+        if col in MOMENT_COLUMNS:
+            ratio = "$k_B/k_N$" if col == "kb_kn" else "$k_T/k_S$"
+            parts.append(f"{ratio} = {float(v):g}")
+        else:
+            parts.append("equal spheres" if col == "psd" and v == "none" else f"{names[col]} {v}")
+    return ", ".join(parts)
 
 
 def _check_dpi(dpi: object) -> int:
@@ -182,10 +212,13 @@ def _panels(fig: Any) -> dict:
 
 def _save(fig: Any, name: str, out: _Output) -> None:
     """Write ``name`` in every format and record its panels in the manifest."""
+    if out.title:  # a study of several models: which one, in every figure
+        own = fig.get_suptitle()
+        fig.suptitle(f"{out.title}\n{own}" if own else out.title, fontsize=10)
     panels = _panels(fig)
     out.folder.mkdir(parents=True, exist_ok=True)
     files = save(fig, out.folder / name, out.formats, out.dpi)
-    out.manifest[out.entry(name)] = {"files": files, "panels": panels}
+    out.manifest[out.entry(name)] = {"files": files, "panels": panels, "title": fig.get_suptitle()}
 
 
 def _seeds(n: int) -> str:
@@ -397,8 +430,8 @@ def _moment_figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
     from micromacro.plotting.moments import moments_figure
 
     tagged = any("moments" in s.get("figures", []) for s in study.get("sweeps", []))
-    for model, rows in _models(df, moments=False) if len(df) and tagged else []:
-        out.model = model
+    for model, title, rows in _models(df, moments=False) if len(df) and tagged else []:
+        out.model, out.title = model, title
         moments_figure(rows, study, out)
 
 
@@ -440,8 +473,8 @@ def plot_study(
         if not len(df):
             for name in ("fig2", "fig3", *FIG_RINT, "fig9"):
                 out.skip(name, "no successful results")
-        for model, rows in _models(df) if len(df) else []:
-            out.model = model
+        for model, title, rows in _models(df) if len(df) else []:
+            out.model, out.title = model, title
             _figures(rows, study, out)
         _moment_figures(df, study, out)
     with atomic_write(out.figdir / "figures.json", "w") as fh:
