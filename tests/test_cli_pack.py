@@ -229,7 +229,9 @@ def _sieve(tmp_path, rows: str) -> str:
         ("sieve:SIEVE:1 0\n2 60\n3 50\n", "the passing fraction must not decrease"),
         ("sieve:SIEVE:1 0\n2 60\n3 90\n", "must reach 100 % (1 or 100) at the largest diameter"),
         ("sieve:SIEVE:1 0\n0.5 60\n3 100\n", "diameters must be positive and increasing"),
-        ("sieve:SIEVE:1 a\n", "not a table of two numbers per line"),
+        ("sieve:SIEVE:1 a\n", ":1: expected two numbers 'diameter passing', got '1 a'"),
+        ("", "--psd is empty (''): give a grading such as 'uniform:0.3', or leave --psd out"),
+        (" ", "--psd is empty (' ')"),
         ("sieve:/no/such/file", "--psd sieve: no such file"),
         # the largest spheres of these gradings are wider than half the cell of 50 spheres
         ("fuller:1,100", "the largest sphere (diameter"),
@@ -266,12 +268,23 @@ def test_pack_psd_writes_radii_psd_and_grading(tmp_path, capsys):
     out = tmp_path / "p.txt"
     assert main(["pack", "--n", "300", "--seed", "2", "--psd", "uniform:0.3", "-o", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "psd uniform:0.3" in text and "KS distance" in text and "size class 3" in text
+    assert "psd uniform:0.3" in text and "KS distance" in text and "size class largest " in text
     data = np.loadtxt(out)
     assert data.shape == (300, 4) and 0.7 - 1e-12 <= data[:, 3].min() < data[:, 3].max() <= 1.3
     assert "# psd: uniform:0.3" in out.read_text()
     rep = json.loads((tmp_path / "p.quality.json").read_text())
     assert rep["psd"] == "uniform:0.3" and rep["grading"]["ks_mass"] < 0.02
     assert [c["class"] for c in rep["size_classes"]] == [0, 1, 2, 3]
+    assert [c["label"] for c in rep["size_classes"]] == ["smallest", "small", "large", "largest"]
     packing = read_any(out)
     assert not packing.equal_radii and np.allclose(packing.radii, data[:, 3], rtol=0, atol=0)
+
+
+def test_fraction_above_a_gradings_jamming_claims_no_equal_sphere_fraction(tmp_path, capsys):
+    """fuller:0.5,2 jams near 0.68, not at the equal spheres' 0.643: no number is claimed."""
+    out = tmp_path / "x.txt"
+    argv = ["pack", "--n", "200", "--psd", "fuller:0.5,2", "--fraction", "0.7", "-o", out]
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert "jams before" in err and "this grading's jammed packing" in err, err
+    assert "0.643" not in err and err.count("\n") == 1 and not out.exists()

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
-from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
+from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
@@ -120,17 +120,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def add_moment_args(p: argparse.ArgumentParser) -> None:
     """The flags ``--kb-kn``, ``--kt-ks`` and ``--moment-law`` (moment springs, issue 18)."""
+    limit = (
+        f"0 to {MAX_MOMENT_RATIO:g}: rotations are locked from about 1e4, and beyond "
+        f"{MAX_MOMENT_RATIO:g} the solve loses accuracy (default 0)"
+    )
     p.add_argument(
         "--kb-kn",
         type=float,
         default=None,
-        help="bending springs k_B/k_N: moments k_B*(I/L)*theta_b, I = A^2/(4 pi) (default 0)",
+        help=f"bending springs k_B/k_N: moments k_B*(I/L)*theta_b, I = A^2/(4 pi); {limit}",
     )
     p.add_argument(
         "--kt-ks",
         type=float,
         default=None,
-        help="twisting springs k_T/k_S: moments k_T*(J/L)*theta_t, J = A^2/(2 pi) (default 0)",
+        help=f"twisting springs k_T/k_S: moments k_T*(J/L)*theta_t, J = A^2/(2 pi); {limit}",
     )
     presets = ", ".join(f"{k}:{v}" if v else k for k, v in MOMENT_LAWS.items())
     p.add_argument(
@@ -285,11 +289,19 @@ def _moment_lines(inp: dict) -> list[str]:
 
 
 def _solver_line(sv: dict) -> str:
+    """The summary's solver line; for GMRES the forward and the adjoint solve separately
+    (the adjoint is solved only to √rtol: D_e's error is the product of the two)."""
     if sv["name"] == "gmres":
+        line = (
+            f"solver: gmres (gap-rule preconditioner), iterations {sv['iterations']}, "
+            f"max residual {max(sv['residuals'], default=0.0):.1e}"
+        )
+        if not sv.get("adjoint_residuals"):
+            return line
+        target = f" (target {sv['adjoint_rtol']:.0e})" if sv.get("adjoint_rtol") else ""
         return (
-            f"solver: gmres (gap-rule preconditioner), iterations {sv['iterations']}, adjoint "
-            f"{sv['adjoint_iterations']}, max residual "
-            f"{max(sv['residuals'] + sv['adjoint_residuals']):.1e}"
+            f"{line}; adjoint iterations {sv['adjoint_iterations']}, max residual "
+            f"{max(sv['adjoint_residuals']):.1e}{target}"
         )
     threads = f", {sv['threads']} threads" if sv.get("threads", 1) > 1 else ""
     return (

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from micromacro._version import __version__
+from micromacro.core.cell import Cell
 from micromacro.core.packing import Packing
 from micromacro.errors import InputError
 from micromacro.generate.checkpoint import checkpoint_key
