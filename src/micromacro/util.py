@@ -44,6 +44,60 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
         raise
 
 
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (``.`` for a relative path)."""
+    for candidate in (path, *path.parents):
+        if candidate.exists():
+            return candidate
+    return Path(".")
+
+
+def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> Path:
+    """Refuse, before any work, an output that cannot be written (one-line InputError).
+
+    A temporary file is created and removed beside ``path`` (in it, for a ``folder``
+    that exists; in its nearest existing ancestor for a folder that is still to be
+    made): what fails after hours of work fails now instead. ``what`` names the option
+    in the message (``"--json"``, ``"-o"``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``folder=False``) or folder (``folder=True``) to be written.
+    what : str
+        The option that gave ``path``, for the message.
+    folder : bool
+        ``path`` is a folder that is written into (and made if missing).
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+    """
+    from micromacro.errors import InputError
+
+    p = Path(path)
+    if not folder and p.is_dir():
+        raise InputError(f"{what} {p}: is a directory, not a file")
+    start = p if folder else (p.parent if str(p.parent) else Path("."))
+    base = _nearest_existing(start)
+    if not base.is_dir():
+        raise InputError(f"{what} {p}: cannot write ({base} is a file, not a directory)")
+    if base != start and not folder:
+        raise InputError(f"{what} {p}: cannot write (directory {start} does not exist)")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".check", dir=base)
+        os.close(fd)
+        os.unlink(tmp)
+    except PermissionError as err:
+        raise InputError(f"{what} {p}: cannot write (directory {base} is not writable)") from err
+    except OSError as err:
+        raise InputError(
+            f"{what} {p}: cannot write (cannot create a file in {base}: {err.strerror or err})"
+        ) from err
+    return p
+
+
 def json_ready(v, nan_as_none: bool = True):
     """Nested NumPy containers -> plain Python for ``json.dump`` (non-finite floats -> None)."""
     import math

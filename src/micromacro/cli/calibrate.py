@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
-from micromacro.util import atomic_write
+from micromacro.util import atomic_write, check_writable
 
 if TYPE_CHECKING:
     from micromacro.calibration import Calibration
@@ -207,7 +207,6 @@ def _check_engine_args(args: argparse.Namespace) -> None:
         raise InputError("--packing is for --engine table (the links it lists)")
     if args.packing and not Path(args.packing).is_file():
         raise InputError(f"--packing {args.packing}: no such file")
-    _check_json_folder(args.engine_out)
 
 
 def _engine_output(args: argparse.Namespace, cal: Calibration) -> None:
@@ -269,13 +268,19 @@ def _alphas(text: str | None) -> list[float] | None:
     return out
 
 
-def _check_json_folder(path: str | None) -> None:
-    """Refuse, before any work, a --json file whose folder does not exist (as ``pack -o``)."""
-    if path is None:
-        return
-    directory = Path(path).parent if str(Path(path).parent) else Path(".")
-    if not directory.is_dir():
-        raise InputError(f"--json {path}: cannot write (directory {directory} does not exist)")
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse, before any work, every output that cannot be written."""
+    if args.json:
+        check_writable(args.json, "--json")
+    if args.map:
+        check_writable(args.out, "-o", folder=True)
+    if args.engine_out and args.engine == "table":
+        from micromacro.engines.table import table_paths
+
+        for path in table_paths(args.engine_out):
+            check_writable(path, "--engine-out")
+    elif args.engine_out:
+        check_writable(args.engine_out, "--engine-out")
 
 
 def _write_json(path: str, obj: dict) -> None:
@@ -361,8 +366,8 @@ def run(args: argparse.Namespace) -> int:
     from micromacro import calibration as cal_mod
     from micromacro.calibration.options import check_model
 
-    _check_json_folder(args.json)
     _check_engine_args(args)
+    _check_outputs(args)
     args.model = check_model(args.psd, args.area, args.link_rule)  # before any work
     if args.map:
         return _run_map(args)

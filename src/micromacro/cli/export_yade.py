@@ -10,8 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from micromacro.errors import InputError
-from micromacro.util import atomic_write
+from micromacro.util import atomic_write, check_writable
 
 _DESCRIPTION = (
     "Write a self-contained YADE script (run it with 'yade -n -x -j1 check.py [OUT.json]') "
@@ -83,10 +82,7 @@ def run(args: argparse.Namespace) -> int:
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_rint_ratio(args.rint_ratio)
     check_rule(args.link_rule, args.area)
-    out = Path(args.output)
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise InputError(f"-o {out}: cannot write (directory {directory} does not exist)")
+    out = check_writable(args.output, "-o")
     packing = read_packing(args.packing, cell=args.cell)
     text = check_script(
         packing,

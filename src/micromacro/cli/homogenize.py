@@ -10,16 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, parse_ks_kn
 from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
-from micromacro.util import atomic_write
+from micromacro.util import atomic_write, check_writable
 
 if TYPE_CHECKING:  # the parser is built without NumPy (tests/test_startup.py)
     import numpy as np
@@ -294,17 +292,6 @@ def _solver_line(sv: dict) -> str:
     )
 
 
-def _check_json_target(out: Path) -> None:
-    """Refuse a --json path in a missing or unwritable folder before any work (as ``pack -o``)."""
-    if out.is_dir():
-        raise InputError(f"{out}: is a directory")
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise InputError(f"{out}: cannot write (directory {directory} does not exist)")
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise InputError(f"{out}: cannot write (directory {directory} is not writable)")
-
-
 def _check_vtk_args(args: argparse.Namespace) -> None:
     """--strain needs --vtk; both checked before any work."""
     if args.strain is not None:
@@ -316,7 +303,7 @@ def _check_vtk_args(args: argparse.Namespace) -> None:
     if args.vtk:
         if not str(args.vtk).endswith(".vtp"):
             raise InputError(f"--vtk {args.vtk}: the network is written as VTK PolyData: use .vtp")
-        _check_json_target(Path(args.vtk))
+        check_writable(args.vtk, "--vtk")
 
 
 def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: np.ndarray):
@@ -366,7 +353,7 @@ def run(args: argparse.Namespace) -> int:
     check_rint_ratio(args.rint_ratio)
     check_rule(args.link_rule, args.area)
     if args.json:
-        _check_json_target(Path(args.json))
+        check_writable(args.json, "--json")
     _check_vtk_args(args)
     packing = read_packing(args.packing, cell=args.cell)
     t1 = time.perf_counter()

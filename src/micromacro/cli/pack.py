@@ -18,12 +18,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
 from micromacro.errors import InputError
-from micromacro.util import atomic_write
+from micromacro.util import atomic_write, check_writable
 
 PSD_HELP = (
     "radius distribution, drawn from the seed (exactly N radii): uniform:FUZZ "
@@ -126,16 +125,14 @@ def quality_path(out: Path) -> Path:
 
 
 def _check_output(out: Path) -> None:
+    """The packing's format and that it and its quality report can be written (before any work)."""
     from micromacro.io import kind_of as _kind
 
     if out.is_dir():
-        raise InputError(f"{out}: is a directory")
+        raise InputError(f"-o {out}: is a directory, not a file")
     _kind(out)
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise InputError(f"{out}: cannot write (directory {directory} does not exist)")
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise InputError(f"{out}: cannot write (directory {directory} is not writable)")
+    check_writable(out, "-o")
+    check_writable(quality_path(out), "-o (its quality report)")
 
 
 def summary_text(rep: dict, out: Path) -> str:
@@ -255,8 +252,8 @@ def _checkpoint(args: argparse.Namespace, inputs: dict, out: Path) -> Path | Non
         ckpt = Path(args.checkpoint) if args.checkpoint.lower() != "none" else None
     elif inputs["n"] >= CHECKPOINT_N and inputs["fraction"] is None:
         ckpt = out.with_name(out.name + ".checkpoint.npz")
-    if ckpt is not None and not (ckpt.parent if str(ckpt.parent) else Path(".")).is_dir():
-        raise InputError(f"--checkpoint {ckpt}: directory {ckpt.parent} does not exist")
+    if ckpt is not None:
+        check_writable(ckpt, "--checkpoint")
     return ckpt
 
 

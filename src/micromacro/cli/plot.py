@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from micromacro.plotting.study import plot_study
+    from micromacro.util import check_writable
 
+    check_writable(Path(args.out) / "figures", "OUT", folder=True)
     manifest = plot_study(
         args.out, formats=tuple(args.format or ("png", "pdf")), error=args.error, dpi=args.dpi
     )

@@ -78,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the study; exit 1 if any of its points failed (after writing tables and figures)."""
     from micromacro.errors import InputError
     from micromacro.studies import load_study, run_study
+    from micromacro.util import check_writable
 
     spec = load_study(args.study)
     if args.workers is not None and args.workers < 1:
@@ -85,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if args.check:
         _print_check(spec)
         return 0
+    check_writable(args.out, "-o", folder=True)
     df = run_study(
         spec,
         args.out,
