@@ -296,6 +296,38 @@ def test_cli_calibrate_engine(monkeypatch, tmp_path, capsys):
     assert "unknown engine 'bogus'" in err and "need --engine" in err
 
 
+@pytest.mark.parametrize(
+    "flags, rules, warned",
+    [
+        (["--engine", "yade-cpm"], ("yade-cpm", "min"), False),
+        (["--engine", "yade-cohfrict"], ("yade-cohfrict", "min"), False),
+        (["--engine", "yade-cohfrict", "--area", "mean"], ("yade-cohfrict", "mean"), False),
+        (["--engine", "table"], ("paper", "min"), False),
+        (["--engine", "yade-cpm", "--link-rule", "paper"], ("paper", "min"), True),
+        (["--engine", "yade-cpm", "--area", "mean"], ("yade-cpm", "mean"), True),
+        ([], ("paper", "min"), False),
+    ],
+)
+def test_cli_engine_implies_its_rules(monkeypatch, capsys, flags, rules, warned):
+    import micromacro.calibration as cal_mod
+
+    seen = {}
+
+    def fake(*a, **k):
+        seen.update(k)
+        return _calibration(link_rule=k["link_rule"], area=k["area"], timings={"total": 1})
+
+    monkeypatch.setattr(cal_mod, "calibrate", fake)
+    monkeypatch.setattr("micromacro.cli.calibrate.summary_text", lambda cal: "summary")
+    args = ["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "1.5", "--psd",
+            "uniform:0.3", *flags]  # fmt: skip
+    if "table" in flags:
+        args += ["--packing", str(POLY)]
+    assert main(args) == 0
+    assert (seen["link_rule"], seen["area"]) == rules
+    assert ("different model" in capsys.readouterr().err) is warned
+
+
 def test_cli_export_yade(tmp_path, capsys):
     out = tmp_path / "check.py"
     argv = ["export-yade", str(POLY), "--rint-ratio", "1.5", "--kn", "2", "--ks", "0.5"]

@@ -115,16 +115,18 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--area",
-        default="min",
+        default=None,
         metavar="RULE",
-        help=f"link cross-section rule: {', '.join(AREA_RULES)} (default min)",
+        help=f"link cross-section rule: {', '.join(AREA_RULES)} (default min, also with "
+        "--engine yade-cpm, whose own rule it is)",
     )
     p.add_argument(
         "--link-rule",
-        default="paper",
+        default=None,
         metavar="RULE",
         help=f"link kinematics: {', '.join(LINK_RULES)} (default paper; yade-cpm is YADE's "
-        "default CPM); --rint-ratio is then f of L <= f (R_i + R_j)",
+        "default CPM; --engine yade-cpm or yade-cohfrict implies the engine's rule); "
+        "--rint-ratio is then f of L <= f (R_i + R_j)",
     )
     from micromacro.cli.homogenize import add_moment_args
 
@@ -175,7 +177,9 @@ def _engine_arguments(p: argparse.ArgumentParser) -> None:
         help="also print the engine's own parameters for the calibrated model: yade-cpm "
         "(CpmMat young = k_N, poisson = k_S/k_N, detection factor, avoidGranularRatcheting), "
         "yade-cohfrict (per-interaction kn, ks, unp) or table (per-link Parquet and CSV); "
-        "warns when the engine does not run the calibrated link rule",
+        "implies the engine's link rule and area (yade-cpm: yade-cpm and min; yade-cohfrict: "
+        "yade-cohfrict) unless --link-rule/--area are given; warns when the engine does not "
+        "run the calibrated rules",
     )
     p.add_argument(
         "--engine-out",
@@ -207,6 +211,15 @@ def _check_engine_args(args: argparse.Namespace) -> None:
         raise InputError("--packing is for --engine table (the links it lists)")
     if args.packing and not Path(args.packing).is_file():
         raise InputError(f"--packing {args.packing}: no such file")
+
+
+def _rules(args: argparse.Namespace) -> tuple[str, str]:
+    """(link_rule, area): the user's, else the ones ``--engine`` runs, else paper and min."""
+    from micromacro.engines import engine_rules
+
+    implied = engine_rules(args.engine) if args.engine else {}
+    link_rule = args.link_rule or implied.get("link_rule", "paper")
+    return link_rule, args.area or implied.get("area", "min")
 
 
 def _engine_output(args: argparse.Namespace, cal: Calibration) -> None:
@@ -368,7 +381,8 @@ def run(args: argparse.Namespace) -> int:
 
     _check_engine_args(args)
     _check_outputs(args)
-    args.model = check_model(args.psd, args.area, args.link_rule)  # before any work
+    link_rule, area = _rules(args)
+    args.model = check_model(args.psd, area, link_rule)  # before any work
     if args.map:
         return _run_map(args)
     if args.E is None or args.nu is None:

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
         EngineModel,
         check_engine,
         engine_rule,
+        engine_rules,
     )
     from micromacro.engines.parameters import EngineParameters, engine_parameters
     from micromacro.engines.table import TABLE_COLUMNS, link_table, write_table
@@ -43,6 +44,7 @@ _LAZY = {
     "EngineModel": "model",
     "check_engine": "model",
     "engine_rule": "model",
+    "engine_rules": "model",
     "EngineParameters": "parameters",
     "engine_parameters": "parameters",
     "TABLE_COLUMNS": "table",
@@ -60,6 +62,7 @@ __all__ = [
     "check_script",
     "engine_parameters",
     "engine_rule",
+    "engine_rules",
     "law_of",
     "link_table",
     "write_table",

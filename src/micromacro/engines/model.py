@@ -38,6 +38,7 @@ __all__ = [
     "EngineMismatchWarning",
     "check_engine",
     "engine_rule",
+    "engine_rules",
     "ratchet_of",
     "YADE_RULES",
 ]
@@ -62,6 +63,30 @@ def check_engine(engine: str) -> str:
     if engine not in ENGINES:
         raise InputError(f"unknown engine {engine!r}; allowed: {', '.join(ENGINES)}")
     return engine
+
+
+def engine_rules(engine: str) -> dict[str, str]:
+    """The link and area rules ``engine`` runs by default: what ``--engine`` implies.
+
+    ``yade-cpm``: link rule ``yade-cpm`` (``avoidGranularRatcheting=True``, YADE's
+    default) and area ``min`` (CPM's own cross-section); ``yade-cohfrict``: link rule
+    ``yade-cohfrict`` (any area); ``table``: nothing (it holds any rule).
+
+    Parameters
+    ----------
+    engine : str
+        One of :data:`ENGINES`.
+
+    Returns
+    -------
+    dict
+        ``{"link_rule": ..., "area": ...}``, only the keys the engine fixes.
+    """
+    check_engine(engine)
+    if engine == "table":
+        return {}
+    rules = {"link_rule": YADE_RULES[engine][True]}
+    return rules | ({"area": "min"} if engine == "yade-cpm" else {})
 
 
 @dataclass(frozen=True)
