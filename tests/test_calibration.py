@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -622,3 +623,64 @@ def test_cli_moment_springs_are_held_fixed(cache, tmp_path, capsys):
 
     assert main([*argv, "--moment-law", "yade-cohfrict:1,1"]) == 2  # presets need a fixed ks_kn
     assert "give --kb-kn/--kt-ks" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------
+# issue 28, item 7: the user's own packings, and generated ones at a packing fraction
+# ---------------------------------------------------------------------------
+
+POLY = Path(__file__).parent / "data" / "poly150_uniform03.txt"  # pack --n 150 --psd uniform:0.3
+
+
+def test_calibrate_on_the_users_packing():
+    from micromacro.core.packing import read_packing
+
+    cal = calibrate(30e9, 0.2, 1.5, packings=[POLY], link_rule="yade-cpm", verify_seeds=0)
+    p = read_packing(POLY)
+    assert cal.N == p.n == 150 and cal.packings == [str(POLY)] and cal.verified["seeds"] == []
+    assert cal.per_packing[0]["packing_fraction"] == pytest.approx(p.packing_fraction)
+    assert cal.psd is not None  # unequal radii: not labelled equal spheres
+    res = homogenize(links(p, 1.5, link_rule="yade-cpm"), kn=cal.kn, ks=cal.ks)
+    assert res.nu_mean == pytest.approx(0.2, abs=1e-5)
+    assert res.E_mean == pytest.approx(30e9, rel=1e-4)
+    with pytest.raises(InputError, match="either packings or a study source"):
+        calibrate(30e9, 0.2, 1.5, packings=[POLY], source=str(POLY))
+    with pytest.raises(InputError, match="own radii"):
+        calibrate(30e9, 0.2, 1.5, packings=[POLY], psd="uniform:0.3")
+
+
+def test_cli_calibrate_packing_without_engine(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    args = [
+        "calibrate",
+        "--E",
+        "30e9",
+        "--nu",
+        "0.2",
+        "--rint-ratio",
+        "1.5",
+        "--packing",
+        str(POLY),
+    ]
+    assert main([*args, "--link-rule", "yade-cpm", "--json", str(out), "--quiet"]) == 0
+    d = json.loads(out.read_text())
+    assert d["input"]["packings"] == [str(POLY)] and d["input"]["N"] == 150
+    for extra in (["--seeds", "3"], ["--verify-seeds", "2"], ["--fraction", "0.6"]):
+        assert main([*args, *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and extra[1] in err, err
+
+
+def test_calibrate_at_a_packing_fraction(tmp_path, capsys):
+    cal = calibrate(30e9, 0.2, 1.3, n=N, seeds=1, verify_seeds=1, fraction=0.6, cache=tmp_path)
+    assert cal.per_packing[0]["packing_fraction"] == pytest.approx(0.6, abs=1e-9)
+    assert cal.verified["per_seed"][0]["packing_fraction"] == pytest.approx(0.6, abs=1e-9)
+    assert cal.to_dict()["input"]["fraction"] == 0.6 and cal.pack_options == {"fraction": 0.6}
+    base = ["calibrate", "--E", "30e9", "--nu", "0.2", "--rint-ratio", "1.3", "--n", str(N)]
+    assert main([*base, "--fraction", "0.7", "--cache", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "0.7" in err, err
+    src = _theory_study(tmp_path / "study")
+    assert main([*base, "--fraction", "0.6", "--from", str(src)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "fraction" in err, err

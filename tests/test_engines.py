@@ -291,9 +291,9 @@ def test_cli_calibrate_engine(monkeypatch, tmp_path, capsys):
     assert len(pd.read_csv(tmp_path / "t.csv")) == links(read_packing(POLY), F).count
     assert main([*args, "--engine", "bogus"]) == 2
     assert main([*args, "--engine-out", str(out)]) == 2  # needs --engine
-    assert main([*args, "--engine", "yade-cpm", "--packing", str(POLY)]) == 2
     err = capsys.readouterr().err
-    assert "unknown engine 'bogus'" in err and "need --engine" in err
+    assert "unknown engine 'bogus'" in err and "needs --engine" in err
+    assert main([*args, "--engine", "yade-cpm", "--packing", str(POLY)]) == 0  # issue 28.7
 
 
 @pytest.mark.parametrize(

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+import os
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from micromacro.core.network import min_particles
 from micromacro.errors import InputError
+
+if TYPE_CHECKING:
+    from micromacro.core.packing import Packing
 
 __all__ = [
     "CalibrationWarning",
@@ -162,3 +167,60 @@ def check_grid(grid: Iterable[object] | None) -> list[float]:
 
 def _is_inf_float(a: object) -> bool:
     return isinstance(a, float) and math.isinf(a)
+
+
+def packing_options(
+    pack_options: dict | None, fraction: object, psd: str | None, source: object
+) -> dict:
+    """The options of the generated packings: ``pack_options`` and the packing
+    ``fraction`` F (None: jammed), checked by
+    :class:`~micromacro.generate.options.PackOptions` before any work."""
+    options = dict(pack_options or {})
+    if fraction is None:
+        return options
+    if source is not None:
+        raise InputError(
+            f"fraction = {fraction!r}: a study source brings its own packings; give no fraction"
+        )
+    F = number("fraction", fraction)
+    if options.get("fraction", F) != F:
+        raise InputError(f"fraction = {F:g} and pack_options fraction = {options['fraction']!r}")
+    from micromacro.generate.options import pack_options as check_pack_options
+
+    check_pack_options(**(options | {"fraction": F, "psd": psd}))
+    return options | {"fraction": F}
+
+
+def given_packings(
+    packings: Sequence[Packing | str | os.PathLike] | Packing | str | os.PathLike | None,
+    source: object,
+    options: dict,
+    psd: str | None,
+) -> tuple[tuple[Packing, ...], list[str]]:
+    """The user's own packings (objects or files, read now) and their names; ``()``, ``[]``
+    without them. They exclude a study ``source``, packing options and a ``psd``."""
+    from micromacro.core.packing import Packing, read_packing
+
+    if packings is None:
+        return (), []
+    if source is not None:
+        raise InputError("give either packings or a study source, not both")
+    if options:
+        raise InputError(f"packing options {options}: the given packings are used as they are")
+    if psd is not None:
+        raise InputError(f"psd {psd!r}: the given packings have their own radii; give no psd")
+    if isinstance(packings, (str, os.PathLike, Packing)):
+        packings = [packings]
+    out, names = [], []
+    for i, p in enumerate(packings):
+        if isinstance(p, (str, os.PathLike)):
+            out.append(read_packing(p))
+            names.append(str(p))
+        elif isinstance(p, Packing):
+            out.append(p)
+            names.append(f"packing {i} (N = {p.n})")
+        else:
+            raise InputError(f"packings: expected Packing objects or files, got {p!r}")
+    if not out:
+        raise InputError("packings: give at least one packing")
+    return tuple(out), names

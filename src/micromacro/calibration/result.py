@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro._version import __version__
@@ -61,6 +62,11 @@ class Calibration:
     psd, area, link_rule : str or None
         The model calibrated: the packings' grading (None: equal spheres), the
         cross-section and link rules (:mod:`micromacro.core.rules`).
+    pack_options : dict or None
+        Options of the generated packings, e.g. ``{"fraction": 0.625}`` (None: jammed).
+    packings : list of str or None
+        The user's own packings calibrated on (``calibrate(packings=...)``; then there is
+        no verification), None for generated packings.
     """
 
     E: float
@@ -89,6 +95,10 @@ class Calibration:
     psd: str | None = None
     area: str = "min"
     link_rule: str = "paper"
+    #: options of the generated packings (``fraction``, ...), None: the defaults (jammed)
+    pack_options: dict | None = None
+    #: the user's own packings calibrated on (files, or "packing i (N = n)"), None: generated
+    packings: list[str] | None = None
     version: str = __version__
 
     def relation_frame(self):
@@ -113,6 +123,9 @@ class Calibration:
                     "psd": self.psd,
                     "area": self.area,
                     "link_rule": self.link_rule,
+                    "fraction": (self.pack_options or {}).get("fraction"),
+                    "pack_options": self.pack_options,
+                    "packings": self.packings,
                 },
                 "kn": self.kn,
                 "ks": self.ks,
@@ -194,9 +207,15 @@ class Calibration:
     def _record_packing(self) -> Packing:
         """The first verification (else calibration) packing, from the packing cache."""
         from micromacro.calibration.cache import get_packing
+        from micromacro.core.packing import read_packing
+        from micromacro.errors import InputError
 
+        if self.packings:
+            if not Path(self.packings[0]).is_file():
+                raise InputError("give the packing the table lists: for_engine('table', packing)")
+            return read_packing(self.packings[0])
         seeds = self.verified.get("seeds") or self.seeds
-        return get_packing(self.N, int(seeds[0]), psd=self.psd)
+        return get_packing(self.N, int(seeds[0]), pack_options=self.pack_options, psd=self.psd)
 
     def __repr__(self) -> str:
         return (

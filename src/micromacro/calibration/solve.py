@@ -15,7 +15,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,7 +28,9 @@ from micromacro.calibration.options import (
     check_n,
     check_targets,
     fresh_seeds,
+    given_packings,
     number,
+    packing_options,
 )
 from micromacro.calibration.relations import ComputedRelation, Relation, StudyRelation
 from micromacro.calibration.result import Calibration, stiffness_statistics
@@ -38,6 +40,9 @@ from micromacro.errors import InputError
 from micromacro.stats import summarize
 from micromacro.theory import analytic_inverse
 from micromacro.util import one_blas_thread, progress_bar
+
+if TYPE_CHECKING:
+    from micromacro.core.packing import Packing
 
 __all__ = ["calibrate"]
 
@@ -58,13 +63,18 @@ class _Settings:
     #: moment-spring ratios k_B/k_N, k_T/k_S held fixed (issue 18)
     kb_kn: float = 0.0
     kt_ks: float = 0.0
+    #: the user's own packings (``packings=``): "seed" i is the i-th of them
+    given: tuple = ()
 
     @property
     def moments(self) -> dict[str, float]:
         return {"kb_kn": self.kb_kn, "kt_ks": self.kt_ks}
 
     def packing(self, n: int, seed: int):
-        """The packing of ``n`` spheres of the grading, seed ``seed`` (cached)."""
+        """The packing of ``n`` spheres of the grading, seed ``seed`` (cached); with
+        ``given`` packings the ``seed``-th of them."""
+        if self.given:
+            return self.given[seed]
         return get_packing(n, seed, self.cache, self.pack_options, self.psd)
 
     def network(self, packing, r: float):
@@ -107,6 +117,8 @@ def calibrate(
     link_rule: str = "paper",
     kb_kn: float = 0.0,
     kt_ks: float = 0.0,
+    fraction: float | None = None,
+    packings: Sequence[Packing | str | os.PathLike] | None = None,
 ) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
     R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
@@ -138,6 +150,15 @@ def calibrate(
         held fixed while α = k_S/k_N is solved for; ``reachable`` then gives the ν range
         with them (and records them), and with ``source`` the study's rows of these
         ratios are used. 0 (default): the paper's model
+    fraction : packing fraction F at which the generated packings (calibration and
+        verification) stop, with zero overlaps (``micromacro pack --fraction``;
+        :class:`micromacro.generate.options.PackOptions`); None (default): jammed, φ ≈ 0.643.
+        ν depends on φ. Not with ``source`` or ``packings``
+    packings : calibrate on these packings (:class:`~micromacro.core.packing.Packing`
+        objects or files, any format of :func:`~micromacro.core.packing.read_packing`)
+        instead of generated ones: one relation per packing, the spread over them; ``n``,
+        ``seeds`` and ``psd`` come from the packings, and there is no verification (no
+        fresh packings of them exist). Not with ``source`` or ``fraction``
 
     Raises
     ------
@@ -154,8 +175,12 @@ def calibrate(
     xtol = number("xtol", xtol)
     model = check_model(psd, area, link_rule)
     kb, kt = check_moments(kb_kn, kt_ks)
+    options = packing_options(pack_options, fraction, model["psd"], source)
+    given, names = given_packings(packings, source, options, model["psd"])
+    if given:
+        model["psd"] = _grading_of(given)
     how = _Settings(
-        check_grid(grid), rtol, solver, cache, pack_options, **model, kb_kn=kb, kt_ks=kt
+        check_grid(grid), rtol, solver, cache, options, **model, kb_kn=kb, kt_ks=kt, given=given
     )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     plan = _plan(r, n, seeds, verify_seeds, seed0, source, how)
@@ -170,9 +195,16 @@ def calibrate(
         E, nu, plan, per, used, stats, _tolerance(xtol, how, plan.source is not None)
     )
     details["reachable"] |= how.moments
+    details["pack_options"] = options or None
+    details["packings"] = names or None
     return Calibration(
         E=E, nu=nu, rint_ratio=r, **stats, **details, **model, verified=verified, timings=times
     )
+
+
+def _grading_of(given: Sequence[Packing]) -> str | None:
+    """The ``psd`` of the user's packings: None for equal radii, else a description."""
+    return None if all(p.equal_radii for p in given) else "given packings (unequal radii)"
 
 
 def _solve_all(
@@ -236,6 +268,11 @@ def _plan(
         cal_seeds = [rel.seed for rel in rels]
         ver = fresh_seeds(verify_seeds, info["all_seeds"])
         plan = _Plan(info["N"], cal_seeds, ver, rels, src)
+    elif how.given:
+        if n is not None and any(p.n != n for p in how.given):
+            raise InputError(f"n = {n}: the given packings have their own N; give no n")
+        cal_seeds = list(range(len(how.given)))
+        plan = _Plan(how.given[0].n, cal_seeds, [], [], None)
     else:
         N = check_n(2000 if n is None else n, r, how.psd)
         cal_seeds = calibration_seeds(seeds, seed0)

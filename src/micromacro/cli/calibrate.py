@@ -4,7 +4,7 @@ micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--verify-seeds 3] [--from results/paper] [--json out.json]
                      [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
                      [--engine yade-cpm|yade-cohfrict|table] [--engine-out FILE]
-                     [--packing FILE]
+                     [--packing FILE ...] [--fraction F]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
@@ -83,14 +83,14 @@ def _target_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="particles per packing (default 2000; with --from: the study's largest N)",
     )
-    p.add_argument("--seeds", type=int, default=5, help="packings to calibrate on (default 5)")
+    p.add_argument("--seeds", type=int, default=None, help="packings to calibrate on (default 5)")
     p.add_argument(
         "--verify-seeds",
         type=int,
-        default=3,
+        default=None,
         help="fresh packings to verify on (default 3; 0 skips)",
     )
-    p.add_argument("--seed0", type=int, default=0, help="first calibration seed (default 0)")
+    p.add_argument("--seed0", type=int, default=None, help="first calibration seed (default 0)")
     p.add_argument(
         "--from",
         dest="source",
@@ -112,6 +112,14 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
         help="grading of the packings, as in 'micromacro pack --psd' (uniform:FUZZ, "
         "lognormal:SIGMA, fuller:DMIN,DMAX[,Q], sieve:FILE, bidisperse:RATIO,FRACTION_LARGE); "
         "default: equal spheres",
+    )
+    p.add_argument(
+        "--fraction",
+        type=float,
+        default=None,
+        metavar="F",
+        help="generated packings stop at packing fraction F with zero overlaps, as 'micromacro "
+        "pack --fraction' (nu depends on it); default: jammed (phi ~ 0.643 for equal spheres)",
     )
     p.add_argument(
         "--area",
@@ -190,9 +198,11 @@ def _engine_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--packing",
         metavar="FILE",
+        action="append",
         default=None,
-        help="--engine table: the packing whose links are listed (default: the first "
-        "verification packing of the calibration, from the packing cache)",
+        help="calibrate on this packing (any format of 'homogenize'; repeatable: one relation "
+        "per packing, the spread over them) instead of generated ones, without verification; "
+        "--engine table lists the links of the first (default: the first verification packing)",
     )
 
 
@@ -201,16 +211,30 @@ def _check_engine_args(args: argparse.Namespace) -> None:
     from micromacro.engines import check_engine
 
     if args.engine is None:
-        if args.engine_out or args.packing:
-            raise InputError("--engine-out and --packing need --engine")
+        if args.engine_out:
+            raise InputError(f"--engine-out {args.engine_out}: needs --engine")
         return
     check_engine(args.engine)
     if args.map:
         raise InputError("--engine translates one calibration; do not give it with --map")
-    if args.packing and args.engine != "table":
-        raise InputError("--packing is for --engine table (the links it lists)")
-    if args.packing and not Path(args.packing).is_file():
-        raise InputError(f"--packing {args.packing}: no such file")
+
+
+def _check_packing_args(args: argparse.Namespace) -> None:
+    """--packing FILE: files that exist, without the options of generated packings."""
+    for path in args.packing or []:
+        if not Path(path).is_file():
+            raise InputError(f"--packing {path}: no such file")
+    if not args.packing:
+        return
+    if args.map:
+        raise InputError("--packing calibrates on the given packings; do not give it with --map")
+    given = {"--seeds": args.seeds, "--seed0": args.seed0, "--verify-seeds": args.verify_seeds}
+    for flag, value in given.items():
+        if value:
+            raise InputError(
+                f"{flag} {value}: --packing calibrates on the given packings (no generated "
+                "or fresh ones)"
+            )
 
 
 def _rules(args: argparse.Namespace) -> tuple[str, str]:
@@ -230,7 +254,7 @@ def _engine_output(args: argparse.Namespace, cal: Calibration) -> None:
     if args.packing:
         from micromacro.core.packing import read_packing
 
-        packing = read_packing(args.packing)
+        packing = read_packing(args.packing[0])
     params = cal.for_engine(args.engine, packing)
     written = params.write(args.engine_out) if args.engine_out else []
     if not args.quiet:
@@ -320,12 +344,16 @@ def summary_text(cal: Calibration) -> str:
     """The console report of a calibration (what ``micromacro calibrate`` prints)."""
     rc = cal.reachable
     src = f"from {cal.source}" if cal.source else "computed on demand"
+    if cal.packings:
+        src += f" on {', '.join(cal.packings)}"
+    fraction = (cal.pack_options or {}).get("fraction")
+    phi = "" if fraction is None else f", packings at phi = {fraction:g}"
     m = len(cal.per_packing)
     lines = [
         f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, "
         f"R_int/R = {cal.rint_ratio:g}",
         f"  model: psd = {cal.psd or 'none (equal spheres)'}, area = {cal.area}, "
-        f"link_rule = {cal.link_rule}",
+        f"link_rule = {cal.link_rule}{phi}",
         f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} "
         f"(seeds {', '.join(map(str, cal.seeds))}), "
         f"brentq to |d ln(k_S/k_N)| < {cal.tolerance['xtol_ln_alpha']:g}",
@@ -362,6 +390,8 @@ def _analytic_lines(a: dict) -> list[str]:
 
 def _verification_lines(cal: Calibration) -> list[str]:
     v = cal.verified
+    if cal.packings:
+        return ["verification: none (calibrated on the given packings; no fresh ones of them)"]
     if not v["seeds"]:
         return ["verification: skipped (--verify-seeds 0)"]
     k = len(v["seeds"])
@@ -380,6 +410,7 @@ def run(args: argparse.Namespace) -> int:
     from micromacro.calibration.options import check_model
 
     _check_engine_args(args)
+    _check_packing_args(args)
     _check_outputs(args)
     link_rule, area = _rules(args)
     args.model = check_model(args.psd, area, link_rule)  # before any work
@@ -398,14 +429,16 @@ def run(args: argparse.Namespace) -> int:
         args.nu,
         rs[0],
         n=args.n,
-        seeds=args.seeds,
-        verify_seeds=args.verify_seeds,
+        seeds=5 if args.seeds is None else args.seeds,
+        verify_seeds=3 if args.verify_seeds is None else args.verify_seeds,
         source=args.source,
-        seed0=args.seed0,
+        seed0=args.seed0 or 0,
         cache=False if args.no_cache else args.cache,
         progress=not args.quiet,
         kb_kn=kb_kn,
         kt_ks=kt_ks,
+        fraction=args.fraction,
+        packings=args.packing,
         **args.model,
     )
     if args.json:
@@ -428,6 +461,8 @@ def _run_map(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = Path(args.out)
     if args.source:
+        if args.fraction is not None:
+            raise InputError(f"--fraction {args.fraction:g}: --from uses the study's packings")
         df, raw = cal_mod.calibration_map_from_study(
             args.source, rs, n=args.n, return_raw=True, **args.model
         )
@@ -435,9 +470,10 @@ def _run_map(args: argparse.Namespace) -> int:
         df, raw = cal_mod.calibration_map(
             rs,
             n=2000 if args.n is None else args.n,
-            seeds=args.seeds,
+            seeds=5 if args.seeds is None else args.seeds,
             alphas=_alphas(args.alphas),
-            seed0=args.seed0,
+            seed0=args.seed0 or 0,
+            pack_options=None if args.fraction is None else {"fraction": args.fraction},
             cache=False if args.no_cache else args.cache,
             progress=not args.quiet,
             return_raw=True,
