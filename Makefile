@@ -12,8 +12,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# the main job: the reduced study of examples/quick.toml (39 s on 2 idle cores, ~2 min loaded;
-# the first run also creates the venv, 2-3 min)
+# the main job: the reduced study of examples/quick.toml (a fresh clone, measured in issue 28:
+# 3 min 12 s on 2 idle cores = 1.7 min install + 80 s of tasks with the first-run compile; 6 min loaded)
 run: $(STAMP)
 	$(BIN)/micromacro study examples/quick.toml -o results/quick
 
