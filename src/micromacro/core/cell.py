@@ -223,7 +223,8 @@ def _check_matrix(H: np.ndarray) -> None:
         d = np.diag(H)
         if not np.all(d > 0):
             raise InputError(
-                f"cell edge must be a positive number <= {MAX_LENGTH:g}, got {d.tolist()}"
+                f"cell edge must be a positive number <= {MAX_LENGTH:g} (a right-handed cell, "
+                f"det H > 0), got {d.tolist()}"
             )
         return
     det = float(np.linalg.det(H))

@@ -42,19 +42,18 @@ import numpy as np
 
 from micromacro.conventions import VOIGT
 from micromacro.core.homogenization import check_moments, check_stiffnesses
+from micromacro.core.laws import arms_of_network, vector_maps
 from micromacro.core.link_systems import (
     NO_EQUILIBRIUM_RES,
-    arms_of,
     moment_units,
-    rule_system,
+    systems_of,
     with_moments,
 )
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rule_stiffness import RuleSystem, link_maps, moment_unit_blocks
-from micromacro.core.rules import LINK_RULES
+from micromacro.core.rule_stiffness import RuleSystem, moment_unit_blocks
 from micromacro.core.solver import condense
 from micromacro.core.solver.general import condense_general
-from micromacro.core.stiffness import StiffnessSystem, assemble, strain_map
+from micromacro.core.stiffness import StiffnessSystem, strain_map
 from micromacro.errors import InputError, SingularNetworkError
 
 __all__ = [
@@ -140,15 +139,7 @@ def _systems(
 ) -> tuple[StiffnessSystem | RuleSystem, ...]:
     """The rule's system (symmetric strain form), the gap reference for force-based rules,
     with the moment springs k_B, k_T (absolute) added when either is nonzero."""
-    if net.link_rule == "paper":
-        systems: tuple = (assemble(net, kn, ks, "symmetric"),)
-    elif LINK_RULES[net.link_rule]:
-        systems = (rule_system(net, kn, ks, "symmetric"),)
-    else:
-        systems = (
-            rule_system(net, kn, ks, "symmetric"),
-            rule_system(net, kn, ks, "symmetric", "gap"),
-        )
+    systems = systems_of(net, kn, ks, "symmetric")
     if kb or kt:
         units = moment_units(net)
         systems = tuple(with_moments(s, units, kb, kt) for s in systems)
@@ -248,9 +239,9 @@ def link_forces(
     """Normal (c, m) and shear (c, m, 3) link forces from particle DOFs q (6N × c).
 
     Δ = B_i q_i + B_j q_j + M_β G(kC) E with the rule's kinematic map
-    (:func:`~micromacro.core.rule_stiffness.link_maps`), f = (A/L)(k_N Δ_N n + k_S Δ_S).
+    (:func:`~micromacro.core.laws.vector_maps`), f = (A/L)(k_N Δ_N n + k_S Δ_S).
     """
-    Bi, Bj, _, _, M = link_maps(net.normal, arms_of(net))
+    Bi, Bj, _, _, M = vector_maps(net.normal, arms_of_network(net))
     c = strains.shape[0]
     dofs = q.reshape(net.n_particles, 6, c)
     jump = M @ strain_map(net.images, "symmetric")  # (m, 3, 6)

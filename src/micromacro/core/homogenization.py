@@ -23,6 +23,7 @@ import numpy as np
 
 from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
+from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO
 from micromacro.core.stiffness import FORMS, affine_stiffness
@@ -377,7 +378,7 @@ def _affine(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
     """The affine stiffness of eq. (11) for the network's rule (β-scaled shear for yade-*)."""
     if LINK_RULES[net.link_rule]:
         return affine_stiffness(net, kn, ks)
-    return affine_stiffness(net, kn, ks, beta=link_systems.arms_of(net).beta)
+    return affine_stiffness(net, kn, ks, beta=arms_of_network(net).beta)
 
 
 def _check_network(net: LinkNetwork, form: str, fixed: int | None) -> int:

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from micromacro.core.assembly import assemble_vector
+from micromacro.core.laws import arms_of_network, on_centre_line
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rule_stiffness import (
     RuleLinks,
@@ -55,6 +57,7 @@ from micromacro.errors import SingularNetworkError
 
 __all__ = [
     "unit_systems",
+    "systems_of",
     "combine",
     "rule_system",
     "solve",
@@ -96,19 +99,36 @@ def _rule_system(
     form: str,
     link_rule: str | None = None,
 ) -> RuleSystem:
-    """:func:`rule_system` on the network's ``pattern``; G(kC) only of the periodic links."""
+    """:func:`rule_system` on the network's ``pattern``; G(Hk) only of the periodic links.
+
+    Contacts off the centre line (``net.contact``) go through the general vector-arm
+    assembly (:func:`micromacro.core.assembly.assemble_vector`), the others through its
+    closed form for arms along n.
+    """
+    if not on_centre_line(net):
+        G = strain_map(net.images, form)
+        arms = arms_of_network(net, link_rule)
+        factor = net.area / net.length
+        return assemble_vector(
+            pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume
+        )
     per = np.flatnonzero(net.periodic)
     G = strain_map(net.cell.images(net.shift[per]), form)
     links = RuleLinks(net.i, net.j, net.normal, net.area / net.length, arms_of(net, link_rule))
     return assemble_rule_on(pattern, links, per, G, kn, ks, net.volume)
 
 
-def _system(
+def systems_of(
     net: LinkNetwork, kn: float, ks: float, form: str, pattern: BlockPattern | None = None
 ) -> tuple[System, ...]:
-    """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules."""
+    """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules.
+
+    The one rule dispatch: ``paper`` with contacts on the centre line by its closed form
+    (:func:`~micromacro.core.stiffness.assemble_on`), every other case by
+    :func:`_rule_system`.
+    """
     pattern = _pattern(net) if pattern is None else pattern
-    if net.link_rule == "paper":
+    if net.link_rule == "paper" and on_centre_line(net):
         return (assemble_on(pattern, net, kn, ks, form),)
     if LINK_RULES[net.link_rule]:
         return (_rule_system(pattern, net, kn, ks, form),)
@@ -119,9 +139,9 @@ def _system(
 
 
 def unit_systems(net: LinkNetwork, form: str) -> tuple[tuple[System, ...], tuple[System, ...]]:
-    """The systems of :func:`_system` at (k_N, k_S) = (1, 0) and (0, 1)."""
+    """The systems of :func:`systems_of` at (k_N, k_S) = (1, 0) and (0, 1)."""
     pattern = _pattern(net)
-    return _system(net, 1.0, 0.0, form, pattern), _system(net, 0.0, 1.0, form, pattern)
+    return systems_of(net, 1.0, 0.0, form, pattern), systems_of(net, 0.0, 1.0, form, pattern)
 
 
 def _mix(a: sp.bsr_matrix, b: sp.bsr_matrix, kn: float, ks: float) -> sp.bsr_matrix:
@@ -234,7 +254,7 @@ def solve(
     import time
 
     t0 = time.perf_counter()
-    systems = _system(net, kn, ks, form) if units is None else combine(units, kn, ks)
+    systems = systems_of(net, kn, ks, form) if units is None else combine(units, kn, ks)
     if kb_kn or kt_ks:
         moments = moment_units(net) if moments is None else moments
         systems = tuple(with_moments(s, moments, kn * kb_kn, ks * kt_ks) for s in systems)

@@ -47,6 +47,9 @@ class LinkNetwork:
     cell : the packing's :class:`~micromacro.core.cell.Cell` H
     radii : (N,) particle radii
     area_rule, link_rule : the rules of :mod:`micromacro.core.rules`
+    contact : (m, 3) contact arms r_i = c − x_i of links whose contact point c is the
+        network's own (off the centre line: a facet centroid), or None: the link rule
+        places it (:mod:`micromacro.core.laws`)
     """
 
     i: np.ndarray
@@ -63,9 +66,18 @@ class LinkNetwork:
     radii: np.ndarray
     area_rule: str = "min"
     link_rule: str = "paper"
+    contact: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cell", as_cell(self.cell))  # a float is a cube edge
+        if self.contact is not None:
+            c = np.ascontiguousarray(self.contact, dtype=np.float64)
+            if c.shape != (self.count, 3) or not np.all(np.isfinite(c)):
+                raise InputError(
+                    f"contact must be a finite ({self.count}, 3) array of arms c - x_i, "
+                    f"got shape {c.shape}"
+                )
+            object.__setattr__(self, "contact", c)
 
     @property
     def equal_radii(self) -> bool:

@@ -63,18 +63,11 @@ class RuleSystem:
 
 
 def link_maps(normal: np.ndarray, arms: Arms) -> tuple[np.ndarray, ...]:
-    """(m, 3, 6) maps B_i, B_j, T_i, T_j and the (m, 3, 3) translation part M_β."""
-    n = np.asarray(normal, float)
-    m = n.shape[0]
-    nn = n[:, :, None] * n[:, None, :]
-    eye = np.broadcast_to(np.eye(3), (m, 3, 3))
-    M = nn + arms.beta[:, None, None] * (eye - nn)
-    S = skew(n)
-    Bi = np.concatenate([-M, arms.b_i[:, None, None] * S], axis=2)
-    Bj = np.concatenate([M, arms.b_j[:, None, None] * S], axis=2)
-    Ti = np.concatenate([-eye, arms.t_i[:, None, None] * S], axis=2)
-    Tj = np.concatenate([eye, arms.t_j[:, None, None] * S], axis=2)
-    return Bi, Bj, Ti, Tj, M
+    """(m, 3, 6) maps B_i, B_j, T_i, T_j and the (m, 3, 3) translation part M_β of scalar
+    arms along n (:func:`micromacro.core.laws.vector_maps` of :func:`~micromacro.core.laws.along_n`)."""
+    from micromacro.core.laws import along_n, vector_maps
+
+    return vector_maps(normal, along_n(normal, arms))
 
 
 def _link_matrix(normal: np.ndarray, factor: np.ndarray, kn: float, ks: float) -> np.ndarray:

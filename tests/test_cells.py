@@ -1,0 +1,184 @@
+"""Any periodic cell (issue 24): orthorhombic and triclinic cells give the D_e of the same
+medium, rotate it as a fourth-order tensor, and bad cells are one-line errors."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import micromacro as mm
+from micromacro.core.assembly import assemble_vector
+from micromacro.core.cell import Cell, parse_cell
+from micromacro.core.laws import arms_of_network
+from micromacro.core.link_systems import rule_system
+from micromacro.core.stiffness import block_pattern, strain_map
+from micromacro.errors import InputError
+
+from .lattices import fcc, polydisperse, random_dense
+
+VOIGT_PAIRS = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+
+
+def _D(p, rint=1.3, rule="paper", kn=1.0, ks=0.3, **kw):
+    net = mm.links(p, rint, link_rule=rule)
+    return mm.homogenize(net, kn, ks, rtol=1e-12, **kw).D
+
+
+def _close(a, b, tol=1e-10):
+    return np.abs(a - b).max() <= tol * np.abs(b).max()
+
+
+def _rotate_voigt(D, Q):
+    """D as the tensor C_ijkl (engineering shear: no factors on D's entries), rotated."""
+    C = np.zeros((3, 3, 3, 3))
+    for a, (i, j) in enumerate(VOIGT_PAIRS):
+        for b, (k, m) in enumerate(VOIGT_PAIRS):
+            for ii, jj in {(i, j), (j, i)}:
+                for kk, mm_ in {(k, m), (m, k)}:
+                    C[ii, jj, kk, mm_] = D[a, b]
+    Cr = np.einsum("ai,bj,ck,dl,ijkl->abcd", Q, Q, Q, Q, C)
+    return np.array([[Cr[i, j, k, m] for k, m in VOIGT_PAIRS] for i, j in VOIGT_PAIRS])
+
+
+@pytest.fixture(scope="module")
+def dense():
+    return random_dense(60, seed=4, fraction=0.6)
+
+
+@pytest.fixture(scope="module")
+def poly():
+    return polydisperse(160, seed=2, fuzz=0.25)
+
+
+@pytest.mark.parametrize("rule", ["paper", "gap", "yade-cpm"])
+def test_tiling_1x1x2_is_an_orthorhombic_cell_with_the_same_D(poly, rule):
+    tiled = poly.tile((1, 1, 2))
+    assert tiled.cell.kind == "orthorhombic" and tiled.n == 2 * poly.n
+    assert _close(_D(tiled, rule=rule), _D(poly, rule=rule))
+
+
+@pytest.mark.parametrize("rule", ["paper", "gap", "yade-cohfrict"])
+def test_sheared_cell_vectors_of_the_same_lattice_give_the_same_D(poly, rule):
+    U = np.array([[1, 1, 0], [0, 1, 0], [0, 0, 1]])  # b -> a + b: the same lattice
+    sheared = mm.Packing(poly.positions, poly.cell.matrix @ U, radii=poly.radii)
+    assert sheared.cell.kind == "triclinic"
+    assert _close(_D(sheared, rule=rule), _D(poly, rule=rule))
+
+
+@pytest.mark.parametrize("rule", ["paper", "gap"])
+def test_rotated_input_gives_the_rotated_D(poly, rule):
+    Q = Rotation.from_euler("zyx", [0.3, 0.5, -0.2]).as_matrix()
+    rotated = poly.transformed(Q)
+    assert rotated.cell.kind == "triclinic"
+    assert _close(_D(rotated, rule=rule), _rotate_voigt(_D(poly, rule=rule), Q))
+
+
+def test_fcc_in_its_cubic_and_in_its_primitive_rhombohedral_cell():
+    cubic = fcc(2)
+    a = cubic.cell.edge / 2
+    prim = 0.5 * a * np.array([[0, 1, 1], [1, 0, 1], [1, 1, 0]], dtype=float).T  # columns
+    n = 3
+    k = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    rhombo = mm.Packing(k @ prim.T + 0.3, n * prim, cubic.radius)
+    assert rhombo.cell.kind == "triclinic" and rhombo.n == 27
+    D_cubic, D_rhombo = _D(cubic, rint=1.05), _D(rhombo, rint=1.05)
+    assert _close(D_rhombo, D_cubic)
+    aff = mm.homogenize(mm.links(rhombo, 1.05), 1.0, 0.3).affine["D"]
+    assert _close(D_rhombo, aff)  # every particle a centre of symmetry: affine
+
+
+def _triclinic(p):
+    F = np.array([[1.0, 0.2, -0.1], [0.0, 1.0, 0.15], [0.05, 0.0, 1.0]])
+    return p.transformed(F)
+
+
+@pytest.mark.parametrize("rule", ["gap", "yade-cpm", "yade-cpm-noratchet", "yade-cohfrict"])
+def test_vector_arm_assembly_equals_the_closed_form(poly, rule):
+    net = mm.links(_triclinic(poly), 1.3, link_rule=rule)
+    ref = rule_system(net, 1.3, 0.4, "symmetric")
+    G = strain_map(net.images, "symmetric")
+    got = assemble_vector(
+        block_pattern(net.n_particles, net.i, net.j),
+        net.i,
+        net.j,
+        net.normal,
+        net.area / net.length,
+        arms_of_network(net),
+        G,
+        1.3,
+        0.4,
+        net.volume,
+    )
+    for name in ("K_uE", "K_Eu", "K_EE"):
+        assert _close(getattr(got, name), getattr(ref, name), 1e-12)
+    assert _close(got.K_uu.toarray(), ref.K_uu.toarray(), 1e-12)
+
+
+def test_contacts_on_the_centre_line_given_explicitly_change_nothing(poly):
+    net = mm.links(_triclinic(poly), 1.3, link_rule="gap")
+    r = np.asarray(net.radii)
+    a_i = r[net.i] + 0.5 * (net.length - r[net.i] - r[net.j])
+    explicit = replace(net, contact=a_i[:, None] * net.normal)
+    D_rule = mm.homogenize(net, 1.0, 0.3, rtol=1e-12).D
+    assert _close(mm.homogenize(explicit, 1.0, 0.3, rtol=1e-12).D, D_rule)
+
+
+def test_force_based_rules_refuse_off_line_contacts(poly):
+    net = mm.links(poly, 1.3, link_rule="yade-cpm")
+    with pytest.raises(InputError, match="energy-based rule"):
+        mm.homogenize(replace(net, contact=0.5 * net.d), 1.0, 0.3)
+
+
+def test_triclinic_D_is_below_the_affine_bound_and_symmetric(dense):
+    res = mm.homogenize(mm.links(_triclinic(dense), 1.5), 1.0, 0.3)
+    gap = np.linalg.eigvalsh(res.affine["D"] - res.D)
+    assert gap.min() > -1e-9 * np.abs(res.D).max()
+    assert np.allclose(res.D, res.D.T, atol=1e-10 * np.abs(res.D).max())
+    assert res.input["cell_kind"] == "triclinic" and len(res.input["H"]) == 3
+
+
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ([[1, 0, 0], [0, 1, 0], [0, 0, -1]], "right-handed"),
+        ([[1, 0, 0], [0, 1, 0], [0, 0, 0]], "positive number"),
+        ([[1, 1, 0], [0, 0, 1], [0, 0, 1e-20]], "det H"),
+        ([1, 2], "1 .cube., 3 .orthorhombic. or 9"),
+        ([1, 2, 3, 4], "1 .cube., 3 .orthorhombic. or 9"),
+        ([1, 0, 0, 0, 1, 0, 0, 0, float("nan")], "NaN or inf"),
+        ([10, float("inf"), 10], "NaN or inf"),
+    ],
+)
+def test_bad_cells_are_one_line_errors_naming_the_value(value, message):
+    with pytest.raises(InputError, match=message) as err:
+        Cell(value)
+    assert "\n" not in str(err.value)
+
+
+def test_cutoff_over_half_the_smallest_width_is_refused(dense):
+    F = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.45]])
+    thin = dense.transformed(F)
+    with pytest.raises(InputError, match=r"needs 2\*f\*R_max < w/2"):
+        mm.links(thin, 1.6)
+
+
+def test_widths_and_wrapping_of_a_triclinic_cell():
+    c = Cell([4, 0, 0, 1, 3, 0, 0.5, 0.5, 2])  # a, b, c one after another
+    assert np.allclose(c.matrix[:, 1], [1, 3, 0])
+    assert c.volume == pytest.approx(24.0)
+    # width across the faces spanned by (b, c) is V / |b x c|
+    a, b, cc = c.matrix.T
+    assert c.widths[0] == pytest.approx(c.volume / np.linalg.norm(np.cross(b, cc)))
+    x = np.array([[-0.5, 7.0, 9.0], [3.9, 0.1, -0.2]])
+    s = c.fractional(c.wrap(x))
+    assert np.all((s >= 0) & (s < 1))
+    assert np.allclose(np.round(c.fractional(c.wrap(x)) - c.fractional(x), 12) % 1.0, 0.0)
+
+
+def test_parse_cell_forms():
+    assert parse_cell("10").kind == "cube"
+    assert parse_cell("6,9,12").kind == "orthorhombic"
+    assert parse_cell("6 0 0 1 9 0 0 0 12").kind == "triclinic"
+    with pytest.raises(InputError, match="got 2"):
+        parse_cell("6,9")
