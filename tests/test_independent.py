@@ -78,3 +78,78 @@ def test_literal_model_matches_homogenize(kn, ks):
     assert net.count == m
     D = mm.homogenize(net, kn, ks, check=False).D
     assert np.abs(D - D_ref).max() < 1e-8 * np.abs(D_ref).max()
+
+
+def _offset(i: int, j: int, k: np.ndarray, R: float) -> np.ndarray:
+    """A contact-point offset off the centre line, a fixed function of (i, j, k)."""
+    t = 1.0 + i + 2.0 * j + 3.0 * k[0] - 5.0 * k[1] + 7.0 * k[2]
+    return 0.2 * R * np.array([np.sin(t), np.cos(1.7 * t), np.sin(2.3 * t + 0.4)])
+
+
+def literal_general_factory(x, H, R, rint, kn, ks):
+    """Energy of links with contact point c = x_i + d/2 + offset in the cell H (columns a, b,
+    c): images enumerated explicitly, the strain jump ε(E)·Hk with ε the symmetric tensor."""
+    n = len(x)
+    r = (-1, 0, 1)
+    shifts = [np.array(s) for s in ((a, b, c) for a in r for b in r for c in r)]
+    pairs = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            for k in shifts:
+                d = x[j] + H @ k - x[i]
+                if np.linalg.norm(d) <= 2 * rint * R:
+                    pairs.append((i, j, k, d, d / 2 + _offset(i, j, k, R)))
+    A = np.pi * R * R
+    I = np.array([q[0] for q in pairs])
+    J = np.array([q[1] for q in pairs])
+    Hk = np.array([H @ q[2] for q in pairs])
+    d = np.array([q[3] for q in pairs])
+    c_i = np.array([q[4] for q in pairs])
+    c_j = c_i - d
+    L = np.linalg.norm(d, axis=1)
+    nrm = d / L[:, None]
+
+    def energy(dofs: np.ndarray) -> np.ndarray:
+        u = dofs[:, : 6 * n].reshape(len(dofs), n, 6)
+        e = dofs[:, 6 * n :]
+        eps = np.zeros((len(dofs), 3, 3))
+        for a, (p, q) in enumerate([(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]):
+            f = 1.0 if a < 3 else 0.5
+            eps[:, p, q] += f * e[:, a]
+            if p != q:
+                eps[:, q, p] += f * e[:, a]
+        jump = np.einsum("bpq,mq->bmp", eps, Hk)
+        wj = u[:, J, :3] + jump + np.cross(u[:, J, 3:], c_j)
+        wi = u[:, I, :3] + np.cross(u[:, I, 3:], c_i)
+        delta = wj - wi
+        dn = np.einsum("bmk,mk->bm", delta, nrm)
+        ds = delta - dn[..., None] * nrm
+        e_n = 0.5 * A * kn / L * dn**2
+        return (e_n + 0.5 * A * ks / L * np.einsum("bmk,bmk->bm", ds, ds)).sum(axis=1)
+
+    return energy, pairs
+
+
+def test_literal_model_with_off_line_contacts_in_a_triclinic_cell():
+    """Issue 24: vector arms off the centre line and a triclinic cell, link by link."""
+    from dataclasses import replace
+
+    p = random_dense(24, seed=11, fraction=0.55)
+    F = np.array([[1.0, 0.25, -0.1], [0.05, 1.0, 0.2], [0.0, -0.15, 1.0]])
+    tri = p.transformed(F)
+    H, R, rint, kn, ks = tri.cell.matrix, tri.radius, 1.2, 1.0, 0.3
+    energy, pairs = literal_general_factory(tri.positions, H, R, rint, kn, ks)
+    n6 = 6 * tri.n
+    Hs = hessian(energy, n6 + 6)
+    keep = np.r_[3:n6]
+    Kuu, KuE, KEE = Hs[np.ix_(keep, keep)], Hs[keep, n6:], Hs[n6:, n6:]
+    V = abs(np.linalg.det(H))
+    D_ref = (KEE - KuE.T @ np.linalg.pinv(Kuu, rcond=1e-10, hermitian=True) @ KuE) / V
+    net = mm.links(tri, rint)
+    assert tri.cell.kind == "triclinic" and net.count == len(pairs)
+    offsets = np.array([_offset(i, j, k, R) for i, j, k in zip(net.i, net.j, net.shift)])
+    net = replace(net, contact=0.5 * net.d + offsets)
+    D = mm.homogenize(net, kn, ks, check=False, rtol=1e-12).D
+    assert np.abs(D - D_ref).max() < 1e-8 * np.abs(D_ref).max()
+    on_line = mm.homogenize(mm.links(tri, rint), kn, ks, check=False).D
+    assert np.abs(D - on_line).max() > 1e-4 * np.abs(D).max()  # the offsets matter
