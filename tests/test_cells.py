@@ -182,3 +182,89 @@ def test_parse_cell_forms():
     assert parse_cell("6 0 0 1 9 0 0 0 12").kind == "triclinic"
     with pytest.raises(InputError, match="got 2"):
         parse_cell("6,9")
+
+
+EXTS = [".txt", ".data", ".vtu", ".vtp"]
+
+
+@pytest.mark.parametrize("ext", EXTS)
+@pytest.mark.parametrize("kind", ["orthorhombic", "triclinic"])
+def test_every_format_keeps_the_cell(dense, tmp_path, ext, kind):
+    from micromacro.io import read_any, write_any
+
+    if ext == ".vtp":
+        pytest.importorskip("vtk")
+    if kind == "orthorhombic":
+        p = dense.tile((1, 2, 1))
+    else:  # LAMMPS's restricted form: a along x, b in the xy plane
+        p = dense.transformed(np.array([[1.0, 0.3, -0.2], [0, 1, 0.25], [0, 0, 1]]))
+    path = tmp_path / f"p{ext}"
+    write_any(p, path)
+    back = read_any(path)
+    assert back.cell.kind == kind and np.array_equal(back.cell.matrix, p.cell.matrix)
+    assert np.allclose(back.positions, p.positions, rtol=0, atol=1e-12)
+
+
+def test_text_cell_lines_of_1_3_9_numbers(tmp_path):
+    body = "1 1 1 0.5\n3 3 3 0.5\n"
+    for line, kind in [
+        ("10", "cube"),
+        ("10 10 10", "cube"),
+        ("6 9 12", "orthorhombic"),
+        ("6 0 0 1 9 0 0 0 12", "triclinic"),
+    ]:
+        path = tmp_path / "p.txt"
+        path.write_text(f"# cell {line}\n" + body)
+        assert mm.read_packing(path).cell.kind == kind
+    for line in ["6 9", "1 2 3 4", "1 2 3 4 5 6 7 8", "6 0 0 0 9 0 0 0 -12"]:
+        path.write_text(f"# cell {line}\n" + body)
+        with pytest.raises(InputError, match="p.txt:1") as err:
+            mm.read_packing(path)
+        assert "\n" not in str(err.value)
+
+
+def test_a_nine_number_cell_is_not_replaced_by_a_given_cube(tmp_path):
+    """Issue 28.1: the file's cell is the cell; a different --cell is an error."""
+    path = tmp_path / "p.txt"
+    path.write_text("# cell 10 0 0 0 10 0 0 0 20\n1 1 1 0.5\n3 3 13 0.5\n")
+    assert mm.read_packing(path).cell.kind == "orthorhombic"
+    with pytest.raises(InputError, match="file says cell"):
+        mm.read_packing(path, cell=10.0)
+
+
+def test_a_packing_read_into_a_cell_that_is_not_its_own_is_an_error(dense, tmp_path):
+    """Issue 28.1: a 1 x 1 x 2 packing given a cube of its first edge overlaps once wrapped."""
+    tall = dense.transformed(np.diag([1.0, 1.0, 2.0]))
+    rows = np.column_stack([tall.positions, tall.radii])
+    path = tmp_path / "export.txt"
+    np.savetxt(path, rows, header="x y z r")  # YADE's export.text: no cell line
+    assert mm.read_packing(path, cell=tall.cell.matrix).n == tall.n
+    with pytest.raises(InputError, match="overlap heavily|far outside"):
+        mm.read_packing(path, cell=dense.cell.edge)
+    with pytest.raises(InputError, match="far outside"):
+        mm.read_packing(path, cell=dense.cell.edge / 3)
+
+
+def test_yade_spherepack_save_files_come_in(dense, tmp_path):
+    """Issue 28.5: ``SpherePack.save()``: ``##PERIODIC:: LX LY LZ`` and 5 columns."""
+    p = dense.tile((1, 1, 2))
+    L = [float(v) for v in np.diag(p.cell.matrix)]
+    lines = [f"##PERIODIC:: {L[0]!r} {L[1]!r} {L[2]!r}"]
+    rows = np.column_stack([p.positions, p.radii]).tolist()
+    lines += [f"{x!r} {y!r} {z!r} {r!r} -1" for x, y, z, r in rows]
+    path = tmp_path / "pack.spheres"
+    path.write_text("\n".join(lines) + "\n")
+    back = mm.read_packing(path)
+    assert back.cell == p.cell and np.array_equal(back.positions, p.positions)
+
+
+def test_lammps_tilt_line_with_missing_values_is_refused(tmp_path):
+    head = "t\n\n1 atoms\n\n0 4 xlo xhi\n0 4 ylo yhi\n0 4 zlo zhi\n{tilt}\nAtoms # sphere\n\n"
+    for tilt in ["0.5 0.1 xy xz yz", "0.5 0.1 x xy xz yz"]:
+        path = tmp_path / "t.data"
+        path.write_text(head.format(tilt=tilt) + "1 1 1 1 1 1 1\n")
+        with pytest.raises(InputError, match="tilt") as err:
+            mm.read_packing(path)
+        assert "\n" not in str(err.value)
+    path.write_text(head.format(tilt="0.5 0.1 0.2 xy xz yz") + "1 1 1 1 1 1 1\n")
+    assert np.allclose(mm.read_packing(path).cell.matrix[:, 1], [0.5, 4, 0])
