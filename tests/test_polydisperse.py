@@ -9,9 +9,9 @@ import pytest
 
 import micromacro as mm
 from micromacro.core.link_systems import arms_of, rule_system
-from micromacro.core.rule_stiffness import _bsr, _link_matrix, link_maps
+from micromacro.core.rule_stiffness import _bsr, link_maps
 from micromacro.core.rules import AREA_RULES, LINK_RULES
-from micromacro.core.stiffness import affine_stiffness
+from micromacro.core.stiffness import affine_stiffness, link_matrix
 from micromacro.errors import InputError, SingularNetworkError
 from micromacro.theory import prefactor, theory
 
@@ -56,7 +56,7 @@ def test_equal_radii_cohfrict_is_paper_with_beta_scaled_shear(equal300):
     K = rule_system(net, kn, ks, "symmetric").K_uu.toarray()
     Ti, Tj = link_maps(net.normal, arms_of(net, "paper"))[2:4]  # the paper's T
     M = link_maps(net.normal, arms_of(net))[4]  # M_β of the rule
-    WM = _link_matrix(net.normal, net.area / net.length, kn, ks) @ M
+    WM = link_matrix(net.normal, net.area / net.length, kn, ks) @ M
     tT = np.swapaxes
     blocks = {
         "ii": tT(Ti, 1, 2) @ WM @ Ti,

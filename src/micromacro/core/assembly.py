@@ -23,17 +23,9 @@ import numpy as np
 
 from micromacro.core.laws import LinkArms, vector_maps
 from micromacro.core.rule_stiffness import RuleSystem
-from micromacro.core.stiffness import BlockPattern, add_at, link_chunks
+from micromacro.core.stiffness import BlockPattern, add_at, link_chunks, link_matrix
 
 __all__ = ["assemble_vector"]
-
-
-def _link_matrix(normal: np.ndarray, factor: np.ndarray, kn: float, ks: float) -> np.ndarray:
-    """(m, 3, 3) W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)), ``factor`` = A/L."""
-    nn = normal[:, :, None] * normal[:, None, :]
-    w = (kn - ks) * nn
-    w[:, [0, 1, 2], [0, 1, 2]] += ks
-    return w * factor[:, None, None]
 
 
 def assemble_vector(
@@ -69,7 +61,7 @@ def assemble_vector(
     K_uE, K_Eu, K_EE = np.zeros((n, 36)), np.zeros((n, 36)), np.zeros((6, 6))
     for s in link_chunks(i.shape[0]):
         Bi, Bj, Ti, Tj, M = vector_maps(normal[s], arms.take(s))
-        W = _link_matrix(normal[s], factor[s], kn, ks)
+        W = link_matrix(normal[s], factor[s], kn, ks)
         WBi, WBj = W @ Bi, W @ Bj
         TiT, TjT = np.swapaxes(Ti, 1, 2), np.swapaxes(Tj, 1, 2)
         pattern.put(data, s, TiT @ WBj, TjT @ WBi)

@@ -70,14 +70,6 @@ def link_maps(normal: np.ndarray, arms: Arms) -> tuple[np.ndarray, ...]:
     return vector_maps(normal, along_n(normal, arms))
 
 
-def _link_matrix(normal: np.ndarray, factor: np.ndarray, kn: float, ks: float) -> np.ndarray:
-    """(m, 3, 3) W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)), ``factor`` = A/L."""
-    nn = normal[:, :, None] * normal[:, None, :]
-    w = (kn - ks) * nn
-    w[:, [0, 1, 2], [0, 1, 2]] += ks
-    return w * factor[:, None, None]
-
-
 def _bsr(n: int, i: np.ndarray, j: np.ndarray, blocks: dict[str, np.ndarray]) -> sp.bsr_matrix:
     """BSR matrix with 6×6 blocks K_ii, K_jj summed on the diagonal, K_ij at (i, j), K_ji at (j, i)."""
     diag = np.zeros((n, 36))

@@ -36,7 +36,7 @@ __all__ = [
     "StiffnessSystem",
     "assemble",
     "strain_map",
-    "link_stiffness",
+    "link_matrix",
     "affine_stiffness",
     "assemble_on",
     "block_bsr",
@@ -98,13 +98,15 @@ def strain_map(s: np.ndarray, form: str = "symmetric") -> np.ndarray:
     return g
 
 
-def link_stiffness(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
-    """(m, 3, 3) link matrices W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)) (eq. 3–4)."""
-    n = net.normal
-    nn = n[:, :, None] * n[:, None, :]
+def link_matrix(normal: np.ndarray, factor: np.ndarray, kn: float, ks: float) -> np.ndarray:
+    """(m, 3, 3) link matrices W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)) (eq. 3–4), ``factor`` = A/L.
+
+    The one copy of W: every assembly and the fields use it (or its closed-form blocks).
+    """
+    nn = normal[:, :, None] * normal[:, None, :]
     w = (kn - ks) * nn
     w[:, [0, 1, 2], [0, 1, 2]] += ks
-    return w * (net.area / net.length)[:, None, None]
+    return w * factor[:, None, None]
 
 
 def skew(a: np.ndarray) -> np.ndarray:
