@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-fast lint bench bench-solver docs clean
+.PHONY: run test test-fast lint bench bench-solver bench-cells docs clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -48,6 +48,13 @@ bench: $(STAMP)
 # the solver backends at 1e4-1e6 particles (issue 16; about 15 min, needs the packings it names)
 bench-solver: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
+
+# cube against triclinic cells, and against the code before the cell work when a checkout
+# of it is at ../wt-base (git worktree add ../wt-base a5d568d); a few minutes
+bench-cells: $(STAMP)
+	test -f benchmarks/.cache/pack_n12500_s1.txt || \
+		$(BIN)/micromacro pack --n 12500 --seed 1 -o benchmarks/.cache/pack_n12500_s1.txt
+	$(BIN)/python benchmarks/bench_cells.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
