@@ -268,3 +268,23 @@ def test_lammps_tilt_line_with_missing_values_is_refused(tmp_path):
         assert "\n" not in str(err.value)
     path.write_text(head.format(tilt="0.5 0.1 0.2 xy xz yz") + "1 1 1 1 1 1 1\n")
     assert np.allclose(mm.read_packing(path).cell.matrix[:, 1], [0.5, 4, 0])
+
+
+def test_cli_homogenize_names_a_triclinic_cell_and_writes_H(dense, tmp_path, capsys):
+    from micromacro.cli import main
+
+    path = tmp_path / "tri.txt"
+    mm.write_packing(_triclinic(dense), path)
+    out = tmp_path / "o.json"
+    assert (
+        main(["homogenize", str(path), "--rint-ratio", "1.5", "--ks-kn", "0.2", "--json", str(out)])
+        == 0
+    )
+    assert "cell triclinic, a b c = (" in capsys.readouterr().out
+    import json
+
+    H = np.array(json.loads(out.read_text())["input"]["H"])
+    assert np.allclose(H, _triclinic(dense).cell.matrix)
+    with pytest.raises(SystemExit) as err:
+        main(["homogenize", str(path), "--rint-ratio", "1.5", "--cell", "5,5"])
+    assert err.value.code == 2 and "got 2" in capsys.readouterr().err

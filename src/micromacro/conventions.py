@@ -82,6 +82,12 @@ def cell_arg(text: str):
 
     Imported on use, so building the parsers does not load NumPy.
     """
-    from micromacro.core.cell import parse_cell
+    import argparse
 
-    return parse_cell(text)
+    from micromacro.core.cell import parse_cell
+    from micromacro.errors import InputError
+
+    try:
+        return parse_cell(text)
+    except InputError as err:  # argparse prints an ArgumentTypeError's own message
+        raise argparse.ArgumentTypeError(str(err)) from err

@@ -222,6 +222,17 @@ def _fmt_matrix(D: np.ndarray) -> str:
     return "\n".join(lines)
 
 
+def _cell_text(inp: dict) -> str:
+    """``C = 10`` for a cube, the edges or the cell vectors a, b, c otherwise."""
+    if not isinstance(inp["C"], list):
+        return f"C = {inp['C']:.6g}"
+    H = inp["H"]
+    if inp.get("cell_kind") == "orthorhombic":
+        return "L = " + " x ".join(f"{H[k][k]:.6g}" for k in range(3))
+    vectors = ("(" + ", ".join(f"{H[r][c]:.6g}" for r in range(3)) + ")" for c in range(3))
+    return "triclinic, a b c = " + " ".join(vectors)
+
+
 def summary_text(res, path: str) -> str:
     d = res.to_dict()
     inp, lk, an, iso, th, tm = (
@@ -244,7 +255,8 @@ def summary_text(res, path: str) -> str:
 
     out = [
         f"micromacro {d['version']}: {path}",
-        f"  N = {inp['N']}, C = {inp['C']:.6g}, R = {inp['R']:.6g}, packing fraction = {inp['packing_fraction']:.4f}",
+        f"  N = {inp['N']}, cell {_cell_text(inp)}, R = {inp['R']:.6g}, "
+        f"packing fraction = {inp['packing_fraction']:.4f}",
         f"  radii: number-mean {inp['R_number_mean']:.6g}, volume-mean {inp['R_volume_mean']:.6g}, "
         f"size ratio R_max/R_min = {inp['size_ratio']:.4g}",
         f"  link rule {inp['link_rule']}, area rule {inp['area']} (linked iff L <= f*(R_i + R_j), f = rint_ratio)",
