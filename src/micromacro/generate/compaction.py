@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -38,10 +39,13 @@ from micromacro.core.packing import Packing
 from micromacro.errors import InputError
 from micromacro.generate.checkpoint import checkpoint_key
 from micromacro.generate.options import (
+    CUBE,
     MAX_FRACTION,
     OVERLAP_TOLERANCE,
     REACHABLE,
     PackOptions,
+    aspect_text,
+    box_edges,
     check_radius,
     pack_options,
     protocol_defaults,
@@ -82,6 +86,7 @@ def pack(
     psd: str | None = None,
     fraction: float | None = None,
     protocol: str = "jam",
+    aspect: Sequence[float] | str | None = None,
     progress: bool | None = None,
     threads: int | None = None,
     checkpoint: str | None = None,
@@ -91,7 +96,7 @@ def pack(
 
     Parameters
     ----------
-    n : number of spheres N ≥ 2 (the cell edge C follows from the result).
+    n : number of spheres N ≥ 2 (the cell edges follow from the result).
     seed : seed of ``numpy.random.Generator(PCG64(seed))``; same n, seed, options and
         code give bit-identical coordinates on the same platform, for any ``threads``.
     radius : sphere radius R in [1e-50, 1e50]; the packing is made at R = 1 and scaled.
@@ -108,6 +113,11 @@ def pack(
         contacts. A number F in (0, 0.645] ((0, 0.74] with a psd) → compaction stopped at
         φ = F exactly, with zero overlaps (an InputError if it jams before reaching F).
     protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
+    aspect : None or (1, 1, 1) (default): a cube. Three positive edge ratios
+        L_x : L_y : L_z (or ``"1:1:2"``): an orthorhombic box with these ratios (to
+        rounding; divided by the smallest), the volume following from N and φ as for the
+        cube. The smallest edge must hold a sphere diameter (an InputError otherwise);
+        whether it holds an interaction radius is checked where links are built.
     progress : tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
     threads : Numba threads for the force loop, FIRE update and neighbour search
         (1 or 2; the work is always split into 2 fixed chunks, so the coordinates are
@@ -141,23 +151,48 @@ def pack(
     n = _check_int(n)
     seed = _check_seed(seed)
     radius = check_radius(radius)
-    options = pack_options(protocol=protocol, fraction=fraction, psd=psd, **protocol_options)
+    options = pack_options(
+        protocol=protocol, fraction=fraction, psd=psd, aspect=aspect, **protocol_options
+    )
     progress = n >= 10_000 if progress is None else bool(progress)
     threads = threads_for(threads, n, progress)
     if options.psd is None:
+        _check_width(n, options.aspect, None)
         x, cell, _, info = _run(n, seed, options, progress, threads, checkpoint, None)
         meta = _meta(n, seed, options, cell, info, threads, t0, None)
         return Packing(x * radius, Cell(cell * radius), radius, meta)
-    unit, rad = _radii(options.psd, n, seed, radius)
+    unit, rad = _radii(options.psd, n, seed, radius, options.aspect)
     x, cell, rad, info = _run(n, seed, options, progress, threads, checkpoint, rad)
     meta = _meta(n, seed, options, cell, info, threads, t0, rad)
     meta |= {"psd_radius": radius, "radius_min": unit}
     return Packing(x * unit, Cell(cell * unit), meta=meta, radii=rad * unit)
 
 
-def _radii(spec: str, n: int, seed: int, radius: float) -> tuple[float, np.ndarray]:
+def _densest_edge(n: int, aspect: tuple[float, float, float], rad: np.ndarray | None) -> float:
+    """The shortest edge of the box at the crystal bound (the smallest box pack can end in)."""
+    return min(box_edges(solid_volume(n, rad) / MAX_FRACTION, aspect))
+
+
+def _check_width(n: int, aspect: tuple[float, float, float], rad: np.ndarray | None) -> None:
+    """An InputError if the shortest edge of the box cannot hold a sphere diameter."""
+    if aspect == CUBE:
+        return  # N >= 2 equal spheres always fit (N = 2 jams as BCC)
+    edge = _densest_edge(n, aspect, rad)
+    d_max = 2.0 * (1.0 if rad is None else float(rad.max()))
+    if not edge >= d_max:
+        raise InputError(
+            f"aspect {aspect_text(aspect)}: the shortest edge of a box of {n} spheres "
+            f"(<= {edge:.3g} R) is narrower than a sphere diameter; use more spheres or "
+            "ratios closer to 1:1:1"
+        )
+
+
+def _radii(
+    spec: str, n: int, seed: int, radius: float, aspect: tuple[float, float, float] = CUBE
+) -> tuple[float, np.ndarray]:
     """(smallest radius, radii in its units) of the grading, or an InputError if the
-    largest sphere is too big for the cell (diameter ≥ C/2 at the crystal bound)."""
+    largest sphere is too big for the box (diameter ≥ half its shortest edge at the
+    crystal bound)."""
     grading = parse_psd(spec)
     assert isinstance(grading, Grading)
     if grading.absolute and radius != 1.0:
@@ -168,7 +203,7 @@ def _radii(spec: str, n: int, seed: int, radius: float) -> tuple[float, np.ndarr
     r = sample_radii(grading, n, seed, radius)
     unit = float(r.min())
     rad = r / unit
-    cell = (solid_volume(n, rad) / MAX_FRACTION) ** (1.0 / 3.0)  # the densest possible
+    cell = _densest_edge(n, aspect, rad)  # the densest possible
     d_max = 2.0 * float(rad.max())
     if not d_max < 0.5 * cell:
         need = math.ceil(1.2 * n * (2.0 * d_max / cell) ** 3)
@@ -176,6 +211,7 @@ def _radii(spec: str, n: int, seed: int, radius: float) -> tuple[float, np.ndarr
             f"--psd {spec}: the largest sphere (diameter {d_max * unit:.4g}) is too big for "
             f"a cell of {n} such spheres (edge <= {cell * unit:.4g}); its diameter must be "
             f"below half the cell: use more spheres (N >~ {need}) or a narrower grading"
+            + ("" if aspect == CUBE else f" (aspect {aspect_text(aspect)})")
         )
     return unit, rad
 
@@ -188,23 +224,26 @@ def _run(
     threads: int,
     checkpoint: str | None,
     rad: np.ndarray | None,
-) -> tuple[np.ndarray, float, np.ndarray, dict]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """The protocol on ``threads`` threads, in units of the smallest radius (R = 1 for
-    equal spheres): positions, cell edge, radii in the order of the positions, info."""
+    equal spheres): positions, box edges (3,), radii in the order of the positions, info."""
     opts = options.protocol_options()
+    aspect = options.aspect
     with numba_threads(threads):
         if options.fraction is None:
             keyed = opts if options.psd is None else opts | {"psd": options.psd}
+            if aspect != CUBE:  # the cube's checkpoints keep their key
+                keyed = keyed | {"aspect": list(aspect)}
             key = checkpoint_key(n, seed, options.protocol, keyed)
-            return _jam(n, seed, opts, progress, checkpoint, key, rad)
-        return _quench(n, seed, options.fraction, opts, progress, rad)
+            return _jam(n, seed, opts, progress, checkpoint, key, rad, aspect)
+        return _quench(n, seed, options.fraction, opts, progress, rad, aspect)
 
 
 def _meta(
     n: int,
     seed: int,
     options: PackOptions,
-    cell: float,
+    cell: np.ndarray,
     info: dict,
     threads: int,
     t0: float,
@@ -218,9 +257,10 @@ def _meta(
         "seed": seed,
         "n": n,
         **({} if options.psd is None else {"psd": options.psd}),
+        **({} if options.aspect == CUBE else {"aspect": list(options.aspect)}),
         "fraction_target": options.fraction,
         "options": options.protocol_options(),
-        "packing_fraction": solid_volume(n, rad) / cell**3,
+        "packing_fraction": solid_volume(n, rad) / Cell(cell).volume,
         **info,
         "threads": threads,
         "time_s": round(time.perf_counter() - t0, 3),

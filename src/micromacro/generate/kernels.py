@@ -33,8 +33,11 @@ FTOL_CAP = 10.0
 
 @njit(cache=True, fastmath=False)
 def _forces(x, L, rad, pi, pj, sh, F):
-    """Harmonic overlap forces into F; returns (energy, sum δ, max δ, contacts)."""
+    """Harmonic overlap forces into F; returns (energy, sum δ, max δ, contacts).
+
+    ``L`` holds the cell edges (L_x, L_y, L_z): the image shift of a pair is sh·L per axis."""
     n = x.shape[0]
+    lx, ly, lz = L[0], L[1], L[2]
     for a in range(n):
         F[a, 0] = 0.0
         F[a, 1] = 0.0
@@ -47,9 +50,9 @@ def _forces(x, L, rad, pi, pj, sh, F):
         i = pi[p]
         j = pj[p]
         diam = rad[i] + rad[j]
-        dx = x[j, 0] - x[i, 0] + sh[p, 0] * L
-        dy = x[j, 1] - x[i, 1] + sh[p, 1] * L
-        dz = x[j, 2] - x[i, 2] + sh[p, 2] * L
+        dx = x[j, 0] - x[i, 0] + sh[p, 0] * lx
+        dy = x[j, 1] - x[i, 1] + sh[p, 1] * ly
+        dz = x[j, 2] - x[i, 2] + sh[p, 2] * lz
         r2 = dx * dx + dy * dy + dz * dz
         # branchless (most listed pairs touch, and a mispredicted branch costs more than
         # the sqrt): a pair without overlap adds exact zeros, so the sums are the same
@@ -99,9 +102,10 @@ def _forces_owned(x, L, rad, pi, pj, sh, F, pp, cs, cj, cb):
     Chunk c adds the forces of its pairs to the particles it owns; the j-share of a
     cross pair (≈ 1 % of the pairs: slab boundaries) goes to slot cb[k], which the
     owner of j adds after a barrier, in slot order. The summation order is fixed, so
-    the result does not depend on the number of threads."""
+    the result does not depend on the number of threads. ``L``: the cell edges (3,)."""
     n = x.shape[0]
     nch = pp.shape[0] - 1
+    lx, ly, lz = L[0], L[1], L[2]
     for c in prange(nch):
         lo = n * c // nch
         hi = n * (c + 1) // nch
@@ -113,9 +117,9 @@ def _forces_owned(x, L, rad, pi, pj, sh, F, pp, cs, cj, cb):
         for p in range(pp[c], pp[c + 1]):
             i = pi[p]
             j = pj[p]
-            dx = x[j, 0] - x[i, 0] + sh[p, 0] * L
-            dy = x[j, 1] - x[i, 1] + sh[p, 1] * L
-            dz = x[j, 2] - x[i, 2] + sh[p, 2] * L
+            dx = x[j, 0] - x[i, 0] + sh[p, 0] * lx
+            dy = x[j, 1] - x[i, 1] + sh[p, 1] * ly
+            dz = x[j, 2] - x[i, 2] + sh[p, 2] * lz
             r = math.sqrt(dx * dx + dy * dy + dz * dz)
             f = max(rad[i] + rad[j] - r, 0.0) / r  # branchless, see _forces
             fx = f * dx
@@ -312,7 +316,7 @@ def _fire(
     """FIRE steps until at most ``nover`` particles have |F| >= ftol (0: max|F| < ftol) or
     rms|F| < rtol (return 0), the Verlet list expires (1) or max_steps (2); with nover > 0 all
     must be below FTOL_CAP·ftol. ``st`` = [dt, alpha, n_positive, steps_done, FIRE...] is
-    updated in place.
+    updated in place; ``L`` holds the cell edges (L_x, L_y, L_z).
 
     Forces, the FIRE sums and the update run over NCHUNK fixed chunks (prange);
     partial results are combined in chunk order, so the trajectory is bit-identical

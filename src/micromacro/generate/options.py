@@ -35,6 +35,9 @@ __all__ = [
     "REACHABLE",
     "REACHABLE_PSD",
     "SKIN_MAX",
+    "CUBE",
+    "parse_aspect",
+    "box_edges",
 ]
 
 #: Kepler's bound: no packing of equal spheres is denser than π/√18.
@@ -45,7 +48,11 @@ OVERLAP_TOLERANCE = 1e-4
 SKIN_MAX = 1.0
 
 #: options that are not protocol options (they have their own argument or flag)
-_NOT_PROTOCOL = ("protocol", "fraction", "psd")
+_NOT_PROTOCOL = ("protocol", "fraction", "psd", "aspect")
+#: the cube's edge ratios (the default aspect)
+CUBE = (1.0, 1.0, 1.0)
+#: largest ratio of the longest to the shortest edge of ``aspect``
+MAX_ASPECT = 1e6
 
 
 def _finite(**kw: Any) -> Any:
@@ -61,6 +68,10 @@ class PackOptions(BaseModel):
     Attributes
     ----------
     protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
+    aspect : default (1, 1, 1), a cube
+        Edge ratios L_x : L_y : L_z of the orthorhombic box (three positive numbers, or
+        ``"LX:LY:LZ"``), divided by the smallest (``2:2:4`` is ``1:1:2``); the volume
+        follows from N and φ as for the cube, the compaction keeps the ratios.
     fraction : None (default) → the jammed packing, φ ≈ 0.643. A number F in
         (0, ``REACHABLE[protocol]``] = (0, 0.645] → the compaction stops at φ = F
         exactly, with zero overlaps (an InputError if it jams before F). With a
@@ -127,6 +138,7 @@ class PackOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
 
     protocol: Literal["jam"] = "jam"
+    aspect: tuple[float, float, float] = CUBE
     fraction: float | None = _finite(default=None)
     psd: str | None = None
     #: initial random fraction (must exceed jamming)
@@ -169,6 +181,11 @@ class PackOptions(BaseModel):
                     raise ValueError(f"{key} must be a number, got {value!r}")
         return data
 
+    @field_validator("aspect", mode="before")
+    @classmethod
+    def _aspect(cls, value: Any) -> Any:
+        return parse_aspect(value)
+
     @field_validator("psd", mode="before")
     @classmethod
     def _grading(cls, value: Any) -> Any:
@@ -207,11 +224,54 @@ def _message(err: ValidationError) -> str:
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         return f"unknown option {key!r}{hint}; options: {', '.join(PackOptions.model_fields)}"
     msg = first["msg"].removeprefix("Value error, ")
-    if not key or key == "psd":
+    if not key or key in ("psd", "aspect"):
         return msg
     if first["type"] == "literal_error":
         return f"unknown protocol {first['input']!r}; choose one of {', '.join(REACHABLE)}"
     return with_value(f"option {key}: {msg}", first["input"])
+
+
+def parse_aspect(value: Any) -> tuple[float, float, float]:
+    """Edge ratios (L_x, L_y, L_z) / their smallest, from three numbers or ``"LX:LY:LZ"``
+    (None: the cube); a one-line :class:`InputError` for anything else."""
+    if value is None:
+        return CUBE
+    text = value if isinstance(value, str) else None
+    parts: Any = value.split(":") if isinstance(value, str) else value
+    bad = InputError(
+        f"aspect must be three positive ratios LX:LY:LZ (e.g. 1:1:2), got {text or value!r}"
+    )
+    try:
+        ratios = [float(v) for v in parts]
+    except (TypeError, ValueError) as err:
+        raise bad from err
+    if len(ratios) != 3 or any(isinstance(v, bool) for v in parts):
+        raise bad
+    if not all(math.isfinite(v) and v > 0.0 for v in ratios):
+        raise bad
+    lo = min(ratios)
+    if max(ratios) / lo > MAX_ASPECT:
+        raise InputError(
+            f"aspect {text or value!r}: the longest edge may be at most {MAX_ASPECT:g} times "
+            "the shortest"
+        )
+    x, y, z = (v / lo for v in ratios)
+    return (x, y, z)
+
+
+def box_edges(volume: float, aspect: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Edges (L_x, L_y, L_z) of the box of ``volume`` with the ``aspect`` ratios.
+
+    L_k = a_k (V / (a_x a_y a_z))^(1/3): for the cube exactly V^(1/3), the edge of
+    earlier versions (the same bits)."""
+    ax, ay, az = aspect
+    base = (volume / (ax * ay * az)) ** (1.0 / 3.0)
+    return (ax * base, ay * base, az * base)
+
+
+def aspect_text(aspect: tuple[float, float, float]) -> str:
+    """``1:1:2`` (what messages and the summary show)."""
+    return ":".join(f"{v:g}" for v in aspect)
 
 
 #: radii pack accepts: R³ and the cell volume must stay normal floating-point numbers

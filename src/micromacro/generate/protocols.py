@@ -1,7 +1,8 @@
 """Compaction protocols: the jamming search (``_jam``) and the fraction quench (``_quench``).
 
 Both work at R = 1 on a :class:`~micromacro.generate.system._System` and return
-(positions, cell edge, info).
+(positions, box edges (L_x, L_y, L_z), radii, info); the box is a cube or, with an
+``aspect``, orthorhombic, and every rescaling keeps its edge ratios.
 
 ``_jam``: N uniform random centres at ``phi_start`` (well above jamming) are minimised,
 then the cell is unloaded gradually: it is rescaled affinely so that the mean contact
@@ -26,7 +27,7 @@ import numpy as np
 
 from micromacro.errors import InputError
 from micromacro.generate.checkpoint import load_checkpoint, save_checkpoint
-from micromacro.generate.options import MAX_FRACTION
+from micromacro.generate.options import CUBE, MAX_FRACTION
 from micromacro.generate.system import _random_start, _System
 
 __all__ = ["SLOPE"]
@@ -56,7 +57,7 @@ class _Search:
     lo: float | None = None  # highest unjammed phi seen
     hi: tuple[float, float] | None = None  # (phi, mean_overlap) of the lowest jammed state
     prev: tuple[float, float] | None = None  # the previous jammed state (secant)
-    hi_state: tuple | None = None  # (x, L, phi, res) of the lowest jammed state
+    hi_state: tuple | None = None  # (x, L (3,), phi, res) of the lowest jammed state
     best: tuple | None = None  # (x, L, phi, res) of the accepted state
 
     def as_json(self) -> dict[str, Any]:
@@ -141,11 +142,12 @@ def _start(sysm: _System, c: _Controls, checkpoint: str | None, saved, bar) -> _
     sysm.x = np.ascontiguousarray(arrays["x"])
     for k, v in meta["system"].items():
         setattr(sysm, k, v)
+    sysm.L = _edges(sysm.L)
     sysm.pairs = None
     hi_state = None
     if meta["hi_state"] is not None:
         h = meta["hi_state"]
-        hi_state = (arrays["hi_x"], h["L"], h["phi"], h["res"])
+        hi_state = (arrays["hi_x"], _edges(h["L"]), h["phi"], h["res"])
     s = _Search.from_json(meta["state"], hi_state)
     where = f"pack: resumed from {checkpoint} (round {s.rounds + 1}"
     if bar is not None:
@@ -153,6 +155,11 @@ def _start(sysm: _System, c: _Controls, checkpoint: str | None, saved, bar) -> _
     else:
         print(f"{where})", file=sys.stderr)
     return s
+
+
+def _edges(value: Any) -> np.ndarray:
+    """The box edges (3,) float64 of a checkpoint (JSON: a list of three numbers)."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (3,)))
 
 
 def _secant_phi(s: _Search, c: _Controls) -> tuple[float, float]:
@@ -258,17 +265,18 @@ def _jam(
     checkpoint: str | None = None,
     key: dict | None = None,
     rad: np.ndarray | None = None,
-) -> tuple[np.ndarray, float, np.ndarray, dict]:
-    """Jamming search (see the module docstring); returns positions, cell, radii (in the
-    order of the positions) and info, in units of the smallest radius (``rad``: the
-    radii in those units, None for equal spheres).
+    aspect: tuple[float, float, float] = CUBE,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Jamming search (see the module docstring); returns positions, box edges, radii (in
+    the order of the positions) and info, in units of the smallest radius (``rad``: the
+    radii in those units, None for equal spheres; ``aspect``: the edge ratios).
 
     With ``checkpoint`` (a path), the search state is saved at the start of every round
     and a matching checkpoint is resumed from: the result is the same bit for bit as
     an uninterrupted run."""
     c = _Controls(n, opts, overlap_scale(rad))
     saved = load_checkpoint(checkpoint, key)
-    sysm = _random_start(n, seed, float(opts["phi_start"]), opts, rad, masses=True)
+    sysm = _random_start(n, seed, float(opts["phi_start"]), opts, rad, True, aspect)
     bar = _bar(progress, n)
     holder: list[_Search] = []
     if bar is not None:
@@ -311,7 +319,7 @@ def _search_warning(s: _Search, res: dict, n: int) -> str | None:
 
 def _finish(
     n: int, sysm: _System, s: _Search, c: _Controls
-) -> tuple[np.ndarray, float, np.ndarray, dict]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """The accepted state (or the fallback), shrunk to the overlap tolerance, and its info."""
     best_found = s.best is not None
     # fall back to the lowest jammed state seen (small N: jamming is history-dependent
@@ -342,15 +350,21 @@ def _finish(
 
 
 def _quench(
-    n: int, seed: int, fraction: float, opts: dict, progress: bool, rad: np.ndarray | None = None
-) -> tuple[np.ndarray, float, np.ndarray, dict]:
+    n: int,
+    seed: int,
+    fraction: float,
+    opts: dict,
+    progress: bool,
+    rad: np.ndarray | None = None,
+    aspect: tuple[float, float, float] = CUBE,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Compaction stopped at φ = fraction with zero overlaps (units of the smallest
-    radius; returns positions, cell, radii, info like :func:`_jam`)."""
+    radius; returns positions, box edges, radii, info like :func:`_jam`)."""
     margin = float(opts["fraction_margin"])
     ftol = 1e-2 * margin
     inflate = 1.0 + margin  # every radius: pair overlaps are off by >= 2·margin
     max_steps = int(opts["max_steps"])
-    sysm = _random_start(n, seed, fraction, opts, rad)
+    sysm = _random_start(n, seed, fraction, opts, rad, False, aspect)
     bar = _bar(progress, n)
     res = sysm.minimize(inflate, ftol, max_steps)
     rounds = 1

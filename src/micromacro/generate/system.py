@@ -1,7 +1,8 @@
 """The state of one soft-sphere minimisation: positions, cell, Verlet list, FIRE runs.
 
 :class:`_System` holds the positions x and radii (in units of the smallest radius: all
-1 for equal spheres), the cell edge, velocities and forces,
+1 for equal spheres), the box edges L = (L_x, L_y, L_z) (a cube or an orthorhombic
+box), velocities and forces,
 and the current Verlet list; :meth:`_System.minimize` runs FIRE (:mod:`.kernels`) until
 the force tolerance, rebuilding the list (:mod:`.cells`) each time it expires with a
 skin adapted to the motion (:func:`_adapted_skin`).
@@ -17,7 +18,7 @@ import numpy as np
 
 from micromacro.generate.cells import _pairs, _spatial_sort
 from micromacro.generate.kernels import FIRE, NCHUNK, _chunk_plan, _fire, _forces
-from micromacro.generate.options import SKIN_MAX
+from micromacro.generate.options import SKIN_MAX, box_edges
 
 __all__ = ["SKIN_COST", "SKIN_MAX"]
 
@@ -54,7 +55,7 @@ class _System:
     def __init__(
         self,
         x: np.ndarray,
-        L: float,
+        L: np.ndarray | float,
         skin: float,
         dt_max: float = 0.5,
         rad: np.ndarray | None = None,
@@ -66,7 +67,8 @@ class _System:
         self.rad = np.ones(n) if rad is None else np.ascontiguousarray(rad, dtype=np.float64)
         # FIRE masses: 1, or ∝ r for unequal spheres (see polydisperse_masses)
         self.mass = np.ones(n) if mass is None else np.ascontiguousarray(mass, dtype=np.float64)
-        self.L = float(L)
+        # the box edges (3,): a number is a cube
+        self.L = np.ascontiguousarray(np.broadcast_to(np.asarray(L, dtype=np.float64), (3,)))
         self.skin = float(skin)
         self.v = np.zeros_like(self.x)
         self.F = np.zeros_like(self.x)
@@ -78,10 +80,11 @@ class _System:
         self.t_start = time.perf_counter()
 
     def rescale(self, phi_old: float, phi_new: float) -> None:
-        """Scale positions and cell affinely from fraction phi_old to phi_new."""
+        """Scale positions and cell affinely (the edge ratios kept) from fraction phi_old
+        to phi_new."""
         s = (phi_old / phi_new) ** (1.0 / 3.0)
         self.x *= s
-        self.L *= s
+        self.L = self.L * s
         self.pairs = None
 
     def radii(self, inflate: float = 1.0) -> np.ndarray:
@@ -204,14 +207,21 @@ def polydisperse_masses(rad: np.ndarray | None) -> np.ndarray | None:
 
 
 def _random_start(
-    n: int, seed: int, phi: float, opts: dict, rad: np.ndarray | None = None, masses: bool = False
+    n: int,
+    seed: int,
+    phi: float,
+    opts: dict,
+    rad: np.ndarray | None = None,
+    masses: bool = False,
+    aspect: tuple[float, float, float] = (1.0, 1.0, 1.0),
 ) -> _System:
     """N uniform random centres (PCG64(seed)) at fraction phi, in cell order; ``rad``
     (in units of the smallest radius) are the particles' radii, None for equal spheres;
     ``masses``: FIRE masses from :func:`polydisperse_masses` (else all 1).
-    The cell edge follows from the solid volume: C³ = Σ (4/3)π r³ / φ."""
+    The box volume follows from the solid volume, V = Σ (4/3)π r³ / φ, and its edges
+    from the ``aspect`` ratios L_x : L_y : L_z (:func:`~micromacro.generate.options.box_edges`)."""
     rng = np.random.Generator(np.random.PCG64(seed))
-    L = (solid_volume(n, rad) / phi) ** (1.0 / 3.0)
+    L = np.array(box_edges(solid_volume(n, rad) / phi, aspect))
     x = rng.random((n, 3)) * L
     order = _spatial_sort(x, L)
     x = x[order]
