@@ -1,4 +1,5 @@
-"""``micromacro pack --n N --seed S -o OUT [--radius R] [--psd SPEC] [--fraction F] [--quiet]``.
+"""``micromacro pack --n N --seed S -o OUT [--radius R] [--psd SPEC] [--fraction F]
+[--aspect LX:LY:LZ] [--quiet]``.
 
 Makes a random periodic packing by simulated compaction
 (:func:`micromacro.generate.compaction.pack`), writes it (format by extension: .txt/.dat
@@ -71,6 +72,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"target packing fraction F, 0 < F <= {REACHABLE['jam']} ({REACHABLE_PSD} with "
         "--psd) (stopped there with zero overlaps); default: the jammed packing (phi ~ 0.643 "
         "for equal spheres)",
+    )
+    p.add_argument(
+        "--aspect",
+        default=None,
+        metavar="LX:LY:LZ",
+        help="edge ratios of an orthorhombic box, e.g. 1:1:2 (the volume follows from N and "
+        "phi); default 1:1:1, a cube",
     )
     p.add_argument(
         "--protocol", default="jam", choices=sorted(REACHABLE), help="compaction protocol"
@@ -152,7 +160,7 @@ def summary_text(rep: dict, out: Path) -> str:
             else ""
         )
         + ")",
-        f"  packing fraction   {rep['packing_fraction']:.5f}   cell C = {rep['cell']:.6g}, R = {rep['radius']:.6g}",
+        f"  packing fraction   {rep['packing_fraction']:.5f}   {_cell_text(rep)}, R = {rep['radius']:.6g}",
         f"  contacts (gap < {rep['gap_tol_R']:g} R): {rep['contacts']}; coordination {rep['coordination_all']:.3f} "
         f"all, {rep['coordination_nonrattlers']:.3f} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
         f"rattlers {100 * rep['rattler_fraction']:.1f} %",
@@ -163,6 +171,16 @@ def summary_text(rep: dict, out: Path) -> str:
         f"{f(None if cr['crystal_fraction'] is None else 100 * cr['crystal_fraction'], '.1f')} %",
     ]
     return "\n".join(lines + _grading_lines(rep))
+
+
+def _cell_text(rep: dict) -> str:
+    """``cell C = 12.5`` for a cube, ``cell 9.93 x 9.93 x 19.9`` for a box (the report's H)."""
+    cell = rep["cell"]
+    if not isinstance(cell, list):
+        return f"cell C = {cell:.6g}"
+    if rep.get("cell_kind") == "orthorhombic":
+        return "cell " + " x ".join(f"{cell[k][k]:.6g}" for k in range(3))
+    return "cell H = " + str(cell)
 
 
 def _grading_lines(rep: dict) -> list[str]:
@@ -203,7 +221,7 @@ def _options(args: argparse.Namespace) -> dict:
         key = key.strip()
         if not sep:
             raise InputError(f"--option must be KEY=VALUE, got {item!r}")
-        if key in ("fraction", "protocol"):
+        if key in ("fraction", "protocol", "aspect"):
             raise InputError(f"--option {key}: use --{key}")
         options[key] = _number(f"--option {key}", val)
     return options
@@ -233,7 +251,14 @@ def _inputs(args: argparse.Namespace) -> dict:
     fraction = None if args.fraction is None else _number("--fraction", args.fraction)
     options = _options(args)
     # fail before any work (the psd spec too: one line naming the kinds)
-    pack_options(protocol=args.protocol, fraction=fraction, psd=args.psd, **options)
+    try:
+        pack_options(
+            protocol=args.protocol, fraction=fraction, psd=args.psd, aspect=args.aspect, **options
+        )
+    except InputError as err:
+        if str(err).startswith("aspect"):
+            raise InputError(f"--{err}") from err
+        raise
     threads = None if args.threads is None else _number("--threads", args.threads, int)
     return {
         "n": n,
@@ -242,6 +267,7 @@ def _inputs(args: argparse.Namespace) -> dict:
         "psd": args.psd,
         "fraction": fraction,
         "protocol": args.protocol,
+        "aspect": args.aspect,
         "threads": threads,
         **options,
     }

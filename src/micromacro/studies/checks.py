@@ -8,7 +8,7 @@
   validates the packing options' values with ``PackOptions``.
 - :func:`check_cell`: the cell of the smallest N must hold 4·R_int < C (eq. 21 needs a
   unique minimum image, :func:`micromacro.core.network.links`), estimated at packing
-  fraction :data:`PHI_MAX`.
+  fraction :data:`PHI_MAX`; with a packing ``aspect`` C is the shortest edge.
 - :func:`check_memory`: one point of N particles must fit in this machine's memory.
 - :func:`check_size`: at most :data:`MAX_SEEDS` seeds per sweep and :data:`MAX_POINTS`
   points per study (so ``--check`` stays instant).
@@ -171,24 +171,34 @@ def _fraction(packing: dict) -> float:
     return PHI_MAX
 
 
+def _shortest(packing: dict) -> float:
+    """Shortest edge of the packing's box over the edge of the cube of the same volume
+    (1 without an ``aspect``; its values were checked before)."""
+    from micromacro.generate.options import box_edges, parse_aspect
+
+    return min(box_edges(1.0, parse_aspect(packing.get("aspect"))))
+
+
 def check_cell(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
     """The smallest N of the sweep must give a cell C > 4·R_int for every rint_ratio
-    (C > 4·f·R_max for a grading)."""
+    (C > 4·f·R_max for a grading; C the shortest edge of a box with an ``aspect``)."""
     phi = _fraction(sw.packing)
     n_small = min(sw.N)
+    short = _shortest(sw.packing)
     for psd in sw.psd:
         if psd != axes.MONO:
             _check_graded_cell(sw, psd, k, phi, source, lines)
     if axes.MONO not in sw.psd:
         return
+    edge = "C" if short == 1.0 else "a shortest edge"
     for r in sorted(sw.rint_ratio, reverse=True):
-        need = min_particles(r, phi)
+        need = min_particles(r / short, phi)
         if n_small < need:
-            cell = (4.0 * math.pi * n_small / (3.0 * phi)) ** (1.0 / 3.0)
+            cell = short * (4.0 * math.pi * n_small / (3.0 * phi)) ** (1.0 / 3.0)
             raise InputError(
                 f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "
-                f"rint_ratio {r:g} needs a cell C > 4*R_int = {4 * r:g} R, "
-                f"but N = {n_small} gives C ~ {cell:.3g} R at packing fraction {phi:.3g}; "
+                f"rint_ratio {r:g} needs {edge} > 4*R_int = {4 * r:g} R, "
+                f"but N = {n_small} gives {cell:.3g} R at packing fraction {phi:.3g}; "
                 f"use N >= {need} for this rint_ratio (or put it in its own [[sweep]])"
             )
 
@@ -199,6 +209,7 @@ def _check_graded_cell(
     """2·f·R_max < C/2 for the radii of the grading ``psd`` at the smallest N."""
     n_small, f = min(sw.N), max(sw.rint_ratio)
     r_max, cell = axes.max_radius_and_cell(psd, sw.base, n_small, sw.radius, phi)
+    cell *= _shortest(sw.packing)
     if 4.0 * f * r_max >= cell:
         raise InputError(
             f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "

@@ -26,6 +26,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from micromacro.generate.options import CUBE, parse_aspect
 from micromacro.provenance import code_version
 from micromacro.studies import axes
 from micromacro.studies.spec import ResolvedSweep, StudySpec
@@ -104,7 +105,14 @@ class Point:
 def _packing_key(
     n: int, seed: int, radius: float, options: dict, code: str, psd: str | None = None
 ) -> str:
-    """Key of a packing; ``psd`` (:func:`~micromacro.studies.axes.psd_key`) only if graded."""
+    """Key of a packing; ``psd`` (:func:`~micromacro.studies.axes.psd_key`) only if graded,
+    an ``aspect`` only if it is not the cube's (1:1:1 keeps the cube's keys), as its
+    ratios over the smallest (``"1:1:2"``, ``[2, 2, 4]`` give one key)."""
+    if "aspect" in options:
+        aspect = parse_aspect(options["aspect"])
+        options = {k: v for k, v in options.items() if k != "aspect"}
+        if aspect != CUBE:
+            options["aspect"] = list(aspect)
     inputs = {
         "stage": "packing",
         "N": n,

@@ -96,7 +96,8 @@ KsGrid = Annotated[
 
 
 class Options(BaseModel):
-    """Keyword options passed through (to pack / homogenize): scalar values only.
+    """Keyword options passed through (to pack / homogenize): scalar values, or a list of
+    numbers (``aspect = [1, 1, 2]``).
 
     Their names (and, for packings, their values) are checked against the functions
     they go to by :func:`micromacro.studies.checks.check_options`.
@@ -110,9 +111,13 @@ class Options(BaseModel):
         if not isinstance(data, dict):
             raise ValueError(f"must be a table of options, got {type(data).__name__}")
         for k, v in data.items():
-            if not isinstance(v, (bool, int, float, str)) and v is not None:
+            numbers = isinstance(v, list) and all(
+                isinstance(e, (int, float)) and not isinstance(e, bool) for e in v
+            )
+            if not isinstance(v, (bool, int, float, str)) and v is not None and not numbers:
                 raise ValueError(
-                    f"option {k!r} must be a number, string or boolean, got {type(v).__name__}"
+                    f"option {k!r} must be a number, string, boolean or list of numbers, "
+                    f"got {type(v).__name__}"
                 )
         return data
 

@@ -136,9 +136,16 @@ def task_record(task: dict) -> dict[str, Any]:
         "packing_key": pj["key"],
         "task": task["id"],
     }
-    rec |= {f"packing_{k}": v for k, v in pj["options"].items()}
+    rec |= {f"packing_{k}": _column_value(v) for k, v in pj["options"].items()}
     rec |= {f"homogenize_{k}": v for k, v in task["homogenize"].items()}
     return rec
+
+
+def _column_value(value: Any) -> Any:
+    """An option as a table cell: a list of numbers (``aspect``) as ``1:1:2``."""
+    if isinstance(value, (list, tuple)):
+        return ":".join(f"{float(v):g}" for v in value)
+    return value
 
 
 def point_record(base: dict, point: dict) -> dict[str, Any]:
