@@ -160,7 +160,7 @@ def calibration_map(
     for r in rs:
         check_rint_ratio(r)
     model = check_model(psd, area, link_rule)
-    n = check_n(n, max(rs), model["psd"])
+    n = check_n(n, max(rs), model["psd"], (pack_options or {}).get("aspect"))
     cal_seeds = calibration_seeds(seeds, seed0)
     al = _map_alphas(alphas)
     show = sys.stderr.isatty() if progress is None else bool(progress)

@@ -93,27 +93,33 @@ def fresh_seeds(verify_seeds: object, after: Iterable[int]) -> list[int]:
     return seed_list(verify_seeds, "verify_seeds", allow_empty=True)
 
 
-def check_n(n: object, rint_ratio: float, psd: str | None = None) -> int:
+def check_n(n: object, rint_ratio: float, psd: str | None = None, aspect: object = None) -> int:
     """A particle count ≥ 2 that leaves the cell larger than 4 R_int at φ ≈ 0.65
-    (4·f·R_max for a grading ``psd``, from the radii it gives seed 0)."""
+    (4·f·R_max for a grading ``psd``, from the radii it gives seed 0); with an ``aspect``
+    (:func:`~micromacro.generate.options.parse_aspect`) its shortest edge."""
+    from micromacro.generate.options import shortest_edge
+
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
         raise InputError(f"n must be an integer >= 2, got {n!r}")
+    short = shortest_edge(aspect)
+    edge = "C" if short == 1.0 else "its shortest edge"
     if psd is not None:
         from micromacro.generate.psd import sample_radii
 
         r = sample_radii(psd, int(n), 0)
-        cell = (4.0 * math.pi * float(np.sum(r**3)) / (3.0 * 0.65)) ** (1.0 / 3.0)
+        cell = short * (4.0 * math.pi * float(np.sum(r**3)) / (3.0 * 0.65)) ** (1.0 / 3.0)
         if 4.0 * rint_ratio * float(r.max()) >= cell:
             raise InputError(
                 f"N = {n} is too small for f = {rint_ratio:g} with psd {psd!r}: the cell "
-                f"(C ~ {cell:.4g}) needs C > 4 f R_max = {4.0 * rint_ratio * float(r.max()):.4g}"
+                f"({edge} ~ {cell:.4g}) needs {edge} > 4 f R_max = "
+                f"{4.0 * rint_ratio * float(r.max()):.4g}"
             )
         return int(n)
-    need = min_particles(rint_ratio, 0.65)
+    need = min_particles(rint_ratio / short, 0.65)
     if n < need:
         raise InputError(
-            f"N = {n} is too small for R_int/R = {rint_ratio:g}: the cell needs C > 4 R_int, "
-            f"about N >= {need}"
+            f"N = {n} is too small for R_int/R = {rint_ratio:g}: the cell needs {edge} > "
+            f"4 R_int, about N >= {need}"
         )
     return int(n)
 
@@ -170,25 +176,42 @@ def _is_inf_float(a: object) -> bool:
 
 
 def packing_options(
-    pack_options: dict | None, fraction: object, psd: str | None, source: object
+    pack_options: dict | None,
+    fraction: object,
+    psd: str | None,
+    source: object,
+    aspect: object = None,
 ) -> dict:
-    """The options of the generated packings: ``pack_options`` and the packing
-    ``fraction`` F (None: jammed), checked by
+    """The options of the generated packings: ``pack_options``, the packing ``fraction``
+    F (None: jammed) and the box ``aspect`` (None: the cube; 1:1:1 is left out, so the
+    cube's cache keys stay), checked by
     :class:`~micromacro.generate.options.PackOptions` before any work."""
-    options = dict(pack_options or {})
-    if fraction is None:
-        return options
-    if source is not None:
-        raise InputError(
-            f"fraction = {fraction!r}: a study source brings its own packings; give no fraction"
-        )
-    F = number("fraction", fraction)
-    if options.get("fraction", F) != F:
-        raise InputError(f"fraction = {F:g} and pack_options fraction = {options['fraction']!r}")
+    from micromacro.generate.options import CUBE, parse_aspect
     from micromacro.generate.options import pack_options as check_pack_options
 
-    check_pack_options(**(options | {"fraction": F, "psd": psd}))
-    return options | {"fraction": F}
+    options = dict(pack_options or {})
+    given = {"fraction": fraction, "aspect": aspect}
+    if source is not None:
+        for key, value in given.items():
+            if value is not None:
+                raise InputError(
+                    f"{key} = {value!r}: a study source brings its own packings; give no {key}"
+                )
+    if fraction is not None:
+        F = number("fraction", fraction)
+        if options.get("fraction", F) != F:
+            raise InputError(
+                f"fraction = {F:g} and pack_options fraction = {options['fraction']!r}"
+            )
+        options["fraction"] = F
+    if aspect is not None:
+        ratios = parse_aspect(aspect)
+        options.pop("aspect", None)
+        if ratios != CUBE:
+            options["aspect"] = list(ratios)
+    if fraction is not None or aspect is not None:
+        check_pack_options(**(options | {"psd": psd}))
+    return options
 
 
 def given_packings(

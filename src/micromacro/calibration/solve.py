@@ -118,6 +118,7 @@ def calibrate(
     kb_kn: float = 0.0,
     kt_ks: float = 0.0,
     fraction: float | None = None,
+    aspect: Sequence[float] | str | None = None,
     packings: Sequence[Packing | str | os.PathLike] | None = None,
 ) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
@@ -154,6 +155,9 @@ def calibrate(
         verification) stop, with zero overlaps (``micromacro pack --fraction``;
         :class:`micromacro.generate.options.PackOptions`); None (default): jammed, φ ≈ 0.643.
         ν depends on φ. Not with ``source`` or ``packings``
+    aspect : edge ratios L_x : L_y : L_z of the generated packings' boxes (``(1, 1, 2)`` or
+        ``"1:1:2"``, ``micromacro pack --aspect``); None (default): cubes. N must leave the
+        shortest edge above 4 R_int. Not with ``source`` or ``packings``
     packings : calibrate on these packings (:class:`~micromacro.core.packing.Packing`
         objects or files, any format of :func:`~micromacro.core.packing.read_packing`)
         instead of generated ones: one relation per packing, the spread over them; ``n``,
@@ -175,7 +179,7 @@ def calibrate(
     xtol = number("xtol", xtol)
     model = check_model(psd, area, link_rule)
     kb, kt = check_moments(kb_kn, kt_ks)
-    options = packing_options(pack_options, fraction, model["psd"], source)
+    options = packing_options(pack_options, fraction, model["psd"], source, aspect)
     given, names = given_packings(packings, source, options, model["psd"])
     if given:
         model["psd"] = _grading_of(given)
@@ -274,7 +278,8 @@ def _plan(
         cal_seeds = list(range(len(how.given)))
         plan = _Plan(how.given[0].n, cal_seeds, [], [], None)
     else:
-        N = check_n(2000 if n is None else n, r, how.psd)
+        aspect = (how.pack_options or {}).get("aspect")
+        N = check_n(2000 if n is None else n, r, how.psd, aspect)
         cal_seeds = calibration_seeds(seeds, seed0)
         plan = _Plan(N, cal_seeds, fresh_seeds(verify_seeds, cal_seeds), [], None)
     overlap = sorted(set(plan.verify) & set(plan.cal_seeds))

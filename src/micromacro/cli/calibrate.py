@@ -4,7 +4,7 @@ micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--verify-seeds 3] [--from results/paper] [--json out.json]
                      [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
                      [--engine yade-cpm|yade-cohfrict|table] [--engine-out FILE]
-                     [--packing FILE ...] [--fraction F]
+                     [--packing FILE ...] [--fraction F] [--aspect LX:LY:LZ]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
@@ -120,6 +120,13 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
         metavar="F",
         help="generated packings stop at packing fraction F with zero overlaps, as 'micromacro "
         "pack --fraction' (nu depends on it); default: jammed (phi ~ 0.643 for equal spheres)",
+    )
+    p.add_argument(
+        "--aspect",
+        default=None,
+        metavar="LX:LY:LZ",
+        help="generated packings in orthorhombic boxes with these edge ratios, as 'micromacro "
+        "pack --aspect' (e.g. 1:1:2); default: cubes",
     )
     p.add_argument(
         "--area",
@@ -348,6 +355,8 @@ def summary_text(cal: Calibration) -> str:
         src += f" on {', '.join(cal.packings)}"
     fraction = (cal.pack_options or {}).get("fraction")
     phi = "" if fraction is None else f", packings at phi = {fraction:g}"
+    aspect = (cal.pack_options or {}).get("aspect")
+    phi += "" if aspect is None else ", boxes " + ":".join(f"{v:g}" for v in aspect)
     m = len(cal.per_packing)
     lines = [
         f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, "
@@ -438,6 +447,7 @@ def run(args: argparse.Namespace) -> int:
         kb_kn=kb_kn,
         kt_ks=kt_ks,
         fraction=args.fraction,
+        aspect=args.aspect,
         packings=args.packing,
         **args.model,
     )
@@ -454,6 +464,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_map(args: argparse.Namespace) -> int:
     """``--map``: the table (summary and per packing) and its figure into ``--out``."""
     from micromacro import calibration as cal_mod
+    from micromacro.calibration.options import packing_options
 
     if args.E is not None or args.nu is not None:
         raise InputError("--map writes the relation for every nu; do not give --E/--nu with it")
@@ -461,8 +472,9 @@ def _run_map(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = Path(args.out)
     if args.source:
-        if args.fraction is not None:
-            raise InputError(f"--fraction {args.fraction:g}: --from uses the study's packings")
+        if args.fraction is not None or args.aspect is not None:
+            which = "--fraction" if args.fraction is not None else "--aspect"
+            raise InputError(f"{which}: --from uses the study's packings")
         df, raw = cal_mod.calibration_map_from_study(
             args.source, rs, n=args.n, return_raw=True, **args.model
         )
@@ -473,7 +485,8 @@ def _run_map(args: argparse.Namespace) -> int:
             seeds=5 if args.seeds is None else args.seeds,
             alphas=_alphas(args.alphas),
             seed0=args.seed0 or 0,
-            pack_options=None if args.fraction is None else {"fraction": args.fraction},
+            pack_options=packing_options(None, args.fraction, args.model["psd"], None, args.aspect)
+            or None,
             cache=False if args.no_cache else args.cache,
             progress=not args.quiet,
             return_raw=True,

@@ -38,6 +38,7 @@ __all__ = [
     "CUBE",
     "parse_aspect",
     "box_edges",
+    "shortest_edge",
 ]
 
 #: Kepler's bound: no packing of equal spheres is denser than π/√18.
@@ -267,6 +268,13 @@ def box_edges(volume: float, aspect: tuple[float, float, float]) -> tuple[float,
     ax, ay, az = aspect
     base = (volume / (ax * ay * az)) ** (1.0 / 3.0)
     return (ax * base, ay * base, az * base)
+
+
+def shortest_edge(aspect: Any) -> float:
+    """Shortest edge of a box with the ``aspect`` ratios (any form :func:`parse_aspect`
+    takes) over the edge of the cube of the same volume: 1 for the cube, 2^(-1/3) for
+    1:1:2. Checks that a cell holds 4·R_int before any work scale the cube's edge by it."""
+    return min(box_edges(1.0, parse_aspect(aspect)))
 
 
 def aspect_text(aspect: tuple[float, float, float]) -> str:

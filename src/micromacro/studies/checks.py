@@ -172,11 +172,10 @@ def _fraction(packing: dict) -> float:
 
 
 def _shortest(packing: dict) -> float:
-    """Shortest edge of the packing's box over the edge of the cube of the same volume
-    (1 without an ``aspect``; its values were checked before)."""
-    from micromacro.generate.options import box_edges, parse_aspect
+    """Shortest edge over the cube's edge (1 without an ``aspect``; checked before)."""
+    from micromacro.generate.options import shortest_edge
 
-    return min(box_edges(1.0, parse_aspect(packing.get("aspect"))))
+    return shortest_edge(packing.get("aspect"))
 
 
 def check_cell(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
