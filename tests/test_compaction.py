@@ -414,6 +414,7 @@ def test_owner_computes_forces_equal_the_serial_forces(shuffle):
     share = cs[-1] / len(pi)
     assert (share > 0.3) if shuffle else (0 < share < 0.1)
     F = np.full_like(x, np.nan)
+    L = np.full(3, L)  # the kernels take the box edges
     kernels._forces_owned(
         x, L, ones, pi, pj, sh, F, pp, cs, np.empty(cs[-1], np.int32), np.empty((cs[-1], 3))
     )

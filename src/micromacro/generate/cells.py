@@ -20,7 +20,7 @@ from micromacro.core.cell import Cell
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.generate.kernels import NCHUNK
 
-__all__: list[str] = []  # internal: _pairs, _spatial_sort
+__all__ = ["as_edges"]  # and internal: _pairs, _spatial_sort
 
 
 @njit(cache=True)
@@ -153,10 +153,16 @@ def _sort_pairs(n, pi, pj, sh):
     return qi, qj, qs
 
 
+def as_edges(L: object) -> np.ndarray:
+    """The box edges as a contiguous (3,) float64 array (a number is a cube's edge; a
+    list is what a checkpoint holds)."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(L, dtype=np.float64), (3,)))
+
+
 def _pairs(x: np.ndarray, L: np.ndarray, rad: np.ndarray, skin: float):
     """Pairs (i, j, image shift k) with |x_j + k·L − x_i| < rad_i + rad_j + skin (k·L per
-    axis, ``L`` the (3,) edges), sorted by i; x is wrapped in place."""
-    return _sort_pairs(x.shape[0], *_pairs_unsorted(x, L, rad, skin))
+    axis, ``L`` the (3,) edges or a cube's edge), sorted by i; x is wrapped in place."""
+    return _sort_pairs(x.shape[0], *_pairs_unsorted(x, as_edges(L), rad, skin))
 
 
 def _list_capacity(n: int, L: np.ndarray, rad: np.ndarray, skin: float) -> int:
@@ -212,8 +218,9 @@ def _pairs_unsorted(x: np.ndarray, L: np.ndarray, rad: np.ndarray, skin: float):
 
 def _spatial_sort(x: np.ndarray, L: np.ndarray) -> np.ndarray:
     """Permutation putting particles in cell order (cache locality of the force loop);
-    ``L``: the (3,) box edges, cells of about 2 R along each axis."""
+    ``L``: the (3,) box edges (or a cube's edge), cells of about 2 R along each axis."""
     n = x.shape[0]
+    L = as_edges(L)
     nc = np.array([max(1, min(1024, int(round(v / 2.0)))) for v in L], dtype=np.int64)
     c = np.minimum((x / L * nc).astype(np.int64), nc - 1)
     key = (c[:, 0] * nc[1] + c[:, 1]) * nc[2] + c[:, 2]

@@ -44,7 +44,7 @@ def save_checkpoint(path, key: dict, sysm: _System, state: dict, hi_state) -> No
         "key": key,
         "state": json_ready(state, nan_as_none=False),
         "system": {
-            "L": sysm.L,
+            "L": [float(v) for v in sysm.L],  # the box edges (3,)
             "skin": sysm.skin,
             "total_steps": sysm.total_steps,
             "rebuilds": sysm.rebuilds,

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from micromacro.errors import InputError
+from micromacro.generate.cells import as_edges
 from micromacro.generate.checkpoint import load_checkpoint, save_checkpoint
 from micromacro.generate.options import CUBE, MAX_FRACTION
 from micromacro.generate.system import _random_start, _System
@@ -142,12 +143,12 @@ def _start(sysm: _System, c: _Controls, checkpoint: str | None, saved, bar) -> _
     sysm.x = np.ascontiguousarray(arrays["x"])
     for k, v in meta["system"].items():
         setattr(sysm, k, v)
-    sysm.L = _edges(sysm.L)
+    sysm.L = as_edges(sysm.L)
     sysm.pairs = None
     hi_state = None
     if meta["hi_state"] is not None:
         h = meta["hi_state"]
-        hi_state = (arrays["hi_x"], _edges(h["L"]), h["phi"], h["res"])
+        hi_state = (arrays["hi_x"], as_edges(h["L"]), h["phi"], h["res"])
     s = _Search.from_json(meta["state"], hi_state)
     where = f"pack: resumed from {checkpoint} (round {s.rounds + 1}"
     if bar is not None:
@@ -155,11 +156,6 @@ def _start(sysm: _System, c: _Controls, checkpoint: str | None, saved, bar) -> _
     else:
         print(f"{where})", file=sys.stderr)
     return s
-
-
-def _edges(value: Any) -> np.ndarray:
-    """The box edges (3,) float64 of a checkpoint (JSON: a list of three numbers)."""
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (3,)))
 
 
 def _secant_phi(s: _Search, c: _Controls) -> tuple[float, float]:

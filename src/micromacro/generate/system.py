@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from micromacro.generate.cells import _pairs, _spatial_sort
+from micromacro.generate.cells import _pairs, _spatial_sort, as_edges
 from micromacro.generate.kernels import FIRE, NCHUNK, _chunk_plan, _fire, _forces
 from micromacro.generate.options import SKIN_MAX, box_edges
 
@@ -68,7 +68,7 @@ class _System:
         # FIRE masses: 1, or ∝ r for unequal spheres (see polydisperse_masses)
         self.mass = np.ones(n) if mass is None else np.ascontiguousarray(mass, dtype=np.float64)
         # the box edges (3,): a number is a cube
-        self.L = np.ascontiguousarray(np.broadcast_to(np.asarray(L, dtype=np.float64), (3,)))
+        self.L = as_edges(L)
         self.skin = float(skin)
         self.v = np.zeros_like(self.x)
         self.F = np.zeros_like(self.x)
