@@ -21,7 +21,6 @@ from micromacro.generate.options import box_edges, parse_aspect, shortest_edge
 from micromacro.generate.quality import quality_report
 from micromacro.studies import parse_study, plan, run_study
 
-from .studies_helpers import write
 
 PHI_BAND = (0.63, 0.645)
 
@@ -122,8 +121,18 @@ def test_rescale_keeps_the_ratios():
 
 @pytest.mark.parametrize(
     "aspect",
-    [(1, 1), "1:2", (1, 2, 3, 4), (1, 0, 1), (1, -2, 1), (1, 1, math.nan), "1:inf:1", "a:b:c", 3,
-     (True, 1, 1)],
+    [
+        (1, 1),
+        "1:2",
+        (1, 2, 3, 4),
+        (1, 0, 1),
+        (1, -2, 1),
+        (1, 1, math.nan),
+        "1:inf:1",
+        "a:b:c",
+        3,
+        (True, 1, 1),
+    ],
 )
 def test_bad_aspect_is_a_one_line_error(aspect):
     with pytest.raises(InputError, match="aspect") as err:
