@@ -21,7 +21,6 @@ from micromacro.generate.options import box_edges, parse_aspect, shortest_edge
 from micromacro.generate.quality import quality_report
 from micromacro.studies import parse_study, plan, run_study
 
-
 PHI_BAND = (0.63, 0.645)
 
 
