@@ -2,7 +2,8 @@
 
 The paper's assemblies were made "by a compaction process" in a periodic cube with
 YADE; their packing fraction 4πNR³/(3C³) tends to ≈ 0.625 for large N (Fig. 2), close
-to random close packing (≈ 0.64). :func:`pack` makes such packings itself.
+to random close packing (≈ 0.64). :func:`pack` makes such packings itself, in a cube or,
+with ``aspect``, in an orthorhombic box (every rescaling keeps its edge ratios).
 
 Algorithm: soft-sphere energy minimisation of harmonic overlaps U = ½ Σ δ²,
 δ = R_i + R_j − L > 0 (O'Hern et al. 2003) with FIRE (Bitzek et al. 2006, with the FIRE 2.0

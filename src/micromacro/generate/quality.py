@@ -3,7 +3,8 @@
 Everything the user needs to see that a packing is dense, jammed, amorphous and
 isotropic (issue 3, point 3):
 
-* packing fraction Σ(4/3)πR_i³/C³ (4πNR³/(3C³) for equal spheres, the paper's Fig. 2);
+* the cell (``cell``: C for a cube, H otherwise, and ``cell_kind``) and the packing
+  fraction Σ(4/3)πR_i³/V (4πNR³/(3C³) for equal spheres in a cube, the paper's Fig. 2);
 * contacts: pairs with gap L − R_i − R_j < ``gap_tol``·(R_i + R_j)/2 (= ``gap_tol``·R for
   equal spheres; overlapping pairs included); mean
   contact coordination with and without rattlers (particles left with fewer than 4
@@ -11,7 +12,7 @@ isotropic (issue 3, point 3):
   has z ≈ 6 among non-rattlers;
 * links per particle m/N within L ≤ f·(R_i + R_j) for each f = R_int/R (eq. 1, 2·R_int
   for equal spheres; null when the cell is too small for a unique minimum image,
-  4·f·R_max ≥ C);
+  4·f·R_max ≥ the smallest width);
 * largest overlap (units of R; of (R_i + R_j)/2 for unequal spheres);
 * eigenvalues of the contact fabric tensor ⟨n⊗n⟩ (all 1/3 for an isotropic packing);
 * crystallinity: global Steinhardt Q6 over all neighbour bonds (≈ 0.575 for FCC, → 0
@@ -163,7 +164,7 @@ def bond_order(
 
 def _links_per_particle(packing: Packing, rint_ratio: float):
     """m/N with L ≤ f·(R_i + R_j) (2·R_int for equal spheres), counted without storing
-    links for equal spheres; None if 4·f·R_max ≥ C."""
+    links for equal spheres; None if 4·f·R_max ≥ the smallest width of the cell."""
     reach = 2.0 * rint_ratio * float(np.max(np.asarray(packing.radii)))
     if not reach < 0.5 * packing.cell.min_width:
         return None
