@@ -39,6 +39,7 @@ from micromacro.errors import IllConditionedError, InputError, SingularNetworkEr
 if TYPE_CHECKING:
     from micromacro.calibration import calibrate
     from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
+    from micromacro.core.cell import Cell
     from micromacro.core.network import LinkNetwork, links
     from micromacro.core.packing import Packing, read_packing, write_packing
     from micromacro.generate.compaction import pack
@@ -49,6 +50,7 @@ if TYPE_CHECKING:
 #: loads on first use, so ``import micromacro`` and the CLI start without NumPy, SciPy,
 #: Numba, Dask or pandas (tests/test_startup.py).
 _LAZY = {
+    "Cell": "core.cell",
     "Packing": "core.packing",
     "read_packing": "core.packing",
     "write_packing": "core.packing",
@@ -69,6 +71,7 @@ __all__ = [
     "InputError",
     "SingularNetworkError",
     "IllConditionedError",
+    "Cell",
     "Packing",
     "read_packing",
     "write_packing",

@@ -53,7 +53,7 @@ def assemble_vector(
     Returns
     -------
     RuleSystem
-        K_uu (BSR), K_uE, K_Eu, K_EE; ``symmetric`` for energy-based arms.
+        K_uu (BSR), K_uE, K_EE, and K_Eu for force-based arms (None: symmetric).
     """
     n = pattern.indptr.shape[0] - 1
     data = np.empty((pattern.size, 6, 6))
@@ -79,9 +79,10 @@ def assemble_vector(
     return RuleSystem(
         K_uu=pattern.matrix(data),
         K_uE=K_uE.reshape(6 * n, 6),
-        K_Eu=np.swapaxes(K_Eu.reshape(n, 6, 6), 1, 2).reshape(6 * n, 6).T.copy(),
         K_EE=K_EE,
         volume=volume,
         n_particles=n,
-        symmetric=arms.energy_based,
+        K_Eu=None
+        if arms.energy_based
+        else np.swapaxes(K_Eu.reshape(n, 6, 6), 1, 2).reshape(6 * n, 6).T.copy(),
     )

@@ -150,13 +150,7 @@ def _solve_symmetric(
     system: StiffnessSystem | RuleSystem, S: np.ndarray, fixed: int, **options
 ) -> tuple[np.ndarray, dict]:
     """X of K_uu X = K_uE·S by the CG condensation (energy-based rules)."""
-    projected = StiffnessSystem(
-        K_uu=system.K_uu,
-        K_uE=system.K_uE @ S,
-        K_EE=S.T @ system.K_EE @ S,
-        volume=system.volume,
-        n_particles=system.n_particles,
-    )
+    projected = replace(system, K_uE=system.K_uE @ S, K_EE=S.T @ system.K_EE @ S, K_Eu=None)
     _, info = condense(projected, fixed, return_solution=True, **options)
     record = {"name": info.solver, "iterations": info.iterations, "residuals": info.residuals}
     assert info.solution is not None

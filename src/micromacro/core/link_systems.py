@@ -67,7 +67,7 @@ __all__ = [
     "NO_EQUILIBRIUM_RES",
 ]
 
-System = StiffnessSystem | RuleSystem
+System = StiffnessSystem
 
 #: a force-based solve whose relative residual stays above this has no static equilibrium
 NO_EQUILIBRIUM_RES = 1e-3
@@ -164,22 +164,16 @@ def _add_data(
 
 
 def _combine_one(a: System, b: System, kn: float, ks: float) -> System:
-    K = _mix(a.K_uu, b.K_uu, kn, ks)
-    if isinstance(a, StiffnessSystem):
-        return StiffnessSystem(
-            K_uu=K,
-            K_uE=kn * a.K_uE + ks * b.K_uE,
-            K_EE=kn * a.K_EE + ks * b.K_EE,
-            volume=a.volume,
-            n_particles=a.n_particles,
-        )
-    assert isinstance(b, RuleSystem)
+    """k_N·a + k_S·b of two systems of the same links."""
+    K_Eu = None
+    if a.K_Eu is not None and b.K_Eu is not None:
+        K_Eu = kn * a.K_Eu + ks * b.K_Eu
     return replace(
         a,
-        K_uu=K,
+        K_uu=_mix(a.K_uu, b.K_uu, kn, ks),
         K_uE=kn * a.K_uE + ks * b.K_uE,
-        K_Eu=kn * a.K_Eu + ks * b.K_Eu,
         K_EE=kn * a.K_EE + ks * b.K_EE,
+        K_Eu=K_Eu,
     )
 
 
@@ -211,16 +205,6 @@ def with_moments(
     else:  # a different block layout: add as sparse matrices
         K_new = (K + kb * MB + kt * MT).tobsr(blocksize=(6, 6))
     return replace(system, K_uu=K_new)
-
-
-def _symmetric(system: RuleSystem) -> StiffnessSystem:
-    return StiffnessSystem(
-        K_uu=system.K_uu,
-        K_uE=system.K_uE,
-        K_EE=system.K_EE,
-        volume=system.volume,
-        n_particles=system.n_particles,
-    )
 
 
 def solve(
@@ -261,7 +245,7 @@ def solve(
     t_assemble = time.perf_counter() - t0
     if len(systems) == 1:
         system = systems[0]
-        sym = system if isinstance(system, StiffnessSystem) else _symmetric(system)
+        sym = system
         options = solver_options or {}
         D, info = condense(
             sym, fixed, solver=solver, rtol=rtol, positions=positions, overwrite=True, **options
@@ -276,7 +260,7 @@ def solve(
         }
         return D, record, t_assemble
     rule, ref = systems
-    assert isinstance(rule, RuleSystem)
+    assert not rule.symmetric
     D, rec = condense_general(rule, fixed, ref.K_uu, rtol=rtol, positions=positions, warn=False)
     _check_equilibrium(net, rec, rtol)
     return D, rec, t_assemble

@@ -30,6 +30,7 @@ import scipy.sparse as sp
 from micromacro.core.rules import Arms
 from micromacro.core.stiffness import (
     BlockPattern,
+    StiffnessSystem,
     add_at,
     block_bsr,
     block_pattern,
@@ -49,17 +50,8 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True, eq=False)
-class RuleSystem:
-    """K of the periodic cell split as K_uu (6N×6N BSR), K_uE (6N×6), K_Eu (6×6N), K_EE."""
-
-    K_uu: sp.bsr_matrix
-    K_uE: np.ndarray
-    K_Eu: np.ndarray
-    K_EE: np.ndarray
-    volume: float
-    n_particles: int
-    symmetric: bool
+#: the system type of every rule: :class:`~micromacro.core.stiffness.StiffnessSystem`
+RuleSystem = StiffnessSystem
 
 
 def link_maps(normal: np.ndarray, arms: Arms) -> tuple[np.ndarray, ...]:
@@ -216,11 +208,10 @@ def assemble_rule_on(
     return RuleSystem(
         K_uu=pattern.matrix(data),
         K_uE=K_uE.reshape(6 * n, 6),
-        K_Eu=np.swapaxes(K_Eu, 1, 2).reshape(6 * n, 6).T.copy(),
         K_EE=K_EE,
         volume=volume,
         n_particles=n,
-        symmetric=arms.energy_based,
+        K_Eu=None if arms.energy_based else np.swapaxes(K_Eu, 1, 2).reshape(6 * n, 6).T.copy(),
     )
 
 

@@ -59,12 +59,15 @@ NUMBA_PUT_MIN = 1 << 15
 
 @dataclass(frozen=True, eq=False)
 class StiffnessSystem:
-    """K = [[K_uu, K_uE], [K_Eu, K_EE]] of the periodic cell.
+    """K = [[K_uu, K_uE], [K_Eu, K_EE]] of the periodic cell: the one system type of every
+    link rule and assembly (``RuleSystem`` is the same class).
 
     K_uu : (6N, 6N) sparse BSR (6×6 blocks), particle DOFs
     K_uE : (6N, 6) dense, coupling to the macroscopic strain (periodic links only)
     K_EE : (6, 6) dense
-    volume : V = C³ (D_e = Schur complement / V)
+    volume : V = det H (D_e = Schur complement / V)
+    K_Eu : (6, 6N) dense for the force-based rules (K not symmetric); None when
+        K_Eu = K_uEᵀ (the energy-based rules)
     """
 
     K_uu: sp.bsr_matrix
@@ -72,6 +75,12 @@ class StiffnessSystem:
     K_EE: np.ndarray
     volume: float
     n_particles: int
+    K_Eu: np.ndarray | None = None
+
+    @property
+    def symmetric(self) -> bool:
+        """True when K is symmetric (K_Eu = K_uEᵀ, an energy-based rule)."""
+        return self.K_Eu is None
 
 
 def strain_map(s: np.ndarray, form: str = "symmetric") -> np.ndarray:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -146,6 +147,9 @@ def condense_general(
     return_solution : keep X (6N × 6, unscaled DOFs, pinned DOFs 0) of K_uu X = K_uE in
         the record as ``"solution"`` (the particle DOFs under a strain E are u = −X·E)
     """
+    if system.K_Eu is None:  # a symmetric system: K_Eu = K_uEᵀ
+        system = replace(system, K_Eu=system.K_uE.T.copy())
+    assert system.K_Eu is not None
     t0 = time.perf_counter()
     s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
     A = _scaled(system.K_uu, s, pinned, 0.0)
