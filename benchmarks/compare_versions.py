@@ -20,8 +20,9 @@ def main() -> None:
         )
         print(f"{len(a)} models, largest max|dD|/max|D| = {worst:.3g}")
         return
-    import micromacro as mm
     from tests.lattices import polydisperse  # run from the repository root
+
+    import micromacro as mm
 
     out = {}
     p = mm.read_packing("examples/random500.txt")
