@@ -372,6 +372,26 @@ def test_yade_remeasures_D(poly, tmp_path, rule):
 
 @pytest.mark.yade
 @needs_yade
+@pytest.mark.parametrize("rule", ["gap", "yade-cpm"])
+def test_yade_remeasures_D_in_a_triclinic_cell(poly, tmp_path, rule):
+    """Issue 24: the exported script sets O.cell.hSize from H; YADE's D_e equals ours."""
+    F_shear = np.array([[1.0, 0.2, 0.05], [0.0, 1.0, -0.1], [0.03, 0.0, 1.0]])
+    tri = poly.transformed(F_shear)
+    assert tri.cell.kind == "triclinic"
+    script = tmp_path / "check.py"
+    script.write_text(check_script(tri, F, 1.0, 0.2, link_rule=rule, source="tri"))
+    run = subprocess.run(
+        ["yade", "-n", "-x", "-j1", str(script), str(tmp_path / "out.json")],
+        cwd=tmp_path, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    got = json.loads((tmp_path / "out.json").read_text())
+    D, Dm = np.array(got["D"]), np.array(got["micromacro"]["D"])
+    assert np.abs(D - Dm).max() / np.abs(Dm).max() < 1e-4
+
+
+@pytest.mark.yade
+@needs_yade
 def test_yade_check_fails_when_the_numbers_differ(poly, tmp_path):
     """The check exits 1 when micromacro's embedded D_e is not YADE's (a 1 % bigger k_N)."""
     text = check_script(poly, F, 1.0, 0.2, link_rule="yade-cpm", tolerance=1e-3)
