@@ -387,7 +387,7 @@ def _check_network(net: LinkNetwork, form: str, fixed: int | None) -> int:
         raise InputError(f"form must be one of {FORMS}, got {form!r}")
     if net.count == 0:
         raise SingularNetworkError(
-            f"the network has no links at rint_ratio {net.rint_ratio:g}: "
+            f"the network has no links ({net.describe()}): "
             "use a larger rint_ratio or a denser packing"
         )
     if fixed is None:
@@ -410,7 +410,8 @@ def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: Link
         "anisotropy": elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"]),
         "isotropic": elastic.isotropic_fit(D),
         "affine": {"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
-        "theory": elastic.theory(kn, ks, net.length, net.area, net.volume),
+        "theory": elastic.theory(kn, ks, net.length, net.area, net.volume)
+        | {"geometry_ratio": net.geometry_ratio},
         "links": stats,
     }
 
@@ -425,6 +426,7 @@ def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dic
         "R": net.radius,
         "packing_fraction": _fraction(net),
         **radius_stats(net.radii),
+        "network": net.network,
         "rint_ratio": net.rint_ratio,
         "link_rule": net.link_rule,
         "area": net.area_rule,

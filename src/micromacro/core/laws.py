@@ -21,8 +21,10 @@ The force :math:`f = W\Delta` acts on i at the **torque arm** t_i and −f on j 
 energy-based rules have β = 1 and t = r (T = B, K symmetric).
 
 Each rule of :mod:`micromacro.core.rules` is one function here giving its arms from the
-network; a contact point off the centre line (``LinkNetwork.contact``, e.g. a facet
-centroid) is taken as it is by the energy-based rules. A new link geometry is one
+network; a contact point off the centre line (``LinkNetwork.contact``) is taken as it
+is by the energy-based rules. The facet networks of the tessellations have their own
+rules: ``facet`` (at the centroid) and ``oofem-lattice`` (the centroid moved along n to
+the mid-plane). A new link geometry is one
 function in :data:`LAWS`.
 """
 
@@ -34,14 +36,28 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from micromacro.core.rules import LINK_RULES, Arms, check_rule, link_arms
+from micromacro.core.rules import (
+    FACET_RULES,
+    LINK_RULES,
+    Arms,
+    check_network_rule,
+    check_rule,
+    link_arms,
+)
 from micromacro.core.stiffness import skew
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
     from micromacro.core.network import LinkNetwork
 
-__all__ = ["LinkArms", "LAWS", "arms_of_network", "on_centre_line", "vector_maps", "along_n"]
+__all__ = [
+    "LinkArms",
+    "LAWS",
+    "arms_of_network",
+    "on_centre_line",
+    "vector_maps",
+    "along_n",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,6 +118,28 @@ def _explicit(net: LinkNetwork, rule: str) -> LinkArms:
     return LinkArms(r_i, r_j, r_i, r_j, np.ones(net.count), True)
 
 
+def _facet(net: LinkNetwork, rule: str) -> LinkArms:
+    """``facet``: energy-based arms at the facet centroid, r_i = c − x_i (β = 1, t = r)."""
+    assert net.contact is not None
+    r_i = np.asarray(net.contact, dtype=np.float64)
+    r_j = r_i - net.d
+    return LinkArms(r_i, r_j, r_i, r_j, np.ones(net.count), True)
+
+
+def _oofem_lattice(net: LinkNetwork, rule: str) -> LinkArms:
+    """``oofem-lattice``: the centroid's offset across the link, on the mid-plane.
+
+    r_i = P_t (c − x_i) + (L/2) n, r_j = r_i − d (OOFEM ``lattice3d``; β = 1, t = r).
+    """
+    assert net.contact is not None
+    c = np.asarray(net.contact, dtype=np.float64)
+    n = net.normal
+    along = 0.5 * net.length - np.einsum("md,md->m", c, n)
+    r_i = c + along[:, None] * n
+    r_j = r_i - net.d
+    return LinkArms(r_i, r_j, r_i, r_j, np.ones(net.count), True)
+
+
 def vector_maps(normal: np.ndarray, arms: LinkArms) -> tuple[np.ndarray, ...]:
     """(m, 3, 6) maps B_i, B_j, T_i, T_j and the (m, 3, 3) translation part M_β."""
     n = np.asarray(normal, dtype=np.float64)
@@ -118,6 +156,7 @@ def vector_maps(normal: np.ndarray, arms: LinkArms) -> tuple[np.ndarray, ...]:
 
 #: link rule -> the function giving its arms (the rule dispatch, written once)
 LAWS: dict[str, Callable[[LinkNetwork, str], LinkArms]] = dict.fromkeys(LINK_RULES, _along_n)
+LAWS.update({"facet": _facet, "oofem-lattice": _oofem_lattice})
 
 
 def arms_of_network(net: LinkNetwork, link_rule: str | None = None) -> LinkArms:
@@ -127,7 +166,8 @@ def arms_of_network(net: LinkNetwork, link_rule: str | None = None) -> LinkArms:
     theirs on the centre line otherwise.
     """
     rule = check_rule(link_rule or net.link_rule)[0]
-    if net.contact is not None:
+    check_network_rule(net.network, rule)
+    if net.contact is not None and rule not in FACET_RULES:
         return _explicit(net, rule)
     return LAWS[rule](net, rule)
 

@@ -12,6 +12,13 @@ spheres; the ``area`` rule of :mod:`micromacro.core.rules` otherwise) and carrie
 
 The neighbour search is O(N) (:func:`micromacro.core.neighbours.periodic_pairs`). Each
 pair must have a single image within reach, which needs 2·f·R_max < C/2.
+
+Lattice models (``network="voronoi"`` or ``"laguerre"``) take one link per facet of the
+periodic Voronoi or Laguerre (power, weights R²) tessellation of the centres instead
+(:mod:`micromacro.core.tessellation`): A = the facet area, the contact point c = its
+area centroid (``contact`` = c − x_i, off the centre line), n along the centre line,
+L the centre distance, the polygon's principal second moments in ``section``; no
+``rint_ratio``. Σ A L = 3V for them exactly.
 """
 
 from __future__ import annotations
@@ -24,15 +31,16 @@ import numpy as np
 from micromacro.core.cell import Cell, as_cell
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
-from micromacro.core.rules import check_rule, link_areas
+from micromacro.core.rules import NETWORKS, check_network_rule, check_rule, link_areas
+from micromacro.core.tessellation import Section
 from micromacro.errors import InputError
 
-__all__ = ["LinkNetwork", "links", "check_rint_ratio", "min_particles"]
+__all__ = ["LinkNetwork", "NETWORKS", "links", "check_rint_ratio", "check_network", "min_particles"]
 
 
 @dataclass(frozen=True, eq=False)
 class LinkNetwork:
-    """Links of a packing with L ≤ f·(R_i + R_j), f = ``rint_ratio``.
+    """Links of a packing: L ≤ f·(R_i + R_j), f = ``rint_ratio``, or the facets of a tessellation.
 
     Attributes
     ----------
@@ -42,7 +50,7 @@ class LinkNetwork:
     length : (m,) link lengths L
     normal : (m, 3) unit vectors n = d/L
     area : (m,) cross-sections A_l (eq. 1; πR² each for equal spheres)
-    rint_ratio : f (R_int/R for equal spheres)
+    rint_ratio : f (R_int/R for equal spheres); None for the tessellation networks
     n_particles, radius : of the packing (radius: the common or number-mean radius)
     cell : the packing's :class:`~micromacro.core.cell.Cell` H
     radii : (N,) particle radii
@@ -50,6 +58,9 @@ class LinkNetwork:
     contact : (m, 3) contact arms r_i = c − x_i of links whose contact point c is the
         network's own (off the centre line: a facet centroid), or None: the link rule
         places it (:mod:`micromacro.core.laws`)
+    network : ``"cutoff"``, ``"voronoi"`` or ``"laguerre"`` (:data:`NETWORKS`)
+    section : the links' polygonal :class:`~micromacro.core.tessellation.Section`
+        (principal second moments, used by the moment springs), or None: circles of area A
     """
 
     i: np.ndarray
@@ -59,7 +70,7 @@ class LinkNetwork:
     length: np.ndarray
     normal: np.ndarray
     area: np.ndarray
-    rint_ratio: float
+    rint_ratio: float | None
     n_particles: int
     cell: Cell
     radius: float
@@ -67,6 +78,8 @@ class LinkNetwork:
     area_rule: str = "min"
     link_rule: str = "paper"
     contact: np.ndarray | None = None
+    network: str = "cutoff"
+    section: Section | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cell", as_cell(self.cell))  # a float is a cube edge
@@ -145,10 +158,21 @@ class LinkNetwork:
             "sum_length": float(self.length.sum()),
         }
 
+    @property
+    def geometry_ratio(self) -> float:
+        """Σ A L / 3V: exactly 1 for a tessellation (each cell the union of its pyramids)."""
+        return self.area_length / (3.0 * self.volume)
+
+    def describe(self) -> str:
+        """``rint_ratio=1.6`` for a cutoff network, ``voronoi`` or ``laguerre`` otherwise."""
+        if self.network == "cutoff":
+            return f"rint_ratio={self.rint_ratio:g}"
+        return f"network={self.network}"
+
     def __repr__(self) -> str:
         return (
             f"LinkNetwork(count={self.count}, n_particles={self.n_particles}, "
-            f"rint_ratio={self.rint_ratio:g}, per_particle={self.count / max(self.n_particles, 1):.3f})"
+            f"{self.describe()}, per_particle={self.count / max(self.n_particles, 1):.3f})"
         )
 
 
@@ -168,26 +192,57 @@ def min_particles(rint_ratio: float, phi: float) -> int:
     return math.floor(phi * 3.0 * (4.0 * rint_ratio) ** 3 / (4.0 * math.pi)) + 1
 
 
+def check_network(network: str) -> str:
+    """Validate the network name; one-line InputError naming the allowed ones."""
+    if network not in NETWORKS:
+        raise InputError(f"unknown network {network!r}; allowed: {', '.join(NETWORKS)}")
+    return network
+
+
 def links(
-    packing: Packing, rint_ratio: float, *, area: str = "min", link_rule: str = "paper"
+    packing: Packing,
+    rint_ratio: float | None = None,
+    *,
+    network: str = "cutoff",
+    area: str | None = None,
+    link_rule: str | None = None,
+    min_area: float = 0.0,
 ) -> LinkNetwork:
-    """All links with L ≤ f·(R_i + R_j), f = ``rint_ratio``, of a periodic packing (eq. 1, 21).
+    """The link network of a periodic packing (eq. 1, 21): within a cutoff or by facets.
 
     Parameters
     ----------
     packing : the packing (equal or unequal spheres)
-    rint_ratio : f ≥ 1 (R_int/R for equal spheres: L ≤ 2·R_int)
-    area : cross-section rule, ``"min"``, ``"mean"`` or ``"harmonic"``
-        (:mod:`micromacro.core.rules`; all πR² for equal spheres)
-    link_rule : ``"paper"``, ``"gap"``, ``"yade-cpm"``, ``"yade-cpm-noratchet"`` or
-        ``"yade-cohfrict"`` (:mod:`micromacro.core.rules`), used by
-        :func:`micromacro.homogenize`
+    rint_ratio : f ≥ 1 of the ``cutoff`` network, L ≤ f·(R_i + R_j) (R_int/R for equal
+        spheres: L ≤ 2·R_int); not taken by the tessellation networks
+    network : ``"cutoff"`` (the default), ``"voronoi"`` or ``"laguerre"``: one link per
+        facet of the periodic Voronoi or Laguerre (weights R²) tessellation
+        (:mod:`micromacro.core.tessellation`)
+    area : cross-section rule of the cutoff network, ``"min"`` (default), ``"mean"`` or
+        ``"harmonic"`` (:mod:`micromacro.core.rules`; all πR² for equal spheres); the
+        tessellations take the facet area
+    link_rule : the contact rule (:mod:`micromacro.core.rules`), used by
+        :func:`micromacro.homogenize`: ``"paper"`` (default), ``"gap"``, ``"yade-*"`` for
+        the cutoff network, ``"facet"`` (default) or ``"oofem-lattice"`` for the facets
+    min_area : tessellations: drop the facets below this fraction of the mean area
+        (default 0: every facet is kept)
 
-    Raises InputError for a bad rule, rint_ratio < 1 or a cell too small for a unique
-    minimum image (needs 2·f·R_max below half the smallest width of the cell).
+    Raises InputError for a bad name or rule, a rule that does not fit the network,
+    rint_ratio < 1 or a cell too small (cutoff: a unique minimum image needs 2·f·R_max
+    below half the smallest width of the cell; tessellations: pairs must be unique).
     """
-    check_rule(link_rule, area)
-    r = check_rint_ratio(rint_ratio)
+    check_network(network)
+    if network != "cutoff":
+        return _facet_network(packing, network, rint_ratio, area, link_rule, min_area)
+    if rint_ratio is None:
+        raise InputError("the cutoff network needs rint_ratio (R_int/R >= 1)")
+    link_rule, area = check_rule(link_rule or "paper", area or "min")
+    check_network_rule(network, link_rule)
+    return _cutoff_network(packing, check_rint_ratio(rint_ratio), area, link_rule)
+
+
+def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> LinkNetwork:
+    """The links with L ≤ r·(R_i + R_j) (:func:`links` with ``network="cutoff"``)."""
     cell, radii = packing.cell, np.asarray(packing.radii)
     equal = packing.equal_radii
     R_max = packing.radius if equal else float(radii.max())
@@ -201,11 +256,7 @@ def links(
     keep = length <= (reach if equal else r * (radii[i] + radii[j]))
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
-    if len(length) and length.min() < 1e-9 * float(cell.lengths.max()):
-        k = int(np.argmin(length))
-        raise InputError(
-            f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres"
-        )
+    _check_coincident(i, j, length, cell)
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     R = packing.radius
     areas = np.full(len(length), math.pi * R * R) if equal else link_areas(area, radii[i], radii[j])
@@ -224,6 +275,62 @@ def links(
         radii=radii,
         area_rule=area,
         link_rule=link_rule,
+    )
+
+
+def _check_coincident(i: np.ndarray, j: np.ndarray, length: np.ndarray, cell: Cell) -> None:
+    """InputError for two centres closer than 1e-9 of the cell."""
+    if len(length) and length.min() < 1e-9 * float(cell.lengths.max()):
+        k = int(np.argmin(length))
+        raise InputError(
+            f"particles {int(i[k])} and {int(j[k])} are closer than 1e-9*C: coincident centres"
+        )
+
+
+def _facet_network(
+    packing: Packing,
+    network: str,
+    rint_ratio: float | None,
+    area: str | None,
+    link_rule: str | None,
+    min_area: float,
+) -> LinkNetwork:
+    """One link per facet of the periodic Voronoi / Laguerre tessellation (:func:`links`)."""
+    from micromacro.core.tessellation import facets
+
+    if rint_ratio is not None:
+        raise InputError(f"the {network} network takes no rint_ratio (links are its facets)")
+    if area is not None:
+        raise InputError(
+            f"area rule {area!r} is for sphere links; the {network} network's area is the "
+            "facet area"
+        )
+    rule = check_rule(link_rule or "facet")[0]
+    check_network_rule(network, rule)
+    radii = np.asarray(packing.radii)
+    weights = radii * radii if network == "laguerre" else None
+    f = facets(packing.positions, packing.cell, weights, min_area=min_area)
+    d = packing.positions[f.j] + packing.cell.images(f.shift) - packing.positions[f.i]
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+    _check_coincident(f.i, f.j, length, packing.cell)
+    return LinkNetwork(
+        i=f.i,
+        j=f.j,
+        shift=f.shift,
+        d=d,
+        length=length,
+        normal=d / length[:, None] if f.count else np.empty((0, 3)),
+        area=f.area,
+        rint_ratio=None,
+        n_particles=packing.n,
+        cell=packing.cell,
+        radius=packing.radius,
+        radii=radii,
+        area_rule="facet",
+        link_rule=rule,
+        contact=f.arm,
+        network=network,
+        section=f.section,
     )
 
 

@@ -225,15 +225,26 @@ def assemble_rule_on(
 
 
 def moment_unit_blocks(
-    normal: np.ndarray, area: np.ndarray, length: np.ndarray
+    normal: np.ndarray,
+    area: np.ndarray,
+    length: np.ndarray,
+    bending: np.ndarray | None = None,
+    polar: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(m, 3, 3) unit moment-spring matrices (I/L)·P_t (bending) and (J/L)·nnᵀ (twist).
 
-    I = A²/(4π), J = A²/(2π) (circular section of area A); the link's moment matrix is
-    Q = k_B (I/L) P_t + k_T (J/L) nnᵀ (:mod:`micromacro.core.rules`, "Moment springs").
+    Circular sections of area A (``bending`` None): I = A²/(4π), J = A²/(2π). Polygonal
+    sections (facets, as OOFEM's lattice elements): ``bending`` the (m, 3, 3) in-plane
+    tensor I_1 e_1e_1ᵀ + I_2 e_2e_2ᵀ of the principal second moments and ``polar``
+    J = I_1 + I_2 (:class:`~micromacro.core.tessellation.Section`), giving bending/L and
+    (J/L)·nnᵀ. The link's moment matrix is Q = k_B·(bending part) + k_T·(twist part)
+    (:mod:`micromacro.core.rules`, "Moment springs").
     """
     n = np.asarray(normal, float)
     nn = n[:, :, None] * n[:, None, :]
+    if bending is not None and polar is not None:
+        inv = (1.0 / length)[:, None, None]
+        return inv * bending, (polar / length)[:, None, None] * nn
     inertia = (area * area / (4.0 * np.pi) / length)[:, None, None]
     return inertia * (np.eye(3) - nn), (2.0 * inertia) * nn
 

@@ -24,6 +24,18 @@ t (``a_i = R_i + g/2`` is the distance from centre i to the centre of the gap):
 ``yade-cohfrict``        (R_i + R_j)/L      R_i, R_j      a_i, a_j      no
 =======================  =================  ============  ============  ==============
 
+The facet networks of the tessellations (``network="voronoi"``, ``"laguerre"``;
+:mod:`micromacro.core.tessellation`) have their own contact point, the facet
+centroid c, off the centre line; their rules are energy-based (β = 1, t = r) with
+vector arms r_i = c − x_i (:mod:`micromacro.core.laws`):
+
+* ``facet``: at the centroid c (the default of the tessellation networks);
+* ``oofem-lattice``: OOFEM's ``lattice3d``: c's offset across the link kept, its
+  position along the link replaced by the mid-plane, r_i = P_t (c − x_i) + (L/2) n.
+
+For Voronoi facets the two coincide (the facet lies in the mid-plane). The sphere
+rules above refuse a tessellation network and the facet rules a cutoff network.
+
 Sources: the paper (contact at the link midpoint); YADE's ``ScGeom::getIncidentVel``
 (``avoidGranularRatcheting`` True: β-scaled translation, arms R; False: the velocity at the
 gap centre), ``Law2_ScGeom_CpmPhys_Cpm`` (torques with arms R_i, R_j in periodic scenes) and
@@ -112,6 +124,9 @@ if TYPE_CHECKING:  # NumPy loads in the functions: the CLI's parsers import the 
 
 __all__ = [
     "LINK_RULES",
+    "FACET_RULES",
+    "NETWORKS",
+    "check_network_rule",
     "AREA_RULES",
     "MOMENT_LAWS",
     "MAX_MOMENT_RATIO",
@@ -129,8 +144,28 @@ LINK_RULES = {
     "yade-cpm": False,
     "yade-cpm-noratchet": False,
     "yade-cohfrict": False,
+    "facet": True,
+    "oofem-lattice": True,
 }
+#: the rules of tessellation networks (contact at the facet; :mod:`micromacro.core.laws`)
+FACET_RULES = ("facet", "oofem-lattice")
 AREA_RULES = ("min", "mean", "harmonic")
+#: the link networks: links within a cutoff, or one per facet of a tessellation
+NETWORKS = ("cutoff", "voronoi", "laguerre")
+
+
+def check_network_rule(network: str, link_rule: str) -> None:
+    """One-line InputError when ``link_rule`` does not fit the ``network`` kind."""
+    if network != "cutoff" and link_rule not in FACET_RULES:
+        raise InputError(
+            f"link rule {link_rule!r} is a sphere rule (contact on the centre line, set by "
+            f"the radii); the {network} network takes {' or '.join(FACET_RULES)}"
+        )
+    if network == "cutoff" and link_rule in FACET_RULES:
+        raise InputError(
+            f"link rule {link_rule!r} needs a tessellation network (network='voronoi' or "
+            "'laguerre'): a cutoff network has no facets"
+        )
 
 
 def check_rule(link_rule: str = "paper", area: str = "min") -> tuple[str, str]:
@@ -173,6 +208,8 @@ def link_arms(link_rule: str, length: np.ndarray, r_i: np.ndarray, r_j: np.ndarr
     import numpy as np
 
     check_rule(link_rule)
+    if link_rule in FACET_RULES:
+        raise InputError(f"link rule {link_rule!r} needs a tessellation network (facets)")
     length = np.asarray(length, float)
     half_gap = 0.5 * (length - r_i - r_j)
     a_i, a_j = r_i + half_gap, r_j + half_gap
