@@ -25,7 +25,7 @@ from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO
+from micromacro.core.rules import MAX_MOMENT_RATIO, RULES
 from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 from micromacro.util import json_ready
@@ -376,7 +376,7 @@ def asymmetry(D: np.ndarray) -> float:
 
 def _affine(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
     """The affine stiffness of eq. (11) for the network's rule (β-scaled shear for yade-*)."""
-    if LINK_RULES[net.link_rule]:
+    if RULES[net.link_rule]:
         return affine_stiffness(net, kn, ks)
     return affine_stiffness(net, kn, ks, beta=arms_of_network(net).beta)
 

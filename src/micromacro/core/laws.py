@@ -39,6 +39,7 @@ import numpy as np
 from micromacro.core.rules import (
     FACET_RULES,
     LINK_RULES,
+    RULES,
     Arms,
     check_network_rule,
     check_rule,
@@ -107,7 +108,7 @@ def along_n(normal: np.ndarray, a: Arms) -> LinkArms:
 
 def _explicit(net: LinkNetwork, rule: str) -> LinkArms:
     """Energy-based arms at the network's own contact points (β = 1, t = r)."""
-    if not LINK_RULES[rule]:
+    if not RULES[rule]:
         raise InputError(
             f"link rule {rule!r} places its contact on the centre line; a network with its "
             "own contact points (off the line) takes an energy-based rule (paper, gap)"

@@ -42,7 +42,7 @@ from micromacro.core.rule_stiffness import (
     moment_bsr_on,
     moment_unit_blocks,
 )
-from micromacro.core.rules import LINK_RULES, Arms, link_arms
+from micromacro.core.rules import RULES, Arms, link_arms
 from micromacro.core.solver import condense
 from micromacro.core.solver.general import condense_general
 from micromacro.core.stiffness import (
@@ -130,7 +130,7 @@ def systems_of(
     pattern = _pattern(net) if pattern is None else pattern
     if net.link_rule == "paper" and on_centre_line(net):
         return (assemble_on(pattern, net, kn, ks, form),)
-    if LINK_RULES[net.link_rule]:
+    if RULES[net.link_rule]:
         return (_rule_system(pattern, net, kn, ks, form),)
     return (
         _rule_system(pattern, net, kn, ks, form),

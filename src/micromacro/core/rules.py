@@ -125,6 +125,7 @@ if TYPE_CHECKING:  # NumPy loads in the functions: the CLI's parsers import the 
 __all__ = [
     "LINK_RULES",
     "FACET_RULES",
+    "RULES",
     "NETWORKS",
     "check_network_rule",
     "AREA_RULES",
@@ -144,11 +145,11 @@ LINK_RULES = {
     "yade-cpm": False,
     "yade-cpm-noratchet": False,
     "yade-cohfrict": False,
-    "facet": True,
-    "oofem-lattice": True,
 }
-#: the rules of tessellation networks (contact at the facet; :mod:`micromacro.core.laws`)
-FACET_RULES = ("facet", "oofem-lattice")
+#: the rules of the tessellation networks (contact at the facet; :mod:`micromacro.core.laws`)
+FACET_RULES = {"facet": True, "oofem-lattice": True}
+#: every link rule, sphere and facet, and whether it is energy-based
+RULES = LINK_RULES | FACET_RULES
 AREA_RULES = ("min", "mean", "harmonic")
 #: the link networks: links within a cutoff, or one per facet of a tessellation
 NETWORKS = ("cutoff", "voronoi", "laguerre")
@@ -170,8 +171,8 @@ def check_network_rule(network: str, link_rule: str) -> None:
 
 def check_rule(link_rule: str = "paper", area: str = "min") -> tuple[str, str]:
     """Validate ``link_rule`` and ``area``; one-line InputError naming the allowed values."""
-    if link_rule not in LINK_RULES:
-        raise InputError(f"unknown link rule {link_rule!r}; allowed: {', '.join(LINK_RULES)}")
+    if link_rule not in RULES:
+        raise InputError(f"unknown link rule {link_rule!r}; allowed: {', '.join(RULES)}")
     if area not in AREA_RULES:
         raise InputError(f"unknown area rule {area!r}; allowed: {', '.join(AREA_RULES)}")
     return link_rule, area
