@@ -1,6 +1,7 @@
 """Issue 25: link networks from the periodic Voronoi and Laguerre tessellation."""
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -289,3 +290,26 @@ def test_laguerre_empty_cell_and_too_small_packings_are_refused():
         mm.links(
             mm.Packing(np.array([[0.5, 0.5, 0.5], [1.5, 1.7, 1.2]]), 3.0, 0.4), network="voronoi"
         )
+
+
+def test_cli_network_voronoi_and_laguerre(dense, tmp_path, capsys):
+    from micromacro.cli import main
+    from micromacro.core.packing import write_packing
+
+    path = tmp_path / "p.txt"
+    write_packing(dense, path)
+    out = tmp_path / "o.json"
+    code = main(["homogenize", str(path), "--network", "voronoi", "--ks-kn", "0.3",
+                 "--json", str(out)])  # fmt: skip
+    assert code == 0 and "geometry check sum(A L)/3V = 1" in capsys.readouterr().out
+    d = json.loads(out.read_text())
+    assert d["input"]["network"] == "voronoi" and d["input"]["rint_ratio"] is None
+    assert d["input"]["link_rule"] == "facet" and abs(d["theory"]["geometry_ratio"] - 1) < 1e-12
+    D = mm.homogenize(mm.links(dense, network="voronoi"), 1.0, 0.3).D
+    assert np.abs(np.array(d["D"]) - D).max() < 1e-6 * np.abs(D).max()
+    code = main(["homogenize", str(path), "--network", "laguerre", "--link-rule", "yade-cpm",
+                 "--ks-kn", "0.3"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "is a sphere rule" in err and err.count("\n") == 1
+    assert main(["homogenize", str(path), "--ks-kn", "0.3"]) == 2
+    assert "needs --rint-ratio" in capsys.readouterr().err

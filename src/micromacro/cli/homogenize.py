@@ -15,7 +15,7 @@ import time
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
-from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO, MOMENT_LAWS
+from micromacro.core.rules import FACET_RULES, LINK_RULES, MAX_MOMENT_RATIO, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write, check_writable
 
@@ -36,23 +36,39 @@ def register(sub: argparse._SubParsersAction) -> None:
         "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)",
     )
     p.add_argument(
+        "--network",
+        default="cutoff",
+        help="link network: cutoff (links within --rint-ratio, the default), voronoi or "
+        "laguerre (one link per facet of the periodic Voronoi / Laguerre tessellation, "
+        "area = facet area, contact at the facet centroid; no --rint-ratio)",
+    )
+    p.add_argument(
         "--rint-ratio",
         type=float,
-        required=True,
-        help="f >= 1: particles are linked iff L <= f*(R_i + R_j) (R_int/R for equal radii)",
+        default=None,
+        help="f >= 1: particles are linked iff L <= f*(R_i + R_j) (R_int/R for equal radii); "
+        "needed by --network cutoff",
+    )
+    p.add_argument(
+        "--min-area",
+        type=float,
+        default=0.0,
+        help="voronoi/laguerre: drop facets below this fraction of the mean area (default 0)",
     )
     p.add_argument(
         "--area",
-        default="min",
+        default=None,
         help="link cross-section: min (pi*min(R_i,R_j)^2, YADE CPM), mean (pi*((R_i+R_j)/2)^2) "
         "or harmonic (pi*(2R_iR_j/(R_i+R_j))^2); all pi*R^2 for equal radii (default: min)",
     )
     p.add_argument(
         "--link-rule",
-        default="paper",
+        default=None,
         help="link kinematics: " + ", ".join(LINK_RULES) + " (paper: contact at the midpoint; "
         "gap: at the centre of the gap; yade-*: YADE's CPM and CohFrict laws, force-based, "
-        "non-symmetric D_e; see micromacro.core.rules) (default: paper)",
+        "non-symmetric D_e; see micromacro.core.rules) (default: paper); for voronoi and "
+        "laguerre networks " + ", ".join(FACET_RULES) + " (facet: at the facet centroid, "
+        "the default; oofem-lattice: OOFEM lattice3d, centroid moved to the mid-plane)",
     )
     p.add_argument(
         "--ks-kn",
@@ -247,8 +263,8 @@ def summary_text(res, path: str) -> str:
         f"  N = {inp['N']}, C = {inp['C']:.6g}, R = {inp['R']:.6g}, packing fraction = {inp['packing_fraction']:.4f}",
         f"  radii: number-mean {inp['R_number_mean']:.6g}, volume-mean {inp['R_volume_mean']:.6g}, "
         f"size ratio R_max/R_min = {inp['size_ratio']:.4g}",
-        f"  link rule {inp['link_rule']}, area rule {inp['area']} (linked iff L <= f*(R_i + R_j), f = rint_ratio)",
-        f"  rint_ratio = {inp['rint_ratio']:g}, kn = {inp['kn']:g}, ks = {inp['ks']:g}, ks/kn = {f(inp['ks_kn'], 'g') if inp['kn'] > 0 else 'inf'}",
+        _network_line(inp, d["theory"]),
+        f"  {_rint_text(inp)}kn = {inp['kn']:g}, ks = {inp['ks']:g}, ks/kn = {f(inp['ks_kn'], 'g') if inp['kn'] > 0 else 'inf'}",
         f"  links: {lk['count']} ({lk['per_particle']:.3f} per particle, coordination {lk['coordination']:.3f}, "
         f"{lk['periodic']} periodic); particles with 0/1/2 links: "
         f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
@@ -356,18 +372,46 @@ def _write_json(path: str, payload: dict) -> None:
         raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
 
 
+def _rule0(args: argparse.Namespace) -> str:
+    """The default link rule of the network."""
+    return "paper" if args.network == "cutoff" else "facet"
+
+
+def _network_line(inp: dict, theory: dict) -> str:
+    """The summary's line on the link network and its rules."""
+    network = inp.get("network", "cutoff")
+    if network == "cutoff":
+        return (
+            f"  link rule {inp['link_rule']}, area rule {inp['area']} "
+            "(linked iff L <= f*(R_i + R_j), f = rint_ratio)"
+        )
+    return (
+        f"  {network} network: one link per facet (A = facet area), link rule "
+        f"{inp['link_rule']}; geometry check sum(A L)/3V = {theory['geometry_ratio']:.12g}"
+    )
+
+
+def _rint_text(inp: dict) -> str:
+    r = inp.get("rint_ratio")
+    return "" if r is None else f"rint_ratio = {r:g}, "
+
+
 def run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
     from micromacro.core.homogenization import check_stiffnesses
-    from micromacro.core.network import check_rint_ratio, links
+    from micromacro.core.network import check_network, check_rint_ratio, links
     from micromacro.core.packing import read_packing
-    from micromacro.core.rules import check_rule
+    from micromacro.core.rules import check_network_rule, check_rule
 
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_stiffnesses(kn, ks)
-    check_rint_ratio(args.rint_ratio)
-    check_rule(args.link_rule, args.area)
+    check_network(args.network)
+    if args.network == "cutoff":
+        if args.rint_ratio is None:
+            raise InputError("--network cutoff needs --rint-ratio F (f >= 1)")
+        check_rint_ratio(args.rint_ratio)
+    check_network_rule(args.network, check_rule(args.link_rule or _rule0(args), "min")[0])
     if args.json:
         check_writable(args.json, "--json")
     _check_vtk_args(args)
@@ -384,7 +428,14 @@ def run(args: argparse.Namespace) -> int:
             )
 
     stage(f"read {packing.n} particles; finding links")
-    net = links(packing, args.rint_ratio, area=args.area, link_rule=args.link_rule)
+    net = links(
+        packing,
+        args.rint_ratio,
+        network=args.network,
+        area=args.area,
+        link_rule=args.link_rule,
+        min_area=args.min_area,
+    )
     t2 = time.perf_counter()
     stage(f"{net.count} links; assembling and solving the periodic cell")
     res = _homogenize(args, net, kn, ks, packing.positions)
