@@ -25,7 +25,7 @@ from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO
+from micromacro.core.rules import MAX_MOMENT_RATIO, RULES
 from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 from micromacro.util import json_ready
@@ -376,7 +376,7 @@ def asymmetry(D: np.ndarray) -> float:
 
 def _affine(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
     """The affine stiffness of eq. (11) for the network's rule (β-scaled shear for yade-*)."""
-    if LINK_RULES[net.link_rule]:
+    if RULES[net.link_rule]:
         return affine_stiffness(net, kn, ks)
     return affine_stiffness(net, kn, ks, beta=arms_of_network(net).beta)
 
@@ -387,7 +387,7 @@ def _check_network(net: LinkNetwork, form: str, fixed: int | None) -> int:
         raise InputError(f"form must be one of {FORMS}, got {form!r}")
     if net.count == 0:
         raise SingularNetworkError(
-            f"the network has no links at rint_ratio {net.rint_ratio:g}: "
+            f"the network has no links ({net.describe()}): "
             "use a larger rint_ratio or a denser packing"
         )
     if fixed is None:
@@ -410,7 +410,8 @@ def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: Link
         "anisotropy": elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"]),
         "isotropic": elastic.isotropic_fit(D),
         "affine": {"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
-        "theory": elastic.theory(kn, ks, net.length, net.area, net.volume),
+        "theory": elastic.theory(kn, ks, net.length, net.area, net.volume)
+        | {"geometry_ratio": net.geometry_ratio},
         "links": stats,
     }
 
@@ -425,6 +426,7 @@ def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dic
         "R": net.radius,
         "packing_fraction": _fraction(net),
         **radius_stats(net.radii),
+        "network": net.network,
         "rint_ratio": net.rint_ratio,
         "link_rule": net.link_rule,
         "area": net.area_rule,
