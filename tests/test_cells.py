@@ -110,8 +110,11 @@ def test_vector_arm_assembly_equals_the_closed_form(poly, rule):
         0.4,
         net.volume,
     )
-    for name in ("K_uE", "K_Eu", "K_EE"):
+    for name in ("K_uE", "K_EE"):
         assert _close(getattr(got, name), getattr(ref, name), 1e-12)
+    assert got.symmetric == ref.symmetric == (rule == "gap")
+    if not ref.symmetric:
+        assert _close(got.K_Eu, ref.K_Eu, 1e-12)
     assert _close(got.K_uu.toarray(), ref.K_uu.toarray(), 1e-12)
 
 

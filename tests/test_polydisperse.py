@@ -153,7 +153,7 @@ def test_polydisperse_energy_based_symmetric_and_below_affine(poly400, rule):
         s = rule_system(net, 1.0, 0.3, "symmetric")
         K = s.K_uu.tocsr()
         assert abs(K - K.T).max() < 1e-13 * abs(K).max()
-        assert np.abs(s.K_uE - s.K_Eu.T).max() < 1e-13 * np.abs(s.K_uE).max()
+        assert s.symmetric and s.K_Eu is None  # K_Eu = K_uEᵀ, not stored
     res = mm.homogenize(net, 1.0, 0.3, rtol=1e-10, positions=poly400.positions)
     assert np.array_equal(res.D, res.D.T)
     gap = np.linalg.eigvalsh(res.affine["D"] - res.D)

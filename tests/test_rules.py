@@ -81,7 +81,7 @@ def _forces_link_by_link(net, A, arms, G, q, kn, ks):
 
 def _full(sysm):
     top = np.hstack([sysm.K_uu.toarray(), sysm.K_uE])
-    return np.vstack([top, np.hstack([sysm.K_Eu, sysm.K_EE])])
+    return np.vstack([top, np.hstack([sysm.Eu, sysm.K_EE])])
 
 
 @pytest.mark.parametrize("rule", RULES)
@@ -143,7 +143,7 @@ def test_paper_and_gap_equal_the_closed_form_for_equal_radii():
         scale = np.abs(ref.K_uu).max()
         assert np.abs(s.K_uu - ref.K_uu).max() <= 1e-12 * scale
         assert np.allclose(s.K_uE, ref.K_uE, rtol=0, atol=1e-12 * scale)
-        assert np.allclose(s.K_Eu, ref.K_uE.T, rtol=0, atol=1e-12 * scale)
+        assert s.symmetric and np.allclose(s.Eu, ref.K_uE.T, rtol=0, atol=1e-12 * scale)
         assert np.allclose(s.K_EE, ref.K_EE, rtol=1e-12)
 
 

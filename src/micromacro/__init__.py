@@ -38,8 +38,8 @@ from micromacro.errors import IllConditionedError, InputError, SingularNetworkEr
 
 if TYPE_CHECKING:
     from micromacro.calibration import calibrate
-    from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
     from micromacro.core.cell import Cell
+    from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
     from micromacro.core.network import LinkNetwork, links
     from micromacro.core.packing import Packing, read_packing, write_packing
     from micromacro.generate.compaction import pack

@@ -82,6 +82,11 @@ class StiffnessSystem:
         """True when K is symmetric (K_Eu = K_uEᵀ, an energy-based rule)."""
         return self.K_Eu is None
 
+    @property
+    def Eu(self) -> np.ndarray:
+        """K_Eu as an array: the stored one, or K_uEᵀ for a symmetric system."""
+        return self.K_uE.T if self.K_Eu is None else self.K_Eu
+
 
 def strain_map(s: np.ndarray, form: str = "symmetric") -> np.ndarray:
     """(m, 3, 6) matrices G(s) with H(E)·s = G(s)·E, Voigt E with engineering shear."""

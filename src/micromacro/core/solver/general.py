@@ -148,7 +148,7 @@ def condense_general(
         the record as ``"solution"`` (the particle DOFs under a strain E are u = −X·E)
     """
     if system.K_Eu is None:  # a symmetric system: K_Eu = K_uEᵀ
-        system = replace(system, K_Eu=system.K_uE.T.copy())
+        system = replace(system, K_Eu=system.Eu.copy())
     assert system.K_Eu is not None
     t0 = time.perf_counter()
     s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
