@@ -1,7 +1,8 @@
-"""The chunked in-place assembly gives today's matrices bit for bit (issue 16, part 3).
-
-The reference is the previous algorithm, kept here: full (m, 6, 6) link blocks, a
-lexsort of the concatenated (row, column) list, sums by one ``bincount`` per entry.
+"""The one assembly (compiled per-link blocks, chunked, in place) against references
+written here: the closed form of the paper's rule and explicit products Tᵀ W B of the
+rules' maps, with a lexsort of the concatenated (row, column) list and sums by one
+``bincount`` per entry. The layout (indptr, indices) must be the same bits, the values
+equal to round-off (issues 16 and 24); the block toolkit itself bit for bit.
 """
 
 from __future__ import annotations
@@ -13,17 +14,12 @@ from scipy.spatial import cKDTree
 
 import micromacro as mm
 from micromacro.core import link_systems, stiffness
+from micromacro.core.assembly import assemble
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rule_stiffness import (
-    _link_blocks,
-    _uu_block,
-    assemble_rule,
-    moment_bsr,
-    moment_unit_blocks,
-)
+from micromacro.core.rule_stiffness import link_maps, moment_bsr, moment_unit_blocks
 from micromacro.core.rules import link_arms
-from micromacro.core.stiffness import _sym6, assemble, block_bsr, skew, strain_map
+from micromacro.core.stiffness import _sym6, block_bsr, link_matrix, skew, strain_map
 
 # ---------------------------------------------------------------- the previous algorithm
 
@@ -89,15 +85,19 @@ def _old_assemble(net, kn, ks, form):
 
 
 def _old_rule_K(n, i, j, normal, factor, arms, kn, ks):
-    parts = _link_blocks(normal, factor, arms, kn, ks)
-    ii = _uu_block(parts, -1.0, arms.t_i, -1.0, arms.b_i).reshape(-1, 36)
-    jj = _uu_block(parts, 1.0, arms.t_j, 1.0, arms.b_j).reshape(-1, 36)
+    """K_uu from the explicit maps: blocks T_aᵀ W B_b by NumPy products."""
+    Bi, Bj, Ti, Tj, _ = link_maps(normal, arms)
+    W = link_matrix(normal, factor, kn, ks)
+
+    def block(T, B):
+        return np.einsum("mka,mkl,mlb->mab", T, W, B)
+
+    ii = block(Ti, Bi).reshape(-1, 36)
+    jj = block(Tj, Bj).reshape(-1, 36)
     diag = np.zeros((n, 36))
     for c in range(36):
         diag[:, c] = np.bincount(i, ii[:, c], n) + np.bincount(j, jj[:, c], n)
-    kij = _uu_block(parts, -1.0, arms.t_i, 1.0, arms.b_j)
-    kji = _uu_block(parts, 1.0, arms.t_j, -1.0, arms.b_i)
-    return _old_block_bsr(n, i, j, diag.reshape(n, 6, 6), kij, kji)
+    return _old_block_bsr(n, i, j, diag.reshape(n, 6, 6), block(Ti, Bj), block(Tj, Bi))
 
 
 def _old_moment_bsr(n, i, j, Q):
@@ -124,6 +124,18 @@ def _same_bsr(K: sp.bsr_matrix, ref: sp.bsr_matrix) -> None:
     assert _same_bits(K.indptr, ref.indptr)
     assert _same_bits(K.indices, ref.indices)
     assert _same_bits(K.data, ref.data)
+
+
+def _close(a: np.ndarray, b: np.ndarray, tol: float = 1e-13) -> bool:
+    return a.shape == b.shape and np.abs(a - b).max(initial=0.0) <= tol * np.abs(b).max(initial=1.0)
+
+
+def _close_bsr(K: sp.bsr_matrix, ref: sp.bsr_matrix) -> None:
+    """The same layout bit for bit, the same values to round-off."""
+    assert K.shape == ref.shape and K.blocksize == ref.blocksize
+    assert _same_bits(K.indptr, ref.indptr)
+    assert _same_bits(K.indices, ref.indices)
+    assert _close(K.data, ref.data)
 
 
 def _random_net(seed: int, n: int = 40, m: int = 150) -> LinkNetwork:
@@ -196,8 +208,8 @@ def test_assemble_is_the_old_algorithm(seed, form, chunk):
     net = _random_net(seed)
     new = assemble(net, 1.3, 0.4, form)
     K, K_uE, K_EE = _old_assemble(net, 1.3, 0.4, form)
-    _same_bsr(new.K_uu, K)
-    assert _same_bits(new.K_uE, K_uE) and _same_bits(new.K_EE, K_EE)
+    _close_bsr(new.K_uu, K)
+    assert _close(new.K_uE, K_uE) and _close(new.K_EE, K_EE)
     assert K_EE.any() and K_uE.any()  # periodic links present: not a trivial check
 
 
@@ -206,16 +218,16 @@ def test_rule_assembly_is_the_old_algorithm(rule, chunk):
     net = _random_net(4)
     r = net.radii
     arms = link_arms(rule, net.length, r[net.i], r[net.j])
-    G = strain_map(net.shift * net.cell.edge, "symmetric")
     args = (net.n_particles, net.i, net.j, net.normal, net.area / net.length, arms)
-    new = assemble_rule(*args, G, 1.1, 0.3, net.volume)
-    _same_bsr(new.K_uu, _old_rule_K(*args, 1.1, 0.3))
-    # the network path (G of the periodic links only) gives the same system
     net = LinkNetwork(**{**net.__dict__, "link_rule": rule})
+    new = assemble(net, 1.1, 0.3)
+    _close_bsr(new.K_uu, _old_rule_K(*args, 1.1, 0.3))
+    # the rule dispatch gives the same system
     via_net = link_systems.rule_system(net, 1.1, 0.3, "symmetric")
     _same_bsr(via_net.K_uu, new.K_uu)
-    for name in ("K_uE", "K_Eu", "K_EE"):
+    for name in ("K_uE", "K_EE"):
         assert _same_bits(getattr(via_net, name), getattr(new, name))
+    assert new.symmetric == (rule == "gap")
 
 
 def test_moment_assembly_is_the_old_algorithm(chunk):
@@ -246,8 +258,8 @@ def test_real_network_is_the_old_algorithm(chunk):
     net = mm.links(p, 1.6)
     new = assemble(net, 1.0, 0.2)
     K, K_uE, K_EE = _old_assemble(net, 1.0, 0.2, "symmetric")
-    _same_bsr(new.K_uu, K)
-    assert _same_bits(new.K_uE, K_uE) and _same_bits(new.K_EE, K_EE)
+    _close_bsr(new.K_uu, K)
+    assert _close(new.K_uE, K_uE) and _close(new.K_EE, K_EE)
 
 
 def test_no_links():

@@ -47,7 +47,7 @@ def test_simple_cubic_checkerboard_mechanism_even_cells():
     """Even SC lattice: counter-rotating checkerboard is a global zero mode of K_uu."""
     p = simple_cubic(4)
     net = links(p, 1.05)
-    from micromacro.core.stiffness import assemble
+    from micromacro.core.assembly import assemble
 
     K = assemble(net, 1.0, 0.3).K_uu.toarray()
     phi = np.zeros((p.n, 6))
@@ -378,8 +378,8 @@ def test_amg_hierarchy_equals_pyamgs_smoothed_aggregation(dense300):
     import pyamg
     import scipy.sparse as sp
 
+    from micromacro.core.assembly import assemble
     from micromacro.core.solver import amg
-    from micromacro.core.stiffness import assemble
 
     A = assemble(links(dense300, 1.3), 1.0, 0.2).K_uu + 1e-8 * np.eye(6 * dense300.n)
     A = sp.bsr_matrix(A, blocksize=(6, 6))

@@ -10,9 +10,10 @@ import pytest
 
 from micromacro import Homogenizer, Packing, homogenize, links
 from micromacro.core import homogenization, link_systems
+from micromacro.core.assembly import assemble
 from micromacro.core.rule_stiffness import assemble_rule, moment_bsr, moment_unit_blocks
 from micromacro.core.rules import LINK_RULES, link_arms, moment_ratios
-from micromacro.core.stiffness import assemble, strain_map
+from micromacro.core.stiffness import strain_map
 from micromacro.errors import IllConditionedError, InputError
 
 from .lattices import polydisperse, random_dense, simple_cubic

@@ -9,9 +9,9 @@ import pytest
 import scipy.sparse as sp
 
 import micromacro as mm
+from micromacro.core.assembly import assemble
 from micromacro.core.network import links
 from micromacro.core.solver import condense, kernels, sa
-from micromacro.core.stiffness import assemble
 
 from .lattices import bcc, fcc, random_dense
 

@@ -16,10 +16,10 @@ from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
 from micromacro import homogenize, links, pack, read_packing
 from micromacro.conventions import VOIGT
+from micromacro.core.assembly import assemble
 from micromacro.core.fields import love_weber, network_fields, parse_strain
 from micromacro.core.rules import link_arms
 from micromacro.core.solver import condense
-from micromacro.core.stiffness import assemble
 from micromacro.errors import InputError
 from micromacro.io.network_vtk import export_network_vtk, read_network_vtk, write_network_vtk
 

@@ -9,9 +9,9 @@ import pytest
 
 import micromacro as mm
 from micromacro.core.link_systems import arms_of, rule_system
-from micromacro.core.rule_stiffness import _bsr, link_maps
+from micromacro.core.rule_stiffness import link_maps
 from micromacro.core.rules import AREA_RULES, LINK_RULES
-from micromacro.core.stiffness import affine_stiffness, link_matrix
+from micromacro.core.stiffness import affine_stiffness, block_bsr, link_matrix
 from micromacro.errors import InputError, SingularNetworkError
 from micromacro.theory import prefactor, theory
 
@@ -47,6 +47,16 @@ def test_equal_radii_every_area_and_gap_give_the_paper(equal300, area):
     assert rel(gap.D, base.D) < 1e-12
     assert gap.asymmetry == 0.0 and gap.input["link_rule"] == "gap"
     assert paper.input["area"] == area
+
+
+def _bsr(n, i, j, blocks):
+    """BSR with K_ii, K_jj summed on the diagonal, K_ij at (i, j), K_ji at (j, i)."""
+    diag = np.zeros((n, 36))
+    for c in range(36):
+        diag[:, c] = np.bincount(i, blocks["ii"].reshape(-1, 36)[:, c], n) + np.bincount(
+            j, blocks["jj"].reshape(-1, 36)[:, c], n
+        )
+    return block_bsr(n, i, j, diag.reshape(n, 6, 6), blocks["ij"], blocks["ji"])
 
 
 def test_equal_radii_cohfrict_is_paper_with_beta_scaled_shear(equal300):

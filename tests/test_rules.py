@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from micromacro import links, read_packing
+from micromacro.core.assembly import assemble
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.rule_stiffness import assemble_rule, link_maps
 from micromacro.core.rules import LINK_RULES, check_rule, link_areas, link_arms
-from micromacro.core.stiffness import assemble, strain_map
+from micromacro.core.stiffness import strain_map
 from micromacro.errors import InputError
 
 RULES = list(LINK_RULES)

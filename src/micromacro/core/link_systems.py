@@ -1,17 +1,16 @@
 r"""The stiffness system of each link rule, its reuse over (k_N, k_S), and D_e from it.
 
-Which assembly and which condensation each ``link_rule`` (:mod:`micromacro.core.rules`)
-goes through:
+Every ``link_rule`` (:mod:`micromacro.core.rules`) and network goes through the one
+assembly K = Tᵀ W B of :func:`micromacro.core.assembly.assemble` with the rule's arms
+(:mod:`micromacro.core.laws`); then
 
-* ``paper``: the closed-form :func:`micromacro.core.stiffness.assemble` (per-link A) and
-  the conjugate-gradient :func:`micromacro.core.solver.condense` (today's model,
-  bit-identical for equal spheres);
-* ``gap``: the general K = Tᵀ W B of :func:`micromacro.core.rule_stiffness.assemble_rule`
-  (symmetric positive semidefinite, T = B) and the same CG condensation;
+* the energy-based rules (``paper``, ``gap``, ``facet``, ``oofem-lattice``: T = B, K
+  symmetric positive semidefinite): the conjugate-gradient
+  :func:`micromacro.core.solver.condense`;
 * ``yade-cpm``, ``yade-cpm-noratchet``, ``yade-cohfrict`` (force-based, K not symmetric):
-  :func:`~micromacro.core.rule_stiffness.assemble_rule` and the GMRES condensation
-  :func:`micromacro.core.solver.general.condense_general`, preconditioned by the ``gap``
-  rule on the same links, with the adjoint-corrected D_e (not symmetrised).
+  the GMRES condensation :func:`micromacro.core.solver.general.condense_general`,
+  preconditioned by the ``gap`` rule on the same links, with the adjoint-corrected D_e
+  (not symmetrised).
 
 K is linear in k_N and k_S for every rule: :func:`unit_systems` assembles K(1, 0) and
 K(0, 1) once (and those of the ``gap`` reference for the force-based rules) and
@@ -32,13 +31,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from micromacro.core.assembly import assemble_vector
-from micromacro.core.laws import arms_of_network, on_centre_line
+from micromacro.core.assembly import assemble
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rule_stiffness import (
-    RuleLinks,
     RuleSystem,
-    assemble_rule_on,
     moment_bsr_on,
     moment_unit_blocks,
 )
@@ -48,10 +44,8 @@ from micromacro.core.solver.general import condense_general
 from micromacro.core.stiffness import (
     BlockPattern,
     StiffnessSystem,
-    assemble_on,
     block_pattern,
     link_chunks,
-    strain_map,
 )
 from micromacro.errors import SingularNetworkError
 
@@ -99,37 +93,17 @@ def _rule_system(
     form: str,
     link_rule: str | None = None,
 ) -> RuleSystem:
-    """:func:`rule_system` on the network's ``pattern``; G(Hk) only of the periodic links.
-
-    Contacts off the centre line (``net.contact``) go through the general vector-arm
-    assembly (:func:`micromacro.core.assembly.assemble_vector`), the others through its
-    closed form for arms along n.
-    """
-    if not on_centre_line(net):
-        G = strain_map(net.images, form)
-        arms = arms_of_network(net, link_rule)
-        factor = net.area / net.length
-        return assemble_vector(
-            pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume
-        )
-    per = np.flatnonzero(net.periodic)
-    G = strain_map(net.cell.images(net.shift[per]), form)
-    links = RuleLinks(net.i, net.j, net.normal, net.area / net.length, arms_of(net, link_rule))
-    return assemble_rule_on(pattern, links, per, G, kn, ks, net.volume)
+    """:func:`rule_system` on the network's ``pattern``: the one assembly
+    (:func:`micromacro.core.assembly.assemble`)."""
+    return assemble(net, kn, ks, form, link_rule, pattern)
 
 
 def systems_of(
     net: LinkNetwork, kn: float, ks: float, form: str, pattern: BlockPattern | None = None
 ) -> tuple[System, ...]:
-    """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules.
-
-    The one rule dispatch: ``paper`` with contacts on the centre line by its closed form
-    (:func:`~micromacro.core.stiffness.assemble_on`), every other case by
-    :func:`_rule_system`.
-    """
+    """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules
+    (the symmetric system GMRES is preconditioned with). The one rule dispatch."""
     pattern = _pattern(net) if pattern is None else pattern
-    if net.link_rule == "paper" and on_centre_line(net):
-        return (assemble_on(pattern, net, kn, ks, form),)
     if RULES[net.link_rule]:
         return (_rule_system(pattern, net, kn, ks, form),)
     return (

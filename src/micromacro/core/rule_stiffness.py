@@ -13,7 +13,7 @@ particle, 3×6 for the six strain DOFs E)
 
 and :math:`K_{ab} = T_a^T W B_b` for a, b ∈ {i, j, E}. For the energy-based rules
 (β = 1, t = b) T = B and K is symmetric positive semidefinite; for ``paper`` this is
-exactly :func:`micromacro.core.stiffness.assemble` (b = t = L/2). The E row collects the
+exactly the paper's model (b = t = L/2). The E row collects the
 forces across the periodic faces, i.e. V times the symmetrised Love–Weber stress at
 equilibrium, so D_e = (K_EE − K_Eu K_uu⁻¹ K_uE)/V is the stiffness YADE's scripts measure;
 it is not symmetric for the force-based rules.
@@ -22,7 +22,6 @@ it is not symmetric for the force-based rules.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,17 +31,13 @@ from micromacro.core.stiffness import (
     BlockPattern,
     StiffnessSystem,
     add_at,
-    block_bsr,
     block_pattern,
     link_chunks,
-    skew,
 )
 
 __all__ = [
-    "RuleSystem",
-    "RuleLinks",
     "assemble_rule",
-    "assemble_rule_on",
+    "RuleSystem",
     "link_maps",
     "moment_bsr",
     "moment_bsr_on",
@@ -62,81 +57,6 @@ def link_maps(normal: np.ndarray, arms: Arms) -> tuple[np.ndarray, ...]:
     return vector_maps(normal, along_n(normal, arms))
 
 
-def _bsr(n: int, i: np.ndarray, j: np.ndarray, blocks: dict[str, np.ndarray]) -> sp.bsr_matrix:
-    """BSR matrix with 6×6 blocks K_ii, K_jj summed on the diagonal, K_ij at (i, j), K_ji at (j, i)."""
-    diag = np.zeros((n, 36))
-    for c in range(36):
-        diag[:, c] = np.bincount(i, blocks["ii"].reshape(-1, 36)[:, c], n) + np.bincount(
-            j, blocks["jj"].reshape(-1, 36)[:, c], n
-        )
-    return block_bsr(n, i, j, diag.reshape(n, 6, 6), blocks["ij"], blocks["ji"])
-
-
-def _arms_of(arms: Arms, sel: slice | np.ndarray) -> Arms:
-    """The :class:`Arms` of the links ``sel``."""
-    return Arms(
-        arms.beta[sel],
-        arms.b_i[sel],
-        arms.b_j[sel],
-        arms.t_i[sel],
-        arms.t_j[sel],
-        arms.energy_based,
-    )
-
-
-def _link_blocks(
-    normal: np.ndarray, factor: np.ndarray, arms: Arms, kn: float, ks: float
-) -> tuple[np.ndarray, ...]:
-    """Per link (m, 3, 3): W M_β, W [n]×, [n]×ᵀ W M_β, [n]×ᵀ W [n]× in closed form.
-
-    With W = a(k_N nnᵀ + k_S P_t) (a = A/L), [n]× n = 0 and P_t [n]× = [n]×:
-    W M_β = a(k_N nnᵀ + β k_S P_t), W[n]× = a k_S [n]×, [n]×ᵀ W M_β = −a β k_S [n]×,
-    [n]×ᵀ W [n]× = a k_S P_t.
-    """
-    nn = normal[:, :, None] * normal[:, None, :]
-    P = np.eye(3) - nn
-    S = skew(normal)
-    aks = (factor * ks)[:, None, None]
-    WM = factor[:, None, None] * (kn * nn + (arms.beta * ks)[:, None, None] * P)
-    return WM, aks * S, -(aks * arms.beta[:, None, None]) * S, aks * P
-
-
-def _uu_block(parts: tuple[np.ndarray, ...], s_a: float, t_a, s_b: float, b_b) -> np.ndarray:
-    """(m, 6, 6) T_aᵀ W B_b with T_a = [s_a I, t_a [n]×], B_b = [s_b M_β, b_b [n]×]."""
-    WM, WS, SWM, SWS = parts
-    out = np.empty((WM.shape[0], 6, 6))
-    out[:, :3, :3] = (s_a * s_b) * WM
-    out[:, :3, 3:] = (s_a * b_b)[:, None, None] * WS
-    out[:, 3:, :3] = (t_a * s_b)[:, None, None] * SWM
-    out[:, 3:, 3:] = (t_a * b_b)[:, None, None] * SWS
-    return out
-
-
-def _strain_blocks(
-    n: int, i: np.ndarray, j: np.ndarray, parts: tuple, G: np.ndarray, arms: Arms
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K_uE (N, 6, 6), K_Eu (N, 6 E, 6 DOF) and K_EE from the links with G(kC) ≠ 0.
-
-    ``i``, ``j``, ``parts`` (:func:`_link_blocks`), ``G`` and ``arms`` are those links'.
-    T_aᵀ W M_β G = [s_a W M_β G; t_a [n]×ᵀ W M_β G], Gᵀ W B_b = [s_b (W M_β G)ᵀ, b_b Gᵀ W [n]×].
-    """
-    K_uE, K_Eu = np.zeros((n, 6, 6)), np.zeros((n, 6, 6))
-    if G.shape[0] == 0:
-        return K_uE, K_Eu, np.zeros((6, 6))
-    WMG = parts[0] @ G  # (p, 3, 6)
-    SWMG = parts[2] @ G
-    GWS = -np.swapaxes(parts[1] @ G, 1, 2)  # Gᵀ W[n]× = −(W[n]× G)ᵀ (skew)
-    ends = ((i, -1.0, arms.t_i, arms.b_i), (j, 1.0, arms.t_j, arms.b_j))
-    for idx, sign, t, b in ends:
-        uE = np.concatenate([sign * WMG, t[:, None, None] * SWMG], axis=1)  # (p, 6, 6)
-        Eu = np.concatenate([sign * np.swapaxes(WMG, 1, 2), b[:, None, None] * GWS], axis=2)
-        for c in range(36):
-            r, s = divmod(c, 6)
-            K_uE[:, r, s] += np.bincount(idx, uE[:, r, s], n)
-            K_Eu[:, r, s] += np.bincount(idx, Eu[:, r, s], n)
-    return K_uE, K_Eu, np.einsum("pki,pkj->ij", G, WMG)
-
-
 def assemble_rule(
     n_particles: int,
     i: np.ndarray,
@@ -148,71 +68,19 @@ def assemble_rule(
     kn: float,
     ks: float,
     volume: float,
-) -> RuleSystem:
-    """K = Tᵀ W B for links (i, j) with normals, A/L ``factor``, :class:`Arms`, vectorised.
+) -> StiffnessSystem:
+    """K = Tᵀ W B of explicit links with scalar :class:`Arms` along n: the one assembly
+    (:func:`micromacro.core.assembly.assemble_vector`) on these arrays.
 
-    ``strain`` is the (m, 3, 6) map G(kC) of each link (zero for links inside the cell).
-    Pairs (i, j) must be unique, as :func:`micromacro.links` makes them. The blocks are
-    written in closed form (:func:`_link_blocks`); :func:`link_maps` gives the same K as
-    explicit products (tests/test_rules.py checks it link by link).
+    ``strain`` is the (m, 3, 6) map G(Hk) of each link (zero inside the cell); ``factor``
+    is A/L.
     """
-    per = np.flatnonzero(np.any(strain != 0, axis=(1, 2)))
-    links = RuleLinks(i, j, np.asarray(normal, float), factor, arms)
+    from micromacro.core.assembly import assemble_vector
+    from micromacro.core.laws import along_n
+
     pattern = block_pattern(n_particles, i, j)
-    return assemble_rule_on(pattern, links, per, strain[per], kn, ks, volume)
-
-
-@dataclass(frozen=True, eq=False)
-class RuleLinks:
-    """The per-link input of :func:`assemble_rule_on`: ends, normals, A/L, :class:`Arms`."""
-
-    i: np.ndarray
-    j: np.ndarray
-    normal: np.ndarray
-    factor: np.ndarray
-    arms: Arms
-
-
-def assemble_rule_on(
-    pattern: BlockPattern,
-    links: RuleLinks,
-    per: np.ndarray,
-    G: np.ndarray,
-    kn: float,
-    ks: float,
-    volume: float,
-) -> RuleSystem:
-    """:func:`assemble_rule` on the :func:`~micromacro.core.stiffness.block_pattern` of
-    the links, with the strain maps ``G`` (p, 3, 6) of the links ``per`` where G ≠ 0.
-
-    The blocks go straight into the BSR data in chunks of links; the diagonal sums
-    Σ K_ii + Σ K_jj are accumulated in link order (the same sums as one ``bincount``).
-    """
-    n = pattern.indptr.shape[0] - 1
-    i, j, arms = links.i, links.j, links.arms
-    data = np.empty((pattern.size, 6, 6))
-    ends = np.zeros((2, 36, n))  # Σ K_ii at end i, Σ K_jj at end j
-    for s in link_chunks(i.shape[0]):
-        a = _arms_of(arms, s)
-        parts = _link_blocks(links.normal[s], links.factor[s], a, kn, ks)
-        kij = _uu_block(parts, -1.0, a.t_i, 1.0, a.b_j)
-        pattern.put(data, s, kij, _uu_block(parts, 1.0, a.t_j, -1.0, a.b_i))
-        add_at(ends[0], i[s], _uu_block(parts, -1.0, a.t_i, -1.0, a.b_i).reshape(-1, 36))
-        add_at(ends[1], j[s], _uu_block(parts, 1.0, a.t_j, 1.0, a.b_j).reshape(-1, 36))
-    for s in link_chunks(n):  # chunks of particles
-        data[pattern.diag[s]] = (ends[0][:, s] + ends[1][:, s]).T.reshape(-1, 6, 6)
-    del ends
-    a = _arms_of(arms, per)
-    parts = _link_blocks(links.normal[per], links.factor[per], a, kn, ks)
-    K_uE, K_Eu, K_EE = _strain_blocks(n, i[per], j[per], parts, G, a)
-    return RuleSystem(
-        K_uu=pattern.matrix(data),
-        K_uE=K_uE.reshape(6 * n, 6),
-        K_EE=K_EE,
-        volume=volume,
-        n_particles=n,
-        K_Eu=None if arms.energy_based else np.swapaxes(K_Eu, 1, 2).reshape(6 * n, 6).T.copy(),
-    )
+    arm_vectors = along_n(normal, arms)
+    return assemble_vector(pattern, i, j, normal, factor, arm_vectors, strain, kn, ks, volume)
 
 
 def moment_unit_blocks(
@@ -243,7 +111,7 @@ def moment_unit_blocks(
 def moment_bsr(n_particles: int, i: np.ndarray, j: np.ndarray, Q: np.ndarray) -> sp.bsr_matrix:
     """(6N, 6N) BSR of the energy ½ Σ θᵀ Q θ, θ = φ_j − φ_i: only φ–φ blocks, ±Q.
 
-    Same sparsity as :func:`micromacro.core.stiffness.assemble` and :func:`assemble_rule`
+    Same sparsity as :func:`micromacro.core.assembly.assemble` and :func:`assemble_rule`
     on the same links (all built on :func:`~micromacro.core.stiffness.block_pattern`), so
     the two add by their ``data`` arrays.
     """

@@ -1,25 +1,21 @@
-"""Stiffness system of the periodic cell (eq. 2–4, 18–24).
+"""The stiffness system of the periodic cell (eq. 2–4, 18–24) and its shared toolkit.
 
 Degrees of freedom: six per particle, (u, φ) in the order u_x, u_y, u_z, φ_x, φ_y, φ_z
 (eq. 18–19), plus the six components of macroscopic strain
 E = {E_xx, E_yy, E_zz, γ_yz, γ_zx, γ_xy} as global DOFs (eq. 20–24).
 
-For a link i→j with image shift k (d = x_j + kC − x_i, L = |d|, n = d/L) the
-relative displacement of the two rigid arms at the contact point (link midpoint) is
-
-    Δ = u_j − u_i + [d/2]× (φ_i + φ_j) + G(kC)·E        ([a]× b = a × b)
-
-where G(s)·E = H(E)·s is the displacement jump across the periodic faces. Two forms
-of H(E) are implemented and give the same D_e (a skew H is a rigid rotation, which
-the particle rotations absorb):
+Across the periodic faces the displacement jumps by G(s)·E = H(E)·s, s = H k the image
+translation of a link (:class:`~micromacro.core.cell.Cell`). Two forms of H(E) are
+implemented and give the same D_e (a skew H is a rigid rotation, which the particle
+rotations absorb):
 
 * ``"symmetric"``: H = ε(E), the symmetric strain tensor (ε_yz = γ_yz/2, ...);
-* ``"eq20"``: the paper's eq. (20): u gets E_xy·k_y·C, v gets E_yz·k_z·C, w gets E_zx·k_x·C.
+* ``"eq20"``: the paper's eq. (20): u gets E_xy·s_y, v gets E_yz·s_z, w gets E_zx·s_x.
 
-The link energy is ½ Δᵀ W Δ with W = (A/L)(k_N nnᵀ + k_S (I − nnᵀ)), which are the
-forces of eq. (3–4) (eq. 18's K^e = L Bᵀ D B with ε = Δ/L, times the bar area A).
-Assembly is vectorised over chunks of links; the particle block matrix K_uu is returned
-in BSR form with 6×6 blocks, written in place into its data array (:func:`block_pattern`).
+Here: the one system type :class:`StiffnessSystem`, the strain map G, the link matrix W
+(:func:`link_matrix`), the 6×6 block-sparse layout (:func:`block_pattern`) that the
+assembly (:mod:`micromacro.core.assembly`) writes into and the solvers read, and the
+affine bound of eq. (11).
 """
 
 from __future__ import annotations
@@ -34,11 +30,9 @@ from micromacro.core.network import LinkNetwork
 
 __all__ = [
     "StiffnessSystem",
-    "assemble",
     "strain_map",
     "link_matrix",
     "affine_stiffness",
-    "assemble_on",
     "block_bsr",
     "block_pattern",
     "BlockPattern",
@@ -139,85 +133,6 @@ def _sym6(v: np.ndarray) -> np.ndarray:
         out[:, r, c] = v[:, k]
         out[:, c, r] = v[:, k]
     return out
-
-
-def assemble(net: LinkNetwork, kn: float, ks: float, form: str = "symmetric") -> StiffnessSystem:
-    """Assemble K = Bᵀ W B for the periodic cell (eq. 18, 24), vectorised over links.
-
-    With h = d/2, a = A/L and B_i = [−I, [h]×], B_j = [I, [h]×] the link blocks are
-    closed-form (h ∥ n makes nnᵀ[h]× vanish):
-
-        W = a(k_S I + (k_N − k_S) nnᵀ),  Q = a k_S [h]×,  R = a k_S (L²/4)(I − nnᵀ)
-        K_ii = [[W, −Q], [Q, R]],  K_jj = [[W, Q], [−Q, R]],  K_ij = [[−W, −Q], [−Q, R]]
-
-    The blocks are written straight into the BSR data (:func:`block_pattern`), in
-    chunks of :data:`CHUNK` links: the BSR data is the only array of the matrix's size.
-    """
-    return assemble_on(block_pattern(net.n_particles, net.i, net.j), net, kn, ks, form)
-
-
-def assemble_on(
-    pattern: BlockPattern, net: LinkNetwork, kn: float, ks: float, form: str = "symmetric"
-) -> StiffnessSystem:
-    """:func:`assemble` on the precomputed ``pattern`` of ``net`` (reused over (k_N, k_S))."""
-    N = net.n_particles
-    data = np.empty((pattern.size, 6, 6))
-    ends = np.zeros((2, 15, N))  # Σ of (W6, R6, q) at end j and at end i
-    for s in link_chunks(net.count):
-        W6, R6, q = _link_terms(net, kn, ks, s)
-        Q = skew(q)
-        kij = np.empty((W6.shape[0], 6, 6))
-        kij[:, :3, :3] = -_sym6(W6)
-        kij[:, :3, 3:] = -Q
-        kij[:, 3:, :3] = -Q
-        kij[:, 3:, 3:] = _sym6(R6)
-        pattern.put(data, s, kij)
-        terms = np.concatenate([W6, R6, q], axis=1)
-        add_at(ends[0], net.j[s], terms)
-        add_at(ends[1], net.i[s], terms)
-    for s in link_chunks(N):  # chunks of particles
-        data[pattern.diag[s]] = _diagonal_blocks(ends[:, :, s])
-    K_uE, K_EE = _strain_coupling(net, kn, ks, form)
-    return StiffnessSystem(
-        K_uu=pattern.matrix(data),
-        K_uE=K_uE,
-        K_EE=K_EE,
-        volume=net.volume,
-        n_particles=N,
-    )
-
-
-def _link_terms(
-    net: LinkNetwork, kn: float, ks: float, sel: slice | np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Links ``sel``: unique entries (m, 6) of W and R (Voigt order) and q with Q = [q]×."""
-    length = net.length[sel]
-    a = net.area[sel] / length
-    n = net.normal[sel]
-    iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
-    nn6 = n[:, iu[0]] * n[:, iu[1]]  # (m, 6) unique entries of nnᵀ
-    eye6 = np.array([1.0, 1, 1, 0, 0, 0])
-    W6 = a[:, None] * (ks * eye6 + (kn - ks) * nn6)
-    R6 = (a * ks * 0.25 * length**2)[:, None] * (eye6 - nn6)
-    q = (a * ks)[:, None] * (0.5 * net.d[sel])  # Q = [q]×, h = d/2
-    return W6, R6, q
-
-
-def _diagonal_blocks(ends: np.ndarray) -> np.ndarray:
-    """(n, 6, 6) diagonal blocks from the end sums ``ends`` (2, 15, n) of (W6, R6, q).
-
-    ΣW and ΣR over a particle's links, ΣQ with −1 at i, +1 at j:
-    K_pp = [[ΣW, Qd], [−Qd, ΣR]].
-    """
-    sign = np.repeat([1.0, -1.0], [12, 3])[:, None]
-    sums = (ends[0] + sign * ends[1]).T  # (n, 15)
-    diag = np.zeros((sums.shape[0], 6, 6))
-    diag[:, :3, :3] = _sym6(sums[:, :6])
-    diag[:, 3:, 3:] = _sym6(sums[:, 6:12])
-    Qd = skew(sums[:, 12:])
-    diag[:, :3, 3:] = Qd
-    diag[:, 3:, :3] = -Qd
-    return diag
 
 
 def link_chunks(m: int, size: int | None = None) -> list[slice]:
@@ -330,34 +245,6 @@ def block_bsr(
     for s in link_chunks(i.shape[0]):
         pattern.put(data, s, kij[s], None if kji is None else kji[s])
     return pattern.matrix(data)
-
-
-def _strain_coupling(
-    net: LinkNetwork, kn: float, ks: float, form: str
-) -> tuple[np.ndarray, np.ndarray]:
-    """K_uE (6N, 6) and K_EE (6, 6) from the periodic links (eq. 21–24).
-
-    B_iᵀWG = [−WG; −QG], B_jᵀWG = [WG; −QG] (SᵀW = −Q); K_EE = Σ GᵀWG.
-    """
-    N = net.n_particles
-    per = np.flatnonzero(net.periodic)
-    K_uE = np.zeros((N, 6, 6))
-    K_EE = np.zeros((6, 6))
-    if per.size:
-        W6, _, q = _link_terms(net, kn, ks, per)
-        G = strain_map(net.cell.images(net.shift[per]), form)
-        WG = np.einsum("pij,pjk->pik", _sym6(W6), G)  # (p, 3, 6)
-        QG = np.einsum("pij,pjk->pik", skew(q), G)  # SᵀW G = −Q G
-        ip, jp = net.i[per], net.j[per]
-        fi = np.concatenate([-WG, -QG], axis=1).reshape(-1, 36)  # B_iᵀ W G
-        fj = np.concatenate([WG, -QG], axis=1).reshape(-1, 36)  # B_jᵀ W G
-        flat = K_uE.reshape(N, 36)
-        for c in range(36):
-            flat[:, c] = np.bincount(ip, fi[:, c], minlength=N) + np.bincount(
-                jp, fj[:, c], minlength=N
-            )
-        K_EE = np.einsum("pki,pkj->ij", G, WG)
-    return K_uE.reshape(6 * N, 6), K_EE
 
 
 def affine_stiffness(
