@@ -278,7 +278,7 @@ def test_no_links():
         }
     )
     new = assemble(empty, 1.0, 0.2)
-    _same_bsr(new.K_uu, _old_assemble(empty, 1.0, 0.2, "symmetric")[0])
+    _close_bsr(new.K_uu, _old_assemble(empty, 1.0, 0.2, "symmetric")[0])  # -0.0 == 0.0
     assert new.K_uu.nnz == 36 * net.n_particles and not new.K_uu.data.any()
 
 
