@@ -633,7 +633,7 @@ POLY = Path(__file__).parent / "data" / "poly150_uniform03.txt"  # pack --n 150 
 
 
 def test_calibrate_on_the_users_packing():
-    from micromacro.core.packing import read_packing
+    from micromacro.io import read_packing
 
     cal = calibrate(30e9, 0.2, 1.5, packings=[POLY], link_rule="yade-cpm", verify_seeds=0)
     p = read_packing(POLY)

@@ -40,8 +40,9 @@ if TYPE_CHECKING:
     from micromacro.calibration import calibrate
     from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
     from micromacro.core.network import LinkNetwork, links
-    from micromacro.core.packing import Packing, read_packing, write_packing
+    from micromacro.core.packing import Packing
     from micromacro.generate.compaction import pack
+    from micromacro.io import read_packing, write_packing
     from micromacro.generate.quality import quality_report
     from micromacro.studies import load_study, run_study
 
@@ -50,8 +51,8 @@ if TYPE_CHECKING:
 #: Numba, Dask or pandas (tests/test_startup.py).
 _LAZY = {
     "Packing": "core.packing",
-    "read_packing": "core.packing",
-    "write_packing": "core.packing",
+    "read_packing": "io",
+    "write_packing": "io",
     "LinkNetwork": "core.network",
     "links": "core.network",
     "Homogenization": "core.homogenization",

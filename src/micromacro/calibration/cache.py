@@ -87,7 +87,7 @@ def get_packing(
         A cached file that cannot be read (it is regenerated), or a cache folder that
         cannot be written.
     """
-    from micromacro.core.packing import read_packing
+    from micromacro.io import read_packing
     from micromacro.generate.compaction import pack
 
     options = dict(pack_options or {})
@@ -110,7 +110,7 @@ def get_packing(
 
 
 def _store(packing: Packing, path: Path, seed: int, options: dict) -> None:
-    from micromacro.core.packing import write_packing
+    from micromacro.io import write_packing
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

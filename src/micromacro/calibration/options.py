@@ -199,7 +199,8 @@ def given_packings(
 ) -> tuple[tuple[Packing, ...], list[str]]:
     """The user's own packings (objects or files, read now) and their names; ``()``, ``[]``
     without them. They exclude a study ``source``, packing options and a ``psd``."""
-    from micromacro.core.packing import Packing, read_packing
+    from micromacro.core.packing import Packing
+    from micromacro.io import read_packing
 
     if packings is None:
         return (), []

@@ -207,7 +207,7 @@ class Calibration:
     def _record_packing(self) -> Packing:
         """The first verification (else calibration) packing, from the packing cache."""
         from micromacro.calibration.cache import get_packing
-        from micromacro.core.packing import read_packing
+        from micromacro.io import read_packing
         from micromacro.errors import InputError
 
         if self.packings:

@@ -155,7 +155,7 @@ def calibrate(
         :class:`micromacro.generate.options.PackOptions`); None (default): jammed, φ ≈ 0.643.
         ν depends on φ. Not with ``source`` or ``packings``
     packings : calibrate on these packings (:class:`~micromacro.core.packing.Packing`
-        objects or files, any format of :func:`~micromacro.core.packing.read_packing`)
+        objects or files, any format of :func:`~micromacro.io.read_packing`)
         instead of generated ones: one relation per packing, the spread over them; ``n``,
         ``seeds`` and ``psd`` come from the packings, and there is no verification (no
         fresh packings of them exist). Not with ``source`` or ``fraction``

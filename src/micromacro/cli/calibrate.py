@@ -252,7 +252,7 @@ def _engine_output(args: argparse.Namespace, cal: Calibration) -> None:
         return
     packing = None
     if args.packing:
-        from micromacro.core.packing import read_packing
+        from micromacro.io import read_packing
 
         packing = read_packing(args.packing[0])
     params = cal.for_engine(args.engine, packing)

@@ -360,7 +360,7 @@ def run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
     from micromacro.core.homogenization import check_stiffnesses
     from micromacro.core.network import check_rint_ratio, links
-    from micromacro.core.packing import read_packing
+    from micromacro.io import read_packing
     from micromacro.core.rules import check_rule
 
     t0 = time.perf_counter()

@@ -6,9 +6,9 @@ A :class:`Packing` holds N sphere centres wrapped into the periodic cell (a cube
 radius of equal spheres (the paper's R) or the number-mean radius otherwise. This module holds the data object and the
 ONE copy of its checks, which every reader uses (:func:`resolve_cell`,
 :func:`check_radii`, :func:`packing_from_arrays`, :func:`validate_positions`).
-Files are read and written by :mod:`micromacro.io` (one module per format);
-:func:`read_packing` reads every supported format (by extension, ``x y z r`` text
-otherwise) and :func:`write_packing` writes the text format.
+Files are read and written by :mod:`micromacro.io` (one module per format;
+:func:`micromacro.read_packing`, :func:`micromacro.write_packing`): the core never
+imports it.
 
 Particles outside the cell are wrapped back into the cell (documented choice);
 everything else that is not a valid sphere packing raises
@@ -18,7 +18,6 @@ everything else that is not a valid sphere packing raises
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from dataclasses import dataclass, field
 
@@ -29,8 +28,6 @@ from micromacro.errors import InputError
 
 __all__ = [
     "Packing",
-    "read_packing",
-    "write_packing",
     "validate_positions",
     "resolve_cell",
     "check_radii",
@@ -376,28 +373,3 @@ def packing_from_arrays(
         raise InputError(f"{source}: {err}") from err
     validate_positions(packing)
     return packing
-
-
-def read_packing(path: str | os.PathLike, cell: object | None = None) -> Packing:
-    """Read a packing file of any supported format (:data:`micromacro.io.FORMATS`).
-
-    The format comes from the extension; unknown extensions are read as ``x y z r``
-    text with a ``# cell`` header (:mod:`micromacro.io.text`). ``cell`` gives the cell
-    (anything :class:`~micromacro.core.cell.Cell` takes) for files without one (YADE's
-    ``export.text``); if both are present they must agree.
-    Raises :class:`InputError` with a one-line message on any problem.
-    """
-    from micromacro.io import read_any
-
-    return read_any(path, cell=cell, default="text")
-
-
-def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
-    """Write ``packing`` as ``x y z r`` text with a ``# cell C`` line, atomically.
-
-    ``header`` (default: ``packing.meta``) is written as ``# key: value`` comments;
-    see :func:`micromacro.io.text.write_text`.
-    """
-    from micromacro.io.text import write_text
-
-    write_text(packing, path, header=header)

@@ -12,7 +12,9 @@ extension                 format      module
 Every writer is atomic (the file appears complete or not at all); everything read is
 validated by the checks of :mod:`micromacro.core.packing`; problems raise
 :class:`~micromacro.errors.InputError` with a one-line message.
-:func:`micromacro.read_packing` is :func:`read_any` with unknown extensions read as text.
+:func:`read_packing` (re-exported as :func:`micromacro.read_packing`) is :func:`read_any`
+with unknown extensions read as text; :func:`write_packing` (:func:`micromacro.write_packing`)
+writes the text format. The core (:mod:`micromacro.core`) never imports this package.
 """
 
 from __future__ import annotations
@@ -24,7 +26,16 @@ from pathlib import Path
 from micromacro.core.packing import Packing
 from micromacro.errors import InputError
 
-__all__ = ["FORMATS", "kind_of", "read_any", "write_any", "READERS", "WRITERS"]
+__all__ = [
+    "FORMATS",
+    "kind_of",
+    "read_any",
+    "write_any",
+    "read_packing",
+    "write_packing",
+    "READERS",
+    "WRITERS",
+]
 
 #: extension -> format name
 FORMATS: dict[str, str] = {
@@ -92,3 +103,26 @@ def read_any(
 def write_any(packing: Packing, path: str | os.PathLike) -> None:
     """Write ``packing`` atomically, format by extension (unknown extensions: InputError)."""
     WRITERS[kind_of(path)](packing, path)
+
+
+def read_packing(path: str | os.PathLike, cell: object | None = None) -> Packing:
+    """Read a packing file of any supported format (:data:`FORMATS`).
+
+    The format comes from the extension; unknown extensions are read as ``x y z r``
+    text with a ``# cell`` header (:mod:`micromacro.io.text`). ``cell`` gives the cell
+    (anything :class:`~micromacro.core.cell.Cell` takes) for files without one (YADE's
+    ``export.text``); if both are present they must agree.
+    Raises :class:`~micromacro.errors.InputError` with a one-line message on any problem.
+    """
+    return read_any(path, cell=cell, default="text")
+
+
+def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
+    """Write ``packing`` as ``x y z r`` text with a ``# cell`` line, atomically.
+
+    ``header`` (default: ``packing.meta``) is written as ``# key: value`` comments;
+    see :func:`micromacro.io.text.write_text`.
+    """
+    from micromacro.io.text import write_text
+
+    write_text(packing, path, header=header)

@@ -123,7 +123,7 @@ def packing_stored(path: str | Path) -> bool:
 
 def load_packing(path: str | Path) -> tuple[Packing, dict]:
     """The verified packing at ``path`` and its info; :class:`StoreError` otherwise."""
-    from micromacro.core.packing import read_packing
+    from micromacro.io import read_packing
 
     info = packing_info(path)
     if info is None:

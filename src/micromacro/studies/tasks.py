@@ -68,7 +68,7 @@ def packing_task(job: dict) -> str:
     path = Path(job["path"])
     if store.packing_stored(path):
         return str(path)
-    from micromacro.core.packing import write_packing
+    from micromacro.io import write_packing
     from micromacro.generate import compaction
 
     t0 = time.perf_counter()
