@@ -21,7 +21,12 @@ from micromacro.core.rules import link_arms
 from micromacro.core.solver import condense
 from micromacro.core.stiffness import assemble
 from micromacro.errors import InputError
-from micromacro.io.network_vtk import export_network_vtk, read_network_vtk, write_network_vtk
+from micromacro.io.network_vtk import (
+    export_network_vtk,
+    read_network_vtk,
+    write_network_vtk,
+    write_result_vtk,
+)
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "random500.txt"
 KN, KS = 1.0, 0.2
@@ -263,7 +268,7 @@ def test_condense_solution_is_opt_in_and_changes_nothing(mono):
     assert np.abs(res[free]).max() < 1e-4 * np.abs(system.K_uE).max()
 
 
-def test_cli_vtk_and_to_vtk_write_what_the_library_writes(mono, tmp_path):
+def test_cli_vtk_and_write_result_vtk_write_what_the_library_writes(mono, tmp_path):
     from micromacro.cli import main
 
     packing, net, ref = mono
@@ -280,10 +285,10 @@ def test_cli_vtk_and_to_vtk_write_what_the_library_writes(mono, tmp_path):
     assert np.allclose(single["FN"], combo, rtol=1e-6, atol=1e-9 * np.abs(combo).max())
     res = homogenize(net, KN, KS)
     method = tmp_path / "method.vtp"
-    res.to_vtk(method, packing, net)
+    write_result_vtk(method, res, packing, net)
     assert np.allclose(_read(method)["FN_xx"], ref["FN_xx"], rtol=1e-7, atol=1e-12)
     with pytest.raises(InputError, match="not the network"):
-        res.to_vtk(method, packing, links(packing, 1.3))
+        write_result_vtk(method, res, packing, links(packing, 1.3))
 
 
 @pytest.mark.parametrize(

@@ -397,7 +397,9 @@ def run(args: argparse.Namespace) -> int:
     res.input["file"] = str(args.packing)
     if args.vtk:
         stage("writing the link network and its forces to VTK")
-        res.to_vtk(args.vtk, packing, net, strain=args.strain, solver=args.solver)
+        from micromacro.io.network_vtk import write_result_vtk
+
+        write_result_vtk(args.vtk, res, packing, net, strain=args.strain, solver=args.solver)
     if args.json:
         _write_json(args.json, res.to_dict())
     if not args.quiet:

@@ -144,30 +144,6 @@ class Homogenization:
     def G_mean(self) -> float:
         return float(np.mean(self.G))
 
-    def to_vtk(self, path, packing, net: LinkNetwork, strain=None, solver: str = "auto"):
-        """Write the link network with its forces under this result's k_N, k_S to ``path``.
-
-        The fields (link forces FN_xx, FS_xx, ..., particle non-affine displacements and
-        rotations) are those of the six unit strains, or of ``strain``
-        (exx, eyy, ezz, gyz, gzx, gxy); see :func:`micromacro.io.network_vtk.export_network_vtk`.
-        ``packing`` and ``net`` must be the ones this result was computed from.
-        """
-        from micromacro.io.network_vtk import export_network_vtk
-
-        if net.count != self.links.get("count") or net.n_particles != self.input.get("N"):
-            raise InputError("to_vtk: net is not the network this result was computed from")
-        return export_network_vtk(
-            path,
-            packing,
-            net,
-            float(self.input["kn"]),
-            float(self.input["ks"]),
-            strain=strain,
-            solver=solver,
-            kb_kn=float(self.input.get("kb_kn", 0.0)),
-            kt_ks=float(self.input.get("kt_ks", 0.0)),
-        )
-
     def to_dict(self) -> dict:
         """JSON-ready dict; the schema is documented in README.md ("JSON output")."""
 

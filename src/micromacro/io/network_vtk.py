@@ -33,7 +33,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,7 +44,16 @@ from micromacro.core.packing import Packing
 from micromacro.errors import InputError
 from micromacro.io.vtk import _atomic_path, _vtk, add_cell_and_meta, read_polydata
 
-__all__ = ["write_network_vtk", "read_network_vtk", "export_network_vtk", "NetworkFile"]
+if TYPE_CHECKING:
+    from micromacro.core.homogenization import Homogenization
+
+__all__ = [
+    "write_network_vtk",
+    "read_network_vtk",
+    "export_network_vtk",
+    "write_result_vtk",
+    "NetworkFile",
+]
 
 
 @dataclass(frozen=True)
@@ -247,3 +256,38 @@ def export_network_vtk(
     )
     write_network_vtk(path, net, fields, positions)
     return fields
+
+
+def write_result_vtk(
+    path: str | os.PathLike,
+    result: Homogenization,
+    packing: Packing,
+    net: LinkNetwork,
+    *,
+    strain: np.ndarray | str | None = None,
+    solver: str = "auto",
+) -> NetworkFields:
+    """Write the link network with its forces under ``result``'s k_N, k_S (and moment
+    springs) to ``path``: :func:`export_network_vtk` with the stiffnesses of a result.
+
+    The fields (link forces FN_xx, FS_xx, ..., particle non-affine displacements and
+    rotations) are those of the six unit strains, or of ``strain``
+    (exx, eyy, ezz, gyz, gzx, gxy). ``packing`` and ``net`` must be the ones ``result``
+    was computed from (InputError otherwise). ``micromacro homogenize … --vtk FILE``
+    calls it.
+    """
+    if net.count != result.links.get("count") or net.n_particles != result.input.get("N"):
+        raise InputError(
+            "write_result_vtk: net is not the network this result was computed from"
+        )
+    return export_network_vtk(
+        path,
+        packing,
+        net,
+        float(result.input["kn"]),
+        float(result.input["ks"]),
+        strain=strain,
+        solver=solver,
+        kb_kn=float(result.input.get("kb_kn", 0.0)),
+        kt_ks=float(result.input.get("kt_ks", 0.0)),
+    )
