@@ -84,3 +84,28 @@ def test_importing_the_core_loads_nothing_above_it():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
     )
     assert out.stdout.strip() == "", f"importing micromacro.core loads {out.stdout.strip()}"
+
+
+def test_the_validators_are_a_leaf():
+    """core/checks.py imports nothing of micromacro but errors, and names all three."""
+    names = {n for _, n in _imports(CORE / "checks.py") if n.startswith("micromacro")}
+    # the one function-level import is the re-export of check_rint_ratio on first use
+    assert names <= {"micromacro.errors", "micromacro.errors.InputError"} | {
+        "micromacro.core.network",
+        "micromacro.core.network.check_rint_ratio",
+    }
+    code = (
+        "import sys\n"
+        "from micromacro.core import checks\n"
+        "loaded = sorted(m for m in sys.modules if m.startswith('micromacro.')"
+        " and m not in ('micromacro.core', 'micromacro.core.checks'))\n"
+        "assert loaded == ['micromacro._lazy', 'micromacro._version', 'micromacro.errors'],"
+        " loaded\n"
+        "assert 'numpy' not in sys.modules\n"
+        "from micromacro.core.network import check_rint_ratio\n"
+        "from micromacro.core.homogenization import check_moments, check_stiffnesses\n"
+        "assert checks.check_rint_ratio is check_rint_ratio\n"
+        "assert checks.check_moments is check_moments\n"
+        "assert checks.check_stiffnesses is check_stiffnesses\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from micromacro import Homogenizer, Packing, homogenize, links
-from micromacro.core import homogenization, link_systems
+from micromacro.core import checks, homogenization, link_systems
 from micromacro.core.rule_stiffness import assemble_rule, moment_bsr, moment_unit_blocks
 from micromacro.core.rules import LINK_RULES, link_arms, moment_ratios
 from micromacro.core.stiffness import assemble, strain_map
@@ -222,8 +222,8 @@ def test_bad_ratios_are_input_errors(mono, bad):
 
 @pytest.mark.parametrize("ratio", ["kb_kn", "kt_ks"])
 def test_ratios_above_the_documented_limit_are_input_errors(mono, ratio):
-    limit = homogenization.MAX_MOMENT_RATIO
-    assert homogenization.check_moments(**{ratio: limit}) == (
+    limit = checks.MAX_MOMENT_RATIO
+    assert checks.check_moments(**{ratio: limit}) == (
         (limit, 0.0) if ratio == "kb_kn" else (0.0, limit)
     )
     with pytest.raises(InputError, match=re.escape(f"{ratio} must be at most {limit:g}")):
@@ -233,7 +233,7 @@ def test_ratios_above_the_documented_limit_are_input_errors(mono, ratio):
 def test_a_d_e_above_the_affine_bound_is_an_ill_conditioning_error(monkeypatch):
     """kb_kn = 1e14 (allowed before the limit) pins translations: D_e exceeds D_aff."""
     net = links(polydisperse(150, seed=2, fuzz=0.3), 1.3)
-    monkeypatch.setattr(homogenization, "MAX_MOMENT_RATIO", math.inf)
+    monkeypatch.setattr(checks, "MAX_MOMENT_RATIO", math.inf)
     with pytest.raises(IllConditionedError, match="ill-conditioned.*smaller kb_kn/kt_ks"):
         homogenize(net, 1.0, 0.2, kb_kn=1e14, solver="direct")
     res = homogenize(net, 1.0, 0.2, kb_kn=1e14, solver="direct", check=False)

@@ -166,7 +166,7 @@ def calibrate(
         the model gives at that R_int/R; the message states the reachable range), R_int/R
         outside the studied range (``source``), N too small for R_int/R, bad seeds.
     """
-    from micromacro.core.homogenization import check_moments
+    from micromacro.core.checks import check_moments
     from micromacro.core.network import check_rint_ratio
 
     t_start = time.perf_counter()

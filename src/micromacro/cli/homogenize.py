@@ -15,7 +15,8 @@ import time
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
-from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO, MOMENT_LAWS
+from micromacro.core.checks import MAX_MOMENT_RATIO
+from micromacro.core.rules import LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write, check_writable
 
@@ -160,7 +161,7 @@ def moments_from_args(
     presets' ratios depend on k_S/k_N (YADE's kr, ktw scale with ks; OOFEM's and LAMMPS's
     fix it), so they cannot be held fixed while it is solved for.
     """
-    from micromacro.core.homogenization import check_moments
+    from micromacro.core.checks import check_moments
     from micromacro.core.rules import moment_ratios
 
     if moment_law is None:
@@ -358,7 +359,7 @@ def _write_json(path: str, payload: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
-    from micromacro.core.homogenization import check_stiffnesses
+    from micromacro.core.checks import check_stiffnesses
     from micromacro.core.network import check_rint_ratio, links
     from micromacro.io import read_packing
     from micromacro.core.rules import check_rule

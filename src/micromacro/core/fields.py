@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from micromacro.conventions import VOIGT
-from micromacro.core.homogenization import check_moments, check_stiffnesses
+from micromacro.core.checks import check_moments, check_stiffnesses
 from micromacro.core.laws import arms_of_network, vector_maps
 from micromacro.core.link_systems import (
     NO_EQUILIBRIUM_RES,

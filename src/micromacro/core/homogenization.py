@@ -23,9 +23,10 @@ import numpy as np
 
 from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
+from micromacro.core.checks import check_moments, check_stiffnesses
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rules import LINK_RULES, MAX_MOMENT_RATIO
+from micromacro.core.rules import LINK_RULES
 from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 from micromacro.util import json_ready
@@ -39,55 +40,6 @@ SINGULAR_RTOL = 1e-8
 #: eigenvalue of the symmetric part of D_aff − D_e is below −BOUND_RTOL times the largest
 #: eigenvalue of D_aff (times rtol/1e-6 for looser solves; see :func:`_check_bound`)
 BOUND_RTOL = 1e-5
-
-
-def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
-    """Validate k_N, k_S: finite, ≥ 0, not both zero."""
-    try:
-        kn, ks = float(kn), float(ks)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from err
-    for name, v in (("kn", kn), ("ks", ks)):
-        if not math.isfinite(v) or v < 0:
-            raise InputError(f"{name} must be a finite number >= 0, got {v}")
-    if kn == 0 and ks == 0:
-        raise InputError("kn and ks are both zero: at least one link stiffness must be positive")
-    return kn, ks
-
-
-def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:
-    """Validate the moment-spring ratios k_B/k_N, k_T/k_S: finite, ≥ 0, ≤ 1e6.
-
-    The upper limit :data:`~micromacro.core.rules.MAX_MOMENT_RATIO` = 1e6 comes from a
-    measurement (N = 300, radii 0.7–1.3, R_int/R = 1.05 and 1.5, k_S/k_N = 0.2, kb_kn or
-    kt_ks or both = 1e0 … 1e18): the ``direct`` solve agrees with a ``dense`` one to
-    ≤ 3.4e-9 (relative, max |D_ij|) up to 1e6, to 1.5e-7 at 1e7 and 3e-6 at 1e8, and E
-    has reached its locked-rotation value to 5 digits from 1e4 on, so nothing is lost
-    below the limit. From about 1e14 (1e16 for equal spheres) the solvers' zero-diagonal
-    test (1e-14 of the largest diagonal) pins translations as well (157 pinned DOFs
-    instead of 3 on 150 spheres) and D_e exceeds the affine bound it cannot exceed
-    (E = 3.2 against 1.5). Such a D_e is caught anyway (:data:`BOUND_RTOL`).
-
-    Raises
-    ------
-    InputError
-        If a ratio is not a number, is NaN, negative, infinite or above the limit.
-    """
-    out = []
-    for name, v in (("kb_kn", kb_kn), ("kt_ks", kt_ks)):
-        try:
-            x = float(v)
-        except (TypeError, ValueError) as err:
-            raise InputError(f"{name} must be a number, got {v!r}") from err
-        if not math.isfinite(x) or x < 0:
-            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
-        if x > MAX_MOMENT_RATIO:
-            raise InputError(
-                f"{name} must be at most {MAX_MOMENT_RATIO:g} (beyond it the solve loses "
-                f"accuracy; rotations are locked from about 1e4), got {x:g}"
-            )
-        out.append(x)
-    return out[0], out[1]
 
 
 @dataclass(eq=False)

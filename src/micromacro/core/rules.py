@@ -54,7 +54,7 @@ link rule: only φ–φ blocks, symmetric, no coupling to E (the affine field ha
 the affine bound of eq. 11 is unchanged) and zero under a rigid rotation (φ_i = φ_j).
 Parameters ``kb_kn`` = k_B/k_N and ``kt_ks`` = k_T/k_S (default 0: the paper's model, bit
 for bit; at most :data:`MAX_MOMENT_RATIO` = 1e6, see
-:func:`~micromacro.core.homogenization.check_moments`); with fixed ratios K stays linear
+:func:`~micromacro.core.checks.check_moments`); with fixed ratios K stays linear
 in (k_N, k_S). Eq. 16–17 do not cover them.
 At k_S = 0 no force involves the rotations, so moment springs leave D_e unchanged there:
 ν(k_S = 0), the top of the reachable ν range, does not move; in between they stiffen D_e
@@ -105,6 +105,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from micromacro.core.checks import MAX_MOMENT_RATIO
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:  # NumPy loads in the functions: the CLI's parsers import the names above
@@ -188,11 +189,6 @@ def link_arms(link_rule: str, length: np.ndarray, r_i: np.ndarray, r_j: np.ndarr
         return Arms(one, a_i, a_j, r_i, r_j, False)
     return Arms(scaled, r_i, r_j, a_i, a_j, False)  # yade-cohfrict
 
-
-#: largest ``kb_kn`` and ``kt_ks`` accepted (the measurement behind it is in
-#: :func:`micromacro.core.homogenization.check_moments`): D_e has reached its
-#: locked-rotation value long before, and the solves are still accurate
-MAX_MOMENT_RATIO = 1e6
 
 #: ``--moment-law`` presets: name -> its parameters (see the module docstring)
 MOMENT_LAWS = {

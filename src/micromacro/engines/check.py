@@ -137,7 +137,7 @@ def _check_model(
     source: str | None,
 ) -> tuple[EngineModel, str]:
     """The model and the YADE law that runs it; InputError for what YADE cannot run."""
-    from micromacro.core.homogenization import check_stiffnesses
+    from micromacro.core.checks import check_stiffnesses
 
     kn, ks = check_stiffnesses(kn, ks)
     if kn <= 0:

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from micromacro.core.rules import AREA_RULES, LINK_RULES, MAX_MOMENT_RATIO
+from micromacro.core.checks import MAX_MOMENT_RATIO
+from micromacro.core.rules import AREA_RULES, LINK_RULES
 from micromacro.errors import InputError
 
 __all__ = [
@@ -72,7 +73,7 @@ def check_choice(v: object, what: str) -> list[str]:
 
 def check_ratios(v: object, what: str) -> list[float]:
     """``kb_kn`` or ``kt_ks``: a number or a list of distinct numbers in [0, 1e6]
-    (:data:`~micromacro.core.rules.MAX_MOMENT_RATIO`)."""
+    (:data:`~micromacro.core.checks.MAX_MOMENT_RATIO`)."""
     values = v if isinstance(v, list) else [v]
     ok = values and all(
         isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x <= MAX_MOMENT_RATIO

@@ -1,0 +1,84 @@
+"""The validators of the model's parameters, one copy each (a leaf: it imports nothing of
+micromacro but :mod:`micromacro.errors`, so the CLI's parsers, the engines' checks and
+every stage of the core can use them without loading NumPy or each other).
+
+:func:`check_stiffnesses` (k_N, k_S), :func:`check_moments` (k_B/k_N, k_T/k_S, at most
+:data:`MAX_MOMENT_RATIO`) and, re-exported on first use from
+:mod:`micromacro.core.network`, :func:`check_rint_ratio` (R_int/R). Each returns the
+validated floats or raises :class:`~micromacro.errors.InputError` with a one-line message.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from micromacro.errors import InputError
+
+if TYPE_CHECKING:
+    from micromacro.core.network import check_rint_ratio
+
+__all__ = ["check_stiffnesses", "check_moments", "check_rint_ratio", "MAX_MOMENT_RATIO"]
+
+#: largest ``kb_kn`` and ``kt_ks`` accepted (the measurement behind it is in
+#: :func:`check_moments`): D_e has reached its locked-rotation value long before, and
+#: the solves are still accurate
+MAX_MOMENT_RATIO = 1e6
+
+
+def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
+    """Validate k_N, k_S: finite, ≥ 0, not both zero."""
+    try:
+        kn, ks = float(kn), float(ks)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from err
+    for name, v in (("kn", kn), ("ks", ks)):
+        if not math.isfinite(v) or v < 0:
+            raise InputError(f"{name} must be a finite number >= 0, got {v}")
+    if kn == 0 and ks == 0:
+        raise InputError("kn and ks are both zero: at least one link stiffness must be positive")
+    return kn, ks
+
+
+def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:
+    """Validate the moment-spring ratios k_B/k_N, k_T/k_S: finite, ≥ 0, ≤ 1e6.
+
+    The upper limit :data:`MAX_MOMENT_RATIO` = 1e6 comes from a
+    measurement (N = 300, radii 0.7–1.3, R_int/R = 1.05 and 1.5, k_S/k_N = 0.2, kb_kn or
+    kt_ks or both = 1e0 … 1e18): the ``direct`` solve agrees with a ``dense`` one to
+    ≤ 3.4e-9 (relative, max |D_ij|) up to 1e6, to 1.5e-7 at 1e7 and 3e-6 at 1e8, and E
+    has reached its locked-rotation value to 5 digits from 1e4 on, so nothing is lost
+    below the limit. From about 1e14 (1e16 for equal spheres) the solvers' zero-diagonal
+    test (1e-14 of the largest diagonal) pins translations as well (157 pinned DOFs
+    instead of 3 on 150 spheres) and D_e exceeds the affine bound it cannot exceed
+    (E = 3.2 against 1.5). Such a D_e is caught anyway (:data:`micromacro.core.homogenization.BOUND_RTOL`).
+
+    Raises
+    ------
+    InputError
+        If a ratio is not a number, is NaN, negative, infinite or above the limit.
+    """
+    out = []
+    for name, v in (("kb_kn", kb_kn), ("kt_ks", kt_ks)):
+        try:
+            x = float(v)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"{name} must be a number, got {v!r}") from err
+        if not math.isfinite(x) or x < 0:
+            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
+        if x > MAX_MOMENT_RATIO:
+            raise InputError(
+                f"{name} must be at most {MAX_MOMENT_RATIO:g} (beyond it the solve loses "
+                f"accuracy; rotations are locked from about 1e4), got {x:g}"
+            )
+        out.append(x)
+    return out[0], out[1]
+
+
+def __getattr__(name: str) -> Any:
+    # check_rint_ratio stays in core/network.py (its one definition), named here on first use
+    if name == "check_rint_ratio":
+        from micromacro.core.network import check_rint_ratio
+
+        return check_rint_ratio
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
