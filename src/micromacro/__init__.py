@@ -42,8 +42,8 @@ if TYPE_CHECKING:
     from micromacro.core.network import LinkNetwork, links
     from micromacro.core.packing import Packing
     from micromacro.generate.compaction import pack
-    from micromacro.io import read_packing, write_packing
     from micromacro.generate.quality import quality_report
+    from micromacro.io import read_packing, write_packing
     from micromacro.studies import load_study, run_study
 
 #: public name -> the module (relative to this package) that defines it. Every stage

@@ -87,8 +87,8 @@ def get_packing(
         A cached file that cannot be read (it is regenerated), or a cache folder that
         cannot be written.
     """
-    from micromacro.io import read_packing
     from micromacro.generate.compaction import pack
+    from micromacro.io import read_packing
 
     options = dict(pack_options or {})
     path = cache_path(n, seed, cache, options, psd)

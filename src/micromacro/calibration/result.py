@@ -207,8 +207,8 @@ class Calibration:
     def _record_packing(self) -> Packing:
         """The first verification (else calibration) packing, from the packing cache."""
         from micromacro.calibration.cache import get_packing
-        from micromacro.io import read_packing
         from micromacro.errors import InputError
+        from micromacro.io import read_packing
 
         if self.packings:
             if not Path(self.packings[0]).is_file():

@@ -81,9 +81,9 @@ def run(args: argparse.Namespace) -> int:
     """Write the check script; print what it holds and how to run it."""
     from micromacro.cli.homogenize import stiffnesses_from_args
     from micromacro.core.network import check_rint_ratio
-    from micromacro.io import read_packing
     from micromacro.core.rules import check_rule
     from micromacro.engines.check import check_script
+    from micromacro.io import read_packing
 
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_rint_ratio(args.rint_ratio)

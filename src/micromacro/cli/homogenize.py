@@ -361,8 +361,8 @@ def run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
     from micromacro.core.checks import check_stiffnesses
     from micromacro.core.network import check_rint_ratio, links
-    from micromacro.io import read_packing
     from micromacro.core.rules import check_rule
+    from micromacro.io import read_packing
 
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)

@@ -277,9 +277,7 @@ def write_result_vtk(
     calls it.
     """
     if net.count != result.links.get("count") or net.n_particles != result.input.get("N"):
-        raise InputError(
-            "write_result_vtk: net is not the network this result was computed from"
-        )
+        raise InputError("write_result_vtk: net is not the network this result was computed from")
     return export_network_vtk(
         path,
         packing,

@@ -68,8 +68,8 @@ def packing_task(job: dict) -> str:
     path = Path(job["path"])
     if store.packing_stored(path):
         return str(path)
-    from micromacro.io import write_packing
     from micromacro.generate import compaction
+    from micromacro.io import write_packing
 
     t0 = time.perf_counter()
     graded = {"psd": job["psd_argument"]} if job.get("psd_argument") else {}
