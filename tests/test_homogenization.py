@@ -279,6 +279,39 @@ def test_homogenizer_reuses_assembly_and_matches_homogenize(dense300):
         h(-1.0, 0.2)
 
 
+def test_homogenizer_owns_the_assembly_and_homogenize_is_its_one_shot(dense300, monkeypatch):
+    """homogenize has only public keywords and assembles K at (kn, ks) directly; a
+    Homogenizer assembles its unit systems and moment units once over every (kn, ks)."""
+    import inspect
+
+    from micromacro.core import link_systems
+
+    params = inspect.signature(mm.homogenize).parameters
+    assert not [k for k in params if k.startswith("_")]
+    net = links(dense300, 1.3)
+    calls = {"unit_systems": 0, "moment_units": 0}
+
+    def counting(name):
+        real = getattr(link_systems, name)
+
+        def wrapped(*args, **kw):
+            calls[name] += 1
+            return real(*args, **kw)
+
+        return wrapped
+
+    for name in calls:
+        monkeypatch.setattr(link_systems, name, counting(name))
+    one = mm.homogenize(net, 1.0, 0.25)
+    assert calls == {"unit_systems": 0, "moment_units": 0}
+    h = mm.Homogenizer(net, positions=dense300.positions)
+    for kn, ks in ((1.0, 0.25), (2.0, 7.0), (0.0, 1.0)):
+        h(kn, ks, kb_kn=0.5, kt_ks=0.1)
+    assert calls == {"unit_systems": 1, "moment_units": 1}
+    assert rel(h(1.0, 0.25).D, one.D) < 1e-9
+    assert calls == {"unit_systems": 1, "moment_units": 1}
+
+
 def test_amg_vcycle_matches_pyamg_preconditioner():
     """Our one-V-cycle operator is PyAMG's preconditioner without its residual checks."""
     import pyamg

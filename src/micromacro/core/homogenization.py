@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -219,9 +220,6 @@ def homogenize(
     kb_kn: float = 0.0,
     kt_ks: float = 0.0,
     threads: int | None = None,
-    _systems: tuple | None = None,
-    _moments: tuple | None = None,
-    _cache: dict | None = None,
 ) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
@@ -252,47 +250,21 @@ def homogenize(
     Raises InputError for bad stiffnesses, SingularNetworkError for a network without
     links, a singular D_e or (force-based rules) no static equilibrium, IllConditionedError
     for a D_e above the affine bound. The constants
-    (eq. 25) come from the raw D_e. For many (kn, ks) on one network use
+    (eq. 25) come from the raw D_e. This is the one-shot use of :class:`Homogenizer`
+    (which assembles K at (kn, ks) directly); for many (kn, ks) on one network keep a
     :class:`Homogenizer`, which assembles once.
     """
-    kn, ks = check_stiffnesses(kn, ks)
-    kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
-    if threads is not None:
-        from micromacro.parallel import check_threads
-
-        threads = check_threads(threads)
-    fixed = _check_network(net, form, fixed)
-    t0 = time.perf_counter()
-    D, record, t_assemble = link_systems.solve(
-        net,
+    return Homogenizer(net, form=form, positions=positions)._solve(
         kn,
         ks,
-        form=form,
+        reuse=False,
         fixed=fixed,
         solver=solver,
         rtol=rtol,
-        positions=positions,
-        units=_systems,
+        check=check,
         kb_kn=kb_kn,
         kt_ks=kt_ks,
-        moments=_moments,
-        solver_options={"threads": threads, "cache": _cache},
-    )
-    t2 = time.perf_counter()
-    D_aff = _affine(net, kn, ks)
-    if check:
-        _check_singular(D, D_aff, kn, ks, net)
-        _check_bound(D, D_aff, rtol, kb_kn, kt_ks)
-    constants = _constants(D, D_aff, kn, ks, net)
-    t3 = time.perf_counter()
-    t1 = t0 + t_assemble
-    return Homogenization(
-        D=D,
-        **constants,
-        input=_input(net, kn, ks, form, fixed) | {"kb_kn": kb_kn, "kt_ks": kt_ks},
-        timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
-        solver=record,
-        asymmetry=asymmetry(D),
+        threads=threads,
     )
 
 
@@ -409,21 +381,76 @@ class Homogenizer:
         self._moments: tuple | None = None
         self._cache: dict = {}  # the solver's set-up that depends on the pattern only
 
-    def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
-        check_stiffnesses(kn, ks)
-        moment = any(check_moments(options.get("kb_kn", 0.0), options.get("kt_ks", 0.0)))
-        if self._systems is None and self.net.count:
-            self._systems = link_systems.unit_systems(self.net, self.form)
-        if moment and self._moments is None and self.net.count:
-            self._moments = link_systems.moment_units(self.net)
-        options.setdefault("positions", self.positions)
-        return homogenize(
-            self.net,
+    def __call__(self, kn: float = 1.0, ks: float = 0.0, **options: Any) -> Homogenization:
+        """D_e and its constants at (kn, ks): the keyword options of :func:`homogenize`
+        but ``form`` (``positions`` defaults to the Homogenizer's)."""
+        return self._solve(kn, ks, reuse=True, **options)
+
+    def _solve(
+        self,
+        kn: float,
+        ks: float,
+        *,
+        reuse: bool,
+        fixed: int | None = None,
+        solver: str = "auto",
+        rtol: float = 1e-6,
+        positions: np.ndarray | None = None,
+        check: bool = True,
+        kb_kn: float = 0.0,
+        kt_ks: float = 0.0,
+        threads: int | None = None,
+    ) -> Homogenization:
+        """One solve; ``reuse`` keeps the unit systems, the moment units and the solver's
+        set-up for later calls (False: K is assembled at (kn, ks) and nothing is kept)."""
+        net, form = self.net, self.form
+        kn, ks = check_stiffnesses(kn, ks)
+        kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
+        if threads is not None:
+            from micromacro.parallel import check_threads
+
+            threads = check_threads(threads)
+        fixed = _check_network(net, form, fixed)
+        positions = self.positions if positions is None else positions
+        t0 = time.perf_counter()
+        if reuse and self._systems is None:
+            self._systems = link_systems.unit_systems(net, form)
+        if reuse and (kb_kn or kt_ks) and self._moments is None:
+            self._moments = link_systems.moment_units(net)
+        t_units = time.perf_counter()
+        D, record, t_assemble = link_systems.solve(
+            net,
             kn,
             ks,
-            form=self.form,
-            _systems=self._systems,
-            _moments=self._moments,
-            _cache=self._cache,
-            **options,
+            form=form,
+            fixed=fixed,
+            solver=solver,
+            rtol=rtol,
+            positions=positions,
+            units=self._systems if reuse else None,
+            kb_kn=kb_kn,
+            kt_ks=kt_ks,
+            moments=self._moments if reuse else None,
+            solver_options={"threads": threads, "cache": self._cache if reuse else None},
+        )
+        t2 = time.perf_counter()
+        D_aff = _affine(net, kn, ks)
+        if check:
+            _check_singular(D, D_aff, kn, ks, net)
+            _check_bound(D, D_aff, rtol, kb_kn, kt_ks)
+        constants = _constants(D, D_aff, kn, ks, net)
+        t3 = time.perf_counter()
+        t1 = t_units + t_assemble  # the unit systems' assembly (first call) counts too
+        return Homogenization(
+            D=D,
+            **constants,
+            input=_input(net, kn, ks, form, fixed) | {"kb_kn": kb_kn, "kt_ks": kt_ks},
+            timings={
+                "assemble": t1 - t0,
+                "solve": t2 - t1,
+                "constants": t3 - t2,
+                "total": t3 - t0,
+            },
+            solver=record,
+            asymmetry=asymmetry(D),
         )
