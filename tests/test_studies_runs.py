@@ -16,7 +16,7 @@ import pytest
 
 from micromacro.cli import main
 from micromacro.errors import InputError, SingularNetworkError
-from micromacro.studies import engines, parse_study, plan, run_study, store, tasks
+from micromacro.studies import executors, parse_study, plan, run_study, store, tasks
 from micromacro.studies.store import StoreWarning
 
 from .studies_helpers import (
@@ -35,16 +35,17 @@ STUDY = ["--scheduler", "synchronous", "--quiet", "--no-plots"]
 def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch):
     from micromacro.core import homogenization
 
-    real = homogenization.homogenize
+    real = homogenization.Homogenizer.__call__
 
-    def flaky(net, kn=1.0, ks=0.0, **kw):
+    def flaky(self, kn=1.0, ks=0.0, **kw):
+        net = self.net
         if net.rint_ratio == 1.05 and ks == 0.5:
             raise SingularNetworkError("the link network cannot carry load (test)")
         if net.rint_ratio == 1.6 and ks == 0.5 and net.n_particles == 60:
             raise RuntimeError("transient trouble (test)")
-        return real(net, kn=kn, ks=ks, **kw)
+        return real(self, kn=kn, ks=ks, **kw)
 
-    monkeypatch.setattr(homogenization, "homogenize", flaky)
+    monkeypatch.setattr(homogenization.Homogenizer, "__call__", flaky)
     df = run_study(parse_study(TINY), tmp_path, scheduler="synchronous", quiet=True)
     bad = df[df["status"] != "ok"]
     assert len(bad) == 4 + 2
@@ -64,7 +65,7 @@ def test_failing_point_is_recorded_and_the_rest_completes(tmp_path, monkeypatch)
     assert df.attrs["run"]["points_failed"] == 6
 
     # next run: only the transient errors are retried
-    monkeypatch.setattr(homogenization, "homogenize", real)
+    monkeypatch.setattr(homogenization.Homogenizer, "__call__", real)
     df2 = run_study(parse_study(TINY), tmp_path, scheduler="synchronous", quiet=True)
     assert df2.attrs["run"]["points_run"] == 2
     assert (df2["status"] != "ok").sum() == 4
@@ -180,14 +181,14 @@ def test_damaged_packings_in_the_store_are_regenerated(full_sync, tmp_path):
 def test_cli_exits_nonzero_when_points_fail(tmp_path, monkeypatch, capsys):
     from micromacro.core import homogenization
 
-    real = homogenization.homogenize
+    real = homogenization.Homogenizer.__call__
 
-    def singular_at_half(net, kn=1.0, ks=0.0, **kw):
+    def singular_at_half(self, kn=1.0, ks=0.0, **kw):
         if ks == 0.5:
             raise SingularNetworkError("the link network cannot carry load (test)")
-        return real(net, kn=kn, ks=ks, **kw)
+        return real(self, kn=kn, ks=ks, **kw)
 
-    monkeypatch.setattr(homogenization, "homogenize", singular_at_half)
+    monkeypatch.setattr(homogenization.Homogenizer, "__call__", singular_at_half)
     out = tmp_path / "out"
     assert main(["study", str(write(tmp_path, SMALL)), "-o", str(out)] + STUDY) == 1
     err = capsys.readouterr().err.strip().splitlines()
@@ -243,7 +244,7 @@ def test_a_dashboard_that_fails_is_reported(monkeypatch):
 
     monkeypatch.setitem(sys.modules, "bokeh", types.ModuleType("bokeh"))
     with pytest.warns(UserWarning, match="no http server"):
-        assert engines.dashboard(Client()) is None
+        assert executors.dashboard(Client()) is None
 
 
 def test_tables_that_fail_after_an_interrupt_are_reported(tmp_path, monkeypatch):
@@ -255,7 +256,7 @@ def test_tables_that_fail_after_an_interrupt_are_reported(tmp_path, monkeypatch)
     def disk_full(*args):
         raise OSError("disk full (test)")
 
-    monkeypatch.setattr(engines, "run_synchronous", interrupted)
+    monkeypatch.setattr(executors, "run_synchronous", interrupted)
     monkeypatch.setattr(run_module, "build_tables", disk_full)
     with pytest.raises(KeyboardInterrupt), pytest.warns(UserWarning, match="disk full"):
         run_study(parse_study(SMALL), tmp_path, scheduler="synchronous", quiet=True)
