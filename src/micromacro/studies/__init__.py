@@ -79,7 +79,7 @@ Modules, in the order of a run: :mod:`.spec` (the TOML schema, :func:`load_study
 link_rule), :mod:`.checks` (options,
 cell size, memory, study size: before any work), :mod:`.plan` (points, keys, tasks,
 load balance), :mod:`.store` (atomic JSON, verified packings), :mod:`.tasks` (what
-the workers run), :mod:`.engines` (Dask, synchronous), :mod:`.run` (:func:`run_study`
+the workers run), :mod:`.executors` (Dask, synchronous), :mod:`.run` (:func:`run_study`
 and its console summary), :mod:`.tables` (results and summary tables; statistics by
 :func:`micromacro.stats.summarize`).
 

@@ -1,4 +1,4 @@
-"""Engines that run a study's tasks: Dask (a LocalCluster or a running scheduler) or
+"""Executors that run a study's tasks: Dask (a LocalCluster or a running scheduler) or
 synchronous (in this process, in order; for debugging).
 
 Both call back a *tracker* (:class:`Tracker`) as tasks end: ``on_pack(job)`` when a
@@ -35,7 +35,7 @@ WORKER_ENV = {
 
 
 class Tracker(Protocol):
-    """What the engines report to (see the module docstring)."""
+    """What the executors report to (see the module docstring)."""
 
     def on_pack(self, job: dict) -> None: ...
 
@@ -45,7 +45,7 @@ class Tracker(Protocol):
 
 
 class Stop(Exception):
-    """Raised by an engine after ``stop_after`` link tasks (a simulated kill)."""
+    """Raised by an executor after ``stop_after`` link tasks (a simulated kill)."""
 
 
 def machine_cores() -> int:

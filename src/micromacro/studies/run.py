@@ -2,8 +2,8 @@
 
 The steps: check the arguments and the output folder (a *different* study's folder is
 refused unless ``force``), plan the points still missing (:mod:`.plan`, :mod:`.store`),
-write ``study.json``/``study.toml``, run the packing and link tasks on an engine
-(:mod:`.engines`) while a :class:`RunTracker` counts them and stores the points that
+write ``study.json``/``study.toml``, run the packing and link tasks on an executor
+(:mod:`.executors`) while a :class:`RunTracker` counts them and stores the points that
 could not run, then rebuild the tables (:mod:`.tables`) and write ``run.json``.
 """
 
@@ -25,7 +25,7 @@ import pandas as pd
 from micromacro._version import __version__
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
-from micromacro.studies import engines, store
+from micromacro.studies import executors, store
 from micromacro.studies.plan import Point, balance, points, tasks
 from micromacro.studies.spec import StudySpec, load_study
 from micromacro.studies.tables import build_tables
@@ -128,7 +128,7 @@ def _write_study(out: Path, spec: StudySpec) -> None:
 
 
 class RunTracker:
-    """Counts what the engine reports, drives the bar, stores the points that could not run."""
+    """Counts what the executor reports, drives the bar, stores the points that could not run."""
 
     def __init__(self, store_dir: Path, quiet: bool):
         self.store_dir, self.quiet = store_dir, quiet
@@ -185,7 +185,7 @@ class RunTracker:
             self.bar = None
 
 
-def _engine_mode(scheduler: str | None, client: Any) -> str:
+def _executor_mode(scheduler: str | None, client: Any) -> str:
     if scheduler == "synchronous" and client is None:
         return "synchronous"
     return "client" if client is not None else (scheduler or "local")
@@ -194,23 +194,23 @@ def _engine_mode(scheduler: str | None, client: Any) -> str:
 def _run_on_dask(client: Any, plan: Plan, tracker: RunTracker, stop_after: int | None) -> None:
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
     balanced = tracker.start(plan.tasks, plan.pack_jobs, n_workers)
-    engines.run_dask(client, plan.pack_jobs, balanced, tracker, stop_after)
+    executors.run_dask(client, plan.pack_jobs, balanced, tracker, stop_after)
 
 
 def _execute(plan: Plan, tracker: RunTracker, options: dict) -> str | None:
-    """Run the plan on the chosen engine; return the dashboard link (if any)."""
+    """Run the plan on the chosen executor; return the dashboard link (if any)."""
     mode, stop_after = options["mode"], options["stop_after"]
     if not plan.tasks:
         return None
     if mode == "synchronous":
         balanced = tracker.start(plan.tasks, plan.pack_jobs, 1)
-        engines.run_synchronous(plan.pack_jobs, balanced, tracker, stop_after)
+        executors.run_synchronous(plan.pack_jobs, balanced, tracker, stop_after)
         return None
     if mode == "client":
         _run_on_dask(options["client"], plan, tracker, stop_after)
         return None
-    with engines.dask_client(options["scheduler"], options["workers"], options["processes"]) as cl:
-        link = engines.dashboard(cl)
+    with executors.dask_client(options["scheduler"], options["workers"], options["processes"]) as cl:
+        link = executors.dashboard(cl)
         nw = len(cl.scheduler_info().get("workers", {}))
         _note(
             f"dask: {nw} worker(s) at {cl.scheduler.address}"
@@ -286,7 +286,7 @@ def run_study(
     _announce(spec, plan, quiet)
     tracker = RunTracker(st, quiet)
     options = {
-        "mode": _engine_mode(scheduler, client),
+        "mode": _executor_mode(scheduler, client),
         "scheduler": scheduler,
         "workers": workers,
         "processes": processes,
@@ -297,7 +297,7 @@ def run_study(
     stopped, link = False, None
     try:
         link = _execute(plan, tracker, options)
-    except engines.Stop:
+    except executors.Stop:
         stopped = True
     except KeyboardInterrupt:
         tracker.close()
