@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import micromacro as mm
+from micromacro.conventions import VOIGT_PAIRS
 from micromacro.core import elastic
 from micromacro.core.network import links
 from micromacro.core.stiffness import affine_stiffness
@@ -115,7 +116,7 @@ def test_translation_relabelling_and_fixed_particle_invariance(dense300):
 
 def voigt_rotate(D, R):
     """Rotate a Voigt stiffness (engineering shear) by the rotation matrix R."""
-    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    pairs = VOIGT_PAIRS
     C = np.zeros((3, 3, 3, 3))
     for I, (i, j) in enumerate(pairs):
         for J, (k, l) in enumerate(pairs):
@@ -196,7 +197,7 @@ def test_affine_voigt_matches_tensor_form_of_eq11(dense300):
         T = np.einsum("i,ijkl->jkl", n, IS) - np.einsum("i,j,k->ijk", n, n, n)
         C += A * L * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
     C /= net.volume
-    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    pairs = VOIGT_PAIRS
     Dt = np.array([[C[i, j, k, l] for (k, l) in pairs] for (i, j) in pairs])
     assert rel(affine_stiffness(net, kn, ks), Dt) < 1e-12
 

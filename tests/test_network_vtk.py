@@ -15,7 +15,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
 from micromacro import homogenize, links, pack, read_packing
-from micromacro.conventions import VOIGT
+from micromacro.conventions import VOIGT, VOIGT_COLS, VOIGT_ROWS
 from micromacro.core.fields import love_weber, network_fields, parse_strain
 from micromacro.core.rules import link_arms
 from micromacro.core.solver import condense
@@ -123,7 +123,7 @@ def _check_equilibrium(net, f: dict, fixed: int) -> None:
 
 def _check_love_weber(net, f: dict, D: np.ndarray) -> None:
     """(1/V) Σ sym(f ⊗ l) under unit strain c is column c of D_e."""
-    rows, cols = [0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]
+    rows, cols = VOIGT_ROWS, VOIGT_COLS
     for c, case in enumerate(VOIGT):
         force, d = _forces(f, case)
         s = force.T @ d / net.volume

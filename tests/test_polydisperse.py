@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import micromacro as mm
+from micromacro.conventions import VOIGT_PAIRS
 from micromacro.core.link_systems import arms_of, rule_system
 from micromacro.core.rule_stiffness import _bsr, link_maps
 from micromacro.core.rules import AREA_RULES, LINK_RULES
@@ -166,7 +167,7 @@ def test_polydisperse_affine_per_link_tensor_form(poly400):
     net = mm.links(poly400, 1.5, area="harmonic")
     kn, ks = 1.0, 0.3
     D = np.zeros((6, 6))
-    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    pairs = VOIGT_PAIRS
     for n, L, A in zip(net.normal, net.length, net.area):
         eps_n = np.zeros((6, 3))  # ε(E)·n for unit Voigt strains
         for c, (a, b) in enumerate(pairs):

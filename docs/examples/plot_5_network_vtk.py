@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from micromacro import homogenize, links, pack
+from micromacro.conventions import VOIGT_COLS, VOIGT_ROWS
 from micromacro.io.network_vtk import export_network_vtk, read_network_vtk
 
 packing = pack(300, seed=1, threads=1)
@@ -53,7 +54,7 @@ branch = back.points[lines[:, 1]] - back.points[lines[:, 0]]
 normal = branch / back.cell_data["length"][:, None]
 force = back.cell_data["FN_xx"][:, None] * normal + back.cell_data["FSvec_xx"]
 s = force.T @ branch / packing.cell**3
-sigma = 0.5 * (s + s.T)[[0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]]
+sigma = 0.5 * (s + s.T)[VOIGT_ROWS, VOIGT_COLS]
 D = homogenize(net, kn=1.0, ks=0.2).D
 print("Love-Weber sigma under E_xx = 1:", sigma)
 print("D_e[:, 0]                      :", D[:, 0])

@@ -5,7 +5,8 @@ properties of particle models* (the paper).
 
 Voigt order and strain
     Strains and stresses are 6-vectors in the order **xx, yy, zz, yz, zx, xy**
-    (:data:`VOIGT`) with **engineering shear** strains :math:`\gamma_{ij} = 2\varepsilon_{ij}`,
+    (:data:`VOIGT`; tensor index pairs :data:`VOIGT_PAIRS`, as row and column index
+    arrays :data:`VOIGT_ROWS`, :data:`VOIGT_COLS`) with **engineering shear** strains :math:`\gamma_{ij} = 2\varepsilon_{ij}`,
     so that :math:`\sigma = D_e E` and the strain energy density is
     :math:`\tfrac12 E^T D_e E`. Poisson's ratios :math:`\nu_{ij} = -C_{ji}/C_{ii}` are
     listed in the order :data:`NU_ORDER`; shear moduli as G_23, G_31, G_12.
@@ -34,10 +35,25 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["VOIGT", "NU_ORDER", "parse_ks_kn", "format_ks_kn", "is_infinity"]
+__all__ = [
+    "VOIGT",
+    "VOIGT_PAIRS",
+    "VOIGT_ROWS",
+    "VOIGT_COLS",
+    "NU_ORDER",
+    "parse_ks_kn",
+    "format_ks_kn",
+    "is_infinity",
+]
 
 #: Voigt order of strain and stress components (engineering shear strains)
 VOIGT = ("xx", "yy", "zz", "yz", "zx", "xy")
+#: the tensor indices (i, j) of each Voigt component: (0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)
+VOIGT_PAIRS: tuple[tuple[int, int], ...] = tuple(("xyz".index(a), "xyz".index(b)) for a, b in VOIGT)
+#: row and column indices of the Voigt components (``S[..., VOIGT_ROWS, VOIGT_COLS]``
+#: takes the six unique entries of a symmetric 3×3 S in Voigt order)
+VOIGT_ROWS: tuple[int, ...] = tuple(i for i, _ in VOIGT_PAIRS)
+VOIGT_COLS: tuple[int, ...] = tuple(j for _, j in VOIGT_PAIRS)
 #: order of the six Poisson's ratios ν_ij
 NU_ORDER = ("12", "13", "21", "23", "31", "32")
 

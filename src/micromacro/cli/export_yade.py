@@ -116,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
 def _law_name(link_rule: str, equal_spheres: bool) -> str:
     """ "YADE CPM, avoidGranularRatcheting=True" and the like."""
     from micromacro.engines.check import law_of
-    from micromacro.engines.model import ratchet_of
+    from micromacro.engines.model import ratchet_of, yade_rule
 
-    law = law_of(link_rule, equal_spheres)
-    rule = "gap" if link_rule == "paper" else link_rule
+    law = law_of(link_rule, equal_spheres)  # InputError for paper on unequal spheres
+    rule = yade_rule(link_rule, equal_spheres)
     name = "CPM" if law == "yade-cpm" else "CohFrict"
     return f"YADE {name}, avoidGranularRatcheting={ratchet_of(law, rule)}"

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from micromacro.conventions import VOIGT
+from micromacro.conventions import VOIGT, VOIGT_COLS, VOIGT_ROWS
 from micromacro.core.checks import check_moments, check_stiffnesses
 from micromacro.core.laws import arms_of_network, vector_maps
 from micromacro.core.link_systems import (
@@ -334,8 +334,7 @@ def love_weber(net: LinkNetwork, fields: NetworkFields) -> np.ndarray:
     f = fields.force(net)
     s = np.einsum("cmk,ml->ckl", f, net.d) / net.volume
     s = 0.5 * (s + np.swapaxes(s, 1, 2))
-    rows, cols = [0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]
-    return s[:, rows, cols]
+    return s[:, VOIGT_ROWS, VOIGT_COLS]
 
 
 def force_scale(fields: NetworkFields) -> float:

@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from micromacro.conventions import VOIGT_COLS, VOIGT_PAIRS, VOIGT_ROWS
 from micromacro.core.network import LinkNetwork
 
 __all__ = [
@@ -121,7 +122,7 @@ def skew(a: np.ndarray) -> np.ndarray:
 def _sym6(v: np.ndarray) -> np.ndarray:
     """(m, 6) entries xx, yy, zz, yz, zx, xy -> (m, 3, 3) symmetric matrices."""
     out = np.empty((v.shape[0], 3, 3))
-    for k, (r, c) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1))):
+    for k, (r, c) in enumerate(VOIGT_PAIRS):
         out[:, r, c] = v[:, k]
         out[:, c, r] = v[:, k]
     return out
@@ -180,8 +181,7 @@ def _link_terms(
     length = net.length[sel]
     a = net.area[sel] / length
     n = net.normal[sel]
-    iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
-    nn6 = n[:, iu[0]] * n[:, iu[1]]  # (m, 6) unique entries of nnᵀ
+    nn6 = n[:, VOIGT_ROWS] * n[:, VOIGT_COLS]  # (m, 6) unique entries of nnᵀ
     eye6 = np.array([1.0, 1, 1, 0, 0, 0])
     W6 = a[:, None] * (ks * eye6 + (kn - ks) * nn6)
     R6 = (a * ks * 0.25 * length**2)[:, None] * (eye6 - nn6)
@@ -364,8 +364,7 @@ def affine_stiffness(
     if net.count == 0:
         return np.zeros((6, 6))
     n, L = net.normal, net.length
-    iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
-    v = n[:, iu[0]] * n[:, iu[1]]  # G(n)ᵀn: the Voigt vector of nnᵀ
+    v = n[:, VOIGT_ROWS] * n[:, VOIGT_COLS]  # G(n)ᵀn: the Voigt vector of nnᵀ
     area = net.common_area
     if area is not None and beta is None:
         return area / net.volume * _affine_sums(n, v, L, L, kn, ks)

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro._version import __version__
-from micromacro.engines.model import EngineModel, engine_rule, ratchet_of
+from micromacro.engines.model import EngineModel, engine_rule, ratchet_of, yade_rule
 from micromacro.engines.yade import yade_blocks
 from micromacro.errors import InputError
 
@@ -46,7 +46,7 @@ def law_of(link_rule: str, equal_spheres: bool) -> str:
     Raises InputError for ``paper`` with unequal spheres (no YADE law has its midpoint
     kinematics; ``gap`` is the energy-based rule YADE runs).
     """
-    rule = "gap" if link_rule == "paper" and equal_spheres else link_rule
+    rule = yade_rule(link_rule, equal_spheres)
     for engine in ("yade-cpm", "yade-cohfrict"):
         if ratchet_of(engine, rule) is not None:
             return engine

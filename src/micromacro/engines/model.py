@@ -40,6 +40,7 @@ __all__ = [
     "engine_rule",
     "engine_rules",
     "ratchet_of",
+    "yade_rule",
     "YADE_RULES",
 ]
 
@@ -51,6 +52,13 @@ YADE_RULES = {
     "yade-cpm": {True: "yade-cpm", False: "yade-cpm-noratchet"},
     "yade-cohfrict": {True: "yade-cohfrict", False: "gap"},
 }
+
+
+def yade_rule(link_rule: str, equal_spheres: bool) -> str:
+    """The micromacro rule an engine has to run for ``link_rule``: ``gap`` for ``paper``
+    on equal spheres (the same model: the link midpoint is the centre of the gap when
+    R_i = R_j), else ``link_rule`` itself. The one place this equivalence is written."""
+    return "gap" if link_rule == "paper" and equal_spheres else link_rule
 
 
 class EngineMismatchWarning(UserWarning):
@@ -147,9 +155,7 @@ def engine_rule(engine: str, model: EngineModel) -> tuple[bool | None, str | Non
     check_engine(engine)
     if engine == "table":
         return None, None
-    rule = model.link_rule
-    if rule == "paper" and model.equal_spheres:
-        rule = "gap"  # the same model for equal spheres
+    rule = yade_rule(model.link_rule, model.equal_spheres)
     ratchet = ratchet_of(engine, rule)
     if ratchet is None:
         runs = " or ".join(f"{r!r}" for r in YADE_RULES[engine].values())

@@ -209,7 +209,9 @@ def _execute(plan: Plan, tracker: RunTracker, options: dict) -> str | None:
     if mode == "client":
         _run_on_dask(options["client"], plan, tracker, stop_after)
         return None
-    with executors.dask_client(options["scheduler"], options["workers"], options["processes"]) as cl:
+    with executors.dask_client(
+        options["scheduler"], options["workers"], options["processes"]
+    ) as cl:
         link = executors.dashboard(cl)
         nw = len(cl.scheduler_info().get("workers", {}))
         _note(
