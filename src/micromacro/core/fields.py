@@ -33,7 +33,6 @@ the Love–Weber stress.
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, replace
 from typing import Any
@@ -335,9 +334,3 @@ def love_weber(net: LinkNetwork, fields: NetworkFields) -> np.ndarray:
     s = np.einsum("cmk,ml->ckl", f, net.d) / net.volume
     s = 0.5 * (s + np.swapaxes(s, 1, 2))
     return s[:, VOIGT_ROWS, VOIGT_COLS]
-
-
-def force_scale(fields: NetworkFields) -> float:
-    """The largest |f| over links and load cases (1 when every force is zero)."""
-    scale = float(np.sqrt(np.max(fields.normal_force**2 + fields.shear_magnitude**2)))
-    return scale if scale > 0 and math.isfinite(scale) else 1.0

@@ -43,7 +43,6 @@ VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1))
 NU_IJ = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 RAMP = 20  # steps of the strain ramp
 CHUNK = 100  # steps between equilibrium checks
-DAMPING = 0.8
 DT = 1.5  # time step (stable below 2: the scaled masses bound the spectrum of M^-1 K by 1)
 BIG = 1e30
 

@@ -38,7 +38,6 @@ from micromacro.studies.locate import KeyLines, format_validation, key_lines, wh
 
 __all__ = ["StudySpec", "ResolvedSweep", "Sweep", "KsRange", "load_study", "parse_study"]
 
-FIGURES = ("fig2", "fig3", "fig5", "fig6", "fig7", "fig8", "fig9", "moments")
 Figure = Literal["fig2", "fig3", "fig5", "fig6", "fig7", "fig8", "fig9", "moments"]
 
 

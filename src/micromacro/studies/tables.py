@@ -58,9 +58,6 @@ RESULT_COLUMNS = [
 #: the model axes and the value of records stored without them
 MODEL_AXES = {"psd": axes.MONO, "area": axes.DEFAULT_AREA, "link_rule": axes.DEFAULT_LINK_RULE}
 
-#: columns that vary from run to run (excluded when comparing tables)
-VOLATILE_COLUMNS_PREFIX = ("time_", "timing_", "worker_", "host")
-
 #: quantities summarised over seeds in summary.csv
 SUMMARY_METRICS = [
     "packing_fraction",
