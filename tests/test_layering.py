@@ -1,4 +1,5 @@
-"""The core is a layer: no module of micromacro.core imports io, cli, plotting or studies.
+"""The core is a layer: no module of micromacro.core imports io, cli, plotting or studies;
+the figure modules share plotting/common.py without importing each other both ways.
 
 Two checks that fail differently: a static scan of every ``import`` statement of
 src/micromacro/core/** (function-level ones included, which an import-time check cannot
@@ -109,3 +110,17 @@ def test_the_validators_are_a_leaf():
         "assert checks.check_stiffnesses is check_stiffnesses\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+def test_the_figure_modules_share_one_helper_module_without_a_cycle():
+    plotting = CORE.parent / "plotting"
+
+    def named(name: str) -> set[str]:
+        return {n for _, n in _imports(plotting / name) if n.startswith("micromacro.plotting")}
+
+    study, moments, common = named("study.py"), named("moments.py"), named("common.py")
+    assert "micromacro.plotting.common" in study and "micromacro.plotting.common" in moments
+    assert not any(n.startswith("micromacro.plotting.study") for n in moments)
+    assert not any(
+        n.startswith(("micromacro.plotting.study", "micromacro.plotting.moments")) for n in common
+    )

@@ -145,17 +145,17 @@ def test_plotted_values_are_the_means(synthetic, tmp_path):
     out, _ = synthetic
     df = pd.read_parquet(out / "results.parquet")
     captured = {}
-    orig = plots._save
+    orig = plots.save_figure
 
     def spy(fig, name, out):
         captured[name] = [(ax.get_ylabel(), c) for ax in fig.axes for c in ax.containers]
         return orig(fig, name, dataclasses.replace(out, figdir=tmp_path, formats=("png",)))
 
-    plots._save = spy
+    plots.save_figure = spy
     try:
         plots.plot_study(out, formats=("png",), dpi=50)
     finally:
-        plots._save = orig
+        plots.save_figure = orig
     ((lab, c),) = [(l, c) for l, c in captured["fig7"] if l == "$E/k_N$"]
     y = np.asarray(c.lines[0].get_ydata(), float)
     sub = df[(df["rint_ratio"] == 1.6) & (df["sweeps"] == "ks") & (df["ks_kn"] < math.inf)]
@@ -256,17 +256,17 @@ def test_single_seed_point_has_no_error_bar(tmp_path):
     ]
     pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
     captured = {}
-    orig = plots._save
+    orig = plots.save_figure
 
     def spy(fig, name, out):
         captured[name] = fig
         return orig(fig, name, out)
 
-    plots._save = spy
+    plots.save_figure = spy
     try:
         plot_study(tmp_path, formats=("png",), dpi=30)
     finally:
-        plots._save = orig
+        plots.save_figure = orig
     (container,) = captured["fig2"].axes[0].containers
     segments = container.lines[2][0].get_segments()
     drawn = [len(seg) > 0 for seg in segments]  # a bar of length 0 is still a segment
@@ -275,8 +275,8 @@ def test_single_seed_point_has_no_error_bar(tmp_path):
 
 def test_moments_figure_draws_each_ratio_and_its_shift(tmp_path):
     """Synthetic rows: ν drops by 0.01·kb at each k_S/k_N > 0; the shift panel shows it."""
+    from micromacro.plotting.common import Output
     from micromacro.plotting.moments import moment_series, moments_figure
-    from micromacro.plotting.study import _Output
 
     rows = []
     for seed in (0, 1):
@@ -298,7 +298,7 @@ def test_moments_figure_draws_each_ratio_and_its_shift(tmp_path):
                 )
     df = pd.DataFrame(rows)
     assert moment_series(df) == [(0.0, 0.0), (1.0, 0.0), (3.0, 0.0)]
-    out = _Output(tmp_path, ("png",), 50, "std")
+    out = Output(tmp_path, ("png",), 50, "std")
     study = {"sweeps": [{"name": "m", "figures": ["moments"]}]}
     with style():
         moments_figure(df, study, out)
@@ -306,7 +306,7 @@ def test_moments_figure_draws_each_ratio_and_its_shift(tmp_path):
     assert entry["files"] and (tmp_path / "moments.png").exists()
     shifts = entry["panels"][r"$\nu - \nu$(no moment springs)"]
     assert shifts == {"$k_B/k_N = 1$": 3, "$k_B/k_N = 3$": 3, "affine": 3}
-    empty = _Output(tmp_path / "e", ("png",), 50, "std")
+    empty = Output(tmp_path / "e", ("png",), 50, "std")
     moments_figure(df, {"sweeps": [{"name": "m", "figures": []}]}, empty)
     assert empty.manifest["moments"]["skipped"]
 

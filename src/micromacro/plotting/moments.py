@@ -17,6 +17,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from micromacro.plotting.common import (
+    Output,
+    close_to,
+    error_name,
+    errorbar,
+    save_figure,
+    seed_stats,
+    select_rows,
+)
 from micromacro.plotting.style import MARKERS, AlphaAxis, subplots
 from micromacro.theory import nu_of_ratio
 
@@ -53,8 +62,6 @@ def _shift(rows: pd.DataFrame, base: pd.DataFrame, col: str) -> pd.DataFrame:
 
 def _panel(axes: Any, d: pd.DataFrame, ax_a: AlphaAxis, error: str) -> None:
     """One R_int/R: a series per (kb_kn, kt_ks), the affine ν and eq. 16; their shifts."""
-    from micromacro.plotting.study import _errorbar, _stats
-
     top, low = axes
     base = _rows(d, 0.0, 0.0)
     offset = 1 if len(base) else 0
@@ -64,16 +71,16 @@ def _panel(axes: Any, d: pd.DataFrame, ax_a: AlphaAxis, error: str) -> None:
         fmt = MARKERS[k % len(MARKERS)] + ("--" if t and not b else "-")
         kw = {"color": color, "lw": 0.8, "ms": 4, "label": _label(b, t)}
         kw |= {"mfc": "none"} if t else {}
-        s = _stats(rows, "ks_kn", "nu_mean", error)
-        _errorbar(top, s, ax_a.x(s["ks_kn"]), fmt, **kw)
+        s = seed_stats(rows, "ks_kn", "nu_mean", error)
+        errorbar(top, s, ax_a.x(s["ks_kn"]), fmt, **kw)
         if len(base) and (b, t) != (0.0, 0.0):
-            s = _stats(_shift(rows, base, "nu_mean"), "ks_kn", "shift", error)
-            _errorbar(low, s, ax_a.x(s["ks_kn"]), fmt, **kw)
+            s = seed_stats(_shift(rows, base, "nu_mean"), "ks_kn", "shift", error)
+            errorbar(low, s, ax_a.x(s["ks_kn"]), fmt, **kw)
     fin = d[d["ks_kn"] < math.inf]
-    aff = _stats(fin, "ks_kn", "nu_affine", error)
+    aff = seed_stats(fin, "ks_kn", "nu_affine", error)
     top.plot(ax_a.x(aff["ks_kn"]), aff["mean"], ":", color="k", lw=1.2, label="affine")
     if len(base):
-        s = _stats(
+        s = seed_stats(
             _shift(base[base["ks_kn"] < math.inf], base, "nu_affine"), "ks_kn", "shift", error
         )
         low.plot(ax_a.x(s["ks_kn"]), s["mean"], ":", color="k", lw=1.2, label="affine")
@@ -82,18 +89,16 @@ def _panel(axes: Any, d: pd.DataFrame, ax_a: AlphaAxis, error: str) -> None:
     low.axhline(0.0, color="0.6", lw=0.5)
 
 
-def moments_figure(df: pd.DataFrame, study: dict, out: Any, name: str = "moments") -> None:
+def moments_figure(df: pd.DataFrame, study: dict, out: Output, name: str = "moments") -> None:
     """Draw the figure from the rows of sweeps tagged ``moments`` (skipped if none)."""
-    from micromacro.plotting.study import _close, _errname, _save, _select
-
-    d = _select(df, study, name)
+    d = select_rows(df, study, name)
     if not len(d):
         return out.skip(name, f"no sweep tagged {name}")
     rints = sorted(d["rint_ratio"].unique())
     fig, axs = subplots(2, len(rints), figsize=(3.6 * len(rints), 5.6), sharey="row", squeeze=False)
     ax_a = AlphaAxis(d["ks_kn"].unique())
     for c, r in enumerate(rints):
-        sub = d[_close(d["rint_ratio"], r)]
+        sub = d[close_to(d["rint_ratio"], r)]
         n = int(sub["N"].max())
         _panel((axs[0][c], axs[1][c]), sub[sub["N"] == n], ax_a, out.error)
         for ax in (axs[0][c], axs[1][c]):
@@ -103,5 +108,5 @@ def moments_figure(df: pd.DataFrame, study: dict, out: Any, name: str = "moments
     axs[0][0].set_ylabel(r"Poisson ratio $\nu$")
     axs[1][0].set_ylabel(r"$\nu - \nu$(no moment springs)")
     axs[0][-1].legend(loc="lower left", fontsize=7)
-    fig.suptitle(f"moment springs (mean ± {_errname(out.error)} over seeds)", fontsize=10)
-    _save(fig, name, out)
+    fig.suptitle(f"moment springs (mean ± {error_name(out.error)} over seeds)", fontsize=10)
+    save_figure(fig, name, out)

@@ -33,7 +33,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,8 +41,17 @@ import pandas as pd
 
 from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
-from micromacro.plotting.style import MARKERS, AlphaAxis, save, style, subplots
-from micromacro.stats import summarize
+from micromacro.plotting.common import (
+    Output,
+    close_to,
+    error_name,
+    errorbar,
+    save_figure,
+    seed_stats,
+    select_rows,
+)
+from micromacro.plotting.moments import moments_figure
+from micromacro.plotting.style import MARKERS, AlphaAxis, style, subplots
 from micromacro.theory import nu_of_ratio, shape_of_ratio
 from micromacro.util import atomic_write
 
@@ -53,32 +61,6 @@ __all__ = ["plot_study", "FIG_RINT"]
 FIG_RINT = {"fig5": 1.05, "fig6": 1.3, "fig7": 1.6, "fig8": 5.0}
 #: R_int/R of Fig. 3
 FIG3_RINT = 1.6
-
-
-@dataclass
-class _Output:
-    """Where and how one ``plot_study`` call writes (no module-level state)."""
-
-    figdir: Path
-    formats: tuple[str, ...]
-    dpi: int
-    error: str
-    manifest: dict = field(default_factory=dict)
-    #: the model's folder below ``figures`` ("" for a study of one model)
-    model: str = ""
-    #: the model as a figure title line ("" for a study of one model)
-    title: str = ""
-
-    @property
-    def folder(self) -> Path:
-        return self.figdir / self.model if self.model else self.figdir
-
-    def entry(self, name: str) -> str:
-        return f"{self.model}/{name}" if self.model else name
-
-    def skip(self, name: str, why: str) -> None:
-        """Record a figure that was not drawn, and why."""
-        self.manifest[self.entry(name)] = {"files": [], "panels": {}, "skipped": why}
 
 
 #: the model columns of a study table (:mod:`micromacro.studies.axes`)
@@ -159,74 +141,8 @@ def _load(out: Path) -> tuple[pd.DataFrame, dict]:
     return df.copy(), study
 
 
-def _select(df: pd.DataFrame, study: dict, fig: str) -> pd.DataFrame:
-    sweeps = study.get("sweeps")
-    if not sweeps or "sweeps" not in df:
-        return df
-    names = {s["name"] for s in sweeps if fig in s.get("figures", [])}
-    if not names:
-        return df.iloc[0:0]
-    tagged = (
-        df["sweeps"].astype(str).str.split(";").map(lambda tags: bool(names.intersection(tags)))
-    )
-    return df[tagged]
-
-
-def _stats(df: pd.DataFrame, by: str, col: str, error: str) -> pd.DataFrame:
-    """Mean, error bar (std or ci95; NaN, i.e. no bar, for one seed) and count per ``by``."""
-    rows = []
-    for key, values in df.groupby(by, sort=True)[col]:
-        s = summarize(values.to_numpy(float))
-        rows.append(
-            {by: key, "mean": s.mean, "err": s.ci95 if error == "ci95" else s.std, "n": s.n}
-        )
-    return pd.DataFrame(rows, columns=[by, "mean", "err", "n"])
-
-
-def _close(a: Any, b: float) -> np.ndarray:
-    return np.isclose(np.asarray(a, float), b, rtol=1e-9, atol=1e-12)
-
-
-def _count_finite(y: Any) -> int:
-    return int(np.count_nonzero(np.isfinite(np.asarray(y, float))))
-
-
-def _panels(fig: Any) -> dict:
-    """Per axes (by y label): the number of finite points of each labelled series."""
-    from matplotlib.container import ErrorbarContainer
-
-    panels = {}
-    for k, ax in enumerate(fig.axes):
-        series = {}
-        for c in ax.containers:
-            lab = c.get_label()
-            if isinstance(c, ErrorbarContainer) and lab and not lab.startswith("_"):
-                series[lab] = _count_finite(c.lines[0].get_ydata())
-        for line in ax.get_lines():
-            lab = line.get_label()
-            if lab and not lab.startswith("_") and lab not in series:
-                series[lab] = _count_finite(line.get_ydata())
-        panels[ax.get_ylabel() or f"axes{k}"] = series
-    return panels
-
-
-def _save(fig: Any, name: str, out: _Output) -> None:
-    """Write ``name`` in every format and record its panels in the manifest."""
-    if out.title:  # a study of several models: which one, in every figure
-        own = fig.get_suptitle()
-        fig.suptitle(f"{out.title}\n{own}" if own else out.title, fontsize=10)
-    panels = _panels(fig)
-    out.folder.mkdir(parents=True, exist_ok=True)
-    files = save(fig, out.folder / name, out.formats, out.dpi)
-    out.manifest[out.entry(name)] = {"files": files, "panels": panels, "title": fig.get_suptitle()}
-
-
 def _seeds(n: int) -> str:
     return f"{n} seed" if n == 1 else f"{n} seeds"
-
-
-def _errname(error: str) -> str:
-    return "95 % CI" if error == "ci95" else "s.d."
 
 
 def _fmt_alpha(a: float) -> str:
@@ -237,37 +153,33 @@ def _fmt_alpha(a: float) -> str:
     return f"{a:g}"
 
 
-def _errorbar(ax: Any, s: pd.DataFrame, x: Any, fmt: str, **kw: Any) -> None:
-    ax.errorbar(x, s["mean"], yerr=s["err"], fmt=fmt, **kw)
-
-
-def _fig2(df: pd.DataFrame, study: dict, out: _Output) -> None:
-    d = _select(df, study, "fig2")
+def _fig2(df: pd.DataFrame, study: dict, out: Output) -> None:
+    d = select_rows(df, study, "fig2")
     if not len(d):
         return out.skip("fig2", "no sweep tagged fig2")
     packs = (
         d.drop_duplicates("packing_key") if "packing_key" in d else d.drop_duplicates(["N", "seed"])
     )
-    s = _stats(packs, "N", "packing_fraction", out.error)
+    s = seed_stats(packs, "N", "packing_fraction", out.error)
     fig, ax = subplots(figsize=(3.5, 2.6))
-    label = f"jammed packings (mean ± {_errname(out.error)}, {_seeds(int(s['n'].max()))})"
-    _errorbar(ax, s, s["N"], "o-", ms=4, lw=0.8, label=label)
+    label = f"jammed packings (mean ± {error_name(out.error)}, {_seeds(int(s['n'].max()))})"
+    errorbar(ax, s, s["N"], "o-", ms=4, lw=0.8, label=label)
     ax.axhline(0.64, color="0.35", ls="--", lw=0.8, label="random close packing 0.64")
     ax.axhline(0.625, color="0.35", ls=":", lw=0.8, label="paper, large $N$: 0.625")
     ax.set_xscale("log")
     ax.set_xlabel("number of particles $N$")
     ax.set_ylabel(r"packing fraction $4\pi N R^3/3C^3$")
     ax.legend(loc="upper right")
-    _save(fig, "fig2", out)
+    save_figure(fig, "fig2", out)
 
 
-def _fig3(df: pd.DataFrame, study: dict, out: _Output) -> None:
-    d = _select(df, study, "fig3")
+def _fig3(df: pd.DataFrame, study: dict, out: Output) -> None:
+    d = select_rows(df, study, "fig3")
     if not len(d):
         return out.skip("fig3", "no sweep tagged fig3")
     rints = sorted(d["rint_ratio"].unique())
-    r0 = FIG3_RINT if any(_close(rints, FIG3_RINT)) else rints[0]
-    d3 = d[_close(d["rint_ratio"], r0)]
+    r0 = FIG3_RINT if any(close_to(rints, FIG3_RINT)) else rints[0]
+    d3 = d[close_to(d["rint_ratio"], r0)]
     measures = [
         ("dE_E", r"$\Delta E/E$"),
         ("dnu_nu", r"$\Delta\nu/\nu$"),
@@ -278,13 +190,13 @@ def _fig3(df: pd.DataFrame, study: dict, out: _Output) -> None:
     for ax, (col, lab) in zip(axes.flat, measures):
         # k_S/k_N = inf (k_N = 0) is left out: nu = -1 and E = 0 exactly there
         for k, a in enumerate(a for a in sorted(d3["ks_kn"].unique()) if a < math.inf):
-            sub = d3[_close(d3["ks_kn"], a)]
+            sub = d3[close_to(d3["ks_kn"], a)]
             sub = sub[np.isfinite(sub[col].astype(float))]
             if not len(sub):
                 continue
-            s = _stats(sub, "N", col, out.error)
+            s = seed_stats(sub, "N", col, out.error)
             fmt = MARKERS[k % len(MARKERS)] + "-"
-            _errorbar(ax, s, s["N"], fmt, lw=0.8, label=f"$k_S/k_N = {_fmt_alpha(a)}$")
+            errorbar(ax, s, s["N"], fmt, lw=0.8, label=f"$k_S/k_N = {_fmt_alpha(a)}$")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_ylabel(lab)
@@ -293,14 +205,14 @@ def _fig3(df: pd.DataFrame, study: dict, out: _Output) -> None:
     axes.flat[0].legend(loc="best", ncol=1)
     fig.suptitle(
         f"Relative anisotropy (eq. 26–29) at $R_{{int}}/R = {r0:g}$ "
-        f"(mean ± {_errname(out.error)} over seeds)",
+        f"(mean ± {error_name(out.error)} over seeds)",
         fontsize=10,
     )
-    _save(fig, "fig3", out)
+    save_figure(fig, "fig3", out)
     _fig3b(d, rints, out)
 
 
-def _fig3b(d: pd.DataFrame, rints: list, out: _Output) -> None:
+def _fig3b(d: pd.DataFrame, rints: list, out: Output) -> None:
     """ΔE/E vs N for every R_int/R (convergence is faster at larger R_int/R)."""
     finite = [a for a in sorted(d["ks_kn"].unique()) if 0 < a < math.inf]
     if not finite:
@@ -308,20 +220,20 @@ def _fig3b(d: pd.DataFrame, rints: list, out: _Output) -> None:
     a0 = min(finite, key=lambda a: abs(math.log(a / 0.2)))
     fig, ax = subplots(figsize=(3.5, 2.8))
     for k, r in enumerate(rints):
-        sub = d[_close(d["rint_ratio"], r) & _close(d["ks_kn"], a0)]
+        sub = d[close_to(d["rint_ratio"], r) & close_to(d["ks_kn"], a0)]
         sub = sub[np.isfinite(sub["dE_E"].astype(float))]
         if not len(sub):
             continue
-        s = _stats(sub, "N", "dE_E", out.error)
+        s = seed_stats(sub, "N", "dE_E", out.error)
         fmt = MARKERS[k % len(MARKERS)] + "-"
-        _errorbar(ax, s, s["N"], fmt, lw=0.8, label=f"$R_{{int}}/R = {r:g}$")
+        errorbar(ax, s, s["N"], fmt, lw=0.8, label=f"$R_{{int}}/R = {r:g}$")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("number of particles $N$")
     ax.set_ylabel(r"$\Delta E/E$")
     ax.set_title(f"$k_S/k_N = {a0:g}$", fontsize=9)
     ax.legend(loc="best")
-    _save(fig, "fig3b", out)
+    save_figure(fig, "fig3b", out)
 
 
 def _prefactor(sub: pd.DataFrame, fin: pd.DataFrame) -> float:
@@ -350,10 +262,10 @@ def _series_ks(
     lab = f"numerical, $N = {n}$ ({nseed})" if many else f"numerical ($N = {n}$, {nseed})"
     m, color = MARKERS[k % len(MARKERS)], f"C{k}"
     fin = sub[sub["ks_kn"] < math.inf]
-    sE = _stats(fin, "ks_kn", "E_mean", error)
-    _errorbar(axE, sE, ax_a.x(sE["ks_kn"]), m, color=color, mfc="none", label=lab)
-    sn = _stats(sub, "ks_kn", "nu_mean", error)
-    _errorbar(axn, sn, ax_a.x(sn["ks_kn"]), m, color=color, mfc="none", label=lab)
+    sE = seed_stats(fin, "ks_kn", "E_mean", error)
+    errorbar(axE, sE, ax_a.x(sE["ks_kn"]), m, color=color, mfc="none", label=lab)
+    sn = seed_stats(sub, "ks_kn", "nu_mean", error)
+    errorbar(axn, sn, ax_a.x(sn["ks_kn"]), m, color=color, mfc="none", label=lab)
     # theory E: eq. (17) with the mean A·ΣL/(3V) of these packings at this R_int
     pref = _prefactor(sub, fin)
     line = color if many else "k"
@@ -365,9 +277,9 @@ def _series_ks(
         axE.plot([ax_a.x0], [E0], "_", ms=12, mew=1.4, color=line, label="_theory0")
 
 
-def _fig_ks(df: pd.DataFrame, study: dict, out: _Output, name: str, r: float) -> None:
-    d = _select(df, study, name)
-    d = d[_close(d["rint_ratio"], r)] if len(d) else d
+def _fig_ks(df: pd.DataFrame, study: dict, out: Output, name: str, r: float) -> None:
+    d = select_rows(df, study, name)
+    d = d[close_to(d["rint_ratio"], r)] if len(d) else d
     if not len(d):
         return out.skip(name, f"no data at rint_ratio {r:g} in a sweep tagged {name}")
     ax_a = AlphaAxis(d["ks_kn"].unique())
@@ -387,23 +299,23 @@ def _fig_ks(df: pd.DataFrame, study: dict, out: _Output, name: str, r: float) ->
     axn.axhline(0.25, color="0.6", lw=0.5, ls=":")
     axE.legend(loc="upper left")
     axn.legend(loc="lower left")
-    fig.suptitle(f"$R_{{int}}/R = {r:g}$ (mean ± {_errname(out.error)} over seeds)", fontsize=10)
-    _save(fig, name, out)
+    fig.suptitle(f"$R_{{int}}/R = {r:g}$ (mean ± {error_name(out.error)} over seeds)", fontsize=10)
+    save_figure(fig, name, out)
 
 
-def _fig9(df: pd.DataFrame, study: dict, out: _Output) -> None:
-    d = _select(df, study, "fig9")
+def _fig9(df: pd.DataFrame, study: dict, out: Output) -> None:
+    d = select_rows(df, study, "fig9")
     if not len(d):
         return out.skip("fig9", "no sweep tagged fig9")
     ax_a = AlphaAxis(d["ks_kn"].unique())
     fig, ax = subplots(figsize=(3.5, 3.0))
     for k, r in enumerate(sorted(d["rint_ratio"].unique())):
-        sub = d[_close(d["rint_ratio"], r)]
+        sub = d[close_to(d["rint_ratio"], r)]
         n = int(sub["N"].max())  # the largest cell at this R_int
-        s = _stats(sub[sub["N"] == n], "ks_kn", "nu_mean", out.error)
+        s = seed_stats(sub[sub["N"] == n], "ks_kn", "nu_mean", out.error)
         fmt, color = MARKERS[k % len(MARKERS)], f"C{k}"
         label = f"$R_{{int}}/R = {r:g}$ ($N = {n}$)"
-        _errorbar(ax, s, ax_a.x(s["ks_kn"]), fmt, color=color, mfc="none", label=label)
+        errorbar(ax, s, ax_a.x(s["ks_kn"]), fmt, color=color, mfc="none", label=label)
         fin = s[(s["ks_kn"] > 0) & (s["ks_kn"] < math.inf)]
         ax.plot(fin["ks_kn"], fin["mean"], "-", color=color, lw=0.6, label="_line")
     dense = ax_a.dense()
@@ -413,10 +325,10 @@ def _fig9(df: pd.DataFrame, study: dict, out: _Output) -> None:
     ax.set_xlabel(r"$k_S/k_N$")
     ax.set_ylabel(r"Poisson ratio $\nu$")
     ax.legend(loc="lower left")
-    _save(fig, "fig9", out)
+    save_figure(fig, "fig9", out)
 
 
-def _figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
+def _figures(df: pd.DataFrame, study: dict, out: Output) -> None:
     """Every figure of one model's rows."""
     _fig2(df, study, out)
     _fig3(df, study, out)
@@ -425,10 +337,8 @@ def _figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
     _fig9(df, study, out)
 
 
-def _moment_figures(df: pd.DataFrame, study: dict, out: _Output) -> None:
+def _moment_figures(df: pd.DataFrame, study: dict, out: Output) -> None:
     """The ``moments`` figure per model (psd, area, link_rule), if a sweep is tagged so."""
-    from micromacro.plotting.moments import moments_figure
-
     tagged = any("moments" in s.get("figures", []) for s in study.get("sweeps", []))
     for model, title, rows in _models(df, moments=False) if len(df) and tagged else []:
         out.model, out.title = model, title
@@ -467,7 +377,7 @@ def plot_study(
     if not root.is_dir():
         raise InputError(f"{root}: no such study output folder")
     df, study = _load(root)
-    out = _Output(root / "figures", tuple(formats), dpi, error)
+    out = Output(root / "figures", tuple(formats), dpi, error)
     out.figdir.mkdir(parents=True, exist_ok=True)
     with style():
         if not len(df):
