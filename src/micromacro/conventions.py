@@ -49,7 +49,9 @@ __all__ = [
 #: Voigt order of strain and stress components (engineering shear strains)
 VOIGT = ("xx", "yy", "zz", "yz", "zx", "xy")
 #: the tensor indices (i, j) of each Voigt component: (0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)
-VOIGT_PAIRS: tuple[tuple[int, int], ...] = tuple(("xyz".index(a), "xyz".index(b)) for a, b in VOIGT)
+VOIGT_PAIRS: tuple[tuple[int, int], ...] = tuple(
+    ("xyz".index(c[0]), "xyz".index(c[1])) for c in VOIGT
+)
 #: row and column indices of the Voigt components (``S[..., VOIGT_ROWS, VOIGT_COLS]``
 #: takes the six unique entries of a symmetric 3×3 S in Voigt order)
 VOIGT_ROWS: tuple[int, ...] = tuple(i for i, _ in VOIGT_PAIRS)
