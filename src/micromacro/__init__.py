@@ -10,7 +10,8 @@ Pipeline (data flows one way; each stage is a subpackage)::
 solver backends, constants, :func:`homogenize`); ``generate/`` makes packings
 (:func:`pack`, size distributions, quality report); ``io/`` reads and writes them;
 ``studies/`` runs parameter sweeps on Dask; ``calibration/`` solves the inverse problem;
-``plotting/`` and ``cli/`` sit on top and are never imported by the core. Single-file
+``io/``, ``studies/``, ``plotting/`` and ``cli/`` sit on top and are never imported by the
+core (tests/test_layering.py). Single-file
 modules hold what every stage shares, one copy each: :mod:`micromacro.conventions`
 (Voigt order, vocabulary, units), :mod:`micromacro.theory` (eq. 16–17),
 :mod:`micromacro.stats`, :mod:`micromacro.provenance` (code hash of cache keys) and
