@@ -1,4 +1,4 @@
-"""Studies: engines, resume after a stop or a kill, keys, load balance, tables."""
+"""Studies: executors, resume after a stop or a kill, keys, load balance, tables."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 from micromacro import provenance, studies
 from micromacro.errors import InputError
-from micromacro.studies import RESULT_COLUMNS, engines, parse_study, plan, run_study
+from micromacro.studies import RESULT_COLUMNS, executors, parse_study, plan, run_study
 from micromacro.studies.store import StoreWarning
 from micromacro.studies.tables import MODEL_AXES
 
@@ -34,7 +34,7 @@ def client():
     """One small process cluster shared by the module (start-up is slow)."""
     from distributed import Client, LocalCluster
 
-    for k, v in engines.WORKER_ENV.items():
+    for k, v in executors.WORKER_ENV.items():
         os.environ.setdefault(k, v)
     cluster = LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50
@@ -45,7 +45,7 @@ def client():
     cluster.close()
 
 
-# --- engines ---------------------------------------------------------------
+# --- executors ---------------------------------------------------------------
 
 
 def test_tiny_study_runs_and_is_complete(full_sync):
