@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import micromacro as mm
+from micromacro.conventions import VOIGT_PAIRS
 from micromacro.core import elastic
 from micromacro.core.network import links
 from micromacro.core.stiffness import affine_stiffness
@@ -115,7 +116,7 @@ def test_translation_relabelling_and_fixed_particle_invariance(dense300):
 
 def voigt_rotate(D, R):
     """Rotate a Voigt stiffness (engineering shear) by the rotation matrix R."""
-    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    pairs = VOIGT_PAIRS
     C = np.zeros((3, 3, 3, 3))
     for I, (i, j) in enumerate(pairs):
         for J, (k, l) in enumerate(pairs):
@@ -196,7 +197,7 @@ def test_affine_voigt_matches_tensor_form_of_eq11(dense300):
         T = np.einsum("i,ijkl->jkl", n, IS) - np.einsum("i,j,k->ijk", n, n, n)
         C += A * L * (kn * np.einsum("ij,kl->ijkl", N, N) + ks * np.einsum("rij,rkl->ijkl", T, T))
     C /= net.volume
-    pairs = [(0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1)]
+    pairs = VOIGT_PAIRS
     Dt = np.array([[C[i, j, k, l] for (k, l) in pairs] for (i, j) in pairs])
     assert rel(affine_stiffness(net, kn, ks), Dt) < 1e-12
 
@@ -277,6 +278,39 @@ def test_homogenizer_reuses_assembly_and_matches_homogenize(dense300):
     assert h._systems is not None
     with pytest.raises(mm.InputError):
         h(-1.0, 0.2)
+
+
+def test_homogenizer_owns_the_assembly_and_homogenize_is_its_one_shot(dense300, monkeypatch):
+    """homogenize has only public keywords and assembles K at (kn, ks) directly; a
+    Homogenizer assembles its unit systems and moment units once over every (kn, ks)."""
+    import inspect
+
+    from micromacro.core import link_systems
+
+    params = inspect.signature(mm.homogenize).parameters
+    assert not [k for k in params if k.startswith("_")]
+    net = links(dense300, 1.3)
+    calls = {"unit_systems": 0, "moment_units": 0}
+
+    def counting(name):
+        real = getattr(link_systems, name)
+
+        def wrapped(*args, **kw):
+            calls[name] += 1
+            return real(*args, **kw)
+
+        return wrapped
+
+    for name in calls:
+        monkeypatch.setattr(link_systems, name, counting(name))
+    one = mm.homogenize(net, 1.0, 0.25)
+    assert calls == {"unit_systems": 0, "moment_units": 0}
+    h = mm.Homogenizer(net, positions=dense300.positions)
+    for kn, ks in ((1.0, 0.25), (2.0, 7.0), (0.0, 1.0)):
+        h(kn, ks, kb_kn=0.5, kt_ks=0.1)
+    assert calls == {"unit_systems": 1, "moment_units": 1}
+    assert rel(h(1.0, 0.25).D, one.D) < 1e-9
+    assert calls == {"unit_systems": 1, "moment_units": 1}
 
 
 def test_amg_vcycle_matches_pyamg_preconditioner():

@@ -15,13 +15,18 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
 from micromacro import homogenize, links, pack, read_packing
-from micromacro.conventions import VOIGT
+from micromacro.conventions import VOIGT, VOIGT_COLS, VOIGT_ROWS
 from micromacro.core.assembly import assemble
 from micromacro.core.fields import love_weber, network_fields, parse_strain
 from micromacro.core.rules import link_arms
 from micromacro.core.solver import condense
 from micromacro.errors import InputError
-from micromacro.io.network_vtk import export_network_vtk, read_network_vtk, write_network_vtk
+from micromacro.io.network_vtk import (
+    export_network_vtk,
+    read_network_vtk,
+    write_network_vtk,
+    write_result_vtk,
+)
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "random500.txt"
 KN, KS = 1.0, 0.2
@@ -118,7 +123,7 @@ def _check_equilibrium(net, f: dict, fixed: int) -> None:
 
 def _check_love_weber(net, f: dict, D: np.ndarray) -> None:
     """(1/V) Σ sym(f ⊗ l) under unit strain c is column c of D_e."""
-    rows, cols = [0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]
+    rows, cols = VOIGT_ROWS, VOIGT_COLS
     for c, case in enumerate(VOIGT):
         force, d = _forces(f, case)
         s = force.T @ d / net.volume
@@ -263,7 +268,7 @@ def test_condense_solution_is_opt_in_and_changes_nothing(mono):
     assert np.abs(res[free]).max() < 1e-4 * np.abs(system.K_uE).max()
 
 
-def test_cli_vtk_and_to_vtk_write_what_the_library_writes(mono, tmp_path):
+def test_cli_vtk_and_write_result_vtk_write_what_the_library_writes(mono, tmp_path):
     from micromacro.cli import main
 
     packing, net, ref = mono
@@ -280,10 +285,10 @@ def test_cli_vtk_and_to_vtk_write_what_the_library_writes(mono, tmp_path):
     assert np.allclose(single["FN"], combo, rtol=1e-6, atol=1e-9 * np.abs(combo).max())
     res = homogenize(net, KN, KS)
     method = tmp_path / "method.vtp"
-    res.to_vtk(method, packing, net)
+    write_result_vtk(method, res, packing, net)
     assert np.allclose(_read(method)["FN_xx"], ref["FN_xx"], rtol=1e-7, atol=1e-12)
     with pytest.raises(InputError, match="not the network"):
-        res.to_vtk(method, packing, links(packing, 1.3))
+        write_result_vtk(method, res, packing, links(packing, 1.3))
 
 
 @pytest.mark.parametrize(

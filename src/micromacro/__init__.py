@@ -10,7 +10,8 @@ Pipeline (data flows one way; each stage is a subpackage)::
 solver backends, constants, :func:`homogenize`); ``generate/`` makes packings
 (:func:`pack`, size distributions, quality report); ``io/`` reads and writes them;
 ``studies/`` runs parameter sweeps on Dask; ``calibration/`` solves the inverse problem;
-``plotting/`` and ``cli/`` sit on top and are never imported by the core. Single-file
+``io/``, ``studies/``, ``plotting/`` and ``cli/`` sit on top and are never imported by the
+core (tests/test_layering.py). Single-file
 modules hold what every stage shares, one copy each: :mod:`micromacro.conventions`
 (Voigt order, vocabulary, units), :mod:`micromacro.theory` (eq. 16–17),
 :mod:`micromacro.stats`, :mod:`micromacro.provenance` (code hash of cache keys) and
@@ -41,9 +42,10 @@ if TYPE_CHECKING:
     from micromacro.core.cell import Cell
     from micromacro.core.homogenization import Homogenization, Homogenizer, homogenize
     from micromacro.core.network import LinkNetwork, links
-    from micromacro.core.packing import Packing, read_packing, write_packing
+    from micromacro.core.packing import Packing
     from micromacro.generate.compaction import pack
     from micromacro.generate.quality import quality_report
+    from micromacro.io import read_packing, write_packing
     from micromacro.studies import load_study, run_study
 
 #: public name -> the module (relative to this package) that defines it. Every stage
@@ -52,8 +54,8 @@ if TYPE_CHECKING:
 _LAZY = {
     "Cell": "core.cell",
     "Packing": "core.packing",
-    "read_packing": "core.packing",
-    "write_packing": "core.packing",
+    "read_packing": "io",
+    "write_packing": "io",
     "LinkNetwork": "core.network",
     "links": "core.network",
     "Homogenization": "core.homogenization",

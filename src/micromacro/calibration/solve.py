@@ -159,7 +159,7 @@ def calibrate(
         ``"1:1:2"``, ``micromacro pack --aspect``); None (default): cubes. N must leave the
         shortest edge above 4 R_int. Not with ``source`` or ``packings``
     packings : calibrate on these packings (:class:`~micromacro.core.packing.Packing`
-        objects or files, any format of :func:`~micromacro.core.packing.read_packing`)
+        objects or files, any format of :func:`~micromacro.io.read_packing`)
         instead of generated ones: one relation per packing, the spread over them; ``n``,
         ``seeds`` and ``psd`` come from the packings, and there is no verification (no
         fresh packings of them exist). Not with ``source`` or ``fraction``
@@ -170,7 +170,7 @@ def calibrate(
         the model gives at that R_int/R; the message states the reachable range), R_int/R
         outside the studied range (``source``), N too small for R_int/R, bad seeds.
     """
-    from micromacro.core.homogenization import check_moments
+    from micromacro.core.checks import check_moments
     from micromacro.core.network import check_rint_ratio
 
     t_start = time.perf_counter()

@@ -81,9 +81,9 @@ def run(args: argparse.Namespace) -> int:
     """Write the check script; print what it holds and how to run it."""
     from micromacro.cli.homogenize import stiffnesses_from_args
     from micromacro.core.network import check_rint_ratio
-    from micromacro.core.packing import read_packing
     from micromacro.core.rules import check_rule
     from micromacro.engines.check import check_script
+    from micromacro.io import read_packing
 
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_rint_ratio(args.rint_ratio)
@@ -116,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
 def _law_name(link_rule: str, equal_spheres: bool) -> str:
     """ "YADE CPM, avoidGranularRatcheting=True" and the like."""
     from micromacro.engines.check import law_of
-    from micromacro.engines.model import ratchet_of
+    from micromacro.engines.model import ratchet_of, yade_rule
 
-    law = law_of(link_rule, equal_spheres)
-    rule = "gap" if link_rule == "paper" else link_rule
+    law = law_of(link_rule, equal_spheres)  # InputError for paper on unequal spheres
+    rule = yade_rule(link_rule, equal_spheres)
     name = "CPM" if law == "yade-cpm" else "CohFrict"
     return f"YADE {name}, avoidGranularRatcheting={ratchet_of(law, rule)}"

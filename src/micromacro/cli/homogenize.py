@@ -15,7 +15,8 @@ import time
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
-from micromacro.core.rules import FACET_RULES, LINK_RULES, MAX_MOMENT_RATIO, MOMENT_LAWS
+from micromacro.core.checks import MAX_MOMENT_RATIO
+from micromacro.core.rules import FACET_RULES, LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
 from micromacro.util import atomic_write, check_writable
 
@@ -176,7 +177,7 @@ def moments_from_args(
     presets' ratios depend on k_S/k_N (YADE's kr, ktw scale with ks; OOFEM's and LAMMPS's
     fix it), so they cannot be held fixed while it is solved for.
     """
-    from micromacro.core.homogenization import check_moments
+    from micromacro.core.checks import check_moments
     from micromacro.core.rules import moment_ratios
 
     if moment_law is None:
@@ -410,10 +411,10 @@ def _rint_text(inp: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
-    from micromacro.core.homogenization import check_stiffnesses
+    from micromacro.core.checks import check_stiffnesses
     from micromacro.core.network import check_network, check_rint_ratio, links
-    from micromacro.core.packing import read_packing
     from micromacro.core.rules import check_network_rule, check_rule
+    from micromacro.io import read_packing
 
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
@@ -460,7 +461,9 @@ def run(args: argparse.Namespace) -> int:
     res.input["file"] = str(args.packing)
     if args.vtk:
         stage("writing the link network and its forces to VTK")
-        res.to_vtk(args.vtk, packing, net, strain=args.strain, solver=args.solver)
+        from micromacro.io.network_vtk import write_result_vtk
+
+        write_result_vtk(args.vtk, res, packing, net, strain=args.strain, solver=args.solver)
     if args.json:
         _write_json(args.json, res.to_dict())
     if not args.quiet:

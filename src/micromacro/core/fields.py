@@ -33,15 +33,14 @@ the Love–Weber stress.
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from micromacro.conventions import VOIGT
-from micromacro.core.homogenization import check_moments, check_stiffnesses
+from micromacro.conventions import VOIGT, VOIGT_COLS, VOIGT_ROWS
+from micromacro.core.checks import check_moments, check_stiffnesses
 from micromacro.core.laws import arms_of_network, vector_maps
 from micromacro.core.link_systems import (
     NO_EQUILIBRIUM_RES,
@@ -328,11 +327,4 @@ def love_weber(net: LinkNetwork, fields: NetworkFields) -> np.ndarray:
     f = fields.force(net)
     s = np.einsum("cmk,ml->ckl", f, net.d) / net.volume
     s = 0.5 * (s + np.swapaxes(s, 1, 2))
-    rows, cols = [0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1]
-    return s[:, rows, cols]
-
-
-def force_scale(fields: NetworkFields) -> float:
-    """The largest |f| over links and load cases (1 when every force is zero)."""
-    scale = float(np.sqrt(np.max(fields.normal_force**2 + fields.shear_magnitude**2)))
-    return scale if scale > 0 and math.isfinite(scale) else 1.0
+    return s[:, VOIGT_ROWS, VOIGT_COLS]

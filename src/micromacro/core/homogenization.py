@@ -18,14 +18,16 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
+from micromacro.core.checks import check_moments, check_stiffnesses
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rules import MAX_MOMENT_RATIO, RULES
+from micromacro.core.rules import RULES
 from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 from micromacro.util import json_ready
@@ -39,55 +41,6 @@ SINGULAR_RTOL = 1e-8
 #: eigenvalue of the symmetric part of D_aff − D_e is below −BOUND_RTOL times the largest
 #: eigenvalue of D_aff (times rtol/1e-6 for looser solves; see :func:`_check_bound`)
 BOUND_RTOL = 1e-5
-
-
-def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
-    """Validate k_N, k_S: finite, ≥ 0, not both zero."""
-    try:
-        kn, ks = float(kn), float(ks)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from err
-    for name, v in (("kn", kn), ("ks", ks)):
-        if not math.isfinite(v) or v < 0:
-            raise InputError(f"{name} must be a finite number >= 0, got {v}")
-    if kn == 0 and ks == 0:
-        raise InputError("kn and ks are both zero: at least one link stiffness must be positive")
-    return kn, ks
-
-
-def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:
-    """Validate the moment-spring ratios k_B/k_N, k_T/k_S: finite, ≥ 0, ≤ 1e6.
-
-    The upper limit :data:`~micromacro.core.rules.MAX_MOMENT_RATIO` = 1e6 comes from a
-    measurement (N = 300, radii 0.7–1.3, R_int/R = 1.05 and 1.5, k_S/k_N = 0.2, kb_kn or
-    kt_ks or both = 1e0 … 1e18): the ``direct`` solve agrees with a ``dense`` one to
-    ≤ 3.4e-9 (relative, max |D_ij|) up to 1e6, to 1.5e-7 at 1e7 and 3e-6 at 1e8, and E
-    has reached its locked-rotation value to 5 digits from 1e4 on, so nothing is lost
-    below the limit. From about 1e14 (1e16 for equal spheres) the solvers' zero-diagonal
-    test (1e-14 of the largest diagonal) pins translations as well (157 pinned DOFs
-    instead of 3 on 150 spheres) and D_e exceeds the affine bound it cannot exceed
-    (E = 3.2 against 1.5). Such a D_e is caught anyway (:data:`BOUND_RTOL`).
-
-    Raises
-    ------
-    InputError
-        If a ratio is not a number, is NaN, negative, infinite or above the limit.
-    """
-    out = []
-    for name, v in (("kb_kn", kb_kn), ("kt_ks", kt_ks)):
-        try:
-            x = float(v)
-        except (TypeError, ValueError) as err:
-            raise InputError(f"{name} must be a number, got {v!r}") from err
-        if not math.isfinite(x) or x < 0:
-            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
-        if x > MAX_MOMENT_RATIO:
-            raise InputError(
-                f"{name} must be at most {MAX_MOMENT_RATIO:g} (beyond it the solve loses "
-                f"accuracy; rotations are locked from about 1e4), got {x:g}"
-            )
-        out.append(x)
-    return out[0], out[1]
 
 
 @dataclass(eq=False)
@@ -143,30 +96,6 @@ class Homogenization:
     @property
     def G_mean(self) -> float:
         return float(np.mean(self.G))
-
-    def to_vtk(self, path, packing, net: LinkNetwork, strain=None, solver: str = "auto"):
-        """Write the link network with its forces under this result's k_N, k_S to ``path``.
-
-        The fields (link forces FN_xx, FS_xx, ..., particle non-affine displacements and
-        rotations) are those of the six unit strains, or of ``strain``
-        (exx, eyy, ezz, gyz, gzx, gxy); see :func:`micromacro.io.network_vtk.export_network_vtk`.
-        ``packing`` and ``net`` must be the ones this result was computed from.
-        """
-        from micromacro.io.network_vtk import export_network_vtk
-
-        if net.count != self.links.get("count") or net.n_particles != self.input.get("N"):
-            raise InputError("to_vtk: net is not the network this result was computed from")
-        return export_network_vtk(
-            path,
-            packing,
-            net,
-            float(self.input["kn"]),
-            float(self.input["ks"]),
-            strain=strain,
-            solver=solver,
-            kb_kn=float(self.input.get("kb_kn", 0.0)),
-            kt_ks=float(self.input.get("kt_ks", 0.0)),
-        )
 
     def to_dict(self) -> dict:
         """JSON-ready dict; the schema is documented in README.md ("JSON output")."""
@@ -291,9 +220,6 @@ def homogenize(
     kb_kn: float = 0.0,
     kt_ks: float = 0.0,
     threads: int | None = None,
-    _systems: tuple | None = None,
-    _moments: tuple | None = None,
-    _cache: dict | None = None,
 ) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
@@ -324,47 +250,21 @@ def homogenize(
     Raises InputError for bad stiffnesses, SingularNetworkError for a network without
     links, a singular D_e or (force-based rules) no static equilibrium, IllConditionedError
     for a D_e above the affine bound. The constants
-    (eq. 25) come from the raw D_e. For many (kn, ks) on one network use
+    (eq. 25) come from the raw D_e. This is the one-shot use of :class:`Homogenizer`
+    (which assembles K at (kn, ks) directly); for many (kn, ks) on one network keep a
     :class:`Homogenizer`, which assembles once.
     """
-    kn, ks = check_stiffnesses(kn, ks)
-    kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
-    if threads is not None:
-        from micromacro.parallel import check_threads
-
-        threads = check_threads(threads)
-    fixed = _check_network(net, form, fixed)
-    t0 = time.perf_counter()
-    D, record, t_assemble = link_systems.solve(
-        net,
+    return Homogenizer(net, form=form, positions=positions)._solve(
         kn,
         ks,
-        form=form,
+        reuse=False,
         fixed=fixed,
         solver=solver,
         rtol=rtol,
-        positions=positions,
-        units=_systems,
+        check=check,
         kb_kn=kb_kn,
         kt_ks=kt_ks,
-        moments=_moments,
-        solver_options={"threads": threads, "cache": _cache},
-    )
-    t2 = time.perf_counter()
-    D_aff = _affine(net, kn, ks)
-    if check:
-        _check_singular(D, D_aff, kn, ks, net)
-        _check_bound(D, D_aff, rtol, kb_kn, kt_ks)
-    constants = _constants(D, D_aff, kn, ks, net)
-    t3 = time.perf_counter()
-    t1 = t0 + t_assemble
-    return Homogenization(
-        D=D,
-        **constants,
-        input=_input(net, kn, ks, form, fixed) | {"kb_kn": kb_kn, "kt_ks": kt_ks},
-        timings={"assemble": t1 - t0, "solve": t2 - t1, "constants": t3 - t2, "total": t3 - t0},
-        solver=record,
-        asymmetry=asymmetry(D),
+        threads=threads,
     )
 
 
@@ -483,21 +383,76 @@ class Homogenizer:
         self._moments: tuple | None = None
         self._cache: dict = {}  # the solver's set-up that depends on the pattern only
 
-    def __call__(self, kn: float = 1.0, ks: float = 0.0, **options) -> Homogenization:
-        check_stiffnesses(kn, ks)
-        moment = any(check_moments(options.get("kb_kn", 0.0), options.get("kt_ks", 0.0)))
-        if self._systems is None and self.net.count:
-            self._systems = link_systems.unit_systems(self.net, self.form)
-        if moment and self._moments is None and self.net.count:
-            self._moments = link_systems.moment_units(self.net)
-        options.setdefault("positions", self.positions)
-        return homogenize(
-            self.net,
+    def __call__(self, kn: float = 1.0, ks: float = 0.0, **options: Any) -> Homogenization:
+        """D_e and its constants at (kn, ks): the keyword options of :func:`homogenize`
+        but ``form`` (``positions`` defaults to the Homogenizer's)."""
+        return self._solve(kn, ks, reuse=True, **options)
+
+    def _solve(
+        self,
+        kn: float,
+        ks: float,
+        *,
+        reuse: bool,
+        fixed: int | None = None,
+        solver: str = "auto",
+        rtol: float = 1e-6,
+        positions: np.ndarray | None = None,
+        check: bool = True,
+        kb_kn: float = 0.0,
+        kt_ks: float = 0.0,
+        threads: int | None = None,
+    ) -> Homogenization:
+        """One solve; ``reuse`` keeps the unit systems, the moment units and the solver's
+        set-up for later calls (False: K is assembled at (kn, ks) and nothing is kept)."""
+        net, form = self.net, self.form
+        kn, ks = check_stiffnesses(kn, ks)
+        kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
+        if threads is not None:
+            from micromacro.parallel import check_threads
+
+            threads = check_threads(threads)
+        fixed = _check_network(net, form, fixed)
+        positions = self.positions if positions is None else positions
+        t0 = time.perf_counter()
+        if reuse and self._systems is None:
+            self._systems = link_systems.unit_systems(net, form)
+        if reuse and (kb_kn or kt_ks) and self._moments is None:
+            self._moments = link_systems.moment_units(net)
+        t_units = time.perf_counter()
+        D, record, t_assemble = link_systems.solve(
+            net,
             kn,
             ks,
-            form=self.form,
-            _systems=self._systems,
-            _moments=self._moments,
-            _cache=self._cache,
-            **options,
+            form=form,
+            fixed=fixed,
+            solver=solver,
+            rtol=rtol,
+            positions=positions,
+            units=self._systems if reuse else None,
+            kb_kn=kb_kn,
+            kt_ks=kt_ks,
+            moments=self._moments if reuse else None,
+            solver_options={"threads": threads, "cache": self._cache if reuse else None},
+        )
+        t2 = time.perf_counter()
+        D_aff = _affine(net, kn, ks)
+        if check:
+            _check_singular(D, D_aff, kn, ks, net)
+            _check_bound(D, D_aff, rtol, kb_kn, kt_ks)
+        constants = _constants(D, D_aff, kn, ks, net)
+        t3 = time.perf_counter()
+        t1 = t_units + t_assemble  # the unit systems' assembly (first call) counts too
+        return Homogenization(
+            D=D,
+            **constants,
+            input=_input(net, kn, ks, form, fixed) | {"kb_kn": kb_kn, "kt_ks": kt_ks},
+            timings={
+                "assemble": t1 - t0,
+                "solve": t2 - t1,
+                "constants": t3 - t2,
+                "total": t3 - t0,
+            },
+            solver=record,
+            asymmetry=asymmetry(D),
         )

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from micromacro.conventions import VOIGT_COLS, VOIGT_PAIRS, VOIGT_ROWS
 from micromacro.core.network import LinkNetwork
 
 __all__ = [
@@ -129,7 +130,7 @@ def skew(a: np.ndarray) -> np.ndarray:
 def _sym6(v: np.ndarray) -> np.ndarray:
     """(m, 6) entries xx, yy, zz, yz, zx, xy -> (m, 3, 3) symmetric matrices."""
     out = np.empty((v.shape[0], 3, 3))
-    for k, (r, c) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (2, 0), (0, 1))):
+    for k, (r, c) in enumerate(VOIGT_PAIRS):
         out[:, r, c] = v[:, k]
         out[:, c, r] = v[:, k]
     return out
@@ -265,8 +266,7 @@ def affine_stiffness(
     if net.count == 0:
         return np.zeros((6, 6))
     n, L = net.normal, net.length
-    iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
-    v = n[:, iu[0]] * n[:, iu[1]]  # G(n)ᵀn: the Voigt vector of nnᵀ
+    v = n[:, VOIGT_ROWS] * n[:, VOIGT_COLS]  # G(n)ᵀn: the Voigt vector of nnᵀ
     area = net.common_area
     if area is not None and beta is None:
         return area / net.volume * _affine_sums(n, v, L, L, kn, ks)
