@@ -13,12 +13,12 @@ from scipy.spatial import cKDTree
 from micromacro.calibration.options import check_n, packing_options
 from micromacro.cli import main
 from micromacro.core.neighbours import periodic_pairs
-from micromacro.core.packing import read_packing
 from micromacro.errors import InputError
 from micromacro.generate import cells, system
 from micromacro.generate.compaction import OVERLAP_TOLERANCE, pack
 from micromacro.generate.options import box_edges, parse_aspect, shortest_edge
 from micromacro.generate.quality import quality_report
+from micromacro.io import read_packing
 from micromacro.studies import parse_study, plan, run_study
 
 PHI_BAND = (0.63, 0.645)

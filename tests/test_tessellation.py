@@ -294,7 +294,7 @@ def test_laguerre_empty_cell_and_too_small_packings_are_refused():
 
 def test_cli_network_voronoi_and_laguerre(dense, tmp_path, capsys):
     from micromacro.cli import main
-    from micromacro.core.packing import write_packing
+    from micromacro.io import write_packing
 
     path = tmp_path / "p.txt"
     write_packing(dense, path)

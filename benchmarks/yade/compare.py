@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 def network(path: Path, f: float) -> dict:
     """Links L <= f (R_i + R_j) of the packing, as arrays (like tests/test_rules.py)."""
     p = read_packing(path)
-    x, r, cell = p.positions, np.asarray(p.radii), float(p.cell)
+    x, r, cell = p.positions, np.asarray(p.radii), p.cell.edge
     pairs = periodic_pairs(x, cell, 2.0 * f * r.max(), sort=True)
     length = np.linalg.norm(pairs.d, axis=1)
     keep = length <= f * (r[pairs.i] + r[pairs.j])

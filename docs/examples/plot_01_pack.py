@@ -16,7 +16,7 @@ from pathlib import Path
 from micromacro import pack, quality_report, read_packing, write_packing
 
 packing = pack(300, seed=1, threads=1)
-print(f"N = {packing.n}, cell edge C = {packing.cell:.4f} R, phi = {packing.packing_fraction:.4f}")
+print(f"N = {packing.n}, cell edge C = {packing.cell.edge:.4f} R, phi = {packing.packing_fraction:.4f}")
 
 # %%
 # The quality report is a JSON-ready dict (``micromacro pack -o X.txt`` writes it to

@@ -53,7 +53,7 @@ lines = back.lines
 branch = back.points[lines[:, 1]] - back.points[lines[:, 0]]
 normal = branch / back.cell_data["length"][:, None]
 force = back.cell_data["FN_xx"][:, None] * normal + back.cell_data["FSvec_xx"]
-s = force.T @ branch / packing.cell**3
+s = force.T @ branch / packing.volume
 sigma = 0.5 * (s + s.T)[VOIGT_ROWS, VOIGT_COLS]
 D = homogenize(net, kn=1.0, ks=0.2).D
 print("Love-Weber sigma under E_xx = 1:", sigma)
