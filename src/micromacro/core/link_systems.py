@@ -9,9 +9,10 @@ goes through:
 * ``gap``: the general K = Tᵀ W B of :func:`micromacro.core.rule_stiffness.assemble_rule`
   (symmetric positive semidefinite, T = B) and the same CG condensation;
 * ``yade-cpm``, ``yade-cpm-noratchet``, ``yade-cohfrict`` (force-based, K not symmetric):
-  :func:`~micromacro.core.rule_stiffness.assemble_rule` and the GMRES condensation
-  :func:`micromacro.core.solver.general.condense_general`, preconditioned by the ``gap``
-  rule on the same links, with the adjoint-corrected D_e (not symmetrised).
+  :func:`~micromacro.core.rule_stiffness.assemble_rule` and the six-column GMRES
+  condensation :func:`micromacro.core.solver.nonsymmetric.condense_nonsymmetric`,
+  preconditioned by the ``solver`` backend (``auto``: ``sa``) of the ``gap`` rule on
+  the same links, with the adjoint-corrected D_e (not symmetrised).
 
 K is linear in k_N and k_S for every rule: :func:`unit_systems` assembles K(1, 0) and
 K(0, 1) once (and those of the ``gap`` reference for the force-based rules) and
@@ -42,7 +43,7 @@ from micromacro.core.rule_stiffness import (
 )
 from micromacro.core.rules import LINK_RULES, Arms, link_arms
 from micromacro.core.solver import condense
-from micromacro.core.solver.general import condense_general
+from micromacro.core.solver.nonsymmetric import condense_nonsymmetric
 from micromacro.core.stiffness import (
     BlockPattern,
     StiffnessSystem,
@@ -257,7 +258,10 @@ def solve(
         return D, record, t_assemble
     rule, ref = systems
     assert isinstance(rule, RuleSystem)
-    D, rec = condense_general(rule, fixed, ref.K_uu, rtol=rtol, positions=positions, warn=False)
+    D, rec = condense_nonsymmetric(
+        rule, fixed, ref.K_uu, solver=solver, rtol=rtol, positions=positions, warn=False,
+        **(solver_options or {}),
+    )
     _check_equilibrium(net, rec, rtol)
     return D, rec, t_assemble
 

@@ -1,0 +1,348 @@
+r"""Six-column condensation for the force-based link rules (K = Tᵀ W B, not symmetric).
+
+The same system as :func:`micromacro.core.solver.general.condense_general` (pinned and
+scaled by diag^(-1/2), the adjoint-corrected D_e)
+
+.. math::
+
+    V D_e = K_{EE} - K_{Eu} X - Y^T K_{uE} + Y^T K_{uu} X, \qquad
+    K_{uu} X = K_{uE}, \quad K_{uu}^T Y = K_{Eu}^T,
+
+solved differently (issue 27.1): the six strain columns run together, sharing every
+matrix product and every preconditioner application, right-preconditioned by a
+backend of :data:`micromacro.core.solver.PRECONDITIONERS` built on the *symmetric*
+reference (the ``gap`` rule's K on the same links, shifted by δ). With the ``"sa"``
+backend the V-cycle takes the six columns at once and the products run on the
+threaded Numba 6×6 block kernel (:mod:`.kernels`), Kᵀ stored once for the adjoint.
+
+Method (:data:`METHOD`): restarted GMRES(:data:`RESTART`) with classical Gram–Schmidt,
+one Arnoldi process per column (``"gmres"``), or BiCGSTAB per column (``"bicgstab"``);
+both measured by benchmarks/bench_rules.py, GMRES chosen (one V-cycle per iteration).
+
+A network without static equilibrium makes K_uu X = K_uE inconsistent: the residual
+stops falling. A column whose true residual falls by less than :data:`STALL` over a
+restart cycle is given up (``converged`` False), so the caller's check
+(:func:`micromacro.core.link_systems._check_equilibrium`) raises after two or three
+cycles instead of running all restarts.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from micromacro.core.rule_stiffness import RuleSystem
+from micromacro.core.solver import (
+    AUTO_DIRECT_MAX,
+    NUMBA_PRODUCT,
+    PRECONDITIONERS,
+    _threads_for,
+)
+from micromacro.core.solver.amg import rigid_modes
+from micromacro.core.solver.general import (
+    _pinned_scaling,
+    _relative,
+    _scaled,
+    _warn_unconverged,
+    adjoint_rtol,
+)
+
+__all__ = ["condense_nonsymmetric", "choose_backend", "gmres6", "bicgstab6", "METHOD"]
+
+#: the iteration: "gmres" (restarted, six Arnoldi processes) or "bicgstab"
+METHOD = "gmres"
+#: Krylov vectors per GMRES cycle (memory: RESTART·6N·6 doubles)
+RESTART = 30
+#: a column whose true residual falls by less than this factor over one restart cycle
+#: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
+STALL = 0.5
+
+Op = Callable[[np.ndarray], np.ndarray]
+
+
+def choose_backend(n: int) -> str:
+    """Preconditioner backend for ``solver="auto"``: sparse LU of the reference for tiny
+    cells (``n`` ≤ :data:`~micromacro.core.solver.AUTO_DIRECT_MAX`), ``"sa"`` above."""
+    return "direct" if n <= AUTO_DIRECT_MAX else "sa"
+
+
+def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Op:
+    """x ↦ A·x (or Aᵀ·x) for (6N, 6) arrays: the threaded block kernel or SciPy's."""
+    if not threaded:
+        M = A.T.tocsr() if transpose else A.tocsr()
+        return lambda x: M @ x
+    from micromacro.core.solver import kernels
+    from micromacro.core.solver.sa import Bsr
+    from micromacro.core.solver.sa import transpose as bsr_transpose
+
+    B = Bsr.of(A)
+    if transpose:
+        B = bsr_transpose(B)
+
+    def mm(x: np.ndarray) -> np.ndarray:
+        xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
+        out = np.empty_like(xb)
+        kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, xb, 0.0, out)
+        return out.reshape(x.shape)
+
+    return mm
+
+
+def _preconditioner(P: Any, threaded: bool) -> Op:
+    """x ↦ P·x for (6N, 6) arrays (the sa V-cycle directly on the six columns)."""
+    h = getattr(P, "hierarchy", None)
+    if h is not None:
+        return lambda x: h.vcycle(np.ascontiguousarray(x).reshape(-1, 6, 6)).reshape(x.shape)
+    return lambda x: np.asarray(P.matmat(x)).reshape(x.shape)
+
+
+def _start(matmul: Op, B: np.ndarray, X0: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    if X0 is None:
+        return np.zeros_like(B), B.copy()
+    X = X0.copy()
+    return X, B - matmul(X)
+
+
+def gmres6(
+    matmul: Op,
+    precond: Op,
+    B: np.ndarray,
+    rtol: float,
+    maxiter: int,
+    X0: np.ndarray | None = None,
+    restart: int = RESTART,
+) -> tuple[np.ndarray, list[int], list[bool]]:
+    """Right-preconditioned GMRES(``restart``) on the columns of ``B`` together.
+
+    Each column has its own Arnoldi process, Hessenberg matrix and Givens rotations;
+    the products A·(M·V_j) of all columns are one block product. A column stops when
+    its residual is below ``rtol``·‖b‖ (checked on the true residual at each restart),
+    or when a cycle reduced it by less than :data:`STALL` (not converged).
+    ``maxiter``: restart cycles. Returns X, iterations and convergence per column.
+    """
+    n, k = B.shape
+    target = rtol * np.linalg.norm(B, axis=0)
+    X, R = _start(matmul, B, X0)
+    rnorm = np.linalg.norm(R, axis=0)
+    done = rnorm <= target
+    ok = done.copy()
+    its = np.zeros(k, dtype=int)
+    m = max(1, min(restart, n))
+    V = np.empty((k, m + 1, n))
+    for _ in range(maxiter):
+        if done.all():
+            break
+        live = ~done
+        H = np.zeros((k, m + 1, m))
+        g = np.zeros((k, m + 1))
+        cs, sn = np.zeros((k, m)), np.zeros((k, m))
+        steps = np.zeros(k, dtype=int)
+        for c in range(k):
+            V[c, 0] = R[:, c] / rnorm[c] if live[c] else 0.0
+            g[c, 0] = rnorm[c] if live[c] else 0.0
+        for j in range(m):
+            W = matmul(precond(np.ascontiguousarray(V[:, j].T)))
+            for c in np.flatnonzero(live):
+                w = W[:, c].copy()
+                basis = V[c, : j + 1]
+                h = basis @ w
+                w -= h @ basis
+                h2 = basis @ w  # second pass: orthogonality to rounding
+                w -= h2 @ basis
+                h += h2
+                hn = float(np.linalg.norm(w))
+                col = np.r_[h, hn]
+                for i in range(j):  # the previous rotations
+                    a, b = col[i], col[i + 1]
+                    col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
+                rho = float(np.hypot(col[j], col[j + 1]))
+                cs[c, j], sn[c, j] = (col[j] / rho, col[j + 1] / rho) if rho > 0 else (1.0, 0.0)
+                col[j], col[j + 1] = rho, 0.0
+                H[c, : j + 2, j] = col
+                g[c, j + 1] = -sn[c, j] * g[c, j]
+                g[c, j] *= cs[c, j]
+                steps[c] = j + 1
+                its[c] += 1
+                breakdown = hn <= 1e-14 * max(rho, 1e-300)
+                V[c, j + 1] = 0.0 if breakdown else w / hn
+                if breakdown or abs(g[c, j + 1]) <= target[c]:
+                    live[c] = False
+            if not live.any():
+                break
+        U = np.zeros((n, k))
+        for c in np.flatnonzero(steps):
+            s = steps[c]
+            y = _upper_solve(H[c, :s, :s], g[c, :s])
+            U[:, c] = y @ V[c, :s]
+        X += precond(U)
+        R = B - matmul(X)
+        new = np.linalg.norm(R, axis=0)
+        active = ~done
+        ok = new <= target
+        stalled = active & ~ok & (new > STALL * rnorm)
+        done = ok | stalled | done
+        rnorm = new
+    return X, its.tolist(), (np.linalg.norm(R, axis=0) <= target).tolist()
+
+
+def _upper_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """U y = b for an upper triangular U (zero pivots: the component dropped)."""
+    y = np.zeros_like(b)
+    for i in range(len(b) - 1, -1, -1):
+        d = U[i, i]
+        y[i] = (b[i] - U[i, i + 1 :] @ y[i + 1 :]) / d if d != 0 else 0.0
+    return y
+
+
+def bicgstab6(
+    matmul: Op,
+    precond: Op,
+    B: np.ndarray,
+    rtol: float,
+    maxiter: int,
+    X0: np.ndarray | None = None,
+    restart: int = RESTART,
+) -> tuple[np.ndarray, list[int], list[bool]]:
+    """Right-preconditioned BiCGSTAB on the columns of ``B`` together (two products and
+    two preconditioner applications per iteration, shared by the columns). ``maxiter``
+    counts blocks of ``restart`` iterations (as GMRES's cycles), after each of which a
+    column whose residual fell by less than :data:`STALL` is given up."""
+    n, k = B.shape
+    target = rtol * np.linalg.norm(B, axis=0)
+    X, R = _start(matmul, B, X0)
+    Rhat = R.copy()
+    rnorm = np.linalg.norm(R, axis=0)
+    live = rnorm > target
+    its = np.zeros(k, dtype=int)
+    rho = alpha = omega = np.ones(k)
+    Vv, P = np.zeros_like(B), np.zeros_like(B)
+    checkpoint = rnorm.copy()
+
+    def safe(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.where(live & (b != 0), a / np.where(b != 0, b, 1.0), 0.0)
+
+    for it in range(maxiter * restart):
+        if not live.any():
+            break
+        rho_new = np.einsum("ij,ij->j", Rhat, R)
+        beta = safe(rho_new, rho) * safe(alpha, omega)
+        P = R + beta * (P - omega * Vv)
+        Ph = precond(P)
+        Vv = matmul(Ph)
+        alpha = safe(rho_new, np.einsum("ij,ij->j", Rhat, Vv))
+        S = R - alpha * Vv
+        Sh = precond(S)
+        T = matmul(Sh)
+        omega = safe(np.einsum("ij,ij->j", T, S), np.einsum("ij,ij->j", T, T))
+        X += alpha * Ph + omega * Sh
+        R = S - omega * T
+        rho = np.where(live, rho_new, 1.0)
+        its += live
+        rnorm = np.linalg.norm(R, axis=0)
+        live &= rnorm > target
+        if (it + 1) % restart == 0:
+            live &= rnorm <= STALL * checkpoint
+            checkpoint = rnorm.copy()
+    R = B - matmul(X)
+    return X, its.tolist(), (np.linalg.norm(R, axis=0) <= target).tolist()
+
+
+METHODS = {"gmres": gmres6, "bicgstab": bicgstab6}
+
+
+def condense_nonsymmetric(
+    system: RuleSystem,
+    fixed: int,
+    reference: sp.bsr_matrix,
+    *,
+    solver: str = "auto",
+    rtol: float = 1e-8,
+    shift: float = 1e-8,
+    maxiter: int = 50,
+    positions: np.ndarray | None = None,
+    threads: int | None = None,
+    cache: dict | None = None,
+    warn: bool = True,
+    adjoint: bool = True,
+    return_solution: bool = False,
+    method: str | None = None,
+) -> tuple[np.ndarray, dict]:
+    """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
+
+    The arguments and the record are those of
+    :func:`~micromacro.core.solver.general.condense_general` (``name`` ``"gmres"``,
+    ``iterations``, ``adjoint_iterations``, ``converged``, ``residuals``,
+    ``adjoint_residuals``, ``rtol``, ``adjoint_rtol``, ``pinned_dofs``, ``t_setup``,
+    ``t_solve``), plus ``backend`` (the preconditioner), ``method`` and ``threads``.
+    ``solver``: a backend of :data:`~micromacro.core.solver.PRECONDITIONERS` for the
+    ``gap`` reference (``"dense"`` means ``"direct"``), or ``"auto"``
+    (:func:`choose_backend`); ``threads`` and ``cache`` as for
+    :func:`micromacro.core.solver.condense` (``"sa"`` only). The adjoint starts from
+    the forward solution and is solved to :func:`~.general.adjoint_rtol` ``(rtol)``,
+    and only when the forward solve converged (else there is no D_e to correct).
+    """
+    t0 = time.perf_counter()
+    n = system.n_particles
+    backend = choose_backend(n) if solver == "auto" else solver
+    backend = "direct" if backend == "dense" else backend
+    if backend not in PRECONDITIONERS:
+        raise ValueError(
+            f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
+        )
+    iterate = METHODS[method or METHOD]
+    s, pinned = _pinned_scaling(system.K_uu, n, fixed)
+    free = ~pinned
+    with _threads_for(backend, threads, n) as count:
+        A = _scaled(system.K_uu, s, pinned, 0.0)
+        Ms = _scaled(reference, s, pinned, shift)
+        near_null = None
+        if backend in ("amg", "sa"):
+            near_null = rigid_modes(positions, n) / np.where(s > 0, s, 1.0)[:, None]
+            near_null[pinned] = 0.0
+        P = PRECONDITIONERS[backend](Ms, near_null=near_null, cache=cache)
+        threaded = backend in NUMBA_PRODUCT
+        precond = _preconditioner(P, threaded)
+        forward = _products(A, threaded, transpose=False)
+        t1 = time.perf_counter()
+        rx = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
+        ry = s[:, None] * np.where(free[:, None], system.K_Eu.T, 0.0)
+        yx, its_x, ok_x = iterate(forward, precond, rx, rtol, maxiter)
+        yy, its_y, ok_y = np.zeros_like(ry), [0] * 6, [True] * 6
+        if adjoint and all(ok_x):
+            backward = _products(A, threaded, transpose=True)
+            yy, its_y, ok_y = iterate(backward, precond, ry, adjoint_rtol(rtol), maxiter, X0=yx)
+        elif adjoint:
+            ok_y = [False] * 6
+    if warn and not all(ok_x + ok_y):
+        _warn_unconverged(ok_x, ok_y, rtol)
+    X, Y = s[:, None] * yx, s[:, None] * yy
+    KX = system.K_uu @ X
+    VD = system.K_EE - system.K_Eu @ X - Y.T @ system.K_uE + Y.T @ KX
+    solved_adjoint = adjoint and all(ok_x)
+    info = {
+        "name": "gmres",
+        "method": method or METHOD,
+        "backend": backend,
+        "threads": count,
+        "iterations": its_x,
+        "adjoint_iterations": its_y,
+        "converged": ok_x + ok_y,
+        "residuals": _relative(KX - system.K_uE, system.K_uE, free),
+        "adjoint_residuals": (
+            _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free)
+            if solved_adjoint
+            else []
+        ),
+        "rtol": rtol,
+        "adjoint_rtol": adjoint_rtol(rtol) if adjoint else None,
+        "pinned_dofs": int(pinned.sum()),
+        "t_setup": t1 - t0,
+        "t_solve": time.perf_counter() - t1,
+    }
+    if return_solution:
+        info["solution"] = X
+    return VD / system.volume, info
