@@ -3,7 +3,8 @@ six-column GMRES with the ``sa`` hierarchy of the ``gap`` reference against the
 ``paper`` rule, measured in the same run.
 
 For each N and rule: ``micromacro.homogenize(net, 1, 0.2, solver="auto")`` is called
-twice on the same packing (R_int/R = 1.6) and the second (warm) call is reported: the
+once to warm up, then ``--repeat`` times on the same packing (R_int/R = 1.6), and the
+fastest warm call is reported (the machine may be shared): the
 backend, threads, set-up s (preconditioner), iterations (forward; ``+`` adjoint for
 the force-based rules), solve s (set-up included), total s (assembly + solve +
 constants), and the solve and total as ratios against the ``paper`` rule of the same
@@ -40,8 +41,8 @@ def _old_D(net, kn: float, ks: float, positions: np.ndarray, fixed: int, rtol: f
     return D, time.perf_counter() - t0
 
 
-def one(p, rule: str, threads: int | None, method: str | None, rtol: float) -> dict:
-    """Two homogenize calls on one rule; the second one's row."""
+def one(p, rule: str, threads: int | None, method: str | None, rtol: float, repeat: int) -> dict:
+    """1 + ``repeat`` homogenize calls on one rule; the row of the fastest warm call."""
     import micromacro as mm
     from micromacro.core.homogenization import _check_network
     from micromacro.core.solver import nonsymmetric
@@ -51,9 +52,12 @@ def one(p, rule: str, threads: int | None, method: str | None, rtol: float) -> d
     net = mm.links(p, 1.6, link_rule=rule)
     kw = dict(solver="auto", positions=p.positions, threads=threads, rtol=rtol)
     mm.homogenize(net, 1.0, 0.2, **kw)
-    t0 = time.perf_counter()
-    res = mm.homogenize(net, 1.0, 0.2, **kw)
-    total = time.perf_counter() - t0
+    total = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        call = mm.homogenize(net, 1.0, 0.2, **kw)
+        if time.perf_counter() - t0 < total:
+            total, res = time.perf_counter() - t0, call
     sv = res.solver
     its = f"{max(sv['iterations'])}"
     if rule in FORCE_BASED:
@@ -86,6 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--method", choices=("gmres", "bicgstab"), default=None)
     ap.add_argument("--rtol", type=float, default=1e-6)
+    ap.add_argument("--repeat", type=int, default=3, help="warm calls per rule (fastest kept)")
     args = ap.parse_args(argv)
     head = (
         f"{'N':>7} {'rule':<19} {'backend':<7} {'thr':>3} {'set-up':>7} {'its':>6} "
@@ -96,7 +101,7 @@ def main(argv: list[str] | None = None) -> None:
         p = mm.read_packing(path)
         ref = None
         for rule in args.rules.split(","):
-            r = one(p, rule, args.threads, args.method, args.rtol)
+            r = one(p, rule, args.threads, args.method, args.rtol, args.repeat)
             ref = r if rule == "paper" else ref
             ratio_s = f"{r['solve'] / ref['solve']:7.2f}" if ref else f"{'-':>7}"
             ratio_t = f"{r['total'] / ref['total']:7.2f}" if ref else f"{'-':>7}"

@@ -259,7 +259,14 @@ def solve(
     rule, ref = systems
     assert isinstance(rule, RuleSystem)
     D, rec = condense_nonsymmetric(
-        rule, fixed, ref.K_uu, solver=solver, rtol=rtol, positions=positions, warn=False,
+        rule,
+        fixed,
+        ref.K_uu,
+        solver=solver,
+        rtol=rtol,
+        positions=positions,
+        warn=False,
+        overwrite=True,
         **(solver_options or {}),
     )
     _check_equilibrium(net, rec, rtol)

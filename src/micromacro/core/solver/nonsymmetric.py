@@ -40,13 +40,13 @@ from micromacro.core.solver import (
     AUTO_DIRECT_MAX,
     NUMBA_PRODUCT,
     PRECONDITIONERS,
+    _scaled_bsr,
     _threads_for,
 )
 from micromacro.core.solver.amg import rigid_modes
 from micromacro.core.solver.general import (
     _pinned_scaling,
     _relative,
-    _scaled,
     _warn_unconverged,
     adjoint_rtol,
 )
@@ -115,14 +115,15 @@ def gmres6(
     maxiter: int,
     X0: np.ndarray | None = None,
     restart: int = RESTART,
-) -> tuple[np.ndarray, list[int], list[bool]]:
+) -> tuple[np.ndarray, np.ndarray, list[int], list[bool]]:
     """Right-preconditioned GMRES(``restart``) on the columns of ``B`` together.
 
     Each column has its own Arnoldi process, Hessenberg matrix and Givens rotations;
     the products A·(M·V_j) of all columns are one block product. A column stops when
     its residual is below ``rtol``·‖b‖ (checked on the true residual at each restart),
     or when a cycle reduced it by less than :data:`STALL` (not converged).
-    ``maxiter``: restart cycles. Returns X, iterations and convergence per column.
+    ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
+    and convergence per column.
     """
     n, k = B.shape
     target = rtol * np.linalg.norm(B, axis=0)
@@ -186,7 +187,7 @@ def gmres6(
         stalled = active & ~ok & (new > STALL * rnorm)
         done = ok | stalled | done
         rnorm = new
-    return X, its.tolist(), (np.linalg.norm(R, axis=0) <= target).tolist()
+    return X, R, its.tolist(), (rnorm <= target).tolist()
 
 
 def _upper_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -206,7 +207,7 @@ def bicgstab6(
     maxiter: int,
     X0: np.ndarray | None = None,
     restart: int = RESTART,
-) -> tuple[np.ndarray, list[int], list[bool]]:
+) -> tuple[np.ndarray, np.ndarray, list[int], list[bool]]:
     """Right-preconditioned BiCGSTAB on the columns of ``B`` together (two products and
     two preconditioner applications per iteration, shared by the columns). ``maxiter``
     counts blocks of ``restart`` iterations (as GMRES's cycles), after each of which a
@@ -248,7 +249,7 @@ def bicgstab6(
             live &= rnorm <= STALL * checkpoint
             checkpoint = rnorm.copy()
     R = B - matmul(X)
-    return X, its.tolist(), (np.linalg.norm(R, axis=0) <= target).tolist()
+    return X, R, its.tolist(), (np.linalg.norm(R, axis=0) <= target).tolist()
 
 
 METHODS = {"gmres": gmres6, "bicgstab": bicgstab6}
@@ -270,6 +271,7 @@ def condense_nonsymmetric(
     adjoint: bool = True,
     return_solution: bool = False,
     method: str | None = None,
+    overwrite: bool = False,
 ) -> tuple[np.ndarray, dict]:
     """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
 
@@ -284,6 +286,8 @@ def condense_nonsymmetric(
     :func:`micromacro.core.solver.condense` (``"sa"`` only). The adjoint starts from
     the forward solution and is solved to :func:`~.general.adjoint_rtol` ``(rtol)``,
     and only when the forward solve converged (else there is no D_e to correct).
+    ``overwrite=True`` scales ``system.K_uu`` and ``reference`` in place (two matrices
+    less in memory; neither may be used again).
     """
     t0 = time.perf_counter()
     n = system.n_particles
@@ -297,8 +301,8 @@ def condense_nonsymmetric(
     s, pinned = _pinned_scaling(system.K_uu, n, fixed)
     free = ~pinned
     with _threads_for(backend, threads, n) as count:
-        A = _scaled(system.K_uu, s, pinned, 0.0)
-        Ms = _scaled(reference, s, pinned, shift)
+        A = _scaled_bsr(system.K_uu, s, np.where(pinned, 1.0, 0.0), overwrite)
+        Ms = _scaled_bsr(reference, s, np.where(pinned, 1.0, shift), overwrite)
         near_null = None
         if backend in ("amg", "sa"):
             near_null = rigid_modes(positions, n) / np.where(s > 0, s, 1.0)[:, None]
@@ -310,19 +314,24 @@ def condense_nonsymmetric(
         t1 = time.perf_counter()
         rx = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
         ry = s[:, None] * np.where(free[:, None], system.K_Eu.T, 0.0)
-        yx, its_x, ok_x = iterate(forward, precond, rx, rtol, maxiter)
-        yy, its_y, ok_y = np.zeros_like(ry), [0] * 6, [True] * 6
-        if adjoint and all(ok_x):
+        yx, res_x, its_x, ok_x = iterate(forward, precond, rx, rtol, maxiter)
+        yy, res_y, its_y, ok_y = np.zeros_like(ry), ry, [0] * 6, [True] * 6
+        solved_adjoint = adjoint and all(ok_x)
+        if solved_adjoint:
             backward = _products(A, threaded, transpose=True)
-            yy, its_y, ok_y = iterate(backward, precond, ry, adjoint_rtol(rtol), maxiter, X0=yx)
+            yy, res_y, its_y, ok_y = iterate(
+                backward, precond, ry, adjoint_rtol(rtol), maxiter, X0=yx
+            )
         elif adjoint:
             ok_y = [False] * 6
     if warn and not all(ok_x + ok_y):
         _warn_unconverged(ok_x, ok_y, rtol)
-    X, Y = s[:, None] * yx, s[:, None] * yy
-    KX = system.K_uu @ X
-    VD = system.K_EE - system.K_Eu @ X - Y.T @ system.K_uE + Y.T @ KX
-    solved_adjoint = adjoint and all(ok_x)
+    # scaled DOFs y = X/s (pinned rows 0, decoupled in A): K_Eu X = ryᵀ y_x,
+    # Yᵀ(K_uE − K_uu X) = y_yᵀ r_x, so V·D_e = K_EE − K_Eu X − Yᵀ(K_uE − K_uu X)
+    yx[pinned] = 0.0
+    yy[pinned] = 0.0
+    res_x[pinned] = 0.0
+    VD = system.K_EE - ry.T @ yx - yy.T @ res_x
     info = {
         "name": "gmres",
         "method": method or METHOD,
@@ -331,12 +340,8 @@ def condense_nonsymmetric(
         "iterations": its_x,
         "adjoint_iterations": its_y,
         "converged": ok_x + ok_y,
-        "residuals": _relative(KX - system.K_uE, system.K_uE, free),
-        "adjoint_residuals": (
-            _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free)
-            if solved_adjoint
-            else []
-        ),
+        "residuals": _unscaled(res_x, rx, s, free),
+        "adjoint_residuals": _unscaled(res_y, ry, s, free) if solved_adjoint else [],
         "rtol": rtol,
         "adjoint_rtol": adjoint_rtol(rtol) if adjoint else None,
         "pinned_dofs": int(pinned.sum()),
@@ -344,5 +349,11 @@ def condense_nonsymmetric(
         "t_solve": time.perf_counter() - t1,
     }
     if return_solution:
-        info["solution"] = X
+        info["solution"] = s[:, None] * yx
     return VD / system.volume, info
+
+
+def _unscaled(res: np.ndarray, rhs: np.ndarray, s: np.ndarray, free: np.ndarray) -> list[float]:
+    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs."""
+    inv = 1.0 / s[free][:, None]
+    return _relative(res[free] * inv, rhs[free] * inv, np.ones(int(free.sum()), dtype=bool))
