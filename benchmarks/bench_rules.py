@@ -3,8 +3,8 @@ six-column GMRES with the ``sa`` hierarchy of the ``gap`` reference against the
 ``paper`` rule, measured in the same run.
 
 For each N and rule: ``micromacro.homogenize(net, 1, 0.2, solver="auto")`` is called
-once to warm up, then ``--repeat`` times on the same packing (R_int/R = 1.6), and the
-fastest warm call is reported (the machine may be shared): the
+once to warm up, then ``--repeat`` times on the same packing (R_int/R = 1.6), the rules
+taking turns, and the fastest warm call is reported (the machine may be shared): the
 backend, threads, set-up s (preconditioner), iterations (forward; ``+`` adjoint for
 the force-based rules), solve s (set-up included), total s (assembly + solve +
 constants), and the solve and total as ratios against the ``paper`` rule of the same
@@ -41,44 +41,50 @@ def _old_D(net, kn: float, ks: float, positions: np.ndarray, fixed: int, rtol: f
     return D, time.perf_counter() - t0
 
 
-def one(p, rule: str, threads: int | None, method: str | None, rtol: float, repeat: int) -> dict:
-    """1 + ``repeat`` homogenize calls on one rule; the row of the fastest warm call."""
+def rows(p, rules: list[str], threads: int | None, method: str | None, rtol: float, repeat: int):
+    """Per rule: one warm-up call, then ``repeat`` rounds over all rules (so a change of
+    load on a shared machine hits every rule alike); the row of each rule's fastest call."""
     import micromacro as mm
     from micromacro.core.homogenization import _check_network
     from micromacro.core.solver import nonsymmetric
 
     if method:
         nonsymmetric.METHOD = method
-    net = mm.links(p, 1.6, link_rule=rule)
     kw = dict(solver="auto", positions=p.positions, threads=threads, rtol=rtol)
-    mm.homogenize(net, 1.0, 0.2, **kw)
-    total = np.inf
+    nets = {rule: mm.links(p, 1.6, link_rule=rule) for rule in rules}
+    for net in nets.values():
+        mm.homogenize(net, 1.0, 0.2, **kw)
+    best: dict[str, tuple[float, object]] = {rule: (np.inf, None) for rule in rules}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        call = mm.homogenize(net, 1.0, 0.2, **kw)
-        if time.perf_counter() - t0 < total:
-            total, res = time.perf_counter() - t0, call
-    sv = res.solver
-    its = f"{max(sv['iterations'])}"
-    if rule in FORCE_BASED:
-        its += f"+{max(sv['adjoint_iterations'])}"
-    row = dict(
-        N=net.n_particles,
-        rule=rule,
-        backend=sv.get("backend", sv["name"]),
-        threads=sv.get("threads", 1),
-        setup=sv.get("t_setup", 0.0),
-        its=its,
-        solve=res.timings["solve"],
-        total=total,
-        dD=None,
-        t_old=None,
-    )
-    if rule in FORCE_BASED:
-        fixed = _check_network(net, "symmetric", None)
-        D_old, row["t_old"] = _old_D(net, 1.0, 0.2, p.positions, fixed, rtol)
-        row["dD"] = float(np.abs(res.D - D_old).max() / np.abs(D_old).max())
-    return row
+        for rule, net in nets.items():
+            t0 = time.perf_counter()
+            call = mm.homogenize(net, 1.0, 0.2, **kw)
+            took = time.perf_counter() - t0
+            if took < best[rule][0]:
+                best[rule] = (took, call)
+    for rule, (total, res) in best.items():
+        net = nets[rule]
+        sv = res.solver
+        its = f"{max(sv['iterations'])}"
+        if rule in FORCE_BASED:
+            its += f"+{max(sv['adjoint_iterations'])}"
+        row = dict(
+            N=net.n_particles,
+            rule=rule,
+            backend=sv.get("backend", sv["name"]),
+            threads=sv.get("threads", 1),
+            setup=sv.get("t_setup", 0.0),
+            its=its,
+            solve=res.timings["solve"],
+            total=total,
+            dD=None,
+            t_old=None,
+        )
+        if rule in FORCE_BASED:
+            fixed = _check_network(net, "symmetric", None)
+            D_old, row["t_old"] = _old_D(net, 1.0, 0.2, p.positions, fixed, rtol)
+            row["dD"] = float(np.abs(res.D - D_old).max() / np.abs(D_old).max())
+        yield row
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -100,9 +106,11 @@ def main(argv: list[str] | None = None) -> None:
     for path in args.packing:
         p = mm.read_packing(path)
         ref = None
-        for rule in args.rules.split(","):
-            r = one(p, rule, args.threads, args.method, args.rtol, args.repeat)
-            ref = r if rule == "paper" else ref
+        rules = args.rules.split(",")
+        if "paper" in rules:  # first: the reference of the ratios
+            rules = ["paper"] + [r for r in rules if r != "paper"]
+        for r in rows(p, rules, args.threads, args.method, args.rtol, args.repeat):
+            ref = r if r["rule"] == "paper" else ref
             ratio_s = f"{r['solve'] / ref['solve']:7.2f}" if ref else f"{'-':>7}"
             ratio_t = f"{r['total'] / ref['total']:7.2f}" if ref else f"{'-':>7}"
             old = f"{r['t_old']:7.2f}" if r["t_old"] is not None else f"{'-':>7}"

@@ -57,6 +57,9 @@ __all__ = ["condense_nonsymmetric", "choose_backend", "gmres6", "bicgstab6", "ME
 METHOD = "gmres"
 #: Krylov vectors per GMRES cycle (memory: RESTART·6N·6 doubles)
 RESTART = 30
+#: classical Gram–Schmidt is repeated when it cut the new vector's norm below this
+#: fraction ("twice is enough", Kahan–Parlett)
+REORTHOGONALIZE = 0.7
 #: a column whose true residual falls by less than this factor over one restart cycle
 #: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
 STALL = 0.5
@@ -150,12 +153,15 @@ def gmres6(
             for c in np.flatnonzero(live):
                 w = W[:, c].copy()
                 basis = V[c, : j + 1]
+                before = float(np.linalg.norm(w))
                 h = basis @ w
                 w -= h @ basis
-                h2 = basis @ w  # second pass: orthogonality to rounding
-                w -= h2 @ basis
-                h += h2
                 hn = float(np.linalg.norm(w))
+                if hn < REORTHOGONALIZE * before:  # cancellation: a second pass
+                    h2 = basis @ w
+                    w -= h2 @ basis
+                    h += h2
+                    hn = float(np.linalg.norm(w))
                 col = np.r_[h, hn]
                 for i in range(j):  # the previous rotations
                     a, b = col[i], col[i + 1]
