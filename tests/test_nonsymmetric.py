@@ -2,6 +2,8 @@
 of the same non-symmetric system, every backend and method, threads, and the quick
 detection of a network without static equilibrium."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -118,8 +120,7 @@ def inconsistent(system, cluster):
     no solution (no static equilibrium)."""
     K_uE = system.K_uE.copy()
     K_uE[6 * cluster, 0] += np.abs(K_uE).max()
-    system.K_uE = K_uE
-    return system
+    return replace(system, K_uE=K_uE)
 
 
 @pytest.mark.parametrize("solver", ["sa", "direct"])
