@@ -290,8 +290,14 @@ def _solver_line(sv: dict) -> str:
     """The summary's solver line; for GMRES the forward and the adjoint solve separately
     (the adjoint is solved only to √rtol: D_e's error is the product of the two)."""
     if sv["name"] == "gmres":
+        backend = (
+            f"gap-rule {sv['backend']} preconditioner"
+            if "backend" in sv
+            else "gap-rule preconditioner"
+        )
+        threads = f", {sv['threads']} threads" if sv.get("threads", 1) > 1 else ""
         line = (
-            f"solver: gmres (gap-rule preconditioner), iterations {sv['iterations']}, "
+            f"solver: gmres ({backend}{threads}), iterations {sv['iterations']}, "
             f"max residual {max(sv['residuals'], default=0.0):.1e}"
         )
         if not sv.get("adjoint_residuals"):

@@ -308,8 +308,9 @@ def homogenize(
         stress components conjugate to eq. 20, which differ by about the asymmetry)
     fixed : supported particle (default: the one with the most links); D_e does not depend on it
     solver : ``"auto"``, ``"direct"``, ``"amg"``, ``"sa"``, ``"jacobi"`` or ``"dense"`` (see
-        :mod:`micromacro.core.solver`;
-        energy-based rules only, the force-based ones use GMRES)
+        :mod:`micromacro.core.solver`); for the force-based rules the preconditioner of
+        their six-column GMRES, built on the ``gap`` rule (``auto``: LU up to 300
+        particles, ``sa`` above; :mod:`micromacro.core.solver.nonsymmetric`)
     rtol : relative residual of the conjugate-gradient (GMRES) solves
     positions : particle centres, to sharpen the AMG near-null space (optional)
     check : raise :class:`SingularNetworkError` if D_e is singular and
