@@ -150,7 +150,7 @@ def gmres6(
             g[c, 0] = rnorm[c] if live[c] else 0.0
         for j in range(m):
             W = matmul(precond(np.ascontiguousarray(V[:, j].T)))
-            for c in np.flatnonzero(live):
+            for c in np.flatnonzero(live).tolist():
                 w = W[:, c].copy()
                 basis = V[c, : j + 1]
                 before = float(np.linalg.norm(w))
@@ -181,7 +181,7 @@ def gmres6(
             if not live.any():
                 break
         U = np.zeros((n, k))
-        for c in np.flatnonzero(steps):
+        for c in np.flatnonzero(steps).tolist():
             s = steps[c]
             y = _upper_solve(H[c, :s, :s], g[c, :s])
             U[:, c] = y @ V[c, :s]
