@@ -146,22 +146,27 @@ def gmres6(
         cs, sn = np.zeros((k, m)), np.zeros((k, m))
         steps = np.zeros(k, dtype=int)
         for c in range(k):
-            V[c, 0] = R[:, c] / rnorm[c] if live[c] else 0.0
-            g[c, 0] = rnorm[c] if live[c] else 0.0
+            if live[c]:
+                V[c, 0] = R[:, c] / rnorm[c]
+                g[c, 0] = rnorm[c]
+            else:  # finite (zero) vectors in the batched products
+                V[c] = 0.0
         for j in range(m):
             W = matmul(precond(np.ascontiguousarray(V[:, j].T)))
+            # classical Gram–Schmidt of the k columns at once (batched BLAS)
+            Wt = np.ascontiguousarray(W.T)
+            basis = V[:, : j + 1]
+            before = np.linalg.norm(Wt, axis=1)
+            hs = np.matmul(basis, Wt[:, :, None])[:, :, 0]
+            Wt -= np.matmul(hs[:, None, :], basis)[:, 0, :]
+            hns = np.linalg.norm(Wt, axis=1)
+            if np.any(live & (hns < REORTHOGONALIZE * before)):  # cancellation: a second pass
+                h2 = np.matmul(basis, Wt[:, :, None])[:, :, 0]
+                Wt -= np.matmul(h2[:, None, :], basis)[:, 0, :]
+                hs += h2
+                hns = np.linalg.norm(Wt, axis=1)
             for c in np.flatnonzero(live).tolist():
-                w = W[:, c].copy()
-                basis = V[c, : j + 1]
-                before = float(np.linalg.norm(w))
-                h = basis @ w
-                w -= h @ basis
-                hn = float(np.linalg.norm(w))
-                if hn < REORTHOGONALIZE * before:  # cancellation: a second pass
-                    h2 = basis @ w
-                    w -= h2 @ basis
-                    h += h2
-                    hn = float(np.linalg.norm(w))
+                h, hn, w = hs[c], float(hns[c]), Wt[c]
                 col = np.r_[h, hn]
                 for i in range(j):  # the previous rotations
                     a, b = col[i], col[i + 1]
@@ -175,9 +180,11 @@ def gmres6(
                 steps[c] = j + 1
                 its[c] += 1
                 breakdown = hn <= 1e-14 * max(rho, 1e-300)
-                V[c, j + 1] = 0.0 if breakdown else w / hn
                 if breakdown or abs(g[c, j + 1]) <= target[c]:
                     live[c] = False
+                    V[c, j + 1 :] = 0.0
+                else:
+                    V[c, j + 1] = w / hn
             if not live.any():
                 break
         U = np.zeros((n, k))
