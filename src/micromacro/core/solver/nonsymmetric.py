@@ -55,8 +55,12 @@ __all__ = ["condense_nonsymmetric", "choose_backend", "gmres6", "bicgstab6", "ME
 
 #: the iteration: "gmres" (restarted, six Arnoldi processes) or "bicgstab"
 METHOD = "gmres"
-#: Krylov vectors per GMRES cycle (memory: RESTART·6N·6 doubles)
+#: Krylov vectors per GMRES cycle (memory: up to (RESTART + 1)·6N·6 doubles) ...
 RESTART = 30
+#: ... fewer (not below MIN_RESTART) where they would take more than KRYLOV_BYTES
+#: (from N ≈ 2.5e5 on)
+KRYLOV_BYTES = 2 << 30
+MIN_RESTART = 10
 #: classical Gram–Schmidt is repeated when it cut the new vector's norm below this
 #: fraction ("twice is enough", Kahan–Parlett)
 REORTHOGONALIZE = 0.7
@@ -135,8 +139,11 @@ def gmres6(
     done = rnorm <= target
     ok = done.copy()
     its = np.zeros(k, dtype=int)
-    m = max(1, min(restart, n))
-    V = np.empty((k, m + 1, n))
+    m = max(1, min(restart, n, max(MIN_RESTART, KRYLOV_BYTES // (8 * k * n) - 1)))
+    # zero-filled (calloc: pages are committed when first written, so the memory grows
+    # with the iterations run) and only ever given finite values: the batched products
+    # may run over the vectors of finished columns, whose results are not used
+    V = np.zeros((k, m + 1, n))
     for _ in range(maxiter):
         if done.all():
             break
@@ -145,12 +152,9 @@ def gmres6(
         g = np.zeros((k, m + 1))
         cs, sn = np.zeros((k, m)), np.zeros((k, m))
         steps = np.zeros(k, dtype=int)
-        for c in range(k):
-            if live[c]:
-                V[c, 0] = R[:, c] / rnorm[c]
-                g[c, 0] = rnorm[c]
-            else:  # finite (zero) vectors in the batched products
-                V[c] = 0.0
+        for c in np.flatnonzero(live).tolist():
+            V[c, 0] = R[:, c] / rnorm[c]
+            g[c, 0] = rnorm[c]
         for j in range(m):
             W = matmul(precond(np.ascontiguousarray(V[:, j].T)))
             # classical Gram–Schmidt of the k columns at once (batched BLAS)
@@ -182,7 +186,6 @@ def gmres6(
                 breakdown = hn <= 1e-14 * max(rho, 1e-300)
                 if breakdown or abs(g[c, j + 1]) <= target[c]:
                     live[c] = False
-                    V[c, j + 1 :] = 0.0
                 else:
                     V[c, j + 1] = w / hn
             if not live.any():
