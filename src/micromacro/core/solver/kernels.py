@@ -33,6 +33,7 @@ __all__ = [
     "lanczos_step",
     "gather_transposed",
     "scale_symmetric",
+    "gram_schmidt",
 ]
 
 #: chunks of block rows of the reductions
@@ -395,3 +396,38 @@ def spgemm_numeric(a_ptr, a_ind, a_data, b_ptr, b_ind, b_data, c_ptr, c_ind, c_d
     args = (_flat(a_data), b_ptr, b_ind, _flat(b_data), c_ptr, c_ind, _flat(c_data), ncols)
     _spgemm_numeric(a_ptr, a_ind, *args)
     return c_data
+
+
+@njit(parallel=True, cache=True)
+def gram_schmidt(V, j, w, h):  # pragma: no cover - compiled
+    """One classical Gram–Schmidt pass of w (n, k) against V[0..j] (V: (m, n, k)), per
+    column: h[:j+1] ← V[i]ᵀw (the columns apart), w ← w − Σ_i h_i V[i]; returns ‖w‖²
+    per column. Partial sums in fixed chunks of rows (the same bits on any thread count)."""
+    _, n, k = V.shape
+    chunk = (n + MM_CHUNKS - 1) // MM_CHUNKS
+    part = np.zeros((MM_CHUNKS, j + 1, k))
+    for t in numba.prange(MM_CHUNKS):
+        for r in range(t * chunk, min(n, (t + 1) * chunk)):
+            for i in range(j + 1):
+                for q in range(k):
+                    part[t, i, q] += V[i, r, q] * w[r, q]
+    for i in range(j + 1):
+        for q in range(k):
+            acc = 0.0
+            for t in range(MM_CHUNKS):
+                acc += part[t, i, q]
+            h[i, q] = acc
+    norm = np.zeros((MM_CHUNKS, k))
+    for t in numba.prange(MM_CHUNKS):
+        for r in range(t * chunk, min(n, (t + 1) * chunk)):
+            for q in range(k):
+                v = w[r, q]
+                for i in range(j + 1):
+                    v -= h[i, q] * V[i, r, q]
+                w[r, q] = v
+                norm[t, q] += v * v
+    out = np.zeros(k)
+    for q in range(k):
+        for t in range(MM_CHUNKS):
+            out[q] += norm[t, q]
+    return out

@@ -114,6 +114,13 @@ def _start(matmul: Op, B: np.ndarray, X0: np.ndarray | None) -> tuple[np.ndarray
     return X, B - matmul(X)
 
 
+def _gram_schmidt_numpy(V: np.ndarray, j: int, w: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """:func:`.kernels.gram_schmidt` in NumPy."""
+    h[: j + 1] = np.einsum("ink,nk->ik", V[: j + 1], w)
+    w -= np.einsum("ink,ik->nk", V[: j + 1], h[: j + 1])
+    return np.einsum("nk,nk->k", w, w)
+
+
 def gmres6(
     matmul: Op,
     precond: Op,
@@ -122,28 +129,35 @@ def gmres6(
     maxiter: int,
     X0: np.ndarray | None = None,
     restart: int = RESTART,
+    threaded: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, list[int], list[bool]]:
     """Right-preconditioned GMRES(``restart``) on the columns of ``B`` together.
 
     Each column has its own Arnoldi process, Hessenberg matrix and Givens rotations;
-    the products A·(M·V_j) of all columns are one block product. A column stops when
-    its residual is below ``rtol``·‖b‖ (checked on the true residual at each restart),
-    or when a cycle reduced it by less than :data:`STALL` (not converged).
+    the products A·(M·V_j) of all columns are one block product, and the classical
+    Gram–Schmidt of all columns one pass (:func:`.kernels.gram_schmidt` when
+    ``threaded``), repeated when it cancelled (:data:`REORTHOGONALIZE`). A column stops
+    when its residual is below ``rtol``·‖b‖ (checked on the true residual at each
+    restart), or when a cycle reduced it by less than :data:`STALL` (not converged).
     ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
     and convergence per column.
     """
+    if threaded:
+        from micromacro.core.solver.kernels import gram_schmidt
+    else:
+        gram_schmidt = _gram_schmidt_numpy
     n, k = B.shape
     target = rtol * np.linalg.norm(B, axis=0)
     X, R = _start(matmul, B, X0)
     rnorm = np.linalg.norm(R, axis=0)
     done = rnorm <= target
-    ok = done.copy()
     its = np.zeros(k, dtype=int)
     m = max(1, min(restart, n, max(MIN_RESTART, KRYLOV_BYTES // (8 * k * n) - 1)))
     # zero-filled (calloc: pages are committed when first written, so the memory grows
-    # with the iterations run) and only ever given finite values: the batched products
-    # may run over the vectors of finished columns, whose results are not used
-    V = np.zeros((k, m + 1, n))
+    # with the iterations run), (m + 1, n, k): each V[j] is a block of six columns; the
+    # columns of finished solves keep finite values whose products are not used
+    V = np.zeros((m + 1, n, k))
+    h = np.zeros((m + 1, k))
     for _ in range(maxiter):
         if done.all():
             break
@@ -152,26 +166,20 @@ def gmres6(
         g = np.zeros((k, m + 1))
         cs, sn = np.zeros((k, m)), np.zeros((k, m))
         steps = np.zeros(k, dtype=int)
-        for c in np.flatnonzero(live).tolist():
-            V[c, 0] = R[:, c] / rnorm[c]
-            g[c, 0] = rnorm[c]
+        V[0] = R / np.where(live, rnorm, 1.0)
+        g[:, 0] = np.where(live, rnorm, 0.0)
         for j in range(m):
-            W = matmul(precond(np.ascontiguousarray(V[:, j].T)))
-            # classical Gram–Schmidt of the k columns at once (batched BLAS)
-            Wt = np.ascontiguousarray(W.T)
-            basis = V[:, : j + 1]
-            before = np.linalg.norm(Wt, axis=1)
-            hs = np.matmul(basis, Wt[:, :, None])[:, :, 0]
-            Wt -= np.matmul(hs[:, None, :], basis)[:, 0, :]
-            hns = np.linalg.norm(Wt, axis=1)
-            if np.any(live & (hns < REORTHOGONALIZE * before)):  # cancellation: a second pass
-                h2 = np.matmul(basis, Wt[:, :, None])[:, :, 0]
-                Wt -= np.matmul(h2[:, None, :], basis)[:, 0, :]
-                hs += h2
-                hns = np.linalg.norm(Wt, axis=1)
+            w = matmul(precond(V[j]))
+            before = np.sqrt(np.einsum("nk,nk->k", w, w))
+            hn2 = gram_schmidt(V, j, w, h)
+            hs = h[: j + 1].copy()
+            if np.any(live & (np.sqrt(hn2) < REORTHOGONALIZE * before)):  # cancellation
+                hn2 = gram_schmidt(V, j, w, h)
+                hs += h[: j + 1]
+            hns = np.sqrt(np.maximum(hn2, 0.0))
             for c in np.flatnonzero(live).tolist():
-                h, hn, w = hs[c], float(hns[c]), Wt[c]
-                col = np.r_[h, hn]
+                hn = float(hns[c])
+                col = np.r_[hs[:, c], hn]
                 for i in range(j):  # the previous rotations
                     a, b = col[i], col[i + 1]
                     col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
@@ -183,24 +191,22 @@ def gmres6(
                 g[c, j] *= cs[c, j]
                 steps[c] = j + 1
                 its[c] += 1
-                breakdown = hn <= 1e-14 * max(rho, 1e-300)
-                if breakdown or abs(g[c, j + 1]) <= target[c]:
-                    live[c] = False
-                else:
-                    V[c, j + 1] = w / hn
+                if hn <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= target[c]:
+                    live[c] = False  # converged (or a lucky breakdown)
+            if j + 1 < m:
+                V[j + 1] = w / np.where(hns > 0, hns, 1.0)
             if not live.any():
                 break
-        U = np.zeros((n, k))
+        Y = np.zeros((m, k))
         for c in np.flatnonzero(steps).tolist():
             s = steps[c]
-            y = _upper_solve(H[c, :s, :s], g[c, :s])
-            U[:, c] = y @ V[c, :s]
-        X += precond(U)
+            Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
+        s_max = int(steps.max())
+        X += precond(np.einsum("ink,ik->nk", V[:s_max], Y[:s_max]))
         R = B - matmul(X)
         new = np.linalg.norm(R, axis=0)
-        active = ~done
         ok = new <= target
-        stalled = active & ~ok & (new > STALL * rnorm)
+        stalled = ~done & ~ok & (new > STALL * rnorm)
         done = ok | stalled | done
         rnorm = new
     return X, R, its.tolist(), (rnorm <= target).tolist()
@@ -223,6 +229,7 @@ def bicgstab6(
     maxiter: int,
     X0: np.ndarray | None = None,
     restart: int = RESTART,
+    threaded: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, list[int], list[bool]]:
     """Right-preconditioned BiCGSTAB on the columns of ``B`` together (two products and
     two preconditioner applications per iteration, shared by the columns). ``maxiter``
@@ -330,13 +337,13 @@ def condense_nonsymmetric(
         t1 = time.perf_counter()
         rx = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
         ry = s[:, None] * np.where(free[:, None], system.K_Eu.T, 0.0)
-        yx, res_x, its_x, ok_x = iterate(forward, precond, rx, rtol, maxiter)
+        yx, res_x, its_x, ok_x = iterate(forward, precond, rx, rtol, maxiter, threaded=threaded)
         yy, res_y, its_y, ok_y = np.zeros_like(ry), ry, [0] * 6, [True] * 6
         solved_adjoint = adjoint and all(ok_x)
         if solved_adjoint:
             backward = _products(A, threaded, transpose=True)
             yy, res_y, its_y, ok_y = iterate(
-                backward, precond, ry, adjoint_rtol(rtol), maxiter, X0=yx
+                backward, precond, ry, adjoint_rtol(rtol), maxiter, X0=yx, threaded=threaded
             )
         elif adjoint:
             ok_y = [False] * 6
