@@ -77,6 +77,21 @@ def choose_backend(n: int) -> str:
     return "direct" if n <= AUTO_DIRECT_MAX else "sa"
 
 
+def _scale(
+    K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray, overwrite: bool, threaded: bool
+) -> sp.bsr_matrix:
+    """diag(s)·K·diag(s) + diag(add_diag): :func:`~micromacro.core.solver._scaled_bsr`,
+    on the threaded Numba pass whatever the size when ``threaded`` (the same bits)."""
+    if not threaded or K.blocksize != (6, 6):
+        return _scaled_bsr(K, s, add_diag, overwrite)
+    from micromacro.core.solver.kernels import scale_symmetric
+
+    data = K.data if overwrite else np.empty_like(K.data)
+    if scale_symmetric(K.indptr, K.indices, K.data, s, add_diag, data) != K.shape[0] // 6:
+        raise ValueError("every particle must have a diagonal block")
+    return sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
+
+
 def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Op:
     """x ↦ A·x (or Aᵀ·x) for (6N, 6) arrays: the threaded block kernel or SciPy's."""
     if not threaded:
@@ -324,14 +339,14 @@ def condense_nonsymmetric(
     s, pinned = _pinned_scaling(system.K_uu, n, fixed)
     free = ~pinned
     with _threads_for(backend, threads, n) as count:
-        A = _scaled_bsr(system.K_uu, s, np.where(pinned, 1.0, 0.0), overwrite)
-        Ms = _scaled_bsr(reference, s, np.where(pinned, 1.0, shift), overwrite)
+        threaded = backend in NUMBA_PRODUCT
+        A = _scale(system.K_uu, s, np.where(pinned, 1.0, 0.0), overwrite, threaded)
+        Ms = _scale(reference, s, np.where(pinned, 1.0, shift), overwrite, threaded)
         near_null = None
         if backend in ("amg", "sa"):
             near_null = rigid_modes(positions, n) / np.where(s > 0, s, 1.0)[:, None]
             near_null[pinned] = 0.0
         P = PRECONDITIONERS[backend](Ms, near_null=near_null, cache=cache)
-        threaded = backend in NUMBA_PRODUCT
         precond = _preconditioner(P, threaded)
         forward = _products(A, threaded, transpose=False)
         t1 = time.perf_counter()
