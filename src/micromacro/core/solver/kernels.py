@@ -420,12 +420,11 @@ def gram_schmidt(V, j, w, h):  # pragma: no cover - compiled
     norm = np.zeros((MM_CHUNKS, k))
     for t in numba.prange(MM_CHUNKS):
         for r in range(t * chunk, min(n, (t + 1) * chunk)):
+            for i in range(j + 1):
+                for q in range(k):
+                    w[r, q] -= h[i, q] * V[i, r, q]
             for q in range(k):
-                v = w[r, q]
-                for i in range(j + 1):
-                    v -= h[i, q] * V[i, r, q]
-                w[r, q] = v
-                norm[t, q] += v * v
+                norm[t, q] += w[r, q] * w[r, q]
     out = np.zeros(k)
     for q in range(k):
         for t in range(MM_CHUNKS):

@@ -184,10 +184,14 @@ def gmres6(
         V[0] = R / np.where(live, rnorm, 1.0)
         g[:, 0] = np.where(live, rnorm, 0.0)
         for j in range(m):
+            # w = A·M·v_j − v_j: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose projection
+            # would cancel most of w; v_j's coefficient is 1 + v_jᵀw
             w = matmul(precond(V[j]))
+            w -= V[j]
             before = np.sqrt(np.einsum("nk,nk->k", w, w))
             hn2 = gram_schmidt(V, j, w, h)
             hs = h[: j + 1].copy()
+            hs[j] += 1.0
             if np.any(live & (np.sqrt(hn2) < REORTHOGONALIZE * before)):  # cancellation
                 hn2 = gram_schmidt(V, j, w, h)
                 hs += h[: j + 1]
