@@ -8,9 +8,10 @@ assembly K = Tᵀ W B of :func:`micromacro.core.assembly.assemble` with the rule
   symmetric positive semidefinite): the conjugate-gradient
   :func:`micromacro.core.solver.condense`;
 * ``yade-cpm``, ``yade-cpm-noratchet``, ``yade-cohfrict`` (force-based, K not symmetric):
-  the GMRES condensation :func:`micromacro.core.solver.general.condense_general`,
-  preconditioned by the ``gap`` rule on the same links, with the adjoint-corrected D_e
-  (not symmetrised).
+  the six-column GMRES condensation
+  :func:`micromacro.core.solver.nonsymmetric.condense_nonsymmetric`, preconditioned by
+  the ``solver`` backend (``auto``: ``sa``) of the ``gap`` rule on the same links, with
+  the adjoint-corrected D_e (not symmetrised).
 
 K is linear in k_N and k_S for every rule: :func:`unit_systems` assembles K(1, 0) and
 K(0, 1) once (and those of the ``gap`` reference for the force-based rules) and
@@ -40,7 +41,7 @@ from micromacro.core.rule_stiffness import (
 )
 from micromacro.core.rules import RULES, Arms, link_arms
 from micromacro.core.solver import condense
-from micromacro.core.solver.general import condense_general
+from micromacro.core.solver.nonsymmetric import condense_nonsymmetric
 from micromacro.core.stiffness import (
     BlockPattern,
     StiffnessSystem,
@@ -246,7 +247,17 @@ def solve(
         return D, record, t_assemble
     rule, ref = systems
     assert not rule.symmetric
-    D, rec = condense_general(rule, fixed, ref.K_uu, rtol=rtol, positions=positions, warn=False)
+    D, rec = condense_nonsymmetric(
+        rule,
+        fixed,
+        ref.K_uu,
+        solver=solver,
+        rtol=rtol,
+        positions=positions,
+        warn=False,
+        overwrite=True,
+        **(solver_options or {}),
+    )
     _check_equilibrium(net, rec, rtol)
     return D, rec, t_assemble
 

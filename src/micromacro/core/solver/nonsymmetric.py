@@ -1,0 +1,401 @@
+r"""Six-column condensation for the force-based link rules (K = Tᵀ W B, not symmetric).
+
+The same system as :func:`micromacro.core.solver.general.condense_general` (pinned and
+scaled by diag^(-1/2), the adjoint-corrected D_e)
+
+.. math::
+
+    V D_e = K_{EE} - K_{Eu} X - Y^T K_{uE} + Y^T K_{uu} X, \qquad
+    K_{uu} X = K_{uE}, \quad K_{uu}^T Y = K_{Eu}^T,
+
+solved differently (issue 27.1): the six strain columns run together, sharing every
+matrix product and every preconditioner application, right-preconditioned by a
+backend of :data:`micromacro.core.solver.PRECONDITIONERS` built on the *symmetric*
+reference (the ``gap`` rule's K on the same links, shifted by δ). With the ``"sa"``
+backend the V-cycle takes the six columns at once and the products run on the
+threaded Numba 6×6 block kernel (:mod:`.kernels`), Kᵀ stored once for the adjoint.
+
+Method (:data:`METHOD`): restarted GMRES(:data:`RESTART`) with classical Gram–Schmidt,
+one Arnoldi process per column (``"gmres"``), or BiCGSTAB per column (``"bicgstab"``);
+both measured by benchmarks/bench_rules.py, GMRES chosen (one V-cycle per iteration).
+
+A network without static equilibrium makes K_uu X = K_uE inconsistent: the residual
+stops falling. A column whose true residual falls by less than :data:`STALL` over a
+restart cycle is given up (``converged`` False), so the caller's check
+(:func:`micromacro.core.link_systems._check_equilibrium`) raises after two or three
+cycles instead of running all restarts.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from micromacro.core.rule_stiffness import RuleSystem
+from micromacro.core.solver import (
+    AUTO_DIRECT_MAX,
+    NUMBA_PRODUCT,
+    PRECONDITIONERS,
+    _scaled_bsr,
+    _threads_for,
+)
+from micromacro.core.solver.amg import rigid_modes
+from micromacro.core.solver.general import (
+    _pinned_scaling,
+    _relative,
+    _warn_unconverged,
+    adjoint_rtol,
+)
+
+__all__ = ["condense_nonsymmetric", "choose_backend", "gmres6", "bicgstab6", "METHOD"]
+
+#: the iteration: "gmres" (restarted, six Arnoldi processes) or "bicgstab"
+METHOD = "gmres"
+#: Krylov vectors per GMRES cycle (memory: up to (RESTART + 1)·6N·6 doubles) ...
+RESTART = 30
+#: ... fewer (not below MIN_RESTART) where they would take more than KRYLOV_BYTES
+#: (from N ≈ 2.5e5 on)
+KRYLOV_BYTES = 2 << 30
+MIN_RESTART = 10
+#: classical Gram–Schmidt is repeated when it cut the new vector's norm below this
+#: fraction ("twice is enough", Kahan–Parlett)
+REORTHOGONALIZE = 0.7
+#: a column whose true residual falls by less than this factor over one restart cycle
+#: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
+STALL = 0.5
+
+Op = Callable[[np.ndarray], np.ndarray]
+
+
+def choose_backend(n: int) -> str:
+    """Preconditioner backend for ``solver="auto"``: sparse LU of the reference for tiny
+    cells (``n`` ≤ :data:`~micromacro.core.solver.AUTO_DIRECT_MAX`), ``"sa"`` above."""
+    return "direct" if n <= AUTO_DIRECT_MAX else "sa"
+
+
+def _scale(
+    K: sp.bsr_matrix, s: np.ndarray, add_diag: np.ndarray, overwrite: bool, threaded: bool
+) -> sp.bsr_matrix:
+    """diag(s)·K·diag(s) + diag(add_diag): :func:`~micromacro.core.solver._scaled_bsr`,
+    on the threaded Numba pass whatever the size when ``threaded`` (the same bits)."""
+    if not threaded or K.blocksize != (6, 6):
+        return _scaled_bsr(K, s, add_diag, overwrite)
+    from micromacro.core.solver.kernels import scale_symmetric
+
+    data = K.data if overwrite else np.empty_like(K.data)
+    if scale_symmetric(K.indptr, K.indices, K.data, s, add_diag, data) != K.shape[0] // 6:
+        raise ValueError("every particle must have a diagonal block")
+    return sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
+
+
+def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Op:
+    """x ↦ A·x (or Aᵀ·x) for (6N, 6) arrays: the threaded block kernel or SciPy's."""
+    if not threaded:
+        M = A.T.tocsr() if transpose else A.tocsr()
+        return lambda x: M @ x
+    from micromacro.core.solver import kernels
+    from micromacro.core.solver.sa import Bsr
+    from micromacro.core.solver.sa import transpose as bsr_transpose
+
+    B = Bsr.of(A)
+    if transpose:
+        B = bsr_transpose(B)
+
+    def mm(x: np.ndarray) -> np.ndarray:
+        xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
+        out = np.empty_like(xb)
+        kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, xb, 0.0, out)
+        return out.reshape(x.shape)
+
+    return mm
+
+
+def _preconditioner(P: Any, threaded: bool) -> Op:
+    """x ↦ P·x for (6N, 6) arrays (the sa V-cycle directly on the six columns)."""
+    h = getattr(P, "hierarchy", None)
+    if h is not None:
+        return lambda x: h.vcycle(np.ascontiguousarray(x).reshape(-1, 6, 6)).reshape(x.shape)
+    return lambda x: np.asarray(P.matmat(x)).reshape(x.shape)
+
+
+def _start(matmul: Op, B: np.ndarray, X0: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    if X0 is None:
+        return np.zeros_like(B), B.copy()
+    X = X0.copy()
+    return X, B - matmul(X)
+
+
+def _gram_schmidt_numpy(V: np.ndarray, j: int, w: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """:func:`.kernels.gram_schmidt` in NumPy."""
+    h[: j + 1] = np.einsum("ink,nk->ik", V[: j + 1], w)
+    w -= np.einsum("ink,ik->nk", V[: j + 1], h[: j + 1])
+    return np.einsum("nk,nk->k", w, w)
+
+
+def gmres6(
+    matmul: Op,
+    precond: Op,
+    B: np.ndarray,
+    rtol: float,
+    maxiter: int,
+    X0: np.ndarray | None = None,
+    restart: int = RESTART,
+    threaded: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[int], list[bool]]:
+    """Right-preconditioned GMRES(``restart``) on the columns of ``B`` together.
+
+    Each column has its own Arnoldi process, Hessenberg matrix and Givens rotations;
+    the products A·(M·V_j) of all columns are one block product, and the classical
+    Gram–Schmidt of all columns one pass (:func:`.kernels.gram_schmidt` when
+    ``threaded``), repeated when it cancelled (:data:`REORTHOGONALIZE`). A column stops
+    when its residual is below ``rtol``·‖b‖ (checked on the true residual at each
+    restart), or when a cycle reduced it by less than :data:`STALL` (not converged).
+    ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
+    and convergence per column.
+    """
+    if threaded:
+        from micromacro.core.solver.kernels import gram_schmidt
+    else:
+        gram_schmidt = _gram_schmidt_numpy
+    n, k = B.shape
+    target = rtol * np.linalg.norm(B, axis=0)
+    X, R = _start(matmul, B, X0)
+    rnorm = np.linalg.norm(R, axis=0)
+    done = rnorm <= target
+    its = np.zeros(k, dtype=int)
+    m = max(1, min(restart, n, max(MIN_RESTART, KRYLOV_BYTES // (8 * k * n) - 1)))
+    # zero-filled (calloc: pages are committed when first written, so the memory grows
+    # with the iterations run), (m + 1, n, k): each V[j] is a block of six columns; the
+    # columns of finished solves keep finite values whose products are not used
+    V = np.zeros((m + 1, n, k))
+    h = np.zeros((m + 1, k))
+    for _ in range(maxiter):
+        if done.all():
+            break
+        live = ~done
+        H = np.zeros((k, m + 1, m))
+        g = np.zeros((k, m + 1))
+        cs, sn = np.zeros((k, m)), np.zeros((k, m))
+        steps = np.zeros(k, dtype=int)
+        V[0] = R / np.where(live, rnorm, 1.0)
+        g[:, 0] = np.where(live, rnorm, 0.0)
+        for j in range(m):
+            # w = A·M·v_j − v_j: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose projection
+            # would cancel most of w; v_j's coefficient is 1 + v_jᵀw
+            w = matmul(precond(V[j]))
+            w -= V[j]
+            before = np.sqrt(np.einsum("nk,nk->k", w, w))
+            hn2 = gram_schmidt(V, j, w, h)
+            hs = h[: j + 1].copy()
+            hs[j] += 1.0
+            if np.any(live & (np.sqrt(hn2) < REORTHOGONALIZE * before)):  # cancellation
+                hn2 = gram_schmidt(V, j, w, h)
+                hs += h[: j + 1]
+            hns = np.sqrt(np.maximum(hn2, 0.0))
+            for c in np.flatnonzero(live).tolist():
+                hn = float(hns[c])
+                col = np.r_[hs[:, c], hn]
+                for i in range(j):  # the previous rotations
+                    a, b = col[i], col[i + 1]
+                    col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
+                rho = float(np.hypot(col[j], col[j + 1]))
+                cs[c, j], sn[c, j] = (col[j] / rho, col[j + 1] / rho) if rho > 0 else (1.0, 0.0)
+                col[j], col[j + 1] = rho, 0.0
+                H[c, : j + 2, j] = col
+                g[c, j + 1] = -sn[c, j] * g[c, j]
+                g[c, j] *= cs[c, j]
+                steps[c] = j + 1
+                its[c] += 1
+                if hn <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= target[c]:
+                    live[c] = False  # converged (or a lucky breakdown)
+            if j + 1 < m:
+                V[j + 1] = w / np.where(hns > 0, hns, 1.0)
+            if not live.any():
+                break
+        Y = np.zeros((m, k))
+        for c in np.flatnonzero(steps).tolist():
+            s = steps[c]
+            Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
+        s_max = int(steps.max())
+        X += precond(np.einsum("ink,ik->nk", V[:s_max], Y[:s_max]))
+        R = B - matmul(X)
+        new = np.linalg.norm(R, axis=0)
+        ok = new <= target
+        stalled = ~done & ~ok & (new > STALL * rnorm)
+        done = ok | stalled | done
+        rnorm = new
+    return X, R, its.tolist(), (rnorm <= target).tolist()
+
+
+def _upper_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """U y = b for an upper triangular U (zero pivots: the component dropped)."""
+    y = np.zeros_like(b)
+    for i in range(len(b) - 1, -1, -1):
+        d = U[i, i]
+        y[i] = (b[i] - U[i, i + 1 :] @ y[i + 1 :]) / d if d != 0 else 0.0
+    return y
+
+
+def bicgstab6(
+    matmul: Op,
+    precond: Op,
+    B: np.ndarray,
+    rtol: float,
+    maxiter: int,
+    X0: np.ndarray | None = None,
+    restart: int = RESTART,
+    threaded: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[int], list[bool]]:
+    """Right-preconditioned BiCGSTAB on the columns of ``B`` together (two products and
+    two preconditioner applications per iteration, shared by the columns). ``maxiter``
+    counts blocks of ``restart`` iterations (as GMRES's cycles), after each of which a
+    column whose residual fell by less than :data:`STALL` is given up."""
+    n, k = B.shape
+    target = rtol * np.linalg.norm(B, axis=0)
+    X, R = _start(matmul, B, X0)
+    Rhat = R.copy()
+    rnorm = np.linalg.norm(R, axis=0)
+    live = rnorm > target
+    its = np.zeros(k, dtype=int)
+    rho = alpha = omega = np.ones(k)
+    Vv, P = np.zeros_like(B), np.zeros_like(B)
+    checkpoint = rnorm.copy()
+
+    def safe(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.where(live & (b != 0), a / np.where(b != 0, b, 1.0), 0.0)
+
+    for it in range(maxiter * restart):
+        if not live.any():
+            break
+        rho_new = np.einsum("ij,ij->j", Rhat, R)
+        beta = safe(rho_new, rho) * safe(alpha, omega)
+        P = R + beta * (P - omega * Vv)
+        Ph = precond(P)
+        Vv = matmul(Ph)
+        alpha = safe(rho_new, np.einsum("ij,ij->j", Rhat, Vv))
+        S = R - alpha * Vv
+        Sh = precond(S)
+        T = matmul(Sh)
+        omega = safe(np.einsum("ij,ij->j", T, S), np.einsum("ij,ij->j", T, T))
+        X += alpha * Ph + omega * Sh
+        R = S - omega * T
+        rho = np.where(live, rho_new, 1.0)
+        its += live
+        rnorm = np.linalg.norm(R, axis=0)
+        live &= rnorm > target
+        if (it + 1) % restart == 0:
+            live &= rnorm <= STALL * checkpoint
+            checkpoint = rnorm.copy()
+    R = B - matmul(X)
+    return X, R, its.tolist(), (np.linalg.norm(R, axis=0) <= target).tolist()
+
+
+METHODS = {"gmres": gmres6, "bicgstab": bicgstab6}
+
+
+def condense_nonsymmetric(
+    system: RuleSystem,
+    fixed: int,
+    reference: sp.bsr_matrix,
+    *,
+    solver: str = "auto",
+    rtol: float = 1e-8,
+    shift: float = 1e-8,
+    maxiter: int = 50,
+    positions: np.ndarray | None = None,
+    threads: int | None = None,
+    cache: dict | None = None,
+    warn: bool = True,
+    adjoint: bool = True,
+    return_solution: bool = False,
+    method: str | None = None,
+    overwrite: bool = False,
+) -> tuple[np.ndarray, dict]:
+    """D_e (6×6, not symmetrised) of a force-based rule and what the solve did.
+
+    The arguments and the record are those of
+    :func:`~micromacro.core.solver.general.condense_general` (``name`` ``"gmres"``,
+    ``iterations``, ``adjoint_iterations``, ``converged``, ``residuals``,
+    ``adjoint_residuals``, ``rtol``, ``adjoint_rtol``, ``pinned_dofs``, ``t_setup``,
+    ``t_solve``), plus ``backend`` (the preconditioner), ``method`` and ``threads``.
+    ``solver``: a backend of :data:`~micromacro.core.solver.PRECONDITIONERS` for the
+    ``gap`` reference (``"dense"`` means ``"direct"``), or ``"auto"``
+    (:func:`choose_backend`); ``threads`` and ``cache`` as for
+    :func:`micromacro.core.solver.condense` (``"sa"`` only). The adjoint starts from
+    the forward solution and is solved to :func:`~.general.adjoint_rtol` ``(rtol)``,
+    and only when the forward solve converged (else there is no D_e to correct).
+    ``overwrite=True`` scales ``system.K_uu`` and ``reference`` in place (two matrices
+    less in memory; neither may be used again).
+    """
+    t0 = time.perf_counter()
+    n = system.n_particles
+    backend = choose_backend(n) if solver == "auto" else solver
+    backend = "direct" if backend == "dense" else backend
+    if backend not in PRECONDITIONERS:
+        raise ValueError(
+            f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
+        )
+    iterate = METHODS[method or METHOD]
+    s, pinned = _pinned_scaling(system.K_uu, n, fixed)
+    free = ~pinned
+    with _threads_for(backend, threads, n) as count:
+        threaded = backend in NUMBA_PRODUCT
+        A = _scale(system.K_uu, s, np.where(pinned, 1.0, 0.0), overwrite, threaded)
+        Ms = _scale(reference, s, np.where(pinned, 1.0, shift), overwrite, threaded)
+        near_null = None
+        if backend in ("amg", "sa"):
+            near_null = rigid_modes(positions, n) / np.where(s > 0, s, 1.0)[:, None]
+            near_null[pinned] = 0.0
+        P = PRECONDITIONERS[backend](Ms, near_null=near_null, cache=cache)
+        precond = _preconditioner(P, threaded)
+        forward = _products(A, threaded, transpose=False)
+        t1 = time.perf_counter()
+        rx = s[:, None] * np.where(free[:, None], system.K_uE, 0.0)
+        ry = s[:, None] * np.where(free[:, None], system.Eu.T, 0.0)
+        yx, res_x, its_x, ok_x = iterate(forward, precond, rx, rtol, maxiter, threaded=threaded)
+        yy, res_y, its_y, ok_y = np.zeros_like(ry), ry, [0] * 6, [True] * 6
+        solved_adjoint = adjoint and all(ok_x)
+        if solved_adjoint:
+            backward = _products(A, threaded, transpose=True)
+            yy, res_y, its_y, ok_y = iterate(
+                backward, precond, ry, adjoint_rtol(rtol), maxiter, X0=yx, threaded=threaded
+            )
+        elif adjoint:
+            ok_y = [False] * 6
+    if warn and not all(ok_x + ok_y):
+        _warn_unconverged(ok_x, ok_y, rtol)
+    # scaled DOFs y = X/s (pinned rows 0, decoupled in A): K_Eu X = ryᵀ y_x,
+    # Yᵀ(K_uE − K_uu X) = y_yᵀ r_x, so V·D_e = K_EE − K_Eu X − Yᵀ(K_uE − K_uu X)
+    yx[pinned] = 0.0
+    yy[pinned] = 0.0
+    res_x[pinned] = 0.0
+    VD = system.K_EE - ry.T @ yx - yy.T @ res_x
+    info = {
+        "name": "gmres",
+        "method": method or METHOD,
+        "backend": backend,
+        "threads": count,
+        "iterations": its_x,
+        "adjoint_iterations": its_y,
+        "converged": ok_x + ok_y,
+        "residuals": _unscaled(res_x, rx, s, free),
+        "adjoint_residuals": _unscaled(res_y, ry, s, free) if solved_adjoint else [],
+        "rtol": rtol,
+        "adjoint_rtol": adjoint_rtol(rtol) if adjoint else None,
+        "pinned_dofs": int(pinned.sum()),
+        "t_setup": t1 - t0,
+        "t_solve": time.perf_counter() - t1,
+    }
+    if return_solution:
+        info["solution"] = s[:, None] * yx
+    return VD / system.volume, info
+
+
+def _unscaled(res: np.ndarray, rhs: np.ndarray, s: np.ndarray, free: np.ndarray) -> list[float]:
+    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs."""
+    inv = 1.0 / s[free][:, None]
+    return _relative(res[free] * inv, rhs[free] * inv, np.ones(int(free.sum()), dtype=bool))
