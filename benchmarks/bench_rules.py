@@ -35,7 +35,7 @@ def _old_D(net, kn: float, ks: float, positions: np.ndarray, fixed: int, rtol: f
     from micromacro.core import link_systems
     from micromacro.core.solver.general import condense_general
 
-    rule, ref = link_systems._system(net, kn, ks, "symmetric")
+    rule, ref = link_systems.systems_of(net, kn, ks, "symmetric")
     t0 = time.perf_counter()
     D, _ = condense_general(rule, fixed, ref.K_uu, rtol=rtol, positions=positions, warn=False)
     return D, time.perf_counter() - t0

@@ -32,7 +32,7 @@ def poly200():
 def systems(p, rule, ks=0.3):
     net = mm.links(p, 1.5, link_rule=rule)
     fixed = _check_network(net, "symmetric", None)
-    rule_sys, ref = link_systems._system(net, 1.0, ks, "symmetric")
+    rule_sys, ref = link_systems.systems_of(net, 1.0, ks, "symmetric")
     return net, fixed, rule_sys, ref
 
 
@@ -131,7 +131,7 @@ def test_no_equilibrium_stops_after_a_few_cycles(solver, method):
     p = chain_in_lattice()
     net = mm.links(p, 1.2, link_rule="yade-cpm")
     fixed = _check_network(net, "symmetric", None)
-    rule_sys, ref = link_systems._system(net, 1.0, 0.3, "symmetric")
+    rule_sys, ref = link_systems.systems_of(net, 1.0, 0.3, "symmetric")
     rule_sys = inconsistent(rule_sys, np.arange(216, p.n))
     D, rec = condense_nonsymmetric(
         rule_sys, fixed, ref.K_uu, solver=solver, rtol=1e-6, warn=False, method=method

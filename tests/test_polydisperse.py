@@ -263,13 +263,18 @@ def chain_in_lattice():
     return mm.Packing(np.vstack([bulk, chain]), 12.0, radii=radii)
 
 
-def test_chain_wrapping_one_direction_has_no_equilibrium_for_yade_cpm():
+def test_chain_wrapping_one_direction_has_an_equilibrium_for_yade_cpm():
+    """A chain that wraps the cell in one direction, inside a lattice: the force-based
+    system is consistent (a dense solve leaves residuals ~1e-14; the old per-column
+    GMRES stalled and called it 'no static equilibrium'), so D_e exists and the
+    six-column GMRES finds the dense solve's D_e."""
     p = chain_in_lattice()
     ok = mm.homogenize(mm.links(p, 1.2), 1.0, 0.3)  # energy-based: fine
     assert ok.E_mean > 0
-    with pytest.raises(SingularNetworkError, match="no static equilibrium") as err:
-        mm.homogenize(mm.links(p, 1.2, link_rule="yade-cpm"), 1.0, 0.3)
-    assert "\n" not in str(err.value) and "wrap the cell" in str(err.value)
+    net = mm.links(p, 1.2, link_rule="yade-cpm")
+    dense = mm.homogenize(net, 1.0, 0.3, solver="dense", rtol=1e-10).D
+    iterative = mm.homogenize(net, 1.0, 0.3, rtol=1e-8).D
+    assert np.abs(iterative - dense).max() < 1e-6 * np.abs(dense).max()
 
 
 @pytest.mark.parametrize("rule", RULES)
