@@ -23,6 +23,8 @@ __all__ = [
     "ALPHA_MAX",
     "MONOTONE_TOL",
     "MIN_STUDY_POINTS",
+    "model_label",
+    "check_rint",
 ]
 
 #: α grid of the on-demand relation (0 is the limit k_S = 0)
@@ -93,14 +95,19 @@ def fresh_seeds(verify_seeds: object, after: Iterable[int]) -> list[int]:
     return seed_list(verify_seeds, "verify_seeds", allow_empty=True)
 
 
-def check_n(n: object, rint_ratio: float, psd: str | None = None, aspect: object = None) -> int:
+def check_n(
+    n: object, rint_ratio: float | None, psd: str | None = None, aspect: object = None
+) -> int:
     """A particle count ≥ 2 that leaves the cell larger than 4 R_int at φ ≈ 0.65
     (4·f·R_max for a grading ``psd``, from the radii it gives seed 0); with an ``aspect``
-    (:func:`~micromacro.generate.options.parse_aspect`) its shortest edge."""
+    (:func:`~micromacro.generate.options.parse_aspect`) its shortest edge. A tessellation
+    (``rint_ratio`` None) checks only the count; the tessellation checks its cell."""
     from micromacro.generate.options import shortest_edge
 
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
         raise InputError(f"n must be an integer >= 2, got {n!r}")
+    if rint_ratio is None:
+        return int(n)
     short = shortest_edge(aspect)
     edge = "C" if short == 1.0 else "its shortest edge"
     if psd is not None:
@@ -124,21 +131,51 @@ def check_n(n: object, rint_ratio: float, psd: str | None = None, aspect: object
     return int(n)
 
 
-def check_model(psd: object, area: object, link_rule: object) -> dict:
-    """The grading and the rules, validated before any work (one-line errors naming the
-    allowed values): ``{"psd": spec or None, "area": ..., "link_rule": ...}``."""
-    from micromacro.core.rules import check_rule
+def check_model(psd: object, area: object, link_rule: object, network: str = "cutoff") -> dict:
+    """The grading, the network and the rules, validated before any work (one-line errors
+    naming the allowed values): ``{"psd": spec or None, "area", "link_rule", "network"}``.
+
+    A tessellation ``network`` (``voronoi``, ``laguerre``) takes the facet rules: the
+    sphere default ``paper`` becomes ``facet``, and ``area`` is ``"facet"`` (the facet area).
+    """
+    from micromacro.core.network import check_network
+    from micromacro.core.rules import check_network_rule, check_rule
     from micromacro.generate.psd import parse_psd
 
     if psd is not None and not isinstance(psd, str):
         raise InputError(f"psd must be a grading spec such as 'uniform:0.3', got {psd!r}")
     grading = parse_psd(psd.strip() if psd else None)
-    rule, area_rule = check_rule(str(link_rule), str(area))
+    network = check_network(str(network))
+    if network != "cutoff":
+        rule = check_rule("facet" if link_rule == "paper" else str(link_rule))[0]
+        area_rule = "facet"
+    else:
+        rule, area_rule = check_rule(str(link_rule), str(area))
+    check_network_rule(network, rule)
     return {
         "psd": None if grading is None else psd.strip(),  # type: ignore[union-attr]
         "area": area_rule,
         "link_rule": rule,
+        "network": network,
     }
+
+
+def model_label(network: str, rint_ratio: float | None) -> str:
+    """``R_int/R = 1.6`` for a cutoff network, ``the voronoi network`` for a tessellation."""
+    return f"R_int/R = {rint_ratio:g}" if network == "cutoff" else f"the {network} network"
+
+
+def check_rint(network: str, rint_ratio: object) -> float | None:
+    """R_int/R of a cutoff network (required, ≥ 1); None for a tessellation (refused)."""
+    from micromacro.core.network import check_rint_ratio
+
+    if network == "cutoff":
+        if rint_ratio is None:
+            raise InputError("the cutoff network needs rint_ratio (R_int/R >= 1)")
+        return check_rint_ratio(rint_ratio)  # type: ignore[arg-type]
+    if rint_ratio is not None:
+        raise InputError(f"the {network} network takes no rint_ratio (links are its facets)")
+    return None
 
 
 def check_targets(E: object, nu: object) -> tuple[float, float]:

@@ -74,15 +74,16 @@ class Relation:
 
 class ComputedRelation(Relation):
     """Homogenize one link network on demand (one network serves every α), built with the
-    cross-section rule ``area`` and the ``link_rule`` (:mod:`micromacro.core.rules`), with
-    the moment-spring ratios ``kb_kn``, ``kt_ks`` held fixed along the relation."""
+    cross-section rule ``area`` and the ``link_rule`` (:mod:`micromacro.core.rules`) on
+    the ``network`` (``cutoff`` at ``rint_ratio``, or a tessellation: ``rint_ratio`` None),
+    with the moment-spring ratios ``kb_kn``, ``kt_ks`` held fixed along the relation."""
 
     can_extend = True
 
     def __init__(
         self,
         packing: Packing,
-        rint_ratio: float,
+        rint_ratio: float | None,
         seed: int,
         grid: Sequence[float],
         rtol: float,
@@ -93,11 +94,15 @@ class ComputedRelation(Relation):
         link_rule: str = "paper",
         kb_kn: float = 0.0,
         kt_ks: float = 0.0,
+        network: str = "cutoff",
     ) -> None:
         from micromacro.core.network import links
 
         super().__init__()
-        self.net = links(packing, rint_ratio, area=area, link_rule=link_rule)
+        cutoff = network == "cutoff"  # a tessellation: no rint_ratio, the facet areas
+        self.net = links(
+            packing, rint_ratio, network=network, area=area if cutoff else None, link_rule=link_rule
+        )
         self.positions = packing.positions
         self.seed, self.N = int(seed), packing.n
         self.packing_fraction = packing.packing_fraction

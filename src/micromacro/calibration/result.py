@@ -71,7 +71,7 @@ class Calibration:
 
     E: float
     nu: float
-    rint_ratio: float
+    rint_ratio: float | None
     kn: float
     ks: float
     ks_kn: float
@@ -95,6 +95,8 @@ class Calibration:
     psd: str | None = None
     area: str = "min"
     link_rule: str = "paper"
+    #: the link network: ``cutoff`` (at rint_ratio), ``voronoi`` or ``laguerre`` (rint_ratio None)
+    network: str = "cutoff"
     #: options of the generated packings (``fraction``, ...), None: the defaults (jammed)
     pack_options: dict | None = None
     #: the user's own packings calibrated on (files, or "packing i (N = n)"), None: generated
@@ -123,6 +125,7 @@ class Calibration:
                     "psd": self.psd,
                     "area": self.area,
                     "link_rule": self.link_rule,
+                    "network": self.network,
                     "fraction": (self.pack_options or {}).get("fraction"),
                     "pack_options": self.pack_options,
                     "packings": self.packings,
@@ -179,6 +182,13 @@ class Calibration:
         from micromacro.engines import EngineModel, check_engine, engine_parameters
 
         check_engine(engine)
+        if self.rint_ratio is None:
+            from micromacro.errors import InputError
+
+            raise InputError(
+                f"engine {engine!r}: the calibration is of the {self.network} network "
+                "(facet links); the engines run cutoff networks"
+            )
         if engine == "table" and packing is None:
             packing = self._record_packing()
         model = EngineModel(
@@ -220,10 +230,14 @@ class Calibration:
     def __repr__(self) -> str:
         return (
             f"Calibration(kn={self.kn:.6g} ± {self.kn_std:.2g}, ks={self.ks:.6g} ± {self.ks_std:.2g}, "
-            f"ks_kn={self.ks_kn:.6g}, rint_ratio={self.rint_ratio:g}, N={self.N}, "
+            f"ks_kn={self.ks_kn:.6g}, {self._where()}, N={self.N}, "
             f"psd={self.psd}, area={self.area}, link_rule={self.link_rule}, "
             f"packings={len(self.per_packing)})"
         )
+
+    def _where(self) -> str:
+        """``rint_ratio=1.6`` or ``network=voronoi``."""
+        return f"rint_ratio={self.rint_ratio:g}" if self.rint_ratio else f"network={self.network}"
 
 
 def _g(value: float | None) -> str:

@@ -145,11 +145,18 @@ def _refine(rel: Relation, target: float, lo: float, hi: float, xtol: float) -> 
 
 
 def out_of_reach_message(
-    exc: OutOfReach, nu: float, rint_ratio: float, rel: Relation, method: str
+    exc: OutOfReach,
+    nu: float,
+    rint_ratio: float | None,
+    rel: Relation,
+    method: str,
+    network: str = "cutoff",
 ) -> str:
     """The one-line error for a target outside a packing's relation, with the reachable range."""
+    from micromacro.calibration.options import model_label
+
     where = (
-        f"at R_int/R = {rint_ratio:g} (packing seed {rel.seed}, N = {rel.N}"
+        f"at {model_label(network, rint_ratio)} (packing seed {rel.seed}, N = {rel.N}"
         f"{', ' + method if method else ''})"
     )
     if exc.side == "above":
@@ -160,7 +167,7 @@ def out_of_reach_message(
         )
         smaller = (
             "; a smaller R_int/R gives a larger nu (about 0.32-0.34 at R_int/R = 1.05)"
-            if rint_ratio > 1.05
+            if rint_ratio is not None and rint_ratio > 1.05
             else ""
         )
         return (

@@ -26,9 +26,11 @@ from micromacro.calibration.options import (
     check_grid,
     check_model,
     check_n,
+    check_rint,
     check_targets,
     fresh_seeds,
     given_packings,
+    model_label,
     number,
     packing_options,
 )
@@ -60,6 +62,8 @@ class _Settings:
     psd: str | None = None
     area: str = "min"
     link_rule: str = "paper"
+    #: the link network: ``cutoff`` (at R_int/R), ``voronoi`` or ``laguerre`` (issue 25)
+    network: str = "cutoff"
     #: moment-spring ratios k_B/k_N, k_T/k_S held fixed (issue 18)
     kb_kn: float = 0.0
     kt_ks: float = 0.0
@@ -77,11 +81,13 @@ class _Settings:
             return self.given[seed]
         return get_packing(n, seed, self.cache, self.pack_options, self.psd)
 
-    def network(self, packing, r: float):
-        """The links of the model at f = ``r`` (eq. 1, 21; L ≤ f·(R_i + R_j))."""
+    def links(self, packing, r: float | None):
+        """The links of the model: at f = ``r`` (eq. 1, 21; L ≤ f·(R_i + R_j)), or the
+        facets of the tessellation (``r`` None)."""
         from micromacro.core.network import links
 
-        return links(packing, r, area=self.area, link_rule=self.link_rule)
+        area = self.area if self.network == "cutoff" else None
+        return links(packing, r, network=self.network, area=area, link_rule=self.link_rule)
 
 
 @dataclass
@@ -98,7 +104,7 @@ class _Plan:
 def calibrate(
     E: float,
     nu: float,
-    rint_ratio: float,
+    rint_ratio: float | None = None,
     n: int | None = None,
     seeds: int | Sequence[int] = 5,
     verify_seeds: int | Sequence[int] = 3,
@@ -120,6 +126,7 @@ def calibrate(
     fraction: float | None = None,
     aspect: Sequence[float] | str | None = None,
     packings: Sequence[Packing | str | os.PathLike] | None = None,
+    network: str = "cutoff",
 ) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
     R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
@@ -127,7 +134,8 @@ def calibrate(
     Parameters
     ----------
     E, nu : target macroscopic constants (E in any unit; k_N, k_S come out in the same unit)
-    rint_ratio : R_int/R (≥ 1)
+    rint_ratio : R_int/R (≥ 1) of the ``cutoff`` network; None (and not given) for the
+        tessellation networks
     n : particles per packing (default 2000 on demand; with ``source``, the study's N if
         given and present, else the largest N with a k_S/k_N sweep)
     seeds : packings to calibrate on: a count (seeds ``seed0`` … ``seed0+seeds−1``, default 5)
@@ -163,6 +171,11 @@ def calibrate(
         instead of generated ones: one relation per packing, the spread over them; ``n``,
         ``seeds`` and ``psd`` come from the packings, and there is no verification (no
         fresh packings of them exist). Not with ``source`` or ``fraction``
+    network : ``"cutoff"`` (default: links within R_int), ``"voronoi"`` or ``"laguerre"``
+        (one link per facet of the periodic tessellation, :func:`micromacro.core.network.links`;
+        no ``rint_ratio``, the facet areas, ``link_rule`` ``facet`` (default) or
+        ``oofem-lattice``): the calibrated relation ν(k_S/k_N) is the lattice model's.
+        Computed on demand (not with ``source``)
 
     Raises
     ------
@@ -171,13 +184,16 @@ def calibrate(
         outside the studied range (``source``), N too small for R_int/R, bad seeds.
     """
     from micromacro.core.homogenization import check_moments
-    from micromacro.core.network import check_rint_ratio
 
     t_start = time.perf_counter()
     E, nu = check_targets(E, nu)
-    r = check_rint_ratio(rint_ratio)
+    model = check_model(psd, area, link_rule, network)
+    r = check_rint(model["network"], rint_ratio)
+    if r is None and source is not None:
+        raise InputError(
+            f"--network {network}: calibrate on demand (a study source is cutoff only)"
+        )
     xtol = number("xtol", xtol)
-    model = check_model(psd, area, link_rule)
     kb, kt = check_moments(kb_kn, kt_ks)
     options = packing_options(pack_options, fraction, model["psd"], source, aspect)
     given, names = given_packings(packings, source, options, model["psd"])
@@ -212,11 +228,12 @@ def _grading_of(given: Sequence[Packing]) -> str | None:
 
 
 def _solve_all(
-    plan: _Plan, nu: float, r: float, xtol: float, how: _Settings, show: bool
+    plan: _Plan, nu: float, r: float | None, xtol: float, how: _Settings, show: bool
 ) -> tuple[list, list[Relation]]:
     """The root on every packing's relation: stored (interpolated) or computed on demand."""
     with one_blas_thread():
         if plan.source is not None:
+            assert r is not None  # a study source is of cutoff networks (checked before)
             return _solve_stored(plan, nu, r, xtol)
         return _solve_on_demand(plan, nu, r, xtol, how, show)
 
@@ -253,7 +270,7 @@ def _stiffnesses(E: float, per: list[dict]) -> dict[str, float]:
 
 
 def _plan(
-    r: float,
+    r: float | None,
     n: int | None,
     seeds: object,
     verify_seeds: object,
@@ -263,6 +280,7 @@ def _plan(
 ) -> _Plan:
     """N and the seeds to calibrate and verify on; with a study source its relations."""
     if source is not None:
+        assert r is not None  # a study source is of cutoff networks (checked before)
         model = {"psd": how.psd, "area": how.area, "link_rule": how.link_rule, **how.moments}
         rels, src, info = study_relations(source, r, n, model)
         if not rels:
@@ -290,12 +308,14 @@ def _plan(
     return plan
 
 
-def _solve(rel: Relation, nu: float, r: float, xtol: float, where: str) -> dict:
+def _solve(
+    rel: Relation, nu: float, r: float | None, xtol: float, where: str, network: str = "cutoff"
+) -> dict:
     """:func:`solve_alpha` with the one-line error of a target out of reach."""
     try:
         return solve_alpha(rel, nu, xtol)
     except OutOfReach as exc:
-        raise InputError(out_of_reach_message(exc, nu, r, rel, where)) from exc
+        raise InputError(out_of_reach_message(exc, nu, r, rel, where, network)) from exc
 
 
 def _solve_stored(plan: _Plan, nu: float, r: float, xtol: float) -> tuple[list, list[Relation]]:
@@ -305,14 +325,13 @@ def _solve_stored(plan: _Plan, nu: float, r: float, xtol: float) -> tuple[list, 
 
 
 def _solve_on_demand(
-    plan: _Plan, nu: float, r: float, xtol: float, how: _Settings, show: bool
+    plan: _Plan, nu: float, r: float | None, xtol: float, how: _Settings, show: bool
 ) -> tuple[list, list[Relation]]:
     """Root per packing, homogenizing inside the root finder (one network per packing)."""
     per: list[dict] = []
     used: list[Relation] = []
-    with progress_bar(
-        len(plan.cal_seeds), f"calibrate R_int/R={r:g} N={plan.N}", enabled=show
-    ) as bar:
+    label = model_label(how.network, r).replace(" = ", "=")
+    with progress_bar(len(plan.cal_seeds), f"calibrate {label} N={plan.N}", enabled=show) as bar:
 
         def solves(rel: ComputedRelation) -> None:
             bar.set_postfix_str(f"seed {rel.seed}: {len(rel.points) + 1} solves")
@@ -331,9 +350,10 @@ def _solve_on_demand(
                 on_eval=solves,
                 area=how.area,
                 link_rule=how.link_rule,
+                network=how.network,
                 **how.moments,
             )
-            per.append(_solve(rel, nu, r, xtol, ""))
+            per.append(_solve(rel, nu, r, xtol, "", how.network))
             used.append(rel)
             bar.update()
     return per, used
@@ -387,7 +407,7 @@ def _verify(
     nu: float,
     kn: float,
     ks: float,
-    r: float,
+    r: float | None,
     N: int,
     seeds: Sequence[int],
     how: _Settings,
@@ -410,7 +430,13 @@ def _verify(
 
 
 def _verify_rows(
-    kn: float, ks: float, r: float, N: int, seeds: Sequence[int], how: _Settings, progress: bool
+    kn: float,
+    ks: float,
+    r: float | None,
+    N: int,
+    seeds: Sequence[int],
+    how: _Settings,
+    progress: bool,
 ) -> list[dict]:
     """One row per fresh packing: seed, N, packing_fraction, E, nu, dE_E."""
     from micromacro.core.homogenization import homogenize
@@ -419,7 +445,7 @@ def _verify_rows(
     with one_blas_thread(), progress_bar(len(seeds), f"verify N={N}", enabled=progress) as bar:
         for s in seeds:
             p = how.packing(N, s)
-            net = how.network(p, r)
+            net = how.links(p, r)
             res = homogenize(
                 net,
                 kn=kn,

@@ -17,6 +17,16 @@ The moment-spring ratios ``kb_kn`` = k_B/k_N and ``kt_ks`` = k_T/k_S (issue 18,
 :mod:`micromacro.core.rules`) are numeric axes of the same kind: a number or a list of
 distinct numbers ≥ 0, columns of ``results.csv``, in a result key only when non-zero (0,
 the default, is the paper's model and keeps existing stores valid).
+
+``network`` (issue 25, :func:`micromacro.core.network.links`) is ``"cutoff"`` (the default:
+links within R_int, one point per ``rint_ratio``), ``"voronoi"`` or ``"laguerre"`` (one link
+per facet of the periodic tessellation). A tessellation network has no R_int and no area
+rule: the grid gives it **one** point per (packing, link rule, k_S/k_N, moments), whatever
+the ``rint_ratio`` list, with ``rint_ratio`` empty (NaN) and ``area = "facet"`` in the
+tables; a sweep of tessellation networks only may omit ``rint_ratio``. The ``link_rule``
+axis may list the facet rules (``facet``, ``oofem-lattice``) next to the sphere rules:
+each network takes the rules that fit it, a tessellation ``facet`` when none listed fits.
+``cutoff`` adds nothing to the keys.
 """
 
 from __future__ import annotations
@@ -28,13 +38,24 @@ from pathlib import Path
 
 import numpy as np
 
-from micromacro.core.rules import AREA_RULES, LINK_RULES, MAX_MOMENT_RATIO
+from micromacro.core.rules import (
+    AREA_RULES,
+    FACET_RULES,
+    LINK_RULES,
+    MAX_MOMENT_RATIO,
+    NETWORKS,
+    RULES,
+)
 from micromacro.errors import InputError
 
 __all__ = [
     "MONO",
     "DEFAULT_AREA",
     "DEFAULT_LINK_RULE",
+    "DEFAULT_NETWORK",
+    "DEFAULT_FACET_RULE",
+    "FACET_AREA",
+    "link_models",
     "check_psd",
     "check_choice",
     "check_ratios",
@@ -48,6 +69,11 @@ __all__ = [
 MONO = "none"
 DEFAULT_AREA = "min"
 DEFAULT_LINK_RULE = "paper"
+DEFAULT_NETWORK = "cutoff"
+#: the rule of a tessellation network when the link_rule axis lists no facet rule
+DEFAULT_FACET_RULE = "facet"
+#: the ``area`` recorded for a tessellation network (its links' area is the facet area)
+FACET_AREA = "facet"
 #: the moment-spring axes and their defaults (no moment springs)
 MOMENT_AXES = {"kb_kn": 0.0, "kt_ks": 0.0}
 
@@ -57,8 +83,9 @@ def _as_list(v: object) -> object:
 
 
 def check_choice(v: object, what: str) -> list[str]:
-    """``area`` or ``link_rule``: a name or a list of distinct names of the allowed ones."""
-    allowed = tuple(AREA_RULES) if what == "area" else tuple(LINK_RULES)
+    """``area``, ``link_rule`` or ``network``: a name or a list of distinct names of the
+    allowed ones (``link_rule``: the sphere and the facet rules)."""
+    allowed = {"area": tuple(AREA_RULES), "network": NETWORKS}.get(what, tuple(RULES))
     values = _as_list(v)
     if not isinstance(values, list) or not values or not all(isinstance(x, str) for x in values):
         raise ValueError(f"{what} must be a name or a list of names of: {', '.join(allowed)}")
@@ -155,3 +182,35 @@ def max_radius_and_cell(
     r = sample_radii(_parse(spec, base), n, 0, radius)
     volume = 4.0 * math.pi * float(np.sum(r**3)) / 3.0
     return float(np.max(r)), (volume / phi) ** (1.0 / 3.0)
+
+
+def link_models(
+    network: tuple[str, ...],
+    rint_ratio: tuple[float, ...],
+    area: tuple[str, ...],
+    link_rule: tuple[str, ...],
+) -> list[tuple[str, float | None, str, str]]:
+    """The (network, rint_ratio, area, link_rule) combinations of a sweep's grid.
+
+    ``cutoff`` takes every rint_ratio × area × sphere rule; a tessellation network one
+    point per facet rule listed (``facet`` when none is), rint_ratio None, area
+    :data:`FACET_AREA`. Raises ValueError when a listed rule fits none of the networks.
+    """
+    sphere = [r for r in link_rule if r in LINK_RULES]
+    facet = [r for r in link_rule if r in FACET_RULES] or [DEFAULT_FACET_RULE]
+    tessellations = [n for n in network if n != DEFAULT_NETWORK]
+    if DEFAULT_NETWORK in network and not sphere:
+        raise ValueError(
+            f"the cutoff network needs a sphere link_rule ({', '.join(LINK_RULES)}); "
+            f"got {', '.join(link_rule)}"
+        )
+    if not tessellations and set(link_rule) & set(FACET_RULES):
+        raise ValueError(
+            "link_rule facet and oofem-lattice need a tessellation network "
+            "(network = 'voronoi' or 'laguerre')"
+        )
+    out: list[tuple[str, float | None, str, str]] = []
+    if DEFAULT_NETWORK in network:
+        out += [(DEFAULT_NETWORK, r, a, lr) for r in rint_ratio for a in area for lr in sphere]
+    out += [(n, None, FACET_AREA, lr) for n in tessellations for lr in facet]
+    return out

@@ -68,6 +68,7 @@ STUDY_SET = {
         "positions": "the packing",
         "area": "the study key area",
         "link_rule": "the study key link_rule",
+        "network": "the study key network",
         "threads": "one thread per worker",
     },
 }
@@ -206,6 +207,8 @@ def _check_graded_cell(
     sw: ResolvedSweep, psd: str, k: int, phi: float, source: str, lines: KeyLines
 ) -> None:
     """2·f·R_max < C/2 for the radii of the grading ``psd`` at the smallest N."""
+    if not sw.rint_ratio:
+        return  # tessellation networks only: no R_int to hold
     n_small, f = min(sw.N), max(sw.rint_ratio)
     r_max, cell = axes.max_radius_and_cell(psd, sw.base, n_small, sw.radius, phi)
     cell *= _shortest(sw.packing)
@@ -243,8 +246,11 @@ def check_memory(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> Non
     if total is None:
         return
     phi = _fraction(sw.packing)
+    from micromacro.studies.plan import TESSELLATION_RINT
+
+    ratios = [*sw.rint_ratio, *([TESSELLATION_RINT] if set(sw.network) - {"cutoff"} else [])]
     for n in sorted(sw.N, reverse=True):
-        for r in sw.rint_ratio:
+        for r in ratios:
             need = memory_per_point(n, r, phi)
             if need > total:
                 raise InputError(

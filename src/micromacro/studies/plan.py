@@ -1,12 +1,13 @@
 """Planning a study: its distinct points, their store keys, and the tasks that compute them.
 
-A *point* is one (packing, rint_ratio, area, link_rule, ks_kn, kb_kn, kt_ks, homogenize
-options); a
+A *point* is one (packing, network, rint_ratio, area, link_rule, ks_kn, kb_kn, kt_ks,
+homogenize options; a tessellation ``network`` has rint_ratio None); a
 *packing job* one (N, seed, radius, psd, packing options). Keys are SHA-256 hashes of every input of the
 stage plus :func:`micromacro.provenance.code_version` of that stage, so an edit of the
 code that computes a stage invalidates exactly that stage's stored files.
 
-The model axes at their defaults (equal spheres, ``area = "min"``, ``link_rule = "paper"``)
+The model axes at their defaults (equal spheres, ``network = "cutoff"``, ``area = "min"``,
+``link_rule = "paper"``)
 add nothing to the keys (:mod:`micromacro.studies.axes`): a study without them keeps
 its store. Points are grouped into *link tasks*, one per (packing, rint_ratio, area,
 link_rule, homogenize options):
@@ -88,7 +89,7 @@ class Point:
 
     key: str
     packing: PackingJob
-    rint_ratio: float
+    rint_ratio: float | None
     ks_kn: float
     homogenize: dict
     sweeps: list = field(default_factory=list)
@@ -96,6 +97,7 @@ class Point:
     link_rule: str = axes.DEFAULT_LINK_RULE
     kb_kn: float = 0.0
     kt_ks: float = 0.0
+    network: str = axes.DEFAULT_NETWORK
 
     def moment_entries(self) -> dict[str, float]:
         """The non-zero moment ratios (what keys and task entries hold)."""
@@ -126,15 +128,16 @@ def _packing_key(
 
 def _result_key(
     pkey: str,
-    rint_ratio: float,
+    rint_ratio: float | None,
     ks_kn: float,
     homogenize: dict,
     code: str,
     rules: tuple[str, str] = (axes.DEFAULT_AREA, axes.DEFAULT_LINK_RULE),
     moments: dict[str, float] | None = None,
+    network: str = axes.DEFAULT_NETWORK,
 ) -> str:
-    """Key of a point; the (area, link_rule) ``rules`` only where they are not the default,
-    the ``moments`` (non-zero kb_kn, kt_ks) only when given."""
+    """Key of a point; the (area, link_rule) ``rules`` and the ``network`` only where they
+    are not the default, the ``moments`` (non-zero kb_kn, kt_ks) only when given."""
     kn, ks, _ = stiffnesses(ks_kn)
     inputs = {
         "stage": "result",
@@ -149,6 +152,8 @@ def _result_key(
         inputs["area"] = rules[0]
     if rules[1] != axes.DEFAULT_LINK_RULE:
         inputs["link_rule"] = rules[1]
+    if network != axes.DEFAULT_NETWORK:
+        inputs["network"] = network
     return key_hash(inputs | (moments or {}))
 
 
@@ -173,12 +178,12 @@ def points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
     out: dict[str, Point] = {}
     packings: dict[str, PackingJob] = {}
     for sw in spec.sweeps:
-        rules = [(ar, lr) for ar in sw.area for lr in sw.link_rule]
+        models = sw.link_models()
         for job in _packing_jobs(sw, store, pcode):
             pj = packings.setdefault(job.key, job)
-            grid = itertools.product(sw.rint_ratio, rules, sw.ks_kn, sw.moments)
-            for r, rule, a, (kb, kt) in grid:  # the order of nested loops over these axes
-                pt = Point("", pj, r, a, dict(sw.homogenize), [], *rule, kb, kt)
+            grid = itertools.product(models, sw.ks_kn, sw.moments)
+            for (net, r, ar, lr), a, (kb, kt) in grid:  # the order of nested loops
+                pt = Point("", pj, r, a, dict(sw.homogenize), [], ar, lr, kb, kt, net)
                 _add_point(out, pt, sw.name, rcode)
     return out
 
@@ -187,7 +192,14 @@ def _add_point(out: dict[str, Point], pt: Point, sweep: str, rcode: str) -> None
     """Add ``pt`` (keyed here) to ``out``, or the sweep to the equal point already there."""
     rules = (pt.area, pt.link_rule)
     key = _result_key(
-        pt.packing.key, pt.rint_ratio, pt.ks_kn, pt.homogenize, rcode, rules, pt.moment_entries()
+        pt.packing.key,
+        pt.rint_ratio,
+        pt.ks_kn,
+        pt.homogenize,
+        rcode,
+        rules,
+        pt.moment_entries(),
+        pt.network,
     )
     pt = out.setdefault(key, dataclasses.replace(pt, key=key))
     if sweep not in pt.sweeps:
@@ -200,37 +212,35 @@ def count_points(spec: StudySpec) -> int:
     for sw in spec.sweeps:
         pack = json.dumps(sw.packing, sort_keys=True)
         homog = json.dumps(sw.homogenize, sort_keys=True)
-        model = [
-            (p, ar, lr, m)
-            for p in sw.psd
-            for ar in sw.area
-            for lr in sw.link_rule
-            for m in sw.moments
-        ]
+        model = [(p, *lm, m) for p in sw.psd for lm in sw.link_models() for m in sw.moments]
         for n in sw.N:
             for seed in sw.seeds:
-                for r in sw.rint_ratio:
-                    seen.update(
-                        (n, seed, sw.radius, pack, r, a, homog, *m) for a in sw.ks_kn for m in model
-                    )
+                seen.update(
+                    (n, seed, sw.radius, pack, a, homog, *m) for a in sw.ks_kn for m in model
+                )
     return len(seen)
 
 
 def tasks(todo: Iterable[Point]) -> list[dict]:
-    """Group points into link tasks: one per (packing, rint_ratio, area, link_rule,
-    homogenize options)."""
+    """Group points into link tasks: one per (packing, network, rint_ratio, area,
+    link_rule, homogenize options)."""
     groups: dict[tuple, dict] = {}
     for pt in todo:
         rules = (pt.area, pt.link_rule)
-        gk = (pt.packing.key, pt.rint_ratio, *rules, json.dumps(pt.homogenize, sort_keys=True))
+        homog = json.dumps(pt.homogenize, sort_keys=True)
+        gk = (pt.packing.key, pt.network, pt.rint_ratio, *rules, homog)
         task = groups.get(gk)
         if task is None:
-            ident = {"p": pt.packing.key, "r": pt.rint_ratio, "h": pt.homogenize}
+            ident: dict[str, object] = {"p": pt.packing.key, "r": pt.rint_ratio}
+            ident["h"] = pt.homogenize
             if rules != (axes.DEFAULT_AREA, axes.DEFAULT_LINK_RULE):
                 ident["rules"] = list(rules)
+            if pt.network != axes.DEFAULT_NETWORK:
+                ident["network"] = pt.network
             task = groups[gk] = {
                 "id": key_hash(ident)[:16],
                 "packing": pt.packing.as_dict(),
+                "network": pt.network,
                 "rint_ratio": pt.rint_ratio,
                 "area": pt.area,
                 "link_rule": pt.link_rule,
@@ -246,12 +256,19 @@ def tasks(todo: Iterable[Point]) -> list[dict]:
     return out
 
 
-def cost(n: int, rint_ratio: float, n_points: int) -> float:
-    """Rough relative cost of a link task (links ∝ N·R_int³; solves ∝ links).
+#: the R_int/R that stands for a tessellation network in the cost and memory estimates
+#: (≈ 7.7 links per particle, more than the cutoff network at 1.6: a generous estimate)
+TESSELLATION_RINT = 1.6
+
+
+def cost(n: int, rint_ratio: float | None, n_points: int) -> float:
+    """Rough relative cost of a link task (links ∝ N·R_int³; solves ∝ links; a
+    tessellation network, ``rint_ratio`` None, as :data:`TESSELLATION_RINT`).
 
     One unit is about 2e-4 s on one core of the 2-core test machine (N = 1300 at
     R_int/R = 5 takes ≈ 35 s per k_S/k_N)."""
-    return n * rint_ratio**3 * (1.0 + n_points)
+    r = TESSELLATION_RINT if rint_ratio is None else rint_ratio
+    return n * r**3 * (1.0 + n_points)
 
 
 #: link tasks estimated above this cost (≈ 40 s) may be split for load balance

@@ -369,7 +369,8 @@ def print_summary(run: dict, failures: pd.DataFrame, out: Path) -> None:
         print(f"micromacro: failed points (see {out / 'failures.csv'}):", file=p)
         for _, r in failures.head(20).iterrows():
             print(
-                f"  N={r['N']} seed={r['seed']} rint_ratio={r['rint_ratio']:g} "
+                f"  N={r['N']} seed={r['seed']} network={r.get('network', 'cutoff')} "
+                f"rint_ratio={r['rint_ratio']:g} "
                 f"ks_kn={r['ks_kn']:g}: {r['error']}",
                 file=p,
             )

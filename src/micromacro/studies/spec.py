@@ -148,7 +148,7 @@ def _base(info: ValidationInfo) -> str | None:
 
 
 class _Axes(_Strict):
-    """The model axes ``psd``, ``area``, ``link_rule``, ``kb_kn``, ``kt_ks``
+    """The model axes ``psd``, ``network``, ``area``, ``link_rule``, ``kb_kn``, ``kt_ks``
     (:mod:`micromacro.studies.axes`)."""
 
     @field_validator("kb_kn", "kt_ks", mode="before", check_fields=False)
@@ -161,7 +161,7 @@ class _Axes(_Strict):
     def _psd(cls, v: Any, info: ValidationInfo) -> Any:
         return v if v is None else axes.check_psd(v, _base(info))
 
-    @field_validator("area", "link_rule", mode="before", check_fields=False)
+    @field_validator("area", "link_rule", "network", mode="before", check_fields=False)
     @classmethod
     def _choice(cls, v: Any, info: ValidationInfo) -> Any:
         return v if v is None else axes.check_choice(v, str(info.field_name))
@@ -171,6 +171,7 @@ class Defaults(_Axes):
     seeds: int | list[int] = 5
     radius: float = Field(default=1.0, gt=0, allow_inf_nan=False)
     psd: list[str] = [axes.MONO]
+    network: list[str] = [axes.DEFAULT_NETWORK]
     area: list[str] = [axes.DEFAULT_AREA]
     link_rule: list[str] = [axes.DEFAULT_LINK_RULE]
     kb_kn: list[float] = [0.0]
@@ -196,18 +197,19 @@ def _distinct(v: list, what: str) -> list:
 
 
 class Sweep(_Axes):
-    """One grid N × psd × rint_ratio × area × link_rule × ks_kn × seeds (unset keys come
-    from [defaults])."""
+    """One grid N × psd × network × rint_ratio × area × link_rule × ks_kn × seeds (unset
+    keys come from [defaults]; rint_ratio may be omitted without a cutoff network)."""
 
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
     figures: list[Figure] | None = None
     N: list[int] = Field(min_length=1)
-    rint_ratio: list[float] = Field(min_length=1)
+    rint_ratio: list[float] | None = Field(None, min_length=1)
     ks_kn: KsGrid
     seeds: int | list[int] | None = None
     radius: float | None = Field(None, gt=0, allow_inf_nan=False)
     psd: list[str] | None = None
+    network: list[str] | None = None
     area: list[str] | None = None
     link_rule: list[str] | None = None
     kb_kn: list[float] | None = None
@@ -241,7 +243,9 @@ class Sweep(_Axes):
 
     @field_validator("rint_ratio")
     @classmethod
-    def _r(cls, v: list[float]) -> list[float]:
+    def _r(cls, v: list[float] | None) -> list[float] | None:
+        if v is None:
+            return v
         for r in v:
             if not math.isfinite(r) or r < 1.0:
                 raise ValueError(
@@ -306,6 +310,7 @@ class ResolvedSweep:
     homogenize: dict
     description: str = ""
     psd: tuple[str, ...] = (axes.MONO,)
+    network: tuple[str, ...] = (axes.DEFAULT_NETWORK,)
     area: tuple[str, ...] = (axes.DEFAULT_AREA,)
     link_rule: tuple[str, ...] = (axes.DEFAULT_LINK_RULE,)
     kb_kn: tuple[float, ...] = (0.0,)
@@ -315,8 +320,12 @@ class ResolvedSweep:
 
     @property
     def n_points(self) -> int:
-        axes_size = len(self.psd) * len(self.area) * len(self.link_rule) * len(self.moments)
-        return len(self.N) * len(self.rint_ratio) * len(self.ks_kn) * len(self.seeds) * axes_size
+        axes_size = len(self.psd) * len(self.link_models()) * len(self.moments)
+        return len(self.N) * len(self.ks_kn) * len(self.seeds) * axes_size
+
+    def link_models(self) -> list[tuple[str, float | None, str, str]]:
+        """The (network, rint_ratio, area, link_rule) of the grid (:func:`.axes.link_models`)."""
+        return axes.link_models(self.network, self.rint_ratio, self.area, self.link_rule)
 
     @property
     def moments(self) -> list[tuple[float, float]]:
@@ -328,6 +337,7 @@ class ResolvedSweep:
         out: dict[str, list] = {}
         for name, default in (
             ("psd", axes.MONO),
+            ("network", axes.DEFAULT_NETWORK),
             ("area", axes.DEFAULT_AREA),
             ("link_rule", axes.DEFAULT_LINK_RULE),
             *((k, 0.0) for k in axes.MOMENT_AXES),
@@ -452,11 +462,13 @@ def _resolve(
             "values must be distinct"
         )
     packing = _merged(defaults.packing, sw.packing)
+    network = tuple(sw.network if sw.network is not None else defaults.network)
+    _check_models(sw, k, network, defaults, source, lines)
     rs = ResolvedSweep(
         name=sw.name,
         figures=tuple(sw.figures if sw.figures is not None else _default_figures(sw.N, ks)),
         N=tuple(int(n) for n in sw.N),
-        rint_ratio=tuple(float(r) for r in sw.rint_ratio),
+        rint_ratio=tuple(float(r) for r in sw.rint_ratio or ()),
         ks_kn=ks,
         seeds=tuple(range(seeds)) if isinstance(seeds, int) else tuple(int(s) for s in seeds),
         radius=float(sw.radius if sw.radius is not None else defaults.radius),
@@ -464,6 +476,7 @@ def _resolve(
         homogenize=_merged(defaults.homogenize, sw.homogenize),
         description=sw.description,
         psd=tuple(sw.psd if sw.psd is not None else defaults.psd),
+        network=network,
         area=tuple(sw.area if sw.area is not None else defaults.area),
         link_rule=tuple(sw.link_rule if sw.link_rule is not None else defaults.link_rule),
         kb_kn=tuple(sw.kb_kn if sw.kb_kn is not None else defaults.kb_kn),
@@ -474,3 +487,21 @@ def _resolve(
     checks.check_cell(rs, k, source, lines)
     checks.check_memory(rs, k, source, lines)
     return rs
+
+
+def _check_models(
+    sw: Sweep, k: int, network: tuple[str, ...], defaults: Defaults, source: str, lines: KeyLines
+) -> None:
+    """rint_ratio given for a cutoff network; each listed link rule fits some network."""
+    if axes.DEFAULT_NETWORK in network and sw.rint_ratio is None:
+        raise InputError(
+            f"{where(source, lines, ('sweep', k))}sweep[{k}] ({sw.name!r}): rint_ratio is "
+            "required for the cutoff network (only voronoi/laguerre sweeps may omit it)"
+        )
+    rules = sw.link_rule if sw.link_rule is not None else defaults.link_rule
+    try:
+        axes.link_models(network, (1.0,), ("min",), tuple(rules))
+    except ValueError as err:
+        raise InputError(
+            f"{where(source, lines, ('sweep', k, 'link_rule'))}sweep[{k}] ({sw.name!r}): {err}"
+        ) from err

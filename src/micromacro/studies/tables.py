@@ -1,12 +1,12 @@
 """The tables of a study, rebuilt from its store.
 
-``results.csv`` and ``results.parquet``: one row per packing × rint_ratio × area ×
-link_rule × ks_kn (failures included, with ``status`` and ``error``); the model axes
-``psd``, ``area``, ``link_rule`` are columns (records stored before they existed get
-their defaults ``none``, ``min``, ``paper``, which is what they were computed with), with
+``results.csv`` and ``results.parquet``: one row per packing × network × rint_ratio ×
+area × link_rule × ks_kn (failures included, with ``status`` and ``error``); the model
+axes ``psd``, ``network``, ``area``, ``link_rule`` are columns (records stored before they
+existed get their defaults ``none``, ``cutoff``, ``min``, ``paper``, which is what they were computed with), with
 the radius statistics ``R_number_mean``, ``R_volume_mean``, ``size_ratio`` and the
 relative asymmetry of D_e ``asymmetry`` (non-zero for the force-based ``yade-*`` rules);
-``summary.csv``: per (N, psd, rint_ratio, area, link_rule, ks_kn, options) the mean, standard deviation and 95 % confidence
+``summary.csv``: per (N, psd, network, rint_ratio, area, link_rule, ks_kn, options) the mean, standard deviation and 95 % confidence
 half-width over seeds of :data:`SUMMARY_METRICS` (:func:`micromacro.stats.summarize`:
 NaN spread with fewer than two seeds); ``failures.csv``: the rows that are not ok.
 ``E_rel_theory`` and ``nu_minus_theory`` compare with eq. 16-17.
@@ -33,6 +33,7 @@ RESULT_COLUMNS = [
     "seed",
     "psd",
     "packing_fraction",
+    "network",
     "rint_ratio",
     "area",
     "link_rule",
@@ -56,7 +57,12 @@ RESULT_COLUMNS = [
 ]
 
 #: the model axes and the value of records stored without them
-MODEL_AXES = {"psd": axes.MONO, "area": axes.DEFAULT_AREA, "link_rule": axes.DEFAULT_LINK_RULE}
+MODEL_AXES = {
+    "psd": axes.MONO,
+    "network": axes.DEFAULT_NETWORK,
+    "area": axes.DEFAULT_AREA,
+    "link_rule": axes.DEFAULT_LINK_RULE,
+}
 
 #: columns that vary from run to run (excluded when comparing tables)
 VOLATILE_COLUMNS_PREFIX = ("time_", "timing_", "worker_", "host")
@@ -97,6 +103,7 @@ _FAILURE_COLUMNS = (
     "N",
     "seed",
     "psd",
+    "network",
     "rint_ratio",
     "area",
     "link_rule",
@@ -109,7 +116,18 @@ _FAILURE_COLUMNS = (
     "key",
 )
 #: the order of the rows
-_SORT = ["N", "psd", "seed", "rint_ratio", "area", "link_rule", "ks_kn", "kb_kn", "kt_ks"]
+_SORT = [
+    "N",
+    "psd",
+    "seed",
+    "network",
+    "rint_ratio",
+    "area",
+    "link_rule",
+    "ks_kn",
+    "kb_kn",
+    "kt_ks",
+]
 
 
 def _records(store_dir: Path, spec: StudySpec | None) -> list[dict]:
@@ -181,7 +199,7 @@ def _group_columns(df: pd.DataFrame) -> list[str]:
         for c in df.columns
         if c.startswith(("packing_", "homogenize_")) and not c.startswith(not_options)
     )
-    lead = ["N", "psd", "rint_ratio", "area", "link_rule", "ks_kn", "kb_kn", "kt_ks"]
+    lead = ["N", "psd", "network", "rint_ratio", "area", "link_rule", "ks_kn", "kb_kn", "kt_ks"]
     return [c for c in lead + options + ["units"] if c in df]
 
 
@@ -207,7 +225,8 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     gcols = _group_columns(df)
     g = df.copy()
     for c in gcols:
-        g[c] = g[c].fillna("")  # options absent in some sweeps
+        if not pd.api.types.is_numeric_dtype(g[c]):  # numbers keep NaN (dropna=False)
+            g[c] = g[c].fillna("")  # options absent in some sweeps; no rint_ratio: NaN
     rows = [
         _summary_row(keys if isinstance(keys, tuple) else (keys,), gcols, grp)
         for keys, grp in g.groupby(gcols, sort=True, dropna=False)

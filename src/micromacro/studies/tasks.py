@@ -33,7 +33,7 @@ from micromacro._version import __version__
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.studies import store
-from micromacro.studies.axes import DEFAULT_AREA, DEFAULT_LINK_RULE, MONO
+from micromacro.studies.axes import DEFAULT_AREA, DEFAULT_LINK_RULE, DEFAULT_NETWORK, MONO
 from micromacro.studies.plan import stiffnesses
 from micromacro.util import one_blas_thread
 
@@ -130,6 +130,7 @@ def task_record(task: dict) -> dict[str, Any]:
         "seed": pj["seed"],
         "radius": pj["radius"],
         "psd": pj.get("psd", MONO),
+        "network": task.get("network", DEFAULT_NETWORK),
         "rint_ratio": task["rint_ratio"],
         "area": task.get("area", DEFAULT_AREA),
         "link_rule": task.get("link_rule", DEFAULT_LINK_RULE),
@@ -186,10 +187,13 @@ def _network(task: dict, path: Path, base: dict) -> Callable:
 
     packing, pinfo = _stored_packing(task["packing"], path)
     base.update(_packing_fields(packing, pinfo))
+    network = task.get("network", DEFAULT_NETWORK)
+    cutoff = network == DEFAULT_NETWORK  # a tessellation takes the facet areas
     net = links(
         packing,
         task["rint_ratio"],
-        area=task.get("area", DEFAULT_AREA),
+        network=network,
+        area=task.get("area", DEFAULT_AREA) if cutoff else None,
         link_rule=task.get("link_rule", DEFAULT_LINK_RULE),
     )
     homogenize = _homogenizer(net, task["homogenize"], packing.positions)
@@ -197,7 +201,7 @@ def _network(task: dict, path: Path, base: dict) -> Callable:
     base |= {f"links_{k}": v for k, v in stats.items()}
     base["links_per_particle"] = stats["per_particle"]
     base["sum_length"] = stats["sum_length"]
-    base["theory_prefactor"] = net.area_length / (3.0 * net.volume)  # Σ A_l L_l/3V, eq. 17
+    base["theory_prefactor"] = net.geometry_ratio  # Σ A_l L_l/3V, eq. 17 (1 for facets)
     return homogenize
 
 
