@@ -5,6 +5,7 @@ micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
                      [--engine yade-cpm|yade-cohfrict|table] [--engine-out FILE]
                      [--packing FILE ...] [--fraction F] [--aspect LX:LY:LZ]
+micromacro calibrate --E 30e9 --nu 0.2 --network voronoi|laguerre [--link-rule oofem-lattice]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
@@ -74,8 +75,9 @@ def _target_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--nu", type=float, default=None, help="target Poisson ratio")
     p.add_argument(
         "--rint-ratio",
-        required=True,
-        help="R_int/R (with --map: a comma-separated list, e.g. 1.05,1.3,1.6,2,3,5)",
+        default=None,
+        help="R_int/R of the cutoff network (with --map: a comma-separated list, e.g. "
+        "1.05,1.3,1.6,2,3,5); not with --network voronoi|laguerre",
     )
     p.add_argument(
         "--n",
@@ -142,6 +144,14 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
         help=f"link kinematics: {', '.join(LINK_RULES)} (default paper; yade-cpm is YADE's "
         "default CPM; --engine yade-cpm or yade-cohfrict implies the engine's rule); "
         "--rint-ratio is then f of L <= f (R_i + R_j)",
+    )
+    p.add_argument(
+        "--network",
+        default="cutoff",
+        choices=("cutoff", "voronoi", "laguerre"),
+        help="link network: cutoff (default: links within R_int, needs --rint-ratio), "
+        "voronoi or laguerre (one link per facet of the periodic tessellation, the lattice "
+        "models; link rule facet or oofem-lattice, no --rint-ratio); computed on demand",
     )
     from micromacro.cli.homogenize import add_moment_args
 
@@ -349,6 +359,8 @@ def _pct(x: float | None) -> str:
 
 def summary_text(cal: Calibration) -> str:
     """The console report of a calibration (what ``micromacro calibrate`` prints)."""
+    from micromacro.calibration.options import model_label
+
     rc = cal.reachable
     src = f"from {cal.source}" if cal.source else "computed on demand"
     if cal.packings:
@@ -358,15 +370,15 @@ def summary_text(cal: Calibration) -> str:
     aspect = (cal.pack_options or {}).get("aspect")
     phi += "" if aspect is None else ", boxes " + ":".join(f"{v:g}" for v in aspect)
     m = len(cal.per_packing)
+    where = model_label(cal.network, cal.rint_ratio)
     lines = [
-        f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, "
-        f"R_int/R = {cal.rint_ratio:g}",
+        f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, {where}",
         f"  model: psd = {cal.psd or 'none (equal spheres)'}, area = {cal.area}, "
         f"link_rule = {cal.link_rule}{phi}",
         f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} "
         f"(seeds {', '.join(map(str, cal.seeds))}), "
         f"brentq to |d ln(k_S/k_N)| < {cal.tolerance['xtol_ln_alpha']:g}",
-        f"  reachable at R_int/R = {cal.rint_ratio:g}: -1 < nu <= {rc['nu_max']:.4f} "
+        f"  reachable at {where}: -1 < nu <= {rc['nu_max']:.4f} "
         f"(nu at k_S/k_N = {rc['nu_max_alpha']:g}, smallest over packings; "
         f"mean {rc['nu_max_mean']:.4f})",
         "calibrated (mean ± std over packings; std of the mean = std/sqrt(n)):",
@@ -422,12 +434,12 @@ def run(args: argparse.Namespace) -> int:
     _check_packing_args(args)
     _check_outputs(args)
     link_rule, area = _rules(args)
-    args.model = check_model(args.psd, area, link_rule)  # before any work
+    args.model = check_model(args.psd, area, link_rule, args.network)  # before any work
+    rs = _rint_values(args)
     if args.map:
         return _run_map(args)
     if args.E is None or args.nu is None:
         raise InputError("give --E and --nu (the target constants), or --map")
-    rs = _floats(args.rint_ratio, "--rint-ratio")
     if len(rs) != 1:
         raise InputError("--rint-ratio: give one value to calibrate (a list only with --map)")
     from micromacro.cli.homogenize import moments_from_args
@@ -461,11 +473,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rint_values(args: argparse.Namespace) -> list[float | None]:
+    """The --rint-ratio values: needed by the cutoff network, refused by a tessellation."""
+    if args.network == "cutoff":
+        if args.rint_ratio is None:
+            raise InputError("--rint-ratio is required for the cutoff network")
+        return list(_floats(args.rint_ratio, "--rint-ratio"))
+    if args.rint_ratio is not None:
+        raise InputError(f"--network {args.network} takes no --rint-ratio (links are facets)")
+    if args.map:
+        raise InputError(
+            f"--map is for cutoff networks; calibrate --network {args.network} directly"
+        )
+    return [None]
+
+
 def _run_map(args: argparse.Namespace) -> int:
     """``--map``: the table (summary and per packing) and its figure into ``--out``."""
     from micromacro import calibration as cal_mod
     from micromacro.calibration.options import packing_options
 
+    args.model.pop("network", None)  # the map is of cutoff networks (checked before)
     if args.E is not None or args.nu is not None:
         raise InputError("--map writes the relation for every nu; do not give --E/--nu with it")
     rs = _floats(args.rint_ratio, "--rint-ratio")
