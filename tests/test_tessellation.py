@@ -313,3 +313,42 @@ def test_cli_network_voronoi_and_laguerre(dense, tmp_path, capsys):
     assert code == 2 and "is a sphere rule" in err and err.count("\n") == 1
     assert main(["homogenize", str(path), "--ks-kn", "0.3"]) == 2
     assert "needs --rint-ratio" in capsys.readouterr().err
+
+
+def test_quality_report_fcc_and_random(dense, poly):
+    from micromacro.core.tessellation import tessellation_report
+
+    r = tessellation_report(mm.links(fcc(2, 1.0), network="voronoi"))
+    assert r["facets_per_cell_min"] == r["facets_per_cell_max"] == 12
+    assert r["facets_per_cell_mean"] == 12.0 and r["area_std"] < 1e-12 * r["area_mean"]
+    assert r["area_min_rel"] == pytest.approx(1.0) and r["area_max_rel"] == pytest.approx(1.0)
+    assert r["eccentricity_max"] < 1e-12  # rhombic dodecahedra: centroids at the midpoints
+    lag = mm.links(poly, network="laguerre")
+    r = tessellation_report(lag)
+    assert r["facets_per_cell_mean"] == pytest.approx(2.0 * lag.count / poly.n)
+    assert r["facets_per_cell_min"] == lag.degree.min() and r["area_mean"] == lag.area.mean()
+    ecc = np.linalg.norm(lag.contact - 0.5 * lag.d, axis=1) / lag.length
+    assert r["eccentricity_max"] == pytest.approx(ecc.max()) and r["eccentricity_max"] > 0
+    assert r["geometry_ratio"] == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(InputError, match="tessellation network"):
+        tessellation_report(mm.links(dense, 1.4))
+    res = mm.homogenize(lag, 1.0, 0.3)
+    assert (
+        res.links["tessellation"] == r
+        and "tessellation" not in mm.homogenize(mm.links(dense, 1.4), 1.0, 0.3).links
+    )
+
+
+def test_cli_prints_quality_report(dense, tmp_path, capsys):
+    from micromacro.cli import main
+    from micromacro.core.packing import write_packing
+
+    path = tmp_path / "p.txt"
+    write_packing(dense, path)
+    out = tmp_path / "o.json"
+    args = ["homogenize", str(path), "--network", "voronoi", "--ks-kn", "0.3"]
+    assert main(args + ["--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "tessellation: facets per cell" in text and "eccentricity |c - mid|/L" in text
+    rep = json.loads(out.read_text())["links"]["tessellation"]
+    assert rep["facets_per_cell_min"] >= 4 and rep["eccentricity_mean"] >= 0

@@ -280,6 +280,7 @@ def summary_text(res, path: str) -> str:
         f"  links: {lk['count']} ({lk['per_particle']:.3f} per particle, coordination {lk['coordination']:.3f}, "
         f"{lk['periodic']} periodic); particles with 0/1/2 links: "
         f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
+        *_tessellation_lines(lk),
         "D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
         _fmt_matrix(res.D),
         f"  relative asymmetry |D - D^T|/|D| = {d['asymmetry']:.2e}"
@@ -401,6 +402,13 @@ def _network_line(inp: dict, theory: dict) -> str:
         f"  {network} network: one link per facet (A = facet area), link rule "
         f"{inp['link_rule']}; geometry check sum(A L)/3V = {theory['geometry_ratio']:.12g}"
     )
+
+
+def _tessellation_lines(links: dict) -> list[str]:
+    """The quality report of a facet network (none for a cutoff network)."""
+    from micromacro.core.tessellation import report_text
+
+    return [report_text(links["tessellation"])] if "tessellation" in links else []
 
 
 def _rint_text(inp: dict) -> str:

@@ -402,7 +402,11 @@ def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: Link
     theory (eq. 16–17) and the link statistics, as :class:`Homogenization` fields."""
     ortho = elastic.orthotropic(D, volumetric_null=(kn == 0))
     aff_iso = elastic.isotropic_fit(D_aff)
-    stats = net.stats()
+    stats: dict = net.stats()
+    if net.network != "cutoff":
+        from micromacro.core.tessellation import tessellation_report
+
+        stats["tessellation"] = tessellation_report(net)  # facets per cell, areas, c
     return {
         "E": ortho["E"],
         "nu": ortho["nu"],

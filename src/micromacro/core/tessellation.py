@@ -42,7 +42,15 @@ import numpy as np
 from micromacro.core.cell import Cell
 from micromacro.errors import InputError
 
-__all__ = ["Section", "Facets", "ZERO_AREA", "half_facets", "facets"]
+__all__ = [
+    "Section",
+    "Facets",
+    "ZERO_AREA",
+    "half_facets",
+    "facets",
+    "tessellation_report",
+    "report_text",
+]
 
 #: facets below this fraction of the mean area are the zero-area duals of cospherical splits
 ZERO_AREA = 1e-13
@@ -426,3 +434,53 @@ def facets(
     if min_area > 0 and f.count:
         f = f.take(f.area >= min_area * f.area.mean())
     return f
+
+
+def tessellation_report(net) -> dict[str, float | int]:
+    """Quality of a facet network (a :class:`~micromacro.core.network.LinkNetwork` of
+    ``network="voronoi"`` or ``"laguerre"``), JSON-ready.
+
+    Parameters
+    ----------
+    net : the link network; its ``contact`` holds the centroid arms c − x_i
+
+    Returns
+    -------
+    dict
+        ``facets_per_cell_mean``, ``_min``, ``_max``: facets of each particle's cell (its
+        links); ``area_mean``, ``area_std``, ``area_min_rel``, ``area_max_rel``: the facet
+        areas A and their extremes over the mean; ``eccentricity_mean``, ``_max``:
+        |c − (x_i + d/2)|/L, the distance of the facet centroid from the midpoint of the
+        centre line over the link length (0 for the midpoint: FCC/BCC Voronoi);
+        ``geometry_ratio``: Σ A L / 3V (1 for a tessellation).
+    """
+    if net.contact is None:
+        raise InputError("the quality report is of a tessellation network (voronoi, laguerre)")
+    deg = net.degree
+    area = np.asarray(net.area, float)
+    mean = float(area.mean()) if area.size else float("nan")
+    ecc = np.linalg.norm(net.contact - 0.5 * net.d, axis=1) / net.length
+    return {
+        "facets_per_cell_mean": float(deg.mean()),
+        "facets_per_cell_min": int(deg.min()),
+        "facets_per_cell_max": int(deg.max()),
+        "area_mean": mean,
+        "area_std": float(area.std()),
+        "area_min_rel": float(area.min()) / mean,
+        "area_max_rel": float(area.max()) / mean,
+        "eccentricity_mean": float(ecc.mean()),
+        "eccentricity_max": float(ecc.max()),
+        "geometry_ratio": float(net.geometry_ratio),
+    }
+
+
+def report_text(report: dict) -> str:
+    """One line of the quality report (what ``homogenize --network`` prints)."""
+    r = report
+    return (
+        f"  tessellation: facets per cell {r['facets_per_cell_mean']:.3f} "
+        f"(min {r['facets_per_cell_min']}, max {r['facets_per_cell_max']}); facet area mean "
+        f"{r['area_mean']:.5g}, std/mean {r['area_std'] / r['area_mean']:.3f}, min/mean "
+        f"{r['area_min_rel']:.3g}, max/mean {r['area_max_rel']:.3g}; eccentricity "
+        f"|c - mid|/L mean {r['eccentricity_mean']:.3g}, max {r['eccentricity_max']:.3g}"
+    )
