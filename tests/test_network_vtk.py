@@ -303,3 +303,34 @@ def test_cli_vtk_bad_input(tmp_path, capsys, extra, words, monkeypatch):
     assert main(argv) == 2
     assert words in capsys.readouterr().err
     assert not (tmp_path / "x.vtp").exists()
+
+
+@pytest.mark.parametrize("network", ["voronoi", "laguerre"])
+def test_facets_as_polygons(tmp_path, poly_packing, network):
+    """A tessellation network's file holds one polygon per link: its facet, of its area."""
+    net = links(poly_packing, network=network)
+    path = tmp_path / "facets.vtp"
+    fields = export_network_vtk(path, poly_packing, net, KN, KS)
+    f = read_network_vtk(path)
+    assert f.polygons is not None and f.meta["network"] == network
+    offsets, ids = f.polygons
+    assert len(offsets) == net.count + 1 and len(f.lines) == net.count
+    area = np.zeros(net.count)
+    for l in range(net.count):
+        P = f.points[ids[offsets[l] : offsets[l + 1]]]
+        o = P.mean(axis=0)
+        area[l] = 0.5 * np.linalg.norm(np.cross(P - o, np.roll(P, -1, axis=0) - o).sum(axis=0))
+        assert np.abs((P - P[0]) @ net.normal[l]).max() < 1e-9  # planar, perpendicular to n
+    assert np.abs(area - net.area).max() < 1e-10 * net.area.max()
+    raw = _read(path)
+    assert raw["n_cells"] == 2 * net.count and raw["n_lines"] == net.count
+    assert np.array_equal(raw["facet"], np.repeat([0, 1], net.count))
+    assert np.array_equal(raw["FN_xx"][net.count :], fields.normal_force[0])
+    assert np.array_equal(f.cell_data["FN_xx"], fields.normal_force[0])
+    vert = f.point_data["image"] == 2
+    assert vert.sum() == len(ids) and np.all(f.point_data["radius"][vert] == 0)
+
+
+def test_cutoff_network_has_no_polygons(mono, tmp_path):
+    packing, net, raw = mono
+    assert "facet" not in raw and raw["n_cells"] == net.count

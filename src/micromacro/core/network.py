@@ -61,6 +61,9 @@ class LinkNetwork:
     network : ``"cutoff"``, ``"voronoi"`` or ``"laguerre"`` (:data:`NETWORKS`)
     section : the links' polygonal :class:`~micromacro.core.tessellation.Section`
         (principal second moments, used by the moment springs), or None: circles of area A
+    polygons : the facet polygons of a tessellation network, (vertices, offsets): (P, 3)
+        vertices relative to x_i, link l's being ``vertices[offsets[l]:offsets[l + 1]]``
+        ordered about n (drawn by :mod:`micromacro.io.network_vtk`), or None
     """
 
     i: np.ndarray
@@ -80,6 +83,7 @@ class LinkNetwork:
     contact: np.ndarray | None = None
     network: str = "cutoff"
     section: Section | None = None
+    polygons: tuple[np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cell", as_cell(self.cell))  # a float is a cube edge
@@ -331,6 +335,7 @@ def _facet_network(
         contact=f.arm,
         network=network,
         section=f.section,
+        polygons=(f.vertices, f.offsets),
     )
 
 

@@ -16,6 +16,12 @@ One file, readable by ParaView (and VisIt, PyVista) without plugins, written thr
   (shear force vector), all acting on particle i (:mod:`micromacro.core.fields`); with
   moment springs also ``MT_<case>`` (twisting moment n·M, signed), ``MB_<case>``
   (bending moment magnitude) and ``Mvec_<case>`` (the moment M on particle i);
+* **polygons** (tessellation networks, ``voronoi`` / ``laguerre``): one per link, its
+  facet, after the lines; their vertices are extra points (``image`` = 2, ``particle`` =
+  i, ``radius`` 0, the u, phi of particle i), drawn at x_i + (vertex − x_i) on particle
+  i's side. The cell arrays run over the lines and then over the polygons (the same values
+  for link l: its forces on the facet), with ``facet`` = 0 for a line, 1 for a polygon:
+  *Threshold* on ``facet`` shows the facets coloured by ``FN_xx``;
 * **field data**: ``cell`` (C, L_x L_y L_z or the 9 numbers of a, b, c) and ``meta`` (JSON: k_N, k_S, the link and area
   rules, R_int/R, the strain of each load case, the solver record).
 
@@ -49,7 +55,9 @@ __all__ = ["write_network_vtk", "read_network_vtk", "export_network_vtk", "Netwo
 
 @dataclass(frozen=True)
 class NetworkFile:
-    """A network ``.vtp`` read back: points (P, 3), lines (m, 2) point indices, the arrays."""
+    """A network ``.vtp`` read back: points (P, 3), lines (m, 2) point indices, the arrays
+    (``cell_data``: of the lines), and for a tessellation network the facet ``polygons``
+    as (offsets (m + 1,), connectivity) point indices (None without)."""
 
     points: np.ndarray
     lines: np.ndarray
@@ -57,6 +65,7 @@ class NetworkFile:
     cell_data: dict[str, np.ndarray]
     cell: Cell | None
     meta: dict
+    polygons: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def _suffix(name: str) -> str:
@@ -64,7 +73,8 @@ def _suffix(name: str) -> str:
 
 
 def _geometry(net: LinkNetwork, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points (particles, then images), line connectivity (m, 2) and each point's particle."""
+    """Points (particles, images, facet vertices), line connectivity (m, 2) and each
+    point's particle."""
     positions = check_positions(net, positions)
     per = np.flatnonzero(net.periodic)
     images = positions[net.j[per]] + net.cell.images(net.shift[per])
@@ -72,15 +82,29 @@ def _geometry(net: LinkNetwork, positions: np.ndarray) -> tuple[np.ndarray, np.n
     far = net.j.copy()
     far[per] = net.n_particles + np.arange(per.size)
     particle = np.concatenate([np.arange(net.n_particles), net.j[per]])
+    if net.polygons is not None:
+        verts, offsets = net.polygons
+        owner = np.repeat(net.i, np.diff(offsets))  # particle i of each vertex's facet
+        points = np.concatenate([points, positions[owner] + verts])
+        particle = np.concatenate([particle, owner])
     return points, np.stack([net.i, far], axis=1), particle
+
+
+def _first_vertex(net: LinkNetwork) -> int:
+    """Index of the first facet-vertex point (after the particles and the images)."""
+    return net.n_particles + int(net.periodic.sum())
 
 
 def _point_arrays(net: LinkNetwork, fields: NetworkFields, particle: np.ndarray) -> dict:
     """Point arrays: radius, particle, image, degree, u_<case>, phi_<case>."""
+    kind = (np.arange(particle.size) >= net.n_particles).astype(np.uint8)
+    radius = np.asarray(net.radii, dtype=np.float64)[particle]
+    kind[_first_vertex(net) :] = 2  # facet vertices: no sphere drawn
+    radius[_first_vertex(net) :] = 0.0
     out: dict[str, np.ndarray] = {
-        "radius": np.asarray(net.radii, dtype=np.float64)[particle],
+        "radius": radius,
         "particle": particle.astype(np.int64),
-        "image": (np.arange(particle.size) >= net.n_particles).astype(np.uint8),
+        "image": kind,
         "degree": net.degree[particle].astype(np.int64),
     }
     for c, name in enumerate(fields.names):
@@ -112,6 +136,10 @@ def _cell_arrays(net: LinkNetwork, fields: NetworkFields) -> dict:
                 fields.moment[c] - twist[:, None] * net.normal, axis=1
             )
             out["Mvec" + _suffix(name)] = fields.moment[c]
+    if net.polygons is None:
+        return out
+    out = {k: np.concatenate([a, a]) for k, a in out.items()}  # lines, then polygons
+    out["facet"] = np.repeat(np.array([0, 1], dtype=np.uint8), net.count)
     return out
 
 
@@ -124,6 +152,7 @@ def _meta(net: LinkNetwork, fields: NetworkFields, extra: dict | None) -> str:
         "link_rule": net.link_rule,
         "area_rule": net.area_rule,
         "rint_ratio": net.rint_ratio,
+        "network": net.network,
         "load_cases": list(fields.names),
         "strains": fields.strains.tolist(),
         "solver": fields.solver,
@@ -153,6 +182,14 @@ def _polydata(v: Any, net: LinkNetwork, fields: NetworkFields, positions, extra)
     poly = v.PolyData()
     poly.SetPoints(pts)
     poly.SetLines(cells)
+    if net.polygons is not None:
+        offsets = net.polygons[1].astype(np.int64)
+        facets = v.CellArray()
+        facets.SetData(
+            v.np.numpy_to_vtkIdTypeArray(offsets, deep=True),
+            v.np.numpy_to_vtkIdTypeArray(_first_vertex(net) + np.arange(offsets[-1]), deep=True),
+        )
+        poly.SetPolys(facets)
     _add(v, poly.GetPointData(), _point_arrays(net, fields, particle))
     _add(v, poly.GetCellData(), _cell_arrays(net, fields))
     poly.GetPointData().SetActiveScalars("radius")
@@ -214,13 +251,23 @@ def read_network_vtk(path: str | os.PathLike) -> NetworkFile:
     conn = v.np.vtk_to_numpy(poly.GetLines().GetConnectivityArray())
     field = poly.GetFieldData()
     cell, meta = field.GetAbstractArray("cell"), field.GetAbstractArray("meta")
+    lines = np.asarray(conn, dtype=np.int64).reshape(-1, 2)
+    cell_data = _arrays(v, poly.GetCellData())
+    polygons = None
+    if poly.GetNumberOfPolys():
+        cells = poly.GetPolys()
+        offsets = np.asarray(v.np.vtk_to_numpy(cells.GetOffsetsArray()), dtype=np.int64)
+        ids = np.asarray(v.np.vtk_to_numpy(cells.GetConnectivityArray()), dtype=np.int64)
+        polygons = (offsets, ids)
+        cell_data = {k: a[: len(lines)] for k, a in cell_data.items()}  # those of the lines
     return NetworkFile(
         points=np.array(v.np.vtk_to_numpy(poly.GetPoints().GetData()), dtype=np.float64),
-        lines=np.asarray(conn, dtype=np.int64).reshape(-1, 2),
+        lines=lines,
         point_data=_arrays(v, poly.GetPointData()),
-        cell_data=_arrays(v, poly.GetCellData()),
+        cell_data=cell_data,
         cell=_cell_matrix(cell),
         meta=json.loads(meta.GetValue(0)) if meta is not None else {},
+        polygons=polygons,
     )
 
 
