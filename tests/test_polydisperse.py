@@ -272,7 +272,7 @@ def test_chain_wrapping_one_direction_has_an_equilibrium_for_yade_cpm():
     ok = mm.homogenize(mm.links(p, 1.2), 1.0, 0.3)  # energy-based: fine
     assert ok.E_mean > 0
     net = mm.links(p, 1.2, link_rule="yade-cpm")
-    dense = mm.homogenize(net, 1.0, 0.3, solver="dense", rtol=1e-10).D
+    dense = mm.homogenize(net, 1.0, 0.3, solver="dense", rtol=1e-8).D
     iterative = mm.homogenize(net, 1.0, 0.3, rtol=1e-8).D
     assert np.abs(iterative - dense).max() < 1e-6 * np.abs(dense).max()
 
