@@ -268,4 +268,5 @@ def test_a_point_too_large_for_this_machine_is_refused_at_check(tmp_path, capsys
 )
 def test_a_bad_value_is_named_once(tmp_path, line, value, words):
     msg = spec_error(tmp_path, GOOD_SWEEP + line + "\n")
-    assert words in msg and msg.count(value) == 1, msg
+    text = msg.split("study.toml", 1)[-1]  # the temporary path may hold the value's digits
+    assert words in text and text.count(value) == 1, msg

@@ -341,7 +341,7 @@ def test_quality_report_fcc_and_random(dense, poly):
 
 def test_cli_prints_quality_report(dense, tmp_path, capsys):
     from micromacro.cli import main
-    from micromacro.core.packing import write_packing
+    from micromacro.io import write_packing
 
     path = tmp_path / "p.txt"
     write_packing(dense, path)
