@@ -44,14 +44,13 @@ from micromacro.core.checks import check_moments, check_stiffnesses
 from micromacro.core.laws import arms_of_network, vector_maps
 from micromacro.core.link_systems import (
     NO_EQUILIBRIUM_RES,
+    condense_systems,
     moment_units,
     systems_of,
     with_moments,
 )
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rule_stiffness import RuleSystem, moment_unit_blocks
-from micromacro.core.solver import condense
-from micromacro.core.solver.general import condense_general
 from micromacro.core.stiffness import StiffnessSystem, strain_map
 from micromacro.errors import InputError, SingularNetworkError
 
@@ -145,40 +144,26 @@ def _systems(
     return systems
 
 
-def _solve_symmetric(
-    system: StiffnessSystem | RuleSystem, S: np.ndarray, fixed: int, **options
+def _solve(
+    systems: tuple, S: np.ndarray, fixed: int, link_rule: str, **options
 ) -> tuple[np.ndarray, dict]:
-    """X of K_uu X = K_uE·S by the CG condensation (energy-based rules)."""
-    projected = replace(system, K_uE=system.K_uE @ S, K_EE=S.T @ system.K_EE @ S, K_Eu=None)
-    _, info = condense(projected, fixed, return_solution=True, **options)
-    record = {"name": info.solver, "iterations": info.iterations, "residuals": info.residuals}
-    assert info.solution is not None
-    return info.solution, record
-
-
-def _solve_general(
-    systems: tuple, S: np.ndarray, fixed: int, link_rule: str, rtol: float, positions
-) -> tuple[np.ndarray, dict]:
-    """X of K_uu X = K_uE·S by GMRES (force-based rules); no equilibrium raises."""
-    rule, ref = systems
-    projected = replace(rule, K_uE=rule.K_uE @ S, K_Eu=S.T @ rule.K_Eu, K_EE=S.T @ rule.K_EE @ S)
-    _, rec = condense_general(
-        projected,
-        fixed,
-        ref.K_uu,
-        rtol=rtol,
-        positions=positions,
-        warn=False,
-        adjoint=False,
-        return_solution=True,
+    """X of K_uu X = K_uE·S by the one condensation
+    (:func:`~micromacro.core.link_systems.condense_systems`), no adjoint; a force-based
+    solve without equilibrium raises."""
+    rule = systems[0]
+    K_Eu = None if rule.symmetric else S.T @ rule.K_Eu
+    projected = replace(rule, K_uE=rule.K_uE @ S, K_Eu=K_Eu, K_EE=S.T @ rule.K_EE @ S)
+    rtol = options["rtol"]
+    _, rec = condense_systems(
+        (projected, *systems[1:]), fixed, return_solution=True, adjoint=False, **options
     )
     worst = max(rec["residuals"], default=0.0)
-    if worst > NO_EQUILIBRIUM_RES:
+    if not rule.symmetric and worst > NO_EQUILIBRIUM_RES:
         raise SingularNetworkError(
             f"no static equilibrium under the force-based link rule {link_rule!r}: GMRES left "
             f"a relative residual {worst:.1e}; use a larger rint_ratio or a denser packing"
         )
-    if not all(rec["converged"][: S.shape[1]]):
+    if not rule.symmetric and not all(rec["converged"][: S.shape[1]]):
         warnings.warn(
             f"GMRES did not reach rtol {rtol:g} (worst residual {worst:.1e}); "
             "the link forces may be inaccurate",
@@ -217,12 +202,9 @@ def solve_strains(
     S = np.eye(6) if strains is None else np.asarray(strains, dtype=np.float64).reshape(-1, 6).T
     fixed = int(np.argmax(net.degree)) if fixed is None else int(fixed)
     systems = _systems(net, kn, ks, kn * kb_kn, ks * kt_ks)
-    if len(systems) == 1:
-        X, record = _solve_symmetric(
-            systems[0], S, fixed, solver=solver, rtol=rtol, positions=positions
-        )
-    else:
-        X, record = _solve_general(systems, S, fixed, net.link_rule, rtol, positions)
+    X, record = _solve(
+        systems, S, fixed, net.link_rule, solver=solver, rtol=rtol, positions=positions
+    )
     return -X, record
 
 

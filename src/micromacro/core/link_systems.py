@@ -53,6 +53,7 @@ from micromacro.errors import SingularNetworkError
 __all__ = [
     "unit_systems",
     "systems_of",
+    "condense_systems",
     "combine",
     "rule_system",
     "solve",
@@ -229,13 +230,31 @@ def solve(
         moments = moment_units(net) if moments is None else moments
         systems = tuple(with_moments(s, moments, kn * kb_kn, ks * kt_ks) for s in systems)
     t_assemble = time.perf_counter() - t0
+    options = {"positions": positions, "overwrite": True, **(solver_options or {})}
+    D, record = condense_systems(systems, fixed, solver=solver, rtol=rtol, **options)
+    if not systems[0].symmetric:
+        _check_equilibrium(net, record, rtol)
+    return D, record, t_assemble
+
+
+def condense_systems(
+    systems: tuple[System, ...], fixed: int, *, solver: str, rtol: float, **options: Any
+) -> tuple[np.ndarray, dict]:
+    """The one condensation of a rule's systems (:func:`systems_of`): D_e and one record.
+
+    A symmetric system (energy-based rules) goes to the CG condensation
+    :func:`~micromacro.core.solver.condense`; a rule system with its ``gap`` reference
+    (force-based rules) to the six-column GMRES
+    :func:`~micromacro.core.solver.nonsymmetric.condense_nonsymmetric` preconditioned by
+    the reference. ``options`` go to either (``positions``, ``threads``, ``cache``,
+    ``overwrite``, ``return_solution``; ``adjoint`` for the second). The record is a dict
+    with ``name``, ``threads``, ``iterations``, ``residuals``, ``pinned_dofs``, the times
+    ``t_*`` and, when asked, ``solution`` (X of K_uu X = K_uE); the force-based solve adds
+    ``adjoint_*``, ``converged``, ``rtol``, ``backend``, ``method``.
+    """
     if len(systems) == 1:
-        system = systems[0]
-        sym = system
-        options = solver_options or {}
-        D, info = condense(
-            sym, fixed, solver=solver, rtol=rtol, positions=positions, overwrite=True, **options
-        )
+        options.pop("adjoint", None)
+        D, info = condense(systems[0], fixed, solver=solver, rtol=rtol, **options)
         record: dict[str, Any] = {
             "name": info.solver,
             "threads": info.threads,
@@ -244,22 +263,14 @@ def solve(
             "pinned_dofs": info.pinned_dofs,
             **{f"t_{k}": v for k, v in info.timings.items()},
         }
-        return D, record, t_assemble
+        if info.solution is not None:
+            record["solution"] = info.solution
+        return D, record
     rule, ref = systems
     assert not rule.symmetric
-    D, rec = condense_nonsymmetric(
-        rule,
-        fixed,
-        ref.K_uu,
-        solver=solver,
-        rtol=rtol,
-        positions=positions,
-        warn=False,
-        overwrite=True,
-        **(solver_options or {}),
+    return condense_nonsymmetric(
+        rule, fixed, ref.K_uu, solver=solver, rtol=rtol, warn=False, **options
     )
-    _check_equilibrium(net, rec, rtol)
-    return D, rec, t_assemble
 
 
 def _check_equilibrium(net: LinkNetwork, rec: dict, rtol: float) -> None:
