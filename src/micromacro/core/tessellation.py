@@ -223,7 +223,7 @@ def _edge_rings(simp: np.ndarray, n: int, G: int) -> tuple[np.ndarray, ...]:
     return uniq // G, uniq % G, edge.ravel(), tet
 
 
-def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(E, 3) unit vectors u, v with u × v = n, for unit normals n."""
     helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     u = np.cross(n, helper)
@@ -250,7 +250,7 @@ def _polygons(X: np.ndarray, p: np.ndarray, simp: np.ndarray, lo, hi, edge, tet)
     E = lo.size
     n = X[hi] - X[lo]
     n /= np.linalg.norm(n, axis=1)[:, None]
-    u, v = _plane_basis(n)
+    u, v = plane_basis(n)
     rel = p[tet] - X[lo][edge]
     mid = X[simp[tet]].mean(axis=1) - X[lo][edge]  # inside the tetrahedron's wedge
     order = np.lexsort((np.arctan2(_dot(mid, v[edge]), _dot(mid, u[edge])), edge))

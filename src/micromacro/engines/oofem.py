@@ -1,0 +1,273 @@
+r"""OOFEM input decks of a link model, and D_e re-measured by OOFEM (``export-oofem``).
+
+:func:`oofem_deck` writes a deck that OOFEM alone runs (``oofem -f case.in``):
+``LinearStatic`` with six steps, domain ``3dLattice``, one node per linked particle, one
+``lattice3d`` element per link inside the cell and one ``lattice3dboundary`` per link
+across a face, and one **control node** whose coordinates are the cell edges (a, b, c)
+and whose six DOFs (``dofidmask 31 32 33 40 41 42``) are the macroscopic strains as
+displacement jumps U = (aE_xx, bE_yy, cE_zz, cG_yz, cG_xz, bG_xy). Step k loads the
+control node with a unit generalised force on DOF k, so the six steps give the
+compliance C_U = K_U⁻¹ from DOF values (printed with 9 digits; the Python objects hold
+them in full) and D_e = S K_U S / V, S = diag(a, b, c, c, c, b).
+
+The mapping (measured with the ``oofem`` wheel 2.6.0.dev1, ``NOTES-engines.md``):
+
+* ``latticelinearelastic`` ``e`` = k_N, ``a1`` = k_S/k_N: OOFEM's normal stiffness is
+  e·A/L and its shear stiffness a1·e·A/L with L the node distance, A the polygon area;
+* ``a2`` (bending) and ``a3`` (twist) scale e·I/L and e·J/L of the polygon's principal
+  second moments: for facets a2 = kb_kn, a3 = kt_ks·k_S/k_N; for the sphere models the
+  section is a regular :data:`POLYGON_SIDES`-gon of area A (centred at the contact point,
+  in the plane normal to the link) whose I is c·A²/(4π), and a2, a3 are divided by c,
+  one constant for every link, so the moment springs are those of the circle of area A;
+* the contact point is the mid-plane point shifted across the link by the polygon
+  centroid's offset (``lattice3d``): ``paper`` (and ``gap`` for equal radii),
+  ``facet`` on Voronoi facets and ``oofem-lattice`` on any facets are OOFEM's model;
+* ``lattice3dboundary`` finds the image of node j at x_j + k·(a, b, c): cubes and
+  orthorhombic cells only. ``location 2 0 code`` with code = 9(k_x+1) + 3(k_y+1) +
+  (k_z+1), plus 1 below 13.
+
+What OOFEM cannot represent is refused by :func:`check_oofem` with the nearest option.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from micromacro.errors import InputError
+
+if TYPE_CHECKING:
+    from micromacro.core.network import LinkNetwork
+    from micromacro.core.packing import Packing
+
+__all__ = [
+    "POLYGON_SIDES",
+    "OOFEM_INSTALL",
+    "OofemModel",
+    "check_oofem",
+    "location_codes",
+    "oofem_deck",
+    "oofem_sections",
+    "run_deck",
+]
+
+#: vertices of the polygon that stands for a sphere model's circular section of area A
+POLYGON_SIDES = 8
+#: the control node's DOF ids: E_xx, E_yy, E_zz, G_yz, G_xz, G_xy (as displacement jumps)
+CONTROL_DOFS = (31, 32, 33, 40, 41, 42)
+#: what to tell a user without the ``oofem`` package
+OOFEM_INSTALL = "pip install 'micromacro[oofem]' (the oofem wheel: CPython 3.11, Linux x86-64)"
+#: the link rules OOFEM's lattice3d runs (the mid-plane contact)
+OOFEM_RULES = ("paper", "gap", "facet", "oofem-lattice")
+
+
+@dataclass(frozen=True)
+class OofemModel:
+    """The link model as OOFEM's ``latticelinearelastic`` sees it.
+
+    Attributes
+    ----------
+    kn, ks : link stiffnesses k_N > 0, k_S > 0 (``e`` = k_N, ``a1`` = k_S/k_N)
+    kb_kn, kt_ks : moment springs k_B/k_N and k_T/k_S (:mod:`micromacro.core.rules`)
+    """
+
+    kn: float
+    ks: float
+    kb_kn: float = 0.0
+    kt_ks: float = 0.0
+
+    def material(self, circle_factor: float = 1.0) -> str:
+        """The ``latticelinearelastic`` record; ``circle_factor`` = I_circle/I_polygon."""
+        a1 = self.ks / self.kn
+        a2 = self.kb_kn * circle_factor
+        a3 = self.kt_ks * a1 * circle_factor
+        return f"latticelinearelastic 1 d 0. talpha 0. e {self.kn!r} a1 {a1!r} a2 {a2!r} a3 {a3!r}"
+
+
+def check_oofem(net: LinkNetwork) -> None:
+    """One-line InputError for what OOFEM's lattice elements cannot represent.
+
+    Refused: a triclinic cell (``lattice3dboundary`` shifts images by the control node's
+    coordinates), ``gap`` with unequal radii and the ``yade-*`` rules (OOFEM's contact is
+    on the mid-plane, its shear arms L/2), ``facet`` on Laguerre facets (off the
+    mid-plane).
+    """
+    if net.cell.kind == "triclinic":
+        raise InputError(
+            "OOFEM's lattice3dboundary takes cubes and orthorhombic cells only, not a "
+            "triclinic cell; use a packing in an orthorhombic cell (pack --cell LX,LY,LZ)"
+        )
+    rule = net.link_rule
+    if rule.startswith("yade-"):
+        raise InputError(
+            f"OOFEM's lattice3d has no {rule!r} kinematics (its contact is the mid-plane "
+            "point, arms L/2); use --link-rule paper"
+        )
+    if rule == "gap" and not net.equal_radii:
+        raise InputError(
+            "OOFEM's lattice3d puts the contact on the mid-plane, not at the gap centre of "
+            "unequal spheres; use --link-rule paper (the mid-plane contact)"
+        )
+    if rule == "facet" and net.network == "laguerre":
+        raise InputError(
+            "OOFEM's lattice3d moves a Laguerre facet's centroid to the mid-plane; use "
+            "--link-rule oofem-lattice (OOFEM's contact), or --network voronoi"
+        )
+
+
+def location_codes(shift: np.ndarray) -> np.ndarray:
+    """(m,) ``lattice3dboundary`` location codes of image shifts k (0 inside the cell)."""
+    k = np.asarray(shift, dtype=np.int64).reshape(-1, 3)
+    code = 9 * (k[:, 0] + 1) + 3 * (k[:, 1] + 1) + (k[:, 2] + 1)
+    code = np.where(code < 13, code + 1, code)
+    return np.where(np.any(k != 0, axis=1), code, 0)
+
+
+def _regular_polygons(net: LinkNetwork, centre: np.ndarray) -> tuple[np.ndarray, float]:
+    """(m, n, 3) regular n-gons of area A about ``centre`` normal to the links, and the
+    ratio I_circle/I_polygon of their second moments (the same for every link)."""
+    from micromacro.core.tessellation import plane_basis
+
+    n = POLYGON_SIDES
+    u, v = plane_basis(net.normal)
+    angle = 2.0 * np.pi * np.arange(n) / n
+    # area of the n-gon of circumradius rho: (n/2) rho² sin(2π/n)
+    rho = np.sqrt(2.0 * net.area / (n * math.sin(2.0 * math.pi / n)))
+    ring = np.cos(angle)[None, :, None] * u[:, None, :] + np.sin(angle)[None, :, None] * v[:, None, :]
+    poly = centre[:, None, :] + rho[:, None, None] * ring
+    # I of the n-gon about a centroidal axis, per A²: (1 + 2cos²(π/n)) / (6 n sin(2π/n))
+    c = math.cos(math.pi / n)
+    i_poly = (1.0 + 2.0 * c * c) / (6.0 * n * math.sin(2.0 * math.pi / n))
+    return poly, (1.0 / (4.0 * math.pi)) / i_poly
+
+
+def oofem_sections(
+    packing: Packing, net: LinkNetwork, min_area: float = 0.0
+) -> tuple[list[np.ndarray], float]:
+    """Each link's ``polycoords`` polygon (absolute, in node i's frame) and the factor
+    I_circle/I_polygon for ``a2``, ``a3`` (1 for facets: their own second moments)."""
+    x_i = np.asarray(packing.positions)[net.i]
+    if net.network == "cutoff":
+        # the contact point of the sphere rules OOFEM runs: the link midpoint
+        poly, factor = _regular_polygons(net, x_i + 0.5 * net.d)
+        return list(poly), factor
+    from micromacro.core.tessellation import facets
+
+    radii = np.asarray(packing.radii)
+    weights = radii * radii if net.network == "laguerre" else None
+    f = facets(packing.positions, packing.cell, weights, min_area=min_area)
+    if not (np.array_equal(f.i, net.i) and np.array_equal(f.j, net.j)):  # pragma: no cover
+        raise RuntimeError("the facets are not the network's links")
+    return [x_i[k] + f.vertices[f.offsets[k] : f.offsets[k + 1]] for k in range(f.count)], 1.0
+
+
+def _numbers(values) -> str:
+    return " ".join(repr(float(v)) for v in values)
+
+
+def _element_lines(net: LinkNetwork, node_of: np.ndarray, control: int, polys) -> list[str]:
+    """The ``lattice3d`` / ``lattice3dboundary`` records, one per link."""
+    codes = location_codes(net.shift)
+    lines = []
+    for k in range(net.count):
+        a, b = int(node_of[net.i[k]]), int(node_of[net.j[k]])
+        coords = f"polycoords {3 * len(polys[k])} {_numbers(np.ravel(polys[k]))}"
+        if codes[k] == 0:
+            lines.append(f"lattice3d {k + 1} nodes 2 {a} {b} crossSect 1 mat 1 {coords}")
+        else:
+            lines.append(
+                f"lattice3dboundary {k + 1} nodes 3 {a} {b} {control} crossSect 1 mat 1 "
+                f"location 2 0 {int(codes[k])} {coords}"
+            )
+    return lines
+
+
+def oofem_deck(
+    packing: Packing,
+    net: LinkNetwork,
+    model: OofemModel,
+    output: str,
+    *,
+    min_area: float = 0.0,
+    header: str = "micromacro export-oofem",
+) -> str:
+    """The OOFEM deck of ``net`` under ``model`` (module docstring).
+
+    Parameters
+    ----------
+    packing : the packing of ``net`` (node coordinates, facet polygons)
+    net : the link network (checked by :func:`check_oofem`)
+    model : the :class:`OofemModel`
+    output : the output file named on the deck's first line
+    min_area : the facet networks' ``min_area`` (to rebuild their polygons)
+    header : the deck's description line
+
+    Returns
+    -------
+    str
+        The deck; node n + 1 (n the linked particles) is the control node.
+    """
+    check_oofem(net)
+    linked = np.flatnonzero(net.degree > 0)
+    node_of = np.zeros(net.n_particles, dtype=np.int64)
+    node_of[linked] = np.arange(1, linked.size + 1)
+    control = linked.size + 1
+    polys, factor = oofem_sections(packing, net, min_area)
+    edges = np.diag(packing.cell.matrix)
+    lines = [
+        output,
+        header,
+        "LinearStatic nsteps 6 nmodules 0",
+        "domain 3dLattice",
+        f"OutputManager tstep_all dofman_output {{{control}}}",
+        f"ndofman {control} nelem {net.count} ncrosssect 1 nmat 1 nbc 7 nic 0 nltf 6 nset 0",
+    ]
+    pos = np.asarray(packing.positions)[linked]
+    for k, x in enumerate(pos):
+        fixed = " bc 6 1 1 1 0 0 0" if k == 0 else ""  # no rigid translation
+        lines.append(f"node {k + 1} coords 3 {_numbers(x)}{fixed}")
+    loads = " ".join(str(2 + k) for k in range(6))
+    lines.append(
+        f"node {control} coords 3 {_numbers(edges)} dofidmask 6 {' '.join(map(str, CONTROL_DOFS))}"
+        f" load 6 {loads}"
+    )
+    lines += _element_lines(net, node_of, control, polys)
+    lines += ["latticecs 1 material 1", model.material(factor)]
+    lines.append("BoundaryCondition 1 loadTimeFunction 1 prescribedvalue 0.0")
+    for k in range(6):
+        unit = " ".join("1.0" if q == k else "0.0" for q in range(6))
+        lines.append(f"NodalLoad {2 + k} loadTimeFunction {1 + k} components 6 {unit}")
+    lines += [f"PeakFunction {1 + k} t {float(k + 1)!r} f(t) 1.0" for k in range(6)]
+    return "\n".join(lines) + "\n"
+
+
+def run_deck(path: str, cell_edges: np.ndarray, volume: float) -> np.ndarray:
+    """Run the deck at ``path`` in-process with the ``oofem`` package; its D_e (6, 6).
+
+    The control node is the deck's last node; its six DOF values after step k are column
+    k of the compliance C_U (unit generalised forces). InputError naming the install
+    command when ``oofem`` is missing.
+    """
+    try:
+        import oofem
+    except ImportError as err:
+        raise InputError(f"--run needs the oofem package: {OOFEM_INSTALL}") from err
+    reader = oofem.OOFEMTXTDataReader(str(path))
+    problem = oofem.InstanciateProblem(reader, oofem.problemMode.processor, 0, None, False)
+    problem.checkProblemConsistency()
+    domain = problem.giveDomain(1)
+    control = domain.giveDofManager(domain.giveNumberOfDofManagers())
+    C = np.empty((6, 6))
+    for k in range(6):
+        problem.preInitializeNextStep()
+        step = problem.giveNextStep()
+        problem.solveYourselfAt(step)
+        for q, dof in enumerate(CONTROL_DOFS):
+            C[q, k] = control.giveDofWithID(dof).giveUnknown(oofem.ValueModeType.VM_Total, step)
+        problem.updateYourself(step)
+    problem.terminateAnalysis()
+    S = np.diag(np.asarray(cell_edges, float)[[0, 1, 2, 2, 2, 1]])
+    return S @ np.linalg.inv(C) @ S / volume
