@@ -17,7 +17,7 @@ from micromacro._version import __version__
 from micromacro.errors import InputError
 
 #: subcommand modules, in the order shown by --help
-SUBCOMMANDS = ("homogenize", "pack", "study", "plot", "calibrate", "export_yade")
+SUBCOMMANDS = ("homogenize", "pack", "study", "plot", "calibrate", "export_yade", "export_oofem")
 
 
 def build_parser() -> argparse.ArgumentParser:

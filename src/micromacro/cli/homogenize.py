@@ -35,41 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="packing file: 'x y z r' text with a '# cell C' line, "
         "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)",
     )
-    p.add_argument(
-        "--network",
-        default="cutoff",
-        help="link network: cutoff (links within --rint-ratio, the default), voronoi or "
-        "laguerre (one link per facet of the periodic Voronoi / Laguerre tessellation, "
-        "area = facet area, contact at the facet centroid; no --rint-ratio)",
-    )
-    p.add_argument(
-        "--rint-ratio",
-        type=float,
-        default=None,
-        help="f >= 1: particles are linked iff L <= f*(R_i + R_j) (R_int/R for equal radii); "
-        "needed by --network cutoff",
-    )
-    p.add_argument(
-        "--min-area",
-        type=float,
-        default=0.0,
-        help="voronoi/laguerre: drop facets below this fraction of the mean area (default 0)",
-    )
-    p.add_argument(
-        "--area",
-        default=None,
-        help="link cross-section: min (pi*min(R_i,R_j)^2, YADE CPM), mean (pi*((R_i+R_j)/2)^2) "
-        "or harmonic (pi*(2R_iR_j/(R_i+R_j))^2); all pi*R^2 for equal radii (default: min)",
-    )
-    p.add_argument(
-        "--link-rule",
-        default=None,
-        help="link kinematics: " + ", ".join(LINK_RULES) + " (paper: contact at the midpoint; "
-        "gap: at the centre of the gap; yade-*: YADE's CPM and CohFrict laws, force-based, "
-        "non-symmetric D_e; see micromacro.core.rules) (default: paper); for voronoi and "
-        "laguerre networks " + ", ".join(FACET_RULES) + " (facet: at the facet centroid, "
-        "the default; oofem-lattice: OOFEM lattice3d, centroid moved to the mid-plane)",
-    )
+    add_network_args(p)
     p.add_argument(
         "--ks-kn",
         type=str,
@@ -130,6 +96,68 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
+
+
+def add_network_args(p: argparse.ArgumentParser) -> None:
+    """The flags ``--network``, ``--rint-ratio``, ``--min-area``, ``--area``, ``--link-rule``."""
+    p.add_argument(
+        "--network",
+        default="cutoff",
+        help="link network: cutoff (links within --rint-ratio, the default), voronoi or "
+        "laguerre (one link per facet of the periodic Voronoi / Laguerre tessellation, "
+        "area = facet area, contact at the facet centroid; no --rint-ratio)",
+    )
+    p.add_argument(
+        "--rint-ratio",
+        type=float,
+        default=None,
+        help="f >= 1: particles are linked iff L <= f*(R_i + R_j) (R_int/R for equal radii); "
+        "needed by --network cutoff",
+    )
+    p.add_argument(
+        "--min-area",
+        type=float,
+        default=0.0,
+        help="voronoi/laguerre: drop facets below this fraction of the mean area (default 0)",
+    )
+    p.add_argument(
+        "--area",
+        default=None,
+        help="link cross-section: min (pi*min(R_i,R_j)^2, YADE CPM), mean (pi*((R_i+R_j)/2)^2) "
+        "or harmonic (pi*(2R_iR_j/(R_i+R_j))^2); all pi*R^2 for equal radii (default: min)",
+    )
+    p.add_argument(
+        "--link-rule",
+        default=None,
+        help="link kinematics: " + ", ".join(LINK_RULES) + " (paper: contact at the midpoint; "
+        "gap: at the centre of the gap; yade-*: YADE's CPM and CohFrict laws, force-based, "
+        "non-symmetric D_e; see micromacro.core.rules) (default: paper); for voronoi and "
+        "laguerre networks " + ", ".join(FACET_RULES) + " (facet: at the facet centroid, "
+        "the default; oofem-lattice: OOFEM lattice3d, centroid moved to the mid-plane)",
+    )
+
+
+def network_from_args(args: argparse.Namespace, packing=None):
+    """Check the network flags (before the packing is read); with ``packing``, its links."""
+    from micromacro.core.network import check_network, check_rint_ratio, links
+    from micromacro.core.rules import check_network_rule, check_rule
+
+    check_network(args.network)
+    if args.network == "cutoff":
+        if args.rint_ratio is None:
+            raise InputError("--network cutoff needs --rint-ratio F (f >= 1)")
+        check_rint_ratio(args.rint_ratio)
+    check_network_rule(args.network, check_rule(args.link_rule or _rule0(args), "min")[0])
+    if packing is None:
+        return None
+    return links(
+        packing,
+        args.rint_ratio,
+        network=args.network,
+        area=args.area,
+        link_rule=args.link_rule,
+        min_area=args.min_area,
+    )
 
 
 def add_moment_args(p: argparse.ArgumentParser) -> None:
@@ -411,19 +439,12 @@ def _rint_text(inp: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
     from micromacro.core.homogenization import check_stiffnesses
-    from micromacro.core.network import check_network, check_rint_ratio, links
     from micromacro.core.packing import read_packing
-    from micromacro.core.rules import check_network_rule, check_rule
 
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_stiffnesses(kn, ks)
-    check_network(args.network)
-    if args.network == "cutoff":
-        if args.rint_ratio is None:
-            raise InputError("--network cutoff needs --rint-ratio F (f >= 1)")
-        check_rint_ratio(args.rint_ratio)
-    check_network_rule(args.network, check_rule(args.link_rule or _rule0(args), "min")[0])
+    network_from_args(args)
     if args.json:
         check_writable(args.json, "--json")
     _check_vtk_args(args)
@@ -440,14 +461,7 @@ def run(args: argparse.Namespace) -> int:
             )
 
     stage(f"read {packing.n} particles; finding links")
-    net = links(
-        packing,
-        args.rint_ratio,
-        network=args.network,
-        area=args.area,
-        link_rule=args.link_rule,
-        min_area=args.min_area,
-    )
+    net = network_from_args(args, packing)
     t2 = time.perf_counter()
     stage(f"{net.count} links; assembling and solving the periodic cell")
     res = _homogenize(args, net, kn, ks, packing.positions)

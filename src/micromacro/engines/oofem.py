@@ -14,11 +14,15 @@ The mapping (measured with the ``oofem`` wheel 2.6.0.dev1, ``NOTES-engines.md``)
 
 * ``latticelinearelastic`` ``e`` = k_N, ``a1`` = k_S/k_N: OOFEM's normal stiffness is
   e·A/L and its shear stiffness a1·e·A/L with L the node distance, A the polygon area;
-* ``a2`` (bending) and ``a3`` (twist) scale e·I/L and e·J/L of the polygon's principal
-  second moments: for facets a2 = kb_kn, a3 = kt_ks·k_S/k_N; for the sphere models the
-  section is a regular :data:`POLYGON_SIDES`-gon of area A (centred at the contact point,
-  in the plane normal to the link) whose I is c·A²/(4π), and a2, a3 are divided by c,
-  one constant for every link, so the moment springs are those of the circle of area A;
+* ``a2`` scales the rotational springs e·I/L (bending, the polygon's principal second
+  moments) and e·J/L (twist, J = I_1 + I_2); the wheel reads no ``a3``, so bending and
+  twist share a2 = kb_kn and need k_T = k_B. For the sphere models the section is a
+  regular :data:`POLYGON_SIDES`-gon of area A (centred at the contact point, normal to
+  the link) whose I is A²/(4π c); a2 is multiplied by c (one constant for every link),
+  so the moment springs are those of the circle of area A. Facets keep their own
+  moments: measured, OOFEM's D_e then differs from micromacro's by about 1e-4 (its
+  facet second moments are not micromacro's ``Section``; without moment springs the
+  facet networks agree to 1e-14);
 * the contact point is the mid-plane point shifted across the link by the polygon
   centroid's offset (``lattice3d``): ``paper`` (and ``gap`` for equal radii),
   ``facet`` on Voronoi facets and ``oofem-lattice`` on any facets are OOFEM's model;
@@ -31,8 +35,10 @@ What OOFEM cannot represent is refused by :func:`check_oofem` with the nearest o
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -51,6 +57,7 @@ __all__ = [
     "location_codes",
     "oofem_deck",
     "oofem_sections",
+    "remeasure",
     "run_deck",
 ]
 
@@ -71,7 +78,9 @@ class OofemModel:
     Attributes
     ----------
     kn, ks : link stiffnesses k_N > 0, k_S > 0 (``e`` = k_N, ``a1`` = k_S/k_N)
-    kb_kn, kt_ks : moment springs k_B/k_N and k_T/k_S (:mod:`micromacro.core.rules`)
+    kb_kn, kt_ks : moment springs k_B/k_N and k_T/k_S (:mod:`micromacro.core.rules`);
+        the wheel's material has one ``a2`` for bending and twist, so k_T = k_B
+        (kt_ks = kb_kn·k_N/k_S) or no moment springs
     """
 
     kn: float
@@ -79,12 +88,28 @@ class OofemModel:
     kb_kn: float = 0.0
     kt_ks: float = 0.0
 
+    def __post_init__(self) -> None:
+        from micromacro.core.homogenization import check_moments, check_stiffnesses
+
+        kn, ks = check_stiffnesses(self.kn, self.ks)
+        if not (kn > 0 and ks > 0):
+            raise InputError(
+                "export-oofem needs k_N > 0 and k_S > 0 (e and a1 of OOFEM's "
+                "latticelinearelastic; at k_S = 0 the rotations are free and OOFEM's solve fails)"
+            )
+        kb, kt = check_moments(self.kb_kn, self.kt_ks)
+        twin = kb * kn / ks  # the kt_ks of k_T = k_B
+        if not math.isclose(kt, twin, rel_tol=1e-12, abs_tol=0.0):
+            raise InputError(
+                f"OOFEM's latticelinearelastic has one a2 for bending and twist (k_T = k_B): "
+                f"with --kb-kn {kb:g} give --kt-ks {twin:.12g} (= kb_kn*k_N/k_S)"
+            )
+
     def material(self, circle_factor: float = 1.0) -> str:
         """The ``latticelinearelastic`` record; ``circle_factor`` = I_circle/I_polygon."""
         a1 = self.ks / self.kn
         a2 = self.kb_kn * circle_factor
-        a3 = self.kt_ks * a1 * circle_factor
-        return f"latticelinearelastic 1 d 0. talpha 0. e {self.kn!r} a1 {a1!r} a2 {a2!r} a3 {a3!r}"
+        return f"latticelinearelastic 1 d 0. talpha 0. e {self.kn!r} a1 {a1!r} a2 {a2!r}"
 
 
 def check_oofem(net: LinkNetwork) -> None:
@@ -136,7 +161,9 @@ def _regular_polygons(net: LinkNetwork, centre: np.ndarray) -> tuple[np.ndarray,
     angle = 2.0 * np.pi * np.arange(n) / n
     # area of the n-gon of circumradius rho: (n/2) rho² sin(2π/n)
     rho = np.sqrt(2.0 * net.area / (n * math.sin(2.0 * math.pi / n)))
-    ring = np.cos(angle)[None, :, None] * u[:, None, :] + np.sin(angle)[None, :, None] * v[:, None, :]
+    ring = (
+        np.cos(angle)[None, :, None] * u[:, None, :] + np.sin(angle)[None, :, None] * v[:, None, :]
+    )
     poly = centre[:, None, :] + rho[:, None, None] * ring
     # I of the n-gon about a centroidal axis, per A²: (1 + 2cos²(π/n)) / (6 n sin(2π/n))
     c = math.cos(math.pi / n)
@@ -255,7 +282,14 @@ def run_deck(path: str, cell_edges: np.ndarray, volume: float) -> np.ndarray:
         import oofem
     except ImportError as err:
         raise InputError(f"--run needs the oofem package: {OOFEM_INSTALL}") from err
-    reader = oofem.OOFEMTXTDataReader(str(path))
+    deck = Path(path).resolve()
+    with contextlib.chdir(deck.parent):  # the output file the deck names lands beside it
+        return _solve(oofem, deck, cell_edges, volume)
+
+
+def _solve(oofem, deck: Path, cell_edges: np.ndarray, volume: float) -> np.ndarray:
+    """The six steps of the deck, one by one; D_e from the control node's DOF values."""
+    reader = oofem.OOFEMTXTDataReader(str(deck))
     problem = oofem.InstanciateProblem(reader, oofem.problemMode.processor, 0, None, False)
     problem.checkProblemConsistency()
     domain = problem.giveDomain(1)
@@ -268,6 +302,36 @@ def run_deck(path: str, cell_edges: np.ndarray, volume: float) -> np.ndarray:
         for q, dof in enumerate(CONTROL_DOFS):
             C[q, k] = control.giveDofWithID(dof).giveUnknown(oofem.ValueModeType.VM_Total, step)
         problem.updateYourself(step)
+        problem.terminate(step)  # the step's output, as oofem -f writes it
     problem.terminateAnalysis()
     S = np.diag(np.asarray(cell_edges, float)[[0, 1, 2, 2, 2, 1]])
     return S @ np.linalg.inv(C) @ S / volume
+
+
+def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) -> dict:
+    """Run ``deck`` (written by :func:`oofem_deck` for ``net``) and compare with micromacro.
+
+    Returns
+    -------
+    dict
+        ``D_oofem``, ``D_micromacro`` (lists), ``relative_difference`` =
+        max|D − D_mm|/max|D_mm|, ``oofem_seconds``, ``micromacro_seconds``.
+    """
+    import time
+
+    from micromacro.core.homogenization import homogenize
+
+    t0 = time.perf_counter()
+    D = run_deck(deck, np.diag(packing.cell.matrix), packing.cell.volume)
+    t1 = time.perf_counter()
+    res = homogenize(net, kn=model.kn, ks=model.ks, kb_kn=model.kb_kn, kt_ks=model.kt_ks,
+                     positions=packing.positions, rtol=1e-12)  # fmt: skip
+    t2 = time.perf_counter()
+    D_mm = np.asarray(res.D)
+    return {
+        "D_oofem": D.tolist(),
+        "D_micromacro": D_mm.tolist(),
+        "relative_difference": float(np.abs(D - D_mm).max() / np.abs(D_mm).max()),
+        "oofem_seconds": t1 - t0,
+        "micromacro_seconds": t2 - t1,
+    }
