@@ -60,7 +60,8 @@ clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
 
 # the engine cross-checks (tests marked yade and oofem: the engines re-measure D_e of exported
-# scripts and decks); installs the oofem extra (CPython 3.11) and YADE from the distribution's packages (Debian/Ubuntu) if it is missing
+# scripts and decks); installs the oofem extra (CPython 3.11), and YADE from the
+# distribution's packages (Debian/Ubuntu) if it is missing
 .PHONY: crosscheck
 crosscheck: $(STAMP)
 	command -v yade >/dev/null 2>&1 || { apt-get update && apt-get install -y yade; } \
