@@ -158,5 +158,5 @@ def assemble(
         pattern = block_pattern(net.n_particles, net.i, net.j)
     G = strain_map(net.images, form)
     arms = arms_of_network(net, link_rule)
-    factor = net.area / net.length
+    factor = net.stiffness_factor  # A/ℓ, ℓ = L or PFC's R_i + R_j
     return assemble_vector(pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume)

@@ -243,7 +243,7 @@ def link_forces(
     delta += np.einsum("mkd,mdc->mkc", Bi, dofs[net.i])
     delta += np.einsum("mkd,mdc->mkc", Bj, dofs[net.j])
     n = net.normal
-    a = (net.area / net.length)[:, None]
+    a = net.stiffness_factor[:, None]
     dn = np.einsum("mk,mkc->mc", n, delta)
     shear = (ks * a[:, :, None]) * (delta - n[:, :, None] * dn[:, None, :])
     return (kn * a * dn).T, np.moveaxis(shear, 2, 0)
@@ -251,7 +251,7 @@ def link_forces(
 
 def link_moments(net: LinkNetwork, kb: float, kt: float, phi: np.ndarray) -> np.ndarray:
     """(c, m, 3) moment-spring moments M = Q (φ_j − φ_i) on particle i, ``phi`` (c, N, 3)."""
-    bend, twist = moment_unit_blocks(net.normal, net.area, net.length)
+    bend, twist = moment_unit_blocks(net.normal, net.area, net.stiffness_length)
     theta = phi[:, net.j] - phi[:, net.i]
     return np.einsum("mkl,cml->cmk", kb * bend + kt * twist, theta)
 

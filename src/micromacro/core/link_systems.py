@@ -159,19 +159,21 @@ def combine(
 
 
 def moment_units(net: LinkNetwork) -> tuple[sp.bsr_matrix, sp.bsr_matrix]:
-    """The unit moment matrices M_B = Σ (I/L)·P_t and M_T = Σ (J/L)·nnᵀ (φ–φ blocks).
+    """The unit moment matrices M_B = Σ (I/ℓ)·P_t and M_T = Σ (J/ℓ)·nnᵀ (φ–φ blocks;
+    ℓ = L, or R_i + R_j for ``pfc-pbond``).
 
     Links with a polygonal ``net.section`` (facets) take its principal second moments:
     M_B = Σ (I_1 e_1e_1ᵀ + I_2 e_2e_2ᵀ)/L, J = I_1 + I_2.
     """
     pattern = _pattern(net)
     i, j, sec = net.i, net.j, net.section
+    ell = net.stiffness_length  # L, or PFC's R_i + R_j
 
     def blocks(s: slice) -> tuple[np.ndarray, np.ndarray]:
         if sec is None:  # circles of area A
-            return moment_unit_blocks(net.normal[s], net.area[s], net.length[s])
+            return moment_unit_blocks(net.normal[s], net.area[s], ell[s])
         part = sec.take(s)
-        args = (net.normal[s], net.area[s], net.length[s], part.bending(), part.polar)
+        args = (net.normal[s], net.area[s], ell[s], part.bending(), part.polar)
         return moment_unit_blocks(*args)
 
     def unit(k: int):

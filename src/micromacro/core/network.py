@@ -31,7 +31,13 @@ import numpy as np
 from micromacro.core.cell import Cell, as_cell
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
-from micromacro.core.rules import NETWORKS, check_network_rule, check_rule, link_areas
+from micromacro.core.rules import (
+    NETWORKS,
+    check_network_rule,
+    check_rule,
+    link_areas,
+    stiffness_lengths,
+)
 from micromacro.core.tessellation import Section
 from micromacro.errors import InputError
 
@@ -111,6 +117,18 @@ class LinkNetwork:
         if a is not None:
             return a * float(self.length.sum())
         return float(np.sum(self.area * self.length))
+
+    @property
+    def stiffness_length(self) -> np.ndarray:
+        """(m,) ℓ of the link stiffness k·A/ℓ: L, or R_i + R_j for ``pfc-pbond``
+        (:func:`~micromacro.core.rules.stiffness_lengths`)."""
+        r = np.asarray(self.radii)
+        return stiffness_lengths(self.link_rule, self.length, r[self.i], r[self.j])
+
+    @property
+    def stiffness_factor(self) -> np.ndarray:
+        """(m,) A/ℓ: the per-link factor of W = (A/ℓ)(k_N nnᵀ + k_S P_t)."""
+        return self.area / self.stiffness_length
 
     @property
     def count(self) -> int:

@@ -22,7 +22,18 @@ t (``a_i = R_i + g/2`` is the distance from centre i to the centre of the gap):
 ``yade-cpm``             (R_i + R_j)/L      R_i, R_j      R_i, R_j      no
 ``yade-cpm-noratchet``   1                  a_i, a_j      R_i, R_j      no
 ``yade-cohfrict``        (R_i + R_j)/L      R_i, R_j      a_i, a_j      no
+``pfc-pbond``            1                  a_i, a_j      a_i, a_j      yes
 =======================  =================  ============  ============  ==============
+
+``pfc-pbond`` is PFC's linear parallel bond (Potyondy & Cundall 2004, Itasca's
+``linearpbond``; derived from Itasca's documentation, not run): the kinematics of
+``gap`` (contact at the centre of the gap) and the stiffness per link k·A/(R_i + R_j),
+PFC's length, instead of k·A/L (:func:`stiffness_lengths`; the one place the length of
+k·A/ℓ is chosen, used by the assembly, the moment springs, the affine bound, the
+fields and the link table). Its cross-section is π·min(R_i, R_j)² (area ``min``);
+PFC's bond radius λ̄·min R (``pb_rmul``) scales the stiffnesses by λ̄² and the moments
+by λ̄⁴, which :mod:`micromacro.engines.pfc` absorbs into k_N and into
+kb_kn = kt_ks = λ̄² (exact: D_e is linear in k·A and in k_B·I, k_T·J).
 
 The facet networks of the tessellations (``network="voronoi"``, ``"laguerre"``;
 :mod:`micromacro.core.tessellation`) have their own contact point, the facet
@@ -134,6 +145,7 @@ __all__ = [
     "Arms",
     "link_arms",
     "link_areas",
+    "stiffness_lengths",
     "check_rule",
     "moment_ratios",
 ]
@@ -145,6 +157,7 @@ LINK_RULES = {
     "yade-cpm": False,
     "yade-cpm-noratchet": False,
     "yade-cohfrict": False,
+    "pfc-pbond": True,
 }
 #: the rules of the tessellation networks (contact at the facet; :mod:`micromacro.core.laws`)
 FACET_RULES = {"facet": True, "oofem-lattice": True}
@@ -175,6 +188,11 @@ def check_rule(link_rule: str = "paper", area: str = "min") -> tuple[str, str]:
         raise InputError(f"unknown link rule {link_rule!r}; allowed: {', '.join(RULES)}")
     if area not in AREA_RULES:
         raise InputError(f"unknown area rule {area!r}; allowed: {', '.join(AREA_RULES)}")
+    if link_rule == "pfc-pbond" and area != "min":
+        raise InputError(
+            f"link rule 'pfc-pbond' has PFC's bond section pi*(pb_rmul*min(R_i, R_j))^2, not "
+            f"the area rule {area!r}: use --area min (pb_rmul enters through the stiffnesses)"
+        )
     return link_rule, area
 
 
@@ -190,6 +208,17 @@ def link_areas(area: str, r_i: np.ndarray, r_j: np.ndarray) -> np.ndarray:
     else:
         r = 2.0 * r_i * r_j / (r_i + r_j)
     return np.pi * r * r
+
+
+def stiffness_lengths(
+    link_rule: str, length: np.ndarray, r_i: np.ndarray, r_j: np.ndarray
+) -> np.ndarray:
+    """(m,) the length ℓ of the link stiffness k·A/ℓ: L, or R_i + R_j for ``pfc-pbond``."""
+    import numpy as np
+
+    if link_rule == "pfc-pbond":
+        return np.asarray(r_i, float) + np.asarray(r_j, float)
+    return np.asarray(length, float)
 
 
 @dataclass(frozen=True)
@@ -218,7 +247,7 @@ def link_arms(link_rule: str, length: np.ndarray, r_i: np.ndarray, r_j: np.ndarr
     scaled = (r_i + r_j) / length
     if link_rule == "paper":
         return Arms(one, 0.5 * length, 0.5 * length, 0.5 * length, 0.5 * length, True)
-    if link_rule == "gap":
+    if link_rule in ("gap", "pfc-pbond"):
         return Arms(one, a_i, a_j, a_i, a_j, True)
     if link_rule == "yade-cpm":
         return Arms(scaled, r_i, r_j, r_i, r_j, False)

@@ -264,13 +264,13 @@ def affine_stiffness(
     """
     if net.count == 0:
         return np.zeros((6, 6))
-    n, L = net.normal, net.length
+    n, L, ell = net.normal, net.length, net.stiffness_length
     iu = ([0, 1, 2, 1, 2, 0], [0, 1, 2, 2, 0, 1])  # xx yy zz yz zx xy
     v = n[:, iu[0]] * n[:, iu[1]]  # G(n)ᵀn: the Voigt vector of nnᵀ
     area = net.common_area
-    if area is not None and beta is None:
+    if area is not None and beta is None and ell is L:
         return area / net.volume * _affine_sums(n, v, L, L, kn, ks)
-    wn = net.area * L
+    wn = net.area * L if ell is L else net.stiffness_factor * L * L  # (A/ℓ) L²
     ws = wn if beta is None else wn * beta
     return _affine_sums(n, v, wn, ws, kn, ks) / net.volume
 

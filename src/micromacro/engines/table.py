@@ -31,7 +31,7 @@ TABLE_COLUMNS = ("i", "j", "kx", "ky", "kz", "L0", "A", "kn", "ks")
 
 def link_table(net: LinkNetwork, kn: float, ks: float) -> pd.DataFrame:
     """The table of the links of ``net`` with k_N = ``kn``, k_S = ``ks`` (module docstring)."""
-    factor = np.asarray(net.area, float) / np.asarray(net.length, float)
+    factor = np.asarray(net.stiffness_factor, float)  # A/L (A/(R_i + R_j) for pfc-pbond)
     shift = np.asarray(net.shift, dtype=np.int64).reshape(-1, 3)
     return pd.DataFrame(
         {
