@@ -181,8 +181,16 @@ class Calibration:
         check_engine(engine)
         if engine == "table" and packing is None:
             packing = self._record_packing()
+        moments = {k: float(self.reachable.get(k, 0.0)) for k in ("kb_kn", "kt_ks")}
         model = EngineModel(
-            self.kn, self.ks, self.rint_ratio, self.link_rule, self.area, self.psd, self._record()
+            self.kn,
+            self.ks,
+            self.rint_ratio,
+            self.link_rule,
+            self.area,
+            self.psd,
+            self._record(),
+            **moments,
         )
         return engine_parameters(engine, model, packing)
 

@@ -3,7 +3,7 @@
 micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--verify-seeds 3] [--from results/paper] [--json out.json]
                      [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
-                     [--engine yade-cpm|yade-cohfrict|table] [--engine-out FILE]
+                     [--engine yade-cpm|yade-cohfrict|pfc-pbond|table] [--pb-rmul L] [--engine-out FILE]
                      [--packing FILE ...] [--fraction F] [--aspect LX:LY:LZ]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
@@ -197,6 +197,14 @@ def _engine_arguments(p: argparse.ArgumentParser) -> None:
         "run the calibrated rules",
     )
     p.add_argument(
+        "--pb-rmul",
+        type=float,
+        default=None,
+        metavar="LAMBDA",
+        help="--engine pfc-pbond: PFC's bond radius multiplier (bond radius = LAMBDA*min(R1, "
+        "R2)); the calibration holds the bond's moments kb_kn = kt_ks = LAMBDA^2",
+    )
+    p.add_argument(
         "--engine-out",
         metavar="FILE",
         default=None,
@@ -242,6 +250,24 @@ def _check_packing_args(args: argparse.Namespace) -> None:
                 f"{flag} {value}: --packing calibrates on the given packings (no generated "
                 "or fresh ones)"
             )
+
+
+def _moments(args: argparse.Namespace) -> tuple[float, float]:
+    """(kb_kn, kt_ks): from --pb-rmul (PFC's bond: both pb_rmul²), else the moment flags."""
+    from micromacro.cli.homogenize import moments_from_args
+
+    if args.pb_rmul is None:
+        return moments_from_args(args.kb_kn, args.kt_ks, args.moment_law, None)
+    from micromacro.engines.pfc import pb_moments
+
+    if args.engine != "pfc-pbond":
+        raise InputError("--pb-rmul is PFC's parallel-bond radius: give it with --engine pfc-pbond")
+    if args.kb_kn is not None or args.kt_ks is not None or args.moment_law is not None:
+        raise InputError(
+            "--pb-rmul fixes kb_kn = kt_ks = pb_rmul^2: give no --kb-kn/--kt-ks/--moment-law"
+        )
+    m = pb_moments(args.pb_rmul)
+    return m["kb_kn"], m["kt_ks"]
 
 
 def _rules(args: argparse.Namespace) -> tuple[str, str]:
@@ -430,9 +456,7 @@ def run(args: argparse.Namespace) -> int:
     rs = _floats(args.rint_ratio, "--rint-ratio")
     if len(rs) != 1:
         raise InputError("--rint-ratio: give one value to calibrate (a list only with --map)")
-    from micromacro.cli.homogenize import moments_from_args
-
-    kb_kn, kt_ks = moments_from_args(args.kb_kn, args.kt_ks, args.moment_law, None)
+    kb_kn, kt_ks = _moments(args)
     cal = cal_mod.calibrate(
         args.E,
         args.nu,

@@ -44,7 +44,7 @@ __all__ = [
 ]
 
 #: the engines micromacro writes parameters for
-ENGINES = ("yade-cpm", "yade-cohfrict", "table")
+ENGINES = ("yade-cpm", "yade-cohfrict", "pfc-pbond", "table")
 
 #: YADE law -> {avoidGranularRatcheting: micromacro rule}
 YADE_RULES = {
@@ -85,6 +85,8 @@ def engine_rules(engine: str) -> dict[str, str]:
     check_engine(engine)
     if engine == "table":
         return {}
+    if engine == "pfc-pbond":
+        return {"link_rule": "pfc-pbond", "area": "min"}
     rules = {"link_rule": YADE_RULES[engine][True]}
     return rules | ({"area": "min"} if engine == "yade-cpm" else {})
 
@@ -99,6 +101,8 @@ class EngineModel:
         times L/A, i.e. a modulus)
     rint_ratio : f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres)
     link_rule, area : the rules of :mod:`micromacro.core.rules`
+    kb_kn, kt_ks : the moment springs held fixed in the calibration (PFC's bond:
+        both pb_rmul², :mod:`micromacro.engines.pfc`)
     psd : the grading (None: equal spheres)
     record : what is echoed next to the parameters (target and verified E, ν, spreads…),
         name → value
@@ -111,6 +115,8 @@ class EngineModel:
     area: str = "min"
     psd: str | None = None
     record: dict = field(default_factory=dict)
+    kb_kn: float = 0.0
+    kt_ks: float = 0.0
 
     def __post_init__(self) -> None:
         check_rule(self.link_rule, self.area)
@@ -145,7 +151,7 @@ def engine_rule(engine: str, model: EngineModel) -> tuple[bool | None, str | Non
     For ``table`` both are None (the table holds any rule).
     """
     check_engine(engine)
-    if engine == "table":
+    if engine in ("table", "pfc-pbond"):  # pfc-pbond: engines.pfc says its own mismatch
         return None, None
     rule = model.link_rule
     if rule == "paper" and model.equal_spheres:

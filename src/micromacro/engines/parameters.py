@@ -102,6 +102,12 @@ def engine_parameters(
         if packing is None:
             raise InputError("the 'table' engine needs a packing (the links it lists)")
         out = _table(model, packing)
+    elif engine == "pfc-pbond":
+        from micromacro.engines.pfc import pfc_blocks, pfc_text
+
+        blocks = pfc_blocks(model)
+        text = pfc_text(model, model_lines(model))
+        out = EngineParameters(engine, text, blocks["params"], blocks["mismatch"])
     else:
         blocks = yade_blocks(engine, model)
         text = yade_text(engine, model, model_lines(model))
