@@ -1,0 +1,222 @@
+r"""LAMMPS BPM files of a link model, and D_e re-measured by LAMMPS (``export-lammps``).
+
+:func:`lammps_files` writes ``data.bpm`` (``atom_style bpm/sphere`` atoms and the links
+as bonds) and ``in.bpm`` (the model: ``bond_style bpm/rotational break no smooth no
+normalize yes``, one bond type per distinct coefficient set). The mapping (measured with
+the ``lammps`` wheel 2025.7.22, ``NOTES-engines.md``): ``bpm/rotational`` puts the shear
+at the bond midpoint with torque arms r/2, which is micromacro's ``paper`` rule; with
+``normalize yes`` it divides Kr and Ks by r₀ but not Kt, Kb, so per bond
+
+    Kr = k_N·A,  Ks = k_S·A,  Kb = k_B·I/L,  Kt = k_T·J/L,   I = A²/(4π), J = A²/(2π).
+
+:func:`remeasure` runs LAMMPS in-process: for each of the six strains ±ε (ε = 1e-4: the
+bond's acos angles lose accuracy below, the non-linearity grows above) a fresh LAMMPS
+reads the files, stores the bonds' reference state (``run 0``), deforms the box by
+``change_box … remap`` (shears as tilts of the box, declared triclinic), relaxes the
+translations and rotations by damped dynamics and reads σ = −P from
+``compute pressure NULL virial``; D_e by central differences.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from micromacro.errors import InputError
+
+if TYPE_CHECKING:
+    from micromacro.core.network import LinkNetwork
+    from micromacro.core.packing import Packing
+
+__all__ = ["LAMMPS_INSTALL", "bond_coefficients", "check_lammps", "lammps_files", "remeasure"]
+
+LAMMPS_INSTALL = "pip install 'micromacro[lammps]' (the lammps and MPICH wheels)"
+#: strain of the central differences (NOTES-engines.md: 1e-4 is the accurate one)
+STRAIN = 1e-4
+#: Voigt order of micromacro (xx yy zz yz zx xy): the box's displacement gradients
+_GRADIENTS = [(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)]
+
+
+def check_lammps(net: LinkNetwork) -> None:
+    """One-line InputError for what ``bpm/rotational`` does not run, or a box LAMMPS lacks."""
+    if net.network != "cutoff" or net.link_rule not in ("paper", "gap"):
+        raise InputError(
+            f"LAMMPS's bpm/rotational has the paper's kinematics (shear at the bond midpoint); "
+            f"link rule {float(net.link_rule)!r} on a {net.network} network is not it: use a cutoff "
+            "network with --link-rule paper"
+        )
+    if net.link_rule == "gap" and not net.equal_radii:
+        raise InputError(
+            "LAMMPS's bpm/rotational puts the shear at the bond midpoint, not the gap centre "
+            "of unequal spheres: use --link-rule paper"
+        )
+    H = net.cell.matrix
+    if np.any(H[1:, 0] != 0) or H[2, 1] != 0:
+        raise InputError(
+            "LAMMPS's triclinic box has a along x and b in the xy-plane (H upper triangular); "
+            "rotate the packing (Packing.transformed) or use an orthorhombic cell"
+        )
+
+
+def bond_coefficients(net: LinkNetwork, kn: float, ks: float, kb_kn: float, kt_ks: float):
+    """(m, 4) Kr, Ks, Kt, Kb of ``bpm/rotational`` (normalize yes) for each link."""
+    A, L = np.asarray(net.area, float), np.asarray(net.length, float)
+    inertia = A * A / (4.0 * math.pi)
+    return np.column_stack(
+        [kn * A, ks * A, kt_ks * ks * 2.0 * inertia / L, kb_kn * kn * inertia / L]
+    )
+
+
+def _data_text(packing: Packing, net: LinkNetwork, bond_type: np.ndarray, types: int) -> str:
+    """The ``read_data`` file: box (triclinic form), bpm/sphere atoms, bonds."""
+    H = packing.cell.matrix
+    x, r = np.asarray(packing.positions), np.asarray(packing.radii)
+    lines = ["micromacro export-lammps: atom_style bpm/sphere, the links as bonds", ""]
+    lines += [f"{packing.n} atoms", "1 atom types", f"{net.count} bonds", f"{types} bond types", ""]
+    lines += [
+        f"0 {float(H[0, 0])!r} xlo xhi",
+        f"0 {float(H[1, 1])!r} ylo yhi",
+        f"0 {float(H[2, 2])!r} zlo zhi",
+    ]
+    lines += [
+        f"{float(H[0, 1])!r} {float(H[0, 2])!r} {float(H[1, 2])!r} xy xz yz",
+        "",
+        "Atoms # bpm/sphere",
+        "",
+    ]
+    lines += [
+        f"{k + 1} 0 1 {float(2.0 * r[k])!r} 1.0 {float(x[k, 0])!r} {float(x[k, 1])!r} {float(x[k, 2])!r}"
+        for k in range(packing.n)
+    ]
+    lines += ["", "Bonds", ""]
+    lines += [
+        f"{k + 1} {int(bond_type[k]) + 1} {int(net.i[k]) + 1} {int(net.j[k]) + 1}"
+        for k in range(net.count)
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _input_text(coeffs: np.ndarray, cutoff: float) -> str:
+    """``in.bpm``: the model, for ``include`` in a user's script or by :func:`remeasure`."""
+    lines = [
+        "# micromacro export-lammps: the calibrated link model in bpm/rotational",
+        "units lj",
+        "atom_style bpm/sphere",
+        "boundary p p p",
+        f"comm_modify vel yes cutoff {float(cutoff)!r}",
+        "special_bonds lj 0 1 1 coul 1 1 1",
+        "read_data data.bpm extra/special/per/atom 100",
+        "pair_style none",
+        "bond_style bpm/rotational break no smooth no normalize yes",
+    ]
+    for t, (kr, ks, kt, kb) in enumerate(coeffs):
+        # Kr Ks Kt Kb Fcr Fcs Tct Tcb (thresholds at 1e20: evaluated even with break no), damping 0
+        lines.append(
+            f"bond_coeff {t + 1} {float(kr)!r} {float(ks)!r} {float(kt)!r} {float(kb)!r} 1e20 1e20 1e20 1e20 0 0 0 0"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def lammps_files(
+    packing: Packing, net: LinkNetwork, kn: float, ks: float, kb_kn: float, kt_ks: float, out: Path
+) -> list[Path]:
+    """Write ``data.bpm`` and ``in.bpm`` of ``net`` into directory ``out``; the paths."""
+    check_lammps(net)
+    coeffs = bond_coefficients(net, kn, ks, kb_kn, kt_ks)
+    unique, bond_type = np.unique(coeffs, axis=0, return_inverse=True)
+    out.mkdir(parents=True, exist_ok=True)
+    data, script = out / "data.bpm", out / "in.bpm"
+    data.write_text(_data_text(packing, net, bond_type.ravel(), len(unique)))
+    script.write_text(_input_text(unique, 1.05 * float(net.length.max())))
+    return [data, script]
+
+
+def _lammps():
+    """The ``lammps`` class, with the MPI library of the environment loaded first."""
+    import ctypes
+    import glob
+    import sys
+
+    for lib in sorted(glob.glob(str(Path(sys.prefix) / "lib" / "libmpi.so.12*"))):
+        with contextlib.suppress(OSError):
+            ctypes.CDLL(lib, ctypes.RTLD_GLOBAL)
+            break
+    try:
+        from lammps import lammps
+    except ImportError as err:
+        raise InputError(f"--run needs the lammps package: {LAMMPS_INSTALL}") from err
+    return lammps
+
+
+def _relax(lmp, relax: dict) -> np.ndarray:
+    """Damped steps until the forces are below ``force_tol`` and the pressure is steady
+    (relative change below 1e-6 over a chunk); the pressure (xx yy zz xy xz yz)."""
+    last = None
+    n = lmp.get_natoms()  # the per-atom arrays hold ghost atoms after the local ones
+    for _ in range(relax["chunks"]):
+        lmp.command(f"run {relax['steps']} pre no post no")
+        f = np.abs(lmp.numpy.extract_atom("f")[:n]).max()
+        t = np.abs(lmp.numpy.extract_atom("torque")[:n]).max() / relax["radius"]
+        p = np.array(lmp.numpy.extract_compute("stress", 0, 1), dtype=float)
+        steady = last is not None and np.abs(p - last).max() <= 1e-6 * np.abs(p).max()
+        if steady and max(f, t) < relax["force_tol"]:
+            return p
+        last = p
+    raise InputError("LAMMPS found no equilibrium within the step limit")
+
+
+def _stress(lammps, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> np.ndarray:
+    """σ (Voigt xx yy zz yz zx xy) after the box H → F H and a damped relaxation."""
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        with contextlib.chdir(out):
+            lmp.file("in.bpm")
+        Hn = F @ H
+        for c in [
+            "fix move all nve/bpm/sphere",
+            f"fix damp all viscous {float(relax['gamma'])!r}",
+            f"fix spin all viscous/sphere {float(relax['gamma_r'])!r}",
+            f"timestep {float(relax['dt'])!r}",
+            "compute stress all pressure NULL virial",
+            "run 0",
+            f"change_box all x final 0 {float(Hn[0, 0])!r} y final 0 {float(Hn[1, 1])!r} z final 0 {float(Hn[2, 2])!r}"
+            f" xy final {float(Hn[0, 1])!r} xz final {float(Hn[0, 2])!r} yz final {float(Hn[1, 2])!r} remap units box",
+        ]:
+            lmp.command(c)
+        p = _relax(lmp, relax)
+    finally:
+        lmp.close()
+    return -p[[0, 1, 2, 5, 4, 3]]
+
+
+def remeasure(packing: Packing, net: LinkNetwork, kn: float, ks: float, out: Path) -> np.ndarray:
+    """D_e of the files in ``out`` measured by LAMMPS (module docstring)."""
+    lammps = _lammps()
+    r = np.asarray(packing.radii)
+    mass = 4.0 / 3.0 * math.pi * float(r.min()) ** 3  # density 1
+    k = max(kn, ks) * float(np.max(net.area / net.length))
+    omega = math.sqrt(k / mass)
+    force = k * STRAIN * float(net.length.mean())  # a typical link force
+    relax = {
+        "dt": 0.1 / omega,
+        "gamma": 0.5 * math.sqrt(k * mass),
+        "gamma_r": 0.5 * math.sqrt(k * mass) * float(r.mean()) ** 2,
+        "steps": 1000,
+        "chunks": 400,
+        "force_tol": 1e-3 * force,
+        "radius": float(r.mean()),
+    }
+    H = packing.cell.matrix
+    D = np.empty((6, 6))
+    for col, (a, b) in enumerate(_GRADIENTS):
+        sig = []
+        for sign in (1.0, -1.0):
+            F = np.eye(3)
+            F[a, b] += sign * STRAIN
+            sig.append(_stress(lammps, out, H, F, relax))
+        D[:, col] = (sig[0] - sig[1]) / (2.0 * STRAIN)
+    return D
