@@ -17,7 +17,16 @@ from micromacro._version import __version__
 from micromacro.errors import InputError
 
 #: subcommand modules, in the order shown by --help
-SUBCOMMANDS = ("homogenize", "pack", "study", "plot", "calibrate", "export_yade", "export_oofem")
+SUBCOMMANDS = (
+    "homogenize",
+    "pack",
+    "study",
+    "plot",
+    "calibrate",
+    "export_yade",
+    "export_oofem",
+    "export_lammps",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -32,7 +32,14 @@ if TYPE_CHECKING:
     from micromacro.core.network import LinkNetwork
     from micromacro.core.packing import Packing
 
-__all__ = ["LAMMPS_INSTALL", "bond_coefficients", "check_lammps", "lammps_files", "remeasure"]
+__all__ = [
+    "LAMMPS_INSTALL",
+    "bond_coefficients",
+    "check_lammps",
+    "lammps_files",
+    "measure",
+    "remeasure",
+]
 
 LAMMPS_INSTALL = "pip install 'micromacro[lammps]' (the lammps and MPICH wheels)"
 #: strain of the central differences (NOTES-engines.md: 1e-4 is the accurate one)
@@ -193,13 +200,19 @@ def _stress(lammps, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> np.
     return -p[[0, 1, 2, 5, 4, 3]]
 
 
-def remeasure(packing: Packing, net: LinkNetwork, kn: float, ks: float, out: Path) -> np.ndarray:
-    """D_e of the files in ``out`` measured by LAMMPS (module docstring)."""
+def measure(packing: Packing, net: LinkNetwork, stiffnesses: dict, out: Path) -> np.ndarray:
+    """D_e of the files in ``out`` measured by LAMMPS (module docstring); ``stiffnesses``
+    (kn, ks, kb_kn, kt_ks) set the time step and the damping."""
     lammps = _lammps()
     r = np.asarray(packing.radii)
     mass = 4.0 / 3.0 * math.pi * float(r.min()) ** 3  # density 1
+    kn, ks = stiffnesses["kn"], stiffnesses["ks"]
+    coeffs = bond_coefficients(
+        net, kn, ks, stiffnesses.get("kb_kn", 0.0), stiffnesses.get("kt_ks", 0.0)
+    )
     k = max(kn, ks) * float(np.max(net.area / net.length))
-    omega = math.sqrt(k / mass)
+    spin = float(coeffs[:, 2:].max()) / (0.4 * mass * float(r.min()) ** 2)  # Kt, Kb / inertia
+    omega = math.sqrt(max(k / mass, spin))
     force = k * STRAIN * float(net.length.mean())  # a typical link force
     relax = {
         "dt": 0.1 / omega,
@@ -220,3 +233,15 @@ def remeasure(packing: Packing, net: LinkNetwork, kn: float, ks: float, out: Pat
             sig.append(_stress(lammps, out, H, F, relax))
         D[:, col] = (sig[0] - sig[1]) / (2.0 * STRAIN)
     return D
+
+
+def remeasure(packing: Packing, net: LinkNetwork, stiffnesses: dict, out: Path) -> dict:
+    """:func:`measure` and the comparison with micromacro
+    (:func:`micromacro.engines.compare.compare`: ``D_lammps``, ...)."""
+    import time
+
+    from micromacro.engines.compare import compare
+
+    t0 = time.perf_counter()
+    D = measure(packing, net, stiffnesses, out)
+    return compare("lammps", D, time.perf_counter() - t0, net, stiffnesses, packing.positions)

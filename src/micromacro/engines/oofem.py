@@ -309,29 +309,14 @@ def _solve(oofem, deck: Path, cell_edges: np.ndarray, volume: float) -> np.ndarr
 
 
 def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) -> dict:
-    """Run ``deck`` (written by :func:`oofem_deck` for ``net``) and compare with micromacro.
-
-    Returns
-    -------
-    dict
-        ``D_oofem``, ``D_micromacro`` (lists), ``relative_difference`` =
-        max|D − D_mm|/max|D_mm|, ``oofem_seconds``, ``micromacro_seconds``.
-    """
+    """Run ``deck`` (written by :func:`oofem_deck` for ``net``) and compare with micromacro:
+    the record of :func:`micromacro.engines.compare.compare` (``D_oofem``, ...)."""
     import time
 
-    from micromacro.core.homogenization import homogenize
+    from micromacro.engines.compare import compare
 
     t0 = time.perf_counter()
     D = run_deck(deck, np.diag(packing.cell.matrix), packing.cell.volume)
-    t1 = time.perf_counter()
-    res = homogenize(net, kn=model.kn, ks=model.ks, kb_kn=model.kb_kn, kt_ks=model.kt_ks,
-                     positions=packing.positions, rtol=1e-12)  # fmt: skip
-    t2 = time.perf_counter()
-    D_mm = np.asarray(res.D)
-    return {
-        "D_oofem": D.tolist(),
-        "D_micromacro": D_mm.tolist(),
-        "relative_difference": float(np.abs(D - D_mm).max() / np.abs(D_mm).max()),
-        "oofem_seconds": t1 - t0,
-        "micromacro_seconds": t2 - t1,
-    }
+    seconds = time.perf_counter() - t0
+    k = {"kn": model.kn, "ks": model.ks, "kb_kn": model.kb_kn, "kt_ks": model.kt_ks}
+    return compare("oofem", D, seconds, net, k, packing.positions)
