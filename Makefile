@@ -59,15 +59,16 @@ bench-cells: $(STAMP)
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
 
-# the engine cross-checks (tests marked yade and oofem: the engines re-measure D_e of exported
-# scripts and decks); installs the oofem extra (CPython 3.11), and YADE from the
+# the engine cross-checks (tests marked yade, oofem and lammps: the engines re-measure D_e of exported
+# scripts and decks); installs the lammps and oofem (CPython 3.11) extras, and YADE from the
 # distribution's packages (Debian/Ubuntu) if it is missing
 .PHONY: crosscheck
 crosscheck: $(STAMP)
 	command -v yade >/dev/null 2>&1 || { apt-get update && apt-get install -y yade; } \
 		|| { sudo apt-get update && sudo apt-get install -y yade; }
+	$(BIN)/pip install --quiet -e ".[test,lammps]"
 	$(BIN)/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' \
 		&& $(BIN)/pip install --quiet -e ".[test,oofem]" \
 		|| echo "the oofem wheel is CPython 3.11 only: the oofem tests are skipped"
-	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "yade or oofem" \
-		tests/test_engines.py tests/test_oofem.py
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -m "yade or oofem or lammps" \
+		tests/test_engines.py tests/test_oofem.py tests/test_lammps.py

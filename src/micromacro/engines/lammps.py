@@ -53,7 +53,7 @@ def check_lammps(net: LinkNetwork) -> None:
     if net.network != "cutoff" or net.link_rule not in ("paper", "gap"):
         raise InputError(
             f"LAMMPS's bpm/rotational has the paper's kinematics (shear at the bond midpoint); "
-            f"link rule {float(net.link_rule)!r} on a {net.network} network is not it: use a cutoff "
+            f"link rule {net.link_rule!r} on a {net.network} network is not it: use a cutoff "
             "network with --link-rule paper"
         )
     if net.link_rule == "gap" and not net.equal_radii:
@@ -159,6 +159,14 @@ def _lammps():
     return lammps
 
 
+def _box_args(H: np.ndarray) -> str:
+    """``change_box`` arguments for the box with columns a, b, c of H (upper triangular)."""
+    lo = f"x final 0 {float(H[0, 0])!r} y final 0 {float(H[1, 1])!r} z final 0 {float(H[2, 2])!r}"
+    return (
+        lo + f" xy final {float(H[0, 1])!r} xz final {float(H[0, 2])!r} yz final {float(H[1, 2])!r}"
+    )
+
+
 def _relax(lmp, relax: dict) -> np.ndarray:
     """Damped steps until the forces are below ``force_tol`` and the pressure is steady
     (relative change below 1e-6 over a chunk); the pressure (xx yy zz xy xz yz)."""
@@ -182,7 +190,6 @@ def _stress(lammps, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> np.
     try:
         with contextlib.chdir(out):
             lmp.file("in.bpm")
-        Hn = F @ H
         for c in [
             "fix move all nve/bpm/sphere",
             f"fix damp all viscous {float(relax['gamma'])!r}",
@@ -190,8 +197,7 @@ def _stress(lammps, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> np.
             f"timestep {float(relax['dt'])!r}",
             "compute stress all pressure NULL virial",
             "run 0",
-            f"change_box all x final 0 {float(Hn[0, 0])!r} y final 0 {float(Hn[1, 1])!r} z final 0 {float(Hn[2, 2])!r}"
-            f" xy final {float(Hn[0, 1])!r} xz final {float(Hn[0, 2])!r} yz final {float(Hn[1, 2])!r} remap units box",
+            "change_box all " + _box_args(F @ H) + " remap units box",
         ]:
             lmp.command(c)
         p = _relax(lmp, relax)
