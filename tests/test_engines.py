@@ -208,7 +208,9 @@ def test_mismatch_is_said(engine, rule, area, psd, bad):
 
 
 def test_unknown_engine_and_table_without_packing():
-    with pytest.raises(InputError, match="allowed: yade-cpm, yade-cohfrict, pfc-pbond, table"):
+    with pytest.raises(
+        InputError, match="allowed: yade-cpm, yade-cohfrict, oofem, lammps-bpm, pfc-pbond, table"
+    ):
         engine_parameters("lammps", EngineModel(1.0, 0.2, F))
     with pytest.raises(InputError, match="needs a packing"):
         engine_parameters("table", EngineModel(1.0, 0.2, F))

@@ -109,3 +109,15 @@ def test_lammps_remeasures_a_triclinic_cell(cube, tmp_path):
     lammps_files(tri, net, 1.0, 0.3, 0.0, 0.0, tmp_path)
     k = {"kn": 1.0, "ks": 0.3, "kb_kn": 0.0, "kt_ks": 0.0}
     assert remeasure(tri, net, k, tmp_path)["relative_difference"] < 1e-4
+
+
+def test_calibrate_engine_lammps_prints_the_coefficients():
+    from micromacro.engines import EngineModel, engine_parameters
+
+    out = engine_parameters("lammps-bpm", EngineModel(2.0, 0.4, 1.3, kb_kn=0.5), warn=False)
+    assert out.mismatch is None and "normalize yes" in out.text
+    assert "Kr = 2.0*A" in out.text and "Kb = 1.0*A^2/(4*pi*L)" in out.text
+    bad = engine_parameters(
+        "lammps-bpm", EngineModel(2.0, 0.4, 1.3, link_rule="gap", psd="u"), warn=False
+    )
+    assert "different model" in bad.mismatch

@@ -166,3 +166,16 @@ def test_cli_run(ortho, tmp_path, capsys):
     assert np.array(result["D_oofem"]).shape == (6, 6) and result["relative_difference"] < 1e-8
     strict = [*argv, "-o", str(tmp_path / "b.in"), "--run", "--tolerance", "1e-300"]
     assert main(strict) == 1
+
+
+def test_calibrate_engine_oofem_prints_the_records():
+    from micromacro.engines import EngineModel, engine_parameters
+
+    out = engine_parameters("oofem", EngineModel(2.0, 0.4, 1.3, kb_kn=0.3, kt_ks=1.5), warn=False)
+    assert out.mismatch is None and "latticecs 1 material 1" in out.text
+    assert "latticelinearelastic 1 d 0. talpha 0. e 2.0 a1 0.2 a2 " in out.text
+    assert out.params["a2"] == pytest.approx(0.3 * 0.9977253085256835, rel=1e-12)
+    bad = engine_parameters("oofem", EngineModel(2.0, 0.4, 1.3, link_rule="yade-cpm"), warn=False)
+    assert "different model" in bad.mismatch
+    twist = engine_parameters("oofem", EngineModel(2.0, 0.4, 1.3, kb_kn=0.3, kt_ks=0.3), warn=False)
+    assert "one a2" in twist.mismatch

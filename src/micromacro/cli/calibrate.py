@@ -3,7 +3,7 @@
 micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--verify-seeds 3] [--from results/paper] [--json out.json]
                      [--psd uniform:0.3] [--area min] [--link-rule yade-cpm]
-                     [--engine yade-cpm|yade-cohfrict|pfc-pbond|table] [--pb-rmul L] [--engine-out FILE]
+                     [--engine yade-cpm|yade-cohfrict|oofem|lammps-bpm|pfc-pbond|table] [--pb-rmul L] [--engine-out FILE]
                      [--packing FILE ...] [--fraction F] [--aspect LX:LY:LZ]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
@@ -191,7 +191,9 @@ def _engine_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="also print the engine's own parameters for the calibrated model: yade-cpm "
         "(CpmMat young = k_N, poisson = k_S/k_N, detection factor, avoidGranularRatcheting), "
-        "yade-cohfrict (per-interaction kn, ks, unp) or table (per-link Parquet and CSV); "
+        "yade-cohfrict (per-interaction kn, ks, unp), oofem (latticelinearelastic e, a1, a2), "
+        "lammps-bpm (bpm/rotational Kr, Ks, Kt, Kb per bond), pfc-pbond (PFC's pb_emod, "
+        "pb_kratio; with --pb-rmul) or table (per-link Parquet and CSV); "
         "implies the engine's link rule and area (yade-cpm: yade-cpm and min; yade-cohfrict: "
         "yade-cohfrict) unless --link-rule/--area are given; warns when the engine does not "
         "run the calibrated rules",

@@ -31,9 +31,11 @@ from micromacro.errors import InputError
 if TYPE_CHECKING:
     from micromacro.core.network import LinkNetwork
     from micromacro.core.packing import Packing
+    from micromacro.engines.model import EngineModel
 
 __all__ = [
     "LAMMPS_INSTALL",
+    "lammps_text",
     "bond_coefficients",
     "check_lammps",
     "lammps_files",
@@ -251,3 +253,26 @@ def remeasure(packing: Packing, net: LinkNetwork, stiffnesses: dict, out: Path) 
     t0 = time.perf_counter()
     D = measure(packing, net, stiffnesses, out)
     return compare("lammps", D, time.perf_counter() - t0, net, stiffnesses, packing.positions)
+
+
+def lammps_text(model: EngineModel, header: list[str]) -> tuple[str, dict, str | None]:
+    """What ``calibrate --engine lammps-bpm`` prints: the ``bond_style`` and the per-bond
+    coefficients (by formula; ``export-lammps`` writes them), and the mismatch or None."""
+    mismatch = None
+    if model.link_rule != "paper" and not (model.link_rule == "gap" and model.equal_spheres):
+        mismatch = (
+            f"bpm/rotational has the paper's kinematics, not {model.link_rule!r}: these "
+            "numbers are for a different model; calibrate with --link-rule paper"
+        )
+    kb, kt = model.kb_kn * model.kn, model.kt_ks * model.ks
+    lines = ["LAMMPS BPM (bond_style bpm/rotational; micromacro export-lammps writes the bonds)"]
+    lines += header + ([f"WARNING: {mismatch}"] if mismatch else [])
+    lines += [
+        "bond_style bpm/rotational break no smooth no normalize yes",
+        f"per bond of cross-section A (area rule {model.area}) and length L:",
+        f"  Kr = {model.kn!r}*A   Ks = {model.ks!r}*A   (normalize yes divides them by L)",
+        f"  Kt = {kt!r}*A^2/(2*pi*L)   Kb = {kb!r}*A^2/(4*pi*L)",
+        "  Fcr Fcs Tct Tcb = 1e20 (evaluated even with break no), damping 0",
+    ]
+    params = {"Kr/A": model.kn, "Ks/A": model.ks, "Kt*2piL/A^2": kt, "Kb*4piL/A^2": kb}
+    return "\n".join(lines) + "\n", params, mismatch

@@ -44,7 +44,7 @@ __all__ = [
 ]
 
 #: the engines micromacro writes parameters for
-ENGINES = ("yade-cpm", "yade-cohfrict", "pfc-pbond", "table")
+ENGINES = ("yade-cpm", "yade-cohfrict", "oofem", "lammps-bpm", "pfc-pbond", "table")
 
 #: YADE law -> {avoidGranularRatcheting: micromacro rule}
 YADE_RULES = {
@@ -87,6 +87,8 @@ def engine_rules(engine: str) -> dict[str, str]:
         return {}
     if engine == "pfc-pbond":
         return {"link_rule": "pfc-pbond", "area": "min"}
+    if engine in ("oofem", "lammps-bpm"):
+        return {"link_rule": "paper"}
     rules = {"link_rule": YADE_RULES[engine][True]}
     return rules | ({"area": "min"} if engine == "yade-cpm" else {})
 
@@ -151,7 +153,7 @@ def engine_rule(engine: str, model: EngineModel) -> tuple[bool | None, str | Non
     For ``table`` both are None (the table holds any rule).
     """
     check_engine(engine)
-    if engine in ("table", "pfc-pbond"):  # pfc-pbond: engines.pfc says its own mismatch
+    if engine in ("table", "pfc-pbond", "oofem", "lammps-bpm"):  # they say their own mismatch
         return None, None
     rule = model.link_rule
     if rule == "paper" and model.equal_spheres:

@@ -48,6 +48,7 @@ from micromacro.errors import InputError
 if TYPE_CHECKING:
     from micromacro.core.network import LinkNetwork
     from micromacro.core.packing import Packing
+    from micromacro.engines.model import EngineModel
 
 __all__ = [
     "POLYGON_SIDES",
@@ -57,6 +58,7 @@ __all__ = [
     "location_codes",
     "oofem_deck",
     "oofem_sections",
+    "oofem_text",
     "remeasure",
     "run_deck",
 ]
@@ -151,6 +153,14 @@ def location_codes(shift: np.ndarray) -> np.ndarray:
     return np.where(np.any(k != 0, axis=1), code, 0)
 
 
+def _polygon_factor() -> float:
+    """I_circle/I_polygon of the regular :data:`POLYGON_SIDES`-gon of the same area."""
+    n = POLYGON_SIDES
+    c = math.cos(math.pi / n)
+    i_poly = (1.0 + 2.0 * c * c) / (6.0 * n * math.sin(2.0 * math.pi / n))  # I/A²
+    return (1.0 / (4.0 * math.pi)) / i_poly
+
+
 def _regular_polygons(net: LinkNetwork, centre: np.ndarray) -> tuple[np.ndarray, float]:
     """(m, n, 3) regular n-gons of area A about ``centre`` normal to the links, and the
     ratio I_circle/I_polygon of their second moments (the same for every link)."""
@@ -165,10 +175,7 @@ def _regular_polygons(net: LinkNetwork, centre: np.ndarray) -> tuple[np.ndarray,
         np.cos(angle)[None, :, None] * u[:, None, :] + np.sin(angle)[None, :, None] * v[:, None, :]
     )
     poly = centre[:, None, :] + rho[:, None, None] * ring
-    # I of the n-gon about a centroidal axis, per A²: (1 + 2cos²(π/n)) / (6 n sin(2π/n))
-    c = math.cos(math.pi / n)
-    i_poly = (1.0 + 2.0 * c * c) / (6.0 * n * math.sin(2.0 * math.pi / n))
-    return poly, (1.0 / (4.0 * math.pi)) / i_poly
+    return poly, _polygon_factor()
 
 
 def oofem_sections(
@@ -320,3 +327,31 @@ def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) 
     seconds = time.perf_counter() - t0
     k = {"kn": model.kn, "ks": model.ks, "kb_kn": model.kb_kn, "kt_ks": model.kt_ks}
     return compare("oofem", D, seconds, net, k, packing.positions)
+
+
+def oofem_text(model: EngineModel, header: list[str]) -> tuple[str, dict, str | None]:
+    """What ``calibrate --engine oofem`` prints (the material and cross-section records),
+    the numbers by name, and why OOFEM does not run the model (None if it does)."""
+    mismatch = None
+    if model.link_rule not in ("paper", "gap") or (
+        model.link_rule == "gap" and not model.equal_spheres
+    ):
+        mismatch = (
+            f"OOFEM's lattice3d has the mid-plane contact (the rule paper), not "
+            f"{model.link_rule!r}: these numbers are for a different model; calibrate with "
+            "--link-rule paper"
+        )
+    try:
+        oo = OofemModel(model.kn, model.ks, model.kb_kn, model.kt_ks)
+    except InputError as err:  # one a2 for bending and twist
+        mismatch = mismatch or str(err)
+        oo = OofemModel(model.kn, model.ks)
+    lines = ["OOFEM lattice3d (latticelinearelastic; micromacro export-oofem writes the deck)"]
+    lines += header + ([f"WARNING: {mismatch}"] if mismatch else [])
+    lines += [oo.material(_polygon_factor()), "latticecs 1 material 1"]
+    lines.append(
+        f"e = k_N, a1 = k_S/k_N, a2 = kb_kn*{_polygon_factor():.8f} (the {POLYGON_SIDES}-gon "
+        "of area A that export-oofem writes as polycoords at the link midpoint)"
+    )
+    params = {"e": oo.kn, "a1": oo.ks / oo.kn, "a2": oo.kb_kn * _polygon_factor()}
+    return "\n".join(lines) + "\n", params, mismatch

@@ -102,6 +102,13 @@ def engine_parameters(
         if packing is None:
             raise InputError("the 'table' engine needs a packing (the links it lists)")
         out = _table(model, packing)
+    elif engine in ("oofem", "lammps-bpm"):
+        from micromacro.engines.lammps import lammps_text
+        from micromacro.engines.oofem import oofem_text
+
+        text_of = oofem_text if engine == "oofem" else lammps_text
+        text, params, mismatch = text_of(model, model_lines(model))
+        out = EngineParameters(engine, text, params, mismatch)
     elif engine == "pfc-pbond":
         from micromacro.engines.pfc import pfc_blocks, pfc_text
 
