@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 #: the engines micromacro writes parameters for
-ENGINES = ("yade-cpm", "yade-cohfrict", "table")
+ENGINES = ("yade-cpm", "yade-cohfrict", "oofem", "lammps-bpm", "pfc-pbond", "table")
 
 #: YADE law -> {avoidGranularRatcheting: micromacro rule}
 YADE_RULES = {
@@ -93,6 +93,10 @@ def engine_rules(engine: str) -> dict[str, str]:
     check_engine(engine)
     if engine == "table":
         return {}
+    if engine == "pfc-pbond":
+        return {"link_rule": "pfc-pbond", "area": "min"}
+    if engine in ("oofem", "lammps-bpm"):
+        return {"link_rule": "paper"}
     rules = {"link_rule": YADE_RULES[engine][True]}
     return rules | ({"area": "min"} if engine == "yade-cpm" else {})
 
@@ -107,6 +111,8 @@ class EngineModel:
         times L/A, i.e. a modulus)
     rint_ratio : f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres)
     link_rule, area : the rules of :mod:`micromacro.core.rules`
+    kb_kn, kt_ks : the moment springs held fixed in the calibration (PFC's bond:
+        both pb_rmul², :mod:`micromacro.engines.pfc`)
     psd : the grading (None: equal spheres)
     record : what is echoed next to the parameters (target and verified E, ν, spreads…),
         name → value
@@ -119,6 +125,8 @@ class EngineModel:
     area: str = "min"
     psd: str | None = None
     record: dict = field(default_factory=dict)
+    kb_kn: float = 0.0
+    kt_ks: float = 0.0
 
     def __post_init__(self) -> None:
         check_rule(self.link_rule, self.area)
@@ -153,7 +161,7 @@ def engine_rule(engine: str, model: EngineModel) -> tuple[bool | None, str | Non
     For ``table`` both are None (the table holds any rule).
     """
     check_engine(engine)
-    if engine == "table":
+    if engine in ("table", "pfc-pbond", "oofem", "lammps-bpm"):  # they say their own mismatch
         return None, None
     rule = yade_rule(model.link_rule, model.equal_spheres)
     ratchet = ratchet_of(engine, rule)
