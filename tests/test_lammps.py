@@ -12,9 +12,10 @@ import pytest
 
 from micromacro import links, read_packing
 from micromacro.cli import main
-from micromacro.core.packing import Packing, write_packing
+from micromacro.core.packing import Packing
 from micromacro.engines.lammps import bond_coefficients, check_lammps, lammps_files, remeasure
 from micromacro.errors import InputError
+from micromacro.io import write_packing
 from tests.lattices import random_dense
 from tests.test_engines import POLY
 

@@ -11,7 +11,7 @@ import pytest
 
 from micromacro import homogenize, links, read_packing
 from micromacro.cli import main
-from micromacro.core.packing import Packing, write_packing
+from micromacro.core.packing import Packing
 from micromacro.engines.oofem import (
     OofemModel,
     check_oofem,
@@ -21,6 +21,7 @@ from micromacro.engines.oofem import (
     run_deck,
 )
 from micromacro.errors import InputError
+from micromacro.io import write_packing
 from tests.lattices import random_dense
 from tests.test_engines import POLY
 

@@ -31,7 +31,16 @@ HEAVY = (
 #: also absent from the parser: `micromacro --version` in < 0.3 s leaves no room for NumPy
 PARSER_FREE = (*HEAVY, "numpy", "scipy", "pydantic")
 
-COMMANDS = ("homogenize", "pack", "study", "plot", "calibrate", "export-yade")
+COMMANDS = (
+    "homogenize",
+    "pack",
+    "study",
+    "plot",
+    "calibrate",
+    "export-yade",
+    "export-oofem",
+    "export-lammps",
+)
 
 
 def loaded(code: str) -> dict:
