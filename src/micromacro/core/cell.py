@@ -51,14 +51,41 @@ class Cell:
 
     Attributes
     ----------
-    matrix : (3, 3) float64 array (read-only), H
-    kind : ``"cube"``, ``"orthorhombic"`` or ``"triclinic"``
+    matrix : (3, 3) float64 array (read-only)
+        H, whose columns are the cell vectors a, b, c.
+    kind : str
+        ``"cube"``, ``"orthorhombic"`` or ``"triclinic"``.
 
     Raises
     ------
     InputError
         NaN or inf, a wrong number of values, a left-handed or degenerate H (det H ≤ 0,
         or a width below 1e-12 of the longest edge), lengths over :data:`MAX_LENGTH`.
+
+    See Also
+    --------
+    micromacro.Packing : spheres in a cell.
+
+    Examples
+    --------
+    >>> from micromacro import Cell
+    >>> cube = Cell(2.0)
+    >>> cube.kind, cube.volume
+    ('cube', 8.0)
+    >>> box = Cell([1.0, 2.0, 3.0])
+    >>> box.kind, box.volume, box.widths.tolist()
+    ('orthorhombic', 6.0, [1.0, 2.0, 3.0])
+
+    A sheared cell, b = (0.5, 2, 0): the width across a and c stays 2, the one across b
+    and c shrinks.
+
+    >>> sheared = Cell([2, 0, 0, 0.5, 2, 0, 0, 0, 2])
+    >>> sheared.kind, round(sheared.volume, 12), sheared.widths.round(4).tolist()
+    ('triclinic', 8.0, [1.9403, 2.0, 2.0])
+    >>> Cell(-1.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: cell edge must be a positive number <= 1e+100 ...
     """
 
     matrix: np.ndarray

@@ -56,21 +56,68 @@ class Packing:
     cell), three edges L_x, L_y, L_z, the nine numbers of the cell vectors a, b, c, a
     (3, 3) matrix H with columns a, b, c, or a :class:`~micromacro.core.cell.Cell`.
 
+    Parameters
+    ----------
+    positions : (N, 3) array_like
+        The centres; kept wrapped into the cell (fractional coordinates in [0, 1)) as a
+        read-only float64 array.
+    cell : float, sequence of 3 or 9 numbers, (3, 3) array or Cell
+        The cell, anything :class:`~micromacro.core.cell.Cell` takes; kept as a
+        :class:`~micromacro.core.cell.Cell`, the matrix H (V = det H).
+    radius : float, optional
+        The common radius R of equal spheres; with ``radii``, their number-mean radius
+        (kept as such).
+    meta : dict, optional
+        Provenance (seed, protocol, version, source file, ...), JSON-serialisable.
+    radii : (N,) array_like, optional
+        One radius per particle (kept as a read-only float64 array; for equal spheres
+        all ``radius``); radii within 1e-9·R of the first are equal spheres and are all
+        set to the first.
+
     Attributes
     ----------
-    positions : (N, 3) float64 array, centres wrapped into the cell (fractional
-        coordinates in [0, 1))
-    cell : :class:`~micromacro.core.cell.Cell`, the matrix H (V = det H)
-    radius : the common radius R of equal spheres, the number-mean radius otherwise
-    meta : provenance (seed, protocol, version, source file, ...), JSON-serialisable
-    radii : (N,) float64 array (read-only), one radius per particle; radii within
-        1e-9·R of the first are equal spheres and are all set to the first
+    n : int
+        Number of particles N.
+    volume : float
+        Cell volume V = det H.
+    packing_fraction : float
+        φ = Σ (4/3) π R_i³ / V.
+    equal_radii : bool
+        True for equal spheres (the paper's model).
 
     Raises
     ------
     InputError
         Bad positions, radii or cell (:class:`~micromacro.core.cell.Cell`), or a cell
         narrower than the largest radius.
+
+    See Also
+    --------
+    micromacro.pack : random packings by simulated compaction.
+    micromacro.read_packing, micromacro.write_packing : packing files.
+    micromacro.links : the link network of a packing.
+
+    Examples
+    --------
+    Face-centred cubic spheres of radius 1 (lattice constant 2√2), 2 × 2 × 2 unit cells:
+
+    >>> import numpy as np
+    >>> from micromacro import Packing
+    >>> basis = np.array([[0, 0, 0], [0, 1, 1], [1, 0, 1], [1, 1, 0]]) * np.sqrt(2)
+    >>> grid = np.indices((2, 2, 2)).reshape(3, -1).T * 2 * np.sqrt(2)
+    >>> fcc = Packing((grid[:, None] + basis).reshape(-1, 3), cell=4 * np.sqrt(2), radius=1.0)
+    >>> fcc
+    Packing(n=32, cell=cube 5.65685, radius=1, packing_fraction=0.7405)
+
+    Unequal spheres take ``radii``; ``radius`` is then their mean:
+
+    >>> pair = Packing([[0.0, 0.0, 0.0], [2.5, 2.5, 2.5]], cell=5.0, radii=[1.0, 1.5])
+    >>> pair.equal_radii, pair.radius
+    (False, 1.25)
+    >>> Packing([[0.0, 0.0, 0.0]], cell=0.5, radius=1.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: cell (cube 0.5) is narrower than the largest radius 1: ...
     """
 
     positions: np.ndarray

@@ -109,10 +109,49 @@ def read_packing(path: str | os.PathLike, cell: object | None = None) -> Packing
     """Read a packing file of any supported format (:data:`FORMATS`).
 
     The format comes from the extension; unknown extensions are read as ``x y z r``
-    text with a ``# cell`` header (:mod:`micromacro.io.text`). ``cell`` gives the cell
-    (anything :class:`~micromacro.core.cell.Cell` takes) for files without one (YADE's
-    ``export.text``); if both are present they must agree.
-    Raises :class:`~micromacro.errors.InputError` with a one-line message on any problem.
+    text with a ``# cell`` header (:mod:`micromacro.io.text`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The packing file.
+    cell : float, sequence of 3 or 9 numbers, (3, 3) array or Cell, optional
+        The cell (anything :class:`~micromacro.core.cell.Cell` takes) for files without
+        one (YADE's ``export.text``); if both are present they must agree.
+
+    Returns
+    -------
+    Packing
+        The spheres, with ``meta`` holding the file's ``# key: value`` header lines and
+        the ``source`` path.
+
+    Raises
+    ------
+    InputError
+        With a one-line message on any problem: no such file, a directory, a file that
+        does not parse, no cell (or one that disagrees with ``cell``), bad positions or
+        radii (:class:`~micromacro.core.packing.Packing`).
+
+    See Also
+    --------
+    write_packing : the inverse.
+    micromacro.io.text.read_text : the ``x y z r`` text format.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> path = os.path.join(tempfile.mkdtemp(), "pair.txt")
+    >>> mm.write_packing(mm.Packing([[0, 0, 0], [2.5, 2.5, 2.5]], cell=5.0, radius=1.0), path)
+    >>> pair = mm.read_packing(path)
+    >>> pair
+    Packing(n=2, cell=cube 5, radius=1, packing_fraction=0.0670)
+    >>> pair.positions.tolist()
+    [[0.0, 0.0, 0.0], [2.5, 2.5, 2.5]]
+    >>> mm.read_packing(path + ".missing")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: ...pair.txt.missing: no such file
     """
     return read_any(path, cell=cell, default="text")
 
@@ -120,8 +159,44 @@ def read_packing(path: str | os.PathLike, cell: object | None = None) -> Packing
 def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
     """Write ``packing`` as ``x y z r`` text with a ``# cell`` line, atomically.
 
-    ``header`` (default: ``packing.meta``) is written as ``# key: value`` comments;
-    see :func:`micromacro.io.text.write_text`.
+    Parameters
+    ----------
+    packing : Packing
+        The spheres to write.
+    path : str or os.PathLike
+        The file; written to a temporary file beside it and renamed, so a reader never
+        sees half a file.
+    header : dict, optional
+        Written as ``# key: value`` comments (default: ``packing.meta``); see
+        :func:`micromacro.io.text.write_text`.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        A path that cannot be written (no such folder, a directory).
+
+    See Also
+    --------
+    read_packing : the inverse; reads every format of :data:`FORMATS`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> pair = mm.Packing([[0, 0, 0], [2.5, 2.5, 2.5]], cell=5.0, radius=1.0)
+    >>> path = os.path.join(tempfile.mkdtemp(), "pair.txt")
+    >>> mm.write_packing(pair, path, header={"note": "two spheres"})
+    >>> print(open(path).read(), end="")
+    # micromacro packing: x y z r
+    # cell 5.0
+    # n: 2
+    # note: two spheres
+    0 0 0 1
+    2.5 2.5 2.5 1
     """
     from micromacro.io.text import write_text
 
