@@ -42,28 +42,77 @@ __all__ = ["LinkNetwork", "NETWORKS", "links", "check_rint_ratio", "check_networ
 class LinkNetwork:
     """Links of a packing: L ≤ f·(R_i + R_j), f = ``rint_ratio``, or the facets of a tessellation.
 
+    Built by :func:`links`; each parameter is kept as the attribute of the same name.
+
+    Parameters
+    ----------
+    i, j : (m,) int64 array
+        Particle indices of the m links, i < j.
+    shift : (m, 3) int8 array
+        Image shift k of particle j (eq. 21).
+    d : (m, 3) float64 array
+        Branch vectors x_j + H k − x_i.
+    length : (m,) float64 array
+        Link lengths L.
+    normal : (m, 3) float64 array
+        Unit vectors n = d/L.
+    area : (m,) float64 array
+        Cross-sections A_l (eq. 1; πR² each for equal spheres).
+    rint_ratio : float or None
+        f (R_int/R for equal spheres); None for the tessellation networks.
+    n_particles : int
+        N of the packing.
+    cell : Cell
+        The packing's :class:`~micromacro.core.cell.Cell` H.
+    radius : float
+        The packing's common or number-mean radius.
+    radii : (N,) float64 array
+        Particle radii.
+    area_rule, link_rule : str
+        The rules of :mod:`micromacro.core.rules`.
+    contact : (m, 3) float64 array or None
+        Contact arms r_i = c − x_i of links whose contact point c is the network's own
+        (off the centre line: a facet centroid), or None: the link rule places it
+        (:mod:`micromacro.core.laws`).
+    network : str
+        ``"cutoff"``, ``"voronoi"`` or ``"laguerre"`` (:data:`NETWORKS`).
+    section : Section or None
+        The links' polygonal :class:`~micromacro.core.tessellation.Section` (principal
+        second moments, used by the moment springs), or None: circles of area A.
+    polygons : tuple of two arrays or None
+        The facet polygons of a tessellation network, (vertices, offsets): (P, 3)
+        vertices relative to x_i, link l's being ``vertices[offsets[l]:offsets[l + 1]]``
+        ordered about n (drawn by :mod:`micromacro.io.network_vtk`), or None.
+
     Attributes
     ----------
-    i, j : (m,) int64 particle indices, i < j
-    shift : (m, 3) int8 image shift k of particle j (eq. 21)
-    d : (m, 3) branch vectors x_j + H k − x_i
-    length : (m,) link lengths L
-    normal : (m, 3) unit vectors n = d/L
-    area : (m,) cross-sections A_l (eq. 1; πR² each for equal spheres)
-    rint_ratio : f (R_int/R for equal spheres); None for the tessellation networks
-    n_particles, radius : of the packing (radius: the common or number-mean radius)
-    cell : the packing's :class:`~micromacro.core.cell.Cell` H
-    radii : (N,) particle radii
-    area_rule, link_rule : the rules of :mod:`micromacro.core.rules`
-    contact : (m, 3) contact arms r_i = c − x_i of links whose contact point c is the
-        network's own (off the centre line: a facet centroid), or None: the link rule
-        places it (:mod:`micromacro.core.laws`)
-    network : ``"cutoff"``, ``"voronoi"`` or ``"laguerre"`` (:data:`NETWORKS`)
-    section : the links' polygonal :class:`~micromacro.core.tessellation.Section`
-        (principal second moments, used by the moment springs), or None: circles of area A
-    polygons : the facet polygons of a tessellation network, (vertices, offsets): (P, 3)
-        vertices relative to x_i, link l's being ``vertices[offsets[l]:offsets[l + 1]]``
-        ordered about n (drawn by :mod:`micromacro.io.network_vtk`), or None
+    count : int
+        Number of links m.
+    degree : (N,) int array
+        Number of links touching each particle.
+    volume : float
+        Cell volume V = det H.
+    geometry_ratio : float
+        Σ A L / 3V: exactly 1 for a tessellation.
+
+    Raises
+    ------
+    InputError
+        ``contact`` not a finite (m, 3) array.
+
+    See Also
+    --------
+    links : builds the network of a packing.
+    micromacro.homogenize : its macroscopic stiffness.
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> net = mm.links(mm.pack(50, seed=0), rint_ratio=1.5)
+    >>> net
+    LinkNetwork(count=358, n_particles=50, rint_ratio=1.5, per_particle=7.160)
+    >>> net.count, net.i.shape, net.normal.shape, int(net.degree.sum())
+    (358, (358,), (358, 3), 716)
     """
 
     i: np.ndarray
@@ -216,24 +265,64 @@ def links(
 
     Parameters
     ----------
-    packing : the packing (equal or unequal spheres)
-    rint_ratio : f ≥ 1 of the ``cutoff`` network, L ≤ f·(R_i + R_j) (R_int/R for equal
-        spheres: L ≤ 2·R_int); not taken by the tessellation networks
-    network : ``"cutoff"`` (the default), ``"voronoi"`` or ``"laguerre"``: one link per
-        facet of the periodic Voronoi or Laguerre (weights R²) tessellation
-        (:mod:`micromacro.core.tessellation`)
-    area : cross-section rule of the cutoff network, ``"min"`` (default), ``"mean"`` or
+    packing : Packing
+        The packing (equal or unequal spheres).
+    rint_ratio : float, optional
+        f ≥ 1 of the ``cutoff`` network, L ≤ f·(R_i + R_j) (R_int/R for equal spheres:
+        L ≤ 2·R_int); required there, not taken by the tessellation networks.
+    network : {"cutoff", "voronoi", "laguerre"}, optional
+        ``"cutoff"`` (the default), or one link per facet of the periodic Voronoi or
+        Laguerre (weights R²) tessellation (:mod:`micromacro.core.tessellation`).
+    area : {"min", "mean", "harmonic"}, optional
+        Cross-section rule of the cutoff network, ``"min"`` (default), ``"mean"`` or
         ``"harmonic"`` (:mod:`micromacro.core.rules`; all πR² for equal spheres); the
-        tessellations take the facet area
-    link_rule : the contact rule (:mod:`micromacro.core.rules`), used by
+        tessellations take the facet area.
+    link_rule : str, optional
+        The contact rule (:mod:`micromacro.core.rules`), used by
         :func:`micromacro.homogenize`: ``"paper"`` (default), ``"gap"``, ``"yade-*"`` for
-        the cutoff network, ``"facet"`` (default) or ``"oofem-lattice"`` for the facets
-    min_area : tessellations: drop the facets below this fraction of the mean area
-        (default 0: every facet is kept)
+        the cutoff network, ``"facet"`` (default) or ``"oofem-lattice"`` for the facets.
+    min_area : float, optional
+        Tessellations: drop the facets below this fraction of the mean area (default 0:
+        every facet is kept).
 
-    Raises InputError for a bad name or rule, a rule that does not fit the network,
-    rint_ratio < 1 or a cell too small (cutoff: a unique minimum image needs 2·f·R_max
-    below half the smallest width of the cell; tessellations: pairs must be unique).
+    Returns
+    -------
+    LinkNetwork
+        The links (i < j, image shifts k, branch vectors, lengths, normals, areas).
+
+    Raises
+    ------
+    InputError
+        A bad name or rule, a rule that does not fit the network, rint_ratio < 1 or a
+        cell too small (cutoff: a unique minimum image needs 2·f·R_max below half the
+        smallest width of the cell; tessellations: pairs must be unique).
+
+    See Also
+    --------
+    LinkNetwork : the result.
+    micromacro.homogenize : the macroscopic stiffness of the network.
+
+    References
+    ----------
+    Stránský, Jirásek & Šmilauer, "Macroscopic elastic properties of particle models":
+    the links within R_int (eq. 1) and their periodic images (eq. 21).
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> packing = mm.pack(50, seed=0)
+    >>> net = mm.links(packing, rint_ratio=1.5)
+    >>> net
+    LinkNetwork(count=358, n_particles=50, rint_ratio=1.5, per_particle=7.160)
+    >>> mm.links(packing, network="voronoi")
+    LinkNetwork(count=355, n_particles=50, network=voronoi, per_particle=7.100)
+
+    The cutoff must stay below a quarter of the cell's width:
+
+    >>> mm.links(packing, rint_ratio=2.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: cell too small for rint_ratio 2: ...
     """
     check_network(network)
     if network != "cutoff":
