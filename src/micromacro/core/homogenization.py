@@ -47,16 +47,16 @@ BOUND_RTOL = 1e-5
 class Homogenization:
     """Result of :func:`homogenize` (all stiffnesses in the units of kn, ks).
 
-    Attributes
+    Built by :func:`homogenize` and :class:`Homogenizer`; each parameter is kept as the
+    attribute of the same name.
+
+    Parameters
     ----------
     D : (6, 6) ndarray
         Macroscopic stiffness D_e, Voigt order xx, yy, zz, yz, zx, xy (not symmetrised for
         the force-based rules).
-    asymmetry : float
-        ‖D − Dᵀ‖/‖D‖ (Frobenius; 0 for the energy-based rules).
     E, nu, G : ndarray
         E_1, E_2, E_3; ν_12, ν_13, ν_21, ν_23, ν_31, ν_32; G_23, G_31, G_12 (eq. 25).
-        ``E_mean``, ``nu_mean``, ``G_mean`` are their means.
     anisotropy : dict
         ``dE_E``, ``dnu_nu``, ``dG_G``, ``Delta_D`` (eq. 26–29).
     isotropic : dict
@@ -68,6 +68,32 @@ class Homogenization:
     input, timings, solver : dict
         Provenance: ``input`` has the stiffnesses, the link and area rules, f, the moment
         ratios and the radius statistics.
+    asymmetry : float, optional
+        ‖D − Dᵀ‖/‖D‖ (Frobenius; 0 for the energy-based rules).
+    version : str, optional
+        The micromacro version that computed it.
+
+    Attributes
+    ----------
+    E_mean, nu_mean, G_mean : float
+        The means of ``E``, ``nu``, ``G``.
+
+    See Also
+    --------
+    homogenize : computes it.
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> res = mm.homogenize(mm.links(mm.pack(50, seed=0), rint_ratio=1.5), kn=1.0, ks=0.2)
+    >>> res
+    Homogenization(E_mean=1.5111, nu_mean=0.193256, G_mean=0.641971, dE_E=0.039)
+    >>> res.D.shape, res.E.round(4).tolist()
+    ((6, 6), [1.4621, 1.5701, 1.5011])
+    >>> round(res.theory["E"], 4), round(res.theory["nu"], 4)
+    (1.5722, 0.1905)
+    >>> sorted(res.to_dict())[:4]
+    ['D', 'E', 'E_mean', 'G']
     """
 
     D: np.ndarray
@@ -223,37 +249,88 @@ def homogenize(
 ) -> Homogenization:
     """Macroscopic stiffness D_e of the periodic cell and the constants derived from it.
 
+    The constants (eq. 25) come from the raw D_e. This is the one-shot use of
+    :class:`Homogenizer` (which assembles K at (kn, ks) directly); for many (kn, ks) on
+    one network keep a :class:`Homogenizer`, which assembles once.
+
     Parameters
     ----------
-    net : link network (:func:`micromacro.links`); its ``link_rule`` picks the assembly
-        and solver (:mod:`micromacro.core.link_systems`)
-    kn, ks : link stiffnesses k_N, k_S (eq. 3–4); ``kn=0, ks>0`` is the limit k_S/k_N → ∞
-    form : ``"symmetric"`` strain or the paper's ``"eq20"`` form of the periodic shear terms
+    net : LinkNetwork
+        Link network (:func:`micromacro.links`); its ``link_rule`` picks the assembly and
+        solver (:mod:`micromacro.core.link_systems`).
+    kn, ks : float, optional
+        Link stiffnesses k_N, k_S (eq. 3–4); ``kn=0, ks>0`` is the limit k_S/k_N → ∞.
+    form : {"symmetric", "eq20"}, optional
+        ``"symmetric"`` strain or the paper's ``"eq20"`` form of the periodic shear terms
         (the same D_e for the energy-based rules; for the force-based ones, whose
         Love–Weber stress is not symmetric, ``"symmetric"`` gives the stiffness of the
         symmetrised stress, as YADE's scripts measure it, and ``"eq20"`` that of the
-        stress components conjugate to eq. 20, which differ by about the asymmetry)
-    fixed : supported particle (default: the one with the most links); D_e does not depend on it
-    solver : ``"auto"``, ``"direct"``, ``"amg"``, ``"sa"``, ``"jacobi"`` or ``"dense"`` (see
-        :mod:`micromacro.core.solver`); for the force-based rules the preconditioner of
-        their six-column GMRES, built on the ``gap`` rule (``auto``: LU up to 300
-        particles, ``sa`` above; :mod:`micromacro.core.solver.nonsymmetric`)
-    rtol : relative residual of the conjugate-gradient (GMRES) solves
-    positions : particle centres, to sharpen the AMG near-null space (optional)
-    check : raise :class:`SingularNetworkError` if D_e is singular and
-        :class:`~micromacro.errors.IllConditionedError` if it exceeds the affine bound
-    kb_kn, kt_ks : moment springs on the links, k_B = kb_kn·k_N (bending) and
-        k_T = kt_ks·k_S (twist), moments k_B (I/L) θ_b and k_T (J/L) θ_t
-        (:mod:`micromacro.core.rules`); 0 (the default) is the paper's model, bit for bit
-    threads : threads of the ``"sa"`` solver (default: one per idle core for N ≥ 5000;
-        D_e is the same bit for bit on any count)
+        stress components conjugate to eq. 20, which differ by about the asymmetry).
+    fixed : int, optional
+        Supported particle (default: the one with the most links); D_e does not depend
+        on it.
+    solver : {"auto", "direct", "amg", "sa", "jacobi", "dense"}, optional
+        See :mod:`micromacro.core.solver`; for the force-based rules the preconditioner
+        of their six-column GMRES, built on the ``gap`` rule (``auto``: LU up to 300
+        particles, ``sa`` above; :mod:`micromacro.core.solver.nonsymmetric`).
+    rtol : float, optional
+        Relative residual of the conjugate-gradient (GMRES) solves.
+    positions : (N, 3) ndarray, optional
+        Particle centres, to sharpen the AMG near-null space.
+    check : bool, optional
+        Raise :class:`~micromacro.errors.SingularNetworkError` if D_e is singular and
+        :class:`~micromacro.errors.IllConditionedError` if it exceeds the affine bound.
+    kb_kn, kt_ks : float, optional
+        Moment springs on the links, k_B = kb_kn·k_N (bending) and k_T = kt_ks·k_S
+        (twist), moments k_B (I/L) θ_b and k_T (J/L) θ_t (:mod:`micromacro.core.rules`);
+        0 (the default) is the paper's model, bit for bit.
+    threads : int, optional
+        Threads of the ``"sa"`` solver (default: one per idle core for N ≥ 5000; D_e is
+        the same bit for bit on any count).
 
-    Raises InputError for bad stiffnesses, SingularNetworkError for a network without
-    links, a singular D_e or (force-based rules) no static equilibrium, IllConditionedError
-    for a D_e above the affine bound. The constants
-    (eq. 25) come from the raw D_e. This is the one-shot use of :class:`Homogenizer`
-    (which assembles K at (kn, ks) directly); for many (kn, ks) on one network keep a
-    :class:`Homogenizer`, which assembles once.
+    Returns
+    -------
+    Homogenization
+        D_e, the constants E, ν, G (eq. 25), the anisotropy measures (eq. 26–29), the
+        affine bound (eq. 11), the theory of eq. 16–17 and the provenance.
+
+    Raises
+    ------
+    InputError
+        Bad stiffnesses or options (negative, NaN, an unknown ``form`` or ``solver``).
+    SingularNetworkError
+        A network without links, a singular D_e or (force-based rules) no static
+        equilibrium.
+    IllConditionedError
+        A D_e above the affine bound.
+
+    See Also
+    --------
+    Homogenizer : many (kn, ks) on one network, assembled once.
+    links : the network.
+    micromacro.calibrate : the inverse problem, (E, ν) → (k_N, k_S).
+
+    References
+    ----------
+    Stránský, Jirásek & Šmilauer, "Macroscopic elastic properties of particle models":
+    the link stiffnesses (eq. 3–4), the affine bound (eq. 11), the theory (eq. 16–17),
+    the periodic cell (eq. 20–21), the constants (eq. 25) and anisotropy (eq. 26–29).
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> net = mm.links(mm.pack(50, seed=0), rint_ratio=1.5)
+    >>> res = mm.homogenize(net, kn=1.0, ks=0.2)
+    >>> round(res.E_mean, 4), round(res.nu_mean, 4)
+    (1.5111, 0.1933)
+    >>> res.D[:3, :3].round(3)
+    array([[1.613, 0.406, 0.388],
+           [0.406, 1.736, 0.407],
+           [0.388, 0.407, 1.654]])
+    >>> mm.homogenize(net, kn=-1.0)
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: kn must be a finite number >= 0, got -1.0
     """
     return Homogenizer(net, form=form, positions=positions)._solve(
         kn,
@@ -372,10 +449,38 @@ class Homogenizer:
     which keep the ``gap`` preconditioner's too). The ``"sa"`` solver keeps its
     aggregates and SpGEMM patterns for the later calls (they depend on the pattern only).
     Moment springs (``kb_kn``, ``kt_ks``) are added to the combined K from their unit
-    matrices, assembled on the first call that needs them. Calls take the keyword options of :func:`homogenize`::
+    matrices, assembled on the first call that needs them. Calls ``h(kn, ks, **options)``
+    take the keyword options of :func:`homogenize` but ``form`` and return a
+    :class:`Homogenization`.
 
-        h = Homogenizer(net, positions=packing.positions)
-        results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
+    Parameters
+    ----------
+    net : LinkNetwork
+        Link network (:func:`micromacro.links`).
+    form : {"symmetric", "eq20"}, optional
+        The form of the periodic shear terms, as in :func:`homogenize`.
+    positions : (N, 3) ndarray, optional
+        Particle centres, to sharpen the AMG near-null space (the default of every call).
+
+    Raises
+    ------
+    InputError
+        An unknown ``form``; the calls raise as :func:`homogenize`.
+
+    See Also
+    --------
+    homogenize : one (kn, ks).
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> packing = mm.pack(50, seed=0)
+    >>> h = mm.Homogenizer(mm.links(packing, rint_ratio=1.5), positions=packing.positions)
+    >>> results = [h(1.0, a) for a in (0.01, 0.1, 1.0)]
+    >>> [round(r.nu_mean, 4) for r in results]
+    [0.2499, 0.2222, 0.0064]
+    >>> [round(r.E_mean, 4) for r in results]
+    [1.2181, 1.3617, 2.4688]
     """
 
     def __init__(
