@@ -297,7 +297,7 @@ def homogenize(
     Raises
     ------
     InputError
-        Bad stiffnesses or options (negative, NaN, an unknown ``form`` or ``solver``).
+        Bad stiffnesses (negative, NaN) or an unknown ``form``.
     SingularNetworkError
         A network without links, a singular D_e or (force-based rules) no static
         equilibrium.

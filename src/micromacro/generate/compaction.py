@@ -97,42 +97,52 @@ def pack(
 
     Parameters
     ----------
-    n : number of spheres N ≥ 2 (the cell edges follow from the result).
-    seed : seed of ``numpy.random.Generator(PCG64(seed))``; same n, seed, options and
-        code give bit-identical coordinates on the same platform, for any ``threads``.
-    radius : sphere radius R in [1e-50, 1e50]; the packing is made at R = 1 and scaled.
-        With a relative ``psd`` (uniform, lognormal, bidisperse) the number-mean radius;
-        ``fuller`` and ``sieve`` fix the diameters themselves (``radius`` must stay 1).
-    psd : None (equal spheres) or a grading spec such as ``"uniform:0.3"``,
-        ``"lognormal:0.25"``, ``"fuller:1,4"``, ``"sieve:FILE"``, ``"bidisperse:2,0.5"``
-        (:mod:`micromacro.generate.psd`): exactly N radii drawn from the seed
-        (:func:`~micromacro.generate.psd.sample_radii`). Equal-sphere packings are
-        unchanged by this option. A grading whose largest sphere is wider than half the
-        jammed cell is refused (an InputError: use more spheres).
-    fraction : None (default) → jammed packing, φ ≈ 0.643 (equal spheres; higher for
-        polydisperse ones), overlaps < 1e-4·R (the smallest R with a psd), isostatic
-        contacts. A number F in (0, 0.645] ((0, 0.74] with a psd) → compaction stopped at
-        φ = F exactly, with zero overlaps (an InputError if it jams before reaching F).
-    protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
-    aspect : None or (1, 1, 1) (default): a cube. Three positive edge ratios
-        L_x : L_y : L_z (or ``"1:1:2"``): an orthorhombic box with these ratios (to
-        rounding; divided by the smallest), the volume following from N and φ as for the
-        cube. The smallest edge must hold a sphere diameter (an InputError otherwise);
-        whether it holds an interaction radius is checked where links are built.
-    progress : tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
-    threads : Numba threads for the force loop, FIRE update and neighbour search
-        (1 or 2; the work is always split into 2 fixed chunks, so the coordinates are
-        bit-identical for any value). Default: see :func:`micromacro.generate.threads._default_threads`.
-        Use 1 when several packings run side by side.
-    checkpoint : path of a ``.npz`` file: the jamming search saves its state there at
-        every round and, if the file already holds a state for the same n, seed, psd,
-        protocol, options and packing code (:func:`micromacro.provenance.code_version`),
-        resumes from it (same result bit for bit as an uninterrupted run). The file is
-        left in place; the CLI removes it on success. Fraction mode ignores it.
-    **protocol_options : the protocol's numerical options (``phi_start``,
-        ``overlap_target``, ``max_overlap``, ``decompress``, ``ftol_*``, ``skin*``,
-        ``dt_max``, ``fraction_margin``, ``max_steps``, ``max_rounds``), validated by
-        :class:`~micromacro.generate.options.PackOptions`, which documents each.
+    n : int
+        Number of spheres N ≥ 2 (the cell edges follow from the result).
+    seed : int, optional
+        Seed of ``numpy.random.Generator(PCG64(seed))``; same n, seed, options and code give
+        bit-identical coordinates on the same platform, for any ``threads``.
+    radius : float, optional
+        Sphere radius R in [1e-50, 1e50]; the packing is made at R = 1 and scaled. With a relative
+        ``psd`` (uniform, lognormal, bidisperse) the number-mean radius; ``fuller`` and ``sieve``
+        fix the diameters themselves (``radius`` must stay 1).
+    psd : str, optional
+        None (equal spheres) or a grading spec such as ``"uniform:0.3"``, ``"lognormal:0.25"``,
+        ``"fuller:1,4"``, ``"sieve:FILE"``, ``"bidisperse:2,0.5"`` (:mod:`micromacro.generate.psd`):
+        exactly N radii drawn from the seed (:func:`~micromacro.generate.psd.sample_radii`).
+        Equal-sphere packings are unchanged by this option. A grading whose largest sphere is wider
+        than half the jammed cell is refused (an InputError: use more spheres).
+    fraction : float, optional
+        None (default) → jammed packing, φ ≈ 0.643 (equal spheres; higher for polydisperse ones),
+        overlaps < 1e-4·R (the smallest R with a psd), isostatic contacts. A number F in (0, 0.645]
+        ((0, 0.74] with a psd) → compaction stopped at φ = F exactly, with zero overlaps (an
+        InputError if it jams before reaching F).
+    protocol : {"jam"}, optional
+        ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
+    aspect : sequence of 3 floats or str, optional
+        None or (1, 1, 1) (default): a cube. Three positive edge ratios L_x : L_y : L_z (or
+        ``"1:1:2"``): an orthorhombic box with these ratios (to rounding; divided by the smallest),
+        the volume following from N and φ as for the cube. The smallest edge must hold a sphere
+        diameter (an InputError otherwise); whether it holds an interaction radius is checked where
+        links are built.
+    progress : bool, optional
+        A tqdm bar on stderr (φ, mean overlap, steps); default on for N ≥ 10⁴.
+    threads : int, optional
+        Numba threads for the force loop, FIRE update and neighbour search (1 or 2; the work is
+        always split into 2 fixed chunks, so the coordinates are bit-identical for any value).
+        Default: see :func:`micromacro.generate.threads._default_threads`. Use 1 when several
+        packings run side by side.
+    checkpoint : str, optional
+        Path of a ``.npz`` file: the jamming search saves its state there at every round and, if the
+        file already holds a state for the same n, seed, psd, protocol, options and packing code
+        (:func:`micromacro.provenance.code_version`), resumes from it (same result bit for bit as an
+        uninterrupted run). The file is left in place; the CLI removes it on success. Fraction mode
+        ignores it.
+    **protocol_options
+        The protocol's numerical options (``phi_start``, ``overlap_target``, ``max_overlap``,
+        ``decompress``, ``ftol_*``, ``skin*``, ``dt_max``, ``fraction_margin``, ``max_steps``,
+        ``max_rounds``), validated by :class:`~micromacro.generate.options.PackOptions`, which
+        documents each.
 
     Returns
     -------
@@ -143,10 +153,44 @@ def pack(
         ``radius`` asked for) and ``radius_min`` (the unit of the overlaps and
         ``radius_shrink`` in ``meta``). Radii in ``Packing.radii``.
 
+    Raises
+    ------
+    InputError
+        N < 2, a bad seed, radius, grading, fraction, aspect or protocol option; a grading
+        whose largest sphere is wider than half the jammed cell; a fraction that jams
+        before it is reached; a box whose smallest edge cannot hold a sphere diameter.
+
+    See Also
+    --------
+    micromacro.quality_report : contacts, coordination and crystallinity of the result.
+    micromacro.generate.psd.sample_radii : the radii of a grading.
+    micromacro.links : the link network of the packing.
+
     Notes
     -----
     For N ≲ 50 jammed states are few and often crystalline (N = 2: BCC, φ = 0.680;
     N = 4: FCC, 0.7405); the 0.63–0.645 band and z ≈ 6 hold from N ≈ 50–100 up.
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> mm.pack(50, seed=0)
+    Packing(n=50, cell=cube 6.91365, radius=1, packing_fraction=0.6338)
+
+    Unequal spheres, a packing stopped at φ = 0.5 and a box twice as long as wide:
+
+    >>> graded = mm.pack(50, seed=0, psd="uniform:0.3")
+    >>> graded.equal_radii, graded.radii.round(4).min().item(), graded.radii.round(4).max().item()
+    (False, 0.7, 1.2985)
+    >>> loose = mm.pack(50, seed=0, fraction=0.5)
+    >>> loose, loose.meta["max_overlap"]
+    (Packing(n=50, cell=cube 7.4822, radius=1, packing_fraction=0.5000), 0.0)
+    >>> mm.pack(50, seed=0, aspect="1:1:2").cell.lengths.round(4).tolist()
+    [5.4463, 5.4463, 10.8926]
+    >>> mm.pack(1)
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: N must be an integer >= 2, got 1
     """
     t0 = time.perf_counter()
     n = _check_int(n)
