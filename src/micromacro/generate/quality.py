@@ -271,9 +271,48 @@ def quality_report(
 ) -> dict:
     """JSON-ready quality report of ``packing`` (see the module docstring).
 
-    ``gap_tol``: contact gap tolerance in units of R ((R_i + R_j)/2 for unequal
-    spheres); ``rint_ratios``: R_int/R values (f) for the link counts; ``q6_cutoff``:
-    bond cutoff for Q6 in units of 2R (R_i + R_j).
+    Parameters
+    ----------
+    packing : Packing
+        The packing (equal or unequal spheres).
+    gap_tol : float, optional
+        Contact gap tolerance in units of R ((R_i + R_j)/2 for unequal spheres).
+    rint_ratios : tuple of float, optional
+        R_int/R values (f) for the link counts (eq. 1).
+    q6_cutoff : float, optional
+        Bond cutoff for Q6 in units of 2R (R_i + R_j).
+
+    Returns
+    -------
+    dict
+        ``n``, ``cell``, ``cell_kind``, ``radius``, ``packing_fraction``; ``contacts``,
+        ``coordination_all``, ``coordination_nonrattlers``, ``rattler_fraction``,
+        ``isostatic_nonrattlers``; ``links_per_particle`` (m/N for each f, None when the
+        cell is too small for it); ``max_overlap_R``; ``fabric_eigenvalues``;
+        ``crystallinity`` (``Q6_global``, ``crystal_fraction``, ...); ``meta``; and for
+        unequal spheres ``psd``, ``grading``, ``size_classes``.
+
+    See Also
+    --------
+    micromacro.pack : makes packings.
+    contacts, rattlers, bond_order : the parts of the report.
+
+    References
+    ----------
+    P. R. ten Wolde, M. J. Ruiz-Montero and D. Frenkel, "Numerical calculation of the
+    rate of crystal nucleation in a Lennard-Jones system at moderate undercooling",
+    J. Chem. Phys. 104, 9932 (1996): the crystal-like particles.
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> report = mm.quality_report(mm.pack(50, seed=0))
+    >>> round(report["packing_fraction"], 4), report["contacts"], report["rattler_fraction"]
+    (0.6338, 143, 0.04)
+    >>> report["links_per_particle"]
+    {'1.05': 3.98, '1.3': 5.84, '1.6': 8.34, '5': None}
+    >>> round(report["crystallinity"]["Q6_global"], 3), report["crystallinity"]["crystal_fraction"]
+    (0.118, 0.0)
     """
     n, R = packing.n, packing.radius
     i, j, d = contacts(packing, gap_tol)
