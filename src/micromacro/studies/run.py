@@ -263,18 +263,69 @@ def run_study(
 ) -> pd.DataFrame:
     """Run (or resume) a study; write the store and tables into ``out_dir``; return results.
 
-    scheduler : None/"local" → a LocalCluster with one single-threaded worker per core
+    Parameters
+    ----------
+    spec : StudySpec, str or os.PathLike
+        The study (:func:`load_study`) or its TOML file.
+    out_dir : str or os.PathLike
+        The output folder: the store of packings and results, results.csv /
+        results.parquet, summary.csv, failures.csv, run.json, study.json, study.toml.
+    scheduler : str, optional
+        None/"local" → a LocalCluster with one single-threaded worker per core
         (``workers`` to override); ``"synchronous"`` → everything in this process;
         ``"tcp://host:port"`` → an existing Dask cluster (its workers must see ``out_dir``).
-    quiet : no progress bar or messages on stderr.
-    retry_failed : also recompute points stored as failed with an InputError.
-    stop_after : stop after this many link tasks (testing a killed study; run.json says so).
-    client : an existing ``distributed.Client`` to use (overrides ``scheduler``).
-    force : run even if ``out_dir`` holds a different study (InputError otherwise); the
+    quiet : bool, optional
+        No progress bar or messages on stderr.
+    workers : int, optional
+        Workers of the LocalCluster (default: one per core).
+    retry_failed : bool, optional
+        Also recompute points stored as failed with an InputError.
+    stop_after : int, optional
+        Stop after this many link tasks (testing a killed study; run.json says so).
+    processes : bool, optional
+        LocalCluster workers as processes (default) or threads of this process.
+    client : distributed.Client, optional
+        An existing ``distributed.Client`` to use (overrides ``scheduler``).
+    force : bool, optional
+        Run even if ``out_dir`` holds a different study (InputError otherwise); the
         same study resumes.
 
-    Returns the results table (also written as results.csv / results.parquet); its
-    ``attrs["run"]`` holds the run summary (also run.json).
+    Returns
+    -------
+    pandas.DataFrame
+        The results table, a row per point (also written as results.csv /
+        results.parquet); its ``attrs["run"]`` holds the run summary (also run.json).
+
+    Raises
+    ------
+    InputError
+        A bad study file or scheduler, ``stop_after`` < 1, an output folder that cannot
+        be created or holds a different study (without ``force``).
+
+    See Also
+    --------
+    load_study : read and validate a study file.
+
+    Examples
+    --------
+    A sweep of two k_S/k_N values on one packing of 50 spheres, in this process:
+
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> folder = tempfile.mkdtemp()
+    >>> path = os.path.join(folder, "tiny.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write(
+    ...         '[study]\\nname = "tiny"\\n\\n[[sweep]]\\nname = "ks"\\nN = [50]\\nseeds = 1\\n'
+    ...         "rint_ratio = [1.5]\\nks_kn = [0.1, 1.0]\\n"
+    ...     )
+    >>> res = mm.run_study(path, os.path.join(folder, "out"), scheduler="synchronous", quiet=True)
+    >>> res[["N", "rint_ratio", "ks_kn", "E_mean", "nu_mean"]].round(4)
+        N  rint_ratio  ks_kn  E_mean  nu_mean
+    0  50         1.5    0.1  1.3617   0.2222
+    1  50         1.5    1.0  2.4688   0.0064
+    >>> sorted(os.listdir(os.path.join(folder, "out")))[:4]
+    ['failures.csv', 'results.csv', 'results.parquet', 'run.json']
     """
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)

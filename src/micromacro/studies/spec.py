@@ -388,7 +388,49 @@ class StudySpec:
 
 
 def load_study(path: str | os.PathLike) -> StudySpec:
-    """Read and validate a study file; raise InputError (one line, key and line named)."""
+    """Read and validate a study file; raise InputError (one line, key and line named).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The study's TOML file (:mod:`micromacro.studies`: ``[study]``, ``[defaults]``,
+        ``[[sweep]]`` tables).
+
+    Returns
+    -------
+    StudySpec
+        The validated study: its name and its resolved sweeps.
+
+    Raises
+    ------
+    InputError
+        No such file, bad TOML, an unknown or missing key, a bad value: one line naming
+        the file, line and key (and how many more problems there are).
+
+    See Also
+    --------
+    run_study : runs it.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> path = os.path.join(tempfile.mkdtemp(), "tiny.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write(
+    ...         '[study]\\nname = "tiny"\\n\\n[[sweep]]\\nname = "ks"\\nN = [50]\\nseeds = 1\\n'
+    ...         "rint_ratio = [1.5]\\nks_kn = [0.1, 1.0]\\n"
+    ...     )
+    >>> spec = mm.load_study(path)
+    >>> spec.name, spec.n_points, [s.name for s in spec.sweeps]
+    ('tiny', 2, ['ks'])
+    >>> with open(path, "w") as f:
+    ...     _ = f.write('[study]\\nname = "bad"\\n[[sweep]]\\nname = "x"\\nN = [1]\\n')
+    >>> mm.load_study(path)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: ...tiny.toml:5: sweep[0].N: every N must be >= 2, got 1 ...
+    """
     path = Path(path)
     try:
         text = path.read_text()
