@@ -133,55 +133,109 @@ def calibrate(
 
     Parameters
     ----------
-    E, nu : target macroscopic constants (E in any unit; k_N, k_S come out in the same unit)
-    rint_ratio : R_int/R (≥ 1) of the ``cutoff`` network; None (and not given) for the
-        tessellation networks
-    n : particles per packing (default 2000 on demand; with ``source``, the study's N if
-        given and present, else the largest N with a k_S/k_N sweep)
-    seeds : packings to calibrate on: a count (seeds ``seed0`` … ``seed0+seeds−1``, default 5)
-        or a list of seeds; ignored with ``source`` (the study's seeds are used)
-    verify_seeds : fresh packings to verify on (a count, default 3: the seeds following the
-        calibration seeds, or following the study's largest seed; or a list; 0 skips it)
-    source : a study output folder (or its results.csv) to interpolate the relation from
-    grid : α values of the on-demand relation (default :data:`DEFAULT_GRID`; 0 is k_S = 0)
-    cache : packing cache folder, None (default folder) or False
-    pack_options : keyword options of :func:`micromacro.generate.compaction.pack`
-    rtol, solver : passed to :func:`micromacro.homogenize`
-    xtol : brentq tolerance on ln α (default 1e-6: α to a relative 1e-6)
-    progress : tqdm bars on stderr (default: when stderr is a terminal)
-    psd : grading of the packings (:mod:`micromacro.generate.psd`, e.g. ``"uniform:0.3"``;
-        None: equal spheres), the same for the calibration and the fresh verification
-        packings; with ``source``, the study's rows of that grading are used
-    area, link_rule : the model's cross-section and link rules (:mod:`micromacro.core.rules`;
-        e.g. ``link_rule="yade-cpm"`` for YADE's default CPM kinematics); ``rint_ratio`` is
-        then f of L ≤ f·(R_i + R_j) (YADE's ``interactionDetectionFactor``)
-    kb_kn, kt_ks : moment springs k_B = kb_kn·k_N, k_T = kt_ks·k_S (:mod:`micromacro.core.rules`),
-        held fixed while α = k_S/k_N is solved for; ``reachable`` then gives the ν range
-        with them (and records them), and with ``source`` the study's rows of these
-        ratios are used. 0 (default): the paper's model
-    fraction : packing fraction F at which the generated packings (calibration and
-        verification) stop, with zero overlaps (``micromacro pack --fraction``;
-        :class:`micromacro.generate.options.PackOptions`); None (default): jammed, φ ≈ 0.643.
-        ν depends on φ. Not with ``source`` or ``packings``
-    aspect : edge ratios L_x : L_y : L_z of the generated packings' boxes (``(1, 1, 2)`` or
-        ``"1:1:2"``, ``micromacro pack --aspect``); None (default): cubes. N must leave the
-        shortest edge above 4 R_int. Not with ``source`` or ``packings``
-    packings : calibrate on these packings (:class:`~micromacro.core.packing.Packing`
-        objects or files, any format of :func:`~micromacro.io.read_packing`)
-        instead of generated ones: one relation per packing, the spread over them; ``n``,
-        ``seeds`` and ``psd`` come from the packings, and there is no verification (no
-        fresh packings of them exist). Not with ``source`` or ``fraction``
-    network : ``"cutoff"`` (default: links within R_int), ``"voronoi"`` or ``"laguerre"``
-        (one link per facet of the periodic tessellation, :func:`micromacro.core.network.links`;
-        no ``rint_ratio``, the facet areas, ``link_rule`` ``facet`` (default) or
-        ``oofem-lattice``): the calibrated relation ν(k_S/k_N) is the lattice model's.
-        Computed on demand (not with ``source``)
+    E, nu : float
+        Target macroscopic constants (E in any unit; k_N, k_S come out in the same unit).
+    rint_ratio : float, optional
+        R_int/R (≥ 1) of the ``cutoff`` network; None (and not given) for the tessellation networks.
+    n : int, optional
+        Particles per packing (default 2000 on demand; with ``source``, the study's N if given and
+        present, else the largest N with a k_S/k_N sweep).
+    seeds : int or sequence of int, optional
+        Packings to calibrate on: a count (seeds ``seed0`` … ``seed0+seeds−1``, default 5) or a list
+        of seeds; ignored with ``source`` (the study's seeds are used).
+    verify_seeds : int or sequence of int, optional
+        Fresh packings to verify on (a count, default 3: the seeds following the calibration seeds,
+        or following the study's largest seed; or a list; 0 skips it).
+    source : str or os.PathLike, optional
+        A study output folder (or its results.csv) to interpolate the relation from.
+    seed0 : int, optional
+        The first seed of a count of ``seeds`` (default 0).
+    grid : sequence of float, optional
+        Α values of the on-demand relation (default :data:`DEFAULT_GRID`; 0 is k_S = 0).
+    cache : str, os.PathLike or bool, optional
+        Packing cache folder, None (default folder) or False.
+    pack_options : dict, optional
+        Keyword options of :func:`micromacro.generate.compaction.pack`.
+    rtol, solver : float, str, optional
+        Passed to :func:`micromacro.homogenize`.
+    xtol : float, optional
+        Brentq tolerance on ln α (default 1e-6: α to a relative 1e-6).
+    progress : bool, optional
+        Tqdm bars on stderr (default: when stderr is a terminal).
+    psd : str, optional
+        Grading of the packings (:mod:`micromacro.generate.psd`, e.g. ``"uniform:0.3"``; None: equal
+        spheres), the same for the calibration and the fresh verification packings; with ``source``,
+        the study's rows of that grading are used.
+    area, link_rule : str, optional
+        The model's cross-section and link rules (:mod:`micromacro.core.rules`; e.g.
+        ``link_rule="yade-cpm"`` for YADE's default CPM kinematics); ``rint_ratio`` is then f of L ≤
+        f·(R_i + R_j) (YADE's ``interactionDetectionFactor``).
+    kb_kn, kt_ks : float, optional
+        Moment springs k_B = kb_kn·k_N, k_T = kt_ks·k_S (:mod:`micromacro.core.rules`), held fixed
+        while α = k_S/k_N is solved for; ``reachable`` then gives the ν range with them (and records
+        them), and with ``source`` the study's rows of these ratios are used. 0 (default): the
+        paper's model.
+    fraction : float, optional
+        Packing fraction F at which the generated packings (calibration and verification) stop, with
+        zero overlaps (``micromacro pack --fraction``;
+        :class:`micromacro.generate.options.PackOptions`); None (default): jammed, φ ≈ 0.643. ν
+        depends on φ. Not with ``source`` or ``packings``.
+    aspect : sequence of 3 floats or str, optional
+        Edge ratios L_x : L_y : L_z of the generated packings' boxes (``(1, 1, 2)`` or ``"1:1:2"``,
+        ``micromacro pack --aspect``); None (default): cubes. N must leave the shortest edge above 4
+        R_int. Not with ``source`` or ``packings``.
+    packings : sequence of Packing or path, optional
+        Calibrate on these packings (:class:`~micromacro.core.packing.Packing` objects or files, any
+        format of :func:`~micromacro.io.read_packing`) instead of generated ones: one relation per
+        packing, the spread over them; ``n``, ``seeds`` and ``psd`` come from the packings, and
+        there is no verification (no fresh packings of them exist). Not with ``source`` or
+        ``fraction``.
+    network : {"cutoff", "voronoi", "laguerre"}, optional
+        ``"cutoff"`` (default: links within R_int), ``"voronoi"`` or ``"laguerre"`` (one link per
+        facet of the periodic tessellation, :func:`micromacro.core.network.links`; no
+        ``rint_ratio``, the facet areas, ``link_rule`` ``facet`` (default) or ``oofem-lattice``):
+        the calibrated relation ν(k_S/k_N) is the lattice model's. Computed on demand (not with
+        ``source``).
+
+    Returns
+    -------
+    Calibration
+        k_N, k_S and α = k_S/k_N with their spread over the packings, the relation they
+        come from and the verification on fresh packings
+        (:class:`~micromacro.calibration.result.Calibration`).
 
     Raises
     ------
-    InputError : E ≤ 0, ν ≤ −1, ν ≥ 1/2, ν above ν(k_S = 0) of a packing (the largest value
-        the model gives at that R_int/R; the message states the reachable range), R_int/R
+    InputError
+        E ≤ 0, ν ≤ −1, ν ≥ 1/2, ν above ν(k_S = 0) of a packing (the largest value the
+        model gives at that R_int/R; the message states the reachable range), R_int/R
         outside the studied range (``source``), N too small for R_int/R, bad seeds.
+
+    See Also
+    --------
+    micromacro.homogenize : the forward problem, (k_N, k_S) → (E, ν).
+    micromacro.pack : the generated packings.
+
+    References
+    ----------
+    Stránský, Jirásek & Šmilauer, "Macroscopic elastic properties of particle models":
+    the link stiffnesses (eq. 3–4) and the macroscopic constants (eq. 25).
+
+    Examples
+    --------
+    k_N and k_S for E = 1, ν = 0.2 at R_int/R = 1.5, on two small packings (no
+    verification, a short grid of α):
+
+    >>> import micromacro as mm
+    >>> packings = [mm.pack(50, seed=0), mm.pack(50, seed=1)]
+    >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.5, packings=packings,
+    ...                    grid=[0.05, 0.1, 0.2, 0.5], progress=False, cache=False)
+    >>> round(cal.kn, 4), round(cal.ks, 4), round(cal.ks_kn, 4)
+    (0.6605, 0.1149, 0.174)
+    >>> mm.calibrate(1.0, 0.6, rint_ratio=1.5, packings=packings)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: nu = 0.6 is out of reach: an isotropic solid has nu < 1/2, ...
     """
     from micromacro.core.checks import check_moments
 
