@@ -39,7 +39,17 @@ autodoc_default_options = {"members": True, "inherited-members": False}
 autodoc_typehints = "none"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
-numpydoc_validation_checks: set[str] = set()
+# numpydoc's validator on the public API (``micromacro.__all__``, issue 29): a summary line
+# (SS01-SS03, SS05), every parameter documented (PR01) and none unknown (PR02), no unknown
+# section (GL06), the sections in order (GL07), an Examples section (EX01), a docstring
+# at all (GL08); a violation is a warning, an error under ``-W``. The rest of the API
+# (methods, module pages, private names) is not validated yet: the exclusion below
+# matches every name but the top-level public ones. tests/test_api_docs.py checks the same.
+PUBLIC_API = frozenset(n for n in micromacro.__all__ if n != "__version__")
+numpydoc_validation_checks = {
+    "GL06", "GL07", "GL08", "SS01", "SS02", "SS03", "SS05", "PR01", "PR02", "EX01",
+}  # fmt: skip
+numpydoc_validation_exclude = {r"^(?!micromacro\.(?:" + "|".join(sorted(PUBLIC_API)) + r")$)"}
 numpydoc_xref_param_type = False
 nitpicky = False
 
@@ -225,6 +235,8 @@ def _add_parameters_header(lines: list[str], obj) -> list[str]:
 
 
 def _numpydoc_params(app, what, name, obj, options, lines):
+    if name.removeprefix("micromacro.") in PUBLIC_API:  # numpydoc form, validated as is
+        return
     if what in ("function", "method"):
         lines[:] = _add_parameters_header(lines, obj)
     has_notes = any(_is_header(lines, i) and s.strip() == "Notes" for i, s in enumerate(lines))
