@@ -53,6 +53,7 @@ from micromacro.core.solver.dense import dense_solve
 from micromacro.core.solver.direct import direct_preconditioner
 from micromacro.core.solver.jacobi import jacobi_preconditioner
 from micromacro.core.stiffness import StiffnessSystem
+from micromacro.errors import InputError
 
 __all__ = [
     "condense",
@@ -233,7 +234,7 @@ def _iterate(
 ) -> tuple[np.ndarray, Unshifted, list, float]:
     """Steps 3–4: preconditioner of the backend, then block PCG. Returns Y, A, its, setup time."""
     if solver not in PRECONDITIONERS:
-        raise ValueError(
+        raise InputError(
             f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
         )
     t0 = time.perf_counter()

@@ -50,6 +50,7 @@ from micromacro.core.solver.general import (
     _warn_unconverged,
     adjoint_rtol,
 )
+from micromacro.errors import InputError
 
 __all__ = ["condense_nonsymmetric", "choose_backend", "gmres6", "bicgstab6", "METHOD"]
 
@@ -336,7 +337,7 @@ def condense_nonsymmetric(
     backend = choose_backend(n) if solver == "auto" else solver
     backend = "direct" if backend == "dense" else backend
     if backend not in PRECONDITIONERS:
-        raise ValueError(
+        raise InputError(
             f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
         )
     iterate = METHODS[method or METHOD]
