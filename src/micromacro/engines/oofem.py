@@ -125,7 +125,7 @@ def check_oofem(net: LinkNetwork) -> None:
     if net.cell.kind == "triclinic":
         raise InputError(
             "OOFEM's lattice3dboundary takes cubes and orthorhombic cells only, not a "
-            "triclinic cell; use a packing in an orthorhombic cell (pack --cell LX,LY,LZ)"
+            "triclinic cell; use a packing in an orthorhombic cell (micromacro pack --aspect LX:LY:LZ)"
         )
     rule = net.link_rule
     if rule.startswith("yade-"):
