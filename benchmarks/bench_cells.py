@@ -7,8 +7,10 @@ Rows (each case in a fresh subprocess, so its peak RSS is its own):
   ``AABBQuery`` on the cube when freud is importable (it is not a dependency);
 * ``homogenize``: links + assembly + ``sa`` solve (paper rule, R_int/R = 1.6,
   k_S/k_N = 0.2, 2 threads) of a cube packing and of the same packing sheared by 0.2
-  (a triclinic cell), and of the cube with the code of ``--baseline`` (a checkout of the
-  commit before the cell work, e.g. ``git worktree add ../wt-base a5d568d``).
+  (a triclinic cell), of the cube's own lattice described by the triclinic cell vectors
+  a, a + b, c (the same links, D_e and solve: the cost of the triclinic cell alone), and of
+  the cube with the code of ``--baseline`` (a checkout of the commit before the cell work,
+  e.g. ``git worktree add ../wt-base a5d568d``).
 
     python benchmarks/bench_cells.py --packing benchmarks/.cache/pack_n12500_s1.txt --tile 2
 """
@@ -70,6 +72,10 @@ def _homogenize(path: str, tile: int, kind: str) -> dict:
         p = p.tile(tile)
     if kind == "triclinic":
         p = mm.Packing(p.positions @ np.array(SHEAR).T, np.array(SHEAR) @ p.cell.matrix, p.radius)
+    elif kind == "same-lattice":  # the cube's lattice by the cell vectors a, a + b, c
+        p = mm.Packing(
+            p.positions, p.cell.matrix @ np.array([[1, 1, 0], [0, 1, 0], [0, 0, 1]]), p.radius
+        )
     t0 = time.perf_counter()
     net = mm.links(p, 1.6)
     t1 = time.perf_counter()
@@ -150,6 +156,7 @@ def main() -> None:
         ("before", "cube", Path(args.baseline)),
         ("now", "cube", here),
         ("now", "triclinic", here),
+        ("now", "same-lattice", here),
     ]
     base = None
     for code, kind, src in rows:
