@@ -72,7 +72,7 @@ def test_summary_and_json_schema(packfile, tmp_path, capsys):
     assert d["version"] == mm.__version__
     # same numbers as the Python API
     p = mm.read_packing(packfile)
-    res = mm.homogenize(mm.links(p, 1.6), 1.0, 0.2)
+    res = mm.homogenize(mm.links(p, 1.6), 1.0, 0.2, positions=p.positions)  # as the CLI
     assert np.allclose(d["D"], res.D, rtol=1e-12, atol=0)
     # --kn/--ks scales stiffness and leaves nu alone
     js2 = tmp_path / "o2.json"

@@ -254,8 +254,10 @@ def test_auto_solver_choice():
     from micromacro.core.solver import choose_solver
 
     assert choose_solver(100, 18.0) == "direct"
-    assert choose_solver(1000, 18.0) == "amg"  # R_int/R = 1.6
-    assert choose_solver(1000, 600.0) == "jacobi"  # R_int/R = 5
+    assert choose_solver(150, 18.0) == "direct"
+    assert choose_solver(200, 18.0) == "sa"  # benchmarks/bench_small.py: fastest from 200
+    assert choose_solver(1000, 18.0) == "sa"  # R_int/R = 1.6: 2.2x faster than amg
+    assert choose_solver(3000, 600.0) == "sa"  # R_int/R = 5
     assert choose_solver(10_000, 18.0) == "sa"  # large cells: threaded multigrid
     assert choose_solver(10_000, 600.0) == "sa"
 

@@ -66,13 +66,15 @@ __all__ = [
     "_vcycle_operator",
 ]
 
-#: ``solver="auto"`` uses the direct backend up to this many particles, AMG above
-AUTO_DIRECT_MAX = 300
-#: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row
+#: ``solver="auto"`` uses the direct backend up to this many particles (benchmarks/bench_small.py)
+AUTO_DIRECT_MAX = 150
+#: ``solver="auto"`` uses block-Jacobi CG above this many 6×6 blocks per matrix row, in
+#: cells of fewer than :data:`AUTO_SA_MIN` particles
 AUTO_JACOBI_BLOCKS = 50.0
-#: ``solver="auto"`` uses the threaded multigrid ``"sa"`` from this many particles
-#: (below, loading its Numba kernels costs more than it saves)
-AUTO_SA_MIN = 5000
+#: ``solver="auto"`` uses the multigrid ``"sa"`` from this many particles: from 200 on it
+#: is the fastest warm backend at every measured R_int/R, and in a fresh process its
+#: Numba kernels load in less time than ``"amg"`` spends more on the solve
+AUTO_SA_MIN = AUTO_DIRECT_MAX + 1
 
 
 def sa_preconditioner(As: sp.bsr_matrix, **options: Any) -> Any:
@@ -137,19 +139,37 @@ def _threads_for(solver: str, threads: int | None, n: int) -> Iterator[int]:
 
 
 def choose_solver(n: int, blocks_per_row: float) -> str:
-    """Backend for ``solver="auto"``, by measurement (benchmarks/bench_solver.py).
+    """Backend for ``solver="auto"``, by measurement (``benchmarks/bench_small.py`` up to
+    N = 10⁴, ``benchmarks/bench_solver.py`` above).
 
-    Direct for tiny cells (``n`` ≤ :data:`AUTO_DIRECT_MAX` particles); the multigrid
-    ``"sa"`` from :data:`AUTO_SA_MIN` particles (faster than ``"amg"`` at R_int/R = 1.6
-    and than ``"jacobi"`` at 5, measured at N = 1e4); between the two, block-Jacobi CG
-    when a particle has more than :data:`AUTO_JACOBI_BLOCKS` neighbour blocks
-    (R_int/R ≳ 2.5), AMG-CG otherwise.
+    Direct (SuperLU) for tiny cells (``n`` ≤ :data:`AUTO_DIRECT_MAX`), the multigrid
+    ``"sa"`` above (``blocks_per_row``, the 6×6 blocks per row of K_uu, is kept for
+    :data:`AUTO_JACOBI_BLOCKS`, which no longer applies while ``AUTO_SA_MIN`` follows
+    ``AUTO_DIRECT_MAX``). ``homogenize(net, 1, 0.2, solver=...)``, the second call on the
+    network, one thread, median of 3, the 2-core machine under load (3–4), total s and
+    in brackets the ratio to the row's fastest (issue 27.2; R_int/R = 5 needs N ≳ 1200):
+
+    ====== ====== ============ ============ ============ ============ ============
+    N      R/R    dense        direct       amg          sa           jacobi
+    ====== ====== ============ ============ ============ ============ ============
+    100    1.05   0.202 (5.0)  0.041 (1.0)  0.446 (11)   0.268 (6.6)  0.058 (1.4)
+    100    1.6    0.166 (2.6)  0.066 (1.0)  0.426 (6.7)  0.207 (3.2)  0.064 (1.0)
+    200    1.05   1.177 (13)   0.093 (1.0)  0.101 (1.1)  0.101 (1.1)  0.118 (1.3)
+    200    1.6    1.399 (11)   0.218 (1.7)  0.219 (1.7)  0.130 (1.0)  0.163 (1.3)
+    300    1.05   3.972 (38)   0.233 (2.2)  0.173 (1.6)  0.105 (1.0)  0.171 (1.6)
+    300    1.6    1.201 (31)   0.180 (4.6)  0.062 (1.6)  0.039 (1.0)  0.071 (1.8)
+    1000   1.05   –            0.990 (12)   0.163 (2.0)  0.083 (1.0)  0.267 (3.2)
+    1000   1.6    –            4.542 (21)   0.479 (2.2)  0.220 (1.0)  0.644 (2.9)
+    3000   1.05   –            27.53 (45)   2.256 (3.7)  0.612 (1.0)  3.897 (6.4)
+    3000   1.6    –            87.27 (83)   2.328 (2.2)  1.057 (1.0)  2.842 (2.7)
+    ROWS_5
+    ====== ====== ============ ============ ============ ============ ============
     """
     if n <= AUTO_DIRECT_MAX:
         return "direct"
     if n >= AUTO_SA_MIN:
         return "sa"
-    return "jacobi" if blocks_per_row > AUTO_JACOBI_BLOCKS else "amg"
+    return "jacobi" if blocks_per_row > AUTO_JACOBI_BLOCKS else "amg"  # pragma: no cover
 
 
 #: block rows per chunk of the in-place scaling (bounds its temporaries)

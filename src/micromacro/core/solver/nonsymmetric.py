@@ -37,7 +37,6 @@ import scipy.sparse as sp
 
 from micromacro.core.rule_stiffness import RuleSystem
 from micromacro.core.solver import (
-    AUTO_DIRECT_MAX,
     NUMBA_PRODUCT,
     PRECONDITIONERS,
     _scaled_bsr,
@@ -69,11 +68,14 @@ REORTHOGONALIZE = 0.7
 STALL = 0.5
 
 Op = Callable[[np.ndarray], np.ndarray]
+#: ``solver="auto"``: the force-based rules' GMRES is preconditioned by sparse LU up to
+#: this many particles, by ``"sa"`` above (not re-measured in issue 27.2)
+AUTO_DIRECT_MAX = 300
 
 
 def choose_backend(n: int) -> str:
     """Preconditioner backend for ``solver="auto"``: sparse LU of the reference for tiny
-    cells (``n`` ≤ :data:`~micromacro.core.solver.AUTO_DIRECT_MAX`), ``"sa"`` above."""
+    cells (``n`` ≤ :data:`AUTO_DIRECT_MAX`), ``"sa"`` above."""
     return "direct" if n <= AUTO_DIRECT_MAX else "sa"
 
 
