@@ -47,10 +47,10 @@ def packing(n: int) -> Path:
     return path
 
 
-def backends_for(n: int) -> list[str]:
+def backends_for(n: int, only: tuple[str, ...] = BACKENDS) -> list[str]:
     return [
         b
-        for b in BACKENDS
+        for b in only
         if not (b == "dense" and n > DENSE_MAX) and not (b == "direct" and n > DIRECT_MAX)
     ]
 
@@ -68,7 +68,7 @@ def timed(net, solver: str) -> tuple[float, float]:
     return time.perf_counter() - t0, res.timings["solve"]
 
 
-def row(n: int, rint: float, repeat: int) -> dict | None:
+def row(n: int, rint: float, repeat: int, only: tuple[str, ...] = BACKENDS) -> dict | None:
     import micromacro as mm
 
     p = mm.read_packing(packing(n))
@@ -76,7 +76,7 @@ def row(n: int, rint: float, repeat: int) -> dict | None:
         net = mm.links(p, rint)
     except Exception as exc:  # noqa: BLE001 - the cell does not allow this R_int/R
         return {"n": n, "rint": rint, "skip": str(exc).splitlines()[0][:60]}
-    names = backends_for(n)
+    names = backends_for(n, only)
     times: dict[str, list[tuple[float, float]]] = {b: [] for b in names}
     cold = {b: timed(net, b) for b in names}  # imports, Numba, PyAMG set-up code
     for _ in range(repeat):
@@ -120,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, nargs="*", default=list(SIZES))
     ap.add_argument("--rint", type=float, nargs="*", default=list(RATIOS))
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--backends", default=",".join(BACKENDS), help="comma-separated subset")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0]
     print(
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     for n in args.n:
         for rint in args.rint:
-            r = row(n, rint, args.repeat)
+            r = row(n, rint, args.repeat, tuple(args.backends.split(",")))
             if r is not None:
                 print_row(r)
     return 0

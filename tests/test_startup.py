@@ -116,3 +116,17 @@ def test_engines_names_resolve():
         assert getattr(engines, name) is obj
     with pytest.raises(AttributeError):
         _ = engines.nonsense
+
+
+def test_energy_based_homogenize_loads_no_force_based_solver(tmp_path):
+    """The paper's rule never needs the GMRES of the force-based rules (issue 27.2)."""
+    path = tmp_path / "sc.txt"
+    mm.write_packing(simple_cubic(3), path)
+    res = loaded(
+        cli(["homogenize", str(path), "--rint-ratio", "1.05", "--ks-kn", "0.2"])
+        + "out['full'] = sorted(m for m in sys.modules if m.startswith('micromacro'))\n"
+    )
+    assert res["status"] == 0
+    assert "micromacro.core.link_systems" in res["full"]  # the solve did run
+    assert "micromacro.core.solver.nonsymmetric" not in res["full"]
+    assert "micromacro.core.solver.general" not in res["full"]

@@ -41,7 +41,6 @@ from micromacro.core.rule_stiffness import (
 )
 from micromacro.core.rules import RULES, Arms, link_arms
 from micromacro.core.solver import condense
-from micromacro.core.solver.nonsymmetric import condense_nonsymmetric
 from micromacro.core.stiffness import (
     BlockPattern,
     StiffnessSystem,
@@ -268,6 +267,9 @@ def condense_systems(
         return D, record
     rule, ref = systems
     assert not rule.symmetric
+    # only the force-based rules need it (issue 27.2: start-up of the energy-based path)
+    from micromacro.core.solver.nonsymmetric import condense_nonsymmetric
+
     return condense_nonsymmetric(
         rule, fixed, ref.K_uu, solver=solver, rtol=rtol, warn=False, **options
     )
