@@ -146,7 +146,7 @@ def choose_solver(n: int, blocks_per_row: float) -> str:
     ``"sa"`` above (``blocks_per_row``, the 6×6 blocks per row of K_uu, is kept for
     :data:`AUTO_JACOBI_BLOCKS`, which no longer applies while ``AUTO_SA_MIN`` follows
     ``AUTO_DIRECT_MAX``). ``homogenize(net, 1, 0.2, solver=...)``, the second call on the
-    network, one thread, median of 3, the 2-core machine under load (3–4), total s and
+    network, one thread, median of 3, the 2-core machine under load (2–4), total s and
     in brackets the ratio to the row's fastest (issue 27.2; R_int/R = 5 needs N ≳ 1200):
 
     ====== ====== ============ ============ ============ ============ ============
@@ -162,8 +162,14 @@ def choose_solver(n: int, blocks_per_row: float) -> str:
     1000   1.6    –            4.542 (21)   0.479 (2.2)  0.220 (1.0)  0.644 (2.9)
     3000   1.05   –            27.53 (45)   2.256 (3.7)  0.612 (1.0)  3.897 (6.4)
     3000   1.6    –            87.27 (83)   2.328 (2.2)  1.057 (1.0)  2.842 (2.7)
-    ROWS_5
+    3000   5      –            –            18.41 (4.3)  4.279 (1.0)  13.98 (3.3)
+    10000  1.05   –            –            4.842 (3.4)  1.428 (1.0)  10.99 (7.7)
+    10000  1.6    –            –            3.746 (3.4)  1.093 (1.0)  7.754 (7.1)
+    10000  5      –            –            –            46.25 (1.0)  65.47 (1.4)
     ====== ====== ============ ============ ============ ============ ============
+
+    The 3000 and 10⁴ rows without ``direct`` / ``amg``: not timed (SuperLU's fill-in; at
+    3000, 5 a cold SuperLU call had not finished after 8 min), 10⁴ at 5 one call each.
     """
     if n <= AUTO_DIRECT_MAX:
         return "direct"
