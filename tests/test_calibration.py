@@ -278,6 +278,7 @@ def test_analytic_inverse_matches_eq16_17():
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # 10 s (issue 27.5)
 def test_calibration_map_and_figure(cache, tmp_path):
     df = calibration_map(
         [1.05, 1.6], n=N, seeds=2, alphas=[0, 0.1, 1, 10, "inf"], cache=cache, progress=False

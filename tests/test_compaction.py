@@ -143,7 +143,13 @@ def test_progress_bar_does_not_change_the_result(capsys):
 
 
 @pytest.mark.parametrize(
-    "n, phi, cutoff", [(3000, 0.64, 2.15), (400, 0.70, 2.3), (60, 0.60, 2.3), (30, 0.60, 2.3)]
+    "n, phi, cutoff",
+    [
+        pytest.param(3000, 0.64, 2.15, marks=pytest.mark.slow),  # 13 s
+        (400, 0.70, 2.3),
+        (60, 0.60, 2.3),
+        (30, 0.60, 2.3),
+    ],
 )
 def test_cell_list_finds_exactly_the_kdtree_pairs(n, phi, cutoff):
     from micromacro.generate.cells import _pairs

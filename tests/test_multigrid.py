@@ -97,6 +97,7 @@ def test_vcycle_is_symmetric_positive_definite(packing):
     assert np.all(np.einsum("nik,nik->k", u, Mu) > 0)
 
 
+@pytest.mark.slow  # 10 s (issue 27.5)
 def test_lanczos_estimate_is_close_to_the_largest_eigenvalue(packing):
     sc, _ = _scaled(packing)
     A = sa.Bsr.of(sc.As)
