@@ -39,6 +39,8 @@ def _no_work(*args, **kwargs):
         (["study", STUDY, "-o", "/proc/q"], "micromacro.studies.run_study"),
         (["plot", "/proc/q"], "micromacro.plotting.study.plot_study"),
         (["export-yade", POLY, "--rint-ratio", "1.5", "--ks-kn", "0.2", "-o", "/proc/c.py"], "micromacro.engines.check.check_script"),
+        (["export-oofem", POLY, "--rint-ratio", "1.5", "--ks-kn", "0.2", "-o", "/proc/c.in"], "micromacro.core.network.links"),
+        (["export-lammps", POLY, "--rint-ratio", "1.5", "--ks-kn", "0.2", "-o", "/proc/d"], "micromacro.core.network.links"),
     ],
 )  # fmt: skip
 def test_unwritable_output_is_refused_before_any_work(monkeypatch, capsys, argv, work):

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from micromacro.conventions import cell_arg
-from micromacro.util import atomic_write
+from micromacro.util import atomic_write, check_writable
 
 _DESCRIPTION = (
     "Write DIR/data.bpm (atom_style bpm/sphere atoms, the links of PACKING as bonds) and "
@@ -26,7 +26,7 @@ _DESCRIPTION = (
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``export-lammps`` subcommand."""
-    from micromacro.cli.homogenize import add_moment_args, add_network_args
+    from micromacro.cli.homogenize import add_moment_args, add_network_args, add_remeasure_args
 
     p = sub.add_parser(
         "export-lammps",
@@ -43,14 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_moment_args(p)
     p.add_argument("--cell", type=cell_arg, default=None, help="the cell for files without one")
     p.add_argument("-o", "--output", required=True, help="the directory to write")
-    p.add_argument("--run", action="store_true", help="re-measure D_e with LAMMPS and compare")
-    p.add_argument(
-        "--tolerance",
-        type=float,
-        default=1e-4,
-        help="with --run: accepted max|D - D_micromacro| / max|D_micromacro| (default 1e-4)",
-    )
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_remeasure_args(p, "LAMMPS", 1e-4)
     p.set_defaults(func=run)
 
 
@@ -73,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     network_from_args(args)
     if not args.tolerance > 0:
         raise InputError(f"--tolerance must be > 0, got {args.tolerance}")
+    check_writable(args.output, "-o", folder=True)
     packing = read_packing(args.packing, cell=args.cell)
     net = network_from_args(args, packing)
     check_lammps(net)

@@ -33,7 +33,7 @@ _EPILOG = (
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``export-oofem`` subcommand."""
-    from micromacro.cli.homogenize import add_moment_args, add_network_args
+    from micromacro.cli.homogenize import add_moment_args, add_network_args, add_remeasure_args
 
     p = sub.add_parser(
         "export-oofem",
@@ -54,14 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the cell for files without one: C or 'LX,LY,LZ'",
     )
     p.add_argument("-o", "--output", required=True, help="the deck to write (case.in)")
-    p.add_argument("--run", action="store_true", help="run the deck with OOFEM and compare")
-    p.add_argument(
-        "--tolerance",
-        type=float,
-        default=1e-8,
-        help="with --run: accepted max|D - D_micromacro| / max|D_micromacro| (default 1e-8)",
-    )
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_remeasure_args(p, "OOFEM", 1e-8)
     p.set_defaults(func=run)
 
 

@@ -161,6 +161,20 @@ def network_from_args(args: argparse.Namespace, packing=None):
     )
 
 
+def add_remeasure_args(p: argparse.ArgumentParser, engine: str, tolerance: float) -> None:
+    """``--run``, ``--tolerance`` and ``--quiet`` of the commands that re-measure D_e in an
+    engine (export-oofem, export-lammps)."""
+    p.add_argument("--run", action="store_true", help=f"re-measure D_e with {engine} and compare")
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=tolerance,
+        help="with --run: accepted max|D - D_micromacro| / max|D_micromacro| "
+        f"(default {tolerance:g})",
+    )
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
 def add_moment_args(p: argparse.ArgumentParser) -> None:
     """The flags ``--kb-kn``, ``--kt-ks`` and ``--moment-law`` (moment springs, issue 18)."""
     limit = (
