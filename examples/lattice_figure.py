@@ -4,7 +4,8 @@ One set of polydisperse packings (N = 500, grading ``uniform:0.3``, jammed), fou
 networks on each: the cutoff networks at R_int/R = f = 1.05 and 1.6 (L ≤ f (R_i + R_j),
 rule ``paper``) and the Voronoi and Laguerre facet networks (rule ``facet``), against
 eq. 16-17 (:mod:`micromacro.theory`; E with each network's own Σ A L / 3V, which is 1
-for a tessellation). Writes docs/figures/lattice.png and prints the numbers.
+for a tessellation), and the anisotropy Δ_D (eq. 29) of each network against N = 200,
+400, 800 at k_S/k_N = 0.2. Writes docs/figures/lattice.png and prints the numbers.
 
     PYTHONPATH=src python examples/lattice_figure.py [--n 500] [--seeds 2]
 
@@ -60,14 +61,40 @@ def compute(n: int, seeds: int) -> dict[str, dict]:
     return out
 
 
-def plot(data: dict[str, dict], n: int, seeds: int, path: Path) -> None:
-    """Two panels: E/k_N and ν against k_S/k_N, markers numerical, lines eq. 16-17."""
+#: cell sizes of the anisotropy panel, and its k_S/k_N
+SIZES = (200, 400, 800)
+ANISOTROPY_RATIO = 0.2
+
+
+def anisotropy(sizes: tuple[int, ...], seeds: int) -> dict[str, np.ndarray]:
+    """Mean over ``seeds`` packings of Δ_D (eq. 29) at k_S/k_N = 0.2, per network and N."""
+    out = {label: np.zeros(len(sizes)) for label in NETWORKS}
+    for k, n in enumerate(sizes):
+        packings = [mm.pack(n, seed=s, psd="uniform:0.3", threads=1) for s in range(seeds)]
+        for label, kwargs in NETWORKS.items():
+            values = [
+                mm.homogenize(mm.links(p, **kwargs), 1.0, ANISOTROPY_RATIO).anisotropy["Delta_D"]
+                for p in packings
+            ]
+            out[label][k] = float(np.mean(values))
+    return out
+
+
+def plot(
+    data: dict[str, dict], aniso: dict[str, np.ndarray], n: int, seeds: int, path: Path
+) -> None:
+    """Three panels: E/k_N and ν against k_S/k_N (markers numerical, lines eq. 16-17), and
+    the anisotropy Δ_D against N."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_e, ax_nu) = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, (ax_e, ax_nu, ax_a) = plt.subplots(1, 3, figsize=(15, 4.2))
+    for (label, values), marker in zip(aniso.items(), "osD^"):
+        ax_a.plot(SIZES, values, marker + "-", ms=5, label=label)
+    ax_a.set(xscale="log", yscale="log", xlabel="N", ylabel="$\\Delta_D$ (eq. 29)")
+    ax_a.set_title(f"anisotropy at $k_S/k_N$ = {ANISOTROPY_RATIO:g}, mean of {seeds}", fontsize=9)
     fine = np.geomspace(ALPHAS[0], ALPHAS[-1], 200)
     for (label, d), marker in zip(data.items(), "osD^"):
         line = ax_e.errorbar(ALPHAS, d["E"], d["E_std"], fmt=marker, ms=5, label=label)
@@ -80,7 +107,7 @@ def plot(data: dict[str, dict], n: int, seeds: int, path: Path) -> None:
     ax_e.set_title("E (lines: eq. 17 with each network's $\\Sigma AL/3V$)", fontsize=9)
     ax_nu.set(xscale="log", xlabel="$k_S/k_N$", ylabel="$\\nu$")
     ax_nu.set_title(f"N = {n}, psd uniform:0.3, {seeds} packings (mean ± std)", fontsize=9)
-    for ax in (ax_e, ax_nu):
+    for ax in (ax_e, ax_nu, ax_a):
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -107,8 +134,11 @@ def main() -> None:
     args = ap.parse_args()
     t0 = time.perf_counter()
     data = compute(args.n, args.seeds)
-    plot(data, args.n, args.seeds, args.out)
+    aniso = anisotropy(SIZES, args.seeds)
+    plot(data, aniso, args.n, args.seeds, args.out)
     report(data)
+    for label, values in aniso.items():
+        print(f"{label}: Delta_D at N = {SIZES}: " + ", ".join(f"{v:.4f}" for v in values))
     print(f"wrote {args.out} in {time.perf_counter() - t0:.0f} s")
 
 
