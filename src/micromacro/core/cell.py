@@ -52,9 +52,22 @@ class Cell:
     Attributes
     ----------
     matrix : (3, 3) float64 array (read-only)
-        H, whose columns are the cell vectors a, b, c.
+        H, whose columns are the cell vectors a, b, c (length units of the packing).
     kind : str
         ``"cube"``, ``"orthorhombic"`` or ``"triclinic"``.
+    volume : float
+        V = det H (length³).
+    lengths : (3,) ndarray
+        The edge lengths ‖a‖, ‖b‖, ‖c‖ (length).
+    widths : (3,) ndarray
+        The perpendicular widths w_a, w_b, w_c, the distances between opposite faces
+        (length).
+    min_width : float
+        The smallest width; neighbour cutoffs stay below half of it (length).
+    edge : float
+        The cube edge C (length); InputError for other cells.
+    diagonal : bool
+        True for cubes and orthorhombic cells (H diagonal).
 
     Raises
     ------
@@ -137,14 +150,48 @@ class Cell:
         return self.kind != "triclinic"
 
     def fractional(self, positions: np.ndarray) -> np.ndarray:
-        """(N, 3) fractional coordinates s = H⁻¹ x (not wrapped)."""
+        """Fractional coordinates s = H⁻¹ x of positions (not wrapped).
+
+        Parameters
+        ----------
+        positions : (N, 3) array_like
+            Cartesian positions x.
+
+        Returns
+        -------
+        (N, 3) ndarray
+            s = H⁻¹ x per row; inside the cell each component is in [0, 1).
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell([2.0, 4.0, 8.0]).fractional([[1.0, 1.0, 1.0]]).tolist()
+        [[0.5, 0.25, 0.125]]
+        """
         x = np.asarray(positions, dtype=np.float64)
         if self.diagonal:
             return x / np.diag(self.matrix)
         return np.linalg.solve(self.matrix, x.T).T
 
     def wrap(self, positions: np.ndarray) -> np.ndarray:
-        """(N, 3) positions wrapped into the cell, fractional coordinates in [0, 1)."""
+        """Positions wrapped into the cell, fractional coordinates in [0, 1).
+
+        Parameters
+        ----------
+        positions : (N, 3) array_like
+            Cartesian positions, anywhere.
+
+        Returns
+        -------
+        (N, 3) ndarray
+            The periodic images inside the cell (a new array).
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell(2.0).wrap([[2.5, -0.5, 4.0]]).tolist()
+        [[0.5, 1.5, 0.0]]
+        """
         x = np.asarray(positions, dtype=np.float64)
         if self.diagonal:
             L = np.diag(self.matrix)
@@ -157,7 +204,24 @@ class Cell:
         return s @ self.matrix.T
 
     def images(self, shift: np.ndarray) -> np.ndarray:
-        """(m, 3) image translations H k of the integer shifts ``shift`` (m, 3)."""
+        """Image translations H k of integer cell shifts k (eq. 21).
+
+        Parameters
+        ----------
+        shift : (m, 3) array_like of int
+            The shifts k, in cell vectors.
+
+        Returns
+        -------
+        (m, 3) ndarray
+            H k per row (length).
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell([1.0, 2.0, 3.0]).images([[1, 0, -1]]).tolist()
+        [[1.0, 0.0, -3.0]]
+        """
         k = np.asarray(shift)
         if self.kind == "cube":
             return k * self.matrix[0, 0]
@@ -166,18 +230,66 @@ class Cell:
         return k.astype(np.float64) @ self.matrix.T
 
     def scaled(self, factors: object) -> Cell:
-        """The cell H·diag(factors) (a tiling n_a × n_b × n_c)."""
+        """The cell H·diag(factors), e.g. of a tiling n_a × n_b × n_c.
+
+        Parameters
+        ----------
+        factors : float or sequence of 3 floats
+            Factors of a, b and c (one number scales all three).
+
+        Returns
+        -------
+        Cell
+            A new cell.
+
+        Raises
+        ------
+        InputError
+            A factor that makes the cell degenerate or left-handed (zero or negative).
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell(2.0).scaled([1, 2, 3])
+        Cell(orthorhombic 2 x 4 x 6)
+        """
         f = np.broadcast_to(np.asarray(factors, dtype=np.float64), (3,))
         return Cell(self.matrix * f[None, :])
 
     def to_json(self) -> float | list[list[float]]:
-        """C for a cube, H as a nested list (rows of H) otherwise."""
+        """The cell as JSON: C for a cube, H as a nested list (rows of H) otherwise.
+
+        Returns
+        -------
+        float or list of list of float
+            C, or the three rows of H.
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell(3.0).to_json()
+        3.0
+        >>> Cell([1.0, 2.0, 3.0]).to_json()
+        [[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]]
+        """
         if self.kind == "cube":
             return float(self.matrix[0, 0])
         return self.matrix.tolist()
 
     def header_values(self) -> list[float]:
-        """The numbers of a text file's ``# cell`` line: C, L_x L_y L_z, or a, b, c."""
+        """The numbers of a text file's ``# cell`` line: C, L_x L_y L_z, or a, b, c.
+
+        Returns
+        -------
+        list of float
+            1, 3 or 9 numbers (``Cell(values)`` gives the cell back).
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell([1.0, 2.0, 3.0]).header_values()
+        [1.0, 2.0, 3.0]
+        """
         if self.kind == "cube":
             return [float(self.matrix[0, 0])]
         if self.kind == "orthorhombic":
@@ -185,7 +297,19 @@ class Cell:
         return [float(v) for v in self.matrix.T.ravel()]
 
     def describe(self) -> str:
-        """A short text: ``cube 10``, ``orthorhombic 6.02 x 9.03 x 12`` or ``triclinic V=…``."""
+        """A short text: ``cube 10``, ``orthorhombic 6.02 x 9.03 x 12`` or ``triclinic V=…``.
+
+        Returns
+        -------
+        str
+            The kind and the size, as in messages and ``repr``.
+
+        Examples
+        --------
+        >>> from micromacro import Cell
+        >>> Cell([2, 0, 0, 0.5, 2, 0, 0, 0, 2]).describe()
+        'triclinic V=8 widths 1.94 2 2'
+        """
         if self.kind == "cube":
             return f"cube {self.matrix[0, 0]:.6g}"
         if self.kind == "orthorhombic":

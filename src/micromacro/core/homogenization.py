@@ -75,8 +75,39 @@ class Homogenization:
 
     Attributes
     ----------
+    D : (6, 6) ndarray
+        D_e (eq. 24), units of k_N and k_S (a stress); Voigt order xx, yy, zz, yz, zx, xy
+        with engineering shear strains γ = 2ε, so that σ = D_e·ε.
+    E : (3,) ndarray
+        Young's moduli E_1, E_2, E_3 of the orthotropic fit (eq. 25), units of D.
+    nu : (6,) ndarray
+        Poisson's ratios ν_12, ν_13, ν_21, ν_23, ν_31, ν_32 (eq. 25; dimensionless).
+    G : (3,) ndarray
+        Shear moduli G_23, G_31, G_12 (eq. 25), units of D.
     E_mean, nu_mean, G_mean : float
-        The means of ``E``, ``nu``, ``G``.
+        The means of ``E``, ``nu``, ``G`` (the paper's E and ν of Figs. 2–9).
+    anisotropy : dict
+        ``dE_E``, ``dnu_nu``, ``dG_G`` (relative spreads, eq. 26–28) and ``Delta_D``
+        (distance of D from its isotropic projection, eq. 29); dimensionless.
+    isotropic : dict
+        ``E``, ``nu``, ``K`` (bulk modulus), ``G`` of the isotropic projection of D.
+    affine : dict
+        ``D``, ``E``, ``nu`` of the affine (Voigt) bound, eq. 11.
+    theory : dict
+        ``E``, ``nu`` of the analytical relation, eq. 16–17.
+    links : dict
+        Coordination statistics of the network (:meth:`LinkNetwork.stats`).
+    input : dict
+        k_N, k_S, the link and area rules, f = R_int/R, the moment ratios, the radius
+        statistics.
+    solver : dict
+        Backend, iterations and residuals per strain component, threads.
+    timings : dict
+        Seconds per stage (assembly, solve, ...).
+    asymmetry : float
+        ‖D − Dᵀ‖/‖D‖ (Frobenius; 0 for the energy-based rules).
+    version : str
+        The micromacro version that computed it.
 
     See Also
     --------
@@ -113,18 +144,41 @@ class Homogenization:
 
     @property
     def E_mean(self) -> float:
+        """E = (E_1 + E_2 + E_3)/3, units of k_N."""
         return float(np.mean(self.E))
 
     @property
     def nu_mean(self) -> float:
+        """ν, the mean of the six Poisson's ratios (dimensionless)."""
         return float(np.mean(self.nu))
 
     @property
     def G_mean(self) -> float:
+        """G = (G_23 + G_31 + G_12)/3, units of k_N."""
         return float(np.mean(self.G))
 
     def to_dict(self) -> dict:
-        """JSON-ready dict; the schema is documented in README.md ("JSON output")."""
+        """The result as a JSON-ready dict (the schema: README.md, "JSON output").
+
+        Returns
+        -------
+        dict
+            Every attribute, arrays as nested lists, plus ``E_mean``, ``nu_mean`` and
+            ``G_mean``; ``json.dumps`` takes it as it is.
+
+        Examples
+        --------
+        >>> import json
+        >>> import numpy as np
+        >>> import micromacro as mm
+        >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+        >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+        >>> record = mm.homogenize(net, kn=1.0, ks=0.5).to_dict()
+        >>> [round(e, 6) for e in record["E"]], record["input"]["kn"]
+        ([0.785398, 0.785398, 0.785398], 1.0)
+        >>> len(json.dumps(record)) > 1000
+        True
+        """
 
         return json_ready(
             {
@@ -494,8 +548,40 @@ class Homogenizer:
         self._cache: dict = {}  # the solver's set-up that depends on the pattern only
 
     def __call__(self, kn: float = 1.0, ks: float = 0.0, **options: Any) -> Homogenization:
-        """D_e and its constants at (kn, ks): the keyword options of :func:`homogenize`
-        but ``form`` (``positions`` defaults to the Homogenizer's)."""
+        """D_e and its constants at (kn, ks), on the network assembled once.
+
+        Parameters
+        ----------
+        kn, ks : float, optional
+            The link stiffnesses k_N, k_S (eq. 3–4); defaults 1 and 0.
+        **options
+            The keyword options of :func:`homogenize` but ``form`` (``positions``
+            defaults to the Homogenizer's).
+
+        Returns
+        -------
+        Homogenization
+            As :func:`homogenize` of the same network and options.
+
+        Raises
+        ------
+        InputError
+            As :func:`homogenize`: negative or non-finite stiffnesses, unknown options.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import micromacro as mm
+        >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+        >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+        >>> h = mm.Homogenizer(net)
+        >>> [round(h(1.0, ks).G_mean, 4) for ks in (0.5, 1.0)]
+        [0.1963, 0.3927]
+        >>> h(-1.0, 0.5)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        micromacro.errors.InputError: ...
+        """
         return self._solve(kn, ks, reuse=True, **options)
 
     def _solve(

@@ -97,9 +97,24 @@ class LinkNetwork:
     degree : (N,) int array
         Number of links touching each particle.
     volume : float
-        Cell volume V = det H.
+        Cell volume V = det H (length³).
+    images : (m, 3) ndarray
+        Image translations H k of the links (zero inside the cell; length).
+    periodic : (m,) bool ndarray
+        Whether a link crosses a face of the cell (k ≠ 0).
+    equal_radii : bool
+        True for equal spheres.
+    common_area : float or None
+        The cross-section A when every link has the same one (πR² for equal spheres,
+        length²), else None.
+    area_length : float
+        Σ A_l L_l (length³; A·ΣL for equal areas).
+    stiffness_length : (m,) ndarray
+        ℓ of the link stiffness k·A/ℓ: L, or R_i + R_j for ``pfc-pbond`` (length).
+    stiffness_factor : (m,) ndarray
+        A/ℓ, the factor of W = (A/ℓ)(k_N nnᵀ + k_S P_t) (length).
     geometry_ratio : float
-        Σ A L / 3V: exactly 1 for a tessellation.
+        Σ A L / 3V of eq. 17 (dimensionless): exactly 1 for a tessellation.
 
     Raises
     ------
@@ -213,8 +228,25 @@ class LinkNetwork:
     def stats(self) -> dict:
         """Coordination statistics (JSON-ready).
 
-        ``per_particle`` is links per particle m/N (each link counted once);
-        ``coordination`` is the mean number of links touching a particle, 2m/N.
+        Returns
+        -------
+        dict
+            ``count`` (m), ``per_particle`` (links per particle m/N, each link counted
+            once), ``coordination`` (the mean number of links touching a particle, 2m/N),
+            ``periodic`` (links across a face), ``particles_with_0`` / ``_1`` / ``_2``
+            (particles with so few links) and ``sum_length`` (ΣL).
+
+        Examples
+        --------
+        Simple cubic spheres touching their six neighbours:
+
+        >>> import numpy as np
+        >>> import micromacro as mm
+        >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+        >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+        >>> stats = net.stats()
+        >>> stats["count"], stats["coordination"], stats["periodic"], stats["sum_length"]
+        (81, 6.0, 27, 162.0)
         """
         deg = self.degree
         n = max(self.n_particles, 1)
@@ -235,7 +267,21 @@ class LinkNetwork:
         return self.area_length / (3.0 * self.volume)
 
     def describe(self) -> str:
-        """``rint_ratio=1.6`` for a cutoff network, ``voronoi`` or ``laguerre`` otherwise."""
+        """The network in a few words: ``rint_ratio=1.6``, ``network=voronoi``, ...
+
+        Returns
+        -------
+        str
+            ``rint_ratio=f`` for a cutoff network, ``network=NAME`` for a tessellation.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import micromacro as mm
+        >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+        >>> mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1).describe()
+        'rint_ratio=1.1'
+        """
         if self.network == "cutoff":
             return f"rint_ratio={self.rint_ratio:g}"
         return f"network={self.network}"

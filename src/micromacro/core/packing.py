@@ -76,12 +76,22 @@ class Packing:
 
     Attributes
     ----------
+    positions : (N, 3) ndarray (read-only)
+        The centres x_i, wrapped into the cell (length).
+    cell : Cell
+        The periodic cell H; V = det H (C³ for the paper's cube of edge C).
+    radius : float
+        R, the common radius of equal spheres, or the number-mean radius (length).
+    radii : (N,) ndarray (read-only)
+        R_i, one radius per particle (length; all ``radius`` for equal spheres).
+    meta : dict
+        Provenance (seed, protocol, version, source file, ...).
     n : int
         Number of particles N.
     volume : float
-        Cell volume V = det H.
+        Cell volume V = det H (length³).
     packing_fraction : float
-        φ = Σ (4/3) π R_i³ / V.
+        φ = Σ (4/3) π R_i³ / V (dimensionless; Fig. 2).
     equal_radii : bool
         True for equal spheres (the paper's model).
 
@@ -171,7 +181,25 @@ class Packing:
         return 4.0 * math.pi * float(np.sum(self.radii**3)) / (3.0 * self.volume)
 
     def translated(self, shift) -> Packing:
-        """The same packing rigidly translated by ``shift`` (wrapped back into the cell)."""
+        """The same packing rigidly translated by ``shift`` (wrapped back into the cell).
+
+        Parameters
+        ----------
+        shift : (3,) array_like
+            The translation (length).
+
+        Returns
+        -------
+        Packing
+            A new packing with the same cell, radii and a copy of ``meta``.
+
+        Examples
+        --------
+        >>> from micromacro import Packing
+        >>> one = Packing([[0.5, 0.5, 0.5]], cell=2.0, radius=0.5)
+        >>> one.translated([2.0, 0.0, -1.0]).positions.tolist()
+        [[0.5, 0.5, 1.5]]
+        """
         return Packing(
             self.positions + np.asarray(shift, float),
             self.cell,
@@ -184,6 +212,32 @@ class Packing:
         """The packing rotated (or otherwise mapped) by the 3×3 matrix ``Q``: x → Qx, H → QH.
 
         D_e of the rotated packing is D_e rotated as a fourth-order tensor.
+
+        Parameters
+        ----------
+        Q : (3, 3) array_like
+            The linear map, usually a rotation (det Q > 0 keeps the cell right-handed).
+
+        Returns
+        -------
+        Packing
+            The mapped positions in the mapped cell QH (triclinic unless Q keeps it
+            diagonal), same radii, a copy of ``meta``.
+
+        Raises
+        ------
+        InputError
+            A Q with det Q ≤ 0 (a left-handed or degenerate cell QH).
+
+        Examples
+        --------
+        A quarter turn about z swaps the x and y edges of a box:
+
+        >>> from micromacro import Packing
+        >>> box = Packing([[0.5, 0.5, 0.5]], cell=[2.0, 3.0, 4.0], radius=0.5)
+        >>> turned = box.transformed([[0, -1, 0], [1, 0, 0], [0, 0, 1]])
+        >>> turned.cell.kind, turned.cell.widths.round(9).tolist(), round(turned.volume, 9)
+        ('triclinic', [2.0, 3.0, 4.0], 24.0)
         """
         Q = np.asarray(Q, dtype=np.float64)
         return Packing(
@@ -202,7 +256,8 @@ class Packing:
 
         Parameters
         ----------
-        reps : n (n × n × n), or (n_a, n_b, n_c), positive integers
+        reps : int or tuple of 3 int, default 2
+            n (n × n × n copies) or (n_a, n_b, n_c), positive integers.
 
         Returns
         -------
@@ -211,6 +266,25 @@ class Packing:
             t·N … t·N + N − 1, at x + H (a, b, c); radii repeated; ``meta`` gains
             ``"tiled"``: n (n × n × n in all) or [n_a, n_b, n_c] (its ``"n"``, if any,
             becomes the new count).
+
+        Raises
+        ------
+        InputError
+            ``reps`` not a positive integer or three of them.
+
+        Examples
+        --------
+        >>> from micromacro import Packing
+        >>> one = Packing([[0.5, 0.5, 0.5]], cell=2.0, radius=0.5)
+        >>> big = one.tile((2, 1, 3))
+        >>> big
+        Packing(n=6, cell=orthorhombic 4 x 2 x 6, radius=0.5, packing_fraction=0.0654)
+        >>> big.meta["tiled"], big.positions[1].tolist()
+        ([2, 1, 3], [0.5, 0.5, 2.5])
+        >>> one.tile(0)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        micromacro.errors.InputError: reps must be n or (n_a, n_b, n_c), positive integers; ...
         """
         three = np.ravel(reps) if np.ndim(reps) else np.repeat(reps, 3)
         if three.shape != (3,) or three.dtype.kind not in "iu" or not np.all(three >= 1):
