@@ -320,7 +320,7 @@ def test_amg_vcycle_matches_pyamg_preconditioner():
     import pyamg
     import scipy.sparse as sp
 
-    from micromacro.core.solver import _vcycle_operator
+    from micromacro.core.solver.amg import vcycle_operator
 
     A = pyamg.gallery.poisson((30, 30, 6), format="csr")
     A = (A + sp.identity(A.shape[0])).tobsr(blocksize=(6, 6))
@@ -334,7 +334,7 @@ def test_amg_vcycle_matches_pyamg_preconditioner():
     )
     assert len(ml.levels) > 1
     b = np.random.default_rng(1).random((A.shape[0], 2))
-    ours = _vcycle_operator(ml) @ b
+    ours = vcycle_operator(ml) @ b
     theirs = np.column_stack([ml.aspreconditioner() @ c for c in b.T])
     assert np.array_equal(ours, theirs)
 

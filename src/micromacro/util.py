@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import IO
 
 
-def _umask() -> int:
+def process_umask() -> int:
     """The process umask (read by setting and restoring it; there is no getter)."""
     mask = os.umask(0o022)
     os.umask(mask)
@@ -32,7 +32,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator
     except PermissionError as err:
         raise PermissionError(f"cannot write to {directory}: permission denied") from err
     try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the mode open() would
+        os.fchmod(fd, 0o666 & ~process_umask())  # mkstemp makes 0600; give the mode open() would
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
             fh.flush()

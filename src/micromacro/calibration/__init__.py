@@ -52,8 +52,8 @@ from micromacro.calibration.cache import default_cache_dir, get_packing
 from micromacro.calibration.map import (
     calibration_map,
     calibration_map_from_study,
-    plot_calibration_map,
 )
+from micromacro.calibration.map import plot_calibration_map as plot_calibration_map
 from micromacro.calibration.options import (
     DEFAULT_GRID,
     DEFAULT_MAP_ALPHAS,
@@ -69,7 +69,6 @@ __all__ = [
     "calibrate",
     "calibration_map",
     "calibration_map_from_study",
-    "plot_calibration_map",
     "analytic_inverse",
     "CalibrationWarning",
     "DEFAULT_GRID",

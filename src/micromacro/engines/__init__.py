@@ -52,18 +52,17 @@ _LAZY = {
     "write_table": "table",
 }
 
+#: the public API; ``check_engine``, ``engine_rule`` and ``law_of`` (helpers of the CLI
+#: and the engine modules) load from here too but are not part of it
 __all__ = [
     "ENGINES",
     "EngineMismatchWarning",
     "EngineModel",
     "EngineParameters",
     "TABLE_COLUMNS",
-    "check_engine",
     "check_script",
     "engine_parameters",
-    "engine_rule",
     "engine_rules",
-    "law_of",
     "link_table",
     "write_table",
 ]

@@ -88,11 +88,31 @@ def check_script(
     source : str, optional
         Where the packing came from (a file name), recorded in the script.
 
+    Returns
+    -------
+    str
+        A self-contained Python script for ``yade -j1``: it builds the packing,
+        measures D_e by central differences and compares it with micromacro's.
+
     Raises
     ------
     InputError
         A rule no YADE law runs, an area rule CPM does not have, k_N ≤ 0, or a bad
         strain or tolerance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.engines import check_script
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> script = check_script(mm.Packing(grid, cell=6.0, radius=1.0), 1.1, kn=1.0, ks=0.2)
+    >>> "Re-measure D_e" in script, "micromacro" in script
+    (True, True)
+    >>> check_script(mm.Packing(grid, cell=6.0, radius=1.0), 1.1, kn=0.0, ks=0.2)
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: ...
     """
     import numpy as np
 

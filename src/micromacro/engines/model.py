@@ -62,8 +62,26 @@ def yade_rule(link_rule: str, equal_spheres: bool) -> str:
 
 
 class EngineMismatchWarning(UserWarning):
-    """The engine does not run the calibrated link or area rule (the numbers are for
-    a different model)."""
+    """The engine does not run the calibrated link or area rule.
+
+    The numbers are then those of a different model; :func:`engine_parameters` issues
+    it (``warn=True``) and says so in its text.
+
+    See Also
+    --------
+    micromacro.engines.engine_parameters : issues it.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from micromacro.engines import EngineMismatchWarning, EngineModel, engine_parameters
+    >>> model = EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1)  # the "paper" rule
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = engine_parameters("yade-cpm", model)
+    >>> [w.category is EngineMismatchWarning for w in caught]
+    [True]
+    """
 
 
 def check_engine(engine: str) -> str:
@@ -89,6 +107,21 @@ def engine_rules(engine: str) -> dict[str, str]:
     -------
     dict
         ``{"link_rule": ..., "area": ...}``, only the keys the engine fixes.
+
+    Raises
+    ------
+    InputError
+        An unknown engine.
+
+    Examples
+    --------
+    >>> from micromacro.engines import engine_rules
+    >>> engine_rules("yade-cpm"), engine_rules("table")
+    ({'link_rule': 'yade-cpm', 'area': 'min'}, {})
+    >>> engine_rules("abaqus")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: unknown engine 'abaqus'; allowed: yade-cpm, ...
     """
     check_engine(engine)
     if engine == "table":
@@ -105,17 +138,53 @@ def engine_rules(engine: str) -> dict[str, str]:
 class EngineModel:
     """A calibrated (or given) link model: what every engine translation needs.
 
+    Each parameter is kept as the attribute of the same name.
+
     Parameters
     ----------
-    kn, ks : link stiffnesses k_N, k_S (eq. 3–4; force per unit relative displacement
-        times L/A, i.e. a modulus)
-    rint_ratio : f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres)
-    link_rule, area : the rules of :mod:`micromacro.core.rules`
-    kb_kn, kt_ks : the moment springs held fixed in the calibration (PFC's bond:
-        both pb_rmul², :mod:`micromacro.engines.pfc`)
-    psd : the grading (None: equal spheres)
-    record : what is echoed next to the parameters (target and verified E, ν, spreads…),
-        name → value
+    kn, ks : float
+        Link stiffnesses k_N, k_S (eq. 3–4; force per unit relative displacement times
+        L/A, i.e. a modulus).
+    rint_ratio : float
+        f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres).
+    link_rule, area : str, optional
+        The rules of :mod:`micromacro.core.rules` (default ``"paper"``, ``"min"``).
+    psd : str or None, optional
+        The grading (None: equal spheres).
+    record : dict, optional
+        What is echoed next to the parameters (target and verified E, ν, spreads…),
+        name → value.
+    kb_kn, kt_ks : float, optional
+        The moment springs held fixed in the calibration (PFC's bond: both pb_rmul²,
+        :mod:`micromacro.engines.pfc`); default 0.
+
+    Attributes
+    ----------
+    ks_kn : float
+        k_S/k_N (∞ for k_N = 0).
+    equal_spheres : bool
+        True when the grading is one radius.
+
+    Raises
+    ------
+    InputError
+        An unknown link or area rule, or a pair that does not go together.
+
+    See Also
+    --------
+    micromacro.calibration.Calibration.for_engine : the model of a calibration.
+    engine_parameters : its parameters in an engine's words.
+
+    Examples
+    --------
+    >>> from micromacro.engines import EngineModel
+    >>> model = EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1)
+    >>> model.ks_kn, model.equal_spheres
+    (0.25, True)
+    >>> EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1, link_rule="cubic")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: ...
     """
 
     kn: float
@@ -133,7 +202,7 @@ class EngineModel:
 
     @property
     def ks_kn(self) -> float:
-        """k_S/k_N (∞ for k_N = 0)."""
+        """The stiffness ratio k_S/k_N (∞ for k_N = 0)."""
         return self.ks / self.kn if self.kn else math.inf
 
     @property

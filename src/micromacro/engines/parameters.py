@@ -29,7 +29,10 @@ _SHOWN_ROWS = 5
 class EngineParameters:
     """An engine's own parameters for a link model.
 
-    Attributes
+    Made by :func:`engine_parameters`; each parameter is kept as the attribute of the
+    same name.
+
+    Parameters
     ----------
     engine : str
         ``"yade-cpm"``, ``"yade-cohfrict"`` or ``"table"``.
@@ -44,6 +47,20 @@ class EngineParameters:
         ``table`` only: one row per link (:mod:`micromacro.engines.table`).
     metadata : dict
         The model (rules, f, k_N, k_S, the packing), written with the table.
+
+    See Also
+    --------
+    engine_parameters : makes it.
+
+    Examples
+    --------
+    >>> from micromacro.engines import EngineModel, engine_parameters
+    >>> model = EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1, link_rule="yade-cpm")
+    >>> cpm = engine_parameters("yade-cpm", model)
+    >>> cpm.params["CpmMat.young"], cpm.params["CpmMat.poisson"], cpm.mismatch
+    (2.0, 0.25, None)
+    >>> print(next(s for s in cpm.text.splitlines() if s.startswith("mat =")))
+    mat = CpmMat(young=2.0, poisson=0.25)
     """
 
     engine: str
@@ -54,9 +71,29 @@ class EngineParameters:
     metadata: dict = field(default_factory=dict)
 
     def write(self, path: str | os.PathLike) -> list[str]:
-        """Write the parameters: the text to ``path`` (YADE), or the table as
-        ``STEM.parquet`` and ``STEM.csv`` (``table``; a .csv/.parquet suffix is the stem's).
-        Returns the files written."""
+        """Write the parameters to files, atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The text file (every engine but ``table``); for ``table`` the stem of
+            ``STEM.parquet`` and ``STEM.csv`` (a .csv/.parquet suffix is the stem's).
+
+        Returns
+        -------
+        list of str
+            The files written.
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> from micromacro.engines import EngineModel, engine_parameters
+        >>> model = EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1, link_rule="yade-cpm")
+        >>> folder = tempfile.mkdtemp()
+        >>> files = engine_parameters("yade-cpm", model).write(os.path.join(folder, "cpm.py"))
+        >>> [os.path.basename(f) for f in files]
+        ['cpm.py']
+        """
         if self.table is not None:
             return write_table(self.table, path, self.metadata)
         with atomic_write(path, "w") as fh:
@@ -88,14 +125,42 @@ def engine_parameters(
         The link model (k_N, k_S, f, rules, grading and the record to echo).
     packing : Packing, optional
         The packing whose links the table lists.
-    warn : bool
+    warn : bool, optional
         Issue an :class:`EngineMismatchWarning` when the engine does not run the model's
-        rules (the text says so in any case).
+        rules (the text says so in any case); default True.
+
+    Returns
+    -------
+    EngineParameters
+        The text to paste or save, the numbers by name and, for ``table``, the links.
 
     Raises
     ------
     InputError
         An unknown engine, or ``table`` without a packing.
+
+    See Also
+    --------
+    micromacro.calibration.Calibration.for_engine : the same for a calibration.
+
+    Examples
+    --------
+    YADE's CPM takes k_N as ``young`` and k_S/k_N as ``poisson``:
+
+    >>> from micromacro.engines import EngineModel, engine_parameters
+    >>> model = EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1, link_rule="yade-cpm")
+    >>> cpm = engine_parameters("yade-cpm", model)
+    >>> cpm.params["CpmMat.young"], cpm.params["CpmMat.poisson"]
+    (2.0, 0.25)
+
+    The ``table`` engine lists every link of a packing, here simple cubic spheres:
+
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> table = engine_parameters("table", model, mm.Packing(grid, cell=6.0, radius=1.0))
+    >>> table.params["links"], table.table.shape
+    (81, (81, 9))
     """
     check_engine(engine)
     if engine == "table":

@@ -30,7 +30,32 @@ TABLE_COLUMNS = ("i", "j", "kx", "ky", "kz", "L0", "A", "kn", "ks")
 
 
 def link_table(net: LinkNetwork, kn: float, ks: float) -> pd.DataFrame:
-    """The table of the links of ``net`` with k_N = ``kn``, k_S = ``ks`` (module docstring)."""
+    """The table of the links of ``net`` with k_N = ``kn``, k_S = ``ks`` (module docstring).
+
+    Parameters
+    ----------
+    net : LinkNetwork
+        The links (:func:`micromacro.links`).
+    kn, ks : float
+        The link stiffnesses k_N, k_S (eq. 3–4, a modulus).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per link, the columns :data:`TABLE_COLUMNS`: ``i``, ``j``, the image
+        shift ``kx ky kz`` of j, ``L0``, ``A`` and ``kn = k_N·A/L0``, ``ks = k_S·A/L0``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.engines import link_table
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+    >>> table = link_table(net, kn=2.0, ks=0.5)
+    >>> table.shape, table.iloc[0].round(4).tolist()
+    ((81, 9), [0.0, 1.0, 0.0, 0.0, 0.0, 2.0, 3.1416, 3.1416, 0.7854])
+    """
     factor = np.asarray(net.stiffness_factor, float)  # A/L (A/(R_i + R_j) for pfc-pbond)
     shift = np.asarray(net.shift, dtype=np.int64).reshape(-1, 3)
     return pd.DataFrame(
@@ -59,7 +84,36 @@ def table_paths(path: str | os.PathLike) -> tuple[Path, Path]:
 def write_table(
     table: pd.DataFrame, path: str | os.PathLike, metadata: dict | None = None
 ) -> list[str]:
-    """Write ``table`` as Parquet (``metadata`` in its schema) and CSV; the files written."""
+    """Write ``table`` as Parquet (``metadata`` in its schema) and as CSV, atomically.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A link table (:func:`link_table`).
+    path : str or os.PathLike
+        The stem of ``STEM.parquet`` and ``STEM.csv`` (a .csv/.parquet suffix is the
+        stem's).
+    metadata : dict, optional
+        JSON-ready model record, stored in the Parquet schema under ``micromacro``.
+
+    Returns
+    -------
+    list of str
+        The Parquet and the CSV file.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.engines import link_table, write_table
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+    >>> stem = os.path.join(tempfile.mkdtemp(), "links.csv")
+    >>> files = write_table(link_table(net, 2.0, 0.5), stem, {"k_N": 2.0})
+    >>> [os.path.basename(f) for f in files]
+    ['links.parquet', 'links.csv']
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 

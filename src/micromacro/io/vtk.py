@@ -27,7 +27,7 @@ import numpy as np
 from micromacro.core.cell import Cell
 from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
-from micromacro.util import _umask, atomic_write
+from micromacro.util import process_umask, atomic_write
 
 __all__ = ["read_vtp", "write_vtp", "read_vtu", "write_vtu"]
 
@@ -183,7 +183,7 @@ def _atomic_path(path: Path) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the mode open() would
+        os.chmod(tmp, 0o666 & ~process_umask())  # mkstemp makes 0600; give the mode open() would
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

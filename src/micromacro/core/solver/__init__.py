@@ -47,7 +47,6 @@ import scipy.sparse as sp
 
 from micromacro.conventions import VOIGT
 from micromacro.core.solver.amg import amg_preconditioner, rigid_modes
-from micromacro.core.solver.amg import vcycle_operator as _vcycle_operator
 from micromacro.core.solver.cg import Unshifted, multi_pcg
 from micromacro.core.solver.dense import dense_solve
 from micromacro.core.solver.direct import direct_preconditioner
@@ -58,13 +57,11 @@ from micromacro.errors import InputError
 __all__ = [
     "condense",
     "choose_solver",
-    "default_threads",
     "CondensationInfo",
     "PRECONDITIONERS",
     "AUTO_DIRECT_MAX",
     "AUTO_JACOBI_BLOCKS",
     "AUTO_SA_MIN",
-    "_vcycle_operator",
 ]
 
 #: ``solver="auto"`` uses the direct backend up to this many particles (benchmarks/bench_small.py)
