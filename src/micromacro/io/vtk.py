@@ -27,7 +27,7 @@ import numpy as np
 from micromacro.core.cell import Cell
 from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
-from micromacro.util import process_umask, atomic_write
+from micromacro.util import atomic_write, process_umask
 
 __all__ = ["read_vtp", "write_vtp", "read_vtu", "write_vtu"]
 
