@@ -112,6 +112,17 @@ def analytic_inverse(E: float, nu: float, prefactor: float) -> dict:
     dict
         ``kn``, ``ks``, ``ks_kn``, ``E_kn``, ``prefactor`` and ``note``; outside
         −1 < ν ≤ 1/4 the stiffnesses are ``None`` and ``note`` says why.
+
+    Examples
+    --------
+    α = (1 − 4ν)/(1 + ν) = 1/6 for ν = 0.2:
+
+    >>> from micromacro.theory import analytic_inverse
+    >>> out = analytic_inverse(1.0, 0.2, prefactor=1.0)
+    >>> round(out["ks_kn"], 6), round(out["kn"], 6), round(out["E_kn"], 6)
+    (0.166667, 1.666667, 0.6)
+    >>> analytic_inverse(1.0, 0.3, prefactor=1.0)["note"]
+    'eq. 16 gives -1 < nu <= 1/4 only (nu = 0.3)'
     """
     if not (-1.0 < nu <= 0.25):
         return {

@@ -28,7 +28,23 @@ __all__ = ["default_cache_dir", "get_packing"]
 
 
 def default_cache_dir() -> Path:
-    """``$MICROMACRO_CACHE``, else ``$XDG_CACHE_HOME/micromacro/packings`` (``~/.cache/...``)."""
+    """The folder of the packing cache.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$MICROMACRO_CACHE``, else ``$XDG_CACHE_HOME/micromacro/packings``
+        (``~/.cache/micromacro/packings``).
+
+    Examples
+    --------
+    >>> import os
+    >>> from micromacro.calibration import default_cache_dir
+    >>> os.environ["MICROMACRO_CACHE"] = "/tmp/packings"
+    >>> default_cache_dir()
+    PosixPath('/tmp/packings')
+    >>> del os.environ["MICROMACRO_CACHE"]
+    """
     env = os.environ.get("MICROMACRO_CACHE")
     if env:
         return Path(env)
@@ -81,11 +97,32 @@ def get_packing(
     psd : str, optional
         Grading spec (:mod:`micromacro.generate.psd`); None: equal unit spheres.
 
+    Returns
+    -------
+    Packing
+        The cached packing, or a new one (then stored, with its seed and options in
+        the header).
+
+    Raises
+    ------
+    InputError
+        Bad ``n``, options or grading (:func:`~micromacro.generate.compaction.pack`).
+
     Warns
     -----
     CalibrationWarning
         A cached file that cannot be read (it is regenerated), or a cache folder that
         cannot be written.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from micromacro.calibration import get_packing
+    >>> folder = tempfile.mkdtemp()
+    >>> get_packing(30, seed=0, cache=folder)
+    Packing(n=30, cell=cube 5.90155, radius=1, packing_fraction=0.6114)
+    >>> [name.split("-")[:3] for name in os.listdir(folder)]
+    [['pack', 'n30', 'seed0']]
     """
     from micromacro.generate.compaction import pack
     from micromacro.io import read_packing

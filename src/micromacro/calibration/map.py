@@ -137,7 +137,7 @@ def calibration_map(
     area: str = "min",
     link_rule: str = "paper",
 ) -> Any:
-    """ν and E/k_N vs k_S/k_N for each R_int/R, with mean, std and 95 % CI over packings.
+    """ν and E/k_N against k_S/k_N for each R_int/R, with mean, std and 95 % CI over packings.
 
     Computes, on ``seeds`` packings of ``n`` particles (each packing serves every
     R_int/R; one link network per packing and R_int/R serves every α), ν and E/k_N at
@@ -146,11 +146,65 @@ def calibration_map(
     (column ``E_ks``); E/k_N is not defined there (NaN; it tends to a finite limit,
     3·A·ΣL/3V in eq. 17).
 
-    Returns a DataFrame with a row per (rint_ratio, ks_kn): ``N``, ``n_packings``,
-    ``nu_mean/_std/_ci95``, ``E_kn_*`` (E/k_N), ``E_ks_*`` (E/k_S), ``kn_E_*`` (k_N/E),
-    ``prefactor`` (mean A·ΣL/3V), ``nu_theory``, ``E_kn_theory`` (eq. 16–17), and the
-    model's ``psd``, ``area``, ``link_rule`` (as in :func:`~micromacro.calibration.calibrate`).
-    With ``return_raw=True`` also the per-packing table: ``(summary, raw)``.
+    Parameters
+    ----------
+    rint_ratios : iterable of float
+        The R_int/R values (each ≥ 1).
+    n : int, optional
+        Particles per packing (default 2000).
+    seeds : int or sequence of int, optional
+        A count of packings (seeds ``seed0``, ``seed0 + 1``, …) or the seeds; default 5.
+    alphas : sequence of float or str, optional
+        The k_S/k_N values (``"inf"`` allowed); default :data:`DEFAULT_MAP_ALPHAS`.
+    seed0 : int, optional
+        The first seed of a count.
+    cache : folder, None or bool, optional
+        The packing cache (:func:`get_packing`).
+    pack_options : dict, optional
+        Keyword options of :func:`micromacro.pack`.
+    rtol : float, optional
+        Relative tolerance of the solver (default 1e-7).
+    solver : str, optional
+        Backend of :func:`micromacro.homogenize` (default ``"auto"``).
+    progress : bool, optional
+        A progress bar on stderr (default: when stderr is a terminal).
+    return_raw : bool, optional
+        Also return the per-packing table.
+    psd : str, optional
+        Grading of the packings (:mod:`micromacro.generate.psd`); None: equal spheres.
+    area, link_rule : str, optional
+        The cross-section and link rules (:mod:`micromacro.core.rules`); defaults
+        ``"min"``, ``"paper"``.
+
+    Returns
+    -------
+    pandas.DataFrame or tuple of two DataFrames
+        A row per (rint_ratio, ks_kn): ``N``, ``n_packings``, ``nu_mean/_std/_ci95``,
+        ``E_kn_*`` (E/k_N), ``E_ks_*`` (E/k_S), ``kn_E_*`` (k_N/E), ``prefactor`` (mean
+        A·ΣL/3V), ``nu_theory``, ``E_kn_theory`` (eq. 16–17), and the model's ``psd``,
+        ``area``, ``link_rule`` (as in :func:`~micromacro.calibration.calibrate`). With
+        ``return_raw=True`` ``(summary, raw)``, raw the per-packing table.
+
+    Raises
+    ------
+    InputError
+        No R_int/R or one below 1, ``n`` too small for the largest R_int/R, bad seeds,
+        α values or model.
+
+    See Also
+    --------
+    calibration_map_from_study : the same from a stored study.
+    micromacro.plotting.plot_calibration_map : its figure.
+
+    Examples
+    --------
+    >>> from micromacro.calibration import calibration_map
+    >>> table = calibration_map([1.2], n=30, seeds=1, alphas=[0.1, 1.0], cache=False,
+    ...                         progress=False)
+    >>> table[["rint_ratio", "ks_kn", "nu_mean", "E_kn_mean"]].round(4)
+       rint_ratio  ks_kn  nu_mean  E_kn_mean
+    0         1.2    0.1   0.2542     0.6882
+    1         1.2    1.0   0.0184     1.3957
     """
     from micromacro.core.network import check_rint_ratio
 
@@ -225,6 +279,60 @@ def calibration_map_from_study(
     Uses, for each R_int/R with a k_S/k_N sweep (or those in ``rint_ratios``), the study's
     N ``n`` if present, else its largest N, and only its rows of the model ``psd``,
     ``area``, ``link_rule``.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        A study output folder (:func:`micromacro.run_study`) or its ``results.csv``.
+    rint_ratios : iterable of float, optional
+        The R_int/R to map (each must have been studied); default: every one with a
+        k_S/k_N sweep of at least three values.
+    n : int, optional
+        The N to use where it was swept; default the largest.
+    return_raw : bool, optional
+        Also return the per-packing table.
+    psd : str, optional
+        Grading of the packings (:mod:`micromacro.generate.psd`); None: equal spheres.
+    area, link_rule : str, optional
+        The cross-section and link rules (:mod:`micromacro.core.rules`); defaults
+        ``"min"``, ``"paper"``.
+
+    Returns
+    -------
+    pandas.DataFrame or tuple of two DataFrames
+        As :func:`calibration_map`.
+
+    Raises
+    ------
+    InputError
+        No study at ``source``, an R_int/R not studied, no k_S/k_N sweep, no rows of
+        the model.
+
+    See Also
+    --------
+    calibration_map : computes the map.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> from micromacro.calibration import calibration_map_from_study
+    >>> folder = tempfile.mkdtemp()
+    >>> path = os.path.join(folder, "ks.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write('[study]\\nname = "ks"\\n[[sweep]]\\nname = "ks"\\nN = [30]\\n'
+    ...                 'seeds = 1\\nrint_ratio = [1.2]\\nks_kn = [0.1, 0.3, 1.0]\\n')
+    >>> _ = mm.run_study(path, os.path.join(folder, "out"), scheduler="synchronous", quiet=True)
+    >>> table = calibration_map_from_study(os.path.join(folder, "out"))
+    >>> table[["rint_ratio", "ks_kn", "nu_mean", "E_kn_mean"]].round(4)
+       rint_ratio  ks_kn  nu_mean  E_kn_mean
+    0         1.2    0.1   0.2542     0.6882
+    1         1.2    0.3   0.1836     0.8984
+    2         1.2    1.0   0.0184     1.3957
+    >>> calibration_map_from_study(os.path.join(folder, "out"), [1.6])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: R_int/R = 1.6 was not studied in ...results.csv (studied: 1.2)
     """
     model = check_model(psd, area, link_rule)
     df, csv = read_study(source)

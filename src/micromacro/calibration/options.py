@@ -43,7 +43,21 @@ MIN_STUDY_POINTS = 3
 
 
 class CalibrationWarning(UserWarning):
-    """The numerical relation is not monotonic, or the calibration is otherwise suspect."""
+    """The numerical relation is not monotonic, or the calibration is otherwise suspect.
+
+    See Also
+    --------
+    micromacro.calibrate : issues it.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from micromacro.calibration import CalibrationWarning
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", CalibrationWarning)  # make it an error
+    ...     issubclass(CalibrationWarning, UserWarning)
+    True
+    """
 
 
 def number(name: str, value: object) -> float:

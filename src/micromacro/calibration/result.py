@@ -35,10 +35,45 @@ def stiffness_statistics(per_packing: Sequence[dict]) -> dict[str, float]:
 
 @dataclass(eq=False)
 class Calibration:
-    """Result of :func:`calibrate`.
+    """Result of :func:`calibrate`: k_N, k_S for a target E and ν, and their record.
+
+    Made by :func:`calibrate`; each parameter is kept as the attribute of the same name
+    (see Attributes for their meaning and units).
+
+    Parameters
+    ----------
+    E, nu, rint_ratio, kn, ks, ks_kn : float
+        The targets, R_int/R and the calibrated stiffnesses.
+    kn_std, ks_std, ks_kn_std, kn_sem, ks_sem, ks_kn_sem : float
+        Their spread over packings.
+    N : int
+        Particles per packing.
+    seeds : list of int
+        The calibration packings' seeds.
+    per_packing, relation : list of dict
+        Per packing; the relation table.
+    verified, analytic, reachable, tolerance, timings : dict
+        The verification, eq. 16–17, the reachable ν, the tolerances, the times.
+    method : str
+        ``"on-demand"`` or ``"study"``.
+    source : str, optional
+        The study folder of ``method="study"``.
+    psd, area, link_rule, network : str, optional
+        The model calibrated.
+    pack_options : dict, optional
+        Options of the generated packings.
+    packings : list of str, optional
+        The user's own packings.
+    version : str, optional
+        The micromacro version.
 
     Attributes
     ----------
+    E, nu : float
+        The targets: Young's modulus E (any stress unit; k_N and k_S come out in it) and
+        Poisson's ratio ν, the means of the orthotropic constants (eq. 25).
+    rint_ratio : float or None
+        R_int/R (the f of L ≤ f·(R_i + R_j)); None for a tessellation network.
     kn, ks, ks_kn : float
         Calibrated k_N, k_S (units of E) and α = k_S/k_N: means over packings
         (``ks_kn = ks/kn``).
@@ -46,6 +81,10 @@ class Calibration:
         Standard deviation over packings (the spread of one cell).
     kn_sem, ks_sem, ks_kn_sem : float
         Standard error of the mean (std/√n).
+    N : int
+        Particles per packing.
+    seeds : list of int
+        The seeds of the calibration packings.
     per_packing : list of dict
         Per packing: seed, N, packing_fraction, ks_kn, E_kn, kn, ks, nu_max, …
     verified : dict
@@ -59,14 +98,41 @@ class Calibration:
         moment ratios held fixed).
     relation : list of dict
         The relation table used (seed, N, ks_kn, nu, E_kn per evaluated point).
+    method : str
+        ``"on-demand"`` (homogenized inside the root finder) or ``"study"``
+        (interpolated in a stored study).
+    source : str or None
+        The study folder of ``method="study"``.
+    tolerance : dict
+        The tolerances of the root finder and the solver.
+    timings : dict
+        Seconds per stage.
     psd, area, link_rule : str or None
         The model calibrated: the packings' grading (None: equal spheres), the
         cross-section and link rules (:mod:`micromacro.core.rules`).
+    network : str
+        ``"cutoff"`` (at rint_ratio), ``"voronoi"`` or ``"laguerre"``.
     pack_options : dict or None
         Options of the generated packings, e.g. ``{"fraction": 0.625}`` (None: jammed).
     packings : list of str or None
         The user's own packings calibrated on (``calibrate(packings=...)``; then there is
         no verification), None for generated packings.
+    version : str
+        The micromacro version that computed it.
+
+    See Also
+    --------
+    calibrate : makes it.
+
+    Examples
+    --------
+    >>> import micromacro as mm
+    >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.2, packings=[mm.pack(30, seed=0)],
+    ...                    grid=[0.1, 0.2, 0.5], progress=False, cache=False)
+    >>> cal
+    Calibration(kn=1.17717 ± nan, ks=0.291973 ± nan, ks_kn=0.24803, rint_ratio=1.2, N=30, psd=None, area=min, link_rule=paper, packings=1)
+    >>> round(cal.reachable["nu_max"], 4), round(cal.analytic["ks_kn"], 4)
+    (0.2542, 0.1667)
     """
 
     E: float
@@ -104,13 +170,50 @@ class Calibration:
     version: str = __version__
 
     def relation_frame(self):
-        """The relation table as a pandas DataFrame."""
+        """The relation table as a pandas DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per evaluated point: ``seed``, ``N``, ``ks_kn`` (α = k_S/k_N),
+            ``nu`` (ν) and ``E_kn`` (E/k_N).
+
+        Examples
+        --------
+        >>> import micromacro as mm
+        >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.2, packings=[mm.pack(30, seed=0)],
+        ...                    grid=[0.1, 0.2, 0.5], progress=False, cache=False)
+        >>> cal.relation_frame().iloc[[0, -1]].round(4)
+           seed   N  ks_kn      nu    E_kn
+        0     0  30    0.1  0.2542  0.6882
+        7     0  30    0.5  0.1281  1.0653
+        """
         import pandas as pd
 
         return pd.DataFrame.from_records(self.relation)
 
     def to_dict(self) -> dict:
-        """JSON-ready dict (non-finite numbers become None)."""
+        """The calibration as a JSON-ready dict (non-finite numbers become None).
+
+        Returns
+        -------
+        dict
+            ``input`` (targets, model, seeds), the stiffnesses and their spreads,
+            ``per_packing``, ``verified``, ``analytic``, ``reachable``, ``relation``,
+            ``tolerance``, ``timings`` and ``version``.
+
+        Examples
+        --------
+        >>> import json
+        >>> import micromacro as mm
+        >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.2, packings=[mm.pack(30, seed=0)],
+        ...                    grid=[0.1, 0.2, 0.5], progress=False, cache=False)
+        >>> record = cal.to_dict()
+        >>> record["input"]["nu"], record["kn_std"], round(record["kn"], 4)
+        (0.2, None, 1.1772)
+        >>> json.loads(json.dumps(record))["n_packings"]
+        1
+        """
         return json_ready(
             {
                 "version": self.version,
@@ -172,12 +275,32 @@ class Calibration:
             ``text`` (what ``micromacro calibrate --engine`` prints), ``params``,
             ``mismatch``, ``table``; ``write(path)`` writes them.
 
+        Raises
+        ------
+        InputError
+            An unknown engine, or a calibration of a tessellation network (the engines
+            run cutoff networks).
+
         Warns
         -----
         EngineMismatchWarning
             The engine does not run the calibrated link or area rule (for example the
             ``paper`` rule of unequal spheres in CPM): the numbers are for a different
             model, and the text says so.
+
+        Examples
+        --------
+        >>> import micromacro as mm
+        >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.2, packings=[mm.pack(30, seed=0)],
+        ...                    link_rule="yade-cpm", grid=[0.1, 0.2, 0.5], progress=False,
+        ...                    cache=False)
+        >>> cpm = cal.for_engine("yade-cpm")
+        >>> cpm.params["CpmMat.young"] == cal.kn, cpm.params["CpmMat.poisson"] == cal.ks_kn
+        (True, True)
+        >>> cal.for_engine("abaqus")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        micromacro.errors.InputError: unknown engine 'abaqus'; ...
         """
         from micromacro.engines import EngineModel, check_engine, engine_parameters
 

@@ -223,16 +223,16 @@ def calibrate(
 
     Examples
     --------
-    k_N and k_S for E = 1, ν = 0.2 at R_int/R = 1.5, on two small packings (no
+    k_N and k_S for E = 1, ν = 0.2 at R_int/R = 1.2, on one small packing (no
     verification, a short grid of α):
 
     >>> import micromacro as mm
-    >>> packings = [mm.pack(50, seed=0), mm.pack(50, seed=1)]
-    >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.5, packings=packings,
-    ...                    grid=[0.05, 0.1, 0.2, 0.5], progress=False, cache=False)
+    >>> packings = [mm.pack(30, seed=0)]
+    >>> cal = mm.calibrate(1.0, 0.2, rint_ratio=1.2, packings=packings,
+    ...                    grid=[0.1, 0.2, 0.5], progress=False, cache=False)
     >>> round(cal.kn, 4), round(cal.ks, 4), round(cal.ks_kn, 4)
-    (0.6605, 0.1149, 0.174)
-    >>> mm.calibrate(1.0, 0.6, rint_ratio=1.5, packings=packings)  # doctest: +ELLIPSIS
+    (1.1772, 0.292, 0.248)
+    >>> mm.calibrate(1.0, 0.6, rint_ratio=1.2, packings=packings)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     micromacro.errors.InputError: nu = 0.6 is out of reach: an isotropic solid has nu < 1/2, ...

@@ -308,7 +308,7 @@ def run_study(
 
     Examples
     --------
-    A sweep of two k_S/k_N values on one packing of 50 spheres, in this process:
+    A sweep of two k_S/k_N values on one packing of 30 spheres, in this process:
 
     >>> import os, tempfile
     >>> import micromacro as mm
@@ -316,14 +316,14 @@ def run_study(
     >>> path = os.path.join(folder, "tiny.toml")
     >>> with open(path, "w") as f:
     ...     _ = f.write(
-    ...         '[study]\\nname = "tiny"\\n\\n[[sweep]]\\nname = "ks"\\nN = [50]\\nseeds = 1\\n'
-    ...         "rint_ratio = [1.5]\\nks_kn = [0.1, 1.0]\\n"
+    ...         '[study]\\nname = "tiny"\\n\\n[[sweep]]\\nname = "ks"\\nN = [30]\\nseeds = 1\\n'
+    ...         "rint_ratio = [1.2]\\nks_kn = [0.1, 1.0]\\n"
     ...     )
     >>> res = mm.run_study(path, os.path.join(folder, "out"), scheduler="synchronous", quiet=True)
     >>> res[["N", "rint_ratio", "ks_kn", "E_mean", "nu_mean"]].round(4)
         N  rint_ratio  ks_kn  E_mean  nu_mean
-    0  50         1.5    0.1  1.3617   0.2222
-    1  50         1.5    1.0  2.4688   0.0064
+    0  30         1.2    0.1  0.6882   0.2542
+    1  30         1.2    1.0  1.3957   0.0184
     >>> sorted(os.listdir(os.path.join(folder, "out")))[:4]
     ['failures.csv', 'results.csv', 'results.parquet', 'run.json']
     """
