@@ -100,6 +100,28 @@ def code_version(stage: str = "result") -> str:
         ``"packing"``: the compaction and packing modules and what they import (an
         edit of the homogenization does not regenerate packings); ``"result"``: those
         plus the network and homogenization and everything they import.
+
+    Returns
+    -------
+    str
+        The package version, ``+`` and 12 hex digits of the SHA-256 of those sources
+        (or ``$MICROMACRO_CODE_VERSION`` when set).
+
+    Raises
+    ------
+    ValueError
+        An unknown stage.
+
+    Examples
+    --------
+    >>> from micromacro.studies import code_version
+    >>> version = code_version("packing")
+    >>> version.split("+")[0] == __import__("micromacro").__version__
+    True
+    >>> code_version("paper")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown stage 'paper'; expected one of ['packing', 'result']
     """
     if stage not in STAGE_ROOTS:
         raise ValueError(f"unknown stage {stage!r}; expected one of {sorted(STAGE_ROOTS)}")

@@ -137,7 +137,7 @@ def calibration_map(
     area: str = "min",
     link_rule: str = "paper",
 ) -> Any:
-    """ν and E/k_N against k_S/k_N for each R_int/R, with mean, std and 95 % CI over packings.
+    """The calibration map: ν and E/k_N against k_S/k_N for each R_int/R, over packings.
 
     Computes, on ``seeds`` packings of ``n`` particles (each packing serves every
     R_int/R; one link network per packing and R_int/R serves every α), ν and E/k_N at

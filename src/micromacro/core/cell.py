@@ -174,7 +174,7 @@ class Cell:
         return np.linalg.solve(self.matrix, x.T).T
 
     def wrap(self, positions: np.ndarray) -> np.ndarray:
-        """Positions wrapped into the cell, fractional coordinates in [0, 1).
+        """Wrap positions into the cell, fractional coordinates in [0, 1).
 
         Parameters
         ----------

@@ -149,7 +149,7 @@ class Homogenization:
 
     @property
     def nu_mean(self) -> float:
-        """ν, the mean of the six Poisson's ratios (dimensionless)."""
+        """The mean ν of the six Poisson's ratios (dimensionless)."""
         return float(np.mean(self.nu))
 
     @property

@@ -63,49 +63,69 @@ def _finite(**kw: Any) -> Any:
 class PackOptions(BaseModel):
     """Protocol, target fraction and numerical options of :func:`pack`.
 
-    Every field is checked against its meaning (a value outside its range is an
-    :class:`InputError` naming the option). Lengths in units of R, forces in k·R.
+    Every field is checked against its meaning (a value outside its range is an error
+    naming the option). Lengths in units of R, forces in k·R. Each parameter is kept as
+    the attribute of the same name; the instance is frozen.
 
-    Attributes
+    Parameters
     ----------
-    protocol : ``"jam"`` (FIRE soft-sphere jamming, O'Hern et al. 2003).
-    aspect : default (1, 1, 1), a cube
+    protocol : {"jam"}, default "jam"
+        FIRE soft-sphere jamming (O'Hern et al. 2003).
+    aspect : tuple of 3 float or str, default (1, 1, 1)
         Edge ratios L_x : L_y : L_z of the orthorhombic box (three positive numbers, or
         ``"LX:LY:LZ"``), divided by the smallest (``2:2:4`` is ``1:1:2``); the volume
-        follows from N and φ as for the cube, the compaction keeps the ratios.
-    fraction : None (default) → the jammed packing, φ ≈ 0.643. A number F in
-        (0, ``REACHABLE[protocol]``] = (0, 0.645] → the compaction stops at φ = F
+        follows from N and φ as for the cube, the compaction keeps the ratios. The
+        default is a cube.
+    fraction : float or None, default None
+        None: the jammed packing, φ ≈ 0.643. A number F in
+        (0, ``REACHABLE[protocol]``] = (0, 0.645]: the compaction stops at φ = F
         exactly, with zero overlaps (an InputError if it jams before F). With a
         ``psd`` the limit is ``REACHABLE_PSD`` = 0.74 (polydisperse spheres jam higher,
         at a fraction that depends on the grading: the quench says if it jams first).
-    psd : None (default, equal spheres) or a grading spec (``uniform:FUZZ``,
+    psd : str or None, default None
+        None (equal spheres) or a grading spec (``uniform:FUZZ``,
         ``lognormal:SIGMA``, ``fuller:DMIN,DMAX[,Q]``, ``sieve:FILE``,
         ``bidisperse:RATIO,FRACTION_LARGE``; :mod:`micromacro.generate.psd`), checked
         by :func:`~micromacro.generate.psd.parse_psd`. Lengths and tolerances are then
         in units of the smallest radius.
-    phi_start : default 0.70
+    phi_start : float, default 0.70
         Fraction of the random start, above jamming. It moves the
         final φ a little: 0.67 / 0.68 / 0.70 gave 0.6412 / 0.6425 / 0.6436 (N = 3000,
         one seed): a harder initial squeeze leaves a denser jammed state. Below ≈ 0.65
         the start may be unjammed; φ is then raised by 1 % steps until it jams.
-    overlap_target : default 5e-6
+    overlap_target : float, default 5e-6
         Mean contact overlap at which the search stops (accepted
         within a factor 3). The final φ lies above the zero-pressure jamming point
         by ≈ 1.5·overlap_target (Δφ ≈ 1e-5, negligible); smaller values cost steps.
-    max_overlap : default 1e-4
+    max_overlap : float, default 1e-4
         Overlap tolerance: if the largest overlap exceeds 0.9 of it,
         all radii are shrunk uniformly so that it becomes half the tolerance
         (meta ``radius_shrink``, typically 0; lowers φ by 1.5·shrink/R relative).
-    decompress : default 0.1
+    fraction_margin : float, default 1e-6
+        Fraction mode: relative diameter inflation during the
+        relaxation, so the true spheres keep strictly positive gaps.
+    decompress : float, default 0.1
         Each search round aims at this fraction of the current mean
         overlap (gradual unloading; 0.03 or 0.2 needed 1.6–2.6× more FIRE steps).
         Does not move φ measurably.
-    ftol_rel, ftol_search : default 1e-2 each
-        FIRE stops when max |F| is below this
+    skin, skin_jammed : float, default 0.3, 0.15
+        Smallest Verlet skins for the first minimisation
+        and for the search: each list's skin is adapted to how fast the previous one
+        expired (up to SKIN_MAX = 1 R); speed only.
+    dt_max : float, default 0.5
+        Largest FIRE step in √(m/k), at most 1 (1.0 is already unstable); speed only.
+    ftol_rel, ftol_search : float, default 1e-2 each
+        FIRE stops when max ‖F‖ is below this
         fraction of the aimed mean overlap (final / search rounds). Looser values
         (0.03–0.1) are faster but leave fewer contacts equilibrated (z 5.85–5.93
         among non-rattlers, more rattlers) and φ ≈ 0.001 lower.
-    ftol_share : default 1e-3
+    ftol_start, rms_start : float, default 1e-2 each
+        The first minimisation at phi_start stops
+        when max ‖F‖ < ftol_start·3e-2 or rms ‖F‖ < rms_start·3e-2 (3e-2: its typical
+        overlap). The rms stop (0 turns it off) saved 17 % of the time at N = 3e4
+        (3 seeds; ≈ 2.5x fewer steps in that round) and lowers φ by ≈ 7e-4; looser
+        max-force stops (0.03, 0.1) saved nothing overall.
+    ftol_share : float, default 1e-3
         In the search and final rounds FIRE stops once all but
         floor(ftol_share·N) particles are below that tolerance, and all of them below
         FTOL_CAP = 10 times it (N < 1000: the max criterion). The last particles to
@@ -114,26 +134,33 @@ class PackOptions(BaseModel):
         24.7k steps, seed 1; 83.1k → 25.0k, seed 2), more at larger N, with the same
         φ (0.6433–0.6435), z = 6.00 among non-rattlers; the largest residual left is
         2–9 % of a mean contact force. 0 restores the max criterion; speed only.
-    ftol_start, rms_start : default 1e-2 each
-        The first minimisation at phi_start stops
-        when max |F| < ftol_start·3e-2 or rms |F| < rms_start·3e-2 (3e-2: its typical
-        overlap). The rms stop (0 turns it off) saved 17 % of the time at N = 3e4
-        (3 seeds; ≈ 2.5x fewer steps in that round) and lowers φ by ≈ 7e-4; looser
-        max-force stops (0.03, 0.1) saved nothing overall.
-    skin, skin_jammed : default 0.3, 0.15
-        Smallest Verlet skins for the first minimisation
-        and for the search: each list's skin is adapted to how fast the previous one
-        expired (``_adapted_skin``, up to SKIN_MAX = 1 R); speed only.
-    dt_max : default 0.5
-        Largest FIRE step in √(m/k), at most 1 (1.0 is already unstable); speed only.
-    fraction_margin : default 1e-6
-        Fraction mode: relative diameter inflation during the
-        relaxation, so the true spheres keep strictly positive gaps.
-    max_steps : default 2e6
+    max_steps : int, default 2e6
         FIRE steps per minimisation (>= 1; a minimisation that does not converge
         within them is an InputError: its state cannot tell jammed from unjammed).
-    max_rounds : default 60
+    max_rounds : int, default 60
         Rounds of the jamming search.
+
+    Raises
+    ------
+    pydantic.ValidationError
+        A value out of its range or an unknown option (:func:`pack_options` turns it
+        into a one-line :class:`InputError`).
+
+    See Also
+    --------
+    micromacro.pack : takes these options as keywords.
+
+    Examples
+    --------
+    >>> from micromacro.generate import PackOptions
+    >>> opts = PackOptions(fraction=0.6, aspect="1:1:2")
+    >>> opts.fraction, opts.aspect, opts.max_rounds
+    (0.6, (1.0, 1.0, 2.0), 60)
+    >>> PackOptions(fraction=0.7)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    pydantic_core._pydantic_core.ValidationError: 1 validation error for PackOptions
+    ...
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
@@ -207,7 +234,20 @@ class PackOptions(BaseModel):
         return self
 
     def protocol_options(self) -> dict[str, Any]:
-        """The numerical options of the protocol, sorted by name (what ``meta`` records)."""
+        """The numerical options of the protocol, sorted by name (what ``meta`` records).
+
+        Returns
+        -------
+        dict
+            Every option but ``protocol``, ``fraction``, ``psd`` and ``aspect``.
+
+        Examples
+        --------
+        >>> from micromacro.generate import PackOptions
+        >>> options = PackOptions(max_rounds=10).protocol_options()
+        >>> options["max_rounds"], list(options)[:3]
+        (10, ['decompress', 'dt_max', 'fraction_margin'])
+        """
         return {k: v for k, v in sorted(self.model_dump().items()) if k not in _NOT_PROTOCOL}
 
 

@@ -69,7 +69,32 @@ WRITERS = _writers()
 def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     """Format name of ``path`` by its extension (:data:`FORMATS`).
 
-    Unknown extensions give ``default``, or raise InputError naming the known ones.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A packing file name (it need not exist).
+    default : str, optional
+        The format of unknown extensions; without it they are an error.
+
+    Returns
+    -------
+    str
+        ``"text"``, ``"lammps"``, ``"vtp"`` or ``"vtu"`` (or ``default``).
+
+    Raises
+    ------
+    InputError
+        An unknown extension and no ``default``; the message names the known ones.
+
+    Examples
+    --------
+    >>> from micromacro.io import kind_of
+    >>> kind_of("pack.TXT"), kind_of("pack.data"), kind_of("pack.xyz", default="text")
+    ('text', 'lammps', 'text')
+    >>> kind_of("pack.xyz")
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: pack.xyz: unknown packing format '.xyz'; use one of .dat, .data, .lammps, .lmp, .txt, .vtp, .vtu, .xyzr
     """
     path = Path(path)
     ext = path.suffix.lower()
@@ -88,8 +113,45 @@ def read_any(
 ) -> Packing:
     """Read a packing, format by extension (``default`` for unknown extensions, else an error).
 
-    ``cell`` gives C for files without one (YADE text, plain .vtu); if both are present
-    they must agree.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The packing file.
+    cell : float, sequence of 3 or 9 numbers, (3, 3) array or Cell, optional
+        The cell of files without one (YADE text, plain .vtu); if both are present
+        they must agree.
+    default : str, optional
+        The format of unknown extensions (:func:`kind_of`).
+
+    Returns
+    -------
+    Packing
+        The spheres, with the file's header in ``meta``.
+
+    Raises
+    ------
+    InputError
+        An unknown extension, no such file, a directory, a file that does not parse,
+        no cell or one that disagrees with ``cell``.
+
+    See Also
+    --------
+    read_packing : unknown extensions read as text.
+    write_any : the inverse.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> from micromacro.io import read_any, write_any
+    >>> path = os.path.join(tempfile.mkdtemp(), "pair.data")
+    >>> write_any(mm.Packing([[0, 0, 0], [2.5, 2.5, 2.5]], cell=5.0, radius=1.0), path)
+    >>> read_any(path)
+    Packing(n=2, cell=cube 5, radius=1, packing_fraction=0.0670)
+    >>> read_any(path + ".xyz")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: ...pair.data.xyz: unknown packing format '.xyz'; use one of ...
     """
     path = Path(path)
     kind = kind_of(path, default)
@@ -101,7 +163,38 @@ def read_any(
 
 
 def write_any(packing: Packing, path: str | os.PathLike) -> None:
-    """Write ``packing`` atomically, format by extension (unknown extensions: InputError)."""
+    """Write ``packing`` atomically, format by extension (:data:`FORMATS`).
+
+    Parameters
+    ----------
+    packing : Packing
+        The spheres.
+    path : str or os.PathLike
+        The file; its extension picks the writer.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        An unknown extension, or a packing the format cannot hold.
+
+    See Also
+    --------
+    read_any : the inverse.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> from micromacro.io import read_any, write_any
+    >>> path = os.path.join(tempfile.mkdtemp(), "pair.txt")
+    >>> write_any(mm.Packing([[0, 0, 0], [2.5, 2.5, 2.5]], cell=5.0, radius=1.0), path)
+    >>> read_any(path).n
+    2
+    """
     WRITERS[kind_of(path)](packing, path)
 
 

@@ -145,6 +145,32 @@ def plot_calibration_map(
     -------
     list of str
         The files written.
+
+    Raises
+    ------
+    InputError
+        A table without the columns of a calibration map.
+
+    Examples
+    --------
+    A map of three points at R_int/R = 1.2 (the columns of
+    :func:`~micromacro.calibration.calibration_map`; drawing takes about 2 s, most of it
+    matplotlib's text layout):
+
+    >>> import os, tempfile
+    >>> import pandas as pd
+    >>> from micromacro.plotting import plot_calibration_map
+    >>> table = pd.DataFrame({
+    ...     "rint_ratio": 1.2, "ks_kn": [0.1, 0.3, 1.0], "nu_mean": [0.254, 0.184, 0.018],
+    ...     "E_kn_mean": [0.688, 0.898, 1.396], "kn_E_mean": [1.453, 1.113, 0.716],
+    ...     "nu_ci95": 0.0, "E_kn_ci95": 0.0, "kn_E_ci95": 0.0})
+    >>> prefix = os.path.join(tempfile.mkdtemp(), "map")
+    >>> [os.path.basename(f) for f in plot_calibration_map(table, prefix, formats=["svg"])]
+    ['map.svg']
+    >>> plot_calibration_map(table.drop(columns="nu_ci95"), prefix)
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: calibration map table lacks column(s) nu_ci95
     """
     import matplotlib
 

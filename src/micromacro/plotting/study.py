@@ -369,6 +369,29 @@ def plot_study(
     dict
         Each figure name to its files and, per panel (y label), the number of points of
         every plotted series; also written as ``figures.json``.
+
+    Raises
+    ------
+    InputError
+        No such folder, no results in it, a bad ``error`` or ``dpi``.
+
+    Examples
+    --------
+    A k_S/k_N sweep at R_int/R = 1.2 makes Fig. 9 (the paper's figures at other R_int/R
+    are skipped, with the reason):
+
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> folder = tempfile.mkdtemp()
+    >>> path = os.path.join(folder, "ks.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write('[study]\\nname = "ks"\\n[[sweep]]\\nname = "ks"\\nN = [30]\\n'
+    ...                 'seeds = 1\\nrint_ratio = [1.2]\\nks_kn = [0.1, 0.3, 1.0]\\n')
+    >>> _ = mm.run_study(path, os.path.join(folder, "out"), scheduler="synchronous", quiet=True)
+    >>> from micromacro.plotting import plot_study
+    >>> manifest = plot_study(os.path.join(folder, "out"), formats=["png"], dpi=30)
+    >>> [os.path.basename(f) for f in manifest["fig9"]["files"]], manifest["fig5"]["skipped"]
+    (['fig9.png'], 'no data at rint_ratio 1.05 in a sweep tagged fig5')
     """
     if error not in ("std", "ci95"):
         raise InputError(f"error must be 'std' or 'ci95', got {error!r}")

@@ -92,12 +92,12 @@ from micromacro.studies.checks import PHI_MAX
 from micromacro.studies.checks import min_particles as min_particles
 from micromacro.studies.run import run_study
 from micromacro.studies.spec import ResolvedSweep as ResolvedSweep
-from micromacro.studies.spec import StudySpec, Sweep, load_study, parse_study
+from micromacro.studies.spec import StudySpec, load_study, parse_study
+from micromacro.studies.spec import Sweep as Sweep
 from micromacro.studies.tables import RESULT_COLUMNS, build_tables
 
 __all__ = [
     "StudySpec",
-    "Sweep",
     "load_study",
     "parse_study",
     "run_study",

@@ -363,7 +363,44 @@ class ResolvedSweep:
 
 @dataclass(frozen=True)
 class StudySpec:
-    """A validated study: its name and its resolved sweeps (see :mod:`micromacro.studies`)."""
+    """A validated study: its name and its resolved sweeps (see :mod:`micromacro.studies`).
+
+    Made by :func:`load_study` and :func:`parse_study`; each parameter is kept as the
+    attribute of the same name.
+
+    Parameters
+    ----------
+    name : str
+        The ``[study]`` name.
+    sweeps : tuple of ResolvedSweep
+        The ``[[sweep]]`` tables with the ``[defaults]`` filled in.
+    description : str, optional
+        The ``[study]`` description.
+    source : str, optional
+        The study file.
+    text : str, optional
+        The TOML text it was read from.
+
+    Attributes
+    ----------
+    n_points : int
+        Number of distinct points (packing × rint_ratio × ks_kn × model options).
+
+    See Also
+    --------
+    load_study, parse_study : make it.
+    micromacro.run_study : runs it.
+
+    Examples
+    --------
+    >>> from micromacro.studies import parse_study
+    >>> spec = parse_study(
+    ...     '[study]\\nname = "ks"\\n[[sweep]]\\nname = "ks"\\nN = [30, 60]\\nseeds = 2\\n'
+    ...     'rint_ratio = [1.2]\\nks_kn = [0.1, 1.0]\\n'
+    ... )
+    >>> spec.name, [s.name for s in spec.sweeps], spec.n_points
+    ('ks', ['ks'], 8)
+    """
 
     name: str
     sweeps: tuple[ResolvedSweep, ...]
@@ -379,6 +416,25 @@ class StudySpec:
         return count_points(self)
 
     def as_dict(self) -> dict:
+        """The resolved study as a JSON-ready dict (what ``study.json`` holds).
+
+            Returns
+            -------
+            dict
+                ``name``, ``description``, ``source`` and ``sweeps``, one dict per resolved
+                sweep.
+
+            Examples
+            --------
+            >>> from micromacro.studies import parse_study
+        >>> spec = parse_study(
+        ...     '[study]\\nname = "ks"\\n[[sweep]]\\nname = "ks"\\nN = [30, 60]\\nseeds = 2\\n'
+        ...     'rint_ratio = [1.2]\\nks_kn = [0.1, 1.0]\\n'
+        ... )
+            >>> record = spec.as_dict()
+            >>> sorted(record), record["sweeps"][0]["N"]
+            (['description', 'name', 'source', 'sweeps'], [30, 60])
+        """
         return {
             "name": self.name,
             "description": self.description,
@@ -442,7 +498,44 @@ def load_study(path: str | os.PathLike) -> StudySpec:
 
 
 def parse_study(text: str, source: str = "<study>") -> StudySpec:
-    """Validate the TOML ``text`` of a study (see :func:`load_study`)."""
+    """Validate the TOML ``text`` of a study (see :func:`load_study`).
+
+    Parameters
+    ----------
+    text : str
+        The TOML of a study file (:mod:`micromacro.studies`).
+    source : str, optional
+        Its file name, for messages and to find ``sieve:FILE`` gradings beside it.
+
+    Returns
+    -------
+    StudySpec
+        The validated study.
+
+    Raises
+    ------
+    InputError
+        Not TOML, an unknown or bad key (its line named), duplicate sweep names, a cell
+        too small for R_int/R, a study too large.
+
+    See Also
+    --------
+    load_study : the same for a file.
+
+    Examples
+    --------
+    >>> from micromacro.studies import parse_study
+    >>> spec = parse_study(
+    ...     '[study]\\nname = "ks"\\n[[sweep]]\\nname = "ks"\\nN = [30, 60]\\nseeds = 2\\n'
+    ...     'rint_ratio = [1.2]\\nks_kn = [0.1, 1.0]\\n'
+    ... )
+    >>> spec.sweeps[0].rint_ratio
+    (1.2,)
+    >>> parse_study('[study]\\nname = "x"\\n[[sweep]]\\nname = "a"\\nN = [30]\\n', "x.toml")
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: x.toml:3: sweep[0].ks_kn: required key is missing
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

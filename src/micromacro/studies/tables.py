@@ -168,8 +168,42 @@ def results_table(recs: list[dict]) -> pd.DataFrame:
 def build_tables(out_dir: str | os.PathLike, spec: StudySpec | None = None) -> pd.DataFrame:
     """(Re)write results.csv/.parquet, summary.csv and failures.csv from the store.
 
-    With ``spec`` only the study's points are included (the store may hold more);
-    without it, every stored result.
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        A study output folder (its ``store/results``).
+    spec : StudySpec, optional
+        Include only the study's points (the store may hold more); default: every
+        stored result.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The results table (one row per packing × rint_ratio × ks_kn, failures with their
+        ``status`` and ``error``), as written to ``results.csv``.
+
+    See Also
+    --------
+    micromacro.run_study : writes the same tables at the end of a run.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> from micromacro.studies import build_tables
+    >>> folder = tempfile.mkdtemp()
+    >>> path = os.path.join(folder, "tiny.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write('[study]\\nname = "tiny"\\n[[sweep]]\\nname = "ks"\\nN = [30]\\n'
+    ...                 'seeds = 1\\nrint_ratio = [1.2]\\nks_kn = [0.1]\\n')
+    >>> _ = mm.run_study(path, os.path.join(folder, "out"), scheduler="synchronous", quiet=True)
+    >>> os.remove(os.path.join(folder, "out", "summary.csv"))
+    >>> table = build_tables(os.path.join(folder, "out"), mm.load_study(path))
+    >>> table[["N", "ks_kn", "status"]]
+        N  ks_kn status
+    0  30    0.1     ok
+    >>> os.path.exists(os.path.join(folder, "out", "summary.csv"))
+    True
     """
     out = Path(out_dir)
     df = results_table(_records(out / "store", spec))

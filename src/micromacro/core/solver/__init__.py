@@ -100,8 +100,38 @@ NUMBA_PRODUCT = {"sa"}
 class CondensationInfo:
     """What the solve did: backend, iterations per strain component, residuals, times.
 
-    ``solution`` is X (6N × 6, unscaled DOFs, pinned DOFs 0) of K_uu X = K_uE when
-    :func:`condense` was asked for it (``return_solution=True``), else None.
+    Made by :func:`condense`; each parameter is kept as the attribute of the same name.
+
+    Parameters
+    ----------
+    solver : str
+        The backend that ran (``"auto"`` resolved).
+    pinned_dofs : int
+        DOFs pinned to zero: the supported particle's translations, rattlers, and the
+        rotations when k_S = 0.
+    threads : int, optional
+        Numba threads of the solve (1 for the SciPy backends).
+    iterations : list of int, optional
+        CG iterations per strain component xx, yy, zz, yz, zx, xy (0 for ``dense``).
+    residuals : list of float, optional
+        Final relative residuals ‖rhs − A·Y‖/‖rhs‖ per strain component.
+    timings : dict, optional
+        Seconds of ``prepare``, ``setup`` (the preconditioner) and ``solve``.
+    solution : (6N, 6) ndarray or None, optional
+        X of K_uu X = K_uE (unscaled DOFs, pinned DOFs 0) when :func:`condense` was
+        asked for it (``return_solution=True``), else None.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.core.assembly import assemble
+    >>> from micromacro.core.solver import condense
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+    >>> D, info = condense(assemble(net, 1.0, 0.5), solver="jacobi")
+    >>> info.solver, info.pinned_dofs, info.iterations
+    ('jacobi', 3, [9, 9, 9, 10, 10, 10])
     """
 
     solver: str
@@ -137,9 +167,9 @@ def _threads_for(solver: str, threads: int | None, n: int) -> Iterator[int]:
 
 
 def choose_solver(n: int, blocks_per_row: float) -> str:
-    """Backend for ``solver="auto"``, by measurement (``benchmarks/bench_small.py`` up to
-    N = 10⁴, ``benchmarks/bench_solver.py`` above).
+    """The backend of ``solver="auto"``, chosen by measurement.
 
+    ``benchmarks/bench_small.py`` up to N = 10⁴, ``benchmarks/bench_solver.py`` above.
     Direct (SuperLU) for tiny cells (``n`` ≤ :data:`AUTO_DIRECT_MAX`), the multigrid
     ``"sa"`` above (``blocks_per_row``, the 6×6 blocks per row of K_uu, is kept for
     :data:`AUTO_JACOBI_BLOCKS`, which no longer applies while ``AUTO_SA_MIN`` follows
@@ -168,6 +198,25 @@ def choose_solver(n: int, blocks_per_row: float) -> str:
 
     The 3000 and 10⁴ rows without ``direct`` / ``amg``: not timed (SuperLU's fill-in; at
     3000, 5 a cold SuperLU call had not finished after 8 min), 10⁴ at 5 one call each.
+
+    Parameters
+    ----------
+    n : int
+        Particles N.
+    blocks_per_row : float
+        6×6 blocks per block row of K_uu (links per particle + 1).
+
+    Returns
+    -------
+    str
+        ``"direct"`` or ``"sa"`` (``"jacobi"``, ``"amg"`` while :data:`AUTO_SA_MIN`
+        leaves a gap above :data:`AUTO_DIRECT_MAX`).
+
+    Examples
+    --------
+    >>> from micromacro.core.solver import choose_solver
+    >>> choose_solver(100, 20.0), choose_solver(5000, 20.0)
+    ('direct', 'sa')
     """
     if n <= AUTO_DIRECT_MAX:
         return "direct"
@@ -305,17 +354,71 @@ def condense(
 ) -> tuple[np.ndarray, CondensationInfo]:
     """D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V for a PSD K_uu (eq. 24; see the module docstring).
 
-    ``fixed`` is the supported particle (three translations set to zero; D_e does not
-    depend on the choice). ``positions`` (optional) improve the AMG near-null space.
-    ``threads``: Numba threads of the ``"sa"`` backend (default :func:`default_threads`;
-    the same D_e bit for bit on any count); the other backends run on one. ``cache``: a
-    dict kept between calls on matrices of one pattern (the ``"sa"`` backend keeps its
-    aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`). ``overwrite=True``
-    scales ``system.K_uu`` in place instead of copying it (one matrix less in memory;
-    the system must not be used again).
-    Returns D_e (6×6, symmetric) and a :class:`CondensationInfo`; ``return_solution=True``
-    keeps the solution X of K_uu X = K_uE in ``info.solution`` (the particle DOFs under a
-    strain E are u = −X·E; D_e and the other fields are the same either way).
+    Parameters
+    ----------
+    system : StiffnessSystem
+        The assembled K (:func:`micromacro.core.assembly.assemble`).
+    fixed : int, optional
+        The supported particle (three translations set to zero; D_e does not depend on
+        the choice); default 0.
+    solver : {"auto", "dense", "direct", "amg", "sa", "jacobi"}, optional
+        The backend (:data:`PRECONDITIONERS`; ``"auto"``: :func:`choose_solver`).
+    rtol : float, optional
+        Relative residual at which CG stops (default 1e-6).
+    shift : float, optional
+        δ of the shifted preconditioner P ≈ (K + δI)⁻¹ (default 1e-8).
+    maxiter : int, optional
+        CG iterations per strain component (default 2000).
+    positions : (N, 3) ndarray, optional
+        Particle centres, to improve the AMG near-null space.
+    return_solution : bool, optional
+        Keep the solution X of K_uu X = K_uE in ``info.solution`` (the particle DOFs
+        under a strain E are u = −X·E; D_e and the other fields are the same either way).
+    threads : int, optional
+        Numba threads of the ``"sa"`` backend (default: one per idle core from
+        N = 5000; the same D_e bit for bit on any count); the other backends run on one.
+    cache : dict, optional
+        Kept between calls on matrices of one pattern (the ``"sa"`` backend keeps its
+        aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`).
+    overwrite : bool, optional
+        Scale ``system.K_uu`` in place instead of copying it (one matrix less in memory;
+        the system must not be used again).
+
+    Returns
+    -------
+    D : (6, 6) ndarray
+        D_e, symmetric, Voigt order xx, yy, zz, yz, zx, xy (engineering shear).
+    info : CondensationInfo
+        Backend, iterations, residuals, times (and the solution if asked for).
+
+    Raises
+    ------
+    InputError
+        An unknown solver or a bad thread count.
+
+    Warns
+    -----
+    RuntimeWarning
+        CG did not reach ``rtol`` within ``maxiter`` for a strain component.
+
+    Examples
+    --------
+    Simple cubic spheres with their six neighbours: E = k_N π/4, G = k_S π/8 (per unit
+    k_N, R = 1) and no Poisson effect:
+
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.core.assembly import assemble
+    >>> from micromacro.core.solver import condense
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> net = mm.links(mm.Packing(grid, cell=6.0, radius=1.0), rint_ratio=1.1)
+    >>> D, info = condense(assemble(net, 1.0, 0.5), solver="dense")
+    >>> np.diag(D).round(4).tolist(), bool(abs(D[0, 1]) < 1e-12)
+    ([0.7854, 0.7854, 0.7854, 0.1963, 0.1963, 0.1963], True)
+    >>> condense(assemble(net, 1.0, 0.5), solver="cholesky")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: unknown solver 'cholesky'; choose from auto, dense, ...
     """
     t0 = time.perf_counter()
     n = system.n_particles
