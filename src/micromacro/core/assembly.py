@@ -84,11 +84,22 @@ def assemble_vector(
 
     Parameters
     ----------
-    pattern : the :func:`~micromacro.core.stiffness.block_pattern` of (i, j)
-    i, j : (m,) link ends;  normal : (m, 3) n;  factor : (m,) A/L
-    arms : the links' :class:`~micromacro.core.laws.LinkArms`
-    G : (m, 3, 6) strain maps G(Hk) (zero inside the cell)
-    kn, ks : link stiffnesses;  volume : V = det H
+    pattern : BlockPattern
+        The :func:`~micromacro.core.stiffness.block_pattern` of (i, j).
+    i, j : (m,) ndarray of int
+        The link ends.
+    normal : (m, 3) ndarray
+        The unit normals n.
+    factor : (m,) ndarray
+        A/L per link.
+    arms : LinkArms
+        The links' :class:`~micromacro.core.laws.LinkArms`.
+    G : (m, 3, 6) ndarray
+        Strain maps G(Hk) (zero inside the cell).
+    kn, ks : float
+        Link stiffnesses k_N, k_S.
+    volume : float
+        V = det H.
 
     Returns
     -------
@@ -142,12 +153,17 @@ def assemble(
 
     Parameters
     ----------
-    net : the :class:`~micromacro.core.network.LinkNetwork`
-    kn, ks : link stiffnesses k_N, k_S (eq. 3–4)
-    form : ``"symmetric"`` or ``"eq20"``, the form of the periodic jump
-        (:func:`~micromacro.core.stiffness.strain_map`; the same D_e)
-    link_rule : the rule whose arms are used (default: the network's own)
-    pattern : the network's :func:`~micromacro.core.stiffness.block_pattern` (reused)
+    net : LinkNetwork
+        The links (:class:`~micromacro.core.network.LinkNetwork`).
+    kn, ks : float
+        Link stiffnesses k_N, k_S (eq. 3–4).
+    form : {"symmetric", "eq20"}, optional
+        The form of the periodic jump (:func:`~micromacro.core.stiffness.strain_map`;
+        the same D_e).
+    link_rule : str, optional
+        The rule whose arms are used (default: the network's own).
+    pattern : BlockPattern, optional
+        The network's :func:`~micromacro.core.stiffness.block_pattern` (reused).
 
     Returns
     -------

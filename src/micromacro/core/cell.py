@@ -119,7 +119,7 @@ class Cell:
 
     @property
     def lengths(self) -> np.ndarray:
-        """(3,) edge lengths |a|, |b|, |c|."""
+        """(3,) edge lengths ‖a‖, ‖b‖, ‖c‖."""
         return np.sqrt(np.einsum("ij,ij->j", self.matrix, self.matrix))
 
     @property
@@ -405,7 +405,7 @@ def as_cell(value: object) -> Cell:
 
 
 def shift_range(cell: Cell, cutoff: float) -> np.ndarray:
-    """(3,) largest |k| per cell vector for images within ``cutoff``: ⌈cutoff / w⌉."""
+    """(3,) largest absolute shift k per cell vector for images within ``cutoff``: ⌈cutoff / w⌉."""
     return np.array([math.ceil(cutoff / w) for w in cell.widths], dtype=np.int64)
 
 

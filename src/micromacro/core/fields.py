@@ -73,15 +73,34 @@ FIELDS_RTOL = 1e-10
 class NetworkFields:
     """Particle and link fields of one network under c load cases.
 
-    names : (c,) load-case names, ``VOIGT`` for the six unit strains, ``("",)`` for one strain
-    strains : (c, 6) the macroscopic strain of each case (Voigt, engineering shear)
-    u, phi : (c, N, 3) non-affine displacement ũ = u − ε(E)x (mean over linked particles
-        zero) and rotation φ
-    normal_force : (c, m) f_N = n·f, positive in tension
-    shear_force : (c, m, 3) the shear force vector (I − nnᵀ) f
-    kn, ks, link_rule : the link stiffnesses and rule;  solver : what the solve did
-    moment : (c, m, 3) the moment-spring moment on particle i (None without moment springs)
-    kb_kn, kt_ks : the moment-spring ratios k_B/k_N, k_T/k_S
+    Made by :func:`network_fields`; each parameter is kept as the attribute of the same
+    name. Forces and moments act on particle i of each link, per unit strain and in the
+    units of k_N, k_S and the radii.
+
+    Parameters
+    ----------
+    names : tuple of str
+        The c load-case names: ``VOIGT`` for the six unit strains, ``("",)`` for one
+        strain.
+    strains : (c, 6) ndarray
+        The macroscopic strain of each case (Voigt, engineering shear).
+    u, phi : (c, N, 3) ndarray
+        Non-affine displacement ũ = u − ε(E)x (mean over linked particles zero) and
+        rotation φ.
+    normal_force : (c, m) ndarray
+        f_N = n·f, positive in tension.
+    shear_force : (c, m, 3) ndarray
+        The shear force vector (I − nnᵀ) f.
+    kn, ks : float
+        The link stiffnesses.
+    link_rule : str
+        The link rule.
+    solver : dict
+        What the solve did.
+    moment : (c, m, 3) ndarray or None, optional
+        The moment-spring moment on particle i (None without moment springs).
+    kb_kn, kt_ks : float, optional
+        The moment-spring ratios k_B/k_N, k_T/k_S.
     """
 
     names: tuple[str, ...]
@@ -100,7 +119,7 @@ class NetworkFields:
 
     @property
     def shear_magnitude(self) -> np.ndarray:
-        """(c, m) |f_S|."""
+        """(c, m) shear force magnitudes ‖f_S‖."""
         return np.linalg.norm(self.shear_force, axis=2)
 
     def force(self, net: LinkNetwork) -> np.ndarray:
@@ -266,14 +285,26 @@ def network_fields(
 
     Parameters
     ----------
-    net : link network (:func:`micromacro.links`), any link rule
-    kn, ks : link stiffnesses (eq. 3–4)
-    strain : None for the six unit strains (load cases ``xx`` … ``xy``), or one strain
-        exx, eyy, ezz, gyz, gzx, gxy (array or comma-separated text; engineering shear)
-    positions : (N, 3) particle centres of the packing of ``net`` (for the affine part
-        ε(E)x taken off the displacements, and the AMG near-null space)
-    solver, rtol, fixed, kb_kn, kt_ks : as :func:`solve_strains`
+    net : LinkNetwork
+        The link network (:func:`micromacro.links`), any link rule.
+    kn, ks : float, optional
+        Link stiffnesses (eq. 3–4); defaults 1 and 0.
+    strain : (6,) array_like or str, optional
+        None for the six unit strains (load cases ``xx`` … ``xy``), or one strain
+        exx, eyy, ezz, gyz, gzx, gxy (array or comma-separated text; engineering shear).
+    positions : (N, 3) ndarray
+        Particle centres of the packing of ``net`` (for the affine part ε(E)x taken off
+        the displacements, and the AMG near-null space).
+    solver, rtol, fixed, kb_kn, kt_ks : optional
+        As :func:`solve_strains`.
 
+    Returns
+    -------
+    NetworkFields
+        The fields of every load case.
+
+    Notes
+    -----
     The displacements of particles without links are zero (undetermined); so are the
     rotations when k_S = 0. Floppy parts (particles with one or two links) carry no
     force in their undetermined components, which the solver fixes arbitrarily.

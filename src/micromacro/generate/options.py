@@ -185,13 +185,13 @@ class PackOptions(BaseModel):
     skin_jammed: float = _finite(default=0.15, gt=0.0, le=SKIN_MAX)
     #: largest FIRE time step (units sqrt(m/k)); 1 is already unstable
     dt_max: float = _finite(default=0.5, gt=0.0, le=1.0)
-    #: final FIRE stop: max |F| < ftol_rel * overlap_target
+    #: final FIRE stop: max ‖F‖ < ftol_rel * overlap_target
     ftol_rel: float = _finite(default=1e-2, gt=0.0, le=1.0)
     #: FIRE stop in the search rounds, relative to the aimed overlap
     ftol_search: float = _finite(default=1e-2, gt=0.0, le=1.0)
     #: FIRE stop of the first minimisation, relative to 3e-2
     ftol_start: float = _finite(default=1e-2, gt=0.0, le=1.0)
-    #: ... or when rms |F| < rms_start * 3e-2 (0: max criterion only)
+    #: ... or when rms ‖F‖ < rms_start * 3e-2 (0: max criterion only)
     rms_start: float = _finite(default=1e-2, ge=0.0, le=1.0)
     #: ... except for at most this share of N (below FTOL_CAP * ftol)
     ftol_share: float = _finite(default=1e-3, ge=0.0, lt=1.0)

@@ -64,9 +64,48 @@ __all__ = [
 
 @dataclass(frozen=True)
 class NetworkFile:
-    """A network ``.vtp`` read back: points (P, 3), lines (m, 2) point indices, the arrays
-    (``cell_data``: of the lines), and for a tessellation network the facet ``polygons``
-    as (offsets (m + 1,), connectivity) point indices (None without)."""
+    """A network ``.vtp`` read back by :func:`read_network_vtk`.
+
+    Each parameter is kept as the attribute of the same name.
+
+    Parameters
+    ----------
+    points : (P, 3) ndarray
+        The particles, then the image points, then the facet vertices (module docstring).
+    lines : (m, 2) ndarray of int
+        The links, as point indices.
+    point_data : dict of str to ndarray
+        ``radius``, ``particle``, ``image``, ``degree``, ``u_<case>``, ``phi_<case>``.
+    cell_data : dict of str to ndarray
+        The arrays of the lines: ``i``, ``j``, ``periodic``, ``shift``, ``length``,
+        ``area``, ``normal``, ``FN_<case>``, ``FS_<case>``, ``FSvec_<case>``, ...
+    cell : Cell or None
+        The periodic cell of the field data.
+    meta : dict
+        k_N, k_S, the rules, R_int/R, the load cases and their strains, the solver.
+    polygons : tuple of two ndarrays or None, optional
+        For a tessellation network the facets as (offsets (m + 1,), connectivity) point
+        indices; None without.
+
+    See Also
+    --------
+    read_network_vtk : makes it.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.io.network_vtk import export_network_vtk, read_network_vtk
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> packing = mm.Packing(grid, cell=6.0, radius=1.0)
+    >>> net = mm.links(packing, rint_ratio=1.1)
+    >>> path = os.path.join(tempfile.mkdtemp(), "net.vtp")
+    >>> _ = export_network_vtk(path, packing, net, kn=1.0, ks=0.5)
+    >>> back = read_network_vtk(path)
+    >>> back.points.shape, back.lines.shape, back.cell, back.polygons is None
+    ((54, 3), (81, 2), Cell(cube 6), True)
+    """
 
     points: np.ndarray
     lines: np.ndarray
@@ -216,9 +255,51 @@ def write_network_vtk(
 ) -> None:
     """Write the network, its forces and the particle fields as ``.vtp`` (module docstring).
 
-    ``positions`` are the (N, 3) particle centres of the packing of ``net``; ``fields``
-    come from :func:`micromacro.core.fields.network_fields`; ``meta`` adds entries to the
-    JSON ``meta`` field. The file appears complete or not at all.
+    The file appears complete or not at all.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.vtp`` file.
+    net : LinkNetwork
+        The links.
+    fields : NetworkFields
+        Their forces and the particle fields, from
+        :func:`micromacro.core.fields.network_fields`.
+    positions : (N, 3) ndarray
+        The particle centres of the packing of ``net``.
+    meta : dict, optional
+        Entries added to the JSON ``meta`` field.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        A file that cannot be written.
+
+    See Also
+    --------
+    export_network_vtk : solves the fields and writes them.
+    read_network_vtk : the inverse.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.io.network_vtk import read_network_vtk, write_network_vtk
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> packing = mm.Packing(grid, cell=6.0, radius=1.0)
+    >>> net = mm.links(packing, rint_ratio=1.1)
+    >>> path = os.path.join(tempfile.mkdtemp(), "net.vtp")
+    >>> from micromacro.core.fields import network_fields
+    >>> fields = network_fields(net, 1.0, 0.5, positions=packing.positions)
+    >>> write_network_vtk(path, net, fields, packing.positions, meta={"note": "simple cubic"})
+    >>> read_network_vtk(path).meta["note"]
+    'simple cubic'
     """
     path = Path(path)
     v = _vtk()
@@ -252,7 +333,42 @@ def _cell_matrix(arr: Any) -> Cell | None:
 
 
 def read_network_vtk(path: str | os.PathLike) -> NetworkFile:
-    """Read a file of :func:`write_network_vtk` back (points, lines, arrays, ``meta``)."""
+    """Read a file of :func:`write_network_vtk` back (points, lines, arrays, ``meta``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A network ``.vtp`` file.
+
+    Returns
+    -------
+    NetworkFile
+        Its points, lines, point and line arrays, cell, ``meta`` and facets.
+
+    Raises
+    ------
+    InputError
+        No such file, not a VTK PolyData file, or one without points or lines.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.io.network_vtk import export_network_vtk, read_network_vtk
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> packing = mm.Packing(grid, cell=6.0, radius=1.0)
+    >>> net = mm.links(packing, rint_ratio=1.1)
+    >>> path = os.path.join(tempfile.mkdtemp(), "net.vtp")
+    >>> _ = export_network_vtk(path, packing, net, kn=1.0, ks=0.5)
+    >>> back = read_network_vtk(path)
+    >>> round(float(back.cell_data["FN_xx"].max()), 4), back.meta["kn"]
+    (3.1416, 1.0)
+    >>> read_network_vtk(path + ".missing")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: ...
+    """
     path = Path(path)
     v, poly = read_polydata(path)
     if poly is None or poly.GetPoints() is None or poly.GetLines() is None:
@@ -294,8 +410,53 @@ def export_network_vtk(
 ) -> NetworkFields:
     """Solve the fields of ``net`` (six unit strains, or ``strain``) and write them to ``path``.
 
-    The one call behind ``micromacro homogenize … --vtk FILE [--strain …]``: returns the
-    :class:`~micromacro.core.fields.NetworkFields` it wrote.
+    The one call behind ``micromacro homogenize … --vtk FILE [--strain …]``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.vtp`` file.
+    packing : Packing
+        The packing of ``net`` (its positions).
+    net : LinkNetwork
+        The links.
+    kn, ks : float
+        The link stiffnesses k_N, k_S (eq. 3–4).
+    strain : (6,) array_like or str, optional
+        One strain exx, eyy, ezz, gyz, gzx, gxy (engineering shear; a string of six
+        numbers separated by commas); default: the six unit strains.
+    solver : str, optional
+        The backend of :func:`micromacro.homogenize` (default ``"auto"``).
+    kb_kn, kt_ks : float, optional
+        The moment springs (default 0).
+
+    Returns
+    -------
+    NetworkFields
+        The fields written (:class:`~micromacro.core.fields.NetworkFields`).
+
+    Raises
+    ------
+    InputError
+        A bad strain or stiffness, a file that cannot be written.
+
+    See Also
+    --------
+    write_result_vtk : the same with the stiffnesses of a result.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.io.network_vtk import export_network_vtk, read_network_vtk
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> packing = mm.Packing(grid, cell=6.0, radius=1.0)
+    >>> net = mm.links(packing, rint_ratio=1.1)
+    >>> path = os.path.join(tempfile.mkdtemp(), "net.vtp")
+    >>> fields = export_network_vtk(path, packing, net, kn=1.0, ks=0.5, strain="0.001,0,0,0,0,0")
+    >>> sorted(read_network_vtk(path).cell_data)[:4]
+    ['FN', 'FS', 'FSvec', 'area']
     """
     positions = np.asarray(packing.positions)
     fields = network_fields(
@@ -314,14 +475,56 @@ def write_result_vtk(
     strain: np.ndarray | str | None = None,
     solver: str = "auto",
 ) -> NetworkFields:
-    """Write the link network with its forces under ``result``'s k_N, k_S (and moment
-    springs) to ``path``: :func:`export_network_vtk` with the stiffnesses of a result.
+    """Write the link network with its forces under ``result``'s k_N, k_S to ``path``.
 
+    :func:`export_network_vtk` with the stiffnesses (and moment springs) of a result.
     The fields (link forces FN_xx, FS_xx, ..., particle non-affine displacements and
-    rotations) are those of the six unit strains, or of ``strain``
-    (exx, eyy, ezz, gyz, gzx, gxy). ``packing`` and ``net`` must be the ones ``result``
-    was computed from (InputError otherwise). ``micromacro homogenize … --vtk FILE``
-    calls it.
+    rotations) are those of the six unit strains, or of ``strain``.
+    ``micromacro homogenize … --vtk FILE`` calls it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.vtp`` file.
+    result : Homogenization
+        The result whose k_N, k_S are used.
+    packing : Packing
+        The packing ``result`` was computed from.
+    net : LinkNetwork
+        The network ``result`` was computed from.
+    strain : (6,) array_like or str, optional
+        One strain exx, eyy, ezz, gyz, gzx, gxy; default the six unit strains.
+    solver : str, optional
+        The backend (default ``"auto"``).
+
+    Returns
+    -------
+    NetworkFields
+        The fields written.
+
+    Raises
+    ------
+    InputError
+        ``net`` is not the network of ``result``; as :func:`export_network_vtk`.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> import micromacro as mm
+    >>> from micromacro.io.network_vtk import read_network_vtk, write_result_vtk
+    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
+    >>> packing = mm.Packing(grid, cell=6.0, radius=1.0)
+    >>> net = mm.links(packing, rint_ratio=1.1)
+    >>> path = os.path.join(tempfile.mkdtemp(), "net.vtp")
+    >>> result = mm.homogenize(net, kn=1.0, ks=0.5)
+    >>> _ = write_result_vtk(path, result, packing, net)
+    >>> read_network_vtk(path).meta["ks"]
+    0.5
+    >>> write_result_vtk(path, result, packing, mm.links(packing, rint_ratio=1.45))
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: write_result_vtk: net is not the network this result was computed from
     """
     if net.count != result.links.get("count") or net.n_particles != result.input.get("N"):
         raise InputError("write_result_vtk: net is not the network this result was computed from")
