@@ -418,22 +418,22 @@ class StudySpec:
     def as_dict(self) -> dict:
         """The resolved study as a JSON-ready dict (what ``study.json`` holds).
 
-            Returns
-            -------
-            dict
-                ``name``, ``description``, ``source`` and ``sweeps``, one dict per resolved
-                sweep.
+        Returns
+        -------
+        dict
+            ``name``, ``description``, ``source`` and ``sweeps``, one dict per resolved
+            sweep.
 
-            Examples
-            --------
-            >>> from micromacro.studies import parse_study
+        Examples
+        --------
+        >>> from micromacro.studies import parse_study
         >>> spec = parse_study(
         ...     '[study]\\nname = "ks"\\n[[sweep]]\\nname = "ks"\\nN = [30, 60]\\nseeds = 2\\n'
         ...     'rint_ratio = [1.2]\\nks_kn = [0.1, 1.0]\\n'
         ... )
-            >>> record = spec.as_dict()
-            >>> sorted(record), record["sweeps"][0]["N"]
-            (['description', 'name', 'source', 'sweeps'], [30, 60])
+        >>> record = spec.as_dict()
+        >>> sorted(record), record["sweeps"][0]["N"]
+        (['description', 'name', 'source', 'sweeps'], [30, 60])
         """
         return {
             "name": self.name,
