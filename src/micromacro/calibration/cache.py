@@ -39,11 +39,11 @@ def default_cache_dir() -> Path:
     Examples
     --------
     >>> import os
+    >>> from unittest import mock
     >>> from micromacro.calibration import default_cache_dir
-    >>> os.environ["MICROMACRO_CACHE"] = "/tmp/packings"
-    >>> default_cache_dir()
+    >>> with mock.patch.dict(os.environ, {"MICROMACRO_CACHE": "/tmp/packings"}):
+    ...     default_cache_dir()
     PosixPath('/tmp/packings')
-    >>> del os.environ["MICROMACRO_CACHE"]
     """
     env = os.environ.get("MICROMACRO_CACHE")
     if env:
