@@ -22,16 +22,15 @@ from typing import TYPE_CHECKING
 from micromacro._lazy import lazy_names
 
 if TYPE_CHECKING:
-    from micromacro.engines.check import check_script
-    from micromacro.engines.check import law_of as law_of
+    from micromacro.engines.check import check_script, law_of
     from micromacro.engines.model import (
         ENGINES,
         EngineMismatchWarning,
         EngineModel,
+        check_engine,
+        engine_rule,
         engine_rules,
     )
-    from micromacro.engines.model import check_engine as check_engine
-    from micromacro.engines.model import engine_rule as engine_rule
     from micromacro.engines.parameters import EngineParameters, engine_parameters
     from micromacro.engines.table import TABLE_COLUMNS, link_table, write_table
 
@@ -53,17 +52,18 @@ _LAZY = {
     "write_table": "table",
 }
 
-#: the public API; ``check_engine``, ``engine_rule`` and ``law_of`` (helpers of the CLI
-#: and the engine modules) load from here too but are not part of it
 __all__ = [
     "ENGINES",
     "EngineMismatchWarning",
     "EngineModel",
     "EngineParameters",
     "TABLE_COLUMNS",
+    "check_engine",
     "check_script",
     "engine_parameters",
+    "engine_rule",
     "engine_rules",
+    "law_of",
     "link_table",
     "write_table",
 ]

@@ -43,8 +43,33 @@ _PLACEHOLDER = "DATA: dict = {}  # filled in by micromacro export-yade\n"
 def law_of(link_rule: str, equal_spheres: bool) -> str:
     """The YADE law (``yade-cpm`` or ``yade-cohfrict``) that runs ``link_rule``.
 
-    Raises InputError for ``paper`` with unequal spheres (no YADE law has its midpoint
-    kinematics; ``gap`` is the energy-based rule YADE runs).
+    Parameters
+    ----------
+    link_rule : str
+        A link rule of :mod:`micromacro.core.rules`.
+    equal_spheres : bool
+        Whether the spheres are equal (then ``paper`` is ``gap``, which CohFrict runs).
+
+    Returns
+    -------
+    str
+        ``"yade-cpm"`` or ``"yade-cohfrict"``.
+
+    Raises
+    ------
+    InputError
+        A rule no YADE law runs, e.g. ``paper`` with unequal spheres (no YADE law has
+        its midpoint kinematics; ``gap`` is the energy-based rule YADE runs).
+
+    Examples
+    --------
+    >>> from micromacro.engines import law_of
+    >>> law_of("yade-cpm", True), law_of("paper", True)
+    ('yade-cpm', 'yade-cohfrict')
+    >>> law_of("paper", False)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: no YADE law runs the link rule 'paper' for unequal spheres; ...
     """
     rule = yade_rule(link_rule, equal_spheres)
     for engine in ("yade-cpm", "yade-cohfrict"):

@@ -85,7 +85,33 @@ class EngineMismatchWarning(UserWarning):
 
 
 def check_engine(engine: str) -> str:
-    """Validate an engine name; one-line InputError naming the allowed values."""
+    """Validate an engine name.
+
+    Parameters
+    ----------
+    engine : str
+        The name to check.
+
+    Returns
+    -------
+    str
+        ``engine``, one of :data:`ENGINES`.
+
+    Raises
+    ------
+    InputError
+        Any other name; the one-line message names the allowed values.
+
+    Examples
+    --------
+    >>> from micromacro.engines import check_engine
+    >>> check_engine("table")
+    'table'
+    >>> check_engine("abaqus")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    micromacro.errors.InputError: unknown engine 'abaqus'; allowed: yade-cpm, ...
+    """
     if engine not in ENGINES:
         raise InputError(f"unknown engine {engine!r}; allowed: {', '.join(ENGINES)}")
     return engine
@@ -225,9 +251,35 @@ def ratchet_of(engine: str, link_rule: str) -> bool | None:
 def engine_rule(engine: str, model: EngineModel) -> tuple[bool | None, str | None]:
     """(avoidGranularRatcheting, mismatch) for running ``model`` in ``engine``.
 
-    ``mismatch`` is None when the engine runs exactly the model's link and area rules,
-    else one sentence saying why not; the ratchet setting is then YADE's default (True).
-    For ``table`` both are None (the table holds any rule).
+    Parameters
+    ----------
+    engine : str
+        One of :data:`ENGINES`.
+    model : EngineModel
+        The link model to run.
+
+    Returns
+    -------
+    ratchet : bool or None
+        YADE's ``avoidGranularRatcheting`` that runs the model's rule (YADE's default,
+        True, on a mismatch); None for the engines other than YADE's.
+    mismatch : str or None
+        None when the engine runs exactly the model's link and area rules, else one
+        sentence saying why not. For ``table`` both are None (the table holds any rule).
+
+    Raises
+    ------
+    InputError
+        An unknown engine.
+
+    Examples
+    --------
+    >>> from micromacro.engines import EngineModel, engine_rule
+    >>> engine_rule("yade-cohfrict", EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1))
+    (False, None)
+    >>> ratchet, why = engine_rule("yade-cpm", EngineModel(kn=2.0, ks=0.5, rint_ratio=1.1))
+    >>> ratchet, why.split(":")[0]
+    (True, "yade-cpm does not run the link rule 'paper' (it runs 'yade-cpm' or 'yade-cpm-noratchet')")
     """
     check_engine(engine)
     if engine in ("table", "pfc-pbond", "oofem", "lammps-bpm"):  # they say their own mismatch
