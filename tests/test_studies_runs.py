@@ -260,3 +260,16 @@ def test_tables_that_fail_after_an_interrupt_are_reported(tmp_path, monkeypatch)
     monkeypatch.setattr(run_module, "build_tables", disk_full)
     with pytest.raises(KeyboardInterrupt), pytest.warns(UserWarning, match="disk full"):
         run_study(parse_study(SMALL), tmp_path, scheduler="synchronous", quiet=True)
+
+
+def test_tables_rebuilt_from_the_store_alone(tmp_path):
+    """build_tables(out) without the spec: every stored result, no sweep names (a NaN
+    column that used to raise a TypeError in the summary)."""
+    from micromacro.studies import build_tables
+
+    run_study(parse_study(SMALL), tmp_path, scheduler="synchronous", quiet=True)
+    with_spec = pd.read_csv(tmp_path / "summary.csv")
+    df = build_tables(tmp_path)
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    assert (df["status"] == "ok").all() and len(summary) == len(with_spec)
+    assert summary["n_seeds"].tolist() == with_spec["n_seeds"].tolist()

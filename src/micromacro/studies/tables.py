@@ -237,7 +237,7 @@ def _group_columns(df: pd.DataFrame) -> list[str]:
 def _summary_row(keys: tuple, gcols: list[str], grp: pd.DataFrame) -> dict:
     ok = grp[grp["status"] == "ok"]
     row = dict(zip(gcols, keys))
-    sweeps = set(";".join(grp["sweeps"].astype(str)).split(";")) - {""}
+    sweeps = set(";".join(grp["sweeps"].fillna("").astype(str)).split(";")) - {""}
     row["sweeps"] = ";".join(sorted(sweeps))
     row["n_seeds"] = int(len(ok))
     row["n_failed"] = int(len(grp) - len(ok))
