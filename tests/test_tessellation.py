@@ -189,7 +189,9 @@ def test_independent_reference_on_a_voronoi_network(dense):
 
 
 @pytest.mark.parametrize("rule", ["facet", "oofem-lattice"])
-def test_independent_reference_on_a_laguerre_network(poly, rule):
+def test_literal_energy_on_the_package_laguerre_facets(poly, rule):
+    # the assembly against the literal energy on the package's own facets; the fully
+    # independent Laguerre geometry and D_e are in test_tessellation_reference.py
     p = poly
     net = mm.links(p, network="laguerre", link_rule=rule)
     c = net.contact
