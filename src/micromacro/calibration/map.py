@@ -1,5 +1,8 @@
 """The calibration map: ν and E/k_N vs k_S/k_N for each R_int/R, mean and spread over packings.
 
+A tessellation network (``network="voronoi"`` or ``"laguerre"``, issue 25) has no R_int/R:
+its map is one curve, ``rint_ratio`` NaN and its name in the column ``network``.
+
 Computed on demand (:func:`calibration_map`) or read from a stored study
 (:func:`calibration_map_from_study`); both summarize the same per-packing table with
 :func:`micromacro.stats.summarize` and put eq. (16–17) beside it.
@@ -42,7 +45,7 @@ MAP_COLUMNS = ("nu", "E_kn", "E_ks", "kn_E")
 
 def _record(
     *,
-    r: float,
+    r: float | None,
     N: int,
     seed: int,
     phi: float,
@@ -60,7 +63,7 @@ def _record(
     else:
         E_kn, E_ks = E, (E / a if a > 0 else math.inf)
     return {
-        "rint_ratio": r,
+        "rint_ratio": math.nan if r is None else r,
         "N": N,
         "seed": seed,
         "packing_fraction": phi,
@@ -87,7 +90,7 @@ def _summarize_map(raw: Any) -> Any:
     import pandas as pd
 
     rows = []
-    for (r, a), g in raw.groupby(["rint_ratio", "ks_kn"], sort=True):
+    for (r, a), g in raw.groupby(["rint_ratio", "ks_kn"], sort=True, dropna=False):
         row: dict[str, Any] = {
             "rint_ratio": r,
             "ks_kn": a,
@@ -96,17 +99,34 @@ def _summarize_map(raw: Any) -> Any:
         }
         for col in MAP_COLUMNS:
             _column_stats(row, col, g[col].to_numpy(float))
-        pv = (
-            raw.loc[raw["rint_ratio"] == r, "prefactor"].to_numpy(float)
-            if "prefactor" in raw
-            else np.array([])
-        )
+        same = _same_rint(raw["rint_ratio"], r)
+        pv = raw.loc[same, "prefactor"].to_numpy(float) if "prefactor" in raw else np.array([])
         pref = summarize(pv).mean  # mean A·ΣL/3V of the packings at this R_int/R
         row["prefactor"] = pref
         row["nu_theory"] = nu_of_ratio(a)
         row["E_kn_theory"] = pref * shape_of_ratio(a)  # eq. 17; 3·pref as k_S/k_N -> inf
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _same_rint(column: Any, r: float) -> np.ndarray:
+    """The rows of R_int/R ``r``; NaN (a tessellation network's) matches NaN."""
+    values = column.to_numpy(float)
+    return np.isnan(values) if math.isnan(r) else values == r
+
+
+def _map_rints(rint_ratios: Iterable[float] | None, network: str) -> list[float | None]:
+    """The sorted R_int/R of a cutoff map (at least one, each ≥ 1); [None] for a tessellation."""
+    from micromacro.core.network import check_rint_ratio
+
+    given = sorted({float(x) for x in rint_ratios or ()})
+    if network != "cutoff":
+        if given:
+            raise InputError(f"the {network} network takes no rint_ratio (links are its facets)")
+        return [None]
+    if not given:
+        raise InputError("give at least one R_int/R")
+    return [check_rint_ratio(r) for r in given]
 
 
 def _map_alphas(alphas: Sequence[float | str] | None) -> list[float]:
@@ -121,7 +141,7 @@ def _map_alphas(alphas: Sequence[float | str] | None) -> list[float]:
 
 
 def calibration_map(
-    rint_ratios: Iterable[float],
+    rint_ratios: Iterable[float] | None,
     n: int = 2000,
     seeds: int | Sequence[int] = 5,
     alphas: Sequence[float | str] | None = None,
@@ -136,6 +156,8 @@ def calibration_map(
     psd: str | None = None,
     area: str = "min",
     link_rule: str = "paper",
+    network: str = "cutoff",
+    min_area: float = 0.0,
 ) -> Any:
     """ν and E/k_N vs k_S/k_N for each R_int/R, with mean, std and 95 % CI over packings.
 
@@ -149,18 +171,15 @@ def calibration_map(
     Returns a DataFrame with a row per (rint_ratio, ks_kn): ``N``, ``n_packings``,
     ``nu_mean/_std/_ci95``, ``E_kn_*`` (E/k_N), ``E_ks_*`` (E/k_S), ``kn_E_*`` (k_N/E),
     ``prefactor`` (mean A·ΣL/3V), ``nu_theory``, ``E_kn_theory`` (eq. 16–17), and the
-    model's ``psd``, ``area``, ``link_rule`` (as in :func:`~micromacro.calibration.calibrate`).
-    With ``return_raw=True`` also the per-packing table: ``(summary, raw)``.
+    model's ``psd``, ``area``, ``link_rule``, ``network`` and ``min_area`` (as in
+    :func:`~micromacro.calibration.calibrate`). A tessellation ``network`` takes no
+    ``rint_ratios`` (None or empty): one curve, ``rint_ratio`` NaN. With
+    ``return_raw=True`` also the per-packing table: ``(summary, raw)``.
     """
-    from micromacro.core.network import check_rint_ratio
-
-    rs = sorted({float(x) for x in rint_ratios})
-    if not rs:
-        raise InputError("give at least one R_int/R")
-    for r in rs:
-        check_rint_ratio(r)
-    model = check_model(psd, area, link_rule)
-    n = check_n(n, max(rs), model["psd"], (pack_options or {}).get("aspect"))
+    model = check_model(psd, area, link_rule, network, min_area)
+    rs = _map_rints(rint_ratios, model["network"])
+    largest = None if rs == [None] else max(r for r in rs if r is not None)
+    n = check_n(n, largest, model["psd"], (pack_options or {}).get("aspect"))
     cal_seeds = calibration_seeds(seeds, seed0)
     al = _map_alphas(alphas)
     show = sys.stderr.isatty() if progress is None else bool(progress)
@@ -171,10 +190,11 @@ def calibration_map(
             bar.set_postfix_str(f"seed {s}: packing")
             p = get_packing(n, s, cache, pack_options, model["psd"])
             for r in rs:
-                rules = {"area": model["area"], "link_rule": model["link_rule"]}
+                rules = {k: model[k] for k in ("area", "link_rule", "network", "min_area")}
                 rel = ComputedRelation(p, r, s, al, rtol, solver, **rules)
+                where = model["network"] if r is None else f"R_int/R {r:g}"
                 for a in al:
-                    bar.set_postfix_str(f"seed {s}, R_int/R {r:g}, k_S/k_N {a:g}")
+                    bar.set_postfix_str(f"seed {s}, {where}, k_S/k_N {a:g}")
                     recs.append(_computed_record(rel, r, a))
                     bar.update()
     return _finished(recs, model, return_raw)
@@ -186,14 +206,14 @@ def _finished(recs: list[dict], model: dict, return_raw: bool) -> Any:
     import pandas as pd
 
     label = {"psd": model["psd"] or "none", "area": model["area"]}
-    label["link_rule"] = model["link_rule"]
+    label |= {k: model[k] for k in ("link_rule", "network", "min_area")}
     raw = pd.DataFrame.from_records(recs)
     summary = _summarize_map(raw).assign(**label)
     _check_map_monotone(summary)
     return (summary, raw.assign(**label)) if return_raw else summary
 
 
-def _computed_record(rel: ComputedRelation, r: float, a: float) -> dict:
+def _computed_record(rel: ComputedRelation, r: float | None, a: float) -> dict:
     """Homogenize at α; at α = ∞ with k_N = 0, k_S = 1 (ν = −1, E in units of k_S)."""
     res = rel.homogenize(0.0, 1.0) if math.isinf(a) else rel.homogenize(1.0, a)
     return _record(
@@ -219,16 +239,23 @@ def calibration_map_from_study(
     psd: str | None = None,
     area: str = "min",
     link_rule: str = "paper",
+    network: str = "cutoff",
+    min_area: float = 0.0,
 ) -> Any:
     """The calibration map of :func:`calibration_map` from a stored study (no computation).
 
     Uses, for each R_int/R with a k_S/k_N sweep (or those in ``rint_ratios``), the study's
     N ``n`` if present, else its largest N, and only its rows of the model ``psd``,
-    ``area``, ``link_rule``.
+    ``area``, ``link_rule``, ``network``, ``min_area`` (a tessellation network: its rows,
+    one curve, no ``rint_ratios``).
     """
-    model = check_model(psd, area, link_rule)
+    model = check_model(psd, area, link_rule, network, min_area)
     df, csv = read_study(source)
     df = select_model(df, csv, model)
+    if model["network"] != "cutoff":
+        _map_rints(rint_ratios, model["network"])  # none may be given
+        recs = _study_records(df, csv, None, n, required=True)
+        return _finished(recs, model, return_raw)
     avail = sorted(float(x) for x in df["rint_ratio"].unique())
     want = avail if rint_ratios is None else [float(x) for x in rint_ratios]
     recs = []
@@ -245,15 +272,17 @@ def calibration_map_from_study(
     return _finished(recs, model, return_raw)
 
 
-def _study_records(df: Any, csv: Any, r: float, n: int | None, required: bool) -> list[dict]:
-    """Per-packing rows at R_int/R = ``r`` (N = ``n`` if swept, else the largest swept N)."""
-    sub = df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
+def _study_records(df: Any, csv: Any, r: float | None, n: int | None, required: bool) -> list[dict]:
+    """Per-packing rows at R_int/R = ``r`` (None: every row, a tessellation network's;
+    N = ``n`` if swept, else the largest swept N)."""
+    sub = df if r is None else df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
     counts = sub.groupby("N")["ks_kn"].nunique()
     Ns = sorted(int(k) for k, v in counts.items() if v >= MIN_STUDY_POINTS)
     if not Ns:
         if not required:
             return []
-        raise InputError(f"{csv}: no k_S/k_N sweep at R_int/R = {r:g}")
+        at = "for this network" if r is None else f"at R_int/R = {r:g}"
+        raise InputError(f"{csv}: no k_S/k_N sweep {at}")
     N = n if n in Ns else Ns[-1]
     sub = sub[sub["N"].astype(int) == N]
     pref = prefactor_rows(sub)
@@ -280,11 +309,12 @@ def _study_records(df: Any, csv: Any, r: float, n: int | None, required: bool) -
 
 
 def _check_map_monotone(summary: Any) -> None:
-    for r, g in summary.groupby("rint_ratio"):
+    for r, g in summary.groupby("rint_ratio", dropna=False):
         v = g.sort_values("ks_kn")["nu_mean"].to_numpy(float)
         if np.any(np.diff(v) > MONOTONE_TOL):
+            at = f"R_int/R = {r:g}" if r == r else f"the {g['network'].iloc[0]} network"
             warnings.warn(
-                f"mean nu(k_S/k_N) is not monotonically decreasing at R_int/R = {r:g}",
+                f"mean nu(k_S/k_N) is not monotonically decreasing at {at}",
                 CalibrationWarning,
                 stacklevel=3,
             )

@@ -131,21 +131,30 @@ def check_n(
     return int(n)
 
 
-def check_model(psd: object, area: object, link_rule: object, network: str = "cutoff") -> dict:
+def check_model(
+    psd: object, area: object, link_rule: object, network: str = "cutoff", min_area: object = 0.0
+) -> dict:
     """The grading, the network and the rules, validated before any work (one-line errors
-    naming the allowed values): ``{"psd": spec or None, "area", "link_rule", "network"}``.
+    naming the allowed values): ``{"psd": spec or None, "area", "link_rule", "network",
+    "min_area"}``.
 
     A tessellation ``network`` (``voronoi``, ``laguerre``) takes the facet rules: the
-    sphere default ``paper`` becomes ``facet``, and ``area`` is ``"facet"`` (the facet area).
+    sphere default ``paper`` becomes ``facet``, and ``area`` is ``"facet"`` (the facet area);
+    ``min_area`` (in [0, 1), :func:`micromacro.core.network.links`) drops its facets below
+    that fraction of the mean area, and is refused (unless 0) by the cutoff network.
     """
     from micromacro.core.network import check_network
     from micromacro.core.rules import check_network_rule, check_rule
+    from micromacro.core.tessellation import check_min_area
     from micromacro.generate.psd import parse_psd
 
     if psd is not None and not isinstance(psd, str):
         raise InputError(f"psd must be a grading spec such as 'uniform:0.3', got {psd!r}")
     grading = parse_psd(psd.strip() if psd else None)
     network = check_network(str(network))
+    facets_kept = check_min_area(min_area)
+    if facets_kept and network == "cutoff":
+        raise InputError("min_area is for the voronoi and laguerre networks (facet areas)")
     if network != "cutoff":
         rule = check_rule("facet" if link_rule == "paper" else str(link_rule))[0]
         area_rule = "facet"
@@ -157,6 +166,7 @@ def check_model(psd: object, area: object, link_rule: object, network: str = "cu
         "area": area_rule,
         "link_rule": rule,
         "network": network,
+        "min_area": facets_kept,
     }
 
 

@@ -75,8 +75,8 @@ class Relation:
 class ComputedRelation(Relation):
     """Homogenize one link network on demand (one network serves every α), built with the
     cross-section rule ``area`` and the ``link_rule`` (:mod:`micromacro.core.rules`) on
-    the ``network`` (``cutoff`` at ``rint_ratio``, or a tessellation: ``rint_ratio`` None),
-    with the moment-spring ratios ``kb_kn``, ``kt_ks`` held fixed along the relation."""
+    the ``network`` (``cutoff`` at ``rint_ratio``, or a tessellation: ``rint_ratio`` None,
+    its facets below ``min_area`` times the mean area dropped), with the moment-spring ratios ``kb_kn``, ``kt_ks`` held fixed along the relation."""
 
     can_extend = True
 
@@ -95,13 +95,19 @@ class ComputedRelation(Relation):
         kb_kn: float = 0.0,
         kt_ks: float = 0.0,
         network: str = "cutoff",
+        min_area: float = 0.0,
     ) -> None:
         from micromacro.core.network import links
 
         super().__init__()
         cutoff = network == "cutoff"  # a tessellation: no rint_ratio, the facet areas
         self.net = links(
-            packing, rint_ratio, network=network, area=area if cutoff else None, link_rule=link_rule
+            packing,
+            rint_ratio,
+            network=network,
+            area=area if cutoff else None,
+            link_rule=link_rule,
+            min_area=min_area,
         )
         self.positions = packing.positions
         self.seed, self.N = int(seed), packing.n

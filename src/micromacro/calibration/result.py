@@ -97,6 +97,8 @@ class Calibration:
     link_rule: str = "paper"
     #: the link network: ``cutoff`` (at rint_ratio), ``voronoi`` or ``laguerre`` (rint_ratio None)
     network: str = "cutoff"
+    #: a tessellation network's facets below this fraction of the mean area were dropped
+    min_area: float = 0.0
     #: options of the generated packings (``fraction``, ...), None: the defaults (jammed)
     pack_options: dict | None = None
     #: the user's own packings calibrated on (files, or "packing i (N = n)"), None: generated
@@ -126,6 +128,7 @@ class Calibration:
                     "area": self.area,
                     "link_rule": self.link_rule,
                     "network": self.network,
+                    "min_area": None if self.network == "cutoff" else self.min_area,
                     "fraction": (self.pack_options or {}).get("fraction"),
                     "pack_options": self.pack_options,
                     "packings": self.packings,

@@ -64,6 +64,8 @@ class _Settings:
     link_rule: str = "paper"
     #: the link network: ``cutoff`` (at R_int/R), ``voronoi`` or ``laguerre`` (issue 25)
     network: str = "cutoff"
+    #: a tessellation's facets below this fraction of the mean area dropped (0: all kept)
+    min_area: float = 0.0
     #: moment-spring ratios k_B/k_N, k_T/k_S held fixed (issue 18)
     kb_kn: float = 0.0
     kt_ks: float = 0.0
@@ -87,7 +89,14 @@ class _Settings:
         from micromacro.core.network import links
 
         area = self.area if self.network == "cutoff" else None
-        return links(packing, r, network=self.network, area=area, link_rule=self.link_rule)
+        return links(
+            packing,
+            r,
+            network=self.network,
+            area=area,
+            link_rule=self.link_rule,
+            min_area=self.min_area,
+        )
 
 
 @dataclass
@@ -127,6 +136,7 @@ def calibrate(
     aspect: Sequence[float] | str | None = None,
     packings: Sequence[Packing | str | os.PathLike] | None = None,
     network: str = "cutoff",
+    min_area: float = 0.0,
 ) -> Calibration:
     """Link stiffnesses k_N, k_S that give Young's modulus ``E`` and Poisson ratio ``nu`` at
     R_int/R = ``rint_ratio``, from the numerical relation, with uncertainty and verification.
@@ -194,8 +204,12 @@ def calibrate(
         ``"cutoff"`` (default: links within R_int), ``"voronoi"`` or ``"laguerre"`` (one link per
         facet of the periodic tessellation, :func:`micromacro.core.network.links`; no
         ``rint_ratio``, the facet areas, ``link_rule`` ``facet`` (default) or ``oofem-lattice``):
-        the calibrated relation ν(k_S/k_N) is the lattice model's. Computed on demand (not with
-        ``source``).
+        the calibrated relation ν(k_S/k_N) is the lattice model's. With ``source``, the
+        study's rows of that network (column ``network``, rint_ratio empty) are used.
+    min_area : float, optional
+        Tessellation networks: drop the facets below this fraction of the mean facet area
+        (:func:`micromacro.core.network.links`; default 0, every facet kept); with
+        ``source`` the study's rows of that ``min_area``.
 
     Returns
     -------
@@ -241,12 +255,8 @@ def calibrate(
 
     t_start = time.perf_counter()
     E, nu = check_targets(E, nu)
-    model = check_model(psd, area, link_rule, network)
+    model = check_model(psd, area, link_rule, network, min_area)
     r = check_rint(model["network"], rint_ratio)
-    if r is None and source is not None:
-        raise InputError(
-            f"--network {network}: calibrate on demand (a study source is cutoff only)"
-        )
     xtol = number("xtol", xtol)
     kb, kt = check_moments(kb_kn, kt_ks)
     options = packing_options(pack_options, fraction, model["psd"], source, aspect)
@@ -287,8 +297,7 @@ def _solve_all(
     """The root on every packing's relation: stored (interpolated) or computed on demand."""
     with one_blas_thread():
         if plan.source is not None:
-            assert r is not None  # a study source is of cutoff networks (checked before)
-            return _solve_stored(plan, nu, r, xtol)
+            return _solve_stored(plan, nu, r, xtol, how.network)
         return _solve_on_demand(plan, nu, r, xtol, how, show)
 
 
@@ -334,12 +343,13 @@ def _plan(
 ) -> _Plan:
     """N and the seeds to calibrate and verify on; with a study source its relations."""
     if source is not None:
-        assert r is not None  # a study source is of cutoff networks (checked before)
         model = {"psd": how.psd, "area": how.area, "link_rule": how.link_rule, **how.moments}
+        model |= {"network": how.network, "min_area": how.min_area}
         rels, src, info = study_relations(source, r, n, model)
         if not rels:
             raise InputError(
-                f"{src}: no packing has a k_S/k_N sweep at R_int/R = {r:g}, N = {info['N']}"
+                f"{src}: no packing has a k_S/k_N sweep at {model_label(how.network, r)}, "
+                f"N = {info['N']}"
             )
         cal_seeds = [rel.seed for rel in rels]
         ver = fresh_seeds(verify_seeds, info["all_seeds"])
@@ -372,9 +382,11 @@ def _solve(
         raise InputError(out_of_reach_message(exc, nu, r, rel, where, network)) from exc
 
 
-def _solve_stored(plan: _Plan, nu: float, r: float, xtol: float) -> tuple[list, list[Relation]]:
+def _solve_stored(
+    plan: _Plan, nu: float, r: float | None, xtol: float, network: str = "cutoff"
+) -> tuple[list, list[Relation]]:
     """Root per stored relation (interpolated, no homogenization)."""
-    per = [_solve(rel, nu, r, xtol, f"from {plan.source}") for rel in plan.rels]
+    per = [_solve(rel, nu, r, xtol, f"from {plan.source}", network) for rel in plan.rels]
     return per, list(plan.rels)
 
 
@@ -405,6 +417,7 @@ def _solve_on_demand(
                 area=how.area,
                 link_rule=how.link_rule,
                 network=how.network,
+                min_area=how.min_area,
                 **how.moments,
             )
             per.append(_solve(rel, nu, r, xtol, "", how.network))

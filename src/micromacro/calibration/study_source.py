@@ -3,8 +3,10 @@
 A R_int/R is usable when its packings have a k_S/k_N sweep: at least
 :data:`~micromacro.calibration.options.MIN_STUDY_POINTS` finite α per packing, two of
 them > 0. The relation is not interpolated between R_int/R values. Only the rows of the
-model asked for are used (columns ``psd``, ``area``, ``link_rule``; a table without them
-is of equal spheres, ``min``, ``paper``).
+model asked for are used (columns ``psd``, ``network``, ``area``, ``link_rule`` and
+``min_area``; a table without them is of equal spheres, ``cutoff``, ``min``, ``paper``,
+0). A tessellation network (``voronoi``, ``laguerre``, issue 25) has no R_int/R: its
+rows (``rint_ratio`` empty) make one relation per packing.
 """
 
 from __future__ import annotations
@@ -28,12 +30,15 @@ __all__ = ["read_study", "prefactor_rows", "study_relations", "select_model"]
 #: columns a study table must have
 NEED = ("N", "seed", "rint_ratio", "ks_kn", "E_mean", "nu_mean")
 #: the model columns and the value of a table without them
-MODEL_DEFAULTS = {"psd": "none", "area": "min", "link_rule": "paper"}
+MODEL_DEFAULTS = {"psd": "none", "area": "min", "link_rule": "paper", "network": "cutoff"}
+#: the numeric model columns (moment ratios, the facets' min_area) and their defaults
+NUMERIC_DEFAULTS = {"kb_kn": 0.0, "kt_ks": 0.0, "min_area": 0.0}
 
 
 def select_model(df: Any, csv: Path, model: dict | None) -> Any:
-    """The rows of ``df`` computed with the model ``{"psd", "area", "link_rule"}``
-    (psd None: equal spheres); an error listing the models the study has if none is."""
+    """The rows of ``df`` computed with the model ``{"psd", "network", "area",
+    "link_rule"}`` (psd None: equal spheres) and its numeric entries (:func:`_select_numbers`);
+    an error listing the models the study has if none is."""
     want = {k: (model or {}).get(k) or v for k, v in MODEL_DEFAULTS.items()}
     cols = {k: (df[k].astype(str) if k in df else None) for k in MODEL_DEFAULTS}
     mask = np.ones(len(df), bool)
@@ -46,24 +51,26 @@ def select_model(df: Any, csv: Path, model: dict | None) -> Any:
                 for row in df.to_dict("records")
             }
         )
-        listed = "; ".join(f"psd={p}, area={a}, link_rule={r}" for p, a, r in have)
-        raise InputError(
-            f"{csv}: no results for psd={want['psd']}, area={want['area']}, "
-            f"link_rule={want['link_rule']} (the study has: {listed})"
+        listed = "; ".join(
+            ", ".join(f"{k}={v}" for k, v in zip(MODEL_DEFAULTS, row)) for row in have
         )
-    return _select_moments(df[mask], csv, model or {})
+        asked = ", ".join(f"{k}={v}" for k, v in want.items())
+        raise InputError(f"{csv}: no results for {asked} (the study has: {listed})")
+    return _select_numbers(df[mask], csv, model or {})
 
 
-def _select_moments(df: Any, csv: Path, model: dict) -> Any:
-    """The rows with the model's moment ratios kb_kn, kt_ks (0 where a table has none)."""
+def _select_numbers(df: Any, csv: Path, model: dict) -> Any:
+    """The rows with the model's moment ratios kb_kn, kt_ks and facets' min_area
+    (:data:`NUMERIC_DEFAULTS` where a table has none)."""
     mask = np.ones(len(df), bool)
-    for k in ("kb_kn", "kt_ks"):
-        have = df[k].fillna(0.0).to_numpy(float) if k in df else np.zeros(len(df))
-        mask &= np.isclose(have, float(model.get(k) or 0.0), rtol=1e-12, atol=0.0)
+    want = {k: float(model.get(k) or v) for k, v in NUMERIC_DEFAULTS.items()}
+    for k, v in want.items():
+        have = df[k].fillna(NUMERIC_DEFAULTS[k]).to_numpy(float) if k in df else np.zeros(len(df))
+        mask &= np.isclose(have, v, rtol=1e-12, atol=0.0)
     if not mask.any():
+        asked = ", ".join(f"{k}={v:g}" for k, v in want.items())
         raise InputError(
-            f"{csv}: no results with kb_kn={model.get('kb_kn') or 0:g}, "
-            f"kt_ks={model.get('kt_ks') or 0:g} for this model (study keys kb_kn, kt_ks)"
+            f"{csv}: no results with {asked} for this model (study keys kb_kn, kt_ks, min_area)"
         )
     return df[mask]
 
@@ -166,14 +173,26 @@ def _matching_rint(df: Any, csv: Path, rint_ratio: float) -> float:
     return match[0]
 
 
-def _choose_n(sub: Any, rint_ratio: float, n: int | None) -> int:
+def _tessellation_rows(df: Any, csv: Path, network: str) -> Any:
+    """The rows of a tessellation network (selected by :func:`select_model`), if they
+    hold a k_S/k_N sweep; else the one-line error."""
+    if not any(sweep_ok(g) for _, g in df.groupby(["N", "seed"])):
+        raise InputError(
+            f"{csv}: the {network} network has no k_S/k_N sweep (>= {MIN_STUDY_POINTS} finite "
+            "values, 2 of them > 0, per packing) to calibrate from"
+        )
+    return df
+
+
+def _choose_n(sub: Any, rint_ratio: float | None, n: int | None) -> int:
     """``n`` if it has a sweep, else the largest N that has one (with a warning if n was given)."""
     Ns = sorted({int(N_) for (N_, _s), g in sub.groupby(["N", "seed"]) if sweep_ok(g)})
     if n is not None and n in Ns:
         return n
     if n is not None:
+        at = "" if rint_ratio is None else f" at R_int/R = {rint_ratio:g}"
         warnings.warn(
-            f"N = {n} not in the study at R_int/R = {rint_ratio:g}; using N = {Ns[-1]} "
+            f"N = {n} not in the study{at}; using N = {Ns[-1]} "
             f"(available: {', '.join(map(str, Ns))})",
             CalibrationWarning,
             stacklevel=4,
@@ -200,15 +219,18 @@ def _relation(seed: int, N: int, g: Any) -> StudyRelation:
 
 
 def study_relations(
-    source: str | os.PathLike, rint_ratio: float, n: int | None, model: dict | None = None
+    source: str | os.PathLike, rint_ratio: float | None, n: int | None, model: dict | None = None
 ) -> tuple[list[StudyRelation], str, dict]:
     """The stored relations at ``rint_ratio`` (one per packing) of the ``model``
-    (:func:`select_model`), the CSV path, and ``{"N": the N used, "all_seeds": every
-    seed stored at that N}``."""
+    (:func:`select_model`; a tessellation ``network``: ``rint_ratio`` None, its rows), the
+    CSV path, and ``{"N": the N used, "all_seeds": every seed stored at that N}``."""
     df, csv = read_study(source)
     df = select_model(df, csv, model)
-    r = _matching_rint(df, csv, rint_ratio)
-    sub = df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
+    if rint_ratio is None:
+        sub = _tessellation_rows(df, csv, (model or {}).get("network", "cutoff"))
+    else:
+        r = _matching_rint(df, csv, rint_ratio)
+        sub = df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
     N = _choose_n(sub, rint_ratio, n)
     sub = sub[sub["N"].astype(int) == N]
     rels = []

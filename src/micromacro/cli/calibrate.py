@@ -148,13 +148,14 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--network",
         default="cutoff",
-        choices=("cutoff", "voronoi", "laguerre"),
         help="link network: cutoff (default: links within R_int, needs --rint-ratio), "
         "voronoi or laguerre (one link per facet of the periodic tessellation, the lattice "
-        "models; link rule facet or oofem-lattice, no --rint-ratio); computed on demand",
+        "models; link rule facet or oofem-lattice, no --rint-ratio; with --from the "
+        "study's rows of that network, with --map its one curve)",
     )
-    from micromacro.cli.homogenize import add_moment_args
+    from micromacro.cli.homogenize import add_min_area_arg, add_moment_args
 
+    add_min_area_arg(p)
     add_moment_args(p)  # held fixed while k_S/k_N is solved for (issue 18)
 
 
@@ -462,7 +463,7 @@ def run(args: argparse.Namespace) -> int:
     _check_packing_args(args)
     _check_outputs(args)
     link_rule, area = _rules(args)
-    args.model = check_model(args.psd, area, link_rule, args.network)  # before any work
+    args.model = check_model(args.psd, area, link_rule, args.network, args.min_area)
     rs = _rint_values(args)
     if args.map:
         return _run_map(args)
@@ -507,10 +508,6 @@ def _rint_values(args: argparse.Namespace) -> list[float | None]:
         return list(_floats(args.rint_ratio, "--rint-ratio"))
     if args.rint_ratio is not None:
         raise InputError(f"--network {args.network} takes no --rint-ratio (links are facets)")
-    if args.map:
-        raise InputError(
-            f"--map is for cutoff networks; calibrate --network {args.network} directly"
-        )
     return [None]
 
 
@@ -519,10 +516,9 @@ def _run_map(args: argparse.Namespace) -> int:
     from micromacro import calibration as cal_mod
     from micromacro.calibration.options import packing_options
 
-    args.model.pop("network", None)  # the map is of cutoff networks (checked before)
     if args.E is not None or args.nu is not None:
         raise InputError("--map writes the relation for every nu; do not give --E/--nu with it")
-    rs = _floats(args.rint_ratio, "--rint-ratio")
+    rs = _rint_values(args)  # [None]: a tessellation network's one curve
     t0 = time.perf_counter()
     out = Path(args.out)
     if args.source:
@@ -530,11 +526,11 @@ def _run_map(args: argparse.Namespace) -> int:
             which = "--fraction" if args.fraction is not None else "--aspect"
             raise InputError(f"{which}: --from uses the study's packings")
         df, raw = cal_mod.calibration_map_from_study(
-            args.source, rs, n=args.n, return_raw=True, **args.model
+            args.source, _given(rs), n=args.n, return_raw=True, **args.model
         )
     else:
         df, raw = cal_mod.calibration_map(
-            rs,
+            _given(rs),
             n=2000 if args.n is None else args.n,
             seeds=5 if args.seeds is None else args.seeds,
             alphas=_alphas(args.alphas),
@@ -554,21 +550,31 @@ def _run_map(args: argparse.Namespace) -> int:
     files = cal_mod.plot_calibration_map(df, out / "calibration_map")
     if args.json:
         made = {"table": str(tables[0]), "raw": str(tables[1]), "figures": files}
-        _write_json(args.json, made | {"rint_ratio": rs, "rows": len(df), **args.model})
+        _write_json(
+            args.json, made | {"rint_ratio": _given(rs) or None, "rows": len(df), **args.model}
+        )
     if not args.quiet:
         _print_map(df, rs, [*tables, *files], time.perf_counter() - t0)
     return 0
 
 
-def _print_map(df: Any, rs: list[float], written: list, seconds: float) -> None:
+def _given(rs: list[float | None]) -> list[float]:
+    """The R_int/R list of a cutoff map; empty for a tessellation network's ([None])."""
+    return [r for r in rs if r is not None]
+
+
+def _print_map(df: Any, rs: list[float | None], written: list, seconds: float) -> None:
+    which = df["network"].iloc[0] if "network" in df and len(df) else "cutoff"
+    given = ", ".join(f"{r:g}" for r in _given(rs))
     print(
-        f"calibration map for R_int/R = {', '.join(f'{r:g}' for r in rs)} "
+        f"calibration map for {f'R_int/R = {given}' if given else f'the {which} network'} "
         f"(N = {', '.join(str(int(n)) for n in sorted(df['N'].unique()))}, "
         f"{int(df['n_packings'].max())} packings per point, {seconds:.1f} s):"
     )
     for name in written:
         print(f"  wrote {name}")
-    for r, g in df.groupby("rint_ratio"):
+    for r, g in df.groupby("rint_ratio", dropna=False):
         g0 = g[g["ks_kn"] == 0]
         if len(g0):
-            print(f"  R_int/R = {r:g}: nu max (k_S = 0) = {float(g0['nu_mean'].iloc[0]):.4f}")
+            at = f"R_int/R = {r:g}" if r == r else f"the {which} network"
+            print(f"  {at}: nu max (k_S = 0) = {float(g0['nu_mean'].iloc[0]):.4f}")

@@ -115,12 +115,7 @@ def add_network_args(p: argparse.ArgumentParser) -> None:
         help="f >= 1: particles are linked iff L <= f*(R_i + R_j) (R_int/R for equal radii); "
         "needed by --network cutoff",
     )
-    p.add_argument(
-        "--min-area",
-        type=float,
-        default=0.0,
-        help="voronoi/laguerre: drop facets below this fraction of the mean area (default 0)",
-    )
+    add_min_area_arg(p)
     p.add_argument(
         "--area",
         default=None,
@@ -138,16 +133,31 @@ def add_network_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_min_area_arg(p: argparse.ArgumentParser) -> None:
+    """``--min-area F`` (checked by :func:`micromacro.core.tessellation.check_min_area`)."""
+    p.add_argument(
+        "--min-area",
+        default=0.0,
+        metavar="F",
+        help="voronoi/laguerre: drop facets below F times the mean facet area, 0 <= F < 1 "
+        "(default 0: every facet kept)",
+    )
+
+
 def network_from_args(args: argparse.Namespace, packing=None):
     """Check the network flags (before the packing is read); with ``packing``, its links."""
     from micromacro.core.network import check_network, check_rint_ratio, links
     from micromacro.core.rules import check_network_rule, check_rule
+    from micromacro.core.tessellation import check_min_area
 
     check_network(args.network)
+    args.min_area = check_min_area(args.min_area)
     if args.network == "cutoff":
         if args.rint_ratio is None:
             raise InputError("--network cutoff needs --rint-ratio F (f >= 1)")
         check_rint_ratio(args.rint_ratio)
+        if args.min_area:
+            raise InputError("--min-area is for --network voronoi or laguerre (facet areas)")
     check_network_rule(args.network, check_rule(args.link_rule or _rule0(args), "min")[0])
     if packing is None:
         return None
@@ -447,8 +457,13 @@ def _network_line(inp: dict, theory: dict) -> str:
             f"  link rule {inp['link_rule']}, area rule {inp['area']} "
             "(linked iff L <= f*(R_i + R_j), f = rint_ratio)"
         )
+    kept = (
+        f" (facets below {inp['min_area']:g} x the mean area dropped)"
+        if inp.get("min_area")
+        else ""
+    )
     return (
-        f"  {network} network: one link per facet (A = facet area), link rule "
+        f"  {network} network: one link per facet (A = facet area){kept}, link rule "
         f"{inp['link_rule']}; geometry check sum(A L)/3V = {theory['geometry_ratio']:.12g}"
     )
 

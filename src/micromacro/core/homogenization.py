@@ -409,6 +409,7 @@ def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dic
         "packing_fraction": _fraction(net),
         **radius_stats(net.radii),
         "network": net.network,
+        "min_area": None if net.network == "cutoff" else net.min_area,
         "rint_ratio": net.rint_ratio,
         "link_rule": net.link_rule,
         "area": net.area_rule,

@@ -89,6 +89,9 @@ class LinkNetwork:
         The facet polygons of a tessellation network, (vertices, offsets): (P, 3)
         vertices relative to x_i, link l's being ``vertices[offsets[l]:offsets[l + 1]]``
         ordered about n (drawn by :mod:`micromacro.io.network_vtk`), or None.
+    min_area : float
+        A tessellation network's facets below this fraction of the mean area were
+        dropped (``links(..., min_area=)``; 0: every facet kept, and for a cutoff network).
 
     Attributes
     ----------
@@ -139,6 +142,7 @@ class LinkNetwork:
     network: str = "cutoff"
     section: Section | None = None
     polygons: tuple[np.ndarray, np.ndarray] | None = None
+    min_area: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cell", as_cell(self.cell))  # a float is a cube edge
@@ -342,9 +346,14 @@ def links(
     ...
     micromacro.errors.InputError: cell too small for rint_ratio 2: ...
     """
+    from micromacro.core.tessellation import check_min_area
+
     check_network(network)
+    min_area = check_min_area(min_area)
     if network != "cutoff":
         return _facet_network(packing, network, rint_ratio, area, link_rule, min_area)
+    if min_area:
+        raise InputError("min_area is for the voronoi and laguerre networks (facet areas)")
     if rint_ratio is None:
         raise InputError("the cutoff network needs rint_ratio (R_int/R >= 1)")
     link_rule, area = check_rule(link_rule or "paper", area or "min")
@@ -443,6 +452,7 @@ def _facet_network(
         network=network,
         section=f.section,
         polygons=(f.vertices, f.offsets),
+        min_area=min_area,
     )
 
 

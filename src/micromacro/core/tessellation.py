@@ -46,6 +46,7 @@ __all__ = [
     "Section",
     "Facets",
     "ZERO_AREA",
+    "check_min_area",
     "half_facets",
     "facets",
     "tessellation_report",
@@ -398,6 +399,20 @@ def half_facets(positions: np.ndarray, cell: Cell, weights: np.ndarray | None = 
     return f.take(f.area > ZERO_AREA * f.area.mean()) if f.count else f
 
 
+def check_min_area(min_area: object) -> float:
+    """``min_area`` (the facets kept have A ≥ min_area × the mean area): a number in [0, 1).
+
+    One-line InputError otherwise; the value as a float.
+    """
+    try:
+        value = float(min_area)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise InputError(f"min_area must be a number in [0, 1), got {min_area!r}") from err
+    if isinstance(min_area, bool) or not (np.isfinite(value) and 0.0 <= value < 1.0):
+        raise InputError(f"min_area must be in [0, 1) (relative to the mean), got {min_area}")
+    return value
+
+
 def facets(
     positions: np.ndarray,
     cell: Cell,
@@ -411,8 +426,7 @@ def facets(
     when a cell meets its own image or two images of one neighbour (a packing too small
     for a periodic tessellation: a link network needs unique pairs).
     """
-    if not (np.isfinite(min_area) and 0.0 <= min_area < 1.0):
-        raise InputError(f"min_area must be in [0, 1) (relative to the mean), got {min_area}")
+    min_area = check_min_area(min_area)
     half = half_facets(positions, cell, weights)
     if np.any(half.i == half.j):
         k = int(half.i[np.argmax(half.i == half.j)])

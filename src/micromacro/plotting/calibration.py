@@ -157,8 +157,9 @@ def plot_calibration_map(
         ax_alpha = AlphaAxis(df["ks_kn"].to_numpy(float))
         _theory(axes, ax_alpha)
         cmap = matplotlib.colormaps["tab10"]
-        for k, (r, g) in enumerate(df.groupby("rint_ratio", sort=True)):
-            label = f"$R_{{int}}/R$ = {r:g}"
+        for k, (r, g) in enumerate(df.groupby("rint_ratio", sort=True, dropna=False)):
+            # a tessellation network has no R_int (NaN): its name labels the curve
+            label = f"$R_{{int}}/R$ = {r:g}" if r == r else f"{g['network'].iloc[0]} network"
             _series(axes, ax_alpha, g, cmap(k % 10), MARKERS[k % len(MARKERS)], label)
         _decorate(fig, axes, ax_alpha, df)
         return save(fig, prefix, formats, dpi=300)

@@ -27,6 +27,12 @@ tables; a sweep of tessellation networks only may omit ``rint_ratio``. The ``lin
 axis may list the facet rules (``facet``, ``oofem-lattice``) next to the sphere rules:
 each network takes the rules that fit it, a tessellation ``facet`` when none listed fits.
 ``cutoff`` adds nothing to the keys.
+
+``min_area`` (a number in [0, 1), default 0: every facet kept) drops the facets of the
+tessellation networks below that fraction of the mean facet area (``links(...,
+min_area=)``); it is a sweep-level (or ``[defaults]``) scalar, a column of the tables
+(0 for the cutoff network), and enters the keys of the tessellation points only when
+non-zero.
 """
 
 from __future__ import annotations
@@ -53,7 +59,9 @@ __all__ = [
     "check_psd",
     "check_choice",
     "check_ratios",
+    "check_min_area",
     "MOMENT_AXES",
+    "DEFAULT_MIN_AREA",
     "psd_argument",
     "psd_key",
     "max_radius_and_cell",
@@ -70,6 +78,8 @@ DEFAULT_FACET_RULE = "facet"
 FACET_AREA = "facet"
 #: the moment-spring axes and their defaults (no moment springs)
 MOMENT_AXES = {"kb_kn": 0.0, "kt_ks": 0.0}
+#: facets kept by default: every one (``min_area`` of :func:`micromacro.core.network.links`)
+DEFAULT_MIN_AREA = 0.0
 
 
 def _as_list(v: object) -> object:
@@ -108,6 +118,16 @@ def check_ratios(v: object, what: str) -> list[float]:
     if len(set(out)) != len(out):
         raise ValueError(f"{what} values must be distinct")
     return out
+
+
+def check_min_area(v: object) -> float:
+    """``min_area``: a number in [0, 1) (ValueError, for the study's validation)."""
+    from micromacro.core.tessellation import check_min_area as check
+
+    try:
+        return check(v)
+    except InputError as err:
+        raise ValueError(str(err)) from err
 
 
 def _parse(spec: str, base: str | os.PathLike | None):

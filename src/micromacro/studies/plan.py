@@ -98,6 +98,8 @@ class Point:
     kb_kn: float = 0.0
     kt_ks: float = 0.0
     network: str = axes.DEFAULT_NETWORK
+    #: a tessellation's facets below this fraction of the mean area dropped (0: all kept)
+    min_area: float = axes.DEFAULT_MIN_AREA
 
     def moment_entries(self) -> dict[str, float]:
         """The non-zero moment ratios (what keys and task entries hold)."""
@@ -135,9 +137,11 @@ def _result_key(
     rules: tuple[str, str] = (axes.DEFAULT_AREA, axes.DEFAULT_LINK_RULE),
     moments: dict[str, float] | None = None,
     network: str = axes.DEFAULT_NETWORK,
+    min_area: float = axes.DEFAULT_MIN_AREA,
 ) -> str:
-    """Key of a point; the (area, link_rule) ``rules`` and the ``network`` only where they
-    are not the default, the ``moments`` (non-zero kb_kn, kt_ks) only when given."""
+    """Key of a point; the (area, link_rule) ``rules``, the ``network`` and ``min_area``
+    only where they are not the default, the ``moments`` (non-zero kb_kn, kt_ks) only
+    when given."""
     kn, ks, _ = stiffnesses(ks_kn)
     inputs = {
         "stage": "result",
@@ -154,6 +158,8 @@ def _result_key(
         inputs["link_rule"] = rules[1]
     if network != axes.DEFAULT_NETWORK:
         inputs["network"] = network
+    if min_area != axes.DEFAULT_MIN_AREA:
+        inputs["min_area"] = min_area
     return key_hash(inputs | (moments or {}))
 
 
@@ -183,9 +189,15 @@ def points(spec: StudySpec, store: Path | None = None) -> dict[str, Point]:
             pj = packings.setdefault(job.key, job)
             grid = itertools.product(models, sw.ks_kn, sw.moments)
             for (net, r, ar, lr), a, (kb, kt) in grid:  # the order of nested loops
-                pt = Point("", pj, r, a, dict(sw.homogenize), [], ar, lr, kb, kt, net)
+                fa = _min_area(sw, net)
+                pt = Point("", pj, r, a, dict(sw.homogenize), [], ar, lr, kb, kt, net, fa)
                 _add_point(out, pt, sw.name, rcode)
     return out
+
+
+def _min_area(sw: ResolvedSweep, network: str) -> float:
+    """The sweep's ``min_area`` for a tessellation network; the default for the cutoff."""
+    return axes.DEFAULT_MIN_AREA if network == axes.DEFAULT_NETWORK else sw.min_area
 
 
 def _add_point(out: dict[str, Point], pt: Point, sweep: str, rcode: str) -> None:
@@ -200,6 +212,7 @@ def _add_point(out: dict[str, Point], pt: Point, sweep: str, rcode: str) -> None
         rules,
         pt.moment_entries(),
         pt.network,
+        pt.min_area,
     )
     pt = out.setdefault(key, dataclasses.replace(pt, key=key))
     if sweep not in pt.sweeps:
@@ -212,7 +225,12 @@ def count_points(spec: StudySpec) -> int:
     for sw in spec.sweeps:
         pack = json.dumps(sw.packing, sort_keys=True)
         homog = json.dumps(sw.homogenize, sort_keys=True)
-        model = [(p, *lm, m) for p in sw.psd for lm in sw.link_models() for m in sw.moments]
+        model = [
+            (p, *lm, _min_area(sw, lm[0]), m)
+            for p in sw.psd
+            for lm in sw.link_models()
+            for m in sw.moments
+        ]
         for n in sw.N:
             for seed in sw.seeds:
                 seen.update(
@@ -228,7 +246,7 @@ def tasks(todo: Iterable[Point]) -> list[dict]:
     for pt in todo:
         rules = (pt.area, pt.link_rule)
         homog = json.dumps(pt.homogenize, sort_keys=True)
-        gk = (pt.packing.key, pt.network, pt.rint_ratio, *rules, homog)
+        gk = (pt.packing.key, pt.network, pt.rint_ratio, *rules, homog, pt.min_area)
         task = groups.get(gk)
         if task is None:
             ident: dict[str, object] = {"p": pt.packing.key, "r": pt.rint_ratio}
@@ -237,10 +255,13 @@ def tasks(todo: Iterable[Point]) -> list[dict]:
                 ident["rules"] = list(rules)
             if pt.network != axes.DEFAULT_NETWORK:
                 ident["network"] = pt.network
+            if pt.min_area != axes.DEFAULT_MIN_AREA:
+                ident["min_area"] = pt.min_area
             task = groups[gk] = {
                 "id": key_hash(ident)[:16],
                 "packing": pt.packing.as_dict(),
                 "network": pt.network,
+                "min_area": pt.min_area,
                 "rint_ratio": pt.rint_ratio,
                 "area": pt.area,
                 "link_rule": pt.link_rule,

@@ -165,6 +165,11 @@ class _Axes(_Strict):
     def _choice(cls, v: Any, info: ValidationInfo) -> Any:
         return v if v is None else axes.check_choice(v, str(info.field_name))
 
+    @field_validator("min_area", mode="before", check_fields=False)
+    @classmethod
+    def _min_area(cls, v: Any) -> Any:
+        return v if v is None else axes.check_min_area(v)
+
 
 class Defaults(_Axes):
     seeds: int | list[int] = 5
@@ -175,6 +180,7 @@ class Defaults(_Axes):
     link_rule: list[str] = [axes.DEFAULT_LINK_RULE]
     kb_kn: list[float] = [0.0]
     kt_ks: list[float] = [0.0]
+    min_area: float = axes.DEFAULT_MIN_AREA
     packing: Options = Field(default_factory=lambda: Options())
     homogenize: Options = Field(default_factory=lambda: Options())
 
@@ -213,6 +219,7 @@ class Sweep(_Axes):
     link_rule: list[str] | None = None
     kb_kn: list[float] | None = None
     kt_ks: list[float] | None = None
+    min_area: float | None = None
     packing: Options | None = None
     homogenize: Options | None = None
 
@@ -314,6 +321,8 @@ class ResolvedSweep:
     link_rule: tuple[str, ...] = (axes.DEFAULT_LINK_RULE,)
     kb_kn: tuple[float, ...] = (0.0,)
     kt_ks: tuple[float, ...] = (0.0,)
+    #: the tessellation networks drop facets below this fraction of the mean area
+    min_area: float = axes.DEFAULT_MIN_AREA
     #: folder of the study file (a relative ``sieve:FILE`` is read from there)
     base: str | None = None
 
@@ -344,7 +353,7 @@ class ResolvedSweep:
             values = list(getattr(self, name))
             if values != [default]:
                 out[name] = values
-        return out
+        return out | ({"min_area": self.min_area} if self.min_area else {})
 
     def as_dict(self) -> dict:
         return self.model_axes() | {
@@ -522,6 +531,7 @@ def _resolve(
         link_rule=tuple(sw.link_rule if sw.link_rule is not None else defaults.link_rule),
         kb_kn=tuple(sw.kb_kn if sw.kb_kn is not None else defaults.kb_kn),
         kt_ks=tuple(sw.kt_ks if sw.kt_ks is not None else defaults.kt_ks),
+        min_area=float(sw.min_area if sw.min_area is not None else defaults.min_area),
         base=base,
     )
     checks.check_merged_packing(packing, k, source, lines)
@@ -538,6 +548,13 @@ def _check_models(
         raise InputError(
             f"{where(source, lines, ('sweep', k))}sweep[{k}] ({sw.name!r}): rint_ratio is "
             "required for the cutoff network (only voronoi/laguerre sweeps may omit it)"
+        )
+    min_area = sw.min_area if sw.min_area is not None else defaults.min_area
+    if min_area and set(network) <= {axes.DEFAULT_NETWORK}:
+        key = ("sweep", k, "min_area") if sw.min_area is not None else ("defaults", "min_area")
+        raise InputError(
+            f"{where(source, lines, key)}sweep[{k}] ({sw.name!r}): min_area is for the "
+            "voronoi and laguerre networks (network = ['voronoi', ...])"
         )
     rules = sw.link_rule if sw.link_rule is not None else defaults.link_rule
     try:

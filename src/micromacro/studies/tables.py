@@ -1,6 +1,7 @@
 """The tables of a study, rebuilt from its store.
 
-``results.csv`` and ``results.parquet``: one row per packing × network × rint_ratio ×
+``results.csv`` and ``results.parquet``: one row per packing × network (with its
+``min_area``) × rint_ratio ×
 area × link_rule × ks_kn (failures included, with ``status`` and ``error``); the model
 axes ``psd``, ``network``, ``area``, ``link_rule`` are columns (records stored before they
 existed get their defaults ``none``, ``cutoff``, ``min``, ``paper``, which is what they were computed with), with
@@ -34,6 +35,7 @@ RESULT_COLUMNS = [
     "psd",
     "packing_fraction",
     "network",
+    "min_area",
     "rint_ratio",
     "area",
     "link_rule",
@@ -101,6 +103,7 @@ _FAILURE_COLUMNS = (
     "seed",
     "psd",
     "network",
+    "min_area",
     "rint_ratio",
     "area",
     "link_rule",
@@ -118,6 +121,7 @@ _SORT = [
     "psd",
     "seed",
     "network",
+    "min_area",
     "rint_ratio",
     "area",
     "link_rule",
@@ -149,7 +153,8 @@ def results_table(recs: list[dict]) -> pd.DataFrame:
         if "traceback" in df:
             df = df.drop(columns=["traceback"])
         df["ks_kn"] = df["ks_kn"].map(store.as_ks_kn)
-        for col, default in (MODEL_AXES | axes.MOMENT_AXES).items():
+        numeric = axes.MOMENT_AXES | {"min_area": axes.DEFAULT_MIN_AREA}
+        for col, default in (MODEL_AXES | numeric).items():
             df[col] = df[col].fillna(default) if col in df else default
         if "E_mean" in df and "E_theory" in df:
             df["E_rel_theory"] = df["E_mean"] / df["E_theory"] - 1.0
@@ -196,7 +201,8 @@ def _group_columns(df: pd.DataFrame) -> list[str]:
         for c in df.columns
         if c.startswith(("packing_", "homogenize_")) and not c.startswith(not_options)
     )
-    lead = ["N", "psd", "network", "rint_ratio", "area", "link_rule", "ks_kn", "kb_kn", "kt_ks"]
+    lead = ["N", "psd", "network", "min_area", "rint_ratio", "area", "link_rule", "ks_kn"]
+    lead += ["kb_kn", "kt_ks"]
     return [c for c in lead + options + ["units"] if c in df]
 
 

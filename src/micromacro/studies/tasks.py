@@ -33,7 +33,13 @@ from micromacro._version import __version__
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.studies import store
-from micromacro.studies.axes import DEFAULT_AREA, DEFAULT_LINK_RULE, DEFAULT_NETWORK, MONO
+from micromacro.studies.axes import (
+    DEFAULT_AREA,
+    DEFAULT_LINK_RULE,
+    DEFAULT_MIN_AREA,
+    DEFAULT_NETWORK,
+    MONO,
+)
 from micromacro.studies.plan import stiffnesses
 from micromacro.util import one_blas_thread
 
@@ -131,6 +137,7 @@ def task_record(task: dict) -> dict[str, Any]:
         "radius": pj["radius"],
         "psd": pj.get("psd", MONO),
         "network": task.get("network", DEFAULT_NETWORK),
+        "min_area": task.get("min_area", DEFAULT_MIN_AREA),
         "rint_ratio": task["rint_ratio"],
         "area": task.get("area", DEFAULT_AREA),
         "link_rule": task.get("link_rule", DEFAULT_LINK_RULE),
@@ -195,6 +202,7 @@ def _network(task: dict, path: Path, base: dict) -> Callable:
         network=network,
         area=task.get("area", DEFAULT_AREA) if cutoff else None,
         link_rule=task.get("link_rule", DEFAULT_LINK_RULE),
+        min_area=task.get("min_area", DEFAULT_MIN_AREA),
     )
     homogenize = _homogenizer(net, task["homogenize"], packing.positions)
     stats = net.stats()
