@@ -34,8 +34,23 @@ or a ``[[sweep]]``, each a value or a list (a grid axis like ``rint_ratio``)::
     link_rule = ["paper", "yade-cpm"]   # from the study file's folder
     area = "min"
 
-They are columns of the tables and parts of the store keys only where not at their
-defaults (:mod:`.axes`), so a study without them keeps its keys.
+The ``network`` axis (issue 25, :func:`micromacro.core.network.links`) is ``"cutoff"``
+(the default: links within R_int, a point per ``rint_ratio``), ``"voronoi"`` or
+``"laguerre"`` (the lattice models: one link per facet of the periodic tessellation,
+area = facet area, link rules ``facet`` or ``oofem-lattice``; no R_int, so **one** point
+per packing, link rule and ``ks_kn``, with ``rint_ratio`` empty in the tables; a sweep
+of tessellation networks only may omit ``rint_ratio``). ``min_area`` (a number in
+[0, 1), default 0) drops the tessellation networks' facets below that fraction of the
+mean facet area; it is refused by a sweep without a tessellation network::
+
+    network = ["cutoff", "voronoi", "laguerre"]
+    link_rule = ["paper", "oofem-lattice"]   # each network takes the rules that fit it
+    min_area = 0.01                           # voronoi/laguerre only
+
+They are columns of the tables (``network``, ``min_area``: 0 for the cutoff network) and
+parts of the store keys only where not at their defaults (:mod:`.axes`), so a study
+without them keeps its keys. ``micromacro calibrate --from OUT --network voronoi``
+calibrates from a study's rows of that network (:mod:`micromacro.calibration`).
 
 ``ks_kn = 0`` is run as k_N = 1, k_S = 0; ``ks_kn = inf`` as k_N = 0, k_S = 1 (then E and
 G are in units of k_S, column ``units``); otherwise k_N = 1, k_S = ks_kn. Every sweep
@@ -43,7 +58,7 @@ is checked before any work starts: the cell of the smallest N must hold 4·R_int
 (:func:`micromacro.core.network.links`), estimated at packing fraction :data:`PHI_MAX`.
 
 Work is split in two kinds of task: a *packing* task per (N, seed, radius, packing
-options), and a *link* task per (packing, rint_ratio) that builds the link network
+options), and a *link* task per (packing, network, rint_ratio, rules) that builds the link network
 once and homogenizes it for every missing ``ks_kn`` of that pair. Tasks exchange only
 small dicts and file paths; workers read packings from the store. Tasks run longest
 first; a link task estimated to take far longer than the others (R_int/R = 5: ≈ 35 s
@@ -69,14 +84,14 @@ result counts as missing, a packing that does not match its hash is regenerated 
 warning). An output folder holding a *different* study is refused (``force=True``).
 
 Tables written into the output folder: ``results.csv`` and ``results.parquet`` (one row
-per packing × rint_ratio × ks_kn, failures included with ``status`` and ``error``),
-``summary.csv`` (mean, standard deviation and 95 % confidence half-width over seeds
-per (N, rint_ratio, ks_kn, options)), ``failures.csv``, ``study.json`` (the resolved
+per packing × network × rint_ratio × ks_kn, failures included with ``status`` and
+``error``), ``summary.csv`` (mean, standard deviation and 95 % confidence half-width over
+seeds per (N, the model axes, rint_ratio, ks_kn, options)), ``failures.csv``, ``study.json`` (the resolved
 study) and ``run.json`` (counts, times, peak worker memory).
 
 Modules, in the order of a run: :mod:`.spec` (the TOML schema, :func:`load_study`),
-:mod:`.locate` (file:line of a key, for error messages), :mod:`.axes` (psd, area,
-link_rule), :mod:`.checks` (options,
+:mod:`.locate` (file:line of a key, for error messages), :mod:`.axes` (psd, network,
+area, link_rule, moment ratios, min_area), :mod:`.checks` (options,
 cell size, memory, study size: before any work), :mod:`.plan` (points, keys, tasks,
 load balance), :mod:`.store` (atomic JSON, verified packings), :mod:`.tasks` (what
 the workers run), :mod:`.executors` (Dask, synchronous), :mod:`.run` (:func:`run_study`
