@@ -247,3 +247,21 @@ def test_cli_homogenize_min_area(tmp_path, capsys):
         == 0
     )
     assert json.loads(cut_json.read_text())["input"]["min_area"] is None
+
+
+def test_study_figures_of_network_studies(lattice_study, tmp_path):
+    from micromacro.plotting.study import plot_study
+
+    manifest = plot_study(lattice_study, formats=("png",))
+    for net in ("voronoi", "laguerre"):
+        folder = next(k.split("/")[0] for k in manifest if k.endswith(f"_{net}/fig9"))
+        nu = manifest[f"{folder}/fig9"]["panels"]["Poisson ratio $\\nu$"]
+        assert nu[f"{net} network ($N = 80$)"] == 6  # all six k_S/k_N of the stored sweep
+        ks = manifest[f"{folder}/fig_ks"]["panels"]["$E/k_N$"]
+        assert ks["numerical ($N = 80$, 1 seed)"] == 6
+        assert "has no R_int" in manifest[f"{folder}/fig5"]["skipped"]
+    mixed = tmp_path / "mixed"
+    run_study(parse_study(MIXED, "m.toml"), mixed, scheduler="synchronous", quiet=True)
+    manifest = plot_study(mixed, formats=("png",))  # cutoff and voronoi rows side by side
+    assert any(k.endswith("_cutoff/fig9") and v["files"] for k, v in manifest.items())
+    assert any(k.endswith("_voronoi/fig9") and v["files"] for k, v in manifest.items())

@@ -71,9 +71,11 @@ MOMENT_COLUMNS = ("kb_kn", "kt_ks")
 
 def _models(df: pd.DataFrame, moments: bool = True) -> list[tuple[str, str, pd.DataFrame]]:
     """(folder name, title, rows) per model; one unnamed group when the study has one model.
-    ``moments``: the varying moment-spring columns count as model columns too."""
+    ``moments``: the varying moment-spring columns count as model columns too; the
+    ``network`` column (issue 25) counts where it varies."""
     varying = [c for c in MOMENT_COLUMNS if moments and c in df and df[c].nunique() > 1]
-    cols = [c for c in MODEL_COLUMNS if c in df] + varying
+    network = ["network"] if "network" in df and df["network"].nunique() > 1 else []
+    cols = [c for c in MODEL_COLUMNS if c in df] + network + varying
     if not cols or len(df[cols].astype(str).drop_duplicates()) <= 1:
         return [("", "", df)]
     out = []
@@ -99,7 +101,7 @@ def _model_folder(values: dict[str, str]) -> str:
 
 def _model_title(values: dict[str, str]) -> str:
     """The model as a title line: ``psd uniform:0.3, area min, link rule paper``."""
-    names = {"psd": "psd", "area": "area", "link_rule": "link rule"}
+    names = {"psd": "psd", "area": "area", "link_rule": "link rule", "network": "network"}
     parts = []
     for col, v in values.items():
         if col in MOMENT_COLUMNS:
@@ -153,6 +155,22 @@ def _fmt_alpha(a: float) -> str:
     return f"{a:g}"
 
 
+def _facet_network(d: pd.DataFrame) -> str | None:
+    """The tessellation network of rows without R_int (``voronoi``, ``laguerre``), or None."""
+    if "network" in d and len(d) and d["rint_ratio"].isna().all():
+        return str(d["network"].iloc[0])
+    return None
+
+
+def _by_rint(d: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """(label, rows) per R_int/R; one series for a tessellation network (no R_int)."""
+    facet = _facet_network(d)
+    if facet is not None:
+        return [(f"{facet} network", d)]
+    rints = sorted(d["rint_ratio"].dropna().unique())
+    return [(f"$R_{{int}}/R = {r:g}$", d[close_to(d["rint_ratio"], r)]) for r in rints]
+
+
 def _fig2(df: pd.DataFrame, study: dict, out: Output) -> None:
     d = select_rows(df, study, "fig2")
     if not len(d):
@@ -177,9 +195,11 @@ def _fig3(df: pd.DataFrame, study: dict, out: Output) -> None:
     d = select_rows(df, study, "fig3")
     if not len(d):
         return out.skip("fig3", "no sweep tagged fig3")
-    rints = sorted(d["rint_ratio"].unique())
-    r0 = FIG3_RINT if any(close_to(rints, FIG3_RINT)) else rints[0]
-    d3 = d[close_to(d["rint_ratio"], r0)]
+    facet = _facet_network(d)
+    rints = sorted(d["rint_ratio"].dropna().unique())
+    r0 = FIG3_RINT if any(close_to(rints, FIG3_RINT)) or not rints else rints[0]
+    d3 = d if facet else d[close_to(d["rint_ratio"], r0)]
+    at = f"the {facet} network" if facet else f"$R_{{int}}/R = {r0:g}$"
     measures = [
         ("dE_E", r"$\Delta E/E$"),
         ("dnu_nu", r"$\Delta\nu/\nu$"),
@@ -204,29 +224,28 @@ def _fig3(df: pd.DataFrame, study: dict, out: Output) -> None:
         ax.set_xlabel("number of particles $N$")
     axes.flat[0].legend(loc="best", ncol=1)
     fig.suptitle(
-        f"Relative anisotropy (eq. 26–29) at $R_{{int}}/R = {r0:g}$ "
-        f"(mean ± {error_name(out.error)} over seeds)",
+        f"Relative anisotropy (eq. 26–29) at {at} (mean ± {error_name(out.error)} over seeds)",
         fontsize=10,
     )
     save_figure(fig, "fig3", out)
-    _fig3b(d, rints, out)
+    _fig3b(d, out)
 
 
-def _fig3b(d: pd.DataFrame, rints: list, out: Output) -> None:
+def _fig3b(d: pd.DataFrame, out: Output) -> None:
     """ΔE/E vs N for every R_int/R (convergence is faster at larger R_int/R)."""
     finite = [a for a in sorted(d["ks_kn"].unique()) if 0 < a < math.inf]
     if not finite:
         return
     a0 = min(finite, key=lambda a: abs(math.log(a / 0.2)))
     fig, ax = subplots(figsize=(3.5, 2.8))
-    for k, r in enumerate(rints):
-        sub = d[close_to(d["rint_ratio"], r) & close_to(d["ks_kn"], a0)]
+    for k, (label, rows) in enumerate(_by_rint(d)):
+        sub = rows[close_to(rows["ks_kn"], a0)]
         sub = sub[np.isfinite(sub["dE_E"].astype(float))]
         if not len(sub):
             continue
         s = seed_stats(sub, "N", "dE_E", out.error)
         fmt = MARKERS[k % len(MARKERS)] + "-"
-        errorbar(ax, s, s["N"], fmt, lw=0.8, label=f"$R_{{int}}/R = {r:g}$")
+        errorbar(ax, s, s["N"], fmt, lw=0.8, label=label)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("number of particles $N$")
@@ -277,11 +296,18 @@ def _series_ks(
         axE.plot([ax_a.x0], [E0], "_", ms=12, mew=1.4, color=line, label="_theory0")
 
 
-def _fig_ks(df: pd.DataFrame, study: dict, out: Output, name: str, r: float) -> None:
-    d = select_rows(df, study, name)
-    d = d[close_to(d["rint_ratio"], r)] if len(d) else d
+def _fig_ks(df: pd.DataFrame, study: dict, out: Output, name: str, r: float | None) -> None:
+    """Figs. 5–8 at R_int/R = ``r``; ``r`` None: ``fig_ks`` of a tessellation network (the
+    rows of the sweeps tagged with any of figs. 5–8)."""
+    if r is None:
+        d = pd.concat([select_rows(df, study, f) for f in FIG_RINT])
+        d = d.drop_duplicates("key") if "key" in d else d.drop_duplicates()
+    else:
+        d = select_rows(df, study, name)
+        d = d[close_to(d["rint_ratio"], r)] if len(d) else d
     if not len(d):
-        return out.skip(name, f"no data at rint_ratio {r:g} in a sweep tagged {name}")
+        where = f"at rint_ratio {r:g} " if r is not None else ""
+        return out.skip(name, f"no data {where}in a sweep tagged {name}")
     ax_a = AlphaAxis(d["ks_kn"].unique())
     fig, (axE, axn) = subplots(2, 1, figsize=(3.5, 4.6), sharex=False)
     Ns = sorted(d["N"].unique())
@@ -299,7 +325,8 @@ def _fig_ks(df: pd.DataFrame, study: dict, out: Output, name: str, r: float) -> 
     axn.axhline(0.25, color="0.6", lw=0.5, ls=":")
     axE.legend(loc="upper left")
     axn.legend(loc="lower left")
-    fig.suptitle(f"$R_{{int}}/R = {r:g}$ (mean ± {error_name(out.error)} over seeds)", fontsize=10)
+    at = f"$R_{{int}}/R = {r:g}$" if r is not None else f"the {_facet_network(d)} network"
+    fig.suptitle(f"{at} (mean ± {error_name(out.error)} over seeds)", fontsize=10)
     save_figure(fig, name, out)
 
 
@@ -309,12 +336,11 @@ def _fig9(df: pd.DataFrame, study: dict, out: Output) -> None:
         return out.skip("fig9", "no sweep tagged fig9")
     ax_a = AlphaAxis(d["ks_kn"].unique())
     fig, ax = subplots(figsize=(3.5, 3.0))
-    for k, r in enumerate(sorted(d["rint_ratio"].unique())):
-        sub = d[close_to(d["rint_ratio"], r)]
+    for k, (at, sub) in enumerate(_by_rint(d)):
         n = int(sub["N"].max())  # the largest cell at this R_int
         s = seed_stats(sub[sub["N"] == n], "ks_kn", "nu_mean", out.error)
         fmt, color = MARKERS[k % len(MARKERS)], f"C{k}"
-        label = f"$R_{{int}}/R = {r:g}$ ($N = {n}$)"
+        label = f"{at} ($N = {n}$)"
         errorbar(ax, s, ax_a.x(s["ks_kn"]), fmt, color=color, mfc="none", label=label)
         fin = s[(s["ks_kn"] > 0) & (s["ks_kn"] < math.inf)]
         ax.plot(fin["ks_kn"], fin["mean"], "-", color=color, lw=0.6, label="_line")
@@ -332,8 +358,14 @@ def _figures(df: pd.DataFrame, study: dict, out: Output) -> None:
     """Every figure of one model's rows."""
     _fig2(df, study, out)
     _fig3(df, study, out)
+    facet = _facet_network(df)
     for name, r in FIG_RINT.items():
-        _fig_ks(df, study, out, name, r)
+        if facet is None:
+            _fig_ks(df, study, out, name, r)
+        else:
+            out.skip(name, f"the {facet} network has no R_int: see fig_ks")
+    if facet is not None:  # E/k_N and nu against k_S/k_N of the lattice model
+        _fig_ks(df, study, out, "fig_ks", None)
     _fig9(df, study, out)
 
 
