@@ -138,6 +138,12 @@ def test_calibrate_from_a_network_study(lattice_study, network):
 
 
 def test_calibrate_from_refuses_what_the_study_lacks(lattice_study, tmp_path):
+    cal = calibrate(1.0, 0.2, source=mixed_like(lattice_study, tmp_path), network="voronoi",
+                    min_area=0.05, verify_seeds=0, progress=False)  # fmt: skip
+    assert cal.min_area == 0.05 and cal.to_dict()["input"]["min_area"] == 0.05
+    from micromacro.cli.calibrate import summary_text
+
+    assert "min_area = 0.05" in summary_text(cal)
     with pytest.raises(InputError, match="no results with .*min_area=0.1") as err:
         calibrate(1.0, 0.2, source=lattice_study, network="voronoi", min_area=0.1)
     assert "\n" not in str(err.value)
@@ -148,6 +154,15 @@ def test_calibrate_from_refuses_what_the_study_lacks(lattice_study, tmp_path):
     csv[csv["ks_kn"] < 0.07].to_csv(thin, index=False)
     with pytest.raises(InputError, match="the voronoi network has no k_S/k_N sweep"):
         calibrate(1.0, 0.2, source=thin, network="voronoi")
+
+
+def mixed_like(study: Path, tmp_path: Path) -> Path:
+    """The study's table with its Voronoi rows relabelled min_area = 0.05 (a stored table)."""
+    csv = pd.read_csv(study / "results.csv")
+    csv.loc[csv["network"] == "voronoi", "min_area"] = 0.05
+    path = tmp_path / "relabelled.csv"
+    csv.to_csv(path, index=False)
+    return path
 
 
 def test_cli_calibrate_from_network_study(lattice_study, tmp_path, capsys):

@@ -398,6 +398,7 @@ def summary_text(cal: Calibration) -> str:
     phi = "" if fraction is None else f", packings at phi = {fraction:g}"
     aspect = (cal.pack_options or {}).get("aspect")
     phi += "" if aspect is None else ", boxes " + ":".join(f"{v:g}" for v in aspect)
+    phi += f", min_area = {cal.min_area:g}" if cal.min_area else ""
     m = len(cal.per_packing)
     where = model_label(cal.network, cal.rint_ratio)
     lines = [
