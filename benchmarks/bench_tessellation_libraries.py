@@ -1,4 +1,5 @@
-"""The tessellation library survey of issue 25, re-measured: ours (SciPy qhull), freud, pyvoro2.
+"""The tessellation library survey of issue 25, re-measured: ours (SciPy qhull), freud, pyvoro2,
+pyvoro-mmalahe (``--lib pyvoro``).
 
 Random points, uniform in a periodic cube at unit number density (edge N^(1/3)); for
 Laguerre the weights w = r² with r uniform in 0.05-0.15. Each library runs in its own
@@ -28,7 +29,7 @@ import numpy as np
 #: the library call alone, where the facets need work after it (pyvoro2's areas)
 _CALL: dict[str, float] = {}
 _MODULES = {"ours": ("scipy.spatial", "micromacro.core.tessellation"), "freud": ("freud",),
-            "pyvoro2": ("pyvoro2",)}  # fmt: skip
+            "pyvoro2": ("pyvoro2",), "pyvoro": ("pyvoro",)}  # fmt: skip
 
 
 def points(n: int, seed: int = 0) -> tuple[np.ndarray, float, np.ndarray]:
@@ -87,11 +88,34 @@ def run_pyvoro2(x: np.ndarray, L: float, w: np.ndarray | None) -> tuple:
     return np.array(out_i), np.array(out_j), np.array(out_a)
 
 
+def run_pyvoro(x: np.ndarray, L: float, w: np.ndarray | None) -> tuple:
+    """pyvoro-mmalahe (``import pyvoro``): Python lists, no image shifts; radical with radii √w."""
+    import pyvoro
+
+    kw = {"radii": np.sqrt(w).tolist()} if w is not None else {}
+    t = time.perf_counter()
+    cells = pyvoro.compute_voronoi(x.tolist(), [[0.0, L]] * 3, 2.0, periodic=[True] * 3, **kw)
+    _CALL["pyvoro"] = time.perf_counter() - t
+    out_i, out_j, out_a = [], [], []
+    for i, c in enumerate(cells):
+        V = np.asarray(c["vertices"], float)
+        for f in c["faces"]:
+            j = f["adjacent_cell"]
+            if i >= j:
+                continue
+            P = V[f["vertices"]]
+            out_i.append(i)
+            out_j.append(j)
+            out_a.append(0.5 * np.linalg.norm(np.cross(P[1:-1] - P[0], P[2:] - P[0]).sum(axis=0)))
+    return np.array(out_i), np.array(out_j), np.array(out_a)
+
+
 def measure(lib: str, n: int, network: str, out: Path) -> dict:
     """Time, peak RSS and the facets of one library on one point set."""
     x, L, w = points(n)
     weights = w if network == "laguerre" else None
-    run = {"ours": run_ours, "freud": run_freud, "pyvoro2": run_pyvoro2}[lib]
+    runs = {"ours": run_ours, "freud": run_freud, "pyvoro2": run_pyvoro2, "pyvoro": run_pyvoro}
+    run = runs[lib]
     for name in _MODULES[lib]:  # imports outside the timing
         importlib.import_module(name)
     t = time.perf_counter()
@@ -116,7 +140,7 @@ def compare(folder: Path, n: int, network: str) -> list[dict]:
     ours = np.load(folder / f"ours-{network}-{n}.npz")
     key = dict(zip(zip(ours["i"].tolist(), ours["j"].tolist()), ours["area"]))
     rows = []
-    for lib in ("freud", "pyvoro2"):
+    for lib in ("freud", "pyvoro2", "pyvoro"):
         path = folder / f"{lib}-{network}-{n}.npz"
         if not path.exists():
             continue
@@ -139,7 +163,7 @@ def compare(folder: Path, n: int, network: str) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     """Command line: one measurement (--lib) or the comparison (--compare)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--lib", choices=["ours", "freud", "pyvoro2"])
+    ap.add_argument("--lib", choices=["ours", "freud", "pyvoro2", "pyvoro"])
     ap.add_argument("--n", type=int, default=10000)
     ap.add_argument("--network", choices=["voronoi", "laguerre"], default="voronoi")
     ap.add_argument("--out", type=Path, default=Path("."))
