@@ -199,7 +199,7 @@ def _fig3(df: pd.DataFrame, study: dict, out: Output) -> None:
     rints = sorted(d["rint_ratio"].dropna().unique())
     r0 = FIG3_RINT if any(close_to(rints, FIG3_RINT)) or not rints else rints[0]
     d3 = d if facet else d[close_to(d["rint_ratio"], r0)]
-    at = f"the {facet} network" if facet else f"$R_{{int}}/R = {r0:g}$"
+    at = f"of the {facet} network" if facet else f"at $R_{{int}}/R = {r0:g}$"
     measures = [
         ("dE_E", r"$\Delta E/E$"),
         ("dnu_nu", r"$\Delta\nu/\nu$"),
@@ -224,7 +224,7 @@ def _fig3(df: pd.DataFrame, study: dict, out: Output) -> None:
         ax.set_xlabel("number of particles $N$")
     axes.flat[0].legend(loc="best", ncol=1)
     fig.suptitle(
-        f"Relative anisotropy (eq. 26–29) at {at} (mean ± {error_name(out.error)} over seeds)",
+        f"Relative anisotropy (eq. 26–29) {at} (mean ± {error_name(out.error)} over seeds)",
         fontsize=10,
     )
     save_figure(fig, "fig3", out)
