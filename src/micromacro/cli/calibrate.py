@@ -6,6 +6,8 @@ micromacro calibrate --E 30e9 --nu 0.2 --rint-ratio 1.6 [--n 2000 --seeds 5]
                      [--engine yade-cpm|yade-cohfrict|oofem|lammps-bpm|pfc-pbond|table] [--pb-rmul L] [--engine-out FILE]
                      [--packing FILE ...] [--fraction F] [--aspect LX:LY:LZ]
 micromacro calibrate --E 30e9 --nu 0.2 --network voronoi|laguerre [--link-rule oofem-lattice]
+                     [--min-area F] [--from results/lattice]
+micromacro calibrate --map --network voronoi|laguerre [--from results/lattice] [-o DIR]
 micromacro calibrate --map --rint-ratio 1.05,1.3,1.6,2,3,5 [-o DIR] [--n 2000 --seeds 5]
 """
 
