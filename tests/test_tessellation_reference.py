@@ -6,7 +6,8 @@ Sutherland-Hodgman on each face), the facets read off the cut faces: area, centr
 neighbour j and image shift k. D_e is then assembled link by link from the paper's
 energy-based link law (F_N = A k_N/L ΔL_N, F_S = A k_S/L ΔL_S, the relative displacement
 of the two rigid bodies at the contact point) and statically condensed with a dense solve
-(eqs. 10-14 of the paper). Only the packing (centres, radii, cell matrix) is read from
+(eqs. 10-14 of the paper), with moment springs on the polygons' own second moments.
+Only the packing (centres, radii, cell matrix) is read from
 micromacro; the network and D_e are compared with ``mm.links`` and ``mm.homogenize``.
 """
 
@@ -84,7 +85,7 @@ def _box(half: float) -> list:
 
 
 def _polygon(V: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Area, centroid and principal second moments (I_1 ≥ I_2) of an ordered polygon."""
+    """Area, centroid and S = ∫ρρᵀ dA (3 × 3, about the centroid) of an ordered polygon."""
     o = V.mean(axis=0)
     area, mom = 0.0, np.zeros(3)
     tris = []
@@ -100,14 +101,13 @@ def _polygon(V: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray, np.ndarra
         r = [o - c, a - c, b - c]
         tot = r[0] + r[1] + r[2]
         S += t / 12.0 * (sum(np.outer(x, x) for x in r) + np.outer(tot, tot))
-    lam = np.sort(np.linalg.eigvalsh(S))[::-1][:2]  # the in-plane moments of S
-    return area, c, lam
+    return area, c, S
 
 
 def power_facets(x: np.ndarray, H: np.ndarray, w: np.ndarray) -> dict:
     """Every facet (i, j, k) of the periodic power diagram of centres x, weights w, in H.
 
-    Returns {(i, j, k): (A, c − x_i, (I_1, I_2), n_vertices)}, seen from cell i.
+    Returns {(i, j, k): (A, c − x_i, S = ∫ρρᵀ dA, n_vertices)}, seen from cell i.
     """
     n = len(x)
     shifts = np.array(list(itertools.product(range(-2, 3), repeat=3)))
@@ -133,8 +133,8 @@ def power_facets(x: np.ndarray, H: np.ndarray, w: np.ndarray) -> dict:
             faces = _clip(faces, d[m], offset[m], (i, int(j[m]), tuple(int(a) for a in k[m])))
         assert all(lab is not None for lab, _ in faces) and radius < reach
         for lab, V in faces:
-            A, c, I = _polygon(V, d[_index(j, k, lab)] / dist[_index(j, k, lab)])
-            out[lab] = (A, c, I, len(V))
+            A, c, S = _polygon(V, d[_index(j, k, lab)] / dist[_index(j, k, lab)])
+            out[lab] = (A, c, S, len(V))
     return out
 
 
@@ -142,19 +142,21 @@ def _index(j: np.ndarray, k: np.ndarray, lab: tuple) -> int:
     return int(np.flatnonzero((j == lab[1]) & np.all(k == lab[2], axis=1))[0])
 
 
-def reference_D(p, links: list, kn: float, ks: float) -> np.ndarray:
+def reference_D(p, links: list, kn: float, ks: float, kb: float = 0.0, kt: float = 0.0):
     """D_e (Voigt, engineering shears) by dense static condensation, link by link.
 
     DOFs q = (u_1 … u_n, φ_1 … φ_n, ε) with ε = (ε_xx, ε_yy, ε_zz, γ_yz, γ_zx, γ_xy). The
     relative displacement at the contact point c (arm c_i = c − x_i from i, c_i − d from
     the image of j) is δ = u_j + ε H k + φ_j × (c_i − d) − u_i − φ_i × c_i, its energy
-    ½ δᵀ A/L (k_N nnᵀ + k_S (1 − nnᵀ)) δ; D_e = (K_εε − K_εu K_uu⁻¹ K_uε)/V with the
-    translations of particle 0 held.
+    ½ δᵀ A/L (k_N nnᵀ + k_S (1 − nnᵀ)) δ; the moment springs (k_B = kb, k_T = kt) of the
+    relative rotation θ = φ_j − φ_i have ½ θᵀ (k_B/L ∫(ρ×n)(ρ×n)ᵀdA + k_T/L J nnᵀ) θ over the
+    facet (ρ from its centroid: ∫(ρ×n)(ρ×n)ᵀdA = J(1 − nnᵀ) − S, J = tr S); D_e =
+    (K_εε − K_εu K_uu⁻¹ K_uε)/V with the translations of particle 0 held.
     """
     n = p.n
     H, x = p.cell.matrix, np.asarray(p.positions, float)
     K = np.zeros((6 * n + 6, 6 * n + 6))
-    for i, j, k, A, ci in links:
+    for i, j, k, A, ci, S in links:
         Hk = H @ np.asarray(k, float)
         d = x[j] + Hk - x[i]
         L = np.linalg.norm(d)
@@ -168,8 +170,15 @@ def reference_D(p, links: list, kn: float, ks: float) -> np.ndarray:
             E = np.zeros((3, 3))
             E[a, b] = E[b, a] = 1.0 if a == b else 0.5
             B[:, 6 * n + col] = E @ Hk
-        Kl = A / L * (kn * np.outer(e, e) + ks * (np.eye(3) - np.outer(e, e)))
+        nn = np.outer(e, e)
+        Kl = A / L * (kn * nn + ks * (np.eye(3) - nn))
         K += B.T @ Kl @ B
+        J = np.trace(S)
+        Q = (kb * (J * (np.eye(3) - nn) - S) + kt * J * nn) / L
+        rot = np.zeros((3, 6 * n + 6))
+        rot[:, 3 * n + 3 * j : 3 * n + 3 * j + 3] += np.eye(3)
+        rot[:, 3 * n + 3 * i : 3 * n + 3 * i + 3] -= np.eye(3)
+        K += rot.T @ Q @ rot
     u = np.r_[3 : 6 * n]
     Kuu, Kue, Kee = K[np.ix_(u, u)], K[u, 6 * n :], K[6 * n :, 6 * n :]
     return (Kee - Kue.T @ np.linalg.solve(Kuu, Kue)) / abs(np.linalg.det(H))
@@ -220,7 +229,8 @@ def test_independent_power_diagram_equals_the_package_facets(packings, diagrams,
     for i, j, k, A, c, I in zip(
         net.i, net.j, net.shift, net.area, net.contact, net.section.inertia
     ):
-        rA, rc, rI, _ = once[(int(i), int(j), tuple(int(a) for a in k))]
+        rA, rc, rS, _ = once[(int(i), int(j), tuple(int(a) for a in k))]
+        rI = np.sort(np.linalg.eigvalsh(rS))[::-1][:2]  # principal in-plane moments
         assert abs(A - rA) < 1e-9 * rA and np.abs(c - rc).max() < 1e-9
         assert np.abs(I - rI).max() < 1e-9 * rA * rA
     if _network(case) == "laguerre":
@@ -236,16 +246,16 @@ def test_independent_reference_D_equals_homogenize(packings, diagrams, case, rul
     H, x = p.cell.matrix, np.asarray(p.positions, float)
     mean = np.mean([v[0] for v in ref.values()])
     links = []
-    for (i, j, k), (A, c, _, _) in ref.items():
+    for (i, j, k), (A, c, S, _) in ref.items():
         if i > j or A <= 1e-13 * mean:
             continue
         if rule == "oofem-lattice":  # the offset across the link kept, on the mid-plane
             d = x[j] + H @ np.array(k) - x[i]
             e = d / np.linalg.norm(d)
             c = c + (0.5 * np.linalg.norm(d) - c @ e) * e
-        links.append((i, j, k, A, c))
-    for kn, ks in ((1.0, 0.3), (2.0, 0.0)):
-        D_ref = reference_D(p, links, kn, ks)
-        net = mm.links(p, network=_network(case), link_rule=rule)
-        D = mm.homogenize(net, kn, ks, rtol=1e-12).D
+        links.append((i, j, k, A, c, S))
+    net = mm.links(p, network=_network(case), link_rule=rule)
+    for kn, ks, kb_kn, kt_ks in ((1.0, 0.3, 0.0, 0.0), (2.0, 0.0, 0.0, 0.0), (1.0, 0.3, 0.5, 2.0)):
+        D_ref = reference_D(p, links, kn, ks, kb_kn * kn, kt_ks * ks)
+        D = mm.homogenize(net, kn, ks, rtol=1e-12, kb_kn=kb_kn, kt_ks=kt_ks).D
         assert np.abs(D - D_ref).max() < 1e-8 * np.abs(D_ref).max()
