@@ -6,8 +6,8 @@ Sutherland-Hodgman on each face), the facets read off the cut faces: area, centr
 neighbour j and image shift k. D_e is then assembled link by link from the paper's
 energy-based link law (eqs. 3-4: F_N = A k_N/L ΔL_N, F_S = A k_S/L ΔL_S, the relative
 displacement of the two rigid bodies at the contact point) with the periodic images of
-eqs. 20-24, and statically condensed with a dense solve, with moment springs on the polygons' own second moments.
-Only the packing (centres, radii, cell matrix) is read from
+eqs. 20-24, and statically condensed with a dense solve, with moment springs on the
+polygons' own second moments. Only the packing (centres, radii, cell matrix) is read from
 micromacro; the network and D_e are compared with ``mm.links`` and ``mm.homogenize``.
 """
 
