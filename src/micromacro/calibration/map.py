@@ -170,8 +170,8 @@ def calibration_map(
 
     Parameters
     ----------
-    rint_ratios : iterable of float
-        The R_int/R values (each ≥ 1).
+    rint_ratios : iterable of float or None
+        The R_int/R values (each ≥ 1); None or empty for a tessellation ``network``.
     n : int, optional
         Particles per packing (default 2000).
     seeds : int or sequence of int, optional
@@ -210,8 +210,9 @@ def calibration_map(
         A row per (rint_ratio, ks_kn): ``N``, ``n_packings``, ``nu_mean/_std/_ci95``,
         ``E_kn_*`` (E/k_N), ``E_ks_*`` (E/k_S), ``kn_E_*`` (k_N/E), ``prefactor`` (mean
         A·ΣL/3V), ``nu_theory``, ``E_kn_theory`` (eq. 16–17), and the model's ``psd``,
-        ``area``, ``link_rule``, ``network``, ``min_area`` (as in :func:`~micromacro.calibration.calibrate`). With
-        ``return_raw=True`` ``(summary, raw)``, raw the per-packing table.
+        ``area``, ``link_rule``, ``network``, ``min_area`` (as in
+        :func:`~micromacro.calibration.calibrate`). With ``return_raw=True``
+        ``(summary, raw)``, raw the per-packing table.
 
     Raises
     ------

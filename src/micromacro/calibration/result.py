@@ -60,6 +60,8 @@ class Calibration:
         The study folder of ``method="study"``.
     psd, area, link_rule, network : str, optional
         The model calibrated.
+    min_area : float, optional
+        Facets dropped below this fraction of the mean area (tessellation networks).
     pack_options : dict, optional
         Options of the generated packings.
     packings : list of str, optional
@@ -112,6 +114,8 @@ class Calibration:
         cross-section and link rules (:mod:`micromacro.core.rules`).
     network : str
         ``"cutoff"`` (at rint_ratio), ``"voronoi"`` or ``"laguerre"``.
+    min_area : float
+        The tessellation network's facet cut, relative to the mean area (0: none).
     pack_options : dict or None
         Options of the generated packings, e.g. ``{"fraction": 0.625}`` (None: jammed).
     packings : list of str or None
