@@ -304,3 +304,17 @@ def test_neighbour_search_is_the_old_algorithm(sort):
     assert new.n > 4000 and np.any(new.shift)
     for a, b in zip(new, old):
         assert _same_bits(a, b)
+
+
+def test_reference_of_a_force_based_rule_is_the_gap_K_uu():
+    """systems_of's gap reference (K_uu only, no strain blocks) has the K_uu of the full
+    gap assembly bit for bit, and zero strain blocks."""
+    p = mm.read_packing("examples/random500.txt")
+    net = mm.links(p, 1.6, link_rule="yade-cpm")
+    rule, ref = link_systems.systems_of(net, 1.0, 0.3, "symmetric")
+    full = assemble(net, 1.0, 0.3, link_rule="gap")
+    assert not rule.symmetric and ref.symmetric
+    assert np.array_equal(ref.K_uu.indptr, full.K_uu.indptr)
+    assert np.array_equal(ref.K_uu.data, full.K_uu.data)
+    assert not ref.K_uE.any() and not ref.K_EE.any()
+    assert np.abs(full.K_uE).max() > 0  # the full one has them

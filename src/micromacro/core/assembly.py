@@ -79,6 +79,7 @@ def assemble_vector(
     kn: float,
     ks: float,
     volume: float,
+    strain: bool = True,
 ) -> StiffnessSystem:
     """K = Tᵀ W B on the block ``pattern`` of the links (i, j), vectorised over chunks.
 
@@ -89,6 +90,8 @@ def assemble_vector(
     arms : the links' :class:`~micromacro.core.laws.LinkArms`
     G : (m, 3, 6) strain maps G(Hk) (zero inside the cell)
     kn, ks : link stiffnesses;  volume : V = det H
+    strain : False skips the strain blocks: K_uE and K_EE are zero, K_Eu None (the
+        ``gap`` reference of a force-based rule, of which only K_uu is used)
 
     Returns
     -------
@@ -115,6 +118,9 @@ def assemble_vector(
     for s in link_chunks(n):
         data[pattern.diag[s]] = (ends[0][:, s] + ends[1][:, s]).T.reshape(-1, 6, 6)
     del ends
+    if not strain:
+        zero = np.zeros((6 * n, 6))
+        return StiffnessSystem(pattern.matrix(data), zero, np.zeros((6, 6)), volume, n)
     per = np.flatnonzero(np.any(G != 0, axis=(1, 2)))
     K_uE, K_Eu, K_EE = _strain_blocks(n, i[per], j[per], normal[per], factor[per],
                                       arms.take(per), G[per], kn, ks)  # fmt: skip
@@ -137,6 +143,7 @@ def assemble(
     form: str = "symmetric",
     link_rule: str | None = None,
     pattern: BlockPattern | None = None,
+    strain: bool = True,
 ) -> StiffnessSystem:
     """K of the periodic cell for the network's links under ``link_rule`` (eq. 18–24).
 
@@ -148,6 +155,7 @@ def assemble(
         (:func:`~micromacro.core.stiffness.strain_map`; the same D_e)
     link_rule : the rule whose arms are used (default: the network's own)
     pattern : the network's :func:`~micromacro.core.stiffness.block_pattern` (reused)
+    strain : False: K_uu only (:func:`assemble_vector`)
 
     Returns
     -------
@@ -159,4 +167,6 @@ def assemble(
     G = strain_map(net.images, form)
     arms = arms_of_network(net, link_rule)
     factor = net.stiffness_factor  # A/ℓ, ℓ = L or PFC's R_i + R_j
-    return assemble_vector(pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume)
+    return assemble_vector(
+        pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume, strain
+    )

@@ -93,23 +93,25 @@ def _rule_system(
     ks: float,
     form: str,
     link_rule: str | None = None,
+    strain: bool = True,
 ) -> RuleSystem:
     """:func:`rule_system` on the network's ``pattern``: the one assembly
     (:func:`micromacro.core.assembly.assemble`)."""
-    return assemble(net, kn, ks, form, link_rule, pattern)
+    return assemble(net, kn, ks, form, link_rule, pattern, strain)
 
 
 def systems_of(
     net: LinkNetwork, kn: float, ks: float, form: str, pattern: BlockPattern | None = None
 ) -> tuple[System, ...]:
     """The rule's system at (k_N, k_S), and the ``gap`` reference for force-based rules
-    (the symmetric system GMRES is preconditioned with). The one rule dispatch."""
+    (the symmetric system GMRES is preconditioned with: its K_uu only, K_uE = 0). The
+    one rule dispatch."""
     pattern = _pattern(net) if pattern is None else pattern
     if RULES[net.link_rule]:
         return (_rule_system(pattern, net, kn, ks, form),)
     return (
         _rule_system(pattern, net, kn, ks, form),
-        _rule_system(pattern, net, kn, ks, form, "gap"),
+        _rule_system(pattern, net, kn, ks, form, "gap", strain=False),
     )
 
 

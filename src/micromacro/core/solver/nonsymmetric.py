@@ -62,8 +62,13 @@ RESTART = 30
 KRYLOV_BYTES = 2 << 30
 MIN_RESTART = 10
 #: classical Gram–Schmidt is repeated when it cut the new vector's norm below this
-#: fraction ("twice is enough", Kahan–Parlett)
-REORTHOGONALIZE = 0.7
+#: fraction ("twice is enough", Kahan–Parlett), i.e. on severe cancellation only. With
+#: the textbook 1/√2 the pass was repeated on nearly every iteration (31 passes for 16
+#: iterations at N = 1e4), with the same iterations and D_e to 2e-14 as with 0.1
+#: (yade-cpm, -noratchet, -cohfrict at R_int/R 1.05 and 1.6): a second read of the
+#: whole Krylov basis per iteration saved. The true residual checked at each restart
+#: keeps the answer exact whatever orthogonality is lost.
+REORTHOGONALIZE = 0.1
 #: a column whose true residual falls by less than this factor over one restart cycle
 #: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
 STALL = 0.5
