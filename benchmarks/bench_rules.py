@@ -41,7 +41,10 @@ def _old_D(net, kn: float, ks: float, positions: np.ndarray, fixed: int, rtol: f
     return D, time.perf_counter() - t0
 
 
-def rows(p, rules: list[str], threads: int | None, method: str | None, rtol: float, repeat: int):
+def rows(
+    p, rules: list[str], threads: int | None, method: str | None, rtol: float, repeat: int,
+    old: bool = True,
+):  # fmt: skip
     """Per rule: one warm-up call, then ``repeat`` rounds over all rules (so a change of
     load on a shared machine hits every rule alike); the row of each rule's fastest call."""
     import micromacro as mm
@@ -80,7 +83,7 @@ def rows(p, rules: list[str], threads: int | None, method: str | None, rtol: flo
             dD=None,
             t_old=None,
         )
-        if rule in FORCE_BASED:
+        if old and rule in FORCE_BASED:
             fixed = _check_network(net, "symmetric", None)
             D_old, row["t_old"] = _old_D(net, 1.0, 0.2, p.positions, fixed, rtol)
             row["dD"] = float(np.abs(res.D - D_old).max() / np.abs(D_old).max())
@@ -97,6 +100,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--method", choices=("gmres", "bicgstab"), default=None)
     ap.add_argument("--rtol", type=float, default=1e-6)
     ap.add_argument("--repeat", type=int, default=3, help="warm calls per rule (fastest kept)")
+    ap.add_argument("--no-old", action="store_true", help="skip the old per-column GMRES path")
     args = ap.parse_args(argv)
     head = (
         f"{'N':>7} {'rule':<19} {'backend':<7} {'thr':>3} {'set-up':>7} {'its':>6} "
@@ -109,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
         rules = args.rules.split(",")
         if "paper" in rules:  # first: the reference of the ratios
             rules = ["paper"] + [r for r in rules if r != "paper"]
-        for r in rows(p, rules, args.threads, args.method, args.rtol, args.repeat):
+        for r in rows(p, rules, args.threads, args.method, args.rtol, args.repeat, not args.no_old):
             ref = r if r["rule"] == "paper" else ref
             ratio_s = f"{r['solve'] / ref['solve']:7.2f}" if ref else f"{'-':>7}"
             ratio_t = f"{r['total'] / ref['total']:7.2f}" if ref else f"{'-':>7}"
