@@ -6,6 +6,12 @@
     python benchmarks/bench_packing.py --n 10000 --threads 1 2   # 1 vs 2 threads
     python benchmarks/bench_packing.py --n 10000 --psd uniform:0.3      # vs monodisperse
     python benchmarks/bench_packing.py --n 100000 --psd fuller:0.5,2 --no-base
+    python benchmarks/bench_packing.py --n 10000 100000 --ref /work/main/src --no-base
+
+With ``--ref SRC`` (the ``src`` folder of another checkout, e.g. of ``main``) every case
+runs first with that tree and then with this one, one after the other in the same
+invocation; ``tree`` is ``ref`` or ``this``, and ``speed-up`` the ref run's time over
+this one's (issue 27.4: the jammed packings at 10⁵ and 10⁶ at least 2× faster).
 
 Each N runs in its own subprocess (one at a time, BLAS limited to one thread) so that
 its peak resident memory is its own; times are wall-clock seconds of ``pack()`` (Numba
@@ -27,6 +33,9 @@ import json
 import os
 import subprocess
 import sys
+
+#: the src folder of this checkout (what runs unless ``--ref`` names another)
+THIS_SRC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
 
 CHILD = r"""
 import json, os, resource, sys, time
@@ -54,8 +63,12 @@ print(json.dumps({"n": n, "phi": rep["packing_fraction"], "z_all": rep["coordina
 """
 
 
-def run_one(n: int, seed: int, threads: int = 2, psd: str | None = None) -> dict:
+def run_one(
+    n: int, seed: int, threads: int = 2, psd: str | None = None, src: str | None = None
+) -> dict:
+    """One packing in a fresh subprocess (``src``: the package tree to import, else this one)."""
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env["PYTHONPATH"] = src or THIS_SRC
     r = subprocess.run(
         [sys.executable, "-c", CHILD, str(n), str(seed), str(threads), psd or ""],
         env=env,
@@ -67,8 +80,8 @@ def run_one(n: int, seed: int, threads: int = 2, psd: str | None = None) -> dict
 
 
 HEADER = (
-    f"{'N':>8} {'psd':>16} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} "
-    f"{'Q6':>6} {'steps':>8} {'time s':>8} {'x1e3':>7} {'x mono':>7} {'peak MiB':>9} {'thr':>3} "
+    f"{'N':>8} {'tree':>4} {'psd':>16} {'phi':>7} {'z_all':>6} {'z_nr':>6} {'ratt%':>6} {'overlap':>8} "
+    f"{'Q6':>6} {'steps':>8} {'time s':>8} {'x1e3':>7} {'x mono':>7} {'speed-up':>8} {'peak MiB':>9} {'thr':>3} "
     f"{'load':>5} layer"
 )
 
@@ -76,11 +89,24 @@ HEADER = (
 def line(row: dict) -> str:
     """One table row."""
     return (
-        f"{row['n']:>8} {row['psd']:>16} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} "
+        f"{row['n']:>8} {row['tree']:>4} {row['psd']:>16} {row['phi']:7.4f} {row['z_all']:6.3f} {row['z_nr']:6.3f} "
         f"{100 * row['rattlers']:6.2f} {row['overlap']:8.1e} {row['Q6']:6.3f} {row['steps']:8d} "
-        f"{row['time']:8.1f} {row['ratio']:7.1f} {row['ratio_mono']:7.2f} {row['peak_mib']:9.0f} "
+        f"{row['time']:8.1f} {row['ratio']:7.1f} {row['ratio_mono']:7.2f} {row['speedup']:8.2f} {row['peak_mib']:9.0f} "
         f"{row['threads']:3d} {row['load']:5.2f} {row['layer']}"
     )
+
+
+def run_case(args: argparse.Namespace, n: int, threads: int, psd: str | None) -> list[dict]:
+    """The rows of one case: this tree, or with ``--ref`` the reference tree, then this one."""
+    trees = [("ref", args.ref), ("this", None)] if args.ref else [("this", None)]
+    rows = []
+    for tree, src in trees:
+        row = run_one(n, args.seed, threads, psd, src)
+        row["tree"] = tree
+        rows.append(row)
+    for row in rows:
+        row["speedup"] = rows[0]["time"] / row["time"]
+    return rows
 
 
 def main() -> None:
@@ -93,6 +119,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[2], help="thread counts to run")
     ap.add_argument("--psd", nargs="+", default=[], help="gradings to run besides equal spheres")
     ap.add_argument("--no-base", action="store_true", help="no N = 1e3 reference run")
+    ap.add_argument("--ref", default=None, help="src folder of a reference checkout to compare")
     ap.add_argument("--json", default=None, help="also write the rows as JSON")
     args = ap.parse_args()
     ns = args.n or ([1000, 10_000, 100_000] + ([1_000_000] if args.big else []))
@@ -101,16 +128,16 @@ def main() -> None:
     rows = []
     print(HEADER, flush=True)
     base = None
-    mono: dict[tuple[int, int], float] = {}
+    mono: dict[tuple[str, int, int], float] = {}
     for n, threads, psd in [(n, t, g) for n in ns for t in args.threads for g in [None, *args.psd]]:
-        row = run_one(n, args.seed, threads, psd)
-        if psd is None:
-            mono[n, threads] = row["time"]
-        base = row["time"] if n == 1000 and base is None else base
-        row["ratio"] = row["time"] / base if base else float("nan")
-        row["ratio_mono"] = row["time"] / mono[n, threads]
-        rows.append(row)
-        print(line(row), flush=True)
+        for row in run_case(args, n, threads, psd):
+            if psd is None:
+                mono[row["tree"], n, threads] = row["time"]
+            base = row["time"] if n == 1000 and base is None else base
+            row["ratio"] = row["time"] / base if base else float("nan")
+            row["ratio_mono"] = row["time"] / mono[row["tree"], n, threads]
+            rows.append(row)
+            print(line(row), flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
