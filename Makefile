@@ -6,10 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test test-fast lint bench bench-solver bench-cells docs clean
 
+# the warm-up compiles the Numba kernels into their cache (once per machine; issue 27.3)
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e ".[test]"
+	$(BIN)/python -m micromacro.warmup
 	touch $(STAMP)
 
 # the main job: the reduced study of examples/quick.toml (a fresh clone, measured in issue 28:

@@ -202,6 +202,8 @@ def _execute(plan: Plan, tracker: RunTracker, options: dict) -> str | None:
     mode, stop_after = options["mode"], options["stop_after"]
     if not plan.tasks:
         return None
+    if mode in ("synchronous", "local"):  # this machine: compile before the workers start
+        _warm_up(options["quiet"])
     if mode == "synchronous":
         balanced = tracker.start(plan.tasks, plan.pack_jobs, 1)
         executors.run_synchronous(plan.pack_jobs, balanced, tracker, stop_after)
@@ -225,6 +227,16 @@ def _execute(plan: Plan, tracker: RunTracker, options: dict) -> str | None:
         )
         _run_on_dask(cl, plan, tracker, stop_after)
         return link
+
+
+def _warm_up(quiet: bool) -> None:
+    """Compile the kernels once (:mod:`micromacro.warmup`); if that fails, the workers will."""
+    from micromacro.warmup import warm_kernels
+
+    try:
+        warm_kernels(note=lambda msg: _note(msg, quiet))
+    except (RuntimeError, OSError) as err:
+        warnings.warn(f"{err}; the workers compile the kernels", stacklevel=2)
 
 
 def _announce(spec: StudySpec, plan: Plan, quiet: bool) -> None:
