@@ -333,3 +333,21 @@ def test_model_folders_are_readable_and_titles_name_the_model():
         "fuller0.5-2_min_paper_kb0": "psd fuller:0.5,2, area min, link rule paper, $k_B/k_N$ = 0",
     }
     assert [f for f, _, _ in _models(df.iloc[:1])] == [""]  # one model: no folder, no title
+
+
+def test_reuse_keeps_figures_of_the_same_tables_and_redraws_after_a_change(synthetic, tmp_path):
+    """``micromacro study``'s rerun that computed nothing keeps its figures (issue 27.3)."""
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(synthetic[0], out, ignore=shutil.ignore_patterns("figures"))
+    first = plot_study(out, formats=("png",), dpi=40, reuse=True)
+    png = out / "figures" / "fig2.png"
+    stamp = png.stat().st_mtime_ns
+    assert plot_study(out, formats=("png",), dpi=40, reuse=True) == first
+    assert png.stat().st_mtime_ns == stamp
+    plot_study(out, formats=("png",), dpi=40)  # reuse=False (micromacro plot) always draws
+    assert png.stat().st_mtime_ns > stamp
+    stamp = png.stat().st_mtime_ns
+    plot_study(out, formats=("png",), dpi=41, reuse=True)  # other options: drawn again
+    assert png.stat().st_mtime_ns > stamp

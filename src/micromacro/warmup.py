@@ -118,13 +118,14 @@ def _lattice(cells: int, seed: int):
     """A perturbed FCC lattice of 4·cells³ spheres of radius 0.3 in a cube of edge cells."""
     import numpy as np
 
+    from micromacro.core.cell import Cell
     from micromacro.core.packing import Packing
 
     basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
     grid = np.stack(np.meshgrid(*[np.arange(cells)] * 3, indexing="ij"), -1).reshape(-1, 1, 3)
     x = (grid + basis).reshape(-1, 3)
     x = x + np.random.default_rng(seed).uniform(-0.02, 0.02, x.shape)
-    return Packing(x, float(cells), 0.3)
+    return Packing(x, Cell(float(cells)), 0.3)
 
 
 def _solve_workload() -> None:
@@ -161,13 +162,15 @@ def _run_workloads() -> None:
     for name, proc in procs.items():
         _, err = proc.communicate()
         if proc.returncode != 0:
-            errors.append(f"{name}: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}")
+            errors.append(
+                f"{name}: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}"
+            )
     if errors:
         raise RuntimeError("compiling the kernels failed (" + "; ".join(errors) + ")")
 
 
 def warm_kernels(
-    note: Callable[[str], None] | None = None, run: Callable[[], None] = _run_workloads
+    note: Callable[[str], None] | None = None, run: Callable[[], None] | None = None
 ) -> float | None:
     """Compile every kernel into Numba's cache unless the stamp says it is there.
 
@@ -189,7 +192,7 @@ def warm_kernels(
     if note is not None:
         note(f"compiling kernels, once per machine, ~{COMPILE_ESTIMATE_S} s on 2 idle cores")
     t0 = time.perf_counter()
-    run()
+    (run or _run_workloads)()
     seconds = time.perf_counter() - t0
     stamp = _stamp_path()
     stamp.parent.mkdir(parents=True, exist_ok=True)

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plots:
         from micromacro.plotting.study import plot_study
 
-        manifest = plot_study(args.out)
+        manifest = plot_study(args.out, reuse=True)  # a rerun that added nothing keeps them
         if not args.quiet:
             made = [k for k, v in manifest.items() if v.get("files")]
             print(

@@ -30,6 +30,7 @@ the number of plotted points (read back from the drawn artists), and its title.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -350,6 +351,7 @@ def plot_study(
     formats: tuple[str, ...] | list[str] = ("png", "pdf"),
     error: str = "std",
     dpi: int = 300,
+    reuse: bool = False,
 ) -> dict:
     """Write the paper's figures into ``out_dir/figures``; return the manifest.
 
@@ -363,6 +365,10 @@ def plot_study(
         Error bars: standard deviation over seeds, or the 95 % t-interval of the mean.
     dpi : int
         Resolution of PNG files (a positive integer); applies to this call only.
+    reuse : bool
+        Keep the figures of an earlier call when its tables, study, options and plotting
+        code were the same (``figures/inputs.sha256``; what ``micromacro study`` does on a
+        rerun that computed nothing new); default: always draw.
 
     Returns
     -------
@@ -376,9 +382,16 @@ def plot_study(
     root = Path(out_dir)
     if not root.is_dir():
         raise InputError(f"{root}: no such study output folder")
+    key = _inputs_key(root, tuple(formats), error, dpi)
+    stamp = root / "figures" / "inputs.sha256"
+    if reuse and stamp.exists() and stamp.read_text() == key:
+        manifest = json.loads((root / "figures" / "figures.json").read_text())
+        if all(Path(f).exists() for v in manifest.values() for f in v.get("files", ())):
+            return manifest
     df, study = _load(root)
     out = Output(root / "figures", tuple(formats), dpi, error)
     out.figdir.mkdir(parents=True, exist_ok=True)
+    stamp.unlink(missing_ok=True)
     with style():
         if not len(df):
             for name in ("fig2", "fig3", *FIG_RINT, "fig9"):
@@ -389,4 +402,21 @@ def plot_study(
         _moment_figures(df, study, out)
     with atomic_write(out.figdir / "figures.json", "w") as fh:
         json.dump(out.manifest, fh, indent=1)
+    with atomic_write(stamp, "w") as fh:
+        fh.write(key)
     return out.manifest
+
+
+def _inputs_key(root: Path, formats: tuple[str, ...], error: str, dpi: int) -> str:
+    """SHA-256 of what the figures are drawn from: the tables, study.json, the options and
+    the plotting code (this package and the modules it draws with)."""
+    pkg = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256(repr((formats, error, dpi)).encode())
+    for src in sorted(pkg.joinpath("plotting").glob("*.py")) + [
+        pkg / name for name in ("conventions.py", "stats.py", "theory.py")
+    ]:
+        h.update(src.read_bytes())
+    for name in ("results.parquet", "results.csv", "study.json"):
+        path = root / name
+        h.update(name.encode() + (path.read_bytes() if path.exists() else b"-"))
+    return h.hexdigest()
