@@ -44,8 +44,8 @@ KERNEL_MODULES = (
     "generate/cells.py",
     "generate/kernels.py",
 )
-#: the two workloads' wall time on the 2-core machine, idle (the estimate printed first)
-COMPILE_ESTIMATE_S = 45
+#: the two workloads' wall time on the 2-core machine (36 s at load 3): the estimate printed
+COMPILE_ESTIMATE_S = 40
 #: environment of the workload processes: one thread, as the study's workers
 _ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
 
