@@ -1,6 +1,14 @@
-"""Packings for the tests: lattices and small random dense packings (no generator needed)."""
+"""Packings for the tests: lattices and small random dense packings (no generator needed).
+
+The random packings take 0.1–0.5 s each and several modules ask for the same ones: each is
+relaxed once per session (:func:`_shared`) and every caller gets its own copy.
+"""
 
 from __future__ import annotations
+
+import copy
+import functools
+from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -36,6 +44,18 @@ def bcc(cells: int, radius: float = 1.0, offset: float = 0.3) -> Packing:
     return Packing(pos, cells * a, radius)
 
 
+def _shared(make: Callable[..., Packing]) -> Callable[..., Packing]:
+    """``make`` run once per argument set; each call returns a deep copy of that packing."""
+    cached = functools.lru_cache(maxsize=None)(make)
+
+    @functools.wraps(make)
+    def copy_of(*args, **kwargs) -> Packing:
+        return copy.deepcopy(cached(*args, **kwargs))
+
+    return copy_of
+
+
+@_shared
 def random_dense(
     n: int, seed: int = 0, fraction: float = 0.60, radius: float = 1.0, steps: int = 300
 ) -> Packing:
@@ -69,6 +89,7 @@ def cscl(cells: int, r_a: float, r_b: float, a: float = 1.0, offset: float = 0.1
     return Packing(pos, cells * a, radii=radii)
 
 
+@_shared
 def polydisperse(n: int, seed: int = 0, fuzz: float = 0.3, fraction: float = 0.60) -> Packing:
     """Random dense packing with radii uniform in 1 ± fuzz (overlaps relaxed, a test helper)."""
     rng = np.random.default_rng(seed)

@@ -10,7 +10,7 @@ import pytest
 
 from micromacro import provenance
 from micromacro.errors import InputError
-from micromacro.studies import load_study, parse_study, run_study
+from micromacro.studies import load_study
 
 # A tiny study: N <= 200, 2 seeds, a 2 x 3 grid of rint_ratio x ks_kn (with both limits)
 TINY = """\
@@ -41,15 +41,6 @@ def write(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
     p = tmp_path / name
     p.write_text(textwrap.dedent(text))
     return p
-
-
-@pytest.fixture(scope="module", name="full_sync")
-def full_sync_fixture(tmp_path_factory):
-    """The tiny study run uninterrupted on the synchronous scheduler."""
-    out = tmp_path_factory.mktemp("full")
-    spec = parse_study(TINY, source="tiny.toml")
-    df = run_study(spec, out, scheduler="synchronous", quiet=True)
-    return out, df
 
 
 def spec_error(tmp_path, text) -> str:

@@ -21,7 +21,6 @@ from .studies_helpers import (  # noqa: F401 - fixtures
     N_POINTS,
     N_TASKS,
     TINY,
-    full_sync_fixture,
     mtimes,
     pinned_code_fixture,
     stable,

@@ -22,7 +22,6 @@ from micromacro.studies.store import StoreWarning
 from .studies_helpers import (
     N_POINTS,
     TINY,
-    full_sync_fixture,  # noqa: F401 - fixture
     stable,
     write,
 )
