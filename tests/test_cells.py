@@ -51,7 +51,10 @@ def poly():
     return polydisperse(160, seed=2, fuzz=0.25)
 
 
-@pytest.mark.parametrize("rule", ["paper", "gap", "yade-cpm"])
+@pytest.mark.parametrize(
+    "rule",
+    ["paper", "gap", pytest.param("yade-cpm", marks=pytest.mark.slow)],  # 9.5 s
+)
 def test_tiling_1x1x2_is_an_orthorhombic_cell_with_the_same_D(poly, rule):
     tiled = poly.tile((1, 1, 2))
     assert tiled.cell.kind == "orthorhombic" and tiled.n == 2 * poly.n

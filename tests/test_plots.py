@@ -197,6 +197,7 @@ def _png_width(path) -> int:
     return int.from_bytes(path.read_bytes()[16:20], "big")
 
 
+@pytest.mark.slow  # 14 s: every figure drawn twice (issue 27.5)
 def test_dpi_applies_to_one_call_only(synthetic, tmp_path):
     """issue 13: plot_study rewrote a module-level DPI dict, so a setting leaked into
     later calls; now nothing in the plotting modules changes, and each call gets its dpi."""

@@ -93,6 +93,7 @@ def test_failing_packing_fails_its_points_only(tmp_path, monkeypatch):
     assert (df["status"] == "ok").sum() == N_POINTS - 6
 
 
+@pytest.mark.slow  # 8 s (issue 27.5)
 def test_cli_study_end_to_end(tmp_path, capsys):
     path = write(
         tmp_path, TINY.replace("N = [60, 120]", "N = [60]").replace("seeds = 2", "seeds = 1")
