@@ -95,3 +95,12 @@ def test_a_study_warms_up_before_its_tasks(cache_home, monkeypatch, tmp_path, ca
 def test_the_workloads_run_in_their_processes(cache_home):
     """The real thing (fast where Numba's cache is warm, ~45 s on a new machine)."""
     assert warmup.warm_kernels() is not None and warmup.is_warm()
+
+
+def test_an_unwritable_stamp_folder_is_not_an_error(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))  # a file: no folder can be made in it
+    monkeypatch.delenv("NUMBA_DISABLE_JIT", raising=False)
+    assert warmup.warm_kernels(run=lambda: None) is not None
+    assert not warmup.is_warm()

@@ -195,8 +195,11 @@ def warm_kernels(
     (run or _run_workloads)()
     seconds = time.perf_counter() - t0
     stamp = _stamp_path()
-    stamp.parent.mkdir(parents=True, exist_ok=True)
-    stamp.write_text(json.dumps({"seconds": round(seconds, 1), "finished": time.time()}))
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(json.dumps({"seconds": round(seconds, 1), "finished": time.time()}))
+    except OSError:  # no writable cache folder: the next run loads the kernels again (~5 s)
+        pass
     if note is not None:
         note(f"kernels compiled in {seconds:.0f} s (Numba's cache; later runs load them)")
     return seconds
