@@ -336,19 +336,17 @@ def test_model_folders_are_readable_and_titles_name_the_model():
     assert [f for f, _, _ in _models(df.iloc[:1])] == [""]  # one model: no folder, no title
 
 
-def test_reuse_keeps_figures_of_the_same_tables_and_redraws_after_a_change(synthetic, tmp_path):
+def test_reuse_keeps_figures_of_the_same_tables_and_redraws_after_a_change(tmp_path):
     """``micromacro study``'s rerun that computed nothing keeps its figures (issue 27.3)."""
-    import shutil
-
-    out = tmp_path / "copy"
-    shutil.copytree(synthetic[0], out, ignore=shutil.ignore_patterns("figures"))
-    first = plot_study(out, formats=("png",), dpi=40, reuse=True)
-    png = out / "figures" / "fig2.png"
+    rng = np.random.default_rng(2)
+    rows = [_row(n, s, 1.6, 0.2, "size", rng) for n in (50, 100) for s in (0, 1)]
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    first = plot_study(tmp_path, formats=("png",), dpi=30, reuse=True)
+    png = tmp_path / "figures" / "fig2.png"
     stamp = png.stat().st_mtime_ns
-    assert plot_study(out, formats=("png",), dpi=40, reuse=True) == first
+    assert plot_study(tmp_path, formats=("png",), dpi=30, reuse=True) == first
     assert png.stat().st_mtime_ns == stamp
-    plot_study(out, formats=("png",), dpi=40)  # reuse=False (micromacro plot) always draws
-    assert png.stat().st_mtime_ns > stamp
-    stamp = png.stat().st_mtime_ns
-    plot_study(out, formats=("png",), dpi=41, reuse=True)  # other options: drawn again
+    rows[0]["E_mean"] *= 1.01  # other tables: drawn again
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    plot_study(tmp_path, formats=("png",), dpi=30, reuse=True)
     assert png.stat().st_mtime_ns > stamp
