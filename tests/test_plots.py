@@ -197,6 +197,7 @@ def _png_width(path) -> int:
     return int.from_bytes(path.read_bytes()[16:20], "big")
 
 
+@pytest.mark.slow  # 14 s: every figure drawn twice (issue 27.5)
 def test_dpi_applies_to_one_call_only(synthetic, tmp_path):
     """issue 13: plot_study rewrote a module-level DPI dict, so a setting leaked into
     later calls; now nothing in the plotting modules changes, and each call gets its dpi."""
@@ -333,3 +334,19 @@ def test_model_folders_are_readable_and_titles_name_the_model():
         "fuller0.5-2_min_paper_kb0": "psd fuller:0.5,2, area min, link rule paper, $k_B/k_N$ = 0",
     }
     assert [f for f, _, _ in _models(df.iloc[:1])] == [""]  # one model: no folder, no title
+
+
+def test_reuse_keeps_figures_of_the_same_tables_and_redraws_after_a_change(tmp_path):
+    """``micromacro study``'s rerun that computed nothing keeps its figures (issue 27.3)."""
+    rng = np.random.default_rng(2)
+    rows = [_row(n, s, 1.6, 0.2, "size", rng) for n in (50, 100) for s in (0, 1)]
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    first = plot_study(tmp_path, formats=("png",), dpi=30, reuse=True)
+    png = tmp_path / "figures" / "fig2.png"
+    stamp = png.stat().st_mtime_ns
+    assert plot_study(tmp_path, formats=("png",), dpi=30, reuse=True) == first
+    assert png.stat().st_mtime_ns == stamp
+    rows[0]["E_mean"] *= 1.01  # other tables: drawn again
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    plot_study(tmp_path, formats=("png",), dpi=30, reuse=True)
+    assert png.stat().st_mtime_ns > stamp
