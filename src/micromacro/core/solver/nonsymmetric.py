@@ -62,13 +62,17 @@ RESTART = 30
 KRYLOV_BYTES = 2 << 30
 MIN_RESTART = 10
 #: classical Gram–Schmidt is repeated when it cut the new vector's norm below this
-#: fraction ("twice is enough", Kahan–Parlett), i.e. on severe cancellation only. With
-#: the textbook 1/√2 the pass was repeated on nearly every iteration (31 passes for 16
-#: iterations at N = 1e4), with the same iterations and D_e to 2e-14 as with 0.1
-#: (yade-cpm, -noratchet, -cohfrict at R_int/R 1.05 and 1.6): a second read of the
-#: whole Krylov basis per iteration saved. The true residual checked at each restart
-#: keeps the answer exact whatever orthogonality is lost.
+#: fraction, i.e. on severe cancellation only. With the textbook 1/√2
+#: (:data:`REORTHOGONALIZE_STRICT`) the pass was repeated on nearly every iteration (31
+#: passes for 16 iterations at N = 1e4), with the same iterations and D_e to 2e-14 as
+#: with 0.1 (yade-cpm, -noratchet, -cohfrict at R_int/R 1.05 and 1.6): a second read of
+#: the whole Krylov basis per iteration saved. The true residual checked at each restart
+#: keeps the answer exact whatever orthogonality is lost ...
 REORTHOGONALIZE = 0.1
+#: ... and a cycle that stalls (:data:`STALL`) is run again with this threshold ("twice is
+#: enough", Kahan–Parlett) before the column is given up: hard systems (a chain wrapping
+#: the cell inside a lattice) lose the orthogonality their convergence needs
+REORTHOGONALIZE_STRICT = 0.7
 #: a column whose true residual falls by less than this factor over one restart cycle
 #: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
 STALL = 0.5
@@ -159,7 +163,8 @@ def gmres6(
     Each column has its own Arnoldi process, Hessenberg matrix and Givens rotations;
     the products A·(M·V_j) of all columns are one block product, and the classical
     Gram–Schmidt of all columns one pass (:func:`.kernels.gram_schmidt` when
-    ``threaded``), repeated when it cancelled (:data:`REORTHOGONALIZE`). A column stops
+    ``threaded``), repeated when it cancelled (:data:`REORTHOGONALIZE`, stricter after a
+    stalled cycle: :data:`REORTHOGONALIZE_STRICT`). A column stops
     when its residual is below ``rtol``·‖b‖ (checked on the true residual at each
     restart), or when a cycle reduced it by less than :data:`STALL` (not converged).
     ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
@@ -176,6 +181,7 @@ def gmres6(
     done = rnorm <= target
     its = np.zeros(k, dtype=int)
     m = max(1, min(restart, n, max(MIN_RESTART, KRYLOV_BYTES // (8 * k * n) - 1)))
+    reorth = REORTHOGONALIZE  # REORTHOGONALIZE_STRICT after a stalled cycle
     # zero-filled (calloc: pages are committed when first written, so the memory grows
     # with the iterations run), (m + 1, n, k): each V[j] is a block of six columns; the
     # columns of finished solves keep finite values whose products are not used
@@ -200,7 +206,7 @@ def gmres6(
             hn2 = gram_schmidt(V, j, w, h)
             hs = h[: j + 1].copy()
             hs[j] += 1.0
-            if np.any(live & (np.sqrt(hn2) < REORTHOGONALIZE * before)):  # cancellation
+            if np.any(live & (np.sqrt(hn2) < reorth * before)):  # cancellation
                 hn2 = gram_schmidt(V, j, w, h)
                 hs += h[: j + 1]
             hns = np.sqrt(np.maximum(hn2, 0.0))
@@ -234,6 +240,8 @@ def gmres6(
         new = np.linalg.norm(R, axis=0)
         ok = new <= target
         stalled = ~done & ~ok & (new > STALL * rnorm)
+        if stalled.any() and reorth < REORTHOGONALIZE_STRICT:
+            reorth, stalled = REORTHOGONALIZE_STRICT, np.zeros_like(stalled)  # retry strictly
         done = ok | stalled | done
         rnorm = new
     return X, R, its.tolist(), (rnorm <= target).tolist()
