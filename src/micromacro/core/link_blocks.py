@@ -1,91 +1,76 @@
-"""Compiled per-link 6×6 blocks T_aᵀ W B_b of the vector-arm assembly (one loop per link).
+"""Per-link 6×6 blocks T_aᵀ W B_b of the vector-arm assembly.
 
 For each link: W = a(k_S I + (k_N − k_S) nnᵀ), M_β = nnᵀ + β(I − nnᵀ),
 B_i = [−M_β, [r_i]×], B_j = [M_β, −[r_j]×], T_i = [−I, [t_i]×], T_j = [I, −[t_j]×]
 (:mod:`micromacro.core.laws`) and the four blocks K_ij = T_iᵀ W B_j, K_ji = T_jᵀ W B_i,
-K_ii = T_iᵀ W B_i, K_jj = T_jᵀ W B_j, written without temporaries of the links' size
-(NumPy's batched products of 3×6 matrices spent most of the assembly in call overhead).
-``tests/test_cells.py`` compares them with the NumPy products of
-:func:`micromacro.core.laws.vector_maps`.
+K_ii = T_iᵀ W B_i, K_jj = T_jᵀ W B_j.
+
+Chunks of fewer than :data:`NUMPY_LINKS` links are computed with NumPy's batched
+products, larger ones by one compiled loop (:mod:`micromacro.core.link_blocks_jit`,
+written without temporaries of the links' size: NumPy's batched products of 3×6
+matrices spent most of a large assembly in call overhead). A small cell therefore never
+loads Numba here: importing and loading the compiled kernels costs more than a second in
+a fresh process, the NumPy blocks of 10⁴ links a few milliseconds (issue 27.2). The two
+agree to rounding (``tests/test_cells.py``).
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from micromacro._jit import njit
+from micromacro.core.laws import LinkArms, vector_maps
+from micromacro.core.stiffness import link_matrix
 
-__all__ = ["vector_blocks"]
+__all__ = ["vector_blocks", "NUMPY_LINKS"]
 
-
-@numba.njit(cache=True, inline="always")
-def _maps(n, r_i, r_j, t_i, t_j, beta, Bi, Bj, Ti, Tj):  # pragma: no cover - compiled
-    """Fill the 3×6 maps B_i, B_j, T_i, T_j of one link."""
-    for p in range(3):
-        for q in range(3):
-            m = n[p] * n[q] * (1.0 - beta) + (beta if p == q else 0.0)
-            Bi[p, q] = -m
-            Bj[p, q] = m
-            e = 1.0 if p == q else 0.0
-            Ti[p, q] = -e
-            Tj[p, q] = e
-    _skew_into(Bi, 1.0, r_i)
-    _skew_into(Bj, -1.0, r_j)
-    _skew_into(Ti, 1.0, t_i)
-    _skew_into(Tj, -1.0, t_j)
+#: chunks of fewer links than this are computed with NumPy (no Numba import)
+NUMPY_LINKS = 20_000
 
 
-@numba.njit(cache=True, inline="always")
-def _skew_into(S, sign, r):  # pragma: no cover - compiled
-    """Columns 3..5 of S = sign·[r]×, [r]× = [[0, −r₂, r₁], [r₂, 0, −r₀], [−r₁, r₀, 0]]."""
-    S[0, 3] = 0.0
-    S[0, 4] = -sign * r[2]
-    S[0, 5] = sign * r[1]
-    S[1, 3] = sign * r[2]
-    S[1, 4] = 0.0
-    S[1, 5] = -sign * r[0]
-    S[2, 3] = -sign * r[1]
-    S[2, 4] = sign * r[0]
-    S[2, 5] = 0.0
-
-
-@njit(parallel=True, cache=True)
 def vector_blocks(
-    normal, factor, r_i, r_j, t_i, t_j, beta, kn, ks, kij, kji, kii, kjj
-):  # pragma: no cover - compiled
-    """Write the four 6×6 blocks of every link into ``kij``, ``kji``, ``kii``, ``kjj`` (m, 6, 6)."""
-    for ell in numba.prange(normal.shape[0]):
-        n = normal[ell]
-        a = factor[ell]
-        W = np.empty((3, 3))
-        for p in range(3):
-            for q in range(3):
-                W[p, q] = a * ((kn - ks) * n[p] * n[q] + (ks if p == q else 0.0))
-        Bi = np.empty((3, 6))
-        Bj = np.empty((3, 6))
-        Ti = np.empty((3, 6))
-        Tj = np.empty((3, 6))
-        _maps(n, r_i[ell], r_j[ell], t_i[ell], t_j[ell], beta[ell], Bi, Bj, Ti, Tj)
-        WBi = np.zeros((3, 6))
-        WBj = np.zeros((3, 6))
-        for p in range(3):
-            for q in range(6):
-                for k in range(3):
-                    WBi[p, q] += W[p, k] * Bi[k, q]
-                    WBj[p, q] += W[p, k] * Bj[k, q]
-        for p in range(6):
-            for q in range(6):
-                sij = 0.0
-                sji = 0.0
-                sii = 0.0
-                sjj = 0.0
-                for k in range(3):
-                    sij += Ti[k, p] * WBj[k, q]
-                    sji += Tj[k, p] * WBi[k, q]
-                    sii += Ti[k, p] * WBi[k, q]
-                    sjj += Tj[k, p] * WBj[k, q]
-                kij[ell, p, q] = sij
-                kji[ell, p, q] = sji
-                kii[ell, p, q] = sii
-                kjj[ell, p, q] = sjj
+    normal: np.ndarray,
+    factor: np.ndarray,
+    r_i: np.ndarray,
+    r_j: np.ndarray,
+    t_i: np.ndarray,
+    t_j: np.ndarray,
+    beta: np.ndarray,
+    kn: float,
+    ks: float,
+    kij: np.ndarray,
+    kji: np.ndarray,
+    kii: np.ndarray,
+    kjj: np.ndarray,
+) -> None:
+    """Write the four 6×6 blocks of every link into ``kij``, ``kji``, ``kii``, ``kjj``.
+
+    Parameters
+    ----------
+    normal : (m, 3) ndarray
+        Unit normals n.
+    factor : (m,) ndarray
+        A/L per link.
+    r_i, r_j, t_i, t_j : (m, 3) ndarray
+        Contact and torque arms (:class:`~micromacro.core.laws.LinkArms`).
+    beta : (m,) ndarray
+        The translation weight β of M_β.
+    kn, ks : float
+        Link stiffnesses k_N, k_S (eq. 3–4).
+    kij, kji, kii, kjj : (m, 6, 6) ndarray
+        Outputs, C-contiguous float64, overwritten.
+    """
+    if normal.shape[0] >= NUMPY_LINKS:
+        from micromacro.core.link_blocks_jit import compiled_blocks
+
+        args = (normal, factor, r_i, r_j, t_i, t_j, beta, kn, ks, kij, kji, kii, kjj)
+        compiled_blocks(*args)
+        return
+    arms = LinkArms(r_i, r_j, t_i, t_j, beta, energy_based=False)
+    Bi, Bj, Ti, Tj, _ = vector_maps(normal, arms)
+    W = link_matrix(normal, factor, kn, ks)
+    WBi, WBj = W @ Bi, W @ Bj
+    TiT, TjT = np.swapaxes(Ti, 1, 2), np.swapaxes(Tj, 1, 2)
+    np.matmul(TiT, WBj, out=kij)
+    np.matmul(TjT, WBi, out=kji)
+    np.matmul(TiT, WBi, out=kii)
+    np.matmul(TjT, WBj, out=kjj)

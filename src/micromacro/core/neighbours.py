@@ -11,7 +11,9 @@ widths of the cell:
 
 * ``cutoff < min(w)/2``, cube or orthorhombic: each pair has at most one image within
   reach, the minimum image; the pairs come from ``scipy.spatial.cKDTree`` with
-  ``boxsize = (L_x, L_y, L_z)`` (O(N)).
+  ``boxsize = (L_x, L_y, L_z)`` (O(N)), or, up to :data:`BRUTE_MAX` centres, from
+  testing all N(N−1)/2 minimum images (SciPy's spatial module takes longer to import;
+  issue 27.2).
 * ``cutoff < min(w)/2``, triclinic: still one image per pair. The tree holds the centres
   and the images x + H k (k ∈ {−1, 0, 1}³) of those within ``cutoff`` of a face
   (fractional distance cutoff/w), and is queried with the centres (O(N); freud's
@@ -28,11 +30,16 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from micromacro.core.cell import Cell, as_cell, shift_range
 
 __all__ = ["Pairs", "periodic_pairs"]
+
+
+#: diagonal cells of at most this many centres are searched pair by pair (no k-d tree)
+BRUTE_MAX = 2000
+#: pair tests per chunk of the pair-by-pair search (bounds its (rows, N, 3) temporaries)
+BRUTE_CHUNK = 1 << 19
 
 
 class Pairs(NamedTuple):
@@ -83,6 +90,8 @@ def periodic_pairs(
         i = np.empty(0, dtype=np.int64)
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
     if cutoff < 0.5 * cell.min_width:
+        if cell.diagonal and x.shape[0] <= BRUTE_MAX:
+            return _brute_pairs(x, cell, cutoff)
         if cell.diagonal:
             return _tree_pairs(x, cell, cutoff, sort)
         return _ghost_pairs(x, cell, cutoff, sort)
@@ -93,12 +102,57 @@ def periodic_pairs(
     return Pairs(np.ascontiguousarray(i), np.ascontiguousarray(j), k.astype(np.int8), d)
 
 
+def _minimum_image(d: np.ndarray, cell: Cell) -> np.ndarray:
+    """Wrap branch vectors d = x_j − x_i of a diagonal cell to their minimum image in
+    place; returns the image shifts k (int8) with d = x_j + H k − x_i."""
+    L = np.diag(cell.matrix)
+    k = d / L if cell.kind == "orthorhombic" else d / float(L[0])
+    np.rint(k, out=k)  # −(image shift)
+    shift = (-k).astype(np.int8)
+    k *= L if cell.kind == "orthorhombic" else float(L[0])
+    d -= k  # x_j + kL − x_i
+    return shift
+
+
+def _brute_pairs(x: np.ndarray, cell: Cell, cutoff: float) -> Pairs:
+    """Minimum-image pairs of a small diagonal cell by testing every pair (sorted by
+    (i, j)); the same branch vectors as :func:`_tree_pairs`, without SciPy's spatial
+    module, whose import takes longer than the search below :data:`BRUTE_MAX` centres.
+
+    The test runs on fractional differences (a margin of 1e-9 over the cutoff); the
+    pairs it keeps get their exact branch vectors and the exact test.
+    """
+    n = x.shape[0]
+    L = np.diag(cell.matrix)
+    s = x / L
+    reach = (cutoff * (1.0 + 1e-9)) ** 2
+    found = []
+    for a in range(0, n - 1, max(1, BRUTE_CHUNK // n)):
+        b = min(n - 1, a + max(1, BRUTE_CHUNK // n))
+        f = s[None, a + 1 :, :] - s[a:b, None, :]  # pairs (i, j > a), (rows, n − a − 1, 3)
+        f -= np.rint(f)
+        f *= L
+        near = np.einsum("ijc,ijc->ij", f, f) <= reach
+        ii, jj = np.nonzero(near)
+        keep = jj + 1 > ii
+        found.append((ii[keep] + a, jj[keep] + a + 1))
+    i = np.concatenate([f[0] for f in found]).astype(np.int64)
+    j = np.concatenate([f[1] for f in found]).astype(np.int64)
+    d = x[j]
+    d -= x[i]
+    shift = _minimum_image(d, cell)
+    ok = np.einsum("ij,ij->i", d, d) <= cutoff * cutoff
+    return Pairs(i[ok], j[ok], shift[ok], d[ok])
+
+
 def _tree_pairs(x: np.ndarray, cell: Cell, cutoff: float, sort: bool) -> Pairs:
     """Minimum-image pairs from a periodic k-d tree (diagonal H, cutoff < min(L)/2).
 
     Sorted (if asked) before the branch vectors are formed, d and k computed in place:
     about 70 bytes per pair at the peak besides the tree's own.
     """
+    from scipy.spatial import cKDTree
+
     L = np.diag(cell.matrix)
     tree = cKDTree(x, boxsize=L if cell.kind == "orthorhombic" else float(L[0]))
     pairs = tree.query_pairs(cutoff, output_type="ndarray")
@@ -110,17 +164,14 @@ def _tree_pairs(x: np.ndarray, cell: Cell, cutoff: float, sort: bool) -> Pairs:
     del pairs
     d = x[j]
     d -= x[i]  # x_j − x_i
-    k = d / L if cell.kind == "orthorhombic" else d / float(L[0])
-    np.rint(k, out=k)  # −(image shift)
-    shift = (-k).astype(np.int8)
-    k *= L if cell.kind == "orthorhombic" else float(L[0])
-    d -= k  # x_j + kL − x_i
-    return Pairs(i, j, shift, d)
+    return Pairs(i, j, _minimum_image(d, cell), d)
 
 
 def _ghost_pairs(x: np.ndarray, cell: Cell, cutoff: float, sort: bool) -> Pairs:
     """Minimum-image pairs of a triclinic cell (cutoff < min(w)/2) from one k-d tree of
     the centres and their images near the faces; each pair i < j is kept once."""
+    from scipy.spatial import cKDTree
+
     s = cell.fractional(x)
     reach = cutoff / cell.widths  # fractional distance of the faces' neighbourhood
     parts, shifts = [np.arange(x.shape[0])], [np.zeros((x.shape[0], 3), np.int64)]

@@ -76,7 +76,7 @@ AUTO_SA_MIN = AUTO_DIRECT_MAX + 1
 
 
 def sa_preconditioner(As: sp.bsr_matrix, **options: Any) -> Any:
-    """:func:`.sa.sa_preconditioner`, imported on first use (Numba loads with it)."""
+    """:func:`.sa.sa_preconditioner`, imported on first use."""
     from micromacro.core.solver.sa import sa_preconditioner as factory
 
     return factory(As, **options)
@@ -145,17 +145,42 @@ class CondensationInfo:
 
 def default_threads(n: int) -> int:
     """Threads of the ``"sa"`` backend by default: one per idle core for n ≥ 5000, else 1."""
-    from micromacro import parallel
-
     if n < 5000:
         return 1
+    from micromacro import parallel
+
     cores, busy = parallel.idle_cores()
     return parallel.check_threads(max(1, round(cores - busy)))
 
 
+def _numpy_kernels(solver: str, n: int) -> bool:
+    """True when ``"sa"`` runs on the NumPy/SciPy kernels: cells of fewer than
+    :data:`.sa.NUMPY_BLOCKS` particles, on one thread whatever ``threads`` says (the
+    same path, so the same bits, on any thread count)."""
+    if solver not in NUMBA_PRODUCT:
+        return False
+    from micromacro.core.solver.sa import NUMPY_BLOCKS
+
+    return n < NUMPY_BLOCKS
+
+
 @contextlib.contextmanager
-def _threads_for(solver: str, threads: int | None, n: int) -> Iterator[int]:
-    """Run the block on the backend's Numba threads; yields the count (1 for SciPy backends)."""
+def _threads_for(
+    solver: str, threads: int | None, n: int, numpy_kernels: bool = False
+) -> Iterator[int]:
+    """Run the block on the backend's Numba threads; yields the count (1 for the SciPy
+    backends, and for ``numpy_kernels``, which also limits BLAS to one thread: two BLAS
+    threads made the coarse level's eigendecomposition up to 20× slower here)."""
+    if numpy_kernels:
+        from threadpoolctl import threadpool_limits
+
+        if threads is not None:  # checked as on the compiled path (this loads Numba)
+            from micromacro import parallel
+
+            parallel.check_threads(threads)
+        with threadpool_limits(limits=1):
+            yield 1
+        return
     if solver not in NUMBA_PRODUCT:
         yield 1
         return
@@ -314,13 +339,14 @@ def _iterate(
     if solver in ("amg", "sa"):
         near_null = rigid_modes(positions, sc.As.shape[0] // 6) / sc.s[:, None]
         near_null[sc.pinned] = 0.0
-    P = PRECONDITIONERS[solver](sc.As, near_null=near_null, cache=cache)
+    compiled = not _numpy_kernels(solver, sc.As.shape[0] // 6)
+    P = PRECONDITIONERS[solver](sc.As, near_null=near_null, cache=cache, compiled=compiled)
     As = sc.As
     if solver == "jacobi":
         # SciPy's CSR product with six vectors is ~1.8x faster than its BSR one (measured);
         # the block-Jacobi preconditioner no longer needs the BSR form
         As = As.tocsr()
-    A = Unshifted(As, shift, threaded=solver in NUMBA_PRODUCT)
+    A = Unshifted(As, shift, threaded=compiled)
     t_setup = time.perf_counter() - t0
     Y, its, _ = multi_pcg(A, sc.rhs, P, rtol, maxiter, check=False)
     return Y, A, [int(k) for k in its], t_setup
@@ -376,7 +402,8 @@ def condense(
         under a strain E are u = −X·E; D_e and the other fields are the same either way).
     threads : int, optional
         Numba threads of the ``"sa"`` backend (default: one per idle core from
-        N = 5000; the same D_e bit for bit on any count); the other backends run on one.
+        N = 5000; the same D_e bit for bit on any count); the other backends, and
+        ``"sa"`` below :data:`.sa.NUMPY_BLOCKS` particles (NumPy kernels), run on one.
     cache : dict, optional
         Kept between calls on matrices of one pattern (the ``"sa"`` backend keeps its
         aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`).
@@ -428,7 +455,7 @@ def condense(
         solver = choose_solver(n, system.K_uu.nnz / max(n, 1) / 36.0)
     info.solver = solver
     t1 = time.perf_counter()
-    with _threads_for(solver, threads, n) as info.threads:
+    with _threads_for(solver, threads, n, _numpy_kernels(solver, n)) as info.threads:
         if solver == "dense":
             A = Unshifted(sc.As, shift)
             Y = dense_solve(sc.As - shift * sp.identity(sc.As.shape[0], format="csr"), sc.rhs)

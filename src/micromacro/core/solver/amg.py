@@ -16,10 +16,12 @@ adds two residual products with the fine matrix per application (~20 % of the co
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse.linalg as spla
+
+if TYPE_CHECKING:
+    import scipy.sparse.linalg as spla
 
 __all__ = ["amg_preconditioner", "sa_hierarchy", "vcycle_operator", "rigid_modes", "AMG_SEED"]
 
@@ -100,6 +102,8 @@ def vcycle_operator(ml: Any) -> spla.LinearOperator:
     Written from the hierarchy's public attributes; the same arithmetic as PyAMG's
     cycle, without the two residual products that ``aspreconditioner()`` adds.
     """
+    import scipy.sparse.linalg as spla
+
     if len(ml.levels) < 2:  # a single level: PyAMG's coarse solve
         return ml.aspreconditioner(cycle="V")
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+if TYPE_CHECKING:
+    import scipy.sparse.linalg as spla
 
 __all__ = ["direct_preconditioner"]
 
@@ -22,6 +24,8 @@ def direct_preconditioner(As: sp.bsr_matrix, **_: Any) -> spla.LinearOperator:
     -------
     LinearOperator applying the LU solve to vectors and blocks of vectors.
     """
+    import scipy.sparse.linalg as spla
+
     csc = As.tocsc()
     lu = spla.splu(
         csc, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+if TYPE_CHECKING:
+    import scipy.sparse.linalg as spla
 
 __all__ = ["jacobi_preconditioner"]
 
@@ -25,6 +27,8 @@ def jacobi_preconditioner(A: sp.bsr_matrix, **_: Any) -> spla.LinearOperator:
     -------
     LinearOperator applying the block-diagonal inverse.
     """
+    import scipy.sparse.linalg as spla
+
     R = A.blocksize[0]
     nb = A.shape[0] // R
     rows = np.repeat(np.arange(nb), np.diff(A.indptr))

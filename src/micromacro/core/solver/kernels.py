@@ -19,6 +19,7 @@ import numpy as np
 from micromacro._jit import njit
 
 __all__ = [
+    "name",
     "bsr_mm",
     "bsr_tmm",
     "chebyshev_step",
@@ -36,6 +37,8 @@ __all__ = [
     "gram_schmidt",
 ]
 
+#: the kernel set's name (:func:`.sa.kernels_for`)
+name = "numba"
 #: chunks of block rows of the reductions
 MM_CHUNKS = 256
 #: chunks of block rows of the SpGEMM (one slot map and accumulator each)

@@ -25,15 +25,22 @@ vector of a local, seeded generator, raised by :data:`EIG_SAFETY`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from micromacro.core.solver import kernels
-
-__all__ = ["Bsr", "Level", "Hierarchy", "Pattern", "sa_preconditioner", "build_hierarchy"]
+__all__ = [
+    "Bsr",
+    "Level",
+    "Hierarchy",
+    "Pattern",
+    "sa_preconditioner",
+    "build_hierarchy",
+    "kernels_for",
+    "NUMPY_BLOCKS",
+]
 
 #: degree of the Chebyshev smoother (before and after the coarse correction): 1 (a
 #: damped block-Jacobi step) measured fastest at N = 1e5, R_int/R = 1.6 — 16 iterations
@@ -57,6 +64,34 @@ COARSE_DTYPE = np.float32
 FINE_DTYPE: Any = None
 #: seed of the Lanczos start vectors
 SEED = 20100415
+#: fine matrices of fewer block rows (particles) than this run on the NumPy/SciPy kernels
+#: (:mod:`.kernels_numpy`) when one thread is asked for: no Numba import (issue 27.2)
+NUMPY_BLOCKS = 3000
+
+
+def kernels_for(compiled: bool) -> ModuleType:
+    """The kernel set of a hierarchy, imported on first use.
+
+    Parameters
+    ----------
+    compiled : bool
+        True: the Numba kernels (:mod:`.kernels`); False: the NumPy/SciPy ones
+        (:mod:`.kernels_numpy`), for fine matrices of fewer than :data:`NUMPY_BLOCKS`
+        block rows solved on one thread (the choice of
+        :func:`micromacro.core.solver.condense`).
+
+    Returns
+    -------
+    module
+        The kernel module.
+    """
+    if compiled:
+        from micromacro.core.solver import kernels
+
+        return kernels
+    from micromacro.core.solver import kernels_numpy
+
+    return kernels_numpy
 
 
 @dataclass(eq=False)
@@ -68,15 +103,21 @@ class Bsr:
     data: np.ndarray
     nrows: int
     ncols: int
+    kern: Any = None
+
+    def __post_init__(self) -> None:
+        if self.kern is None:  # the compiled kernels (:func:`kernels_for`)
+            self.kern = kernels_for(True)
 
     @classmethod
-    def of(cls, m: sp.bsr_matrix, dtype: Any = None) -> Bsr:
+    def of(cls, m: sp.bsr_matrix, dtype: Any = None, kern: ModuleType | None = None) -> Bsr:
         """Wrap a SciPy BSR matrix: int64 row pointer, int32 indices (one set of compiled
-        kernels), data as it is (no copy) or cast to ``dtype``."""
+        kernels), data as it is (no copy) or cast to ``dtype``; ``kern``: the kernel set
+        (default: the compiled one)."""
         r, c = m.blocksize
         data = m.data if dtype is None else m.data.astype(dtype)
         ptr, ind = m.indptr.astype(np.int64), m.indices.astype(np.int32, copy=False)
-        return cls(ptr, ind, data, m.shape[0] // r, m.shape[1] // c)
+        return cls(ptr, ind, data, m.shape[0] // r, m.shape[1] // c, kern)
 
     def scipy(self) -> sp.bsr_matrix:
         """The SciPy view (no copy)."""
@@ -87,25 +128,25 @@ class Bsr:
     def mm(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """A·x for x of shape (ncols, 6, 6) (6×6 blocks)."""
         out = np.empty((self.nrows, 6, 6)) if out is None else out
-        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, out, 0.0, out)
+        return self.kern.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, out, 0.0, out)
 
     def residual(self, x: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """b − A·x for x, b of shape (n, 6, 6)."""
         out = np.empty_like(b) if out is None else out
-        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, -1.0, b, 1.0, out)
+        return self.kern.bsr_mm(self.indptr, self.indices, self.data, x, -1.0, b, 1.0, out)
 
     def tmm(self, r: np.ndarray) -> np.ndarray:
         """Aᵀ·r for r of shape (nrows, 6, 6), without storing Aᵀ."""
         out = np.empty((self.ncols, 6, 6))
-        return kernels.bsr_tmm(self.indptr, self.indices, self.data, r, self.ncols, out)
+        return self.kern.bsr_tmm(self.indptr, self.indices, self.data, r, self.ncols, out)
 
     def add_product(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """y ← y + A·x in place."""
-        return kernels.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, y, 1.0, y)
+        return self.kern.bsr_mm(self.indptr, self.indices, self.data, x, 1.0, y, 1.0, y)
 
     def update_residual(self, d: np.ndarray, r: np.ndarray) -> np.ndarray:
         """r ← r − A·d in place."""
-        return kernels.bsr_mm(self.indptr, self.indices, self.data, d, -1.0, r, 1.0, r)
+        return self.kern.bsr_mm(self.indptr, self.indices, self.data, d, -1.0, r, 1.0, r)
 
     def diagonal_blocks(self) -> np.ndarray:
         """(nrows, r, c) diagonal blocks, float64 (zero where a block is missing)."""
@@ -120,12 +161,12 @@ def matmul(a: Bsr, b: Bsr, dtype: Any = np.float32, pattern: tuple | None = None
     """C = A·B (Numba SpGEMM), blocks stored as ``dtype``; ``pattern`` = C's (indptr,
     indices) when known (the symbolic pass is then skipped)."""
     if pattern is None:
-        pattern = kernels.spgemm_symbolic(a.indptr, a.indices, b.indptr, b.indices, b.ncols)
+        pattern = a.kern.spgemm_symbolic(a.indptr, a.indices, b.indptr, b.indices, b.ncols)
     ptr, ind = pattern
     data = np.empty((ind.shape[0], a.data.shape[1], b.data.shape[2]), dtype=dtype)
     args = (a.indptr, a.indices, a.data, b.indptr, b.indices, b.data, ptr, ind, data, b.ncols)
-    kernels.spgemm_numeric(*args)
-    return Bsr(ptr, ind, data, a.nrows, b.ncols)
+    a.kern.spgemm_numeric(*args)
+    return Bsr(ptr, ind, data, a.nrows, b.ncols, a.kern)
 
 
 def transpose(a: Bsr) -> Bsr:
@@ -138,19 +179,23 @@ def transpose(a: Bsr) -> Bsr:
     t.sort_indices()
     order = t.data - 1
     r, c = a.data.shape[1:]
-    data = kernels.gather_transposed(a.data, order, np.empty((nnz, c, r), dtype=a.data.dtype))
+    out = np.empty((nnz, c, r), dtype=a.data.dtype)
+    data = a.kern.gather_transposed(a.data, order, out)
     ptr, ind = t.indptr.astype(np.int64), t.indices.astype(np.int32, copy=False)
-    return Bsr(ptr, ind, data, a.ncols, a.nrows)
+    return Bsr(ptr, ind, data, a.ncols, a.nrows, a.kern)
 
 
-def pseudo_inverse_blocks(blocks: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
+def pseudo_inverse_blocks(
+    blocks: np.ndarray, rcond: float = 1e-10, kern: ModuleType | None = None
+) -> np.ndarray:
     """Pseudo-inverse of each symmetric block (eigenvalues below rcond·max dropped).
 
     Positive definite blocks (pivots above 1e-8 of the largest diagonal) are inverted by
     Cholesky (:func:`.kernels.spd_block_inverses`); the rest by eigendecomposition.
     """
     out = np.empty(blocks.shape)
-    bad = kernels.spd_block_inverses(np.ascontiguousarray(blocks, dtype=np.float64), 1e-8, out)
+    kern = kernels_for(True) if kern is None else kern
+    bad = kern.spd_block_inverses(np.ascontiguousarray(blocks, dtype=np.float64), 1e-8, out)
     if bad.any():
         sym = 0.5 * (blocks[bad] + np.swapaxes(blocks[bad], 1, 2))
         w, v = np.linalg.eigh(sym)
@@ -194,7 +239,7 @@ def lanczos_lmax(A: Bsr, D: np.ndarray, dinv: np.ndarray, rng: np.random.RandomS
     product per step)."""
 
     def dnorm(u: np.ndarray) -> np.ndarray:
-        return np.sqrt(np.maximum(kernels.block_dots(D, u), 0.0))
+        return np.sqrt(np.maximum(A.kern.block_dots(D, u), 0.0))
 
     v = rng.random_sample((A.nrows, 6, 6)) - 0.5
     Av, w = np.empty_like(v), np.empty_like(v)
@@ -203,8 +248,8 @@ def lanczos_lmax(A: Bsr, D: np.ndarray, dinv: np.ndarray, rng: np.random.RandomS
     alphas, betas = [], []
     for _ in range(min(LANCZOS_STEPS, 6 * A.nrows)):
         A.mm(v, out=Av)
-        alpha = kernels.column_dots(Av.reshape(-1, 6), v.reshape(-1, 6))
-        wDw = kernels.lanczos_step(dinv, D, Av, v, v_old, alpha, beta, w)
+        alpha = A.kern.column_dots(Av.reshape(-1, 6), v.reshape(-1, 6))
+        wDw = A.kern.lanczos_step(dinv, D, Av, v, v_old, alpha, beta, w)
         alphas.append(alpha)
         beta = np.sqrt(np.maximum(wDw, 0.0))
         if np.any(beta <= 1e-12 * np.abs(alpha)):
@@ -225,7 +270,7 @@ def lanczos_lmax(A: Bsr, D: np.ndarray, dinv: np.ndarray, rng: np.random.RandomS
 def prolongator(A: Bsr, dinv: np.ndarray, lmax: float, T: Bsr, pattern: tuple | None = None) -> Bsr:
     """P = T − (ω/λ_max)·D⁻¹A·T on the pattern of A·T (which holds T's blocks), as T's dtype."""
     AT = matmul(A, T, T.data.dtype, pattern)
-    kernels.scale_block_rows(AT.indptr, AT.data, dinv, -OMEGA / lmax)
+    A.kern.scale_block_rows(AT.indptr, AT.data, dinv, -OMEGA / lmax)
     keys = np.repeat(np.arange(AT.nrows, dtype=np.int64), np.diff(AT.indptr)) * AT.ncols
     keys += AT.indices
     trow = np.repeat(np.arange(T.nrows, dtype=np.int64), np.diff(T.indptr))
@@ -251,26 +296,48 @@ class Pattern:
 
 
 def _aggregate(A: Bsr, cached: Pattern | None) -> tuple[Any, tuple, Pattern | None]:
-    """Standard aggregation of the strength graph, reused when its pattern is unchanged."""
-    from pyamg.aggregation import standard_aggregation
+    """Standard aggregation of the strength graph, reused when its pattern is unchanged.
+
+    With θ = 0 the strength graph is A's block pattern: PyAMG's aggregates for the
+    compiled kernel set, :mod:`.aggregation`'s (the same algorithm) for the NumPy one.
+    """
+    if A.kern.name == "numpy":
+        key = (A.indptr, A.indices)
+        if cached is not None and all(np.array_equal(u, v) for u, v in zip(key, cached.strength)):
+            return cached.aggregates, key, cached
+        from micromacro.core.solver.aggregation import standard_aggregation
+
+        return standard_aggregation(A.indptr, A.indices), key, None
+    from pyamg.aggregation import standard_aggregation as pyamg_aggregation
     from pyamg.strength import symmetric_strength_of_connection
 
     S = symmetric_strength_of_connection(A.scipy())
     key = (S.indptr, S.indices)
     if cached is not None and all(np.array_equal(u, v) for u, v in zip(key, cached.strength)):
         return cached.aggregates, key, cached
-    return standard_aggregation(S)[0], key, None
+    return pyamg_aggregation(S)[0], key, None
+
+
+def _tentative(A: Bsr, aggregates: Any, B: np.ndarray) -> tuple[Any, np.ndarray]:
+    """The tentative prolongator (6×6 BSR) and coarse near-null space of the aggregates."""
+    if A.kern.name == "numpy":
+        from micromacro.core.solver.aggregation import fit_candidates
+
+        agg, count = aggregates
+        return fit_candidates(agg, count, B)
+    from pyamg.aggregation import fit_candidates as pyamg_fit
+
+    T, B_coarse = pyamg_fit(aggregates, B)
+    return T.tobsr(blocksize=(6, 6)), B_coarse
 
 
 def _coarsen(
     level: Level, B: np.ndarray, cached: Pattern | None
 ) -> tuple[Bsr, np.ndarray, Pattern]:
     """P (COARSE_DTYPE), the coarse near-null space and the pattern record of one level."""
-    from pyamg.aggregation import fit_candidates
-
     aggregates, key, cached = _aggregate(level.A, cached)
-    T, B_coarse = fit_candidates(aggregates, B)
-    T = Bsr.of(T.tobsr(blocksize=(6, 6)), COARSE_DTYPE)
+    T, B_coarse = _tentative(level.A, aggregates, B)
+    T = Bsr.of(T, COARSE_DTYPE, level.A.kern)
     P = prolongator(level.A, level.dinv, level.lmax, T, None if cached is None else cached.P)
     AP = matmul(level.A, P, COARSE_DTYPE, None if cached is None else cached.AP)
     level.P, level.AP = P, AP
@@ -284,23 +351,27 @@ def _coarsen(
 def _level(A: Bsr, rng: np.random.RandomState) -> Level:
     """A level's block-Jacobi inverse and λ_max(D⁻¹A)."""
     D = A.diagonal_blocks()
-    dinv = pseudo_inverse_blocks(D)
+    dinv = pseudo_inverse_blocks(D, kern=A.kern)
     return Level(A=A, dinv=dinv, lmax=EIG_SAFETY * lanczos_lmax(A, D, dinv, rng))
 
 
 def build_hierarchy(
-    As: sp.bsr_matrix, near_null: np.ndarray | None = None, cache: dict | None = None
+    As: sp.bsr_matrix,
+    near_null: np.ndarray | None = None,
+    cache: dict | None = None,
+    kern: ModuleType | None = None,
 ) -> Hierarchy:
     """Smoothed-aggregation hierarchy of the scaled, shifted fine matrix ``As`` (6×6 BSR).
 
     ``cache`` (a dict, kept by the caller between matrices of one network) holds the
-    pattern records (:class:`Pattern`) of each level and is updated.
+    pattern records (:class:`Pattern`) of each level and is updated; ``kern`` is the
+    kernel set of every level (default: the compiled one, :func:`kernels_for`).
     """
     rng = np.random.RandomState(SEED)
     nb = As.shape[0] // 6
     B = np.kron(np.ones((nb, 1)), np.eye(6)) if near_null is None else near_null
     records = [] if cache is None else cache.setdefault("sa", [])
-    levels = [_level(Bsr.of(As, FINE_DTYPE), rng)]
+    levels = [_level(Bsr.of(As, FINE_DTYPE, kern), rng)]
     while len(levels) < MAX_LEVELS and levels[-1].A.nrows > MAX_COARSE:
         depth = len(levels) - 1
         cached = records[depth] if depth < len(records) else None
@@ -319,7 +390,7 @@ def build_hierarchy(
 
 def _coefficients() -> list[tuple[float, float]]:
     """(c_d, λ_max·c_r) of the DEGREE steps of the Chebyshev recurrence (Saad, *Iterative
-    Methods*, Alg. 12.1) for D⁻¹A on [λ_max/EIG_RATIO, λ_max] (:func:`kernels.chebyshev_step`)."""
+    Methods*, Alg. 12.1) for D⁻¹A on [λ_max/EIG_RATIO, λ_max] (:func:`.kernels.chebyshev_step`)."""
     lmin = 1.0 / EIG_RATIO
     theta, delta = 0.5 * (1.0 + lmin), 0.5 * (1.0 - lmin)
     sigma = theta / delta
@@ -338,7 +409,9 @@ def _presmooth(level: Level, b: np.ndarray, x: np.ndarray, r: np.ndarray, d: np.
     One fused pass (D⁻¹r, direction, x) and one product per step.
     """
     for k, (c_d, c_r) in enumerate(_coefficients()):
-        kernels.chebyshev_step(level.dinv, b if k == 0 else r, d, x, c_d, c_r / level.lmax, k == 0)
+        level.A.kern.chebyshev_step(
+            level.dinv, b if k == 0 else r, d, x, c_d, c_r / level.lmax, k == 0
+        )
         if k == 0:
             level.A.residual(d, b, out=r)  # r = b − A·x (x = d)
         else:
@@ -351,7 +424,7 @@ def _postsmooth(level: Level, x: np.ndarray, r: np.ndarray, d: np.ndarray) -> No
     for k, (c_d, c_r) in enumerate(steps):
         if k:
             level.A.update_residual(d, r)
-        kernels.chebyshev_step(level.dinv, r, d, x, c_d, c_r / level.lmax, False)
+        level.A.kern.chebyshev_step(level.dinv, r, d, x, c_d, c_r / level.lmax, False)
 
 
 def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
@@ -375,14 +448,20 @@ def _vcycle(h: Hierarchy, lvl: int, b: np.ndarray) -> np.ndarray:
     return x
 
 
-def sa_preconditioner(
-    As: sp.bsr_matrix, near_null: np.ndarray | None = None, cache: dict | None = None, **_: Any
-) -> spla.LinearOperator:
-    """The V-cycle of :func:`build_hierarchy` as a linear operator on (6N,) or (6N, k) arrays."""
-    h = build_hierarchy(As, near_null, cache)
-    nb = As.shape[0] // 6
+class VCycleOperator:
+    """The V-cycle of a :class:`Hierarchy` as a linear operator on (6N,) or (6N, k) arrays
+    (``matvec``, ``matmat``, ``@``), the interface of SciPy's ``LinearOperator`` that
+    the Krylov solvers use, without importing ``scipy.sparse.linalg``."""
 
-    def apply(b: np.ndarray) -> np.ndarray:
+    dtype = np.dtype(np.float64)
+
+    def __init__(self, hierarchy: Hierarchy, shape: tuple[int, int]) -> None:
+        self.hierarchy, self.shape = hierarchy, shape
+
+    def matmat(self, b: np.ndarray) -> np.ndarray:
+        """One V-cycle per column of b, six columns at a time."""
+        nb = self.shape[0] // 6
+        h = self.hierarchy
         cols = np.asarray(b, dtype=np.float64).reshape(6 * nb, -1)
         if cols.shape[1] == 6:  # the six strain columns: no copy
             return h.vcycle(np.ascontiguousarray(cols).reshape(nb, 6, 6)).reshape(np.shape(b))
@@ -394,6 +473,20 @@ def sa_preconditioner(
             out[:, c0 : c0 + w] = h.vcycle(group.reshape(nb, 6, 6)).reshape(6 * nb, 6)[:, :w]
         return out.reshape(np.shape(b))
 
-    op = spla.LinearOperator(As.shape, matvec=apply, matmat=apply, dtype=np.float64)
-    op.hierarchy = h
-    return op
+    matvec = matmat
+    __matmul__ = matmat
+
+
+def sa_preconditioner(
+    As: sp.bsr_matrix,
+    near_null: np.ndarray | None = None,
+    cache: dict | None = None,
+    compiled: bool = True,
+    **_: Any,
+) -> VCycleOperator:
+    """The V-cycle of :func:`build_hierarchy` as a linear operator.
+
+    ``compiled=False`` runs it on the NumPy/SciPy kernels (:mod:`.kernels_numpy`).
+    """
+    h = build_hierarchy(As, near_null, cache, kernels_for(compiled))
+    return VCycleOperator(h, As.shape)
