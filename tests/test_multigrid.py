@@ -126,8 +126,7 @@ def test_sa_matches_direct_on_a_random_packing(packing, ks):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two Numba threads")
-def test_one_and_two_threads_give_the_same_bits(packing, monkeypatch):
-    monkeypatch.setattr(sa, "NUMPY_BLOCKS", 0)  # the compiled kernels at any size
+def test_one_and_two_threads_give_the_same_bits(packing):
     system = assemble(links(packing, 1.6), 1.0, 0.2)
     D1, i1 = condense(system, solver="sa", positions=packing.positions, threads=1)
     D2, i2 = condense(system, solver="sa", positions=packing.positions, threads=2)

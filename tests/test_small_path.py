@@ -1,6 +1,7 @@
 """The small-cell path (issue 27.2): NumPy link blocks, the pair-by-pair neighbour search,
 the NumPy/SciPy multigrid kernels and the Python aggregation, each against the compiled
-or library version it stands in for. Which path a cell takes depends on its size only."""
+or library version it stands in for. Inside ``numpy_kernels()`` the path depends on size
+only; outside it every cell runs compiled."""
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import micromacro as mm
 from micromacro.core import link_blocks, neighbours
 from micromacro.core.assembly import assemble
 from micromacro.core.cell import Cell
+from micromacro.core.kernel_set import numpy_kernels
 from micromacro.core.link_blocks_jit import compiled_blocks
 from micromacro.core.solver import aggregation, condense, kernels, kernels_numpy, sa
 from micromacro.core.solver.amg import rigid_modes
@@ -37,7 +39,8 @@ def _arms(m, rng):
 def test_numpy_link_blocks_equal_the_compiled_ones():
     args = _arms(500, np.random.default_rng(3))
     out = [[np.empty((500, 6, 6)) for _ in range(4)] for _ in range(2)]
-    link_blocks.vector_blocks(*args, 1.3, 0.4, *out[0])  # 500 < NUMPY_LINKS: NumPy
+    with numpy_kernels():
+        link_blocks.vector_blocks(*args, 1.3, 0.4, *out[0])  # 500 < NUMPY_LINKS: NumPy
     compiled_blocks(*args, 1.3, 0.4, *out[1])
     for a, b in zip(*out):
         assert rel(a, b) < 1e-14
@@ -132,17 +135,23 @@ def test_numpy_tentative_prolongator_is_pyamgs(packing):
 @pytest.mark.parametrize("rint_ratio, ks", [(1.05, 0.2), (1.6, 0.0), (1.6, 1.0)])
 def test_numpy_and_compiled_sa_give_the_same_solve(packing, rint_ratio, ks, monkeypatch):
     net = mm.links(packing, rint_ratio)
-    small = mm.homogenize(net, 1.0, ks, solver="sa", positions=packing.positions, check=False)
-    monkeypatch.setattr(sa, "NUMPY_BLOCKS", 0)
-    big = mm.homogenize(net, 1.0, ks, solver="sa", positions=packing.positions, check=False)
+    with numpy_kernels():
+        small = mm.homogenize(net, 1.0, ks, solver="sa", positions=packing.positions)
+        monkeypatch.setattr(sa, "NUMPY_BLOCKS", 0)  # the compiled kernels at any size
+        big = mm.homogenize(net, 1.0, ks, solver="sa", positions=packing.positions)
     assert small.solver["iterations"] == big.solver["iterations"]
     assert rel(small.D, big.D) < 1e-12
 
 
-def test_the_path_depends_on_size_not_threads(packing, monkeypatch):
-    system = assemble(mm.links(packing, 1.6), 1.0, 0.2)
+def test_numpy_kernels_only_inside_the_block_and_below_the_limit(packing, monkeypatch):
+    net = mm.links(packing, 1.6)
     used = []
     monkeypatch.setattr(sa, "kernels_for", lambda compiled: used.append(compiled) or kernels)
-    _, one = condense(system, solver="sa", threads=1)
-    _, two = condense(assemble(mm.links(packing, 1.6), 1.0, 0.2), solver="sa", threads=2)
-    assert used == [False, False] and one.threads == two.threads == 1
+    with numpy_kernels():
+        _, one = condense(assemble(net, 1.0, 0.2), solver="sa", threads=1)
+        _, two = condense(assemble(net, 1.0, 0.2), solver="sa", threads=2)
+        monkeypatch.setattr(sa, "NUMPY_BLOCKS", packing.n)  # not below the limit
+        condense(assemble(net, 1.0, 0.2), solver="sa")
+    condense(assemble(net, 1.0, 0.2), solver="sa")  # outside: compiled
+    assert used == [False, False, True, True]
+    assert one.threads == two.threads == 1  # the same path on any thread count

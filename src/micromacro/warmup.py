@@ -131,13 +131,9 @@ def _lattice(cells: int, seed: int):
 def _solve_workload() -> None:
     """The network, assembly and solver kernels: ``direct`` (108 spheres) and ``sa``
     (256), by :func:`homogenize` and by the study's :class:`Homogenizer`."""
-    from micromacro.core import link_blocks
     from micromacro.core.homogenization import Homogenizer, homogenize
     from micromacro.core.network import links
-    from micromacro.core.solver import sa
 
-    # these cells are small enough for the NumPy kernels: the compiled ones are asked for
-    sa.NUMPY_BLOCKS = link_blocks.NUMPY_LINKS = 0
     for cells in (3, 4):
         net = links(_lattice(cells, seed=cells), rint_ratio=1.6)
         homogenize(net, 1.0, 0.2)

@@ -481,6 +481,15 @@ def _rint_text(inp: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``micromacro homogenize``: one cell per process, so small cells run on the NumPy
+    kernels (:mod:`micromacro.core.kernel_set`: no Numba start-up)."""
+    from micromacro.core.kernel_set import numpy_kernels
+
+    with numpy_kernels():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
     from micromacro.core.checks import check_stiffnesses
     from micromacro.io import read_packing

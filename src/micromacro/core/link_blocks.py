@@ -5,25 +5,27 @@ B_i = [−M_β, [r_i]×], B_j = [M_β, −[r_j]×], T_i = [−I, [t_i]×], T_j =
 (:mod:`micromacro.core.laws`) and the four blocks K_ij = T_iᵀ W B_j, K_ji = T_jᵀ W B_i,
 K_ii = T_iᵀ W B_i, K_jj = T_jᵀ W B_j.
 
-Chunks of fewer than :data:`NUMPY_LINKS` links are computed with NumPy's batched
-products, larger ones by one compiled loop (:mod:`micromacro.core.link_blocks_jit`,
+Inside :func:`~micromacro.core.kernel_set.numpy_kernels`, chunks of fewer than
+:data:`NUMPY_LINKS` links are computed with NumPy's batched products; otherwise by one
+compiled loop (:mod:`micromacro.core.link_blocks_jit`,
 written without temporaries of the links' size: NumPy's batched products of 3×6
 matrices spent most of a large assembly in call overhead). A small cell therefore never
-loads Numba here: importing and loading the compiled kernels costs more than a second in
-a fresh process, the NumPy blocks of 10⁴ links a few milliseconds (issue 27.2). The two
-agree to rounding (``tests/test_cells.py``).
+loads Numba there: importing and loading the compiled kernels costs more than a second
+in a fresh process, the NumPy blocks of 10⁴ links a few milliseconds (issue 27.2). The
+two agree to rounding (``tests/test_small_path.py``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from micromacro.core.kernel_set import use_numpy
 from micromacro.core.laws import LinkArms, vector_maps
 from micromacro.core.stiffness import link_matrix
 
 __all__ = ["vector_blocks", "NUMPY_LINKS"]
 
-#: chunks of fewer links than this are computed with NumPy (no Numba import)
+#: inside ``numpy_kernels()``, chunks of fewer links than this are computed with NumPy
 NUMPY_LINKS = 20_000
 
 
@@ -59,7 +61,7 @@ def vector_blocks(
     kij, kji, kii, kjj : (m, 6, 6) ndarray
         Outputs, C-contiguous float64, overwritten.
     """
-    if normal.shape[0] >= NUMPY_LINKS:
+    if not use_numpy(normal.shape[0], NUMPY_LINKS):
         from micromacro.core.link_blocks_jit import compiled_blocks
 
         args = (normal, factor, r_i, r_j, t_i, t_j, beta, kn, ks, kij, kji, kii, kjj)

@@ -124,16 +124,20 @@ def _brute_pairs(x: np.ndarray, cell: Cell, cutoff: float) -> Pairs:
     """
     n = x.shape[0]
     L = np.diag(cell.matrix)
-    s = x / L
+    s = (x / L).T.copy()  # fractional coordinates, one row per axis
     reach = (cutoff * (1.0 + 1e-9)) ** 2
+    rows = max(1, BRUTE_CHUNK // n)
     found = []
-    for a in range(0, n - 1, max(1, BRUTE_CHUNK // n)):
-        b = min(n - 1, a + max(1, BRUTE_CHUNK // n))
-        f = s[None, a + 1 :, :] - s[a:b, None, :]  # pairs (i, j > a), (rows, n − a − 1, 3)
-        f -= np.rint(f)
-        f *= L
-        near = np.einsum("ijc,ijc->ij", f, f) <= reach
-        ii, jj = np.nonzero(near)
+    for a in range(0, n - 1, rows):
+        b = min(n - 1, a + rows)
+        r2 = np.zeros((b - a, n - a - 1))  # pairs (i in a..b, j > a), axis by axis
+        for ax in range(3):
+            f = s[ax, None, a + 1 :] - s[ax, a:b, None]
+            f -= np.rint(f)
+            f *= L[ax]
+            f *= f
+            r2 += f
+        ii, jj = np.nonzero(r2 <= reach)
         keep = jj + 1 > ii
         found.append((ii[keep] + a, jj[keep] + a + 1))
     i = np.concatenate([f[0] for f in found]).astype(np.int64)

@@ -154,14 +154,15 @@ def default_threads(n: int) -> int:
 
 
 def _numpy_kernels(solver: str, n: int) -> bool:
-    """True when ``"sa"`` runs on the NumPy/SciPy kernels: cells of fewer than
-    :data:`.sa.NUMPY_BLOCKS` particles, on one thread whatever ``threads`` says (the
-    same path, so the same bits, on any thread count)."""
+    """True when ``"sa"`` runs on the NumPy/SciPy kernels: inside
+    :func:`~micromacro.core.kernel_set.numpy_kernels`, cells of fewer than
+    :data:`.sa.NUMPY_BLOCKS` particles, on one thread whatever ``threads`` says."""
     if solver not in NUMBA_PRODUCT:
         return False
+    from micromacro.core.kernel_set import use_numpy
     from micromacro.core.solver.sa import NUMPY_BLOCKS
 
-    return n < NUMPY_BLOCKS
+    return use_numpy(n, NUMPY_BLOCKS)
 
 
 @contextlib.contextmanager
@@ -403,7 +404,7 @@ def condense(
     threads : int, optional
         Numba threads of the ``"sa"`` backend (default: one per idle core from
         N = 5000; the same D_e bit for bit on any count); the other backends, and
-        ``"sa"`` below :data:`.sa.NUMPY_BLOCKS` particles (NumPy kernels), run on one.
+        ``"sa"`` on the NumPy kernels (:mod:`micromacro.core.kernel_set`), run on one.
     cache : dict, optional
         Kept between calls on matrices of one pattern (the ``"sa"`` backend keeps its
         aggregates and SpGEMM patterns there, :class:`~.sa.Pattern`).

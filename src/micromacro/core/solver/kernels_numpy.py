@@ -1,10 +1,11 @@
 """The multigrid kernels of :mod:`.kernels` in NumPy and SciPy, for small cells.
 
 The same functions with the same arguments and in-place semantics as the Numba kernels,
-so :mod:`.sa` runs on either set (:func:`.sa.kernels_for`). Below
-:data:`.sa.NUMPY_BLOCKS` block rows the ``"sa"`` backend uses these: a fresh process then
-never imports Numba or loads its cached kernels, which took longer than the whole solve
-of a 1000-particle cell (issue 27.2). The sums run in NumPy's and SciPy's order, not the
+so :mod:`.sa` runs on either set (:func:`.sa.kernels_for`). Inside
+:func:`~micromacro.core.kernel_set.numpy_kernels` the ``"sa"`` backend uses these below
+:data:`.sa.NUMPY_BLOCKS` block rows: a fresh process then never imports Numba or loads
+its cached kernels, which took longer than the whole solve of a 1000-particle cell
+(issue 27.2). The sums run in NumPy's and SciPy's order, not the
 kernels' fixed chunks: results agree with the compiled set to rounding, and are the same
 on every run.
 """

@@ -64,8 +64,8 @@ COARSE_DTYPE = np.float32
 FINE_DTYPE: Any = None
 #: seed of the Lanczos start vectors
 SEED = 20100415
-#: fine matrices of fewer block rows (particles) than this run on the NumPy/SciPy kernels
-#: (:mod:`.kernels_numpy`) when one thread is asked for: no Numba import (issue 27.2)
+#: inside :func:`~micromacro.core.kernel_set.numpy_kernels`, fine matrices of fewer block
+#: rows (particles) than this run on the NumPy/SciPy kernels (:mod:`.kernels_numpy`)
 NUMPY_BLOCKS = 3000
 
 
