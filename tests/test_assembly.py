@@ -13,7 +13,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 import micromacro as mm
-from micromacro.core import link_systems, neighbours, stiffness
+from micromacro.core import link_systems, stiffness
 from micromacro.core.assembly import assemble
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.network import LinkNetwork
@@ -296,10 +296,9 @@ def _old_periodic_pairs(x, cell, cutoff, sort):
 
 
 @pytest.mark.parametrize("sort", [True, False])
-def test_neighbour_search_is_the_old_algorithm(sort, monkeypatch):
+def test_neighbour_search_is_the_old_algorithm(sort):
     """The in-place minimum-image search returns the same arrays, bit for bit (the k-d
     tree path; the pair-by-pair one of small cells is compared in test_small_path)."""
-    monkeypatch.setattr(neighbours, "BRUTE_MAX", 0)
     p = mm.read_packing("examples/random500.txt")
     new = periodic_pairs(p.positions, p.cell, 3.2, sort=sort)
     old = _old_periodic_pairs(p.positions, p.cell.edge, 3.2, sort)

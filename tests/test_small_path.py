@@ -47,14 +47,14 @@ def test_numpy_link_blocks_equal_the_compiled_ones():
 
 
 @pytest.mark.parametrize("kind", ["cube", "orthorhombic"])
-def test_pair_by_pair_search_gives_the_trees_pairs_bit_for_bit(kind, monkeypatch):
+def test_pair_by_pair_search_gives_the_trees_pairs_bit_for_bit(kind):
     rng = np.random.default_rng(4)
     cell = Cell(12.0) if kind == "cube" else Cell(np.diag([12.0, 15.0, 10.0]))
     x = rng.random((700, 3)) * np.diag(cell.matrix)
     x[0], x[1] = [1.0, 1.0, 1.0], [3.5, 1.0, 1.0]  # a pair at the cutoff exactly
-    got = neighbours.periodic_pairs(x, cell, 2.5, sort=True)
-    monkeypatch.setattr(neighbours, "BRUTE_MAX", 0)
-    ref = neighbours.periodic_pairs(x, cell, 2.5, sort=True)
+    with numpy_kernels():
+        got = neighbours.periodic_pairs(x, cell, 2.5, sort=True)
+    ref = neighbours.periodic_pairs(x, cell, 2.5, sort=True)  # the k-d tree
     assert len(got.i) > 1000
     for a, b in zip(got, ref):
         assert a.dtype == b.dtype and np.array_equal(a, b)

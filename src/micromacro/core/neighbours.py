@@ -11,9 +11,10 @@ widths of the cell:
 
 * ``cutoff < min(w)/2``, cube or orthorhombic: each pair has at most one image within
   reach, the minimum image; the pairs come from ``scipy.spatial.cKDTree`` with
-  ``boxsize = (L_x, L_y, L_z)`` (O(N)), or, up to :data:`BRUTE_MAX` centres, from
-  testing all N(N−1)/2 minimum images (SciPy's spatial module takes longer to import;
-  issue 27.2).
+  ``boxsize = (L_x, L_y, L_z)`` (O(N)); inside
+  :func:`~micromacro.core.kernel_set.numpy_kernels`, up to :data:`BRUTE_MAX` centres,
+  from testing all N(N−1)/2 minimum images instead (the same pairs bit for bit, without
+  SciPy's spatial module, which takes longer to import; issue 27.2).
 * ``cutoff < min(w)/2``, triclinic: still one image per pair. The tree holds the centres
   and the images x + H k (k ∈ {−1, 0, 1}³) of those within ``cutoff`` of a face
   (fractional distance cutoff/w), and is queried with the centres (O(N); freud's
@@ -32,11 +33,13 @@ from typing import NamedTuple
 import numpy as np
 
 from micromacro.core.cell import Cell, as_cell, shift_range
+from micromacro.core.kernel_set import use_numpy
 
 __all__ = ["Pairs", "periodic_pairs"]
 
 
-#: diagonal cells of at most this many centres are searched pair by pair (no k-d tree)
+#: inside ``numpy_kernels()``, diagonal cells of at most this many centres are searched
+#: pair by pair (no k-d tree)
 BRUTE_MAX = 2000
 #: pair tests per chunk of the pair-by-pair search (bounds its (rows, N, 3) temporaries)
 BRUTE_CHUNK = 1 << 19
@@ -90,7 +93,7 @@ def periodic_pairs(
         i = np.empty(0, dtype=np.int64)
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
     if cutoff < 0.5 * cell.min_width:
-        if cell.diagonal and x.shape[0] <= BRUTE_MAX:
+        if cell.diagonal and use_numpy(x.shape[0], BRUTE_MAX + 1):
             return _brute_pairs(x, cell, cutoff)
         if cell.diagonal:
             return _tree_pairs(x, cell, cutoff, sort)
