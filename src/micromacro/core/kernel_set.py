@@ -7,7 +7,7 @@ command (``micromacro homogenize``) therefore runs small cells on the NumPy/SciP
 versions (:mod:`micromacro.core.link_blocks`, :mod:`micromacro.core.solver.kernels_numpy`,
 :mod:`micromacro.core.solver.aggregation`) inside :func:`numpy_kernels`, while API calls,
 studies and calibrations, which solve many cells per process, keep the compiled ones.
-The two agree to rounding (|ΔD|/|D| ~ 1e-14, the same CG iterations; issue 27.2).
+The two agree to rounding (D_e to about 1e-14, the same CG iterations; issue 27.2).
 """
 
 from __future__ import annotations
