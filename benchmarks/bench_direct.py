@@ -259,7 +259,15 @@ def register(name: str) -> None:
 
 
 def available(names: list[str]) -> list[str]:
-    if "cholespy" in names and "sksparse-min" in names:
+    def installed(n: str) -> bool:
+        mod = LIBRARIES[n][0]
+        return mod is not None and importlib.util.find_spec(mod) is not None
+
+    if (
+        installed("cholespy")
+        and installed("sksparse-min")
+        and {"cholespy", "sksparse-min"} <= set(names)
+    ):
         # both extension modules are nanobind's ``_cholespy_core``: the second one imported
         # in a process finds the first's classes
         names = [n for n in names if n != "sksparse-min"]
@@ -341,7 +349,11 @@ def row(n: int, rint: float, names: list[str], repeat: int, threads: int) -> lis
 
 
 def fmt(x, spec: str) -> str:
-    return "–" if x is None else format(x, spec)
+    """``x`` formatted by ``spec``, or a dash as wide as the spec's width."""
+    if x is None:
+        width = "".join(c for c in spec.split(".")[0] if c.isdigit())
+        return "–".rjust(int(width) if width else 1)
+    return format(x, spec)
 
 
 def print_row(r: dict) -> None:
