@@ -52,7 +52,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 #: a library call (homogenize) above this many seconds stops the library at that R_int/R
 CAP = 60.0
 #: the libraries run at larger R_int/R only with ``--all``: at N = 3000, R_int/R = 5
-#: cvxopt's CHOLMOD had not finished one factorisation after 6 min (the cap above acts
+#: cvxopt's CHOLMOD had not finished one call after 6 min (the cap above acts
 #: only after a call has ended)
 DIRECT_RINT_MAX = 3.0
 SIZES = (100, 200, 300, 1000, 3000, 10000)
