@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -104,11 +104,32 @@ def _scale(
     return sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
 
 
-def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Op:
-    """x ↦ A·x (or Aᵀ·x) for (6N, 6) arrays: the threaded block kernel or SciPy's."""
+class Product(Protocol):
+    """x ↦ A·x − y for (6N, 6) arrays (``minus`` y, default 0), into ``out`` when given."""
+
+    def __call__(
+        self, x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray: ...
+
+
+def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Product:
+    """x ↦ A·x − y (or Aᵀ·x − y) for (6N, 6) arrays: the threaded block kernel (y and
+    ``out`` in the same pass) or SciPy's."""
     if not threaded:
         M = A.T.tocsr() if transpose else A.tocsr()
-        return lambda x: M @ x
+
+        def scipy_mm(
+            x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
+        ) -> np.ndarray:
+            y = M @ x
+            if minus is not None:
+                y -= minus
+            if out is None:
+                return y
+            out[...] = y
+            return out
+
+        return scipy_mm
     from micromacro.core.solver import kernels
     from micromacro.core.solver.sa import Bsr
     from micromacro.core.solver.sa import transpose as bsr_transpose
@@ -117,11 +138,16 @@ def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Op:
     if transpose:
         B = bsr_transpose(B)
 
-    def mm(x: np.ndarray) -> np.ndarray:
+    def mm(
+        x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
-        out = np.empty_like(xb)
-        kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, xb, 0.0, out)
-        return out.reshape(x.shape)
+        if out is not None and not out.flags.c_contiguous:
+            raise ValueError("out must be C-contiguous")
+        res = np.empty_like(xb) if out is None else out.reshape(xb.shape)
+        y, beta = (xb, 0.0) if minus is None else (np.ascontiguousarray(minus).reshape(xb.shape), -1.0)
+        kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, y, beta, res)
+        return res.reshape(x.shape)
 
     return mm
 
@@ -148,8 +174,53 @@ def _gram_schmidt_numpy(V: np.ndarray, j: int, w: np.ndarray, h: np.ndarray) -> 
     return np.einsum("nk,nk->k", w, w)
 
 
+def _arnoldi_step(
+    matmul: Product,
+    precond: Op,
+    V: np.ndarray,
+    j: int,
+    h: np.ndarray,
+    gram_schmidt: Callable[..., np.ndarray],
+    live: np.ndarray,
+    reorth: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """V[j + 1] ← the next basis vector of every column, in place; its Hessenberg column
+    (j + 1 coefficients) and norm per column.
+
+    w = A·M·v_j − v_j, in the product's pass: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose
+    projection would cancel most of w; v_j's coefficient is 1 + v_jᵀw. The Gram–Schmidt
+    pass is repeated when it cut the norm of w below ``reorth`` times its norm before, in
+    a ``live`` column.
+    """
+    w = V[j + 1]
+    matmul(precond(V[j]), minus=V[j], out=w)
+    before = np.sqrt(np.einsum("nk,nk->k", w, w))
+    hn2 = gram_schmidt(V, j, w, h)
+    hs = h[: j + 1].copy()
+    hs[j] += 1.0
+    if np.any(live & (np.sqrt(hn2) < reorth * before)):  # cancellation
+        hn2 = gram_schmidt(V, j, w, h)
+        hs += h[: j + 1]
+    hns = np.sqrt(np.maximum(hn2, 0.0))
+    np.divide(w, np.where(hns > 0, hns, 1.0), out=w)
+    return hs, hns
+
+
+def _rotate(col: np.ndarray, cs: np.ndarray, sn: np.ndarray, j: int) -> float:
+    """Apply the previous Givens rotations (``cs``, ``sn``: one column's) to the new
+    Hessenberg column ``col`` (j + 2 entries, in place), then the new rotation j, which
+    it stores in ``cs[j]``, ``sn[j]``; returns the new diagonal entry ρ."""
+    for i in range(j):
+        a, b = col[i], col[i + 1]
+        col[i], col[i + 1] = cs[i] * a + sn[i] * b, -sn[i] * a + cs[i] * b
+    rho = float(np.hypot(col[j], col[j + 1]))
+    cs[j], sn[j] = (col[j] / rho, col[j + 1] / rho) if rho > 0 else (1.0, 0.0)
+    col[j], col[j + 1] = rho, 0.0
+    return rho
+
+
 def gmres6(
-    matmul: Op,
+    matmul: Product,
     precond: Op,
     B: np.ndarray,
     rtol: float,
@@ -164,7 +235,8 @@ def gmres6(
     the products A·(M·V_j) of all columns are one block product, and the classical
     Gram–Schmidt of all columns one pass (:func:`.kernels.gram_schmidt` when
     ``threaded``), repeated when it cancelled (:data:`REORTHOGONALIZE`, stricter after a
-    stalled cycle: :data:`REORTHOGONALIZE_STRICT`). A column stops
+    stalled cycle: :data:`REORTHOGONALIZE_STRICT`); each basis vector is built in place
+    (:func:`_arnoldi_step`). A column stops
     when its residual is below ``rtol``·‖b‖ (checked on the true residual at each
     restart), or when a cycle reduced it by less than :data:`STALL` (not converged).
     ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
@@ -195,39 +267,20 @@ def gmres6(
         g = np.zeros((k, m + 1))
         cs, sn = np.zeros((k, m)), np.zeros((k, m))
         steps = np.zeros(k, dtype=int)
-        V[0] = R / np.where(live, rnorm, 1.0)
+        np.divide(R, np.where(live, rnorm, 1.0), out=V[0])
         g[:, 0] = np.where(live, rnorm, 0.0)
         for j in range(m):
-            # w = A·M·v_j − v_j: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose projection
-            # would cancel most of w; v_j's coefficient is 1 + v_jᵀw
-            w = matmul(precond(V[j]))
-            w -= V[j]
-            before = np.sqrt(np.einsum("nk,nk->k", w, w))
-            hn2 = gram_schmidt(V, j, w, h)
-            hs = h[: j + 1].copy()
-            hs[j] += 1.0
-            if np.any(live & (np.sqrt(hn2) < reorth * before)):  # cancellation
-                hn2 = gram_schmidt(V, j, w, h)
-                hs += h[: j + 1]
-            hns = np.sqrt(np.maximum(hn2, 0.0))
+            hs, hns = _arnoldi_step(matmul, precond, V, j, h, gram_schmidt, live, reorth)
             for c in np.flatnonzero(live).tolist():
-                hn = float(hns[c])
-                col = np.r_[hs[:, c], hn]
-                for i in range(j):  # the previous rotations
-                    a, b = col[i], col[i + 1]
-                    col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
-                rho = float(np.hypot(col[j], col[j + 1]))
-                cs[c, j], sn[c, j] = (col[j] / rho, col[j + 1] / rho) if rho > 0 else (1.0, 0.0)
-                col[j], col[j + 1] = rho, 0.0
+                col = np.r_[hs[:, c], hns[c]]
+                rho = _rotate(col, cs[c], sn[c], j)
                 H[c, : j + 2, j] = col
                 g[c, j + 1] = -sn[c, j] * g[c, j]
                 g[c, j] *= cs[c, j]
                 steps[c] = j + 1
                 its[c] += 1
-                if hn <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= target[c]:
+                if hns[c] <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= target[c]:
                     live[c] = False  # converged (or a lucky breakdown)
-            if j + 1 < m:
-                V[j + 1] = w / np.where(hns > 0, hns, 1.0)
             if not live.any():
                 break
         Y = np.zeros((m, k))
@@ -236,7 +289,8 @@ def gmres6(
             Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
         s_max = int(steps.max())
         X += precond(np.einsum("ink,ik->nk", V[:s_max], Y[:s_max]))
-        R = B - matmul(X)
+        R = matmul(X, minus=B)
+        np.negative(R, out=R)
         new = np.linalg.norm(R, axis=0)
         ok = new <= target
         stalled = ~done & ~ok & (new > STALL * rnorm)
