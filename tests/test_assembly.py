@@ -14,7 +14,9 @@ from scipy.spatial import cKDTree
 
 import micromacro as mm
 from micromacro.core import link_systems, stiffness
-from micromacro.core.assembly import assemble
+from micromacro.core.assembly import assemble, assemble_vector
+from micromacro.core.fused_blocks import energy_uu
+from micromacro.core.laws import LinkArms, arms_of_network
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rule_stiffness import link_maps, moment_bsr, moment_unit_blocks
@@ -307,14 +309,65 @@ def test_neighbour_search_is_the_old_algorithm(sort):
 
 
 def test_reference_of_a_force_based_rule_is_the_gap_K_uu():
-    """systems_of's gap reference (K_uu only, no strain blocks) has the K_uu of the full
-    gap assembly bit for bit, and zero strain blocks."""
+    """systems_of's gap reference (K_uu only, no strain blocks, by the row-wise pass) has
+    the K_uu of the full gap assembly: the layout bit for bit, the values to round-off."""
     p = mm.read_packing("examples/random500.txt")
     net = mm.links(p, 1.6, link_rule="yade-cpm")
     rule, ref = link_systems.systems_of(net, 1.0, 0.3, "symmetric")
     full = assemble(net, 1.0, 0.3, link_rule="gap")
     assert not rule.symmetric and ref.symmetric
-    assert np.array_equal(ref.K_uu.indptr, full.K_uu.indptr)
-    assert np.array_equal(ref.K_uu.data, full.K_uu.data)
+    assert _same_bits(ref.K_uu.indptr, rule.K_uu.indptr)
+    assert _same_bits(ref.K_uu.indices, rule.K_uu.indices)
+    assert _same_bits(ref.K_uu.indptr, full.K_uu.indptr)
+    assert _close(ref.K_uu.data, full.K_uu.data, 1e-14)
     assert not ref.K_uE.any() and not ref.K_EE.any()
     assert np.abs(full.K_uE).max() > 0  # the full one has them
+
+
+def _vector_arms(net: LinkNetwork, seed: int) -> LinkArms:
+    """Energy-based arms off the centre line (β = 1, t = r; random contact points)."""
+    c = np.random.default_rng(seed).normal(scale=0.4, size=(net.count, 3))
+    r_i = c + 0.5 * net.d
+    r_j = r_i - net.d
+    return LinkArms(r_i, r_j, r_i, r_j, np.ones(net.count), True)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_row_wise_energy_K_uu_is_the_assembly(seed):
+    """energy_uu against assemble_vector on random links (several images of one pair,
+    a reversed pair, isolated particles): the gap arms and arms off the centre line."""
+    net = _random_net(seed)
+    pattern = stiffness.block_pattern(net.n_particles, net.i, net.j)
+    factor = net.area / net.length
+    G = strain_map(net.images)
+    for arms in (arms_of_network(net, "gap"), _vector_arms(net, seed)):
+        ref = assemble_vector(pattern, net.i, net.j, net.normal, factor, arms, G, 1.3, 0.4, 1.0)
+        K = energy_uu(pattern, net.normal, factor, arms, 1.3, 0.4)
+        _close_bsr(K, ref.K_uu)
+        assert _close(K.data, ref.K_uu.data, 1e-14)
+        np.testing.assert_allclose(K.toarray(), K.toarray().T, rtol=0, atol=1e-13)
+
+
+def test_row_wise_energy_K_uu_is_the_same_bits_on_any_threads():
+    import numba
+
+    net = mm.links(mm.read_packing("examples/random500.txt"), 1.6)
+    pattern = stiffness.block_pattern(net.n_particles, net.i, net.j)
+    arms = arms_of_network(net, "gap")
+    saved = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = energy_uu(pattern, net.normal, net.stiffness_factor, arms, 1.0, 0.2)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        two = energy_uu(pattern, net.normal, net.stiffness_factor, arms, 1.0, 0.2)
+    finally:
+        numba.set_num_threads(saved)
+    _same_bsr(one, two)
+
+
+def test_row_wise_energy_K_uu_refuses_force_based_arms():
+    net = _random_net(3)
+    pattern = stiffness.block_pattern(net.n_particles, net.i, net.j)
+    arms = arms_of_network(LinkNetwork(**{**net.__dict__, "link_rule": "yade-cpm"}))
+    with pytest.raises(ValueError, match="energy-based"):
+        energy_uu(pattern, net.normal, net.area / net.length, arms, 1.0, 0.2)

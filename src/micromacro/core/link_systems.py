@@ -11,7 +11,9 @@ assembly K = Tᵀ W B of :func:`micromacro.core.assembly.assemble` with the rule
   the six-column GMRES condensation
   :func:`micromacro.core.solver.nonsymmetric.condense_nonsymmetric`, preconditioned by
   the ``solver`` backend (``auto``: ``sa``) of the ``gap`` rule on the same links, with
-  the adjoint-corrected D_e (not symmetrised).
+  the adjoint-corrected D_e (not symmetrised). The reference's K_uu (all it needs) comes
+  from the row-wise pass :func:`micromacro.core.fused_blocks.energy_uu` on the rule's
+  block pattern (the same matrix to round-off).
 
 K is linear in k_N and k_S for every rule: :func:`unit_systems` assembles K(1, 0) and
 K(0, 1) once (and those of the ``gap`` reference for the force-based rules) and
@@ -93,11 +95,10 @@ def _rule_system(
     ks: float,
     form: str,
     link_rule: str | None = None,
-    strain: bool = True,
 ) -> RuleSystem:
     """:func:`rule_system` on the network's ``pattern``: the one assembly
     (:func:`micromacro.core.assembly.assemble`)."""
-    return assemble(net, kn, ks, form, link_rule, pattern, strain)
+    return assemble(net, kn, ks, form, link_rule, pattern)
 
 
 def systems_of(
@@ -109,10 +110,20 @@ def systems_of(
     pattern = _pattern(net) if pattern is None else pattern
     if RULES[net.link_rule]:
         return (_rule_system(pattern, net, kn, ks, form),)
-    return (
-        _rule_system(pattern, net, kn, ks, form),
-        _rule_system(pattern, net, kn, ks, form, "gap", strain=False),
-    )
+    return _rule_system(pattern, net, kn, ks, form), _reference(pattern, net, kn, ks)
+
+
+def _reference(pattern: BlockPattern, net: LinkNetwork, kn: float, ks: float) -> System:
+    """The ``gap`` reference of a force-based rule: K_uu only (K_uE, K_EE zero), by the
+    row-wise pass of :func:`micromacro.core.fused_blocks.energy_uu` (the K_uu of
+    ``assemble(..., "gap", strain=False)`` to round-off, 0.25 of its time at N = 1e5)."""
+    from micromacro.core.fused_blocks import energy_uu  # Numba: force-based rules only
+    from micromacro.core.laws import arms_of_network
+
+    arms = arms_of_network(net, "gap")
+    K_uu = energy_uu(pattern, net.normal, net.stiffness_factor, arms, kn, ks)
+    n = net.n_particles
+    return System(K_uu, np.zeros((6 * n, 6)), np.zeros((6, 6)), net.volume, n)
 
 
 def unit_systems(net: LinkNetwork, form: str) -> tuple[tuple[System, ...], tuple[System, ...]]:

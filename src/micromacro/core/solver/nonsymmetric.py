@@ -145,7 +145,9 @@ def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Product:
         if out is not None and not out.flags.c_contiguous:
             raise ValueError("out must be C-contiguous")
         res = np.empty_like(xb) if out is None else out.reshape(xb.shape)
-        y, beta = (xb, 0.0) if minus is None else (np.ascontiguousarray(minus).reshape(xb.shape), -1.0)
+        y, beta = xb, 0.0
+        if minus is not None:
+            y, beta = np.ascontiguousarray(minus).reshape(xb.shape), -1.0
         kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, y, beta, res)
         return res.reshape(x.shape)
 
