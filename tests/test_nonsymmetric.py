@@ -11,6 +11,7 @@ import micromacro as mm
 from micromacro.core import link_systems
 from micromacro.core.homogenization import _check_network
 from micromacro.core.rules import LINK_RULES
+from micromacro.core.solver import nonsymmetric
 from micromacro.core.solver.general import condense_general
 from micromacro.core.solver.nonsymmetric import RESTART, condense_nonsymmetric
 from micromacro.errors import SingularNetworkError
@@ -96,6 +97,18 @@ def test_in_place_scaling_changes_nothing(poly200):
     D, _ = condense_nonsymmetric(rule_sys, fixed, ref.K_uu, solver="sa")
     D2, _ = condense_nonsymmetric(rule_sys, fixed, ref.K_uu, solver="sa", overwrite=True)
     assert np.array_equal(D, D2)
+
+
+@pytest.mark.parametrize("kept", [0, RESTART + 1])
+def test_kept_preconditioned_vectors_give_the_same_D(poly200, kept, monkeypatch):
+    """X's update from the kept M·v_j (every cycle, or none) is M·(V·y) to round-off."""
+    _, fixed, rule_sys, ref = systems(poly200, "yade-cpm")
+    D, rec = condense_nonsymmetric(rule_sys, fixed, ref.K_uu, solver="sa")
+    monkeypatch.setattr(nonsymmetric, "Z_KEPT", kept)
+    D2, rec2 = condense_nonsymmetric(rule_sys, fixed, ref.K_uu, solver="sa")
+    assert rel(D2, D) < 1e-12
+    assert rec2["iterations"] == rec["iterations"]
+    assert rec2["adjoint_iterations"] == rec["adjoint_iterations"]
 
 
 def test_bad_backend_is_refused(poly200):

@@ -205,7 +205,10 @@ def _warn_unconverged(ok_x: list[bool], ok_y: list[bool], rtol: float) -> None:
 
 def _relative(residual: np.ndarray, rhs: np.ndarray, free: np.ndarray) -> list[float]:
     """Per column ‖residual‖/‖rhs‖ over the free DOFs (0 for a zero rhs, inf for NaN)."""
-    res = np.linalg.norm(residual[free], axis=0)
-    scale = np.linalg.norm(rhs[free], axis=0)
+    return _norm_ratio(np.linalg.norm(residual[free], axis=0), np.linalg.norm(rhs[free], axis=0))
+
+
+def _norm_ratio(res: np.ndarray, scale: np.ndarray) -> list[float]:
+    """res/scale per column (0 where scale is 0, inf for NaN)."""
     out = np.where(scale > 0, res / np.where(scale > 0, scale, 1.0), 0.0)
     return np.nan_to_num(out, nan=np.inf).tolist()

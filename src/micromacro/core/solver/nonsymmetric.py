@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,8 +44,8 @@ from micromacro.core.solver import (
 )
 from micromacro.core.solver.amg import rigid_modes
 from micromacro.core.solver.general import (
+    _norm_ratio,
     _pinned_scaling,
-    _relative,
     _warn_unconverged,
     adjoint_rtol,
 )
@@ -73,6 +73,10 @@ REORTHOGONALIZE = 0.1
 #: enough", Kahan–Parlett) before the column is given up: hard systems (a chain wrapping
 #: the cell inside a lattice) lose the orthogonality their convergence needs
 REORTHOGONALIZE_STRICT = 0.7
+#: the preconditioned vectors M·v_j of a cycle's first Z_KEPT steps are kept: a cycle that
+#: ends within them (the adjoint, started from the forward solution: one step) forms the
+#: update of X from them instead of a further V-cycle M·(V·y)
+Z_KEPT = 2
 #: a column whose true residual falls by less than this factor over one restart cycle
 #: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
 STALL = 0.5
@@ -176,18 +180,35 @@ def _gram_schmidt_numpy(V: np.ndarray, j: int, w: np.ndarray, h: np.ndarray) -> 
     return np.einsum("nk,nk->k", w, w)
 
 
+class _VectorOps(NamedTuple):
+    """The basis operations of :func:`gmres6`: a Gram–Schmidt pass and column dots."""
+
+    gram_schmidt: Callable[[np.ndarray, int, np.ndarray, np.ndarray], np.ndarray]
+    dots: Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _vector_ops(threaded: bool) -> _VectorOps:
+    """The threaded kernels of :mod:`.kernels` (fixed chunks: the same bits on any thread
+    count), or NumPy."""
+    if threaded:
+        from micromacro.core.solver.kernels import column_dots, gram_schmidt
+
+        return _VectorOps(gram_schmidt, column_dots)
+    return _VectorOps(_gram_schmidt_numpy, lambda u, v: np.einsum("nk,nk->k", u, v))
+
+
 def _arnoldi_step(
     matmul: Product,
     precond: Op,
     V: np.ndarray,
     j: int,
     h: np.ndarray,
-    gram_schmidt: Callable[..., np.ndarray],
+    ops: _VectorOps,
     live: np.ndarray,
     reorth: float,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """V[j + 1] ← the next basis vector of every column, in place; its Hessenberg column
-    (j + 1 coefficients) and norm per column.
+    (j + 1 coefficients) and norm per column, and M·v_j.
 
     w = A·M·v_j − v_j, in the product's pass: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose
     projection would cancel most of w; v_j's coefficient is 1 + v_jᵀw. The Gram–Schmidt
@@ -195,17 +216,18 @@ def _arnoldi_step(
     a ``live`` column.
     """
     w = V[j + 1]
-    matmul(precond(V[j]), minus=V[j], out=w)
-    before = np.sqrt(np.einsum("nk,nk->k", w, w))
-    hn2 = gram_schmidt(V, j, w, h)
+    z = precond(V[j])
+    matmul(z, minus=V[j], out=w)
+    before = np.sqrt(ops.dots(w, w))
+    hn2 = ops.gram_schmidt(V, j, w, h)
     hs = h[: j + 1].copy()
     hs[j] += 1.0
     if np.any(live & (np.sqrt(hn2) < reorth * before)):  # cancellation
-        hn2 = gram_schmidt(V, j, w, h)
+        hn2 = ops.gram_schmidt(V, j, w, h)
         hs += h[: j + 1]
     hns = np.sqrt(np.maximum(hn2, 0.0))
     np.divide(w, np.where(hns > 0, hns, 1.0), out=w)
-    return hs, hns
+    return hs, hns, z
 
 
 def _rotate(col: np.ndarray, cs: np.ndarray, sn: np.ndarray, j: int) -> float:
@@ -244,10 +266,7 @@ def gmres6(
     ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
     and convergence per column.
     """
-    if threaded:
-        from micromacro.core.solver.kernels import gram_schmidt
-    else:
-        gram_schmidt = _gram_schmidt_numpy
+    ops = _vector_ops(threaded)
     n, k = B.shape
     target = rtol * np.linalg.norm(B, axis=0)
     X, R = _start(matmul, B, X0)
@@ -271,8 +290,12 @@ def gmres6(
         steps = np.zeros(k, dtype=int)
         np.divide(R, np.where(live, rnorm, 1.0), out=V[0])
         g[:, 0] = np.where(live, rnorm, 0.0)
+        kept = []
         for j in range(m):
-            hs, hns = _arnoldi_step(matmul, precond, V, j, h, gram_schmidt, live, reorth)
+            hs, hns, z = _arnoldi_step(matmul, precond, V, j, h, ops, live, reorth)
+            if j < Z_KEPT:
+                kept.append(z)
+            del z
             for c in np.flatnonzero(live).tolist():
                 col = np.r_[hs[:, c], hns[c]]
                 rho = _rotate(col, cs[c], sn[c], j)
@@ -289,8 +312,8 @@ def gmres6(
         for c in np.flatnonzero(steps).tolist():
             s = steps[c]
             Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
-        s_max = int(steps.max())
-        X += precond(np.einsum("ink,ik->nk", V[:s_max], Y[:s_max]))
+        X += _update(precond, V, kept, Y[: int(steps.max())])
+        del kept
         R = matmul(X, minus=B)
         np.negative(R, out=R)
         new = np.linalg.norm(R, axis=0)
@@ -301,6 +324,17 @@ def gmres6(
         done = ok | stalled | done
         rnorm = new
     return X, R, its.tolist(), (rnorm <= target).tolist()
+
+
+def _update(precond: Op, V: np.ndarray, kept: list[np.ndarray], Y: np.ndarray) -> np.ndarray:
+    """M·(V·Y) for the ``len(Y)`` steps of a cycle: from the kept M·v_j when it ended within
+    them (:data:`Z_KEPT`), else by one more V-cycle."""
+    if len(Y) <= len(kept):
+        out = kept[0] * Y[0]
+        for z, y in zip(kept[1 : len(Y)], Y[1:]):
+            out += z * y
+        return out
+    return precond(np.einsum("ink,ik->nk", V[: len(Y)], Y))
 
 
 def _upper_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -468,6 +502,8 @@ def condense_nonsymmetric(
 
 
 def _unscaled(res: np.ndarray, rhs: np.ndarray, s: np.ndarray, free: np.ndarray) -> list[float]:
-    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs."""
-    inv = 1.0 / s[free][:, None]
-    return _relative(res[free] * inv, rhs[free] * inv, np.ones(int(free.sum()), dtype=bool))
+    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs (one
+    pass over each: Σ (res/s)² over the free rows, no copies of the (6N, 6) arrays)."""
+    w2 = np.divide(1.0, s * s, out=np.zeros_like(s), where=free)
+    norms = [np.sqrt(np.einsum("ik,ik,i->k", a, a, w2)) for a in (res, rhs)]
+    return _norm_ratio(*norms)
