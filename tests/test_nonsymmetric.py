@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 import micromacro as mm
 from micromacro.core import link_systems
@@ -109,6 +110,27 @@ def test_kept_preconditioned_vectors_give_the_same_D(poly200, kept, monkeypatch)
     assert rel(D2, D) < 1e-12
     assert rec2["iterations"] == rec["iterations"]
     assert rec2["adjoint_iterations"] == rec["adjoint_iterations"]
+
+
+def test_transposed_product_on_the_blocks_of_A(poly200):
+    """Aᵀ·x − y on A's own blocks (symmetric pattern) is SciPy's; a pattern that is not
+    symmetric has no such order."""
+    from micromacro.core.solver.sa import Bsr
+    from micromacro.core.solver.transposed import gathered_tmm, transpose_order
+
+    for p in (poly200, chain_in_lattice()):
+        net = mm.links(p, 1.5, link_rule="yade-cpm")
+        K = link_systems.systems_of(net, 1.0, 0.3, "symmetric")[0].K_uu
+        B = Bsr.of(K)
+        order = transpose_order(B.indptr, B.indices, B.ncols)
+        assert order is not None and not np.array_equal(order, np.arange(order.size))
+        rng = np.random.default_rng(1)
+        x, y = rng.normal(size=(2, B.nrows, 6, 6))
+        out = gathered_tmm(B.indptr, B.indices, order, B.data, x, y, -1.0, np.empty_like(x))
+        ref = K.T @ x.reshape(-1, 6) - y.reshape(-1, 6)
+        assert rel(out.reshape(-1, 6), ref) < 1e-14
+    upper = sp.triu(K).tobsr(blocksize=(6, 6))
+    assert transpose_order(upper.indptr, upper.indices, upper.shape[1] // 6) is None
 
 
 def test_bad_backend_is_refused(poly200):

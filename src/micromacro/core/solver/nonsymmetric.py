@@ -118,7 +118,7 @@ class Product(Protocol):
 
 def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Product:
     """x ↦ A·x − y (or Aᵀ·x − y) for (6N, 6) arrays: the threaded block kernel (y and
-    ``out`` in the same pass) or SciPy's."""
+    ``out`` in the same pass; Aᵀ on A's own blocks, :mod:`.transposed`) or SciPy's."""
     if not threaded:
         M = A.T.tocsr() if transpose else A.tocsr()
 
@@ -136,11 +136,20 @@ def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Product:
         return scipy_mm
     from micromacro.core.solver import kernels
     from micromacro.core.solver.sa import Bsr
-    from micromacro.core.solver.sa import transpose as bsr_transpose
 
     B = Bsr.of(A)
-    if transpose:
-        B = bsr_transpose(B)
+    run = kernels.bsr_mm
+    if transpose:  # Aᵀ on A's blocks (symmetric pattern), else stored
+        from micromacro.core.solver.sa import transpose as bsr_transpose
+        from micromacro.core.solver.transposed import gathered_tmm, transpose_order
+
+        order = transpose_order(B.indptr, B.indices, B.ncols)
+        if order is None:
+            B = bsr_transpose(B)
+        else:
+
+            def run(ptr, ind, data, x, alpha, y, beta, out):
+                return gathered_tmm(ptr, ind, order, data, x, y, beta, out)
 
     def mm(
         x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
@@ -152,7 +161,7 @@ def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Product:
         y, beta = xb, 0.0
         if minus is not None:
             y, beta = np.ascontiguousarray(minus).reshape(xb.shape), -1.0
-        kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, y, beta, res)
+        run(B.indptr, B.indices, B.data, xb, 1.0, y, beta, res)
         return res.reshape(x.shape)
 
     return mm
