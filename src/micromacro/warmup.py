@@ -38,9 +38,11 @@ __all__ = ["KERNEL_MODULES", "COMPILE_ESTIMATE_S", "cache_key", "is_warm", "warm
 #: the modules (relative to the package) whose functions are compiled with cache=True
 #: (tests/test_warmup.py checks the list against the sources)
 KERNEL_MODULES = (
+    "core/fused_blocks.py",
     "core/link_blocks.py",
     "core/scatter.py",
     "core/solver/kernels.py",
+    "core/solver/transposed.py",
     "generate/cells.py",
     "generate/kernels.py",
 )
