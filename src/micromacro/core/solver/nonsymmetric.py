@@ -13,7 +13,8 @@ matrix product and every preconditioner application, right-preconditioned by a
 backend of :data:`micromacro.core.solver.PRECONDITIONERS` built on the *symmetric*
 reference (the ``gap`` rule's K on the same links, shifted by δ). With the ``"sa"``
 backend the V-cycle takes the six columns at once and the products run on the
-threaded Numba 6×6 block kernel (:mod:`.kernels`), Kᵀ stored once for the adjoint.
+threaded Numba 6×6 block kernel (:mod:`.kernels`), Kᵀ·x for the adjoint on K's own blocks
+(:mod:`.transposed`; a transposed copy only for a pattern that is not symmetric).
 
 Method (:data:`METHOD`): restarted GMRES(:data:`RESTART`) with classical Gram–Schmidt,
 one Arnoldi process per column (``"gmres"``), or BiCGSTAB per column (``"bicgstab"``);
