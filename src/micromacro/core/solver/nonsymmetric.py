@@ -253,6 +253,57 @@ def _rotate(col: np.ndarray, cs: np.ndarray, sn: np.ndarray, j: int) -> float:
     return rho
 
 
+class _Cycle(NamedTuple):
+    """One restart cycle of :func:`gmres6`: the basis ``V``, the Gram–Schmidt coefficients
+    ``h``, the operations, the columns' targets, their iteration counts ``its`` (updated in
+    place) and the re-orthogonalisation threshold."""
+
+    V: np.ndarray
+    h: np.ndarray
+    ops: _VectorOps
+    target: np.ndarray
+    its: np.ndarray
+    reorth: float
+
+    def run(
+        self, matmul: Product, precond: Op, R: np.ndarray, rnorm: np.ndarray, live: np.ndarray
+    ) -> np.ndarray:
+        """The update M·(V·y) of X from the residual R (norms ``rnorm``) of the ``live``
+        columns: up to m Arnoldi steps, each column's Givens rotations, its stop when the
+        estimated residual is below target (or a lucky breakdown), the least squares y."""
+        k, m = R.shape[1], self.V.shape[0] - 1
+        H, g = np.zeros((k, m + 1, m)), np.zeros((k, m + 1))
+        cs, sn = np.zeros((k, m)), np.zeros((k, m))
+        steps = np.zeros(k, dtype=int)
+        np.divide(R, np.where(live, rnorm, 1.0), out=self.V[0])
+        g[:, 0] = np.where(live, rnorm, 0.0)
+        kept = []
+        for j in range(m):
+            hs, hns, z = _arnoldi_step(
+                matmul, precond, self.V, j, self.h, self.ops, live, self.reorth
+            )
+            if j < Z_KEPT:
+                kept.append(z)
+            del z
+            for c in np.flatnonzero(live).tolist():
+                col = np.r_[hs[:, c], hns[c]]
+                rho = _rotate(col, cs[c], sn[c], j)
+                H[c, : j + 2, j] = col
+                g[c, j + 1] = -sn[c, j] * g[c, j]
+                g[c, j] *= cs[c, j]
+                steps[c] = j + 1
+                self.its[c] += 1
+                if hns[c] <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= self.target[c]:
+                    live[c] = False  # converged (or a lucky breakdown)
+            if not live.any():
+                break
+        Y = np.zeros((m, k))
+        for c in np.flatnonzero(steps).tolist():
+            s = steps[c]
+            Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
+        return _update(precond, self.V, kept, Y[: int(steps.max())])
+
+
 def gmres6(
     matmul: Product,
     precond: Op,
@@ -293,37 +344,8 @@ def gmres6(
     for _ in range(maxiter):
         if done.all():
             break
-        live = ~done
-        H = np.zeros((k, m + 1, m))
-        g = np.zeros((k, m + 1))
-        cs, sn = np.zeros((k, m)), np.zeros((k, m))
-        steps = np.zeros(k, dtype=int)
-        np.divide(R, np.where(live, rnorm, 1.0), out=V[0])
-        g[:, 0] = np.where(live, rnorm, 0.0)
-        kept = []
-        for j in range(m):
-            hs, hns, z = _arnoldi_step(matmul, precond, V, j, h, ops, live, reorth)
-            if j < Z_KEPT:
-                kept.append(z)
-            del z
-            for c in np.flatnonzero(live).tolist():
-                col = np.r_[hs[:, c], hns[c]]
-                rho = _rotate(col, cs[c], sn[c], j)
-                H[c, : j + 2, j] = col
-                g[c, j + 1] = -sn[c, j] * g[c, j]
-                g[c, j] *= cs[c, j]
-                steps[c] = j + 1
-                its[c] += 1
-                if hns[c] <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= target[c]:
-                    live[c] = False  # converged (or a lucky breakdown)
-            if not live.any():
-                break
-        Y = np.zeros((m, k))
-        for c in np.flatnonzero(steps).tolist():
-            s = steps[c]
-            Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
-        X += _update(precond, V, kept, Y[: int(steps.max())])
-        del kept
+        cycle = _Cycle(V, h, ops, target, its, reorth)
+        X += cycle.run(matmul, precond, R, rnorm, ~done)
         R = matmul(X, minus=B)
         np.negative(R, out=R)
         new = np.linalg.norm(R, axis=0)
