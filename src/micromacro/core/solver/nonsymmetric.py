@@ -13,7 +13,8 @@ matrix product and every preconditioner application, right-preconditioned by a
 backend of :data:`micromacro.core.solver.PRECONDITIONERS` built on the *symmetric*
 reference (the ``gap`` rule's K on the same links, shifted by δ). With the ``"sa"``
 backend the V-cycle takes the six columns at once and the products run on the
-threaded Numba 6×6 block kernel (:mod:`.kernels`), Kᵀ stored once for the adjoint.
+threaded Numba 6×6 block kernel (:mod:`.kernels`), Kᵀ·x for the adjoint on K's own blocks
+(:mod:`.transposed`; a transposed copy only for a pattern that is not symmetric).
 
 Method (:data:`METHOD`): restarted GMRES(:data:`RESTART`) with classical Gram–Schmidt,
 one Arnoldi process per column (``"gmres"``), or BiCGSTAB per column (``"bicgstab"``);
@@ -30,7 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,8 +45,8 @@ from micromacro.core.solver import (
 )
 from micromacro.core.solver.amg import rigid_modes
 from micromacro.core.solver.general import (
+    _norm_ratio,
     _pinned_scaling,
-    _relative,
     _warn_unconverged,
     adjoint_rtol,
 )
@@ -73,6 +74,10 @@ REORTHOGONALIZE = 0.1
 #: enough", Kahan–Parlett) before the column is given up: hard systems (a chain wrapping
 #: the cell inside a lattice) lose the orthogonality their convergence needs
 REORTHOGONALIZE_STRICT = 0.7
+#: the preconditioned vectors M·v_j of a cycle's first Z_KEPT steps are kept: a cycle that
+#: ends within them (the adjoint, started from the forward solution: one step) forms the
+#: update of X from them instead of a further V-cycle M·(V·y)
+Z_KEPT = 2
 #: a column whose true residual falls by less than this factor over one restart cycle
 #: (GMRES) or over RESTART iterations (BiCGSTAB) has stalled: no solution
 STALL = 0.5
@@ -104,24 +109,61 @@ def _scale(
     return sp.bsr_matrix((data, K.indices, K.indptr), shape=K.shape)
 
 
-def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Op:
-    """x ↦ A·x (or Aᵀ·x) for (6N, 6) arrays: the threaded block kernel or SciPy's."""
+class Product(Protocol):
+    """x ↦ A·x − y for (6N, 6) arrays (``minus`` y, default 0), into ``out`` when given."""
+
+    def __call__(
+        self, x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray: ...
+
+
+def _products(A: sp.bsr_matrix, threaded: bool, transpose: bool) -> Product:
+    """x ↦ A·x − y (or Aᵀ·x − y) for (6N, 6) arrays: the threaded block kernel (y and
+    ``out`` in the same pass; Aᵀ on A's own blocks, :mod:`.transposed`) or SciPy's."""
     if not threaded:
         M = A.T.tocsr() if transpose else A.tocsr()
-        return lambda x: M @ x
+
+        def scipy_mm(
+            x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
+        ) -> np.ndarray:
+            y = M @ x
+            if minus is not None:
+                y -= minus
+            if out is None:
+                return y
+            out[...] = y
+            return out
+
+        return scipy_mm
     from micromacro.core.solver import kernels
     from micromacro.core.solver.sa import Bsr
-    from micromacro.core.solver.sa import transpose as bsr_transpose
 
     B = Bsr.of(A)
-    if transpose:
-        B = bsr_transpose(B)
+    run = kernels.bsr_mm
+    if transpose:  # Aᵀ on A's blocks (symmetric pattern), else stored
+        from micromacro.core.solver.sa import transpose as bsr_transpose
+        from micromacro.core.solver.transposed import gathered_tmm, transpose_order
 
-    def mm(x: np.ndarray) -> np.ndarray:
+        order = transpose_order(B.indptr, B.indices, B.ncols)
+        if order is None:
+            B = bsr_transpose(B)
+        else:
+
+            def run(ptr, ind, data, x, alpha, y, beta, out):
+                return gathered_tmm(ptr, ind, order, data, x, y, beta, out)
+
+    def mm(
+        x: np.ndarray, minus: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         xb = np.ascontiguousarray(x).reshape(-1, 6, 6)
-        out = np.empty_like(xb)
-        kernels.bsr_mm(B.indptr, B.indices, B.data, xb, 1.0, xb, 0.0, out)
-        return out.reshape(x.shape)
+        if out is not None and not out.flags.c_contiguous:
+            raise ValueError("out must be C-contiguous")
+        res = np.empty_like(xb) if out is None else out.reshape(xb.shape)
+        y, beta = xb, 0.0
+        if minus is not None:
+            y, beta = np.ascontiguousarray(minus).reshape(xb.shape), -1.0
+        run(B.indptr, B.indices, B.data, xb, 1.0, y, beta, res)
+        return res.reshape(x.shape)
 
     return mm
 
@@ -148,8 +190,122 @@ def _gram_schmidt_numpy(V: np.ndarray, j: int, w: np.ndarray, h: np.ndarray) -> 
     return np.einsum("nk,nk->k", w, w)
 
 
+class _VectorOps(NamedTuple):
+    """The basis operations of :func:`gmres6`: a Gram–Schmidt pass and column dots."""
+
+    gram_schmidt: Callable[[np.ndarray, int, np.ndarray, np.ndarray], np.ndarray]
+    dots: Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _vector_ops(threaded: bool) -> _VectorOps:
+    """The threaded kernels of :mod:`.kernels` (fixed chunks: the same bits on any thread
+    count), or NumPy."""
+    if threaded:
+        from micromacro.core.solver.kernels import column_dots, gram_schmidt
+
+        return _VectorOps(gram_schmidt, column_dots)
+    return _VectorOps(_gram_schmidt_numpy, lambda u, v: np.einsum("nk,nk->k", u, v))
+
+
+def _arnoldi_step(
+    matmul: Product,
+    precond: Op,
+    V: np.ndarray,
+    j: int,
+    h: np.ndarray,
+    ops: _VectorOps,
+    live: np.ndarray,
+    reorth: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """V[j + 1] ← the next basis vector of every column, in place; its Hessenberg column
+    (j + 1 coefficients) and norm per column, and M·v_j.
+
+    w = A·M·v_j − v_j, in the product's pass: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose
+    projection would cancel most of w; v_j's coefficient is 1 + v_jᵀw. The Gram–Schmidt
+    pass is repeated when it cut the norm of w below ``reorth`` times its norm before, in
+    a ``live`` column.
+    """
+    w = V[j + 1]
+    z = precond(V[j])
+    matmul(z, minus=V[j], out=w)
+    before = np.sqrt(ops.dots(w, w))
+    hn2 = ops.gram_schmidt(V, j, w, h)
+    hs = h[: j + 1].copy()
+    hs[j] += 1.0
+    if np.any(live & (np.sqrt(hn2) < reorth * before)):  # cancellation
+        hn2 = ops.gram_schmidt(V, j, w, h)
+        hs += h[: j + 1]
+    hns = np.sqrt(np.maximum(hn2, 0.0))
+    np.divide(w, np.where(hns > 0, hns, 1.0), out=w)
+    return hs, hns, z
+
+
+def _rotate(col: np.ndarray, cs: np.ndarray, sn: np.ndarray, j: int) -> float:
+    """Apply the previous Givens rotations (``cs``, ``sn``: one column's) to the new
+    Hessenberg column ``col`` (j + 2 entries, in place), then the new rotation j, which
+    it stores in ``cs[j]``, ``sn[j]``; returns the new diagonal entry ρ."""
+    for i in range(j):
+        a, b = col[i], col[i + 1]
+        col[i], col[i + 1] = cs[i] * a + sn[i] * b, -sn[i] * a + cs[i] * b
+    rho = float(np.hypot(col[j], col[j + 1]))
+    cs[j], sn[j] = (col[j] / rho, col[j + 1] / rho) if rho > 0 else (1.0, 0.0)
+    col[j], col[j + 1] = rho, 0.0
+    return rho
+
+
+class _Cycle(NamedTuple):
+    """One restart cycle of :func:`gmres6`: the basis ``V``, the Gram–Schmidt coefficients
+    ``h``, the operations, the columns' targets, their iteration counts ``its`` (updated in
+    place) and the re-orthogonalisation threshold."""
+
+    V: np.ndarray
+    h: np.ndarray
+    ops: _VectorOps
+    target: np.ndarray
+    its: np.ndarray
+    reorth: float
+
+    def run(
+        self, matmul: Product, precond: Op, R: np.ndarray, rnorm: np.ndarray, live: np.ndarray
+    ) -> np.ndarray:
+        """The update M·(V·y) of X from the residual R (norms ``rnorm``) of the ``live``
+        columns: up to m Arnoldi steps, each column's Givens rotations, its stop when the
+        estimated residual is below target (or a lucky breakdown), the least squares y."""
+        k, m = R.shape[1], self.V.shape[0] - 1
+        H, g = np.zeros((k, m + 1, m)), np.zeros((k, m + 1))
+        cs, sn = np.zeros((k, m)), np.zeros((k, m))
+        steps = np.zeros(k, dtype=int)
+        np.divide(R, np.where(live, rnorm, 1.0), out=self.V[0])
+        g[:, 0] = np.where(live, rnorm, 0.0)
+        kept = []
+        for j in range(m):
+            hs, hns, z = _arnoldi_step(
+                matmul, precond, self.V, j, self.h, self.ops, live, self.reorth
+            )
+            if j < Z_KEPT:
+                kept.append(z)
+            del z
+            for c in np.flatnonzero(live).tolist():
+                col = np.r_[hs[:, c], hns[c]]
+                rho = _rotate(col, cs[c], sn[c], j)
+                H[c, : j + 2, j] = col
+                g[c, j + 1] = -sn[c, j] * g[c, j]
+                g[c, j] *= cs[c, j]
+                steps[c] = j + 1
+                self.its[c] += 1
+                if hns[c] <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= self.target[c]:
+                    live[c] = False  # converged (or a lucky breakdown)
+            if not live.any():
+                break
+        Y = np.zeros((m, k))
+        for c in np.flatnonzero(steps).tolist():
+            s = steps[c]
+            Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
+        return _update(precond, self.V, kept, Y[: int(steps.max())])
+
+
 def gmres6(
-    matmul: Op,
+    matmul: Product,
     precond: Op,
     B: np.ndarray,
     rtol: float,
@@ -164,16 +320,14 @@ def gmres6(
     the products A·(M·V_j) of all columns are one block product, and the classical
     Gram–Schmidt of all columns one pass (:func:`.kernels.gram_schmidt` when
     ``threaded``), repeated when it cancelled (:data:`REORTHOGONALIZE`, stricter after a
-    stalled cycle: :data:`REORTHOGONALIZE_STRICT`). A column stops
+    stalled cycle: :data:`REORTHOGONALIZE_STRICT`); each basis vector is built in place
+    (:func:`_arnoldi_step`). A column stops
     when its residual is below ``rtol``·‖b‖ (checked on the true residual at each
     restart), or when a cycle reduced it by less than :data:`STALL` (not converged).
     ``maxiter``: restart cycles. Returns X, its residual B − A·X, and the iterations
     and convergence per column.
     """
-    if threaded:
-        from micromacro.core.solver.kernels import gram_schmidt
-    else:
-        gram_schmidt = _gram_schmidt_numpy
+    ops = _vector_ops(threaded)
     n, k = B.shape
     target = rtol * np.linalg.norm(B, axis=0)
     X, R = _start(matmul, B, X0)
@@ -190,53 +344,10 @@ def gmres6(
     for _ in range(maxiter):
         if done.all():
             break
-        live = ~done
-        H = np.zeros((k, m + 1, m))
-        g = np.zeros((k, m + 1))
-        cs, sn = np.zeros((k, m)), np.zeros((k, m))
-        steps = np.zeros(k, dtype=int)
-        V[0] = R / np.where(live, rnorm, 1.0)
-        g[:, 0] = np.where(live, rnorm, 0.0)
-        for j in range(m):
-            # w = A·M·v_j − v_j: M ≈ A⁻¹ makes A·M·v_j nearly v_j, whose projection
-            # would cancel most of w; v_j's coefficient is 1 + v_jᵀw
-            w = matmul(precond(V[j]))
-            w -= V[j]
-            before = np.sqrt(np.einsum("nk,nk->k", w, w))
-            hn2 = gram_schmidt(V, j, w, h)
-            hs = h[: j + 1].copy()
-            hs[j] += 1.0
-            if np.any(live & (np.sqrt(hn2) < reorth * before)):  # cancellation
-                hn2 = gram_schmidt(V, j, w, h)
-                hs += h[: j + 1]
-            hns = np.sqrt(np.maximum(hn2, 0.0))
-            for c in np.flatnonzero(live).tolist():
-                hn = float(hns[c])
-                col = np.r_[hs[:, c], hn]
-                for i in range(j):  # the previous rotations
-                    a, b = col[i], col[i + 1]
-                    col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
-                rho = float(np.hypot(col[j], col[j + 1]))
-                cs[c, j], sn[c, j] = (col[j] / rho, col[j + 1] / rho) if rho > 0 else (1.0, 0.0)
-                col[j], col[j + 1] = rho, 0.0
-                H[c, : j + 2, j] = col
-                g[c, j + 1] = -sn[c, j] * g[c, j]
-                g[c, j] *= cs[c, j]
-                steps[c] = j + 1
-                its[c] += 1
-                if hn <= 1e-14 * max(rho, 1e-300) or abs(g[c, j + 1]) <= target[c]:
-                    live[c] = False  # converged (or a lucky breakdown)
-            if j + 1 < m:
-                V[j + 1] = w / np.where(hns > 0, hns, 1.0)
-            if not live.any():
-                break
-        Y = np.zeros((m, k))
-        for c in np.flatnonzero(steps).tolist():
-            s = steps[c]
-            Y[:s, c] = _upper_solve(H[c, :s, :s], g[c, :s])
-        s_max = int(steps.max())
-        X += precond(np.einsum("ink,ik->nk", V[:s_max], Y[:s_max]))
-        R = B - matmul(X)
+        cycle = _Cycle(V, h, ops, target, its, reorth)
+        X += cycle.run(matmul, precond, R, rnorm, ~done)
+        R = matmul(X, minus=B)
+        np.negative(R, out=R)
         new = np.linalg.norm(R, axis=0)
         ok = new <= target
         stalled = ~done & ~ok & (new > STALL * rnorm)
@@ -245,6 +356,17 @@ def gmres6(
         done = ok | stalled | done
         rnorm = new
     return X, R, its.tolist(), (rnorm <= target).tolist()
+
+
+def _update(precond: Op, V: np.ndarray, kept: list[np.ndarray], Y: np.ndarray) -> np.ndarray:
+    """M·(V·Y) for the ``len(Y)`` steps of a cycle: from the kept M·v_j when it ended within
+    them (:data:`Z_KEPT`), else by one more V-cycle."""
+    if len(Y) <= len(kept):
+        out = kept[0] * Y[0]
+        for z, y in zip(kept[1 : len(Y)], Y[1:]):
+            out += z * y
+        return out
+    return precond(np.einsum("ink,ik->nk", V[: len(Y)], Y))
 
 
 def _upper_solve(U: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -412,6 +534,8 @@ def condense_nonsymmetric(
 
 
 def _unscaled(res: np.ndarray, rhs: np.ndarray, s: np.ndarray, free: np.ndarray) -> list[float]:
-    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs."""
-    inv = 1.0 / s[free][:, None]
-    return _relative(res[free] * inv, rhs[free] * inv, np.ones(int(free.sum()), dtype=bool))
+    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs (one
+    pass over each: Σ (res/s)² over the free rows, no copies of the (6N, 6) arrays)."""
+    w2 = np.divide(1.0, s * s, out=np.zeros_like(s), where=free)
+    norms = [np.sqrt(np.einsum("ik,ik,i->k", a, a, w2)) for a in (res, rhs)]
+    return _norm_ratio(*norms)
