@@ -79,7 +79,6 @@ def assemble_vector(
     kn: float,
     ks: float,
     volume: float,
-    strain: bool = True,
 ) -> StiffnessSystem:
     """K = Tᵀ W B on the block ``pattern`` of the links (i, j), vectorised over chunks.
 
@@ -101,9 +100,6 @@ def assemble_vector(
         Link stiffnesses k_N, k_S.
     volume : float
         V = det H.
-    strain : bool, optional
-        False skips the strain blocks: K_uE and K_EE are zero, K_Eu None (the ``gap``
-        reference of a force-based rule, of which only K_uu is used). Default True.
 
     Returns
     -------
@@ -130,9 +126,6 @@ def assemble_vector(
     for s in link_chunks(n):
         data[pattern.diag[s]] = (ends[0][:, s] + ends[1][:, s]).T.reshape(-1, 6, 6)
     del ends
-    if not strain:
-        zero = np.zeros((6 * n, 6))
-        return StiffnessSystem(pattern.matrix(data), zero, np.zeros((6, 6)), volume, n)
     per = np.flatnonzero(np.any(G != 0, axis=(1, 2)))
     K_uE, K_Eu, K_EE = _strain_blocks(n, i[per], j[per], normal[per], factor[per],
                                       arms.take(per), G[per], kn, ks)  # fmt: skip
@@ -155,7 +148,6 @@ def assemble(
     form: str = "symmetric",
     link_rule: str | None = None,
     pattern: BlockPattern | None = None,
-    strain: bool = True,
 ) -> StiffnessSystem:
     """K of the periodic cell for the network's links under ``link_rule`` (eq. 18–24).
 
@@ -172,8 +164,6 @@ def assemble(
         The rule whose arms are used (default: the network's own).
     pattern : BlockPattern, optional
         The network's :func:`~micromacro.core.stiffness.block_pattern` (reused).
-    strain : bool, optional
-        False: K_uu only (:func:`assemble_vector`). Default True.
 
     Returns
     -------
@@ -185,6 +175,4 @@ def assemble(
     G = strain_map(net.images, form)
     arms = arms_of_network(net, link_rule)
     factor = net.stiffness_factor  # A/ℓ, ℓ = L or PFC's R_i + R_j
-    return assemble_vector(
-        pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume, strain
-    )
+    return assemble_vector(pattern, net.i, net.j, net.normal, factor, arms, G, kn, ks, net.volume)

@@ -116,7 +116,7 @@ def systems_of(
 def _reference(pattern: BlockPattern, net: LinkNetwork, kn: float, ks: float) -> System:
     """The ``gap`` reference of a force-based rule: K_uu only (K_uE, K_EE zero), by the
     row-wise pass of :func:`micromacro.core.fused_blocks.energy_uu` (the K_uu of
-    ``assemble(..., "gap", strain=False)`` to round-off, 0.25 of its time at N = 1e5)."""
+    ``assemble(..., "gap")`` to round-off, 0.25 of that assembly's time at N = 1e5)."""
     from micromacro.core.fused_blocks import energy_uu  # Numba: force-based rules only
     from micromacro.core.laws import arms_of_network
 
