@@ -104,8 +104,9 @@ def test_lanczos_estimate_is_close_to_the_largest_eigenvalue(packing):
     D = A.diagonal_blocks()
     dinv = sa.pseudo_inverse_blocks(D)
     lmax = sa.lanczos_lmax(A, D, dinv, np.random.RandomState(0))
-    Dinv = sp.block_diag(list(dinv)).toarray()
-    exact = np.linalg.eigvals(Dinv @ sc.As.toarray()).real.max()
+    # D⁻¹A is similar to L⁻¹AL⁻ᵀ (D = LLᵀ per block): a symmetric eigenproblem, 10× cheaper
+    Linv = sp.block_diag(list(np.linalg.inv(np.linalg.cholesky(D))))
+    exact = np.linalg.eigvalsh((Linv @ sc.As @ Linv.T).toarray()).max()
     assert 0.9 * exact < lmax <= exact * (1 + 1e-8)
 
 
