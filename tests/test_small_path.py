@@ -155,3 +155,17 @@ def test_numpy_kernels_only_inside_the_block_and_below_the_limit(packing, monkey
     condense(assemble(net, 1.0, 0.2), solver="sa")  # outside: compiled
     assert used == [False, False, True, True]
     assert one.threads == two.threads == 1  # the same path on any thread count
+
+
+@pytest.mark.parametrize("solver, threaded", [("direct", False), ("jacobi", False), ("sa", True)])
+def test_only_sa_runs_cg_on_the_compiled_products(packing, solver, threaded):
+    """The SciPy backends keep SciPy's products in CG (a regression: the small-cell work
+    once sent them through the Numba kernels, which changed D_e in the 15th digit)."""
+    from micromacro.core.solver import _iterate, _scale
+
+    sc = _scale(assemble(mm.links(packing, 1.3), 1.0, 0.2), 0, 1e-8)
+    _, A, _, _ = _iterate(sc, solver, 1e-8, 1e-6, 200, packing.positions)
+    assert A.threaded is threaded
+    with numpy_kernels():
+        _, A, _, _ = _iterate(sc, solver, 1e-8, 1e-6, 200, packing.positions)
+    assert A.threaded is False

@@ -141,15 +141,18 @@ def test_energy_based_homogenize_loads_no_force_based_solver(tmp_path):
     assert "micromacro.core.solver.general" not in res["full"]
 
 
-def test_small_cell_homogenize_loads_no_numba_spatial_or_pyamg(tmp_path):
+@pytest.mark.parametrize("n, backend", [(300, "kernels_numpy"), (100, "direct")])
+def test_small_cell_homogenize_loads_no_numba_spatial_or_pyamg(tmp_path, n, backend):
     """A cell below the size thresholds runs on NumPy and SciPy's sparse module alone: the
     imports of Numba, its cached kernels, scipy.spatial and PyAMG took longer than the
     solve (issue 27.2). The loaded modules are what a fresh process imports: exact."""
     path = tmp_path / "p.txt"
-    mm.write_packing(random_dense(300, seed=1), path)
+    mm.write_packing(random_dense(n, seed=1), path)
     code = cli(["homogenize", str(path), "--rint-ratio", "1.6", "--ks-kn", "0.2"])
     res = loaded(code + "out['full'] = sorted(sys.modules)\n")
     assert res["status"] == 0
-    assert "micromacro.core.solver.kernels_numpy" in res["full"]  # the sa solve ran on NumPy
-    heavy = {"numba", "pyamg", "llvmlite", "scipy.spatial", "scipy.linalg", "scipy.sparse.linalg"}
+    assert f"micromacro.core.solver.{backend}" in res["full"]  # the solve ran
+    heavy = {"numba", "pyamg", "llvmlite", "scipy.spatial"}
+    if backend != "direct":  # SuperLU is scipy.sparse.linalg's (which loads scipy.linalg)
+        heavy |= {"scipy.sparse.linalg", "scipy.linalg"}
     assert not heavy & set(res["full"])

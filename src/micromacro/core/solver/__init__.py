@@ -347,7 +347,7 @@ def _iterate(
         # SciPy's CSR product with six vectors is ~1.8x faster than its BSR one (measured);
         # the block-Jacobi preconditioner no longer needs the BSR form
         As = As.tocsr()
-    A = Unshifted(As, shift, threaded=compiled)
+    A = Unshifted(As, shift, threaded=solver in NUMBA_PRODUCT and compiled)
     t_setup = time.perf_counter() - t0
     Y, its, _ = multi_pcg(A, sc.rhs, P, rtol, maxiter, check=False)
     return Y, A, [int(k) for k in its], t_setup
