@@ -114,6 +114,39 @@ def test_translation_relabelling_and_fixed_particle_invariance(dense300):
         assert rel(mm.homogenize(links(p, 1.3), 1.0, 0.4, fixed=fixed).D, ref) < 1e-10
 
 
+@pytest.mark.parametrize("rule", ["paper", "yade-cpm"])
+@pytest.mark.parametrize("solver", ["auto", "direct", "dense", "sa"])
+def test_D_does_not_depend_on_the_length_unit(dense300, rule, solver):
+    """D_e (a stress per strain) is the same for the packing in any length unit, here
+    radii of 1e-9 and 1e9 (nanoparticles in metres, or micrometres for a rock mass):
+    the zero-diagonal test once pinned every rotation below R ~ 1e-6, and the force-based
+    rules' equilibrium check added forces to moments."""
+    radii = np.random.default_rng(1).uniform(0.9, 1.0, dense300.n)
+    p = mm.Packing(dense300.positions, dense300.cell, radii=radii)
+    ref = mm.homogenize(links(p, 1.4, link_rule=rule), 1.0, 0.5, solver=solver)
+    for scale in (1e-9, 1e9):
+        q = mm.Packing(p.positions * scale, p.cell.matrix * scale, radii=p.radii * scale)
+        res = mm.homogenize(links(q, 1.4, link_rule=rule), 1.0, 0.5, solver=solver)
+        assert res.solver["pinned_dofs"] == ref.solver["pinned_dofs"] == 3
+        assert rel(res.D, ref.D) < 1e-10
+
+
+def test_pinned_dofs_are_the_same_in_any_length_unit():
+    """A rattler (zero block) and rotations without stiffness are pinned; a rotation
+    diagonal 1e-12 of the translations' in a cell of spacing 1e-6 (so 1 in that unit) is not."""
+    from micromacro.core.solver.pinning import pinned_dofs
+
+    diag = np.tile([2.0, 2.0, 2.0, 1.0, 1.0, 1.0], 4)
+    diag[6:12] = 0.0  # a rattler
+    diag[21:24] = 1e-30  # rotations of a particle whose links have k_S = 0
+    for ell in (1e-6, 1.0, 1e6):
+        d = diag * np.tile([1.0, 1.0, 1.0, ell**2, ell**2, ell**2], 4)
+        pinned = pinned_dofs(d, 0, 4 * ell**3)
+        want = np.zeros(24, dtype=bool)
+        want[0:3] = want[6:12] = want[21:24] = True
+        assert np.array_equal(pinned, want)
+
+
 def voigt_rotate(D, R):
     """Rotate a Voigt stiffness (engineering shear) by the rotation matrix R."""
     pairs = VOIGT_PAIRS

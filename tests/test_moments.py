@@ -232,12 +232,12 @@ def test_ratios_above_the_documented_limit_are_input_errors(mono, ratio):
 
 
 def test_a_d_e_above_the_affine_bound_is_an_ill_conditioning_error(monkeypatch):
-    """kb_kn = 1e14 (allowed before the limit) pins translations: D_e exceeds D_aff."""
+    """kb_kn = 1e15 (allowed before the limit) pins translations: D_e exceeds D_aff."""
     net = links(polydisperse(150, seed=2, fuzz=0.3), 1.3)
     monkeypatch.setattr(checks, "MAX_MOMENT_RATIO", math.inf)
     with pytest.raises(IllConditionedError, match="ill-conditioned.*smaller kb_kn/kt_ks"):
-        homogenize(net, 1.0, 0.2, kb_kn=1e14, solver="direct")
-    res = homogenize(net, 1.0, 0.2, kb_kn=1e14, solver="direct", check=False)
+        homogenize(net, 1.0, 0.2, kb_kn=1e15, solver="direct")
+    res = homogenize(net, 1.0, 0.2, kb_kn=1e15, solver="direct", check=False)
     assert _min_eig(res.affine["D"] - res.D) < 0  # the wrong answer the check refuses
 
 

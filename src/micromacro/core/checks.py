@@ -48,10 +48,10 @@ def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]
     kt_ks or both = 1e0 … 1e18): the ``direct`` solve agrees with a ``dense`` one to
     ≤ 3.4e-9 (relative, max |D_ij|) up to 1e6, to 1.5e-7 at 1e7 and 3e-6 at 1e8, and E
     has reached its locked-rotation value to 5 digits from 1e4 on, so nothing is lost
-    below the limit. From about 1e14 (1e16 for equal spheres) the solvers' zero-diagonal
-    test (1e-14 of the largest diagonal) pins translations as well (157 pinned DOFs
-    instead of 3 on 150 spheres) and D_e exceeds the affine bound it cannot exceed
-    (E = 3.2 against 1.5). Such a D_e is caught anyway (:data:`micromacro.core.homogenization.BOUND_RTOL`).
+    below the limit. From about 3e14 the solvers' zero-diagonal test
+    (:func:`~micromacro.core.solver.pinning.pinned_dofs`) pins translations as well (87
+    pinned DOFs instead of 3 on 150 spheres at 3e14, 450 at 1e15) and D_e exceeds the
+    affine bound it cannot exceed (E = 1.45 and 6.4 against 0.87). Such a D_e is caught anyway (:data:`micromacro.core.homogenization.BOUND_RTOL`).
 
     Raises
     ------

@@ -266,8 +266,9 @@ def _check_bound(D: np.ndarray, D_aff: np.ndarray, rtol: float, kb_kn: float, kt
     in 648 ``jacobi``, ``amg``, ``sa`` solves with kb_kn = kt_ks = 0 … 1e4, and −7.3e-8
     at the limit 1e6 (``jacobi``; ``amg``, ``sa`` −5e-11). Looser solves (``jacobi``,
     k_N = 0) give −1.6e-6, −1.4e-4, −2.6e-2 at rtol 1e-4, 1e-3, 1e-2; an ill-conditioned
-    one (kb_kn = 1e14) −0.7 and worse. The tolerance is :data:`BOUND_RTOL` = 1e-5, times
-    rtol/1e-6 above the default rtol: > 100 times the worst converged case.
+    one (kb_kn = 3e14, translations pinned) −0.7 and worse. The tolerance is
+    :data:`BOUND_RTOL` = 1e-5, times rtol/1e-6 above the default rtol: > 100 times the
+    worst converged case.
     """
     if not D_aff.any():
         return

@@ -51,6 +51,7 @@ from micromacro.core.solver.cg import Unshifted, multi_pcg
 from micromacro.core.solver.dense import dense_solve
 from micromacro.core.solver.direct import direct_preconditioner
 from micromacro.core.solver.jacobi import jacobi_preconditioner
+from micromacro.core.solver.pinning import pinned_dofs
 from micromacro.core.stiffness import StiffnessSystem
 from micromacro.errors import InputError
 
@@ -307,10 +308,7 @@ def _scale(system: StiffnessSystem, fixed: int, shift: float, overwrite: bool = 
     (in K_uu's own memory with ``overwrite``)."""
     K = system.K_uu
     diag = K.diagonal()
-    scale_ref = diag.max() if diag.size else 1.0
-    pinned = diag <= 1e-14 * scale_ref
-    if 0 <= fixed < system.n_particles:
-        pinned[6 * fixed : 6 * fixed + 3] = True
+    pinned = pinned_dofs(diag, fixed, system.volume)
     free = ~pinned
     s = 1.0 / np.sqrt(np.where(free, diag, 1.0))
     # one matrix in memory: the scaled, shifted A + δI; CG applies it as (A + δI) − δI

@@ -36,6 +36,7 @@ import scipy.sparse.linalg as spla
 from micromacro.conventions import VOIGT
 from micromacro.core.rule_stiffness import RuleSystem
 from micromacro.core.solver import _scaled_bsr
+from micromacro.core.solver.pinning import pinned_dofs
 
 __all__ = ["condense_general"]
 
@@ -43,12 +44,10 @@ __all__ = ["condense_general"]
 DIRECT_MAX = 300
 
 
-def _pinned_scaling(K: sp.bsr_matrix, n: int, fixed: int) -> tuple[np.ndarray, np.ndarray]:
+def _pinned_scaling(K: sp.bsr_matrix, fixed: int, volume: float) -> tuple[np.ndarray, np.ndarray]:
+    """diag^(-1/2) (0 where pinned) and the pinned DOFs (:func:`.pinning.pinned_dofs`)."""
     diag = K.diagonal()
-    ref = diag.max() if diag.size else 1.0
-    pinned = diag <= 1e-14 * ref
-    if 0 <= fixed < n:
-        pinned[6 * fixed : 6 * fixed + 3] = True
+    pinned = pinned_dofs(diag, fixed, volume)
     s = np.where(pinned, 0.0, 1.0 / np.sqrt(np.where(pinned, 1.0, diag)))
     return s, pinned
 
@@ -137,7 +136,10 @@ def condense_general(
     rtol : GMRES relative residual; maxiter : restarts (of 40 iterations each)
     warn : warn when GMRES does not reach ``rtol`` (the caller may raise instead: the
         record has ``converged`` per solve, the forward ``residuals`` and
-        ``adjoint_residuals`` and their targets ``rtol`` and ``adjoint_rtol``)
+        ``adjoint_residuals`` and their targets ``rtol`` and ``adjoint_rtol``; residuals
+        are relative in the diagonally scaled norm ‖S(K·X − b)‖/‖S·b‖, S = diag(K_uu)^(-1/2)
+        over the free DOFs, whose rows all have the unit of √energy: it does not depend on
+        the length unit, where the plain norm adds forces to moments)
     adjoint : solve the adjoint problem too; ``False`` gives V·D_e = K_EE − K_Eu X, first
         order in the residual (for benchmarks). The D_e error is e_Yᵀ K_uu e_X (the product
         of the two solution errors), so the adjoint, started from the forward solution
@@ -151,7 +153,7 @@ def condense_general(
         system = replace(system, K_Eu=system.Eu.copy())
     assert system.K_Eu is not None
     t0 = time.perf_counter()
-    s, pinned = _pinned_scaling(system.K_uu, system.n_particles, fixed)
+    s, pinned = _pinned_scaling(system.K_uu, fixed, system.volume)
     A = _scaled(system.K_uu, s, pinned, 0.0)
     P = _preconditioner(reference, s, pinned, positions, shift)
     t1 = time.perf_counter()
@@ -173,9 +175,9 @@ def condense_general(
         "iterations": its_x,
         "adjoint_iterations": its_y,
         "converged": ok_x + ok_y,
-        "residuals": _relative(KX - system.K_uE, system.K_uE, free),
+        "residuals": _relative(s[:, None] * (KX - system.K_uE), rx, free),
         "adjoint_residuals": (
-            _relative(system.K_uu.T @ Y - system.K_Eu.T, system.K_Eu.T, free) if adjoint else []
+            _relative(s[:, None] * (system.K_uu.T @ Y - system.K_Eu.T), ry, free) if adjoint else []
         ),
         "rtol": rtol,
         "adjoint_rtol": adjoint_rtol(rtol) if adjoint else None,
@@ -204,7 +206,8 @@ def _warn_unconverged(ok_x: list[bool], ok_y: list[bool], rtol: float) -> None:
 
 
 def _relative(residual: np.ndarray, rhs: np.ndarray, free: np.ndarray) -> list[float]:
-    """Per column ‖residual‖/‖rhs‖ over the free DOFs (0 for a zero rhs, inf for NaN)."""
+    """Per column ‖residual‖/‖rhs‖ over the free DOFs (0 for a zero rhs, inf for NaN);
+    both scaled by S = diag(K_uu)^(-1/2), so that the ratio has no unit."""
     return _norm_ratio(np.linalg.norm(residual[free], axis=0), np.linalg.norm(rhs[free], axis=0))
 
 

@@ -45,8 +45,8 @@ from micromacro.core.solver import (
 )
 from micromacro.core.solver.amg import rigid_modes
 from micromacro.core.solver.general import (
-    _norm_ratio,
     _pinned_scaling,
+    _relative,
     _warn_unconverged,
     adjoint_rtol,
 )
@@ -458,8 +458,8 @@ def condense_nonsymmetric(
     The arguments and the record are those of
     :func:`~micromacro.core.solver.general.condense_general` (``name`` ``"gmres"``,
     ``iterations``, ``adjoint_iterations``, ``converged``, ``residuals``,
-    ``adjoint_residuals``, ``rtol``, ``adjoint_rtol``, ``pinned_dofs``, ``t_setup``,
-    ``t_solve``), plus ``backend`` (the preconditioner), ``method`` and ``threads``.
+    ``adjoint_residuals`` (in the scaled norm, see there), ``rtol``, ``adjoint_rtol``,
+    ``pinned_dofs``, ``t_setup``, ``t_solve``), plus ``backend`` (the preconditioner), ``method`` and ``threads``.
     ``solver``: a backend of :data:`~micromacro.core.solver.PRECONDITIONERS` for the
     ``gap`` reference (``"dense"`` means ``"direct"``), or ``"auto"``
     (:func:`choose_backend`); ``threads`` and ``cache`` as for
@@ -478,7 +478,7 @@ def condense_nonsymmetric(
             f"unknown solver {solver!r}; choose from auto, dense, {', '.join(PRECONDITIONERS)}"
         )
     iterate = METHODS[method or METHOD]
-    s, pinned = _pinned_scaling(system.K_uu, n, fixed)
+    s, pinned = _pinned_scaling(system.K_uu, fixed, system.volume)
     free = ~pinned
     with _threads_for(backend, threads, n) as count:
         threaded = backend in NUMBA_PRODUCT
@@ -520,8 +520,8 @@ def condense_nonsymmetric(
         "iterations": its_x,
         "adjoint_iterations": its_y,
         "converged": ok_x + ok_y,
-        "residuals": _unscaled(res_x, rx, s, free),
-        "adjoint_residuals": _unscaled(res_y, ry, s, free) if solved_adjoint else [],
+        "residuals": _relative(res_x, rx, free),
+        "adjoint_residuals": _relative(res_y, ry, free) if solved_adjoint else [],
         "rtol": rtol,
         "adjoint_rtol": adjoint_rtol(rtol) if adjoint else None,
         "pinned_dofs": int(pinned.sum()),
@@ -531,11 +531,3 @@ def condense_nonsymmetric(
     if return_solution:
         info["solution"] = s[:, None] * yx
     return VD / system.volume, info
-
-
-def _unscaled(res: np.ndarray, rhs: np.ndarray, s: np.ndarray, free: np.ndarray) -> list[float]:
-    """Per column ‖K·X − b‖/‖b‖ over the free DOFs, from the scaled residual and rhs (one
-    pass over each: Σ (res/s)² over the free rows, no copies of the (6N, 6) arrays)."""
-    w2 = np.divide(1.0, s * s, out=np.zeros_like(s), where=free)
-    norms = [np.sqrt(np.einsum("ik,ik,i->k", a, a, w2)) for a in (res, rhs)]
-    return _norm_ratio(*norms)
