@@ -192,6 +192,19 @@ def test_text_comment_starting_with_cell_is_still_a_comment(tmp_path):
     assert read_any(path).cell == 8.0
 
 
+@pytest.mark.parametrize("head", ["# cell 8\r\n", ""])
+def test_text_with_a_utf8_byte_order_mark_is_read(tmp_path, head):
+    """Windows editors and spreadsheets save "UTF-8" with a byte-order mark (as the
+    sieve files of --psd, which are read so); the first line is then still a line."""
+    import micromacro as mm
+
+    path = tmp_path / "bom.txt"
+    path.write_bytes(("\ufeff" + head + GOOD_BODY.replace("\n", "\r\n")).encode("utf-8"))
+    plain = _write(tmp_path, "# cell 8\n" + GOOD_BODY, "plain.txt")
+    back, ref = mm.read_packing(path, cell=None if head else 8.0), mm.read_packing(plain)
+    assert back.cell == ref.cell and np.array_equal(back.positions, ref.positions)
+
+
 @pytest.mark.parametrize("cell", ["1e300", "inf", "nan", "0", "-3"])
 def test_text_absurd_cell_is_a_one_line_error(tmp_path, cell):
     path = _write(tmp_path, f"# cell {cell}\n1 1 1 1\n5e299 5e299 5e299 1\n")

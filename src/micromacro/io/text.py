@@ -291,13 +291,14 @@ def _check_count(path: Path, meta: dict[str, str], found: int) -> None:
 def read_text(path: str | os.PathLike, cell: object | None = None) -> Packing:
     """Read the ``x y z r`` text format (see the module docstring).
 
-    Raises :class:`InputError` with a one-line message on any problem (unreadable
-    file, no, two or a non-numeric cell line, malformed line, NaN/inf, a sphere count
-    that differs from ``# n:``, bad radii, coincident centres).
+    The file is UTF-8 (ASCII), with or without a byte-order mark. Raises
+    :class:`InputError` with a one-line message on any problem (unreadable file, no,
+    two or a non-numeric cell line, malformed line, NaN/inf, a sphere count that
+    differs from ``# n:``, bad radii, coincident centres).
     """
     path = Path(path)
-    try:
-        text = path.read_text()
+    try:  # utf-8-sig: a byte-order mark (Windows editors, spreadsheets) is not text
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
     header, data = _parse(path, text)
