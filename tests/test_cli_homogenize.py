@@ -161,6 +161,11 @@ def test_cell_too_small_for_rint(tmp_path, capsys, packfile):
         (["--rint-ratio", 1.3, "--kn", -1, "--ks", 1], "kn must be"),
         (["--rint-ratio", 1.3, "--kn", 1, "--ks", -1], "ks must be"),
         (["--rint-ratio", 1.3, "--kn", 0, "--ks", 0], "both zero"),
+        # beyond 1e100 the solve overflowed (a LinAlgError traceback at 1e308); below
+        # 1e-100 the isotropic fit's 9KG underflowed to E = 0 with exit status 0
+        (["--rint-ratio", 1.3, "--kn", 1e308, "--ks", 1e308], "kn must be at most 1e+100"),
+        (["--rint-ratio", 1.3, "--kn", 1, "--ks-kn", 1e120], "ks must be at most 1e+100"),
+        (["--rint-ratio", 1.3, "--kn", 1e-200, "--ks", 2e-201], "at least 1e-100"),
         (["--rint-ratio", 1.3, "--kn", 1], "give --ks-kn"),
     ],
 )

@@ -18,7 +18,13 @@ from micromacro.errors import InputError
 if TYPE_CHECKING:
     from micromacro.core.network import check_rint_ratio
 
-__all__ = ["check_stiffnesses", "check_moments", "check_rint_ratio", "MAX_MOMENT_RATIO"]
+__all__ = [
+    "check_stiffnesses",
+    "check_moments",
+    "check_rint_ratio",
+    "MAX_MOMENT_RATIO",
+    "STIFFNESS_RANGE",
+]
 
 #: largest ``kb_kn`` and ``kt_ks`` accepted (the measurement behind it is in
 #: :func:`check_moments`): D_e has reached its locked-rotation value long before, and
@@ -26,17 +32,36 @@ __all__ = ["check_stiffnesses", "check_moments", "check_rint_ratio", "MAX_MOMENT
 MAX_MOMENT_RATIO = 1e6
 
 
+#: the range of the larger link stiffness max(k_N, k_S) (each is at most the upper end):
+#: K's entries and the residual norms of the solve are products of it, which overflow
+#: above (a traceback at 1e308) and underflow below (the isotropic fit's E = 9KG/(3K + G)
+#: was 0 at 1e-200); D_e is linear in (k_N, k_S), so a change of unit brings any
+#: stiffnesses into it
+STIFFNESS_RANGE = (1e-100, 1e100)
+
+
 def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
-    """Validate k_N, k_S: finite, ≥ 0, not both zero."""
+    """Validate k_N, k_S: finite, ≥ 0, not both zero, within :data:`STIFFNESS_RANGE`."""
     try:
         kn, ks = float(kn), float(ks)
     except (TypeError, ValueError) as err:
         raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from err
+    low, high = STIFFNESS_RANGE
     for name, v in (("kn", kn), ("ks", ks)):
         if not math.isfinite(v) or v < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v}")
+        if v > high:
+            raise InputError(
+                f"{name} must be at most {high:g}, got {v:g}: give the stiffnesses in a "
+                "larger unit (D_e and E are in the unit of k_N, k_S)"
+            )
     if kn == 0 and ks == 0:
         raise InputError("kn and ks are both zero: at least one link stiffness must be positive")
+    if max(kn, ks) < low:
+        raise InputError(
+            f"the larger of kn, ks must be at least {low:g}, got kn = {kn:g}, ks = {ks:g}: give "
+            "the stiffnesses in a smaller unit (D_e and E are in the unit of k_N, k_S)"
+        )
     return kn, ks
 
 
