@@ -149,6 +149,16 @@ def test_outside_particles_are_wrapped_with_warning(tmp_path, capsys):
 def test_cell_too_small_for_rint(tmp_path, capsys, packfile):
     code, _, err = run(["homogenize", packfile, "--rint-ratio", 5.0, "--ks-kn", 0.2], capsys)
     assert code == 2 and "cell too small" in err and "N >=" in err
+    assert "use a smaller rint_ratio (<" in err
+
+
+def test_cell_too_small_for_any_rint_suggests_no_rint_below_one(tmp_path, capsys):
+    """rint_ratio >= 1: when even f = 1 does not fit, a smaller one is no remedy (the
+    message said 'use a smaller rint_ratio (< 0.5)', which is refused)."""
+    path = write(tmp_path, "# cell 3\n0 0 0 1\n1.5 1.5 1.5 1\n")
+    code, _, err = run(["homogenize", path, "--rint-ratio", 1.0, "--ks-kn", 0.2], capsys)
+    assert code == 2 and "cell too small" in err and "N >=" in err
+    assert "smaller rint_ratio" not in err
 
 
 @pytest.mark.parametrize(

@@ -506,19 +506,20 @@ def _too_small(packing: Packing, r: float, R_max: float, equal: bool) -> str:
     """The message for a cell with 2·f·R_max ≥ w/2 (w its smallest perpendicular width)."""
     w, phi = packing.cell.min_width, packing.packing_fraction
     what = "width w" if packing.cell.kind != "cube" else "edge C"
-    head = (
+    f_max = w / (4 * R_max)  # rint_ratio >= 1: no remedy when even 1 does not fit
+    remedies = [f"a smaller rint_ratio (< {f_max:.4g})"] if f_max > 1 else []
+    if equal and packing.cell.kind == "cube":
+        # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
+        n = min_particles(r, phi)
+        remedies.append(f"a larger cell (about N >= {n} at packing fraction {phi:.3f})")
+    else:
+        remedies.append("a larger cell")
+    if not equal:
+        remedies.append("a narrower grading")
+    return (
         f"cell too small for rint_ratio {r:g}"
         + ("" if equal else f" with the largest radius {R_max:.6g}")
         + f": needs 2*f*R_max < w/2 (w: the cell's smallest {what}), i.e. w > "
-        f"{4 * r * R_max:.6g} (cell {packing.cell.describe()}); use a smaller rint_ratio "
-        f"(< {w / (4 * R_max):.4g})"
-    )
-    if not equal:
-        return head + ", a larger cell or a narrower grading"
-    if packing.cell.kind != "cube":
-        return head + " or a larger cell"
-    # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
-    return (
-        head
-        + f" or a larger cell (about N >= {min_particles(r, phi)} at packing fraction {phi:.3f})"
+        f"{4 * r * R_max:.6g} (cell {packing.cell.describe()}); use "
+        + " or ".join([", ".join(remedies[:-1]), remedies[-1]] if remedies[:-1] else remedies)
     )
