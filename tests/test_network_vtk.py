@@ -291,6 +291,17 @@ def test_cli_vtk_and_write_result_vtk_write_what_the_library_writes(mono, tmp_pa
         write_result_vtk(method, res, packing, links(packing, 1.3))
 
 
+def test_cli_vtk_extension_in_capitals(tmp_path, capsys):
+    """The packing formats take their extensions in any case (.TXT, .VTP), so does --vtk
+    (it refused NET.VTP with 'use .vtp')."""
+    from micromacro.cli import main
+
+    out = tmp_path / "NET.VTP"
+    argv = ["homogenize", str(EXAMPLE), "--rint-ratio", "1.6", "--ks-kn", "0.2", "--quiet"]
+    assert main([*argv, "--vtk", str(out)]) == 0, capsys.readouterr().err
+    assert _read(out)["FN_xx"].size > 0
+
+
 @pytest.mark.parametrize(
     "extra, words",
     [

@@ -405,7 +405,7 @@ def _check_vtk_args(args: argparse.Namespace) -> None:
 
         parse_strain(args.strain)
     if args.vtk:
-        if not str(args.vtk).endswith(".vtp"):
+        if not str(args.vtk).lower().endswith(".vtp"):
             raise InputError(f"--vtk {args.vtk}: the network is written as VTK PolyData: use .vtp")
         check_writable(args.vtk, "--vtk")
 
