@@ -52,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from micromacro.cli.homogenize import (
         moments_from_args,
         network_from_args,
+        remeasure_status,
         stiffnesses_from_args,
     )
     from micromacro.core.checks import check_stiffnesses
@@ -89,4 +90,4 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"max|D - D_micromacro| / max|D_micromacro| = {rel:.3g} "
               f"(LAMMPS {result['lammps_seconds']:.1f} s); wrote {path}")  # fmt: skip
-    return 0 if rel <= args.tolerance else 1
+    return remeasure_status("LAMMPS", rel, args.tolerance)

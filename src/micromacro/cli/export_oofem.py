@@ -63,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from micromacro.cli.homogenize import (
         moments_from_args,
         network_from_args,
+        remeasure_status,
         stiffnesses_from_args,
     )
     from micromacro.engines.oofem import OofemModel, check_oofem, oofem_deck, remeasure
@@ -101,4 +102,4 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"max|D - D_micromacro| / max|D_micromacro| = {rel:.3g} "
               f"(OOFEM {result['oofem_seconds']:.2f} s); wrote {path}")  # fmt: skip
-    return 0 if rel <= args.tolerance else 1
+    return remeasure_status("OOFEM", rel, args.tolerance)

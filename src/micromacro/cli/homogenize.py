@@ -185,6 +185,20 @@ def add_remeasure_args(p: argparse.ArgumentParser, engine: str, tolerance: float
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
+def remeasure_status(engine: str, rel: float, tolerance: float) -> int:
+    """The exit status of a re-measurement (export-oofem, export-lammps ``--run``): 0 when
+    max|D - D_micromacro| / max|D_micromacro| = ``rel`` is within ``tolerance``, else 1
+    with one line on stderr, also under ``--quiet``."""
+    if rel <= tolerance:
+        return 0
+    print(
+        f"micromacro: {engine}'s D_e differs from micromacro's by {rel:.3g} "
+        f"(max|D - D_micromacro| / max|D_micromacro|), above --tolerance {tolerance:g}",
+        file=sys.stderr,
+    )
+    return 1
+
+
 def add_moment_args(p: argparse.ArgumentParser) -> None:
     """The flags ``--kb-kn``, ``--kt-ks`` and ``--moment-law`` (moment springs, issue 18)."""
     limit = (
