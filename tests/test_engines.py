@@ -407,3 +407,26 @@ def test_yade_check_fails_when_the_numbers_differ(poly, tmp_path):
     )  # fmt: skip
     assert run.returncode == 1, run.stdout[-2000:] + run.stderr[-2000:]
     assert "differ by more than the tolerance" in run.stderr
+
+
+@pytest.mark.parametrize("quiet", [[], ["--quiet"]])
+@pytest.mark.parametrize(
+    "command, engine, out, tolerance",
+    [("export-oofem", "oofem", "case.in", "1e-08"), ("export-lammps", "lammps", "out", "0.0001")],
+)
+def test_remeasure_above_the_tolerance_says_so(
+    tmp_path, monkeypatch, capsys, quiet, command, engine, out, tolerance
+):
+    """``--run``'s exit status 1 came without a word on stderr (none at all with --quiet)."""
+    import importlib
+
+    module = importlib.import_module(f"micromacro.engines.{engine}")
+    rel = 3.7e-3  # an engine that disagrees
+    record = {"relative_difference": rel, f"{engine}_seconds": 0.1}
+    monkeypatch.setattr(module, "remeasure", lambda *a: record)
+    argv = [command, str(POLY), "--rint-ratio", "1.3", "--ks-kn", "0.2", "--run", *quiet]
+    assert main([*argv, "-o", str(tmp_path / out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{rel:.3g}" in err and f"above --tolerance {tolerance}" in err
+    assert main([*argv, "-o", str(tmp_path / out), "--tolerance", str(2 * rel)]) == 0
+    assert capsys.readouterr().err == ""

@@ -78,23 +78,6 @@ def test_missing_lammps_gives_the_install_command(poly, tmp_path, monkeypatch, c
     assert (tmp_path / "out" / "data.bpm").exists()
 
 
-@pytest.mark.parametrize("quiet", [[], ["--quiet"]])
-def test_cli_run_above_the_tolerance_says_so(poly, tmp_path, monkeypatch, capsys, quiet):
-    """Exit status 1 came without a word on stderr (none at all with --quiet)."""
-    import micromacro.engines.lammps as engine
-
-    rel = 3.7e-3  # an engine that disagrees
-    monkeypatch.setattr(
-        engine, "remeasure", lambda *a: {"relative_difference": rel, "lammps_seconds": 0.1}
-    )
-    argv = ["export-lammps", str(POLY), "--rint-ratio", "1.3", "--ks-kn", "0.2", "--run", *quiet]
-    assert main([*argv, "-o", str(tmp_path / "out")]) == 1
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"{rel:.3g}" in err and "above --tolerance 0.0001" in err
-    assert main([*argv, "-o", str(tmp_path / "out"), "--tolerance", str(2 * rel)]) == 0
-    assert capsys.readouterr().err == ""
-
-
 @pytest.mark.lammps
 @needs_lammps
 def test_lammps_remeasures_unequal_radii(poly, tmp_path):

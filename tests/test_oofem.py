@@ -120,25 +120,6 @@ def test_missing_oofem_gives_the_install_command(cube, tmp_path, monkeypatch, ca
     assert (tmp_path / "case.in").exists()  # the deck is written before the run
 
 
-@pytest.mark.parametrize("quiet", [[], ["--quiet"]])
-def test_cli_run_above_the_tolerance_says_so(cube, tmp_path, monkeypatch, capsys, quiet):
-    """Exit status 1 came without a word on stderr (none at all with --quiet)."""
-    import micromacro.engines.oofem as engine
-
-    rel = 2.5e-6  # an engine that disagrees
-    monkeypatch.setattr(
-        engine, "remeasure", lambda *a: {"relative_difference": rel, "oofem_seconds": 0.1}
-    )
-    path = tmp_path / "cube.txt"
-    write_packing(cube, path)
-    argv = ["export-oofem", str(path), "--rint-ratio", "1.3", "--ks", "0.2", "--run", *quiet]
-    assert main([*argv, "-o", str(tmp_path / "case.in")]) == 1
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"{rel:.3g}" in err and "above --tolerance 1e-08" in err
-    assert main([*argv, "-o", str(tmp_path / "case.in"), "--tolerance", str(2 * rel)]) == 0
-    assert capsys.readouterr().err == ""
-
-
 def _agreement(packing, net, model, tmp_path):
     deck = tmp_path / "case.in"
     deck.write_text(oofem_deck(packing, net, model, "case.out"))
