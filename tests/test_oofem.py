@@ -169,6 +169,21 @@ def test_cli_run(ortho, tmp_path, capsys):
     assert main(strict) == 1
 
 
+@pytest.mark.oofem
+@needs_oofem
+def test_cli_run_quiet_prints_nothing(cube, tmp_path, capfd):
+    """--quiet: OOFEM's own console output (written by the library to fd 1) goes to
+    DECK.log, and nothing reaches the terminal."""
+    path = tmp_path / "cube.txt"
+    write_packing(cube, path)
+    deck = tmp_path / "case.in"
+    argv = ["export-oofem", str(path), "--rint-ratio", "1.3", "--kn", "1", "--ks", "0.2"]
+    assert main([*argv, "-o", str(deck), "--run", "--quiet"]) == 0
+    out = capfd.readouterr()
+    assert out.out == "" and out.err == ""
+    assert "Real time consumed" in (tmp_path / "case.in.log").read_text()
+
+
 def test_calibrate_engine_oofem_prints_the_records():
     from micromacro.engines import EngineModel, engine_parameters
 

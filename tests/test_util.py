@@ -79,3 +79,17 @@ def test_code_version_follows_the_stage_sources(monkeypatch):
     assert provenance.code_version("result").endswith("+pinned")
     with pytest.raises(ValueError):
         provenance.code_version("plots")
+
+
+def test_native_stdout_goes_to_the_log(tmp_path, capfd):
+    """What compiled code writes to file descriptor 1 (an engine's console output) lands in
+    the log, not on the terminal, and fd 1 is the terminal again afterwards."""
+    from micromacro.util import native_stdout_to
+
+    log = tmp_path / "deck.in.log"
+    print("before", flush=True)
+    with native_stdout_to(log):
+        os.write(1, b"Solving step 1\n")
+    os.write(1, b"after\n")
+    assert capfd.readouterr().out == "before\nafter\n"
+    assert log.read_text() == "Solving step 1\n"

@@ -128,6 +128,28 @@ def one_blas_thread() -> Iterator[None]:
         yield
 
 
+@contextlib.contextmanager
+def native_stdout_to(path: str | os.PathLike) -> Iterator[None]:
+    """Send what compiled code prints to standard output (file descriptor 1, which
+    ``sys.stdout`` does not see) to the file ``path`` (appended), e.g. an engine's own
+    console output; C's stdio buffers are flushed before fd 1 is restored."""
+    import ctypes
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(path, "ab") as log:
+            os.dup2(log.fileno(), 1)
+            try:
+                yield
+            finally:
+                ctypes.CDLL(None).fflush(None)
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
+
+
 def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str = "it", **kwargs):
     """A tqdm bar on stderr (the one place the package configures tqdm).
 

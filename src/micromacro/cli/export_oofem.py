@@ -101,5 +101,6 @@ def run(args: argparse.Namespace) -> int:
     rel = result["relative_difference"]
     if not args.quiet:
         print(f"max|D - D_micromacro| / max|D_micromacro| = {rel:.3g} "
-              f"(OOFEM {result['oofem_seconds']:.2f} s); wrote {path}")  # fmt: skip
+              f"(OOFEM {result['oofem_seconds']:.2f} s); wrote {path} "
+              f"(OOFEM's own output: {out}.log)")  # fmt: skip
     return remeasure_status("OOFEM", rel, args.tolerance)

@@ -282,15 +282,18 @@ def run_deck(path: str, cell_edges: np.ndarray, volume: float) -> np.ndarray:
     """Run the deck at ``path`` in-process with the ``oofem`` package; its D_e (6, 6).
 
     The control node is the deck's last node; its six DOF values after step k are column
-    k of the compliance C_U (unit generalised forces). InputError naming the install
-    command when ``oofem`` is missing.
+    k of the compliance C_U (unit generalised forces). OOFEM's console output is appended
+    to ``path + ".log"``. InputError naming the install command when ``oofem`` is missing.
     """
     try:
         import oofem
     except ImportError as err:
         raise InputError(f"--run needs the oofem package: {OOFEM_INSTALL}") from err
+    from micromacro.util import native_stdout_to
+
     deck = Path(path).resolve()
-    with contextlib.chdir(deck.parent):  # the output file the deck names lands beside it
+    # OOFEM's console output goes to DECK.log; the output file the deck names lands beside it
+    with native_stdout_to(deck.with_name(deck.name + ".log")), contextlib.chdir(deck.parent):
         return _solve(oofem, deck, cell_edges, volume)
 
 
