@@ -273,3 +273,52 @@ def test_tables_rebuilt_from_the_store_alone(tmp_path):
     summary = pd.read_csv(tmp_path / "summary.csv")
     assert (df["status"] == "ok").all() and len(summary) == len(with_spec)
     assert summary["n_seeds"].tolist() == with_spec["n_seeds"].tolist()
+
+
+# --- packing options that differ between sweeps (audit) --------------------------------
+
+#: one packing per seed jammed, one stopped at phi = 0.55: same N, seeds, rint_ratio, ks_kn
+TWO_FRACTIONS = """\
+[study]
+name = "fractions"
+
+[defaults]
+seeds = 1
+
+[[sweep]]
+name = "jammed"
+N = [60]
+rint_ratio = [1.6]
+ks_kn = [0.0, 0.2, 1.0]
+
+[[sweep]]
+name = "loose"
+N = [60]
+rint_ratio = [1.6]
+ks_kn = [0.0, 0.2, 1.0]
+packing = { fraction = 0.55 }
+"""
+
+
+def test_sweeps_at_two_packing_fractions_are_not_averaged_together(tmp_path):
+    """The requested fraction has its own column (the measured packing_fraction used to
+    overwrite it), so summary.csv keeps one row per fraction and the figures one set each."""
+    from micromacro.plotting.study import plot_study
+
+    df = run_study(parse_study(TWO_FRACTIONS), tmp_path, scheduler="synchronous", quiet=True)
+    assert len(df) == 6 and (df["status"] == "ok").all()
+    loose = df["sweeps"] == "loose"
+    assert df.loc[loose, "packing_fraction_target"].tolist() == [0.55] * 3
+    assert df.loc[~loose, "packing_fraction_target"].isna().all()
+    assert np.allclose(df.loc[loose, "packing_fraction"], 0.55)  # the measured value
+    summ = pd.read_csv(tmp_path / "summary.csv")
+    assert len(summ) == 6 and (summ["n_seeds"] == 1).all()
+    for sweep in ("jammed", "loose"):
+        row = summ[(summ["sweeps"] == sweep) & (summ["ks_kn"] == 0.2)]
+        ref = df[(df["sweeps"] == sweep) & (df["ks_kn"] == 0.2)]
+        assert row["E_mean"].tolist() == ref["E_mean"].tolist()
+    manifest = plot_study(tmp_path, formats=["png"], dpi=30)
+    drawn = [k for k, v in manifest.items() if k.endswith("fig7") and v.get("files")]
+    assert len(drawn) == 2, manifest.keys()
+    points = [manifest[k]["panels"]["$E/k_N$"] for k in drawn]
+    assert all(sum(v for s, v in p.items() if s.startswith("numerical")) == 3 for p in points)

@@ -34,6 +34,7 @@ Units
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 __all__ = [
     "VOIGT",
@@ -44,6 +45,8 @@ __all__ = [
     "parse_ks_kn",
     "format_ks_kn",
     "is_infinity",
+    "option_column",
+    "option_columns",
 ]
 
 #: Voigt order of strain and stress components (engineering shear strains)
@@ -93,6 +96,32 @@ def parse_ks_kn(value: object) -> float:
 def format_ks_kn(value: float) -> str | float:
     """``"inf"`` for ∞ (JSON and TOML have no infinity), else the float itself."""
     return "inf" if value == math.inf else float(value)
+
+
+#: study table columns named like options of ``packing = {…}`` but measured or bookkeeping
+_NOT_OPTIONS = ("packing_key", "packing_fraction", "packing_warnings")
+_NOT_OPTION_PREFIXES = ("packing_meta_",)
+#: option columns renamed because their plain name is a measured quantity
+_RENAMED_OPTIONS = {("packing", "fraction"): "packing_fraction_target"}
+
+
+def option_column(table: str, name: str) -> str:
+    """The column of a study's results table that holds option ``name`` of its
+    ``packing = {…}`` or ``homogenize = {…}`` table (``table``): ``packing_<name>``,
+    ``homogenize_<name>``; the requested ``fraction`` is ``packing_fraction_target``, since
+    ``packing_fraction`` is the fraction the packing has."""
+    return _RENAMED_OPTIONS.get((table, name), f"{table}_{name}")
+
+
+def option_columns(columns: Iterable[str]) -> list[str]:
+    """The option columns (:func:`option_column`) among ``columns``, sorted."""
+    return sorted(
+        c
+        for c in columns
+        if c.startswith(("packing_", "homogenize_"))
+        and c not in _NOT_OPTIONS
+        and not c.startswith(_NOT_OPTION_PREFIXES)
+    )
 
 
 def cell_arg(text: str):

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from micromacro.conventions import parse_ks_kn
+from micromacro.conventions import option_columns, parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.plotting.common import (
     Output,
@@ -76,11 +76,18 @@ def _models(df: pd.DataFrame, moments: bool = True) -> list[tuple[str, str, pd.D
     ``network`` column (issue 25) counts where it varies."""
     varying = [c for c in MOMENT_COLUMNS if moments and c in df and df[c].nunique() > 1]
     network = ["network"] if "network" in df and df["network"].nunique() > 1 else []
-    cols = [c for c in MODEL_COLUMNS if c in df] + network + varying
-    if not cols or len(df[cols].astype(str).drop_duplicates()) <= 1:
+    # packing/homogenize options that differ between sweeps (e.g. two packing fractions);
+    # a sweep without the option has NaN there, its own group ("default")
+    model = [c for c in MODEL_COLUMNS if c in df] + network + varying
+    cells = {
+        c: df[c].map(lambda v: "default" if pd.isna(v) else str(v))
+        for c in model + option_columns(df.columns)
+    }
+    cols = model + [c for c in option_columns(df.columns) if cells[c].nunique() > 1]
+    if not cols or len(pd.DataFrame({c: cells[c] for c in cols}).drop_duplicates()) <= 1:
         return [("", "", df)]
     out = []
-    for keys, rows in df.groupby([df[c].astype(str) for c in cols], sort=True):
+    for keys, rows in df.groupby([cells[c] for c in cols], sort=True):
         values = {c: str(k) for c, k in zip(cols, keys if isinstance(keys, tuple) else (keys,))}
         out.append((_model_folder(values), _model_title(values), rows))
     return out
@@ -96,6 +103,8 @@ def _model_folder(values: dict[str, str]) -> str:
             v = f"sieve-{Path(arg).stem}" if kind == "sieve" else kind + arg.replace(",", "-")
         elif col in MOMENT_COLUMNS:
             v = ("kb" if col == "kb_kn" else "kt") + f"{float(v):g}"
+        elif col not in MODEL_COLUMNS and col != "network":  # an option column
+            v = f"{_option_name(col)}{'-' if v == 'default' else ''}{v}"
         parts.append("".join(ch if ch.isalnum() or ch in ".-" else "-" for ch in v))
     return "_".join(parts)
 
@@ -108,9 +117,17 @@ def _model_title(values: dict[str, str]) -> str:
         if col in MOMENT_COLUMNS:
             ratio = "$k_B/k_N$" if col == "kb_kn" else "$k_T/k_S$"
             parts.append(f"{ratio} = {float(v):g}")
+        elif col not in names:  # an option column
+            parts.append(f"{_option_name(col)} {v}")
         else:
             parts.append("equal spheres" if col == "psd" and v == "none" else f"{names[col]} {v}")
     return ", ".join(parts)
+
+
+def _option_name(col: str) -> str:
+    """The option of an option column: ``fraction`` for ``packing_fraction_target``."""
+    name = col.partition("_")[2]
+    return name.removesuffix("_target") if col.startswith("packing_") else name
 
 
 def _check_dpi(dpi: object) -> int:

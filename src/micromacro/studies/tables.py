@@ -21,9 +21,11 @@ from pathlib import Path
 import pandas as pd
 
 from micromacro import stats
+from micromacro.conventions import option_columns
 from micromacro.studies import axes, store
 from micromacro.studies.plan import points
 from micromacro.studies.spec import StudySpec
+from micromacro.studies.tasks import option_fields
 from micromacro.util import atomic_write
 
 __all__ = ["RESULT_COLUMNS", "SUMMARY_METRICS", "build_tables", "summary_table"]
@@ -142,6 +144,9 @@ def _records(store_dir: Path, spec: StudySpec | None) -> list[dict]:
         rec = store.read_json(results / f"{key}.json")
         if rec is not None:
             rec["sweeps"] = ";".join(pt.sweeps)
+            # the options as the spec has them (records stored before packing_fraction_target
+            # existed had the requested fraction overwritten by the measured one)
+            rec |= option_fields(pt.packing.options, pt.homogenize)
             recs.append(rec)
     return recs
 
@@ -229,12 +234,7 @@ def _write_csv(df: pd.DataFrame, path: Path) -> None:
 def _group_columns(df: pd.DataFrame) -> list[str]:
     """N, the model axes, rint_ratio, ks_kn, the option columns and the units: one summary
     row each."""
-    not_options = ("packing_key", "packing_fraction", "packing_warnings", "packing_meta_")
-    options = sorted(
-        c
-        for c in df.columns
-        if c.startswith(("packing_", "homogenize_")) and not c.startswith(not_options)
-    )
+    options = option_columns(df.columns)
     lead = ["N", "psd", "network", "min_area", "rint_ratio", "area", "link_rule", "ks_kn"]
     lead += ["kb_kn", "kt_ks"]
     return [c for c in lead + options + ["units"] if c in df]

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from micromacro._version import __version__
+from micromacro.conventions import option_column
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.studies import store
@@ -43,7 +44,14 @@ from micromacro.studies.axes import (
 from micromacro.studies.plan import stiffnesses
 from micromacro.util import one_blas_thread
 
-__all__ = ["packing_task", "link_task", "flatten", "failure_status", "task_record"]
+__all__ = [
+    "packing_task",
+    "link_task",
+    "flatten",
+    "failure_status",
+    "task_record",
+    "option_fields",
+]
 
 log = logging.getLogger(__name__)
 
@@ -144,9 +152,14 @@ def task_record(task: dict) -> dict[str, Any]:
         "packing_key": pj["key"],
         "task": task["id"],
     }
-    rec |= {f"packing_{k}": _column_value(v) for k, v in pj["options"].items()}
-    rec |= {f"homogenize_{k}": v for k, v in task["homogenize"].items()}
-    return rec
+    return rec | option_fields(pj["options"], task["homogenize"])
+
+
+def option_fields(packing: dict, homogenize: dict) -> dict[str, Any]:
+    """The ``packing = {…}`` and ``homogenize = {…}`` options of a point as table cells,
+    under their columns (:func:`micromacro.conventions.option_column`)."""
+    tables = (("packing", packing), ("homogenize", homogenize))
+    return {option_column(t, k): _column_value(v) for t, opts in tables for k, v in opts.items()}
 
 
 def _column_value(value: Any) -> Any:
