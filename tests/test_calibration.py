@@ -565,6 +565,28 @@ def test_from_study_selects_the_model(tmp_path):
     assert mp["nu_mean"].max() == pytest.approx(paper.reachable["nu_max_mean"] - 0.01, abs=1e-3)
 
 
+def test_from_study_uses_and_checks_its_packing_options(tmp_path):
+    """The rows of packings made with other options (here: stopped at phi = 0.55) are
+    not mixed into one relation, and the verification packings are made as the study's."""
+    src = _theory_study(tmp_path / "study", rints=(1.3,))
+    df = pd.read_csv(src / "results.csv").assign(N=60)
+    loose = df.assign(packing_fraction_target=0.55, packing_fraction=0.55)
+    loose["nu_mean"] -= 0.01
+    pd.concat([df, loose]).to_csv(src / "results.csv", index=False)
+    opts = dict(source=src, progress=False, cache=tmp_path / "cache")
+    with pytest.raises(InputError, match=r"different packing options \(default; fraction=0\.55\)"):
+        calibrate(30e9, 0.1, 1.3, verify_seeds=0, **opts)
+    with pytest.raises(InputError, match=r"different packing options"):
+        calibration_map_from_study(src, [1.3])
+    loose.to_csv(src / "results.csv", index=False)
+    cal = calibrate(30e9, 0.1, 1.3, verify_seeds=1, **opts)
+    assert cal.pack_options == {"fraction": 0.55}
+    assert cal.verified["per_seed"][0]["packing_fraction"] == pytest.approx(0.55)
+    df.to_csv(src / "results.csv", index=False)
+    jammed = calibrate(30e9, 0.1, 1.3, verify_seeds=0, **opts)
+    assert jammed.pack_options is None and cal.ks_kn < jammed.ks_kn
+
+
 def test_calibrate_with_moment_springs_held_fixed(cache):
     """Round trip with k_B = 2 k_N, k_T = 3 k_S: the calibrated k_N, k_S reproduce the
     targets with the same moment ratios, and the reachable ν range records them."""

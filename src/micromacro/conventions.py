@@ -47,6 +47,7 @@ __all__ = [
     "is_infinity",
     "option_column",
     "option_columns",
+    "option_of_column",
 ]
 
 #: Voigt order of strain and stress components (engineering shear strains)
@@ -122,6 +123,15 @@ def option_columns(columns: Iterable[str]) -> list[str]:
         and c not in _NOT_OPTIONS
         and not c.startswith(_NOT_OPTION_PREFIXES)
     )
+
+
+def option_of_column(column: str) -> tuple[str, str]:
+    """``(table, option)`` of an option column, the inverse of :func:`option_column`."""
+    for (table, name), col in _RENAMED_OPTIONS.items():
+        if col == column:
+            return table, name
+    table, _, name = column.partition("_")
+    return table, name
 
 
 def cell_arg(text: str):

@@ -30,7 +30,12 @@ from micromacro.calibration.options import (
     check_n,
 )
 from micromacro.calibration.relations import ComputedRelation
-from micromacro.calibration.study_source import prefactor_rows, read_study, select_model
+from micromacro.calibration.study_source import (
+    prefactor_rows,
+    read_study,
+    select_model,
+    study_packing_options,
+)
 from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.stats import summarize
@@ -402,6 +407,8 @@ def _study_records(df: Any, csv: Any, r: float | None, n: int | None, required: 
         raise InputError(f"{csv}: no k_S/k_N sweep {at}")
     N = n if n in Ns else Ns[-1]
     sub = sub[sub["N"].astype(int) == N]
+    at = "of the network" if r is None else f"at R_int/R = {r:g}"
+    study_packing_options(sub, csv, f"{at}, N = {N}")  # one kind of packing per curve
     pref = prefactor_rows(sub)
     units = sub["units"].astype(str).to_numpy() if "units" in sub else ["k_N"] * len(sub)
     recs = []

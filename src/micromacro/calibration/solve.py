@@ -14,7 +14,7 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -108,6 +108,8 @@ class _Plan:
     verify: list[int]
     rels: list[StudyRelation]
     source: str | None
+    #: with a study source: the options its packings were made with (verification too)
+    pack_options: dict | None = None
 
 
 def calibrate(
@@ -268,6 +270,9 @@ def calibrate(
     )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     plan = _plan(r, n, seeds, verify_seeds, seed0, source, how)
+    if plan.source is not None:  # verify on packings made as the study's
+        options = plan.pack_options or {}
+        how = replace(how, pack_options=options)
     t0 = time.perf_counter()
     per, used = _solve_all(plan, nu, r, xtol, how, show)
     t1 = time.perf_counter()
@@ -353,7 +358,7 @@ def _plan(
             )
         cal_seeds = [rel.seed for rel in rels]
         ver = fresh_seeds(verify_seeds, info["all_seeds"])
-        plan = _Plan(info["N"], cal_seeds, ver, rels, src)
+        plan = _Plan(info["N"], cal_seeds, ver, rels, src, info["pack_options"])
     elif how.given:
         if n is not None and any(p.n != n for p in how.given):
             raise InputError(f"n = {n}: the given packings have their own N; give no n")

@@ -19,13 +19,19 @@ from typing import Any
 
 import numpy as np
 
-from micromacro.calibration.options import MIN_STUDY_POINTS, CalibrationWarning
+from micromacro.calibration.options import MIN_STUDY_POINTS, CalibrationWarning, model_label
 from micromacro.calibration.relations import StudyRelation
-from micromacro.conventions import parse_ks_kn
+from micromacro.conventions import option_columns, option_of_column, parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.theory import shape_of_ratio
 
-__all__ = ["read_study", "prefactor_rows", "study_relations", "select_model"]
+__all__ = [
+    "read_study",
+    "prefactor_rows",
+    "study_relations",
+    "select_model",
+    "study_packing_options",
+]
 
 #: columns a study table must have
 NEED = ("N", "seed", "rint_ratio", "ks_kn", "E_mean", "nu_mean")
@@ -226,17 +232,42 @@ def study_relations(
     CSV path, and ``{"N": the N used, "all_seeds": every seed stored at that N}``."""
     df, csv = read_study(source)
     df = select_model(df, csv, model)
+    network = (model or {}).get("network") or "cutoff"
     if rint_ratio is None:
-        sub = _tessellation_rows(df, csv, (model or {}).get("network", "cutoff"))
+        sub = _tessellation_rows(df, csv, network)
     else:
         r = _matching_rint(df, csv, rint_ratio)
         sub = df[np.isclose(df["rint_ratio"].astype(float), r, rtol=1e-9)]
     N = _choose_n(sub, rint_ratio, n)
     sub = sub[sub["N"].astype(int) == N]
+    options = study_packing_options(sub, csv, f"at {model_label(network, rint_ratio)}, N = {N}")
     rels = []
     for seed, g in sub.groupby("seed"):
         g = g.drop_duplicates("ks_kn")
         if sweep_ok(g):
             rels.append(_relation(int(seed), N, g))
     seeds_used = sorted(int(s) for s in sub["seed"].unique())
-    return rels, str(csv), {"N": N, "all_seeds": seeds_used}
+    return rels, str(csv), {"N": N, "all_seeds": seeds_used, "pack_options": options}
+
+
+def study_packing_options(sub: Any, csv: Path, where: str) -> dict | None:
+    """The ``packing = {…}`` options the rows' packings were made with (None: the
+    defaults), from the option columns (:func:`~micromacro.conventions.option_column`);
+    an error if the rows mix packings made with different options (e.g. two fractions)."""
+    cols = [c for c in option_columns(sub.columns) if option_of_column(c)[0] == "packing"]
+    sets: dict[str, dict] = {}
+    for row in sub[cols].to_dict("records"):
+        opts = {option_of_column(c)[1]: v for c, v in row.items() if not _blank(v)}
+        sets[", ".join(f"{k}={v}" for k, v in sorted(opts.items())) or "default"] = opts
+    if len(sets) > 1:
+        raise InputError(
+            f"{csv}: the rows {where} come from packings made with different packing options "
+            f"({'; '.join(sorted(sets))}): calibrate from a study of one kind of packing, or "
+            "drop --from to compute the relation on demand (--fraction, --aspect)"
+        )
+    return next(iter(sets.values()), None) or None
+
+
+def _blank(value: object) -> bool:
+    """An empty table cell (an option a sweep left unset)."""
+    return value is None or value == "" or (isinstance(value, float) and math.isnan(value))

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from micromacro.conventions import option_columns, parse_ks_kn
+from micromacro.conventions import option_columns, option_of_column, parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.plotting.common import (
     Output,
@@ -104,7 +104,7 @@ def _model_folder(values: dict[str, str]) -> str:
         elif col in MOMENT_COLUMNS:
             v = ("kb" if col == "kb_kn" else "kt") + f"{float(v):g}"
         elif col not in MODEL_COLUMNS and col != "network":  # an option column
-            v = f"{_option_name(col)}{'-' if v == 'default' else ''}{v}"
+            v = f"{option_of_column(col)[1]}{'-' if v == 'default' else ''}{v}"
         parts.append("".join(ch if ch.isalnum() or ch in ".-" else "-" for ch in v))
     return "_".join(parts)
 
@@ -118,16 +118,10 @@ def _model_title(values: dict[str, str]) -> str:
             ratio = "$k_B/k_N$" if col == "kb_kn" else "$k_T/k_S$"
             parts.append(f"{ratio} = {float(v):g}")
         elif col not in names:  # an option column
-            parts.append(f"{_option_name(col)} {v}")
+            parts.append(f"{option_of_column(col)[1]} {v}")
         else:
             parts.append("equal spheres" if col == "psd" and v == "none" else f"{names[col]} {v}")
     return ", ".join(parts)
-
-
-def _option_name(col: str) -> str:
-    """The option of an option column: ``fraction`` for ``packing_fraction_target``."""
-    name = col.partition("_")[2]
-    return name.removesuffix("_target") if col.startswith("packing_") else name
 
 
 def _check_dpi(dpi: object) -> int:
