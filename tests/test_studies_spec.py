@@ -270,3 +270,34 @@ def test_a_bad_value_is_named_once(tmp_path, line, value, words):
     msg = spec_error(tmp_path, GOOD_SWEEP + line + "\n")
     text = msg.split("study.toml", 1)[-1]  # the temporary path may hold the value's digits
     assert words in text and text.count(value) == 1, msg
+
+
+@pytest.mark.parametrize(
+    "option, key",
+    [
+        ("solver = 'nope'", "solver"),
+        ("form = 'eq21'", "form"),
+        ("rtol = -1", "rtol"),
+        ("rtol = 'x'", "rtol"),
+        ("check = 'no'", "check"),
+        ("fixed = 2.5", "fixed"),
+        ("fixed = 100", "fixed"),  # GOOD_SWEEP has N = [100]: indices 0..99
+    ],
+)
+def test_homogenize_option_values_are_checked_before_any_work(tmp_path, option, key):
+    """Before: accepted by --check, then every point of the run failed (a bad rtol
+    type as a transient error, retried on every rerun)."""
+    msg = spec_error(tmp_path, GOOD_SWEEP + f"homogenize = {{ {option} }}\n")
+    assert "study.toml:6:" in msg and f"sweep[0].homogenize.{key}" in msg
+    msg = spec_error(tmp_path, f"[defaults]\nhomogenize = {{ {option} }}\n\n" + GOOD_SWEEP)
+    assert f"homogenize.{key}" in msg
+
+
+def test_moment_ratios_are_study_keys_not_homogenize_options(tmp_path):
+    """homogenize = { kb_kn = 1 } used to fail every point with a TypeError (retried)."""
+    msg = spec_error(tmp_path, GOOD_SWEEP + "homogenize = { kb_kn = 1.0 }\n")
+    assert "sweep[0].homogenize.kb_kn" in msg and "the study key kb_kn" in msg
+    spec = load_study(
+        write(tmp_path, GOOD_SWEEP + "homogenize = { solver = 'sa', rtol = 1e-8, fixed = 99 }\n")
+    )
+    assert spec.sweeps[0].homogenize == {"fixed": 99, "rtol": 1e-8, "solver": "sa"}

@@ -5,7 +5,8 @@
   :class:`~micromacro.generate.options.PackOptions`), those in ``homogenize = {...}`` of
   :class:`~micromacro.core.homogenization.Homogenizer` / ``homogenize``; what the study
   sets itself (N, seed, radius, k_N, k_S, ...) is refused. :func:`check_merged_packing`
-  validates the packing options' values with ``PackOptions``.
+  validates the packing options' values with ``PackOptions``, :func:`check_homogenize_values`
+  those of ``homogenize`` (solver, form, rtol, check, fixed).
 - :func:`check_cell`: the cell of the smallest N must hold 4·R_int < C (eq. 21 needs a
   unique minimum image, :func:`micromacro.core.network.links`), estimated at packing
   fraction :data:`PHI_MAX`; with a packing ``aspect`` C is the shortest edge.
@@ -36,6 +37,7 @@ __all__ = [
     "MAX_POINTS",
     "check_options",
     "check_merged_packing",
+    "check_homogenize_values",
     "check_cell",
     "check_memory",
     "check_size",
@@ -70,6 +72,8 @@ STUDY_SET = {
         "link_rule": "the study key link_rule",
         "network": "the study key network",
         "threads": "one thread per worker",
+        "kb_kn": "the study key kb_kn",
+        "kt_ks": "the study key kt_ks",
     },
 }
 
@@ -136,6 +140,41 @@ def check_options(table: str, options: dict, parent: tuple, source: str, lines: 
             )
     if table == "packing" and parent == ("defaults",):
         _check_pack_values(options, parent, source, lines)
+    if table == "homogenize" and parent == ("defaults",):
+        check_homogenize_values(options, None, parent, source, lines)
+
+
+def _homogenize_value_error(key: str, value: object, n_min: int | None) -> str | None:
+    """What is wrong with the value of one ``homogenize`` option (None: nothing)."""
+    from micromacro.core.solver import PRECONDITIONERS
+    from micromacro.core.stiffness import FORMS
+
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if key == "solver" and value not in ("auto", "dense", *PRECONDITIONERS):
+        return f"choose from auto, dense, {', '.join(PRECONDITIONERS)}"
+    if key == "form" and value not in FORMS:
+        return f"choose from {', '.join(FORMS)}"
+    if key == "rtol" and not (number and 0 < value < 1):  # type: ignore[operator]
+        return "must be a number in (0, 1)"
+    if key == "check" and not isinstance(value, bool):
+        return "must be true or false"
+    if key == "fixed" and not (isinstance(value, int) and not isinstance(value, bool)):
+        return "must be a particle index >= 0"
+    if key == "fixed" and not (0 <= value < (n_min or value + 1)):  # type: ignore[operator]
+        return f"must be a particle index in 0..{(n_min or 1) - 1} (the smallest N)"
+    return None
+
+
+def check_homogenize_values(
+    options: dict, n_min: int | None, parent: tuple, source: str, lines: KeyLines
+) -> None:
+    """The values of the ``homogenize`` options (solver, form, rtol, check, fixed < the
+    smallest N ``n_min``), so a bad one fails the file, not every point of the run."""
+    for key, value in options.items():
+        problem = _homogenize_value_error(key, value, n_min)
+        if problem:
+            loc = parent + ("homogenize", key)
+            raise InputError(f"{where(source, lines, loc)}{loc_str(loc)}: {problem}, got {value!r}")
 
 
 def _check_pack_values(options: dict, parent: tuple, source: str, lines: KeyLines) -> None:
