@@ -322,3 +322,36 @@ def test_sweeps_at_two_packing_fractions_are_not_averaged_together(tmp_path):
     assert len(drawn) == 2, manifest.keys()
     points = [manifest[k]["panels"]["$E/k_N$"] for k in drawn]
     assert all(sum(v for s, v in p.items() if s.startswith("numerical")) == 3 for p in points)
+
+
+def test_sigterm_stops_a_study_as_ctrl_c_does(tmp_path, monkeypatch, capsys):
+    """A batch system's SIGTERM (a job's time limit) used to kill the study without the
+    tables of the points already stored or a word on resuming; now it is an interrupt
+    (exit status 143) and the same command resumes."""
+    import os
+    import signal
+    import time
+
+    real = executors.run_synchronous
+
+    def terminated(pack_jobs, tasks_, tracker, stop_after):
+        real(pack_jobs, tasks_[:1], tracker, stop_after)  # one link task stored, then TERM
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler interrupts this
+        raise AssertionError("SIGTERM was not handled")
+
+    def not_handled(signum, frame):  # without this, an unhandled TERM ends pytest itself
+        raise AssertionError("SIGTERM reached the test, not the command")
+
+    monkeypatch.setattr(executors, "run_synchronous", terminated)
+    before = signal.signal(signal.SIGTERM, not_handled)
+    try:
+        path = write(tmp_path, SMALL)
+        out = tmp_path / "out"
+        assert main(["study", str(path), "-o", str(out), "--scheduler", "synchronous"]) == 143
+        assert signal.getsignal(signal.SIGTERM) is not_handled  # restored after the command
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    err = capsys.readouterr().err
+    assert "interrupted: finished points are kept" in err and "terminated (SIGTERM)" in err
+    assert len(pd.read_csv(out / "results.csv")) == 3  # the first link task's points

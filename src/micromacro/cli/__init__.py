@@ -3,15 +3,20 @@
 Each subcommand lives in its own module of this package and exposes
 ``register(subparsers)``, which adds its parser and sets ``func=run``. Any
 :class:`~micromacro.errors.InputError` (and file-system errors) becomes a one-line
-message on stderr and exit status 2; Ctrl-C exits with 130. Never a traceback.
+message on stderr and exit status 2; Ctrl-C exits with 130, SIGTERM (handled as Ctrl-C:
+a study keeps its points and tables) with 143. Never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
+import threading
 import warnings
+from collections.abc import Iterator
 
 from micromacro._version import __version__
 from micromacro.errors import InputError
@@ -52,6 +57,28 @@ def _showwarning(message, category, filename, lineno, file=None, line=None):
     print(f"micromacro: warning: {message}", file=sys.stderr)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a batch system's time limit), handled as Ctrl-C: a study keeps
+    its stored points, writes their tables and says how to resume."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` while a command runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -60,13 +87,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     warnings.showwarning = _showwarning
     try:
-        return int(args.func(args) or 0)
+        with _sigterm_as_interrupt():
+            return int(args.func(args) or 0)
     except InputError as exc:
         print(f"micromacro: error: {exc}", file=sys.stderr)
         return 2
     except (OSError, MemoryError) as exc:
         print(f"micromacro: error: {exc.__class__.__name__}: {exc}", file=sys.stderr)
         return 1
+    except Terminated:
+        print("micromacro: terminated (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("micromacro: interrupted", file=sys.stderr)
         return 130
