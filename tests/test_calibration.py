@@ -707,3 +707,21 @@ def test_calibrate_at_a_packing_fraction(tmp_path, capsys):
     assert main([*base, "--fraction", "0.6", "--from", str(src)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "fraction" in err, err
+
+
+def test_nu_above_reach_names_the_range_over_every_packing(tmp_path, cache):
+    """The error used to quote the first packing that fell short (seed 1 here), whose
+    nu(k_S = 0) is above what the other packings reach: a target under it failed again."""
+    src = _theory_study(tmp_path / "study")  # nu(0) = 1/4 + 0.002 seed
+    df = pd.read_csv(src / "results.csv")
+    df["nu_mean"] += df["seed"].map({0: 0.010, 1: 0.0, 2: -0.006})  # 0.260, 0.252, 0.248
+    df.to_csv(src / "results.csv", index=False)
+    with pytest.raises(InputError) as exc:
+        calibrate(1.0, 0.255, 2.0, source=src, verify_seeds=0, progress=False)
+    msg = str(exc.value)
+    assert "reachable range -1 < nu <= 0.2480" in msg and "packing seed 2" in msg
+    assert "0.2600, 0.2520, 0.2480" in msg  # per packing
+    opts = dict(n=N, verify_seeds=0, cache=cache, progress=False)
+    tops = [calibrate(1.0, 0.2, 1.3, seeds=[s], **opts).reachable["nu_max"] for s in (0, 1)]
+    with pytest.raises(InputError, match=f"nu <= {min(tops):.4f}"):
+        calibrate(1.0, (tops[0] + tops[1]) / 2, 1.3, seeds=[0, 1], **opts)

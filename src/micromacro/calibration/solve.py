@@ -387,10 +387,30 @@ def _solve(
         raise InputError(out_of_reach_message(exc, nu, r, rel, where, network)) from exc
 
 
+def _check_ceiling(
+    rels: Sequence[Relation], nu: float, r: float | None, where: str, network: str
+) -> None:
+    """The target against ν at the smallest α of *every* packing (one solve each, kept
+    for the roots): above the lowest of them, the one-line error with that range and
+    ν there per packing (the first packing that falls short may not be the lowest)."""
+    tops = []
+    for rel in rels:
+        a0 = min(float(a) for a in rel.grid if math.isfinite(a))
+        tops.append((rel(a0)[0], a0, rel))
+    nu0, a0, low = min(tops, key=lambda t: t[0])
+    if nu > nu0 + 1e-12:
+        each = ", ".join(f"{t[0]:.4f}" for t in tops)
+        msg = out_of_reach_message(OutOfReach("above", nu0, a0), nu, r, low, where, network)
+        if len(tops) > 1:
+            msg += f" (the lowest over {len(tops)} packings; per packing: {each})"
+        raise InputError(msg)
+
+
 def _solve_stored(
     plan: _Plan, nu: float, r: float | None, xtol: float, network: str = "cutoff"
 ) -> tuple[list, list[Relation]]:
     """Root per stored relation (interpolated, no homogenization)."""
+    _check_ceiling(plan.rels, nu, r, f"from {plan.source}", network)
     per = [_solve(rel, nu, r, xtol, f"from {plan.source}", network) for rel in plan.rels]
     return per, list(plan.rels)
 
@@ -425,8 +445,10 @@ def _solve_on_demand(
                 min_area=how.min_area,
                 **how.moments,
             )
-            per.append(_solve(rel, nu, r, xtol, "", how.network))
             used.append(rel)
+        _check_ceiling(used, nu, r, "", how.network)
+        for done in used:
+            per.append(_solve(done, nu, r, xtol, "", how.network))
             bar.update()
     return per, used
 
