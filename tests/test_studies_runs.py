@@ -355,3 +355,23 @@ def test_sigterm_stops_a_study_as_ctrl_c_does(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "interrupted: finished points are kept" in err and "terminated (SIGTERM)" in err
     assert len(pd.read_csv(out / "results.csv")) == 3  # the first link task's points
+
+
+def test_an_interrupted_run_writes_its_own_run_json(tmp_path, monkeypatch):
+    """run.json of an earlier, complete run stayed in place after an interrupted one
+    (18/18 points ok while results.csv held another study's first points)."""
+    run_study(parse_study(SMALL), tmp_path, scheduler="synchronous", quiet=True)
+    assert json.loads((tmp_path / "run.json").read_text())["missing"] == 0
+    real = executors.run_synchronous
+
+    def interrupted(pack_jobs, tasks_, tracker, stop_after):
+        real(pack_jobs, tasks_[:1], tracker, stop_after)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(executors, "run_synchronous", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(parse_study(TINY), tmp_path, scheduler="synchronous", quiet=True, force=True)
+    run = json.loads((tmp_path / "run.json").read_text())
+    done = len(pd.read_csv(tmp_path / "results.csv"))
+    assert run["interrupted"] is True and run["points"] == N_POINTS
+    assert run["complete"] == done < N_POINTS and run["missing"] == N_POINTS - done

@@ -248,9 +248,14 @@ def _announce(spec: StudySpec, plan: Plan, quiet: bool) -> None:
     )
 
 
-def _tables_after_interrupt(out: Path, spec: StudySpec, quiet: bool) -> None:
+def _tables_after_interrupt(
+    out: Path, spec: StudySpec, plan: Plan, tracker: RunTracker, wall: float, options: dict
+) -> None:
+    """Tables and run.json (``interrupted``) of the points stored before an interrupt."""
+    quiet = options["quiet"]
     try:
-        build_tables(out, spec)
+        df = build_tables(out, spec)
+        store.write_json(out / "run.json", _run_record(spec, plan, tracker, df, wall, options))
     except Exception as err:  # noqa: BLE001 - interrupted anyway; say why there are no tables
         warnings.warn(f"no tables of the stored points ({error_line(err)})", stacklevel=2)
     _note(
@@ -366,7 +371,7 @@ def run_study(
         stopped = True
     except KeyboardInterrupt:
         tracker.close()
-        _tables_after_interrupt(out, spec, quiet)
+        _tables_after_interrupt(out, spec, plan, tracker, time.time() - t_start, options)
         raise
     finally:
         tracker.close()
@@ -386,7 +391,27 @@ def _finish(
     """Tables, run.json and the console summary."""
     df = build_tables(out, spec)
     failures = df[df["status"] != "ok"] if len(df) else df
-    run = {
+    run = _run_record(spec, plan, tracker, df, wall, options, stopped, link)
+    store.write_json(out / "run.json", run)
+    df.attrs["run"] = run
+    if not options["quiet"]:
+        print_summary(run, failures, out)
+    return df
+
+
+def _run_record(
+    spec: StudySpec,
+    plan: Plan,
+    tracker: RunTracker,
+    df: pd.DataFrame,
+    wall: float,
+    options: dict,
+    stopped: bool | None = None,
+    link: str | None = None,
+) -> dict:
+    """The content of run.json; ``stopped`` None: the run was interrupted (Ctrl-C, SIGTERM)."""
+    failures = df[df["status"] != "ok"] if len(df) else df
+    return {
         "study": spec.name,
         "scheduler": options["mode"],
         "points": len(plan.points),
@@ -401,7 +426,8 @@ def _finish(
         "points_failed": int(len(failures)),
         "complete": int((df["status"] == "ok").sum()) if len(df) else 0,
         "missing": len(plan.points) - len(df),
-        "stopped_early": stopped,
+        "stopped_early": bool(stopped),
+        "interrupted": stopped is None,
         "wall_s": wall,
         "worker_peak_rss_mb": tracker.peak_rss_mb if tracker.counts["tasks_run"] else None,
         "dashboard": link,
@@ -409,11 +435,6 @@ def _finish(
         "version": __version__,
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
-    store.write_json(out / "run.json", run)
-    df.attrs["run"] = run
-    if not options["quiet"]:
-        print_summary(run, failures, out)
-    return df
 
 
 def print_summary(run: dict, failures: pd.DataFrame, out: Path) -> None:
