@@ -73,7 +73,10 @@ def test_summary_statistics():
 def test_code_version_follows_the_stage_sources(monkeypatch):
     files = {p.name for p in provenance.stage_files("packing")}
     assert "compaction.py" in files and "homogenization.py" not in files
-    assert "homogenization.py" in {p.name for p in provenance.stage_files("result")}
+    result = {p.name for p in provenance.stage_files("result")}
+    assert "homogenization.py" in result
+    # the study-table vocabulary is outside: editing it keeps every stored result's key
+    assert "columns.py" not in result and "tables.py" not in result
     monkeypatch.setattr(provenance, "_CODE_VERSIONS", {})
     monkeypatch.setenv("MICROMACRO_CODE_VERSION", "pinned")
     assert provenance.code_version("result").endswith("+pinned")

@@ -34,7 +34,6 @@ Units
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 
 __all__ = [
     "VOIGT",
@@ -45,9 +44,6 @@ __all__ = [
     "parse_ks_kn",
     "format_ks_kn",
     "is_infinity",
-    "option_column",
-    "option_columns",
-    "option_of_column",
 ]
 
 #: Voigt order of strain and stress components (engineering shear strains)
@@ -97,41 +93,6 @@ def parse_ks_kn(value: object) -> float:
 def format_ks_kn(value: float) -> str | float:
     """``"inf"`` for ∞ (JSON and TOML have no infinity), else the float itself."""
     return "inf" if value == math.inf else float(value)
-
-
-#: study table columns named like options of ``packing = {…}`` but measured or bookkeeping
-_NOT_OPTIONS = ("packing_key", "packing_fraction", "packing_warnings")
-_NOT_OPTION_PREFIXES = ("packing_meta_",)
-#: option columns renamed because their plain name is a measured quantity
-_RENAMED_OPTIONS = {("packing", "fraction"): "packing_fraction_target"}
-
-
-def option_column(table: str, name: str) -> str:
-    """The column of a study's results table that holds option ``name`` of its
-    ``packing = {…}`` or ``homogenize = {…}`` table (``table``): ``packing_<name>``,
-    ``homogenize_<name>``; the requested ``fraction`` is ``packing_fraction_target``, since
-    ``packing_fraction`` is the fraction the packing has."""
-    return _RENAMED_OPTIONS.get((table, name), f"{table}_{name}")
-
-
-def option_columns(columns: Iterable[str]) -> list[str]:
-    """The option columns (:func:`option_column`) among ``columns``, sorted."""
-    return sorted(
-        c
-        for c in columns
-        if c.startswith(("packing_", "homogenize_"))
-        and c not in _NOT_OPTIONS
-        and not c.startswith(_NOT_OPTION_PREFIXES)
-    )
-
-
-def option_of_column(column: str) -> tuple[str, str]:
-    """``(table, option)`` of an option column, the inverse of :func:`option_column`."""
-    for (table, name), col in _RENAMED_OPTIONS.items():
-        if col == column:
-            return table, name
-    table, _, name = column.partition("_")
-    return table, name
 
 
 def cell_arg(text: str):

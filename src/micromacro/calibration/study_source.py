@@ -21,7 +21,8 @@ import numpy as np
 
 from micromacro.calibration.options import MIN_STUDY_POINTS, CalibrationWarning, model_label
 from micromacro.calibration.relations import StudyRelation
-from micromacro.conventions import option_columns, option_of_column, parse_ks_kn
+from micromacro.columns import option_columns, option_of_column
+from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.theory import shape_of_ratio
 

@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from micromacro.conventions import option_columns, option_of_column, parse_ks_kn
+from micromacro.columns import option_columns, option_of_column
+from micromacro.conventions import parse_ks_kn
 from micromacro.errors import InputError
 from micromacro.plotting.common import (
     Output,

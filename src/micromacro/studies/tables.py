@@ -21,7 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from micromacro import stats
-from micromacro.conventions import option_columns
+from micromacro.columns import option_columns
 from micromacro.studies import axes, store
 from micromacro.studies.plan import points
 from micromacro.studies.spec import StudySpec

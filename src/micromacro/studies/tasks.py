@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from micromacro._version import __version__
-from micromacro.conventions import option_column
+from micromacro.columns import option_column
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.studies import store
