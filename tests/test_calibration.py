@@ -565,6 +565,28 @@ def test_from_study_selects_the_model(tmp_path):
     assert mp["nu_mean"].max() == pytest.approx(paper.reachable["nu_max_mean"] - 0.01, abs=1e-3)
 
 
+def test_from_study_uses_and_checks_its_packing_options(tmp_path):
+    """The rows of packings made with other options (here: stopped at phi = 0.55) are
+    not mixed into one relation, and the verification packings are made as the study's."""
+    src = _theory_study(tmp_path / "study", rints=(1.3,))
+    df = pd.read_csv(src / "results.csv").assign(N=60)
+    loose = df.assign(packing_fraction_target=0.55, packing_fraction=0.55)
+    loose["nu_mean"] -= 0.01
+    pd.concat([df, loose]).to_csv(src / "results.csv", index=False)
+    opts = dict(source=src, progress=False, cache=tmp_path / "cache")
+    with pytest.raises(InputError, match=r"different packing options \(default; fraction=0\.55\)"):
+        calibrate(30e9, 0.1, 1.3, verify_seeds=0, **opts)
+    with pytest.raises(InputError, match=r"different packing options"):
+        calibration_map_from_study(src, [1.3])
+    loose.to_csv(src / "results.csv", index=False)
+    cal = calibrate(30e9, 0.1, 1.3, verify_seeds=1, **opts)
+    assert cal.pack_options == {"fraction": 0.55}
+    assert cal.verified["per_seed"][0]["packing_fraction"] == pytest.approx(0.55)
+    df.to_csv(src / "results.csv", index=False)
+    jammed = calibrate(30e9, 0.1, 1.3, verify_seeds=0, **opts)
+    assert jammed.pack_options is None and cal.ks_kn < jammed.ks_kn
+
+
 def test_calibrate_with_moment_springs_held_fixed(cache):
     """Round trip with k_B = 2 k_N, k_T = 3 k_S: the calibrated k_N, k_S reproduce the
     targets with the same moment ratios, and the reachable ν range records them."""
@@ -685,3 +707,21 @@ def test_calibrate_at_a_packing_fraction(tmp_path, capsys):
     assert main([*base, "--fraction", "0.6", "--from", str(src)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "fraction" in err, err
+
+
+def test_nu_above_reach_names_the_range_over_every_packing(tmp_path, cache):
+    """The error used to quote the first packing that fell short (seed 1 here), whose
+    nu(k_S = 0) is above what the other packings reach: a target under it failed again."""
+    src = _theory_study(tmp_path / "study")  # nu(0) = 1/4 + 0.002 seed
+    df = pd.read_csv(src / "results.csv")
+    df["nu_mean"] += df["seed"].map({0: 0.010, 1: 0.0, 2: -0.006})  # 0.260, 0.252, 0.248
+    df.to_csv(src / "results.csv", index=False)
+    with pytest.raises(InputError) as exc:
+        calibrate(1.0, 0.255, 2.0, source=src, verify_seeds=0, progress=False)
+    msg = str(exc.value)
+    assert "reachable range -1 < nu <= 0.2480" in msg and "packing seed 2" in msg
+    assert "0.2600, 0.2520, 0.2480" in msg  # per packing
+    opts = dict(n=N, verify_seeds=0, cache=cache, progress=False)
+    tops = [calibrate(1.0, 0.2, 1.3, seeds=[s], **opts).reachable["nu_max"] for s in (0, 1)]
+    with pytest.raises(InputError, match=f"nu <= {min(tops):.4f}"):
+        calibrate(1.0, (tops[0] + tops[1]) / 2, 1.3, seeds=[0, 1], **opts)

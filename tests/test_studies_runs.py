@@ -273,3 +273,105 @@ def test_tables_rebuilt_from_the_store_alone(tmp_path):
     summary = pd.read_csv(tmp_path / "summary.csv")
     assert (df["status"] == "ok").all() and len(summary) == len(with_spec)
     assert summary["n_seeds"].tolist() == with_spec["n_seeds"].tolist()
+
+
+# --- packing options that differ between sweeps (audit) --------------------------------
+
+#: one packing per seed jammed, one stopped at phi = 0.55: same N, seeds, rint_ratio, ks_kn
+TWO_FRACTIONS = """\
+[study]
+name = "fractions"
+
+[defaults]
+seeds = 1
+
+[[sweep]]
+name = "jammed"
+N = [60]
+rint_ratio = [1.6]
+ks_kn = [0.0, 0.2, 1.0]
+
+[[sweep]]
+name = "loose"
+N = [60]
+rint_ratio = [1.6]
+ks_kn = [0.0, 0.2, 1.0]
+packing = { fraction = 0.55 }
+"""
+
+
+def test_sweeps_at_two_packing_fractions_are_not_averaged_together(tmp_path):
+    """The requested fraction has its own column (the measured packing_fraction used to
+    overwrite it), so summary.csv keeps one row per fraction and the figures one set each."""
+    from micromacro.plotting.study import plot_study
+
+    df = run_study(parse_study(TWO_FRACTIONS), tmp_path, scheduler="synchronous", quiet=True)
+    assert len(df) == 6 and (df["status"] == "ok").all()
+    loose = df["sweeps"] == "loose"
+    assert df.loc[loose, "packing_fraction_target"].tolist() == [0.55] * 3
+    assert df.loc[~loose, "packing_fraction_target"].isna().all()
+    assert np.allclose(df.loc[loose, "packing_fraction"], 0.55)  # the measured value
+    summ = pd.read_csv(tmp_path / "summary.csv")
+    assert len(summ) == 6 and (summ["n_seeds"] == 1).all()
+    for sweep in ("jammed", "loose"):
+        row = summ[(summ["sweeps"] == sweep) & (summ["ks_kn"] == 0.2)]
+        ref = df[(df["sweeps"] == sweep) & (df["ks_kn"] == 0.2)]
+        assert row["E_mean"].tolist() == ref["E_mean"].tolist()
+    manifest = plot_study(tmp_path, formats=["png"], dpi=30)
+    drawn = [k for k, v in manifest.items() if k.endswith("fig7") and v.get("files")]
+    assert len(drawn) == 2, manifest.keys()
+    points = [manifest[k]["panels"]["$E/k_N$"] for k in drawn]
+    assert all(sum(v for s, v in p.items() if s.startswith("numerical")) == 3 for p in points)
+
+
+def test_sigterm_stops_a_study_as_ctrl_c_does(tmp_path, monkeypatch, capsys):
+    """A batch system's SIGTERM (a job's time limit) used to kill the study without the
+    tables of the points already stored or a word on resuming; now it is an interrupt
+    (exit status 143) and the same command resumes."""
+    import os
+    import signal
+    import time
+
+    real = executors.run_synchronous
+
+    def terminated(pack_jobs, tasks_, tracker, stop_after):
+        real(pack_jobs, tasks_[:1], tracker, stop_after)  # one link task stored, then TERM
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler interrupts this
+        raise AssertionError("SIGTERM was not handled")
+
+    def not_handled(signum, frame):  # without this, an unhandled TERM ends pytest itself
+        raise AssertionError("SIGTERM reached the test, not the command")
+
+    monkeypatch.setattr(executors, "run_synchronous", terminated)
+    before = signal.signal(signal.SIGTERM, not_handled)
+    try:
+        path = write(tmp_path, SMALL)
+        out = tmp_path / "out"
+        assert main(["study", str(path), "-o", str(out), "--scheduler", "synchronous"]) == 143
+        assert signal.getsignal(signal.SIGTERM) is not_handled  # restored after the command
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    err = capsys.readouterr().err
+    assert "interrupted: finished points are kept" in err and "terminated (SIGTERM)" in err
+    assert len(pd.read_csv(out / "results.csv")) == 3  # the first link task's points
+
+
+def test_an_interrupted_run_writes_its_own_run_json(tmp_path, monkeypatch):
+    """run.json of an earlier, complete run stayed in place after an interrupted one
+    (18/18 points ok while results.csv held another study's first points)."""
+    run_study(parse_study(SMALL), tmp_path, scheduler="synchronous", quiet=True)
+    assert json.loads((tmp_path / "run.json").read_text())["missing"] == 0
+    real = executors.run_synchronous
+
+    def interrupted(pack_jobs, tasks_, tracker, stop_after):
+        real(pack_jobs, tasks_[:1], tracker, stop_after)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(executors, "run_synchronous", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(parse_study(TINY), tmp_path, scheduler="synchronous", quiet=True, force=True)
+    run = json.loads((tmp_path / "run.json").read_text())
+    done = len(pd.read_csv(tmp_path / "results.csv"))
+    assert run["interrupted"] is True and run["points"] == N_POINTS
+    assert run["complete"] == done < N_POINTS and run["missing"] == N_POINTS - done

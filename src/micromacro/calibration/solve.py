@@ -14,7 +14,7 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -108,6 +108,8 @@ class _Plan:
     verify: list[int]
     rels: list[StudyRelation]
     source: str | None
+    #: with a study source: the options its packings were made with (verification too)
+    pack_options: dict | None = None
 
 
 def calibrate(
@@ -268,6 +270,9 @@ def calibrate(
     )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     plan = _plan(r, n, seeds, verify_seeds, seed0, source, how)
+    if plan.source is not None:  # verify on packings made as the study's
+        options = plan.pack_options or {}
+        how = replace(how, pack_options=options)
     t0 = time.perf_counter()
     per, used = _solve_all(plan, nu, r, xtol, how, show)
     t1 = time.perf_counter()
@@ -353,7 +358,7 @@ def _plan(
             )
         cal_seeds = [rel.seed for rel in rels]
         ver = fresh_seeds(verify_seeds, info["all_seeds"])
-        plan = _Plan(info["N"], cal_seeds, ver, rels, src)
+        plan = _Plan(info["N"], cal_seeds, ver, rels, src, info["pack_options"])
     elif how.given:
         if n is not None and any(p.n != n for p in how.given):
             raise InputError(f"n = {n}: the given packings have their own N; give no n")
@@ -382,10 +387,30 @@ def _solve(
         raise InputError(out_of_reach_message(exc, nu, r, rel, where, network)) from exc
 
 
+def _check_ceiling(
+    rels: Sequence[Relation], nu: float, r: float | None, where: str, network: str
+) -> None:
+    """The target against ν at the smallest α of *every* packing (one solve each, kept
+    for the roots): above the lowest of them, the one-line error with that range and
+    ν there per packing (the first packing that falls short may not be the lowest)."""
+    tops = []
+    for rel in rels:
+        a0 = min(float(a) for a in rel.grid if math.isfinite(a))
+        tops.append((rel(a0)[0], a0, rel))
+    nu0, a0, low = min(tops, key=lambda t: t[0])
+    if nu > nu0 + 1e-12:
+        each = ", ".join(f"{t[0]:.4f}" for t in tops)
+        msg = out_of_reach_message(OutOfReach("above", nu0, a0), nu, r, low, where, network)
+        if len(tops) > 1:
+            msg += f" (the lowest over {len(tops)} packings; per packing: {each})"
+        raise InputError(msg)
+
+
 def _solve_stored(
     plan: _Plan, nu: float, r: float | None, xtol: float, network: str = "cutoff"
 ) -> tuple[list, list[Relation]]:
     """Root per stored relation (interpolated, no homogenization)."""
+    _check_ceiling(plan.rels, nu, r, f"from {plan.source}", network)
     per = [_solve(rel, nu, r, xtol, f"from {plan.source}", network) for rel in plan.rels]
     return per, list(plan.rels)
 
@@ -420,8 +445,10 @@ def _solve_on_demand(
                 min_area=how.min_area,
                 **how.moments,
             )
-            per.append(_solve(rel, nu, r, xtol, "", how.network))
             used.append(rel)
+        _check_ceiling(used, nu, r, "", how.network)
+        for done in used:
+            per.append(_solve(done, nu, r, xtol, "", how.network))
             bar.update()
     return per, used
 
