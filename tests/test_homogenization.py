@@ -488,3 +488,25 @@ def test_jammed_packing_at_contact_radius_is_not_singular(kn, ks):
     p = mm.read_packing(Path(__file__).parent.parent / "examples" / "random500.txt")
     res = mm.homogenize(links(p, 1.05), kn, ks)
     assert res.G_mean > 0 and (kn == 0 or res.E_mean > 0)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"rtol": "x"}, "rtol must be a number in"),
+        ({"rtol": -1.0}, "rtol must be a number in"),
+        ({"rtol": float("nan")}, "rtol must be a number in"),
+        ({"rtol": 1.0}, "rtol must be a number in"),
+        ({"fixed": 2.5}, "fixed must be a particle index"),
+        ({"fixed": True}, "fixed must be a particle index"),
+        ({"check": "no"}, "check must be True or False"),
+    ],
+)
+def test_bad_solve_options_are_input_errors(dense300, options, message):
+    """A wrong type or range is a one-line InputError, not a NumPy error deep in the
+    solver or silently accepted (rtol = -1 ran the solver to its iteration limit)."""
+    net = links(dense300, 1.3)
+    with pytest.raises(mm.InputError, match=message):
+        mm.homogenize(net, 1.0, 0.2, **options)
+    with pytest.raises(mm.InputError, match=message):
+        mm.Homogenizer(net)(1.0, 0.2, **options)

@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
@@ -24,6 +26,7 @@ __all__ = [
     "check_rint_ratio",
     "MAX_MOMENT_RATIO",
     "STIFFNESS_RANGE",
+    "check_solve_options",
 ]
 
 #: largest ``kb_kn`` and ``kt_ks`` accepted (the measurement behind it is in
@@ -63,6 +66,21 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
             "the stiffnesses in a smaller unit (D_e and E are in the unit of k_N, k_S)"
         )
     return kn, ks
+
+
+def check_solve_options(rtol: object, fixed: object, check: object) -> tuple[float, int | None]:
+    """Validate the solve options of ``homogenize``: ``rtol`` a number in (0, 1),
+    ``fixed`` None or a particle index (an integer >= 0; its upper end is checked against
+    the network), ``check`` True or False. Returns (rtol, fixed)."""
+    if isinstance(rtol, bool) or not isinstance(rtol, (int, float, np.integer, np.floating)):
+        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if not 0.0 < float(rtol) < 1.0:
+        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if fixed is not None and (isinstance(fixed, bool) or not isinstance(fixed, (int, np.integer))):
+        raise InputError(f"fixed must be a particle index (an integer >= 0) or None, got {fixed!r}")
+    if not isinstance(check, (bool, np.bool_)):
+        raise InputError(f"check must be True or False, got {check!r}")
+    return float(rtol), None if fixed is None else int(fixed)
 
 
 def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:

@@ -24,7 +24,7 @@ import numpy as np
 
 from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
-from micromacro.core.checks import check_moments, check_stiffnesses
+from micromacro.core.checks import check_moments, check_solve_options, check_stiffnesses
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rules import RULES
@@ -606,6 +606,7 @@ class Homogenizer:
         net, form = self.net, self.form
         kn, ks = check_stiffnesses(kn, ks)
         kb_kn, kt_ks = check_moments(kb_kn, kt_ks)
+        rtol, fixed = check_solve_options(rtol, fixed, check)
         if threads is not None:
             from micromacro.parallel import check_threads
 
