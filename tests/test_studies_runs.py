@@ -375,3 +375,22 @@ def test_an_interrupted_run_writes_its_own_run_json(tmp_path, monkeypatch):
     done = len(pd.read_csv(tmp_path / "results.csv"))
     assert run["interrupted"] is True and run["points"] == N_POINTS
     assert run["complete"] == done < N_POINTS and run["missing"] == N_POINTS - done
+
+
+def test_cli_names_the_figures_it_skipped_and_why(tmp_path, monkeypatch, capsys):
+    """`micromacro study` says which figures it drew and which it skipped, with the reason
+    (as `micromacro plot` does): a user missing fig6 learns that it needs R_int/R = 1.3."""
+    import micromacro.plotting.study as plotting
+
+    def fake_plot_study(out, reuse=False):
+        return {
+            "fig5": {"files": ["figures/fig5.png"], "panels": {}},
+            "fig6": {"files": [], "panels": {}, "skipped": "needs R_int/R = 1.3"},
+        }
+
+    monkeypatch.setattr(plotting, "plot_study", fake_plot_study)
+    out = tmp_path / "out"
+    argv = ["study", str(write(tmp_path, SMALL)), "-o", str(out), "--scheduler", "synchronous"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "figures fig5 in" in err and "skipped: fig6 (needs R_int/R = 1.3)" in err

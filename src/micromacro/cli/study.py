@@ -102,8 +102,11 @@ def run(args: argparse.Namespace) -> int:
         manifest = plot_study(args.out, reuse=True)  # a rerun that added nothing keeps them
         if not args.quiet:
             made = [k for k, v in manifest.items() if v.get("files")]
+            skipped = [f"{k} ({v.get('skipped', 'no data')})" for k, v in manifest.items()
+                       if not v.get("files")]  # fmt: skip
             print(
-                f"micromacro: figures {', '.join(made) or 'none'} in {args.out}/figures",
+                f"micromacro: figures {', '.join(made) or 'none'} in {args.out}/figures"
+                + (f"; skipped: {'; '.join(skipped)}" if skipped else ""),
                 file=sys.stderr,
             )
     run = df.attrs["run"]
