@@ -11,9 +11,8 @@ validated floats or raises :class:`~micromacro.errors.InputError` with a one-lin
 from __future__ import annotations
 
 import math
+import numbers
 from typing import TYPE_CHECKING, Any
-
-import numpy as np
 
 from micromacro.errors import InputError
 
@@ -71,14 +70,12 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
 def check_solve_options(rtol: object, fixed: object, check: object) -> tuple[float, int | None]:
     """Validate the solve options of ``homogenize``: ``rtol`` a number in (0, 1),
     ``fixed`` None or a particle index (an integer >= 0; its upper end is checked against
-    the network), ``check`` True or False. Returns (rtol, fixed)."""
-    if isinstance(rtol, bool) or not isinstance(rtol, (int, float, np.integer, np.floating)):
+    the network), ``check`` True or False (NumPy scalars too). Returns (rtol, fixed)."""
+    if isinstance(rtol, bool) or not isinstance(rtol, numbers.Real) or not 0 < float(rtol) < 1:
         raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if not 0.0 < float(rtol) < 1.0:
-        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if fixed is not None and (isinstance(fixed, bool) or not isinstance(fixed, (int, np.integer))):
+    if fixed is not None and (isinstance(fixed, bool) or not isinstance(fixed, numbers.Integral)):
         raise InputError(f"fixed must be a particle index (an integer >= 0) or None, got {fixed!r}")
-    if not isinstance(check, (bool, np.bool_)):
+    if not isinstance(check, bool) and getattr(getattr(check, "dtype", None), "kind", "") != "b":
         raise InputError(f"check must be True or False, got {check!r}")
     return float(rtol), None if fixed is None else int(fixed)
 
