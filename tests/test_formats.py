@@ -268,3 +268,65 @@ def test_round_trip_keeps_per_particle_radii(tmp_path, ext):
     assert not back.equal_radii
     assert np.array_equal(back.radii, p.radii) and back.radius == p.radius
     assert np.array_equal(back.positions, p.positions)
+
+
+@pytest.mark.parametrize("ext", [".data", ".lmp", ".vtu", pytest.param(".vtp", marks=needs_vtk)])
+def test_write_packing_writes_the_format_read_packing_reads(packing, tmp_path, ext):
+    """write_packing(p, "p.vtu") wrote x y z r text into the .vtu file, which
+    read_packing (by extension) then could not read: both now go by the extension."""
+    import micromacro as mm
+
+    path = tmp_path / f"p{ext}"
+    mm.write_packing(packing, path)
+    back = mm.read_packing(path)
+    assert np.array_equal(back.positions, packing.positions) and back.cell == packing.cell
+    assert not path.read_bytes().startswith(b"# micromacro packing")
+
+
+def test_write_packing_header_is_for_the_text_format(packing, tmp_path):
+    import micromacro as mm
+
+    with pytest.raises(InputError, match="header"):
+        mm.write_packing(packing, tmp_path / "p.data", header={"note": "x"})
+    assert not (tmp_path / "p.data").exists()
+
+
+@pytest.mark.parametrize("value", ["two\nlines", "one\r\n1 2 3 4", "x\n# cell 3"])
+def test_text_header_value_with_a_line_break_reads_back(packing, tmp_path, value):
+    """A header value with a line break wrote a file read_packing refused (or, with
+    '1 2 3 4' on the next line, one more sphere): it is written as one JSON line."""
+    import json
+
+    import micromacro as mm
+
+    path = tmp_path / "p.txt"
+    mm.write_packing(packing, path, header={"note": value})
+    back = mm.read_packing(path)
+    assert back.n == packing.n and back.cell == packing.cell
+    assert json.loads(back.meta["note"]) == value
+
+
+@pytest.mark.parametrize("key", ["two words", "a\nb", "", "1st"])
+def test_text_header_key_that_cannot_be_read_back_is_refused(packing, tmp_path, key):
+    import micromacro as mm
+
+    with pytest.raises(InputError, match="header key"):
+        mm.write_packing(packing, tmp_path / "p.txt", header={key: 1})
+    assert not (tmp_path / "p.txt").exists()
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda mm, p, path: mm.write_packing(path, p),  # arguments swapped
+        lambda mm, p, path: mm.write_packing(p.positions, path),
+        lambda mm, p, path: write_any(p.positions, path),
+        lambda mm, p, path: mm.write_packing(p, path, header=[("a", 1)]),
+        lambda mm, p, path: mm.read_packing(5),
+    ],
+)
+def test_io_misuse_names_the_argument(packing, tmp_path, call):
+    import micromacro as mm
+
+    with pytest.raises(InputError, match="packing|header|path"):
+        call(mm, packing, tmp_path / "p.txt")

@@ -153,7 +153,7 @@ def read_any(
     ...
     micromacro.errors.InputError: ...pair.data.xyz: unknown packing format '.xyz'; use one of ...
     """
-    path = Path(path)
+    path = _path(path)
     kind = kind_of(path, default)
     if path.is_dir():
         raise InputError(f"{path}: is a directory, not a packing file")
@@ -195,6 +195,7 @@ def write_any(packing: Packing, path: str | os.PathLike) -> None:
     >>> read_any(path).n
     2
     """
+    _check_packing(packing, path)
     WRITERS[kind_of(path)](packing, path)
 
 
@@ -250,7 +251,11 @@ def read_packing(path: str | os.PathLike, cell: object | None = None) -> Packing
 
 
 def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
-    """Write ``packing`` as ``x y z r`` text with a ``# cell`` line, atomically.
+    """Write ``packing`` atomically, format by extension; ``x y z r`` text by default.
+
+    The inverse of :func:`read_packing`: the known extensions of :data:`FORMATS` pick
+    their writer (``.data`` LAMMPS, ``.vtp``, ``.vtu``), every other one the text format
+    (``x y z r`` with a ``# cell`` line, :mod:`micromacro.io.text`).
 
     Parameters
     ----------
@@ -260,8 +265,8 @@ def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None
         The file; written to a temporary file beside it and renamed, so a reader never
         sees half a file.
     header : dict, optional
-        Written as ``# key: value`` comments (default: ``packing.meta``); see
-        :func:`micromacro.io.text.write_text`.
+        Text format only: written as ``# key: value`` comments (default:
+        ``packing.meta``); see :func:`micromacro.io.text.write_text`.
 
     Returns
     -------
@@ -270,7 +275,8 @@ def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None
     Raises
     ------
     InputError
-        A path that cannot be written (no such folder, a directory).
+        A path that cannot be written (no such folder, a directory), a ``header`` for a
+        format other than text, a header key the text reader would not read back.
 
     See Also
     --------
@@ -293,4 +299,33 @@ def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None
     """
     from micromacro.io.text import write_text
 
+    _check_packing(packing, path)
+    kind = kind_of(path, default="text")
+    if kind != "text":
+        if header is not None:
+            raise InputError(
+                f"{path}: header is written by the text format only, not {kind}; "
+                "put it in packing.meta or write a .txt file"
+            )
+        WRITERS[kind](packing, path)
+        return
+    if header is not None and not isinstance(header, dict):
+        raise InputError(f"header must be a dict of '# key: value' lines, got {header!r:.60}")
     write_text(packing, path, header=header)
+
+
+def _path(path: object) -> Path:
+    """``path`` as a Path; InputError naming it otherwise (not a TypeError from pathlib)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputError(f"path must be a file name (str or os.PathLike), got {path!r:.60}")
+    return Path(path)
+
+
+def _check_packing(packing: object, path: object) -> None:
+    """InputError unless ``packing`` is a Packing and ``path`` a file name."""
+    if not isinstance(packing, Packing):
+        raise InputError(
+            f"packing must be a micromacro.Packing (write_packing(packing, path)), got "
+            f"{type(packing).__name__}"
+        )
+    _path(path)

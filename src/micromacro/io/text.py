@@ -325,11 +325,29 @@ def _write_rows(fh, body: np.ndarray) -> None:
         np.savetxt(fh, chunk.reshape(1, -1), fmt="\n".join([line] * chunk.shape[0]))
 
 
+def _header_line(path: Path, key: object, value: object) -> str:
+    """``# key: value``; nested values, None, booleans and texts with a line break as
+    one-line JSON (a raw line break would end the comment and start a data line).
+    InputError for a key the reader would not read back (:data:`_META_RE`)."""
+    line = f"# {key}: "
+    if not isinstance(key, str) or not _META_RE.match(line):
+        raise InputError(
+            f"{path}: header key {key!r} cannot be read back: keys are words of letters, "
+            "digits, '_', '.' and '-' that start with a letter or '_'"
+        )
+    if isinstance(value, (dict, list, tuple, bool)) or value is None:
+        value = json.dumps(value, sort_keys=True, default=str)
+    elif str(value) and str(value).splitlines() != [str(value)]:
+        value = json.dumps(str(value))
+    return line + str(value)
+
+
 def write_text(packing: Packing, path: str | os.PathLike, header: dict | None = None) -> None:
     """Write ``packing`` as ``x y z r`` text with ``# cell C`` and ``# n: N`` lines, atomically.
 
     ``header`` (default: ``packing.meta``) is written as ``# key: value`` comments,
-    nested values as one-line JSON. Values round-trip exactly (17 significant digits).
+    nested values (and texts with a line break) as one-line JSON. Values round-trip
+    exactly (17 significant digits). InputError for a key that would not read back.
     """
     path = Path(path)
     meta = dict(packing.meta if header is None else header)
@@ -338,9 +356,7 @@ def write_text(packing: Packing, path: str | os.PathLike, header: dict | None = 
     for key, value in meta.items():
         if key in ("n", "source", "cell"):
             continue
-        if isinstance(value, (dict, list, tuple, bool)) or value is None:
-            value = json.dumps(value, sort_keys=True, default=str)
-        lines.append(f"# {key}: {value}")
+        lines.append(_header_line(path, key, value))
     body = np.empty((packing.n, 4))
     body[:, :3] = packing.positions
     body[:, 3] = np.asarray(packing.radii)
