@@ -11,9 +11,9 @@ validated floats or raises :class:`~micromacro.errors.InputError` with a one-lin
 from __future__ import annotations
 
 import math
+import numbers
+import sys
 from typing import TYPE_CHECKING, Any
-
-import numpy as np
 
 from micromacro.errors import InputError
 
@@ -68,17 +68,24 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
     return kn, ks
 
 
+def _is_bool(value: object) -> bool:
+    """True for ``bool`` and NumPy's ``bool_`` (without importing NumPy)."""
+    np = sys.modules.get("numpy")
+    return isinstance(value, bool) or (np is not None and isinstance(value, np.bool_))
+
+
 def check_solve_options(rtol: object, fixed: object, check: object) -> tuple[float, int | None]:
     """Validate the solve options of ``homogenize``: ``rtol`` a number in (0, 1),
     ``fixed`` None or a particle index (an integer >= 0; its upper end is checked against
     the network), ``check`` True or False. Returns (rtol, fixed)."""
-    if isinstance(rtol, bool) or not isinstance(rtol, (int, float, np.integer, np.floating)):
+    # numbers.Real and Integral cover NumPy's scalars without importing NumPy (a leaf)
+    if _is_bool(rtol) or not isinstance(rtol, numbers.Real):
         raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
     if not 0.0 < float(rtol) < 1.0:
         raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if fixed is not None and (isinstance(fixed, bool) or not isinstance(fixed, (int, np.integer))):
+    if fixed is not None and (_is_bool(fixed) or not isinstance(fixed, numbers.Integral)):
         raise InputError(f"fixed must be a particle index (an integer >= 0) or None, got {fixed!r}")
-    if not isinstance(check, (bool, np.bool_)):
+    if not _is_bool(check):
         raise InputError(f"check must be True or False, got {check!r}")
     return float(rtol), None if fixed is None else int(fixed)
 
