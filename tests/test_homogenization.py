@@ -510,3 +510,72 @@ def test_bad_solve_options_are_input_errors(dense300, options, message):
         mm.homogenize(net, 1.0, 0.2, **options)
     with pytest.raises(mm.InputError, match=message):
         mm.Homogenizer(net)(1.0, 0.2, **options)
+
+
+@pytest.mark.parametrize(
+    "positions, message",
+    [
+        (np.zeros((5, 3)), r"positions must be the \(300, 3\) particle centres"),
+        (np.zeros((3, 300)), r"positions must be the \(300, 3\) particle centres"),
+        ("x", "positions must be"),
+        (np.full((300, 3), np.nan), "finite"),
+    ],
+)
+@pytest.mark.parametrize("solver", ["direct", "sa"])
+def test_bad_positions_are_input_errors(dense300, positions, message, solver):
+    """positions of the wrong shape gave a NumPy broadcast error inside the AMG set-up
+    (solver sa or amg) and were silently ignored by the direct solver."""
+    net = links(dense300, 1.3)
+    with pytest.raises(mm.InputError, match=message):
+        mm.homogenize(net, 1.0, 0.2, solver=solver, positions=positions)
+    with pytest.raises(mm.InputError, match=message):
+        mm.Homogenizer(net, positions=positions)
+    with pytest.raises(mm.InputError, match=message):
+        mm.Homogenizer(net)(1.0, 0.2, solver=solver, positions=positions)
+
+
+def test_positions_given_as_a_list_are_used(dense300):
+    net = links(dense300, 1.3)
+    ref = mm.homogenize(net, 1.0, 0.2, solver="sa", positions=dense300.positions).D
+    got = mm.homogenize(net, 1.0, 0.2, solver="sa", positions=dense300.positions.tolist()).D
+    assert np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("make", [mm.homogenize, mm.Homogenizer])
+def test_a_packing_instead_of_its_network_is_an_input_error(dense300, make):
+    """homogenize(packing) raised AttributeError: 'Packing' object has no attribute
+    'count'; Homogenizer(packing) was accepted and failed so on the first call."""
+    with pytest.raises(mm.InputError, match=r"links\(packing, rint_ratio"):
+        make(dense300)
+    with pytest.raises(mm.InputError, match="LinkNetwork"):
+        make(dense300.positions)
+
+
+@pytest.mark.parametrize("thing", ["positions", "network"])
+def test_links_of_something_that_is_not_a_packing_is_an_input_error(dense300, thing):
+    arg = dense300.positions if thing == "positions" else links(dense300, 1.3)
+    with pytest.raises(mm.InputError, match="packing must be a micromacro.Packing"):
+        links(arg, 1.3)
+
+
+def test_homogenizer_names_its_own_options_in_errors(dense300):
+    h = mm.Homogenizer(links(dense300, 1.3))
+    with pytest.raises(TypeError, match=r"Homogenizer\(\.\.\.\)\(kn, ks, \*\*options\).*'form'"):
+        h(1.0, 0.2, form="eq20")
+    with pytest.raises(TypeError, match="ks_kn.*allowed: fixed, solver"):
+        h(1.0, 0.2, ks_kn=0.2)
+
+
+def test_homogenizer_call_options_are_those_of_its_solve():
+    import inspect
+
+    from micromacro.core.homogenization import _CALL_OPTIONS
+
+    params = inspect.signature(mm.Homogenizer._solve).parameters
+    assert set(_CALL_OPTIONS) == set(params) - {"self", "kn", "ks", "reuse"}
+    assert set(_CALL_OPTIONS) == set(inspect.signature(mm.homogenize).parameters) - {
+        "net",
+        "kn",
+        "ks",
+        "form",
+    }

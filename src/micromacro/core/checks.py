@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from micromacro.core.network import check_rint_ratio
 
 __all__ = [
@@ -27,6 +29,7 @@ __all__ = [
     "MAX_MOMENT_RATIO",
     "STIFFNESS_RANGE",
     "check_solve_options",
+    "check_positions",
 ]
 
 #: largest ``kb_kn`` and ``kt_ks`` accepted (the measurement behind it is in
@@ -88,6 +91,28 @@ def check_solve_options(rtol: object, fixed: object, check: object) -> tuple[flo
     if not _is_bool(check):
         raise InputError(f"check must be True or False, got {check!r}")
     return float(rtol), None if fixed is None else int(fixed)
+
+
+def check_positions(positions: object, n: int) -> np.ndarray | None:
+    """Validate the ``positions`` option of ``homogenize`` (the AMG near-null space):
+    None, or the (n, 3) finite particle centres, returned as a float64 array."""
+    import numpy as np
+
+    if positions is None:
+        return None
+    try:
+        x = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(
+            f"positions must be the ({n}, 3) particle centres or None, got {positions!r:.60}"
+        ) from err
+    if x.shape != (n, 3):
+        raise InputError(
+            f"positions must be the ({n}, 3) particle centres or None, got shape {x.shape}"
+        )
+    if not np.all(np.isfinite(x)):
+        raise InputError("positions must be finite (NaN or inf among the particle centres)")
+    return x
 
 
 def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:

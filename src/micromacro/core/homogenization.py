@@ -24,7 +24,12 @@ import numpy as np
 
 from micromacro._version import __version__
 from micromacro.core import elastic, link_systems
-from micromacro.core.checks import check_moments, check_solve_options, check_stiffnesses
+from micromacro.core.checks import (
+    check_moments,
+    check_positions,
+    check_solve_options,
+    check_stiffnesses,
+)
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
 from micromacro.core.rules import RULES
@@ -330,7 +335,7 @@ def homogenize(
         particles, ``sa`` above; :mod:`micromacro.core.solver.nonsymmetric`).
     rtol : float, optional
         Relative residual of the conjugate-gradient (GMRES) solves.
-    positions : (N, 3) ndarray, optional
+    positions : (N, 3) array_like, optional
         Particle centres, to sharpen the AMG near-null space.
     check : bool, optional
         Raise :class:`~micromacro.errors.SingularNetworkError` if D_e is singular and
@@ -352,7 +357,9 @@ def homogenize(
     Raises
     ------
     InputError
-        Bad stiffnesses (negative, NaN) or an unknown ``form``.
+        Bad stiffnesses (negative, NaN), an unknown ``form``, a ``net`` that is not a
+        :class:`LinkNetwork` (a Packing: pass ``links(packing, rint_ratio)``), or
+        ``positions`` that are not the (N, 3) finite centres.
     SingularNetworkError
         A network without links, a singular D_e or (force-based rules) no static
         equilibrium.
@@ -496,6 +503,18 @@ def radius_stats(radii: np.ndarray) -> dict:
     }
 
 
+#: the keyword options of a :class:`Homogenizer` call (those of :func:`homogenize` but form)
+_CALL_OPTIONS = ("fixed", "solver", "rtol", "positions", "check", "kb_kn", "kt_ks", "threads")
+
+
+def _not_a_network(net: object) -> str:
+    """The message for a ``net`` that is not a :class:`LinkNetwork` (a Packing, most often)."""
+    return (
+        f"net must be a LinkNetwork, got a {type(net).__name__}: make it with "
+        "mm.links(packing, rint_ratio=...)"
+    )
+
+
 class Homogenizer:
     """Homogenize one link network for many (k_N, k_S), assembling it once.
 
@@ -515,13 +534,15 @@ class Homogenizer:
         Link network (:func:`micromacro.links`).
     form : {"symmetric", "eq20"}, optional
         The form of the periodic shear terms, as in :func:`homogenize`.
-    positions : (N, 3) ndarray, optional
+    positions : (N, 3) array_like, optional
         Particle centres, to sharpen the AMG near-null space (the default of every call).
 
     Raises
     ------
     InputError
-        An unknown ``form``; the calls raise as :func:`homogenize`.
+        An unknown ``form``, a ``net`` that is not a :class:`LinkNetwork`, bad
+        ``positions``; the calls raise as :func:`homogenize` (TypeError for an unknown
+        option).
 
     See Also
     --------
@@ -542,8 +563,11 @@ class Homogenizer:
     def __init__(
         self, net: LinkNetwork, *, form: str = "symmetric", positions: np.ndarray | None = None
     ):
+        if not isinstance(net, LinkNetwork):
+            raise InputError(_not_a_network(net))
         if form not in FORMS:
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
+        positions = check_positions(positions, net.n_particles)
         self.net, self.form, self.positions = net, form, positions
         self._systems: tuple | None = None
         self._moments: tuple | None = None
@@ -584,6 +608,17 @@ class Homogenizer:
         ...
         micromacro.errors.InputError: ...
         """
+        unknown = sorted(set(options) - set(_CALL_OPTIONS))
+        if unknown:
+            raise TypeError(
+                f"Homogenizer(...)(kn, ks, **options) got unexpected option(s) "
+                f"{', '.join(map(repr, unknown))}; allowed: {', '.join(_CALL_OPTIONS)}"
+                + (
+                    " (form is the Homogenizer's: Homogenizer(net, form=...))"
+                    if "form" in unknown
+                    else ""
+                )
+            )
         return self._solve(kn, ks, reuse=True, **options)
 
     def _solve(
@@ -612,7 +647,9 @@ class Homogenizer:
 
             threads = check_threads(threads)
         fixed = _check_network(net, form, fixed)
-        positions = self.positions if positions is None else positions
+        positions = (
+            self.positions if positions is None else check_positions(positions, net.n_particles)
+        )
         t0 = time.perf_counter()
         if reuse and self._systems is None:
             self._systems = link_systems.unit_systems(net, form)

@@ -361,7 +361,7 @@ def links(
     Raises
     ------
     InputError
-        A bad name or rule, a rule that does not fit the network, rint_ratio < 1 or a
+        A ``packing`` that is not a :class:`Packing`, a bad name or rule, a rule that does not fit the network, rint_ratio < 1 or a
         cell too small (cutoff: a unique minimum image needs 2·f·R_max below half the
         smallest width of the cell; tessellations: pairs must be unique).
 
@@ -394,6 +394,11 @@ def links(
     """
     from micromacro.core.tessellation import check_min_area
 
+    if not isinstance(packing, Packing):
+        raise InputError(
+            f"packing must be a micromacro.Packing (mm.Packing(positions, cell, radius) or "
+            f"mm.read_packing(path)), got {type(packing).__name__}"
+        )
     check_network(network)
     min_area = check_min_area(min_area)
     if network != "cutoff":
