@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from typing import TYPE_CHECKING, Any
 
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from micromacro.core.network import check_rint_ratio
 
 __all__ = [
@@ -26,6 +29,7 @@ __all__ = [
     "MAX_MOMENT_RATIO",
     "STIFFNESS_RANGE",
     "check_solve_options",
+    "check_positions",
 ]
 
 #: largest ``kb_kn`` and ``kt_ks`` accepted (the measurement behind it is in
@@ -67,17 +71,48 @@ def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
     return kn, ks
 
 
+def _is_bool(value: object) -> bool:
+    """True for ``bool`` and NumPy's ``bool_`` (without importing NumPy)."""
+    np = sys.modules.get("numpy")
+    return isinstance(value, bool) or (np is not None and isinstance(value, np.bool_))
+
+
 def check_solve_options(rtol: object, fixed: object, check: object) -> tuple[float, int | None]:
     """Validate the solve options of ``homogenize``: ``rtol`` a number in (0, 1),
     ``fixed`` None or a particle index (an integer >= 0; its upper end is checked against
-    the network), ``check`` True or False (NumPy scalars too). Returns (rtol, fixed)."""
-    if isinstance(rtol, bool) or not isinstance(rtol, numbers.Real) or not 0 < float(rtol) < 1:
+    the network), ``check`` True or False. Returns (rtol, fixed)."""
+    # numbers.Real and Integral cover NumPy's scalars without importing NumPy (a leaf)
+    if _is_bool(rtol) or not isinstance(rtol, numbers.Real):
         raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if fixed is not None and (isinstance(fixed, bool) or not isinstance(fixed, numbers.Integral)):
+    if not 0.0 < float(rtol) < 1.0:
+        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if fixed is not None and (_is_bool(fixed) or not isinstance(fixed, numbers.Integral)):
         raise InputError(f"fixed must be a particle index (an integer >= 0) or None, got {fixed!r}")
-    if not isinstance(check, bool) and getattr(getattr(check, "dtype", None), "kind", "") != "b":
+    if not _is_bool(check):
         raise InputError(f"check must be True or False, got {check!r}")
     return float(rtol), None if fixed is None else int(fixed)
+
+
+def check_positions(positions: object, n: int) -> np.ndarray | None:
+    """Validate the ``positions`` option of ``homogenize`` (the AMG near-null space):
+    None, or the (n, 3) finite particle centres, returned as a float64 array."""
+    import numpy as np
+
+    if positions is None:
+        return None
+    try:
+        x = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(
+            f"positions must be the ({n}, 3) particle centres or None, got {positions!r:.60}"
+        ) from err
+    if x.shape != (n, 3):
+        raise InputError(
+            f"positions must be the ({n}, 3) particle centres or None, got shape {x.shape}"
+        )
+    if not np.all(np.isfinite(x)):
+        raise InputError("positions must be finite (NaN or inf among the particle centres)")
+    return x
 
 
 def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]:
