@@ -18,6 +18,8 @@ How :func:`condense` computes it, the same for every backend:
 4. Conjugate gradients on the unshifted, consistent system, for the six strain
    components at once, preconditioned by P (:func:`~.cg.multi_pcg`). CG on a consistent
    PSD system converges to a solution; components in the null space do not change D_e.
+   A component stops when its relative residual is below ``rtol`` and its estimated
+   error of V·D_e (rᵀPr) below rtol² times the largest diagonal entry of V·D_e.
 5. D_e is evaluated variationally, V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX, whose error is
    second order in the solver residual.
 
@@ -327,6 +329,7 @@ def _iterate(
     maxiter: int,
     positions,
     cache: dict | None = None,
+    K_EE: np.ndarray | None = None,
 ) -> tuple[np.ndarray, Unshifted, list, float]:
     """Steps 3–4: preconditioner of the backend, then block PCG. Returns Y, A, its, setup time."""
     if solver not in PRECONDITIONERS:
@@ -347,7 +350,8 @@ def _iterate(
         As = As.tocsr()
     A = Unshifted(As, shift, threaded=solver in NUMBA_PRODUCT and compiled)
     t_setup = time.perf_counter() - t0
-    Y, its, _ = multi_pcg(A, sc.rhs, P, rtol, maxiter, check=False)
+    energy = np.diagonal(K_EE).copy() if K_EE is not None else None
+    Y, its, _ = multi_pcg(A, sc.rhs, P, rtol, maxiter, check=False, energy=energy)
     return Y, A, [int(k) for k in its], t_setup
 
 
@@ -461,7 +465,7 @@ def condense(
             info.iterations = [0] * 6
         else:
             Y, A, info.iterations, info.timings["setup"] = _iterate(
-                sc, solver, shift, rtol, maxiter, positions, cache
+                sc, solver, shift, rtol, maxiter, positions, cache, system.K_EE
             )
         t2 = time.perf_counter()
         D, info.residuals = _variational_D(system, sc, A, Y)

@@ -87,11 +87,25 @@ def multi_pcg(
     rtol: float,
     maxiter: int,
     check: bool = True,
+    energy: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Preconditioned CG for the k columns of B at once (independent recurrences).
 
     Each column has its own step lengths; the products A·P and M·R act on all columns
     together, so a BSR product streams the matrix once per iteration, not k times.
+
+    With ``energy`` (the k diagonal entries c_j of the matrix that the columns of B
+    condense, K_EE for :func:`~micromacro.core.solver.condense`) a column also needs its
+    error in the condensed quadratic form to be small before it stops. The condensed
+    entry c_j − b_jᵀA⁺b_j is estimated as c_j − Σ α·rᵀz (CG's own energy decrease) and
+    its error, rᵀA⁺r, as rᵀz = rᵀMr; a column stops when ‖r‖ ≤ rtol·‖b‖ **and**
+    rᵀz ≤ rtol²·max(max_j(c_j − Σ α·rᵀz), rtol·max_j c_j) (the floor keeps a floppy
+    network, whose condensed entries vanish, from running to ``maxiter``). The residual
+    test alone bounds the error by ‖r‖²/λ_min, which is loose when the condensed entries
+    are much smaller than c_j: near-floppy networks (K_EE ≈ 200·V·D_e), and eq. 20's skew
+    shear terms (a rigid rotation in the right-hand side that adds to ‖b‖ but not to
+    D_e), where it stopped at a relative error of D_e of 4e-7 (``direct``) to 3e-4
+    (``sa``, ``amg``) on a marginally rigid 200-particle cell.
 
     Returns
     -------
@@ -110,6 +124,7 @@ def multi_pcg(
     del Z
     its = np.zeros(B.shape[1], dtype=int)
     done = np.linalg.norm(R, axis=0) <= rtol * bn
+    gain = np.zeros(B.shape[1])  # Σ α·rᵀz = bᵀX per column (exact CG)
     AP = None
     for _ in range(maxiter):
         if done.all():
@@ -120,9 +135,14 @@ def multi_pcg(
         alpha = np.where(ok, rz / np.where(ok, pAp, 1.0), 0.0)
         rr = ops.update(X, R, P, AP, alpha)
         its += ~done
-        done |= ~ok | (np.sqrt(rr) <= rtol * bn)
+        gain += alpha * rz
+        small = np.sqrt(rr) <= rtol * bn
         Z = np.asarray(M.matmat(R))
         rz_new = ops.dots(R, Z)
+        if energy is not None:  # the condensed entries' error (see the docstring)
+            scale = max(float(np.max(energy - gain)), rtol * float(np.max(energy)))
+            small &= rz_new <= rtol**2 * scale
+        done |= ~ok | small
         beta = np.where(~done & (rz != 0), rz_new / np.where(rz != 0, rz, 1.0), 0.0)
         P = ops.direction(P, Z, beta)
         del Z  # freed before the next V-cycle makes a new one
