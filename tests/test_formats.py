@@ -92,6 +92,21 @@ def test_lammps_reads_orthorhombic_and_rejects_bad_diameters(tmp_path):
         read_any(bad)
 
 
+@pytest.mark.parametrize("density", ["0", "-1", "nan"])
+def test_lammps_density_must_be_positive(tmp_path, density):
+    """LAMMPS refuses a sphere of density <= 0 ("Invalid density in Atoms section"); such a
+    column is a charge or a molecule id of another atom style (an 'Atoms' line without its
+    '# style' hint, e.g. full: id mol type q x y z), which was read as diameters and gave a
+    result of the wrong radii with exit status 0."""
+    path = tmp_path / "full.data"
+    path.write_text(
+        "t\n\n2 atoms\n\n0 4 xlo xhi\n0 4 ylo yhi\n0 4 zlo zhi\n\nAtoms\n\n"
+        f"1 1 1 {density} 1 1 1\n2 1 1 {density} 3 3 3\n"
+    )
+    with pytest.raises(InputError, match=r"full.data:11: density .*atom_style sphere"):
+        read_any(path)
+
+
 def test_yade_text_needs_cell(tmp_path):
     path = tmp_path / "yade.txt"
     path.write_text("#format x_y_z_r\n1.0 1.0 1.0 1.0\n4.0 4.0 4.0 1.0\n6.5 1.0 1.0 1.0\n")

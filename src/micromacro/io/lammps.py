@@ -140,9 +140,16 @@ def _atoms(path: Path, lines: list[str], start: int, natoms: int) -> np.ndarray:
                 f"{path}:{k + 1}: expected 'id type diameter density x y z [ix iy iz]'"
             )
         try:
-            rows.append([float(t) for t in parts[:7]])
+            row = [float(t) for t in parts[:7]]
         except ValueError as err:
             raise InputError(f"{path}:{k + 1}: malformed atom line {lines[k].strip()!r}") from err
+        if not row[3] > 0:  # LAMMPS: "Invalid density in Atoms section of data file"
+            raise InputError(
+                f"{path}:{k + 1}: density {parts[3]} (column 4 of 'id type diameter density "
+                "x y z'); atom_style sphere needs density > 0: is this file of another "
+                "atom style (a charge or molecule id in that column)?"
+            )
+        rows.append(row)
     if len(rows) != natoms:
         raise InputError(f"{path}: header says {natoms} atoms, Atoms section has {len(rows)}")
     data = np.asarray(rows).reshape(-1, 7)
