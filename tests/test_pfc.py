@@ -77,7 +77,9 @@ def test_parameters_in_pfc_terms():
     p = out.params
     assert (p["pb_rmul"], p["pb_emod"], p["pb_kratio"]) == pytest.approx((LAM, EMOD, KRATIO))
     assert out.mismatch is None and "pb_emod   = 10" in out.text and "not run" in out.text
-    assert engine_parameters("pfc-pbond", _model(link_rule="gap"), warn=False).mismatch
+    # the advice names the option to change: the rule was given with --engine pfc-pbond too
+    gap = engine_parameters("pfc-pbond", _model(link_rule="gap"), warn=False).mismatch
+    assert gap and "--link-rule pfc-pbond" in gap
     assert engine_parameters("pfc-pbond", _model(kt_ks=0.1), warn=False).mismatch
 
 

@@ -54,7 +54,8 @@ def _mismatch(model: EngineModel) -> str | None:
     if model.link_rule != "pfc-pbond":
         return (
             f"PFC's parallel bond is the link rule 'pfc-pbond', not {model.link_rule!r}: these "
-            "numbers are for a different model; calibrate with --engine pfc-pbond"
+            "numbers are for a different model; calibrate with --link-rule pfc-pbond (what "
+            "--engine pfc-pbond implies when no --link-rule is given)"
         )
     if model.kb_kn <= 0 or not math.isclose(model.kb_kn, model.kt_ks, rel_tol=1e-12):
         return (
