@@ -107,6 +107,20 @@ def test_lammps_density_must_be_positive(tmp_path, density):
         read_any(path)
 
 
+def test_diameters_in_the_radius_column_are_named(packing, tmp_path):
+    """A text file of another tool with x y z d: the heavy-overlap error says the radii may
+    be diameters (it only asked whether the cell was the packing's own)."""
+    path = tmp_path / "d.txt"
+    write_any(packing, path)
+    lines = [
+        l if l.startswith("#") else " ".join(l.split()[:3] + [repr(2 * float(l.split()[3]))])
+        for l in path.read_text().splitlines()
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match="overlap heavily.*are the radii diameters"):
+        read_any(path)
+
+
 def test_yade_text_needs_cell(tmp_path):
     path = tmp_path / "yade.txt"
     path.write_text("#format x_y_z_r\n1.0 1.0 1.0 1.0\n4.0 4.0 4.0 1.0\n6.5 1.0 1.0 1.0\n")

@@ -386,10 +386,15 @@ def validate_positions(packing: Packing) -> None:
     if np.any(heavy):
         k = int(np.argmax(heavy))
         i, j = int(pairs.i[k]), int(pairs.j[k])
+        # with half the radii no pair would overlap heavily: diameters in the radius column
+        halved = not np.any(dist < HEAVY_OVERLAP * 0.5 * (r[pairs.i] + r[pairs.j]))
+        hint = (
+            " or are the radii diameters (no heavy overlap with half of them)?" if halved else "?"
+        )
         raise InputError(
             f"particles {i} and {j} overlap heavily (centre distance {dist[k]:.4g} for radii "
             f"{r[i]:.4g} + {r[j]:.4g}; {int(heavy.sum())} such pair(s)) in the cell "
-            f"{packing.cell.describe()}: is it the packing's own cell?"
+            f"{packing.cell.describe()}: is it the packing's own cell{hint}"
         )
 
 
