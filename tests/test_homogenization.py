@@ -94,6 +94,24 @@ def test_affine_is_upper_bound(dense300, rint, ks):
     assert lam.max() > 1e-3 * np.abs(res.D).max()  # random packing: strictly below affine
 
 
+def test_dense_refuses_large_cells_at_once(tmp_path, capsys):
+    """solver='dense' on 1331 particles was an O(N^3) eigen-decomposition of a 7992² matrix
+    (minutes; at N = 1e5 a 2.6 TB allocation): now a one-line InputError, before any work."""
+    from micromacro.cli import main
+    from micromacro.core.solver import DENSE_MAX
+
+    p = simple_cubic(11)
+    assert p.n > DENSE_MAX
+    with pytest.raises(mm.InputError, match="'dense'.*at most 1000 particles.*1331"):
+        mm.homogenize(links(p, 1.05), 1.0, 0.2, solver="dense")
+    path = tmp_path / "sc.txt"
+    mm.write_packing(p, path)
+    args = ["homogenize", str(path), "--rint-ratio", "1.05", "--ks-kn", "0.2", "--solver", "dense"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "use 'auto', 'direct' or 'sa'" in err
+
+
 def test_solvers_agree_with_dense_pseudoinverse(dense300):
     net = links(dense300, 1.3)
     ref = mm.homogenize(net, 1.0, 0.3, solver="dense").D

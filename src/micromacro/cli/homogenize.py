@@ -66,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="auto",
         help="linear solver of the periodic cell: sparse LU (direct), AMG-preconditioned CG "
         "(amg), threaded multigrid CG on all six strains at once (sa), block-Jacobi CG "
-        "(jacobi), dense pseudo-inverse (dense, small cells only); auto picks by size: direct "
+        "(jacobi), dense pseudo-inverse (dense, at most 1000 particles); auto picks by size: direct "
         "up to 150 particles, sa above (default: auto)",
     )
     p.add_argument(

@@ -63,6 +63,7 @@ __all__ = [
     "AUTO_DIRECT_MAX",
     "AUTO_JACOBI_BLOCKS",
     "AUTO_SA_MIN",
+    "DENSE_MAX",
 ]
 
 #: ``solver="auto"`` uses the direct backend up to this many particles (benchmarks/bench_small.py)
@@ -74,6 +75,9 @@ AUTO_JACOBI_BLOCKS = 50.0
 #: is the fastest warm backend at every measured R_int/R, and in a fresh process its
 #: Numba kernels load in less time than ``"amg"`` spends more on the solve
 AUTO_SA_MIN = AUTO_DIRECT_MAX + 1
+#: ``solver="dense"`` (eigen-decomposition of the dense 6N × 6N matrix, O(N³)) refuses cells
+#: of more particles: 300 take 1–4 s, 1000 about a minute, 2000 over 100 s and 1.2 GB
+DENSE_MAX = 1000
 
 
 def sa_preconditioner(As: sp.bsr_matrix, **options: Any) -> Any:
@@ -420,7 +424,8 @@ def condense(
     Raises
     ------
     InputError
-        An unknown solver or a bad thread count.
+        An unknown solver, a bad thread count, or ``"dense"`` on more than
+        :data:`DENSE_MAX` particles.
 
     Warns
     -----
@@ -448,6 +453,13 @@ def condense(
     """
     t0 = time.perf_counter()
     n = system.n_particles
+    if solver == "dense" and n > DENSE_MAX:
+        gb = (6 * n + 6) ** 2 * 8 / 1e9
+        raise InputError(
+            f"solver 'dense' (a dense eigen-decomposition, O(N^3)) is for small cells of at most "
+            f"{DENSE_MAX} particles; this one has {n} ({gb:.2g} GB per dense matrix): use "
+            "'auto', 'direct' or 'sa'"
+        )
     sc = _scale(system, fixed, shift, overwrite)
     info = CondensationInfo(solver=solver, pinned_dofs=int(sc.pinned.sum()))
     if solver == "auto":
