@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -104,3 +105,48 @@ def test_an_unwritable_stamp_folder_is_not_an_error(tmp_path, monkeypatch):
     monkeypatch.delenv("NUMBA_DISABLE_JIT", raising=False)
     assert warmup.warm_kernels(run=lambda: None) is not None
     assert not warmup.is_warm()
+
+
+_SIGNATURES = """
+import importlib, json, sys
+from micromacro import warmup
+{run}
+out = {{}}
+for rel in warmup.KERNEL_MODULES:
+    mod = importlib.import_module("micromacro." + rel[:-3].replace("/", "."))
+    for name, obj in vars(mod).items():
+        obj = getattr(obj, "dispatcher", obj)  # micromacro._jit.njit wraps the dispatcher
+        if hasattr(obj, "signatures") and hasattr(obj, "py_func"):
+            out[rel + ":" + name] = sorted(map(str, obj.signatures))
+print(json.dumps(out))
+"""
+
+
+def _signatures(run: str) -> dict[str, list[str]]:
+    """The Numba signatures a fresh process has compiled or loaded after ``run``."""
+    import json
+    import subprocess
+    import sys
+
+    env = os.environ | warmup._ENV
+    code = _SIGNATURES.format(run=run)
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_the_workloads_cover_a_force_based_homogenize():
+    """A yade-cpm and a paper homogenize of 864 spheres (the ``sa`` backend) call no kernel
+    signature the warm-up's workloads did not (a first YADE-rule run compiled four more,
+    9.7 s)."""
+    used = _signatures(
+        "import micromacro as mm\n"
+        "p = warmup._lattice(6, seed=1)\n"
+        "for rule in ('yade-cpm', 'yade-cohfrict', 'paper'):\n"
+        "    mm.homogenize(mm.links(p, rint_ratio=1.6, link_rule=rule), 1.0, 0.2)\n"
+    )
+    warm = _signatures("for f in warmup.WORKLOADS.values():\n    f()\n")
+    missing = {k: sorted(set(v) - set(warm.get(k, []))) for k, v in used.items()}
+    assert not {k: v for k, v in missing.items() if v}
+    assert used["core/solver/kernels.py:gram_schmidt"]  # the force-based path was taken

@@ -10,7 +10,8 @@ estimate of the remaining time made no sense.
 types of a study, each in its own process and both at once: the packing kernels
 (:func:`micromacro.pack` of 60 spheres) and the network, assembly and solver kernels
 (cutoff networks of perturbed FCC lattices, homogenized with the ``direct`` and ``sa``
-backends and with the :class:`~micromacro.Homogenizer` of the study tasks). It writes a
+backends, with the :class:`~micromacro.Homogenizer` of the study tasks and under the
+force-based ``yade-cpm`` rule). It writes a
 stamp file when they end; the stamp's name is a hash of what Numba's cache depends on
 (the kernel sources' paths, sizes and modification times, the Numba, Python and CPU
 versions, ``NUMBA_CACHE_DIR``), so a warm machine pays only that hash (no import of
@@ -132,7 +133,8 @@ def _lattice(cells: int, seed: int):
 
 def _solve_workload() -> None:
     """The network, assembly and solver kernels: ``direct`` (108 spheres) and ``sa``
-    (256), by :func:`homogenize` and by the study's :class:`Homogenizer`."""
+    (256), by :func:`homogenize` and by the study's :class:`Homogenizer`; then
+    :func:`_force_workload`."""
     from micromacro.core.homogenization import Homogenizer, homogenize
     from micromacro.core.network import links
 
@@ -142,6 +144,19 @@ def _solve_workload() -> None:
         h = Homogenizer(net)
         for kn, ks in ((1.0, 0.2), (1.0, 0.0), (0.0, 1.0)):
             h(kn, ks)
+    _force_workload()  # after the sa kernels it shares are in the cache
+
+
+def _force_workload() -> None:
+    """The kernels only the force-based rules call (energy rows, the non-symmetric
+    scaling, GMRES's Gram–Schmidt, the adjoint's transposed product): ``yade-cpm`` on 256
+    spheres with the ``sa`` backend (a first YADE-rule homogenize of 1000 spheres took
+    9.7 s instead of 0.4 s without it)."""
+    from micromacro.core.homogenization import homogenize
+    from micromacro.core.network import links
+
+    net = links(_lattice(4, seed=4), rint_ratio=1.6, link_rule="yade-cpm")
+    homogenize(net, 1.0, 0.2, solver="sa")
 
 
 WORKLOADS: dict[str, Callable[[], None]] = {"pack": _pack_workload, "solve": _solve_workload}
