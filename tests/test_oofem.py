@@ -195,3 +195,41 @@ def test_calibrate_engine_oofem_prints_the_records():
     assert "different model" in bad.mismatch
     twist = engine_parameters("oofem", EngineModel(2.0, 0.4, 1.3, kb_kn=0.3, kt_ks=0.3), warn=False)
     assert "one a2" in twist.mismatch
+
+
+def _simple_cubic(n=4):
+    """An n^3 simple cubic lattice (spacing 2, radius 1): singular without moment springs."""
+    grid = np.indices((n, n, n)).reshape(3, -1).T * 2.0
+    return Packing(grid, 2.0 * n, 1.0)
+
+
+def test_a_singular_oofem_solve_is_a_clear_error(poly, tmp_path, monkeypatch, capsys):
+    """OOFEM's skyline solver gives NaN for a singular stiffness: --run printed 'differs
+    from micromacro's by nan ... above --tolerance' (exit 1) and wrote NaN into the
+    result file. Now one line naming the cause and the cure, exit 2, no result file."""
+    import micromacro.engines.oofem as oo
+
+    monkeypatch.setattr(oo, "run_deck", lambda *a: np.full((6, 6), np.nan))
+    argv = ["export-oofem", str(POLY), "--rint-ratio", "1.0", "--ks-kn", "0.2", "--run", "-o"]
+    assert main([*argv, str(tmp_path / "case.in")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("micromacro: error: OOFEM's solve failed")
+    assert "3 particles with one link" in err and "--kb-kn" in err and "nan" not in err
+    assert not (tmp_path / "case.result.json").exists()
+    cube = _simple_cubic()
+    model = OofemModel(1.0, 0.2)
+    with pytest.raises(InputError, match="mechanism.*moment springs"):
+        remeasure(cube, links(cube, 1.05), model, str(tmp_path / "case.in"))
+
+
+@pytest.mark.oofem
+@needs_oofem
+def test_oofem_on_a_simple_cubic_lattice_says_why_it_fails(tmp_path, capsys):
+    """The checkerboard mechanism of an even simple cubic lattice: OOFEM's D_e is NaN."""
+    path = tmp_path / "sc.txt"
+    write_packing(_simple_cubic(), path)
+    argv = ["export-oofem", str(path), "--rint-ratio", "1.05", "--ks-kn", "0.2", "--run"]
+    assert main([*argv, "-o", str(tmp_path / "sc.in")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "mechanism" in err
+    assert not (tmp_path / "sc.result.json").exists()

@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"wrote {out}: N = {packing.n}, {net.count} links ({net.describe()}), "
               f"link rule {net.link_rule}, k_N = {kn:g}, k_S = {ks:g}, kb_kn = {kb_kn:g}")  # fmt: skip
-        print(f"run it with: oofem -f {out}")
+        print(f"run it with: oofem -f {out} (an OOFEM build; the oofem wheel has no oofem "
+              "command: --run runs the deck with it)")  # fmt: skip
     if not args.run:
         return 0
     result = remeasure(packing, net, model, str(out))

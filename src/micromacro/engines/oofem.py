@@ -315,7 +315,11 @@ def _solve(oofem, deck: Path, cell_edges: np.ndarray, volume: float) -> np.ndarr
         problem.terminate(step)  # the step's output, as oofem -f writes it
     problem.terminateAnalysis()
     S = np.diag(np.asarray(cell_edges, float)[[0, 1, 2, 2, 2, 1]])
-    return S @ np.linalg.inv(C) @ S / volume
+    try:
+        K = np.linalg.inv(C) if np.isfinite(C).all() else np.full((6, 6), np.nan)
+    except np.linalg.LinAlgError:  # a singular compliance: no D_e (remeasure says why)
+        K = np.full((6, 6), np.nan)
+    return S @ K @ S / volume
 
 
 def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) -> dict:
@@ -328,8 +332,28 @@ def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) 
     t0 = time.perf_counter()
     D = run_deck(deck, np.diag(packing.cell.matrix), packing.cell.volume)
     seconds = time.perf_counter() - t0
+    if not np.isfinite(D).all():
+        raise InputError(_singular_message(net, model))
     k = {"kn": model.kn, "ks": model.ks, "kb_kn": model.kb_kn, "kt_ks": model.kt_ks}
     return compare("oofem", D, seconds, net, k, packing.positions)
+
+
+def _singular_message(net: LinkNetwork, model: OofemModel) -> str:
+    """Why OOFEM's D_e came out NaN: its skyline LDL has met a singular stiffness (a
+    mechanism micromacro's solve pins but OOFEM's does not), and what removes it."""
+    ones = int(np.count_nonzero(net.degree == 1)) if model.kb_kn == 0 else 0
+    if ones:
+        cause = f"{ones} particles with one link (free to roll and spin about it)"
+    else:
+        cause = "a mechanism (e.g. the checkerboard rotation of a simple cubic lattice)"
+    cure = "a larger --rint-ratio"
+    if model.kb_kn == 0:
+        cure = "moment springs (--kb-kn X --kt-ks X*k_N/k_S) or " + cure
+    return (
+        f"OOFEM's solve failed (its D_e is NaN): its skyline solver needs a non-singular "
+        f"stiffness, and this network has {cause}, which micromacro's solve pins but OOFEM's "
+        f"does not; use {cure}"
+    )
 
 
 def oofem_text(model: EngineModel, header: list[str]) -> tuple[str, dict, str | None]:
