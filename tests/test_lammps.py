@@ -6,6 +6,7 @@ import importlib.util
 import json
 import math
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -76,6 +77,49 @@ def test_missing_lammps_gives_the_install_command(poly, tmp_path, monkeypatch, c
     assert main([*argv, "-o", str(tmp_path / "out")]) == 2
     assert "pip install 'micromacro[lammps]'" in capsys.readouterr().err
     assert (tmp_path / "out" / "data.bpm").exists()
+
+
+def _fake_lammps(monkeypatch, error: BaseException) -> None:
+    """A ``lammps`` module whose LAMMPS fails: at start-up (OSError) or on the files."""
+
+    class Lammps:
+        def __init__(self, cmdargs=None):
+            if isinstance(error, OSError):
+                raise error
+
+        def file(self, path):
+            raise error
+
+        def close(self):
+            pass
+
+    module = types.ModuleType("lammps")
+    module.lammps = Lammps  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "lammps", module)
+
+
+@pytest.mark.parametrize(
+    "error, said",
+    [
+        # pip install lammps without the MPICH wheel (NOTES-engines.md)
+        (OSError("libmpi.so.12: cannot open shared object file: No such file or directory"),
+         "pip install 'micromacro[lammps]'"),
+        # a LAMMPS built without the BPM package
+        (Exception("ERROR: Unrecognized atom style 'bpm/sphere' (src/atom.cpp:764)\n"
+                   "Last input line: atom_style bpm/sphere"),
+         "LAMMPS failed on the files in "),
+    ],
+)  # fmt: skip
+def test_a_failing_lammps_is_one_line(tmp_path, monkeypatch, capsys, error, said):
+    """A LAMMPS that cannot start (exit 1, 'OSError: libmpi.so.12 ...' without the
+    install command) or that fails on the files (a traceback) is one line, exit 2."""
+    _fake_lammps(monkeypatch, error)
+    argv = ["export-lammps", str(POLY), "--rint-ratio", "1.3", "--ks-kn", "0.2", "--run"]
+    assert main([*argv, "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("micromacro: error: ") and said in err
+    assert str(error).splitlines()[0] in err
+    assert not (tmp_path / "out" / "result.json").exists()
 
 
 @pytest.mark.lammps

@@ -186,26 +186,52 @@ def _relax(lmp, relax: dict) -> np.ndarray:
     raise InputError("LAMMPS found no equilibrium within the step limit")
 
 
-def _stress(lammps, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> np.ndarray:
-    """σ (Voigt xx yy zz yz zx xy) after the box H → F H and a damped relaxation."""
-    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+def _open(lammps):
+    """A LAMMPS instance; InputError naming the install command when its MPI library is
+    missing (``pip install lammps`` without the MPICH wheel: OSError libmpi.so.12)."""
     try:
-        with contextlib.chdir(out):
-            lmp.file("in.bpm")
-        for c in [
-            "fix move all nve/bpm/sphere",
-            f"fix damp all viscous {float(relax['gamma'])!r}",
-            f"fix spin all viscous/sphere {float(relax['gamma_r'])!r}",
-            f"timestep {float(relax['dt'])!r}",
-            "compute stress all pressure NULL virial",
-            "run 0",
-            "change_box all " + _box_args(F @ H) + " remap units box",
-        ]:
-            lmp.command(c)
+        return lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    except OSError as err:
+        raise InputError(f"--run: LAMMPS cannot start ({err}): {LAMMPS_INSTALL}") from err
+
+
+def _stress(lammps, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> np.ndarray:
+    """σ (Voigt xx yy zz yz zx xy) after the box H → F H and a damped relaxation.
+    A LAMMPS error (a plain ``Exception`` from the ``lammps`` module: a LAMMPS built
+    without the BPM package, a box it refuses, ...) is an InputError with its message."""
+    lmp = _open(lammps)
+    try:
+        _setup(lmp, out, H, F, relax)
         p = _relax(lmp, relax)
+    except InputError:
+        raise
+    except Exception as err:  # the lammps module raises plain Exceptions
+        raise InputError(f"LAMMPS failed on the files in {out}: {_first_line(err)}") from err
     finally:
         lmp.close()
     return -p[[0, 1, 2, 5, 4, 3]]
+
+
+def _setup(lmp, out: Path, H: np.ndarray, F: np.ndarray, relax: dict) -> None:
+    """Read the files in ``out``, store the bonds' reference state, deform the box."""
+    with contextlib.chdir(out):
+        lmp.file("in.bpm")
+    for c in [
+        "fix move all nve/bpm/sphere",
+        f"fix damp all viscous {float(relax['gamma'])!r}",
+        f"fix spin all viscous/sphere {float(relax['gamma_r'])!r}",
+        f"timestep {float(relax['dt'])!r}",
+        "compute stress all pressure NULL virial",
+        "run 0",
+        "change_box all " + _box_args(F @ H) + " remap units box",
+    ]:
+        lmp.command(c)
+
+
+def _first_line(err: BaseException) -> str:
+    """The first line of a LAMMPS error ("ERROR: ... (src/...)"), for a one-line message."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
 
 
 def measure(packing: Packing, net: LinkNetwork, stiffnesses: dict, out: Path) -> np.ndarray:
