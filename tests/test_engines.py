@@ -9,11 +9,13 @@ on PATH; ``make crosscheck`` installs it).
 from __future__ import annotations
 
 import ast
+import importlib.util
 import itertools
 import json
 import math
 import shutil
 import subprocess
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -407,6 +409,41 @@ def test_yade_check_fails_when_the_numbers_differ(poly, tmp_path):
     )  # fmt: skip
     assert run.returncode == 1, run.stdout[-2000:] + run.stderr[-2000:]
     assert "differ by more than the tolerance" in run.stderr
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("yade") is not None, reason="yade is importable: the script would run"
+)
+def test_check_script_run_by_python_says_run_it_by_yade(poly, tmp_path):
+    """``python check.py`` gave a ModuleNotFoundError traceback (No module named 'yade')."""
+    script = tmp_path / "check.py"
+    script.write_text(check_script(poly, F, 1.0, 0.2, link_rule="gap"))
+    run = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=60
+    )
+    assert run.returncode == 2 and run.stdout == ""
+    assert run.stderr.count("\n") == 1 and "run it with yade -n -x -j1" in run.stderr
+
+
+@pytest.mark.yade
+@needs_yade
+def test_yade_refusing_a_sheared_cell_is_one_line(poly, tmp_path):
+    """A strongly sheared cell that micromacro links (2 f R_max below half the smallest
+    width) but YADE's collider refuses (its boxes grow with the shear): the script died
+    with a RuntimeError traceback (exit 1); now one line naming the cure, exit 2."""
+    shear = np.eye(3)
+    shear[0, 1] = 0.7
+    tri = poly.transformed(shear)
+    script = tmp_path / "check.py"
+    script.write_text(check_script(tri, F, 1.0, 0.2, link_rule="yade-cpm"))
+    run = subprocess.run(
+        ["yade", "-n", "-x", "-j1", str(script), str(tmp_path / "out.json")],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert run.returncode == 2, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "Traceback" not in run.stderr
+    assert "error: YADE's collider refuses this cell" in run.stderr and "det M = 1" in run.stderr
+    assert not (tmp_path / "out.json").exists()
 
 
 @pytest.mark.parametrize("quiet", [[], ["--quiet"]])

@@ -35,7 +35,13 @@ import sys
 import time
 
 import numpy as np
-from yade import Matrix3, O, Vector3, utils
+
+try:
+    from yade import Matrix3, O, Vector3, utils
+except ImportError:  # run by python, not by yade
+    print(f"error: {sys.argv[0]} is a YADE script: run it with yade -n -x -j1 {sys.argv[0]} "
+          "[RESULT.json]", file=sys.stderr)  # fmt: skip
+    sys.exit(2)
 
 DATA: dict = {}  # filled in by micromacro export-yade
 
@@ -234,7 +240,19 @@ def version():
 
 def main():
     t0 = time.time()
-    build()
+    try:
+        build()
+    except RuntimeError as err:  # YADE's collider refuses the cell (InsertionSortCollider)
+        if "larger than half of the cell" not in str(err):
+            raise
+        print(
+            "error: YADE's collider refuses this cell: a sphere's bounding box, enlarged by "
+            f"f = {DATA['rint_ratio']:g} and by the cell's shear, spans over half the cell "
+            "along an axis; use a less sheared cell of the same lattice (Packing(x, "
+            "cell=H @ M), M an integer matrix with det M = 1) or a larger packing",
+            file=sys.stderr,
+        )
+        return 2
     missing, extra = link_mismatch()
     print(f"{len(DATA['link_list'])} micromacro links; YADE misses {missing}, adds {extra}")
     if missing or extra:
