@@ -316,6 +316,10 @@ def test_cell_too_small_names_the_largest_radius():
         ({"radii": [1.0]}, "radii must have shape \\(2,\\)"),
         ({"radius": 2.0, "radii": [1.0, 1.5]}, "is not the mean of the radii"),
         ({}, "give the radius"),
+        # Packing(x, cell, radii) put the array into radius: "The truth value of an array
+        # with more than one element is ambiguous" (a ValueError, not an InputError)
+        ({"radius": [1.0, 1.5]}, "give per-particle radii as radii="),
+        ({"radius": np.array([1.0, 1.5]), "radii": [1.0, 1.5]}, "radius is one number"),
     ],
 )
 def test_bad_radii(kwargs, message):

@@ -313,6 +313,10 @@ class Packing:
 
 def _resolve_radii(radius: object, radii: object, n: int) -> tuple[float, np.ndarray]:
     """(radius, read-only radii) of a :class:`Packing`; InputError on bad values."""
+    if isinstance(radius, (list, tuple, np.ndarray)) and np.ndim(radius) > 0:  # Packing(x, C, r)
+        raise InputError(
+            "radius is one number (equal spheres); give per-particle radii as radii=..."
+        )
     if radius is not None and not isinstance(radius, str) and radius != radius:
         radius = None  # NaN: the default, derive it from the radii
     if radii is None or n == 0:
