@@ -64,6 +64,11 @@ def test_refusals(cube, poly):
         (links(poly, 1.3, link_rule="gap"), "--link-rule paper"),
         (links(poly, network="voronoi"), "--link-rule paper"),
         (links(Packing(cube.positions @ (H / H[0, 0]).T, H, 1.0), 1.3), "upper triangular"),
+        # upper triangular but a_x, b_y < 0: the data file's box "0 -C xlo xhi" (was written)
+        (
+            links(Packing(cube.positions, np.diag([-1.0, -1.0, 1.0]) @ H.T, 1.0), 1.3),
+            "a_x, b_y, c_z > 0",
+        ),
     ]
     for net, remedy in cases:
         with pytest.raises(InputError, match=remedy) as err:

@@ -69,6 +69,12 @@ def check_lammps(net: LinkNetwork) -> None:
             "LAMMPS's triclinic box has a along x and b in the xy-plane (H upper triangular); "
             "rotate the packing (Packing.transformed) or use an orthorhombic cell"
         )
+    if not np.all(np.diag(H) > 0):  # the box 0..a_x, 0..b_y, 0..c_z
+        raise InputError(
+            "LAMMPS's triclinic box needs a_x, b_y, c_z > 0 (H upper triangular with a "
+            f"positive diagonal), got {np.diag(H).tolist()}; use the cell vectors a, b, c "
+            "with a_x, b_y, c_z > 0 (e.g. -a, -b for a, b)"
+        )
 
 
 def bond_coefficients(net: LinkNetwork, kn: float, ks: float, kb_kn: float, kt_ks: float):
