@@ -108,6 +108,20 @@ def test_cli_refusals_are_one_line(poly, tmp_path, capsys):
     assert not (tmp_path / "a.in").exists()
 
 
+def test_the_deck_never_names_itself_as_its_output(tmp_path, capsys):
+    """``-o case.out``: the deck named case.out as OOFEM's output file, so a run wrote
+    OOFEM's output over the deck."""
+    for name, output in [
+        ("case.out", "case.out.out"),
+        ("case.in", "case.out"),
+        ("case", "case.out"),
+    ]:
+        deck = tmp_path / name
+        argv = ["export-oofem", str(POLY), "--rint-ratio", "1.3", "--ks-kn", "0.2", "--quiet"]
+        assert main([*argv, "-o", str(deck)]) == 0
+        assert deck.read_text().splitlines()[0] == output
+
+
 def test_missing_oofem_gives_the_install_command(cube, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "oofem", None)  # import oofem -> ImportError
     with pytest.raises(InputError, match=r"pip install 'micromacro\[oofem\]'"):

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     net = network_from_args(args, packing)
     check_oofem(net)
     header = f"micromacro export-oofem {Path(args.packing).name}: {net!r}"
-    deck = oofem_deck(packing, net, model, out.with_suffix(".out").name,
+    deck = oofem_deck(packing, net, model, _output_name(out),
                       min_area=args.min_area, header=header)  # fmt: skip
     with atomic_write(out, "w") as fh:
         fh.write(deck)
@@ -105,3 +105,10 @@ def run(args: argparse.Namespace) -> int:
               f"(OOFEM {result['oofem_seconds']:.2f} s); wrote {path} "
               f"(OOFEM's own output: {out}.log)")  # fmt: skip
     return remeasure_status("OOFEM", rel, args.tolerance)
+
+
+def _output_name(deck: Path) -> str:
+    """The output file the deck names: CASE.out beside CASE.in, never the deck itself
+    (``-o case.out`` had OOFEM write its output over the deck)."""
+    name = deck.with_suffix(".out").name
+    return name if name != deck.name else deck.name + ".out"
