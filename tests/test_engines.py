@@ -346,6 +346,19 @@ def test_cli_export_yade(tmp_path, capsys):
     assert not (tmp_path / "x.py").exists()
 
 
+@pytest.mark.parametrize("on_path", [True, False])
+def test_cli_export_yade_says_how_to_get_yade(tmp_path, capsys, monkeypatch, on_path):
+    """Without YADE on PATH the command said only 'run it with: yade ...'."""
+    import micromacro.cli.export_yade as cli
+
+    monkeypatch.setattr(cli.shutil, "which", lambda name: "/usr/bin/yade" if on_path else None)
+    argv = ["export-yade", str(POLY), "--rint-ratio", "1.5", "--ks-kn", "0.2"]
+    assert main([*argv, "-o", str(tmp_path / "check.py")]) == 0
+    out = capsys.readouterr().out
+    assert "run it with: yade -n -x -j1" in out
+    assert ("apt-get install -y yade" in out) is not on_path
+
+
 # --- YADE itself -------------------------------------------------------------------------
 
 needs_yade = pytest.mark.skipif(shutil.which("yade") is None, reason="yade is not on PATH")

@@ -8,6 +8,7 @@ yade -n -x -j1 check.py [RESULT.json]
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 
 from micromacro.conventions import cell_arg
@@ -110,6 +111,10 @@ def run(args: argparse.Namespace) -> int:
             f"area {args.area}"
         )
         print(f"run it with: yade -n -x -j1 {out} [RESULT.json]")
+        if shutil.which("yade") is None:
+            print(
+                "(yade is not on PATH: apt-get install -y yade on Debian/Ubuntu, see yade-dem.org)"
+            )
     return 0
 
 
