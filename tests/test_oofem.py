@@ -247,3 +247,55 @@ def test_oofem_on_a_simple_cubic_lattice_says_why_it_fails(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "mechanism" in err
     assert not (tmp_path / "sc.result.json").exists()
+
+
+def _facet_calibration(network, link_rule, **kw):
+    from tests.test_engines import _calibration
+
+    base = dict(rint_ratio=None, network=network, link_rule=link_rule, area="facet")
+    return _calibration(**(base | kw))
+
+
+def test_calibrate_engine_oofem_on_facet_networks():
+    """OOFEM's lattice3d is the engine of the facet networks (export-oofem writes their
+    decks), but calibrate --network voronoi --engine oofem ended, after the calibration,
+    in 'the engines run cutoff networks'."""
+    from micromacro.engines import EngineModel, engine_parameters
+
+    out = _facet_calibration("voronoi", "facet").for_engine("oofem")
+    assert out.mismatch is None and "voronoi network (one link per facet" in out.text
+    assert "f = " not in out.text and "a2 = kb_kn (export-oofem writes the facet" in out.text
+    model = EngineModel(2.0, 0.6, None, "facet", "facet", kb_kn=0.3, kt_ks=1.0, network="voronoi")
+    assert engine_parameters("oofem", model, warn=False).params["a2"] == 0.3  # own moments
+    lag = _facet_calibration("laguerre", "oofem-lattice").for_engine("oofem")
+    assert lag.mismatch is None
+    with pytest.warns(UserWarning, match="--link-rule oofem-lattice"):
+        _facet_calibration("laguerre", "facet").for_engine("oofem")
+    with pytest.raises(InputError, match="only oofem"):
+        _facet_calibration("voronoi", "facet").for_engine("yade-cpm")
+
+
+@pytest.mark.parametrize(
+    "flags, rule",
+    [(["--network", "voronoi"], "facet"), (["--network", "laguerre"], "oofem-lattice")],
+)
+def test_cli_calibrate_facets_for_oofem(monkeypatch, capsys, flags, rule):
+    """--engine oofem implies OOFEM's facet rule; other engines are refused before work."""
+    import micromacro.calibration as cal_mod
+
+    seen = {}
+
+    def fake(*a, **k):
+        seen.update(k)
+        return _facet_calibration(k["network"], k["link_rule"], timings={"total": 1})
+
+    monkeypatch.setattr(cal_mod, "calibrate", fake)
+    monkeypatch.setattr("micromacro.cli.calibrate.summary_text", lambda cal: "summary")
+    args = ["calibrate", "--E", "30e9", "--nu", "0.15", "--psd", "uniform:0.3", *flags]
+    assert main([*args, "--engine", "oofem"]) == 0
+    printed = capsys.readouterr()
+    assert seen["link_rule"] == rule and "latticelinearelastic 1" in printed.out
+    assert "different model" not in printed.err
+    seen.clear()
+    assert main([*args, "--engine", "yade-cpm"]) == 2 and not seen  # refused before work
+    assert "only oofem (lattice3d) runs facet networks" in capsys.readouterr().err

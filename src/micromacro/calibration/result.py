@@ -285,8 +285,8 @@ class Calibration:
         Raises
         ------
         InputError
-            An unknown engine, or a calibration of a tessellation network (the engines
-            run cutoff networks).
+            An unknown engine, or a calibration of a tessellation network for an engine
+            other than ``oofem`` (the others run cutoff networks).
 
         Warns
         -----
@@ -312,12 +312,12 @@ class Calibration:
         from micromacro.engines import EngineModel, check_engine, engine_parameters
 
         check_engine(engine)
-        if self.rint_ratio is None:
+        if self.rint_ratio is None and engine != "oofem":
             from micromacro.errors import InputError
 
             raise InputError(
                 f"engine {engine!r}: the calibration is of the {self.network} network "
-                "(facet links); the engines run cutoff networks"
+                "(facet links); of the engines only oofem (lattice3d) runs facet networks"
             )
         if engine == "table" and packing is None:
             packing = self._record_packing()
@@ -331,6 +331,7 @@ class Calibration:
             self.psd,
             self._record(),
             **moments,
+            network=self.network,
         )
         return engine_parameters(engine, model, packing)
 

@@ -247,6 +247,11 @@ def _check_engine_args(args: argparse.Namespace) -> None:
     check_engine(args.engine)
     if args.map:
         raise InputError("--engine translates one calibration; do not give it with --map")
+    if args.network != "cutoff" and args.engine != "oofem":
+        raise InputError(
+            f"--engine {args.engine} runs cutoff networks, not --network {args.network}: of "
+            "the engines only oofem (lattice3d) runs facet networks"
+        )
 
 
 def _check_packing_args(args: argparse.Namespace) -> None:
@@ -290,6 +295,8 @@ def _rules(args: argparse.Namespace) -> tuple[str, str]:
     from micromacro.engines import engine_rules
 
     implied = engine_rules(args.engine) if args.engine else {}
+    if args.engine == "oofem" and args.network == "laguerre":
+        implied = {"link_rule": "oofem-lattice"}  # lattice3d's contact on Laguerre facets
     link_rule = args.link_rule or implied.get("link_rule", "paper")
     return link_rule, args.area or implied.get("area", "min")
 

@@ -171,8 +171,9 @@ class EngineModel:
     kn, ks : float
         Link stiffnesses k_N, k_S (eq. 3–4; force per unit relative displacement times
         L/A, i.e. a modulus).
-    rint_ratio : float
-        f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres).
+    rint_ratio : float or None
+        f of L ≤ f·(R_i + R_j) (R_int/R for equal spheres); None for a tessellation
+        ``network``.
     link_rule, area : str, optional
         The rules of :mod:`micromacro.core.rules` (default ``"paper"``, ``"min"``).
     psd : str or None, optional
@@ -183,6 +184,9 @@ class EngineModel:
     kb_kn, kt_ks : float, optional
         The moment springs held fixed in the calibration (PFC's bond: both pb_rmul²,
         :mod:`micromacro.engines.pfc`); default 0.
+    network : str, optional
+        ``"cutoff"`` (the default: links within f), ``"voronoi"`` or ``"laguerre"`` (one
+        link per facet; OOFEM's lattice3d is the engine that runs them).
 
     Attributes
     ----------
@@ -215,16 +219,25 @@ class EngineModel:
 
     kn: float
     ks: float
-    rint_ratio: float
+    rint_ratio: float | None
     link_rule: str = "paper"
     area: str = "min"
     psd: str | None = None
     record: dict = field(default_factory=dict)
     kb_kn: float = 0.0
     kt_ks: float = 0.0
+    network: str = "cutoff"
 
     def __post_init__(self) -> None:
-        check_rule(self.link_rule, self.area)
+        if self.network == "cutoff":
+            check_rule(self.link_rule, self.area)
+            if self.rint_ratio is None:
+                raise InputError("a cutoff network needs its rint_ratio f")
+        else:
+            from micromacro.core.rules import check_network_rule
+
+            check_rule(self.link_rule)
+            check_network_rule(self.network, self.link_rule)
 
     @property
     def ks_kn(self) -> float:

@@ -359,26 +359,45 @@ def _singular_message(net: LinkNetwork, model: OofemModel) -> str:
 def oofem_text(model: EngineModel, header: list[str]) -> tuple[str, dict, str | None]:
     """What ``calibrate --engine oofem`` prints (the material and cross-section records),
     the numbers by name, and why OOFEM does not run the model (None if it does)."""
-    mismatch = None
-    if model.link_rule not in ("paper", "gap") or (
-        model.link_rule == "gap" and not model.equal_spheres
-    ):
-        mismatch = (
-            f"OOFEM's lattice3d has the mid-plane contact (the rule paper), not "
-            f"{model.link_rule!r}: these numbers are for a different model; calibrate with "
-            "--link-rule paper"
-        )
+    mismatch = _rule_mismatch(model)
     try:
         oo = OofemModel(model.kn, model.ks, model.kb_kn, model.kt_ks)
     except InputError as err:  # one a2 for bending and twist
         mismatch = mismatch or str(err)
         oo = OofemModel(model.kn, model.ks)
+    # the sphere models' 8-gon gets a2 times I_circle/I_polygon; facets keep their own moments
+    factor = _polygon_factor() if model.network == "cutoff" else 1.0
     lines = ["OOFEM lattice3d (latticelinearelastic; micromacro export-oofem writes the deck)"]
     lines += header + ([f"WARNING: {mismatch}"] if mismatch else [])
-    lines += [oo.material(_polygon_factor()), "latticecs 1 material 1"]
-    lines.append(
-        f"e = k_N, a1 = k_S/k_N, a2 = kb_kn*{_polygon_factor():.8f} (the {POLYGON_SIDES}-gon "
-        "of area A that export-oofem writes as polycoords at the link midpoint)"
-    )
-    params = {"e": oo.kn, "a1": oo.ks / oo.kn, "a2": oo.kb_kn * _polygon_factor()}
+    lines += [oo.material(factor), "latticecs 1 material 1"]
+    if model.network == "cutoff":
+        lines.append(
+            f"e = k_N, a1 = k_S/k_N, a2 = kb_kn*{factor:.8f} (the {POLYGON_SIDES}-gon "
+            "of area A that export-oofem writes as polycoords at the link midpoint)"
+        )
+    else:
+        lines.append(
+            "e = k_N, a1 = k_S/k_N, a2 = kb_kn (export-oofem writes the facet polygons as "
+            "polycoords: their own second moments)"
+        )
+    params = {"e": oo.kn, "a1": oo.ks / oo.kn, "a2": oo.kb_kn * factor}
     return "\n".join(lines) + "\n", params, mismatch
+
+
+def _rule_mismatch(model: EngineModel) -> str | None:
+    """Why OOFEM's lattice3d (the mid-plane contact) does not run ``model``'s rule, or None:
+    it runs ``paper`` (``gap`` for equal spheres) on cutoff networks, ``facet`` on Voronoi
+    facets and ``oofem-lattice`` on any facets (:func:`check_oofem`)."""
+    rule = model.link_rule
+    if model.network == "cutoff":
+        if rule == "paper" or (rule == "gap" and model.equal_spheres):
+            return None
+        fix = "--link-rule paper"
+    else:
+        if rule == "oofem-lattice" or (rule == "facet" and model.network == "voronoi"):
+            return None
+        fix = "--link-rule oofem-lattice"
+    return (
+        f"OOFEM's lattice3d has the mid-plane contact, not {rule!r} on a {model.network} "
+        f"network: these numbers are for a different model; calibrate with {fix}"
+    )

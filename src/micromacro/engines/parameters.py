@@ -103,9 +103,13 @@ class EngineParameters:
 
 def model_lines(model: EngineModel) -> list[str]:
     """The record of the model: rules, f, grading, k_N, k_S, then ``model.record``."""
+    grading = f"grading {model.psd or 'none (equal spheres)'}"
+    if model.network == "cutoff":
+        links = f"area {model.area}, f = {model.rint_ratio:g} (links L <= f*(R_i + R_j))"
+    else:
+        links = f"{model.network} network (one link per facet, A = the facet area)"
     lines = [
-        f"model: link rule {model.link_rule}, area {model.area}, f = {model.rint_ratio:g} "
-        f"(links L <= f*(R_i + R_j)), grading {model.psd or 'none (equal spheres)'}",
+        f"model: link rule {model.link_rule}, {links}, {grading}",
         f"k_N = {model.kn:.10g}, k_S = {model.ks:.10g}, k_S/k_N = {model.ks_kn:.10g}",
     ]
     return lines + [f"{k}: {v}" for k, v in model.record.items()]
