@@ -108,6 +108,20 @@ def test_cli_refusals_are_one_line(poly, tmp_path, capsys):
     assert not (tmp_path / "a.in").exists()
 
 
+def test_the_deck_never_names_itself_as_its_output(tmp_path, capsys):
+    """``-o case.out``: the deck named case.out as OOFEM's output file, so a run wrote
+    OOFEM's output over the deck."""
+    for name, output in [
+        ("case.out", "case.out.out"),
+        ("case.in", "case.out"),
+        ("case", "case.out"),
+    ]:
+        deck = tmp_path / name
+        argv = ["export-oofem", str(POLY), "--rint-ratio", "1.3", "--ks-kn", "0.2", "--quiet"]
+        assert main([*argv, "-o", str(deck)]) == 0
+        assert deck.read_text().splitlines()[0] == output
+
+
 def test_missing_oofem_gives_the_install_command(cube, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "oofem", None)  # import oofem -> ImportError
     with pytest.raises(InputError, match=r"pip install 'micromacro\[oofem\]'"):
@@ -195,3 +209,93 @@ def test_calibrate_engine_oofem_prints_the_records():
     assert "different model" in bad.mismatch
     twist = engine_parameters("oofem", EngineModel(2.0, 0.4, 1.3, kb_kn=0.3, kt_ks=0.3), warn=False)
     assert "one a2" in twist.mismatch
+
+
+def _simple_cubic(n=4):
+    """An n^3 simple cubic lattice (spacing 2, radius 1): singular without moment springs."""
+    grid = np.indices((n, n, n)).reshape(3, -1).T * 2.0
+    return Packing(grid, 2.0 * n, 1.0)
+
+
+def test_a_singular_oofem_solve_is_a_clear_error(poly, tmp_path, monkeypatch, capsys):
+    """OOFEM's skyline solver gives NaN for a singular stiffness: --run printed 'differs
+    from micromacro's by nan ... above --tolerance' (exit 1) and wrote NaN into the
+    result file. Now one line naming the cause and the cure, exit 2, no result file."""
+    import micromacro.engines.oofem as oo
+
+    monkeypatch.setattr(oo, "run_deck", lambda *a: np.full((6, 6), np.nan))
+    argv = ["export-oofem", str(POLY), "--rint-ratio", "1.0", "--ks-kn", "0.2", "--run", "-o"]
+    assert main([*argv, str(tmp_path / "case.in")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("micromacro: error: OOFEM's solve failed")
+    assert "3 particles with one link" in err and "--kb-kn" in err and "nan" not in err
+    assert not (tmp_path / "case.result.json").exists()
+    cube = _simple_cubic()
+    model = OofemModel(1.0, 0.2)
+    with pytest.raises(InputError, match="mechanism.*moment springs"):
+        remeasure(cube, links(cube, 1.05), model, str(tmp_path / "case.in"))
+
+
+@pytest.mark.oofem
+@needs_oofem
+def test_oofem_on_a_simple_cubic_lattice_says_why_it_fails(tmp_path, capsys):
+    """The checkerboard mechanism of an even simple cubic lattice: OOFEM's D_e is NaN."""
+    path = tmp_path / "sc.txt"
+    write_packing(_simple_cubic(), path)
+    argv = ["export-oofem", str(path), "--rint-ratio", "1.05", "--ks-kn", "0.2", "--run"]
+    assert main([*argv, "-o", str(tmp_path / "sc.in")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "mechanism" in err
+    assert not (tmp_path / "sc.result.json").exists()
+
+
+def _facet_calibration(network, link_rule, **kw):
+    from tests.test_engines import _calibration
+
+    base = dict(rint_ratio=None, network=network, link_rule=link_rule, area="facet")
+    return _calibration(**(base | kw))
+
+
+def test_calibrate_engine_oofem_on_facet_networks():
+    """OOFEM's lattice3d is the engine of the facet networks (export-oofem writes their
+    decks), but calibrate --network voronoi --engine oofem ended, after the calibration,
+    in 'the engines run cutoff networks'."""
+    from micromacro.engines import EngineModel, engine_parameters
+
+    out = _facet_calibration("voronoi", "facet").for_engine("oofem")
+    assert out.mismatch is None and "voronoi network (one link per facet" in out.text
+    assert "f = " not in out.text and "a2 = kb_kn (export-oofem writes the facet" in out.text
+    model = EngineModel(2.0, 0.6, None, "facet", "facet", kb_kn=0.3, kt_ks=1.0, network="voronoi")
+    assert engine_parameters("oofem", model, warn=False).params["a2"] == 0.3  # own moments
+    lag = _facet_calibration("laguerre", "oofem-lattice").for_engine("oofem")
+    assert lag.mismatch is None
+    with pytest.warns(UserWarning, match="--link-rule oofem-lattice"):
+        _facet_calibration("laguerre", "facet").for_engine("oofem")
+    with pytest.raises(InputError, match="only oofem"):
+        _facet_calibration("voronoi", "facet").for_engine("yade-cpm")
+
+
+@pytest.mark.parametrize(
+    "flags, rule",
+    [(["--network", "voronoi"], "facet"), (["--network", "laguerre"], "oofem-lattice")],
+)
+def test_cli_calibrate_facets_for_oofem(monkeypatch, capsys, flags, rule):
+    """--engine oofem implies OOFEM's facet rule; other engines are refused before work."""
+    import micromacro.calibration as cal_mod
+
+    seen = {}
+
+    def fake(*a, **k):
+        seen.update(k)
+        return _facet_calibration(k["network"], k["link_rule"], timings={"total": 1})
+
+    monkeypatch.setattr(cal_mod, "calibrate", fake)
+    monkeypatch.setattr("micromacro.cli.calibrate.summary_text", lambda cal: "summary")
+    args = ["calibrate", "--E", "30e9", "--nu", "0.15", "--psd", "uniform:0.3", *flags]
+    assert main([*args, "--engine", "oofem"]) == 0
+    printed = capsys.readouterr()
+    assert seen["link_rule"] == rule and "latticelinearelastic 1" in printed.out
+    assert "different model" not in printed.err
+    seen.clear()
+    assert main([*args, "--engine", "yade-cpm"]) == 2 and not seen  # refused before work
+    assert "only oofem (lattice3d) runs facet networks" in capsys.readouterr().err

@@ -315,7 +315,11 @@ def _solve(oofem, deck: Path, cell_edges: np.ndarray, volume: float) -> np.ndarr
         problem.terminate(step)  # the step's output, as oofem -f writes it
     problem.terminateAnalysis()
     S = np.diag(np.asarray(cell_edges, float)[[0, 1, 2, 2, 2, 1]])
-    return S @ np.linalg.inv(C) @ S / volume
+    try:
+        K = np.linalg.inv(C) if np.isfinite(C).all() else np.full((6, 6), np.nan)
+    except np.linalg.LinAlgError:  # a singular compliance: no D_e (remeasure says why)
+        K = np.full((6, 6), np.nan)
+    return S @ K @ S / volume
 
 
 def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) -> dict:
@@ -328,33 +332,72 @@ def remeasure(packing: Packing, net: LinkNetwork, model: OofemModel, deck: str) 
     t0 = time.perf_counter()
     D = run_deck(deck, np.diag(packing.cell.matrix), packing.cell.volume)
     seconds = time.perf_counter() - t0
+    if not np.isfinite(D).all():
+        raise InputError(_singular_message(net, model))
     k = {"kn": model.kn, "ks": model.ks, "kb_kn": model.kb_kn, "kt_ks": model.kt_ks}
     return compare("oofem", D, seconds, net, k, packing.positions)
+
+
+def _singular_message(net: LinkNetwork, model: OofemModel) -> str:
+    """Why OOFEM's D_e came out NaN: its skyline LDL has met a singular stiffness (a
+    mechanism micromacro's solve pins but OOFEM's does not), and what removes it."""
+    ones = int(np.count_nonzero(net.degree == 1)) if model.kb_kn == 0 else 0
+    if ones:
+        cause = f"{ones} particles with one link (free to roll and spin about it)"
+    else:
+        cause = "a mechanism (e.g. the checkerboard rotation of a simple cubic lattice)"
+    cure = "a larger --rint-ratio"
+    if model.kb_kn == 0:
+        cure = "moment springs (--kb-kn X --kt-ks X*k_N/k_S) or " + cure
+    return (
+        f"OOFEM's solve failed (its D_e is NaN): its skyline solver needs a non-singular "
+        f"stiffness, and this network has {cause}, which micromacro's solve pins but OOFEM's "
+        f"does not; use {cure}"
+    )
 
 
 def oofem_text(model: EngineModel, header: list[str]) -> tuple[str, dict, str | None]:
     """What ``calibrate --engine oofem`` prints (the material and cross-section records),
     the numbers by name, and why OOFEM does not run the model (None if it does)."""
-    mismatch = None
-    if model.link_rule not in ("paper", "gap") or (
-        model.link_rule == "gap" and not model.equal_spheres
-    ):
-        mismatch = (
-            f"OOFEM's lattice3d has the mid-plane contact (the rule paper), not "
-            f"{model.link_rule!r}: these numbers are for a different model; calibrate with "
-            "--link-rule paper"
-        )
+    mismatch = _rule_mismatch(model)
     try:
         oo = OofemModel(model.kn, model.ks, model.kb_kn, model.kt_ks)
     except InputError as err:  # one a2 for bending and twist
         mismatch = mismatch or str(err)
         oo = OofemModel(model.kn, model.ks)
+    # the sphere models' 8-gon gets a2 times I_circle/I_polygon; facets keep their own moments
+    factor = _polygon_factor() if model.network == "cutoff" else 1.0
     lines = ["OOFEM lattice3d (latticelinearelastic; micromacro export-oofem writes the deck)"]
     lines += header + ([f"WARNING: {mismatch}"] if mismatch else [])
-    lines += [oo.material(_polygon_factor()), "latticecs 1 material 1"]
-    lines.append(
-        f"e = k_N, a1 = k_S/k_N, a2 = kb_kn*{_polygon_factor():.8f} (the {POLYGON_SIDES}-gon "
-        "of area A that export-oofem writes as polycoords at the link midpoint)"
-    )
-    params = {"e": oo.kn, "a1": oo.ks / oo.kn, "a2": oo.kb_kn * _polygon_factor()}
+    lines += [oo.material(factor), "latticecs 1 material 1"]
+    if model.network == "cutoff":
+        lines.append(
+            f"e = k_N, a1 = k_S/k_N, a2 = kb_kn*{factor:.8f} (the {POLYGON_SIDES}-gon "
+            "of area A that export-oofem writes as polycoords at the link midpoint)"
+        )
+    else:
+        lines.append(
+            "e = k_N, a1 = k_S/k_N, a2 = kb_kn (export-oofem writes the facet polygons as "
+            "polycoords: their own second moments)"
+        )
+    params = {"e": oo.kn, "a1": oo.ks / oo.kn, "a2": oo.kb_kn * factor}
     return "\n".join(lines) + "\n", params, mismatch
+
+
+def _rule_mismatch(model: EngineModel) -> str | None:
+    """Why OOFEM's lattice3d (the mid-plane contact) does not run ``model``'s rule, or None:
+    it runs ``paper`` (``gap`` for equal spheres) on cutoff networks, ``facet`` on Voronoi
+    facets and ``oofem-lattice`` on any facets (:func:`check_oofem`)."""
+    rule = model.link_rule
+    if model.network == "cutoff":
+        if rule == "paper" or (rule == "gap" and model.equal_spheres):
+            return None
+        fix = "--link-rule paper"
+    else:
+        if rule == "oofem-lattice" or (rule == "facet" and model.network == "voronoi"):
+            return None
+        fix = "--link-rule oofem-lattice"
+    return (
+        f"OOFEM's lattice3d has the mid-plane contact, not {rule!r} on a {model.network} "
+        f"network: these numbers are for a different model; calibrate with {fix}"
+    )
