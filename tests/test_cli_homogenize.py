@@ -314,3 +314,21 @@ def test_gmres_solver_line_reports_the_forward_and_the_adjoint_residual_apart(
     head, _, tail = line.partition("; adjoint")
     assert f"max residual {forward:.1e}" in head and f"{adjoint:.1e}" not in head
     assert f"iterations {sv['adjoint_iterations']}, max residual {adjoint:.1e}" in tail
+
+
+def test_a_closed_stdout_pipe_is_a_quiet_exit(tmp_path):
+    """``micromacro homogenize ... | head`` with the reader gone before the summary: no
+    'error: BrokenPipeError' and no 'Exception ignored' at exit, status 141 (SIGPIPE)."""
+    path = tmp_path / "p.txt"
+    mm.write_packing(simple_cubic(3), path)
+    argv = [sys.executable, "-m", "micromacro", "homogenize", str(path)]
+    proc = subprocess.Popen(
+        [*argv, "--rint-ratio", "1.05", "--ks-kn", "0.2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    proc.stdout.close()  # the reader leaves before anything is written
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 141 and "Error" not in err and "Traceback" not in err, err
