@@ -301,3 +301,17 @@ def test_moment_ratios_are_study_keys_not_homogenize_options(tmp_path):
         write(tmp_path, GOOD_SWEEP + "homogenize = { solver = 'sa', rtol = 1e-8, fixed = 99 }\n")
     )
     assert spec.sweeps[0].homogenize == {"fixed": 99, "rtol": 1e-8, "solver": "sa"}
+
+
+def test_the_dense_solver_is_refused_above_its_size_in_the_file(tmp_path):
+    """solver = 'dense' with an N above DENSE_MAX failed every point of the run (each an
+    InputError of condense); now the file, naming the largest N, before any work."""
+    from micromacro.core.solver import DENSE_MAX
+
+    big = GOOD_SWEEP.replace("N = [100]", f"N = [100, {DENSE_MAX + 1}]")
+    msg = spec_error(tmp_path, big + "homogenize = { solver = 'dense' }\n")
+    assert "sweep[0].homogenize.solver" in msg and f"largest N here is {DENSE_MAX + 1}" in msg
+    msg = spec_error(tmp_path, "[defaults]\nhomogenize = { solver = 'dense' }\n\n" + big)
+    assert "homogenize.solver" in msg and "at most" in msg
+    spec = load_study(write(tmp_path, GOOD_SWEEP + "homogenize = { solver = 'dense' }\n"))
+    assert spec.sweeps[0].homogenize == {"solver": "dense"}  # N = 100 is fine

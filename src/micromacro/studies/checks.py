@@ -144,14 +144,21 @@ def check_options(table: str, options: dict, parent: tuple, source: str, lines: 
         check_homogenize_values(options, None, parent, source, lines)
 
 
-def _homogenize_value_error(key: str, value: object, n_min: int | None) -> str | None:
+def _homogenize_value_error(
+    key: str, value: object, n_min: int | None, n_max: int | None = None
+) -> str | None:
     """What is wrong with the value of one ``homogenize`` option (None: nothing)."""
-    from micromacro.core.solver import PRECONDITIONERS
+    from micromacro.core.solver import DENSE_MAX, PRECONDITIONERS
     from micromacro.core.stiffness import FORMS
 
     number = isinstance(value, (int, float)) and not isinstance(value, bool)
     if key == "solver" and value not in ("auto", "dense", *PRECONDITIONERS):
         return f"choose from auto, dense, {', '.join(PRECONDITIONERS)}"
+    if key == "solver" and value == "dense" and (n_max or 0) > DENSE_MAX:
+        return (
+            f"'dense' is for cells of at most {DENSE_MAX} particles and the largest N here "
+            f"is {n_max}: use auto or direct"
+        )
     if key == "form" and value not in FORMS:
         return f"choose from {', '.join(FORMS)}"
     if key == "rtol" and not (number and 0 < value < 1):  # type: ignore[operator]
@@ -166,12 +173,18 @@ def _homogenize_value_error(key: str, value: object, n_min: int | None) -> str |
 
 
 def check_homogenize_values(
-    options: dict, n_min: int | None, parent: tuple, source: str, lines: KeyLines
+    options: dict,
+    n_min: int | None,
+    parent: tuple,
+    source: str,
+    lines: KeyLines,
+    n_max: int | None = None,
 ) -> None:
     """The values of the ``homogenize`` options (solver, form, rtol, check, fixed < the
-    smallest N ``n_min``), so a bad one fails the file, not every point of the run."""
+    smallest N ``n_min``, ``dense`` only up to ``DENSE_MAX`` ≥ the largest N ``n_max``),
+    so a bad one fails the file, not every point of the run."""
     for key, value in options.items():
-        problem = _homogenize_value_error(key, value, n_min)
+        problem = _homogenize_value_error(key, value, n_min, n_max)
         if problem:
             loc = parent + ("homogenize", key)
             raise InputError(f"{where(source, lines, loc)}{loc_str(loc)}: {problem}, got {value!r}")

@@ -628,7 +628,9 @@ def _resolve(
         base=base,
     )
     checks.check_merged_packing(packing, k, source, lines)
-    checks.check_homogenize_values(rs.homogenize, min(rs.N), ("sweep", k), source, lines)
+    checks.check_homogenize_values(
+        rs.homogenize, min(rs.N), ("sweep", k), source, lines, n_max=max(rs.N)
+    )
     checks.check_cell(rs, k, source, lines)
     checks.check_memory(rs, k, source, lines)
     return rs
