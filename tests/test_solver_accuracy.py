@@ -78,3 +78,21 @@ def test_energy_test_never_stops_earlier_and_floppy_systems_still_stop():
     # a floppy system (condensed entries zero) stops well before maxiter
     _, its2, _ = multi_pcg(Op(), B, Identity(), 1e-6, 500, energy=exact)
     assert its2.max() < 500
+
+
+@pytest.mark.parametrize("network", ["voronoi", "laguerre"])
+def test_a_tight_rtol_converges_without_running_to_maxiter(network):
+    """rtol = 1e-12 asked the energy test for rᵀz ≤ 1e-24·c, out of floating-point reach:
+    at k_S = 0 (free rotations) CG ran on until it broke down (6–12 iterations instead of
+    2) and warned 'did not reach rtol'; the floor 16ε·max c_j stops it."""
+    import warnings
+
+    from .lattices import random_dense
+
+    net = mm.links(random_dense(30, seed=2, fraction=0.6), network=network)
+    dense = mm.homogenize(net, kn=2.0, ks=0.0, solver="dense").D
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        res = mm.homogenize(net, kn=2.0, ks=0.0, solver="direct", rtol=1e-12)
+    assert max(res.solver["iterations"]) <= 3
+    assert np.abs(res.D - dense).max() <= 1e-10 * np.abs(dense).max()

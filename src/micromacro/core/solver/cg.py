@@ -12,6 +12,11 @@ if TYPE_CHECKING:
 
 __all__ = ["Unshifted", "multi_pcg"]
 
+#: the smallest error of a condensed entry :func:`multi_pcg` aims at, relative to the
+#: largest c_j: V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX cancels to that level in floating point
+#: anyway, and rtol² of a tight rtol (1e-24 at 1e-12) is out of reach (CG ran to maxiter)
+_ENERGY_FLOOR = 16 * np.finfo(np.float64).eps
+
 
 class Unshifted:
     """The operator (A + δI) − δI, for a stored shifted matrix ``As`` = A + δI.
@@ -100,7 +105,8 @@ def multi_pcg(
     entry c_j − b_jᵀA⁺b_j is estimated as c_j − Σ α·rᵀz (CG's own energy decrease) and
     its error, rᵀA⁺r, as rᵀz = rᵀMr; a column stops when ‖r‖ ≤ rtol·‖b‖ **and**
     rᵀz ≤ rtol²·max(max_j(c_j − Σ α·rᵀz), rtol·max_j c_j) (the floor keeps a floppy
-    network, whose condensed entries vanish, from running to ``maxiter``). The residual
+    network, whose condensed entries vanish, from running to ``maxiter``), or
+    rᵀz ≤ 16ε·max_j c_j (:data:`_ENERGY_FLOOR`, the rounding of the variational D_e). The residual
     test alone bounds the error by ‖r‖²/λ_min, which is loose when the condensed entries
     are much smaller than c_j: near-floppy networks (K_EE ≈ 200·V·D_e), and eq. 20's skew
     shear terms (a rigid rotation in the right-hand side that adds to ‖b‖ but not to
@@ -141,7 +147,7 @@ def multi_pcg(
         rz_new = ops.dots(R, Z)
         if energy is not None:  # the condensed entries' error (see the docstring)
             scale = max(float(np.max(energy - gain)), rtol * float(np.max(energy)))
-            small &= rz_new <= rtol**2 * scale
+            small &= rz_new <= max(rtol**2 * scale, _ENERGY_FLOOR * float(np.max(energy)))
         done |= ~ok | small
         beta = np.where(~done & (rz != 0), rz_new / np.where(rz != 0, rz, 1.0), 0.0)
         P = ops.direction(P, Z, beta)
