@@ -19,7 +19,8 @@ How :func:`condense` computes it, the same for every backend:
    components at once, preconditioned by P (:func:`~.cg.multi_pcg`). CG on a consistent
    PSD system converges to a solution; components in the null space do not change D_e.
    A component stops when its relative residual is below ``rtol`` and its estimated
-   error of V·D_e (rᵀPr) below rtol² times the largest diagonal entry of V·D_e.
+   error of V·D_e (rᵀPr) below rtol² times the largest diagonal entry of V·D_e (floored
+   at 16ε times the largest K_EE entry, the rounding of step 5).
 5. D_e is evaluated variationally, V·D_e = K_EE − 2XᵀK_uE + XᵀK_uuX, whose error is
    second order in the solver residual.
 
