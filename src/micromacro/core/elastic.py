@@ -4,9 +4,9 @@ Voigt order xx, yy, zz, yz, zx, xy with engineering shear strains, so that
 σ = D_e·E and the strain energy density is ½ Eᵀ D_e E.
 
 * Orthotropic constants from C_e = D_e⁻¹ (eq. 25): E_i = 1/C_ii,
-  ν_ij = −C_ji/C_ii (so that ε_j = −ν_ij σ_i/E_i; eq. 25's entry in row 3, column 1
-  is a typo for −ν13/E1), G_23 = 1/C_44, G_31 = 1/C_55, G_12 = 1/C_66. The six ν_ij
-  are ordered 12, 13, 21, 23, 31, 32.
+  ν_ij = −C_ji/C_ii (so that ε_j = −ν_ij σ_i/E_i; eq. 25's entries in row 3, columns 1
+  and 2, are typos for −ν13/E1 and −ν23/E2), G_23 = 1/C_44, G_31 = 1/C_55,
+  G_12 = 1/C_66. The six ν_ij are ordered 12, 13, 21, 23, 31, 32.
 * Anisotropy measures (eq. 26–29). Eq. 27 divides by ν_mean; we divide by abs(ν_mean)
   so that the measure stays a non-negative relative deviation when ν < 0. Δ/D is the
   largest abs(D_ij) over the entries that vanish for an isotropic material (normal–shear

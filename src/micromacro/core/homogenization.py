@@ -90,14 +90,19 @@ class Homogenization:
     G : (3,) ndarray
         Shear moduli G_23, G_31, G_12 (eq. 25), units of D.
     E_mean, nu_mean, G_mean : float
-        The means of ``E``, ``nu``, ``G`` (the paper's E and ν of Figs. 2–9).
+        The means of ``E``, ``nu``, ``G`` (the paper's E and ν of Figs. 5–9).
     anisotropy : dict
         ``dE_E``, ``dnu_nu``, ``dG_G`` (relative spreads, eq. 26–28) and ``Delta_D``
-        (distance of D from its isotropic projection, eq. 29); dimensionless.
+        (the largest abs(D_ij) over the entries that vanish for an isotropic material,
+        normal–shear coupling and off-diagonal shear, divided by E_mean, eq. 29);
+        dimensionless.
     isotropic : dict
         ``E``, ``nu``, ``K`` (bulk modulus), ``G`` of the isotropic projection of D.
     affine : dict
-        ``D``, ``E``, ``nu`` of the affine (Voigt) bound, eq. 11.
+        ``D`` of the affine (Voigt) bound, eq. 11, and ``E``, ``nu`` of its isotropic
+        projection (equal to ``theory`` for the energy-based rules). For ``yade-cpm`` and
+        ``yade-cohfrict`` the rule's own affine stiffness (shear scaled by
+        β = (R_i + R_j)/L), not a bound.
     theory : dict
         ``E``, ``nu`` of the analytical relation, eq. 16–17.
     links : dict
