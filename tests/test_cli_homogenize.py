@@ -332,3 +332,16 @@ def test_a_closed_stdout_pipe_is_a_quiet_exit(tmp_path):
     proc.stdout.close()  # the reader leaves before anything is written
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 141 and "Error" not in err and "Traceback" not in err, err
+
+
+def test_the_summary_names_a_force_based_rules_affine_stiffness(tmp_path, capsys):
+    """yade-cpm's ``affine`` is its own β-scaled stiffness, not eq. 11's bound: the
+    summary said 'affine bound (eq. 11)' for it too."""
+    path = tmp_path / "p.txt"
+    mm.write_packing(random_dense(100, seed=1), path)
+    argv = ["homogenize", path, "--rint-ratio", 1.3, "--ks-kn", 0.2]
+    code, out, _ = run([*argv, "--link-rule", "yade-cpm"], capsys)
+    assert code == 0 and "the rule's own" in out and "not a bound" in out
+    assert "affine bound (eq. 11)" not in out
+    code, out, _ = run(argv, capsys)
+    assert code == 0 and "affine bound (eq. 11):" in out

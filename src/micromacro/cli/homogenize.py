@@ -361,13 +361,21 @@ def summary_text(res, path: str) -> str:
         f"anisotropy (eq. 26-29): dE/E = {f(an['dE_E'], '.3e')}, dnu/nu = {f(an['dnu_nu'], '.3e')}, "
         f"dG/G = {f(an['dG_G'], '.3e')}, Delta/D = {f(an['Delta_D'], '.3e')}",
         f"isotropic fit: E = {f(iso['E'])}, nu = {f(iso['nu'], '.4f')}, K = {f(iso['K'])}, G = {f(iso['G'])}",
-        f"affine bound (eq. 11): E = {f(d['affine']['E'])}, nu = {f(d['affine']['nu'], '.4f')}",
+        f"{_affine_label(inp['link_rule'])}: E = {f(d['affine']['E'])}, "
+        f"nu = {f(d['affine']['nu'], '.4f')}",
         f"theory (eq. 16-17):    E = {f(th['E'])}, nu = {f(th['nu'], '.4f')}",
         *_moment_lines(inp),
         _solver_line(d["solver"]),
         "timings [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in tm.items()),
     ]
     return "\n".join(out)
+
+
+def _affine_label(link_rule: str) -> str:
+    """The summary's name of ``affine``: eq. 11's bound, or a force-based rule's own."""
+    if (LINK_RULES | FACET_RULES).get(link_rule, True):
+        return "affine bound (eq. 11)"
+    return "affine, the rule's own (shear scaled by beta = (R_i+R_j)/L; not a bound)"
 
 
 def _moment_lines(inp: dict) -> list[str]:
