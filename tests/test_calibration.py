@@ -156,6 +156,11 @@ def test_nu_above_reach_gives_range(cache):
         (0.0, 0.2, "E must be > 0"),
         (-3e9, 0.2, "E must be > 0"),
         (float("nan"), 0.2, "E must be a finite"),
+        # beyond homogenize's stiffness range: refused before any work (E = 1e300 failed
+        # in the verification after the calibration, 1e-300 gave kn_std = 0 by underflow)
+        (1e300, 0.2, r"E = 1e\+300 is outside 1e-90 … 1e\+90: give it in another unit"),
+        (1e-300, 0.2, r"E = 1e-300 is outside 1e-90"),
+        (5e-324, 0.2, r"E = 4\.94066e-324 is outside"),
     ],
 )
 def test_bad_targets(tmp_path, E, nu, match):
@@ -253,6 +258,35 @@ def test_from_study_errors(tmp_path):
         calibrate(30e9, -0.99, 2.0, source=src, verify_seeds=0, progress=False)
     with pytest.raises(InputError, match="no results.csv"):
         calibrate(30e9, 0.2, 2.0, source=tmp_path / "nothing", verify_seeds=0, progress=False)
+
+
+def test_target_within_the_slack_above_nu_at_ks_zero_is_ks_zero(tmp_path):
+    # nu(k_S = 0) = 0.25 on seed 0 of the synthetic study; a target above it by less than
+    # the 1e-12 accepted passed the ceiling check and then found no bracket (IndexError);
+    # its root is k_S = 0, as for the target 0.25 itself
+    src = _theory_study(tmp_path / "study", rints=(2.0,))
+    for nu in (0.25, 0.25 + 5e-13):
+        cal = calibrate(1.0, nu, 2.0, source=src, verify_seeds=0, progress=False)
+        first = cal.per_packing[0]
+        assert first["seed"] == 0 and first["ks_kn"] == 0.0 and first["ks"] == 0.0
+        assert first["nu_at_root"] == 0.25
+        assert all(p["ks_kn"] > 0 for p in cal.per_packing[1:])  # nu(0) = 0.252, 0.254
+    with pytest.raises(InputError, match="out of reach"):
+        calibrate(1.0, 0.25 + 1e-11, 2.0, source=src, verify_seeds=0, progress=False)
+
+
+def test_out_of_reach_message_tells_target_and_limit_apart(tmp_path):
+    # nu = -0.9999999999 below nu(1e8) = -0.99999999... was 'nu = -1 is out of reach ...
+    # reachable range -1.0000 <= nu'
+    src = _theory_study(tmp_path / "study", rints=(2.0,))
+    with pytest.raises(
+        InputError, match=r"nu = -0\.9519231 is out of reach.* -0\.95192308 <= nu <= 0\.2500"
+    ):
+        calibrate(1.0, -0.9519231, 2.0, source=src, verify_seeds=0, progress=False)
+    with pytest.raises(
+        InputError, match=r"nu = 0\.2500001 is out of reach.*nu\(k_S = 0\) = 0\.2500000;"
+    ):
+        calibrate(1.0, 0.2500001, 2.0, source=src, verify_seeds=0, progress=False)
 
 
 def test_non_monotone_relation_warns(tmp_path):

@@ -23,6 +23,7 @@ __all__ = [
     "ALPHA_MAX",
     "MONOTONE_TOL",
     "MIN_STUDY_POINTS",
+    "E_RANGE",
     "model_label",
     "check_rint",
 ]
@@ -37,6 +38,12 @@ XTOL_LN_ALPHA = 1e-6
 ALPHA_MAX = 1e8
 #: ν(α) may rise by this much between grid points before it counts as non-monotonic
 MONOTONE_TOL = 1e-6
+#: the target E accepted: k_N = E/(E/k_N) and k_S = α·k_N must lie within the stiffness
+#: range of ``homogenize`` (:data:`micromacro.core.checks.STIFFNESS_RANGE`, 1e-100 … 1e100),
+#: E/k_N being of order 0.1 … 10 and α up to 1e8; 1e-90 … 1e90 leaves that margin. Outside,
+#: E = 1e300 failed in the verification after the whole calibration, and without it gave
+#: k_N with a std of None (overflow); E = 1e-300 a std of 0 (underflow), 5e-324 k_S = 0
+E_RANGE = (1e-90, 1e90)
 #: a packing's stored relation is interpolated only if it has at least this many finite
 #: α values (0 included), of which at least two are > 0
 MIN_STUDY_POINTS = 3
@@ -209,6 +216,12 @@ def check_targets(E: object, nu: object) -> tuple[float, float]:
         raise InputError(
             f"E must be > 0, got {E_:g}: the model gives a positive Young's modulus for any "
             "k_N, k_S >= 0"
+        )
+    low, high = E_RANGE
+    if not low <= E_ <= high:
+        raise InputError(
+            f"E = {E_:g} is outside {low:g} … {high:g}: give it in another unit (k_N, k_S come "
+            "out in the unit of E; homogenize takes stiffnesses within 1e-100 … 1e100)"
         )
     if nu_ <= -1.0:
         raise InputError(

@@ -55,7 +55,7 @@ class Calibration:
     verified, analytic, reachable, tolerance, timings : dict
         The verification, eq. 16–17, the reachable ν, the tolerances, the times.
     method : str
-        ``"on-demand"`` or ``"study"``.
+        ``"on demand"`` or ``"study"``.
     source : str, optional
         The study folder of ``method="study"``.
     psd, area, link_rule, network : str, optional
@@ -101,7 +101,7 @@ class Calibration:
     relation : list of dict
         The relation table used (seed, N, ks_kn, nu, E_kn per evaluated point).
     method : str
-        ``"on-demand"`` (homogenized inside the root finder) or ``"study"``
+        ``"on demand"`` (homogenized inside the root finder) or ``"study"``
         (interpolated in a stored study).
     source : str or None
         The study folder of ``method="study"``.

@@ -53,9 +53,12 @@ def solve_alpha(rel: Relation, target: float, xtol: float = XTOL_LN_ALPHA) -> di
     nu0 = rel(grid[0])[0]
     if target > nu0 + 1e-12:  # first thing computed: fail fast
         raise OutOfReach("above", nu0, grid[0])
-    nus = _scan(rel, grid, target)
-    lo, hi = _bracket(rel, grid, nus, target)
-    alpha = _refine(rel, target, lo, hi, xtol)
+    if target > nu0:  # above ν(α₀) by at most the 1e-12 accepted: the root is α₀ (k_S = 0)
+        lo = hi = alpha = grid[0]
+    else:
+        nus = _scan(rel, grid, target)
+        lo, hi = _bracket(rel, grid, nus, target)
+        alpha = _refine(rel, target, lo, hi, xtol)
     if not rel.can_extend and lo > 0 and hi / lo > 10**0.51:
         warnings.warn(
             f"the stored relation is coarse around nu = {target:g} (k_S/k_N = {lo:g} … {hi:g} on "
@@ -155,6 +158,7 @@ def out_of_reach_message(
     """The one-line error for a target outside a packing's relation, with the reachable range."""
     from micromacro.calibration.options import model_label
 
+    d = _digits(nu, exc.nu_limit)
     where = (
         f"at {model_label(network, rint_ratio)} (packing seed {rel.seed}, N = {rel.N}"
         f"{', ' + method if method else ''})"
@@ -171,15 +175,24 @@ def out_of_reach_message(
             else ""
         )
         return (
-            f"nu = {nu:g} is out of reach {where}: the largest Poisson ratio the model gives is "
-            f"nu({zero}) = {exc.nu_limit:.4f}; reachable range -1 < nu <= {exc.nu_limit:.4f}"
-            + smaller
+            f"nu = {float(nu)} is out of reach {where}: the largest Poisson ratio the model gives "
+            f"is nu({zero}) = {exc.nu_limit:.{d}f}; reachable range -1 < nu <= "
+            f"{exc.nu_limit:.{d}f}" + smaller
         )
     hint = (
         "" if rel.can_extend else "; run without a study source to compute larger k_S/k_N on demand"
     )
     return (
-        f"nu = {nu:g} is out of reach {where}: nu(k_S/k_N = {exc.alpha_limit:g}) = "
-        f"{exc.nu_limit:.4f} is the smallest value {'computed' if rel.can_extend else 'stored'}; "
-        f"reachable range {exc.nu_limit:.4f} <= nu <= {rel(rel.grid[0])[0]:.4f}" + hint
+        f"nu = {float(nu)} is out of reach {where}: nu(k_S/k_N = {exc.alpha_limit:g}) = "
+        f"{exc.nu_limit:.{d}f} is the smallest value {'computed' if rel.can_extend else 'stored'}; "
+        f"reachable range {exc.nu_limit:.{d}f} <= nu <= {rel(rel.grid[0])[0]:.4f}" + hint
     )
+
+
+def _digits(target: float, limit: float) -> int:
+    """Decimals that tell the target from the limit apart (4, more when they agree to 4:
+    nu = -0.9999999999 against nu(1e8) = -0.99999999 was 'nu = -1 ... -1.0000 <= nu')."""
+    d = 4
+    while d < 15 and f"{target:.{d}f}" == f"{limit:.{d}f}":
+        d += 1
+    return d
