@@ -196,6 +196,10 @@ def test_from_study_interpolates(tmp_path):
             rel=2e-3,
         )
     assert cal.ks_kn_std > 0 and cal.kn_std > 0
+    # the record names the study's k_S/k_N values, not the on-demand grid it did not use
+    stored = [0.0, *np.logspace(-2, 2, 17)]
+    assert cal.tolerance["grid"] == pytest.approx(stored, rel=1e-12)
+    assert "interpolated study" in cal.tolerance["root_finder"]
     # the analytic answer uses the study's mean prefactor
     assert cal.analytic["prefactor"] == pytest.approx(16.0 * 1.01, rel=1e-9)
 

@@ -282,7 +282,7 @@ def calibrate(
     times = {"calibrate": t1 - t0, "verify": time.perf_counter() - t1}
     times["total"] = time.perf_counter() - t_start
     details = _details(
-        E, nu, plan, per, used, stats, _tolerance(xtol, how, plan.source is not None)
+        E, nu, plan, per, used, stats, _tolerance(xtol, how, plan.rels if plan.source else None)
     )
     details["reachable"] |= how.moments
     details["pack_options"] = options or None
@@ -482,17 +482,22 @@ def _reachable(per: Sequence[dict], used: Sequence[Relation]) -> dict:
     }
 
 
-def _tolerance(xtol: float, how: _Settings, stored: bool) -> dict:
-    """The tolerances and the root finder, as reported in the result."""
+def _tolerance(xtol: float, how: _Settings, stored: Sequence[Relation] | None) -> dict:
+    """The tolerances and the root finder, as reported in the result: with ``stored``
+    relations (a study source) the α values they hold, not the on-demand grid, which was
+    not used (the record of a study calibration gave the default grid 0, 1e-2 … 1e2)."""
     route = (
         " on the interpolated study (PCHIP in ln alpha of the deviation from eq. 16-17)"
-        if stored
+        if stored is not None
         else " calling homogenize"
     )
+    grid = list(how.grid)
+    if stored is not None:
+        grid = sorted({float(a) for rel in stored for a in rel.grid if math.isfinite(a)})
     return {
         "xtol_ln_alpha": xtol,
         "homogenize_rtol": how.rtol,
-        "grid": list(how.grid),
+        "grid": grid,
         "root_finder": "scipy.optimize.brentq" + route,
     }
 
