@@ -378,6 +378,17 @@ def test_cli_json_keys(cache, tmp_path, capsys):
     assert d["ks"] == pytest.approx(d["ks_kn"] * d["kn"])
 
 
+@pytest.mark.parametrize("flags", [["--seeds", "1"], ["--seed0", "1"], ["--map", "--seeds", "2"]])
+def test_cli_from_study_refuses_seed_flags(tmp_path, capsys, flags):
+    # they were ignored: --seeds 1 --from S calibrated on every packing of S, saying nothing
+    src = _theory_study(tmp_path / "study")
+    target = [] if "--map" in flags else ["--E", "1", "--nu", "0.2"]
+    argv = ["calibrate", *target, "--rint-ratio", "2", "--from", str(src), *flags]
+    assert main([*argv, "-o", str(tmp_path / "m"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--from uses the study's packings" in err, err
+
+
 def test_cli_text_errors_and_map(tmp_path, capsys):
     src = _theory_study(tmp_path / "study")
     rc = main(

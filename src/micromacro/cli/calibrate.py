@@ -272,6 +272,19 @@ def _check_packing_args(args: argparse.Namespace) -> None:
             )
 
 
+def _check_source_args(args: argparse.Namespace) -> None:
+    """--from STUDY calibrates on the study's packings: refuse --seeds and --seed0, which
+    were ignored (``--seeds 1 --from S`` used every packing of S, saying nothing)."""
+    if not args.source:
+        return
+    for flag, value in {"--seeds": args.seeds, "--seed0": args.seed0}.items():
+        if value is not None:
+            raise InputError(
+                f"{flag} {value}: --from uses the study's packings (all its seeds at that "
+                "R_int/R and N); give no " + flag
+            )
+
+
 def _moments(args: argparse.Namespace) -> tuple[float, float]:
     """(kb_kn, kt_ks): from --pb-rmul (PFC's bond: both pb_rmul²), else the moment flags."""
     from micromacro.cli.homogenize import moments_from_args
@@ -471,6 +484,7 @@ def run(args: argparse.Namespace) -> int:
 
     _check_engine_args(args)
     _check_packing_args(args)
+    _check_source_args(args)
     _check_outputs(args)
     link_rule, area = _rules(args)
     args.model = check_model(args.psd, area, link_rule, args.network, args.min_area)
