@@ -11,6 +11,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e ".[test]"
+	$(BIN)/python -m compileall -q src  # bytecode even under PYTHONDONTWRITEBYTECODE (27.2)
 	$(BIN)/python -m micromacro.warmup
 	touch $(STAMP)
 

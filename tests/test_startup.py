@@ -102,6 +102,40 @@ def test_homogenize_loads_no_plotting_tables_or_vtk(tmp_path):
     )
 
 
+def test_homogenize_defers_numpy_f2py_and_testing(tmp_path):
+    """SciPy's import touches numpy.f2py and numpy.testing; the CLI loads them on first use
+    (65-85 ms of a 0.5 s command, issue 27.2), and they still work when used."""
+    path = tmp_path / "sc.txt"
+    mm.write_packing(simple_cubic(3), path)
+    res = loaded(
+        cli(["homogenize", str(path), "--rint-ratio", "1.05", "--ks-kn", "0.2"])
+        + "out['run'] = sorted(m for m in sys.modules if m.startswith(('numpy.f2py.', "
+        "'numpy.testing.')))\n"
+        "import numpy as np\n"
+        "np.testing.assert_allclose(1.0, 1.0)\n"
+        "from numpy.f2py import run_main\n"
+        "out['used'] = sorted(m for m in sys.modules if m.startswith(('numpy.f2py.', "
+        "'numpy.testing.')))\n"
+    )
+    assert res["status"] == 0
+    assert "scipy" in res["modules"]  # the command did import SciPy
+    assert res["run"] == []
+    assert "numpy.f2py.crackfortran" in res["used"]
+    assert "numpy.testing._private.utils" in res["used"]
+
+
+def test_a_command_builds_only_its_parser():
+    res = loaded(
+        "from micromacro.cli import build_parser\n"
+        "sub = build_parser(['export-yade', 'x'])._subparsers._group_actions[0]\n"
+        "out['commands'] = list(sub.choices)\n"
+        "sub = build_parser(['export_yade'])._subparsers._group_actions[0]\n"
+        "out['other'] = list(sub.choices)\n"
+    )
+    assert res["commands"] == ["export-yade"]
+    assert res["other"] == list(COMMANDS)  # not a command: every choice in the error
+
+
 def test_public_names_resolve_to_their_modules():
     assert set(mm.__all__) <= set(dir(mm))
     errors = {"InputError", "SingularNetworkError", "IllConditionedError"}

@@ -20,6 +20,7 @@ import warnings
 from collections.abc import Iterator
 
 from micromacro._version import __version__
+from micromacro.cli._startup import defer_unused_imports
 from micromacro.errors import InputError
 
 #: subcommand modules, in the order shown by --help
@@ -35,7 +36,9 @@ SUBCOMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``micromacro`` parser; with ``argv`` that names a command first, only that
+    command's module is imported and its parser built (a third of ``--version``'s time)."""
     parser = argparse.ArgumentParser(
         prog="micromacro",
         description="Calibrate discrete particle models: link stiffnesses (k_N, k_S, R_int) "
@@ -43,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"micromacro {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMANDS:
+    command = {name.replace("_", "-"): name for name in SUBCOMMANDS}.get(argv[0] if argv else "")
+    for name in (command,) if command else SUBCOMMANDS:
         try:
             module = importlib.import_module(f".{name}", __name__)
         except ModuleNotFoundError as exc:
@@ -93,12 +97,14 @@ def _stdout_gone() -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
     warnings.showwarning = _showwarning
+    defer_unused_imports()
     try:
         with _sigterm_as_interrupt():
             return int(args.func(args) or 0)
