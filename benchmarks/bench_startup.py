@@ -7,7 +7,7 @@ interpreter alone: the baseline of the ratio column), ``micromacro --version``,
 ``micromacro --help``, ``micromacro homogenize --help`` and ``micromacro homogenize`` of
 the 1 000-particle packing ``benchmarks/.cache/pack_n1000_s1.txt`` (made by ``micromacro
 pack --n 1000 --seed 1`` if missing) at R_int/R = 1.6, k_S/k_N = 0.2. Targets: --version
-< 0.3 s, the homogenize run < 1.5 s. ``--ref GITREV`` (repeatable) also times the source of
+< 0.3 s, the homogenize run ≤ 0.5 s (issue 27.2; 1.5 s in issue 16.4). ``--ref GITREV`` (repeatable) also times the source of
 that revision (``git archive`` into a temporary folder, first on PYTHONPATH) in the same
 run, interleaved with the working tree ("now"), and adds the ratio ref / now.
 
