@@ -238,6 +238,7 @@ def test_a_nine_number_cell_is_not_replaced_by_a_given_cube(tmp_path):
         mm.read_packing(path, cell=10.0)
 
 
+@pytest.mark.filterwarnings("ignore:.*particle.s. outside the cell were wrapped")
 def test_a_packing_read_into_a_cell_that_is_not_its_own_is_an_error(dense, tmp_path):
     """Issue 28.1: a 1 x 1 x 2 packing given a cube of its first edge overlaps once wrapped."""
     tall = dense.transformed(np.diag([1.0, 1.0, 2.0]))

@@ -231,6 +231,7 @@ def test_ratios_above_the_documented_limit_are_input_errors(mono, ratio):
         homogenize(mono, 1.0, 0.2, **{ratio: 10 * limit})
 
 
+@pytest.mark.filterwarnings("ignore:CG did not reach rtol")  # the unchecked solve
 def test_a_d_e_above_the_affine_bound_is_an_ill_conditioning_error(monkeypatch):
     """kb_kn = 1e15 (allowed before the limit) pins translations: D_e exceeds D_aff."""
     net = links(polydisperse(150, seed=2, fuzz=0.3), 1.3)
