@@ -189,11 +189,9 @@ def test_study_aspect_validates_and_keys():
     with pytest.raises(InputError, match="aspect") as err:
         parse_study(STUDY + "packing = { aspect = [1, 2] }\n", source="s.toml")
     assert "s.toml:7" in str(err.value)
-    # the cell check uses the shortest edge: N = 120 holds R_int/R = 1.6 in a cube only
+    # a box whose shortest edge is under 4 R_int links pairs at several images: accepted
     tall = STUDY.replace("[1.05]", "[1.6]")
-    parse_study(tall, source="s.toml")
-    with pytest.raises(InputError, match="shortest edge"):
-        parse_study(tall + "packing = { aspect = [1, 1, 8] }\n", source="s.toml")
+    parse_study(tall + "packing = { aspect = [1, 1, 8] }\n", source="s.toml")
 
 
 def test_study_with_aspect_runs(tmp_path):
@@ -215,8 +213,10 @@ def test_calibrate_options_take_aspect():
     with pytest.raises(InputError, match="aspect"):
         packing_options(None, None, None, None, "1:-1:2")
     assert check_n(120, 1.6) == 120
-    with pytest.raises(InputError, match="shortest edge"):
-        check_n(120, 1.6, None, "1:1:8")
+    assert check_n(120, 1.6, None, "1:1:8") == 120  # several images per pair: solved
+    assert check_n(200, 1.6, "fuller:1,4") == 200
+    with pytest.raises(InputError, match="shortest edge"):  # pack's cell is too thin
+        check_n(200, 1.6, "fuller:1,4", "1:1:8")
 
 
 def test_calibrate_cli_with_aspect(tmp_path):

@@ -170,8 +170,8 @@ def test_bad_targets(tmp_path, E, nu, match):
 
 
 def test_bad_setup(cache):
-    with pytest.raises(InputError, match="too small for R_int/R = 5"):
-        calibrate(1.0, 0.2, 5.0, n=N, seeds=1, cache=cache, progress=False)
+    with pytest.raises(InputError, match="too small for psd 'fuller:1,10'"):
+        calibrate(1.0, 0.2, 5.0, n=N, seeds=1, psd="fuller:1,10", cache=cache, progress=False)
     with pytest.raises(InputError, match="fresh packings"):
         calibrate(1.0, 0.2, 1.6, n=N, seeds=2, verify_seeds=[1], cache=cache, progress=False)
     with pytest.raises(InputError, match="rint_ratio"):

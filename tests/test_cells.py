@@ -162,11 +162,67 @@ def test_bad_cells_are_one_line_errors_naming_the_value(value, message):
     assert "\n" not in str(err.value)
 
 
-def test_cutoff_over_half_the_smallest_width_is_refused(dense):
-    F = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.45]])
+def _rel(a, b):
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+@pytest.mark.parametrize("rule", ["paper", "gap", "yade-cpm", "yade-cohfrict"])
+@pytest.mark.parametrize("rint", [1.6, 3.0])
+def test_a_cell_narrower_than_the_cutoff_has_the_d_of_its_tiling(rule, rint):
+    """12 spheres (cell 4.4 R): pairs link at several images (and, at f = 3, spheres to
+    their own images); the same infinite assembly as the 3 x 3 x 3 tiling, whose cell is
+    wide enough for single images (exact invariance; the tiling solved by SuperLU)."""
+    p = random_dense(12, seed=1)
+    net = mm.links(p, rint, link_rule=rule)
+    assert net.repeated_pairs
+    assert np.any(net.i == net.j) == (2 * rint > p.cell.min_width)  # own images within reach
+    tiled = mm.links(p.tile(3), rint, link_rule=rule)
+    assert tiled.count == 27 * net.count and not tiled.repeated_pairs
+    D = mm.homogenize(net, 1.0, 0.3, solver="dense").D
+    D_sa = mm.homogenize(net, 1.0, 0.3, solver="sa").D
+    D_tiled = mm.homogenize(tiled, 1.0, 0.3, solver="direct").D
+    assert _rel(D, D_tiled) < 1e-8 and _rel(D_sa, D) < 1e-8
+    assert np.abs(D - D.T).max() < 1e-12 * np.abs(D).max() or rule.startswith("yade")
+
+
+def test_one_sphere_simple_cubic_cell_equals_the_affine_sum():
+    """One sphere in a cube of edge 2R: three self-image bars (six neighbours); every
+    particle a centre of symmetry, so D_e is the affine sum (eq. 11), as for 27 spheres."""
+    one = mm.Packing(np.array([[1.0, 1.0, 1.0]]), 2.0, 1.0)
+    net = mm.links(one, 1.05)
+    assert net.count == 3 and np.all(net.i == net.j) and net.degree.tolist() == [6]
+    res = mm.homogenize(net, 1.0, 0.5)
+    assert _rel(res.D, res.affine["D"]) < 1e-12
+    assert _rel(res.D, mm.homogenize(mm.links(one.tile(3), 1.05), 1.0, 0.5).D) < 1e-12
+    assert res.D[0, 0] == pytest.approx(np.pi / 4) and res.D[3, 3] == pytest.approx(np.pi / 16)
+
+
+def test_a_thin_triclinic_cell_and_moment_springs_keep_the_tiling_invariance(dense):
+    F = np.array([[1.0, 0.2, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, 0.45]])
     thin = dense.transformed(F)
-    with pytest.raises(InputError, match=r"needs 2\*f\*R_max < w/2"):
-        mm.links(thin, 1.6)
+    net = mm.links(thin, 1.6)
+    assert net.repeated_pairs
+    kw = {"kb_kn": 0.1, "kt_ks": 0.2}
+    D = mm.homogenize(net, 1.0, 0.3, solver="dense", **kw).D
+    D_tiled = mm.homogenize(mm.links(thin.tile((1, 1, 2)), 1.6), 1.0, 0.3, **kw).D
+    assert _rel(D, D_tiled) < 1e-8
+
+
+@pytest.mark.parametrize("engine", ["yade", "lammps", "oofem"])
+def test_engines_refuse_a_pair_linked_at_several_images(engine, tmp_path):
+    from micromacro.engines import check_script
+    from micromacro.engines.lammps import check_lammps
+    from micromacro.engines.oofem import check_oofem
+
+    p = random_dense(12, seed=1)
+    with pytest.raises(InputError, match="links each pair once, at its nearest image"):
+        if engine == "yade":
+            check_script(p, 1.6, kn=1.0, ks=0.2)
+        else:
+            (check_lammps if engine == "lammps" else check_oofem)(mm.links(p, 1.6))
+    wide = mm.links(p.tile(3), 1.6)
+    assert not wide.repeated_pairs
+    (check_lammps if engine == "lammps" else check_oofem)(wide)  # no error
 
 
 def test_widths_and_wrapping_of_a_triclinic_cell():

@@ -146,19 +146,23 @@ def test_outside_particles_are_wrapped_with_warning(tmp_path, capsys):
     assert np.allclose(np.sort(q.positions, axis=0), np.sort(p.positions, axis=0))
 
 
-def test_cell_too_small_for_rint(tmp_path, capsys, packfile):
-    code, _, err = run(["homogenize", packfile, "--rint-ratio", 5.0, "--ks-kn", 0.2], capsys)
-    assert code == 2 and "cell too small" in err and "N >=" in err
-    assert "use a smaller rint_ratio (<" in err
+def test_a_cell_narrower_than_4_rint_is_solved_and_says_so(tmp_path, capsys, packfile):
+    """300 spheres at R_int/R = 5 (cell 15 R < 20 R): pairs link at several images; the
+    summary names it, and the JSON has D_e (the tiling invariance is tested in test_cells)."""
+    out = tmp_path / "r.json"
+    argv = ["homogenize", packfile, "--rint-ratio", 5.0, "--ks-kn", 0.2, "--json", out]
+    code, text, err = run(argv, capsys)
+    assert code == 0, err
+    assert "several images" in text
+    assert len(json.loads(out.read_text())["D"]) == 6
 
 
-def test_cell_too_small_for_any_rint_suggests_no_rint_below_one(tmp_path, capsys):
-    """rint_ratio >= 1: when even f = 1 does not fit, a smaller one is no remedy (the
-    message said 'use a smaller rint_ratio (< 0.5)', which is refused)."""
+def test_two_spheres_in_a_cell_of_3_radii(tmp_path, capsys):
+    """Each sphere touches its own images (L = 3 <= 2·1.5) and the other's: a network."""
     path = write(tmp_path, "# cell 3\n0 0 0 1\n1.5 1.5 1.5 1\n")
-    code, _, err = run(["homogenize", path, "--rint-ratio", 1.0, "--ks-kn", 0.2], capsys)
-    assert code == 2 and "cell too small" in err and "N >=" in err
-    assert "smaller rint_ratio" not in err
+    code, text, err = run(["homogenize", path, "--rint-ratio", 1.5, "--ks-kn", 0.2], capsys)
+    assert code == 0, err
+    assert "several images" in text
 
 
 @pytest.mark.parametrize(

@@ -302,10 +302,17 @@ def test_bad_rules(poly400, kwargs, message):
     assert "\n" not in str(err.value)
 
 
-def test_cell_too_small_names_the_largest_radius():
-    p = mm.Packing(np.array([[1.0, 1, 1], [4.0, 4, 4]]), 8.0, radii=[1.0, 1.5])
-    with pytest.raises(InputError, match="largest radius 1.5: needs 2\\*f\\*R_max < w/2"):
-        mm.links(p, 1.5)
+def test_unequal_spheres_in_a_narrow_cell_have_the_d_of_their_tiling():
+    """Radii 1 and 1.5 in a cube of 5 at f = 2: the pair at its 8 images within reach, the
+    larger sphere with its own (3 bars), the smaller without; 3 x 3 x 3 holds single images."""
+    p = mm.Packing(np.array([[1.0, 1, 1], [3.5, 3.5, 3.5]]), 5.0, radii=[1.0, 1.5])
+    net = mm.links(p, 2.0)
+    assert net.count == 11 and net.repeated_pairs and np.sum(net.i == net.j) == 3
+    D = mm.homogenize(net, 1.0, 0.3, solver="dense").D
+    tiled = mm.links(p.tile(3), 2.0)
+    assert not tiled.repeated_pairs
+    D_tiled = mm.homogenize(tiled, 1.0, 0.3, solver="direct").D
+    assert np.abs(D - D_tiled).max() < 1e-10 * np.abs(D).max()
 
 
 @pytest.mark.parametrize(

@@ -81,10 +81,14 @@ def test_links_per_particle_match_network(jammed2000):
         assert rep["links_per_particle"][r] == net.count / p.n
 
 
-def test_links_skipped_in_small_cell():
-    rep = quality_report(pack(100, seed=1))
-    assert rep["links_per_particle"]["5"] is None  # needs 4 R_int < C
-    assert rep["links_per_particle"]["1.05"] is not None
+def test_links_per_particle_of_a_small_cell_count_every_image():
+    """N = 100 at f = 5: the cell is narrower than 4 R_int, pairs link at several images."""
+    p = pack(100, seed=1)
+    rep = quality_report(p)
+    net = links(p, 5.0)
+    assert net.repeated_pairs
+    assert rep["links_per_particle"]["5"] == net.count / p.n
+    assert rep["links_per_particle"]["5"] == pytest.approx(4 * p.packing_fraction * 125, rel=0.1)
 
 
 def test_contacts_gap_tolerance_and_overlap():

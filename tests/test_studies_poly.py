@@ -153,7 +153,7 @@ def test_graded_cell_check(tmp_path):
     # radii 0.5..2: the largest spheres need a far larger cell than the mean radius
     text = GOOD_SWEEP.replace("[100]", "[60]").replace("[1.6]", "[1.5]")
     msg = spec_error(tmp_path, text + 'psd = "fuller:1,4"\n')
-    assert "R_max" in msg and "4*f*R_max" in msg and "fuller:1,4" in msg
+    assert "R_max" in msg and "4*R_max" in msg and "fuller:1,4" in msg
     load_study(write(tmp_path, text.replace("[60]", "[2000]") + 'psd = "fuller:1,4"\n'))
 
 

@@ -100,7 +100,9 @@ def test_bad_values(tmp_path):
     assert "packing.seed" in spec_error(tmp_path, GOOD_SWEEP + "packing = { seed = 3 }\n")
 
 
-def test_rint_too_large_for_smallest_n_fails_before_any_work(tmp_path, monkeypatch):
+def test_grading_too_wide_for_smallest_n_fails_before_any_work(tmp_path, monkeypatch):
+    """Any R_int fits a cell (pairs link at several images); a grading's largest sphere
+    must fit the cell of the smallest N, checked before any packing is made."""
     from micromacro.generate import compaction
 
     def boom(*a, **k):
@@ -108,8 +110,10 @@ def test_rint_too_large_for_smallest_n_fails_before_any_work(tmp_path, monkeypat
 
     monkeypatch.setattr(compaction, "pack", boom)
     text = GOOD_SWEEP.replace("N = [100]", "N = [200, 2000]").replace("[1.6]", "[1.6, 5.0]")
+    load_study(write(tmp_path, text))  # R_int/R = 5 at N = 200: a narrow cell, accepted
+    text += 'psd = "fuller:1,10"\n'
     msg = spec_error(tmp_path, text)
-    assert "rint_ratio 5" in msg and "N = 200" in msg and "N >= 12" in msg and "study.toml:3" in msg
+    assert "fuller:1,10" in msg and "N = 200" in msg and "4*R_max" in msg and "study.toml:3" in msg
     out = tmp_path / "out"
     code = main(
         [

@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from micromacro.core.network import min_particles
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
@@ -119,35 +118,27 @@ def fresh_seeds(verify_seeds: object, after: Iterable[int]) -> list[int]:
 def check_n(
     n: object, rint_ratio: float | None, psd: str | None = None, aspect: object = None
 ) -> int:
-    """A particle count ≥ 2 that leaves the cell larger than 4 R_int at φ ≈ 0.65
-    (4·f·R_max for a grading ``psd``, from the radii it gives seed 0); with an ``aspect``
-    (:func:`~micromacro.generate.options.parse_aspect`) its shortest edge. A tessellation
-    (``rint_ratio`` None) checks only the count; the tessellation checks its cell."""
+    """A particle count ≥ 2 whose cell holds the largest sphere of the grading ``psd``
+    (diameter below half the cell at φ ≈ 0.65, from the radii it gives seed 0; with an
+    ``aspect``, :func:`~micromacro.generate.options.parse_aspect`, its shortest edge), as
+    :func:`micromacro.pack` requires. Any ``rint_ratio`` fits: a cell narrower than
+    4·R_int links pairs at several images (:func:`micromacro.links`)."""
     from micromacro.generate.options import shortest_edge
 
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
         raise InputError(f"n must be an integer >= 2, got {n!r}")
-    if rint_ratio is None:
+    if rint_ratio is None or psd is None:
         return int(n)
+    from micromacro.generate.psd import sample_radii
+
     short = shortest_edge(aspect)
     edge = "C" if short == 1.0 else "its shortest edge"
-    if psd is not None:
-        from micromacro.generate.psd import sample_radii
-
-        r = sample_radii(psd, int(n), 0)
-        cell = short * (4.0 * math.pi * float(np.sum(r**3)) / (3.0 * 0.65)) ** (1.0 / 3.0)
-        if 4.0 * rint_ratio * float(r.max()) >= cell:
-            raise InputError(
-                f"N = {n} is too small for f = {rint_ratio:g} with psd {psd!r}: the cell "
-                f"({edge} ~ {cell:.4g}) needs {edge} > 4 f R_max = "
-                f"{4.0 * rint_ratio * float(r.max()):.4g}"
-            )
-        return int(n)
-    need = min_particles(rint_ratio / short, 0.65)
-    if n < need:
+    r = sample_radii(psd, int(n), 0)
+    cell = short * (4.0 * math.pi * float(np.sum(r**3)) / (3.0 * 0.65)) ** (1.0 / 3.0)
+    if 4.0 * float(r.max()) >= cell:
         raise InputError(
-            f"N = {n} is too small for R_int/R = {rint_ratio:g}: the cell needs {edge} > "
-            f"4 R_int, about N >= {need}"
+            f"N = {n} is too small for psd {psd!r}: the cell ({edge} ~ {cell:.4g}) needs "
+            f"{edge} > 4 R_max = {4.0 * float(r.max()):.4g}"
         )
     return int(n)
 

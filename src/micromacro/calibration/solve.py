@@ -226,7 +226,7 @@ def calibrate(
         E ≤ 0 or outside 1e-90 … 1e90 (give it in another unit), ν ≤ −1, ν ≥ 1/2, ν above
         ν(k_S = 0) of a packing (the largest value the
         model gives at that R_int/R; the message states the reachable range), R_int/R
-        outside the studied range (``source``), N too small for R_int/R, bad seeds.
+        outside the studied range (``source``), N too small for the grading, bad seeds.
 
     See Also
     --------

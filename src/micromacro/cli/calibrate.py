@@ -44,7 +44,7 @@ _EPILOG = (
     "(seeds 5-7), k_S/k_N grid 0, 1e-2 ... 1e2, brentq to |d ln(k_S/k_N)| < 1e-6. "
     "Packings are cached in $MICROMACRO_CACHE or ~/.cache/micromacro/packings. "
     "Cost on 2 cores at N = 2000: about 0.7 s per solve at R_int/R <= 1.6, 3 s at 3, 7 s at 5 "
-    "(a calibration needs about 13 solves per packing; R_int/R = 5 needs N >= 1242). "
+    "(a calibration needs about 13 solves per packing). "
     "For a quick --map use --n 1300 --seeds 3 --alphas 0.01:100:5, or --from a stored study. "
     "Negative numbers may follow their flag (--E -30e9) or be joined to it (--E=-30e9)."
 )

@@ -348,6 +348,7 @@ def summary_text(res, path: str) -> str:
         f"{lk['periodic']} periodic); particles with 0/1/2 links: "
         f"{lk['particles_with_0']}/{lk['particles_with_1']}/{lk['particles_with_2']}",
         *_tessellation_lines(lk),
+        *_repeated_lines(lk),
         "D_e (units of kn, ks; Voigt xx yy zz yz zx xy, engineering shear):",
         _fmt_matrix(res.D),
         f"  relative asymmetry |D - D^T|/|D| = {d['asymmetry']:.2e}"
@@ -469,6 +470,17 @@ def _write_json(path: str, payload: dict) -> None:
 def _rule0(args: argparse.Namespace) -> str:
     """The default link rule of the network."""
     return "paper" if args.network == "cutoff" else "facet"
+
+
+def _repeated_lines(lk: dict) -> list[str]:
+    """A note for a cell narrower than two link reaches (several images per pair)."""
+    if not lk.get("repeated_pairs"):
+        return []
+    return [
+        "  cell narrower than two link reaches: pairs linked at several images (and spheres "
+        "to their own); D_e is that of the cell tiled until single images remain "
+        "(YADE, LAMMPS and OOFEM cannot run such a cell)"
+    ]
 
 
 def _network_line(inp: dict, theory: dict) -> str:

@@ -63,7 +63,8 @@ class Cell:
         The perpendicular widths w_a, w_b, w_c, the distances between opposite faces
         (length).
     min_width : float
-        The smallest width; neighbour cutoffs stay below half of it (length).
+        The smallest width; a cutoff of half of it or more finds pairs at several
+        images (length).
     edge : float
         The cube edge C (length); InputError for other cells.
     diagonal : bool
@@ -134,7 +135,7 @@ class Cell:
 
     @property
     def min_width(self) -> float:
-        """The smallest perpendicular width (cutoffs must stay below half of it)."""
+        """The smallest perpendicular width (below twice a cutoff: pairs at several images)."""
         return float(self.widths.min())
 
     @property

@@ -48,6 +48,7 @@ from micromacro.core.stiffness import (
     StiffnessSystem,
     block_pattern,
     link_chunks,
+    merge_blocks,
 )
 from micromacro.errors import SingularNetworkError
 
@@ -243,6 +244,8 @@ def solve(
     if kb_kn or kt_ks:
         moments = moment_units(net) if moments is None else moments
         systems = tuple(with_moments(s, moments, kn * kb_kn, ks * kt_ks) for s in systems)
+    if net.repeated_pairs:  # a small cell: one block per place for the solvers
+        systems = tuple(replace(s, K_uu=merge_blocks(s.K_uu)) for s in systems)
     t_assemble = time.perf_counter() - t0
     options = {"positions": positions, "overwrite": True, **(solver_options or {})}
     D, record = condense_systems(systems, fixed, solver=solver, rtol=rtol, **options)

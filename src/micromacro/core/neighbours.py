@@ -67,9 +67,17 @@ class Pairs(NamedTuple):
 
 
 def periodic_pairs(
-    positions: np.ndarray, cell: Cell | float, cutoff: float, *, sort: bool = False
+    positions: np.ndarray,
+    cell: Cell | float,
+    cutoff: float,
+    *,
+    sort: bool = False,
+    self_images: bool = False,
 ) -> Pairs:
     """All pairs (i < j, image k) with |x_j + H k − x_i| ≤ ``cutoff`` in a periodic cell.
+
+    A cutoff of half the smallest width w or more finds a pair at several images k; one of
+    w or more also finds a centre's own images (``self_images``).
 
     Parameters
     ----------
@@ -81,6 +89,9 @@ def periodic_pairs(
         Largest centre distance of a pair (inclusive).
     sort : bool
         Sort the pairs by (i, j); otherwise they come in search order.
+    self_images : bool
+        Also list each centre with its own images (i = j, one of k and −k: the same bar),
+        which are within reach only for a cutoff ≥ w.
 
     Returns
     -------
@@ -89,7 +100,7 @@ def periodic_pairs(
     """
     x = np.asarray(positions, dtype=np.float64)
     cell = as_cell(cell)
-    if x.shape[0] < 2:
+    if x.shape[0] < (1 if self_images and cutoff >= cell.min_width else 2):
         i = np.empty(0, dtype=np.int64)
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
     if cutoff < 0.5 * cell.min_width:
@@ -98,7 +109,7 @@ def periodic_pairs(
         if cell.diagonal:
             return _tree_pairs(x, cell, cutoff, sort)
         return _ghost_pairs(x, cell, cutoff, sort)
-    i, j, k, d = _image_pairs(x, cell, cutoff)
+    i, j, k, d = _image_pairs(x, cell, cutoff, self_images)
     if sort and len(i):
         order = np.lexsort((j, i))
         i, j, k, d = i[order], j[order], k[order], d[order]
@@ -210,13 +221,27 @@ def _ghost_pairs(x: np.ndarray, cell: Cell, cutoff: float, sort: bool) -> Pairs:
     return Pairs(i, j, k.astype(np.int8), d)
 
 
-def _image_pairs(x: np.ndarray, cell: Cell, cutoff: float):
-    """Every image within reach, by explicit enumeration of the shifts (small cells)."""
+def _image_pairs(x: np.ndarray, cell: Cell, cutoff: float, self_images: bool = False):
+    """Every image within reach, by explicit enumeration of the shifts (small cells), in
+    chunks of pairs that bound the (pairs, shifts, 3) temporaries; ``self_images``: also
+    (i, i, k) for the shifts k whose first nonzero component is positive."""
     m = shift_range(cell, cutoff)
     grids = [np.arange(-k, k + 1, dtype=np.float64) for k in m]
     shifts = np.stack(np.meshgrid(*grids, indexing="ij"), -1).reshape(-1, 3)
-    ii, jj = np.triu_indices(x.shape[0], 1)
-    d = (x[jj] - x[ii])[:, None, :] + cell.images(shifts)[None]
-    ok = np.einsum("pkc,pkc->pk", d, d) <= cutoff * cutoff
-    p, k = np.nonzero(ok)
-    return ii[p].astype(np.int64), jj[p].astype(np.int64), shifts[k], d[p, k]
+    images = cell.images(shifts)
+    n = x.shape[0]
+    ii, jj = np.triu_indices(n, 0 if self_images else 1)
+    # a centre's own images: k and −k give the same bar, k = 0 is the centre itself
+    first = shifts[np.arange(len(shifts)), np.argmax(shifts != 0, axis=1)]
+    own = first > 0
+    found = []
+    step = max(1, BRUTE_CHUNK // len(shifts))
+    for a in range(0, len(ii), step):
+        pi, pj = ii[a : a + step], jj[a : a + step]
+        d = (x[pj] - x[pi])[:, None, :] + images[None]
+        ok = np.einsum("pkc,pkc->pk", d, d) <= cutoff * cutoff
+        ok[pi == pj] &= own
+        p, k = np.nonzero(ok)
+        found.append((pi[p], pj[p], shifts[k], d[p, k]))
+    i, j, k, d = (np.concatenate([f[c] for f in found]) for c in range(4))
+    return i.astype(np.int64), j.astype(np.int64), k, d

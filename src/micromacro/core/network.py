@@ -10,8 +10,13 @@ links of Fig. 4. Each link is a bar of cross-section A_l (eq. 1: A = πR² for e
 spheres; the ``area`` rule of :mod:`micromacro.core.rules` otherwise) and carries the
 ``link_rule`` that fixes its kinematics.
 
-The neighbour search is O(N) (:func:`micromacro.core.neighbours.periodic_pairs`). Each
-pair must have a single image within reach, which needs 2·f·R_max < C/2.
+The neighbour search is O(N) (:func:`micromacro.core.neighbours.periodic_pairs`) while
+2·f·R_max < w/2 (w the cell's smallest width), where each pair has a single image within
+reach. A narrower cell (a few particles, a large R_int) links a pair at every image
+within reach, and a sphere to its own images (i = j, one bar per ±k): the links of the
+infinite periodic assembly, so D_e equals that of the cell tiled until it is wide enough
+(``repeated_pairs``; the engines' exports refuse such cells, their periodic cells link
+each pair once).
 
 Lattice models (``network="voronoi"`` or ``"laguerre"``) take one link per facet of the
 periodic Voronoi or Laguerre (power, weights R²) tessellation of the centres instead
@@ -53,7 +58,8 @@ class LinkNetwork:
     Parameters
     ----------
     i, j : (m,) int64 array
-        Particle indices of the m links, i < j.
+        Particle indices of the m links, i < j (i = j: a link to the particle's own
+        image, in a cell narrower than the cutoff; see ``repeated_pairs``).
     shift : (m, 3) int8 array
         Image shift k of particle j (eq. 21).
     d : (m, 3) float64 array
@@ -105,6 +111,8 @@ class LinkNetwork:
         Image translations H k of the links (zero inside the cell; length).
     periodic : (m,) bool ndarray
         Whether a link crosses a face of the cell (k ≠ 0).
+    repeated_pairs : bool
+        Whether some pair is linked at several images (or a particle to its own).
     equal_radii : bool
         True for equal spheres.
     common_area : float or None
@@ -225,6 +233,18 @@ class LinkNetwork:
         )
 
     @property
+    def repeated_pairs(self) -> bool:
+        """Whether a pair is linked at several images, or a particle to its own images
+        (i = j): possible only where a link spans half the cell's smallest width or more
+        (small cells, large R_int), and a one-image engine (YADE, LAMMPS) cannot run."""
+        if self.count == 0 or float(self.length.max()) < 0.5 * self.cell.min_width:
+            return False
+        if np.any(self.i == self.j):
+            return True
+        key = self.i * np.int64(self.n_particles) + self.j
+        return bool(np.unique(key).shape[0] < key.shape[0])
+
+    @property
     def periodic(self) -> np.ndarray:
         """(m,) bool: link crosses a face of the cell (k ≠ 0)."""
         return np.any(self.shift != 0, axis=1)
@@ -238,7 +258,8 @@ class LinkNetwork:
             ``count`` (m), ``per_particle`` (links per particle m/N, each link counted
             once), ``coordination`` (the mean number of links touching a particle, 2m/N),
             ``periodic`` (links across a face), ``particles_with_0`` / ``_1`` / ``_2``
-            (particles with so few links) and ``sum_length`` (ΣL).
+            (particles with so few links), ``sum_length`` (ΣL) and ``repeated_pairs``
+            (a pair linked at several images, :attr:`repeated_pairs`).
 
         Examples
         --------
@@ -263,6 +284,7 @@ class LinkNetwork:
             "particles_with_1": int(np.sum(deg == 1)),
             "particles_with_2": int(np.sum(deg == 2)),
             "sum_length": float(self.length.sum()),
+            "repeated_pairs": self.repeated_pairs,
         }
 
     @property
@@ -309,7 +331,8 @@ def check_rint_ratio(rint_ratio: float) -> float:
 
 
 def min_particles(rint_ratio: float, phi: float) -> int:
-    """Smallest N whose cubic cell at packing fraction ``phi`` holds 4·R_int < C (R = 1)."""
+    """Smallest N whose cubic cell at packing fraction ``phi`` holds 4·R_int < C (R = 1):
+    one image per linked pair from there on."""
     return math.floor(phi * 3.0 * (4.0 * rint_ratio) ** 3 / (4.0 * math.pi)) + 1
 
 
@@ -361,9 +384,9 @@ def links(
     Raises
     ------
     InputError
-        A ``packing`` that is not a :class:`Packing`, a bad name or rule, a rule that does not fit the network, rint_ratio < 1 or a
-        cell too small (cutoff: a unique minimum image needs 2·f·R_max below half the
-        smallest width of the cell; tessellations: pairs must be unique).
+        A ``packing`` that is not a :class:`Packing`, a bad name or rule, a rule that
+        does not fit the network, rint_ratio < 1, or a cell too small for a
+        tessellation (its pairs must be unique).
 
     See Also
     --------
@@ -385,12 +408,12 @@ def links(
     >>> mm.links(packing, network="voronoi")
     LinkNetwork(count=355, n_particles=50, network=voronoi, per_particle=7.100)
 
-    The cutoff must stay below a quarter of the cell's width:
+    A cell narrower than 4·R_int links a pair at each image within reach (and a sphere to
+    its own images): the same D_e as the cell tiled until it is wide enough:
 
-    >>> mm.links(packing, rint_ratio=2.0)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    micromacro.errors.InputError: cell too small for rint_ratio 2: ...
+    >>> net = mm.links(packing, rint_ratio=2.0)
+    >>> net.repeated_pairs, net.count == mm.links(packing.tile(2), 2.0).count // 8
+    (True, True)
     """
     from micromacro.core.tessellation import check_min_area
 
@@ -418,9 +441,7 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
     equal = packing.equal_radii
     R_max = packing.radius if equal else float(radii.max())
     reach = 2.0 * r * R_max
-    if not reach < 0.5 * cell.min_width:
-        raise InputError(_too_small(packing, r, R_max, equal))
-    pairs = periodic_pairs(packing.positions, cell, reach, sort=True)
+    pairs = periodic_pairs(packing.positions, cell, reach, sort=True, self_images=True)
     i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
     # guard cKDTree's floating-point edge; f·(R_i + R_j) for unequal spheres
@@ -504,27 +525,4 @@ def _facet_network(
         section=f.section,
         polygons=(f.vertices, f.offsets),
         min_area=min_area,
-    )
-
-
-def _too_small(packing: Packing, r: float, R_max: float, equal: bool) -> str:
-    """The message for a cell with 2·f·R_max ≥ w/2 (w its smallest perpendicular width)."""
-    w, phi = packing.cell.min_width, packing.packing_fraction
-    what = "width w" if packing.cell.kind != "cube" else "edge C"
-    f_max = w / (4 * R_max)  # rint_ratio >= 1: no remedy when even 1 does not fit
-    remedies = [f"a smaller rint_ratio (< {f_max:.4g})"] if f_max > 1 else []
-    if equal and packing.cell.kind == "cube":
-        # C > 4 R_int  <=>  N > phi * 3 C^3 / (4 pi R^3) with C = 4 R_int
-        n = min_particles(r, phi)
-        remedies.append(f"a larger cell (about N >= {n} at packing fraction {phi:.3f})")
-    else:
-        remedies.append("a larger cell")
-    if not equal:
-        remedies.append("a narrower grading")
-    return (
-        f"cell too small for rint_ratio {r:g}"
-        + ("" if equal else f" with the largest radius {R_max:.6g}")
-        + f": needs 2*f*R_max < w/2 (w: the cell's smallest {what}), i.e. w > "
-        f"{4 * r * R_max:.6g} (cell {packing.cell.describe()}); use "
-        + " or ".join([", ".join(remedies[:-1]), remedies[-1]] if remedies[:-1] else remedies)
     )

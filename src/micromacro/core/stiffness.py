@@ -36,6 +36,7 @@ __all__ = [
     "affine_stiffness",
     "block_bsr",
     "block_pattern",
+    "merge_blocks",
     "BlockPattern",
     "link_chunks",
     "add_at",
@@ -225,6 +226,24 @@ def block_pattern(n: int, i: np.ndarray, j: np.ndarray) -> BlockPattern:
     counts = np.bincount(i64, minlength=n) + np.bincount(j64, minlength=n) + 1
     np.cumsum(counts, out=indptr[1:])
     return BlockPattern(indptr, indices, slot[:n], slot[n : n + m], slot[n + m :])
+
+
+def merge_blocks(K: sp.bsr_matrix) -> sp.bsr_matrix:
+    """K with the blocks at one place (several images of a pair, a particle's own images:
+    :attr:`~micromacro.core.network.LinkNetwork.repeated_pairs`) added into one, so that
+    every row holds each column once (the solvers' smoothers and block diagonals).
+
+    The rows' columns must be sorted (as :func:`block_pattern` lays them out).
+    """
+    nrows = K.indptr.shape[0] - 1
+    rows = np.repeat(np.arange(nrows, dtype=np.int64), np.diff(K.indptr))
+    key = rows * np.int64(max(K.shape[1] // K.blocksize[1], 1)) + K.indices
+    first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    if first.shape[0] == key.shape[0]:
+        return K
+    data = np.add.reduceat(K.data, first, axis=0)
+    indptr = np.searchsorted(first, K.indptr)  # blocks before each row start
+    return sp.bsr_matrix((data, K.indices[first], indptr), shape=K.shape)
 
 
 def block_bsr(

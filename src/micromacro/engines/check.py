@@ -24,7 +24,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro._version import __version__
-from micromacro.engines.model import EngineModel, engine_rule, ratchet_of, yade_rule
+from micromacro.engines.model import (
+    EngineModel,
+    check_one_image,
+    engine_rule,
+    ratchet_of,
+    yade_rule,
+)
 from micromacro.engines.yade import yade_blocks
 from micromacro.errors import InputError
 
@@ -149,6 +155,7 @@ def check_script(
             f"strain must be in (0, 1e-2) and tolerance > 0, got {strain}, {tolerance}"
         )
     net = links(packing, rint_ratio, area=area, link_rule=link_rule)
+    check_one_image(net, "YADE")
     blocks = yade_blocks(engine, model)
     data = {
         "micromacro_version": __version__,

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from micromacro.engines.model import check_one_image
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
@@ -63,6 +64,7 @@ def check_lammps(net: LinkNetwork) -> None:
             "LAMMPS's bpm/rotational puts the shear at the bond midpoint, not the gap centre "
             "of unequal spheres: use --link-rule paper"
         )
+    check_one_image(net, "LAMMPS")
     H = net.cell.matrix
     if np.any(H[1:, 0] != 0) or H[2, 1] != 0:
         raise InputError(

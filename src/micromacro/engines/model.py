@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from micromacro.core.rules import check_rule
 from micromacro.errors import InputError
@@ -52,6 +53,23 @@ YADE_RULES = {
     "yade-cpm": {True: "yade-cpm", False: "yade-cpm-noratchet"},
     "yade-cohfrict": {True: "yade-cohfrict", False: "gap"},
 }
+
+
+def check_one_image(net: Any, engine: str) -> None:
+    """InputError when ``net`` links a pair at several images, or a particle to its own
+    (:attr:`~micromacro.core.network.LinkNetwork.repeated_pairs`): an engine's periodic
+    cell links each pair once, at its nearest image (YADE's collider, LAMMPS's bonds,
+    OOFEM's boundary codes), and would not run the model micromacro solved."""
+    if not net.repeated_pairs:
+        return
+    w = net.cell.min_width
+    raise InputError(
+        f"{engine} links each pair once, at its nearest image, but this cell (smallest "
+        f"width {w:.6g}) is narrower than two link reaches (the longest link is "
+        f"{float(net.length.max()):.6g}): some pairs are linked at several images or a "
+        "particle to its own, which micromacro solves and the engine cannot; use a larger "
+        "cell (more particles, or Packing.tile in Python) or a smaller rint_ratio"
+    )
 
 
 def yade_rule(link_rule: str, equal_spheres: bool) -> str:

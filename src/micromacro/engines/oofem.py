@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from micromacro.engines.model import check_one_image
 from micromacro.errors import InputError
 
 if TYPE_CHECKING:
@@ -127,6 +128,7 @@ def check_oofem(net: LinkNetwork) -> None:
             "OOFEM's lattice3dboundary takes cubes and orthorhombic cells only, not a "
             "triclinic cell; use a packing in an orthorhombic cell (micromacro pack --aspect LX:LY:LZ)"
         )
+    check_one_image(net, "OOFEM")
     rule = net.link_rule
     if rule.startswith("yade-"):
         raise InputError(

@@ -313,7 +313,7 @@ def box_edges(volume: float, aspect: tuple[float, float, float]) -> tuple[float,
 def shortest_edge(aspect: Any) -> float:
     """Shortest edge of a box with the ``aspect`` ratios (any form :func:`parse_aspect`
     takes) over the edge of the cube of the same volume: 1 for the cube, 2^(-1/3) for
-    1:1:2. Checks that a cell holds 4·R_int before any work scale the cube's edge by it."""
+    1:1:2. Checks that a cell holds a grading's largest sphere scale the cube's edge by it."""
     return min(box_edges(1.0, parse_aspect(aspect)))
 
 

@@ -11,8 +11,7 @@ isotropic (issue 3, point 3):
   contacts, removed iteratively) and the rattler fraction; an isostatic jammed packing
   has z ≈ 6 among non-rattlers;
 * links per particle m/N within L ≤ f·(R_i + R_j) for each f = R_int/R (eq. 1, 2·R_int
-  for equal spheres; null when the cell is too small for a unique minimum image,
-  4·f·R_max ≥ the smallest width);
+  for equal spheres; every image in a cell narrower than 4·f·R_max, as for the links);
 * largest overlap (units of R; of (R_i + R_j)/2 for unequal spheres);
 * eigenvalues of the contact fabric tensor ⟨n⊗n⟩ (all 1/3 for an isotropic packing);
 * crystallinity: global Steinhardt Q6 over all neighbour bonds (≈ 0.575 for FCC, → 0
@@ -164,10 +163,16 @@ def bond_order(
 
 def _links_per_particle(packing: Packing, rint_ratio: float):
     """m/N with L ≤ f·(R_i + R_j) (2·R_int for equal spheres), counted without storing
-    links for equal spheres; None if 4·f·R_max ≥ the smallest width of the cell."""
+    links for equal spheres; in a cell narrower than 2·f·R_max, with every image (as
+    :func:`micromacro.links`)."""
     reach = 2.0 * rint_ratio * float(np.max(np.asarray(packing.radii)))
     if not reach < 0.5 * packing.cell.min_width:
-        return None
+        r = np.asarray(packing.radii)
+        x = np.asarray(packing.positions, dtype=np.float64)
+        found = periodic_pairs(x, packing.cell, reach * (1.0 + 1e-12), self_images=True)
+        d = found.d
+        keep = np.einsum("pc,pc->p", d, d) <= (rint_ratio * (r[found.i] + r[found.j])) ** 2
+        return int(keep.sum()) / packing.n
     if not packing.equal_radii or not packing.cell.diagonal:
         r = np.asarray(packing.radii)
         i, j, d = _pairs(packing, reach * (1.0 + 1e-12))
@@ -287,8 +292,7 @@ def quality_report(
     dict
         ``n``, ``cell``, ``cell_kind``, ``radius``, ``packing_fraction``; ``contacts``,
         ``coordination_all``, ``coordination_nonrattlers``, ``rattler_fraction``,
-        ``isostatic_nonrattlers``; ``links_per_particle`` (m/N for each f, None when the
-        cell is too small for it); ``max_overlap_R``; ``fabric_eigenvalues``;
+        ``isostatic_nonrattlers``; ``links_per_particle`` (m/N for each f); ``max_overlap_R``; ``fabric_eigenvalues``;
         ``crystallinity`` (``Q6_global``, ``crystal_fraction``, ...); ``meta``; and for
         unequal spheres ``psd``, ``grading``, ``size_classes``.
 
@@ -310,7 +314,7 @@ def quality_report(
     >>> round(report["packing_fraction"], 4), report["contacts"], report["rattler_fraction"]
     (0.6338, 143, 0.04)
     >>> report["links_per_particle"]
-    {'1.05': 3.98, '1.3': 5.84, '1.6': 8.34, '5': None}
+    {'1.05': 3.98, '1.3': 5.84, '1.6': 8.34, '5': 316.0}
     >>> round(report["crystallinity"]["Q6_global"], 3), report["crystallinity"]["crystal_fraction"]
     (0.118, 0.0)
     """

@@ -54,8 +54,9 @@ calibrates from a study's rows of that network (:mod:`micromacro.calibration`).
 
 ``ks_kn = 0`` is run as k_N = 1, k_S = 0; ``ks_kn = inf`` as k_N = 0, k_S = 1 (then E and
 G are in units of k_S, column ``units``); otherwise k_N = 1, k_S = ks_kn. Every sweep
-is checked before any work starts: the cell of the smallest N must hold 4·R_int < C
-(:func:`micromacro.core.network.links`), estimated at packing fraction :data:`PHI_MAX`.
+is checked before any work starts: the cell of the smallest N must hold a grading's
+largest sphere, estimated at packing fraction :data:`PHI_MAX` (any R_int fits: a narrower
+cell links pairs at several images, :func:`micromacro.core.network.links`).
 
 Work is split in two kinds of task: a *packing* task per (N, seed, radius, packing
 options), and a *link* task per (packing, network, rint_ratio, rules) that builds the link network

@@ -7,9 +7,9 @@
   sets itself (N, seed, radius, k_N, k_S, ...) is refused. :func:`check_merged_packing`
   validates the packing options' values with ``PackOptions``, :func:`check_homogenize_values`
   those of ``homogenize`` (solver, form, rtol, check, fixed).
-- :func:`check_cell`: the cell of the smallest N must hold 4·R_int < C (eq. 21 needs a
-  unique minimum image, :func:`micromacro.core.network.links`), estimated at packing
-  fraction :data:`PHI_MAX`; with a packing ``aspect`` C is the shortest edge.
+- :func:`check_cell`: the cell of the smallest N must hold a grading's largest sphere
+  (as :func:`micromacro.pack` requires), estimated at packing fraction :data:`PHI_MAX`;
+  with a packing ``aspect`` C is the shortest edge. Any R_int fits a cell.
 - :func:`check_memory`: one point of N particles must fit in this machine's memory.
 - :func:`check_size`: at most :data:`MAX_SEEDS` seeds per sweep and :data:`MAX_POINTS`
   points per study (so ``--check`` stays instant).
@@ -18,7 +18,6 @@
 from __future__ import annotations
 
 import inspect
-import math
 import os
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
@@ -213,7 +212,9 @@ def check_merged_packing(packing: dict, k: int, source: str, lines: KeyLines) ->
 
 
 def min_particles(rint_ratio: float, phi: float = PHI_MAX) -> int:
-    """Smallest N whose cubic cell (at packing fraction ``phi``) holds 4·R_int < C."""
+    """Smallest N whose cubic cell (at packing fraction ``phi``) holds 4·R_int < C: one
+    image per linked pair from there on (as the engines need; smaller cells link pairs at
+    several images)."""
     return _min_particles(rint_ratio, phi)
 
 
@@ -232,45 +233,28 @@ def _shortest(packing: dict) -> float:
 
 
 def check_cell(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
-    """The smallest N of the sweep must give a cell C > 4·R_int for every rint_ratio
-    (C > 4·f·R_max for a grading; C the shortest edge of a box with an ``aspect``)."""
+    """A grading's largest sphere must fit the cell of the smallest N (diameter below
+    half its shortest edge, as :func:`micromacro.pack` requires). Any R_int fits: a cell
+    narrower than 4·R_int links pairs at several images (:func:`micromacro.links`)."""
     phi = _fraction(sw.packing)
-    n_small = min(sw.N)
-    short = _shortest(sw.packing)
     for psd in sw.psd:
         if psd != axes.MONO:
             _check_graded_cell(sw, psd, k, phi, source, lines)
-    if axes.MONO not in sw.psd:
-        return
-    edge = "C" if short == 1.0 else "a shortest edge"
-    for r in sorted(sw.rint_ratio, reverse=True):
-        need = min_particles(r / short, phi)
-        if n_small < need:
-            cell = short * (4.0 * math.pi * n_small / (3.0 * phi)) ** (1.0 / 3.0)
-            raise InputError(
-                f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "
-                f"rint_ratio {r:g} needs {edge} > 4*R_int = {4 * r:g} R, "
-                f"but N = {n_small} gives {cell:.3g} R at packing fraction {phi:.3g}; "
-                f"use N >= {need} for this rint_ratio (or put it in its own [[sweep]])"
-            )
 
 
 def _check_graded_cell(
     sw: ResolvedSweep, psd: str, k: int, phi: float, source: str, lines: KeyLines
 ) -> None:
-    """2·f·R_max < C/2 for the radii of the grading ``psd`` at the smallest N."""
-    if not sw.rint_ratio:
-        return  # tessellation networks only: no R_int to hold
-    n_small, f = min(sw.N), max(sw.rint_ratio)
+    """4·R_max < C for the radii of the grading ``psd`` at the smallest N."""
+    n_small = min(sw.N)
     r_max, cell = axes.max_radius_and_cell(psd, sw.base, n_small, sw.radius, phi)
     cell *= _shortest(sw.packing)
-    if 4.0 * f * r_max >= cell:
+    if 4.0 * r_max >= cell:
         raise InputError(
             f"{where(source, lines, ('sweep', k, 'N'))}sweep[{k}] ({sw.name!r}): "
             f"psd {psd!r} with N = {n_small} gives a cell C ~ {cell:.4g} at packing fraction "
-            f"{phi:.3g} but its largest spheres (R_max = {r_max:.4g}) at rint_ratio {f:g} need "
-            f"C > 4*f*R_max = {4 * f * r_max:.4g}; use a larger N, a smaller rint_ratio or a "
-            "narrower grading"
+            f"{phi:.3g} but its largest spheres (R_max = {r_max:.4g}) need C > 4*R_max = "
+            f"{4 * r_max:.4g}; use a larger N or a narrower grading"
         )
 
 

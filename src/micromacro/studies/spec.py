@@ -2,7 +2,7 @@
 
 :func:`load_study` / :func:`parse_study` validate a study file completely before any
 work starts (unknown keys, wrong types, empty grids, unknown or invalid ``packing`` and
-``homogenize`` options, cells too small for R_int, studies too large for the store or
+``homogenize`` options, gradings too wide for the cell, studies too large for the store or
 for this machine's memory: see :mod:`micromacro.studies.checks`) and return a
 :class:`StudySpec` whose :class:`ResolvedSweep` s have their defaults applied and their
 k_S/k_N grids expanded.
@@ -524,8 +524,8 @@ def parse_study(text: str, source: str = "<study>") -> StudySpec:
     Raises
     ------
     InputError
-        Not TOML, an unknown or bad key (its line named), duplicate sweep names, a cell
-        too small for R_int/R, a study too large.
+        Not TOML, an unknown or bad key (its line named), duplicate sweep names, a
+        grading too wide for the cell, a study too large.
 
     See Also
     --------
