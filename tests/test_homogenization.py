@@ -94,6 +94,20 @@ def test_affine_is_upper_bound(dense300, rint, ks):
     assert lam.max() > 1e-3 * np.abs(res.D).max()  # random packing: strictly below affine
 
 
+def test_a_force_based_rule_above_its_own_affine_stiffness_is_no_error():
+    """yade-cpm has no minimum principle: its (beta-scaled) affine D is no strict bound.
+    On 3 spheres at R_int/R = 3, D_e exceeds it by 1.03e-5 of its largest eigenvalue and
+    is right (the 4 x 4 x 4 tiling gives it to 1e-14); it raised IllConditionedError."""
+    p = mm.pack(3, seed=3)
+    net = links(p, 3.0, link_rule="yade-cpm")
+    res = mm.homogenize(net, 1.0, 0.2)
+    M = res.affine["D"] - res.D
+    scale = np.linalg.eigvalsh(res.affine["D"])[-1]
+    assert np.linalg.eigvalsh(0.5 * (M + M.T))[0] < -1e-5 * scale  # above it
+    tiled = mm.homogenize(links(p.tile(4), 3.0, link_rule="yade-cpm"), 1.0, 0.2, check=False)
+    assert np.abs(res.D - tiled.D).max() < 1e-10 * np.abs(res.D).max()
+
+
 def test_dense_refuses_large_cells_at_once(tmp_path, capsys):
     """solver='dense' on 1331 particles was an O(N^3) eigen-decomposition of a 7992² matrix
     (minutes; at N = 1e5 a 2.6 TB allocation): now a one-line InputError, before any work."""

@@ -264,12 +264,24 @@ def _check_singular(
     )
 
 
-def _check_bound(D: np.ndarray, D_aff: np.ndarray, rtol: float, kb_kn: float, kt_ks: float) -> None:
+def _check_bound(
+    D: np.ndarray,
+    D_aff: np.ndarray,
+    rtol: float,
+    kb_kn: float,
+    kt_ks: float,
+    energy_based: bool = True,
+) -> None:
     """Raise IllConditionedError if D_e violates the affine bound D_aff − D_e ⪰ 0 (eq. 11).
 
     The affine field is admissible, so no solve can give a D_e above D_aff (moment
-    springs do not change it: affine rotations are zero); for the force-based rules the
-    symmetric part of D_aff − D_e is judged. Its smallest eigenvalue, relative to the
+    springs do not change it: affine rotations are zero). A force-based rule has no
+    minimum principle and its affine stiffness (the rule's β-scaled one) is no strict
+    bound: yade-cpm on 3 spheres at R_int/R = 3 exceeds it by 1.03e-5 of its largest
+    eigenvalue with the right D_e (the cell tiled 4 × 4 × 4 gives it to 1e-14; on 2000
+    spheres at 5 the margin is +6.7e-5), so those rules (``energy_based`` False) are
+    judged at 100 times the tolerance, which still catches the ill-conditioned solves
+    below. Its smallest eigenvalue, relative to the
     largest of D_aff, was measured at the default rtol 1e-6 on N = 150–300 equal and
     polydisperse spheres, R_int/R 1.05–2, k_S/k_N 0.2, 1, ∞: ≥ −1.6e-10 in 306 solves
     of the rules paper, gap, yade-cpm, yade-cohfrict (kb_kn = kt_ks = 0, 10); ≥ −2.3e-10
@@ -285,7 +297,8 @@ def _check_bound(D: np.ndarray, D_aff: np.ndarray, rtol: float, kb_kn: float, kt
     M = D_aff - D
     worst = float(np.linalg.eigvalsh(0.5 * (M + M.T))[0])
     scale = float(np.linalg.eigvalsh(D_aff)[-1])
-    if worst >= -BOUND_RTOL * max(1.0, rtol / 1e-6) * scale:
+    loose = 1.0 if energy_based else 100.0
+    if worst >= -BOUND_RTOL * loose * max(1.0, rtol / 1e-6) * scale:
         return
     if kb_kn or kt_ks:
         remedy = f"use a smaller kb_kn/kt_ks (now {kb_kn:g}, {kt_ks:g})"
@@ -680,7 +693,7 @@ class Homogenizer:
         D_aff = _affine(net, kn, ks)
         if check:
             _check_singular(D, D_aff, kn, ks, net)
-            _check_bound(D, D_aff, rtol, kb_kn, kt_ks)
+            _check_bound(D, D_aff, rtol, kb_kn, kt_ks, RULES[net.link_rule])
         constants = _constants(D, D_aff, kn, ks, net)
         t3 = time.perf_counter()
         t1 = t_units + t_assemble  # the unit systems' assembly (first call) counts too
