@@ -3,7 +3,8 @@
 docs/model.md ("Unequal spheres"): Δ_N = n·w, Δ_S = P_t[β w − (b_i φ_i + b_j φ_j) × n],
 f = (A/ℓ)(k_N Δ_N n + k_S Δ_S) on i and −f on j, torques t_i n × f on i and t_j n × f on
 j, with (β, b, t) per rule and the area rules; the moment springs ½ θᵀ Q θ of
-micromacro.core.rules. Links by brute force over the 27 images (L ≤ f·(R_i + R_j)), the
+micromacro.core.rules. Links by brute force over every image within reach (L ≤ f·(R_i +
+R_j); in a narrow cell a pair at several images and a sphere with its own), the
 stiffness K = Tᵀ W B as dense 18 × 18 blocks, D_e = (K_EE − K_Eu K_uu⁺ K_uE)/V by an SVD
 pseudo-inverse. Nothing is shared with micromacro's network, assembly or solvers.
 """
@@ -17,7 +18,6 @@ import micromacro as mm
 
 from .lattices import polydisperse
 
-SHIFTS = np.array(list(itertools.product((-1, 0, 1), repeat=3)), dtype=float)
 #: β, kinematic arms b, torque arms t: "half" L/2, "gap" R + g/2, "rad" R
 RULES = {
     "paper": ("one", "half", "half"),
@@ -35,13 +35,22 @@ def skew(a):
     return S - S.transpose(0, 2, 1)
 
 
+def shifts_for(p, f):
+    """Every image shift k within reach (|k_a| <= reach / w_a + 1): the 27 of
+    {-1, 0, 1}^3 for a cell wider than the reach."""
+    m = int(np.ceil(2.0 * f * p.radii.max() / p.cell.min_width)) if p.n else 1
+    return np.array(list(itertools.product(range(-m, m + 1), repeat=3)), dtype=float)
+
+
 def reference_D(p, f, kn, ks, rule, area, kb_kn=0.0, kt_ks=0.0):
     x, r, H, n = p.positions, p.radii, p.cell.matrix, p.n
-    iu, ju = np.triu_indices(n, 1)
+    iu, ju = np.triu_indices(n, 0)  # a sphere with its own images (i = j) too
     links = []
-    for k in SHIFTS:
+    for k in shifts_for(p, f):
         d = x[ju] - x[iu] + H @ k
         on = np.linalg.norm(d, axis=1) <= f * (r[iu] + r[ju])
+        if not k[np.flatnonzero(k)[:1]].sum() > 0:  # k = 0 or -k first: i = j once per bar
+            on &= iu != ju
         links += [(a, b, H @ k, dd) for a, b, dd in zip(iu[on], ju[on], d[on])]
     i, j = np.array([q[0] for q in links]), np.array([q[1] for q in links])
     s, d = np.array([q[2] for q in links]), np.array([q[3] for q in links])
@@ -105,6 +114,18 @@ def test_every_cutoff_rule_matches_the_dense_reference(poly, rule, area):
     net = mm.links(poly, rint_ratio=1.25, area=area, link_rule=rule)
     assert net.count == m
     D = mm.homogenize(net, kn=1.0, ks=0.4, rtol=1e-10).D
+    assert np.abs(D - D_ref).max() <= 1e-8 * np.abs(D_ref).max()
+
+
+@pytest.mark.parametrize("rule", sorted(RULES))
+def test_a_cell_narrower_than_the_cutoff_matches_the_dense_reference(rule):
+    """10 unequal spheres (cell about 4.6 R) at f = 2: pairs at several images and spheres
+    with their own; the reference enumerates them itself and adds no blocks together."""
+    p = polydisperse(10, seed=3, fuzz=0.3)
+    D_ref, m = reference_D(p, 2.0, 1.0, 0.4, rule, "min", kb_kn=0.5, kt_ks=0.5)
+    net = mm.links(p, rint_ratio=2.0, link_rule=rule)
+    assert net.repeated_pairs and np.any(net.i == net.j) and net.count == m
+    D = mm.homogenize(net, kn=1.0, ks=0.4, kb_kn=0.5, kt_ks=0.5, rtol=1e-10).D
     assert np.abs(D - D_ref).max() <= 1e-8 * np.abs(D_ref).max()
 
 
