@@ -277,7 +277,7 @@ def test_bad_input_is_a_one_line_error(dense, kwargs, message):
     assert "\n" not in str(err.value)
 
 
-def test_laguerre_empty_cell_and_too_small_packings_are_refused():
+def test_laguerre_empty_cell_and_a_one_sphere_voronoi_cell_are_refused():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 6.0, (40, 3))
     r = np.full(40, 1.0)
@@ -287,11 +287,32 @@ def test_laguerre_empty_cell_and_too_small_packings_are_refused():
         mm.links(mm.Packing(x, 6.0, radii=r), network="laguerre")
     assert "\n" not in str(err.value)
     with pytest.raises(InputError, match="packing too small for a periodic tessellation"):
-        mm.links(bcc(2), network="voronoi")
-    with pytest.raises(InputError, match="packing too small for a periodic tessellation"):
-        mm.links(
-            mm.Packing(np.array([[0.5, 0.5, 0.5], [1.5, 1.7, 1.2]]), 3.0, 0.4), network="voronoi"
-        )
+        one = mm.Packing(np.array([[0.3, 1.1, 0.7]]), 2.0, 1.0)  # beyond one image layer
+        mm.links(one, network="voronoi")
+
+
+@pytest.mark.parametrize(
+    "packing",
+    [
+        bcc(2),
+        mm.Packing(np.array([[0.5, 0.5, 0.5], [1.5, 1.7, 1.2]]), 3.0, 0.4),
+        polydisperse(10, seed=3, fuzz=0.3),
+    ],
+    ids=["bcc2", "two", "poly10"],
+)
+@pytest.mark.parametrize("network", ["voronoi", "laguerre"])
+def test_small_cells_facets_at_several_images_give_the_d_of_their_tiling(packing, network):
+    """A cell whose particles' cells meet two images of a neighbour or their own image
+    (was refused): one link per facet, the D_e of the 3 x 3 x 3 tiling, sum A L = 3V."""
+    net = mm.links(packing, network=network)
+    tiled = mm.links(packing.tile(3), network=network)
+    assert net.repeated_pairs and not tiled.repeated_pairs
+    assert tiled.count == 27 * net.count
+    assert net.geometry_ratio == pytest.approx(1.0, abs=1e-12)
+    kw = {"kb_kn": 0.5, "kt_ks": 0.5}
+    D = mm.homogenize(net, 1.0, 0.3, solver="dense", **kw).D
+    D_tiled = mm.homogenize(tiled, 1.0, 0.3, solver="direct", **kw).D
+    assert np.abs(D - D_tiled).max() < 1e-10 * np.abs(D_tiled).max()
 
 
 def test_cli_network_voronoi_and_laguerre(dense, tmp_path, capsys):

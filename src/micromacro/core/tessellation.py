@@ -422,29 +422,18 @@ def facets(
 ) -> Facets:
     """One view i → (j, k) with i < j of every facet of the periodic tessellation.
 
-    ``min_area`` (relative to the mean facet area) drops the facets below it. InputError
-    when a cell meets its own image or two images of one neighbour (a packing too small
-    for a periodic tessellation: a link network needs unique pairs).
+    ``min_area`` (relative to the mean facet area) drops the facets below it. In a small
+    cell a particle's cell may meet two images of one neighbour (two links of the pair)
+    or its own image (i = j: the view whose shift k has a positive first nonzero
+    component), as the cutoff network's links do (:func:`micromacro.links`).
     """
     min_area = check_min_area(min_area)
     half = half_facets(positions, cell, weights)
-    if np.any(half.i == half.j):
-        k = int(half.i[np.argmax(half.i == half.j)])
-        raise InputError(
-            f"packing too small for a periodic tessellation: the cell of particle {k} "
-            f"touches its own image (cell {cell.describe()}); use more particles"
-        )
-    f = half.take(half.i < half.j)
+    k = half.shift.astype(np.int64)
+    first = k[np.arange(k.shape[0]), np.argmax(k != 0, axis=1)] if k.size else k[:, 0]
+    f = half.take((half.i < half.j) | ((half.i == half.j) & (first > 0)))
     key = f.i * (int(f.j.max(initial=0)) + 1) + f.j
-    order = np.argsort(key, kind="stable")
-    if np.any(np.diff(key[order]) == 0):
-        a = order[np.flatnonzero(np.diff(key[order]) == 0)[0]]
-        raise InputError(
-            f"packing too small for a periodic tessellation: particles {int(f.i[a])} and "
-            f"{int(f.j[a])} share facets across two images (cell {cell.describe()}); "
-            "use more particles"
-        )
-    f = f.take(order)
+    f = f.take(np.argsort(key, kind="stable"))
     if min_area > 0 and f.count:
         f = f.take(f.area >= min_area * f.area.mean())
     return f
