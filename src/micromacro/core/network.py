@@ -386,7 +386,7 @@ def links(
     InputError
         A ``packing`` that is not a :class:`Packing`, a bad name or rule, a rule that
         does not fit the network, rint_ratio < 1, or a cell too small for a
-        tessellation (its pairs must be unique).
+        tessellation (neighbours beyond one image layer of the cell).
 
     See Also
     --------
