@@ -473,13 +473,13 @@ def _rule0(args: argparse.Namespace) -> str:
 
 
 def _repeated_lines(lk: dict) -> list[str]:
-    """A note for a cell narrower than two link reaches (several images per pair)."""
+    """A note for a small cell (some pairs linked at several images)."""
     if not lk.get("repeated_pairs"):
         return []
     return [
-        "  cell narrower than two link reaches: pairs linked at several images (and spheres "
-        "to their own); D_e is that of the cell tiled until single images remain "
-        "(YADE, LAMMPS and OOFEM cannot run such a cell)"
+        "  small cell: some pairs are linked at several images (or a particle to its own); "
+        "D_e is that of the cell tiled until each pair has one image (YADE, LAMMPS and OOFEM "
+        "cannot run such a cell)"
     ]
 
 

@@ -64,11 +64,11 @@ def check_one_image(net: Any, engine: str) -> None:
         return
     w = net.cell.min_width
     raise InputError(
-        f"{engine} links each pair once, at its nearest image, but this cell (smallest "
-        f"width {w:.6g}) is narrower than two link reaches (the longest link is "
-        f"{float(net.length.max()):.6g}): some pairs are linked at several images or a "
-        "particle to its own, which micromacro solves and the engine cannot; use a larger "
-        "cell (more particles, or Packing.tile in Python) or a smaller rint_ratio"
+        f"{engine} links each pair once, at its nearest image, but in this cell (smallest "
+        f"width {w:.6g}, longest link {float(net.length.max()):.6g}) some pairs are linked "
+        "at several images or a particle to its own, which micromacro solves and the "
+        "engine cannot; use a larger cell (more particles, or Packing.tile in Python) or a "
+        "smaller rint_ratio"
     )
 
 
