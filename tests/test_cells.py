@@ -185,6 +185,20 @@ def test_a_cell_narrower_than_the_cutoff_has_the_d_of_its_tiling(rule, rint):
     assert np.abs(D - D.T).max() < 1e-12 * np.abs(D).max() or rule.startswith("yade")
 
 
+def test_merge_blocks_adds_the_blocks_at_one_place():
+    import scipy.sparse as sp
+
+    from micromacro.core.stiffness import merge_blocks
+
+    rng = np.random.default_rng(0)
+    indptr, indices = np.array([0, 3, 5, 5, 6]), np.array([1, 0, 1, 3, 3, 2])  # row 0 unsorted
+    K = sp.bsr_matrix((rng.random((6, 6, 6)), indices, indptr), shape=(24, 24))
+    M = merge_blocks(K)
+    assert M.indptr.tolist() == [0, 2, 3, 3, 4] and M.indices.tolist() == [0, 1, 3, 2]
+    assert np.abs(M.toarray() - K.toarray()).max() < 1e-15
+    assert merge_blocks(M) is M  # nothing to merge: the same matrix
+
+
 def test_one_sphere_simple_cubic_cell_equals_the_affine_sum():
     """One sphere in a cube of edge 2R: three self-image bars (six neighbours); every
     particle a centre of symmetry, so D_e is the affine sum (eq. 11), as for 27 spheres."""

@@ -233,8 +233,10 @@ def merge_blocks(K: sp.bsr_matrix) -> sp.bsr_matrix:
     :attr:`~micromacro.core.network.LinkNetwork.repeated_pairs`) added into one, so that
     every row holds each column once (the solvers' smoothers and block diagonals).
 
-    The rows' columns must be sorted (as :func:`block_pattern` lays them out).
+    The rows' columns come sorted from :func:`block_pattern`; others are sorted first.
     """
+    if not K.has_sorted_indices:
+        K = K.sorted_indices()
     nrows = K.indptr.shape[0] - 1
     rows = np.repeat(np.arange(nrows, dtype=np.int64), np.diff(K.indptr))
     key = rows * np.int64(max(K.shape[1] // K.blocksize[1], 1)) + K.indices
