@@ -185,6 +185,14 @@ def test_a_cell_narrower_than_the_cutoff_has_the_d_of_its_tiling(rule, rint):
     assert np.abs(D - D.T).max() < 1e-12 * np.abs(D).max() or rule.startswith("yade")
 
 
+def test_a_reach_beyond_127_cells_is_refused():
+    """Image shifts are int8: a cutoff of more than 127 cell widths would wrap them."""
+    one = mm.Packing(np.array([[1.0, 1.0, 1.0]]), 2.0, 1.0)
+    assert mm.links(one, 10.0).count > 0
+    with pytest.raises(InputError, match="more than 127 cells"):
+        mm.links(one, 200.0)
+
+
 def test_merge_blocks_adds_the_blocks_at_one_place():
     import scipy.sparse as sp
 

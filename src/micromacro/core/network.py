@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from micromacro.core.cell import Cell, as_cell
+from micromacro.core.cell import Cell, as_cell, shift_range
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
 from micromacro.core.rules import (
@@ -441,6 +441,11 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
     equal = packing.equal_radii
     R_max = packing.radius if equal else float(radii.max())
     reach = 2.0 * r * R_max
+    if shift_range(cell, reach).max() > np.iinfo(np.int8).max:
+        raise InputError(
+            f"rint_ratio {r:g} reaches {reach:.4g}, more than 127 cells (smallest width "
+            f"{cell.min_width:.4g}) away: image shifts are stored as int8; use a larger cell"
+        )
     pairs = periodic_pairs(packing.positions, cell, reach, sort=True, self_images=True)
     i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
