@@ -146,8 +146,15 @@ def test_resume_on_cluster_after_partial_run(full_sync, client, tmp_path):
     assert df1.attrs["run"]["stopped_early"]
     import time
 
-    deadline = time.time() + 30  # cancelled tasks already running finish (and store) on their own
-    while any(client.processing().values()) and time.time() < deadline:
+    # cancelled tasks already running finish (and store) on their own, and the scheduler no
+    # longer lists them: wait until no task is listed and the store has not grown for 2 s
+    deadline, last, since = time.time() + 60, -1, time.time()
+    while time.time() < deadline:
+        count = len(mtimes(tmp_path))
+        if count != last:
+            last, since = count, time.time()
+        elif not any(client.processing().values()) and time.time() - since > 2.0:
+            break
         time.sleep(0.1)
     n_done = len(mtimes(tmp_path))
     assert n_done >= 2 * 3
