@@ -31,7 +31,15 @@ import numpy as np
 
 from micromacro.errors import InputError
 
-__all__ = ["Cell", "CELL_KINDS", "MAX_LENGTH", "as_cell", "parse_cell", "shift_range"]
+__all__ = [
+    "Cell",
+    "CELL_KINDS",
+    "MAX_LENGTH",
+    "as_cell",
+    "parse_cell",
+    "positive_shifts",
+    "shift_range",
+]
 
 #: Largest cell length: V = det H stays a finite float
 MAX_LENGTH = 1e100
@@ -403,6 +411,14 @@ def _kind_of(H: np.ndarray) -> str:
 def as_cell(value: object) -> Cell:
     """``value`` as a :class:`Cell` (itself if it is one)."""
     return value if isinstance(value, Cell) else Cell(value)
+
+
+def positive_shifts(shifts: np.ndarray) -> np.ndarray:
+    """(m,) bool: image shifts k whose first nonzero component is positive, one of each
+    pair ±k (a particle's bar to its own image k is the one to −k); False for k = 0."""
+    k = np.asarray(shifts).reshape(-1, 3)
+    first = k[np.arange(k.shape[0]), np.argmax(k != 0, axis=1)]
+    return first > 0
 
 
 def shift_range(cell: Cell, cutoff: float) -> np.ndarray:

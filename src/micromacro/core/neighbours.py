@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from micromacro.core.cell import Cell, as_cell, shift_range
+from micromacro.core.cell import Cell, as_cell, positive_shifts, shift_range
 from micromacro.core.kernel_set import use_numpy
 
 __all__ = ["Pairs", "periodic_pairs"]
@@ -231,9 +231,7 @@ def _image_pairs(x: np.ndarray, cell: Cell, cutoff: float, self_images: bool = F
     images = cell.images(shifts)
     n = x.shape[0]
     ii, jj = np.triu_indices(n, 0 if self_images else 1)
-    # a centre's own images: k and −k give the same bar, k = 0 is the centre itself
-    first = shifts[np.arange(len(shifts)), np.argmax(shifts != 0, axis=1)]
-    own = first > 0
+    own = positive_shifts(shifts)  # a centre's own images: one bar per ±k, none at k = 0
     found = []
     step = max(1, BRUTE_CHUNK // len(shifts))
     for a in range(0, len(ii), step):

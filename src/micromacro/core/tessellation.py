@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from micromacro.core.cell import Cell
+from micromacro.core.cell import Cell, positive_shifts
 from micromacro.errors import InputError
 
 __all__ = [
@@ -429,9 +429,8 @@ def facets(
     """
     min_area = check_min_area(min_area)
     half = half_facets(positions, cell, weights)
-    k = half.shift.astype(np.int64)
-    first = k[np.arange(k.shape[0]), np.argmax(k != 0, axis=1)] if k.size else k[:, 0]
-    f = half.take((half.i < half.j) | ((half.i == half.j) & (first > 0)))
+    own = positive_shifts(half.shift)
+    f = half.take((half.i < half.j) | ((half.i == half.j) & own))
     key = f.i * (int(f.j.max(initial=0)) + 1) + f.j
     f = f.take(np.argsort(key, kind="stable"))
     if min_area > 0 and f.count:

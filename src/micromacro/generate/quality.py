@@ -64,10 +64,11 @@ except ImportError:  # pragma: no cover - older SciPy
         return _sph_harm(m, l, phi, theta)
 
 
-def _pairs(packing: Packing, cutoff: float):
+def _pairs(packing: Packing, cutoff: float, self_images: bool = False):
     """Pairs (i, j, branch vector d = x_j + kC − x_i) with |d| < cutoff, all images
     (:func:`micromacro.core.neighbours.periodic_pairs`, which includes |d| = cutoff)."""
-    found = periodic_pairs(np.asarray(packing.positions, dtype=np.float64), packing.cell, cutoff)
+    x = np.asarray(packing.positions, dtype=np.float64)
+    found = periodic_pairs(x, packing.cell, cutoff, self_images=self_images)
     d = found.d
     inside = np.einsum("pc,pc->p", d, d) < cutoff * cutoff
     return found.i[inside], found.j[inside], d[inside]
@@ -163,19 +164,13 @@ def bond_order(
 
 def _links_per_particle(packing: Packing, rint_ratio: float):
     """m/N with L ≤ f·(R_i + R_j) (2·R_int for equal spheres), counted without storing
-    links for equal spheres; in a cell narrower than 2·f·R_max, with every image (as
-    :func:`micromacro.links`)."""
+    links for equal spheres in a diagonal cell; in a cell narrower than 4·f·R_max with
+    every image within reach (as :func:`micromacro.links`)."""
     reach = 2.0 * rint_ratio * float(np.max(np.asarray(packing.radii)))
-    if not reach < 0.5 * packing.cell.min_width:
+    narrow = not reach < 0.5 * packing.cell.min_width
+    if narrow or not packing.equal_radii or not packing.cell.diagonal:
         r = np.asarray(packing.radii)
-        x = np.asarray(packing.positions, dtype=np.float64)
-        found = periodic_pairs(x, packing.cell, reach * (1.0 + 1e-12), self_images=True)
-        d = found.d
-        keep = np.einsum("pc,pc->p", d, d) <= (rint_ratio * (r[found.i] + r[found.j])) ** 2
-        return int(keep.sum()) / packing.n
-    if not packing.equal_radii or not packing.cell.diagonal:
-        r = np.asarray(packing.radii)
-        i, j, d = _pairs(packing, reach * (1.0 + 1e-12))
+        i, j, d = _pairs(packing, reach * (1.0 + 1e-12), self_images=True)
         keep = np.einsum("pc,pc->p", d, d) <= (rint_ratio * (r[i] + r[j])) ** 2
         return int(keep.sum()) / packing.n
     L = np.diag(packing.cell.matrix)
@@ -292,9 +287,10 @@ def quality_report(
     dict
         ``n``, ``cell``, ``cell_kind``, ``radius``, ``packing_fraction``; ``contacts``,
         ``coordination_all``, ``coordination_nonrattlers``, ``rattler_fraction``,
-        ``isostatic_nonrattlers``; ``links_per_particle`` (m/N for each f); ``max_overlap_R``; ``fabric_eigenvalues``;
-        ``crystallinity`` (``Q6_global``, ``crystal_fraction``, ...); ``meta``; and for
-        unequal spheres ``psd``, ``grading``, ``size_classes``.
+        ``isostatic_nonrattlers``; ``links_per_particle`` (m/N for each f);
+        ``max_overlap_R``; ``fabric_eigenvalues``; ``crystallinity`` (``Q6_global``,
+        ``crystal_fraction``, ...); ``meta``; and for unequal spheres ``psd``, ``grading``,
+        ``size_classes``.
 
     See Also
     --------
