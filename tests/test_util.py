@@ -96,3 +96,40 @@ def test_native_stdout_goes_to_the_log(tmp_path, capfd):
     os.write(1, b"after\n")
     assert capfd.readouterr().out == "before\nafter\n"
     assert log.read_text() == "Solving step 1\n"
+
+
+# --- progress bars in logs (stderr not a terminal) ---------------------------------------
+
+
+def test_progress_bar_in_a_log_prints_plain_rate_limited_lines(capsys):
+    from micromacro.util import progress_bar
+
+    with progress_bar(200, "work", unit="task") as bar:  # capsys: stderr is not a tty
+        for k in range(200):
+            bar.set_postfix_str(f"item {k}")  # forces a refresh in tqdm: rate-limited here
+            bar.update(1)
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert "\r" not in err and err.endswith("\n")
+    assert len(lines) == 2, lines  # the first state and the last, not 400 redraws
+    assert lines[0].startswith("work:") and "0/200" in lines[0]
+    assert "200/200" in lines[1] and "item 199" in lines[1]
+
+
+def test_progress_bar_in_a_log_prints_a_line_per_interval(capsys, monkeypatch):
+    import micromacro.util as util
+
+    monkeypatch.setattr(util, "LOG_INTERVAL", 0.0)
+    with util.progress_bar(3, "work", mininterval=0, miniters=1) as bar:
+        for _ in range(3):
+            bar.update(1)
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split("|")[0].split()[-1] for line in lines] == ["0%", "33%", "67%", "100%"]
+
+
+def test_disabled_progress_bar_prints_nothing(capsys):
+    from micromacro.util import progress_bar
+
+    with progress_bar(3, "work", enabled=False) as bar:
+        bar.update(3)
+    assert capsys.readouterr().err == ""

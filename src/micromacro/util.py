@@ -150,18 +150,53 @@ def native_stdout_to(path: str | os.PathLike) -> Iterator[None]:
         os.close(saved)
 
 
+#: seconds between two progress lines when stderr is not a terminal (a batch job's log)
+LOG_INTERVAL = 30.0
+
+
 def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str = "it", **kwargs):
     """A tqdm bar on stderr (the one place the package configures tqdm).
 
     ``enabled=False`` gives a disabled bar whose methods do nothing, so callers never
-    branch on it. Extra keyword arguments go to :class:`tqdm.tqdm`.
+    branch on it. Extra keyword arguments go to :class:`tqdm.tqdm`. When stderr is not a
+    terminal (a log file, a pipe), the bar prints plain lines instead of redrawing one:
+    the first, then at most one every ``LOG_INTERVAL`` seconds, and the last state.
     """
     import sys
 
     from tqdm import tqdm
 
     options = {"file": sys.stderr, "dynamic_ncols": True, "leave": False, "smoothing": 0.1}
-    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, **(options | kwargs))
+    isatty = getattr(sys.stderr, "isatty", None)
+    cls = tqdm if isatty is not None and isatty() else _log_bar_class()
+    return cls(total=total, desc=desc, unit=unit, disable=not enabled, **(options | kwargs))
+
+
+def _log_bar_class():
+    """A tqdm subclass for logs: one line per display, rate-limited (see progress_bar)."""
+    import time
+
+    from tqdm import tqdm
+
+    class LogBar(tqdm):
+        _logged_at = -float("inf")
+        _last_line = ""
+
+        def display(self, msg=None, pos=None):
+            closing = self.disable  # tqdm.close sets it before its last display
+            if msg == "" and not closing:
+                return False
+            now = time.monotonic()
+            if not closing and now - self._logged_at < LOG_INTERVAL:
+                return False
+            line = self.__str__() if not msg else msg
+            if line != self._last_line:
+                self.fp.write(line + "\n")
+                self.fp.flush()
+            self._logged_at, self._last_line = now, line
+            return False  # nothing for tqdm.close to clear
+
+    return LogBar
 
 
 def with_value(msg: str, value: object) -> str:
