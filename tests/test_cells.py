@@ -268,7 +268,7 @@ def test_parse_cell_forms():
         parse_cell("6,9")
 
 
-EXTS = [".txt", ".data", ".vtu", ".vtp"]
+EXTS = [".txt", ".data", ".dump", ".vtu", ".vtp"]
 
 
 @pytest.mark.parametrize("ext", EXTS)
@@ -285,7 +285,11 @@ def test_every_format_keeps_the_cell(dense, tmp_path, ext, kind):
     path = tmp_path / f"p{ext}"
     write_any(p, path)
     back = read_any(path)
-    assert back.cell.kind == kind and np.array_equal(back.cell.matrix, p.cell.matrix)
+    assert back.cell.kind == kind
+    if ext == ".dump":  # a LAMMPS dump holds the bounding box: hi = (hi + max) - max
+        assert np.allclose(back.cell.matrix, p.cell.matrix, rtol=1e-15, atol=0)
+    else:
+        assert np.array_equal(back.cell.matrix, p.cell.matrix)
     assert np.allclose(back.positions, p.positions, rtol=0, atol=1e-12)
 
 

@@ -34,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "packing",
         help="packing file: 'x y z r' text with a '# cell C' line, "
-        "or LAMMPS data (.data, .lmp), VTK (.vtp, .vtu)",
+        "or LAMMPS data (.data, .lmp), LAMMPS dump (.dump, .lammpstrj: the last "
+        "snapshot), VTK (.vtp, .vtu)",
     )
     add_network_args(p)
     p.add_argument(

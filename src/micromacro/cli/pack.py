@@ -52,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "-o",
         "--output",
         required=True,
-        help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .vtp, .vtu",
+        help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .dump (LAMMPS "
+        "dump custom), .vtp, .vtu",
     )
     p.add_argument(
         "--radius",

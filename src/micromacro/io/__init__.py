@@ -5,6 +5,7 @@ extension                 format      module
 ========================  ==========  ==========================================
 ``.txt .dat .xyzr``       text        :mod:`micromacro.io.text` (``x y z r``, ``# cell C``)
 ``.data .lmp .lammps``    lammps      :mod:`micromacro.io.lammps` (``atom_style sphere``)
+``.dump .lammpstrj``      dump        :mod:`micromacro.io.lammps_dump` (``dump custom``)
 ``.vtp``                  vtp         :mod:`micromacro.io.vtk` (through ``vtk``)
 ``.vtu``                  vtu         :mod:`micromacro.io.vtk` (through ``meshio``)
 ========================  ==========  ==========================================
@@ -41,6 +42,7 @@ __all__ = [
 FORMATS: dict[str, str] = {
     **{e: "text" for e in (".txt", ".dat", ".xyzr")},
     **{e: "lammps" for e in (".data", ".lmp", ".lammps")},
+    **{e: "dump" for e in (".dump", ".lammpstrj")},
     ".vtp": "vtp",
     ".vtu": "vtu",
 }
@@ -48,18 +50,32 @@ FORMATS: dict[str, str] = {
 
 def _readers() -> dict[str, Callable[..., Packing]]:
     from micromacro.io.lammps import read_lammps
+    from micromacro.io.lammps_dump import read_dump
     from micromacro.io.text import read_text
     from micromacro.io.vtk import read_vtp, read_vtu
 
-    return {"text": read_text, "lammps": read_lammps, "vtp": read_vtp, "vtu": read_vtu}
+    return {
+        "text": read_text,
+        "lammps": read_lammps,
+        "dump": read_dump,
+        "vtp": read_vtp,
+        "vtu": read_vtu,
+    }
 
 
 def _writers() -> dict[str, Callable[..., None]]:
     from micromacro.io.lammps import write_lammps
+    from micromacro.io.lammps_dump import write_dump
     from micromacro.io.text import write_text
     from micromacro.io.vtk import write_vtp, write_vtu
 
-    return {"text": write_text, "lammps": write_lammps, "vtp": write_vtp, "vtu": write_vtu}
+    return {
+        "text": write_text,
+        "lammps": write_lammps,
+        "dump": write_dump,
+        "vtp": write_vtp,
+        "vtu": write_vtu,
+    }
 
 
 READERS = _readers()
@@ -79,7 +95,7 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     Returns
     -------
     str
-        ``"text"``, ``"lammps"``, ``"vtp"`` or ``"vtu"`` (or ``default``).
+        ``"text"``, ``"lammps"``, ``"dump"``, ``"vtp"`` or ``"vtu"`` (or ``default``).
 
     Raises
     ------
@@ -94,7 +110,7 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     >>> kind_of("pack.xyz")
     Traceback (most recent call last):
     ...
-    micromacro.errors.InputError: pack.xyz: unknown packing format '.xyz'; use one of .dat, .data, .lammps, .lmp, .txt, .vtp, .vtu, .xyzr
+    micromacro.errors.InputError: pack.xyz: unknown packing format '.xyz'; use one of .dat, .data, .dump, .lammps, .lammpstrj, .lmp, .txt, .vtp, .vtu, .xyzr
     """
     path = Path(path)
     ext = path.suffix.lower()

@@ -21,7 +21,7 @@ from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
-__all__ = ["read_lammps", "write_lammps"]
+__all__ = ["read_lammps", "write_lammps", "check_restricted"]
 
 _SECTIONS = {
     "Atoms",
@@ -66,8 +66,9 @@ def write_lammps(packing: Packing, path: str | os.PathLike) -> None:
         raise InputError(f"{path}: cannot write ({err.strerror or err})") from err
 
 
-def _box_lines(path: Path, cell: Cell) -> list[str]:
-    """The box lines of ``cell``: bounds from 0, and the tilt line of a triclinic cell."""
+def check_restricted(path: Path, cell: Cell) -> np.ndarray:
+    """H of ``cell`` if it is in LAMMPS's restricted form (upper triangular), else an
+    InputError: the writers of data and dump files need it."""
     H = cell.matrix
     if H[1, 0] != 0 or H[2, 0] != 0 or H[2, 1] != 0:
         raise InputError(
@@ -75,6 +76,12 @@ def _box_lines(path: Path, cell: Cell) -> list[str]:
             f"this cell ({cell.describe()}) is not in that form: rotate the packing first "
             "(Packing.transformed)"
         )
+    return H
+
+
+def _box_lines(path: Path, cell: Cell) -> list[str]:
+    """The box lines of ``cell``: bounds from 0, and the tilt line of a triclinic cell."""
+    H = check_restricted(path, cell)
     lines = [f"0.0 {float(H[k, k])!r} {a}lo {a}hi" for k, a in enumerate("xyz")]
     if cell.kind == "triclinic":
         lines.append(f"{float(H[0, 1])!r} {float(H[0, 2])!r} {float(H[1, 2])!r} xy xz yz")
