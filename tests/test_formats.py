@@ -81,6 +81,23 @@ Velocities
     np.testing.assert_allclose(p.positions, [[3.0, 5.0, 5.0], [6.0, 5.0, 5.0]])
 
 
+def test_lammps_general_triclinic_data_file(tmp_path):
+    """LAMMPS >= 2024 data files may give any cell vectors (avec, bvec, cvec, abc origin)."""
+    text = (
+        "general\n\n2 atoms\n1 atom types\n\n0 6 0 avec\n-8 0 0 bvec\n1 0 10 cvec\n"
+        "1 2 3 abc origin\n\nAtoms # sphere\n\n1 1 1.0 1 2 4 5\n2 1 1.0 1 -2 6 6\n"
+    )
+    path = tmp_path / "g.data"
+    path.write_text(text)
+    with pytest.warns(UserWarning, match="wrapped"):  # (-3, 4, 3) is outside
+        p = read_any(path)
+    assert np.array_equal(p.cell.matrix, [[0, -8, 1], [6, 0, 0], [0, 0, 10]])
+    assert np.allclose(p.positions, p.cell.wrap(np.array([[1.0, 2, 2], [-3, 4, 3]])))
+    path.write_text(text.replace("1 0 10 cvec\n", ""))
+    with pytest.raises(InputError, match="box incomplete"):
+        read_any(path)
+
+
 def test_lammps_reads_orthorhombic_and_rejects_bad_diameters(tmp_path):
     base = "t\n\n1 atoms\n\n0 4 xlo xhi\n0 4 ylo yhi\n0 {z} zlo zhi\n\nAtoms # sphere\n\n1 1 {d} 1 1 1 1\n"
     bad = tmp_path / "a.data"

@@ -1,5 +1,6 @@
 """LAMMPS dump files (micromacro.io.lammps_dump): boxes, columns, snapshots, bad files,
-and (marked ``lammps``) dumps written by LAMMPS itself, restricted and general triclinic."""
+and (marked ``lammps``) dumps written by LAMMPS itself, restricted and general triclinic,
+against the general-triclinic data file LAMMPS read them from."""
 
 from __future__ import annotations
 
@@ -178,7 +179,7 @@ def _lammps_dumps(poly, tmp_path):
 def test_dumps_written_by_lammps(poly, tmp_path):
     frac, H, G = _lammps_dumps(poly, tmp_path)
     D = mm.homogenize(mm.links(mm.Packing(frac @ H.T, cell=H, radii=poly.radii), 1.4), 1.0, 0.3).D
-    for name, cell in (("r.dump", None), ("s.lammpstrj", None), ("g.dump", G)):
+    for name, cell in (("r.dump", None), ("s.lammpstrj", None), ("g.dump", G), ("g.data", G)):
         p = read_any(tmp_path / name)
         if cell is not None:  # the general frame: the cell vectors as given
             assert np.allclose(p.cell.matrix, cell, rtol=0, atol=1e-12)

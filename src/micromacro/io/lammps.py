@@ -3,8 +3,9 @@
 ``Atoms # sphere`` lines are ``id type diameter density x y z [ix iy iz]``: LAMMPS
 stores the *diameter*; density is written as 1. The box is orthorhombic (a cube is one)
 or triclinic with an ``xy xz yz`` tilt line: cell vectors a = (l_x, 0, 0),
-b = (xy, l_y, 0), c = (xz, yz, l_z), LAMMPS's restricted form. A shifted origin is moved
-to 0. Atoms are sorted by id. A cell not in that form (rotate it with
+b = (xy, l_y, 0), c = (xz, yz, l_z), LAMMPS's restricted form; or general triclinic
+(``ax ay az avec``, ``bvec``, ``cvec`` and ``ox oy oz abc origin`` lines, LAMMPS ≥ 2024:
+any cell vectors, read only). A shifted origin is moved to 0. Atoms are sorted by id. A cell not in that form (rotate it with
 :meth:`~micromacro.core.packing.Packing.transformed` first) cannot be written.
 """
 
@@ -103,13 +104,26 @@ def _tilt(path: Path, k: int, parts: list[str]) -> tuple[float, float, float] | 
     return values  # type: ignore[return-value]
 
 
+#: the general-triclinic box lines (LAMMPS >= 2024): ``ax ay az avec`` ... ``ox oy oz abc origin``
+_GENERAL = {("avec",): "a", ("bvec",): "b", ("cvec",): "c", ("abc", "origin"): "o"}
+
+
+def _general(parts: list[str]) -> tuple[str, tuple[float, float, float]] | None:
+    """("a" | "b" | "c" | "o", vector) of a general-triclinic box line, None otherwise."""
+    for words, key in _GENERAL.items():
+        if len(parts) == 3 + len(words) and tuple(parts[3:]) == words:
+            return key, (float(parts[0]), float(parts[1]), float(parts[2]))
+    return None
+
+
 def _header(
     path: Path, lines: list[str]
-) -> tuple[int, dict[str, tuple[float, float]], tuple[float, float, float] | None, int]:
-    """Atom count, box bounds, tilt factors (or None) and the index of the ``Atoms`` line."""
+) -> tuple[int, dict[str, tuple], tuple[float, float, float] | None, int]:
+    """Atom count, box bounds (``x y z`` -> (lo, hi); or ``a b c o`` -> vector for a
+    general triclinic box), tilt factors (or None) and the index of the ``Atoms`` line."""
     natoms = None
     tilt = None
-    bounds: dict[str, tuple[float, float]] = {}
+    bounds: dict[str, tuple] = {}
     for k, raw in enumerate(lines[1:], start=1):
         parts = raw.split("#", 1)[0].split()
         if not parts:
@@ -118,6 +132,9 @@ def _header(
             natoms = int(parts[0])
         elif len(parts) == 4 and parts[2] in ("xlo", "ylo", "zlo"):
             bounds[parts[2][0]] = (float(parts[0]), float(parts[1]))
+        elif _general(parts) is not None:
+            key, vector = _general(parts)  # type: ignore[misc]
+            bounds[key] = vector
         elif _tilt(path, k, parts) is not None:
             tilt = _tilt(path, k, parts)
         elif parts[0] == "Atoms":
@@ -164,23 +181,31 @@ def _atoms(path: Path, lines: list[str], start: int, natoms: int) -> np.ndarray:
 
 
 def _box(
-    path: Path, bounds: dict[str, tuple[float, float]], tilt: tuple[float, float, float] | None
+    path: Path, bounds: dict[str, tuple], tilt: tuple[float, float, float] | None
 ) -> tuple[Cell | None, np.ndarray]:
     """The cell (None without bounds) and the origin of the box."""
     if not bounds:
         if tilt is not None:
             raise InputError(f"{path}: a tilt line but no box bounds")
         return None, np.zeros(3)
-    if set(bounds) != {"x", "y", "z"}:
-        raise InputError(f"{path}: box bounds incomplete (need xlo xhi, ylo yhi, zlo zhi)")
-    lx, ly, lz = (bounds[a][1] - bounds[a][0] for a in "xyz")
-    xy, xz, yz = tilt if tilt is not None else (0.0, 0.0, 0.0)
-    H = np.array([[lx, xy, xz], [0.0, ly, yz], [0.0, 0.0, lz]])
+    if set(bounds) == {"a", "b", "c", "o"} and tilt is None:  # general triclinic
+        H = np.array([bounds[v] for v in "abc"]).T
+        origin = np.array(bounds["o"])
+    elif set(bounds) == {"x", "y", "z"}:
+        lx, ly, lz = (bounds[a][1] - bounds[a][0] for a in "xyz")
+        xy, xz, yz = tilt if tilt is not None else (0.0, 0.0, 0.0)
+        H = np.array([[lx, xy, xz], [0.0, ly, yz], [0.0, 0.0, lz]])
+        origin = np.array([bounds[a][0] for a in "xyz"])
+    else:
+        raise InputError(
+            f"{path}: box incomplete: need xlo xhi, ylo yhi, zlo zhi [xy xz yz], or the "
+            "general triclinic avec, bvec, cvec and abc origin lines"
+        )
     try:
         cell = Cell(H)
     except InputError as err:
         raise InputError(f"{path}: box: {err}") from err
-    return cell, np.array([bounds[a][0] for a in "xyz"])
+    return cell, origin
 
 
 def read_lammps(path: str | os.PathLike, cell: object | None = None) -> Packing:
