@@ -376,3 +376,124 @@ def test_io_misuse_names_the_argument(packing, tmp_path, call):
 
     with pytest.raises(InputError, match="packing|header|path"):
         call(mm, packing, tmp_path / "p.txt")
+
+
+# --- YADE's VTKRecorder: 'radii', float32 points, unwrapped centres, no cell --------------
+
+H_YADE = np.array([[10.0, 2, 0], [0, 10, 1], [0, 0, 10]])  # O.cell.hSize: columns a, b, c
+
+
+def _yade_like_vtu(path, packing):
+    """A .vtu as YADE's VTKRecorder writes one: point array 'radii', float32 points
+    (unwrapped: shifted by a cell vector here), no cell."""
+    import meshio
+
+    x = packing.positions + packing.cell.matrix[:, 1]  # one image over, along b
+    mesh = meshio.Mesh(
+        x.astype(np.float32),
+        [("vertex", np.arange(packing.n)[:, None])],
+        point_data={"radii": np.asarray(packing.radii)},
+    )
+    meshio.write(path, mesh, file_format="vtu")
+
+
+def test_yade_vtkrecorder_spheres_need_the_cell(packing, tmp_path):
+    import micromacro as mm
+
+    p = mm.Packing(
+        packing.cell.fractional(packing.positions) @ H_YADE.T, cell=H_YADE, radius=packing.radius
+    )
+    path = tmp_path / "out-spheres.100.vtu"
+    _yade_like_vtu(path, p)
+    with pytest.raises(InputError, match="VTKRecorder.*columns of O.cell.hSize"):
+        read_any(path)
+    with pytest.warns(UserWarning, match="wrapped"):
+        back = read_any(path, cell=H_YADE.T.ravel().tolist())  # a, b, c one after another
+    d = (back.cell.fractional(back.positions) - p.cell.fractional(p.positions) + 0.5) % 1 - 0.5
+    assert np.abs(d).max() < 1e-5 and np.array_equal(back.radii, p.radii)  # float32 points
+
+
+def test_a_vtu_without_a_radius_array_names_what_it_has(packing, tmp_path):
+    import meshio
+
+    path = tmp_path / "p.vtu"
+    meshio.write(
+        path,
+        meshio.Mesh(
+            packing.positions,
+            [("vertex", np.arange(packing.n)[:, None])],
+            point_data={"mass": np.ones(packing.n)},
+        ),
+        file_format="vtu",
+    )
+    with pytest.raises(InputError, match="no 'radius' .*'mass'"):
+        read_any(path, cell=packing.cell)
+
+
+def _pericell(path, H):
+    """A pericell file as YADE's VTKRecorder writes it: hSize times the unit cube's corners."""
+    import meshio
+
+    corners = np.array(
+        [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1], [0, 0, 0], [0, 1, 0], [1, 1, 0], [1, 0, 0]]
+    )
+    points = (corners @ H.T).astype(np.float32)
+    meshio.write(path, meshio.Mesh(points, [("hexahedron", np.arange(8)[None])]), file_format="vtu")
+
+
+def test_yade_pericell_file_gives_the_cell(packing, tmp_path):
+    import micromacro as mm
+
+    p = mm.Packing(
+        packing.cell.fractional(packing.positions) @ H_YADE.T, cell=H_YADE, radius=packing.radius
+    )
+    _yade_like_vtu(tmp_path / "out-spheres.7.vtu", p)
+    _pericell(tmp_path / "out-pericell.7.vtu", H_YADE)
+    with pytest.warns(UserWarning, match="wrapped"):
+        back = read_any(tmp_path / "out-spheres.7.vtu")
+    assert (
+        np.array_equal(back.cell.matrix, H_YADE) and back.meta["cell_from"] == "out-pericell.7.vtu"
+    )
+    d = (back.cell.fractional(back.positions) - p.cell.fractional(p.positions) + 0.5) % 1 - 0.5
+    assert np.abs(d).max() < 1e-5
+    import meshio
+
+    m = meshio.read(tmp_path / "out-pericell.7.vtu")
+    m.points[2] += 1.0  # not a parallelepiped
+    meshio.write(tmp_path / "out-pericell.7.vtu", m, file_format="vtu")
+    with pytest.raises(InputError, match="not the corners"):
+        read_any(tmp_path / "out-spheres.7.vtu")
+
+
+@pytest.mark.yade
+@pytest.mark.skipif(__import__("shutil").which("yade") is None, reason="yade is not on PATH")
+def test_yade_vtkrecorder_output_is_read(tmp_path):
+    """YADE itself records a sheared periodic cell (spheres and pericell): read alone, the
+    spheres file gives the cell and the spheres of YADE's own text export of the scene."""
+    import subprocess
+
+    script = tmp_path / "rec.py"
+    script.write_text(
+        f"""from yade import pack, export
+sp = pack.SpherePack()
+sp.makeCloud(Vector3(0, 0, 0), Vector3(10, 10, 10), rMean=1.0, rRelFuzz=0.2, periodic=True,
+             seed=1, hSize=Matrix3(10, 2, 0, 0, 10, 1, 0, 0, 10))
+sp.toSimulation()
+O.cell.hSize = Matrix3(10, 2, 0, 0, 10, 1, 0, 0, 10)  # toSimulation does not keep it
+O.engines = [VTKRecorder(fileName='{tmp_path}/out-', recorders=['spheres', 'pericell'], iterPeriod=1)]
+O.run(1, True)
+export.text('{tmp_path}/spheres.txt')
+print(*[O.cell.hSize.col(k)[i] for k in range(3) for i in range(3)], sep=',',
+      file=open('{tmp_path}/cell.txt', 'w'))
+"""
+    )
+    subprocess.run(["yade", "-n", "-x", str(script)], check=True, capture_output=True, timeout=300)
+    cell = (tmp_path / "cell.txt").read_text().strip()
+    assert cell == "10.0,0.0,0.0,2.0,10.0,0.0,0.0,1.0,10.0"
+    vtu = read_any(tmp_path / "out-spheres.0.vtu")
+    assert np.array_equal(vtu.cell.matrix, H_YADE)
+    text = read_any(tmp_path / "spheres.txt", cell=[float(v) for v in cell.split(",")])
+    # export.text writes 6 significant digits, VTKRecorder float32 points
+    assert vtu.n == text.n and np.allclose(vtu.radii, text.radii, rtol=1e-5)
+    d = (vtu.cell.fractional(vtu.positions) - vtu.cell.fractional(text.positions) + 0.5) % 1
+    assert np.abs(d - 0.5).max() < 1e-5

@@ -53,7 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=cell_arg,
         default=None,
         help="the cell for files without a '# cell' line: C (cube), 'LX,LY,LZ' "
-        "(orthorhombic) or the 9 numbers of the cell vectors a, b, c",
+        "(orthorhombic) or the 9 numbers of the cell vectors a, b, c one after another: "
+        "the columns of YADE's O.cell.hSize, which YADE prints row by row (in YADE: "
+        "print(*[O.cell.hSize.col(k)[i] for k in range(3) for i in range(3)], sep=','))",
     )
     p.add_argument(
         "--form",

@@ -31,6 +31,15 @@ from micromacro.util import atomic_write, process_umask
 
 __all__ = ["read_vtp", "write_vtp", "read_vtu", "write_vtu"]
 
+#: point arrays holding the radius: this package's, and YADE's VTKRecorder's ("spheres")
+RADIUS_ARRAYS = ("radius", "radii")
+#: the message when a file has no cell (YADE's VTKRecorder writes none with the spheres)
+NO_CELL = (
+    "no cell in the file (YADE's VTKRecorder writes it into the pericell file: record "
+    "'pericell' too, beside 'spheres'); pass it: --cell C, LX,LY,LZ or the cell vectors a, b, c one after another (the columns of "
+    "O.cell.hSize, not the rows YADE prints)"
+)
+
 
 def _vtk() -> Any:
     """The ``vtkmodules`` pieces used here (one import, one error if vtk is missing)."""
@@ -148,15 +157,15 @@ def read_polydata(path: Path) -> tuple[Any, Any]:
 
 
 def read_vtp(path: str | os.PathLike, cell: object | None = None) -> Packing:
-    """Read a .vtp point cloud with a ``radius`` point array (and ``cell`` field)."""
+    """Read a .vtp point cloud with a ``radius`` (or ``radii``) point array (and ``cell`` field)."""
     path = Path(path)
     v, poly = read_polydata(path)
     if poly is None or poly.GetPoints() is None:
         raise InputError(f"{path}: no points (empty or damaged VTK PolyData file)")
     pos = np.array(v.np.vtk_to_numpy(poly.GetPoints().GetData()), dtype=np.float64)
-    arr = poly.GetPointData().GetArray("radius")
-    if arr is None:
-        raise InputError(f"{path}: no 'radius' point array")
+    data = poly.GetPointData()
+    names = [data.GetArrayName(k) for k in range(data.GetNumberOfArrays())]
+    arr = data.GetArray(_radius_array(path, names))
     radii = np.array(v.np.vtk_to_numpy(arr), dtype=np.float64)
     fc = poly.GetFieldData().GetAbstractArray("cell")
     file_cell = None
@@ -164,7 +173,7 @@ def read_vtp(path: str | os.PathLike, cell: object | None = None) -> Packing:
         file_cell = _cell_numbers(
             path, [float(fc.GetValue(k)) for k in range(fc.GetNumberOfValues())]
         )
-    c = resolve_cell(path, file_cell, cell)
+    c = resolve_cell(path, file_cell, cell, NO_CELL)
     return packing_from_arrays(path, pos, radii, c, _vtp_meta(path, poly))
 
 
@@ -189,6 +198,46 @@ def _atomic_path(path: Path) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def yade_pericell(path: Path) -> np.ndarray | None:
+    """H of the cell YADE's VTKRecorder wrote beside a spheres file, or None.
+
+    ``VTKRecorder(recorders=['spheres', 'pericell'])`` writes ``<prefix>spheres.<iter>.vtu``
+    and ``<prefix>pericell.<iter>.vtu``, a hexahedron whose corners are hSize·(0,0,1),
+    hSize·(0,1,1), hSize·(1,1,1), hSize·(1,0,1), 0, hSize·(0,1,0), hSize·(1,1,0),
+    hSize·(1,0,0): the cell vectors are corners 7, 5 and 0 (float32, as its points)."""
+    import meshio.vtu
+
+    if "spheres" not in path.name:
+        return None
+    sibling = path.with_name(path.name.replace("spheres", "pericell", 1))
+    if not sibling.is_file():
+        return None
+    try:
+        P = np.asarray(meshio.vtu.read(str(sibling)).points, dtype=np.float64)
+    except (Exception, SystemExit) as err:
+        raise InputError(f"{sibling}: cannot read YADE's pericell file ({err})") from err
+    if P.shape != (8, 3):
+        raise InputError(f"{sibling}: a YADE pericell file has 8 corners, this one {len(P)}")
+    H = np.column_stack([P[7], P[5], P[0]]) - P[4][:, None]
+    corners = np.array(
+        [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1], [0, 0, 0], [0, 1, 0]] + [[1, 1, 0], [1, 0, 0]]
+    )
+    if not np.allclose(P - P[4], corners @ H.T, rtol=0, atol=1e-6 * np.abs(H).max()):
+        raise InputError(f"{sibling}: its 8 points are not the corners of YADE's cell hSize")
+    return H
+
+
+def _radius_array(path: Path, names: list[str]) -> str:
+    """The name of the radius point array among ``names``; InputError if there is none."""
+    for name in RADIUS_ARRAYS:
+        if name in names:
+            return name
+    raise InputError(
+        f"{path}: no 'radius' (or YADE's 'radii') point array; it has "
+        f"{', '.join(repr(n) for n in names) or 'none'}"
+    )
 
 
 def _cell_numbers(path: Path, values: list[float]) -> object:
@@ -228,7 +277,9 @@ def write_vtu(packing: Packing, path: str | os.PathLike) -> None:
 
 
 def read_vtu(path: str | os.PathLike, cell: object | None = None) -> Packing:
-    """Read a .vtu point cloud written by :func:`write_vtu` (or any with ``radius``)."""
+    """Read a .vtu point cloud written by :func:`write_vtu`, or any with a ``radius`` point
+    array (``radii``: YADE's VTKRecorder; its cell comes from the ``pericell`` file beside
+    the ``spheres`` one, :func:`yade_pericell`, or from ``cell``)."""
     import meshio.vtu
 
     path = Path(path)
@@ -238,8 +289,8 @@ def read_vtu(path: str | os.PathLike, cell: object | None = None) -> Packing:
     except (Exception, SystemExit) as err:  # meshio raises many types on malformed files
         why = f"{err.__class__.__name__}: {err}" if str(err) else err.__class__.__name__
         raise InputError(f"{path}: cannot read as .vtu ({why})") from err
-    if "radius" not in mesh.point_data:
-        raise InputError(f"{path}: no 'radius' point array")
+    radius = _radius_array(path, list(mesh.point_data))
+    meta = {"format": "vtu"}
     fc = mesh.point_data.get("cell", mesh.field_data.get("cell"))
     file_cell = None
     if fc is not None and np.size(fc):
@@ -247,10 +298,14 @@ def read_vtu(path: str | os.PathLike, cell: object | None = None) -> Packing:
         file_cell = _cell_numbers(
             path, (fc if fc.ndim == 1 else fc[0]).ravel()[: 1 if fc.ndim == 1 else None].tolist()
         )
+    if file_cell is None and cell is None:
+        file_cell = yade_pericell(path)
+        if file_cell is not None:
+            meta["cell_from"] = str(path.name.replace("spheres", "pericell", 1))
     return packing_from_arrays(
         path,
         np.asarray(mesh.points, dtype=np.float64),
-        np.asarray(mesh.point_data["radius"], dtype=np.float64).ravel(),
-        resolve_cell(path, file_cell, cell),
-        {"format": "vtu"},
+        np.asarray(mesh.point_data[radius], dtype=np.float64).ravel(),
+        resolve_cell(path, file_cell, cell, NO_CELL),
+        meta,
     )
