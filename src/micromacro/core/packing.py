@@ -421,6 +421,13 @@ def check_inside(source: object, positions: np.ndarray, cell: Cell) -> int:
     return int(np.count_nonzero(np.any((s < 0) | (s >= 1.0), axis=1)))
 
 
+#: the message for a file without a cell (YADE's export.text writes none)
+NO_CELL = (
+    "no cell in the file; pass it (--cell C, LX,LY,LZ, or the cell vectors a, b, c one "
+    "after another: the columns of YADE's O.cell.hSize; cell= in Python)"
+)
+
+
 def resolve_cell(
     source: object, file_cell: object | None, cell: object | None, missing: str | None = None
 ) -> Cell:
@@ -439,7 +446,7 @@ def resolve_cell(
         Neither given, a bad cell, or a given cell that is not the file's.
     """
     if file_cell is None and cell is None:
-        raise InputError(f"{source}: " + (missing or "no cell in the file; pass it (--cell C)"))
+        raise InputError(f"{source}: " + (missing or NO_CELL))
     try:
         found = None if file_cell is None else as_cell(file_cell)
         given = None if cell is None else as_cell(cell)
