@@ -12,6 +12,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
@@ -97,6 +98,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="with --vtk: one strain exx,eyy,ezz,gyz,gzx,gxy (engineering shear) instead of "
         "the six unit strains (arrays FN, FS, u, phi); write --strain=-1e-3,0,0,0,0,0 when "
         "it starts with a minus",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FIG",
+        default=None,
+        help="draw the directional Young's modulus E(n) over all directions and in the "
+        "coordinate planes (.png, .pdf or .svg): how anisotropic D_e is, whatever the axes",
     )
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
@@ -434,6 +442,13 @@ def _check_vtk_args(args: argparse.Namespace) -> None:
         if not str(args.vtk).lower().endswith(".vtp"):
             raise InputError(f"--vtk {args.vtk}: the network is written as VTK PolyData: use .vtp")
         check_writable(args.vtk, "--vtk")
+    if args.plot:
+        ext = Path(args.plot).suffix.lower()
+        if ext not in (".png", ".pdf", ".svg"):
+            raise InputError(
+                f"--plot {args.plot}: figure format {ext or '(none)'!r}; use .png, .pdf or .svg"
+            )
+        check_writable(args.plot, "--plot")
 
 
 def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: np.ndarray):
@@ -569,10 +584,20 @@ def _run(args: argparse.Namespace) -> int:
         write_result_vtk(args.vtk, res, packing, net, strain=args.strain, solver=args.solver)
     if args.json:
         _write_json(args.json, res.to_dict())
+    if args.plot:
+        _plot(args, res)
     if not args.quiet:
         print(summary_text(res, args.packing))
-        if args.json:
-            print(f"wrote {args.json}")
-        if args.vtk:
-            print(f"wrote {args.vtk}")
+        for out in (args.json, args.vtk, args.plot):
+            if out:
+                print(f"wrote {out}")
     return 0
+
+
+def _plot(args: argparse.Namespace, res) -> None:
+    """--plot: E(n) of D_e (matplotlib loads only here)."""
+    from micromacro.plotting.directional import plot_directional_young
+
+    model = f"{res.input.get('link_rule', 'paper')}, k_S/k_N = {res.input.get('ks_kn')}"
+    title = f"{Path(args.packing).name}: N = {res.input.get('N')}, {model}"
+    plot_directional_young(res.D, args.plot, title=title)

@@ -11,6 +11,10 @@ Voigt order xx, yy, zz, yz, zx, xy with engineering shear strains, so that
   so that the measure stays a non-negative relative deviation when ν < 0. Δ/D is the
   largest abs(D_ij) over the entries that vanish for an isotropic material (normal–shear
   coupling and off-diagonal shear entries), divided by E_mean.
+* Directional Young's modulus E(n) = 1/(n⊗n : C_e : n⊗n), the stiffness of a bar of
+  the material cut along n (:func:`directional_young`): E_1, E_2, E_3 along the axes, a
+  constant for an isotropic material, and its spread over all directions a measure of
+  anisotropy that does not depend on how the cell's axes lie.
 * Isotropic best fit: projection onto the isotropic basis, K = C_iijj/9,
   G = (C_ijij − C_iijj/3)/10, then E = 9KG/(3K+G), ν = (3K−2G)/(2(3K+G)).
 * Theory of eq. (16–17): ν = (k_N − k_S)/(4k_N + k_S),
@@ -32,7 +36,15 @@ import numpy as np
 from micromacro.conventions import NU_ORDER, VOIGT
 from micromacro.theory import theory
 
-__all__ = ["orthotropic", "anisotropy", "isotropic_fit", "theory", "VOIGT", "NU_ORDER"]
+__all__ = [
+    "orthotropic",
+    "anisotropy",
+    "directional_young",
+    "isotropic_fit",
+    "theory",
+    "VOIGT",
+    "NU_ORDER",
+]
 _NU_IJ = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 _VOLUMETRIC = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(3.0)
 
@@ -83,6 +95,58 @@ def anisotropy(D: np.ndarray, E: np.ndarray, nu: np.ndarray, G: np.ndarray) -> d
         "dG_G": rel(float(np.max(np.abs(G - G_ref))), G_ref) if math.isfinite(G_ref) else math.nan,
         "Delta_D": rel(float(np.max(np.abs(D[mask]))), E_mean),
     }
+
+
+def directional_young(D: np.ndarray, n: np.ndarray | list) -> float | np.ndarray:
+    r"""Young's modulus along each direction n: the uniaxial stiffness of eq. 25's C_e.
+
+    .. math::
+
+        \frac{1}{E(\mathbf n)} = \mathbf a^\mathsf{T} C_e \mathbf a, \qquad
+        \mathbf a = (n_1^2, n_2^2, n_3^2, n_2 n_3, n_3 n_1, n_1 n_2),
+
+    with C_e = D_e⁻¹ in the Voigt order xx, yy, zz, yz, zx, xy and engineering shear:
+    a uniaxial stress σ n⊗n has the Voigt stress a, and the strain along n is
+    ε : n⊗n = aᵀ ε (engineering shears times n_i n_j once). Along the axes E(e_i) = E_i.
+
+    Parameters
+    ----------
+    D : (6, 6) array_like
+        D_e (any units: E has them).
+    n : (3,) or (k, 3) array_like
+        Directions; normalised here (a zero vector is an error).
+
+    Returns
+    -------
+    float or (k,) ndarray
+        E(n); 0 where D_e is singular along the uniaxial stress (k_N = 0: every direction).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from micromacro.core.elastic import directional_young
+    >>> lam, mu = 1.0, 1.0  # isotropic: E = mu (3 lam + 2 mu) / (lam + mu) = 2.5
+    >>> D = np.diag([mu] * 6) + np.pad(lam * np.ones((3, 3)) + mu * np.eye(3), (0, 3))
+    >>> directional_young(D, [[1, 0, 0], [1, 1, 1], [0, 3, 4]]).round(12).tolist()
+    [2.5, 2.5, 2.5]
+    """
+    n = np.asarray(n, dtype=np.float64)
+    single = n.ndim == 1
+    n = np.atleast_2d(n)
+    norm = np.linalg.norm(n, axis=1)
+    if n.shape[1] != 3 or not np.all(norm > 0):
+        raise ValueError("directions must be nonzero 3-vectors")
+    n = n / norm[:, None]
+    a = np.column_stack([n**2, n[:, 1] * n[:, 2], n[:, 2] * n[:, 0], n[:, 0] * n[:, 1]])
+    D = np.asarray(D, dtype=np.float64)
+    # the strain of the stress a: D e = a (D_e as it is, also for the non-symmetric D_e of
+    # a force-based rule, as eq. 25); no such e where a is not in D's range (k_N = 0)
+    e, *_ = np.linalg.lstsq(D, a.T, rcond=1e-12)
+    resid = np.linalg.norm(D @ e - a.T, axis=0)
+    compliance = np.einsum("ik,ki->i", a, e)
+    with np.errstate(divide="ignore"):
+        E = np.where(resid > 1e-9 * np.linalg.norm(a, axis=1), 0.0, 1.0 / compliance)
+    return float(E[0]) if single else E
 
 
 def isotropic_fit(D: np.ndarray) -> dict:

@@ -167,6 +167,23 @@ class Homogenization:
         """G = (G_23 + G_31 + G_12)/3, units of k_N."""
         return float(np.mean(self.G))
 
+    def directional_young(self, n: Any) -> Any:
+        """Young's modulus E(n) along the direction(s) n, (3,) or (k, 3): the uniaxial
+        stiffness 1/(aᵀ C_e a), a = (n_1², n_2², n_3², n_2n_3, n_3n_1, n_1n_2), of eq. 25's
+        C_e (:func:`micromacro.core.elastic.directional_young`); E_1, E_2, E_3 along the
+        axes, units of k_N.
+
+        Examples
+        --------
+        >>> import micromacro as mm
+        >>> res = mm.homogenize(mm.links(mm.pack(50, seed=0), rint_ratio=1.5), kn=1.0, ks=0.2)
+        >>> round(res.directional_young([1, 0, 0]), 4), round(float(res.E[0]), 4)
+        (1.4621, 1.4621)
+        >>> round(res.directional_young([1, 1, 1]), 4)  # stiffer along a diagonal here
+        1.6343
+        """
+        return elastic.directional_young(self.D, n)
+
     def to_dict(self) -> dict:
         """The result as a JSON-ready dict (the schema: README.md, "JSON output").
 

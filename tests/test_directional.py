@@ -1,0 +1,117 @@
+"""The directional Young's modulus E(n) (core.elastic.directional_young) and its figure
+(``homogenize --plot``): exact cases, the axes, rotation, the affine bound, k_N = 0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import micromacro as mm
+from micromacro.cli import main
+from micromacro.core.elastic import directional_young, isotropic_fit
+from micromacro.errors import InputError
+from micromacro.plotting.directional import directional_map, plot_directional_young
+from tests.lattices import fcc, random_dense
+
+RNG = np.random.default_rng(7)
+DIRS = RNG.normal(size=(200, 3))
+
+
+@pytest.fixture(scope="module")
+def dense():
+    return random_dense(300, seed=2)
+
+
+def test_isotropic_stiffness_gives_one_modulus():
+    lam, mu = 0.7, 1.3
+    D = np.diag([mu] * 6) + np.pad(lam * np.ones((3, 3)) + mu * np.eye(3), (0, 3))
+    E = mu * (3 * lam + 2 * mu) / (lam + mu)
+    assert np.allclose(directional_young(D, DIRS), E, rtol=1e-13)
+    assert np.isclose(isotropic_fit(D)["E"], E)
+
+
+def test_cubic_lattice_follows_the_cubic_formula():
+    """FCC: every particle a centre of symmetry, cubic D_e; 1/E(n) = S11 − 2(S11 − S12 −
+    S44/2)(n1²n2² + n2²n3² + n3²n1²) with S = D_e⁻¹ (engineering shear: S44 = 1/G)."""
+    res = mm.homogenize(mm.links(fcc(3), rint_ratio=1.2), kn=1.0, ks=0.3)
+    S = np.linalg.inv(res.D)
+    n = DIRS / np.linalg.norm(DIRS, axis=1)[:, None]
+    J = (n[:, 0] * n[:, 1]) ** 2 + (n[:, 1] * n[:, 2]) ** 2 + (n[:, 2] * n[:, 0]) ** 2
+    expected = 1.0 / (S[0, 0] - 2.0 * (S[0, 0] - S[0, 1] - 0.5 * S[3, 3]) * J)
+    assert np.allclose(res.directional_young(DIRS), expected, rtol=1e-12)
+    assert abs(expected.max() / expected.min() - 1.0) > 0.05  # the lattice is anisotropic
+
+
+@pytest.mark.parametrize("rule", ["paper", "yade-cpm"])
+def test_along_the_axes_it_is_eq_25s_young_moduli(dense, rule):
+    res = mm.homogenize(mm.links(dense, 1.5, link_rule=rule), kn=1.0, ks=0.4)
+    assert np.allclose(res.directional_young(np.eye(3)), res.E, rtol=1e-13)
+    assert res.directional_young([0, 0, 2.5]) == pytest.approx(res.E[2], rel=1e-13)
+
+
+def test_rotating_the_packing_rotates_E_of_n(dense):
+    Q = Rotation.from_euler("zyx", [33, -71, 12], degrees=True).as_matrix()
+    D = mm.homogenize(mm.links(dense, 1.4), kn=1.0, ks=0.25).D
+    Dq = mm.homogenize(mm.links(dense.transformed(Q), 1.4), kn=1.0, ks=0.25).D
+    assert np.allclose(directional_young(Dq, DIRS @ Q.T), directional_young(D, DIRS), rtol=1e-9)
+
+
+def test_below_the_affine_bound_in_every_direction(dense):
+    res = mm.homogenize(mm.links(dense, 1.6), kn=1.0, ks=0.6)
+    E, E_aff = res.directional_young(DIRS), directional_young(res.affine["D"], DIRS)
+    assert np.all(E <= E_aff * (1 + 1e-12)) and np.all(E > 0.5 * E_aff)
+
+
+def test_zero_normal_stiffness_has_no_uniaxial_stiffness(dense, tmp_path):
+    res = mm.homogenize(mm.links(dense, 1.5), kn=0.0, ks=1.0)
+    assert np.array_equal(res.directional_young(DIRS), np.zeros(len(DIRS)))
+    with pytest.raises(InputError, match="k_N = 0"):
+        plot_directional_young(res.D, tmp_path / "e.png")
+
+
+def test_bad_directions_are_refused():
+    with pytest.raises(ValueError, match="nonzero 3-vectors"):
+        directional_young(np.eye(6), [[0, 0, 0]])
+    with pytest.raises(ValueError, match="nonzero 3-vectors"):
+        directional_young(np.eye(6), [[1, 0]])
+
+
+def test_map_statistics(dense):
+    D = mm.homogenize(mm.links(dense, 1.5), kn=1.0, ks=0.2).D
+    grid = directional_map(D, n_az=73, n_el=37)
+    assert grid["E"].shape == (37, 73)
+    assert grid["min"] <= directional_young(D, DIRS).min() + 1e-3 * grid["mean"]
+    assert grid["min"] < grid["mean"] < grid["max"]
+    # the x axis is azimuth 0, elevation 0; z is elevation 90
+    assert grid["E"][18, 36] == pytest.approx(directional_young(D, [1, 0, 0]), rel=1e-12)
+    assert grid["E"][-1, 0] == pytest.approx(directional_young(D, [0, 0, 1]), rel=1e-12)
+
+
+def test_cli_plot(dense, tmp_path, capsys):
+    src = tmp_path / "p.txt"
+    mm.write_packing(dense, src)
+    fig = tmp_path / "e.png"
+    assert (
+        main(["homogenize", str(src), "--rint-ratio", "1.5", "--ks-kn", "0.2", "--plot", str(fig)])
+        == 0
+    )
+    assert (
+        fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote {fig}" in capsys.readouterr().out
+    )
+    assert (
+        main(
+            [
+                "homogenize",
+                str(src),
+                "--rint-ratio",
+                "1.5",
+                "--ks-kn",
+                "0.2",
+                "--plot",
+                str(tmp_path / "e.jpg"),
+            ]
+        )
+        == 2
+    )
+    assert "use .png, .pdf or .svg" in capsys.readouterr().err
