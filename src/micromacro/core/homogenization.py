@@ -168,10 +168,21 @@ class Homogenization:
         return float(np.mean(self.G))
 
     def directional_young(self, n: Any) -> Any:
-        """Young's modulus E(n) along the direction(s) n, (3,) or (k, 3): the uniaxial
-        stiffness 1/(aᵀ C_e a), a = (n_1², n_2², n_3², n_2n_3, n_3n_1, n_1n_2), of eq. 25's
-        C_e (:func:`micromacro.core.elastic.directional_young`); E_1, E_2, E_3 along the
-        axes, units of k_N.
+        """Compute Young's modulus E(n) along directions: 1/(aᵀ C_e a).
+
+        The uniaxial stiffness of eq. 25's C_e, a = (n_1², n_2², n_3², n_2n_3, n_3n_1,
+        n_1n_2) (:func:`micromacro.core.elastic.directional_young`); E_1, E_2, E_3 along
+        the axes.
+
+        Parameters
+        ----------
+        n : (3,) or (k, 3) array_like
+            The direction(s), normalised here.
+
+        Returns
+        -------
+        float or (k,) ndarray
+            E(n), units of k_N.
 
         Examples
         --------

@@ -97,6 +97,16 @@ def plot_directional_young(
     ------
     InputError
         An unknown extension, or a D_e with no stiffness along any direction (k_N = 0).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import micromacro as mm
+    >>> from micromacro.plotting import plot_directional_young
+    >>> res = mm.homogenize(mm.links(mm.pack(50, seed=0), rint_ratio=1.5), kn=1.0, ks=0.2)
+    >>> path = os.path.join(tempfile.mkdtemp(), "young.png")
+    >>> plot_directional_young(res.D, path, title="50 spheres") == [path]
+    True
     """
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
