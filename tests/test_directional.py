@@ -115,3 +115,41 @@ def test_cli_plot(dense, tmp_path, capsys):
         == 2
     )
     assert "use .png, .pdf or .svg" in capsys.readouterr().err
+
+
+def test_directional_range_matches_the_map(dense):
+    from micromacro.core.elastic import directional_range
+
+    D = mm.homogenize(mm.links(dense, 1.5), kn=1.0, ks=0.2).D
+    r, grid = directional_range(D), directional_map(D)
+    assert (
+        r["min"] <= min(directional_young(D, np.eye(3)))
+        and r["max"] >= max(directional_young(D, np.eye(3))) - 1e-3 * r["mean"]
+    )
+    assert r["min"] == pytest.approx(float(grid["min"]), rel=2e-3)
+    assert r["max"] == pytest.approx(float(grid["max"]), rel=2e-3)
+    assert r["mean"] == pytest.approx(float(grid["mean"]), rel=1e-3)
+    assert r["spread"] == pytest.approx((r["max"] - r["min"]) / r["mean"])
+
+
+def test_summary_line_and_kn_zero_plot_refused_before_work(dense, tmp_path, capsys):
+    src = tmp_path / "p.txt"
+    mm.write_packing(dense, src)
+    assert main(["homogenize", str(src), "--rint-ratio", "1.5", "--ks-kn", "0.2"]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if "E(n) over all" in ln)
+    from micromacro.core.elastic import directional_range
+
+    r = directional_range(mm.homogenize(mm.links(dense, 1.5), kn=1.0, ks=0.2).D)
+    assert f"min {r['min']:.5g}, max {r['max']:.5g}" in line and f"{r['spread']:.3e}" in line
+    args = [
+        "homogenize",
+        str(src),
+        "--rint-ratio",
+        "1.5",
+        "--ks-kn",
+        "inf",
+        "--plot",
+        str(tmp_path / "e.png"),
+    ]
+    assert main(args) == 2 and "nothing to draw" in capsys.readouterr().err
+    assert not (tmp_path / "e.png").exists()

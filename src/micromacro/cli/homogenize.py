@@ -372,6 +372,7 @@ def summary_text(res, path: str) -> str:
         "  G_23, G_31, G_12 = " + ", ".join(f(v) for v in d["G"]) + f"   mean {f(d['G_mean'])}",
         f"anisotropy (eq. 26-29): dE/E = {f(an['dE_E'], '.3e')}, dnu/nu = {f(an['dnu_nu'], '.3e')}, "
         f"dG/G = {f(an['dG_G'], '.3e')}, Delta/D = {f(an['Delta_D'], '.3e')}",
+        _directional_line(res.D, f),
         f"isotropic fit: E = {f(iso['E'])}, nu = {f(iso['nu'], '.4f')}, K = {f(iso['K'])}, G = {f(iso['G'])}",
         f"{_affine_label(inp['link_rule'])}: E = {f(d['affine']['E'])}, "
         f"nu = {f(d['affine']['nu'], '.4f')}",
@@ -427,6 +428,18 @@ def _solver_line(sv: dict) -> str:
     return (
         f"solver: {sv['name']}{threads}, CG iterations {sv['iterations']}, "
         f"max residual {max(sv['residuals']):.1e}"
+    )
+
+
+def _directional_line(D, f) -> str:
+    """E(n) over all directions (2000): its range and spread (core.elastic)."""
+    from micromacro.core.elastic import directional_range
+
+    r = directional_range(D)
+    spread = None if math.isnan(r["spread"]) else r["spread"]
+    return (
+        f"  E(n) over all directions: min {f(r['min'])}, max {f(r['max'])}, "
+        f"(max - min)/mean = {f(spread, '.3e')}" + (" (--plot draws it)" if spread else "")
     )
 
 
@@ -549,6 +562,8 @@ def _run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_stiffnesses(kn, ks)
+    if args.plot and kn == 0:
+        raise InputError("--plot: with k_N = 0 E(n) is 0 in every direction: nothing to draw")
     network_from_args(args)
     if args.json:
         check_writable(args.json, "--json")

@@ -40,6 +40,7 @@ __all__ = [
     "orthotropic",
     "anisotropy",
     "directional_young",
+    "directional_range",
     "isotropic_fit",
     "theory",
     "VOIGT",
@@ -147,6 +148,26 @@ def directional_young(D: np.ndarray, n: np.ndarray | list) -> float | np.ndarray
     with np.errstate(divide="ignore"):
         E = np.where(resid > 1e-9 * np.linalg.norm(a, axis=1), 0.0, 1.0 / compliance)
     return float(E[0]) if single else E
+
+
+def directional_range(D: np.ndarray, points: int = 2000) -> dict:
+    """Least, largest and mean E(n) over ``points`` directions spread evenly over the
+    sphere (a Fibonacci lattice on a hemisphere: E(n) = E(−n)), and their spread
+    (max − min)/mean: an anisotropy measure that, unlike eq. 26–29, does not depend on
+    how the cell's axes lie. NaN spread when E = 0 everywhere (k_N = 0)."""
+    k = np.arange(points) + 0.5
+    z = k / points  # uniform in z on (0, 1): equal areas
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    r = np.sqrt(1.0 - z * z)
+    E = np.asarray(directional_young(D, np.column_stack([r * np.cos(phi), r * np.sin(phi), z])))
+    mean = float(E.mean())
+    lo, hi = float(E.min()), float(E.max())
+    return {
+        "min": lo,
+        "max": hi,
+        "mean": mean,
+        "spread": (hi - lo) / mean if mean > 0 else math.nan,
+    }
 
 
 def isotropic_fit(D: np.ndarray) -> dict:
