@@ -31,6 +31,7 @@ import numpy as np
 
 from micromacro._version import __version__
 from micromacro.columns import option_column
+from micromacro.core.elastic import directional_range
 from micromacro.errors import InputError
 from micromacro.provenance import code_version
 from micromacro.studies import store
@@ -295,6 +296,8 @@ def flatten(res) -> dict:
         if k not in rec and isinstance(v, (int, float)):
             rec[f"anisotropy_{k}"] = float(v)
     D = np.asarray(res.D, float)
+    # (max − min)/mean of E(n) over all directions: the anisotropy the axes can miss
+    rec["dE_E_directions"] = float(directional_range(D)["spread"])
     rec |= {f"D{a + 1}{b + 1}": float(D[a, b]) for a in range(6) for b in range(a, 6)}
     rec |= {f"{k}_iso": float(res.isotropic.get(k, math.nan)) for k in ("E", "nu", "K", "G")}
     rec["asymmetry"] = float(getattr(res, "asymmetry", 0.0))  # ‖D − Dᵀ‖/‖D‖, force-based rules
