@@ -127,6 +127,16 @@ def test_progress_bar_in_a_log_prints_a_line_per_interval(capsys, monkeypatch):
     assert [line.split("|")[0].split()[-1] for line in lines] == ["0%", "33%", "67%", "100%"]
 
 
+def test_progress_bar_left_in_a_log_ends_with_its_last_state(capsys):
+    from micromacro.util import progress_bar
+
+    with progress_bar(2, "study", unit="task", leave=True) as bar:
+        bar.update(2)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "\n\n" not in err  # no empty line after the last state
+    assert "0/2" in err.splitlines()[0] and "2/2" in err.splitlines()[1]
+
+
 def test_disabled_progress_bar_prints_nothing(capsys):
     from micromacro.util import progress_bar
 

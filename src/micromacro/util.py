@@ -182,6 +182,11 @@ def _log_bar_class():
         _logged_at = -float("inf")
         _last_line = ""
 
+        def __init__(self, *args, **kwargs):
+            # the last state is printed on close anyway; tqdm's leave=True would add an
+            # empty line after it
+            super().__init__(*args, **(kwargs | {"leave": False}))
+
         def display(self, msg=None, pos=None):
             closing = self.disable  # tqdm.close sets it before its last display
             if msg == "" and not closing:
