@@ -5,7 +5,8 @@ stores the *diameter*; density is written as 1. The box is orthorhombic (a cube 
 or triclinic with an ``xy xz yz`` tilt line: cell vectors a = (l_x, 0, 0),
 b = (xy, l_y, 0), c = (xz, yz, l_z), LAMMPS's restricted form; or general triclinic
 (``ax ay az avec``, ``bvec``, ``cvec`` and ``ox oy oz abc origin`` lines, LAMMPS ≥ 2024:
-any cell vectors, read only). A shifted origin is moved to 0. Atoms are sorted by id. A cell not in that form (rotate it with
+any cell vectors, read only). A shifted origin is moved to 0. Atoms are sorted by id.
+A cell not in the restricted form (rotate it with
 :meth:`~micromacro.core.packing.Packing.transformed` first) cannot be written.
 """
 

@@ -36,8 +36,8 @@ RADIUS_ARRAYS = ("radius", "radii")
 #: the message when a file has no cell (YADE's VTKRecorder writes none with the spheres)
 NO_CELL = (
     "no cell in the file (YADE's VTKRecorder writes it into the pericell file: record "
-    "'pericell' too, beside 'spheres'); pass it: --cell C, LX,LY,LZ or the cell vectors a, b, c one after another (the columns of "
-    "O.cell.hSize, not the rows YADE prints)"
+    "'pericell' too, beside 'spheres'); pass it: --cell C, LX,LY,LZ or the cell vectors "
+    "a, b, c one after another (the columns of O.cell.hSize, not the rows YADE prints)"
 )
 
 
@@ -157,7 +157,8 @@ def read_polydata(path: Path) -> tuple[Any, Any]:
 
 
 def read_vtp(path: str | os.PathLike, cell: object | None = None) -> Packing:
-    """Read a .vtp point cloud with a ``radius`` (or ``radii``) point array (and ``cell`` field)."""
+    """Read a .vtp point cloud with a ``radius`` (or ``radii``) point array and a ``cell``
+    field (or ``cell``)."""
     path = Path(path)
     v, poly = read_polydata(path)
     if poly is None or poly.GetPoints() is None:
