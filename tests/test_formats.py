@@ -150,18 +150,17 @@ def test_yade_text_needs_cell(tmp_path):
         read_any(tmp_path / "with_cell.txt", cell=9.0)
 
 
-def test_vtu_without_cell_needs_cell(packing, tmp_path):
+def _point_vtu(path, points, **point_data):
+    """A .vtu of vertex cells at ``points`` with these point arrays (no cell array)."""
     import meshio
 
+    cells = [("vertex", np.arange(len(points))[:, None])]
+    meshio.write(path, meshio.Mesh(points, cells, point_data=point_data), file_format="vtu")
+
+
+def test_vtu_without_cell_needs_cell(packing, tmp_path):
     path = tmp_path / "plain.vtu"
-    meshio.write(
-        path,
-        meshio.Mesh(
-            packing.positions,
-            [("vertex", np.arange(packing.n)[:, None])],
-            point_data={"radius": np.full(packing.n, packing.radius)},
-        ),
-    )
+    _point_vtu(path, packing.positions, radius=np.full(packing.n, packing.radius))
     with pytest.raises(InputError, match="cell"):
         read_any(path)
     assert read_any(path, cell=packing.cell).n == packing.n
@@ -386,15 +385,8 @@ H_YADE = np.array([[10.0, 2, 0], [0, 10, 1], [0, 0, 10]])  # O.cell.hSize: colum
 def _yade_like_vtu(path, packing):
     """A .vtu as YADE's VTKRecorder writes one: point array 'radii', float32 points
     (unwrapped: shifted by a cell vector here), no cell."""
-    import meshio
-
     x = packing.positions + packing.cell.matrix[:, 1]  # one image over, along b
-    mesh = meshio.Mesh(
-        x.astype(np.float32),
-        [("vertex", np.arange(packing.n)[:, None])],
-        point_data={"radii": np.asarray(packing.radii)},
-    )
-    meshio.write(path, mesh, file_format="vtu")
+    _point_vtu(path, x.astype(np.float32), radii=np.asarray(packing.radii))
 
 
 def test_yade_vtkrecorder_spheres_need_the_cell(packing, tmp_path):
@@ -414,18 +406,8 @@ def test_yade_vtkrecorder_spheres_need_the_cell(packing, tmp_path):
 
 
 def test_a_vtu_without_a_radius_array_names_what_it_has(packing, tmp_path):
-    import meshio
-
     path = tmp_path / "p.vtu"
-    meshio.write(
-        path,
-        meshio.Mesh(
-            packing.positions,
-            [("vertex", np.arange(packing.n)[:, None])],
-            point_data={"mass": np.ones(packing.n)},
-        ),
-        file_format="vtu",
-    )
+    _point_vtu(path, packing.positions, mass=np.ones(packing.n))
     with pytest.raises(InputError, match="no 'radius' .*'mass'"):
         read_any(path, cell=packing.cell)
 
