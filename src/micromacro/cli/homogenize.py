@@ -443,8 +443,8 @@ def _directional_line(D, f) -> str:
     )
 
 
-def _check_vtk_args(args: argparse.Namespace) -> None:
-    """--strain needs --vtk; both checked before any work."""
+def _check_outputs(args: argparse.Namespace) -> None:
+    """--strain needs --vtk; --vtk and --plot writable with a known format: checked before any work."""
     if args.strain is not None:
         if not args.vtk:
             raise InputError("--strain needs --vtk FILE")
@@ -456,8 +456,10 @@ def _check_vtk_args(args: argparse.Namespace) -> None:
             raise InputError(f"--vtk {args.vtk}: the network is written as VTK PolyData: use .vtp")
         check_writable(args.vtk, "--vtk")
     if args.plot:
+        from micromacro.plotting.directional import FORMATS  # no matplotlib at import
+
         ext = Path(args.plot).suffix.lower()
-        if ext not in (".png", ".pdf", ".svg"):
+        if ext.lstrip(".") not in FORMATS:
             raise InputError(
                 f"--plot {args.plot}: figure format {ext or '(none)'!r}; use .png, .pdf or .svg"
             )
@@ -567,7 +569,7 @@ def _run(args: argparse.Namespace) -> int:
     network_from_args(args)
     if args.json:
         check_writable(args.json, "--json")
-    _check_vtk_args(args)
+    _check_outputs(args)
     packing = read_packing(args.packing, cell=args.cell)
     t1 = time.perf_counter()
     loud = not args.quiet and packing.n >= 20_000  # stage messages on long work
