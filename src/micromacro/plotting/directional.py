@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from micromacro.core.elastic import directional_young, isotropic_fit
+from micromacro.core.elastic import directional_range, directional_young, isotropic_fit
 from micromacro.errors import InputError
 from micromacro.plotting.style import save, style, subplots
 
@@ -148,7 +148,8 @@ def _figure(grid: dict, D: np.ndarray, E_iso: float, title: str) -> Any:
     ax.set_title(r"$E(\mathbf{n})\,/\,E_\mathrm{iso}$, all directions", fontsize=9)
     fig.colorbar(mesh, ax=ax, shrink=0.9)
     _planes(fig.add_subplot(1, 2, 2), D, E_iso)
-    lo, hi, mean = float(grid["min"]), float(grid["max"]), float(grid["mean"])
+    r = directional_range(D)  # the numbers homogenize prints
+    lo, hi, mean = r["min"], r["max"], r["mean"]
     stats = (
         f"E(n): min {lo:.4g}, max {hi:.4g}, mean {mean:.4g}, isotropic fit {E_iso:.4g}; "
         f"(max − min)/mean = {(hi - lo) / mean:.2%}"
