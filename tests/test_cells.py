@@ -268,7 +268,7 @@ def test_parse_cell_forms():
         parse_cell("6,9")
 
 
-EXTS = [".txt", ".data", ".dump", ".vtu", ".vtp"]
+EXTS = [".txt", ".data", ".dump", ".csv", ".vtu", ".vtp"]
 
 
 @pytest.mark.parametrize("ext", EXTS)

@@ -19,7 +19,17 @@ def packing():
 needs_vtk = pytest.mark.skipif(
     __import__("importlib").util.find_spec("vtk") is None, reason="vtk not installed"
 )
-EXTS = [".txt", ".dat", ".data", ".lmp", ".dump", ".vtu", pytest.param(".vtp", marks=needs_vtk)]
+EXTS = [
+    ".txt",
+    ".dat",
+    ".data",
+    ".lmp",
+    ".dump",
+    ".csv",
+    ".tsv",
+    ".vtu",
+    pytest.param(".vtp", marks=needs_vtk),
+]
 
 
 @pytest.mark.parametrize("ext", EXTS)

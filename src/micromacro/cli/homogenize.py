@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "packing",
         help="packing file: 'x y z r' text with a '# cell C' line, "
         "or LAMMPS data (.data, .lmp), LAMMPS dump (.dump, .lammpstrj: the last "
-        "snapshot), VTK (.vtp, .vtu)",
+        "snapshot), CSV with named columns (.csv, .tsv), VTK (.vtp, .vtu)",
     )
     add_network_args(p)
     p.add_argument(

@@ -3,7 +3,7 @@
 
 Makes a random periodic packing by simulated compaction
 (:func:`micromacro.generate.compaction.pack`), writes it (format by extension: .txt/.dat
-text, .data/.lmp LAMMPS, .vtp, .vtu) and its quality report as JSON beside it
+text, .data/.lmp LAMMPS, .dump, .csv, .vtp, .vtu) and its quality report as JSON beside it
 (``pack.txt`` → ``pack.quality.json``), and prints a readable summary. ``--option
 key=value`` sets the protocol's numerical options, validated by
 :class:`micromacro.generate.options.PackOptions` (the same model as the Python API and
@@ -53,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--output",
         required=True,
         help="output file: .txt/.dat (x y z r), .data/.lmp (LAMMPS sphere), .dump (LAMMPS "
-        "dump custom), .vtp, .vtu",
+        "dump custom), .csv/.tsv (x,y,z,r table), .vtp, .vtu",
     )
     p.add_argument(
         "--radius",

@@ -6,6 +6,7 @@ extension                 format      module
 ``.txt .dat .xyzr``       text        :mod:`micromacro.io.text` (``x y z r``, ``# cell C``)
 ``.data .lmp .lammps``    lammps      :mod:`micromacro.io.lammps` (``atom_style sphere``)
 ``.dump .lammpstrj``      dump        :mod:`micromacro.io.lammps_dump` (``dump custom``)
+``.csv .tsv``             csv         :mod:`micromacro.io.csv_table` (named columns)
 ``.vtp``                  vtp         :mod:`micromacro.io.vtk` (through ``vtk``)
 ``.vtu``                  vtu         :mod:`micromacro.io.vtk` (through ``meshio``)
 ========================  ==========  ==========================================
@@ -43,12 +44,14 @@ FORMATS: dict[str, str] = {
     **{e: "text" for e in (".txt", ".dat", ".xyzr")},
     **{e: "lammps" for e in (".data", ".lmp", ".lammps")},
     **{e: "dump" for e in (".dump", ".lammpstrj")},
+    **{e: "csv" for e in (".csv", ".tsv")},
     ".vtp": "vtp",
     ".vtu": "vtu",
 }
 
 
 def _readers() -> dict[str, Callable[..., Packing]]:
+    from micromacro.io.csv_table import read_csv
     from micromacro.io.lammps import read_lammps
     from micromacro.io.lammps_dump import read_dump
     from micromacro.io.text import read_text
@@ -58,12 +61,14 @@ def _readers() -> dict[str, Callable[..., Packing]]:
         "text": read_text,
         "lammps": read_lammps,
         "dump": read_dump,
+        "csv": read_csv,
         "vtp": read_vtp,
         "vtu": read_vtu,
     }
 
 
 def _writers() -> dict[str, Callable[..., None]]:
+    from micromacro.io.csv_table import write_csv
     from micromacro.io.lammps import write_lammps
     from micromacro.io.lammps_dump import write_dump
     from micromacro.io.text import write_text
@@ -73,6 +78,7 @@ def _writers() -> dict[str, Callable[..., None]]:
         "text": write_text,
         "lammps": write_lammps,
         "dump": write_dump,
+        "csv": write_csv,
         "vtp": write_vtp,
         "vtu": write_vtu,
     }
@@ -95,7 +101,8 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     Returns
     -------
     str
-        ``"text"``, ``"lammps"``, ``"dump"``, ``"vtp"`` or ``"vtu"`` (or ``default``).
+        ``"text"``, ``"lammps"``, ``"dump"``, ``"csv"``, ``"vtp"`` or ``"vtu"`` (or
+        ``default``).
 
     Raises
     ------
@@ -110,7 +117,7 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     >>> kind_of("pack.xyz")
     Traceback (most recent call last):
     ...
-    micromacro.errors.InputError: pack.xyz: unknown packing format '.xyz'; use one of .dat, .data, .dump, .lammps, .lammpstrj, .lmp, .txt, .vtp, .vtu, .xyzr
+    micromacro.errors.InputError: pack.xyz: unknown packing format '.xyz'; use one of .csv, .dat, .data, .dump, .lammps, .lammpstrj, .lmp, .tsv, .txt, .vtp, .vtu, .xyzr
     """
     path = Path(path)
     ext = path.suffix.lower()

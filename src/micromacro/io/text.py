@@ -315,11 +315,11 @@ def _cell_value(values: list[float]) -> object:
     return values[0] if len(values) == 1 else values
 
 
-def _write_rows(fh, body: np.ndarray) -> None:
-    """``body`` as ``%.17g`` lines, byte for byte what ``np.savetxt(fh, body, fmt="%.17g")``
-    writes: each chunk of rows goes to ``np.savetxt`` as one long row with a format of that
-    many lines, one Python formatting call per chunk instead of per row."""
-    line = " ".join(["%.17g"] * body.shape[1])
+def _write_rows(fh, body: np.ndarray, sep: str = " ") -> None:
+    """``body`` as ``%.17g`` lines, byte for byte what ``np.savetxt(fh, body, fmt="%.17g",
+    delimiter=sep)`` writes: each chunk of rows goes to ``np.savetxt`` as one long row with
+    a format of that many lines, one Python formatting call per chunk instead of per row."""
+    line = sep.join(["%.17g"] * body.shape[1])
     for start in range(0, body.shape[0], _WRITE_ROWS):
         chunk = body[start : start + _WRITE_ROWS]
         np.savetxt(fh, chunk.reshape(1, -1), fmt="\n".join([line] * chunk.shape[0]))
