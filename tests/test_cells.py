@@ -69,6 +69,48 @@ def test_sheared_cell_vectors_of_the_same_lattice_give_the_same_D(poly, rule):
     assert _close(_D(sheared, rule=rule), _D(poly, rule=rule))
 
 
+#: bases of a cell's own lattice so skewed that a width falls below the largest radius
+SKEWS = [[[1, 0, 0], [5, 1, 0], [-3, 4, 1]], [[1, 12, 0], [0, 1, 0], [0, 0, 1]]]
+
+
+@pytest.mark.parametrize("U", SKEWS)
+@pytest.mark.parametrize("network", ["cutoff", "voronoi", "laguerre"])
+def test_a_skewed_basis_of_the_lattice_gives_the_same_links_and_D(poly, U, network):
+    """A YADE cell sheared without flipCell: widths far below a diameter, the same medium.
+    Before, the Packing was refused ('narrower than the largest radius')."""
+    skewed = mm.Packing(poly.positions, poly.cell.matrix @ np.array(U), radii=poly.radii)
+    assert skewed.cell.min_width < poly.radii.max() < skewed.cell.lattice_width
+    kw = {"rint_ratio": 1.3} if network == "cutoff" else {"network": network}
+    net0, net = mm.links(poly, **kw), mm.links(skewed, **kw)
+    assert net.count == net0.count and not net.repeated_pairs
+    x = skewed.positions
+    assert np.allclose(x[net.j] + skewed.cell.images(net.shift) - x[net.i], net.d, atol=1e-9)
+    assert np.allclose(np.sort(net.length), np.sort(net0.length), rtol=1e-12)
+    D0, D = (mm.homogenize(n, 1.0, 0.3, rtol=1e-12).D for n in (net0, net))
+    assert _close(D, D0, 1e-9)
+
+
+def test_reduced_cells_span_the_same_lattice_on_short_vectors():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        H0 = np.diag(rng.uniform(5, 15, 3)) + np.triu(rng.uniform(-3, 3, (3, 3)), 1)
+        U = np.eye(3, dtype=np.int64)
+        for _ in range(int(rng.integers(1, 10))):
+            E = np.eye(3, dtype=np.int64)
+            a, b = rng.choice(3, 2, replace=False)
+            E[a, b] = rng.integers(-3, 4)
+            U = U @ E
+        cell = Cell(H0 @ U)
+        reduced, V = cell.reduced()
+        assert round(np.linalg.det(V)) == 1 and np.allclose(reduced.matrix, cell.matrix @ V)
+        assert reduced.min_width >= cell.min_width
+        assert cell.lattice_width >= 0.9 * Cell(H0).min_width
+    for box in (Cell(3.0), Cell([1.0, 2.0, 3.0]), Cell([2, 0, 0, 0.5, 2, 0, 0, 0, 2])):
+        assert box.reduced()[0] is box and box.lattice_width == box.min_width
+    with pytest.raises(InputError, match="narrower than the largest radius"):
+        mm.Packing([[0.0, 0.0, 0.0]], Cell([4, 0, 0, 8, 0.2, 0, 0, 0, 4]), radius=1.0)
+
+
 @pytest.mark.parametrize("rule", ["paper", "gap"])
 def test_rotated_input_gives_the_rotated_D(poly, rule):
     Q = Rotation.from_euler("zyx", [0.3, 0.5, -0.2]).as_matrix()

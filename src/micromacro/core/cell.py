@@ -24,6 +24,7 @@ same bits).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -33,6 +34,7 @@ from micromacro.errors import InputError
 
 __all__ = [
     "Cell",
+    "ReducedFrame",
     "CELL_KINDS",
     "MAX_LENGTH",
     "as_cell",
@@ -145,6 +147,49 @@ class Cell:
     def min_width(self) -> float:
         """The smallest perpendicular width (below twice a cutoff: pairs at several images)."""
         return float(self.widths.min())
+
+    @property
+    def lattice_width(self) -> float:
+        """The smallest width of the lattice: :attr:`min_width` of :meth:`reduced`.
+
+        It is the cell's own for cubes, boxes and mildly sheared cells, and larger for a
+        sheared basis of a wider lattice (a YADE cell sheared without ``flipCell``)."""
+        return self.reduced()[0].min_width
+
+    def reduced(self) -> tuple[Cell, np.ndarray]:
+        """The same lattice on its shortest, least sheared cell vectors: H' = H U.
+
+        The columns are reduced pairwise (b_i ← b_i − round(b_i·b_j/b_j·b_j) b_j) and
+        against the sums b_k ± b_i ± b_j until none gets shorter, with det U = +1. The
+        periodic packing is the same in either cell; a skewed basis (widths much smaller
+        than the lattice's) only makes searches look through many images.
+
+        Returns
+        -------
+        Cell
+            H' (``self`` when no width grows by more than 1e-9: cubes, boxes, and cells
+            already reduced).
+        (3, 3) int64 ndarray
+            U, unimodular (identity when ``self`` is returned).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from micromacro import Cell
+        >>> skewed = Cell(np.array([[10.0, 30.0, 0], [0, 10, 0], [0, 0, 10]]))  # b = 3a + b'
+        >>> round(skewed.min_width, 4), skewed.lattice_width
+        (3.1623, 10.0)
+        >>> reduced, U = skewed.reduced()
+        >>> reduced.kind, U.tolist()
+        ('cube', [[1, -3, 0], [0, 1, 0], [0, 0, 1]])
+        """
+        if self.diagonal:
+            return self, np.eye(3, dtype=np.int64)
+        U = _reducing_transform(self.matrix)
+        reduced = Cell(self.matrix @ U)
+        if not reduced.min_width > self.min_width * (1.0 + 1e-9):
+            return self, np.eye(3, dtype=np.int64)
+        return reduced, U
 
     @property
     def edge(self) -> float:
@@ -400,6 +445,61 @@ def _check_matrix(H: np.ndarray) -> None:
         raise InputError(f"cell is degenerate: det H = {det:.6g} with edges up to {longest:.6g}")
 
 
+def _reducing_transform(H: np.ndarray, max_passes: int = 200) -> np.ndarray:
+    """Unimodular U (det +1) whose columns of H U are Minkowski-reduced: the greedy
+    algorithm of Semaev (2001) for three dimensions, the two shortest columns Gauss-reduced,
+    then the third moved by the closest vector of their plane lattice, until it stops
+    getting shorter (:meth:`Cell.reduced`)."""
+    U = np.eye(3, dtype=np.int64)
+    for _ in range(max_passes):
+        U = U[:, np.argsort(np.einsum("ij,ij->j", H @ U, H @ U), kind="stable")]
+        U[:, :2] = _gauss_reduced(H, U[:, :2])
+        a, b, c = (H @ U).T
+        gram = np.array([[a @ a, a @ b], [a @ b, b @ b]])
+        x = np.linalg.solve(gram, [a @ c, b @ c])  # projection of c on the plane of a, b
+        best, move = float(c @ c) * (1.0 - 1e-12), None
+        for p in np.floor(x)[0] + np.arange(-1, 3):
+            for q in np.floor(x)[1] + np.arange(-1, 3):
+                w = c - p * a - q * b
+                if float(w @ w) < best:
+                    best, move = float(w @ w), (int(p), int(q))
+        if move is None:
+            break
+        U[:, 2] -= move[0] * U[:, 0] + move[1] * U[:, 1]
+    return _aligned(H, U)
+
+
+def _aligned(H: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """U with its columns permuted and signed (det +1) so that each new cell vector is
+    as close in direction to the old one of its place as can be (a cube stays I)."""
+    old = H / np.linalg.norm(H, axis=0)
+    new = H @ U
+    cos = old.T @ (new / np.linalg.norm(new, axis=0))  # cos[k, m]: old k, new m
+    best, choice = -np.inf, U
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1, -1), repeat=3):
+            V = U[:, perm] * np.array(signs)
+            score = sum(signs[k] * cos[k, perm[k]] for k in range(3))
+            if round(np.linalg.det(V)) == 1 and score > best + 1e-12:
+                best, choice = score, V
+    return choice
+
+
+def _gauss_reduced(H: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Lagrange–Gauss reduction of the two columns H V (integer combinations V)."""
+    V = V.copy()
+    for _ in range(200):
+        a, b = (H @ V).T
+        if b @ b < a @ a:
+            V = V[:, ::-1].copy()
+            a, b = b, a
+        q = round(float(a @ b) / float(a @ a))
+        if q == 0:
+            break
+        V[:, 1] -= q * V[:, 0]
+    return V
+
+
 def _kind_of(H: np.ndarray) -> str:
     """``cube``, ``orthorhombic`` or ``triclinic``."""
     if np.count_nonzero(H - np.diag(np.diag(H))):
@@ -411,6 +511,51 @@ def _kind_of(H: np.ndarray) -> str:
 def as_cell(value: object) -> Cell:
     """``value`` as a :class:`Cell` (itself if it is one)."""
     return value if isinstance(value, Cell) else Cell(value)
+
+
+@dataclass(frozen=True)
+class ReducedFrame:
+    """Centres of a skewed cell H moved into its reduced cell H' = H U (:meth:`Cell.reduced`).
+
+    A search in the reduced cell finds branch vectors d = x'_j + H' k' − x'_i with
+    x' = x − H' f; in H's basis the shift is k = U (k' − f_j + f_i) (:meth:`shifts`).
+
+    Attributes
+    ----------
+    cell : Cell
+        H'.
+    U : (3, 3) int64 ndarray
+        H' = H U.
+    f : (N, 3) ndarray
+        Whole cells of H' moved per centre.
+    positions : (N, 3) ndarray
+        x', wrapped into H'.
+    """
+
+    cell: Cell
+    U: np.ndarray
+    f: np.ndarray
+    positions: np.ndarray
+
+    @classmethod
+    def of(cls, cell: Cell, positions: np.ndarray) -> ReducedFrame | None:
+        """The frame of ``positions`` in ``cell``, or None when the cell is reduced."""
+        reduced, U = cell.reduced()
+        if reduced is cell:
+            return None
+        f = np.floor(reduced.fractional(positions))
+        return cls(reduced, U, f, positions - f @ reduced.matrix.T)
+
+    def shifts(self, i: np.ndarray, j: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        """(m, 3) int8 shifts k in H's basis of pairs (i, j) found at shifts k' in H'."""
+        k = (shift.astype(np.int64) - self.f[j].astype(np.int64) + self.f[i]) @ self.U.T
+        if np.abs(k).max(initial=0) > np.iinfo(np.int8).max:
+            raise InputError(
+                "neighbours lie more than 127 cells away along the vectors of this skewed "
+                f"cell ({self.cell.describe()} once reduced), and image shifts are stored "
+                "as int8: give the reduced cell vectors (Cell.reduced)"
+            )
+        return k.astype(np.int8)
 
 
 def positive_shifts(shifts: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from micromacro.core.cell import Cell, as_cell, positive_shifts, shift_range
+from micromacro.core.cell import Cell, ReducedFrame, as_cell, positive_shifts, shift_range
 from micromacro.core.kernel_set import use_numpy
 
 __all__ = ["Pairs", "periodic_pairs"]
@@ -100,6 +100,15 @@ def periodic_pairs(
     """
     x = np.asarray(positions, dtype=np.float64)
     cell = as_cell(cell)
+    frame = ReducedFrame.of(cell, x)
+    if frame is not None:
+        return _pairs_of_reduced(frame, cutoff, sort, self_images)
+    return _search(x, cell, cutoff, sort, self_images)
+
+
+def _search(x: np.ndarray, cell: Cell, cutoff: float, sort: bool, self_images: bool) -> Pairs:
+    """:func:`periodic_pairs` in a cell that :meth:`~micromacro.core.cell.Cell.reduced`
+    leaves as it is."""
     if x.shape[0] < (1 if self_images and cutoff >= cell.min_width else 2):
         i = np.empty(0, dtype=np.int64)
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
@@ -114,6 +123,22 @@ def periodic_pairs(
         order = np.lexsort((j, i))
         i, j, k, d = i[order], j[order], k[order], d[order]
     return Pairs(np.ascontiguousarray(i), np.ascontiguousarray(j), k.astype(np.int8), d)
+
+
+def _pairs_of_reduced(frame: ReducedFrame, cutoff: float, sort: bool, self_images: bool) -> Pairs:
+    """The pairs of a skewed cell from a search in its reduced cell, the shifts in the
+    skewed cell's basis (:class:`~micromacro.core.cell.ReducedFrame`). A centre's own
+    images keep one of k and −k, the first nonzero component positive, as listed."""
+    pairs = _search(frame.positions, frame.cell, cutoff, sort, self_images)
+    k = frame.shifts(pairs.i, pairs.j, pairs.shift)
+    d = pairs.d
+    own = np.flatnonzero(pairs.i == pairs.j)
+    if own.size:
+        flip = own[~positive_shifts(k[own])]
+        k[flip] *= -1
+        d = d.copy()
+        d[flip] *= -1
+    return Pairs(pairs.i, pairs.j, k, d)
 
 
 def _minimum_image(d: np.ndarray, cell: Cell) -> np.ndarray:

@@ -145,7 +145,7 @@ class Packing:
         if not np.all(np.isfinite(pos)):
             raise InputError("positions contain NaN or inf")
         r_max = float(radii.max()) if radii.size else radius
-        if not r_max <= cell.min_width:
+        if not r_max <= cell.lattice_width:
             raise InputError(
                 f"cell ({cell.describe()}) is narrower than the largest radius "
                 f"{r_max:.6g}: a sphere would overlap its own periodic images"
@@ -374,7 +374,8 @@ def validate_positions(packing: Packing) -> None:
 
     tol = COINCIDENT_TOL * float(packing.cell.lengths.max())
     r = np.asarray(packing.radii)
-    cutoff = max(tol, min(HEAVY_OVERLAP * 2.0 * float(r.max()), 0.49 * packing.cell.min_width))
+    reach = 0.49 * packing.cell.lattice_width
+    cutoff = max(tol, min(HEAVY_OVERLAP * 2.0 * float(r.max()), reach))
     pairs = periodic_pairs(packing.positions, packing.cell, cutoff)
     if not pairs.n:
         return

@@ -35,11 +35,11 @@ asks otherwise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from micromacro.core.cell import Cell, positive_shifts
+from micromacro.core.cell import Cell, ReducedFrame, positive_shifts
 from micromacro.errors import InputError
 
 __all__ = [
@@ -367,6 +367,10 @@ def half_facets(positions: np.ndarray, cell: Cell, weights: np.ndarray | None = 
         area; zero-area duals of cospherical splits dropped (:data:`ZERO_AREA`).
     """
     x = np.asarray(positions, dtype=np.float64)
+    frame = ReducedFrame.of(cell, x)
+    if frame is not None:  # a skewed basis: tessellate in the reduced cell
+        half = half_facets(frame.positions, frame.cell, weights)
+        return replace(half, shift=frame.shifts(half.i, half.j, half.shift))
     n, weighted = x.shape[0], weights is not None
     w = np.zeros(n) if weights is None else np.asarray(weights, dtype=np.float64)
     s = cell.fractional(x)
