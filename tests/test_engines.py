@@ -455,7 +455,7 @@ def test_yade_refusing_a_sheared_cell_is_one_line(poly, tmp_path):
     )  # fmt: skip
     assert run.returncode == 2, run.stdout[-2000:] + run.stderr[-2000:]
     assert "Traceback" not in run.stderr
-    assert "error: YADE's collider refuses this cell" in run.stderr and "det M = 1" in run.stderr
+    assert "error: YADE's collider refuses this cell" in run.stderr and "cell.reduced()" in run.stderr
     assert not (tmp_path / "out.json").exists()
 
 
