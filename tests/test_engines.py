@@ -440,23 +440,22 @@ def test_check_script_run_by_python_says_run_it_by_yade(poly, tmp_path):
 
 @pytest.mark.yade
 @needs_yade
-def test_yade_refusing_a_sheared_cell_is_one_line(poly, tmp_path):
-    """A strongly sheared cell that micromacro links (2 f R_max below half the smallest
-    width) but YADE's collider refuses (its boxes grow with the shear): the script died
-    with a RuntimeError traceback (exit 1); now one line naming the cure, exit 2."""
+def test_yade_runs_a_strongly_sheared_cell_in_its_reduced_form(poly, tmp_path):
+    """A cell sheared by xy = 0.7, which YADE's collider refuses (its boxes grow with the
+    shear; the script exited 2 naming the cure): the export now writes the same lattice's
+    least sheared cell (xy = -0.3), which YADE runs, and its D_e agrees."""
     shear = np.eye(3)
     shear[0, 1] = 0.7
     tri = poly.transformed(shear)
     script = tmp_path / "check.py"
     script.write_text(check_script(tri, F, 1.0, 0.2, link_rule="yade-cpm"))
+    assert "'cell_given': [[" in script.read_text()  # the cell as given, kept
     run = subprocess.run(
         ["yade", "-n", "-x", "-j1", str(script), str(tmp_path / "out.json")],
         cwd=tmp_path, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
-    assert run.returncode == 2, run.stdout[-2000:] + run.stderr[-2000:]
-    assert "Traceback" not in run.stderr
-    assert "error: YADE's collider refuses this cell" in run.stderr and "cell.reduced()" in run.stderr
-    assert not (tmp_path / "out.json").exists()
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "agreement within the tolerance" in run.stdout
 
 
 @pytest.mark.parametrize("quiet", [[], ["--quiet"]])

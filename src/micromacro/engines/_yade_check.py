@@ -248,8 +248,7 @@ def main():
         print(
             "error: YADE's collider refuses this cell: a sphere's bounding box, enlarged by "
             f"f = {DATA['rint_ratio']:g} and by the cell's shear, spans over half the cell "
-            "along an axis; use the least sheared cell of the same lattice (in "
-            "micromacro: Packing(p.positions, p.cell.reduced()[0], radii=p.radii)) or a "
+            "along an axis (the cell is already its lattice's least sheared); use a "
             "larger packing",
             file=sys.stderr,
         )

@@ -154,6 +154,7 @@ def check_script(
         raise InputError(
             f"strain must be in (0, 1e-2) and tolerance > 0, got {strain}, {tolerance}"
         )
+    given, packing = packing.cell, _least_sheared(packing)
     net = links(packing, rint_ratio, area=area, link_rule=link_rule)
     check_one_image(net, "YADE")
     blocks = yade_blocks(engine, model)
@@ -167,6 +168,8 @@ def check_script(
         "kn": model.kn,
         "ks": model.ks,
         "cell": packing.cell.matrix.tolist(),  # H, rows; columns are a, b, c (hSize)
+        # the cell as given, when "cell" is its lattice's least sheared one
+        "cell_given": None if given is packing.cell else given.matrix.tolist(),
         **CHECK_DEFAULTS,
         "strain": float(strain),
         "tolerance": float(tolerance),
@@ -177,6 +180,18 @@ def check_script(
         "spheres": np.column_stack([packing.positions, packing.radii]).tolist(),
     }
     return _render(data)
+
+
+def _least_sheared(packing: Packing) -> Packing:
+    """``packing`` in the reduced cell of its lattice (:meth:`~micromacro.core.cell.Cell.reduced`)
+    if its cell vectors are skewed: YADE's collider refuses cells sheared far (what
+    ``O.cell.flipCell()`` undoes), and the medium, hence D_e, is the same."""
+    import dataclasses
+
+    reduced = packing.cell.reduced()[0]
+    if reduced is packing.cell:
+        return packing
+    return dataclasses.replace(packing, cell=reduced)
 
 
 def _check_model(
