@@ -6,6 +6,8 @@ import os
 import numpy as np
 import pytest
 
+import micromacro as mm
+from micromacro import read_packing
 from micromacro.errors import InputError
 from micromacro.generate.compaction import pack
 from micromacro.io import read_any, write_any
@@ -489,3 +491,57 @@ print(*[O.cell.hSize.col(k)[i] for k in range(3) for i in range(3)], sep=',',
     assert vtu.n == text.n and np.allclose(vtu.radii, text.radii, rtol=1e-5)
     d = (vtu.cell.fractional(vtu.positions) - vtu.cell.fractional(text.positions) + 0.5) % 1
     assert np.abs(d - 0.5).max() < 1e-5
+
+
+_ATOMS = {
+    "sphere": "1 1 2.0 1.0 1.0 1.0 1.0\n2 1 2.0 1.0 3.5 3.5 3.5 0 0 1\n",
+    "granular": "1 1 2.0 1.0 1.0 1.0 1.0\n2 1 2.0 1.0 3.5 3.5 3.5\n",
+    "bpm/sphere": "1 0 1 2.0 1.0 1.0 1.0 1.0\n2 0 1 2.0 1.0 3.5 3.5 3.5 0 0 1\n",
+}
+
+
+def _data_file(style: str, atoms: str) -> str:
+    return f"title\n\n2 atoms\n1 atom types\n\n0 5 xlo xhi\n0 5 ylo yhi\n0 5 zlo zhi\n\nAtoms # {style}\n\n{atoms}"
+
+
+@pytest.mark.parametrize("style", sorted(_ATOMS))
+@pytest.mark.parametrize("name", ["p.data", "data.granite", "p.lmp"])
+def test_lammps_atom_styles_with_diameters_and_data_dot_names(tmp_path, style, name):
+    path = tmp_path / name
+    path.write_text(_data_file(style, _ATOMS[style]))
+    p = read_packing(path)
+    assert p.n == 2 and p.radius == 1.0 and p.cell == mm.Cell(5.0)
+    assert p.positions.tolist() == [[1.0, 1.0, 1.0], [3.5, 3.5, 3.5]]
+
+
+@pytest.mark.parametrize(
+    ("style", "atoms", "message"),
+    [
+        (
+            "atomic",
+            "1 1 1 1 1\n2 1 3 3 3\n",
+            r"style 'atomic'; read are the styles with a diameter",
+        ),
+        ("hybrid", "1 1 1 1 1 2 1 0\n2 1 3 3 3 2 1 0\n", r"style 'hybrid'"),
+        ("", _ATOMS["bpm/sphere"], r"bpm/sphere' file without its comment"),
+        ("bpm/sphere", _ATOMS["sphere"], r"expected 'id molecule type diameter density x y z"),
+    ],
+)
+def test_lammps_styles_without_diameters_are_refused_by_name(tmp_path, style, atoms, message):
+    path = tmp_path / "p.data"
+    path.write_text(_data_file(style, atoms).replace("Atoms # \n", "Atoms\n"))
+    with pytest.raises(InputError, match=message):
+        read_packing(path)
+
+
+def test_unknown_extensions_are_sniffed(packing, tmp_path):
+    """LAMMPS's data.NAME and dump.NAME; any other unknown extension stays text."""
+    write_any(packing, tmp_path / "p.dump")
+    (tmp_path / "dump.run1").write_bytes((tmp_path / "p.dump").read_bytes())
+    write_any(packing, tmp_path / "p.data")
+    (tmp_path / "data.run1").write_bytes((tmp_path / "p.data").read_bytes())
+    write_any(packing, tmp_path / "p.txt")
+    (tmp_path / "p.spheres").write_bytes((tmp_path / "p.txt").read_bytes())
+    for name in ("dump.run1", "data.run1", "p.spheres"):
+        back = read_packing(tmp_path / name)
+        assert np.allclose(back.positions, packing.positions, rtol=0, atol=1e-12)

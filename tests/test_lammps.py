@@ -171,3 +171,14 @@ def test_calibrate_engine_lammps_prints_the_coefficients():
         "lammps-bpm", EngineModel(2.0, 0.4, 1.3, link_rule="gap", psd="u"), warn=False
     )
     assert "different model" in bad.mismatch
+
+
+def test_export_lammps_data_file_reads_back(poly, tmp_path):
+    """data.bpm (atom_style bpm/sphere, the name LAMMPS's convention gives) was read as
+    x y z r text and refused; it is the packing, found by content and read by its style."""
+    net = links(poly, 1.3, link_rule="paper")
+    data, _ = lammps_files(poly, net, 1.0, 0.2, 0.0, 0.0, tmp_path)
+    back = read_packing(data)
+    assert back.meta["atom_style"] == "bpm/sphere" and back.cell == poly.cell
+    assert np.allclose(back.positions, poly.positions, rtol=0, atol=1e-12)
+    assert np.array_equal(back.radii, poly.radii)

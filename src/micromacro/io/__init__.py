@@ -22,6 +22,7 @@ writes the text format. The core (:mod:`micromacro.core`) never imports this pac
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from micromacro.errors import InputError
 __all__ = [
     "FORMATS",
     "kind_of",
+    "sniff",
     "read_any",
     "write_any",
     "read_packing",
@@ -182,7 +184,54 @@ def read_any(
         raise InputError(f"{path}: is a directory, not a packing file")
     if not path.exists():
         raise InputError(f"{path}: no such file")
+    if path.suffix.lower() not in FORMATS:
+        kind = sniff(path, kind)
     return READERS[kind](path, cell=cell)
+
+
+_ATOM_COUNT_RE = re.compile(r"^\s*\d+\s+atoms\s*(#.*)?$")
+
+
+def sniff(path: str | os.PathLike, default: str) -> str:
+    """The format of a file whose extension says nothing, by its first lines.
+
+    LAMMPS names its files ``data.NAME`` and ``dump.NAME``, so their extension is any
+    word: a first line ``ITEM: ...`` is a dump, an ``N atoms`` line among the first 60
+    (after the title line) a data file; anything else is ``default``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An existing file.
+    default : str
+        The format otherwise (:data:`FORMATS`' names).
+
+    Returns
+    -------
+    str
+        ``"dump"``, ``"lammps"`` or ``default``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from micromacro.io import sniff
+    >>> path = os.path.join(tempfile.mkdtemp(), "data.crack")
+    >>> _ = open(path, "w").write("LAMMPS data file\\n\\n150 atoms\\n")
+    >>> sniff(path, "text")
+    'lammps'
+    """
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 14).decode("utf-8", "replace").splitlines()[:60]
+    except OSError:
+        return default
+    lines = [line.strip() for line in head]
+    first = next((line for line in lines if line), "")
+    if first.startswith("ITEM:"):
+        return "dump"
+    if any(_ATOM_COUNT_RE.match(line) for line in lines[1:]):
+        return "lammps"
+    return default
 
 
 def write_any(packing: Packing, path: str | os.PathLike) -> None:

@@ -1,7 +1,9 @@
 """LAMMPS data files, ``atom_style sphere`` (``.data``, ``.lmp``, ``.lammps``).
 
 ``Atoms # sphere`` lines are ``id type diameter density x y z [ix iy iz]``: LAMMPS
-stores the *diameter*; density is written as 1. The box is orthorhombic (a cube is one)
+stores the *diameter*; density is written as 1. Also read: ``Atoms # bpm/sphere``
+(``id molecule type diameter density x y z``, what LAMMPS's BPM models and
+``micromacro export-lammps`` use) and LIGGGHTS's ``Atoms # granular`` (as ``sphere``). The box is orthorhombic (a cube is one)
 or triclinic with an ``xy xz yz`` tilt line: cell vectors a = (l_x, 0, 0),
 b = (xy, l_y, 0), c = (xz, yz, l_z), LAMMPS's restricted form; or general triclinic
 (``ax ay az avec``, ``bvec``, ``cvec`` and ``ox oy oz abc origin`` lines, LAMMPS ≥ 2024:
@@ -39,6 +41,18 @@ _SECTIONS = {
     "Bodies",
     "Pair",
     "PairIJ",
+}
+
+#: atom styles with a diameter per atom -> (columns, diameter, density, x) column indices
+STYLES: dict[str, tuple[int, int, int, int]] = {
+    "sphere": (7, 2, 3, 4),
+    "granular": (7, 2, 3, 4),  # LIGGGHTS
+    "bpm/sphere": (8, 3, 4, 5),
+}
+_COLUMNS = {
+    "sphere": "id type diameter density x y z",
+    "granular": "id type diameter density x y z",
+    "bpm/sphere": "id molecule type diameter density x y z",
 }
 
 #: meta keys written into the title line
@@ -119,9 +133,10 @@ def _general(parts: list[str]) -> tuple[str, tuple[float, float, float]] | None:
 
 def _header(
     path: Path, lines: list[str]
-) -> tuple[int, dict[str, tuple], tuple[float, float, float] | None, int]:
+) -> tuple[int, dict[str, tuple], tuple[float, float, float] | None, int, str]:
     """Atom count, box bounds (``x y z`` -> (lo, hi); or ``a b c o`` -> vector for a
-    general triclinic box), tilt factors (or None) and the index of the ``Atoms`` line."""
+    general triclinic box), tilt factors (or None), the index of the ``Atoms`` line and
+    the atom style (:data:`STYLES`)."""
     natoms = None
     tilt = None
     bounds: dict[str, tuple] = {}
@@ -139,17 +154,21 @@ def _header(
         elif _tilt(path, k, parts) is not None:
             tilt = _tilt(path, k, parts)
         elif parts[0] == "Atoms":
-            style = raw.split("#", 1)[1].strip() if "#" in raw else "sphere"
-            if style and style != "sphere":
-                raise InputError(f"{path}: Atoms section style {style!r}; expected 'sphere'")
+            style = (raw.split("#", 1)[1].strip() if "#" in raw else "") or "sphere"
+            if style not in STYLES:
+                raise InputError(
+                    f"{path}: Atoms section style {style!r}; read are the styles with a "
+                    f"diameter per atom: {', '.join(STYLES)}"
+                )
             if natoms is not None:
-                return natoms, bounds, tilt, k
+                return natoms, bounds, tilt, k, style
             break
     raise InputError(f"{path}: not a LAMMPS data file (no 'N atoms' line or no Atoms section)")
 
 
-def _atoms(path: Path, lines: list[str], start: int, natoms: int) -> np.ndarray:
-    """The rows ``id type diameter density x y z`` of the Atoms section, sorted by id."""
+def _atoms(path: Path, lines: list[str], start: int, natoms: int, style: str) -> np.ndarray:
+    """``(natoms, 5)`` id, diameter, x, y, z of the Atoms section, sorted by id."""
+    ncol, dcol, rhocol, xcol = STYLES[style]
     rows: list[list[float]] = []
     for k in range(start + 1, len(lines)):
         line = lines[k].split("#", 1)[0].strip()
@@ -160,24 +179,27 @@ def _atoms(path: Path, lines: list[str], start: int, natoms: int) -> np.ndarray:
         parts = line.split()
         if parts[0] in _SECTIONS:
             break
-        if len(parts) not in (7, 10):
+        if len(parts) not in (ncol, ncol + 3):
+            bpm = style == "sphere" and len(parts) in (8, 11)
+            hint = " (an 'Atoms # bpm/sphere' file without its comment?)" if bpm else ""
             raise InputError(
-                f"{path}:{k + 1}: expected 'id type diameter density x y z [ix iy iz]'"
+                f"{path}:{k + 1}: expected '{_COLUMNS[style]} [ix iy iz]' (atom_style "
+                f"{style}){hint}"
             )
         try:
-            row = [float(t) for t in parts[:7]]
+            row = [float(parts[c]) for c in (0, dcol, xcol, xcol + 1, xcol + 2, rhocol)]
         except ValueError as err:
             raise InputError(f"{path}:{k + 1}: malformed atom line {lines[k].strip()!r}") from err
-        if not row[3] > 0:  # LAMMPS: "Invalid density in Atoms section of data file"
+        if not row[5] > 0:  # LAMMPS: "Invalid density in Atoms section of data file"
             raise InputError(
-                f"{path}:{k + 1}: density {parts[3]} (column 4 of 'id type diameter density "
-                "x y z'); atom_style sphere needs density > 0: is this file of another "
-                "atom style (a charge or molecule id in that column)?"
+                f"{path}:{k + 1}: density {parts[rhocol]} (column {rhocol + 1} of "
+                f"'{_COLUMNS[style]}'); atom_style {style} needs density > 0: is this file "
+                "of another atom style (a charge or molecule id in that column)?"
             )
-        rows.append(row)
+        rows.append(row[:5])
     if len(rows) != natoms:
         raise InputError(f"{path}: header says {natoms} atoms, Atoms section has {len(rows)}")
-    data = np.asarray(rows).reshape(-1, 7)
+    data = np.asarray(rows).reshape(-1, 5)
     return data[np.argsort(data[:, 0], kind="stable")]
 
 
@@ -217,14 +239,13 @@ def read_lammps(path: str | os.PathLike, cell: object | None = None) -> Packing:
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{path}: cannot read ({err})") from err
     try:
-        natoms, bounds, tilt, atoms_at = _header(path, lines)
+        natoms, bounds, tilt, atoms_at, style = _header(path, lines)
     except ValueError as err:
         if isinstance(err, InputError):
             raise
         raise InputError(f"{path}: malformed header line ({err})") from err
     file_cell, origin = _box(path, bounds, tilt)
     c = resolve_cell(path, file_cell, cell)
-    data = _atoms(path, lines, atoms_at, natoms)
-    return packing_from_arrays(
-        path, data[:, 4:7] - origin, 0.5 * data[:, 2], c, {"format": "lammps"}
-    )
+    data = _atoms(path, lines, atoms_at, natoms, style)
+    meta = {"format": "lammps"} if style == "sphere" else {"format": "lammps", "atom_style": style}
+    return packing_from_arrays(path, data[:, 2:5] - origin, 0.5 * data[:, 1], c, meta)
