@@ -36,6 +36,7 @@ import numpy as np
 from micromacro.core.cell import Cell, as_cell, shift_range
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
+from micromacro.core.periodicity import _warn_if_not_periodic
 from micromacro.core.rules import (
     NETWORKS,
     check_network_rule,
@@ -46,7 +47,15 @@ from micromacro.core.rules import (
 from micromacro.core.tessellation import Section
 from micromacro.errors import InputError
 
-__all__ = ["LinkNetwork", "NETWORKS", "links", "check_rint_ratio", "check_network", "min_particles"]
+__all__ = [
+    "LinkNetwork",
+    "NETWORKS",
+    "TIE_TOL",
+    "links",
+    "check_rint_ratio",
+    "check_network",
+    "min_particles",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -435,12 +444,20 @@ def links(
     return _cutoff_network(packing, check_rint_ratio(rint_ratio), area, link_rule)
 
 
+#: pairs at the cutoff to within this relative distance are linked, L ≤ f·(R_i + R_j)·(1 +
+#: TIE_TOL): in a lattice of touching spheres at f = 1 every contact is at L = 2R up to
+#: rounding, and rounding decided (bcc, 4³ cells: 112 of its 512 contacts linked, fcc 816 of
+#: 1536, fewer across the faces than inside)
+TIE_TOL = 1e-9
+
+
 def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> LinkNetwork:
-    """The links with L ≤ r·(R_i + R_j) (:func:`links` with ``network="cutoff"``)."""
+    """The links with L ≤ r·(R_i + R_j) (:func:`links` with ``network="cutoff"``; ties
+    within :data:`TIE_TOL` linked)."""
     cell, radii = packing.cell, np.asarray(packing.radii)
     equal = packing.equal_radii
     R_max = packing.radius if equal else float(radii.max())
-    reach = 2.0 * r * R_max
+    reach = 2.0 * r * R_max * (1.0 + TIE_TOL)
     if shift_range(cell, reach).max() > np.iinfo(np.int8).max:
         raise InputError(
             f"rint_ratio {r:g} reaches {reach:.4g}, more than 127 cells (smallest width "
@@ -450,10 +467,11 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
     i, j, shift, d = pairs.i, pairs.j, pairs.shift, pairs.d
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
     # guard cKDTree's floating-point edge; f·(R_i + R_j) for unequal spheres
-    keep = length <= (reach if equal else r * (radii[i] + radii[j]))
+    keep = length <= (reach if equal else r * (1.0 + TIE_TOL) * (radii[i] + radii[j]))
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
     _check_coincident(i, j, length, cell)
+    _warn_if_not_periodic(packing, i, j, shift)
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     R = packing.radius
     areas = np.full(len(length), math.pi * R * R) if equal else link_areas(area, radii[i], radii[j])

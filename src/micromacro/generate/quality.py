@@ -38,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from micromacro.core.neighbours import periodic_pairs
+from micromacro.core.network import TIE_TOL
 from micromacro.core.packing import Packing
 from micromacro.generate.psd import grading_report
 
@@ -166,12 +167,13 @@ def _links_per_particle(packing: Packing, rint_ratio: float):
     """m/N with L ≤ f·(R_i + R_j) (2·R_int for equal spheres), counted without storing
     links for equal spheres in a diagonal cell; in a cell narrower than 4·f·R_max with
     every image within reach (as :func:`micromacro.links`)."""
-    reach = 2.0 * rint_ratio * float(np.max(np.asarray(packing.radii)))
+    f = rint_ratio * (1.0 + TIE_TOL)  # as links() decides ties
+    reach = 2.0 * f * float(np.max(np.asarray(packing.radii)))
     narrow = not reach < 0.5 * packing.cell.min_width
     if narrow or not packing.equal_radii or not packing.cell.diagonal:
         r = np.asarray(packing.radii)
         i, j, d = _pairs(packing, reach * (1.0 + 1e-12), self_images=True)
-        keep = np.einsum("pc,pc->p", d, d) <= (rint_ratio * (r[i] + r[j])) ** 2
+        keep = np.einsum("pc,pc->p", d, d) <= (f * (r[i] + r[j])) ** 2
         return int(keep.sum()) / packing.n
     L = np.diag(packing.cell.matrix)
     tree = cKDTree(packing.positions, boxsize=L if packing.cell.kind != "cube" else float(L[0]))

@@ -1,0 +1,94 @@
+"""A packing that is not periodic (a sample with walls, a box cut from a larger packing)
+read as a periodic cell: few links cross its faces, and links() warns (core.periodicity)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import micromacro as mm
+from micromacro.core.periodicity import face_crossings, non_periodic_axes
+
+from .lattices import bcc, fcc, polydisperse, random_dense, simple_cubic
+
+
+@pytest.fixture(scope="module")
+def big():
+    return mm.pack(2000, seed=3)
+
+
+def _cut(p, axes):
+    """The spheres of ``p`` whose centres are at least a radius inside the faces along
+    ``axes``: a sample with a gap at those faces, in the same cell."""
+    x, C = p.positions, p.cell.edge
+    keep = np.all((x[:, axes] >= 1.0) & (x[:, axes] <= C - 1.0), axis=1)
+    return mm.Packing(x[keep], cell=C, radius=p.radius)
+
+
+def _links_quietly(p, f):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning fails the test
+        return mm.links(p, f)
+
+
+@pytest.mark.parametrize("f", [1.0, 1.3, 1.6, 2.5])
+def test_periodic_packings_pass(big, f):
+    cases = [big, random_dense(200, seed=1), polydisperse(150, seed=2), fcc(4), bcc(4)]
+    cases += [simple_cubic(5), big.tile((1, 1, 2))]
+    cases.append(big.transformed(np.array([[1.0, 0.4, 0.0], [0.0, 1.0, -0.3], [0.0, 0, 1]])))
+    for p in cases:
+        _links_quietly(p, f)
+
+
+def test_face_and_inner_counts_agree_in_a_periodic_packing(big):
+    net = mm.links(big, 1.6)
+    counts = face_crossings(big, net.i, net.j, net.shift)
+    assert np.all(np.abs(counts[:, 0] - counts[:, 1]) < 5 * np.sqrt(counts[:, 1]))
+    moved = big.translated([3.3, -1.7, 5.1])  # faces elsewhere: the same statistics
+    net = mm.links(moved, 1.6)
+    again = face_crossings(moved, net.i, net.j, net.shift)
+    assert np.all(np.abs(again[:, 0] - again[:, 1]) < 5 * np.sqrt(again[:, 1]))
+
+
+@pytest.mark.parametrize("axes", [[0, 1, 2], [1]])
+def test_a_box_cut_from_a_larger_packing_warns_naming_the_axes(big, axes):
+    cut = _cut(big, axes)
+    with pytest.warns(UserWarning, match="does not look periodic") as record:
+        net = mm.links(cut, 1.6)
+    text = str(record[0].message)
+    flagged = text.split("inside, ")[1].split(")")[0].split("; ")
+    assert [item.split()[0] for item in flagged] == ["xyz"[a] for a in axes]
+    assert non_periodic_axes(cut, net.i, net.j, net.shift) == text
+
+
+def test_the_cut_box_is_much_softer_so_the_warning_matters(big):
+    with pytest.warns(UserWarning):
+        cut = mm.homogenize(mm.links(_cut(big, [0, 1, 2]), 1.6), 1.0, 0.2).E_mean
+    whole = mm.homogenize(mm.links(big, 1.6), 1.0, 0.2).E_mean
+    assert cut < 0.5 * whole
+
+
+def test_cli_prints_the_warning_and_still_answers(big, tmp_path, capsys):
+    from micromacro.cli import main
+
+    path = tmp_path / "cut.txt"
+    mm.write_packing(_cut(big, [0]), path)
+    code = main(["homogenize", str(path), "--rint-ratio", "1.6", "--ks-kn", "0.2", "--quiet"])
+    err = capsys.readouterr().err
+    assert code in (None, 0)
+    assert "micromacro: warning: the packing does not look periodic" in err and "x 0 " not in err
+
+
+@pytest.mark.parametrize(("make", "contacts"), [(bcc, 8), (fcc, 12), (simple_cubic, 6)])
+def test_touching_lattices_at_rint_ratio_1_link_every_contact(make, contacts):
+    """Every contact of a touching lattice is at L = 2R up to rounding; at f = 1 rounding
+    decided which were linked (bcc: 112 of 512, fewer across the faces: a D_e of a
+    different medium, found by the face check). Ties within TIE_TOL are now linked, and
+    D_e is the affine one (every particle a centre of symmetry)."""
+    p = make(4)
+    net = _links_quietly(p, 1.0)
+    assert net.count == contacts * p.n // 2
+    res = mm.homogenize(net, 1.0, 0.3, rtol=1e-12)
+    assert np.allclose(res.D, res.affine["D"], rtol=0, atol=1e-9 * np.abs(res.D).max())
