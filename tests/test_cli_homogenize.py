@@ -193,7 +193,12 @@ def test_no_links_and_singular_network(tmp_path, capsys):
     path = tmp_path / "sparse.txt"
     mm.write_packing(sparse, path)
     code, _, err = run(["homogenize", path, "--rint-ratio", 1.05, "--ks-kn", 0.2], capsys)
-    assert code == 2 and "no links" in err
+    assert code == 2 and "no links" in err and "are the radii in the units" in err
+    halved = tmp_path / "halved.txt"  # a dense packing whose radius column holds R/2
+    dense = random_dense(200, seed=1)
+    mm.write_packing(mm.Packing(dense.positions, dense.cell, 0.5 * dense.radius), halved)
+    code, _, err = run(["homogenize", halved, "--rint-ratio", 1.6, "--ks-kn", 0.2], capsys)
+    assert code == 2 and "packing fraction 0.0" in err and "not halved" in err
     loose = tmp_path / "loose.txt"
     mm.write_packing(random_dense(200, seed=1, fraction=0.3), loose)
     code, _, err = run(["homogenize", loose, "--rint-ratio", 1.0, "--ks-kn", 0.2], capsys)

@@ -467,14 +467,26 @@ def _affine(net: LinkNetwork, kn: float, ks: float) -> np.ndarray:
     return affine_stiffness(net, kn, ks, beta=arms_of_network(net).beta)
 
 
+#: below this packing fraction a network without links hints at radii in the wrong units
+LOOSE_FRACTION = 0.3
+
+
 def _check_network(net: LinkNetwork, form: str, fixed: int | None) -> int:
     """Validate the form and the network; the supported particle (default: most links)."""
     if form not in FORMS:
         raise InputError(f"form must be one of {FORMS}, got {form!r}")
     if net.count == 0:
+        phi = _fraction(net)
+        hint = (
+            f"; its packing fraction {phi:.3g} is far below a dense packing's 0.6-0.74: are "
+            "the radii in the units of the positions and the cell (not halved, not in mm "
+            "against m)?"
+            if phi < LOOSE_FRACTION
+            else ""
+        )
         raise SingularNetworkError(
             f"the network has no links ({net.describe()}): "
-            "use a larger rint_ratio or a denser packing"
+            f"use a larger rint_ratio or a denser packing{hint}"
         )
     if fixed is None:
         return int(np.argmax(net.degree))
