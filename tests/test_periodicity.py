@@ -44,11 +44,11 @@ def test_periodic_packings_pass(big, f):
 
 def test_face_and_inner_counts_agree_in_a_periodic_packing(big):
     net = mm.links(big, 1.6)
-    counts = face_crossings(big, net.i, net.j, net.shift)
+    counts = face_crossings(big, net.i, net.d)
     assert np.all(np.abs(counts[:, 0] - counts[:, 1]) < 5 * np.sqrt(counts[:, 1]))
     moved = big.translated([3.3, -1.7, 5.1])  # faces elsewhere: the same statistics
     net = mm.links(moved, 1.6)
-    again = face_crossings(moved, net.i, net.j, net.shift)
+    again = face_crossings(moved, net.i, net.d)
     assert np.all(np.abs(again[:, 0] - again[:, 1]) < 5 * np.sqrt(again[:, 1]))
 
 
@@ -60,7 +60,7 @@ def test_a_box_cut_from_a_larger_packing_warns_naming_the_axes(big, axes):
     text = str(record[0].message)
     flagged = text.split("inside, ")[1].split(")")[0].split("; ")
     assert [item.split()[0] for item in flagged] == ["xyz"[a] for a in axes]
-    assert non_periodic_axes(cut, net.i, net.j, net.shift) == text
+    assert non_periodic_axes(cut, net.i, net.d) == text
 
 
 def test_the_cut_box_is_much_softer_so_the_warning_matters(big):
@@ -92,3 +92,48 @@ def test_touching_lattices_at_rint_ratio_1_link_every_contact(make, contacts):
     assert net.count == contacts * p.n // 2
     res = mm.homogenize(net, 1.0, 0.3, rtol=1e-12)
     assert np.allclose(res.D, res.affine["D"], rtol=0, atol=1e-9 * np.abs(res.D).max())
+
+
+def test_cli_quality_reports_any_packing_file(big, tmp_path, capsys):
+    """micromacro quality: the report pack writes, for a file; a cut box is not periodic."""
+    import json
+
+    from micromacro.cli import main
+    from micromacro.generate.quality import quality_report
+
+    whole, cut = tmp_path / "whole.csv", tmp_path / "cut.txt"
+    mm.write_packing(big, whole)
+    mm.write_packing(_cut(big, [0, 1, 2]), cut)
+    out = tmp_path / "q.json"
+    assert main(["quality", str(whole), "--json", str(out)]) in (None, 0)
+    text = capsys.readouterr().out
+    assert "looks periodic" in text and "isostatic" in text
+    report = json.loads(out.read_text())
+    expected = quality_report(big)
+    for key in ("packing_fraction", "contacts", "coordination_nonrattlers", "periodicity"):
+        assert report[key] == expected[key]
+    assert report["periodicity"]["looks_periodic"] is True
+    assert main(["quality", str(cut), "--quiet", "--json", str(out)]) in (None, 0)
+    assert json.loads(out.read_text())["periodicity"]["looks_periodic"] is False
+    assert main(["quality", str(cut)]) in (None, 0)
+    assert "DOES NOT LOOK PERIODIC" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--gap-tol", "-1"], "--gap-tol must be a number >= 0"),
+        (["--gap-tol", "x"], "--gap-tol must be a number >= 0"),
+        (["--json", "/nonexistent/q.json"], "--json"),
+    ],
+)
+def test_cli_quality_errors_are_one_line(big, tmp_path, capsys, argv, message):
+    from micromacro.cli import main
+
+    path = tmp_path / "p.txt"
+    mm.write_packing(big, path)
+    assert main(["quality", str(path), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert main(["quality", str(tmp_path / "missing.txt")]) == 2
+    assert "no such file" in capsys.readouterr().err

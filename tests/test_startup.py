@@ -34,6 +34,7 @@ PARSER_FREE = (*HEAVY, "numpy", "scipy", "pydantic")
 COMMANDS = (
     "homogenize",
     "pack",
+    "quality",
     "study",
     "plot",
     "calibrate",

@@ -27,6 +27,7 @@ from micromacro.errors import InputError
 SUBCOMMANDS = (
     "homogenize",
     "pack",
+    "quality",
     "study",
     "plot",
     "calibrate",

@@ -145,14 +145,9 @@ def _check_output(out: Path) -> None:
 
 
 def summary_text(rep: dict, out: Path) -> str:
-    def f(v, fmt=".4f"):
-        return "n/a" if v is None else format(v, fmt)
-
+    """The summary ``micromacro pack`` prints: what was run, then :func:`report_lines`."""
     meta = rep.get("meta", {})
-    cr = rep["crystallinity"]
-    links = ", ".join(f"{k}: {f(v, '.3f')}" for k, v in rep["links_per_particle"].items())
-    eig = rep["fabric_eigenvalues"]
-    lines = [
+    head = (
         f"micromacro pack: {out}  (N = {rep['n']}, seed {meta.get('seed')}, protocol {meta.get('protocol')}, "
         f"{meta.get('time_s', float('nan')):.1f} s"
         + (
@@ -160,7 +155,25 @@ def summary_text(rep: dict, out: Path) -> str:
             if meta.get("time_total_s", 0.0) > meta.get("time_s", 0.0) + 0.05
             else ""
         )
-        + ")",
+        + ")"
+    )
+    return "\n".join([head, *report_lines(rep)])
+
+
+def _f(v, fmt=".4f") -> str:
+    return "n/a" if v is None else format(v, fmt)
+
+
+def report_lines(rep: dict) -> list[str]:
+    """A quality report (:func:`~micromacro.generate.quality.quality_report`) as lines."""
+    f = _f
+    cr = rep["crystallinity"]
+    links = ", ".join(f"{k}: {f(v, '.3f')}" for k, v in rep["links_per_particle"].items())
+    eig = rep["fabric_eigenvalues"]
+    per = rep.get("periodicity", {})
+    faces = " ".join(f"{a}/{b:.0f}" for a, b in zip(per.get("faces", []), per.get("inner", [])))
+    verdict = {True: "looks periodic", False: "DOES NOT LOOK PERIODIC", None: "too few to judge"}
+    lines = [
         f"  packing fraction   {rep['packing_fraction']:.5f}   {_cell_text(rep)}, R = {rep['radius']:.6g}",
         f"  contacts (gap < {rep['gap_tol_R']:g} R): {rep['contacts']}; coordination {rep['coordination_all']:.3f} "
         f"all, {rep['coordination_nonrattlers']:.3f} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
@@ -168,10 +181,18 @@ def summary_text(rep: dict, out: Path) -> str:
         f"  largest overlap    {rep['max_overlap_R']:.2e} R",
         f"  links per particle (R_int/R: m/N)  {links}",
         "  fabric eigenvalues " + (" ".join(f(e) for e in eig)) + "   (isotropic: 1/3 each)",
+        *(
+            [
+                f"  periodicity        contacts across the faces / inner planes, per axis: "
+                f"{faces}: {verdict[per['looks_periodic']]}"
+            ]
+            if per
+            else []
+        ),
         f"  crystallinity      Q6 = {f(cr['Q6_global'])} (FCC 0.575), crystal-like particles "
         f"{f(None if cr['crystal_fraction'] is None else 100 * cr['crystal_fraction'], '.1f')} %",
     ]
-    return "\n".join(lines + _grading_lines(rep))
+    return lines + _grading_lines(rep)
 
 
 def _cell_text(rep: dict) -> str:

@@ -471,7 +471,7 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
     _check_coincident(i, j, length, cell)
-    _warn_if_not_periodic(packing, i, j, shift)
+    _warn_if_not_periodic(packing, i, d)
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     R = packing.radius
     areas = np.full(len(length), math.pi * R * R) if equal else link_areas(area, radii[i], radii[j])

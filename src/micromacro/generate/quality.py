@@ -14,6 +14,9 @@ isotropic (issue 3, point 3):
   for equal spheres; every image in a cell narrower than 4·f·R_max, as for the links);
 * largest overlap (units of R; of (R_i + R_j)/2 for unequal spheres);
 * eigenvalues of the contact fabric tensor ⟨n⊗n⟩ (all 1/3 for an isotropic packing);
+* periodicity: contacts across each face of the cell against across inner planes
+  (:func:`micromacro.core.periodicity.periodicity_report`; a sample with walls read as
+  periodic has few across its faces);
 * crystallinity: global Steinhardt Q6 over all neighbour bonds (≈ 0.575 for FCC, → 0
   for amorphous packings, ~1/√bonds noise) and the share of crystal-like particles
   (ten Wolde, Ruiz-Montero & Frenkel 1996): neighbours within ``q6_cutoff``·2R are
@@ -40,6 +43,7 @@ from scipy.spatial import cKDTree
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.network import TIE_TOL
 from micromacro.core.packing import Packing
+from micromacro.core.periodicity import periodicity_report
 from micromacro.generate.psd import grading_report
 
 __all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "AMORPHOUS_Q6"]
@@ -291,7 +295,8 @@ def quality_report(
         ``coordination_all``, ``coordination_nonrattlers``, ``rattler_fraction``,
         ``isostatic_nonrattlers``; ``links_per_particle`` (m/N for each f);
         ``max_overlap_R``; ``fabric_eigenvalues``; ``crystallinity`` (``Q6_global``,
-        ``crystal_fraction``, ...); ``meta``; and for unequal spheres ``psd``, ``grading``,
+        ``crystal_fraction``, ...); ``periodicity`` (``faces``, ``inner``,
+        ``looks_periodic``); ``meta``; and for unequal spheres ``psd``, ``grading``,
         ``size_classes``.
 
     See Also
@@ -348,6 +353,7 @@ def quality_report(
         "max_overlap_R": _overlap(packing, i, j, L),
         "fabric_eigenvalues": eig,
         "crystallinity": bond_order(packing, cutoff=q6_cutoff),
+        "periodicity": periodicity_report(packing, i, d),
     }
     if not packing.equal_radii:
         report |= _polydisperse(packing, i, j, ratt)
