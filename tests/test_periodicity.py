@@ -3,6 +3,7 @@ read as a periodic cell: few links cross its faces, and links() warns (core.peri
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -42,6 +43,20 @@ def test_periodic_packings_pass(big, f):
         _links_quietly(p, f)
 
 
+def test_long_links_of_a_thin_cell_are_counted_across_the_planes_beyond_s_1(dense_thin):
+    """Links up to 0.89 of a thin cell's width: the inner planes' crossings beyond s = 1
+    were missed (c: 459 across the face against 358 inside, a false warning)."""
+    net = _links_quietly(dense_thin, 1.6)
+    counts = face_crossings(dense_thin, net.i, net.d)
+    assert np.all(np.abs(counts[:, 0] - counts[:, 1]) < 3 * np.sqrt(counts[:, 1]))
+
+
+@pytest.fixture(scope="module")
+def dense_thin():
+    F = np.array([[1.0, 0.2, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, 0.45]])
+    return random_dense(60, seed=4, fraction=0.6).transformed(F)
+
+
 def test_face_and_inner_counts_agree_in_a_periodic_packing(big):
     net = mm.links(big, 1.6)
     counts = face_crossings(big, net.i, net.d)
@@ -58,8 +73,10 @@ def test_a_box_cut_from_a_larger_packing_warns_naming_the_axes(big, axes):
     with pytest.warns(UserWarning, match="does not look periodic") as record:
         net = mm.links(cut, 1.6)
     text = str(record[0].message)
-    flagged = text.split("inside, ")[1].split(")")[0].split("; ")
-    assert [item.split()[0] for item in flagged] == ["xyz"[a] for a in axes]
+    flagged = re.findall(r"([xyz]) (\d+) against (\d+)", text)
+    assert [axis for axis, _, _ in flagged] == ["xyz"[a] for a in axes]
+    assert all(int(face) < 0.5 * int(inner) for _, face, inner in flagged)
+    assert "fewer links cross" in text and "more links" not in text
     assert non_periodic_axes(cut, net.i, net.d) == text
 
 
@@ -137,3 +154,13 @@ def test_cli_quality_errors_are_one_line(big, tmp_path, capsys, argv, message):
     assert message in err and err.count("\n") == 1
     assert main(["quality", str(tmp_path / "missing.txt")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("scale", "word"), [(0.98, "more"), (1.03, "fewer")])
+def test_a_cell_not_the_packings_own_warns(big, scale, word):
+    """The positions of a periodic packing in a cell 2 % too small (spheres overlap across
+    the faces, by less than the heavy-overlap error) or 3 % too large (a gap at the faces):
+    E off by +16 % and -13 % at f = 1.6 (N = 2000), and nothing else says so."""
+    wrong = mm.Packing(big.positions, big.cell.edge * scale, radius=big.radius)
+    with pytest.warns(UserWarning, match=f"{word} links cross the cell's faces"):
+        mm.links(wrong, 1.6)

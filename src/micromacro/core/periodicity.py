@@ -11,13 +11,21 @@ with fractional coordinates s = H⁻¹x ∈ [0, 1)³ and a link i → j + Hk of 
 
 .. math::
 
-    n_\text{face} = \#\{k_a \ne 0\}, \qquad
-    n_\text{inner} = \tfrac13 \sum_{q \in \{1/4, 1/2, 3/4\}}
-    \#\{\min(s_{i,a}, s_{j,a} + k_a) < q \le \max(s_{i,a}, s_{j,a} + k_a)\},
+    n(q) = \sum_\text{links} \lfloor h - q \rfloor - \lfloor l - q \rfloor, \quad
+    l, h = \min, \max(s_{i,a},\, s_{j,a} + k_a), \qquad
+    n_\text{face} = n(0), \quad
+    n_\text{inner} = \tfrac13 \textstyle\sum_{q \in \{1/4, 1/2, 3/4\}} n(q),
 
-and the packing is flagged along a when n_face < :data:`FACE_SHARE` · n_inner and the
-deficit exceeds :data:`FACE_SIGMAS` standard deviations √n_inner (counts of a few links are
-not judged: n_inner < :data:`MIN_LINKS`).
+(the crossings of the planes s_a = q + m, m integer: a link as long as a quarter of the
+cell may cross q beyond s = 1, and a plane at q = 0 is the face),
+
+and the packing is flagged along a when |n_face − n_inner| exceeds both
+:data:`FACE_SIGMAS` · √n_inner and :data:`FACE_RELATIVE` · n_inner (counts of a few links
+are not judged: n_inner < :data:`MIN_LINKS`). In periodic packings (N = 300–4000, 96
+translations each, R_int/R = 1–2.5: 1152 axes) (n_face − n_inner)/√n_inner had a standard
+deviation of 0.55 and stayed within ±1.8. Fewer links across the faces: walls, a cut, or a
+cell larger than the packing's (1 % larger: E −5 % at R_int/R = 1.6); more: a cell smaller
+than the packing's, spheres overlapping across the faces (2 % smaller: E +16 %).
 """
 
 from __future__ import annotations
@@ -29,7 +37,7 @@ import numpy as np
 from micromacro.core.packing import Packing
 
 __all__ = [
-    "FACE_SHARE",
+    "FACE_RELATIVE",
     "FACE_SIGMAS",
     "MIN_LINKS",
     "face_crossings",
@@ -37,10 +45,12 @@ __all__ = [
     "periodicity_report",
 ]
 
-#: a face crossed by fewer than this share of the links crossing an inner plane is flagged
-FACE_SHARE = 0.5
-#: ... and only when the deficit is this many standard deviations (√n_inner)
+#: the inner planes s_a = q whose crossings are compared with the face's
+PLANES = (0.25, 0.5, 0.75)
+#: a face whose count differs from the inner planes' by more than this many √n_inner ...
 FACE_SIGMAS = 5.0
+#: ... and by more than this share of n_inner is flagged
+FACE_RELATIVE = 0.05
 #: ... and n_inner is at least this
 MIN_LINKS = 20
 
@@ -78,8 +88,9 @@ def face_crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> np.ndarray
     for ax in range(3):
         lo = np.minimum(s[:, ax], s[:, ax] + ds[:, ax])
         hi = np.maximum(s[:, ax], s[:, ax] + ds[:, ax])
-        inner = [np.count_nonzero((lo < q) & (hi >= q)) for q in (0.25, 0.5, 0.75)]
-        out[ax] = np.count_nonzero((hi >= 1.0) | (lo < 0.0)), np.mean(inner)
+        # crossings of the planes q + m, m integer: a long link may cross q beyond s = 1
+        face, *inner = (np.sum(np.floor(hi - q) - np.floor(lo - q)) for q in (0.0, *PLANES))
+        out[ax] = face, np.mean(inner)
     return out
 
 
@@ -109,15 +120,28 @@ def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray) -> str:
     >>> non_periodic_axes(p, net.i, net.d)
     ''
     """
-    flagged = _flagged(packing, i, d)
-    if not flagged:
+    fewer, more = _flagged(packing, i, d)
+    texts = []
+    if fewer:
+        texts.append(
+            f"fewer links cross the cell's faces than planes inside it ({'; '.join(fewer)}): "
+            "a sample with walls, a box cut from a larger packing, or a cell larger than the "
+            "packing's, read as a periodic cell, has a gap at its faces and the D_e of a "
+            "softer, layered medium"
+        )
+    if more:
+        texts.append(
+            f"more links cross the cell's faces than planes inside it ({'; '.join(more)}): "
+            "a cell smaller than the packing's makes spheres overlap across the faces and "
+            "D_e stiffer"
+        )
+    if not texts:
         return ""
     return (
-        "the packing does not look periodic: fewer links cross the cell's faces than "
-        f"planes inside it (links across the faces against inside, {'; '.join(flagged)}). "
-        "A sample with walls, or a box cut from a larger packing, read as a periodic cell "
-        "has a gap at its faces, and its D_e is that of a layered, softer medium; use a "
-        "periodic packing (or check the cell)"
+        "the packing does not look periodic: "
+        + "; and ".join(texts)
+        + " (links across the faces against inside, per axis); use a periodic packing and "
+        "its own cell"
     )
 
 
@@ -151,7 +175,7 @@ def periodicity_report(packing: Packing, i: np.ndarray, d: np.ndarray) -> dict:
     return {
         "faces": counts[:, 0].astype(int).tolist(),
         "inner": counts[:, 1].round(2).tolist(),
-        "looks_periodic": (not _flagged(packing, i, d)) if judged else None,
+        "looks_periodic": (not any(_flagged(packing, i, d))) if judged else None,
     }
 
 
@@ -160,18 +184,23 @@ def _judged(packing: Packing, d: np.ndarray) -> bool:
     return len(d) > 0 and bool(np.all(np.abs(packing.cell.fractional(d)) < 1.0))
 
 
-def _flagged(packing: Packing, i: np.ndarray, d: np.ndarray) -> list[str]:
-    """``"x 52 against 1124"`` for each flagged cell vector (:func:`non_periodic_axes`)."""
+def _flagged(packing: Packing, i: np.ndarray, d: np.ndarray) -> tuple[list[str], list[str]]:
+    """``"x 52 against 1124"`` for each cell vector with too few, and with too many, links
+    across its faces (:func:`non_periodic_axes`)."""
     if not _judged(packing, d):
-        return []
+        return [], []
     names = "xyz" if packing.cell.diagonal else "abc"
-    return [
-        f"{names[ax]} {int(face)} against {inner:.0f}"
-        for ax, (face, inner) in enumerate(face_crossings(packing, i, d))
-        if inner >= MIN_LINKS
-        and face < FACE_SHARE * inner
-        and inner - face > FACE_SIGMAS * np.sqrt(inner)
-    ]
+    fewer: list[str] = []
+    more: list[str] = []
+    for ax, (face, inner) in enumerate(face_crossings(packing, i, d)):
+        off = abs(face - inner)
+        if (
+            inner >= MIN_LINKS
+            and off > FACE_SIGMAS * np.sqrt(inner)
+            and off > FACE_RELATIVE * inner
+        ):
+            (fewer if face < inner else more).append(f"{names[ax]} {int(face)} against {inner:.0f}")
+    return fewer, more
 
 
 def _warn_if_not_periodic(packing: Packing, i: np.ndarray, d: np.ndarray) -> None:
