@@ -164,3 +164,29 @@ def test_a_cell_not_the_packings_own_warns(big, scale, word):
     wrong = mm.Packing(big.positions, big.cell.edge * scale, radius=big.radius)
     with pytest.warns(UserWarning, match=f"{word} links cross the cell's faces"):
         mm.links(wrong, 1.6)
+
+
+@pytest.mark.yade
+@pytest.mark.skipif(__import__("shutil").which("yade") is None, reason="yade is not on PATH")
+def test_yade_random_dense_pack_in_a_box_is_not_a_periodic_cell(tmp_path):
+    """YADE's randomDensePack(inAlignedBox(...)) cuts a periodic packing by the box; read
+    with the box as the cell it gave E/k_N = 0.563 at f = 1.6 (about 2.0 periodic) and no
+    warning. Now links() warns along x, y and z."""
+    import subprocess
+
+    out = tmp_path / "box.txt"
+    script = tmp_path / "make.py"
+    script.write_text(
+        "from yade import pack\n"
+        "sp = pack.randomDensePack(pack.inAlignedBox((0, 0, 0), (9, 9, 9)), radius=0.5, "
+        "rRelFuzz=0, returnSpherePack=True, spheresInCell=600)\n"
+        f"with open({str(out)!r}, 'w') as fh:\n"
+        "    for c, r in sp:\n"
+        "        fh.write('%.17g %.17g %.17g %.17g\\n' % (c[0], c[1], c[2], r))\n"
+    )
+    subprocess.run(["yade", "-n", "-x", "-j1", str(script)], cwd=tmp_path, check=True,
+                   capture_output=True, timeout=600)  # fmt: skip
+    box = mm.read_packing(out, cell=9.0)
+    with pytest.warns(UserWarning, match="fewer links cross the cell's faces") as record:
+        mm.links(box, 1.6)
+    assert len(re.findall(r"[xyz] \d+ against \d+", str(record[0].message))) == 3
