@@ -472,6 +472,7 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
     _check_coincident(i, j, length, cell)
     _warn_if_not_periodic(packing, i, d)
+    _warn_if_rounded(packing, r)
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     R = packing.radius
     areas = np.full(len(length), math.pi * R * R) if equal else link_areas(area, radii[i], radii[j])
@@ -490,6 +491,34 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
         radii=radii,
         area_rule=area,
         link_rule=link_rule,
+    )
+
+
+def _warn_if_rounded(packing: Packing, r: float) -> None:
+    """Warn when the file's coordinates were rounded (``meta["coordinate_digits"]``, see
+    :func:`~micromacro.core.packing.coordinate_digits`) by more than the cutoff reaches
+    beyond touching: contacts are then linked or not by their rounding."""
+    digits = packing.meta.get("coordinate_digits")
+    if not isinstance(digits, int) or packing.n == 0:
+        return
+    # a centre distance's error: up to half a unit in the last digit per coordinate
+    error = math.sqrt(3.0) * 10.0 ** (1 - digits) * float(np.abs(packing.positions).max())
+    touching = 2.0 * float(np.min(packing.radii))
+    if (r - 1.0) * touching >= error:
+        return
+    import warnings
+
+    excess = error / touching  # rounded up to one significant digit
+    step = 10.0 ** math.floor(math.log10(excess))
+    suggested = 1.0 + math.ceil(excess / step) * step
+    warnings.warn(
+        f"the coordinates were written with {digits} significant digits: centre distances "
+        f"are rounded by up to {error:.1g}, more than rint_ratio {r:g} reaches beyond "
+        "touching, so contacts are linked or not by their rounding (a jammed 500-sphere "
+        "packing written with 6 digits kept 784 of its 1465 links at rint_ratio 1 and could "
+        f"not carry load); use rint_ratio >= {suggested:.10g} or coordinates at "
+        "full precision (LAMMPS: dump_modify ID format float %.17g; in Python, '%.17g')",
+        stacklevel=4,
     )
 
 

@@ -27,6 +27,7 @@ from micromacro.core.cell import MAX_LENGTH, Cell, as_cell
 from micromacro.errors import InputError
 
 __all__ = [
+    "coordinate_digits",
     "Packing",
     "validate_positions",
     "resolve_cell",
@@ -476,6 +477,58 @@ def check_radii(source: object, radii: np.ndarray) -> np.ndarray:
     return radii
 
 
+#: coordinates written with MIN_DIGITS to MAX_DIGITS significant digits are recorded as
+#: such (fewer: short decimals of a lattice written by hand, not rounded output)
+MIN_DIGITS, MAX_DIGITS = 5, 9
+
+
+def coordinate_digits(positions: np.ndarray) -> int | None:
+    """The significant digits the coordinates were written with, if at most :data:`MAX_DIGITS`.
+
+    LAMMPS's default dump format and YADE's ``export.text`` write 6: a centre distance is
+    then known to about 1e-5 of the coordinates' magnitude, and links at the touching
+    distance (``rint_ratio`` 1) are decided by that rounding
+    (:func:`micromacro.core.network.links` warns).
+
+    Parameters
+    ----------
+    positions : (N, 3) array
+        Coordinates as read from a file.
+
+    Returns
+    -------
+    int or None
+        The smallest d for which 99 % of the nonzero coordinates are d-digit decimals,
+        if d ≥ :data:`MIN_DIGITS` and at least half of them need all d (rounded output);
+        None for full precision, short decimals (a lattice written by hand) or no
+        nonzero value.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from micromacro.core.packing import coordinate_digits
+    >>> coordinate_digits(np.array([[1.23457, 10.5, 0.0], [7.90051, 3.14159, 2.71828]]))
+    6
+    >>> coordinate_digits(np.array([[np.pi, np.e, np.sqrt(2.0)]])) is None
+    True
+    >>> coordinate_digits(np.array([[0.3, 2.3, 4.3], [0.3, 0.3, 2.3]])) is None  # a lattice
+    True
+    """
+    v = np.abs(np.asarray(positions, dtype=np.float64)).ravel()
+    v = v[v > 0]
+    if v.size == 0:
+        return None
+    exponent = np.floor(np.log10(v))
+    shorter = 0  # values with fewer than d digits
+    for d in range(1, MAX_DIGITS + 1):
+        m = v / 10.0 ** (exponent - d + 1)
+        exact = int(np.count_nonzero(np.abs(m - np.round(m)) <= 1e-6))
+        if exact >= 0.99 * v.size:
+            return d if d >= MIN_DIGITS and exact - shorter >= 0.5 * v.size else None
+        shorter = exact
+    return None
+
+
 def packing_from_arrays(
     source: object, positions: np.ndarray, radii: np.ndarray, cell: object, meta: dict
 ) -> Packing:
@@ -495,6 +548,9 @@ def packing_from_arrays(
         raise InputError(f"{source}: {positions.shape[0]} positions but {radii.shape[0]} radii")
     meta = dict(meta)
     meta.setdefault("source", str(source))
+    digits = coordinate_digits(positions)
+    if digits is not None:
+        meta.setdefault("coordinate_digits", digits)
     try:
         cell = as_cell(cell)
     except InputError as err:

@@ -144,6 +144,10 @@ def _vtp_meta(path: Path, poly: Any) -> dict:
     return meta
 
 
+#: significant digits recorded for float32 centres (2^-24 ≈ 6e-8: about 7)
+FLOAT32_DIGITS = 7
+
+
 def read_polydata(path: Path) -> tuple[Any, Any]:
     """(vtk namespace, vtkPolyData) of an XML PolyData file, VTK's own logging silenced."""
     v = _vtk()
@@ -163,7 +167,8 @@ def read_vtp(path: str | os.PathLike, cell: object | None = None) -> Packing:
     v, poly = read_polydata(path)
     if poly is None or poly.GetPoints() is None:
         raise InputError(f"{path}: no points (empty or damaged VTK PolyData file)")
-    pos = np.array(v.np.vtk_to_numpy(poly.GetPoints().GetData()), dtype=np.float64)
+    raw = v.np.vtk_to_numpy(poly.GetPoints().GetData())
+    pos = np.array(raw, dtype=np.float64)
     data = poly.GetPointData()
     names = [data.GetArrayName(k) for k in range(data.GetNumberOfArrays())]
     arr = data.GetArray(_radius_array(path, names))
@@ -175,7 +180,10 @@ def read_vtp(path: str | os.PathLike, cell: object | None = None) -> Packing:
             path, [float(fc.GetValue(k)) for k in range(fc.GetNumberOfValues())]
         )
     c = resolve_cell(path, file_cell, cell, NO_CELL)
-    return packing_from_arrays(path, pos, radii, c, _vtp_meta(path, poly))
+    meta = _vtp_meta(path, poly)
+    if raw.dtype == np.float32:
+        meta["coordinate_digits"] = FLOAT32_DIGITS
+    return packing_from_arrays(path, pos, radii, c, meta)
 
 
 @contextlib.contextmanager
@@ -291,7 +299,7 @@ def read_vtu(path: str | os.PathLike, cell: object | None = None) -> Packing:
         why = f"{err.__class__.__name__}: {err}" if str(err) else err.__class__.__name__
         raise InputError(f"{path}: cannot read as .vtu ({why})") from err
     radius = _radius_array(path, list(mesh.point_data))
-    meta = {"format": "vtu"}
+    meta: dict[str, object] = {"format": "vtu"}
     fc = mesh.point_data.get("cell", mesh.field_data.get("cell"))
     file_cell = None
     if fc is not None and np.size(fc):
@@ -303,6 +311,8 @@ def read_vtu(path: str | os.PathLike, cell: object | None = None) -> Packing:
         file_cell = yade_pericell(path)
         if file_cell is not None:
             meta["cell_from"] = str(path.name.replace("spheres", "pericell", 1))
+    if np.asarray(mesh.points).dtype == np.float32:  # YADE's VTKRecorder: 24-bit mantissa
+        meta["coordinate_digits"] = FLOAT32_DIGITS
     return packing_from_arrays(
         path,
         np.asarray(mesh.points, dtype=np.float64),
