@@ -545,3 +545,17 @@ def test_unknown_extensions_are_sniffed(packing, tmp_path):
     for name in ("dump.run1", "data.run1", "p.spheres"):
         back = read_packing(tmp_path / name)
         assert np.allclose(back.positions, packing.positions, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("start", [0, 1])
+def test_an_id_column_first_is_named_not_read_as_x(packing, tmp_path, start):
+    """'id x y z r' with whole radii: r was taken for YADE's clump id and the ids for x."""
+    path = tmp_path / "ids.txt"
+    rows = [
+        f"{k + start} {x!r} {y!r} {z!r} 1" for k, (x, y, z) in enumerate(packing.positions.tolist())
+    ]
+    path.write_text(f"# cell {packing.cell.edge!r}\n" + "\n".join(rows) + "\n")
+    with pytest.raises(
+        InputError, match=rf"first column counts {start}, {start + 1}, .*particle ids"
+    ):
+        read_any(path)

@@ -307,7 +307,24 @@ def read_text(path: str | os.PathLike, cell: object | None = None) -> Packing:
     if data.shape[0] == 0:
         raise InputError(f"{path}: no particles")
     _check_count(path, header.meta, data.shape[0])
+    _check_ids(path, data)
     return packing_from_arrays(path, data[:, :3], data[:, 3], c, header.meta)
+
+
+def _check_ids(path: Path, data: np.ndarray) -> None:
+    """InputError when the first column counts 0, 1, 2, ... or 1, 2, 3, ...: particle ids,
+    read as x (an ``id x y z r`` file, its r taken for YADE's clump id when whole)."""
+    n = data.shape[0]
+    first = data[:, 0]
+    if n >= 3 and (
+        np.array_equal(first, np.arange(n)) or np.array_equal(first, np.arange(1, n + 1))
+    ):
+        raise InputError(
+            f"{path}: the first column counts {first[0]:g}, {first[1]:g}, {first[2]:g}, ...: "
+            "particle ids, not x; the text format is 'x y z r' (YADE's clump id comes last): "
+            "drop the id column, or use a CSV table with a header row such as "
+            "'id,x,y,z,radius' (.csv)"
+        )
 
 
 def _cell_value(values: list[float]) -> object:
