@@ -75,3 +75,22 @@ def test_digits_of_values_needing_fewer_are_not_rounded_output():
     rng = np.random.default_rng(0)
     x = np.round(rng.uniform(1, 10, (100, 3)), 5)  # 6 significant digits
     assert coordinate_digits(x) == 6
+
+
+def test_homogenize_json_keeps_the_warnings_it_printed(jammed, tmp_path, capsys):
+    import json
+
+    from micromacro.cli import main
+
+    path, out = tmp_path / "six.txt", tmp_path / "out.json"
+    _write(jammed, path, ".6g")
+    argv = ["homogenize", str(path), "--rint-ratio", "1.0001", "--ks-kn", "0.2", "--quiet"]
+    assert main([*argv, "--json", str(out)]) in (None, 0)
+    kept = json.loads(out.read_text())["warnings"]
+    assert len(kept) == 1 and "6 significant digits" in kept[0]
+    assert kept[0] in capsys.readouterr().err
+    full = tmp_path / "full.txt"
+    mm.write_packing(jammed, full)
+    argv[1] = str(full)
+    assert main([*argv, "--json", str(out)]) in (None, 0)
+    assert json.loads(out.read_text())["warnings"] == []

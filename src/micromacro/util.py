@@ -204,6 +204,26 @@ def _log_bar_class():
     return LogBar
 
 
+@contextlib.contextmanager
+def kept_warnings() -> Iterator[list[str]]:
+    """Warnings shown as usual inside the block, and their texts kept in the list yielded
+    (for a JSON record of the run)."""
+    import warnings
+
+    texts: list[str] = []
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        texts.append(str(message))
+        shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    try:
+        yield texts
+    finally:
+        warnings.showwarning = shown
+
+
 def with_value(msg: str, value: object) -> str:
     """``msg`` naming the bad ``value``: ``" (got 'x')"`` appended unless it already does.
 

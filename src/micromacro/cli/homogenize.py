@@ -19,7 +19,7 @@ from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
 from micromacro.core.checks import MAX_MOMENT_RATIO
 from micromacro.core.rules import FACET_RULES, LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
-from micromacro.util import atomic_write, check_writable
+from micromacro.util import atomic_write, check_writable, kept_warnings
 
 if TYPE_CHECKING:  # the parser is built without NumPy (tests/test_startup.py)
     import numpy as np
@@ -558,6 +558,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    with kept_warnings() as shown:  # the JSON record keeps them
+        return _run_kept(args, shown)
+
+
+def _run_kept(args: argparse.Namespace, shown: list[str]) -> int:
     # the core loads here, before the clock starts: the timings are the stages' own
     from micromacro.core.checks import check_stiffnesses
     from micromacro.io import read_packing
@@ -601,7 +606,7 @@ def _run(args: argparse.Namespace) -> int:
 
         write_result_vtk(args.vtk, res, packing, net, strain=args.strain, solver=args.solver)
     if args.json:
-        _write_json(args.json, res.to_dict())
+        _write_json(args.json, {**res.to_dict(), "warnings": list(shown)})
     if args.plot:
         _plot(args, res)
     if not args.quiet:
