@@ -310,7 +310,7 @@ def test_parse_cell_forms():
         parse_cell("6,9")
 
 
-EXTS = [".txt", ".data", ".dump", ".csv", ".vtu", ".vtp"]
+EXTS = [".txt", ".data", ".dump", ".csv", ".xyz", ".vtu", ".vtp"]
 
 
 @pytest.mark.parametrize("ext", EXTS)

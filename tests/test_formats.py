@@ -29,6 +29,7 @@ EXTS = [
     ".dump",
     ".csv",
     ".tsv",
+    ".xyz",
     ".vtu",
     pytest.param(".vtp", marks=needs_vtk),
 ]
@@ -180,7 +181,7 @@ def test_vtu_without_cell_needs_cell(packing, tmp_path):
 
 def test_unknown_extension_and_missing_file(packing, tmp_path):
     with pytest.raises(InputError, match="unknown packing format"):
-        write_any(packing, tmp_path / "p.xyz")
+        write_any(packing, tmp_path / "p.bin")
     with pytest.raises(InputError, match="no such file"):
         read_any(tmp_path / "missing.data")
     with pytest.raises(InputError, match="cannot write"):

@@ -37,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="packing file: 'x y z r' text with a '# cell C' line, "
         "or LAMMPS data (.data, .lmp; atom styles sphere, bpm/sphere, granular), LAMMPS "
         "dump (.dump, .lammpstrj: the last snapshot; LAMMPS's data.NAME and dump.NAME are "
-        "recognised by content), CSV with named columns (.csv, .tsv), VTK (.vtp, .vtu)",
+        "recognised by content), CSV with named columns (.csv, .tsv), extended XYZ (.xyz, "
+        "OVITO, ASE), VTK (.vtp, .vtu)",
     )
     add_network_args(p)
     p.add_argument(

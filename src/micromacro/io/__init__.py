@@ -7,6 +7,7 @@ extension                 format      module
 ``.data .lmp .lammps``    lammps      :mod:`micromacro.io.lammps` (``atom_style sphere``)
 ``.dump .lammpstrj``      dump        :mod:`micromacro.io.lammps_dump` (``dump custom``)
 ``.csv .tsv``             csv         :mod:`micromacro.io.csv_table` (named columns)
+``.xyz .extxyz``          extxyz      :mod:`micromacro.io.extxyz` (OVITO, ASE)
 ``.vtp``                  vtp         :mod:`micromacro.io.vtk` (through ``vtk``)
 ``.vtu``                  vtu         :mod:`micromacro.io.vtk` (through ``meshio``)
 ========================  ==========  ==========================================
@@ -47,6 +48,7 @@ FORMATS: dict[str, str] = {
     **{e: "lammps" for e in (".data", ".lmp", ".lammps")},
     **{e: "dump" for e in (".dump", ".lammpstrj")},
     **{e: "csv" for e in (".csv", ".tsv")},
+    **{e: "extxyz" for e in (".xyz", ".extxyz")},
     ".vtp": "vtp",
     ".vtu": "vtu",
 }
@@ -54,6 +56,7 @@ FORMATS: dict[str, str] = {
 
 def _readers() -> dict[str, Callable[..., Packing]]:
     from micromacro.io.csv_table import read_csv
+    from micromacro.io.extxyz import read_extxyz
     from micromacro.io.lammps import read_lammps
     from micromacro.io.lammps_dump import read_dump
     from micromacro.io.text import read_text
@@ -64,6 +67,7 @@ def _readers() -> dict[str, Callable[..., Packing]]:
         "lammps": read_lammps,
         "dump": read_dump,
         "csv": read_csv,
+        "extxyz": read_extxyz,
         "vtp": read_vtp,
         "vtu": read_vtu,
     }
@@ -71,6 +75,7 @@ def _readers() -> dict[str, Callable[..., Packing]]:
 
 def _writers() -> dict[str, Callable[..., None]]:
     from micromacro.io.csv_table import write_csv
+    from micromacro.io.extxyz import write_extxyz
     from micromacro.io.lammps import write_lammps
     from micromacro.io.lammps_dump import write_dump
     from micromacro.io.text import write_text
@@ -81,6 +86,7 @@ def _writers() -> dict[str, Callable[..., None]]:
         "lammps": write_lammps,
         "dump": write_dump,
         "csv": write_csv,
+        "extxyz": write_extxyz,
         "vtp": write_vtp,
         "vtu": write_vtu,
     }
@@ -103,8 +109,8 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     Returns
     -------
     str
-        ``"text"``, ``"lammps"``, ``"dump"``, ``"csv"``, ``"vtp"`` or ``"vtu"`` (or
-        ``default``).
+        ``"text"``, ``"lammps"``, ``"dump"``, ``"csv"``, ``"extxyz"``, ``"vtp"`` or
+        ``"vtu"`` (or ``default``).
 
     Raises
     ------
@@ -114,12 +120,12 @@ def kind_of(path: str | os.PathLike, default: str | None = None) -> str:
     Examples
     --------
     >>> from micromacro.io import kind_of
-    >>> kind_of("pack.TXT"), kind_of("pack.data"), kind_of("pack.xyz", default="text")
+    >>> kind_of("pack.TXT"), kind_of("pack.data"), kind_of("pack.bin", default="text")
     ('text', 'lammps', 'text')
-    >>> kind_of("pack.xyz")
+    >>> kind_of("pack.bin")
     Traceback (most recent call last):
     ...
-    micromacro.errors.InputError: pack.xyz: unknown packing format '.xyz'; use one of .csv, .dat, .data, .dump, .lammps, .lammpstrj, .lmp, .tsv, .txt, .vtp, .vtu, .xyzr
+    micromacro.errors.InputError: pack.bin: unknown packing format '.bin'; use one of .csv, .dat, .data, .dump, .extxyz, .lammps, .lammpstrj, .lmp, .tsv, .txt, .vtp, .vtu, .xyz, .xyzr
     """
     path = Path(path)
     ext = path.suffix.lower()
@@ -173,10 +179,10 @@ def read_any(
     >>> write_any(mm.Packing([[0, 0, 0], [2.5, 2.5, 2.5]], cell=5.0, radius=1.0), path)
     >>> read_any(path)
     Packing(n=2, cell=cube 5, radius=1, packing_fraction=0.0670)
-    >>> read_any(path + ".xyz")  # doctest: +ELLIPSIS
+    >>> read_any(path + ".bin")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    micromacro.errors.InputError: ...pair.data.xyz: unknown packing format '.xyz'; use one of ...
+    micromacro.errors.InputError: ...pair.data.bin: unknown packing format '.bin'; use one of ...
     """
     path = _path(path)
     kind = kind_of(path, default)
