@@ -40,6 +40,7 @@ from micromacro.io.text import (
     _Header,
     _header_line,
     _write_rows,
+    read_utf8,
 )
 from micromacro.util import atomic_write
 
@@ -197,11 +198,7 @@ def read_csv(path: str | os.PathLike, cell: object | None = None) -> Packing:
     Packing(n=2, cell=cube 5, radius=1, packing_fraction=0.0670)
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
-    header, numbers, rows, sep = _split(path, text)
+    header, numbers, rows, sep = _split(path, read_utf8(path))
     file_cell = None if header.cell is None else _cell_value(header.cell)
     c = resolve_cell(path, file_cell, cell, missing=_MISSING_CELL)
     data = _values(path, numbers, rows, sep) if rows else np.empty((0, 4))

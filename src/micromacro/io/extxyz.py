@@ -25,6 +25,7 @@ import numpy as np
 
 from micromacro.core.packing import Packing, packing_from_arrays, resolve_cell
 from micromacro.errors import InputError
+from micromacro.io.text import read_utf8
 from micromacro.util import atomic_write
 
 __all__ = ["read_extxyz", "write_extxyz"]
@@ -136,10 +137,7 @@ def read_extxyz(path: str | os.PathLike, cell: object | None = None) -> Packing:
     Packing(n=2, cell=cube 5, radius=1, packing_fraction=0.0670)
     """
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
+    lines = read_utf8(path).splitlines()
     at, n = _frames(path, lines)
     pairs = _comment(path, lines[at + 1] if at + 1 < len(lines) else "", at + 2)
     spec = pairs.get("properties", "species:S:1:pos:R:3")

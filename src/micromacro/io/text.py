@@ -288,6 +288,15 @@ def _check_count(path: Path, meta: dict[str, str], found: int) -> None:
         )
 
 
+def read_utf8(path: Path) -> str:
+    """The text of a packing file, UTF-8 with or without a byte-order mark (Windows editors
+    and spreadsheets write one); InputError if it cannot be read."""
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
+
+
 def read_text(path: str | os.PathLike, cell: object | None = None) -> Packing:
     """Read the ``x y z r`` text format (see the module docstring).
 
@@ -297,11 +306,7 @@ def read_text(path: str | os.PathLike, cell: object | None = None) -> Packing:
     differs from ``# n:``, bad radii, coincident centres).
     """
     path = Path(path)
-    try:  # utf-8-sig: a byte-order mark (Windows editors, spreadsheets) is not text
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from err
-    header, data = _parse(path, text)
+    header, data = _parse(path, read_utf8(path))
     file_cell = None if header.cell is None else _cell_value(header.cell)
     c = resolve_cell(path, file_cell, cell, missing=_MISSING_CELL)
     if data.shape[0] == 0:
