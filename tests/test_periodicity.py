@@ -190,3 +190,16 @@ def test_yade_random_dense_pack_in_a_box_is_not_a_periodic_cell(tmp_path):
     with pytest.warns(UserWarning, match="fewer links cross the cell's faces") as record:
         mm.links(box, 1.6)
     assert len(re.findall(r"[xyz] \d+ against \d+", str(record[0].message))) == 3
+
+
+def test_large_networks_are_judged_on_a_sample_of_their_links(big, monkeypatch):
+    import micromacro.core.periodicity as per
+
+    monkeypatch.setattr(per, "MAX_LINKS", 3000)  # big has about 17 000 links at f = 1.6
+    net = mm.links(big, 1.6)
+    assert net.count > 3 * per.MAX_LINKS and per.non_periodic_axes(big, net.i, net.d) == ""
+    cut = _cut(big, [2])
+    with pytest.warns(
+        UserWarning, match=r"fewer links cross the cell's faces than planes inside it \(z "
+    ):
+        mm.links(cut, 1.6)

@@ -53,6 +53,9 @@ FACE_SIGMAS = 5.0
 FACE_RELATIVE = 0.05
 #: ... and n_inner is at least this
 MIN_LINKS = 20
+#: networks of more links are judged on every k-th (a 10⁶-sphere cell at R_int/R = 1.6 has
+#: 4·10⁶; the test's cost is then that of 5·10⁵, its threshold a little wider)
+MAX_LINKS = 500_000
 
 
 def face_crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -189,6 +192,9 @@ def _flagged(packing: Packing, i: np.ndarray, d: np.ndarray) -> tuple[list[str],
     across its faces (:func:`non_periodic_axes`)."""
     if not _judged(packing, d):
         return [], []
+    if len(i) > MAX_LINKS:  # every k-th link: as good a test, at a fixed cost
+        step = -(-len(i) // MAX_LINKS)
+        i, d = i[::step], d[::step]
     names = "xyz" if packing.cell.diagonal else "abc"
     fewer: list[str] = []
     more: list[str] = []
