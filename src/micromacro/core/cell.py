@@ -185,11 +185,15 @@ class Cell:
         """
         if self.diagonal:
             return self, np.eye(3, dtype=np.int64)
-        U = _reducing_transform(self.matrix)
-        reduced = Cell(self.matrix @ U)
-        if not reduced.min_width > self.min_width * (1.0 + 1e-9):
-            return self, np.eye(3, dtype=np.int64)
-        return reduced, U
+        cached = self.__dict__.get("_reduced")
+        if cached is None:  # a few ms: kept on the (immutable) cell
+            U = _reducing_transform(self.matrix)
+            reduced = Cell(self.matrix @ U)
+            if not reduced.min_width > self.min_width * (1.0 + 1e-9):
+                reduced, U = self, np.eye(3, dtype=np.int64)
+            cached = (reduced, U)
+            object.__setattr__(self, "_reduced", cached)
+        return cached[0], cached[1].copy()
 
     @property
     def edge(self) -> float:
