@@ -501,8 +501,10 @@ def _warn_if_rounded(packing: Packing, r: float) -> None:
     digits = packing.meta.get("coordinate_digits")
     if not isinstance(digits, int) or packing.n == 0:
         return
-    # a centre distance's error: up to half a unit in the last digit per coordinate
-    error = math.sqrt(3.0) * 10.0 ** (1 - digits) * float(np.abs(packing.positions).max())
+    # a centre distance's error: half a unit in the last digit of the largest coordinate,
+    # per coordinate of either centre
+    top = float(np.abs(packing.positions).max())
+    error = math.sqrt(3.0) * 10.0 ** (math.floor(math.log10(top)) - digits + 1) if top else 0.0
     touching = 2.0 * float(np.min(packing.radii))
     if (r - 1.0) * touching >= error:
         return
