@@ -104,25 +104,27 @@ def test_homogenize_loads_no_plotting_tables_or_vtk(tmp_path):
 
 
 def test_homogenize_defers_numpy_f2py_and_testing(tmp_path):
-    """SciPy's import touches numpy.f2py and numpy.testing; the CLI loads them on first use
+    """SciPy's import touches numpy.f2py, numpy.testing, numpy.ma, ...; the CLI loads them on first use
     (65-85 ms of a 0.5 s command, issue 27.2), and they still work when used."""
     path = tmp_path / "sc.txt"
     mm.write_packing(simple_cubic(3), path)
     res = loaded(
         cli(["homogenize", str(path), "--rint-ratio", "1.05", "--ks-kn", "0.2"])
         + "out['run'] = sorted(m for m in sys.modules if m.startswith(('numpy.f2py.', "
-        "'numpy.testing.')))\n"
+        "'numpy.testing.', 'numpy.ma.', 'numpy.polynomial.')))\n"
         "import numpy as np\n"
         "np.testing.assert_allclose(1.0, 1.0)\n"
         "from numpy.f2py import run_main\n"
+        "out['masked'] = int(np.ma.masked_array([1.0, 2.0], mask=[0, 1]).sum())\n"
         "out['used'] = sorted(m for m in sys.modules if m.startswith(('numpy.f2py.', "
-        "'numpy.testing.')))\n"
+        "'numpy.testing.', 'numpy.ma.')))\n"
     )
     assert res["status"] == 0
     assert "scipy" in res["modules"]  # the command did import SciPy
     assert res["run"] == []
     assert "numpy.f2py.crackfortran" in res["used"]
     assert "numpy.testing._private.utils" in res["used"]
+    assert res["masked"] == 1 and "numpy.ma.core" in res["used"]
 
 
 def test_a_command_builds_only_its_parser():

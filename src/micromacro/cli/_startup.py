@@ -4,7 +4,9 @@
 namespace with ``hasattr(numpy, name)`` for every name in ``dir(numpy)``; that imports
 each submodule NumPy otherwise loads on first use, among them ``numpy.f2py`` (the Fortran
 wrapper generator) and ``numpy.testing``: 65–85 ms of the 0.2 s ``scipy.sparse`` import
-measured here (issue 27.2), in a command that runs for half a second.
+measured here (issue 27.2), in a command that runs for half a second; ``numpy.ma``,
+``numpy.polynomial``, ``numpy.char``, ``numpy.rec`` and ``numpy.ctypeslib`` a further
+20–40 ms.
 """
 
 from __future__ import annotations
@@ -13,7 +15,15 @@ import importlib.util
 import sys
 
 #: modules a micromacro command never uses (NumPy's are loaded on first use anyway)
-DEFERRED = ("numpy.f2py", "numpy.testing")
+DEFERRED = (
+    "numpy.f2py",
+    "numpy.testing",
+    "numpy.ma",
+    "numpy.polynomial",
+    "numpy.char",
+    "numpy.rec",
+    "numpy.ctypeslib",
+)
 
 
 def defer_unused_imports(names: tuple[str, ...] = DEFERRED) -> None:
