@@ -11,6 +11,11 @@ pack --n 1000 --seed 1`` if missing) at R_int/R = 1.6, k_S/k_N = 0.2. Targets: -
 that revision (``git archive`` into a temporary folder, first on PYTHONPATH) in the same
 run, interleaved with the working tree ("now"), and adds the ratio ref / now.
 
+Every tree is byte-compiled first (``compileall``): with ``PYTHONDONTWRITEBYTECODE`` set, as
+on the development machine, a tree without ``__pycache__`` (a fresh ``--ref``, a module
+edited since its last compile) would otherwise compile its sources in every run, 30 ms and
+more, and the ratios would favour the tree compiled last.
+
 Wall times depend on the load of the machine (and, for the solve, on BLAS threads fighting
 other jobs for the cores): the load average and OMP_NUM_THREADS are printed with the table.
 """
@@ -62,6 +67,12 @@ def source_tree(rev: str, into: Path) -> Path:
     return into / "src"
 
 
+def byte_compile(src: Path) -> None:
+    """Write ``__pycache__`` for every module under ``src`` (regardless of
+    ``PYTHONDONTWRITEBYTECODE``), so that no timed run compiles a source file."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(src)], check=True)
+
+
 def measure(trees: dict[str, dict], runs: int) -> dict[tuple[str, str], float]:
     """Median wall time per (case, tree); the trees' runs interleaved."""
     times: dict[tuple[str, str], list[float]] = {}
@@ -110,8 +121,10 @@ def main() -> None:
         )
     with tempfile.TemporaryDirectory() as tmp:
         trees = {"now": env}
+        byte_compile(ROOT / "src")
         for k, rev in enumerate(args.ref):
             src = source_tree(rev, Path(tmp) / str(k))
+            byte_compile(src)
             path = os.pathsep.join(filter(None, [str(src), env.get("PYTHONPATH")]))
             trees[rev] = {**env, "PYTHONPATH": path}
         print_table(measure(trees, args.runs), list(trees), args.runs)
