@@ -84,6 +84,22 @@ def test_eq20_and_symmetric_forms_agree(dense300):
         assert rel(a, b) < 1e-10
 
 
+@pytest.mark.parametrize("rule", ["gap", "yade-cohfrict", "yade-cpm", "yade-cpm-noratchet"])
+def test_eq20_and_symmetric_forms_per_rule(dense300, rule):
+    """The forms agree where the torque arms add up to L (the stress is symmetric at
+    equilibrium); for YADE's CPM rules (arms R_i + R_j) eq. 20's shear rows differ, warned."""
+    net = links(dense300, 1.3, link_rule=rule)
+    a = mm.homogenize(net, 1.0, 0.2, form="symmetric").D
+    if rule not in mm.core.rules.ASYMMETRIC_STRESS:
+        b = mm.homogenize(net, 1.0, 0.2, form="eq20").D
+        assert rel(a, b) < 1e-8
+        return
+    with pytest.warns(UserWarning, match="not symmetric"):
+        b = mm.homogenize(net, 1.0, 0.2, form="eq20").D
+    assert rel(a[:3], b[:3]) < 1e-8  # the normal stresses are the same
+    assert rel(a, b) > 1e-5
+
+
 @pytest.mark.parametrize("rint", [1.05, 1.6])
 @pytest.mark.parametrize("ks", [0.0, 0.1, 1.0, 10.0])
 def test_affine_is_upper_bound(dense300, rint, ks):

@@ -64,7 +64,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--form",
         choices=("symmetric", "eq20"),
         default="symmetric",
-        help="form of the periodic shear terms (both give the same D_e)",
+        help="form of the periodic shear terms: the paper's eq. 20 or the symmetric strain (the "
+        "same D_e, except the shear rows under yade-cpm and yade-cpm-noratchet, whose stress "
+        "is not symmetric: symmetric is the symmetrised stress YADE measures)",
     )
     p.add_argument(
         "--solver",

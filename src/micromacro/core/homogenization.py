@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,7 +33,7 @@ from micromacro.core.checks import (
 )
 from micromacro.core.laws import arms_of_network
 from micromacro.core.network import LinkNetwork
-from micromacro.core.rules import RULES
+from micromacro.core.rules import ASYMMETRIC_STRESS, RULES
 from micromacro.core.stiffness import FORMS, affine_stiffness
 from micromacro.errors import IllConditionedError, InputError, SingularNetworkError
 from micromacro.util import json_ready
@@ -368,10 +369,12 @@ def homogenize(
         Link stiffnesses k_N, k_S (eq. 3–4); ``kn=0, ks>0`` is the limit k_S/k_N → ∞.
     form : {"symmetric", "eq20"}, optional
         ``"symmetric"`` strain or the paper's ``"eq20"`` form of the periodic shear terms
-        (the same D_e for the energy-based rules; for the force-based ones, whose
-        Love–Weber stress is not symmetric, ``"symmetric"`` gives the stiffness of the
-        symmetrised stress, as YADE's scripts measure it, and ``"eq20"`` that of the
-        stress components conjugate to eq. 20, which differ by about the asymmetry).
+        (the same D_e for every rule whose torque arms add up to L; for ``yade-cpm`` and
+        ``yade-cpm-noratchet``, whose arms R_i + R_j leave the Love–Weber stress
+        unsymmetric (:data:`~micromacro.core.rules.ASYMMETRIC_STRESS`), ``"symmetric"``
+        gives the stiffness of the symmetrised stress, as YADE's scripts measure it, and
+        ``"eq20"`` that of the stress components conjugate to eq. 20: the shear rows
+        differ by about the asymmetry, 1e-4 to 2e-3, and a warning says so).
     fixed : int, optional
         Supported particle (default: the one with the most links); D_e does not depend
         on it.
@@ -561,6 +564,14 @@ def radius_stats(radii: np.ndarray) -> dict:
     }
 
 
+_EQ20_ASYMMETRIC = (
+    "form='eq20' with link rule {rule!r}: its torque arms R_i + R_j are not the link "
+    "length, so the stress of its link forces is not symmetric; the shear rows of D_e "
+    "are then those of the stress components conjugate to eq. 20, which differ from "
+    "form='symmetric' (the symmetrised stress, as YADE's scripts measure it) by about "
+    "the asymmetry (1e-4 to 2e-3 measured)"
+)
+
 #: the keyword options of a :class:`Homogenizer` call (those of :func:`homogenize` but form)
 _CALL_OPTIONS = ("fixed", "solver", "rtol", "positions", "check", "kb_kn", "kt_ks", "threads")
 
@@ -626,6 +637,8 @@ class Homogenizer:
         if form not in FORMS:
             raise InputError(f"form must be one of {FORMS}, got {form!r}")
         positions = check_positions(positions, net.n_particles)
+        if form == "eq20" and net.link_rule in ASYMMETRIC_STRESS:
+            warnings.warn(_EQ20_ASYMMETRIC.format(rule=net.link_rule), stacklevel=2)
         self.net, self.form, self.positions = net, form, positions
         self._systems: tuple | None = None
         self._moments: tuple | None = None

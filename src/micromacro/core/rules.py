@@ -149,6 +149,7 @@ __all__ = [
     "stiffness_lengths",
     "check_rule",
     "moment_ratios",
+    "ASYMMETRIC_STRESS",
 ]
 
 #: the link rules and whether each is energy-based (symmetric stiffness)
@@ -160,6 +161,10 @@ LINK_RULES = {
     "yade-cohfrict": False,
     "pfc-pbond": True,
 }
+#: the rules whose torque arms do not add up to the link length (t_i + t_j = R_i + R_j ≠ L):
+#: their Love–Weber stress is not symmetric at equilibrium, so the two ``form``\ s of the
+#: periodic shear terms give different shear rows of D_e (:class:`~micromacro.Homogenizer`)
+ASYMMETRIC_STRESS = frozenset({"yade-cpm", "yade-cpm-noratchet"})
 #: the rules of the tessellation networks (contact at the facet; :mod:`micromacro.core.laws`)
 FACET_RULES = {"facet": True, "oofem-lattice": True}
 #: every link rule, sphere and facet, and whether it is energy-based

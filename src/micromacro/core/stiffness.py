@@ -7,7 +7,8 @@ E = {E_xx, E_yy, E_zz, γ_yz, γ_zx, γ_xy} as global DOFs (eq. 20–24).
 Across the periodic faces the displacement jumps by G(s)·E = H(E)·s, s = H k the image
 translation of a link (:class:`~micromacro.core.cell.Cell`). Two forms of H(E) are
 implemented and give the same D_e (a skew H is a rigid rotation, which the particle
-rotations absorb):
+rotations absorb) under every rule whose torque arms add up to L; the shear rows differ
+under :data:`~micromacro.core.rules.ASYMMETRIC_STRESS`, whose stress is not symmetric:
 
 * ``"symmetric"``: H = ε(E), the symmetric strain tensor (ε_yz = γ_yz/2, ...);
 * ``"eq20"``: the paper's eq. (20): u gets E_xy·s_y, v gets E_yz·s_z, w gets E_zx·s_x.
