@@ -70,3 +70,86 @@ def test_check_writable_leaves_nothing(tmp_path):
         check_writable(tmp_path / "missing" / "a.json", "--json")
     with pytest.raises(ValueError, match="is a directory, not a file"):
         check_writable(tmp_path, "--json")
+
+
+_IN_HOM = ["homogenize", "IN", "--rint-ratio", "1.5", "--ks-kn", "0.2"]
+
+
+@pytest.mark.parametrize(
+    "argv, out",
+    [
+        ([*_IN_HOM, "--json", "OUT"], "--json"),
+        (["quality", "IN", "--json", "OUT"], "--json"),
+        (["export-yade", "IN", "--rint-ratio", "1.5", "--ks-kn", "0.2", "-o", "OUT"], "-o"),
+        (["export-oofem", "IN", "--rint-ratio", "1.5", "--ks-kn", "0.2", "-o", "OUT"], "-o"),
+        ([*CAL, "--packing", "IN", "--json", "OUT"], "--json"),
+    ],
+)
+def test_an_output_that_is_the_input_is_refused(tmp_path, capsys, argv, out):
+    """Before, ``--json victim.txt`` replaced the packing with its own results (exit 0)."""
+    packing = tmp_path / "victim.txt"
+    packing.write_text(Path(POLY).read_text())
+    link = tmp_path / "link.txt"
+    link.symlink_to(packing)  # the same file under another name
+    for name in (packing, link):
+        names = {"IN": str(packing), "OUT": str(name)}
+        assert main([names.get(a, a) for a in argv]) == 2
+        err = capsys.readouterr().err
+        assert f"{out} {name}: is the input file" in err and err.count("\n") == 1
+    assert packing.read_text() == Path(POLY).read_text()
+
+
+@pytest.mark.parametrize("command", [HOM, ["quality", POLY]])
+def test_json_to_standard_output(capsys, command):
+    """``--json -``: the JSON alone on stdout (for a pipe), the summary on stderr."""
+    import json
+
+    assert main([*command, "--json", "-"]) == 0
+    captured = capsys.readouterr()
+    record = json.loads(captured.out)
+    assert record["input"]["N"] == 150 if "input" in record else record["n"] == 150
+    assert "N = 150" in captured.err and "wrote" not in captured.err
+
+
+def test_json_into_a_named_pipe_keeps_the_pipe(tmp_path):
+    """A device or pipe (``/dev/stdout`` is one) is written in place: before, the temporary
+    file was renamed over it, which replaced /dev/stdout itself when run as root."""
+    import json
+    import os
+    import stat
+    import threading
+
+    fifo = tmp_path / "results.fifo"
+    os.mkfifo(fifo)
+    got: list[str] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    try:
+        assert main([*HOM, "--json", str(fifo), "--quiet"]) == 0
+    finally:
+        if reader.is_alive():  # unblock the reader if nothing was written
+            with open(fifo, "w"):
+                pass
+        reader.join(10)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert json.loads(got[0])["input"]["N"] == 150
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.fifo"]
+
+
+def test_standard_output_only_where_it_is_an_option(capsys):
+    assert main(["export-yade", POLY, "--rint-ratio", "1.5", "--ks-kn", "0.2", "-o", "-"]) == 2
+    assert "-o -: standard output is not an option here" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--alphas", "0.1,1"], "--alphas 0.1,1: the k_S/k_N values of --map"),
+        (["--cache", "somewhere", "--no-cache"], "--cache somewhere and --no-cache"),
+    ],
+)
+def test_calibrate_options_that_would_be_ignored(monkeypatch, capsys, extra, message):
+    """Before, both ran (exit 0): --alphas without --map was ignored, --no-cache won."""
+    monkeypatch.setattr("micromacro.calibration.calibrate", _no_work)
+    assert main([*CAL, *extra]) == 2
+    assert message in capsys.readouterr().err

@@ -94,6 +94,7 @@ def test_same_seed_same_file(tmp_path):
         (["--n", "100", "--option", "max_steps=10"], "did not converge within max_steps = 10"),
         (["--n", "20", "--option", "phi_start"], "KEY=VALUE"),
         (["--n", "20", "--option", "nonsense=1"], "unknown option"),
+        (["--n", "20", "--threads", "3"], "runs on 1 or 2 threads"),  # was capped silently
     ],
 )
 def test_bad_input_one_line_exit_2(tmp_path, capsys, args, message):

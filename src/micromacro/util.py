@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,13 +20,49 @@ def process_umask() -> int:
     return mask
 
 
+#: the output name that means standard output (``--json -``)
+STDOUT = "-"
+
+
+def is_stream(path: str | os.PathLike) -> bool:
+    """True for ``-`` and for an existing path that is not a regular file or a folder
+    (``/dev/stdout``, ``/dev/null``, a named pipe): written in place, never replaced."""
+    if str(path) == STDOUT:
+        return True
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+@contextlib.contextmanager
+def _stream(path: str | os.PathLike, mode: str, **kwargs) -> Iterator[IO]:
+    """Standard output for ``-`` (text modes only), else the device or pipe opened as it is."""
+    if str(path) != STDOUT:
+        with open(path, mode, **kwargs) as fh:
+            yield fh
+        return
+    if "b" in mode:
+        yield sys.stdout.buffer
+        sys.stdout.buffer.flush()
+    else:
+        yield sys.stdout
+        sys.stdout.flush()
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary file beside ``path``; rename it onto ``path`` only on success.
 
     Nothing half-written is ever left at ``path``: on any exception the temporary
-    file is removed and ``path`` keeps its previous content (or stays absent).
+    file is removed and ``path`` keeps its previous content (or stays absent). A stream
+    (:func:`is_stream`: ``-`` for standard output, a device, a pipe) is written in place.
     """
+    if is_stream(path):
+        with _stream(path, mode, **kwargs) as fh:
+            yield fh
+        return
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     try:
@@ -52,13 +90,21 @@ def _nearest_existing(path: Path) -> Path:
     return Path(".")
 
 
-def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> Path:
+def check_writable(
+    path: str | os.PathLike,
+    what: str,
+    folder: bool = False,
+    inputs: tuple = (),
+    stdout: bool = False,
+) -> Path:
     """Refuse, before any work, an output that cannot be written (one-line InputError).
 
     A temporary file is created and removed beside ``path`` (in it, for a ``folder``
     that exists; in its nearest existing ancestor for a folder that is still to be
     made): what fails after hours of work fails now instead. ``what`` names the option
-    in the message (``"--json"``, ``"-o"``).
+    in the message (``"--json"``, ``"-o"``). An output that is one of the command's
+    ``inputs`` is refused (it would be overwritten); a device or pipe must be writable;
+    ``-`` (standard output) is accepted only where ``stdout`` says the output can go there.
 
     Parameters
     ----------
@@ -68,6 +114,10 @@ def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> 
         The option that gave ``path``, for the message.
     folder : bool
         ``path`` is a folder that is written into (and made if missing).
+    inputs : tuple of str or os.PathLike, optional
+        The files the command reads, which ``path`` must not be.
+    stdout : bool, optional
+        Whether ``-`` (standard output) is a valid ``path``.
 
     Returns
     -------
@@ -76,9 +126,18 @@ def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> 
     """
     from micromacro.errors import InputError
 
+    if str(path) == STDOUT and not folder:
+        if stdout:
+            return Path(path)
+        raise InputError(f"{what} -: standard output is not an option here; give a file name")
     p = Path(path)
     if not folder and p.is_dir():
         raise InputError(f"{what} {p}: is a directory, not a file")
+    _refuse_inputs(p, what, inputs)
+    if not folder and is_stream(p):
+        if not os.access(p, os.W_OK):
+            raise InputError(f"{what} {p}: cannot write (permission denied)")
+        return p
     start = p if folder else (p.parent if str(p.parent) else Path("."))
     base = _nearest_existing(start)
     if not base.is_dir():
@@ -96,6 +155,22 @@ def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> 
             f"{what} {p}: cannot write (cannot create a file in {base}: {err.strerror or err})"
         ) from err
     return p
+
+
+def _refuse_inputs(p: Path, what: str, inputs: tuple) -> None:
+    """InputError if the output ``p`` is one of the ``inputs`` (the same file)."""
+    from micromacro.errors import InputError
+
+    for source in inputs:
+        try:
+            same = os.path.samefile(p, source)
+        except OSError:  # one of them does not exist
+            same = False
+        if same:
+            raise InputError(
+                f"{what} {p}: is the input file {source}, which it would overwrite; "
+                "choose another name"
+            )
 
 
 def json_ready(v, nan_as_none: bool = True):

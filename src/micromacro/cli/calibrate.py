@@ -373,19 +373,31 @@ def _alphas(text: str | None) -> list[float] | None:
     return out
 
 
+def _check_conflicts(args: argparse.Namespace) -> None:
+    """Refuse options that would be ignored or that contradict each other."""
+    if args.alphas is not None and not args.map:
+        raise InputError(
+            f"--alphas {args.alphas}: the k_S/k_N values of --map; a calibration finds "
+            "k_S/k_N itself (give --map, or drop --alphas)"
+        )
+    if args.cache is not None and args.no_cache:
+        raise InputError(f"--cache {args.cache} and --no-cache: give one of them")
+
+
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Refuse, before any work, every output that cannot be written."""
+    """Refuse, before any work, every output that cannot be written (or is an input)."""
+    inputs = tuple(args.packing or ())
     if args.json:
-        check_writable(args.json, "--json")
+        check_writable(args.json, "--json", inputs=inputs)
     if args.map:
         check_writable(args.out, "-o", folder=True)
     if args.engine_out and args.engine == "table":
         from micromacro.engines.table import table_paths
 
         for path in table_paths(args.engine_out):
-            check_writable(path, "--engine-out")
+            check_writable(path, "--engine-out", inputs=inputs)
     elif args.engine_out:
-        check_writable(args.engine_out, "--engine-out")
+        check_writable(args.engine_out, "--engine-out", inputs=inputs)
 
 
 def _write_json(path: str, obj: dict) -> None:
@@ -482,6 +494,7 @@ def run(args: argparse.Namespace) -> int:
     from micromacro import calibration as cal_mod
     from micromacro.calibration.options import check_model
 
+    _check_conflicts(args)
     _check_engine_args(args)
     _check_packing_args(args)
     _check_source_args(args)

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     network_from_args(args)
     if not args.tolerance > 0:
         raise InputError(f"--tolerance must be > 0, got {args.tolerance}")
-    out = Path(check_writable(args.output, "-o"))
+    out = Path(check_writable(args.output, "-o", inputs=(args.packing,)))
     packing = read_packing(args.packing, cell=args.cell)
     net = network_from_args(args, packing)
     check_oofem(net)

@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     kn, ks = stiffnesses_from_args(args.ks_kn, args.kn, args.ks)
     check_rint_ratio(args.rint_ratio)
     check_rule(args.link_rule, args.area)
-    out = check_writable(args.output, "-o")
+    out = check_writable(args.output, "-o", inputs=(args.packing,))
     packing = read_packing(args.packing, cell=args.cell)
     text = check_script(
         packing,

@@ -19,7 +19,7 @@ from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
 from micromacro.core.checks import MAX_MOMENT_RATIO
 from micromacro.core.rules import FACET_RULES, LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
-from micromacro.util import atomic_write, check_writable, kept_warnings
+from micromacro.util import STDOUT, atomic_write, check_writable, kept_warnings
 
 if TYPE_CHECKING:  # the parser is built without NumPy (tests/test_startup.py)
     import numpy as np
@@ -85,7 +85,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "core from 5000 particles)",
     )
     add_moment_args(p)
-    p.add_argument("--json", metavar="OUT", default=None, help="write the results as JSON")
+    p.add_argument(
+        "--json",
+        metavar="OUT",
+        default=None,
+        help="write the results as JSON (- for standard output, the summary then on stderr)",
+    )
     p.add_argument(
         "--vtk",
         metavar="FILE",
@@ -458,7 +463,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
     if args.vtk:
         if not str(args.vtk).lower().endswith(".vtp"):
             raise InputError(f"--vtk {args.vtk}: the network is written as VTK PolyData: use .vtp")
-        check_writable(args.vtk, "--vtk")
+        check_writable(args.vtk, "--vtk", inputs=(args.packing,))
     if args.plot:
         from micromacro.plotting.directional import FORMATS  # no matplotlib at import
 
@@ -467,7 +472,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
             raise InputError(
                 f"--plot {args.plot}: figure format {ext or '(none)'!r}; use .png, .pdf or .svg"
             )
-        check_writable(args.plot, "--plot")
+        check_writable(args.plot, "--plot", inputs=(args.packing,))
 
 
 def _homogenize(args: argparse.Namespace, net, kn: float, ks: float, positions: np.ndarray):
@@ -577,7 +582,7 @@ def _run_kept(args: argparse.Namespace, shown: list[str]) -> int:
         raise InputError("--plot: with k_N = 0 E(n) is 0 in every direction: nothing to draw")
     network_from_args(args)
     if args.json:
-        check_writable(args.json, "--json")
+        check_writable(args.json, "--json", inputs=(args.packing,), stdout=True)
     _check_outputs(args)
     packing = read_packing(args.packing, cell=args.cell)
     t1 = time.perf_counter()
@@ -612,11 +617,12 @@ def _run_kept(args: argparse.Namespace, shown: list[str]) -> int:
         _write_json(args.json, {**res.to_dict(), "warnings": list(shown)})
     if args.plot:
         _plot(args, res)
-    if not args.quiet:
-        print(summary_text(res, args.packing))
+    if not args.quiet:  # beside JSON on standard output (--json -), on stderr
+        report = sys.stderr if args.json == STDOUT else sys.stdout
+        print(summary_text(res, args.packing), file=report)
         for out in (args.json, args.vtk, args.plot):
-            if out:
-                print(f"wrote {out}")
+            if out and out != STDOUT:
+                print(f"wrote {out}", file=report)
     return 0
 
 

@@ -282,6 +282,11 @@ def _inputs(args: argparse.Namespace) -> dict:
             raise InputError(f"--{err}") from err
         raise
     threads = None if args.threads is None else _number("--threads", args.threads, int)
+    if threads is not None and threads > 2:  # generate.kernels.NCHUNK (no Numba import here)
+        raise InputError(
+            f"--threads {threads}: the compaction splits the cell into 2 chunks, so it runs "
+            "on 1 or 2 threads"
+        )
     return {
         "n": n,
         "seed": seed,

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from micromacro.conventions import cell_arg
 from micromacro.errors import InputError
-from micromacro.util import atomic_write, check_writable
+from micromacro.util import STDOUT, atomic_write, check_writable
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,7 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--gap-tol", default=None, help="contact gap tolerance, in units of R (default 1e-4)"
     )
-    p.add_argument("--json", metavar="OUT", default=None, help="write the report as JSON")
+    p.add_argument(
+        "--json",
+        metavar="OUT",
+        default=None,
+        help="write the report as JSON (- for standard output, the summary then on stderr)",
+    )
     p.add_argument("--quiet", action="store_true", help="no summary (with --json)")
     p.set_defaults(func=run)
 
@@ -67,17 +72,18 @@ def run(args: argparse.Namespace) -> int:
     gap_tol = _gap_tol(args.gap_tol)
     out = None if args.json is None else Path(args.json)
     if out is not None:
-        check_writable(out, "--json")
+        check_writable(out, "--json", inputs=(args.packing,), stdout=True)
     packing = read_packing(args.packing, cell=args.cell)
     report = quality_report(packing, gap_tol=gap_tol)
     if out is not None:
         with atomic_write(out, "w") as fh:
             json.dump(report, fh, indent=2, default=str)
             fh.write("\n")
-    if not args.quiet:
-        print(f"micromacro quality: {args.packing}  (N = {report['n']})")
-        print("\n".join(report_lines(report)))
-        if out is not None:
-            print(f"  quality report     {out}")
+    if not args.quiet:  # beside JSON on standard output (--json -), on stderr
+        shown = sys.stderr if args.json == STDOUT else sys.stdout
+        print(f"micromacro quality: {args.packing}  (N = {report['n']})", file=shown)
+        print("\n".join(report_lines(report)), file=shown)
+        if out is not None and args.json != STDOUT:
+            print(f"  quality report     {out}", file=shown)
     sys.stdout.flush()
     return 0
