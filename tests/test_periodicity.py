@@ -166,6 +166,32 @@ def test_a_cell_not_the_packings_own_warns(big, scale, word):
         mm.links(wrong, 1.6)
 
 
+@pytest.mark.parametrize(
+    ("scale", "message"),
+    [
+        (0.998, "spheres overlapping by more than 0.001 of R_i"),
+        (1.002, "fewer contacts (gaps below 0.0001·R) cross the cell's faces"),
+        (1.01, "fewer contacts (gaps below 0.0001·R) cross the cell's faces"),
+    ],
+)
+def test_a_cell_slightly_off_is_found_by_the_contacts(big, scale, message):
+    """A cell 1 % too large moved few of the links at f = 1.6 across the faces (E −5 %,
+    no warning); every contact of the jammed packing crosses them, or overlaps across them."""
+    wrong = mm.Packing(big.positions, big.cell.edge * scale, radius=big.radius)
+    with pytest.warns(UserWarning, match=re.escape(message)):
+        mm.links(wrong, 1.6)
+
+
+def test_many_long_links_per_particle_are_not_a_false_alarm():
+    """The spread of a plane's count grows with the links per particle: with σ = √n this
+    polydisperse packing at f = 2.5 was flagged in 5 of 24 translations."""
+    p = mm.pack(1000, seed=4, psd="uniform:0.3")
+    rng = np.random.default_rng(0)
+    for _ in range(24):
+        shift = rng.uniform(0, 1, 3) @ p.cell.matrix.T
+        _links_quietly(mm.Packing(p.cell.wrap(p.positions + shift), p.cell, radii=p.radii), 2.5)
+
+
 @pytest.mark.yade
 @pytest.mark.skipif(__import__("shutil").which("yade") is None, reason="yade is not on PATH")
 def test_yade_random_dense_pack_in_a_box_is_not_a_periodic_cell(tmp_path):

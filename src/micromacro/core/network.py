@@ -471,7 +471,8 @@ def _cutoff_network(packing: Packing, r: float, area: str, link_rule: str) -> Li
     if not np.all(keep):
         i, j, shift, d, length = i[keep], j[keep], shift[keep], d[keep], length[keep]
     _check_coincident(i, j, length, cell)
-    _warn_if_not_periodic(packing, i, d)
+    ends = 2.0 * packing.radius if equal else radii[i] + radii[j]
+    _warn_if_not_periodic(packing, i, d, overlap=1.0 - length / ends)
     _warn_if_rounded(packing, r)
     normal = d / length[:, None] if len(length) else np.empty((0, 3))
     R = packing.radius

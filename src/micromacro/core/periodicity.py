@@ -20,12 +20,25 @@ with fractional coordinates s = H⁻¹x ∈ [0, 1)³ and a link i → j + Hk of 
 cell may cross q beyond s = 1, and a plane at q = 0 is the face),
 
 and the packing is flagged along a when |n_face − n_inner| exceeds both
-:data:`FACE_SIGMAS` · √n_inner and :data:`FACE_RELATIVE` · n_inner (counts of a few links
-are not judged: n_inner < :data:`MIN_LINKS`). In periodic packings (N = 300–4000, 96
-translations each, R_int/R = 1–2.5: 1152 axes) (n_face − n_inner)/√n_inner had a standard
-deviation of 0.55 and stayed within ±1.8. Fewer links across the faces: walls, a cut, or a
+:data:`FACE_SIGMAS` · σ_a and :data:`FACE_RELATIVE` · n_inner (counts of a few links
+are not judged: n_inner < :data:`MIN_LINKS`). σ_a² is the mean over the inner planes of
+Σ_p c_p², c_p the crossings of particle p's links: √n_inner for short links, more when
+each particle has many (with σ = √n_inner, ``pack(1000, psd="uniform:0.3")`` at
+R_int/R = 2.5 was flagged in 5 of 24 translations, x 3675 against 4027). In periodic
+packings (N = 300–4000; equal, ``uniform:0.3``, ``fuller:0.5,2``, fraction mode, relaxed
+random; 16 translations each, R_int/R = 1–2.5: 1488 axes) (n_face − n_inner)/σ had a
+standard deviation of 0.45 (links), 0.57 (contacts), 0.59 (deep overlaps) and stayed
+within ±1.8. Fewer links across the faces: walls, a cut, or a
 cell larger than the packing's (1 % larger: E −5 % at R_int/R = 1.6); more: a cell smaller
 than the packing's, spheres overlapping across the faces (2 % smaller: E +16 %).
+
+A cell 1 % off moves few of the links of a long cutoff across the faces (R_int/R = 1.6:
+not flagged, E −5 % or +6 %), but every *contact* of a jammed packing (a cell 0.2 % larger
+or smaller, E ∓1 %, is flagged at N = 300–2000): :func:`_warn_if_not_periodic`
+applies the same test to the links that are contacts (gap below :data:`CONTACT_GAP`,
+the quality report's) when they are not all of them, and flags faces that pairs overlapping
+by more than :data:`DEEP_OVERLAP` cross when few cross the planes inside (a cell smaller
+than the packing's: spheres that touched across a face now overlap by the difference).
 """
 
 from __future__ import annotations
@@ -37,6 +50,8 @@ import numpy as np
 from micromacro.core.packing import Packing
 
 __all__ = [
+    "CONTACT_GAP",
+    "DEEP_OVERLAP",
     "FACE_RELATIVE",
     "FACE_SIGMAS",
     "MIN_LINKS",
@@ -53,6 +68,11 @@ FACE_SIGMAS = 5.0
 FACE_RELATIVE = 0.05
 #: ... and n_inner is at least this
 MIN_LINKS = 20
+#: links with L < (1 + CONTACT_GAP/2)(R_i + R_j) are contacts (``gap_tol`` of the quality
+#: report, :mod:`micromacro.generate.quality`)
+CONTACT_GAP = 1e-4
+#: pairs with L < (1 − DEEP_OVERLAP)(R_i + R_j) overlap deeply (a jammed packing has none)
+DEEP_OVERLAP = 1e-3
 #: networks of more links are judged on every k-th (a 10⁶-sphere cell at R_int/R = 1.6 has
 #: 4·10⁶; the test's cost is then that of 5·10⁵, its threshold a little wider)
 MAX_LINKS = 500_000
@@ -85,19 +105,32 @@ def face_crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> np.ndarray
     >>> face_crossings(p, net.i, net.d).round(1).tolist()
     [[95.0, 104.7], [97.0, 98.0], [103.0, 98.3]]
     """
+    return _crossings(packing, i, d)[0]
+
+
+def _crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`face_crossings` and, per cell vector, the spread σ of a plane's count.
+
+    σ² is the mean over the inner planes of Σ_p c_p², c_p the crossings of the links of
+    particle p (as ``i``): the variance of a sum of independent per-particle counts. It is
+    the count itself for short links (c_p = 0 or 1) and grows with the links per particle
+    (R_int/R = 2.5, polydisperse: σ ≈ 2√n), whose counts move together with the density
+    near the plane.
+    """
     s = packing.cell.fractional(packing.positions)[i]
     ds = packing.cell.fractional(d)
-    out = np.zeros((3, 2))
+    out, spread = np.zeros((3, 2)), np.zeros(3)
     for ax in range(3):
         lo = np.minimum(s[:, ax], s[:, ax] + ds[:, ax])
         hi = np.maximum(s[:, ax], s[:, ax] + ds[:, ax])
         # crossings of the planes q + m, m integer: a long link may cross q beyond s = 1
-        face, *inner = (np.sum(np.floor(hi - q) - np.floor(lo - q)) for q in (0.0, *PLANES))
-        out[ax] = face, np.mean(inner)
-    return out
+        face, *inner = (np.floor(hi - q) - np.floor(lo - q) for q in (0.0, *PLANES))
+        out[ax] = face.sum(), np.mean([c.sum() for c in inner])
+        spread[ax] = np.sqrt(np.mean([np.sum(np.bincount(i, weights=c) ** 2) for c in inner]))
+    return out, spread
 
 
-def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray) -> str:
+def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray, what: str = "links") -> str:
     """A warning text naming the cell vectors whose faces too few links cross, or "".
 
     Links as long as a cell width (narrow cells) are not judged.
@@ -108,6 +141,8 @@ def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray) -> str:
         The packing.
     i, d : ndarray
         Its links (:func:`face_crossings`).
+    what : str, optional
+        What the pairs are, for the text ("links", "contacts").
 
     Returns
     -------
@@ -127,14 +162,14 @@ def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray) -> str:
     texts = []
     if fewer:
         texts.append(
-            f"fewer links cross the cell's faces than planes inside it ({'; '.join(fewer)}): "
+            f"fewer {what} cross the cell's faces than planes inside it ({'; '.join(fewer)}): "
             "a sample with walls, a box cut from a larger packing, or a cell larger than the "
             "packing's, read as a periodic cell, has a gap at its faces and the D_e of a "
             "softer, layered medium"
         )
     if more:
         texts.append(
-            f"more links cross the cell's faces than planes inside it ({'; '.join(more)}): "
+            f"more {what} cross the cell's faces than planes inside it ({'; '.join(more)}): "
             "a cell smaller than the packing's makes spheres overlap across the faces and "
             "D_e stiffer"
         )
@@ -143,7 +178,7 @@ def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray) -> str:
     return (
         "the packing does not look periodic: "
         + "; and ".join(texts)
-        + " (links across the faces against inside, per axis); use a periodic packing and "
+        + f" ({what} across the faces against inside, per axis); use a periodic packing and "
         "its own cell"
     )
 
@@ -198,19 +233,55 @@ def _flagged(packing: Packing, i: np.ndarray, d: np.ndarray) -> tuple[list[str],
     names = "xyz" if packing.cell.diagonal else "abc"
     fewer: list[str] = []
     more: list[str] = []
-    for ax, (face, inner) in enumerate(face_crossings(packing, i, d)):
+    counts, spread = _crossings(packing, i, d)
+    for ax, (face, inner) in enumerate(counts):
         off = abs(face - inner)
-        if (
-            inner >= MIN_LINKS
-            and off > FACE_SIGMAS * np.sqrt(inner)
-            and off > FACE_RELATIVE * inner
-        ):
+        if inner >= MIN_LINKS and off > FACE_SIGMAS * spread[ax] and off > FACE_RELATIVE * inner:
             (fewer if face < inner else more).append(f"{names[ax]} {int(face)} against {inner:.0f}")
     return fewer, more
 
 
-def _warn_if_not_periodic(packing: Packing, i: np.ndarray, d: np.ndarray) -> None:
-    """Issue :func:`non_periodic_axes`'s text as a UserWarning, if any."""
+def _deep_overlaps_text(packing: Packing, i: np.ndarray, d: np.ndarray) -> str:
+    """A warning text if deeply overlapping pairs (``i``, ``d``) cross the faces of the cell
+    in far larger numbers than the planes inside it (at least :data:`MIN_LINKS`), or ""."""
+    if not _judged(packing, d):
+        return ""
+    names = "xyz" if packing.cell.diagonal else "abc"
+    counts, spread = _crossings(packing, i, d)
+    found = [
+        f"{names[ax]} {int(face)} against {inner:.0f}"
+        for ax, (face, inner) in enumerate(counts)
+        if face >= MIN_LINKS and face - inner > FACE_SIGMAS * max(spread[ax], 1.0)
+    ]
+    if not found:
+        return ""
+    return (
+        f"the packing does not look periodic: spheres overlapping by more than "
+        f"{DEEP_OVERLAP:g} of R_i + R_j cross the cell's faces, few the planes inside it "
+        f"({'; '.join(found)}): a cell smaller than the packing's makes spheres overlap across "
+        "the faces and D_e stiffer; use the packing's own cell"
+    )
+
+
+def _warn_if_not_periodic(
+    packing: Packing,
+    i: np.ndarray,
+    d: np.ndarray,
+    overlap: np.ndarray | None = None,
+) -> None:
+    """Issue a UserWarning if the links do not look periodic (:func:`non_periodic_axes`),
+    else if those that are contacts do not, else if deep overlaps do not (``overlap``:
+    1 − L/(R_i + R_j) per link; contacts judged when not every link is one)."""
     text = non_periodic_axes(packing, i, d)
+    if not text and overlap is not None and len(i) > MAX_LINKS:
+        step = -(-len(i) // MAX_LINKS)  # every k-th link, as in _flagged
+        i, d, overlap = i[::step], d[::step], overlap[::step]
+    touching = None if overlap is None else overlap > -0.5 * CONTACT_GAP
+    if not text and touching is not None and 0 < np.count_nonzero(touching) < len(i):
+        what = f"contacts (gaps below {CONTACT_GAP:g}·R)"
+        text = non_periodic_axes(packing, i[touching], d[touching], what=what)
+    if not text and overlap is not None:
+        deep = overlap > DEEP_OVERLAP
+        text = _deep_overlaps_text(packing, i[deep], d[deep])
     if text:
         warnings.warn(text, stacklevel=4)

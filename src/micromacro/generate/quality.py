@@ -43,13 +43,14 @@ from scipy.spatial import cKDTree
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.network import TIE_TOL
 from micromacro.core.packing import Packing
-from micromacro.core.periodicity import periodicity_report
+from micromacro.core.periodicity import CONTACT_GAP, periodicity_report
 from micromacro.generate.psd import grading_report
 
 __all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "AMORPHOUS_Q6"]
 
-#: default contact gap tolerance, in units of R ((R_i + R_j)/2 for unequal spheres)
-GAP_TOL = 1e-4
+#: default contact gap tolerance, in units of R ((R_i + R_j)/2 for unequal spheres); the
+#: contacts that :func:`micromacro.links` also checks for periodicity
+GAP_TOL = CONTACT_GAP
 #: classes of about equal solid volume in the per-size report of polydisperse packings
 SIZE_CLASSES = 4
 #: global Q6 below this counts as amorphous for N ≳ 1000 (FCC 0.575; jammed N = 2000 ≈ 0.03,
