@@ -108,6 +108,10 @@ def test_json_to_standard_output(capsys, command):
     captured = capsys.readouterr()
     record = json.loads(captured.out)
     assert record["input"]["N"] == 150 if "input" in record else record["n"] == 150
+    if "input" in record:  # the summary's E(n) line is in the record too
+        r = record["E_directions"]
+        assert r["min"] <= min(record["E"]) <= max(record["E"]) <= r["max"]
+        assert f"min {r['min']:.5g}, max {r['max']:.5g}" in captured.err
     assert "N = 150" in captured.err and "wrote" not in captured.err
 
 

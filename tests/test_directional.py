@@ -132,6 +132,31 @@ def test_directional_range_matches_the_map(dense):
     assert r["spread"] == pytest.approx((r["max"] - r["min"]) / r["mean"])
 
 
+@pytest.mark.parametrize("case", ["simple cubic", "random", "rotated cubic"])
+def test_directional_range_finds_the_extrema(case):
+    """The least and largest E(n) against 2·10⁵ random directions: never inside their range
+    (the sampled lattice alone gave a largest 0.7826 below E_1 = 0.7854 for simple cubic)."""
+    from micromacro.core.elastic import directional_range
+
+    from .lattices import simple_cubic
+
+    rng = np.random.default_rng(1)
+    D = mm.homogenize(mm.links(simple_cubic(4), 1.01), 1.0, 0.2).D
+    if case == "random":
+        A = rng.standard_normal((6, 6))
+        D = A @ A.T + 6 * np.eye(6)
+    elif case == "rotated cubic":
+        from .test_elastic_constants import rotate
+
+        D = rotate(D, Rotation.from_rotvec([0.3, -0.5, 0.2]).as_matrix())
+    E = directional_young(D, rng.standard_normal((200_000, 3)))
+    r = directional_range(D)
+    assert E.min() - 1e-9 * E.min() >= r["min"] >= E.min() * (1 - 1e-4)
+    assert E.max() + 1e-9 * E.max() <= r["max"] <= E.max() * (1 + 1e-4)
+    if case == "simple cubic":
+        assert r["max"] == pytest.approx(directional_young(D, [1, 0, 0]), rel=1e-12)
+
+
 def test_summary_line_and_kn_zero_plot_refused_before_work(dense, tmp_path, capsys):
     src = tmp_path / "p.txt"
     mm.write_packing(dense, src)

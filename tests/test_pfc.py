@@ -138,3 +138,16 @@ def test_cli_calibrate_pfc(monkeypatch, capsys):
     assert main([*args, "--engine", "pfc-pbond", "--pb-rmul", "-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(e.startswith("micromacro: error: ") for e in err)
+
+
+@pytest.mark.parametrize("rule", ["paper", "gap", "pfc-pbond"])
+def test_theory_is_the_isotropic_affine_bound_of_the_rule(rule):
+    """Eq. 16-17 is the isotropic part of the affine bound of an energy-based rule, with
+    Σ A L²/ℓ for the stiffness k·A/ℓ: pfc-pbond's theory line used Σ A L before (E 2.06
+    against the affine 2.52, below the numerical D_e's 2.42)."""
+    from micromacro.io import read_packing
+
+    res = homogenize(links(read_packing(POLY), 1.6, link_rule=rule), 1.0, 0.2)
+    assert res.theory["E"] == pytest.approx(res.affine["E"], rel=1e-12)
+    assert res.theory["nu"] == pytest.approx(res.affine["nu"], rel=1e-12)
+    assert res.theory["E"] > res.E_mean

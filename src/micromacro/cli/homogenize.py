@@ -19,7 +19,7 @@ from micromacro.conventions import VOIGT, cell_arg, parse_ks_kn
 from micromacro.core.checks import MAX_MOMENT_RATIO
 from micromacro.core.rules import FACET_RULES, LINK_RULES, MOMENT_LAWS
 from micromacro.errors import InputError
-from micromacro.util import STDOUT, atomic_write, check_writable, kept_warnings
+from micromacro.util import STDOUT, atomic_write, check_writable, json_ready, kept_warnings
 
 if TYPE_CHECKING:  # the parser is built without NumPy (tests/test_startup.py)
     import numpy as np
@@ -614,7 +614,10 @@ def _run_kept(args: argparse.Namespace, shown: list[str]) -> int:
 
         write_result_vtk(args.vtk, res, packing, net, strain=args.strain, solver=args.solver)
     if args.json:
-        _write_json(args.json, {**res.to_dict(), "warnings": list(shown)})
+        from micromacro.core.elastic import directional_range
+
+        extra = {"E_directions": json_ready(directional_range(res.D)), "warnings": list(shown)}
+        _write_json(args.json, {**res.to_dict(), **extra})
     if args.plot:
         _plot(args, res)
     if not args.quiet:  # beside JSON on standard output (--json -), on stderr

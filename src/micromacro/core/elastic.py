@@ -150,24 +150,71 @@ def directional_young(D: np.ndarray, n: np.ndarray | list) -> float | np.ndarray
     return float(E[0]) if single else E
 
 
+#: the axes, face and body diagonals of the cell: the extrema of E(n) of a cubic medium
+SYMMETRY_DIRECTIONS = np.array(
+    [[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 1], [0, 1, -1], [1, 0, 1], [-1, 0, 1]]
+    + [[1, 1, 0], [1, -1, 0], [1, 1, 1], [1, 1, -1], [1, -1, 1], [-1, 1, 1]],
+    dtype=float,
+)
+
+
 def directional_range(D: np.ndarray, points: int = 2000) -> dict:
-    """Least, largest and mean E(n) over ``points`` directions spread evenly over the
-    sphere (a Fibonacci lattice on a hemisphere: E(n) = E(−n)), and their spread
-    (max − min)/mean: an anisotropy measure that, unlike eq. 26–29, does not depend on
-    how the cell's axes lie. NaN spread when E = 0 everywhere (k_N = 0)."""
+    """Least, largest and mean E(n) over the sphere, and the spread (max − min)/mean: an
+    anisotropy measure that, unlike eq. 26–29, does not depend on how the cell's axes lie.
+
+    The mean is over ``points`` directions spread evenly (a Fibonacci lattice on a
+    hemisphere: E(n) = E(−n)); the least and largest are refined from the best of those
+    and of :data:`SYMMETRY_DIRECTIONS` by a shrinking local search (the lattice alone
+    missed the axes: E_1 = 0.7854 of a simple cubic lattice, against a largest sampled
+    0.7826). NaN spread when E = 0 everywhere (k_N = 0).
+    """
     k = np.arange(points) + 0.5
     z = k / points  # uniform in z on (0, 1): equal areas
     phi = k * math.pi * (3.0 - math.sqrt(5.0))
     r = np.sqrt(1.0 - z * z)
-    E = np.asarray(directional_young(D, np.column_stack([r * np.cos(phi), r * np.sin(phi), z])))
+    n = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+    E = np.asarray(directional_young(D, n))
     mean = float(E.mean())
-    lo, hi = float(E.min()), float(E.max())
+    n = np.vstack([n, SYMMETRY_DIRECTIONS / np.linalg.norm(SYMMETRY_DIRECTIONS, axis=1)[:, None]])
+    E = np.concatenate([E, np.asarray(directional_young(D, n[points:]))])
+    order = np.argsort(E)
+    sign = np.repeat([-1.0, 1.0], 4)
+    found = _refined_extrema(D, n[np.concatenate([order[:4], order[-4:]])], sign)
+    lo, hi = float(found[:4].min()), float(found[4:].max())
     return {
         "min": lo,
         "max": hi,
         "mean": mean,
         "spread": (hi - lo) / mean if mean > 0 else math.nan,
     }
+
+
+def _refined_extrema(D: np.ndarray, starts: np.ndarray, sign: np.ndarray, rounds: int = 40):
+    """sign·E(n) maximised near each unit vector of ``starts`` (``sign`` +1: the largest
+    E, −1: the least), all at once: a pattern search on each start's tangent plane, its
+    step halved when no neighbour improves. Returns the (k,) values of E reached."""
+    grid = [(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b]
+    offsets = np.array(grid, dtype=float)  # (8, 2)
+    n = starts.copy()
+    value = sign * np.asarray(directional_young(D, n))
+    step = np.full(len(n), 0.05)
+    for _ in range(rounds):
+        helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        u = np.cross(n, helper)
+        u /= np.linalg.norm(u, axis=1)[:, None]
+        w = np.cross(n, u)
+        trial = n[:, None] + step[:, None, None] * (
+            offsets[None, :, :1] * u[:, None] + offsets[None, :, 1:] * w[:, None]
+        )
+        trial /= np.linalg.norm(trial, axis=2)[..., None]
+        values = np.asarray(directional_young(D, trial.reshape(-1, 3))).reshape(len(n), -1)
+        values *= sign[:, None]
+        pick = values.argmax(axis=1)
+        better = values[np.arange(len(n)), pick] > value
+        n[better] = trial[better, pick[better]]
+        value[better] = values[better, pick[better]]
+        step[~better] *= 0.5
+    return sign * value
 
 
 def isotropic_fit(D: np.ndarray) -> dict:

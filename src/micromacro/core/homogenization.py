@@ -515,10 +515,18 @@ def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: Link
         "anisotropy": elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"]),
         "isotropic": elastic.isotropic_fit(D),
         "affine": {"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
-        "theory": elastic.theory(kn, ks, net.length, net.area, net.volume)
+        "theory": elastic.theory(kn, ks, _theory_lengths(net), net.area, net.volume)
         | {"geometry_ratio": net.geometry_ratio},
         "links": stats,
     }
+
+
+def _theory_lengths(net: LinkNetwork) -> np.ndarray:
+    """The L of eq. 16–17's Σ A L, whose links have the stiffness k·A/L: L²/ℓ for the
+    stiffness k·A/ℓ (``pfc-pbond``: ℓ = R_i + R_j; otherwise ℓ = L and this is L)."""
+    if net.link_rule != "pfc-pbond":
+        return net.length
+    return net.length**2 / net.stiffness_length
 
 
 def _input(net: LinkNetwork, kn: float, ks: float, form: str, fixed: int) -> dict:
