@@ -362,6 +362,24 @@ def test_a_nine_number_cell_is_not_replaced_by_a_given_cube(tmp_path):
         mm.read_packing(path, cell=10.0)
 
 
+@pytest.mark.parametrize("U", SKEWS)
+def test_centres_in_the_reduced_cell_of_a_skewed_basis_are_wrapped(poly, U):
+    """The centres of a cube given with a sheared basis of its lattice lie cells away in the
+    basis's fractional coordinates, but inside its reduced cell (the cube): wrapped, not
+    refused as 'far outside the cell' (before)."""
+    from micromacro.core.packing import packing_from_arrays
+
+    skewed = Cell(poly.cell.matrix @ np.array(U))
+    assert np.abs(skewed.fractional(poly.positions)).max() > 2.0  # "far" in the basis given
+    with pytest.warns(UserWarning, match="outside the cell were wrapped"):
+        p = packing_from_arrays("f.txt", poly.positions, poly.radii, skewed, {})
+    D0 = mm.homogenize(mm.links(poly, 1.3), 1.0, 0.3, rtol=1e-12).D
+    assert _close(mm.homogenize(mm.links(p, 1.3), 1.0, 0.3, rtol=1e-12).D, D0, 1e-9)
+    small = Cell(skewed.matrix / 3.0)
+    with pytest.raises(InputError, match="far outside"):  # still: a cell 3x too small
+        packing_from_arrays("f.txt", poly.positions, poly.radii, small, {})
+
+
 @pytest.mark.filterwarnings("ignore:.*particle.s. outside the cell were wrapped")
 def test_a_packing_read_into_a_cell_that_is_not_its_own_is_an_error(dense, tmp_path):
     """Issue 28.1: a 1 x 1 x 2 packing given a cube of its first edge overlaps once wrapped."""

@@ -8,12 +8,14 @@ exactly what the reference says, with the same ``file:line``, on both paths.
 import io
 import math
 import random
+import re
 import struct
 from decimal import Decimal, localcontext
 
 import numpy as np
 import pytest
 
+import micromacro as mm
 from micromacro.errors import InputError
 from micromacro.io import text as tio
 
@@ -141,7 +143,7 @@ BAD = [
     ),
     (
         HEAD + "1 2 3 0.5\n4 5 6 7 8.5\n",
-        "p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'), got 5 value(s)",
+        "p.txt:4: expected 'x y z r' (or YADE's 'x y z r clumpId'): the fifth value '8.5' is not an integer clump id",
     ),
     (
         HEAD + "1 2 3 0.5\n4 5 x 0.5\n",
@@ -214,3 +216,26 @@ def test_chunked_writer_is_savetxt_byte_for_byte(monkeypatch):
     np.savetxt(want, body, fmt="%.17g")
     assert got.getvalue() == want.getvalue()
     assert got.getvalue().count("\n") == 30
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("", "p.txt: the file is empty"),
+        ("\n  \n", "p.txt: the file is empty"),
+        ("# cell 10 0 0 0 10 x 0 0 10\n1 1 1 0.5\n", "'x' is not a number"),
+        ("# cell 10, 0, 0, 0, 10, 0, 0, 0, l0\n1 1 1 0.5\n", "'l0' is not a number"),
+    ],
+)
+def test_empty_files_and_a_typo_in_a_cell_line_are_named(tmp_path, text, message):
+    """Before, both said "no '# cell' line" (the typo made the line a comment)."""
+    path = tmp_path / "p.txt"
+    path.write_text(text)
+    with pytest.raises(InputError, match=re.escape(message)):
+        mm.read_packing(path)
+
+
+def test_a_cell_word_in_a_comment_is_still_a_comment(tmp_path):
+    path = tmp_path / "p.txt"
+    path.write_text("# cell of sample B, see the notes\n# cell 10\n1 1 1 0.5\n5 5 5 0.5\n")
+    assert mm.read_packing(path).cell.edge == 10.0

@@ -408,11 +408,21 @@ def check_inside(source: object, positions: np.ndarray, cell: Cell) -> int:
     """The number of centres outside the cell; InputError if any lies far outside.
 
     Far: a fractional coordinate outside [−:data:`OUTSIDE_TOL`, 1 + :data:`OUTSIDE_TOL`),
-    which a packing in its own cell never has (engines let bodies drift out by a few
-    radii at most); it means the cell given is not the packing's.
+    in the cell given and in its reduced cell (:meth:`Cell.reduced`, another fundamental
+    domain of the same lattice: a sheared basis of a cube keeps the cube's centres), which a
+    packing in its own cell never has (engines let bodies drift out by a few radii at
+    most); it means the cell given is not the packing's.
     """
+
+    def beyond(c: Cell) -> np.ndarray:
+        s = c.fractional(positions)
+        return np.any((s < -OUTSIDE_TOL) | (s >= 1.0 + OUTSIDE_TOL), axis=1)
+
+    far = beyond(cell)
+    reduced = cell.reduced()[0] if np.any(far) else cell
+    if reduced is not cell:
+        far &= beyond(reduced)
     s = cell.fractional(positions)
-    far = np.any((s < -OUTSIDE_TOL) | (s >= 1.0 + OUTSIDE_TOL), axis=1)
     if np.any(far):
         k = int(np.argmax(far))
         raise InputError(

@@ -75,7 +75,15 @@ class _Header:
             if _NUMBERS_RE.match(text):
                 self._cell(lineno, [float(g) for g in text.replace(",", " ").split()])
                 return
-            if periodic or len(text.split()) <= 3:
+            words = text.replace(",", " ").split()
+            numeric = sum(bool(_NUMBERS_RE.match(w)) for w in words)
+            if len(words) > 3 and 2 * numeric >= len(words):  # 9 numbers with a typo
+                bad = next(w for w in words if not _NUMBERS_RE.match(w))
+                raise InputError(
+                    f"{self.path}:{lineno}: the cell line {text!r}: {bad!r} is not a number "
+                    "(expected '# cell C', '# cell LX LY LZ' or 9 numbers a, b, c)"
+                )
+            if periodic or len(words) <= 3:
                 raise InputError(
                     f"{self.path}:{lineno}: the cell {text!r} is not a number "
                     "(expected '# cell C', '# cell LX LY LZ' or 9 numbers a, b, c)"
@@ -110,7 +118,11 @@ def _row(path: Path, lineno: int, raw: str) -> list[float]:
         values = [float(p) for p in parts]
     except ValueError as err:
         raise InputError(f"{path}:{lineno}: {expected}, got {raw.strip()!r}") from err
-    if len(values) == 5 and float(values[4]).is_integer():
+    if len(values) == 5 and not float(values[4]).is_integer():
+        raise InputError(
+            f"{path}:{lineno}: {expected}: the fifth value {parts[4]!r} is not an integer clump id"
+        )
+    if len(values) == 5:
         values = values[:4]
     if len(values) != 4:
         raise InputError(f"{path}:{lineno}: {expected}, got {len(values)} value(s)")
@@ -306,11 +318,14 @@ def read_text(path: str | os.PathLike, cell: object | None = None) -> Packing:
     differs from ``# n:``, bad radii, coincident centres).
     """
     path = Path(path)
-    header, data = _parse(path, read_utf8(path))
+    text = read_utf8(path)
+    if not text.strip():
+        raise InputError(f"{path}: the file is empty")
+    header, data = _parse(path, text)
+    if data.shape[0] == 0:
+        raise InputError(f"{path}: no particles (only '#' lines)")
     file_cell = None if header.cell is None else _cell_value(header.cell)
     c = resolve_cell(path, file_cell, cell, missing=_MISSING_CELL)
-    if data.shape[0] == 0:
-        raise InputError(f"{path}: no particles")
     _check_count(path, header.meta, data.shape[0])
     _check_ids(path, data)
     return packing_from_arrays(path, data[:, :3], data[:, 3], c, header.meta)
