@@ -229,3 +229,16 @@ def test_large_networks_are_judged_on_a_sample_of_their_links(big, monkeypatch):
         UserWarning, match=r"fewer links cross the cell's faces than planes inside it \(z "
     ):
         mm.links(cut, 1.6)
+
+
+def test_a_skewed_basis_is_judged_in_its_reduced_cell(big):
+    """YADE's sheared cells (no flipCell) have links many cell widths long in their own
+    basis; the report said "too few to judge" next to thousands of contacts."""
+    from micromacro.generate.quality import quality_report
+
+    U = np.array([[1, 12, 0], [0, 1, 0], [0, 0, 1]])
+    skewed = mm.Packing(big.positions, big.cell.matrix @ U, radius=big.radius)
+    assert quality_report(skewed)["periodicity"] == quality_report(big)["periodicity"]
+    wrong = mm.Packing(big.positions, big.cell.matrix @ U * 1.01, radius=big.radius)
+    with pytest.warns(UserWarning, match="fewer contacts"):
+        mm.links(wrong, 1.6)

@@ -44,9 +44,11 @@ than the packing's: spheres that touched across a face now overlap by the differ
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
+from micromacro.core.cell import ReducedFrame
 from micromacro.core.packing import Packing
 
 __all__ = [
@@ -78,6 +80,16 @@ DEEP_OVERLAP = 1e-3
 MAX_LINKS = 500_000
 
 
+def _reduced(packing: Packing) -> Packing:
+    """The packing in its reduced cell (:class:`~micromacro.core.cell.ReducedFrame`): the
+    faces compared are those of the lattice's least sheared cell, where the links of a
+    skewed basis (widths far below a diameter) are shorter than the cell and can be judged."""
+    frame = ReducedFrame.of(packing.cell, packing.positions)
+    if frame is None:
+        return packing
+    return replace(packing, positions=frame.positions, cell=frame.cell)
+
+
 def face_crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Links across each face of the cell and, on average, across three inner planes.
 
@@ -94,7 +106,8 @@ def face_crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> np.ndarray
     Returns
     -------
     (3, 2) ndarray
-        Per cell vector a, b, c: n_face and n_inner (the module's formula).
+        Per cell vector a, b, c: n_face and n_inner (the module's formula), of the
+        reduced cell for a skewed one (:meth:`~micromacro.core.cell.Cell.reduced`).
 
     Examples
     --------
@@ -105,7 +118,7 @@ def face_crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> np.ndarray
     >>> face_crossings(p, net.i, net.d).round(1).tolist()
     [[95.0, 104.7], [97.0, 98.0], [103.0, 98.3]]
     """
-    return _crossings(packing, i, d)[0]
+    return _crossings(_reduced(packing), i, d)[0]
 
 
 def _crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,7 +171,7 @@ def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray, what: str 
     >>> non_periodic_axes(p, net.i, net.d)
     ''
     """
-    fewer, more = _flagged(packing, i, d)
+    fewer, more = _flagged(_reduced(packing), i, d)
     texts = []
     if fewer:
         texts.append(
@@ -208,7 +221,8 @@ def periodicity_report(packing: Packing, i: np.ndarray, d: np.ndarray) -> dict:
     >>> periodicity_report(p, net.i, net.d)["looks_periodic"]
     True
     """
-    counts = face_crossings(packing, i, d) if len(i) else np.zeros((3, 2))
+    packing = _reduced(packing)
+    counts = _crossings(packing, i, d)[0] if len(i) else np.zeros((3, 2))
     judged = _judged(packing, d) and bool(np.any(counts[:, 1] >= MIN_LINKS))
     return {
         "faces": counts[:, 0].astype(int).tolist(),
@@ -272,6 +286,7 @@ def _warn_if_not_periodic(
     """Issue a UserWarning if the links do not look periodic (:func:`non_periodic_axes`),
     else if those that are contacts do not, else if deep overlaps do not (``overlap``:
     1 − L/(R_i + R_j) per link; contacts judged when not every link is one)."""
+    packing = _reduced(packing)
     text = non_periodic_axes(packing, i, d)
     if not text and overlap is not None and len(i) > MAX_LINKS:
         step = -(-len(i) // MAX_LINKS)  # every k-th link, as in _flagged
