@@ -104,11 +104,12 @@ def test_contacts_gap_tolerance_and_overlap():
 
 
 def test_rattler_pruning_is_iterative():
-    # a chain of spheres: nobody has 4 contacts -> all rattlers, z without rattlers 0
+    # a chain of spheres: nobody has 4 contacts -> all rattlers, no z without rattlers
+    # (null: it said 0.0, as if measured)
     x = np.array([[2.0 * k, 0.0, 0.0] for k in range(5)]) + 1.0
     rep = quality_report(Packing(x, 30.0, 1.0), rint_ratios=())
     assert rep["contacts"] == 4 and rep["rattler_fraction"] == 1.0
-    assert rep["coordination_nonrattlers"] == 0.0
+    assert rep["coordination_nonrattlers"] is None
 
 
 def _two_sizes(gap: float) -> Packing:
@@ -169,3 +170,4 @@ def test_bidisperse_size_classes_are_labelled_small_and_large():
     text = "\n".join(_grading_lines(rep))
     assert "size class small    r = 1:" in text and "size class large    r = 2:" in text
     assert "size class 1" not in text and "size class 3" not in text
+

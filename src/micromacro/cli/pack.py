@@ -176,7 +176,7 @@ def report_lines(rep: dict) -> list[str]:
     lines = [
         f"  packing fraction   {rep['packing_fraction']:.5f}   {_cell_text(rep)}, R = {rep['radius']:.6g}",
         f"  contacts (gap < {rep['gap_tol_R']:g} R): {rep['contacts']}; coordination {rep['coordination_all']:.3f} "
-        f"all, {rep['coordination_nonrattlers']:.3f} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
+        f"all, {f(rep['coordination_nonrattlers'], '.3f')} without rattlers (isostatic {f(rep['isostatic_nonrattlers'], '.3f')}); "
         f"rattlers {100 * rep['rattler_fraction']:.1f} %",
         f"  largest overlap    {rep['max_overlap_R']:.2e} R",
         f"  links per particle (R_int/R: m/N)  {links}",

@@ -330,7 +330,7 @@ def quality_report(
     keep = ~ratt[i] & ~ratt[j]
     n_nr = int(n - ratt.sum())
     z_all = 2.0 * nc / n
-    z_nr = 2.0 * int(keep.sum()) / n_nr if n_nr else 0.0
+    z_nr = 2.0 * int(keep.sum()) / n_nr if n_nr else None  # every sphere a rattler
     if nc:
         nrm = d / L[:, None]
         fabric = nrm.T @ nrm / nc
