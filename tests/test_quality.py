@@ -170,4 +170,3 @@ def test_bidisperse_size_classes_are_labelled_small_and_large():
     text = "\n".join(_grading_lines(rep))
     assert "size class small    r = 1:" in text and "size class large    r = 2:" in text
     assert "size class 1" not in text and "size class 3" not in text
-
