@@ -319,3 +319,23 @@ def test_the_dense_solver_is_refused_above_its_size_in_the_file(tmp_path):
     assert "homogenize.solver" in msg and "at most" in msg
     spec = load_study(write(tmp_path, GOOD_SWEEP + "homogenize = { solver = 'dense' }\n"))
     assert spec.sweeps[0].homogenize == {"solver": "dense"}  # N = 100 is fine
+
+
+@pytest.mark.parametrize(
+    "key", ['seeds = "2"', 'N = "100"', 'N = [100, "200"]', 'rint_ratio = "1.3"']
+)
+def test_quoted_numbers_are_not_numbers(tmp_path, key):
+    """pydantic took "100" as 100: the file ran, and a typo with it (issue: new-user audit)."""
+    name = key.split()[0]
+    text = GOOD_SWEEP
+    for line in ("N = [100]\n", "rint_ratio = [1.6]\n"):
+        if line.startswith(name + " "):
+            text = text.replace(line, "")
+    msg = spec_error(tmp_path, text + key + "\n")
+    assert name in msg and "not the text" in msg and "without quotes" in msg
+
+
+def test_ks_kn_may_still_be_text():
+    """k_S/k_N takes "inf" and numbers as text on purpose (parse_ks_kn)."""
+    spec = parse_study(GOOD_SWEEP.replace("ks_kn = [0.2]", 'ks_kn = ["0.2", "inf"]'))
+    assert list(spec.sweeps[0].ks_kn) == [0.2, math.inf]

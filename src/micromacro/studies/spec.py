@@ -52,9 +52,14 @@ def _as_list(v: Any) -> Any:
 
 
 def _no_bools(v: Any) -> Any:
-    """Refuse ``true``/``false`` where numbers are expected (pydantic takes them as 1/0)."""
-    if isinstance(v, bool) or (isinstance(v, list) and any(isinstance(x, bool) for x in v)):
+    """Refuse ``true``/``false`` and quoted numbers where numbers are expected (pydantic
+    takes them as 1/0 and "100" as 100: a typo in the file would run unnoticed)."""
+    items = v if isinstance(v, list) else [v]
+    if any(isinstance(x, bool) for x in items):
         raise ValueError("expected numbers, not true/false")
+    text = next((x for x in items if isinstance(x, str)), None)
+    if text is not None:
+        raise ValueError(f"expected numbers, not the text {text!r} (write numbers without quotes)")
     return v
 
 
@@ -236,8 +241,8 @@ class Sweep(_Axes):
     @field_validator("ks_kn", mode="before")
     @classmethod
     def _ks_before(cls, v: Any) -> Any:
-        v = _no_bools(_as_list(_ks_value(v)))
-        return [_ks_value(x) for x in v] if isinstance(v, list) else v
+        v = _as_list(_ks_value(v))
+        return _no_bools([_ks_value(x) for x in v] if isinstance(v, list) else v)
 
     @field_validator("N")
     @classmethod
