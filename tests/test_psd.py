@@ -136,11 +136,21 @@ def test_sieve_tables_in_csv_and_tab_exports_read_as_the_plain_table(
     assert np.array_equal(g.sizes, [float(d) for d, _ in _SIEVE_ROWS])
 
 
+@pytest.mark.parametrize("sep", [";", "\t"])
+def test_decimal_commas_are_read_with_semicolons_and_tabs(tmp_path, sep):
+    """A spreadsheet's export in a comma-decimal locale (0,5;40), as the packing CSV reader
+    takes it; it was refused ("decimal commas are not read")."""
+    f = tmp_path / "lab.csv"
+    f.write_text(f"d{sep}passing\n0,5{sep}0\n1{sep}40,5\n2{sep}100\n")
+    g = parse_psd(f"sieve:{f}")
+    assert g.sizes.tolist() == [0.5, 1.0, 2.0] and g.passing[1] == pytest.approx(0.405)
+
+
 @pytest.mark.parametrize(
     "text, line, words",
     [
         ("d,p\n1,0\n2,x\n4,100\n", 3, "expected two numbers"),
-        ("1;0\n2,5;40\n4;100\n", 2, "decimal commas"),
+        ("1,0\n2,5,40\n4,100\n", 2, "decimal commas"),  # with ',' separators: ambiguous
         ("1 0\n2 40 7\n4 100\n", 2, "expected two numbers"),
         ("d p\nsize passing\n1 0\n4 100\n", 2, "expected two numbers"),  # one header only
         ("1,0\r\n3,50\r\n2,60\r\n4,100\r\n", 3, "increasing"),

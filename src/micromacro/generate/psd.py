@@ -219,12 +219,15 @@ def _read_sieve_table(path: Path) -> tuple[np.ndarray, list[int]]:
 def _sieve_fields(line: str) -> list[str]:
     """The fields of one table line: comment dropped, split at tabs, semicolons or commas
     (the first of these the line has) or else at whitespace, quotes around a field and
-    trailing empty fields dropped."""
+    trailing empty fields dropped; with tabs or semicolons a decimal comma is read as a
+    point (as :mod:`micromacro.io.csv_table` reads them)."""
     body = line.split("#", 1)[0].strip()
     if not body:
         return []
     sep = next((c for c in "\t;," if c in body), None)
     fields = [f.strip().strip("\"'").strip() for f in body.split(sep)]
+    if sep in ("\t", ";"):  # a spreadsheet's export in a decimal-comma locale: 0,5;12,5
+        fields = [f.replace(",", ".") if "." not in f else f for f in fields]
     while fields and not fields[-1]:
         fields.pop()
     return fields
