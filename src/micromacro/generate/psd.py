@@ -204,10 +204,11 @@ def _read_sieve_table(path: Path) -> tuple[np.ndarray, list[int]]:
         header_allowed = False
         nums = [v for v in values if v is not None and math.isfinite(v)]
         if len(values) != 2 or len(nums) != 2:
-            comma = "," in "".join(fields)
+            comma = "," in raw and len(fields) > 2
+            hint = " (decimal commas are read with ';' or tab separators only)"
             raise InputError(
                 f"--psd sieve: {path}:{number}: expected two numbers 'diameter passing', "
-                f"got {raw.strip()!r}" + (" (decimal commas are not read)" if comma else "")
+                f"got {raw.strip()!r}" + (hint if comma else "")
             )
         rows.append((nums[0], nums[1]))
         lines.append(number)
