@@ -340,8 +340,12 @@ class Calibration:
         v = self.verified
         out = {
             "target": f"E = {self.E:g}, nu = {self.nu:g} (micromacro calibrate, "
-            f"{len(self.per_packing)} packings of N = {self.N}, seeds "
-            f"{', '.join(map(str, self.seeds))})",
+            f"{len(self.per_packing)} packing(s) of N = {self.N}, "
+            + (
+                f"the files {', '.join(self.packings)})"
+                if self.packings
+                else f"seeds {', '.join(map(str, self.seeds))})"
+            ),
             "spread over packings (std)": f"k_N {_g(self.kn_std)}, k_S {_g(self.ks_std)}, "
             f"k_S/k_N {_g(self.ks_kn_std)}",
         }

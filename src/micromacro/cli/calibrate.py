@@ -434,13 +434,13 @@ def summary_text(cal: Calibration) -> str:
     phi += "" if aspect is None else ", boxes " + ":".join(f"{v:g}" for v in aspect)
     phi += f", min_area = {cal.min_area:g}" if cal.min_area else ""
     m = len(cal.per_packing)
+    seeds = "(the files given)" if cal.packings else f"(seeds {', '.join(map(str, cal.seeds))})"
     where = model_label(cal.network, cal.rint_ratio)
     lines = [
         f"micromacro {cal.version} calibrate: E = {cal.E:g}, nu = {cal.nu:g}, {where}",
         f"  model: psd = {cal.psd or 'none (equal spheres)'}, area = {cal.area}, "
         f"link_rule = {cal.link_rule}{phi}",
-        f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} "
-        f"(seeds {', '.join(map(str, cal.seeds))}), "
+        f"  relation {src}: N = {cal.N}, {m} packing{'s' if m != 1 else ''} {seeds}, "
         f"brentq to |d ln(k_S/k_N)| < {cal.tolerance['xtol_ln_alpha']:g}",
         f"  reachable at {where}: -1 < nu <= {rc['nu_max']:.4f} "
         f"(nu at k_S/k_N = {rc['nu_max_alpha']:g}, smallest over packings; "
