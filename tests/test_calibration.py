@@ -715,6 +715,11 @@ def test_calibrate_on_the_users_packing():
     res = homogenize(links(p, 1.5, link_rule="yade-cpm"), kn=cal.kn, ks=cal.ks)
     assert res.nu_mean == pytest.approx(0.2, abs=1e-5)
     assert res.E_mean == pytest.approx(30e9, rel=1e-4)
+    from micromacro.cli.calibrate import summary_text
+
+    text = summary_text(cal)  # it said "(seeds 0)" for a file
+    assert "1 packing (the files given)" in text and "seed" not in text.split("verification")[0]
+    assert "    file   1: k_S/k_N" in text
     with pytest.raises(InputError, match="either packings or a study source"):
         calibrate(30e9, 0.2, 1.5, packings=[POLY], source=str(POLY))
     with pytest.raises(InputError, match="own radii"):

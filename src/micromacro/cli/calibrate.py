@@ -450,9 +450,10 @@ def summary_text(cal: Calibration) -> str:
         f"  k_N     = {_pm(cal.kn, cal.kn_std)}",
         f"  k_S     = {_pm(cal.ks, cal.ks_std)}",
     ]
-    for p in cal.per_packing:
+    for k, p in enumerate(cal.per_packing):
+        label = f"file {k + 1:>3d}" if cal.packings else f"seed {p['seed']:>3d}"
         lines.append(
-            f"    seed {p['seed']:>3d}: k_S/k_N = {p['ks_kn']:.5g}, E/k_N = {p['E_kn']:.5g}, "
+            f"    {label}: k_S/k_N = {p['ks_kn']:.5g}, E/k_N = {p['E_kn']:.5g}, "
             f"k_N = {p['kn']:.4g}, k_S = {p['ks']:.4g}  (phi = {p['packing_fraction']:.4f}, "
             + (f"{p['evaluations']} solves)" if cal.method != "study" else "interpolated)")
         )
