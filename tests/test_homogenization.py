@@ -298,6 +298,8 @@ def test_kn_zero_limit():
     assert np.allclose(res.nu, -1.0) and np.allclose(res.E, 0.0)
     assert np.all(res.G > 0)
     assert res.isotropic["nu"] == pytest.approx(-1.0, abs=1e-8)
+    assert res.isotropic["K"] == 0.0 == res.isotropic["E"]  # was ~1e-13 of rounding
+    assert res.isotropic["G"] == pytest.approx(res.G.mean(), rel=0.05)
     # continuity: a tiny kn gives nearly the same shear moduli
     near = mm.homogenize(links(p, 1.3), 1e-7, 1.0)
     assert np.allclose(near.G, res.G, rtol=1e-4)

@@ -513,12 +513,21 @@ def _constants(D: np.ndarray, D_aff: np.ndarray, kn: float, ks: float, net: Link
         "nu": ortho["nu"],
         "G": ortho["G"],
         "anisotropy": elastic.anisotropy(D, ortho["E"], ortho["nu"], ortho["G"]),
-        "isotropic": elastic.isotropic_fit(D),
+        "isotropic": _isotropic(D, kn),
         "affine": {"D": D_aff, "E": aff_iso["E"], "nu": aff_iso["nu"]},
         "theory": elastic.theory(kn, ks, _theory_lengths(net), net.area, net.volume)
         | {"geometry_ratio": net.geometry_ratio},
         "links": stats,
     }
+
+
+def _isotropic(D: np.ndarray, kn: float) -> dict:
+    """The isotropic fit of D_e; with k_N = 0 uniform expansion is an exact zero mode, so
+    K = E = 0 and ν = −1 exactly, as eq. 25's constants (not K ~ 1e-13 of rounding)."""
+    fit = elastic.isotropic_fit(D)
+    if kn == 0:
+        fit.update(K=0.0, E=0.0, nu=-1.0)
+    return fit
 
 
 def _theory_lengths(net: LinkNetwork) -> np.ndarray:
