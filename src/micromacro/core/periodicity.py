@@ -128,18 +128,30 @@ def _crossings(packing: Packing, i: np.ndarray, d: np.ndarray) -> tuple[np.ndarr
     particle p (as ``i``): the variance of a sum of independent per-particle counts. It is
     the count itself for short links (c_p = 0 or 1) and grows with the links per particle
     (R_int/R = 2.5, polydisperse: σ ≈ 2√n), whose counts move together with the density
-    near the plane.
+    near the plane. Since Σ c_p² ≥ Σ c_p, σ ≥ √n_inner: σ is computed only where the face's
+    count is more than :data:`FACE_SIGMAS` · max(√n_inner, 1) off (elsewhere √n_inner is
+    returned, and no test can flag the axis).
     """
-    s = packing.cell.fractional(packing.positions)[i]
-    ds = packing.cell.fractional(d)
+    S, DS = packing.cell.fractional(packing.positions)[i], packing.cell.fractional(d)
     out, spread = np.zeros((3, 2)), np.zeros(3)
     for ax in range(3):
-        lo = np.minimum(s[:, ax], s[:, ax] + ds[:, ax])
-        hi = np.maximum(s[:, ax], s[:, ax] + ds[:, ax])
-        # crossings of the planes q + m, m integer: a long link may cross q beyond s = 1
-        face, *inner = (np.floor(hi - q) - np.floor(lo - q) for q in (0.0, *PLANES))
-        out[ax] = face.sum(), np.mean([c.sum() for c in inner])
-        spread[ax] = np.sqrt(np.mean([np.sum(np.bincount(i, weights=c) ** 2) for c in inner]))
+        s, ds = np.ascontiguousarray(S[:, ax]), np.ascontiguousarray(DS[:, ax])
+        lo, hi = s + np.minimum(ds, 0.0), s + np.maximum(ds, 0.0)
+        k_lo, k_hi = np.floor(lo), np.floor(hi)
+        lo -= k_lo  # the fractional parts, in [0, 1)
+        hi -= k_hi
+        # crossings of the planes q + m, m integer (a long link may cross q beyond s = 1):
+        # ⌊h − q⌋ − ⌊l − q⌋ = ⌊h⌋ − ⌊l⌋ − [frac h < q] + [frac l < q] for 0 ≤ q < 1
+        face = k_hi.sum() - k_lo.sum()
+        inner = [face - np.count_nonzero(hi < q) + np.count_nonzero(lo < q) for q in PLANES]
+        out[ax] = face, np.mean(inner)
+        spread[ax] = np.sqrt(out[ax, 1])
+        if abs(face - out[ax, 1]) > FACE_SIGMAS * max(spread[ax], 1.0):
+            per_particle = [
+                np.sum(np.bincount(i, weights=k_hi - k_lo - (hi < q) + (lo < q)) ** 2)
+                for q in PLANES
+            ]
+            spread[ax] = np.sqrt(np.mean(per_particle))
     return out, spread
 
 
