@@ -60,6 +60,25 @@ def test_pair_by_pair_search_gives_the_trees_pairs_bit_for_bit(kind):
         assert a.dtype == b.dtype and np.array_equal(a, b)
 
 
+@pytest.mark.parametrize(
+    ("edges", "cutoff"),
+    [((12.0, 12.0, 12.0), 2.5), ((12.0, 15.0, 10.0), 1.0), ((7.0, 12.0, 20.0), 2.0),
+     ((9.0, 9.0, 9.0), 2.9), ((6.1, 6.1, 30.0), 1.5)],
+)  # fmt: skip
+def test_the_cell_list_gives_the_pair_by_pair_pairs_bit_for_bit(monkeypatch, edges, cutoff):
+    """The NumPy cell list (:func:`neighbours._grid_pairs`, forced here whatever its cost
+    estimate) and the test of every pair: the same pairs, order, shifts and vectors."""
+    rng = np.random.default_rng(5)
+    cell = Cell(np.diag(edges))
+    x = rng.random((600, 3)) * np.array(edges)
+    x[0], x[1] = [0.2, 0.2, 0.2], [edges[0] - 0.2, 0.2, 0.2]  # a pair across a face
+    monkeypatch.setattr(neighbours, "GRID_COSTS", (0.0, 0.0, 1.0))
+    got, ref = neighbours._grid_pairs(x, cell, cutoff), neighbours._brute_pairs(x, cell, cutoff)
+    assert len(ref.i) > 50
+    for a, b in zip(got, ref):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
 @pytest.mark.parametrize("kern", KERNEL_SETS, ids=lambda k: k.name)
 def test_products_match_scipy_on_either_kernel_set(kern):
     rng = np.random.default_rng(1)

@@ -114,7 +114,7 @@ def _search(x: np.ndarray, cell: Cell, cutoff: float, sort: bool, self_images: b
         return Pairs(i, i.copy(), np.empty((0, 3), dtype=np.int8), np.empty((0, 3)))
     if cutoff < 0.5 * cell.min_width:
         if cell.diagonal and use_numpy(x.shape[0], BRUTE_MAX + 1):
-            return _brute_pairs(x, cell, cutoff)
+            return _grid_pairs(x, cell, cutoff)
         if cell.diagonal:
             return _tree_pairs(x, cell, cutoff, sort)
         return _ghost_pairs(x, cell, cutoff, sort)
@@ -151,6 +151,65 @@ def _minimum_image(d: np.ndarray, cell: Cell) -> np.ndarray:
     k *= L if cell.kind == "orthorhombic" else float(L[0])
     d -= k  # x_j + kL − x_i
     return shift
+
+
+#: the cell list's fixed cost (s) and cost per candidate pair, and the pair-by-pair search's
+#: cost per pair, measured on the 2-core machine (N = 300–1000): the cell list is used
+#: where it is estimated cheaper (N = 1000 at a cutoff of 3.2 R: 9 ms against 18 ms; at
+#: 5 R, 3 cells per axis, 34 ms against 20 ms, so the pairs are tested one by one)
+GRID_COSTS = (4e-3, 80e-9, 30e-9)
+#: the 13 neighbour cells of a half stencil (first nonzero offset positive) and the cell itself
+_HALF_STENCIL = np.array(
+    [(0, 0, 0)]
+    + [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+       if (a, b, c) > (0, 0, 0)],
+    dtype=np.int64,
+)  # fmt: skip
+
+
+def _grid_pairs(x: np.ndarray, cell: Cell, cutoff: float) -> Pairs:
+    """:func:`_brute_pairs` (the same pairs, sorted by (i, j)) from a cell list in NumPy:
+    cells at least ``cutoff`` wide, each centre tested against the centres of its own cell
+    and of 13 neighbours (a half stencil: each pair of cells once when every axis has 3 or
+    more cells), where :data:`GRID_COSTS` estimate it cheaper than :func:`_brute_pairs`.
+    N = 1000 in the cell of its packing: 16 ms for all pairs, 1.4 ms at a cutoff of R (the
+    overlap check of a file read), 9 ms at 3.2 R (the links at R_int/R = 1.6)."""
+    L = np.diag(cell.matrix)
+    cells = np.floor(L / (cutoff * (1.0 + 1e-9))).astype(np.int64)
+    n = x.shape[0]
+    grid_cost = GRID_COSTS[0] + GRID_COSTS[1] * 14.0 * n * n / max(int(np.prod(cells)), 1)
+    if np.any(cells < 3) or grid_cost > GRID_COSTS[2] * 0.5 * n * n:
+        return _brute_pairs(x, cell, cutoff)
+    c3 = np.minimum((x / L * cells).astype(np.int64), cells - 1)
+    flat = lambda c: (c[:, 0] * cells[1] + c[:, 1]) * cells[2] + c[:, 2]  # noqa: E731
+    order = np.argsort(flat(c3), kind="stable")
+    counts = np.bincount(flat(c3), minlength=int(np.prod(cells)))
+    start = np.cumsum(counts) - counts
+    reach = (cutoff * (1.0 + 1e-9)) ** 2
+    found_i, found_j = [], []
+    for offset in _HALF_STENCIL:
+        neighbour = flat((c3 + offset) % cells)
+        m = counts[neighbour]
+        p = np.repeat(np.arange(n), m)
+        first = np.cumsum(m) - m
+        q = order[np.repeat(start[neighbour] - first, m) + np.arange(p.size)]
+        if not offset.any():  # the cell itself: each pair once
+            keep = q > p
+            p, q = p[keep], q[keep]
+        f = (x[q] - x[p]) / L
+        f -= np.rint(f)
+        f *= L
+        close = np.einsum("ij,ij->i", f, f) <= reach
+        found_i.append(np.minimum(p[close], q[close]))
+        found_j.append(np.maximum(p[close], q[close]))
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    order = np.lexsort((j, i))
+    i, j = i[order], j[order]
+    d = x[j]
+    d -= x[i]
+    shift = _minimum_image(d, cell)
+    ok = np.einsum("ij,ij->i", d, d) <= cutoff * cutoff
+    return Pairs(i[ok], j[ok], shift[ok], d[ok])
 
 
 def _brute_pairs(x: np.ndarray, cell: Cell, cutoff: float) -> Pairs:
