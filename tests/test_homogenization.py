@@ -547,6 +547,8 @@ def test_jammed_packing_at_contact_radius_is_not_singular(kn, ks):
         ({"rtol": -1.0}, "rtol must be a number in"),
         ({"rtol": float("nan")}, "rtol must be a number in"),
         ({"rtol": 1.0}, "rtol must be a number in"),
+        ({"rtol": 0.5}, "stops the solve before D_e has converged"),  # was E +183 % (jacobi)
+        ({"rtol": 2e-3}, r"rtol must be a number in \(0, 0.001\]"),
         ({"fixed": 2.5}, "fixed must be a particle index"),
         ({"fixed": True}, "fixed must be a particle index"),
         ({"check": "no"}, "check must be True or False"),

@@ -77,15 +77,27 @@ def _is_bool(value: object) -> bool:
     return isinstance(value, bool) or (np is not None and isinstance(value, np.bool_))
 
 
+#: the loosest ``rtol`` of a solve: looser ones stop CG before D_e has converged
+#: (``examples/random500.txt`` at R_int/R = 1.6, k_S/k_N = 0.2, error of E against a direct
+#: solve: at 1e-3 8e-7 / 3e-7 / 5e-5 with ``sa`` / ``amg`` / ``jacobi``; at 1e-2 4e-5 /
+#: 4e-5 / 3.7e-3, and ``jacobi``'s D_e above the affine bound; at 0.5 +31 % / +17 % /
+#: +183 %)
+RTOL_MAX = 1e-3
+
+
 def check_solve_options(rtol: object, fixed: object, check: object) -> tuple[float, int | None]:
-    """Validate the solve options of ``homogenize``: ``rtol`` a number in (0, 1),
+    """Validate the solve options of ``homogenize``: ``rtol`` a number in (0, RTOL_MAX],
     ``fixed`` None or a particle index (an integer >= 0; its upper end is checked against
     the network), ``check`` True or False. Returns (rtol, fixed)."""
     # numbers.Real and Integral cover NumPy's scalars without importing NumPy (a leaf)
+    bad = f"rtol must be a number in (0, {RTOL_MAX:g}], got {rtol!r}"
     if _is_bool(rtol) or not isinstance(rtol, numbers.Real):
-        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if not 0.0 < float(rtol) < 1.0:
-        raise InputError(f"rtol must be a number in (0, 1), got {rtol!r}")
+        raise InputError(bad)
+    if not 0.0 < float(rtol) <= RTOL_MAX:
+        raise InputError(
+            bad + ("" if not float(rtol) > RTOL_MAX else ": a looser tolerance stops the "
+                   "solve before D_e has converged (E off by 0.4 % at 1e-2, 180 % at 0.5)")
+        )  # fmt: skip
     if fixed is not None and (_is_bool(fixed) or not isinstance(fixed, numbers.Integral)):
         raise InputError(f"fixed must be a particle index (an integer >= 0) or None, got {fixed!r}")
     if not _is_bool(check):

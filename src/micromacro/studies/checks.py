@@ -22,6 +22,7 @@ import os
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
+from micromacro.core.checks import RTOL_MAX
 from micromacro.core.network import min_particles as _min_particles
 from micromacro.errors import InputError
 from micromacro.studies import axes
@@ -160,8 +161,8 @@ def _homogenize_value_error(
         )
     if key == "form" and value not in FORMS:
         return f"choose from {', '.join(FORMS)}"
-    if key == "rtol" and not (number and 0 < value < 1):  # type: ignore[operator]
-        return "must be a number in (0, 1)"
+    if key == "rtol" and not (number and 0 < value <= RTOL_MAX):  # type: ignore[operator]
+        return f"must be a number in (0, {RTOL_MAX:g}] (looser: D_e not converged)"
     if key == "check" and not isinstance(value, bool):
         return "must be true or false"
     if key == "fixed" and not (isinstance(value, int) and not isinstance(value, bool)):
