@@ -122,6 +122,17 @@ def test_bad_input(kwargs, match):
         pack(**kwargs)
 
 
+@pytest.mark.parametrize("kwargs", [dict(n=10**12), dict(n=10**12, psd="uniform:0.3")])
+def test_a_packing_larger_than_the_memory_is_refused_before_any_work(kwargs):
+    """pack(10**9) grew until the kernel's out-of-memory killer stopped it."""
+    from micromacro.util import physical_memory
+
+    if physical_memory() is None:
+        pytest.skip("the OS does not report its memory")
+    with pytest.raises(InputError, match=r"needs about .* GiB of memory to pack"):
+        pack(**kwargs)
+
+
 @pytest.mark.slow
 def test_thread_count_does_not_change_the_result():
     """Forces, FIRE sums and neighbour search run in NCHUNK fixed chunks: 1 or 2 threads

@@ -12,6 +12,7 @@ import pytest
 from micromacro import studies
 from micromacro.cli import main
 from micromacro.studies import checks, load_study, parse_study, plan
+from micromacro.util import physical_memory
 
 from .studies_helpers import GOOD_SWEEP, spec_error, write
 
@@ -255,7 +256,7 @@ def test_a_point_too_large_for_this_machine_is_refused_at_check(tmp_path, capsys
     assert main(["study", str(path), "-o", str(tmp_path / "out"), "--check"]) == 2
     err = capsys.readouterr().err
     assert "memory" in err and "N = 100000000000" in err and "study.toml:3" in err
-    total = checks.physical_memory()
+    total = physical_memory()
     assert total is not None and checks.memory_per_point(10**11, 1.6) > total
     # the estimate is generous but lets through what this machine has run
     assert checks.memory_per_point(2000, 1.6) < 1e9 and checks.memory_per_point(1300, 5.0) < 4e9

@@ -62,6 +62,26 @@ __all__ = ["pack", "PROTOCOLS", "MAX_FRACTION", "OVERLAP_TOLERANCE", "REACHABLE"
 PROTOCOLS: dict[str, dict[str, Any]] = protocol_defaults()
 
 
+#: peak memory of ``pack`` per particle, generous: 548 MiB at N = 10⁵ for equal spheres
+#: (5.7 kB), 1476 MiB for ``fuller:0.5,2`` (15 kB; docs/dev/compaction.md)
+PACK_BYTES_PER_PARTICLE = {"equal": 8192, "psd": 20480}
+
+
+def _check_memory(n: int, psd: str | None) -> None:
+    """Refuse, before any work, a packing that cannot fit in this machine's memory (it
+    grew until the kernel killed it, or ended in a NumPy MemoryError)."""
+    from micromacro.util import physical_memory
+
+    total = physical_memory()
+    per = PACK_BYTES_PER_PARTICLE["psd" if psd else "equal"]
+    if total is not None and n * per > total:
+        raise InputError(
+            f"N = {n} needs about {n * per / 2**30:.3g} GiB of memory to pack (about "
+            f"{per // 1024} kB per particle), more than this machine has "
+            f"({total / 2**30:.3g} GiB); use a smaller N"
+        )
+
+
 def _check_int(n: Any) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         if isinstance(n, float) and n.is_integer():
@@ -194,6 +214,7 @@ def pack(
     """
     t0 = time.perf_counter()
     n = _check_int(n)
+    _check_memory(n, psd)
     seed = _check_seed(seed)
     radius = check_radius(radius)
     options = pack_options(

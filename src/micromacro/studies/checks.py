@@ -18,7 +18,6 @@
 from __future__ import annotations
 
 import inspect
-import os
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
@@ -27,6 +26,7 @@ from micromacro.core.network import min_particles as _min_particles
 from micromacro.errors import InputError
 from micromacro.studies import axes
 from micromacro.studies.locate import KeyLines, loc_str, suggest, where
+from micromacro.util import physical_memory
 
 if TYPE_CHECKING:
     from micromacro.studies.spec import ResolvedSweep
@@ -267,14 +267,6 @@ def memory_per_point(n: int, rint_ratio: float, phi: float = PHI_MAX) -> float:
     """
     per_particle = max(4.0, 4.0 * phi * rint_ratio**3)
     return float(n) * (BYTES_PER_PARTICLE + BYTES_PER_LINK * per_particle)
-
-
-def physical_memory() -> float | None:
-    """Bytes of physical memory of this machine (None where the OS does not say)."""
-    try:
-        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (AttributeError, ValueError, OSError):  # not POSIX: no check
-        return None
 
 
 def check_memory(sw: ResolvedSweep, k: int, source: str, lines: KeyLines) -> None:
