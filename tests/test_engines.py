@@ -479,3 +479,29 @@ def test_remeasure_above_the_tolerance_says_so(
     assert err.count("\n") == 1 and f"{rel:.3g}" in err and f"above --tolerance {tolerance}" in err
     assert main([*argv, "-o", str(tmp_path / out), "--tolerance", str(2 * rel)]) == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"kn": -1.0}, "kn must be a finite number >= 0"),  # printed CpmMat(young=-1)
+        ({"kn": math.nan}, "kn must be a finite number >= 0"),
+        ({"kn": "30e9"}, "kn must be a number"),
+        ({"kb_kn": -0.5}, "kb_kn must be a finite number >= 0"),
+        ({"rint_ratio": 0.9}, "rint_ratio = R_int/R must be a finite number >= 1"),
+    ],
+)
+def test_an_engine_model_is_checked_as_homogenize_checks_it(kwargs, message):
+    model = {"kn": 30e9, "ks": 6e9, "rint_ratio": 1.5} | kwargs
+    with pytest.raises(InputError, match=message):
+        engine_parameters("yade-cpm", EngineModel(**model), warn=False)
+
+
+def test_link_table_checks_its_network_and_stiffnesses():
+    from micromacro.engines import link_table
+
+    p = read_packing(POLY)
+    with pytest.raises(InputError, match="needs a LinkNetwork"):
+        link_table(p, 1.0, 0.2)  # was an AttributeError
+    with pytest.raises(InputError, match="kn must be a finite number >= 0"):
+        link_table(links(p, 1.5), -1.0, 0.2)  # wrote negative stiffnesses

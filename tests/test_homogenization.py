@@ -540,6 +540,16 @@ def test_jammed_packing_at_contact_radius_is_not_singular(kn, ks):
     assert res.G_mean > 0 and (kn == 0 or res.E_mean > 0)
 
 
+def test_numbers_given_as_text_or_bools_are_refused(dense300):
+    """float() took "1" and True: kn="1", rint_ratio=True (taken as 1) ran."""
+    with pytest.raises(mm.InputError, match="rint_ratio must be a number, got True"):
+        links(dense300, True)
+    with pytest.raises(mm.InputError, match="rint_ratio must be a number, got '1.3'"):
+        links(dense300, "1.3")
+    with pytest.raises(mm.InputError, match="kn must be a number, got '1'"):
+        mm.homogenize(links(dense300, 1.3), "1", 0.2)
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
@@ -548,6 +558,7 @@ def test_jammed_packing_at_contact_radius_is_not_singular(kn, ks):
         ({"rtol": float("nan")}, "rtol must be a number in"),
         ({"rtol": 1.0}, "rtol must be a number in"),
         ({"rtol": 0.5}, "stops the solve before D_e has converged"),  # was E +183 % (jacobi)
+        ({"rtol": "1e-6"}, "rtol must be a number in"),
         ({"rtol": 2e-3}, r"rtol must be a number in \(0, 0.001\]"),
         ({"fixed": 2.5}, "fixed must be a particle index"),
         ({"fixed": True}, "fixed must be a particle index"),

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from micromacro.core.network import check_rint_ratio
 
 __all__ = [
+    "as_number",
     "check_stiffnesses",
     "check_moments",
     "check_rint_ratio",
@@ -46,12 +47,17 @@ MAX_MOMENT_RATIO = 1e6
 STIFFNESS_RANGE = (1e-100, 1e100)
 
 
+def as_number(value: object, name: str) -> float:
+    """``value`` as a float, or InputError: a real number (NumPy's scalars too), not a
+    string or a bool, which ``float()`` would take ("1.6" as 1.6, True as 1)."""
+    if _is_bool(value) or not isinstance(value, numbers.Real):
+        raise InputError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
 def check_stiffnesses(kn: float, ks: float) -> tuple[float, float]:
     """Validate k_N, k_S: finite, ≥ 0, not both zero, within :data:`STIFFNESS_RANGE`."""
-    try:
-        kn, ks = float(kn), float(ks)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"kn and ks must be numbers, got kn={kn!r}, ks={ks!r}") from err
+    kn, ks = as_number(kn, "kn"), as_number(ks, "ks")
     low, high = STIFFNESS_RANGE
     for name, v in (("kn", kn), ("ks", ks)):
         if not math.isfinite(v) or v < 0:
@@ -147,10 +153,7 @@ def check_moments(kb_kn: float = 0.0, kt_ks: float = 0.0) -> tuple[float, float]
     """
     out = []
     for name, v in (("kb_kn", kb_kn), ("kt_ks", kt_ks)):
-        try:
-            x = float(v)
-        except (TypeError, ValueError) as err:
-            raise InputError(f"{name} must be a number, got {v!r}") from err
+        x = as_number(v, name)
         if not math.isfinite(x) or x < 0:
             raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
         if x > MAX_MOMENT_RATIO:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from micromacro.core.cell import Cell, as_cell, shift_range
+from micromacro.core.checks import as_number
 from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.packing import Packing
 from micromacro.core.periodicity import _warn_if_not_periodic
@@ -329,11 +330,8 @@ class LinkNetwork:
 
 
 def check_rint_ratio(rint_ratio: float) -> float:
-    """Validate R_int/R: a finite number ≥ 1."""
-    try:
-        r = float(rint_ratio)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"rint_ratio must be a number, got {rint_ratio!r}") from err
+    """Validate R_int/R: a finite number ≥ 1 (not a string or a bool)."""
+    r = as_number(rint_ratio, "rint_ratio")
     if not math.isfinite(r) or r < 1.0:
         raise InputError(f"rint_ratio = R_int/R must be a finite number >= 1, got {rint_ratio}")
     return r

@@ -216,7 +216,9 @@ class EngineModel:
     Raises
     ------
     InputError
-        An unknown link or area rule, or a pair that does not go together.
+        Stiffnesses, moment ratios or f that are not numbers in range (as
+        :func:`micromacro.homogenize` checks them), an unknown link or area rule, or a
+        pair that does not go together.
 
     See Also
     --------
@@ -247,10 +249,17 @@ class EngineModel:
     network: str = "cutoff"
 
     def __post_init__(self) -> None:
+        from micromacro.core.checks import check_moments, check_stiffnesses
+
+        check_stiffnesses(self.kn, self.ks)  # a negative or NaN k_N was printed as given
+        check_moments(self.kb_kn, self.kt_ks)
         if self.network == "cutoff":
             check_rule(self.link_rule, self.area)
             if self.rint_ratio is None:
                 raise InputError("a cutoff network needs its rint_ratio f")
+            from micromacro.core.network import check_rint_ratio
+
+            check_rint_ratio(self.rint_ratio)
         else:
             from micromacro.core.rules import check_network_rule
 

@@ -21,6 +21,7 @@ import pandas as pd
 
 from micromacro._version import __version__
 from micromacro.core.network import LinkNetwork
+from micromacro.errors import InputError
 from micromacro.util import atomic_write
 
 __all__ = ["TABLE_COLUMNS", "link_table", "write_table", "table_paths"]
@@ -56,6 +57,14 @@ def link_table(net: LinkNetwork, kn: float, ks: float) -> pd.DataFrame:
     >>> table.shape, table.iloc[0].round(4).tolist()
     ((81, 9), [0.0, 1.0, 0.0, 0.0, 0.0, 2.0, 3.1416, 3.1416, 0.7854])
     """
+    from micromacro.core.checks import check_stiffnesses
+
+    if not isinstance(net, LinkNetwork):
+        raise InputError(
+            f"link_table needs a LinkNetwork (micromacro.links(packing, ...)), got "
+            f"{type(net).__name__}"
+        )
+    kn, ks = check_stiffnesses(kn, ks)
     factor = np.asarray(net.stiffness_factor, float)  # A/L (A/(R_i + R_j) for pfc-pbond)
     shift = np.asarray(net.shift, dtype=np.int64).reshape(-1, 3)
     return pd.DataFrame(
