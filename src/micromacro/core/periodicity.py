@@ -208,7 +208,9 @@ def non_periodic_axes(packing: Packing, i: np.ndarray, d: np.ndarray, what: str 
     )
 
 
-def periodicity_report(packing: Packing, i: np.ndarray, d: np.ndarray) -> dict:
+def periodicity_report(
+    packing: Packing, i: np.ndarray, d: np.ndarray, overlap: np.ndarray | None = None
+) -> dict:
     """The face test as a JSON-ready record: counts per cell vector and the verdict.
 
     Parameters
@@ -217,6 +219,10 @@ def periodicity_report(packing: Packing, i: np.ndarray, d: np.ndarray) -> dict:
         The packing.
     i, d : ndarray
         Its links or contacts (:func:`face_crossings`).
+    overlap : ndarray, optional
+        1 − L/(R_i + R_j) per pair: pairs overlapping by more than :data:`DEEP_OVERLAP`
+        across the faces, and few inside, also make the verdict False (a cell smaller
+        than the packing's).
 
     Returns
     -------
@@ -236,10 +242,15 @@ def periodicity_report(packing: Packing, i: np.ndarray, d: np.ndarray) -> dict:
     packing = _reduced(packing)
     counts = _crossings(packing, i, d)[0] if len(i) else np.zeros((3, 2))
     judged = _judged(packing, d) and bool(np.any(counts[:, 1] >= MIN_LINKS))
+    verdict = (not any(_flagged(packing, i, d))) if judged else None
+    if overlap is not None and verdict is not False:
+        deep = np.asarray(overlap) > DEEP_OVERLAP
+        if _deep_overlaps_text(packing, i[deep], d[deep]):
+            verdict = False
     return {
         "faces": counts[:, 0].astype(int).tolist(),
         "inner": counts[:, 1].round(2).tolist(),
-        "looks_periodic": (not any(_flagged(packing, i, d))) if judged else None,
+        "looks_periodic": verdict,
     }
 
 

@@ -247,15 +247,19 @@ def size_classes(
     return out
 
 
+def _pair_sums(packing: Packing, i: np.ndarray, j: np.ndarray) -> np.ndarray | float:
+    """R_i + R_j of the pairs (2R for equal spheres)."""
+    if packing.equal_radii:
+        return 2.0 * packing.radius
+    r = np.asarray(packing.radii)
+    return r[i] + r[j]
+
+
 def _overlap(packing: Packing, i: np.ndarray, j: np.ndarray, L: np.ndarray) -> float:
     """Largest overlap of the contacts, in units of R ((R_i + R_j)/2 for unequal spheres)."""
     if not L.size:
         return 0.0
-    if packing.equal_radii:
-        R = packing.radius
-        return float(max(0.0, (2.0 * R - L.min()) / R))
-    r = np.asarray(packing.radii)
-    s = r[i] + r[j]
+    s = _pair_sums(packing, i, j)
     return float(max(0.0, np.max((s - L) / (0.5 * s))))
 
 
@@ -354,7 +358,9 @@ def quality_report(
         "max_overlap_R": _overlap(packing, i, j, L),
         "fabric_eigenvalues": eig,
         "crystallinity": bond_order(packing, cutoff=q6_cutoff),
-        "periodicity": periodicity_report(packing, i, d),
+        "periodicity": periodicity_report(
+            packing, i, d, overlap=1.0 - L / _pair_sums(packing, i, j)
+        ),
     }
     if not packing.equal_radii:
         report |= _polydisperse(packing, i, j, ratt)
