@@ -350,3 +350,9 @@ def test_prefactor_needs_per_link_lengths_for_per_link_areas(poly400):
     )
     with pytest.raises(InputError, match="need the per-link lengths"):
         prefactor(net.area, float(net.length.sum()), net.volume)
+
+
+def test_an_empty_packing_is_refused():
+    """Packing(empty) was accepted; links() then failed with a ZeroDivisionError."""
+    with pytest.raises(InputError, match="at least one particle"):
+        mm.Packing(np.empty((0, 3)), 8.0, radius=1.0)

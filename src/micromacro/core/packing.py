@@ -141,6 +141,8 @@ class Packing:
         pos = np.ascontiguousarray(self.positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3:
             raise InputError(f"positions must have shape (N, 3), got {pos.shape}")
+        if pos.shape[0] == 0:  # links() and the quality report failed on 0 particles
+            raise InputError("a packing needs at least one particle, got positions of shape (0, 3)")
         cell = as_cell(self.cell)
         radius, radii = _resolve_radii(self.radius, self.radii, pos.shape[0])
         if not np.all(np.isfinite(pos)):
