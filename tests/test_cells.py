@@ -437,3 +437,12 @@ def test_cli_homogenize_names_a_triclinic_cell_and_writes_H(dense, tmp_path, cap
     with pytest.raises(SystemExit) as err:
         main(["homogenize", str(path), "--rint-ratio", "1.5", "--cell", "5,5"])
     assert err.value.code == 2 and "got 2" in capsys.readouterr().err
+
+
+def test_a_stretch_drops_the_generators_packing_fraction_from_meta():
+    """transformed(2 I) kept meta['packing_fraction'] 0.64 (true: 0.08), written to files."""
+    p = mm.pack(50, seed=0)
+    stretched = p.transformed(2.0 * np.eye(3))
+    assert "packing_fraction" not in stretched.meta and stretched.meta["seed"] == 0
+    turned = p.transformed(Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix())
+    assert turned.meta["packing_fraction"] == p.meta["packing_fraction"]

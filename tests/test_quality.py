@@ -170,3 +170,15 @@ def test_bidisperse_size_classes_are_labelled_small_and_large():
     text = "\n".join(_grading_lines(rep))
     assert "size class small    r = 1:" in text and "size class large    r = 2:" in text
     assert "size class 1" not in text and "size class 3" not in text
+
+
+def test_bad_arguments_are_input_errors():
+    """gap_tol=-1 reported 0 contacts; a network gave an AttributeError."""
+    import micromacro as mm
+    from micromacro.errors import InputError
+
+    p = mm.read_packing("examples/random500.txt")
+    with pytest.raises(InputError, match="gap_tol must be a finite number >= 0"):
+        quality_report(p, gap_tol=-1.0)
+    with pytest.raises(InputError, match="needs a Packing, got LinkNetwork"):
+        quality_report(mm.links(p, 1.3))

@@ -42,6 +42,10 @@ MIN_RADIUS = 1e-100
 COINCIDENT_TOL = 1e-9
 #: Two spheres with centres closer than this fraction of R_i + R_j overlap heavily (error).
 HEAVY_OVERLAP = 0.5
+#: ``meta`` entries of the generated state that a map other than a rotation changes
+#: (:meth:`Packing.transformed`: the packing fraction was kept, and written to files)
+SHAPE_META = ("packing_fraction", "max_overlap", "mean_overlap", "mean_overlap_before_shrink",
+              "jammed")  # fmt: skip
 #: Centres further outside the cell than this fraction of a cell vector are an error
 #: (engines that do not wrap, as YADE's ``state.pos``, leave bodies a cell away at most)
 OUTSIDE_TOL = 1.0
@@ -225,7 +229,8 @@ class Packing:
         -------
         Packing
             The mapped positions in the mapped cell QH (triclinic unless Q keeps it
-            diagonal), same radii, a copy of ``meta``.
+            diagonal), same radii, a copy of ``meta`` (without what a map that is not a
+            rotation changes: :data:`SHAPE_META`, e.g. the packing fraction).
 
         Raises
         ------
@@ -243,11 +248,15 @@ class Packing:
         ('triclinic', [2.0, 3.0, 4.0], 24.0)
         """
         Q = np.asarray(Q, dtype=np.float64)
+        meta = dict(self.meta)
+        if Q.shape != (3, 3) or not np.allclose(Q.T @ Q, np.eye(3), rtol=0.0, atol=1e-12):
+            for key in SHAPE_META:  # a stretch or shear: no longer the generator's state
+                meta.pop(key, None)
         return Packing(
             self.positions @ Q.T,
             Cell(Q @ self.cell.matrix),
             self.radius,
-            dict(self.meta),
+            meta,
             radii=self.radii,
         )
 

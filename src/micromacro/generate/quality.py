@@ -44,6 +44,7 @@ from micromacro.core.neighbours import periodic_pairs
 from micromacro.core.network import TIE_TOL
 from micromacro.core.packing import Packing
 from micromacro.core.periodicity import CONTACT_GAP, periodicity_report
+from micromacro.errors import InputError
 from micromacro.generate.psd import grading_report
 
 __all__ = ["quality_report", "contacts", "rattlers", "bond_order", "GAP_TOL", "AMORPHOUS_Q6"]
@@ -326,6 +327,13 @@ def quality_report(
     >>> round(report["crystallinity"]["Q6_global"], 3), report["crystallinity"]["crystal_fraction"]
     (0.118, 0.0)
     """
+    from micromacro.core.checks import as_number
+
+    if not isinstance(packing, Packing):
+        raise InputError(f"quality_report needs a Packing, got {type(packing).__name__}")
+    gap_tol = as_number(gap_tol, "gap_tol")
+    if not (math.isfinite(gap_tol) and gap_tol >= 0):  # -1 reported 0 contacts
+        raise InputError(f"gap_tol must be a finite number >= 0, got {gap_tol!r}")
     n, R = packing.n, packing.radius
     i, j, d = contacts(packing, gap_tol)
     L = np.linalg.norm(d, axis=1)
