@@ -123,7 +123,10 @@ def engine_parameters(
     Parameters
     ----------
     engine : str
-        ``"yade-cpm"``, ``"yade-cohfrict"`` (:mod:`micromacro.engines.yade`) or ``"table"``
+        One of :data:`~micromacro.engines.model.ENGINES`: ``"yade-cpm"``,
+        ``"yade-cohfrict"`` (:mod:`micromacro.engines.yade`), ``"oofem"``
+        (:mod:`micromacro.engines.oofem`), ``"lammps-bpm"`` (:mod:`micromacro.engines.lammps`),
+        ``"pfc-pbond"`` (:mod:`micromacro.engines.pfc`) or ``"table"``
         (:mod:`micromacro.engines.table`, needs ``packing``).
     model : EngineModel
         The link model (k_N, k_S, f, rules, grading and the record to echo).

@@ -332,8 +332,9 @@ def write_packing(packing: Packing, path: str | os.PathLike, header: dict | None
     """Write ``packing`` atomically, format by extension; ``x y z r`` text by default.
 
     The inverse of :func:`read_packing`: the known extensions of :data:`FORMATS` pick
-    their writer (``.data`` LAMMPS, ``.vtp``, ``.vtu``), every other one the text format
-    (``x y z r`` with a ``# cell`` line, :mod:`micromacro.io.text`).
+    their writer (``.data``/``.lmp`` LAMMPS data, ``.dump``/``.lammpstrj`` LAMMPS dump,
+    ``.csv``/``.tsv`` tables, ``.xyz``/``.extxyz`` extended XYZ, ``.vtp``, ``.vtu``), every
+    other one the text format (``x y z r`` with a ``# cell`` line, :mod:`micromacro.io.text`).
 
     Parameters
     ----------
