@@ -283,3 +283,11 @@ def test_grading_too_wide_for_the_cell_is_refused_before_any_work():
         pack(40, seed=1, psd="fuller:1,50")
     with pytest.raises(InputError, match="leave --radius at 1"):
         pack(40, seed=1, radius=2.0, psd="fuller:1,2")
+
+
+def test_psd_none_is_equal_spheres_as_in_study_files():
+    """A study's psd axis writes "none"; pack(psd="none") was refused ("unknown kind")."""
+    from micromacro.generate.compaction import pack
+
+    a, b = pack(20, seed=1, psd="none"), pack(20, seed=1)
+    assert a.equal_radii and np.array_equal(a.positions, b.positions) and "psd" not in a.meta

@@ -97,7 +97,8 @@ def _numbers(kind: str, text: str, count: tuple[int, int]) -> tuple[float, ...]:
 
 
 def parse_psd(spec: str | Grading | None, base: str | os.PathLike | None = None) -> Grading | None:
-    """Parse a grading spec (see the module docstring); ``None`` means equal radii.
+    """Parse a grading spec (see the module docstring); ``None`` (or ``"none"``, as study
+    files write it) means equal radii.
 
     ``base`` is the folder a relative ``sieve:FILE`` is read from (default: the working
     directory). Raises :class:`InputError` naming what is wrong and the allowed kinds; an
@@ -113,6 +114,8 @@ def parse_psd(spec: str | Grading | None, base: str | os.PathLike | None = None)
             f"--psd is empty ({spec!r}): give a grading such as 'uniform:0.3', or leave "
             "--psd out for equal spheres"
         )
+    if spec.strip().lower() == "none":  # a study's psd axis spells equal spheres so
+        return None
     kind, _, rest = spec.strip().partition(":")
     kind = kind.strip().lower()
     if kind not in KINDS:
