@@ -194,3 +194,11 @@ def test_fcc_cubic_relations(ks):
     Giso = E / (2 * (1 + nu))
     assert res.anisotropy["dG_G"] == pytest.approx(abs(c44 - Giso) / Giso, rel=1e-10)
     assert res.anisotropy["dE_E"] < 1e-10 and res.anisotropy["Delta_D"] < 1e-10
+
+
+def test_eq16_17_of_a_negative_ratio_is_nan():
+    """nu_of_ratio(-5) returned -6: no stiffness ratio is negative."""
+    from micromacro.theory import nu_of_ratio, shape_of_ratio
+
+    assert np.isnan(nu_of_ratio(-5.0)) and np.isnan(shape_of_ratio(-0.1))
+    assert nu_of_ratio(0.0) == 0.25 and nu_of_ratio(np.inf) == -1.0

@@ -74,18 +74,22 @@ def theory(kn: float, ks: float, sum_length, area, volume: float) -> dict:
 
 
 def nu_of_ratio(ks_kn):
-    """Eq. (16) as a function of α = k_S/k_N: (1 − α)/(4 + α); −1 at α = ∞."""
+    """Eq. (16) as a function of α = k_S/k_N: (1 − α)/(4 + α); −1 at α = ∞, NaN for α < 0
+    (no stiffness ratio)."""
     a = np.asarray(ks_kn, float)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(np.isinf(a), -1.0, (1.0 - a) / (4.0 + a))
+        out = np.where(a < 0, np.nan, out)
     return float(out) if out.ndim == 0 else out
 
 
 def shape_of_ratio(ks_kn):
-    """The α-dependence of eq. (17): E/(k_N·prefactor) = (2 + 3α)/(4 + α); 3 at α = ∞."""
+    """The α-dependence of eq. (17): E/(k_N·prefactor) = (2 + 3α)/(4 + α); 3 at α = ∞,
+    NaN for α < 0."""
     a = np.asarray(ks_kn, float)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(np.isinf(a), 3.0, (2.0 + 3.0 * a) / (4.0 + a))
+        out = np.where(a < 0, np.nan, out)
     return float(out) if out.ndim == 0 else out
 
 
