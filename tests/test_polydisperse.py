@@ -356,3 +356,19 @@ def test_an_empty_packing_is_refused():
     """Packing(empty) was accepted; links() then failed with a ZeroDivisionError."""
     with pytest.raises(InputError, match="at least one particle"):
         mm.Packing(np.empty((0, 3)), 8.0, radius=1.0)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: mm.Packing([["a", "b", "c"]], 8.0, radius=1.0), "array of real numbers"),
+        (lambda p: mm.Packing(np.array([[1 + 1j, 2, 3]]), 8.0, radius=1.0), "complex128"),
+        (lambda p: p.translated([1.0, 2.0]), "shift must be 3 numbers"),
+        (lambda p: p.transformed(np.eye(2)), "Q must be a 3 x 3 matrix"),
+    ],
+)
+def test_positions_and_maps_of_the_wrong_kind_are_input_errors(make, message):
+    """NumPy raised its own errors deep inside, or dropped imaginary parts silently."""
+    p = mm.Packing(np.array([[1.0, 1, 1], [4.0, 4, 4]]), 8.0, radius=1.0)
+    with pytest.raises(InputError, match=message):
+        make(p)

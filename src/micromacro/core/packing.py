@@ -42,6 +42,20 @@ MIN_RADIUS = 1e-100
 COINCIDENT_TOL = 1e-9
 #: Two spheres with centres closer than this fraction of R_i + R_j overlap heavily (error).
 HEAVY_OVERLAP = 0.5
+
+
+def _real_array(value: object, name: str) -> np.ndarray:
+    """``value`` as a float64 array, or InputError (text, complex numbers or objects: NumPy
+    raised its own errors, or dropped the imaginary parts)."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} must be an array of numbers: {err}") from err
+    if a.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
+    return a.astype(np.float64, copy=False)
+
+
 #: ``meta`` entries of the generated state that a map other than a rotation changes
 #: (:meth:`Packing.transformed`: the packing fraction was kept, and written to files)
 SHAPE_META = ("packing_fraction", "max_overlap", "mean_overlap", "mean_overlap_before_shrink",
@@ -142,7 +156,7 @@ class Packing:
     radii: np.ndarray = None  # type: ignore[assignment]  # None: equal spheres of ``radius``
 
     def __post_init__(self) -> None:
-        pos = np.ascontiguousarray(self.positions, dtype=np.float64)
+        pos = np.ascontiguousarray(_real_array(self.positions, "positions"))
         if pos.ndim != 2 or pos.shape[1] != 3:
             raise InputError(f"positions must have shape (N, 3), got {pos.shape}")
         if pos.shape[0] == 0:  # links() and the quality report failed on 0 particles
@@ -207,8 +221,11 @@ class Packing:
         >>> one.translated([2.0, 0.0, -1.0]).positions.tolist()
         [[0.5, 0.5, 1.5]]
         """
+        shift = _real_array(shift, "shift")
+        if shift.shape != (3,):
+            raise InputError(f"shift must be 3 numbers, got shape {shift.shape}")
         return Packing(
-            self.positions + np.asarray(shift, float),
+            self.positions + shift,
             self.cell,
             self.radius,
             dict(self.meta),
@@ -247,7 +264,9 @@ class Packing:
         >>> turned.cell.kind, turned.cell.widths.round(9).tolist(), round(turned.volume, 9)
         ('triclinic', [2.0, 3.0, 4.0], 24.0)
         """
-        Q = np.asarray(Q, dtype=np.float64)
+        Q = _real_array(Q, "Q")
+        if Q.shape != (3, 3):
+            raise InputError(f"Q must be a 3 x 3 matrix, got shape {Q.shape}")
         meta = dict(self.meta)
         if Q.shape != (3, 3) or not np.allclose(Q.T @ Q, np.eye(3), rtol=0.0, atol=1e-12):
             for key in SHAPE_META:  # a stretch or shear: no longer the generator's state
