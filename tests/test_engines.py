@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from micromacro import homogenize, links, read_packing
+from micromacro import Cell, Packing, homogenize, links, read_packing
 from micromacro.calibration import Calibration
 from micromacro.cli import main
 from micromacro.engines import (
@@ -385,6 +385,25 @@ def test_yade_remeasures_D(poly, tmp_path, rule):
     assert got["E_mean"] == pytest.approx(got["micromacro"]["E_mean"], rel=1e-4)
     print(f"{rule}: |dD|/|D| = {rel:.2e}, YADE {wall:.1f} s, micromacro "
           f"{got['micromacro_seconds']:.3f} s")  # fmt: skip
+
+
+@pytest.mark.yade
+@needs_yade
+def test_the_yade_check_takes_the_same_steps_in_any_unit_of_length(poly, tmp_path):
+    """The masses' stiffness rows added k_S·b to k_N: 150 spheres took 12 240 steps at
+    R = 1 and 233 740 with the lengths times 0.002 (2-mm grains in metres)."""
+    steps = []
+    for s in (1.0, 2e-3):
+        small = Packing(poly.positions * s, Cell(poly.cell.matrix * s), radii=poly.radii * s)
+        script = tmp_path / f"check{s:g}.py"
+        script.write_text(check_script(small, F, 2.1e10, 0.19 * 2.1e10,
+                                       link_rule="yade-cpm-noratchet", source="unit"))  # fmt: skip
+        out = tmp_path / f"out{s:g}.json"
+        run = subprocess.run(["yade", "-n", "-x", "-j1", str(script), str(out)], cwd=tmp_path,
+                             capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+        steps.append(json.loads(out.read_text())["steps"])
+    assert abs(steps[1] - steps[0]) <= 0.1 * steps[0], steps
 
 
 @pytest.mark.yade

@@ -13,11 +13,14 @@ micromacro link list, the YADE parameter blocks (the same text ``micromacro cali
    interactionDetectionFactor = aabbEnlargeFactor = f (nothing moves), then resets f to 1.
    YADE's interactions (id1, id2, cellDist) must equal micromacro's links, else exit 2.
 2. Masses and inertias are scaled so that one time step is stable for every particle:
-   a Gershgorin bound on the rows of the link stiffness (translations: the sum over the
-   particle's links of sqrt(3)*(2*(kn + beta*ks) + ks*(b_i + b_j)); rotations: the same
-   times the torque arm) is the mass, so the bound of M^-1 K is 1 and dt = DT < 2 is
-   stable. The static equilibrium, which is all that is measured, does not depend on the
-   masses.
+   a Gershgorin bound on the rows of the link stiffness, with each rotation measured as
+   the arc R_i*phi_i so that every entry is a force per length (translations: the sum
+   over the particle's links of sqrt(3)*(2*(kn + beta^2*ks) + beta*ks*(b_i/R_i + b_j/R_j));
+   rotations: sqrt(3)*ks*(b_i/R_i)*(2*beta + b_i/R_i + b_j/R_j)) is the mass, and that
+   row times R_i^2 the inertia, so the bound of M^-1 K is 1 and dt = DT < 2 is stable in
+   any unit of length (a row that added ks*b to kn made the rotations slow in small
+   units: 2-mm grains in metres took 20 times the steps). The static equilibrium, which
+   is all that is measured, does not depend on the masses.
 3. For each Voigt component (xx, yy, zz, yz, zx, xy; engineering shear) the cell is
    strained by +EPS and by -EPS from the saved reference through a symmetric
    ``O.cell.velGrad`` over RAMP steps, relaxed with NewtonIntegrator damping until the
@@ -102,15 +105,17 @@ def scale_masses():
         length = r1 + r2 - i.geom.penetrationDepth
         beta = max(1.0, (r1 + r2) / length)
         arm1, arm2 = max(r1, r1 + 0.5 * (length - r1 - r2)), max(r2, r2 + 0.5 * (length - r1 - r2))
-        row = math.sqrt(3.0) * (2.0 * (i.phys.kn + beta * i.phys.ks) + i.phys.ks * (arm1 + arm2))
-        for a, arm in ((i.id1, arm1), (i.id2, arm2)):
-            k_t[a] += row
-            k_r[a] += row * arm
+        kn, ks = i.phys.kn, i.phys.ks
+        q1, q2 = arm1 / r1, arm2 / r2  # arms over radii: the rotations as arcs R*phi
+        k_row = math.sqrt(3.0) * (2.0 * (kn + beta * beta * ks) + beta * ks * (q1 + q2))
+        for a, q, r in ((i.id1, q1, r1), (i.id2, q2, r2)):
+            k_t[a] += k_row
+            k_r[a] += math.sqrt(3.0) * ks * q * (2.0 * beta + q1 + q2) * r * r
     linked = [v for v in k_t if v > 0] or [1.0]
     floor = sum(linked) / len(linked)
     for b in O.bodies:
         m = k_t[b.id] or floor
-        inertia = k_r[b.id] or floor * b.shape.radius
+        inertia = k_r[b.id] or floor * b.shape.radius**2
         b.state.mass = m
         b.state.inertia = Vector3(inertia, inertia, inertia)
     O.dt = DT
