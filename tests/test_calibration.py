@@ -183,6 +183,20 @@ def test_bad_setup(cache):
 # ---------------------------------------------------------------------------
 
 
+def test_a_root_far_below_the_first_stored_ratio_warns(tmp_path):
+    """Between k_S = 0 and the first stored k_S/k_N (0.01 here) the deviation is linear in
+    α: a root half a decade below 0.01 is as coarse as a wide bracket, which warned; this
+    did not (the audit's 0, 0.2, 1, 5: 0.0500 for 0.0474)."""
+    import warnings
+
+    src = _theory_study(tmp_path / "study", seeds=(0,))
+    with pytest.warns(CalibrationWarning, match="coarse around nu = 0.2496"):
+        calibrate(30e9, 0.2496, 2.0, source=src, verify_seeds=0, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibrationWarning)
+        calibrate(30e9, 0.2, 2.0, source=src, verify_seeds=0, progress=False)
+
+
 def test_from_study_interpolates(tmp_path):
     src = _theory_study(tmp_path / "study")
     cal = calibrate(30e9, 0.1, 2.0, source=src, verify_seeds=0, progress=False)

@@ -59,7 +59,11 @@ def solve_alpha(rel: Relation, target: float, xtol: float = XTOL_LN_ALPHA) -> di
         nus = _scan(rel, grid, target)
         lo, hi = _bracket(rel, grid, nus, target)
         alpha = _refine(rel, target, lo, hi, xtol)
-    if not rel.can_extend and lo > 0 and hi / lo > 10**0.51:
+    # coarse: the bracket spans over half a decade, or (from k_S = 0, where the stored
+    # deviation is interpolated linearly) the root lies half a decade below its upper end
+    # (stored 0, 0.2, ...: the root 0.0474 came out 0.0500, no warning)
+    wide = hi / lo > 10**0.51 if lo > 0 else alpha > 0 and hi / alpha > 10**0.51
+    if not rel.can_extend and wide:
         warnings.warn(
             f"the stored relation is coarse around nu = {target:g} (k_S/k_N = {lo:g} … {hi:g} on "
             f"packing seed {rel.seed}): the interpolated answer may be off by a few per cent; "
