@@ -524,3 +524,15 @@ def test_link_table_checks_its_network_and_stiffnesses():
         link_table(p, 1.0, 0.2)  # was an AttributeError
     with pytest.raises(InputError, match="kn must be a finite number >= 0"):
         link_table(links(p, 1.5), -1.0, 0.2)  # wrote negative stiffnesses
+
+
+def test_a_cell_that_yades_collider_refuses_is_refused_at_export(tmp_path):
+    """Bounding boxes 2 (f R_max + R_min/2) wide (the collider's verletDist) over half an
+    edge: exported, then YADE exited 2. Measured with YADE 2023.02a on pack(60, seed=1,
+    psd="uniform:0.3"): f = 1.18 (3.761 against 3.777) ran, 1.2 (3.813) was refused."""
+    from micromacro import pack
+
+    p = pack(60, seed=1, psd="uniform:0.3")
+    assert check_script(p, 1.18, 1.0, 0.2, link_rule="yade-cohfrict", source="p")
+    with pytest.raises(InputError, match="YADE's collider refuses this cell"):
+        check_script(p, 1.2, 1.0, 0.2, link_rule="yade-cohfrict", source="p")

@@ -52,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--link-rule",
         default="yade-cpm",
         metavar="RULE",
-        help=f"{', '.join(LINK_RULES)} (default yade-cpm: YADE's default CPM)",
+        help=f"{', '.join(r for r in LINK_RULES if r != 'pfc-pbond')} (default yade-cpm: "
+        "YADE's default CPM; paper only for equal spheres)",
     )
     p.add_argument("--area", default="min", metavar="RULE", help=f"{', '.join(AREA_RULES)}")
     p.add_argument(

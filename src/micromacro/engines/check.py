@@ -81,8 +81,9 @@ def law_of(link_rule: str, equal_spheres: bool) -> str:
     for engine in ("yade-cpm", "yade-cohfrict"):
         if ratchet_of(engine, rule) is not None:
             return engine
+    which = "" if link_rule == "pfc-pbond" else " for unequal spheres"  # pfc-pbond: any radii
     raise InputError(
-        f"no YADE law runs the link rule {link_rule!r} for unequal spheres; use gap "
+        f"no YADE law runs the link rule {link_rule!r}{which}; use gap "
         "(CohFrict, avoidGranularRatcheting=False), yade-cpm, yade-cpm-noratchet or "
         "yade-cohfrict"
     )
@@ -209,6 +210,7 @@ def _check_model(
     kn, ks = check_stiffnesses(kn, ks)
     if kn <= 0:
         raise InputError("export-yade needs kn > 0 (CPM's young; k_S/k_N must be finite)")
+    _check_collider(packing, rint_ratio)
     psd = None if packing.equal_radii else (source or "the given packing")
     model = EngineModel(kn, ks, rint_ratio, link_rule, area, psd)
     engine = law_of(link_rule, packing.equal_radii)
@@ -218,6 +220,27 @@ def _check_model(
             f"{area!r}; use --area min, or the rule gap or yade-cohfrict (CohFrict)"
         )
     return model, engine
+
+
+def _check_collider(packing: Packing, rint_ratio: float) -> None:
+    """InputError for a box or cube that YADE's InsertionSortCollider refuses: a sphere's
+    bounding box, 2·(f·R_max + R_min/2) wide (the collider's default verletDist adds half
+    the smallest radius), over half a cell edge (it was exported, and YADE exited 2).
+    Sheared cells, whose boxes YADE also enlarges by the shear, are left to the script's
+    own message."""
+    import numpy as np
+
+    if not packing.cell.diagonal:
+        return
+    radii = np.asarray(packing.radii)
+    width = 2.0 * (rint_ratio * float(radii.max()) + 0.5 * float(radii.min()))
+    half = 0.5 * float(np.min(np.diag(packing.cell.matrix)))
+    if width >= half:
+        raise InputError(
+            f"YADE's collider refuses this cell: a sphere's bounding box, 2 (f R_max + "
+            f"R_min/2) = {width:.4g} wide at f = {rint_ratio:g}, spans over half the shortest "
+            f"edge ({half:.4g}); use a larger packing (or a smaller rint_ratio)"
+        )
 
 
 def _micromacro_values(net, model: EngineModel, packing: Packing) -> dict:
