@@ -28,6 +28,7 @@ from micromacro.cli import main
 from micromacro.core.homogenization import homogenize
 from micromacro.core.network import links
 from micromacro.errors import InputError
+from micromacro.generate.compaction import pack
 
 N = 300  # R_int/R = 3 needs 4·R_int < C, i.e. N >= 270 at phi = 0.645
 #: stated tolerance of the calibrated alpha against the analytical inverse of eq. 16 at R_int/R >= 3
@@ -736,6 +737,8 @@ def test_calibrate_on_the_users_packing():
     assert "    file   1: k_S/k_N" in text
     with pytest.raises(InputError, match="either packings or a study source"):
         calibrate(30e9, 0.2, 1.5, packings=[POLY], source=str(POLY))
+    with pytest.raises(InputError, match="have N = 60, 150; calibrate on packings of one size"):
+        calibrate(30e9, 0.2, 1.5, packings=[POLY, pack(60, seed=1)])  # reported N = 150
     with pytest.raises(InputError, match="own radii"):
         calibrate(30e9, 0.2, 1.5, packings=[POLY], psd="uniform:0.3")
 

@@ -312,4 +312,11 @@ def given_packings(
             raise InputError(f"packings: expected Packing objects or files, got {p!r}")
     if not out:
         raise InputError("packings: give at least one packing")
+    sizes = sorted({p.n for p in out})
+    if len(sizes) > 1:  # the report said "N = " the first's, the mean mixed sizes
+        raise InputError(
+            f"packings: the given packings have N = {', '.join(map(str, sizes))}; calibrate on "
+            "packings of one size (their spread is the scatter from cell to cell at that N; "
+            "run one calibration per size to see the size effect)"
+        )
     return tuple(out), names
