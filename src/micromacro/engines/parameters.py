@@ -209,10 +209,24 @@ def _table(model: EngineModel, packing: Packing) -> EngineParameters:
         "k_N": model.kn,
         "k_S": model.ks,
         "psd": model.psd,
-        "packing": {"n": packing.n, "cell": packing.cell.to_json()},
+        "packing": {
+            "n": packing.n,
+            "cell": packing.cell.to_json(),
+            # which packing i, j number (the table is useless without it)
+            "source": packing.meta.get("source"),
+            "seed": packing.meta.get("seed"),
+        },
         "columns": "i, j, image shift kx ky kz of j, L0, A, kn = k_N*A/L0, ks = k_S*A/L0",
     }
-    lines = [f"micromacro {__version__}: per-link table ({net.count} links, N = {packing.n})"]
+    which = meta["packing"]["source"] or (
+        f"pack(N = {packing.n}, seed = {meta['packing']['seed']})"
+        if meta["packing"]["seed"] is not None
+        else "the given packing"
+    )
+    lines = [
+        f"micromacro {__version__}: per-link table ({net.count} links, N = {packing.n})",
+        f"packing (i, j number its spheres): {which}",
+    ]
     lines += model_lines(model)
     lines.append(f"columns: {meta['columns']}")
     lines.append(f"the engine must apply the link rule {model.link_rule!r} (micromacro.core.rules)")
