@@ -23,6 +23,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 
 from micromacro import Cell, Packing, homogenize, links, read_packing
@@ -293,6 +294,9 @@ def test_cli_calibrate_engine(monkeypatch, tmp_path, capsys):
     assert main([*args, "--engine", "table", "--packing", str(POLY), "--engine-out",
                  str(tmp_path / "t")]) == 0  # fmt: skip
     assert len(pd.read_csv(tmp_path / "t.csv")) == links(read_packing(POLY), F).count
+    assert f"packing (i, j number its spheres): {POLY}" in capsys.readouterr().out
+    meta = json.loads(pq.read_schema(tmp_path / "t.parquet").metadata[b"micromacro"])
+    assert meta["packing"]["source"] == str(POLY)  # which packing the table is of
     assert main([*args, "--engine", "bogus"]) == 2
     assert main([*args, "--engine-out", str(out)]) == 2  # needs --engine
     err = capsys.readouterr().err
