@@ -346,8 +346,9 @@ def summary_text(res, path: str) -> str:
         d["theory"],
         d["timings"],
     )
-    if inp["kn"] == 0:
-        unit_text = "units of k_S (k_N = 0)"
+    if inp["kn"] == 0:  # values are in the unit of the given k_S (G/k_S only if k_S = 1)
+        unit_text = "units of k_S (G/k_S; k_N = 0)" if inp["ks"] == 1 else (
+            "the units of the given k_S (k_N = 0)")  # fmt: skip
     elif inp["kn"] == 1:
         unit_text = "units of k_N (E/k_N)"
     else:
