@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from micromacro.conventions import cell_arg
@@ -81,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"use it with: include in.bpm (in {out}), then your fixes and runs")
     if not args.run:
         return 0
+    if not args.quiet and sys.stderr.isatty():  # LAMMPS takes 15-25 s at N = 600: say so
+        print("LAMMPS: straining the cell six times and minimising (about 20 s per 600 "
+              "spheres) ...", file=sys.stderr, flush=True)  # fmt: skip
     result = remeasure(packing, net, k, out)
     result |= {"tolerance": args.tolerance, "packing": str(args.packing)}
     path = out / "result.json"
