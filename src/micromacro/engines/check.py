@@ -158,6 +158,7 @@ def check_script(
     given, packing = packing.cell, _least_sheared(packing)
     net = links(packing, rint_ratio, area=area, link_rule=link_rule)
     check_one_image(net, "YADE")
+    _check_collider(packing, rint_ratio)
     blocks = yade_blocks(engine, model)
     data = {
         "micromacro_version": __version__,
@@ -210,7 +211,6 @@ def _check_model(
     kn, ks = check_stiffnesses(kn, ks)
     if kn <= 0:
         raise InputError("export-yade needs kn > 0 (CPM's young; k_S/k_N must be finite)")
-    _check_collider(packing, rint_ratio)
     psd = None if packing.equal_radii else (source or "the given packing")
     model = EngineModel(kn, ks, rint_ratio, link_rule, area, psd)
     engine = law_of(link_rule, packing.equal_radii)
