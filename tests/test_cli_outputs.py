@@ -121,22 +121,20 @@ def test_json_into_a_named_pipe_keeps_the_pipe(tmp_path):
     import json
     import os
     import stat
-    import threading
 
     fifo = tmp_path / "results.fifo"
     os.mkfifo(fifo)
-    got: list[str] = []
-    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
-    reader.start()
+    # a reader that never blocks (the JSON, ~5 kB, fits in the pipe's buffer)
+    fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
     try:
         assert main([*HOM, "--json", str(fifo), "--quiet"]) == 0
+        data = b""
+        while chunk := os.read(fd, 1 << 16):
+            data += chunk
     finally:
-        if reader.is_alive():  # unblock the reader if nothing was written
-            with open(fifo, "w"):
-                pass
-        reader.join(10)
+        os.close(fd)
     assert stat.S_ISFIFO(os.stat(fifo).st_mode)
-    assert json.loads(got[0])["input"]["N"] == 150
+    assert json.loads(data)["input"]["N"] == 150
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results.fifo"]
 
 
