@@ -137,11 +137,11 @@ def check_script(
     >>> import numpy as np
     >>> import micromacro as mm
     >>> from micromacro.engines import check_script
-    >>> grid = np.indices((3, 3, 3)).reshape(3, -1).T * 2.0
-    >>> script = check_script(mm.Packing(grid, cell=6.0, radius=1.0), 1.1, kn=1.0, ks=0.2)
+    >>> grid = np.indices((4, 4, 4)).reshape(3, -1).T * 2.0
+    >>> script = check_script(mm.Packing(grid, cell=8.0, radius=1.0), 1.1, kn=1.0, ks=0.2)
     >>> "Re-measure D_e" in script, "micromacro" in script
     (True, True)
-    >>> check_script(mm.Packing(grid, cell=6.0, radius=1.0), 1.1, kn=0.0, ks=0.2)
+    >>> check_script(mm.Packing(grid, cell=8.0, radius=1.0), 1.1, kn=0.0, ks=0.2)
     Traceback (most recent call last):
     ...
     micromacro.errors.InputError: ...
