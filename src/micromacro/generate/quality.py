@@ -275,6 +275,18 @@ def _polydisperse(packing: Packing, i: np.ndarray, j: np.ndarray, ratt: np.ndarr
     }
 
 
+def _checked_arguments(packing: object, gap_tol: object) -> float:
+    """The report's ``gap_tol`` as a float; InputError for it or a non-Packing."""
+    from micromacro.core.checks import as_number
+
+    if not isinstance(packing, Packing):
+        raise InputError(f"quality_report needs a Packing, got {type(packing).__name__}")
+    tol = as_number(gap_tol, "gap_tol")
+    if not (math.isfinite(tol) and tol >= 0):  # -1 reported 0 contacts
+        raise InputError(f"gap_tol must be a finite number >= 0, got {gap_tol!r}")
+    return tol
+
+
 def quality_report(
     packing: Packing,
     gap_tol: float = GAP_TOL,
@@ -327,13 +339,7 @@ def quality_report(
     >>> round(report["crystallinity"]["Q6_global"], 3), report["crystallinity"]["crystal_fraction"]
     (0.118, 0.0)
     """
-    from micromacro.core.checks import as_number
-
-    if not isinstance(packing, Packing):
-        raise InputError(f"quality_report needs a Packing, got {type(packing).__name__}")
-    gap_tol = as_number(gap_tol, "gap_tol")
-    if not (math.isfinite(gap_tol) and gap_tol >= 0):  # -1 reported 0 contacts
-        raise InputError(f"gap_tol must be a finite number >= 0, got {gap_tol!r}")
+    gap_tol = _checked_arguments(packing, gap_tol)
     n, R = packing.n, packing.radius
     i, j, d = contacts(packing, gap_tol)
     L = np.linalg.norm(d, axis=1)
